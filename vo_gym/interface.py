@@ -1,0 +1,172 @@
+"""The contract between environments and policies: observation layout, control spec, actions.
+
+Both ``envs`` and ``planners`` import this module; neither imports the other.
+
+Observation (a ``gymnasium.spaces.Dict``)::
+
+    robot          (10,)  float32  x, y [m], vx, vy [m/s, world], heading [rad],
+                                   yaw_rate [rad/s], steer_front, steer_rear [rad, body],
+                                   speed_front, speed_rear [m/s, signed]
+    goal           (2,)   float32  goal (or current waypoint) position [m, world]
+    obstacles      (K, 5) float32  per slot: x, y [m], vx, vy [m/s], radius [m]; zeros if empty
+    obstacle_mask  (K,)   int8     1 where the slot holds an obstacle in sensor range
+    obstacle_id    (K,)   int32    stable identity of the slot's obstacle, -1 if empty
+
+An obstacle keeps its slot for as long as it stays in sensor range, and its id for
+the whole episode. Nothing about the future (trajectories, intentions) is observed.
+
+Actions are symmetric float32 boxes in [-1, 1]; see :func:`action_to_velocity`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from vo_gym.gbm import GBMSpec
+
+__all__ = [
+    "ACTION_MODES",
+    "ROBOT_FIELDS",
+    "ControlSpec",
+    "Observation",
+    "action_to_velocity",
+    "parse_observation",
+    "velocity_to_action",
+]
+
+ROBOT_FIELDS: tuple[str, ...] = (
+    "x",
+    "y",
+    "vx",
+    "vy",
+    "heading",
+    "yaw_rate",
+    "steer_front",
+    "steer_rear",
+    "speed_front",
+    "speed_rear",
+)
+"""Names of the entries of ``obs["robot"]``, in order."""
+
+OBSTACLE_FIELDS: tuple[str, ...] = ("x", "y", "vx", "vy", "radius")
+"""Names of the columns of ``obs["obstacles"]``, in order."""
+
+ACTION_MODES: tuple[str, ...] = ("velocity", "twist", "wheels")
+"""velocity: (vx, vy) world frame, heading held; twist: (vx, vy, yaw_rate);
+wheels: (steer_front, steer_rear, speed_front, speed_rear) targets."""
+
+
+@dataclass(frozen=True)
+class ControlSpec:
+    """What a policy may know about the robot it drives: its model, limits and timing.
+
+    Attributes:
+        robot: the GBM geometry and limits.
+        dt: control period, the time between two actions [s].
+        action_mode: one of :data:`ACTION_MODES`.
+        max_yaw_rate: yaw-rate command scale in ``twist`` mode [rad/s].
+    """
+
+    robot: GBMSpec
+    dt: float
+    action_mode: str = "velocity"
+    max_yaw_rate: float = 1.0
+
+    @property
+    def max_speed(self) -> float:
+        """Top body speed [m/s]."""
+        return self.robot.max_speed
+
+    @property
+    def max_accel(self) -> float:
+        """Top body acceleration [m/s^2]."""
+        return self.robot.max_accel
+
+    @property
+    def radius(self) -> float:
+        """Robot body radius [m]."""
+        return self.robot.radius
+
+
+@dataclass(frozen=True)
+class Observation:
+    """A parsed observation, float64, with only the valid obstacles (M of them).
+
+    Attributes:
+        position: robot position (2,) [m].
+        velocity: robot velocity (2,) [m/s], world frame.
+        heading: [rad]. yaw_rate: [rad/s].
+        steer: wheel steering angles (front, rear) [rad]. wheel_speed: (front, rear) [m/s].
+        goal: (2,) [m].
+        obstacle_ids: (M,) int. obstacle_positions: (M, 2) [m].
+        obstacle_velocities: (M, 2) [m/s]. obstacle_radii: (M,) [m].
+    """
+
+    position: np.ndarray
+    velocity: np.ndarray
+    heading: float
+    yaw_rate: float
+    steer: np.ndarray
+    wheel_speed: np.ndarray
+    goal: np.ndarray
+    obstacle_ids: np.ndarray
+    obstacle_positions: np.ndarray
+    obstacle_velocities: np.ndarray
+    obstacle_radii: np.ndarray
+
+
+_OBS_KEYS = ("robot", "goal", "obstacles", "obstacle_mask", "obstacle_id")
+
+
+def parse_observation(obs: dict[str, Any]) -> Observation:
+    """Turn an env observation dict into an :class:`Observation` (valid obstacles only)."""
+    missing = [k for k in _OBS_KEYS if k not in obs]
+    if missing:
+        raise KeyError(f"observation is missing keys {missing}; expected {list(_OBS_KEYS)}")
+    robot = np.asarray(obs["robot"], dtype=np.float64)
+    if robot.shape != (len(ROBOT_FIELDS),):
+        raise ValueError(f"obs['robot'] must have shape ({len(ROBOT_FIELDS)},), got {robot.shape}")
+    mask = np.asarray(obs["obstacle_mask"]).astype(bool)
+    table = np.asarray(obs["obstacles"], dtype=np.float64)[mask]
+    return Observation(
+        position=robot[0:2].copy(),
+        velocity=robot[2:4].copy(),
+        heading=float(robot[4]),
+        yaw_rate=float(robot[5]),
+        steer=robot[6:8].copy(),
+        wheel_speed=robot[8:10].copy(),
+        goal=np.asarray(obs["goal"], dtype=np.float64).copy(),
+        obstacle_ids=np.asarray(obs["obstacle_id"])[mask].astype(np.int64),
+        obstacle_positions=table[:, 0:2].copy(),
+        obstacle_velocities=table[:, 2:4].copy(),
+        obstacle_radii=table[:, 4].copy(),
+    )
+
+
+def velocity_to_action(velocity: np.ndarray, spec: ControlSpec) -> np.ndarray:
+    """World-frame velocity [m/s] -> ``velocity``-mode action in [-1, 1]^2 (float32).
+
+    The velocity is first limited to ``spec.max_speed`` in norm.
+    """
+    v = np.asarray(velocity, dtype=np.float64).reshape(2)
+    speed = float(np.hypot(v[0], v[1]))
+    if speed > spec.max_speed:
+        v = v * (spec.max_speed / speed)
+    return np.clip(v / spec.max_speed, -1.0, 1.0).astype(np.float32)
+
+
+def action_to_velocity(action: np.ndarray, spec: ControlSpec) -> np.ndarray:
+    """``velocity``-mode action in [-1, 1]^2 -> world-frame velocity command [m/s].
+
+    The action is clipped to the box, scaled by ``spec.max_speed``, then limited in
+    norm to ``spec.max_speed`` (so the box corners do not exceed top speed).
+    """
+    a = np.clip(np.asarray(action, dtype=np.float64).reshape(2), -1.0, 1.0)
+    v = a * spec.max_speed
+    speed = float(np.hypot(v[0], v[1]))
+    if speed > spec.max_speed:
+        v = v * (spec.max_speed / speed)
+    return v
