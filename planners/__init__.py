@@ -1,0 +1,69 @@
+"""Policies for vo-gym: classic VO, VO-MPC, RL adapters, behind one ``act()`` interface.
+
+Build one with :func:`make`::
+
+    import gymnasium as gym, vo_gym, planners
+    env = gym.make("vo_gym/SCurve-v0")
+    policy = planners.make("vo-mpc", env)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from planners.base import PlanDebug, Planner, Policy, control_spec_of
+
+__all__ = ["PlanDebug", "Planner", "Policy", "available", "control_spec_of", "make", "register"]
+
+_REGISTRY: dict[str, Callable[..., Any]] = {}
+
+
+def register(name: str, factory: Callable[..., Any]) -> None:
+    """Register ``factory(env_or_spec, **options) -> Policy`` under ``name``."""
+    _REGISTRY[name] = factory
+
+
+def available() -> list[str]:
+    """Names accepted by :func:`make`."""
+    return sorted(_REGISTRY)
+
+
+def make(name: str, env: Any, **options: Any) -> Policy:
+    """Build the policy ``name`` for ``env`` (a vo_gym env, wrapped or not, or a ControlSpec).
+
+    Raises:
+        ValueError: unknown name (the message lists the known ones).
+    """
+    try:
+        factory = _REGISTRY[name]
+    except KeyError:
+        raise ValueError(f"unknown planner {name!r}; choose one of {available()}") from None
+    return factory(env, **options)
+
+
+def _vo(env: Any, **options: Any) -> Policy:
+    from planners.vo import VOPlanner
+
+    return VOPlanner(control_spec_of(env), **options)
+
+
+def _vo_mpc(env: Any, **options: Any) -> Policy:
+    from planners.vo_mpc import VOMPCPlanner
+
+    return VOMPCPlanner(control_spec_of(env), **options)
+
+
+def _rl(algo: str) -> Callable[..., Any]:
+    def factory(env: Any, **options: Any) -> Policy:
+        from planners.rl import RLPolicy
+
+        return RLPolicy.load(algo, env, **options)
+
+    return factory
+
+
+register("vo", _vo)
+register("vo-mpc", _vo_mpc)
+for _algo in ("ppo", "sac", "td3"):
+    register(_algo, _rl(_algo))
