@@ -16,6 +16,22 @@ An obstacle keeps its slot for as long as it stays in sensor range, and its id f
 the whole episode. Nothing about the future (trajectories, intentions) is observed.
 
 Actions are symmetric float32 boxes in [-1, 1]; see :func:`action_to_velocity`.
+
+Step ``info`` (every vo_gym env)::
+
+    rewards         dict[str, float]  the named reward terms; the reward is their weighted sum
+    is_success      bool              goal reached (stable-baselines3's convention)
+    clearance       float             true distance between the robot's and the nearest
+                                      obstacle's (or wall's) surfaces [m]
+    time            float             simulated time since reset [s]
+    outcome         str               only at an episode's last step: "success",
+                                      "collision" or "timeout"
+    collision_with  str               at the last step: "" or what was hit, e.g.
+                                      "obstacle:3", "static:0", "wall"
+
+``env.unwrapped.world_state()`` gives the ground truth (for logging and drawing only,
+never for policies): robot position, velocity, heading, wheel state, every obstacle's
+position, velocity, radius and id, the goal, the start and the walls.
 """
 
 from __future__ import annotations
