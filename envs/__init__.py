@@ -1,0 +1,9 @@
+"""Gymnasium environments of vo-gym: the pymunk world, motion models, scenarios.
+
+Ids are registered when :mod:`vo_gym` is imported; the classes live here.
+"""
+
+from envs.base import Layout, VoGymEnv
+from envs.config import EnvConfig, RewardWeights
+
+__all__ = ["EnvConfig", "Layout", "RewardWeights", "VoGymEnv"]

@@ -1,0 +1,50 @@
+"""vo-gym: robot local planning among moving obstacles.
+
+Importing this package registers the environment ids::
+
+    import gymnasium as gym
+    import vo_gym
+
+    gym.register_envs(vo_gym)
+    env = gym.make("vo_gym/SCurve-v0")
+
+``gym.make("vo_gym:vo_gym/SCurve-v0")`` imports it on the way.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+
+__version__ = "0.1.0"
+
+# id -> (entry point, max_episode_steps). Entry points are strings, so registering
+# imports nothing heavy, and spawned vector-env workers re-import them on their own.
+ENV_IDS: dict[str, tuple[str, int]] = {
+    "vo_gym/SCurve-v0": ("envs.scenarios.scurve:SCurveEnv", 400),
+    "vo_gym/Crossing-v0": ("envs.scenarios.crossing:CrossingEnv", 400),
+    "vo_gym/HighwayRamp-v0": ("envs.scenarios.highway:HighwayRampEnv", 300),
+    "vo_gym/Irregular-v0": ("envs.scenarios.irregular:IrregularEnv", 400),
+    "vo_gym/Replay-v0": ("envs.scenarios.replay:ReplayEnv", 400),
+}
+
+
+def _register() -> None:
+    for env_id, (entry_point, steps) in ENV_IDS.items():
+        if env_id not in gym.registry:
+            gym.register(id=env_id, entry_point=entry_point, max_episode_steps=steps)
+
+
+_register()
+
+__all__ = ["ENV_IDS", "__version__", "evaluate"]
+
+
+def __getattr__(name: str) -> Any:
+    # heavy parts load on first use
+    if name == "evaluate":
+        from vo_gym.evaluation import evaluate
+
+        return evaluate
+    raise AttributeError(f"module 'vo_gym' has no attribute {name!r}")

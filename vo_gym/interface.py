@@ -8,7 +8,9 @@ Observation (a ``gymnasium.spaces.Dict``)::
                                    yaw_rate [rad/s], steer_front, steer_rear [rad, body],
                                    speed_front, speed_rear [m/s, signed]
     goal           (2,)   float32  goal (or current waypoint) position [m, world]
-    obstacles      (K, 5) float32  per slot: x, y [m], vx, vy [m/s], radius [m]; zeros if empty
+    obstacles      (5K,)  float32  slot i at [5i, 5i+5): x, y [m], vx, vy [m/s], radius [m];
+                                   zeros if empty (flat, as stable-baselines3 prefers;
+                                   ``.reshape(K, 5)`` gives one row per slot)
     obstacle_mask  (K,)   int8     1 where the slot holds an obstacle in sensor range
     obstacle_id    (K,)   int32    stable identity of the slot's obstacle, -1 if empty
 
@@ -146,7 +148,7 @@ def parse_observation(obs: dict[str, Any]) -> Observation:
     if robot.shape != (len(ROBOT_FIELDS),):
         raise ValueError(f"obs['robot'] must have shape ({len(ROBOT_FIELDS)},), got {robot.shape}")
     mask = np.asarray(obs["obstacle_mask"]).astype(bool)
-    table = np.asarray(obs["obstacles"], dtype=np.float64)[mask]
+    table = np.asarray(obs["obstacles"], dtype=np.float64).reshape(-1, len(OBSTACLE_FIELDS))[mask]
     return Observation(
         position=robot[0:2].copy(),
         velocity=robot[2:4].copy(),

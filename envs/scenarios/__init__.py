@@ -1,0 +1,20 @@
+"""The registered vo-gym scenarios, one per module."""
+
+from envs.scenarios.crossing import CrossingConfig, CrossingEnv
+from envs.scenarios.highway import HighwayRampConfig, HighwayRampEnv
+from envs.scenarios.irregular import IrregularConfig, IrregularEnv
+from envs.scenarios.replay import ReplayConfig, ReplayEnv
+from envs.scenarios.scurve import SCurveConfig, SCurveEnv
+
+__all__ = [
+    "CrossingConfig",
+    "CrossingEnv",
+    "HighwayRampConfig",
+    "HighwayRampEnv",
+    "IrregularConfig",
+    "IrregularEnv",
+    "ReplayConfig",
+    "ReplayEnv",
+    "SCurveConfig",
+    "SCurveEnv",
+]

@@ -1,0 +1,183 @@
+"""Typed, validated configuration of the vo-gym environments.
+
+Every field states its unit. A config is a frozen dataclass: build a variant with
+``gymnasium.make(id, **overrides)`` or :meth:`EnvConfig.replace`; a bad value
+raises ``ValueError`` naming the field and the allowed range.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any, TypeVar
+
+from vo_gym._validation import check_choice, check_int, check_real
+from vo_gym.gbm import GBMSpec
+from vo_gym.interface import ACTION_MODES
+
+__all__ = ["ROBOT_ALIASES", "EnvConfig", "RewardWeights", "check_span"]
+
+C = TypeVar("C", bound="EnvConfig")
+
+ROBOT_ALIASES: dict[str, str] = {
+    "robot_radius": "radius",
+    "max_speed": "max_wheel_speed",
+    "max_accel": "max_wheel_accel",
+    "max_steer_rate": "max_steer_rate",
+    "front_offset": "front_offset",
+    "rear_offset": "rear_offset",
+}
+"""Flat ``make`` keywords that override a field of the robot's :class:`GBMSpec`."""
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """Weights of the named reward terms; reward = Σ weight · term.
+
+    Terms (``info["rewards"]``): progress [m] toward the goal this step, goal (1 on
+    arrival), collision (1 on contact), time [s] elapsed, smoothness [m/s] change of
+    the commanded velocity.
+    """
+
+    progress: float = 1.0
+    goal: float = 10.0
+    collision: float = -10.0
+    time: float = -0.1
+    smoothness: float = -0.05
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            check_real(f"reward_weights.{f.name}", getattr(self, f.name))
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Settings shared by every vo-gym scenario.
+
+    Attributes:
+        robot: the GBM robot's geometry and limits.
+        dt: control period, time between two actions [s].
+        physics_substeps: pymunk steps per control step; ``None`` picks enough that no
+            obstacle can cross more than half the smallest combined radius per substep.
+        max_obstacles: K, the number of obstacle slots in the observation.
+        sensor_range: obstacles whose centre is farther than this are not observed [m].
+        position_noise: std of the Gaussian noise on measured obstacle positions [m].
+        velocity_noise: std of the Gaussian noise on measured obstacle velocities [m/s].
+        goal_tolerance: the goal is reached within this distance of its centre [m].
+        action_mode: "velocity" (world vx, vy), "twist" (vx, vy, yaw rate) or "wheels".
+        max_yaw_rate: yaw-rate scale of the "twist" action [rad/s].
+        reward_weights: weights of the named reward terms.
+        render_size: side of the rendered square image [px].
+        render_scale: pixels per metre; ``None`` fits the arena.
+    """
+
+    robot: GBMSpec = field(default_factory=GBMSpec)
+    dt: float = 0.1
+    physics_substeps: int | None = None
+    max_obstacles: int = 10
+    sensor_range: float = math.inf
+    position_noise: float = 0.0
+    velocity_noise: float = 0.0
+    goal_tolerance: float = 0.3
+    action_mode: str = "velocity"
+    max_yaw_rate: float = 1.0
+    reward_weights: RewardWeights = field(default_factory=RewardWeights)
+    render_size: int = 600
+    render_scale: float | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.robot, GBMSpec):
+            raise ValueError(f"robot must be a GBMSpec, got {type(self.robot).__name__}")
+        if not isinstance(self.reward_weights, RewardWeights):
+            raise ValueError(
+                f"reward_weights must be a RewardWeights, got {type(self.reward_weights).__name__}"
+            )
+        check_real("dt", self.dt, 0.0, 10.0, low_open=True)
+        if self.physics_substeps is not None:
+            check_int("physics_substeps", self.physics_substeps, 1, 1000)
+        check_int("max_obstacles", self.max_obstacles, 1, 1000)
+        check_real("sensor_range", self.sensor_range, 0.0, math.inf, low_open=True)
+        check_real("position_noise", self.position_noise, 0.0, math.inf, high_open=True)
+        check_real("velocity_noise", self.velocity_noise, 0.0, math.inf, high_open=True)
+        check_real(
+            "goal_tolerance", self.goal_tolerance, 0.0, math.inf, low_open=True, high_open=True
+        )
+        check_choice("action_mode", self.action_mode, ACTION_MODES)
+        check_real("max_yaw_rate", self.max_yaw_rate, 0.0, math.inf, low_open=True, high_open=True)
+        check_int("render_size", self.render_size, 16, 4096)
+        if self.render_scale is not None:
+            check_real(
+                "render_scale", self.render_scale, 0.0, math.inf, low_open=True, high_open=True
+            )
+
+    @classmethod
+    def field_names(cls) -> list[str]:
+        """Every accepted override: the fields plus :data:`ROBOT_ALIASES`."""
+        return [f.name for f in fields(cls)] + list(ROBOT_ALIASES)
+
+    def replace(self: C, **overrides: Any) -> C:
+        """A copy with ``overrides`` applied and validated.
+
+        Accepts the config's fields, the flat robot aliases (``robot_radius``,
+        ``max_speed``, ``max_accel``, ``max_steer_rate``, ...), ``robot`` as a dict of
+        :class:`GBMSpec` fields and ``reward_weights`` as a dict.
+
+        Raises:
+            ValueError: an unknown name (the message lists the accepted ones) or a bad value.
+        """
+        known = {f.name for f in fields(self)}
+        robot_updates: dict[str, Any] = {}
+        plain: dict[str, Any] = {}
+        for key, value in overrides.items():
+            if key in ROBOT_ALIASES:
+                robot_updates[ROBOT_ALIASES[key]] = value
+            elif key in known:
+                plain[key] = value
+            else:
+                raise ValueError(
+                    f"unknown option {key!r} for {type(self).__name__}; accepted: "
+                    f"{sorted(self.field_names())}"
+                )
+        robot = plain.pop("robot", self.robot)
+        if isinstance(robot, dict):
+            robot = _replace_checked(self.robot, robot, "robot")
+        if robot_updates:
+            robot = _replace_checked(robot, robot_updates, "robot")
+        plain["robot"] = robot
+        weights = plain.get("reward_weights")
+        if isinstance(weights, dict):
+            plain["reward_weights"] = _replace_checked(
+                self.reward_weights, weights, "reward_weights"
+            )
+        return dataclasses.replace(self, **plain)
+
+
+def _replace_checked(obj: Any, updates: dict[str, Any], what: str) -> Any:
+    names = {f.name for f in fields(obj)}
+    unknown = sorted(set(updates) - names)
+    if unknown:
+        raise ValueError(f"unknown {what} field(s) {unknown}; accepted: {sorted(names)}")
+    return dataclasses.replace(obj, **updates)
+
+
+def check_span(
+    name: str,
+    span: Any,
+    low: float = -math.inf,
+    high: float = math.inf,
+    *,
+    integer: bool = False,
+) -> tuple[float, float]:
+    """Validate a (min, max) pair of a scenario config inside [low, high]."""
+    try:
+        a, b = span
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a (min, max) pair, got {span!r}") from None
+    if integer:
+        a, b = check_int(f"{name}[0]", a, int(low)), check_int(f"{name}[1]", b, int(low))
+    else:
+        a, b = check_real(f"{name}[0]", a, low, high), check_real(f"{name}[1]", b, low, high)
+    if a > b:
+        raise ValueError(f"{name} must satisfy min <= max, got {span!r}")
+    return a, b

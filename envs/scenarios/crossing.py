@@ -1,0 +1,84 @@
+"""``vo_gym/Crossing-v0``: constant-velocity traffic crossing the robot's path at angles.
+
+The robot drives from (0, 0) to (d, 0), d in ``distance_range``. Between
+``n_obstacles_range`` obstacles move at constant velocity, each crossing the line
+at an angle in ``angle_range`` to it, timed to cross near when a full-speed robot
+passes (within ±2 s).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from envs.base import Layout, VoGymEnv
+from envs.config import EnvConfig, check_span
+from envs.motion import ConstantVelocity
+from envs.scenarios._common import clear_of
+
+__all__ = ["CrossingConfig", "CrossingEnv"]
+
+
+@dataclass(frozen=True)
+class CrossingConfig(EnvConfig):
+    """Crossing settings on top of :class:`EnvConfig`.
+
+    Attributes:
+        distance_range: start-goal distance [m].
+        n_obstacles_range: number of obstacles (inclusive).
+        obstacle_speed_range: [m/s].
+        angle_range: crossing angle to the robot's path [rad], in (0, π).
+        radius_range: obstacle radius [m].
+    """
+
+    distance_range: tuple[float, float] = (10.0, 14.0)
+    n_obstacles_range: tuple[int, int] = (4, 8)
+    obstacle_speed_range: tuple[float, float] = (0.5, 1.5)
+    angle_range: tuple[float, float] = (math.pi / 6, 5 * math.pi / 6)
+    radius_range: tuple[float, float] = (0.3, 0.5)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_span("distance_range", self.distance_range, 1.0, 1000.0)
+        check_span("n_obstacles_range", self.n_obstacles_range, 0, self.max_obstacles, integer=True)
+        check_span("obstacle_speed_range", self.obstacle_speed_range, 0.0, 100.0)
+        check_span("angle_range", self.angle_range, 0.0, math.pi)
+        check_span("radius_range", self.radius_range, 0.01, 100.0)
+
+
+class CrossingEnv(VoGymEnv):
+    __doc__ = (__doc__ or "") + "\n\n" + (VoGymEnv.__doc__ or "")
+    config_class: ClassVar[type[EnvConfig]] = CrossingConfig
+    config: CrossingConfig
+
+    def _generate(self, rng: np.random.Generator, options: dict[str, Any]) -> Layout:
+        cfg = self.config
+        d = rng.uniform(*cfg.distance_range)
+        start, goal = np.zeros(2), np.array([d, 0.0])
+        lo, hi = cfg.n_obstacles_range
+        n = int(rng.integers(lo, hi + 1))
+        for _ in range(100):
+            radii = rng.uniform(*cfg.radius_range, n)
+            speed = rng.uniform(*cfg.obstacle_speed_range, n)
+            angle = rng.uniform(*cfg.angle_range, n) * rng.choice([-1.0, 1.0], n)
+            x_cross = rng.uniform(0.2 * d, 0.85 * d, n)
+            t_cross = np.clip(x_cross / cfg.robot.max_speed + rng.uniform(-2.0, 2.0, n), 1.0, None)
+            vel = np.column_stack((np.cos(angle), np.sin(angle))) * speed[:, None]
+            starts = np.column_stack((x_cross, np.zeros(n))) - vel * t_cross[:, None]
+            if clear_of(starts, radii, np.array([start, goal]), cfg.robot.radius + 1.0):
+                break
+        span = float(np.abs(starts[:, 1]).max(initial=5.0)) + 2.0
+        bounds = (
+            (min(-3.0, float(starts[:, 0].min(initial=0.0)) - 2.0), -span),
+            (max(d + 3.0, float(starts[:, 0].max(initial=0.0)) + 2.0), span),
+        )
+        return Layout(
+            start=start,
+            goal=goal,
+            bounds=bounds,
+            motions=[ConstantVelocity(starts, vel)],
+            radii=radii,
+        )

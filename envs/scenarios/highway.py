@@ -1,0 +1,113 @@
+"""``vo_gym/HighwayRamp-v0``: after Fiorini & Shiller's (1998) highway scenario.
+
+Geometry (at the robot's scale; all in metres, seconds):
+
+* a highway along +x with ``n_lanes`` lanes of width ``lane_width`` (default 3 lanes
+  of 1.2 m, occupying 0 ≤ y ≤ 3.6);
+* lane i (i = 0 nearest the ramp) carries vehicles — discs of radius
+  ``vehicle_radius`` (0.4 m) — at the constant speed ``lane_speeds[i]``
+  (1.0, 1.4, 1.8 m/s), spaced by gaps drawn from ``gap_range`` (2.5–5 m) with a
+  random offset per lane;
+* the robot starts on the on-ramp at (0, -0.8), below the slow lane, and must cut
+  across all lanes to the exit at (3.0, 4.4), above the fast lane: a straight
+  6.0 m, 4.0 s at 1.5 m/s.
+
+The canonical instance (``reset(options={"canonical": True})``) fixes the offsets
+so that each lane has a vehicle approaching the robot's crossing point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from envs.base import Layout, VoGymEnv
+from envs.config import EnvConfig, check_span
+from envs.motion import ConstantVelocity
+from envs.scenarios._common import clear_of
+from vo_gym._validation import check_real
+
+__all__ = ["HighwayRampConfig", "HighwayRampEnv"]
+
+
+@dataclass(frozen=True)
+class HighwayRampConfig(EnvConfig):
+    """HighwayRamp settings on top of :class:`EnvConfig`.
+
+    Attributes:
+        lane_width: [m]. lane_speeds: one per lane [m/s] (their count is the lane count).
+        vehicle_radius: [m]. gap_range: gap between consecutive vehicles' centres [m].
+        start: robot start [m]. exit: goal [m].
+    """
+
+    lane_width: float = 1.2
+    lane_speeds: tuple[float, ...] = (1.0, 1.4, 1.8)
+    vehicle_radius: float = 0.4
+    gap_range: tuple[float, float] = (2.5, 5.0)
+    start: tuple[float, float] = (0.0, -0.8)
+    exit: tuple[float, float] = (3.0, 4.4)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_real("lane_width", self.lane_width, 0.0, 100.0, low_open=True)
+        if len(self.lane_speeds) < 1:
+            raise ValueError("lane_speeds must hold at least one lane speed")
+        for i, s in enumerate(self.lane_speeds):
+            check_real(f"lane_speeds[{i}]", s, 0.0, 100.0)
+        check_real("vehicle_radius", self.vehicle_radius, 0.0, self.lane_width / 2, low_open=True)
+        check_span("gap_range", self.gap_range, 2.0 * self.vehicle_radius + 0.01, 1000.0)
+
+
+class HighwayRampEnv(VoGymEnv):
+    __doc__ = (__doc__ or "") + "\n\n" + (VoGymEnv.__doc__ or "")
+    config_class: ClassVar[type[EnvConfig]] = HighwayRampConfig
+    scenario_options: ClassVar[tuple[str, ...]] = ("canonical",)
+    config: HighwayRampConfig
+
+    # the road stretch on which vehicles are placed: x from -X_BACK to +X_FRONT [m]
+    X_BACK = 30.0
+    X_FRONT = 12.0
+
+    def _generate(self, rng: np.random.Generator, options: dict[str, Any]) -> Layout:
+        cfg = self.config
+        start, goal = np.array(cfg.start, float), np.array(cfg.exit, float)
+        canonical = bool(options.get("canonical", False))
+        for _ in range(100):
+            positions, velocities = [], []
+            for lane, speed in enumerate(cfg.lane_speeds):
+                y = (lane + 0.5) * cfg.lane_width
+                if canonical:
+                    # a vehicle reaches x = start_x + 1 m when a full-speed robot is at y
+                    t_here = (y - start[1]) / cfg.robot.max_speed
+                    x = start[0] + 1.0 - speed * t_here
+                    gaps = np.full(20, 0.5 * sum(cfg.gap_range))
+                else:
+                    x = -self.X_BACK + rng.uniform(0.0, cfg.gap_range[1])
+                    gaps = rng.uniform(*cfg.gap_range, 64)
+                xs = [x]
+                for g in gaps:
+                    if xs[-1] + g > self.X_FRONT:
+                        break
+                    xs.append(xs[-1] + g)
+                if canonical:
+                    back = [x - g for g in np.cumsum(gaps) if x - g > -self.X_BACK]
+                    xs = sorted(back) + xs
+                for xv in xs:
+                    positions.append((xv, y))
+                    velocities.append((speed, 0.0))
+            pos = np.array(positions, float).reshape(-1, 2)
+            radii = np.full(len(pos), cfg.vehicle_radius)
+            if clear_of(pos, radii, np.array([start, goal]), cfg.robot.radius + 0.2) or canonical:
+                break
+        top = len(cfg.lane_speeds) * cfg.lane_width
+        bounds = ((-self.X_BACK, min(start[1], 0.0) - 1.5), (self.X_FRONT, max(goal[1], top) + 1.5))
+        return Layout(
+            start=start,
+            goal=goal,
+            bounds=bounds,
+            start_heading=np.pi / 2,
+            motions=[ConstantVelocity(pos, np.array(velocities, float))],
+            radii=radii,
+        )

@@ -1,0 +1,114 @@
+"""``vo_gym/SCurve-v0``: the seed experiment — obstacles crossing on S-shaped paths.
+
+The robot drives from A = (0, 0) to B = (d, y_B), d in ``distance_range`` (10–15 m).
+Between 1 and 3 obstacles cross the straight line A→B, each travelling roughly
+perpendicular to it while swaying sinusoidally along it (an S-shaped path), timed to
+reach the line about when a robot at full speed would.
+
+Canonical instance (``reset(options={"canonical": True})``), for figures: d = 12 m,
+goal (12, 0); two obstacles of radius 0.5 m, speed 0.8 m/s, sway amplitude 1.0 m,
+period 5 s: #0 starts at (4, -2.6) heading +y (phase 0), #1 at (8, 4.6) heading -y
+(phase π).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from envs.base import Layout, VoGymEnv
+from envs.config import EnvConfig, check_span
+from envs.motion import SCurve
+from envs.scenarios._common import clear_of
+
+__all__ = ["SCurveConfig", "SCurveEnv"]
+
+
+@dataclass(frozen=True)
+class SCurveConfig(EnvConfig):
+    """SCurve settings on top of :class:`EnvConfig`.
+
+    Attributes:
+        distance_range: start-goal distance [m].
+        n_obstacles_range: number of crossing obstacles (inclusive).
+        obstacle_speed_range: travel speed [m/s].
+        amplitude_range: sway amplitude [m].
+        period_range: sway period [s].
+        radius_range: obstacle radius [m].
+    """
+
+    distance_range: tuple[float, float] = (10.0, 15.0)
+    n_obstacles_range: tuple[int, int] = (1, 3)
+    obstacle_speed_range: tuple[float, float] = (0.5, 1.0)
+    amplitude_range: tuple[float, float] = (0.5, 1.5)
+    period_range: tuple[float, float] = (4.0, 8.0)
+    radius_range: tuple[float, float] = (0.3, 0.6)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_span("distance_range", self.distance_range, 1.0, 1000.0)
+        check_span("n_obstacles_range", self.n_obstacles_range, 0, self.max_obstacles, integer=True)
+        check_span("obstacle_speed_range", self.obstacle_speed_range, 0.0, 100.0)
+        check_span("amplitude_range", self.amplitude_range, 0.0, 100.0)
+        check_span("period_range", self.period_range, 0.1, 1000.0)
+        check_span("radius_range", self.radius_range, 0.01, 100.0)
+
+
+class SCurveEnv(VoGymEnv):
+    __doc__ = (__doc__ or "") + "\n\n" + (VoGymEnv.__doc__ or "")
+    config_class: ClassVar[type[EnvConfig]] = SCurveConfig
+    scenario_options: ClassVar[tuple[str, ...]] = ("canonical",)
+    config: SCurveConfig
+
+    def _generate(self, rng: np.random.Generator, options: dict[str, Any]) -> Layout:
+        if options.get("canonical", False):
+            return self._canonical()
+        cfg = self.config
+        d = rng.uniform(*cfg.distance_range)
+        goal = np.array([d, rng.uniform(-1.0, 1.0)])
+        start = np.zeros(2)
+        bounds = ((-3.0, -8.0), (d + 3.0, 8.0))
+        lo, hi = cfg.n_obstacles_range
+        n = int(rng.integers(lo, hi + 1))
+        for _ in range(100):
+            radii = rng.uniform(*cfg.radius_range, n)
+            speed = rng.uniform(*cfg.obstacle_speed_range, n)
+            amplitude = rng.uniform(*cfg.amplitude_range, n)
+            period = rng.uniform(*cfg.period_range, n)
+            phase = rng.uniform(-math.pi, math.pi, n)
+            side = rng.choice([-1.0, 1.0], n)
+            # crossing points spread along A→B, crossing times near a full-speed robot's
+            x_cross = d * (np.arange(1, n + 1) / (n + 1)) + rng.uniform(-1.0, 1.0, n)
+            t_cross = x_cross / cfg.robot.max_speed * rng.uniform(0.8, 1.3, n) + 0.5
+            heading = np.where(side > 0, -0.5 * math.pi, 0.5 * math.pi) + rng.uniform(
+                -0.35, 0.35, n
+            )
+            u = np.column_stack((np.cos(heading), np.sin(heading)))
+            cross = np.column_stack((x_cross, x_cross / d * goal[1]))
+            starts = (
+                cross - u * (speed * np.minimum(t_cross, 7.0 / np.maximum(speed, 1e-9)))[:, None]
+            )
+            if clear_of(starts, radii, np.array([start, goal]), cfg.robot.radius + 1.0):
+                break
+        motion = SCurve(starts, heading, speed, amplitude, period, phase)
+        return Layout(start=start, goal=goal, bounds=bounds, motions=[motion], radii=radii)
+
+    def _canonical(self) -> Layout:
+        motion = SCurve(
+            start=np.array([[4.0, -2.6], [8.0, 4.6]]),
+            heading=np.array([0.5 * math.pi, -0.5 * math.pi]),
+            speed=np.array([0.8, 0.8]),
+            amplitude=np.array([1.0, 1.0]),
+            period=np.array([5.0, 5.0]),
+            phase=np.array([0.0, math.pi]),
+        )
+        return Layout(
+            start=np.zeros(2),
+            goal=np.array([12.0, 0.0]),
+            bounds=((-3.0, -8.0), (15.0, 8.0)),
+            motions=[motion],
+            radii=np.array([0.5, 0.5]),
+        )

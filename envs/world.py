@@ -1,0 +1,184 @@
+"""The pymunk world: a GBM robot body, kinematic obstacles, static shapes and walls.
+
+The robot is a dynamic body whose velocity is set from the GBM model every control
+step; obstacles are kinematic bodies that mirror their motion models; walls and
+static obstacles are static shapes. Contacts are detected by pymunk (the robot's
+shape is a sensor, so contacts are reported but produce no impulses: an episode
+ends at the first contact anyway).
+
+Units: metres, seconds, radians.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import pymunk
+
+__all__ = ["World", "substeps_for"]
+
+ROBOT_TYPE = 1
+OBSTACLE_TYPE = 2
+STATIC_TYPE = 3
+WALL_TYPE = 4
+
+# Largest fraction of the smallest combined radius that anything may travel,
+# relative to the robot, in one physics substep: a disc cannot jump over another.
+TUNNEL_FRACTION = 0.5
+
+
+# The property setters, called directly: the per-step loops skip pymunk's generic
+# ``__setattr__`` hook, which costs more than the setter itself.
+_set_velocity = pymunk.Body.velocity.fset
+_set_position = pymunk.Body.position.fset
+
+
+def substeps_for(dt: float, max_relative_speed: float, min_combined_radius: float) -> int:
+    """Physics substeps per control step so that no relative displacement per substep
+    exceeds ``TUNNEL_FRACTION`` of ``min_combined_radius``.
+
+    Args:
+        dt: control period [s].
+        max_relative_speed: bound on the robot's speed plus the fastest obstacle's [m/s].
+        min_combined_radius: smallest robot-plus-obstacle radius [m].
+    """
+    if max_relative_speed <= 0.0:
+        return 1
+    return max(1, math.ceil(dt * max_relative_speed / (TUNNEL_FRACTION * min_combined_radius)))
+
+
+class World:
+    """A pymunk space holding the robot, ``n_obstacles`` moving discs, statics and walls.
+
+    Args:
+        robot_radius: [m].
+        obstacle_radii: (H,) [m].
+        bounds: ((xmin, ymin), (xmax, ymax)) of the walled arena [m].
+        static_circles: (S, 3) rows of x, y, radius [m] for fixed round obstacles.
+    """
+
+    def __init__(
+        self,
+        robot_radius: float,
+        obstacle_radii: np.ndarray,
+        bounds: tuple[tuple[float, float], tuple[float, float]],
+        static_circles: np.ndarray | None = None,
+    ) -> None:
+        self.space = pymunk.Space()
+        self.space.gravity = (0.0, 0.0)
+        self.robot_radius = float(robot_radius)
+        self.obstacle_radii = np.asarray(obstacle_radii, dtype=np.float64).reshape(-1)
+        self.bounds = bounds
+        self.static_circles = (
+            np.zeros((0, 3)) if static_circles is None else np.asarray(static_circles, float)
+        )
+        self._labels: dict[pymunk.Shape, str] = {}
+        self.contacts: list[str] = []
+
+        # Robot: dynamic body driven by velocity (infinite moment: yaw set directly).
+        self.robot = pymunk.Body(1.0, math.inf)
+        self.robot_shape = pymunk.Circle(self.robot, self.robot_radius)
+        self.robot_shape.sensor = True
+        self.robot_shape.collision_type = ROBOT_TYPE
+        self.space.add(self.robot, self.robot_shape)
+
+        # Obstacles: kinematic discs.
+        self.obstacles: list[pymunk.Body] = []
+        for i, r in enumerate(self.obstacle_radii):
+            body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+            shape = pymunk.Circle(body, float(r))
+            shape.collision_type = OBSTACLE_TYPE
+            self.space.add(body, shape)
+            self.obstacles.append(body)
+            self._labels[shape] = f"obstacle:{i}"
+
+        # Static obstacles and walls.
+        static = self.space.static_body
+        for i, (x, y, r) in enumerate(self.static_circles):
+            shape = pymunk.Circle(static, float(r), (float(x), float(y)))
+            shape.collision_type = STATIC_TYPE
+            self.space.add(shape)
+            self._labels[shape] = f"static:{i}"
+        (x0, y0), (x1, y1) = bounds
+        corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+        for a, b in zip(corners, corners[1:] + corners[:1], strict=True):
+            shape = pymunk.Segment(static, a, b, 0.0)
+            shape.collision_type = WALL_TYPE
+            self.space.add(shape)
+            self._labels[shape] = "wall"
+
+        for other in (OBSTACLE_TYPE, STATIC_TYPE, WALL_TYPE):
+            self.space.on_collision(ROBOT_TYPE, other, begin=self._on_contact)
+
+    def _on_contact(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        a, b = arbiter.shapes
+        other = b if a is self.robot_shape else a
+        self.contacts.append(self._labels.get(other, "unknown"))
+
+    def place_robot(self, position: Sequence[float], heading: float) -> None:
+        """Put the robot at ``position`` [m] with ``heading`` [rad], at rest."""
+        self.robot.position = (float(position[0]), float(position[1]))
+        self.robot.angle = float(heading)
+        self.robot.velocity = (0.0, 0.0)
+        self.robot.angular_velocity = 0.0
+        self.space.reindex_shapes_for_body(self.robot)
+
+    def place_obstacles(self, positions: np.ndarray) -> None:
+        """Put the obstacles at ``positions`` (H, 2) [m], at rest."""
+        for body, (x, y) in zip(self.obstacles, positions.tolist(), strict=True):
+            body.position = (x, y)
+            body.velocity = (0.0, 0.0)
+            self.space.reindex_shapes_for_body(body)
+
+    def step(
+        self,
+        dt: float,
+        substeps: int,
+        robot_velocity: tuple[float, float],
+        robot_yaw_rate: float,
+        obstacles_now: np.ndarray,
+        obstacles_next: np.ndarray,
+    ) -> list[str]:
+        """Advance by ``dt`` [s] in ``substeps`` pymunk steps; return what the robot touched.
+
+        Obstacles move on the straight segment from ``obstacles_now`` to
+        ``obstacles_next`` (H, 2) [m] during the step and are snapped onto
+        ``obstacles_next`` at its end, so the physics never drifts from the motion
+        models. The robot moves at ``robot_velocity`` [m/s] and ``robot_yaw_rate``
+        [rad/s].
+        """
+        self.contacts = []
+        robot = self.robot
+        _set_velocity(robot, robot_velocity)
+        robot.angular_velocity = robot_yaw_rate
+        if self.obstacles:
+            vel = ((obstacles_next - obstacles_now) * (1.0 / dt)).tolist()
+            for body, v in zip(self.obstacles, vel, strict=True):
+                _set_velocity(body, v)
+        h = dt / substeps
+        step = self.space.step
+        for _ in range(substeps):
+            step(h)
+        if self.obstacles:
+            for body, p in zip(self.obstacles, obstacles_next.tolist(), strict=True):
+                _set_position(body, p)
+        return self.contacts
+
+    def overlapping(self) -> list[str]:
+        """Labels of the shapes the robot overlaps right now (a direct query)."""
+        hits = self.space.shape_query(self.robot_shape)
+        return [self._labels.get(h.shape, "unknown") for h in hits if h.shape in self._labels]
+
+    @property
+    def robot_pose(self) -> tuple[float, float, float]:
+        """(x [m], y [m], heading [rad, unwrapped])."""
+        p = self.robot.position
+        return p.x, p.y, self.robot.angle
+
+    def walls(self) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+        """The arena's wall segments [m]."""
+        (x0, y0), (x1, y1) = self.bounds
+        c = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+        return list(zip(c, c[1:] + c[:1], strict=True))
