@@ -1,0 +1,259 @@
+"""Constant-acceleration obstacle tracking: convergence, forecasts, identities, validation."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+
+import numpy as np
+import pytest
+from filterpy.common import Q_continuous_white_noise
+
+from vo_gym.interface import parse_observation
+from vo_gym.prediction import (
+    ObstacleTracker,
+    TrackerConfig,
+    ca_process_noise,
+    ca_transition,
+    make_ca_filter,
+)
+
+DT = 0.1
+
+
+def _true_motion(p0, v0, a, t):
+    """Exact constant-acceleration positions and velocities at times t: (T, 2) each."""
+    t = t[:, None]
+    return p0 + v0 * t + 0.5 * a * t * t, v0 + a * t
+
+
+def _run(tracker, rng, p0, v0, a, n_steps, sigma_p, sigma_v):
+    """Feed n_steps noisy measurements of CA motions (H obstacles); return the true states."""
+    h = len(p0)
+    t = DT * np.arange(n_steps)
+    truth = [_true_motion(p0[i], v0[i], a[i], t) for i in range(h)]
+    for k in range(n_steps):
+        pos = np.array([tr[0][k] for tr in truth]) + rng.normal(0.0, sigma_p, (h, 2))
+        vel = np.array([tr[1][k] for tr in truth]) + rng.normal(0.0, sigma_v, (h, 2))
+        tracker.update(np.arange(h), np.ones(h), pos, vel, np.full(h, 0.3))
+    return truth
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_estimates_converge_to_a_true_constant_acceleration_motion(seed):
+    rng = np.random.default_rng(seed)
+    sigma = 0.2  # [m] and [m/s], per axis
+    cfg = TrackerConfig(dt=DT, process_noise=1e-3, position_noise=sigma, velocity_noise=sigma)
+    tracker = ObstacleTracker(cfg)
+    p0 = np.array([[0.0, 0.0], [5.0, -3.0]])
+    v0 = np.array([[1.0, 0.5], [-0.5, 0.2]])
+    a = np.array([[0.3, -0.2], [-0.1, 0.4]])
+    errors = []  # (step, obstacle, [position, velocity, acceleration]) error norms
+    for k in range(100):
+        pos, vel = p0 + v0 * k * DT + 0.5 * a * (k * DT) ** 2, v0 + a * k * DT
+        noisy = (pos + rng.normal(0.0, sigma, (2, 2)), vel + rng.normal(0.0, sigma, (2, 2)))
+        tracker.update(np.array([4, 8]), np.ones(2), *noisy, np.full(2, 0.3))
+        x = np.array([tracker.filters[i].x[:, 0] for i in (4, 8)])
+        truth = np.stack([pos, vel, a], axis=1)
+        errors.append(np.linalg.norm(x.reshape(2, 3, 2) - truth, axis=-1))
+    rms_last = np.sqrt(np.mean(np.square(errors[-20:]), axis=(0, 1)))
+    raw_rms = sigma * np.sqrt(2.0)  # RMS norm of a raw 2-D measurement error
+    assert rms_last[0] < 0.5 * raw_rms
+    assert rms_last[1] < 0.5 * raw_rms
+    assert rms_last[2] < 0.08  # [m/s^2]; acceleration is never measured
+    # The forecast of the next second follows the true motion too.
+    fc = tracker.forecast(10)
+    t_future = DT * (99 + np.arange(11))
+    for i in range(2):
+        pos, vel = _true_motion(p0[i], v0[i], a[i], t_future)
+        assert np.max(np.linalg.norm(fc.positions[i] - pos, axis=1)) < 0.35
+        assert np.max(np.linalg.norm(fc.velocities[i] - vel, axis=1)) < 0.2
+
+
+def _tracker_with_history(seed=5, h=4, n=30, **overrides):
+    rng = np.random.default_rng(seed)
+    cfg = TrackerConfig(dt=DT, **overrides)
+    tracker = ObstacleTracker(cfg)
+    p0 = rng.uniform(-5.0, 5.0, (h, 2))
+    v0 = rng.uniform(-1.0, 1.0, (h, 2))
+    a = rng.uniform(-0.5, 0.5, (h, 2))
+    _run(tracker, rng, p0, v0, a, n, cfg.position_noise, cfg.velocity_noise)
+    return tracker
+
+
+@pytest.mark.parametrize("dt", [None, 0.25])
+def test_vectorized_forecast_equals_filterpy_predict_loop(dt):
+    tracker = _tracker_with_history()
+    rng = np.random.default_rng(11)
+    for kf in tracker.filters.values():  # correlated covariances, so sigma's eigen-part counts
+        m = rng.normal(0.0, 0.3, (6, 6))
+        kf.P = m @ m.T + 1e-3 * np.eye(6)
+    n = 15
+    fc = tracker.forecast(n, dt=dt)
+    step = DT if dt is None else dt
+    for h, ident in enumerate(fc.ids):
+        kf = copy.deepcopy(tracker.filters[int(ident)])
+        if dt is not None:
+            kf.F, kf.Q = ca_transition(step), ca_process_noise(step, tracker.config.process_noise)
+        for k in range(n + 1):
+            if k:
+                kf.predict()
+            assert np.allclose(fc.positions[h, k], kf.x[0:2, 0], rtol=1e-12, atol=1e-12)
+            assert np.allclose(fc.velocities[h, k], kf.x[2:4, 0], rtol=1e-12, atol=1e-12)
+            assert np.allclose(fc.position_cov[h, k], kf.P[0:2, 0:2], rtol=1e-10, atol=1e-14)
+            eig_max = np.linalg.eigvalsh(kf.P[0:2, 0:2])[-1]
+            assert fc.sigma[h, k] == pytest.approx(np.sqrt(eig_max), rel=1e-9)
+    assert fc.dt == step
+
+
+def test_forecast_matches_constant_acceleration_kinematics():
+    tracker = _tracker_with_history()
+    fc = tracker.forecast(8, dt=0.2)
+    t = 0.2 * np.arange(9)
+    for h, ident in enumerate(fc.ids):
+        x = tracker.filters[int(ident)].x[:, 0]
+        pos, vel = _true_motion(x[0:2], x[2:4], x[4:6], t)
+        assert np.allclose(fc.positions[h], pos, atol=1e-12)
+        assert np.allclose(fc.velocities[h], vel, atol=1e-12)
+
+
+def test_uncertainty_grows_with_the_horizon_and_inflation_is_capped():
+    tracker = _tracker_with_history(inflation_k=2.0, max_inflation=0.5)
+    fc = tracker.forecast(20)
+    trace = np.trace(fc.position_cov, axis1=-2, axis2=-1)
+    assert np.all(np.diff(trace, axis=1) > 0.0)
+    assert np.all(np.diff(fc.sigma, axis=1) > 0.0)
+    inflation = fc.inflated_radii - fc.radii[:, None]
+    assert np.allclose(inflation, np.minimum(2.0 * fc.sigma, 0.5))
+    assert np.all(np.diff(inflation, axis=1) >= 0.0)
+    assert inflation[:, 0].max() < 0.5 and np.allclose(inflation[:, -1], 0.5)
+    # Covariances stay symmetric positive definite.
+    assert np.allclose(fc.position_cov, fc.position_cov.swapaxes(-1, -2))
+    assert np.all(np.linalg.eigvalsh(fc.position_cov) > 0.0)
+
+
+def test_tracks_follow_identities_across_slots():
+    cfg = TrackerConfig(dt=DT)
+    tracker = ObstacleTracker(cfg)
+    pos = {7: np.array([0.0, 0.0]), 3: np.array([10.0, 0.0]), 9: np.array([0.0, -8.0])}
+    vel = {7: np.array([1.0, 0.0]), 3: np.array([0.0, 1.0]), 9: np.array([-1.0, 0.0])}
+
+    def feed(slots, mask, step):
+        ids = np.array([s if s is not None else -1 for s in slots])
+        p = np.array([pos[s] + vel[s] * DT * step if s is not None else [0, 0] for s in slots])
+        v = np.array([vel[s] if s is not None else [0, 0] for s in slots])
+        tracker.update(ids, np.array(mask), p, v, np.array([0.3, 0.5, 0.4])[: len(slots)])
+
+    feed([7, 3, None], [1, 1, 0], 0)
+    assert list(tracker.ids) == [7, 3]
+    kf7 = tracker.filters[7]
+    feed([3, 7, None], [1, 1, 0], 1)  # re-ordered slots
+    assert list(tracker.ids) == [3, 7]
+    assert tracker.filters[7] is kf7
+    fc = tracker.forecast(0)
+    assert np.allclose(fc.positions[:, 0], [pos[3] + vel[3] * DT, pos[7] + vel[7] * DT], atol=0.05)
+    assert np.allclose(fc.radii, [0.3, 0.5])  # radii follow the slots they were measured in
+    feed([9, 7, 3], [1, 1, 0], 2)  # 9 is new, 3 is lost (masked out)
+    assert list(tracker.ids) == [9, 7]
+    assert 3 not in tracker.filters
+    assert np.allclose(tracker.filters[9].x[:, 0], [*pos[9] + vel[9] * 2 * DT, *vel[9], 0, 0])
+    assert tracker.filters[7] is kf7
+    feed([3, None, None], [1, 0, 0], 3)  # 3 comes back: a fresh track
+    assert list(tracker.ids) == [3] and len(tracker) == 1
+    assert np.allclose(tracker.filters[3].x[4:6, 0], 0.0)
+    tracker.reset()
+    assert len(tracker) == 0
+
+
+def test_forecast_without_tracks_has_empty_arrays_of_the_right_shapes():
+    tracker = ObstacleTracker(TrackerConfig(dt=DT))
+    tracker.update(np.array([-1, -1]), np.zeros(2), np.zeros((2, 2)), np.zeros((2, 2)), np.zeros(2))
+    fc = tracker.forecast(12)
+    assert fc.ids.shape == (0,) and fc.radii.shape == (0,)
+    assert fc.positions.shape == (0, 13, 2) and fc.velocities.shape == (0, 13, 2)
+    assert fc.position_cov.shape == (0, 13, 2, 2)
+    assert fc.sigma.shape == (0, 13) and fc.inflated_radii.shape == (0, 13)
+    assert fc.n_steps == 12
+    tracker.update(np.zeros(0, int), np.zeros(0), np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0))
+    assert tracker.forecast(3).positions.shape == (0, 4, 2)
+
+
+def test_make_ca_filter_model_matrices():
+    kf = make_ca_filter(0.2, 0.7, 0.05, 0.1, initial_accel_std=2.0)
+    x = np.array([1.0, 2.0, 0.5, -0.5, 0.1, 0.3])
+    t = 0.2
+    expected = np.concatenate([x[0:2] + x[2:4] * t + 0.5 * x[4:6] * t * t, x[2:4] + x[4:6] * t])
+    assert np.allclose((kf.F @ x)[:4], expected)
+    assert np.allclose((kf.F @ x)[4:], x[4:])
+    assert np.allclose(kf.Q, Q_continuous_white_noise(3, 0.2, 0.7, 2, order_by_dim=False))
+    assert kf.Q[4, 4] == pytest.approx(0.7 * 0.2)  # accel variance grows by q per second
+    assert np.allclose(kf.H @ x, x[:4])
+    assert np.allclose(np.diag(kf.R), [0.05**2, 0.05**2, 0.1**2, 0.1**2])
+    assert np.allclose(np.diag(kf.P), [0.05**2, 0.05**2, 0.1**2, 0.1**2, 4.0, 4.0])
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("dt", 0.0),
+        ("dt", float("inf")),
+        ("process_noise", -1.0),
+        ("position_noise", 0.0),
+        ("velocity_noise", float("nan")),
+        ("initial_accel_std", 0.0),
+        ("inflation_k", -0.5),
+        ("max_inflation", -1.0),
+    ],
+)
+def test_bad_config_raises_value_error_naming_the_field(field, value):
+    kwargs = {"dt": DT, field: value}
+    with pytest.raises(ValueError, match=f"TrackerConfig.{field}"):
+        TrackerConfig(**kwargs)
+
+
+def test_config_edge_values_are_accepted():
+    cfg = TrackerConfig(dt=DT, inflation_k=0.0, max_inflation=float("inf"))
+    assert dataclasses.replace(cfg, max_inflation=0.0).max_inflation == 0.0
+
+
+def test_bad_measurements_raise_value_error_naming_the_field():
+    tracker = ObstacleTracker(TrackerConfig(dt=DT))
+    ok = (np.array([1, 2]), np.ones(2), np.zeros((2, 2)), np.zeros((2, 2)), np.ones(2))
+    cases = {
+        "mask": (ok[0], np.ones(3), *ok[2:]),
+        "positions": (*ok[:2], np.zeros((2, 3)), *ok[3:]),
+        "velocities": (*ok[:3], np.full((2, 2), np.nan), ok[4]),
+        "radii": (*ok[:4], -np.ones(2)),
+        "ids": (np.array([4, 4]), *ok[1:]),
+    }
+    for name, args in cases.items():
+        with pytest.raises(ValueError, match=name):
+            tracker.update(*args)
+    with pytest.raises(ValueError, match="n_steps"):
+        tracker.forecast(-1)
+    with pytest.raises(ValueError, match="dt"):
+        tracker.forecast(3, dt=0.0)
+
+
+def test_observe_takes_the_valid_obstacles_of_an_observation():
+    obs = {
+        "robot": np.zeros(10, np.float32),
+        "goal": np.zeros(2, np.float32),
+        "obstacles": np.array([[1, 2, 0.5, 0, 0.3], [0, 0, 0, 0, 0], [4, 5, 0, -1, 0.6]], "f4"),
+        "obstacle_mask": np.array([1, 0, 1], np.int8),
+        "obstacle_id": np.array([12, -1, 30], np.int32),
+    }
+    tracker = ObstacleTracker(TrackerConfig(dt=DT))
+    tracker.observe(parse_observation(obs))
+    fc = tracker.forecast(2)
+    assert list(fc.ids) == [12, 30]
+    assert np.allclose(fc.radii, [0.3, 0.6])
+    assert np.allclose(fc.positions[:, 0], [[1, 2], [4, 5]])
+    assert np.allclose(fc.positions[:, 2], [[1.1, 2], [4, 4.8]])
+
+
+def test_make_ca_filter_rejects_bad_noise():
+    with pytest.raises(ValueError, match="velocity_noise"):
+        make_ca_filter(0.1, 1.0, 0.05, -0.1)
+    with pytest.raises(ValueError, match="dt"):
+        make_ca_filter(0.0, 1.0, 0.05, 0.1)
