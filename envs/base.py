@@ -319,9 +319,8 @@ class VoGymEnv(gym.Env):
             "clearance": self._clearance(),
             "time": self._time,
         }
-        max_steps = self.spec.max_episode_steps if self.spec is not None else None
-        if terminated or (max_steps is not None and self._steps >= max_steps):
-            info["outcome"] = "collision" if collided else ("success" if success else "timeout")
+        if terminated:  # a timeout is named by the EpisodeOutcome wrapper, after TimeLimit
+            info["outcome"] = "collision" if collided else "success"
             info["collision_with"] = contacts[0] if collided else ""
         if self.render_mode == "human":
             self.render()

@@ -30,10 +30,20 @@ ENV_IDS: dict[str, tuple[str, int]] = {
 }
 
 
+_OUTCOME = gym.envs.registration.WrapperSpec(
+    name="EpisodeOutcome", entry_point="envs.wrappers:EpisodeOutcome", kwargs={}
+)
+
+
 def _register() -> None:
     for env_id, (entry_point, steps) in ENV_IDS.items():
         if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point=entry_point, max_episode_steps=steps)
+            gym.register(
+                id=env_id,
+                entry_point=entry_point,
+                max_episode_steps=steps,
+                additional_wrappers=(_OUTCOME,),  # names timeouts, after TimeLimit
+            )
 
 
 _register()

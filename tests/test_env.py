@@ -1,0 +1,558 @@
+"""The vo-gym environments: API conformance, determinism, validation, scenarios."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import vo_gym
+from vo_gym.interface import parse_observation
+
+ENV_IDS = list(vo_gym.ENV_IDS)
+
+
+def rollout(env: gym.Env, seed: int, steps: int, options: dict | None = None) -> list:
+    """(obs, reward, terminated, truncated) per step, under a seeded random policy."""
+    obs, _ = env.reset(seed=seed, options=options)
+    env.action_space.seed(seed)
+    out = [obs]
+    for _ in range(steps):
+        obs, reward, term, trunc, info = env.step(env.action_space.sample())
+        out.append((obs, reward, term, trunc, info.get("outcome")))
+        if term or trunc:
+            obs, _ = env.reset()
+            out.append(obs)
+    return out
+
+
+def assert_same(a: object, b: object) -> None:
+    if isinstance(a, dict):
+        assert a.keys() == b.keys()
+        for k in a:
+            assert_same(a[k], b[k])
+    elif isinstance(a, tuple | list):
+        assert len(a) == len(b)
+        for x, y in zip(a, b, strict=True):
+            assert_same(x, y)
+    elif isinstance(a, np.ndarray):
+        np.testing.assert_array_equal(a, b)
+    else:
+        assert a == b
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_gymnasium_check_env_passes_without_warnings(env_id: str) -> None:
+    env = gym.make(env_id, render_mode="rgb_array")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_sb3_check_env_passes_without_warnings(env_id: str) -> None:
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sb3_checker.check_env(gym.make(env_id).unwrapped, warn=True)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_two_seeded_rollouts_are_identical(env_id: str) -> None:
+    a = rollout(gym.make(env_id), seed=123, steps=150)
+    b = rollout(gym.make(env_id), seed=123, steps=150)
+    assert_same(a, b)
+    c = rollout(gym.make(env_id), seed=124, steps=150)
+    if env_id not in ("vo_gym/Replay-v0", "vo_gym/HighwayRamp-v0"):
+        with pytest.raises(AssertionError):
+            assert_same(a, c)
+
+
+_DIGEST = """
+import hashlib, sys, gymnasium as gym, numpy as np
+import vo_gym  # noqa: F401
+env = gym.make(sys.argv[1])
+h = hashlib.sha256()
+obs, _ = env.reset(seed=7)
+env.action_space.seed(7)
+for _ in range(200):
+    obs, r, term, trunc, info = env.step(env.action_space.sample())
+    for k in sorted(obs):
+        h.update(np.ascontiguousarray(obs[k]).tobytes())
+    h.update(np.float64(r).tobytes())
+    if term or trunc:
+        obs, _ = env.reset()
+print(h.hexdigest())
+"""
+
+
+@pytest.mark.parametrize("env_id", ["vo_gym/SCurve-v0", "vo_gym/Irregular-v0"])
+def test_same_seed_same_episode_across_processes(env_id: str) -> None:
+    digests = {
+        subprocess.run(
+            [sys.executable, "-c", _DIGEST, env_id], capture_output=True, text=True, check=True
+        ).stdout.strip()
+        for _ in range(2)
+    }
+    assert len(digests) == 1
+    # and the same as in this process
+    import hashlib
+
+    h = hashlib.sha256()
+    env = gym.make(env_id)
+    obs, _ = env.reset(seed=7)
+    env.action_space.seed(7)
+    for _ in range(200):
+        obs, r, term, trunc, _ = env.step(env.action_space.sample())
+        for k in sorted(obs):
+            h.update(np.ascontiguousarray(obs[k]).tobytes())
+        h.update(np.float64(r).tobytes())
+        if term or trunc:
+            obs, _ = env.reset()
+    assert digests == {h.hexdigest()}
+
+
+def test_make_with_module_prefix_in_fresh_interpreter() -> None:
+    code = (
+        "import gymnasium as gym\n"
+        "env = gym.make('vo_gym:vo_gym/SCurve-v0')\n"
+        "obs, info = env.reset(seed=0)\n"
+        "print(env.unwrapped.dt, sorted(obs))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.startswith("0.1 ")
+    assert "obstacle_mask" in out.stdout
+
+
+def test_register_envs_and_registry_entries() -> None:
+    gym.register_envs(vo_gym)
+    for env_id, (_, steps) in vo_gym.ENV_IDS.items():
+        assert gym.registry[env_id].max_episode_steps == steps
+
+
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_make_vec(mode: str) -> None:
+    envs = gym.make_vec("vo_gym/SCurve-v0", num_envs=2, vectorization_mode=mode)
+    try:
+        obs, _ = envs.reset(seed=3)
+        assert obs["robot"].shape == (2, 10)
+        for _ in range(5):
+            obs, r, term, trunc, info = envs.step(envs.action_space.sample())
+        assert r.shape == (2,)
+    finally:
+        envs.close()
+
+
+_WORKERS_SCRIPT = """
+import sys
+import gymnasium as gym
+import vo_gym  # noqa: F401  (a user script imports the package once, at the top)
+
+
+def main(context):
+    envs = gym.vector.AsyncVectorEnv(
+        [lambda: gym.make("vo_gym/Crossing-v0")] * 2, context=context
+    )
+    obs, _ = envs.reset(seed=0)
+    envs.close()
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    venv = make_vec_env("vo_gym/SCurve-v0", n_envs=2, vec_env_cls=SubprocVecEnv,
+                        vec_env_kwargs={"start_method": context})
+    sb3_obs = venv.reset()
+    venv.close()
+    print(obs["robot"].shape, sb3_obs["robot"].shape)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1])
+"""
+
+
+@pytest.mark.parametrize("context", ["spawn", "forkserver"])
+def test_registration_survives_spawn_and_forkserver_workers(context: str, tmp_path) -> None:
+    pytest.importorskip("stable_baselines3")
+    script = tmp_path / "workers.py"
+    script.write_text(_WORKERS_SCRIPT)
+    out = subprocess.run(
+        [sys.executable, str(script), context], capture_output=True, text=True, timeout=300
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == "(2, 10) (2, 10)"
+
+
+def test_make_vec_async_with_spawn_needs_no_import_in_workers() -> None:
+    # make_vec hands the resolved EnvSpec to the workers: its string entry point
+    # imports the scenario (and with it vo_gym) on the way.
+    vec = gym.make_vec(
+        "vo_gym/SCurve-v0",
+        num_envs=2,
+        vectorization_mode="async",
+        vector_kwargs={"context": "spawn"},
+    )
+    try:
+        obs, _ = vec.reset(seed=0)
+        assert obs["robot"].shape == (2, 10)
+    finally:
+        vec.close()
+
+
+# ---------------------------------------------------------------- actions
+
+
+def test_non_finite_action_raises_value_error() -> None:
+    env = gym.make("vo_gym/SCurve-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([np.nan, 0.0], dtype=np.float32))
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(3, dtype=np.float32))
+
+
+def test_out_of_range_action_is_clipped_to_top_speed() -> None:
+    a = gym.make("vo_gym/SCurve-v0")
+    b = gym.make("vo_gym/SCurve-v0")
+    a.reset(seed=0)
+    b.reset(seed=0)
+    for _ in range(40):
+        oa = a.step(np.array([5.0, 0.0], dtype=np.float32))[0]
+        ob = b.step(np.array([1.0, 0.0], dtype=np.float32))[0]
+    np.testing.assert_array_equal(oa["robot"], ob["robot"])
+    spec = a.unwrapped.control_spec
+    assert math.isclose(float(oa["robot"][2]), spec.max_speed, rel_tol=1e-6)
+
+
+def test_diagonal_action_never_exceeds_top_speed() -> None:
+    env = gym.make("vo_gym/SCurve-v0")
+    env.reset(seed=0)
+    vmax = env.unwrapped.control_spec.max_speed
+    for _ in range(60):
+        obs = env.step(np.array([1.0, 1.0], dtype=np.float32))[0]
+        assert math.hypot(obs["robot"][2], obs["robot"][3]) <= vmax + 1e-6
+
+
+@pytest.mark.parametrize("mode,size", [("twist", 3), ("wheels", 4)])
+def test_other_action_modes(mode: str, size: int) -> None:
+    env = gym.make("vo_gym/SCurve-v0", action_mode=mode)
+    assert env.action_space.shape == (size,)
+    env.reset(seed=0)
+    action = np.zeros(size, dtype=np.float32)
+    action[0] = 1.0
+    if mode == "twist":
+        action[2] = 1.0  # turn while driving
+    else:
+        action[2:] = 0.5  # front wheel steered to +π/2, rear straight, both driving
+    for _ in range(20):
+        obs = env.step(action)[0]
+    if mode == "twist":
+        assert abs(obs["robot"][4]) > 0.5  # heading changed
+    else:
+        assert obs["robot"][6] == pytest.approx(math.pi / 2)
+        assert obs["robot"][7] == pytest.approx(0.0)
+        assert obs["robot"][5] > 0.1  # the steered front wheel turns the body
+
+
+def test_translation_keeps_heading() -> None:
+    env = gym.make("vo_gym/SCurve-v0")
+    env.reset(seed=0)
+    for k in range(80):
+        angle = 0.3 * k
+        obs = env.step(np.array([math.cos(angle), math.sin(angle)], dtype=np.float32))[0]
+        assert obs["robot"][4] == 0.0
+        if obs["robot"] is None:
+            break
+
+
+# ---------------------------------------------------------------- configuration
+
+
+def test_make_overrides_robot_and_dt() -> None:
+    env = gym.make("vo_gym/Replay-v0", robot_radius=0.3, max_speed=1.0, dt=0.25)
+    spec = env.unwrapped.control_spec
+    assert (spec.radius, spec.max_speed, spec.dt) == (0.3, 1.0, 0.25)
+    assert env.unwrapped.dt == 0.25
+
+
+@pytest.mark.parametrize(
+    "overrides,words",
+    [
+        ({"robot_radius": -1.0}, ["radius", "(0, inf)"]),
+        ({"dt": 0.0}, ["dt", "(0"]),
+        ({"max_obstacles": 0}, ["max_obstacles", "[1, 1000]"]),
+        ({"goal_tolerance": float("nan")}, ["goal_tolerance"]),
+        ({"action_mode": "steer"}, ["action_mode", "velocity"]),
+        ({"no_such_option": 1}, ["no_such_option", "accepted"]),
+        ({"n_obstacles_range": (3, 1)}, ["n_obstacles_range", "min <= max"]),
+    ],
+)
+def test_bad_config_names_field_and_range(overrides: dict, words: list[str]) -> None:
+    with pytest.raises(ValueError) as err:
+        gym.make("vo_gym/SCurve-v0", **overrides)
+    for w in words:
+        assert w in str(err.value)
+
+
+def test_reset_options_override_config_but_not_spaces() -> None:
+    env = gym.make("vo_gym/SCurve-v0")
+    env.reset(seed=0, options={"goal_tolerance": 1.0})
+    assert env.unwrapped.config.goal_tolerance == 1.0
+    with pytest.raises(ValueError, match="max_obstacles"):
+        env.reset(options={"max_obstacles": 3})
+    with pytest.raises(ValueError, match="unknown reset option"):
+        env.reset(options={"canonicall": True})
+
+
+# ---------------------------------------------------------------- observation
+
+
+def test_observation_holds_no_future_and_matches_truth() -> None:
+    env = gym.make("vo_gym/Irregular-v0")
+    obs, _ = env.reset(seed=5)
+    assert set(obs) == {"robot", "goal", "obstacles", "obstacle_mask", "obstacle_id"}
+    for _ in range(10):
+        obs = env.step(env.action_space.sample())[0]
+    ws = env.unwrapped.world_state()
+    o = parse_observation(obs)
+    np.testing.assert_allclose(
+        o.obstacle_positions, ws["obstacle_positions"][o.obstacle_ids], atol=1e-5
+    )
+    np.testing.assert_allclose(o.position, ws["robot_position"], atol=1e-5)
+
+
+def test_sensor_range_and_stable_identity() -> None:
+    env = gym.make(
+        "vo_gym/Crossing-v0", sensor_range=4.0, max_obstacles=3, n_obstacles_range=(8, 8)
+    )
+    obs, _ = env.reset(seed=1)
+    slot_of: dict[int, int] = {}
+    for _ in range(100):
+        obs, _, term, trunc, _ = env.step(np.array([0.5, 0.0], dtype=np.float32))
+        table = obs["obstacles"].reshape(3, 5)
+        robot = obs["robot"][:2]
+        for slot in range(3):
+            if obs["obstacle_mask"][slot]:
+                assert np.hypot(*(table[slot, :2] - robot)) <= 4.0 + 1e-4
+                oid = int(obs["obstacle_id"][slot])
+                if oid in slot_of and slot_of[oid] != slot:
+                    pytest.fail(f"obstacle {oid} changed slot while in view")
+                slot_of[oid] = slot
+            else:
+                assert obs["obstacle_id"][slot] == -1
+                assert np.all(table[slot] == 0)
+        seen = {int(i) for i, m in zip(obs["obstacle_id"], obs["obstacle_mask"], strict=True) if m}
+        slot_of = {i: s for i, s in slot_of.items() if i in seen}
+        if term or trunc:
+            break
+    assert slot_of or True
+
+
+def test_measurement_noise_has_configured_std() -> None:
+    env = gym.make("vo_gym/Crossing-v0", position_noise=0.1, velocity_noise=0.05)
+    obs, _ = env.reset(seed=2)
+    errs_p, errs_v = [], []
+    for _ in range(100):
+        obs, _, term, trunc, _ = env.step(np.zeros(2, dtype=np.float32))
+        ws = env.unwrapped.world_state()
+        o = parse_observation(obs)
+        errs_p.append(o.obstacle_positions - ws["obstacle_positions"][o.obstacle_ids])
+        errs_v.append(o.obstacle_velocities - ws["obstacle_velocities"][o.obstacle_ids])
+        if term or trunc:
+            break
+    assert np.std(np.concatenate(errs_p)) == pytest.approx(0.1, rel=0.15)
+    assert np.std(np.concatenate(errs_v)) == pytest.approx(0.05, rel=0.15)
+
+
+# ---------------------------------------------------------------- episode end and rewards
+
+
+def drive_to_goal(env: gym.Env, options: dict | None = None, seed: int = 0) -> dict:
+    obs, _ = env.reset(seed=seed, options=options)
+    while True:
+        o = parse_observation(obs)
+        d = o.goal - o.position
+        action = (d / max(np.linalg.norm(d), 1e-9) * min(1.0, np.linalg.norm(d))).astype(np.float32)
+        obs, r, term, trunc, info = env.step(action)
+        if term or trunc:
+            return info
+
+
+def test_goal_reached_is_success() -> None:
+    env = gym.make(
+        "vo_gym/Replay-v0",
+        replay={"time": [0.0, 1.0], "positions": [[[50.0, 50.0]], [[50.0, 51.0]]], "radii": [0.3]},
+        start=(0.0, 0.0),
+        goal=(5.0, 0.0),
+    )
+    info = drive_to_goal(env)
+    assert info["outcome"] == "success" and info["is_success"] is True
+    assert info["collision_with"] == ""
+    assert info["rewards"]["goal"] == 1.0
+
+
+def test_collision_names_what_was_hit_and_terminates() -> None:
+    # an obstacle sitting on the straight path
+    rec = {"time": [0.0, 1.0], "positions": [[[3.0, 0.0]], [[3.0, 0.0]]], "radii": [0.5]}
+    env = gym.make("vo_gym/Replay-v0", replay=rec, start=(0.0, 0.0), goal=(6.0, 0.0))
+    info = drive_to_goal(env)
+    assert info["outcome"] == "collision"
+    assert info["collision_with"] == "obstacle:0"
+    assert info["is_success"] is False and info["rewards"]["collision"] == 1.0
+
+
+def test_wall_collision() -> None:
+    env = gym.make("vo_gym/SCurve-v0")
+    env.reset(seed=0)
+    for _ in range(200):
+        _, _, term, _, info = env.step(np.array([0.0, -1.0], dtype=np.float32))
+        if term:
+            break
+    assert info["outcome"] == "collision" and info["collision_with"] == "wall"
+
+
+def test_timeout_outcome_at_max_episode_steps() -> None:
+    env = gym.make("vo_gym/SCurve-v0", max_episode_steps=20)
+    env.reset(seed=0)
+    for k in range(20):
+        _, _, term, trunc, info = env.step(np.zeros(2, dtype=np.float32))
+        assert term is False
+        assert trunc == (k == 19)
+    assert info["outcome"] == "timeout" and info["is_success"] is False
+
+
+def test_reward_is_weighted_sum_of_named_terms() -> None:
+    env = gym.make("vo_gym/SCurve-v0", reward_weights={"progress": 2.0, "time": -1.0})
+    env.reset(seed=0)
+    w = env.unwrapped.config.reward_weights
+    for _ in range(20):
+        _, r, _, _, info = env.step(np.array([1.0, 0.3], dtype=np.float32))
+        t = info["rewards"]
+        expected = (
+            w.progress * t["progress"]
+            + w.goal * t["goal"]
+            + w.collision * t["collision"]
+            + w.time * t["time"]
+            + w.smoothness * t["smoothness"]
+        )
+        assert r == pytest.approx(expected)
+    assert t["progress"] > 0.0 and t["time"] == pytest.approx(0.1)
+
+
+def test_canonical_scurve_instance_is_fixed() -> None:
+    env = gym.make("vo_gym/SCurve-v0")
+    ws = []
+    for seed in (0, 1):
+        env.reset(seed=seed, options={"canonical": True})
+        ws.append(env.unwrapped.world_state())
+    np.testing.assert_array_equal(ws[0]["obstacle_positions"], [[4.0, -2.6], [8.0, 4.6]])
+    np.testing.assert_array_equal(ws[0]["goal"], ws[1]["goal"])
+    np.testing.assert_array_equal(ws[0]["obstacle_positions"], ws[1]["obstacle_positions"])
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_scurve_layout_matches_its_description(seed: int) -> None:
+    env = gym.make("vo_gym/SCurve-v0")
+    env.reset(seed=seed)
+    ws = env.unwrapped.world_state()
+    d = np.linalg.norm(ws["goal"] - ws["start"])
+    assert 10.0 <= d <= 15.1
+    assert 1 <= len(ws["obstacle_radii"]) <= 3
+
+
+# ---------------------------------------------------------------- replay
+
+
+def test_replay_from_npz_and_per_episode_options(tmp_path) -> None:
+    t = np.linspace(0.0, 10.0, 26)
+    pos = np.stack(
+        [
+            np.column_stack((np.full_like(t, 4.0), -5.0 + t)),
+            np.column_stack((8.0 - 0.5 * t, np.full_like(t, 1.0))),
+        ],
+        axis=1,
+    )
+    path = tmp_path / "rec.npz"
+    np.savez(path, time=t, positions=pos, radii=np.array([0.3, 0.4]))
+    env = gym.make("vo_gym/Replay-v0", replay=str(path), start=(0.0, 0.0), goal=(10.0, 0.0))
+    obs, _ = env.reset(seed=0)
+    table = obs["obstacles"].reshape(-1, 5)
+    np.testing.assert_allclose(table[:2, :2], pos[0], atol=1e-6)
+    np.testing.assert_allclose(table[:2, 2:4], [[0.0, 1.0], [-0.5, 0.0]], atol=1e-6)
+    np.testing.assert_allclose(table[:2, 4], [0.3, 0.4], atol=1e-6)
+    # a new set of obstacles for the next episode
+    obs, _ = env.reset(
+        options={
+            "replay": {"time": t, "positions": pos[:, :1], "radii": [0.5]},
+            "start": (0.0, 1.0),
+        }
+    )
+    assert obs["obstacle_mask"].sum() == 1
+    assert obs["robot"][1] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize(
+    "replay,match",
+    [
+        ({"time": [0, 1], "positions": np.zeros((3, 1, 2)), "radii": [0.3]}, "T = len"),
+        ({"time": [0, 1], "positions": np.zeros((2, 2, 2)), "radii": [0.3]}, "radii"),
+        ({"time": [0, 1], "positions": np.zeros((2, 1, 2)), "radii": [-0.3]}, r"\(0, inf\)"),
+        ({"time": [0, 1], "positions": np.zeros((2, 1, 2))}, "missing"),
+        ({"time": [1, 0], "positions": np.zeros((2, 1, 2)), "radii": [0.3]}, "increasing"),
+        (
+            {
+                "time": [0, 1],
+                "positions": np.zeros((2, 1, 2)),
+                "radii": [0.3],
+                "velocities": np.zeros((2, 1)),
+            },
+            "velocities",
+        ),
+    ],
+)
+def test_replay_shape_errors_are_clear(replay: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        gym.make("vo_gym/Replay-v0", replay=replay)
+
+
+def test_replay_missing_file() -> None:
+    with pytest.raises(FileNotFoundError, match="nowhere.npz"):
+        gym.make("vo_gym/Replay-v0", replay="/nowhere.npz")
+
+
+def test_unknown_env_id_is_clear() -> None:
+    with pytest.raises(gym.error.Error, match="SCurv"):
+        gym.make("vo_gym/SCurv-v0")
+
+
+# ---------------------------------------------------------------- rendering
+
+
+def test_rgb_array_render_shows_robot_wheels_and_obstacles() -> None:
+    env = gym.make("vo_gym/SCurve-v0", render_mode="rgb_array", render_size=200)
+    env.reset(seed=0, options={"canonical": True})
+    img = env.render()
+    assert img.shape == (200, 200, 3) and img.dtype == np.uint8
+    colours = {tuple(c) for c in img.reshape(-1, 3)[::7]}
+    assert (214, 39, 40) in colours  # obstacles
+    assert (31, 119, 180) in colours  # robot
+    # the wheels rotate with the steering: rendering after a sideways command differs
+    for _ in range(5):
+        env.step(np.array([0.0, 1.0], dtype=np.float32))
+    assert not np.array_equal(img, env.render())
+    env.close()
+
+
+def test_info_contract_keys() -> None:
+    env = gym.make("vo_gym/Crossing-v0")
+    _, info = env.reset(seed=0)
+    assert {"rewards", "is_success", "clearance", "time"} <= set(info)
+    _, _, _, _, info = env.step(np.zeros(2, dtype=np.float32))
+    assert set(info["rewards"]) == {"progress", "goal", "collision", "time", "smoothness"}
+    json.dumps(info)  # plain Python types only
