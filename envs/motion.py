@@ -189,7 +189,10 @@ class MotionModel(abc.ABC):
         """Advance the motion by ``dt`` > 0 [s]."""
 
     def __repr__(self) -> str:
-        return f"{type(self).__name__}(n={self.n}, t={self.t:.6g})"
+        try:
+            return f"{type(self).__name__}(n={self.n}, t={self.t:.6g})"
+        except AttributeError:  # not fully constructed
+            return f"{type(self).__name__}(<uninitialised>)"
 
 
 class AnalyticMotion(MotionModel):
@@ -351,7 +354,7 @@ class ConstantAcceleration(AnalyticMotion):
         va = np.einsum("ij,ij->i", self._v0, self._a)
         room = np.maximum(limits**2 - speed0**2, 0.0)  # v_max^2 - |v0|^2 >= 0
         root = np.sqrt(va**2 + accel_sq * room)
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             t_pos = room / (va + root)  # v0·a >= 0: no cancellation
             t_neg = (root - va) / accel_sq  # v0·a < 0: no cancellation
         t_sat = np.where(va >= 0.0, t_pos, t_neg)
@@ -688,14 +691,18 @@ class Irregular(MotionModel):
             )
         # within the tolerance: put the initial velocity exactly inside the limit
         self._v_init = _readonly(
-            self._v_init * np.minimum(1.0, self.speed_limits / np.maximum(speed0, 1e-300))[:, None]
+            self._v_init * (self.speed_limits / np.maximum(speed0, self.speed_limits))[:, None]
         )
         self._lo, self._hi = self._check_bounds(bounds)
+        if self._lo is not None:  # (n, 2) copies: same-shape comparisons are the cheapest
+            self._lo2 = _readonly(np.tile(self._lo, (n, 1)))
+            self._hi2 = _readonly(np.tile(self._hi, (n, 1)))
         self._limit_sq = _readonly(self.speed_limits**2)
         self._std_col = _readonly(self.accel_std[:, None])
         self._cached_dt = math.nan
-        self._decay = np.ones((n, 1))  # exp(-dt/tau) for the cached dt
-        self._noise = np.zeros((n, 1))  # accel_std * sqrt(1 - exp(-2 dt/tau))
+        self._decay = np.ones((n, 2))  # exp(-dt/tau) for the cached dt
+        self._noise = np.zeros((n, 2))  # accel_std * sqrt(1 - exp(-2 dt/tau))
+        self._half_dt = np.zeros((n, 2))  # dt / 2 [s]
         self._max_speed = float(self.speed_limits.max())
         self.reset()
 
@@ -752,34 +759,46 @@ class Irregular(MotionModel):
         """Advance by ``dt`` > 0 [s]: OU step of the acceleration, then velocity, position."""
         dt = _check_dt(dt)
         if dt != self._cached_dt:
+            shape = self._start.shape
             decay = np.exp(-dt / self.tau)
-            self._decay = decay[:, None]
-            self._noise = (self.accel_std * np.sqrt(-np.expm1(-2.0 * dt / self.tau)))[:, None]
+            noise = self.accel_std * np.sqrt(-np.expm1(-2.0 * dt / self.tau))
+            self._decay = _readonly(np.repeat(decay[:, None], 2, axis=1))
+            self._noise = _readonly(np.repeat(noise[:, None], 2, axis=1))
+            self._half_dt = _readonly(np.full(shape, 0.5 * dt))
             self._cached_dt = dt
         acc = self._acc
-        pos = self._pos
         vel = self._vel
+        half_dt = self._half_dt
         # acceleration: exact OU transition
-        acc_new = acc * self._decay + self._noise * self._rng.standard_normal(acc.shape)
+        acc_new = self._rng.standard_normal(acc.shape)
+        acc_new *= self._noise
+        acc_new += acc * self._decay
         # velocity: trapezoid on the acceleration, then the speed limit
-        vel_new = vel + (0.5 * dt) * (acc + acc_new)
-        speed_sq = np.einsum("ij,ij->i", vel_new, vel_new)
-        over = speed_sq > self._limit_sq
-        if over.any():
-            scale = np.ones_like(speed_sq)
-            scale[over] = np.sqrt(self._limit_sq[over] / speed_sq[over])
+        vel_new = acc + acc_new
+        vel_new *= half_dt
+        vel_new += vel
+        sq = vel_new * vel_new
+        speed_sq = sq[:, 0] + sq[:, 1]
+        if np.count_nonzero(speed_sq > self._limit_sq):
+            with np.errstate(divide="ignore"):  # speed 0 -> inf -> no scaling
+                scale = np.sqrt(np.minimum(self._limit_sq / speed_sq, 1.0))
             vel_new *= scale[:, None]
         # position: exact for a velocity linear over the step
-        pos_new = pos + (0.5 * dt) * (vel + vel_new)
+        pos_new = vel + vel_new
+        pos_new *= half_dt
+        pos_new += self._pos
         if self._lo is not None:
-            below = pos_new < self._lo
-            above = pos_new > self._hi
-            if below.any() or above.any():
+            below = pos_new < self._lo2
+            above = pos_new > self._hi2
+            if np.count_nonzero(below) or np.count_nonzero(above):
                 pos_new, vel_new, acc_new = self._reflect(pos_new, vel_new, acc_new, below, above)
         self._advance_clock(dt)
-        self._pos = _readonly(pos_new)
-        self._vel = _readonly(vel_new)
-        self._acc = _readonly(acc_new)
+        acc_new.flags.writeable = False
+        vel_new.flags.writeable = False
+        pos_new.flags.writeable = False
+        self._pos = pos_new
+        self._vel = vel_new
+        self._acc = acc_new
 
     def _reflect(
         self,
@@ -790,8 +809,9 @@ class Irregular(MotionModel):
         above: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Mirror coordinates that left the box back inside; flip v and a along them."""
-        pos = np.where(below, 2.0 * self._lo - pos, np.where(above, 2.0 * self._hi - pos, pos))
-        pos = np.clip(pos, self._lo, self._hi)  # a step longer than the box is wide
+        lo, hi = self._lo2, self._hi2
+        pos = np.where(below, 2.0 * lo - pos, np.where(above, 2.0 * hi - pos, pos))
+        pos = np.clip(pos, lo, hi)  # only bites for a step longer than the box is wide
         flip = below | above
         return pos, np.where(flip, -vel, vel), np.where(flip, -acc, acc)
 
@@ -839,8 +859,8 @@ class Replay(AnalyticMotion):
         if not (steps > 0.0).all():
             k = int(np.flatnonzero(~(steps > 0.0))[0]) + 1
             raise ValueError(
-                f"time must be strictly increasing; time[{k}] = {tm[k]!r} is not greater than "
-                f"time[{k - 1}] = {tm[k - 1]!r}"
+                f"time must be strictly increasing; time[{k}] = {float(tm[k])!r} is not greater "
+                f"than time[{k - 1}] = {float(tm[k - 1])!r}"
             )
         pos = np.asarray(positions, dtype=np.float64)
         if pos.ndim != 3 or pos.shape[0] != n_t or pos.shape[2] != 2 or pos.shape[1] < 1:

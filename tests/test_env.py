@@ -144,7 +144,7 @@ def test_make_vec(mode: str) -> None:
         obs, _ = envs.reset(seed=3)
         assert obs["robot"].shape == (2, 10)
         for _ in range(5):
-            obs, r, term, trunc, info = envs.step(envs.action_space.sample())
+            obs, r, _term, _trunc, _info = envs.step(envs.action_space.sample())
         assert r.shape == (2,)
     finally:
         envs.close()
@@ -379,7 +379,7 @@ def drive_to_goal(env: gym.Env, options: dict | None = None, seed: int = 0) -> d
         o = parse_observation(obs)
         d = o.goal - o.position
         action = (d / max(np.linalg.norm(d), 1e-9) * min(1.0, np.linalg.norm(d))).astype(np.float32)
-        obs, r, term, trunc, info = env.step(action)
+        obs, _r, term, trunc, info = env.step(action)
         if term or trunc:
             return info
 
@@ -522,7 +522,7 @@ def test_replay_shape_errors_are_clear(replay: dict, match: str) -> None:
 
 
 def test_replay_missing_file() -> None:
-    with pytest.raises(FileNotFoundError, match="nowhere.npz"):
+    with pytest.raises(FileNotFoundError, match=r"nowhere\.npz"):
         gym.make("vo_gym/Replay-v0", replay="/nowhere.npz")
 
 

@@ -388,12 +388,14 @@ class EpisodeTrace:
         obstacle_ids (U,), obstacle_radii (U,) [m], obstacle_positions (T+1, U, 2) [m],
             obstacle_velocities (T+1, U, 2) [m/s].
         goal (2,), start (2,) [m]; walls (W, 2, 2) wall segments [m] (empty when the env
-            gives none in that form).
+            gives none in that form); static_circles (S, 3) fixed round obstacles x, y,
+            radius [m].
         actions (T, A) as sent to ``env.step``; rewards (T,); clearance (T,) [m].
         chosen_velocity (T, 2) [m/s]: the planner's command (``policy.debug``).
         planned_positions (T, P, 2) [m]: VO-MPC's planned positions (P = 0 if none).
         forecast_ids (T, M) (−1 padding), forecast_positions (T, M, K, 2) [m],
-            forecast_cov (T, M, K, 2, 2) [m^2]: predicted obstacle positions and covariances.
+            forecast_cov (T, M, K, 2, 2) [m^2], forecast_radii (T, M, K) [m]: predicted
+            obstacle positions, covariances and uncertainty-inflated radii.
         outcome, collision_with: how the episode ended.
     """
 
@@ -416,6 +418,7 @@ class EpisodeTrace:
     goal: np.ndarray
     start: np.ndarray
     walls: np.ndarray
+    static_circles: np.ndarray
     actions: np.ndarray
     rewards: np.ndarray
     clearance: np.ndarray
@@ -424,6 +427,7 @@ class EpisodeTrace:
     forecast_ids: np.ndarray
     forecast_positions: np.ndarray
     forecast_cov: np.ndarray
+    forecast_radii: np.ndarray
     outcome: str
     collision_with: str
 
@@ -776,8 +780,12 @@ def _walls_array(walls: Any) -> np.ndarray:
     return arr
 
 
-def _forecast_arrays(forecast: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """(ids (M,), positions (M, K, 2), covariances (M, K, 2, 2)) of a forecast, if any."""
+_ForecastArrays = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def _forecast_arrays(forecast: Any) -> _ForecastArrays | None:
+    """(ids (M,), positions (M, K, 2), covariances (M, K, 2, 2), radii (M, K)) of a
+    ``vo_gym.prediction.Forecast``-like object, or None."""
     if forecast is None:
         return None
     positions = getattr(forecast, "positions", None)
@@ -796,7 +804,15 @@ def _forecast_arrays(forecast: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     if ids is None:
         ids = getattr(forecast, "obstacle_ids", None)
     id_arr = np.asarray(ids, dtype=np.int64) if ids is not None else np.arange(pos.shape[0])
-    return id_arr, pos, cov_arr
+    radii = getattr(forecast, "inflated_radii", None)
+    if radii is None:
+        radii = getattr(forecast, "radii", None)
+    rad_arr = np.full(pos.shape[:2], math.nan)
+    if radii is not None:
+        rad_arr = np.broadcast_to(
+            np.asarray(radii, dtype=np.float64).reshape(pos.shape[0], -1), pos.shape[:2]
+        ).copy()
+    return id_arr, pos, cov_arr, rad_arr
 
 
 class _Recorder:
@@ -816,10 +832,11 @@ class _Recorder:
         self.clearance: list[float] = []
         self.chosen: list[np.ndarray] = []
         self.planned: list[np.ndarray | None] = []
-        self.forecasts: list[tuple[np.ndarray, np.ndarray, np.ndarray] | None] = []
+        self.forecasts: list[_ForecastArrays | None] = []
         self.start = np.full(2, math.nan)
         self.goal = np.full(2, math.nan)
         self.walls = np.zeros((0, 2, 2))
+        self.static_circles = np.zeros((0, 3))
 
     def observe(self, sim_time: float) -> None:
         world = _world_state(self.env)
@@ -831,6 +848,9 @@ class _Recorder:
             self.goal = np.asarray(world["goal"], dtype=np.float64).reshape(2)
             if self.full:
                 self.walls = _walls_array(world.get("walls"))
+                circles = world.get("static_circles")
+                if circles is not None and np.size(circles):
+                    self.static_circles = np.asarray(circles, dtype=np.float64).reshape(-1, 3)
         if not self.full:
             return
         self.heading.append(float(world.get("robot_heading", math.nan)))
@@ -890,13 +910,15 @@ class _Recorder:
         f_ids = np.full((n_steps, m_max), -1, dtype=np.int64)
         f_pos = np.full((n_steps, m_max, k_max, 2), math.nan)
         f_cov = np.full((n_steps, m_max, k_max, 2, 2), math.nan)
+        f_rad = np.full((n_steps, m_max, k_max), math.nan)
         for t, f in enumerate(self.forecasts):
             if f is None:
                 continue
-            fid, fpos, fcov = f
+            fid, fpos, fcov, frad = f
             m, k = fpos.shape[:2]
             f_ids[t, :m] = fid
             f_pos[t, :m, :k] = fpos
+            f_rad[t, :m, :k] = frad
             if fcov.shape == (m, k, 2, 2):
                 f_cov[t, :m, :k] = fcov
         radius, max_speed, max_accel = _control_limits(self.env)
@@ -921,6 +943,7 @@ class _Recorder:
             goal=self.goal,
             start=self.start,
             walls=self.walls,
+            static_circles=self.static_circles,
             actions=np.asarray(self.actions).reshape(n_steps, *action_shape),
             rewards=np.asarray(self.rewards),
             clearance=np.asarray(self.clearance),
@@ -929,6 +952,7 @@ class _Recorder:
             forecast_ids=f_ids,
             forecast_positions=f_pos,
             forecast_cov=f_cov,
+            forecast_radii=f_rad,
             outcome=outcome,
             collision_with=hit,
         )
