@@ -556,3 +556,20 @@ def test_info_contract_keys() -> None:
     _, _, _, _, info = env.step(np.zeros(2, dtype=np.float32))
     assert set(info["rewards"]) == {"progress", "goal", "collision", "time", "smoothness"}
     json.dumps(info)  # plain Python types only
+
+
+def test_rejected_action_loses_nothing() -> None:
+    a, b = gym.make("vo_gym/SCurve-v0"), gym.make("vo_gym/SCurve-v0")
+    a.reset(seed=4)
+    b.reset(seed=4)
+    act = np.array([0.7, -0.2], dtype=np.float32)
+    for _ in range(5):
+        a.step(act)
+        b.step(act)
+    with pytest.raises(ValueError, match="finite"):
+        a.step(np.array([np.inf, 0.0], dtype=np.float32))
+    for _ in range(5):
+        oa, ra, *_ = a.step(act)
+        ob, rb, *_ = b.step(act)
+    assert_same(oa, ob)
+    assert ra == rb
