@@ -1,0 +1,222 @@
+"""Figures: the expected artists on hand-made traces, ellipse geometry, GIF frames."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+from matplotlib.collections import LineCollection, PatchCollection
+from matplotlib.lines import Line2D
+from matplotlib.patches import Ellipse, Polygon
+from PIL import Image
+
+from vo_gym import viz
+from vo_gym.evaluation import EpisodeRecord, EpisodeTrace, Summary, summarize
+from vo_gym.geometry import velocity_obstacle
+
+
+def make_trace(steps: int = 30, dt: float = 0.1, plan: bool = True, shift: float = 0.0):
+    """A robot driving along x at 1 m/s past two obstacles crossing in y."""
+    t = np.arange(steps + 1) * dt
+    robot = np.column_stack([t * 1.0, np.full_like(t, shift)])
+    vel = np.tile([1.0, 0.0], (steps + 1, 1))
+    obs = np.stack(
+        [np.column_stack([np.full_like(t, 1.5), -2.0 + t]), np.column_stack([2.5 + 0 * t, 2 - t])],
+        axis=1,
+    )
+    horizon, tracks = 5, 2
+    planned = robot[:steps, None, :] + np.arange(horizon + 1)[None, :, None] * [0.1, 0.0]
+    f_pos = obs[:steps, :, None, :] + np.arange(horizon)[None, None, :, None] * [0.0, 0.1]
+    f_cov = np.broadcast_to(np.diag([0.01, 0.04]), (steps, tracks, horizon, 2, 2)).copy()
+    walls = np.array(
+        [[[-1, -3], [4, -3]], [[4, -3], [4, 3]], [[4, 3], [-1, 3]], [[-1, 3], [-1, -3]]]
+    )
+    return EpisodeTrace(
+        seed=7,
+        env_id="test",
+        reset_options={},
+        dt=dt,
+        robot_radius=0.3,
+        max_speed=1.5,
+        max_accel=1.5,
+        time=t,
+        robot_position=robot,
+        robot_velocity=vel,
+        robot_heading=np.zeros(steps + 1),
+        steer=np.zeros((steps + 1, 2)),
+        obstacle_ids=np.array([0, 1]),
+        obstacle_radii=np.array([0.4, 0.5]),
+        obstacle_positions=obs,
+        obstacle_velocities=np.zeros_like(obs),
+        goal=np.array([3.0, 0.0]),
+        start=np.array([0.0, 0.0]),
+        walls=walls.astype(float),
+        static_circles=np.zeros((0, 3)),
+        actions=np.zeros((steps, 2), np.float32),
+        rewards=np.zeros(steps),
+        clearance=np.ones(steps),
+        chosen_velocity=np.tile([1.0, 0.0], (steps, 1)),
+        planned_positions=planned if plan else np.zeros((steps, 0, 2)),
+        forecast_ids=np.tile([0, 1], (steps, 1)),
+        forecast_positions=f_pos if plan else np.zeros((steps, 0, 0, 2)),
+        forecast_cov=f_cov if plan else np.zeros((steps, 0, 0, 2, 2)),
+        forecast_radii=np.full((steps, tracks, horizon), 0.5),
+        outcome="success",
+        collision_with="",
+    )
+
+
+def _record(seed: int, outcome: str) -> EpisodeRecord:
+    success = outcome == "success"
+    return EpisodeRecord(
+        seed, outcome, "" if success else "obstacle:0", 10, 1.0, 1.0 if success else math.nan,
+        2.0, 1.1, 0.5, 0.3, 0.1, 1.0, 2.0, 3.0, 0, 1.0,
+    )  # fmt: skip
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    plt.close("all")
+
+
+def _lines(ax) -> list[Line2D]:
+    return [a for a in ax.get_children() if isinstance(a, Line2D)]
+
+
+def test_plot_episode_draws_paths_marks_discs_and_labels() -> None:
+    trace = make_trace()
+    ax = viz.plot_episode(trace, time_marks=1.0)
+    # start, goal, 2 obstacle paths, robot path, robot marks
+    assert len(ax.lines) == 6
+    robot_marks = ax.lines[-1]
+    np.testing.assert_allclose(robot_marks.get_xdata(), [0.0, 1.0, 2.0, 3.0])
+    collections = ax.collections
+    assert sum(isinstance(c, LineCollection) for c in collections) == 1  # walls
+    patch_sets = [c for c in collections if isinstance(c, PatchCollection)]
+    assert [len(c.get_paths()) for c in patch_sets] == [8, 4]  # 2 obstacles x 4 marks, robot
+    assert len(ax.patches) == 1  # the robot's final disc
+    assert [t.get_text() for t in ax.texts] == ["1 s", "2 s", "3 s"]
+    assert ax.get_xlabel() == "x [m]" and ax.get_ylabel() == "y [m]"
+    assert ax.get_aspect() == 1.0
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert legend == ["start", "goal", "obstacles", "robot (success)"]
+
+
+def test_plot_episode_marks_follow_the_interval() -> None:
+    ax = viz.plot_episode(make_trace(), time_marks=0.5, show_obstacles=False, annotate=False)
+    assert len(ax.lines) == 4  # start, goal, robot path, marks
+    np.testing.assert_allclose(ax.lines[-1].get_xdata(), np.arange(0.0, 3.01, 0.5))
+    assert len(ax.texts) == 0
+    with pytest.raises(ValueError, match="time_marks"):
+        viz.plot_episode(make_trace(), time_marks=0.0)
+
+
+def test_compare_trajectories_one_path_per_planner() -> None:
+    traces = {"vo": make_trace(), "vo-mpc": make_trace(shift=0.5)}
+    ax = viz.compare_trajectories(traces)
+    # start, goal, 2 obstacle paths, then path + marks per planner
+    assert len(ax.lines) == 8
+    np.testing.assert_allclose(ax.lines[-2].get_ydata(), 0.5)
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert legend[-2:] == ["vo: success, 3.0 s", "vo-mpc: success, 3.0 s"]
+    with pytest.raises(ValueError, match="traces"):
+        viz.compare_trajectories({})
+
+
+def test_plot_velocity_obstacles_draws_cones_rv_and_choice() -> None:
+    vos = velocity_obstacle(
+        [0.0, 0.0], [[3.0, 0.0], [0.0, 4.0]], [[-0.5, 0.0], [0.0, -0.3]], [0.8, 0.9]
+    )
+    chosen = np.array([0.6, -0.6])
+    ax = viz.plot_velocity_obstacles(
+        vos, chosen, current_velocity=[0.5, 0.0], max_delta_v=0.3, max_speed=1.5, length=4.0
+    )
+    polygons = [p for p in ax.patches if isinstance(p, Polygon)]
+    assert len(polygons) == 2
+    np.testing.assert_allclose(polygons[0].get_xy()[:-1], vos.polygon(4.0)[0])
+    circles = [p for p in ax.patches if type(p).__name__ == "Circle"]
+    radii = sorted(c.get_radius() for c in circles)
+    assert radii == pytest.approx([0.3, 1.5])  # RV disc and the speed limit
+    chosen_marker = [ln for ln in ax.lines if ln.get_label() == "chosen v"]
+    np.testing.assert_allclose(chosen_marker[0].get_xydata()[0], chosen)
+    assert ax.get_xlabel() == "v_x [m/s]"
+
+
+def test_plot_velocity_obstacles_from_plan_debug() -> None:
+    from planners.base import PlanDebug
+
+    vos = velocity_obstacle([0.0, 0.0], [3.0, 1.0], [0.0, 0.0], 1.0, tau=3.0)
+    debug = PlanDebug(
+        chosen_velocity=np.array([1.0, -0.4]),
+        ideal_velocity=np.array([1.2, 0.0]),
+        velocity_obstacles=vos,
+    )
+    ax = viz.plot_velocity_obstacles(debug)
+    labels = [ln.get_label() for ln in ax.lines]
+    assert "chosen v" in labels and "ideal v" in labels
+    assert sum(isinstance(p, Polygon) for p in ax.patches) == 1
+
+
+def test_plot_forecast_ellipses_are_the_sigma_contours() -> None:
+    angle = math.radians(30.0)
+    rot = np.array([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]])
+    cov = rot @ np.diag([0.09, 0.01]) @ rot.T
+
+    class Forecast:  # the fields viz reads from vo_gym.prediction.Forecast
+        positions = np.array([[[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]] * 2) + np.array(
+            [[[0, 0]], [[0, 3]]]
+        )
+        position_cov = np.broadcast_to(cov, (2, 3, 2, 2))
+
+    ax = viz.plot_forecast(Forecast(), sigmas=(1.0, 2.0))
+    ellipses = [p for p in ax.patches if isinstance(p, Ellipse)]
+    assert len(ellipses) == 2 * 3 * 2
+    assert len(ax.lines) == 2
+    inv = np.linalg.inv(cov)
+    for ellipse, n_sigma in zip(ellipses[:2], (1.0, 2.0), strict=True):
+        theta = np.linspace(0.0, 2 * math.pi, 50)
+        unit_circle = np.column_stack([np.cos(theta), np.sin(theta)])
+        boundary = ellipse.get_patch_transform().transform(unit_circle) - ellipse.center
+        mahalanobis = np.sqrt(np.einsum("ni,ij,nj->n", boundary, inv, boundary))
+        np.testing.assert_allclose(mahalanobis, n_sigma, rtol=1e-9)
+    assert ellipses[0].width == pytest.approx(2 * 0.3)
+
+
+def test_plot_plan_and_bench() -> None:
+    ax = viz.plot_plan(make_trace().planned_positions[3])
+    assert len(ax.lines) == 1 and len(ax.lines[0].get_xdata()) == 6
+    with pytest.raises(ValueError, match="planned_positions"):
+        viz.plot_plan(np.zeros((3, 3)))
+    s: Summary = summarize([_record(0, "success"), _record(1, "collision")])
+    ax = viz.plot_bench({("vo", "a"): s, ("vo-mpc", "a"): s, ("vo", "b"): s, ("vo-mpc", "b"): s})
+    assert len(ax.patches) == 4
+    assert [p.get_height() for p in ax.patches] == pytest.approx([0.5] * 4)
+
+
+def test_animate_episode_writes_a_multi_frame_gif(tmp_path) -> None:
+    path = viz.animate_episode(make_trace(), tmp_path / "ep.gif", max_frames=10)
+    assert path.exists()
+    with Image.open(path) as gif:
+        assert gif.n_frames == 9  # states 0, 4, ..., 28, then the last (30)
+    plain = viz.animate_episode(make_trace(plan=False), tmp_path / "plain.gif", max_frames=5)
+    with Image.open(plain) as gif:
+        assert gif.n_frames > 1
+
+
+def test_animate_episode_rejects_bad_paths(tmp_path, monkeypatch) -> None:
+    with pytest.raises(ValueError, match=r"\.gif or \.mp4"):
+        viz.animate_episode(make_trace(), tmp_path / "ep.avi")
+    monkeypatch.setattr(viz, "_ffmpeg", lambda: None)
+    with pytest.raises(RuntimeError, match="ffmpeg"):
+        viz.animate_episode(make_trace(), tmp_path / "ep.mp4")
+
+
+def test_importing_vo_gym_does_not_import_matplotlib() -> None:
+    code = "import sys, vo_gym, vo_gym.viz, vo_gym.evaluation; print('matplotlib' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
