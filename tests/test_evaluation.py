@@ -569,3 +569,21 @@ def test_trace_save_requires_npz(tmp_path) -> None:
     _, trace = run_episode(env, FakePolicy(env), seed=1, record=True)
     with pytest.raises(ValueError, match="npz"):
         trace.save(tmp_path / "x.txt")
+
+
+# --------------------------------------------------------------------------- real env
+
+
+def test_real_env_parallel_equals_serial_and_replays() -> None:
+    kwargs = dict(episodes=3, seed=20, progress=False, record=True)
+    serial = evaluate("vo", "vo_gym/SCurve-v0", n_jobs=1, **kwargs)
+    parallel = evaluate("vo", "vo_gym/SCurve-v0", n_jobs=2, **kwargs)
+    _same(_comparable(parallel), _comparable(serial))
+    for s in (20, 21, 22):
+        np.testing.assert_array_equal(parallel.traces[s].actions, serial.traces[s].actions)
+    env = gym.make("vo_gym/SCurve-v0")
+    again = replay(serial.traces[21], env)
+    np.testing.assert_array_equal(again.robot_position, serial.traces[21].robot_position)
+    rec = serial.records[1]
+    assert rec.fallbacks >= 0 and rec.path_ratio > 0.5
+    assert rec.min_clearance == pytest.approx(float(np.min(serial.traces[21].clearance)))

@@ -77,7 +77,7 @@ def _axes(ax: Axes | None, figsize: tuple[float, float] = (7.0, 5.0)) -> Axes:
 
 
 def _finish_xy(ax: Axes, legend: bool = True) -> None:
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     if legend:
@@ -110,6 +110,18 @@ def _obstacle_colors(n: int) -> list[Any]:
     cmap = matplotlib.colormaps[_OBSTACLE_CMAP]
     # skip the blue, which is the robot's
     return [cmap((i + 1) % 10) for i in range(n)]
+
+
+def _focus(ax: Axes, traces: Sequence[EpisodeTrace], margin: float | None) -> None:
+    """Limit the view to the robots' paths, start and goal, plus ``margin`` [m]."""
+    if margin is None:
+        return
+    margin = check_real("focus", margin, 0.0)
+    points = np.concatenate([np.vstack([t.robot_position, t.start, t.goal]) for t in traces])
+    points = points[np.all(np.isfinite(points), axis=1)]
+    lo, hi = points.min(axis=0) - margin, points.max(axis=0) + margin
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
 
 
 def _draw_scene(ax: Axes, trace: EpisodeTrace) -> None:
@@ -202,6 +214,7 @@ def plot_episode(
     show_obstacles: bool = True,
     annotate: bool = True,
     title: str | None = None,
+    focus: float | None = None,
 ) -> Axes:
     """Draw an episode: robot and obstacle paths with time marks, discs, start and goal.
 
@@ -218,6 +231,8 @@ def plot_episode(
         show_obstacles: draw the obstacles' paths and discs.
         annotate: label the robot's marks with their time.
         title: axes title.
+        focus: if given, limit the view to the robot's path, start and goal plus this
+            margin [m] (for scenes much larger than the path, e.g. HighwayRamp).
     """
     if time_marks is not None:
         time_marks = check_real("time_marks", time_marks, 0.0, low_open=True)
@@ -230,6 +245,7 @@ def plot_episode(
     if title:
         ax.set_title(title)
     _finish_xy(ax)
+    _focus(ax, [trace], focus)
     return ax
 
 
@@ -238,12 +254,13 @@ def compare_trajectories(
     ax: Axes | None = None,
     time_marks: float | None = 1.0,
     title: str | None = None,
+    focus: float | None = None,
 ) -> Axes:
     """Robot paths of several planners on the same instance, over the first trace's obstacles.
 
     Each path is labelled ``"<name>: <outcome>, <time> s"``. Obstacles are drawn from the
     first trace (the same seed gives the same obstacle motion when it does not react to
-    the robot).
+    the robot). ``focus`` [m]: as in :func:`plot_episode`, over all the paths.
     """
     if not traces:
         raise ValueError("traces must hold at least one trace, got none")
@@ -261,6 +278,7 @@ def compare_trajectories(
     if title:
         ax.set_title(title)
     _finish_xy(ax)
+    _focus(ax, [t for _, t in items], focus)
     return ax
 
 

@@ -1,0 +1,421 @@
+# ruff: noqa: T201  (this module is the command line: it prints)
+"""The ``vo-gym`` command line.
+
+::
+
+    vo-gym list
+    vo-gym eval --planner vo-mpc --env vo_gym/SCurve-v0 -n 100 --jobs 2 --out results/eval
+    vo-gym bench --planners vo vo-mpc -n 10 --out results/bench
+    vo-gym render --planner vo-mpc --env vo_gym/SCurve-v0 --canonical --out scurve.gif
+    vo-gym experiment seed --out results/seed
+    vo-gym experiment highway --out results/highway
+
+Exit codes: 0 success; 1 ``experiment``: a claim of the experiment failed; 2 usage
+error (bad option, unknown env or planner).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import logging
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+__all__ = ["main"]
+
+EXIT_OK = 0
+EXIT_CLAIMS_FAILED = 1
+EXIT_USAGE = 2
+ENV_PREFIX = "vo_gym/"
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+class _UsageError(Exception):
+    """A usage problem found after parsing (unknown env, bad planner option...)."""
+
+
+def _env_ids() -> list[str]:
+    import gymnasium as gym
+
+    import vo_gym  # noqa: F401  (registers the ids)
+
+    return sorted(k for k in gym.registry if k.startswith(ENV_PREFIX))
+
+
+def _planner_names() -> list[str]:
+    import planners
+
+    return planners.available()
+
+
+def _key_value(text: str) -> tuple[str, Any]:
+    """``key=value`` -> (key, value); the value is a Python literal if it parses as one
+    (number, True/False/None, tuple, quoted string), else the raw string."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key.isidentifier():
+        raise argparse.ArgumentTypeError(
+            f"expected key=value with a Python name as key, got {text!r}"
+        )
+    try:
+        value = ast.literal_eval(raw)
+    except (ValueError, SyntaxError):
+        value = raw
+    return key, value
+
+
+def _check_env(env_id: str) -> str:
+    known = _env_ids()
+    if env_id not in known:
+        raise _UsageError(f"unknown env {env_id!r}; known envs: {', '.join(known)}")
+    return env_id
+
+
+def _check_planner(name: str) -> str:
+    known = _planner_names()
+    if name not in known:
+        raise _UsageError(f"unknown planner {name!r}; known planners: {', '.join(known)}")
+    return name
+
+
+def _build_check(planner: str, options: dict[str, Any], env_id: str, env_kwargs: dict[str, Any]):
+    """Build the env and the policy once here, so bad options fail fast with a usage error."""
+    import gymnasium as gym
+
+    from vo_gym.evaluation import PlannerFactory
+
+    try:
+        env = gym.make(env_id, **env_kwargs)
+    except (TypeError, ValueError) as exc:
+        raise _UsageError(f"bad --env-option for {env_id}: {exc}") from None
+    try:
+        PlannerFactory(planner, options)(env)
+    except (TypeError, ValueError) as exc:
+        env.close()
+        raise _UsageError(f"bad --option for planner {planner!r}: {exc}") from None
+    return env
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer ≥ 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer ≥ 0, got {value}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not value > 0.0:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {value}")
+    return value
+
+
+def _add_run_options(p: argparse.ArgumentParser, jobs_default: int = 1) -> None:
+    p.add_argument("--seed", type=_non_negative_int, default=0, help="first seed (default 0)")
+    p.add_argument(
+        "--jobs", "-j", type=_positive_int, default=jobs_default,
+        help=f"worker processes (default {jobs_default})",
+    )  # fmt: skip
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bars")
+
+
+def _add_policy_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--planner", required=True, help="planner name (see `vo-gym list`)")
+    p.add_argument("--env", required=True, help="env id, e.g. vo_gym/SCurve-v0")
+    p.add_argument(
+        "--option", "-o", type=_key_value, action="append", default=[], metavar="KEY=VALUE",
+        help="planner option, repeatable (e.g. -o heuristic=tg -o horizon=12)",
+    )  # fmt: skip
+    p.add_argument(
+        "--env-option", "-e", type=_key_value, action="append", default=[], metavar="KEY=VALUE",
+        help="gymnasium.make keyword, repeatable (e.g. -e sensor_range=6.0)",
+    )  # fmt: skip
+    p.add_argument(
+        "--canonical", action="store_true",
+        help="reset with options={'canonical': True} (the scenario's figure instance)",
+    )  # fmt: skip
+
+
+# --------------------------------------------------------------------------- commands
+
+
+def _cmd_list(args: argparse.Namespace) -> int:
+    print("environments:")
+    for env_id in _env_ids():
+        print(f"  {env_id}")
+    print("planners:")
+    for name in _planner_names():
+        print(f"  {name}")
+    return EXIT_OK
+
+
+def _cmd_eval(args: argparse.Namespace) -> int:
+    from vo_gym.evaluation import PlannerFactory, evaluate
+
+    env_id = _check_env(args.env)
+    planner = _check_planner(args.planner)
+    options, env_kwargs = dict(args.option), dict(args.env_option)
+    if args.resume and args.out is None:
+        raise _UsageError("--resume needs --out (the directory to resume from)")
+    _build_check(planner, options, env_id, env_kwargs).close()
+    result = evaluate(
+        PlannerFactory(planner, options),
+        env_id,
+        episodes=args.episodes,
+        seed=args.seed,
+        n_jobs=args.jobs,
+        env_kwargs=env_kwargs,
+        reset_options={"canonical": True} if args.canonical else None,
+        record=args.record,
+        out_dir=args.out,
+        resume=args.resume,
+        progress=not args.quiet,
+    )
+    print(f"{PlannerFactory(planner, options).describe()} on {env_id}, seeds "
+          f"{args.seed}..{args.seed + args.episodes - 1}")  # fmt: skip
+    print(result.summary.format())
+    if args.out is not None:
+        print(f"results in {args.out}")
+    return EXIT_OK
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from vo_gym.evaluation import PlannerFactory, _atomic_write_text, evaluate
+    from vo_gym.experiments import _csv, format_table
+
+    envs = [_check_env(e) for e in (args.envs or _env_ids())]
+    planners_ = [_check_planner(p) for p in args.planners]
+    out = Path(args.out)
+    summaries = {}
+    rows = []
+    for planner in planners_:
+        for env_id in envs:
+            result = evaluate(
+                PlannerFactory(planner),
+                env_id,
+                episodes=args.episodes,
+                seed=args.seed,
+                n_jobs=args.jobs,
+                out_dir=out / planner / env_id.replace("/", "_"),
+                progress=not args.quiet,
+            )
+            s = result.summary
+            summaries[(planner, env_id)] = s
+            rows.append(
+                {
+                    "planner": planner,
+                    "env": env_id,
+                    "success": s.success.format(),
+                    "collision": f"{100 * s.collision.rate:.1f}%",
+                    "timeout": f"{100 * s.timeout.rate:.1f}%",
+                    "time to goal [s]": s.time_to_goal.format(),
+                    "path ratio": s.path_ratio.format(3),
+                    "Σ|Δv| [m/s]": s.velocity_change.format(),
+                    "act [ms]": s.latency_mean_ms.format(1),
+                    "fallbacks": f"{100 * s.fallback_rate:.1f}%",
+                }
+            )
+    print(format_table(rows))
+    _atomic_write_text(out / "bench.csv", _csv(rows))
+    from vo_gym import viz
+
+    plt = viz._pyplot()
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4), layout="constrained")
+    viz.plot_bench(summaries, "success", ax=left)
+    viz.plot_bench(summaries, "time_to_goal", ax=right)
+    viz.save_figure(fig, out / "bench.png")
+    print(f"wrote {out / 'bench.csv'} and {out / 'bench.png'}")
+    return EXIT_OK
+
+
+_ANIMATION_SUFFIXES = (".gif", ".mp4")
+_FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    from vo_gym import viz
+    from vo_gym.evaluation import PlannerFactory, run_episode
+
+    out = Path(args.out)
+    suffix = out.suffix.lower()
+    if suffix not in _ANIMATION_SUFFIXES + _FIGURE_SUFFIXES:
+        raise _UsageError(
+            f"--out must end in one of {', '.join(_ANIMATION_SUFFIXES + _FIGURE_SUFFIXES)}, "
+            f"got {args.out!r}"
+        )
+    if suffix == ".mp4" and viz._ffmpeg() is None:
+        raise _UsageError("--out .mp4 needs ffmpeg, which was not found on PATH; use .gif")
+    env_id = _check_env(args.env)
+    planner = _check_planner(args.planner)
+    options, env_kwargs = dict(args.option), dict(args.env_option)
+    env = _build_check(planner, options, env_id, env_kwargs)
+    try:
+        policy = PlannerFactory(planner, options)(env)
+        reset_options = {"canonical": True} if args.canonical else None
+        record, trace = run_episode(env, policy, args.seed, reset_options, record=True)
+    finally:
+        env.close()
+    title = f"{planner} on {env_id.removeprefix(ENV_PREFIX)}, seed {args.seed}"
+    if suffix in _ANIMATION_SUFFIXES:
+        viz.animate_episode(trace, out, fps=args.fps, max_frames=args.max_frames, title=title)
+    else:
+        viz.save_figure(viz.plot_episode(trace, title=title, focus=args.focus), out)
+    time = f" in {record.time_to_goal:.2f} s" if record.outcome == "success" else ""
+    print(f"{record.outcome}{time} ({record.steps} steps); wrote {out}")
+    return EXIT_OK
+
+
+def _cmd_experiment(args: argparse.Namespace) -> int:
+    from vo_gym import experiments
+
+    if args.name == "seed":
+        seed_result = experiments.run_seed_experiment(
+            args.out or "results/seed",
+            episodes=args.episodes or experiments.SEED_EPISODES,
+            seed=args.seed,
+            n_jobs=args.jobs,
+            progress=not args.quiet,
+            resume=args.resume,
+            animate=not args.no_animation,
+        )
+        print(seed_result.report())
+        return EXIT_OK if seed_result.claims_hold else EXIT_CLAIMS_FAILED
+    highway = experiments.run_highway_experiment(
+        args.out or "results/highway",
+        episodes=10 if args.episodes is None else args.episodes,
+        seed=args.seed,
+        n_jobs=args.jobs,
+        progress=not args.quiet,
+    )
+    print(highway.report())
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------- parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``vo-gym`` argument parser."""
+    parser = argparse.ArgumentParser(
+        prog="vo-gym",
+        description="Evaluate, benchmark and render VO / VO-MPC planners on the vo_gym envs.",
+        epilog="Exit codes: 0 ok, 1 an experiment's claims failed, 2 usage error.",
+    )
+    parser.add_argument("--verbose", "-v", action="store_true", help="log at INFO level")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("list", help="list env ids and planner names")
+    p.set_defaults(func=_cmd_list)
+
+    p = sub.add_parser(
+        "eval",
+        help="evaluate a planner on seeded episodes",
+        description="Run a planner for N seeded episodes (episode i uses seed SEED+i) and "
+        "print success/collision/timeout rates with Wilson 95% intervals and mean metrics "
+        "with t 95% intervals. With --out, results are written there as they finish "
+        "(episodes.jsonl), then as episodes.csv and summary.json.",
+    )
+    _add_policy_options(p)
+    p.add_argument("--episodes", "-n", type=_positive_int, default=20, help="episodes (default 20)")
+    _add_run_options(p)
+    p.add_argument("--out", help="output directory")
+    p.add_argument("--resume", action="store_true", help="keep finished episodes in --out")
+    p.add_argument("--record", action="store_true", help="save every episode's trace (.npz)")
+    p.set_defaults(func=_cmd_eval)
+
+    p = sub.add_parser(
+        "bench",
+        help="planners x scenarios table, CSV and bar plot",
+        description="Evaluate each planner on each scenario; print a table and write "
+        "bench.csv and bench.png (success rate and time to goal) into --out.",
+    )
+    p.add_argument("--planners", nargs="+", default=["vo", "vo-mpc"], help="default: vo vo-mpc")
+    p.add_argument("--envs", nargs="+", help="env ids (default: every vo_gym env)")
+    p.add_argument(
+        "--episodes", "-n", type=_positive_int, default=10, help="episodes per cell (default 10)"
+    )
+    _add_run_options(p)
+    p.add_argument("--out", default="results/bench", help="output directory (results/bench)")
+    p.set_defaults(func=_cmd_bench)
+
+    p = sub.add_parser(
+        "render",
+        help="run one episode and draw it (GIF/MP4 animation or PNG/PDF/SVG figure)",
+    )
+    _add_policy_options(p)
+    p.add_argument("--seed", type=_non_negative_int, default=0, help="episode seed (default 0)")
+    p.add_argument("--out", required=True, help="output file: .gif, .mp4, .png, .pdf or .svg")
+    p.add_argument("--fps", type=_positive_float, help="animation frame rate (default real time)")
+    p.add_argument(
+        "--max-frames", type=_positive_int, default=200, help="animation frames (default 200)"
+    )
+    p.add_argument(
+        "--focus", type=_positive_float, metavar="M",
+        help="figure: view only the robot's path, start and goal, plus M metres",
+    )  # fmt: skip
+    p.set_defaults(func=_cmd_render)
+
+    p = sub.add_parser(
+        "experiment",
+        help="run the seed or highway experiment",
+        description="seed: VO against VO-MPC on SCurve, table + figure + GIF, and whether "
+        "its two claims hold (exit 1 if not). highway: the VO heuristics and VO-MPC on "
+        "HighwayRamp beside the 1998 paper's numbers.",
+    )
+    p.add_argument("name", choices=["seed", "highway"], help="which experiment")
+    p.add_argument("--out", help="output directory (default results/<name>)")
+    p.add_argument(
+        "--episodes", "-n", type=_non_negative_int, default=None,
+        help="randomized seeds (default: seed 50, highway 10; highway accepts 0)",
+    )  # fmt: skip
+    _add_run_options(p, jobs_default=2)
+    p.add_argument("--resume", action="store_true", help="seed: keep finished episodes in --out")
+    p.add_argument("--no-animation", action="store_true", help="seed: skip the GIF")
+    p.set_defaults(func=_cmd_experiment)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``vo-gym``; returns the exit code (see the module docstring)."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help (0) or a usage error (2)
+        return int(exc.code) if isinstance(exc.code, int) else EXIT_USAGE
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    if getattr(args, "name", None) == "seed" and args.episodes == 0:
+        print("vo-gym experiment: error: seed needs --episodes ≥ 1", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        return int(args.func(args))
+    except _UsageError as exc:
+        print(f"vo-gym {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())

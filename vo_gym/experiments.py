@@ -1,0 +1,464 @@
+"""The project's two experiments: VO-MPC against classic VO (seed), and the 1998 highway.
+
+Both write their numbers, figures and a JSON report into an output directory and return
+an object whose :meth:`report` is the text the command line prints (``vo-gym experiment
+seed`` / ``vo-gym experiment highway``); nothing here prints.
+
+Seed experiment (``vo_gym/SCurve-v0``): classic VO and VO-MPC on the same randomized seeds
+``seed, ..., seed + episodes − 1`` and on the canonical instance (``reset(options=
+{"canonical": True})``, seed 0). It checks two claims:
+
+1. VO-MPC reaches the goal without collision: success rate ≥ 98% on the randomized
+   seeds, and success on the canonical instance.
+2. VO-MPC is faster: over the seeds where both planners succeed, the paired difference
+   of travel times t_VO-MPC − t_VO has a 95% t-interval entirely below zero.
+
+Highway experiment (``vo_gym/HighwayRamp-v0``): the VO heuristics TG, MV, MV+TG and ST
+beside VO-MPC, on the canonical instance (motion time and passing strategy) and on
+randomized seeds, with the reference numbers of Fiorini & Shiller (1998) as extra rows.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vo_gym._validation import check_int, check_real
+from vo_gym.evaluation import (
+    EpisodeTrace,
+    EvaluationResult,
+    Interval,
+    PlannerFactory,
+    _atomic_write_text,
+    _json_safe,
+    evaluate,
+    paired_difference,
+    run_episode,
+)
+
+__all__ = [
+    "PAPER_HIGHWAY",
+    "SEED_EPISODES",
+    "Claim",
+    "HighwayExperiment",
+    "SeedExperiment",
+    "format_table",
+    "passing_strategy",
+    "run_highway_experiment",
+    "run_seed_experiment",
+]
+
+logger = logging.getLogger(__name__)
+
+SCURVE_ID = "vo_gym/SCurve-v0"
+HIGHWAY_ID = "vo_gym/HighwayRamp-v0"
+CANONICAL = {"canonical": True}
+CANONICAL_SEED = 0
+SEED_EPISODES = 50
+"""Default number of randomized seeds of the seed experiment (fits in 3 min on 2 cores)."""
+SUCCESS_TARGET = 0.98
+"""Claim 1's threshold on VO-MPC's success rate."""
+
+PAPER_HIGHWAY: tuple[tuple[str, float, str], ...] = (
+    ("global search", 3.5, "S_ff"),
+    ("TG", 6.07, "S_rr"),
+    ("MV", 3.56, "S_ff"),
+    ("MV+TG", 5.31, "S_fr"),
+)
+"""Fiorini & Shiller (1998), highway example: (method, motion time [s], strategy)."""
+
+HIGHWAY_METHODS: tuple[tuple[str, str, dict[str, Any]], ...] = (
+    ("VO TG", "vo", {"heuristic": "tg"}),
+    ("VO MV", "vo", {"heuristic": "mv"}),
+    ("VO MV+TG", "vo", {"heuristic": "mv+tg"}),
+    ("VO ST", "vo", {"heuristic": "st"}),
+    ("VO-MPC", "vo-mpc", {}),
+)
+"""(label, planner, options) of the highway experiment's methods."""
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def format_table(rows: Sequence[dict[str, Any]], columns: Sequence[str] | None = None) -> str:
+    """Plain-text table: a header line, a rule, one line per row; columns left-aligned."""
+    if not rows:
+        return ""
+    cols = list(columns) if columns is not None else list(rows[0])
+    cells = [[str(r.get(c, "")) for c in cols] for r in rows]
+    widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(cols)]
+    line = "  ".join(c.ljust(w) for c, w in zip(cols, widths, strict=True))
+    rule = "  ".join("-" * w for w in widths)
+    body = ["  ".join(v.ljust(w) for v, w in zip(row, widths, strict=True)) for row in cells]
+    return "\n".join([line, rule, *body])
+
+
+def _csv(rows: Sequence[dict[str, Any]]) -> str:
+    import csv
+    import io
+
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    return buffer.getvalue()
+
+
+def passing_strategy(trace: EpisodeTrace, max_clearance: float = 1.0) -> str:
+    """The passing strategy of an episode in the 1998 paper's notation, e.g. ``"S_fr"``.
+
+    For every obstacle that the robot came within ``max_clearance`` [m] of (surface to
+    surface), in the order of those closest approaches: ``f`` if the robot passed in
+    front of it (ahead along the obstacle's velocity at the closest approach), ``r`` if
+    behind. ``"S_"`` alone when no obstacle came that close.
+    """
+    max_clearance = check_real("max_clearance", max_clearance, 0.0)
+    radius = trace.robot_radius if math.isfinite(trace.robot_radius) else 0.0
+    passes: list[tuple[int, str]] = []
+    for j in range(trace.obstacle_ids.size):
+        q = trace.obstacle_positions[:, j]
+        gap = np.linalg.norm(trace.robot_position - q, axis=1) - radius - trace.obstacle_radii[j]
+        if not np.isfinite(gap).any():
+            continue
+        k = int(np.nanargmin(gap))
+        if gap[k] > max_clearance:
+            continue
+        ahead = float(np.dot(trace.robot_position[k] - q[k], trace.obstacle_velocities[k, j]))
+        passes.append((k, "f" if ahead > 0.0 else "r"))
+    return "S_" + "".join(letter for _, letter in sorted(passes))
+
+
+@dataclass(frozen=True)
+class Claim:
+    """A claim of an experiment and whether the numbers support it."""
+
+    name: str
+    statement: str
+    holds: bool
+    evidence: str
+
+
+def _canonical_trace(
+    planner: str, options: dict[str, Any], env_id: str
+) -> tuple[EpisodeTrace, Any]:
+    """Run the canonical instance once, recorded; returns (trace, record)."""
+    import gymnasium as gym
+
+    env = gym.make(env_id)
+    try:
+        policy = PlannerFactory(planner, options)(env)
+        record, trace = run_episode(env, policy, CANONICAL_SEED, CANONICAL, record=True)
+    finally:
+        env.close()
+    if trace is None:  # run_episode returns a trace whenever record=True
+        raise RuntimeError("run_episode(record=True) returned no trace")
+    return trace, record
+
+
+def _fmt_time(record: Any) -> str:
+    return f"{record.time_to_goal:.2f}" if record.outcome == "success" else record.outcome
+
+
+def _summary_row(label: str, result: EvaluationResult) -> dict[str, str]:
+    s = result.summary
+    return {
+        "method": label,
+        "success": s.success.format(),
+        "collisions": f"{s.collision.k}/{s.episodes}",
+        "timeouts": f"{s.timeout.k}/{s.episodes}",
+        "time to goal [s]": s.time_to_goal.format(),
+        "path [m]": s.path_length.format(),
+        "path ratio": s.path_ratio.format(3),
+        "Σ|Δv| [m/s]": s.velocity_change.format(),
+        "jerk [m/s³]": s.jerk_rms.format(1),
+        "act [ms]": f"{s.latency_mean_ms.format(1)} (p95 {s.latency_p95_ms:.1f})",
+        "fallbacks": f"{100 * s.fallback_rate:.1f}%",
+    }
+
+
+# --------------------------------------------------------------------------- seed
+
+
+@dataclass
+class SeedExperiment:
+    """Results of :func:`run_seed_experiment`.
+
+    Attributes:
+        out_dir: where everything was written.
+        results: planner -> evaluation on the randomized seeds.
+        canonical: planner -> recorded canonical episode.
+        paired_time: t_VO-MPC − t_VO over seeds both finish [s] (mean, 95% interval, n).
+        claims: the two claims.
+        rows: the printed table's rows.
+        files: name -> written path (table, report, figure, animation).
+    """
+
+    out_dir: Path
+    results: dict[str, EvaluationResult]
+    canonical: dict[str, EpisodeTrace]
+    paired_time: Interval
+    claims: list[Claim]
+    rows: list[dict[str, str]]
+    files: dict[str, Path] = field(default_factory=dict)
+
+    @property
+    def claims_hold(self) -> bool:
+        """True when every claim holds."""
+        return all(c.holds for c in self.claims)
+
+    def report(self) -> str:
+        """The table, the paired difference, the claims and the written files, as text."""
+        n_seeds = next(iter(self.results.values())).summary.episodes
+        lines = [
+            f"Seed experiment on {SCURVE_ID}: {n_seeds} randomized seeds + canonical instance",
+            "",
+            format_table(self.rows),
+            "",
+            f"paired travel time VO-MPC − VO over {self.paired_time.n} seeds both finish: "
+            f"{self.paired_time.format()} s (95% t-interval "
+            f"[{self.paired_time.low:.2f}, {self.paired_time.high:.2f}])",
+            "",
+        ]
+        for c in self.claims:
+            lines.append(f"claim {c.name}: {'HOLDS' if c.holds else 'FAILS'} — {c.statement}")
+            lines.append(f"    {c.evidence}")
+        lines.append("")
+        lines.extend(f"wrote {name}: {path}" for name, path in self.files.items())
+        return "\n".join(lines)
+
+
+def run_seed_experiment(
+    out_dir: str | os.PathLike[str],
+    episodes: int = SEED_EPISODES,
+    seed: int = 0,
+    n_jobs: int = 2,
+    progress: bool = True,
+    resume: bool = False,
+    animate: bool = True,
+) -> SeedExperiment:
+    """VO against VO-MPC on SCurve: the same seeds, a table, a figure, an animation, claims.
+
+    Args:
+        out_dir: output directory: ``vo/`` and ``vo-mpc/`` (per-episode results),
+            ``table.csv``, ``report.json``, ``canonical.png`` (both trajectories on the
+            canonical instance) and ``canonical_vo-mpc.gif``.
+        episodes: randomized seeds per planner (``seed`` … ``seed + episodes − 1``).
+        seed: first randomized seed.
+        n_jobs: worker processes for the randomized episodes.
+        progress: tqdm progress bars.
+        resume: keep finished episodes found in ``out_dir`` (see :func:`evaluate`).
+        animate: write the GIF.
+    """
+    episodes = check_int("episodes", episodes, 1)
+    seed = check_int("seed", seed, 0)
+    n_jobs = check_int("n_jobs", n_jobs, 1)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    names = {"vo": "VO", "vo-mpc": "VO-MPC"}
+    results: dict[str, EvaluationResult] = {}
+    canonical: dict[str, EpisodeTrace] = {}
+    canonical_records: dict[str, Any] = {}
+    for planner in names:
+        results[planner] = evaluate(
+            PlannerFactory(planner),
+            SCURVE_ID,
+            episodes=episodes,
+            seed=seed,
+            n_jobs=n_jobs,
+            out_dir=out / planner,
+            resume=resume,
+            progress=progress,
+        )
+        canonical[planner], canonical_records[planner] = _canonical_trace(planner, {}, SCURVE_ID)
+
+    # Claim 1: VO-MPC reaches the goal without collision.
+    mpc = results["vo-mpc"].summary
+    canon_ok = canonical_records["vo-mpc"].outcome == "success"
+    claim1 = Claim(
+        "1",
+        f"VO-MPC reaches the goal without collision (success ≥ {100 * SUCCESS_TARGET:.0f}% "
+        "and the canonical instance solved)",
+        holds=mpc.success.rate >= SUCCESS_TARGET and canon_ok,
+        evidence=f"success {mpc.success.format()}, {mpc.collision.k} collisions, "
+        f"{mpc.timeout.k} timeouts in {mpc.episodes} seeds; canonical: "
+        f"{_fmt_time(canonical_records['vo-mpc'])}",
+    )
+    # Claim 2: paired travel time.
+    t_mpc = results["vo-mpc"].column("time_to_goal")
+    t_vo = results["vo"].column("time_to_goal")
+    paired = paired_difference(t_mpc, t_vo)
+    shorter = paired.n >= 2 and math.isfinite(paired.high) and paired.high < 0.0
+    claim2 = Claim(
+        "2",
+        "VO-MPC's travel time is shorter than VO's on the seeds both finish (paired, "
+        "95% interval below 0)",
+        holds=shorter,
+        evidence=f"t_VO-MPC − t_VO = {paired.format()} s over {paired.n} pairs "
+        f"([{paired.low:.2f}, {paired.high:.2f}]); mean VO-MPC "
+        f"{results['vo-mpc'].summary.time_to_goal.format()} s, VO "
+        f"{results['vo'].summary.time_to_goal.format()} s",
+    )
+
+    rows = []
+    for planner, label in names.items():
+        row = _summary_row(label, results[planner])
+        row["canonical [s]"] = _fmt_time(canonical_records[planner])
+        rows.append(row)
+    files: dict[str, Path] = {}
+    files["table"] = out / "table.csv"
+    _atomic_write_text(files["table"], _csv(rows))
+
+    from vo_gym import viz
+
+    ax = viz.compare_trajectories(
+        {names[p]: canonical[p] for p in names}, title="SCurve, canonical instance"
+    )
+    files["figure"] = viz.save_figure(ax, out / "canonical.png")
+    if animate:
+        files["animation"] = viz.animate_episode(
+            canonical["vo-mpc"], out / "canonical_vo-mpc.gif", title="VO-MPC, canonical SCurve"
+        )
+    experiment = SeedExperiment(out, results, canonical, paired, [claim1, claim2], rows, files)
+    report = {
+        "env": SCURVE_ID,
+        "seeds": [seed, seed + episodes - 1],
+        "rows": rows,
+        "paired_time_difference": {
+            "mean": paired.mean,
+            "low": paired.low,
+            "high": paired.high,
+            "n": paired.n,
+        },
+        "claims": [c.__dict__ for c in experiment.claims],
+        "claims_hold": experiment.claims_hold,
+        "summaries": {p: r.summary.to_dict() for p, r in results.items()},
+    }
+    files["report"] = out / "report.json"
+    _atomic_write_text(files["report"], json.dumps(_json_safe(report), indent=2) + "\n")
+    return experiment
+
+
+# --------------------------------------------------------------------------- highway
+
+
+@dataclass
+class HighwayExperiment:
+    """Results of :func:`run_highway_experiment`.
+
+    Attributes:
+        out_dir: where everything was written.
+        canonical: method label -> recorded canonical episode.
+        results: method label -> evaluation on randomized seeds (empty with episodes=0).
+        rows: the printed table's rows (methods, then the paper's reference rows).
+        files: name -> written path.
+    """
+
+    out_dir: Path
+    canonical: dict[str, EpisodeTrace]
+    results: dict[str, EvaluationResult]
+    rows: list[dict[str, str]]
+    files: dict[str, Path] = field(default_factory=dict)
+
+    def report(self) -> str:
+        """The table and the written files, as text."""
+        n = next(iter(self.results.values())).summary.episodes if self.results else 0
+        lines = [
+            f"Highway experiment on {HIGHWAY_ID}: canonical instance"
+            + (f" + {n} randomized seeds" if n else ""),
+            "(motion time = time to reach the exit; strategy: f/r = passed in front of/behind"
+            " each vehicle approached within 1 m, in order)",
+            "",
+            format_table(self.rows),
+            "",
+        ]
+        lines.extend(f"wrote {name}: {path}" for name, path in self.files.items())
+        return "\n".join(lines)
+
+
+def run_highway_experiment(
+    out_dir: str | os.PathLike[str],
+    episodes: int = 10,
+    seed: int = 0,
+    n_jobs: int = 2,
+    progress: bool = True,
+) -> HighwayExperiment:
+    """HighwayRamp: VO with the TG, MV, MV+TG and ST heuristics beside VO-MPC.
+
+    Each method drives the canonical instance once (motion time, passing strategy,
+    figure) and, with ``episodes > 0``, the randomized seeds ``seed … seed + episodes − 1``
+    (success rate and mean motion time). The 1998 paper's numbers are appended as
+    reference rows (:data:`PAPER_HIGHWAY`; their scene is not this one, the comparison
+    is of orderings, not of seconds).
+
+    Writes ``table.csv``, ``report.json``, ``highway.png`` and per-method results
+    under ``out_dir``.
+    """
+    episodes = check_int("episodes", episodes, 0)
+    seed = check_int("seed", seed, 0)
+    n_jobs = check_int("n_jobs", n_jobs, 1)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    canonical: dict[str, EpisodeTrace] = {}
+    results: dict[str, EvaluationResult] = {}
+    rows: list[dict[str, str]] = []
+    for label, planner, options in HIGHWAY_METHODS:
+        trace, record = _canonical_trace(planner, options, HIGHWAY_ID)
+        canonical[label] = trace
+        row = {
+            "method": label,
+            "motion time [s]": _fmt_time(record),
+            "strategy": passing_strategy(trace),
+            "min clearance [m]": f"{record.min_clearance:.2f}",
+        }
+        if episodes:
+            slug = label.lower().replace(" ", "_").replace("+", "_")
+            result = evaluate(
+                PlannerFactory(planner, options),
+                HIGHWAY_ID,
+                episodes=episodes,
+                seed=seed,
+                n_jobs=n_jobs,
+                out_dir=out / slug,
+                progress=progress,
+            )
+            results[label] = result
+            row["random: success"] = result.summary.success.format()
+            row["random: time [s]"] = result.summary.time_to_goal.format()
+        rows.append(row)
+    for method, seconds, strategy in PAPER_HIGHWAY:
+        ref = {
+            "method": f"1998 paper: {method}",
+            "motion time [s]": f"{seconds:.2f}",
+            "strategy": strategy,
+            "min clearance [m]": "",
+        }
+        if episodes:
+            ref.update({"random: success": "", "random: time [s]": ""})
+        rows.append(ref)
+
+    files: dict[str, Path] = {}
+    files["table"] = out / "table.csv"
+    _atomic_write_text(files["table"], _csv(rows))
+    from vo_gym import viz
+
+    ax = viz.compare_trajectories(
+        canonical, time_marks=1.0, title="HighwayRamp, canonical", focus=3.0
+    )
+    files["figure"] = viz.save_figure(ax, out / "highway.png")
+    report = {
+        "env": HIGHWAY_ID,
+        "rows": rows,
+        "paper": [dict(zip(("method", "time", "strategy"), p, strict=True)) for p in PAPER_HIGHWAY],
+        "summaries": {label: r.summary.to_dict() for label, r in results.items()},
+    }
+    files["report"] = out / "report.json"
+    _atomic_write_text(files["report"], json.dumps(_json_safe(report), indent=2) + "\n")
+    return HighwayExperiment(out, canonical, results, rows, files)
