@@ -1,0 +1,539 @@
+"""The classic Velocity Obstacle planner (Fiorini & Shiller, IJRR 1998).
+
+One step of the method, as in the paper:
+
+1. **Reachable velocities RV**: the disc of radius ``accel_limit_scale * max_accel * dt``
+   [m/s] around the measured velocity, intersected with the speed disc
+   ``|v| <= max_speed``. It is sampled on a polar grid (``grid_rings`` rings of
+   ``grid_angles`` points, odd rings staggered by half a step; grid points beyond top
+   speed are pulled radially onto the speed circle, which keeps them reachable), plus
+   three points that matter: the current velocity, the braking velocity (the reachable
+   velocity closest to zero) and the reachable velocity closest to the ideal velocity.
+2. **Reachable avoidance velocities RAV** = RV minus the union of the truncated velocity
+   obstacles VO^tau of all observed obstacles, with combined radius robot radius +
+   obstacle radius + ``safety_margin``. Membership is exact
+   (:func:`vo_gym.geometry.in_vo`), evaluated for all candidates against all obstacles
+   at once (an (M, H) array).
+3. **Heuristic** picking one velocity from RAV; ``v_ideal`` points at the goal at full
+   speed and slows near it (:func:`planners.base.ideal_velocity`), ``g`` is its direction
+   and ``s_ideal = |v_ideal|``:
+
+   - ``"opt"``: the RAV velocity closest to ``v_ideal``, i.e. the sampled solution of
+     ``min |v - v_ideal|`` s.t. ``v`` outside every VO^tau and ``|v| <= v_max``.
+   - ``"tg"`` (to goal): the largest speed component toward the goal, ``v . g``, capped
+     at ``s_ideal`` so the robot still stops at the goal; ties go to the velocity
+     closest to ``v_ideal``.
+   - ``"mv"`` (maximum velocity): the largest speed ``|v|`` (capped at ``s_ideal``) among
+     RAV velocities within ``mv_angle`` of ``g``; ties go to the velocity closest to
+     ``v_ideal``. No RAV velocity in that window: ``"tg"``.
+   - ``"mv+tg"``: TG's criterion restricted to MV's window: the largest component toward
+     the goal among RAV velocities within ``mv_angle`` of ``g``; none there: ``"tg"``
+     over all of RAV. It moves as fast toward the goal as MV's window allows, without
+     MV's preference for the window's edge.
+   - ``"st"`` (structure): every obstacle whose VO^tau contains ``v_ideal`` is passed on
+     a side fixed by perceived risk. With the robot's path the ray from the robot along
+     ``g`` and the obstacle's path the ray along its velocity, the robot passes *behind*
+     the obstacle when the obstacle reaches the crossing point first (its time
+     ``u/|v_B|`` is at most the robot's ``s/s_ideal``) or has already passed it, and *in
+     front* of it otherwise (also when the crossing lies behind the robot). Obstacles
+     that are static, move parallel to the robot's path or along the line of sight are
+     not constrained. A candidate is on the
+     side "behind B" when the relative velocity ``v - v_B`` passes B on the side opposite
+     to ``v_B``, ``sign(cross(p_rel, v - v_B)) * cross(p_rel, v_B) < 0``. The RAV velocity
+     closest to ``v_ideal`` that is on the decided side of every constrained obstacle
+     wins; if none is, ``"opt"``.
+
+   Without a goal direction (``v_ideal = 0``, at the goal) every heuristic is ``"opt"``.
+4. **Empty RAV**: every reachable velocity is in some VO. The least-penetrating velocity
+   is taken: minimise the worst :func:`vo_value` over obstacles (about the combined
+   radius minus the closest approach within tau [m]), ties (within
+   :data:`PENETRATION_TOL`) broken by the sum of the positive values over obstacles, then
+   toward the braking velocity. If that does not improve on braking (the braking
+   velocity is as good on both keys), brake. The planner counts the first case as the
+   fallback ``"empty_rav"`` and the second as ``"empty_rav_brake"``.
+
+:func:`select_velocity` is the whole step as a pure function, for planners (VO-MPC)
+that need a VO fallback without building a :class:`VOPlanner`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import time
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from planners.base import PlanDebug, Planner, ideal_velocity
+from vo_gym._validation import check_choice, check_int, check_real
+from vo_gym.geometry import in_vo, velocity_obstacle, vo_value
+from vo_gym.interface import ControlSpec, Observation
+
+__all__ = [
+    "FALLBACK_EMPTY_RAV",
+    "FALLBACK_EMPTY_RAV_BRAKE",
+    "HEURISTICS",
+    "PENETRATION_TOL",
+    "SCORE_TOL",
+    "VOConfig",
+    "VOPlanner",
+    "VOSelection",
+    "reachable_velocities",
+    "select_velocity",
+]
+
+HEURISTICS: tuple[str, ...] = ("opt", "tg", "mv", "mv+tg", "st")
+"""Names accepted by :attr:`VOConfig.heuristic`."""
+
+FALLBACK_EMPTY_RAV = "empty_rav"
+"""Fallback name: RAV empty, the least-penetrating velocity was taken."""
+
+FALLBACK_EMPTY_RAV_BRAKE = "empty_rav_brake"
+"""Fallback name: RAV empty and nothing penetrates less than braking, so the robot brakes."""
+
+SCORE_TOL = 1e-6
+"""[m/s] Heuristic scores closer than this are ties (broken toward the ideal velocity)."""
+
+PENETRATION_TOL = 1e-6
+"""[m] VO values closer than this are ties in the least-penetrating fallback."""
+
+SPEED_EPS = 1e-9
+"""[m/s] Below this speed a velocity has no direction (no goal direction, no MV angle)."""
+
+CROSS_EPS = 1e-9
+"""[-] |sin| of the angle between two unit directions below which they count as parallel."""
+
+
+class _Obstacles(NamedTuple):
+    """Obstacles relative to the robot: positions (H, 2) [m], velocities (H, 2) [m/s],
+    combined radii (robot + obstacle + margin) (H,) [m]."""
+
+    rel_positions: np.ndarray
+    velocities: np.ndarray
+    radii: np.ndarray
+
+
+# Row of the braking velocity among the candidates (after the current velocity, before
+# the reachable velocity closest to the ideal one and the grid).
+_BRAKE = 1
+
+
+@dataclass(frozen=True)
+class VOConfig:
+    """Options of the VO planner, validated at construction.
+
+    Attributes:
+        heuristic: how a velocity is picked from RAV, one of :data:`HEURISTICS`.
+        tau: truncation horizon of the velocity obstacles [s], in (0, inf]; ``inf``
+            means untruncated VOs.
+        grid_rings: number of rings of the polar grid over the reachable disc [-].
+        grid_angles: number of points per ring of that grid [-].
+        safety_margin: added to robot radius + obstacle radius [m].
+        mv_angle: alpha, the half-width of MV's window around the goal direction [rad].
+        accel_limit_scale: fraction of ``max_accel`` assumed available in every
+            direction [-], in (0, 1]; below 1 is conservative for a GBM that has to steer
+            its wheels before accelerating sideways.
+    """
+
+    heuristic: str = "opt"
+    tau: float = 3.0
+    grid_rings: int = 6
+    grid_angles: int = 24
+    safety_margin: float = 0.1
+    mv_angle: float = math.pi / 6.0
+    accel_limit_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        check_choice("VOConfig.heuristic", self.heuristic, HEURISTICS)
+        tau = check_real("VOConfig.tau", self.tau, 0.0, math.inf, low_open=True)
+        object.__setattr__(self, "tau", tau)
+        object.__setattr__(
+            self, "grid_rings", check_int("VOConfig.grid_rings", self.grid_rings, 1, 200)
+        )
+        object.__setattr__(
+            self, "grid_angles", check_int("VOConfig.grid_angles", self.grid_angles, 3, 3600)
+        )
+        margin = check_real(
+            "VOConfig.safety_margin", self.safety_margin, 0.0, math.inf, high_open=True
+        )
+        object.__setattr__(self, "safety_margin", margin)
+        object.__setattr__(
+            self,
+            "mv_angle",
+            check_real("VOConfig.mv_angle", self.mv_angle, 0.0, math.pi, low_open=True),
+        )
+        object.__setattr__(
+            self,
+            "accel_limit_scale",
+            check_real(
+                "VOConfig.accel_limit_scale", self.accel_limit_scale, 0.0, 1.0, low_open=True
+            ),
+        )
+
+    @property
+    def horizon(self) -> float | None:
+        """``tau`` as :mod:`vo_gym.geometry` takes it: None for an infinite horizon [s]."""
+        return None if math.isinf(self.tau) else self.tau
+
+    @classmethod
+    def from_options(cls, base: VOConfig | None = None, **options: Any) -> VOConfig:
+        """``base`` (default :class:`VOConfig()`) with ``options`` replaced, names checked."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(options) - known)
+        if unknown:
+            raise ValueError(f"unknown VO option(s) {unknown}; allowed: {sorted(known)}")
+        base = base if base is not None else cls()
+        return dataclasses.replace(base, **options) if options else base
+
+
+@dataclass(frozen=True)
+class VOSelection:
+    """The outcome of one VO step.
+
+    Attributes:
+        velocity: the chosen world-frame velocity (2,) [m/s].
+        rule: what picked it: a heuristic name, ``"least_penetrating"`` or ``"brake"``.
+        fallback: ``""``, :data:`FALLBACK_EMPTY_RAV` or :data:`FALLBACK_EMPTY_RAV_BRAKE`.
+        candidates: the sampled reachable velocities (M, 2) [m/s]; rows 0, 1, 2 are the
+            current (speed-limited) velocity, the braking velocity and the reachable
+            velocity closest to the ideal one.
+        free: (M,) bool, the candidate is outside every VO^tau (it is in RAV).
+        index: row of ``candidates`` that was chosen.
+        penetration: the chosen velocity's worst VO value over obstacles [m] if RAV was
+            empty, else 0.
+    """
+
+    velocity: np.ndarray
+    rule: str
+    fallback: str
+    candidates: np.ndarray
+    free: np.ndarray
+    index: int
+    penetration: float = 0.0
+
+    @property
+    def rav_empty(self) -> bool:
+        """True when no candidate was outside every VO."""
+        return not bool(self.free.any())
+
+
+# ---------------------------------------------------------------------------------------
+# Reachable velocities
+# ---------------------------------------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=16)
+def _unit_polar_grid(rings: int, angles: int) -> np.ndarray:
+    """Points (rings*angles, 2) of the unit disc on rings at radii k/rings, k = 1..rings.
+
+    Odd rings are rotated by half an angular step so the rays do not line up.
+    """
+    radius = np.arange(1, rings + 1, dtype=np.float64) / rings
+    phase = 0.5 * (np.arange(rings) % 2)
+    theta = (np.arange(angles)[None, :] + phase[:, None]) * (2.0 * math.pi / angles)
+    grid = radius[:, None, None] * np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+    grid = grid.reshape(-1, 2)
+    grid.setflags(write=False)
+    return grid
+
+
+def _norm(v: np.ndarray) -> np.ndarray:
+    """Euclidean norms of 2-vectors (..., 2), component-wise (faster than a sum over 2)."""
+    x, y = v[..., 0], v[..., 1]
+    return np.sqrt(x * x + y * y)
+
+
+def _limit_speed(v: np.ndarray, v_max: float) -> np.ndarray:
+    """Pull velocities (..., 2) beyond ``v_max`` radially onto the speed circle [m/s]."""
+    speed = _norm(v)
+    scale = np.minimum(1.0, v_max / np.maximum(speed, SPEED_EPS))
+    return v * scale[..., None]
+
+
+def _closest_reachable(x: np.ndarray, v0: np.ndarray, reach: float, v_max: float) -> np.ndarray:
+    """The point of {|v - v0| <= reach} ∩ {|v| <= v_max} closest to ``x`` [m/s].
+
+    ``v0`` must lie in the speed disc. Cases: x itself if feasible; else its projection on
+    one disc if that lies in the other; else a corner where the two circles cross.
+    """
+    slack = 1e-12 * (1.0 + v_max + reach)
+    d0 = x - v0
+    dist0 = math.hypot(d0[0], d0[1])
+    speed = math.hypot(x[0], x[1])
+    in_reach, in_speed = dist0 <= reach + slack, speed <= v_max + slack
+    if in_reach and in_speed:
+        return x.copy()
+    if not in_reach:
+        on_reach = v0 + d0 * (reach / dist0)
+        if math.hypot(on_reach[0], on_reach[1]) <= v_max + slack:
+            return _limit_speed(on_reach, v_max)
+    if not in_speed:
+        on_speed = x * (v_max / speed)
+        if math.hypot(on_speed[0] - v0[0], on_speed[1] - v0[1]) <= reach + slack:
+            return on_speed
+    # The closest point is one of the two crossings of |v| = v_max and |v - v0| = reach.
+    d = math.hypot(v0[0], v0[1])
+    u = v0 / d
+    a = (v_max * v_max - reach * reach + d * d) / (2.0 * d)
+    h = math.sqrt(max(v_max * v_max - a * a, 0.0))
+    perp = np.array([-u[1], u[0]])
+    corners = a * u + np.array([h, -h])[:, None] * perp
+    best = corners[np.argmin(_norm(corners - x))]
+    return _limit_speed(best, v_max)
+
+
+def reachable_velocities(
+    velocity: np.ndarray,
+    ideal: np.ndarray,
+    reach: float,
+    max_speed: float,
+    rings: int = 6,
+    angles: int = 24,
+) -> np.ndarray:
+    """Sampled reachable velocities (3 + rings*angles, 2) [m/s].
+
+    Rows 0, 1, 2: the current velocity (limited to ``max_speed``), the braking velocity
+    and the reachable velocity closest to ``ideal``; then the polar grid over the disc
+    of radius ``reach`` [m/s] around the current velocity, with points beyond
+    ``max_speed`` [m/s] pulled radially onto the speed circle (still within ``reach``).
+    """
+    v0 = _limit_speed(np.asarray(velocity, dtype=np.float64).reshape(2), max_speed)
+    speed0 = math.hypot(v0[0], v0[1])
+    brake = np.zeros(2) if speed0 <= reach else v0 * (1.0 - reach / speed0)
+    closest = _closest_reachable(np.asarray(ideal, dtype=np.float64), v0, reach, max_speed)
+    # Beyond |v0| + max_speed the reachable disc has no point of the speed disc.
+    radius = min(reach, speed0 + max_speed)
+    grid = _limit_speed(v0 + radius * _unit_polar_grid(rings, angles), max_speed)
+    return np.concatenate([v0[None], brake[None], closest[None], grid], axis=0)
+
+
+# ---------------------------------------------------------------------------------------
+# Heuristics (each returns a candidate row, or -1 when it has nothing to offer)
+# ---------------------------------------------------------------------------------------
+
+
+def _closest(mask: np.ndarray, dist_ideal: np.ndarray) -> int:
+    """Row in ``mask`` closest to the ideal velocity, -1 if ``mask`` is empty."""
+    if not mask.any():
+        return -1
+    return int(np.argmin(np.where(mask, dist_ideal, np.inf)))
+
+
+def _best_score(mask: np.ndarray, score: np.ndarray, dist_ideal: np.ndarray) -> int:
+    """Row in ``mask`` with the highest ``score``, ties toward the ideal velocity."""
+    if not mask.any():
+        return -1
+    top = np.max(np.where(mask, score, -np.inf))
+    return _closest(mask & (score >= top - SCORE_TOL), dist_ideal)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """z-component of the 2-D cross product, broadcast over leading axes."""
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def _structure_mask(
+    candidates: np.ndarray,
+    free: np.ndarray,
+    ideal: np.ndarray,
+    obstacles: _Obstacles,
+    threatening: np.ndarray,
+) -> np.ndarray:
+    """RAV rows on the perceived-risk side of every constrained obstacle (see module doc).
+
+    ``threatening`` (H,) marks the obstacles whose VO^tau contains the ideal velocity.
+    """
+    rel, vel = obstacles.rel_positions, obstacles.velocities
+    s_ideal = math.hypot(ideal[0], ideal[1])
+    g = ideal / s_ideal
+    speed_b = np.maximum(_norm(vel), SPEED_EPS)
+    heading_b = vel / speed_b[:, None]
+    det = -_cross(g, heading_b)  # determinant of the 2x2 system [g, -heading_b]
+    lateral = _cross(rel, vel)  # > 0: B crosses the line of sight counter-clockwise
+    constrained = (
+        threatening
+        & (speed_b > SPEED_EPS)
+        & (np.abs(det) > CROSS_EPS)
+        & (np.abs(lateral) > CROSS_EPS * speed_b)
+    )
+    if not constrained.any():
+        return free
+    safe_det = np.where(constrained, det, 1.0)
+    s = _cross(rel, -heading_b) / safe_det  # robot's path length to the crossing [m]
+    u = _cross(g, rel) / safe_det  # obstacle's path length to the crossing [m]
+    behind = (u < 0.0) | ((s >= 0.0) & (u / speed_b <= s / s_ideal))
+    # Required sign of cross(p_rel, v - v_B): opposite to v_B's side when passing behind.
+    required = np.where(behind, -np.sign(lateral), np.sign(lateral))
+    side = np.sign(_cross(rel, candidates[:, None, :] - vel))
+    ok = (side == required) | ~constrained
+    return free & ok.all(axis=1)
+
+
+def _pick(
+    cfg: VOConfig,
+    candidates: np.ndarray,
+    free: np.ndarray,
+    ideal: np.ndarray,
+    obstacles: _Obstacles,
+    threatening: np.ndarray,
+) -> tuple[int, str]:
+    """Apply ``cfg.heuristic`` to the RAV rows ``free`` (non-empty); returns (row, rule)."""
+    dist_ideal = _norm(candidates - ideal)
+    s_ideal = math.hypot(ideal[0], ideal[1])
+    if cfg.heuristic == "opt" or s_ideal <= SPEED_EPS:
+        return _closest(free, dist_ideal), "opt"
+    if cfg.heuristic == "st":
+        mask = _structure_mask(candidates, free, ideal, obstacles, threatening)
+        row = _closest(mask, dist_ideal)
+        return (row, "st") if row >= 0 else (_closest(free, dist_ideal), "opt")
+    g = ideal / s_ideal
+    toward = candidates @ g  # speed component toward the goal [m/s]
+    if cfg.heuristic in ("mv", "mv+tg"):
+        speed = _norm(candidates)
+        window = free & (speed > SPEED_EPS) & (toward >= speed * math.cos(cfg.mv_angle))
+        score = np.minimum(speed if cfg.heuristic == "mv" else toward, s_ideal)
+        row = _best_score(window, score, dist_ideal)
+        if row >= 0:
+            return row, cfg.heuristic
+    return _best_score(free, np.minimum(toward, s_ideal), dist_ideal), "tg"
+
+
+def _least_penetrating(values: np.ndarray, candidates: np.ndarray) -> tuple[int, str, float]:
+    """Empty-RAV rule on VO values (M, H): (row, rule, worst value of that row [m])."""
+    worst = values.max(axis=1)
+    total = np.maximum(values, 0.0).sum(axis=1)
+    to_brake = _norm(candidates - candidates[_BRAKE])
+    # Lexicographic (worst, total, distance to braking), the first two quantised to ties.
+    order = np.lexsort(
+        (to_brake, np.round(total / PENETRATION_TOL), np.round(worst / PENETRATION_TOL))
+    )
+    row = int(order[0])
+    improves = worst[row] < worst[_BRAKE] - PENETRATION_TOL or (
+        worst[row] <= worst[_BRAKE] + PENETRATION_TOL
+        and total[row] < total[_BRAKE] - PENETRATION_TOL
+    )
+    if not improves:
+        return _BRAKE, "brake", float(worst[_BRAKE])
+    return row, "least_penetrating", float(worst[row])
+
+
+# ---------------------------------------------------------------------------------------
+# One VO step
+# ---------------------------------------------------------------------------------------
+
+
+def select_velocity(
+    spec: ControlSpec,
+    velocity: np.ndarray,
+    ideal: np.ndarray,
+    rel_positions: np.ndarray,
+    obstacle_velocities: np.ndarray,
+    obstacle_radii: np.ndarray,
+    config: VOConfig | None = None,
+) -> VOSelection:
+    """One classic-VO step as a pure function: sample RV, remove the VOs, pick a velocity.
+
+    Args:
+        spec: the robot's control spec (``max_speed``, ``max_accel``, ``dt``, ``radius``).
+        velocity: the measured robot velocity (2,) [m/s], world frame.
+        ideal: the preferred velocity (2,) [m/s] (e.g. :func:`planners.base.ideal_velocity`).
+        rel_positions: obstacle centres minus the robot centre (H, 2) [m].
+        obstacle_velocities: (H, 2) [m/s].
+        obstacle_radii: (H,) [m]; ``spec.radius + config.safety_margin`` is added.
+        config: options; default :class:`VOConfig()`.
+
+    Returns:
+        The chosen velocity with the candidates and the rule that picked it.
+    """
+    cfg = config if config is not None else VOConfig()
+    ideal = np.asarray(ideal, dtype=np.float64).reshape(2)
+    rel = np.asarray(rel_positions, dtype=np.float64).reshape(-1, 2)
+    vel = np.asarray(obstacle_velocities, dtype=np.float64).reshape(-1, 2)
+    radii = np.asarray(obstacle_radii, dtype=np.float64).reshape(-1)
+    if not rel.shape[0] == vel.shape[0] == radii.shape[0]:
+        raise ValueError(
+            "rel_positions (H, 2), obstacle_velocities (H, 2) and obstacle_radii (H,) must "
+            f"agree on H, got {rel.shape}, {vel.shape}, {radii.shape}"
+        )
+    obstacles = _Obstacles(rel, vel, radii + (spec.radius + cfg.safety_margin))
+    reach = cfg.accel_limit_scale * spec.max_accel * spec.dt
+    candidates = reachable_velocities(
+        velocity, ideal, reach, spec.max_speed, cfg.grid_rings, cfg.grid_angles
+    )
+    m = candidates.shape[0]
+    if rel.shape[0] == 0:
+        free, threatening = np.ones(m, dtype=bool), np.zeros(0, dtype=bool)
+    else:
+        # One membership evaluation for the candidates and (last row) the ideal velocity.
+        queries = np.concatenate([candidates, ideal[None]], axis=0)
+        inside = in_vo(queries, np.zeros(2), *obstacles, cfg.horizon)
+        free, threatening = ~inside[:m].any(axis=1), inside[m]
+    if free.any():
+        row, rule = _pick(cfg, candidates, free, ideal, obstacles, threatening)
+        return VOSelection(candidates[row].copy(), rule, "", candidates, free, row)
+    values = vo_value(candidates, *obstacles, cfg.horizon)
+    row, rule, worst = _least_penetrating(values, candidates)
+    fallback = FALLBACK_EMPTY_RAV_BRAKE if rule == "brake" else FALLBACK_EMPTY_RAV
+    return VOSelection(candidates[row].copy(), rule, fallback, candidates, free, row, worst)
+
+
+# ---------------------------------------------------------------------------------------
+# The planner
+# ---------------------------------------------------------------------------------------
+
+
+class VOPlanner(Planner):
+    """Classic Velocity Obstacle planner: RAV = RV minus the VOs, then a heuristic.
+
+    Build it from the env's :class:`~vo_gym.interface.ControlSpec` and either a
+    :class:`VOConfig` or its fields as keyword arguments (or both: the keywords override
+    the config). See the module docstring for the method and the fallbacks.
+
+    After each :meth:`act`, ``self.debug`` holds the velocity obstacles used
+    (:class:`vo_gym.geometry.VelocityObstacle`, world-frame apexes, combined radii with
+    margin), the ideal and the chosen velocity, and ``self.last_selection`` the full
+    :class:`VOSelection` (candidates and RAV mask).
+    """
+
+    name = "vo"
+
+    def __init__(self, spec: ControlSpec, config: VOConfig | None = None, **options: Any) -> None:
+        super().__init__(spec)
+        if config is not None and not isinstance(config, VOConfig):
+            raise ValueError(f"config must be a VOConfig or None, got {type(config).__name__}")
+        self.config = VOConfig.from_options(config, **options)
+        self.last_selection: VOSelection | None = None
+
+    def _reset(self, seed: int | None) -> None:
+        self.last_selection = None
+
+    def _plan(self, obs: Observation) -> np.ndarray:
+        start = time.perf_counter()
+        self.debug = PlanDebug()
+        ideal = ideal_velocity(obs, self.spec)
+        rel = obs.obstacle_positions - obs.position
+        selection = select_velocity(
+            self.spec,
+            obs.velocity,
+            ideal,
+            rel,
+            obs.obstacle_velocities,
+            obs.obstacle_radii,
+            self.config,
+        )
+        if selection.fallback:
+            self._count_fallback(selection.fallback)
+        self.last_selection = selection
+        self.debug.ideal_velocity = ideal
+        self.debug.velocity_obstacles = velocity_obstacle(
+            obs.position,
+            obs.obstacle_positions,
+            obs.obstacle_velocities,
+            obs.obstacle_radii + (self.spec.radius + self.config.safety_margin),
+            self.config.horizon,
+        )
+        self.debug.solve_time = time.perf_counter() - start
+        return selection.velocity
