@@ -76,11 +76,13 @@ def _axes(ax: Axes | None, figsize: tuple[float, float] = (7.0, 5.0)) -> Axes:
     return new
 
 
-def _finish_xy(ax: Axes, legend: bool = True) -> None:
+def _finish_xy(ax: Axes, legend: bool = True, outside: bool = False) -> None:
     ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    if legend:
+    if legend and outside:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize="small", frameon=False)
+    elif legend:
         ax.legend(loc="best", fontsize="small", framealpha=0.85)
 
 
@@ -277,7 +279,7 @@ def compare_trajectories(
         _draw_robot(ax, trace, _mark_indices(trace.time, time_marks), color, label, annotate=i == 0)
     if title:
         ax.set_title(title)
-    _finish_xy(ax)
+    _finish_xy(ax, outside=True)
     _focus(ax, [t for _, t in items], focus)
     return ax
 
