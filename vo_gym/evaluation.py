@@ -1258,7 +1258,6 @@ def _worker_init(
     record: bool,
     max_steps: int | None,
 ) -> None:
-    logging.getLogger("vo_gym").setLevel(logging.WARNING)
     env = env_factory()
     _WORKER.update(
         env=env,
