@@ -1,0 +1,339 @@
+"""Trained stable-baselines3 models (PPO, SAC, TD3) as vo-gym policies.
+
+``planners.make("ppo", env)`` (likewise "sac", "td3") calls :meth:`RLPolicy.load`::
+
+    import gymnasium as gym, vo_gym, planners
+    env = gym.make("vo_gym/SCurve-v0")
+    policy = planners.make("ppo", env)                       # the shipped model
+    policy = planners.make("sac", env, path="runs/sac/model.zip")
+
+The policy maps the env's raw Dict observation to an action itself: it applies the
+observation encoding the model was trained with (:class:`envs.rl_wrappers.ObservationEncoder`,
+rebuilt from the env's :class:`~vo_gym.interface.ControlSpec` and the encoder settings
+saved with the model) and, for models trained under ``VecNormalize``, the saved
+observation normalization. It needs no access to the env after loading.
+
+Files. A model ``<stem>.zip`` comes with ``<stem>.json`` (metadata written by
+:func:`vo_gym.training.train`: algorithm, env, encoder settings, observation
+normalization) and possibly ``<stem>_vecnormalize.pkl``. The shipped models live in
+``planners/models/`` as ``<algo>_<EnvName>.zip``, e.g. ``ppo_SCurve-v0.zip``.
+
+Torch and stable-baselines3 (the ``[rl]`` extra) are imported only when a model loads.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import pickle
+import re
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vo_gym.interface import ControlSpec
+
+__all__ = ["MODELS_DIR", "RLPolicy", "default_model_path", "detect_algo"]
+
+logger = logging.getLogger(__name__)
+
+MODELS_DIR = Path(__file__).resolve().parent / "models"
+"""Where the shipped pretrained models live."""
+
+ALGOS: tuple[str, ...] = ("ppo", "sac", "td3")
+
+# Entries of an SB3 zip's ``data`` that only one of the algorithms saves.
+_ALGO_MARKERS: dict[str, tuple[str, ...]] = {
+    "ppo": ("n_epochs", "clip_range"),
+    "td3": ("policy_delay", "target_policy_noise"),
+    "sac": ("target_entropy", "ent_coef"),
+}
+
+
+def default_model_path(algo: str, env_id: str) -> Path:
+    """Path of the shipped model for ``algo`` on ``env_id`` (which may not exist)."""
+    return MODELS_DIR / f"{algo}_{env_id.split('/')[-1]}.zip"
+
+
+def detect_algo(path: str | os.PathLike[str]) -> str | None:
+    """The algorithm ("ppo", "sac", "td3") that saved the SB3 zip at ``path``, if knowable.
+
+    Reads the metadata JSON beside the zip when there is one, otherwise the zip's
+    ``data`` entry (the algorithm's saved attributes). None if neither tells.
+    """
+    path = Path(path)
+    meta = _read_json(path.with_suffix(".json"))
+    if meta is not None and meta.get("algo") in ALGOS:
+        return str(meta["algo"])
+    try:
+        with zipfile.ZipFile(path) as zf:
+            data = json.loads(zf.read("data").decode("utf-8"))
+    except (KeyError, zipfile.BadZipFile, json.JSONDecodeError, UnicodeDecodeError):
+        return None
+    for algo in ("ppo", "td3", "sac"):  # TD3 before SAC: SAC lacks policy_delay
+        if all(key in data for key in _ALGO_MARKERS[algo]):
+            return algo
+    module = str(data.get("policy_class", {}).get("__module__", ""))
+    for algo in ("sac", "td3"):
+        if f".{algo}." in module:
+            return algo
+    return None
+
+
+def _read_json(path: Path) -> dict[str, Any] | None:
+    if not path.is_file():
+        return None
+    return json.loads(path.read_text())
+
+
+def _env_id_of(env: Any) -> str | None:
+    spec = getattr(env, "spec", None)
+    return getattr(spec, "id", None)
+
+
+class RLPolicy:
+    """A trained SB3 model behind the Policy protocol (``reset``, ``act``, ``predict``).
+
+    Build one with :meth:`load`. Attributes: ``algo``, ``path`` (the model file),
+    ``model`` (the SB3 model), ``encoder`` (the observation encoder), ``metadata``
+    (the model's JSON, or {}), ``deterministic``.
+    """
+
+    def __init__(
+        self,
+        algo: str,
+        model: Any,
+        encoder: Any,
+        path: Path,
+        metadata: dict[str, Any] | None = None,
+        obs_normalization: dict[str, Any] | None = None,
+        deterministic: bool = True,
+    ) -> None:
+        self.algo = algo
+        self.model = model
+        self.encoder = encoder
+        self.path = path
+        self.metadata = dict(metadata or {})
+        self.deterministic = bool(deterministic)
+        self.action_space = model.action_space
+        self._low = np.asarray(self.action_space.low, dtype=np.float32)
+        self._high = np.asarray(self.action_space.high, dtype=np.float32)
+        self._norm: tuple[np.ndarray, np.ndarray, float] | None = None
+        if obs_normalization is not None:
+            mean = np.asarray(obs_normalization["mean"], dtype=np.float64)
+            var = np.asarray(obs_normalization["var"], dtype=np.float64)
+            eps = float(obs_normalization.get("epsilon", 1e-8))
+            if mean.shape != (encoder.size,) or var.shape != (encoder.size,):
+                raise ValueError(
+                    f"the observation normalization saved with {path} has shape {mean.shape}, "
+                    f"but the encoded observation has shape ({encoder.size},)"
+                )
+            self._norm = (mean, 1.0 / np.sqrt(var + eps), float(obs_normalization["clip_obs"]))
+
+    # ------------------------------------------------------------------ loading
+
+    @classmethod
+    def load(
+        cls,
+        algo: str,
+        env_or_spec_or_env_id: Any,
+        path: str | os.PathLike[str] | None = None,
+        deterministic: bool = True,
+        device: str = "cpu",
+    ) -> RLPolicy:
+        """Load a trained model for an env.
+
+        Args:
+            algo: "ppo", "sac" or "td3": the algorithm that trained the model.
+            env_or_spec_or_env_id: a vo_gym env (wrapped or not), a registered env id, or
+                a :class:`ControlSpec` (then ``path`` is required, and K comes from the
+                model's metadata).
+            path: the model zip; None takes the shipped model for ``algo`` and the env's
+                id (``planners/models/<algo>_<EnvName>.zip``).
+            deterministic: act with the policy's mean/mode action (else sample).
+            device: torch device.
+
+        Raises:
+            ValueError: unknown algo; the zip was saved by another algorithm; the
+                model's observation or action space does not fit the env's encoding.
+            FileNotFoundError: the model file does not exist (the message says how to
+                train one).
+            ImportError: stable-baselines3 is not installed.
+        """
+        if algo not in ALGOS:
+            raise ValueError(f"algo must be one of {list(ALGOS)}, got {algo!r}")
+        spec, k, env_id = cls._resolve_env(env_or_spec_or_env_id)
+        if path is None:
+            if env_id is None:
+                raise ValueError(
+                    "path is required when the policy is built from a ControlSpec (no env id "
+                    "to find the shipped model by)"
+                )
+            model_path = default_model_path(algo, env_id)
+        else:
+            model_path = Path(path)
+        if model_path.suffix != ".zip" and not model_path.is_file():
+            model_path = model_path.with_suffix(".zip")
+        if not model_path.is_file():
+            shipped = sorted(p.name for p in MODELS_DIR.glob("*.zip"))
+            raise FileNotFoundError(
+                f"no {algo} model at {model_path}. Train one with "
+                f"`vo-gym train {algo} {env_id or '<env_id>'} --out <dir>` (or "
+                f"vo_gym.training.train({algo!r}, {env_id or '<env_id>'!r}, ...)) and pass "
+                f"path='<dir>/model.zip'; shipped models: {shipped or 'none'}"
+            )
+        found = detect_algo(model_path)
+        if found is not None and found != algo:
+            raise ValueError(
+                f"{model_path} holds a {found.upper()} model, but it was loaded as {algo!r}; "
+                f"use planners.make({found!r}, env, path=...)"
+            )
+        metadata = _read_json(model_path.with_suffix(".json")) or {}
+
+        from envs.rl_wrappers import EncoderConfig, ObservationEncoder
+
+        settings = dict(metadata.get("encoder", {}))
+        if k is None:
+            if "max_obstacles" not in settings:
+                raise ValueError(
+                    f"cannot tell the number of obstacle slots K: pass an env or env id, or a "
+                    f"model whose metadata ({model_path.with_suffix('.json')}) records it"
+                )
+            k = int(settings["max_obstacles"])
+        settings["max_obstacles"] = k
+        encoder = ObservationEncoder(spec, EncoderConfig.from_dict(settings))
+
+        import stable_baselines3 as sb3
+
+        algo_class = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
+        try:
+            model = algo_class.load(str(model_path), device=device, print_system_info=False)
+        except (KeyError, TypeError, AttributeError) as exc:
+            raise ValueError(
+                f"{model_path} could not be loaded as a {algo.upper()} model ({exc}); was it "
+                "saved by another algorithm?"
+            ) from exc
+        obs_shape = tuple(model.observation_space.shape or ())
+        if obs_shape != encoder.observation_space.shape:
+            raise ValueError(
+                f"incompatible observation space: {model_path} expects observations of shape "
+                f"{obs_shape}, but this env's encoded observation has shape "
+                f"{encoder.observation_space.shape} (K={k} obstacle slots, encoder "
+                f"version {encoder.config.version})"
+            )
+        n_act = {"velocity": 2, "twist": 3, "wheels": 4}[spec.action_mode]
+        act_shape = tuple(model.action_space.shape or ())
+        if act_shape != (n_act,):
+            raise ValueError(
+                f"incompatible action space: {model_path} outputs actions of shape {act_shape}, "
+                f"but the env's action_mode {spec.action_mode!r} takes ({n_act},)"
+            )
+        norm = metadata.get("obs_normalization")
+        if norm is None:
+            norm = _normalization_from_pickle(model_path)
+        if metadata.get("env_id") and env_id and metadata["env_id"] != env_id:
+            logger.warning(
+                "%s was trained on %s and is used on %s", model_path, metadata["env_id"], env_id
+            )
+        return cls(algo, model, encoder, model_path, metadata, norm, deterministic)
+
+    @staticmethod
+    def _resolve_env(target: Any) -> tuple[ControlSpec, int | None, str | None]:
+        """(control spec, K or None, env id or None) of an env, env id or ControlSpec."""
+        if isinstance(target, ControlSpec):
+            return target, None, None
+        if isinstance(target, str):
+            import gymnasium as gym
+
+            import vo_gym  # noqa: F401 - registers the ids
+
+            env = gym.make(target)
+            try:
+                spec, k, _ = RLPolicy._resolve_env(env)
+            finally:
+                env.close()
+            return spec, k, target
+        from planners.base import control_spec_of
+
+        spec = control_spec_of(target)
+        space = getattr(target, "observation_space", None)
+        spaces_ = getattr(space, "spaces", None)
+        if spaces_ is None or "obstacle_mask" not in spaces_:
+            raise ValueError(
+                "RLPolicy needs the raw vo_gym env (Dict observation with 'obstacle_mask'), "
+                f"got observation space {space}; do not wrap it in RobotCentricObservation"
+            )
+        k = int(np.prod(spaces_["obstacle_mask"].shape))
+        return spec, k, _env_id_of(target)
+
+    # ------------------------------------------------------------------ Policy protocol
+
+    def reset(self, seed: int | None = None) -> None:
+        """Start an episode. With ``deterministic=False`` and a seed, seeds the sampling."""
+        if seed is not None and not self.deterministic:
+            self.model.set_random_seed(int(seed))
+
+    def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        """The model's action for a raw env observation, float32, inside the action space."""
+        x = self._prepare(self.encoder.encode(obs))
+        action, _ = self.model.predict(x, deterministic=self.deterministic)
+        return self._clip(np.asarray(action).reshape(self._low.shape))
+
+    def predict(
+        self,
+        observation: dict[str, np.ndarray],
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool | None = None,
+    ) -> tuple[np.ndarray, Any]:
+        """stable-baselines3-style ``predict`` (for ``evaluate_policy``) on raw observations.
+
+        Accepts one observation or a batch (leading axis, as from a VecEnv of raw vo_gym
+        envs); ``deterministic=None`` uses the policy's own setting.
+        """
+        det = self.deterministic if deterministic is None else bool(deterministic)
+        robot = np.asarray(observation["robot"])
+        if robot.ndim == 1:
+            x = self._prepare(self.encoder.encode(observation))
+            action, _ = self.model.predict(x, deterministic=det)
+            return self._clip(np.asarray(action).reshape(self._low.shape)), state
+        x = self._prepare(self.encoder.encode_batch(observation))
+        action, _ = self.model.predict(x, deterministic=det)
+        return self._clip(np.asarray(action).reshape(robot.shape[0], -1)), state
+
+    # ------------------------------------------------------------------ helpers
+
+    def _prepare(self, x: np.ndarray) -> np.ndarray:
+        if self._norm is None:
+            return x
+        mean, inv_std, clip = self._norm
+        return np.clip((x - mean) * inv_std, -clip, clip).astype(np.float32)
+
+    def _clip(self, action: np.ndarray) -> np.ndarray:
+        return np.clip(action, self._low, self._high).astype(np.float32)
+
+    def __repr__(self) -> str:
+        return f"RLPolicy(algo={self.algo!r}, path={str(self.path)!r})"
+
+
+def _normalization_from_pickle(model_path: Path) -> dict[str, Any] | None:
+    """Observation statistics from ``<stem>_vecnormalize.pkl`` (or, for a training
+    checkpoint ``rl_model_<n>_steps.zip``, ``rl_model_vecnormalize_<n>_steps.pkl``)."""
+    pkl = model_path.with_name(model_path.stem + "_vecnormalize.pkl")
+    match = re.match(r"^(.*)_(\d+)_steps$", model_path.stem)
+    if not pkl.is_file() and match is not None:
+        pkl = model_path.with_name(f"{match.group(1)}_vecnormalize_{match.group(2)}_steps.pkl")
+    if not pkl.is_file():
+        return None
+    with pkl.open("rb") as f:
+        venv = pickle.load(f)  # written by VecNormalize.save during training
+    rms = venv.obs_rms
+    return {
+        "mean": np.asarray(rms.mean).tolist(),
+        "var": np.asarray(rms.var).tolist(),
+        "clip_obs": float(venv.clip_obs),
+        "epsilon": float(venv.epsilon),
+    }
