@@ -53,7 +53,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from vo_gym._validation import check_choice, check_int
+from vo_gym._validation import check_choice, check_int, check_real
 
 __all__ = [
     "ALGOS",
@@ -221,6 +221,25 @@ def _callbacks_module() -> Any:
                 self.rate = (self.model.num_timesteps - self.steps0) / elapsed
                 self.logger.record("time/env_steps_per_s", self.rate)
 
+    class TimeLimit(BaseCallback):
+        """Stops training once ``limit_s`` of wall time have passed."""
+
+        def __init__(self, limit_s: float) -> None:
+            super().__init__()
+            self.limit_s = limit_s
+            self.t0 = 0.0
+
+        def _on_training_start(self) -> None:
+            self.t0 = time.perf_counter()
+
+        def _on_step(self) -> bool:
+            if time.perf_counter() - self.t0 < self.limit_s:
+                return True
+            logger.info(
+                "time limit of %.0f s reached at %d steps", self.limit_s, self.num_timesteps
+            )
+            return False
+
     class TqdmBar(BaseCallback):
         """A tqdm progress bar over the run's timesteps (stderr)."""
 
@@ -274,7 +293,7 @@ def _callbacks_module() -> Any:
                     old.unlink()
             return result
 
-    return StepRate, TqdmBar, SaveNormalizationOnBest, PruningCheckpoint
+    return StepRate, TqdmBar, SaveNormalizationOnBest, PruningCheckpoint, TimeLimit
 
 
 # --------------------------------------------------------------------------- metadata
@@ -401,6 +420,7 @@ def train(
     torch_threads: int = 1,
     device: str = "cpu",
     command: str | None = None,
+    time_limit_s: float | None = None,
 ) -> Path:
     """Train ``algo`` on ``env_id`` for ``timesteps`` env steps and save the model.
 
@@ -427,6 +447,9 @@ def train(
         torch_threads: torch intra-op threads (1 suits small MLPs on shared cores).
         device: torch device.
         command: the command line recorded in the metadata (default ``sys.argv``).
+        time_limit_s: stop this run's training after this much wall time [s] (checked
+            every step; the model is saved as usual, ``num_timesteps`` in the metadata
+            says how far it got). None: no limit.
 
     Returns:
         The path of the saved final model (``out_dir/model.zip``).
@@ -454,6 +477,8 @@ def train(
     checkpoint_freq = check_int("checkpoint_freq", checkpoint_freq, 0)
     vec_env = check_choice("vec_env", vec_env, ("auto", "dummy", "subproc"))
     torch_threads = check_int("torch_threads", torch_threads, 1, 256)
+    if time_limit_s is not None:
+        time_limit_s = check_real("time_limit_s", time_limit_s, 0.0, math.inf, low_open=True)
     env_kwargs = dict(env_kwargs or {})
     encoder_kwargs = dict(encoder_kwargs or {})
     if normalize is None:
@@ -566,9 +591,11 @@ def train(
         return out / "model.zip"
 
     # --- callbacks
-    step_rate_cls, bar_cls, on_best_cls, ckpt_cls = _callbacks_module()
+    step_rate_cls, bar_cls, on_best_cls, ckpt_cls, limit_cls = _callbacks_module()
     step_rate = step_rate_cls()
     callbacks: list[Any] = [step_rate]
+    if time_limit_s is not None:
+        callbacks.append(limit_cls(time_limit_s))
     if checkpoint_freq:
         callbacks.append(
             ckpt_cls(
@@ -618,6 +645,7 @@ def train(
     model.save(str(model_path))
     meta = dict(base_meta)
     meta["num_timesteps"] = int(model.num_timesteps)
+    meta["time_limit_s"] = time_limit_s
     segments.append(
         {
             "from_timestep": done_before,
@@ -763,6 +791,9 @@ def add_train_parser(subparsers: Any) -> argparse.ArgumentParser:
     norm.add_argument("--normalize", dest="normalize", action="store_true", default=None)
     norm.add_argument("--no-normalize", dest="normalize", action="store_false")
     p.add_argument("--vec-env", choices=("auto", "dummy", "subproc"), default="auto")
+    p.add_argument(
+        "--time-limit", type=float, default=None, help="stop after this many wall seconds"
+    )
     p.set_defaults(func=run_train_command)
     return p
 
@@ -794,6 +825,7 @@ def run_train_command(args: argparse.Namespace) -> int:
         normalize=args.normalize,
         hyperparameters=args.hyperparameters,
         vec_env=args.vec_env,
+        time_limit_s=args.time_limit,
     )
     sys.stdout.write(f"{path}\n")
     return 0
