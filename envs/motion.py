@@ -396,7 +396,7 @@ class SCurve(AnalyticMotion):
         p(t) = start + u·speed·t + n̂·A·(sin(2πt/T + φ) - sin φ)
         v(t) = u·speed + n̂·A·(2π/T)·cos(2πt/T + φ)
 
-    so p(0) = start, the along-track coordinate is speed·t and the lateral offset
+    so p(0) = start (to rounding), the along-track coordinate is speed·t and the lateral offset
     from the line through ``start`` stays within [-2A, 2A].
     :attr:`max_speed` = max sqrt(speed^2 + (2πA/T)^2).
 
@@ -428,13 +428,19 @@ class SCurve(AnalyticMotion):
         self.phase = _per_obstacle("phase", phase, n)
         normal = np.column_stack((-self._u[:, 1], self._u[:, 0]))
         omega = 2.0 * np.pi / self.period  # [rad/s]
-        # per-obstacle scalars repeated over both columns: no broadcasting when stepping
-        self._omega2 = _readonly(np.repeat(omega[:, None], 2, axis=1))
-        self._phase2 = _readonly(np.repeat(self.phase[:, None], 2, axis=1))
-        self._travel = _readonly(self._u * self.speed[:, None])  # [m/s]
-        self._sway = _readonly(normal * self.amplitude[:, None])  # [m]
-        self._sway_rate = _readonly(self._sway * omega[:, None])  # [m/s]
-        self._origin = _readonly(self._start - self._sway * np.sin(self.phase)[:, None])  # [m]
+        travel = self._u * self.speed[:, None]  # [m/s]
+        sway = normal * self.amplitude[:, None]  # [m]
+        origin = self._start - sway * np.sin(self.phase)[:, None]  # [m]
+        # Position and velocity are evaluated together as one (n, 4) array [p | v], using
+        # cos x = sin(x + π/2):  [p | v] = base + drift t + gain sin(ω t + shift).
+        zeros = np.zeros_like(travel)
+        self._base4 = _readonly(np.hstack((origin, travel)))
+        self._drift4 = _readonly(np.hstack((travel, zeros)))
+        self._gain4 = _readonly(np.hstack((sway, sway * omega[:, None])))
+        self._omega4 = _readonly(np.repeat(omega[:, None], 4, axis=1))
+        shift = np.repeat(self.phase[:, None], 4, axis=1)
+        shift[:, 2:] += 0.5 * np.pi
+        self._shift4 = _readonly(shift)
         self._max_speed = float(np.hypot(self.speed, self.amplitude * omega).max())
         self._init_state()
 
@@ -464,10 +470,11 @@ class SCurve(AnalyticMotion):
         return self._max_speed
 
     def _state_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        arg = self._omega2 * t + self._phase2
-        pos = self._origin + self._travel * t + self._sway * np.sin(arg)
-        vel = self._travel + self._sway_rate * np.cos(arg)
-        return pos, vel
+        state = self._drift4 * t
+        state += self._base4
+        state += self._gain4 * np.sin(self._omega4 * t + self._shift4)
+        state.flags.writeable = False
+        return state[:, :2], state[:, 2:]
 
 
 # ---------------------------------------------------------------------------
