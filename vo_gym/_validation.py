@@ -84,7 +84,8 @@ def check_finite_array(name: str, value: Any, shape: tuple[int | None, ...] | No
         if arr.ndim != len(shape) or any(
             s is not None and s != n for s, n in zip(shape, arr.shape, strict=True)
         ):
-            want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
+            dims = ["*" if s is None else str(s) for s in shape]
+            want = "(" + ", ".join(dims) + ("," if len(dims) == 1 else "") + ")"
             raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got non-finite values (NaN or inf)")
