@@ -188,3 +188,31 @@ def test_paper_reference_numbers() -> None:
         ("MV", 3.56, "S_ff"),
         ("MV+TG", 5.31, "S_fr"),
     )
+
+
+def test_experiment_seed_tiny_run(capsys, tmp_path) -> None:
+    code, out, _ = run(
+        capsys, "experiment", "seed", "-n", "2", "--jobs", "1", "-q", "--no-animation",
+        "--out", str(tmp_path),
+    )  # fmt: skip
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert code == (0 if report["claims_hold"] else 1)
+    assert [row["method"] for row in report["rows"]] == ["VO", "VO-MPC"]
+    assert report["paired_time_difference"]["n"] <= 2
+    assert "claim 1:" in out and "claim 2:" in out and "paired travel time" in out
+    assert (tmp_path / "canonical.png").exists() and (tmp_path / "table.csv").exists()
+    for planner in ("vo", "vo-mpc"):
+        assert len((tmp_path / planner / "episodes.jsonl").read_text().splitlines()) == 2
+
+
+def test_experiment_highway_canonical_only(capsys, tmp_path) -> None:
+    code, out, _ = run(capsys, "experiment", "highway", "-n", "0", "-q", "--out", str(tmp_path))
+    assert code == 0
+    rows = json.loads((tmp_path / "report.json").read_text())["rows"]
+    methods = [r["method"] for r in rows]
+    assert methods[:5] == ["VO TG", "VO MV", "VO MV+TG", "VO ST", "VO-MPC"]
+    assert methods[5:] == [f"1998 paper: {m}" for m in ("global search", "TG", "MV", "MV+TG")]
+    assert all(r["strategy"].startswith("S_") for r in rows)
+    paper_mv_tg = [line for line in out.splitlines() if line.startswith("1998 paper: MV+TG ")]
+    assert len(paper_mv_tg) == 1 and paper_mv_tg[0].split()[3:5] == ["5.31", "S_fr"]
+    assert (tmp_path / "highway.png").exists()

@@ -87,11 +87,12 @@ def _finish_xy(ax: Axes, legend: bool = True, outside: bool = False) -> None:
 
 
 def save_figure(ax_or_fig: Any, path: str | os.PathLike[str], dpi: int = 150) -> Path:
-    """Save the figure of ``ax_or_fig`` to ``path`` (format from the suffix) and close it."""
+    """Save the figure of ``ax_or_fig`` to ``path`` (format from the suffix, tight bounding
+    box) and close it."""
     fig = getattr(ax_or_fig, "figure", ax_or_fig)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi)
+    fig.savefig(path, dpi=dpi, bbox_inches="tight")
     plt = sys.modules.get("matplotlib.pyplot")
     if plt is not None:
         plt.close(fig)
