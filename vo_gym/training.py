@@ -348,6 +348,17 @@ def _versions() -> dict[str, str]:
     }
 
 
+def _command_line() -> str:
+    """This process's command line, as typed: ``python -m vo_gym.training ...``,
+    ``python script.py ...`` or ``vo-gym train ...``."""
+    argv0 = sys.argv[0] if sys.argv else ""
+    if Path(argv0).resolve() == Path(__file__).resolve():
+        return shlex.join(["python", "-m", "vo_gym.training", *sys.argv[1:]])
+    if argv0.endswith(".py") or argv0 in ("", "-c"):
+        return shlex.join(["python", *sys.argv])
+    return shlex.join([Path(argv0).name, *sys.argv[1:]])
+
+
 def _reward_weights(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, float]:
     from dataclasses import asdict
 
@@ -571,7 +582,7 @@ def train(
         "train_env_seeds": [train_seed + i for i in range(n_envs)],
         "eval_seeds": [eval_seeds[0], eval_seeds[-1]],
         "test_seed_base": TEST_SEED_BASE,
-        "command": command if command is not None else shlex.join([sys.executable, *sys.argv]),
+        "command": command if command is not None else _command_line(),
         "call": (
             f"vo_gym.training.train(algo={algo!r}, env_id={env_id!r}, timesteps={timesteps}, "
             f"n_envs={n_envs}, seed={seed}, env_kwargs={env_kwargs!r}, normalize={normalize!r}, "
