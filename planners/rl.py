@@ -206,7 +206,12 @@ class RLPolicy:
         settings["max_obstacles"] = k
         encoder = ObservationEncoder(spec, EncoderConfig.from_dict(settings))
 
-        import stable_baselines3 as sb3
+        try:
+            import stable_baselines3 as sb3
+        except ImportError as exc:
+            raise ImportError(
+                f"planner {algo!r} needs stable-baselines3 and torch: pip install 'vo-gym[rl]'"
+            ) from exc
 
         algo_class = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
         try:

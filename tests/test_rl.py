@@ -177,6 +177,12 @@ def test_imports_work_without_torch() -> None:
         "for m in ('torch', 'stable_baselines3'): sys.modules[m] = None\n"
         "import vo_gym, planners, envs, envs.rl_wrappers, planners.rl, vo_gym.training\n"
         "assert 'ppo' in planners.available()\n"
+        "try:\n"
+        "    planners.make('ppo', 'vo_gym/SCurve-v0', path=planners.rl.__file__)\n"
+        "except ImportError as e:\n"
+        "    assert 'vo-gym[rl]' in str(e), e\n"
+        "else:\n"
+        "    raise AssertionError('no ImportError')\n"
         "print('ok')\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)

@@ -469,8 +469,13 @@ def train(
         ValueError: a bad argument (named in the message).
         FileNotFoundError: ``resume`` with nothing to resume in ``out_dir``.
     """
-    import stable_baselines3 as sb3
-    import torch
+    try:
+        import stable_baselines3 as sb3
+        import torch
+    except ImportError as exc:
+        raise ImportError(
+            "training needs stable-baselines3 and torch: pip install 'vo-gym[rl]'"
+        ) from exc
     from stable_baselines3.common.callbacks import CallbackList, EvalCallback
     from stable_baselines3.common.noise import NormalActionNoise
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
