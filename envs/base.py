@@ -18,7 +18,7 @@ import numpy as np
 from gymnasium import spaces
 
 from envs.config import EnvConfig
-from envs.motion import MotionModel
+from envs.motion import MotionModel, compose
 from envs.world import World, substeps_for
 from vo_gym.gbm import GBMState, WheelController
 from vo_gym.interface import ROBOT_FIELDS, ControlSpec
@@ -200,12 +200,13 @@ class VoGymEnv(gym.Env):
         layout_rng, motion_rng, noise_rng = self.np_random.spawn(3)
         layout = self._generate(layout_rng, options)
         self._check_layout(layout)
-        for model in layout.motions:
-            model.reset(motion_rng)
+        motion = layout.motions[0] if len(layout.motions) == 1 else compose(layout.motions)
+        motion.reset(motion_rng)
+        self._motion = motion
         self._layout = layout
         self._noise_rng = noise_rng
         self._radii = np.asarray(layout.radii, dtype=np.float64)
-        self._obstacle_pos = self._motion_positions()
+        self._obstacle_pos = motion.positions
         self._world = World(cfg.robot.radius, self._radii, layout.bounds, layout.static_circles)
         self._world.place_robot(layout.start, layout.start_heading)
         self._world.place_obstacles(self._obstacle_pos)
@@ -213,7 +214,7 @@ class VoGymEnv(gym.Env):
             x=float(layout.start[0]), y=float(layout.start[1]), heading=layout.start_heading
         )
         self._controller = WheelController(cfg.robot)
-        max_obstacle_speed = max((m.max_speed for m in layout.motions), default=0.0)
+        max_obstacle_speed = motion.max_speed if motion.n else 0.0
         min_radius = float(self._radii.min()) if self._radii.size else math.inf
         if layout.static_circles.size:
             min_radius = min(min_radius, float(layout.static_circles[:, 2].min()))
@@ -270,9 +271,8 @@ class VoGymEnv(gym.Env):
         c, s = math.cos(heading), math.sin(heading)
         robot_velocity = (c * vx_b - s * vy_b, s * vx_b + c * vy_b)
         before = self._obstacle_pos
-        for model in self._layout.motions:
-            model.step(cfg.dt)
-        after = self._motion_positions()
+        self._motion.step(cfg.dt)
+        after = self._motion.positions
         contacts = world.step(cfg.dt, self._substeps, robot_velocity, w, before, after)
         self._obstacle_pos = after
         self._time += cfg.dt
@@ -360,22 +360,6 @@ class VoGymEnv(gym.Env):
         self._controller.step_world(state, (vx, vy), yaw_rate, cfg.dt)
         return (vx, vy)
 
-    def _motion_positions(self) -> np.ndarray:
-        motions = self._layout.motions
-        if not motions:
-            return np.zeros((0, 2))
-        if len(motions) == 1:
-            return np.array(motions[0].positions, dtype=np.float64)
-        return np.concatenate([m.positions for m in motions], axis=0)
-
-    def _motion_velocities(self) -> np.ndarray:
-        motions = self._layout.motions
-        if not motions:
-            return np.zeros((0, 2))
-        if len(motions) == 1:
-            return np.array(motions[0].velocities, dtype=np.float64)
-        return np.concatenate([m.velocities for m in motions], axis=0)
-
     def _goal_distance(self) -> float:
         wx, wy = self._waypoint
         return math.hypot(self._state.x - wx, self._state.y - wy)
@@ -418,7 +402,7 @@ class VoGymEnv(gym.Env):
         h = self._radii.size
         if h:
             pos = self._obstacle_pos
-            vel = self._motion_velocities()
+            vel = self._motion.velocities
             if cfg.position_noise > 0.0:
                 pos = pos + self._noise_rng.normal(0.0, cfg.position_noise, pos.shape)
             if cfg.velocity_noise > 0.0:
@@ -513,7 +497,7 @@ class VoGymEnv(gym.Env):
             "steer": np.array((st.steer_front, st.steer_rear)),
             "wheel_speed": np.array((st.speed_front, st.speed_rear)),
             "obstacle_positions": self._obstacle_pos.copy(),
-            "obstacle_velocities": self._motion_velocities(),
+            "obstacle_velocities": self._motion.velocities.copy(),
             "obstacle_radii": self._radii.copy(),
             "obstacle_ids": np.arange(self._radii.size),
             "static_circles": self._layout.static_circles.copy(),
