@@ -573,3 +573,17 @@ def test_rejected_action_loses_nothing() -> None:
         ob, rb, *_ = b.step(act)
     assert_same(oa, ob)
     assert ra == rb
+
+
+def test_human_render_mode_opens_a_window(monkeypatch: pytest.MonkeyPatch) -> None:
+    pytest.importorskip("pygame")
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")  # a virtual display
+    env = gym.make("vo_gym/SCurve-v0", render_mode="human", render_size=120)
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(np.array([1.0, 0.0], dtype=np.float32))
+    renderer = env.unwrapped._renderer
+    assert renderer is not None and renderer.window is not None
+    assert renderer.window.get_size() == (120, 120)
+    env.close()
+    assert env.unwrapped._renderer is None
