@@ -55,7 +55,8 @@ parameters (the same constraint functions, evaluated outside the solver, within
 iterate, or returns a non-finite or infeasible plan never crashes the planner; it falls
 back, in this order, to
 
-1. ``"shifted_plan"``: the previous plan shifted by one step, if it passes the check
+1. ``"shifted_plan"``: the previous solved plan shifted by one step (at most N−1 times
+   in a row), if its solved steps (not the repeated last velocity) pass the check
    against the current forecast;
 2. ``"vo"``: classic VO's safe velocity (:func:`planners.vo.select_velocity`, without
    inflation), if its reachable avoidance set is not empty;
@@ -76,7 +77,7 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -99,6 +100,7 @@ __all__ = [
     "VOMPCConfig",
     "VOMPCPlanner",
     "relevant_tracks",
+    "within_limits",
 ]
 
 logger = logging.getLogger(__name__)
@@ -214,7 +216,7 @@ class VOMPCConfig:
     position_noise: float = 0.05
     velocity_noise: float = 0.1
     initial_accel_std: float = 1.0
-    inflation_k: float = 2.0
+    inflation_k: float = 1.0
     max_inflation: float = 1.0
     solver: str = "sqp"
     qp_solver: str = "daqp"
@@ -337,17 +339,25 @@ class _Problem:
     ``solver`` uses the configured Hessian; ``retry_solver`` (or None) the exact one, tried
     from the same warm start when the first returns no feasible plan. Constraint order:
     VO values (N·K, step-major: index (k−1)·K + j), then the squared speeds (N), then the
-    squared velocity changes (N).
+    squared velocity changes (N); ``row_steps`` holds each row's step k.
     """
 
     solver: Any
     retry_solver: Any | None
     constraints: ca.Function
     ubg: np.ndarray
+    row_steps: np.ndarray
     n_steps: int
     n_slots: int
     step_dt: float
     compiled: tuple[Path, ...]
+
+
+class _Solution(NamedTuple):
+    """A feasible solve: the plan (N, 2) [m/s] and the multipliers (or None)."""
+
+    plan: np.ndarray
+    lam: np.ndarray | None
 
 
 def _parameters(
@@ -471,13 +481,16 @@ def _solver_options(cfg: VOMPCConfig, hessian: str) -> tuple[str, dict[str, Any]
         "qpsol": cfg.qp_solver,
         "qpsol_options": qp_options,
         "max_iter": cfg.max_iter,
+        "max_iter_ls": 10,  # casadi's default of 3 backtracking steps makes SQP cycle here
         "tol_pr": 0.01 * FEASIBILITY_TOL,
         "tol_du": cfg.tol,
     }
     if hessian == "limited-memory":
         opts["hessian_approximation"] = "limited-memory"
     elif hessian == "exact":
-        opts["convexify_strategy"] = "eigen-clip"
+        # Clip the Lagrangian Hessian's negative eigenvalues; casadi's default of 50
+        # eigen-iterations often does not converge on these 2N x 2N matrices.
+        opts.update({"convexify_strategy": "eigen-clip", "max_iter_eig": 500})
     return "sqpmethod", opts
 
 
@@ -570,8 +583,18 @@ def _build_problem(cfg: VOMPCConfig, spec: ControlSpec, step_dt: float) -> _Prob
         retry, library = _make_solver(cfg, nlp, hess_fn, "exact", "vo_mpc_exact")
         compiled += [] if library is None else [library]
     constraints = ca.Function("vo_mpc_g", [nlp["x"], nlp["p"]], [nlp["g"]])
+    steps = np.arange(1, cfg.horizon + 1)
+    row_steps = np.concatenate([np.repeat(steps, cfg.max_obstacles), steps, steps])
     return _Problem(
-        solver, retry, constraints, ubg, cfg.horizon, cfg.max_obstacles, step_dt, tuple(compiled)
+        solver,
+        retry,
+        constraints,
+        ubg,
+        row_steps,
+        cfg.horizon,
+        cfg.max_obstacles,
+        step_dt,
+        tuple(compiled),
     )
 
 
@@ -610,8 +633,6 @@ class VOMPCPlanner(Planner):
         self._waypoints = np.asarray(cfg.waypoints, dtype=np.float64).reshape(-1, 2)
         self.builds = 0
         self._problem = self._build()
-        self.last_status = ""
-        self.retries = 0
         self._reset(None)
 
     # --- construction -------------------------------------------------------------------
@@ -633,11 +654,12 @@ class VOMPCPlanner(Planner):
         k = self.config.max_obstacles
         self.tracker.reset()
         self._plan_prev: np.ndarray | None = None  # (N, 2) last plan [m/s]
+        self._shifts: int | None = None  # shifts of the last solved plan; None: not solved
         self._lam_prev: np.ndarray | None = None  # multipliers of the last solve
         self._slot_ids = np.full(k, -1, dtype=np.int64)
         self._waypoint_index = 0
-        self.last_status = ""
-        self.retries = 0
+        self.last_status = ""  # the solver's return status at the last attempt
+        self.retries = 0  # exact-Hessian re-solves in this episode
 
     # --- one step -----------------------------------------------------------------------
 
@@ -660,9 +682,15 @@ class VOMPCPlanner(Planner):
 
         x0 = self._warm_start(obs.velocity)
         x0 = self._break_symmetry(x0, params, obs.position, positions, velocities)
-        plan = self._solve(params, x0, lam0)
-        if plan is None:
+        solution = self._solve(params, x0, lam0)
+        if solution is None:
+            self._lam_prev = None
             plan = self._fallback(obs, ideal, params)
+        else:
+            plan, self._lam_prev, self._shifts = solution.plan, solution.lam, 0
+        plan = within_limits(
+            plan, obs.velocity, self.spec.max_speed, self.spec.max_accel * problem.step_dt
+        )
         self._plan_prev = plan
 
         self.debug.ideal_velocity = ideal
@@ -816,31 +844,45 @@ class VOMPCPlanner(Planner):
         rest = self._lam_prev[n * k :].reshape(2, n)
         return np.concatenate([vo.ravel(), np.hstack([rest[:, 1:], rest[:, -1:]]).ravel()])
 
-    def _violation(self, plan: np.ndarray, params: np.ndarray) -> float:
-        """Largest constraint violation of ``plan`` (N, 2) under ``params`` [m or m²/s²]."""
-        g = np.asarray(self._problem.constraints(plan.ravel(), params)).ravel()
-        return float(np.max(g - self._problem.ubg)) if g.size else -math.inf
+    def _violation(self, plan: np.ndarray, params: np.ndarray, steps: int | None = None) -> float:
+        """Largest violation [m or m²/s²] of the constraints of ``plan`` (N, 2) under
+        ``params``, over its first ``steps`` steps (default: all N)."""
+        excess = np.asarray(self._problem.constraints(plan.ravel(), params)).ravel()
+        excess = excess - self._problem.ubg
+        if steps is not None:
+            excess = excess[self._problem.row_steps <= steps]
+        return float(np.max(excess)) if excess.size else -math.inf
 
     def _solve(
         self, params: np.ndarray, x0: np.ndarray, lam0: np.ndarray | None
-    ) -> np.ndarray | None:
-        """The plan (N, 2) of the first solver to return a finite, feasible one, else None."""
+    ) -> _Solution | None:
+        """The solution of the first solver to return a finite, feasible plan, else None."""
         solvers = (self._problem.solver, self._problem.retry_solver)
         for attempt, solver in enumerate(s for s in solvers if s is not None):
             if attempt:
                 self.retries += 1
                 logger.debug("VO-MPC: retrying with the exact Hessian at step %d", self.steps)
-            plan = self._attempt(solver, params, x0, lam0)
-            if plan is not None:
-                return plan
+            solution = self._attempt(solver, params, x0, lam0)
+            if solution is not None:
+                return solution
         return None
 
     def _attempt(
         self, solver: Any, params: np.ndarray, x0: np.ndarray, lam0: np.ndarray | None
-    ) -> np.ndarray | None:
-        """One solve; the plan (N, 2) if finite and feasible, else None (never raises)."""
+    ) -> _Solution | None:
+        """One solve; its solution if the plan is finite and feasible, else None (never raises)."""
         n = self._problem.n_steps
-        args: dict[str, Any] = {"x0": x0, "p": params, "lbg": -np.inf, "ubg": self._problem.ubg}
+        v_max = self.spec.max_speed
+        # Box bounds |v_x|, |v_y| <= v_max are implied by the speed limit; they bound every
+        # QP step, which keeps SQP from diverging where the linearised speed limit does not.
+        args: dict[str, Any] = {
+            "x0": x0,
+            "p": params,
+            "lbx": -v_max,
+            "ubx": v_max,
+            "lbg": -np.inf,
+            "ubg": self._problem.ubg,
+        }
         if lam0 is not None:
             args["lam_g0"] = lam0
         try:
@@ -853,8 +895,12 @@ class VOMPCPlanner(Planner):
             return None
         try:
             stats = solver.stats()
-        except Exception as exc:  # sqpmethod's stats() can fail after eigen-clip; the plan stands
-            stats = {"return_status": f"unknown (stats failed: {exc})"}
+        except Exception as exc:
+            # sqpmethod aborted inside an iteration (e.g. eigen-clip's eigensolver did not
+            # converge): x is then just the warm start, feasible or not, and no plan.
+            self.last_status = f"aborted: {exc}"
+            logger.debug("VO-MPC solver aborted at step %d: %s", self.steps, exc)
+            return None
         self.last_status = str(stats.get("return_status", ""))
         if x.shape != (2 * n,) or not np.all(np.isfinite(x)):
             logger.debug("VO-MPC solver returned a non-finite plan (%s)", self.last_status)
@@ -869,18 +915,20 @@ class VOMPCPlanner(Planner):
         if not stats.get("success", False):
             logger.debug("VO-MPC: feasible iterate accepted after %s", self.last_status)
         finite = lam.shape == self._problem.ubg.shape and bool(np.all(np.isfinite(lam)))
-        self._lam_prev = lam if finite else None
-        return plan
+        return _Solution(plan, lam if finite else None)
 
     def _fallback(self, obs: Observation, ideal: np.ndarray, params: np.ndarray) -> np.ndarray:
         """Shifted previous plan if still safe, else classic VO's safe velocity, else brake."""
         n = self._problem.n_steps
-        self._lam_prev = None
-        if self._plan_prev is not None:
+        # A solved plan may be shifted N-1 times; beyond, only its last velocity is left.
+        if self._plan_prev is not None and self._shifts is not None and self._shifts < n - 1:
             shifted = self._shifted_plan()
-            if self._violation(shifted, params) <= FEASIBILITY_TOL:
+            planned = n - 1 - self._shifts  # the steps that were solved for, not repeated
+            if self._violation(shifted, params, planned) <= FEASIBILITY_TOL:
                 self._count_fallback(FALLBACK_SHIFTED)
+                self._shifts += 1
                 return shifted
+        self._shifts = None
         selection = select_velocity(
             self.spec,
             obs.velocity,
@@ -895,6 +943,34 @@ class VOMPCPlanner(Planner):
             return np.tile(selection.velocity, (n, 1))
         self._count_fallback(FALLBACK_BRAKE)
         return _braking_plan(obs.velocity, self.spec.max_accel * self._problem.step_dt, n)
+
+
+def within_limits(plan: np.ndarray, v0: np.ndarray, v_max: float, dv_max: float) -> np.ndarray:
+    """``plan`` (N, 2) [m/s] pulled exactly inside ‖v_k‖ ≤ v_max and ‖v_k − v_{k−1}‖ ≤ dv_max.
+
+    Solvers meet the limits to their tolerance (and a shifted plan to the check's); this
+    removes the last 1e-6-sized excess. Each v_k is moved toward v_{k−1} along their
+    segment, by the least amount that satisfies both limits (both discs contain v_{k−1}
+    once v_{k−1} is within the speed limit), so a feasible plan is returned unchanged.
+    """
+    out = np.array(plan, dtype=np.float64, copy=True)
+    prev = np.asarray(v0, dtype=np.float64)
+    for k in range(len(out)):
+        d = out[k] - prev
+        step = math.hypot(d[0], d[1])
+        lam = min(1.0, dv_max / step) if step > 0.0 else 1.0
+        nxt = prev + lam * d
+        c = float(prev @ prev) - v_max * v_max
+        if math.hypot(nxt[0], nxt[1]) > v_max and c <= 0.0:
+            # Largest l in [0, lam] with |prev + l d| = v_max: root of a l^2 + b l + c = 0.
+            a, b = float(d @ d), 2.0 * float(prev @ d)
+            lam = min(lam, (-b + math.sqrt(max(b * b - 4.0 * a * c, 0.0))) / (2.0 * a))
+            nxt = prev + lam * d
+        speed = math.hypot(nxt[0], nxt[1])
+        if speed > v_max:  # v_{k-1} itself was too fast (a measured v_0): limit the speed
+            nxt *= v_max / speed
+        out[k] = prev = nxt
+    return out
 
 
 def _braking_plan(velocity: np.ndarray, dv_max: float, n: int) -> np.ndarray:

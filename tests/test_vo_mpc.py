@@ -1,0 +1,410 @@
+"""Tests of the VO-MPC planner (planners/vo_mpc.py) on hand-built scenes, in closed loop."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+
+import numpy as np
+import pytest
+from _scenes import Obstacle, Scene, default_spec, make_observation, run_closed_loop
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import planners
+from planners.vo_mpc import (
+    FALLBACK_BRAKE,
+    FALLBACK_SHIFTED,
+    FALLBACK_VO,
+    HESSIANS,
+    QP_SOLVERS,
+    VOMPCConfig,
+    VOMPCPlanner,
+    relevant_tracks,
+)
+from vo_gym.geometry import VelocityObstacle
+from vo_gym.prediction import Forecast
+
+SPEC = default_spec()  # dt 0.1 s, 1.5 m/s, 1.5 m/s^2, radius 0.4 m
+EPS = 1e-6  # [m/s] tolerance on the speed and velocity-change limits
+
+SCENES = {
+    "head_on": Scene(
+        SPEC, (0.0, 0.0), (10.0, 0.0), [Obstacle((12.0, 0.0), (-1.5, 0.0))], (1.5, 0.0)
+    ),
+    "head_on_static": Scene(SPEC, (0.0, 0.0), (10.0, 0.0), [Obstacle((5.0, 0.0), radius=0.6)]),
+    "crossing_90": Scene(SPEC, (0.0, 0.0), (10.0, 0.0), [Obstacle((5.0, -3.4), (0.0, 1.0))]),
+    "crossing_from_left": Scene(SPEC, (0.0, 0.0), (10.0, 0.0), [Obstacle((5.0, 4.0), (0.0, -1.2))]),
+    "overtaking": Scene(SPEC, (0.0, 0.0), (12.0, 0.0), [Obstacle((2.5, 0.0), (0.4, 0.0))]),
+    "two_crossing": Scene(
+        SPEC,
+        (0.0, 0.0),
+        (12.0, 0.0),
+        [Obstacle((6.0, -4.0), (0.0, 1.0)), Obstacle((4.0, 3.0), (0.0, -0.8), 0.3)],
+    ),
+}
+
+
+@pytest.fixture(scope="module")
+def planner() -> VOMPCPlanner:
+    """One planner for the closed-loop scenes: reset() between runs, the problem reused."""
+    return VOMPCPlanner(SPEC)
+
+
+class Recorder:
+    """on_step hook keeping each step's measured velocity, position and the plan."""
+
+    def __init__(self, policy: VOMPCPlanner) -> None:
+        self.policy = policy
+        self.v0: list[np.ndarray] = []
+        self.p0: list[np.ndarray] = []
+        self.velocities: list[np.ndarray] = []
+        self.positions: list[np.ndarray] = []
+        self.n_vos: list[int] = []
+        self.solvers: set[int] = set()
+
+    def __call__(self, k: int, obs: dict[str, np.ndarray], action: np.ndarray) -> None:
+        debug = self.policy.debug
+        self.v0.append(obs["robot"][2:4].astype(np.float64))
+        self.p0.append(obs["robot"][0:2].astype(np.float64))
+        self.velocities.append(debug.planned_velocities.copy())
+        self.positions.append(debug.planned_positions.copy())
+        self.n_vos.append(len(debug.velocity_obstacles.radius))
+        self.solvers.add(id(self.policy._problem.solver))
+
+
+def check_plans(rec: Recorder, spec, step_dt: float) -> None:
+    """Every plan: shapes, p_k = p_0 + dt cumsum(v), speed and velocity-change limits."""
+    n = rec.policy.config.horizon
+    for v0, p0, vel, pos in zip(rec.v0, rec.p0, rec.velocities, rec.positions, strict=True):
+        assert vel.shape == (n, 2) and pos.shape == (n + 1, 2)
+        np.testing.assert_allclose(pos[0], p0, atol=1e-6)
+        np.testing.assert_allclose(pos[1:], p0 + step_dt * np.cumsum(vel, axis=0), atol=1e-9)
+        assert np.all(np.hypot(vel[:, 0], vel[:, 1]) <= spec.max_speed + EPS)
+        dv = np.diff(np.vstack([v0, vel]), axis=0)
+        assert np.all(np.hypot(dv[:, 0], dv[:, 1]) <= spec.max_accel * step_dt + EPS)
+
+
+@pytest.mark.parametrize("name", sorted(SCENES))
+def test_closed_loop_reaches_goal_safely(planner: VOMPCPlanner, name: str) -> None:
+    scene = SCENES[name]
+    rec = Recorder(planner)
+    rollout = run_closed_loop(planner, scene, max_steps=250, on_step=rec)
+    assert rollout.reached, f"{name}: goal not reached in {rollout.steps} steps"
+    assert rollout.min_clearance >= 0.0, f"{name}: collision, clearance {rollout.min_clearance}"
+    assert planner.total_fallbacks == 0, dict(planner.fallbacks)
+    check_plans(rec, SPEC, SPEC.dt)
+    # Receding horizon: the command is the first planned velocity.
+    np.testing.assert_allclose(rollout.commands[-1], rec.velocities[-1][0], atol=1e-5)
+    assert planner.builds == 1 and len(rec.solvers) == 1
+
+
+def test_head_on_passes_on_the_right(planner: VOMPCPlanner) -> None:
+    """An exact collision course is left to the right (the symmetry-breaking nudge)."""
+    rollout = run_closed_loop(planner, SCENES["head_on"], max_steps=250)
+    track = rollout.obstacle_positions[:, 0]
+    passing = np.argmin(np.abs(rollout.positions[:, 0] - track[:, 0]))
+    assert rollout.positions[passing, 1] < -0.5
+    # Passing takes no detour in time: within 20% of the straight-line time at top speed.
+    assert rollout.steps <= 1.2 * 10.0 / (SPEC.max_speed * SPEC.dt) + 10
+
+
+def test_longer_planning_step_and_short_horizon() -> None:
+    policy = VOMPCPlanner(SPEC, horizon=6, step_dt=0.2)
+    rec = Recorder(policy)
+    rollout = run_closed_loop(policy, SCENES["crossing_90"], max_steps=250, on_step=rec)
+    assert rollout.reached and rollout.min_clearance >= 0.0
+    check_plans(rec, SPEC, 0.2)
+
+
+def test_built_once_while_slots_switch_on_and_off() -> None:
+    """Obstacles enter and leave sensor range and move between slots: never a rebuild."""
+    obstacles = [
+        Obstacle((4.0, -6.0), (0.0, 1.2)),
+        Obstacle((9.0, 5.0), (0.0, -1.0), 0.3),
+        Obstacle((30.0, 0.0)),  # never in range
+        Obstacle((14.0, 0.5), (-0.5, 0.0)),
+    ]
+    scene = Scene(
+        SPEC, (0.0, 0.0), (16.0, 0.0), obstacles, slots=6, slot_of=[4, 0, 2, 5], sensor_range=5.0
+    )
+    policy = VOMPCPlanner(SPEC, max_obstacles=3)
+    rec = Recorder(policy)
+    rollout = run_closed_loop(policy, scene, max_steps=300, on_step=rec)
+    assert rollout.reached and rollout.min_clearance >= 0.0
+    assert 0 in rec.n_vos and max(rec.n_vos) >= 2  # slots went on and off
+    assert policy.builds == 1 and len(rec.solvers) == 1
+    check_plans(rec, SPEC, SPEC.dt)
+
+
+def test_waypoints_are_followed_in_order() -> None:
+    waypoints = ((3.0, 3.0), (6.0, -3.0))
+    policy = VOMPCPlanner(SPEC, waypoints=waypoints, waypoint_tolerance=0.4)
+    # (_scenes.run_closed_loop needs at least one obstacle: one far away, never relevant)
+    scene = Scene(SPEC, (0.0, 0.0), (9.0, 0.0), [Obstacle((60.0, 60.0))])
+    rollout = run_closed_loop(policy, scene, max_steps=300)
+    assert rollout.reached
+    hits = [
+        int(np.argmax(np.hypot(*(rollout.positions - np.array(w)).T) <= 0.4)) for w in waypoints
+    ]
+    assert 0 < hits[0] < hits[1]
+
+
+def test_reset_makes_runs_repeatable(planner: VOMPCPlanner) -> None:
+    first = run_closed_loop(planner, SCENES["two_crossing"], max_steps=250)
+    second = run_closed_loop(planner, SCENES["two_crossing"], max_steps=250)
+    np.testing.assert_array_equal(first.positions, second.positions)
+
+
+def test_debug_is_filled(planner: VOMPCPlanner) -> None:
+    scene = SCENES["two_crossing"]
+    planner.reset()
+    pos, vel, rad = scene.obstacle_arrays()
+    obs = make_observation(scene, np.zeros(2), np.zeros(2), pos, vel, rad)
+    action = planner.act(obs)
+    debug = planner.debug
+    assert isinstance(debug.forecast, Forecast) and debug.forecast.n_steps == 10
+    assert isinstance(debug.velocity_obstacles, VelocityObstacle)
+    assert len(debug.velocity_obstacles.radius) == 2
+    # The VOs of the first step: radius = robot + inflated obstacle (index 1) + margin.
+    expected = np.sort(debug.forecast.inflated_radii[:, 1] + SPEC.radius + 0.1)
+    np.testing.assert_allclose(np.sort(debug.velocity_obstacles.radius), expected)
+    np.testing.assert_allclose(debug.chosen_velocity, debug.planned_velocities[0])
+    np.testing.assert_allclose(action * SPEC.max_speed, debug.chosen_velocity, atol=1e-6)
+    assert debug.fallback == "" and debug.solve_time > 0.0
+    assert planner.last_status == "Solve_Succeeded"
+
+
+# ---------------------------------------------------------------------------------------
+# Failures and fallbacks
+# ---------------------------------------------------------------------------------------
+
+
+class FakeSolver:
+    """Stands in for the CasADi solver: raises, or returns a fixed (bad) answer."""
+
+    def __init__(self, x: np.ndarray | None = None) -> None:
+        self.x = x
+        self.calls = 0
+
+    def __call__(self, **kwargs: np.ndarray) -> dict[str, np.ndarray]:
+        self.calls += 1
+        if self.x is None:
+            raise RuntimeError("Error in Function::call for 'vo_mpc' [Sqpmethod]: forced")
+        return {"x": self.x, "lam_g": np.zeros_like(kwargs["ubg"])}
+
+    def stats(self) -> dict[str, object]:
+        return {"return_status": "Forced_Failure", "success": False}
+
+
+def break_solver(policy: VOMPCPlanner, fake: FakeSolver) -> None:
+    policy._problem = dataclasses.replace(policy._problem, solver=fake, retry_solver=fake)
+
+
+def one_obstacle_obs(scene: Scene, position, velocity) -> dict[str, np.ndarray]:
+    pos, vel, rad = scene.obstacle_arrays()
+    return make_observation(scene, np.asarray(position), np.asarray(velocity), pos, vel, rad)
+
+
+N_STEPS = VOMPCConfig().horizon
+
+
+@pytest.mark.parametrize(
+    "x",
+    [None, np.full(2 * N_STEPS, np.nan), np.full(2 * N_STEPS, 50.0)],
+    ids=["raises", "nan", "infeasible"],
+)
+def test_failed_first_solve_falls_back_to_vo(x: np.ndarray | None) -> None:
+    policy = VOMPCPlanner(SPEC)
+    fake = FakeSolver(x)
+    break_solver(policy, fake)
+    obs = one_obstacle_obs(SCENES["crossing_90"], (0.0, 0.0), (1.0, 0.0))
+    action = policy.act(obs)
+    assert fake.calls == 2  # the solver, then the retry
+    assert np.all(np.isfinite(action)) and np.all(np.abs(action) <= 1.0)
+    assert dict(policy.fallbacks) == {FALLBACK_VO: 1} and policy.debug.fallback == FALLBACK_VO
+    assert policy.debug.planned_velocities.shape == (N_STEPS, 2)
+
+
+def test_failed_solve_reuses_the_shifted_plan() -> None:
+    policy = VOMPCPlanner(SPEC)
+    scene = SCENES["crossing_90"]
+    policy.act(one_obstacle_obs(scene, (0.0, 0.0), (0.0, 0.0)))
+    plan = policy.debug.planned_velocities.copy()
+    break_solver(policy, FakeSolver())
+    # The robot did what was planned: the old plan, shifted, is still feasible.
+    obs = one_obstacle_obs(scene, SPEC.dt * plan[0], plan[0])
+    action = policy.act(obs)
+    assert dict(policy.fallbacks) == {FALLBACK_SHIFTED: 1}
+    np.testing.assert_allclose(policy.debug.planned_velocities[:-1], plan[1:])
+    np.testing.assert_allclose(action * SPEC.max_speed, plan[1], atol=1e-6)
+
+
+def test_no_safe_velocity_brakes() -> None:
+    """Overlapping an obstacle: the solver and VO have nothing safe; maximum deceleration."""
+    policy = VOMPCPlanner(SPEC)
+    break_solver(policy, FakeSolver())
+    scene = Scene(SPEC, (0.0, 0.0), (10.0, 0.0), [Obstacle((0.5, 0.0), (-0.5, 0.0))])
+    velocity = np.array([1.0, 0.0])
+    action = policy.act(one_obstacle_obs(scene, (0.0, 0.0), velocity))
+    assert dict(policy.fallbacks) == {FALLBACK_BRAKE: 1}
+    expected = velocity * (1.0 - SPEC.max_accel * SPEC.dt / 1.0)
+    np.testing.assert_allclose(action * SPEC.max_speed, expected, atol=1e-6)
+    speeds = np.hypot(*policy.debug.planned_velocities.T)
+    assert np.all(np.diff(speeds) <= 0.0) and speeds[-1] == 0.0
+
+
+def test_closed_loop_survives_a_solver_that_always_fails() -> None:
+    policy = VOMPCPlanner(SPEC, horizon=5)
+    break_solver(policy, FakeSolver())
+    policy.reset()
+    rollout = run_closed_loop(policy, SCENES["crossing_90"], max_steps=200)
+    assert rollout.min_clearance >= 0.0 and rollout.reached
+    assert policy.total_fallbacks == rollout.steps
+    assert set(policy.fallbacks) <= {FALLBACK_SHIFTED, FALLBACK_VO, FALLBACK_BRAKE}
+
+
+def test_margin_already_entered_is_not_infeasible() -> None:
+    """Inside the safety margin of a static obstacle: a plan, not a fallback, moving out."""
+    policy = VOMPCPlanner(SPEC)
+    scene = Scene(SPEC, (0.0, 0.0), (-6.0, 0.0), [Obstacle((0.85, 0.0))])  # gap 0.05 < 0.1
+    rec = Recorder(policy)
+    rollout = run_closed_loop(policy, scene, max_steps=150, on_step=rec)
+    assert rollout.reached and rollout.min_clearance >= 0.0
+    assert policy.total_fallbacks == 0
+
+
+# ---------------------------------------------------------------------------------------
+# Solver options
+# ---------------------------------------------------------------------------------------
+
+SOLVER_OPTIONS = [
+    *({"qp_solver": qp} for qp in QP_SOLVERS),
+    *({"hessian": h} for h in HESSIANS if h != "convex"),
+    {"solver": "ipopt"},
+    {"solver": "ipopt", "hessian": "exact"},
+    {"solver": "ipopt", "hessian": "limited-memory"},
+]
+
+
+@pytest.mark.parametrize("options", SOLVER_OPTIONS, ids=lambda o: "-".join(o.values()))
+def test_every_solver_option_plans_a_feasible_first_step(options: dict[str, str]) -> None:
+    policy = VOMPCPlanner(SPEC, horizon=8, **options)
+    scene = SCENES["two_crossing"]
+    for k in range(3):
+        position = np.array([0.1 * k, 0.0])
+        policy.act(one_obstacle_obs(scene, position, np.array([1.0, 0.0])))
+        assert policy.debug.fallback == "", (options, policy.last_status)
+    assert policy.builds == 1
+
+
+def test_jit_compiles_once_and_matches(tmp_path) -> None:
+    """The compiled problem is cached by hash, reused, and solves like the interpreted one."""
+    small = {"horizon": 3, "max_obstacles": 1, "retry_exact": False}
+    obs = one_obstacle_obs(SCENES["crossing_90"], (0.0, 0.0), (1.0, 0.0))
+    plain = VOMPCPlanner(SPEC, **small)
+    compiled = VOMPCPlanner(SPEC, jit=True, cache_dir=str(tmp_path), **small)
+    (library,) = compiled._problem.compiled
+    assert library.parent == tmp_path and library.exists()
+    stamp = os.stat(library).st_mtime_ns
+    again = VOMPCPlanner(SPEC, jit=True, cache_dir=str(tmp_path), **small)
+    assert again._problem.compiled == (library,) and os.stat(library).st_mtime_ns == stamp
+    for policy in (plain, compiled):
+        policy.act(obs)
+    np.testing.assert_allclose(
+        compiled.debug.planned_velocities, plain.debug.planned_velocities, atol=1e-6
+    )
+
+
+# ---------------------------------------------------------------------------------------
+# Configuration
+# ---------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("horizon", 0),
+        ("step_dt", -0.1),
+        ("tau", 0.0),
+        ("w_goal", -1.0),
+        ("safety_margin", math.nan),
+        ("max_obstacles", 2.5),
+        ("solver", "snopt"),
+        ("qp_solver", "gurobi"),
+        ("hessian", "bfgs"),
+        ("jit", "yes"),
+        ("waypoints", ((1.0, 2.0, 3.0),)),
+    ],
+)
+def test_bad_config_names_the_field(field: str, value: object) -> None:
+    with pytest.raises(ValueError, match=field):
+        VOMPCConfig(**{field: value})
+
+
+def test_options_and_registry() -> None:
+    policy = planners.make("vo-mpc", SPEC, horizon=5, tau=2.0)
+    assert isinstance(policy, VOMPCPlanner)
+    assert policy.config.horizon == 5 and policy.config.tau == 2.0
+    base = VOMPCConfig(horizon=7)
+    assert VOMPCPlanner(SPEC, base, w_smooth=1.0).config == dataclasses.replace(base, w_smooth=1.0)
+    with pytest.raises(ValueError, match="horizn"):
+        VOMPCPlanner(SPEC, horizn=5)
+    with pytest.raises(ValueError, match="velocity"):
+        VOMPCPlanner(dataclasses.replace(SPEC, action_mode="wheels"))
+
+
+# ---------------------------------------------------------------------------------------
+# Relevance of tracks (property test against brute force)
+# ---------------------------------------------------------------------------------------
+
+
+def _forecast(pos: np.ndarray, vel: np.ndarray, n: int, dt: float) -> Forecast:
+    """Constant-velocity forecast of H obstacles, zero covariance."""
+    k = np.arange(n + 1) * dt
+    positions = pos[:, None, :] + vel[:, None, :] * k[None, :, None]
+    velocities = np.broadcast_to(vel[:, None, :], positions.shape).copy()
+    h = len(pos)
+    return Forecast(
+        ids=np.arange(h),
+        radii=np.full(h, 0.4),
+        positions=positions,
+        velocities=velocities,
+        position_cov=np.zeros((h, n + 1, 2, 2)),
+        sigma=np.zeros((h, n + 1)),
+        inflated_radii=np.full((h, n + 1), 0.4),
+        dt=dt,
+    )
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(st.floats(-12.0, 12.0), min_size=2, max_size=2),
+    st.lists(st.floats(-1.5, 1.5), min_size=2, max_size=2),
+    st.integers(0, 2**32 - 1),
+)
+def test_irrelevant_tracks_never_constrain_any_plan(obstacle, velocity, seed) -> None:
+    """A track switched off as irrelevant stays clear of every plan within the speed limit.
+
+    Brute force: random plans (N, 2) with |v_k| <= v_max, and for each step the sampled
+    closest approach over [0, tau] of the robot (from p_{k-1}, at v_k) and the obstacle
+    (from its forecast at k-1, at its velocity) is at least the combined radius.
+    """
+    n, dt, tau, v_max = 10, 0.1, 3.0, SPEC.max_speed
+    forecast = _forecast(np.array([obstacle]), np.array([velocity]), n, dt)
+    combined = np.full((1, n + 1), 0.9)
+    relevant = relevant_tracks(forecast, np.zeros(2), combined, v_max, dt, tau)
+    if relevant[0]:
+        return
+    rng = np.random.default_rng(seed)
+    plans = rng.normal(size=(64, n, 2))
+    plans *= (v_max * rng.uniform(0.0, 1.0, (64, n, 1))) / np.hypot(*plans.transpose(2, 0, 1))[
+        ..., None
+    ]
+    starts = dt * np.concatenate([np.zeros((64, 1, 2)), np.cumsum(plans, axis=1)[:, :-1]], axis=1)
+    t = np.linspace(0.0, tau, 301)
+    rel = forecast.positions[0, :n][None] - starts  # (64, N, 2)
+    w = plans - forecast.velocities[0, :n][None]
+    gap = rel[..., None, :] - w[..., None, :] * t[:, None]  # (64, N, T, 2)
+    assert np.hypot(gap[..., 0], gap[..., 1]).min() > 0.9
