@@ -5,9 +5,13 @@ Between 1 and 3 obstacles cross the straight line A→B, each travelling roughly
 perpendicular to it while swaying sinusoidally along it (an S-shaped path), timed to
 reach the line about when a robot at full speed would.
 
+With the default ranges an obstacle's peak speed, sqrt(speed² + (2πA/T)²), stays
+below 1.4 m/s, under the default robot's 1.5 m/s: a lone obstacle can always be
+escaped, so a collision is the planner's doing.
+
 Canonical instance (``reset(options={"canonical": True})``), for figures: d = 12 m,
 goal (12, 0); two obstacles of radius 0.5 m, speed 0.8 m/s, sway amplitude 1.0 m,
-period 5 s: #0 starts at (4, -2.6) heading +y (phase 0), #1 at (8, 4.6) heading -y
+period 6 s: #0 starts at (4, -2.6) heading +y (phase 0), #1 at (8, 4.6) heading -y
 (phase π).
 """
 
@@ -42,9 +46,9 @@ class SCurveConfig(EnvConfig):
 
     distance_range: tuple[float, float] = (10.0, 15.0)
     n_obstacles_range: tuple[int, int] = (1, 3)
-    obstacle_speed_range: tuple[float, float] = (0.5, 1.0)
-    amplitude_range: tuple[float, float] = (0.5, 1.5)
-    period_range: tuple[float, float] = (4.0, 8.0)
+    obstacle_speed_range: tuple[float, float] = (0.4, 0.9)
+    amplitude_range: tuple[float, float] = (0.3, 1.0)
+    period_range: tuple[float, float] = (6.0, 10.0)
     radius_range: tuple[float, float] = (0.3, 0.6)
 
     def __post_init__(self) -> None:
@@ -102,7 +106,7 @@ class SCurveEnv(VoGymEnv):
             heading=np.array([0.5 * math.pi, -0.5 * math.pi]),
             speed=np.array([0.8, 0.8]),
             amplitude=np.array([1.0, 1.0]),
-            period=np.array([5.0, 5.0]),
+            period=np.array([6.0, 6.0]),
             phase=np.array([0.0, math.pi]),
         )
         return Layout(
