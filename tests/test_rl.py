@@ -256,7 +256,7 @@ def test_ppo_train_save_load_act(ppo_run: Path) -> None:
     assert meta["encoder"]["version"] == ENCODER_VERSION
     assert meta["env_steps_per_s"] > 0 and meta["wall_time_s"] > 0
     assert meta["reward_weights"]["goal"] == 10.0 and meta["command"] == "pytest tests/test_rl.py"
-    assert {"stable_baselines3", "torch"} <= set(meta["versions"])
+    assert {"stable_baselines3", "torch"} <= set(meta["versions"]) and "git_commit" in meta
     assert len(meta["obs_normalization"]["mean"]) == encoded_size(10)
 
     env = gym.make(SCURVE)

@@ -348,6 +348,33 @@ def _versions() -> dict[str, str]:
     }
 
 
+def _git_commit() -> str | None:
+    """The source checkout's HEAD commit (plus "+dirty" if it has changes), or None."""
+    import subprocess
+
+    root = Path(__file__).resolve().parent.parent
+    try:
+        head = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return head + ("+dirty" if dirty else "") if head else None
+
+
 def _command_line() -> str:
     """This process's command line, as typed: ``python -m vo_gym.training ...``,
     ``python script.py ...`` or ``vo-gym train ...``."""
@@ -594,6 +621,7 @@ def train(
             f"hyperparameters={hyperparameters!r}, encoder_kwargs={encoder_kwargs!r})"
         ),
         "versions": _versions(),
+        "git_commit": _git_commit(),
         "device": device,
         "torch_threads": torch_threads,
         "machine": {"processor": platform.machine(), "cpu_count": os.cpu_count()},
