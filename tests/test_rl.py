@@ -26,6 +26,9 @@ from envs.rl_wrappers import (
 from vo_gym.gbm import GBMSpec
 from vo_gym.interface import ControlSpec
 
+# one xdist worker runs the whole file, so the tiny training runs (module fixtures) happen once
+pytestmark = pytest.mark.xdist_group("rl")
+
 SPEC = ControlSpec(GBMSpec(), dt=0.1)
 SCURVE = "vo_gym/SCurve-v0"
 MODELS = Path(__file__).resolve().parents[1] / "planners" / "models"
