@@ -405,3 +405,25 @@ def test_pretrained_reproduces_reported_outcomes(model_path: Path) -> None:
     expected = report["outcomes"][:n]
     # deterministic policy and env: the outcomes replay (one flip allowed for float drift)
     assert sum(g != e for g, e in zip(got, expected, strict=True)) <= 1, (got, expected)
+
+
+@pytest.mark.rl
+def test_td3_trains_and_loads(tmp_path: Path) -> None:
+    pytest.importorskip("stable_baselines3")
+    import planners
+    from planners.rl import detect_algo
+    from vo_gym.training import train
+
+    path = train(
+        "td3", SCURVE, 300, seed=5, out_dir=tmp_path, progress=False, eval_freq=0,
+        checkpoint_freq=0, hyperparameters={**TINY_SAC, "action_noise_std": 0.2},
+    )  # fmt: skip
+    assert detect_algo(path) == "td3"
+    meta = json.loads(path.with_suffix(".json").read_text())
+    assert meta["hyperparameters"]["action_noise_std"] == 0.2 and meta["normalize"] is False
+    policy = planners.make("td3", SCURVE, path=path)
+    actions = rollout(policy, 9, steps=10)
+    np.testing.assert_array_equal(actions, rollout(policy, 9, steps=10))
+    with pytest.raises(ValueError, match="action_noise_std"):
+        train("sac", SCURVE, 10, out_dir=tmp_path / "s", progress=False,
+              hyperparameters={"action_noise_std": 0.1})  # fmt: skip

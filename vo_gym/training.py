@@ -539,191 +539,192 @@ def train(
         info_keywords=("is_success",),
     )
 
-    # --- model (new or resumed)
-    algo_class = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
-    hp = {**default_hyperparameters(algo, n_envs), **(hyperparameters or {})}
-    noise_std = hp.pop("action_noise_std", None)
-    if noise_std is not None and algo != "td3":
-        raise ValueError("action_noise_std is a TD3 setting; use it with algo='td3' only")
-    tb_dir = str(out / "tb") if importlib.util.find_spec("tensorboard") is not None else None
-    done_before = 0
-    segments: list[dict[str, Any]] = []
-    if resume:
-        source = _resume_source(out)
-        if source is None:
-            raise FileNotFoundError(
-                f"resume=True but {out} holds no checkpoint (checkpoints/{_CHECKPOINT_PREFIX}_"
-                "<n>_steps.zip) and no model.zip with metadata; train without resume first"
-            )
-        done_before, model_path, vn_path, rb_path = source
-        old_meta = read_metadata(out / "model.zip") or read_metadata(out / "best_model.zip")
-        if old_meta is not None:
-            if old_meta.get("algo") != algo or old_meta.get("env_id") != env_id:
-                raise ValueError(
-                    f"resume: {out} holds a {old_meta.get('algo')!r} run on "
-                    f"{old_meta.get('env_id')!r}, not {algo!r} on {env_id!r}"
-                )
-            segments = list(old_meta.get("segments", []))
-        if normalize:
-            if vn_path is None:
+    try:
+        # --- model (new or resumed)
+        algo_class = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
+        hp = {**default_hyperparameters(algo, n_envs), **(hyperparameters or {})}
+        noise_std = hp.pop("action_noise_std", None)
+        if noise_std is not None and algo != "td3":
+            raise ValueError("action_noise_std is a TD3 setting; use it with algo='td3' only")
+        tb_dir = str(out / "tb") if importlib.util.find_spec("tensorboard") is not None else None
+        done_before = 0
+        segments: list[dict[str, Any]] = []
+        if resume:
+            source = _resume_source(out)
+            if source is None:
                 raise FileNotFoundError(
-                    f"resume: no VecNormalize statistics beside {model_path} although "
-                    "normalize is on"
+                    f"resume=True but {out} holds no checkpoint (checkpoints/{_CHECKPOINT_PREFIX}_"
+                    "<n>_steps.zip) and no model.zip with metadata; train without resume first"
                 )
-            venv = VecNormalize.load(str(vn_path), venv)
-            venv.training = True
-        model = algo_class.load(
-            str(model_path),
-            env=venv,
-            device=device,
-            tensorboard_log=tb_dir,
-            print_system_info=False,
-        )
-        if rb_path is not None and algo != "ppo":
-            model.load_replay_buffer(str(rb_path))
-        done_before = int(model.num_timesteps)
-        logger.info("resuming %s from %s at %d timesteps", algo, model_path, done_before)
-    else:
+            done_before, model_path, vn_path, rb_path = source
+            old_meta = read_metadata(out / "model.zip") or read_metadata(out / "best_model.zip")
+            if old_meta is not None:
+                if old_meta.get("algo") != algo or old_meta.get("env_id") != env_id:
+                    raise ValueError(
+                        f"resume: {out} holds a {old_meta.get('algo')!r} run on "
+                        f"{old_meta.get('env_id')!r}, not {algo!r} on {env_id!r}"
+                    )
+                segments = list(old_meta.get("segments", []))
+            if normalize:
+                if vn_path is None:
+                    raise FileNotFoundError(
+                        f"resume: no VecNormalize statistics beside {model_path} although "
+                        "normalize is on"
+                    )
+                venv = VecNormalize.load(str(vn_path), venv)
+                venv.training = True
+            model = algo_class.load(
+                str(model_path),
+                env=venv,
+                device=device,
+                tensorboard_log=tb_dir,
+                print_system_info=False,
+            )
+            if rb_path is not None and algo != "ppo":
+                model.load_replay_buffer(str(rb_path))
+            done_before = int(model.num_timesteps)
+            logger.info("resuming %s from %s at %d timesteps", algo, model_path, done_before)
+        else:
+            if normalize:
+                venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=hp["gamma"])
+            if noise_std is not None:
+                n_act = venv.action_space.shape[0]
+                hp["action_noise"] = NormalActionNoise(np.zeros(n_act), noise_std * np.ones(n_act))
+            model = algo_class(
+                "MlpPolicy", venv, seed=seed, device=device, tensorboard_log=tb_dir, verbose=0, **hp
+            )
         if normalize:
-            venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=hp["gamma"])
-        if noise_std is not None:
-            n_act = venv.action_space.shape[0]
-            hp["action_noise"] = NormalActionNoise(np.zeros(n_act), noise_std * np.ones(n_act))
-        model = algo_class(
-            "MlpPolicy", venv, seed=seed, device=device, tensorboard_log=tb_dir, verbose=0, **hp
-        )
-    if normalize:
-        eval_venv = VecNormalize(eval_venv, training=False, norm_obs=True, norm_reward=False)
-    # a resumed segment draws fresh training episodes: env i of segment s gets seed+100s+i
-    train_seed = seed + 100 * len(segments)
-    model.get_env().seed(train_seed)
+            eval_venv = VecNormalize(eval_venv, training=False, norm_obs=True, norm_reward=False)
+        # a resumed segment draws fresh training episodes: env i of segment s gets seed+100s+i
+        train_seed = seed + 100 * len(segments)
+        model.get_env().seed(train_seed)
 
-    remaining = timesteps - done_before
-    base_meta: dict[str, Any] = {
-        "algo": algo,
-        "env_id": env_id,
-        "env_kwargs": env_kwargs,
-        "seed": seed,
-        "timesteps": timesteps,
-        "n_envs": n_envs,
-        "vec_env": type(venv.unwrapped).__name__ if hasattr(venv, "unwrapped") else vec_env,
-        "normalize": bool(normalize),
-        "hyperparameters": {**hp, **({"action_noise_std": noise_std} if noise_std else {})},
-        "encoder": _encoder_config(env_id, env_kwargs, encoder_kwargs),
-        "reward_weights": _reward_weights(env_id, env_kwargs),
-        "train_env_seeds": [train_seed + i for i in range(n_envs)],
-        "eval_seeds": [eval_seeds[0], eval_seeds[-1]],
-        "test_seed_base": TEST_SEED_BASE,
-        "command": command if command is not None else _command_line(),
-        "call": (
-            f"vo_gym.training.train(algo={algo!r}, env_id={env_id!r}, timesteps={timesteps}, "
-            f"n_envs={n_envs}, seed={seed}, env_kwargs={env_kwargs!r}, normalize={normalize!r}, "
-            f"hyperparameters={hyperparameters!r}, encoder_kwargs={encoder_kwargs!r})"
-        ),
-        "versions": _versions(),
-        "git_commit": _git_commit(),
-        "device": device,
-        "torch_threads": torch_threads,
-        "machine": {"processor": platform.machine(), "cpu_count": os.cpu_count()},
-    }
-    if remaining <= 0:
+        remaining = timesteps - done_before
+        base_meta: dict[str, Any] = {
+            "algo": algo,
+            "env_id": env_id,
+            "env_kwargs": env_kwargs,
+            "seed": seed,
+            "timesteps": timesteps,
+            "n_envs": n_envs,
+            "vec_env": type(venv.unwrapped).__name__ if hasattr(venv, "unwrapped") else vec_env,
+            "normalize": bool(normalize),
+            "hyperparameters": {**hp, **({"action_noise_std": noise_std} if noise_std else {})},
+            "encoder": _encoder_config(env_id, env_kwargs, encoder_kwargs),
+            "reward_weights": _reward_weights(env_id, env_kwargs),
+            "train_env_seeds": [train_seed + i for i in range(n_envs)],
+            "eval_seeds": [eval_seeds[0], eval_seeds[-1]],
+            "test_seed_base": TEST_SEED_BASE,
+            "command": command if command is not None else _command_line(),
+            "call": (
+                f"vo_gym.training.train(algo={algo!r}, env_id={env_id!r}, timesteps={timesteps}, "
+                f"n_envs={n_envs}, seed={seed}, env_kwargs={env_kwargs!r}, "
+                f"normalize={normalize!r}, "
+                f"hyperparameters={hyperparameters!r}, encoder_kwargs={encoder_kwargs!r})"
+            ),
+            "versions": _versions(),
+            "git_commit": _git_commit(),
+            "device": device,
+            "torch_threads": torch_threads,
+            "machine": {"processor": platform.machine(), "cpu_count": os.cpu_count()},
+        }
+        if remaining <= 0:
+            logger.info(
+                "%s already holds %d >= %d timesteps; nothing to train", out, done_before, timesteps
+            )
+            return out / "model.zip"
+
+        # --- callbacks
+        step_rate_cls, bar_cls, on_best_cls, ckpt_cls, limit_cls = _callbacks_module()
+        step_rate = step_rate_cls()
+        callbacks: list[Any] = [step_rate]
+        if time_limit_s is not None:
+            callbacks.append(limit_cls(time_limit_s))
+        if checkpoint_freq:
+            callbacks.append(
+                ckpt_cls(
+                    save_freq=max(checkpoint_freq // n_envs, 1),
+                    save_path=str(out / "checkpoints"),
+                    name_prefix=_CHECKPOINT_PREFIX,
+                    save_replay_buffer=algo != "ppo",
+                    save_vecnormalize=bool(normalize),
+                )
+            )
+        if eval_freq:
+            callbacks.append(
+                EvalCallback(
+                    eval_venv,
+                    callback_on_new_best=on_best_cls(out, base_meta),
+                    n_eval_episodes=eval_episodes,
+                    eval_freq=max(eval_freq // n_envs, 1),
+                    log_path=str(out),
+                    best_model_save_path=str(out),
+                    deterministic=True,
+                    verbose=0,
+                )
+            )
+        use_rich = progress and importlib.util.find_spec("rich") is not None
+        if progress and not use_rich:
+            callbacks.append(bar_cls(remaining))
+
+        # --- learn
         logger.info(
-            "%s already holds %d >= %d timesteps; nothing to train", out, done_before, timesteps
+            "training %s on %s for %d steps (%d envs) into %s", algo, env_id, remaining, n_envs, out
         )
+        t0 = time.perf_counter()
+        model.learn(
+            total_timesteps=remaining,
+            callback=CallbackList(callbacks),
+            reset_num_timesteps=not resume,
+            progress_bar=use_rich,
+            tb_log_name=algo,
+        )
+        wall = time.perf_counter() - t0
+        steps_done = int(model.num_timesteps) - done_before
+        rate = steps_done / wall if wall > 0 else math.nan
+        logger.info("trained %d steps in %.1f s: %.0f env steps/s", steps_done, wall, rate)
+
+        # --- save
+        model_path = out / "model.zip"
+        model.save(str(model_path))
+        meta = dict(base_meta)
+        meta["num_timesteps"] = int(model.num_timesteps)
+        meta["time_limit_s"] = time_limit_s
+        segments.append(
+            {
+                "from_timestep": done_before,
+                "to_timestep": int(model.num_timesteps),
+                "wall_time_s": round(wall, 3),
+                "env_steps_per_s": round(rate, 1),
+                "command": meta["command"],
+            }
+        )
+        meta["segments"] = segments
+        meta["wall_time_s"] = round(sum(s["wall_time_s"] for s in segments), 3)
+        meta["env_steps_per_s"] = round(
+            (meta["num_timesteps"] - segments[0]["from_timestep"]) / meta["wall_time_s"], 1
+        )
+        norm_env = model.get_vec_normalize_env()
+        if norm_env is not None:
+            norm_env.save(str(out / "model_vecnormalize.pkl"))
+            meta["obs_normalization"] = _obs_normalization(norm_env)
+        if algo != "ppo":
+            model.save_replay_buffer(str(out / "model_replay_buffer.pkl"))
+        evals = out / "evaluations.npz"
+        if evals.is_file():
+            data = np.load(evals)
+            meta["last_eval"] = {
+                "timestep": int(data["timesteps"][-1]),
+                "mean_reward": float(np.mean(data["results"][-1])),
+                "success_rate": float(np.mean(data["successes"][-1]))
+                if "successes" in data and len(data["successes"])
+                else None,
+            }
+        _write_json(out / "model.json", meta)
+        return model_path
+    finally:
         venv.close()
         eval_venv.close()
-        return out / "model.zip"
-
-    # --- callbacks
-    step_rate_cls, bar_cls, on_best_cls, ckpt_cls, limit_cls = _callbacks_module()
-    step_rate = step_rate_cls()
-    callbacks: list[Any] = [step_rate]
-    if time_limit_s is not None:
-        callbacks.append(limit_cls(time_limit_s))
-    if checkpoint_freq:
-        callbacks.append(
-            ckpt_cls(
-                save_freq=max(checkpoint_freq // n_envs, 1),
-                save_path=str(out / "checkpoints"),
-                name_prefix=_CHECKPOINT_PREFIX,
-                save_replay_buffer=algo != "ppo",
-                save_vecnormalize=bool(normalize),
-            )
-        )
-    if eval_freq:
-        callbacks.append(
-            EvalCallback(
-                eval_venv,
-                callback_on_new_best=on_best_cls(out, base_meta),
-                n_eval_episodes=eval_episodes,
-                eval_freq=max(eval_freq // n_envs, 1),
-                log_path=str(out),
-                best_model_save_path=str(out),
-                deterministic=True,
-                verbose=0,
-            )
-        )
-    use_rich = progress and importlib.util.find_spec("rich") is not None
-    if progress and not use_rich:
-        callbacks.append(bar_cls(remaining))
-
-    # --- learn
-    logger.info(
-        "training %s on %s for %d steps (%d envs) into %s", algo, env_id, remaining, n_envs, out
-    )
-    t0 = time.perf_counter()
-    model.learn(
-        total_timesteps=remaining,
-        callback=CallbackList(callbacks),
-        reset_num_timesteps=not resume,
-        progress_bar=use_rich,
-        tb_log_name=algo,
-    )
-    wall = time.perf_counter() - t0
-    steps_done = int(model.num_timesteps) - done_before
-    rate = steps_done / wall if wall > 0 else math.nan
-    logger.info("trained %d steps in %.1f s: %.0f env steps/s", steps_done, wall, rate)
-
-    # --- save
-    model_path = out / "model.zip"
-    model.save(str(model_path))
-    meta = dict(base_meta)
-    meta["num_timesteps"] = int(model.num_timesteps)
-    meta["time_limit_s"] = time_limit_s
-    segments.append(
-        {
-            "from_timestep": done_before,
-            "to_timestep": int(model.num_timesteps),
-            "wall_time_s": round(wall, 3),
-            "env_steps_per_s": round(rate, 1),
-            "command": meta["command"],
-        }
-    )
-    meta["segments"] = segments
-    meta["wall_time_s"] = round(sum(s["wall_time_s"] for s in segments), 3)
-    meta["env_steps_per_s"] = round(
-        (meta["num_timesteps"] - segments[0]["from_timestep"]) / meta["wall_time_s"], 1
-    )
-    norm_env = model.get_vec_normalize_env()
-    if norm_env is not None:
-        norm_env.save(str(out / "model_vecnormalize.pkl"))
-        meta["obs_normalization"] = _obs_normalization(norm_env)
-    if algo != "ppo":
-        model.save_replay_buffer(str(out / "model_replay_buffer.pkl"))
-    evals = out / "evaluations.npz"
-    if evals.is_file():
-        data = np.load(evals)
-        meta["last_eval"] = {
-            "timestep": int(data["timesteps"][-1]),
-            "mean_reward": float(np.mean(data["results"][-1])),
-            "success_rate": float(np.mean(data["successes"][-1]))
-            if "successes" in data and len(data["successes"])
-            else None,
-        }
-    _write_json(out / "model.json", meta)
-    venv.close()
-    eval_venv.close()
-    return model_path
 
 
 def _encoder_config(
