@@ -41,21 +41,23 @@ gym.register_envs(vo_gym)
 
 ENV_ID = "vo_gym/Crossing-v0"
 
-SOLVER_VARIANTS: tuple[tuple[str, dict[str, Any]], ...] = (
-    ("sqp daqp convex (default)", {}),
-    ("sqp daqp convex, no dual warm start", {"warm_start_duals": False}),
-    ("sqp daqp convex jit", {"jit": True}),
-    ("sqp qpoases convex", {"qp_solver": "qpoases"}),
-    ("sqp osqp convex", {"qp_solver": "osqp"}),
-    ("sqp qrqp convex", {"qp_solver": "qrqp"}),
-    ("sqp daqp exact (eigen-clip)", {"hessian": "exact"}),
-    ("sqp daqp limited-memory", {"hessian": "limited-memory"}),
-    ("ipopt exact", {"solver": "ipopt", "hessian": "exact"}),
-    ("ipopt exact jit", {"solver": "ipopt", "hessian": "exact", "jit": True}),
-    ("ipopt convex", {"solver": "ipopt"}),
-    ("ipopt limited-memory", {"solver": "ipopt", "hessian": "limited-memory"}),
+SOLVER_VARIANTS: tuple[tuple[str, dict[str, Any], int | None], ...] = (
+    ("sqp daqp convex+exact retry (default)", {}, None),
+    ("sqp daqp convex, no retry", {"retry_exact": False}, None),
+    ("sqp daqp, no dual warm start", {"warm_start_duals": False}, None),
+    ("sqp daqp jit", {"jit": True}, None),
+    ("sqp daqp exact (eigen-clip)", {"hessian": "exact"}, None),
+    ("sqp daqp limited-memory", {"hessian": "limited-memory"}, None),
+    ("sqp qpoases", {"qp_solver": "qpoases"}, None),
+    ("sqp osqp", {"qp_solver": "osqp"}, None),
+    ("sqp qrqp", {"qp_solver": "qrqp"}, 40),
+    ("ipopt exact", {"solver": "ipopt", "hessian": "exact", "retry_exact": False}, None),
+    ("ipopt exact jit", {"solver": "ipopt", "hessian": "exact", "jit": True}, None),
+    ("ipopt convex+exact retry", {"solver": "ipopt"}, None),
+    ("ipopt limited-memory", {"solver": "ipopt", "hessian": "limited-memory"}, None),
 )
-"""(label, VO-MPC options) compared by ``--solvers``."""
+"""(label, VO-MPC options, call cap) compared by ``--solvers``; qrqp takes seconds on
+some steps, so its row is capped."""
 
 
 @dataclass
@@ -73,17 +75,36 @@ class Row:
         t, cpu = self.times_ms, self.cpu_ms
         rate = 100.0 * self.fallbacks / len(t)
         ends = " ".join(f"{k}:{v}" for k, v in sorted(self.outcomes.items()))
-        return [
-            self.label,
-            str(self.obstacles),
-            f"{np.median(t):.2f}",
-            f"{np.percentile(t, 95):.2f}",
-            f"{t.max():.2f}",
-            f"{np.median(cpu):.2f}",
-            f"{np.percentile(cpu, 95):.2f}",
-            f"{rate:.2f}",
-            ends,
-        ]
+        numbers = (
+            np.median(t),
+            np.percentile(t, 95),
+            t.max(),
+            np.median(cpu),
+            np.percentile(cpu, 95),
+            rate,
+        )
+        return [self.label, str(self.obstacles), str(len(t)), *(f"{x:.2f}" for x in numbers), ends]
+
+
+COLUMNS = ("planner", "obst", "calls", "median ms", "p95 ms", "max ms", "cpu med", "cpu p95",
+           "fallback %", "episodes")  # fmt: skip
+
+
+def print_header(title: str, label_width: int) -> None:
+    """Print a table title and header; rows follow with :func:`print_row` as they finish."""
+    print(f"\n{title}")
+    print(_line(list(COLUMNS), label_width))
+    print(_line(["-" * len(c) for c in COLUMNS], label_width))
+
+
+def print_row(row: Row, label_width: int) -> None:
+    print(_line(row.cells(), label_width), flush=True)
+
+
+def _line(cells: list[str], label_width: int) -> str:
+    first, *middle, last = cells
+    numbers = [c.rjust(len(h)) for c, h in zip(middle, COLUMNS[1:-1], strict=True)]
+    return "  ".join([first.ljust(label_width), *numbers, last])
 
 
 def closed_loop(
@@ -117,32 +138,6 @@ def closed_loop(
     return Row(label, n_obstacles, 1e3 * times, 1e3 * cpu, fallbacks, outcomes)
 
 
-def print_table(title: str, rows: list[Row]) -> None:
-    head = [
-        "planner",
-        "obstacles",
-        "median ms",
-        "p95 ms",
-        "max ms",
-        "cpu med",
-        "cpu p95",
-        "fallback %",
-        "episodes",
-    ]
-    cells = [head] + [r.cells() for r in rows]
-    widths = [max(len(c[i]) for c in cells) for i in range(len(head))]
-    print(f"\n{title}")
-    for j, c in enumerate(cells):
-        print(
-            "  ".join(
-                x.ljust(w) if i in (0, len(head) - 1) else x.rjust(w)
-                for i, (x, w) in enumerate(zip(c, widths, strict=True))
-            )
-        )
-        if j == 0:
-            print("  ".join("-" * w for w in widths))
-
-
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="fewer calls and rows (smoke run)")
@@ -159,20 +154,18 @@ def main(argv: list[str] | None = None) -> None:
 
     if args.solvers:
         variants = SOLVER_VARIANTS[:3] if args.quick else SOLVER_VARIANTS
-        rows = [closed_loop(label, vo_mpc(**opts), 10, calls) for label, opts in variants]
-        print_table(f"VO-MPC solvers, N = 10, 10 obstacles, {calls} calls each", rows)
+        width = max(len(label) for label, _, _ in variants)
+        print_header(f"VO-MPC solver options, N = 10, 10 obstacles, {calls} calls", width)
+        for label, opts, cap in variants:
+            print_row(closed_loop(label, vo_mpc(**opts), 10, min(calls, cap or calls)), width)
         return
-    vo_counts = (1, 10) if args.quick else (1, 5, 10, 20, 50)
-    rows = [closed_loop("vo", vo, n, calls) for n in vo_counts]
-    print_table(f"classic VO, {calls} calls each", rows)
-    horizons = (10,) if args.quick else (5, 10, 20)
-    mpc_counts = (1, 10) if args.quick else (1, 5, 10, 20)
-    rows = [
-        closed_loop(f"vo-mpc N={n}", vo_mpc(horizon=n), k, calls)
-        for n in horizons
-        for k in mpc_counts
-    ]
-    print_table(f"VO-MPC (sqp/daqp, 10 slots), {calls} calls each", rows)
+    print_header(f"classic VO, {calls} calls each", 12)
+    for n in (1, 10) if args.quick else (1, 5, 10, 20, 50):
+        print_row(closed_loop("vo", vo, n, calls), 12)
+    print_header(f"VO-MPC (default options, 10 slots), {calls} calls each", 12)
+    for horizon in (10,) if args.quick else (5, 10, 20):
+        for n in (1, 10) if args.quick else (1, 5, 10, 20):
+            print_row(closed_loop(f"vo-mpc N={horizon}", vo_mpc(horizon=horizon), n, calls), 12)
 
 
 if __name__ == "__main__":

@@ -471,7 +471,10 @@ def _solver_options(cfg: VOMPCConfig, hessian: str) -> tuple[str, dict[str, Any]
             }
         )
     elif cfg.qp_solver == "qrqp":
-        qp_options.update({"print_iter": False, "print_header": False, "print_info": False})
+        # qrqp's default of 1000 active-set iterations can take tens of seconds here
+        qp_options.update(
+            {"print_iter": False, "print_header": False, "print_info": False, "max_iter": 100}
+        )
     opts = {
         "print_time": False,
         "error_on_fail": False,
@@ -958,6 +961,9 @@ def within_limits(plan: np.ndarray, v0: np.ndarray, v_max: float, dv_max: float)
     for k in range(len(out)):
         d = out[k] - prev
         step = math.hypot(d[0], d[1])
+        if step <= dv_max and math.hypot(out[k, 0], out[k, 1]) <= v_max:
+            prev = out[k]
+            continue
         lam = min(1.0, dv_max / step) if step > 0.0 else 1.0
         nxt = prev + lam * d
         c = float(prev @ prev) - v_max * v_max

@@ -22,6 +22,7 @@ from planners.vo_mpc import (
     VOMPCConfig,
     VOMPCPlanner,
     relevant_tracks,
+    within_limits,
 )
 from vo_gym.geometry import VelocityObstacle
 from vo_gym.prediction import Forecast
@@ -378,33 +379,72 @@ def _forecast(pos: np.ndarray, vel: np.ndarray, n: int, dt: float) -> Forecast:
     )
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=80, deadline=None)
 @given(
-    st.lists(st.floats(-12.0, 12.0), min_size=2, max_size=2),
+    st.lists(st.floats(-25.0, 25.0), min_size=2, max_size=2),
     st.lists(st.floats(-1.5, 1.5), min_size=2, max_size=2),
     st.integers(0, 2**32 - 1),
 )
 def test_irrelevant_tracks_never_constrain_any_plan(obstacle, velocity, seed) -> None:
     """A track switched off as irrelevant stays clear of every plan within the speed limit.
 
-    Brute force: random plans (N, 2) with |v_k| <= v_max, and for each step the sampled
-    closest approach over [0, tau] of the robot (from p_{k-1}, at v_k) and the obstacle
-    (from its forecast at k-1, at its velocity) is at least the combined radius.
+    Brute force: random plans (N, 2) with |v_k| <= v_max plus the worst one (full speed
+    straight at the obstacle); for each step the sampled closest approach over [0, tau]
+    of the robot (from p_{k-1}, at v_k) and the obstacle (from its forecast at k-1, at its
+    velocity) must exceed the combined radius.
     """
-    n, dt, tau, v_max = 10, 0.1, 3.0, SPEC.max_speed
+    n, dt, tau, v_max, radius = 10, 0.1, 3.0, SPEC.max_speed, 0.9
     forecast = _forecast(np.array([obstacle]), np.array([velocity]), n, dt)
-    combined = np.full((1, n + 1), 0.9)
-    relevant = relevant_tracks(forecast, np.zeros(2), combined, v_max, dt, tau)
-    if relevant[0]:
+    combined = np.full((1, n + 1), radius)
+    if relevant_tracks(forecast, np.zeros(2), combined, v_max, dt, tau)[0]:
         return
     rng = np.random.default_rng(seed)
     plans = rng.normal(size=(64, n, 2))
-    plans *= (v_max * rng.uniform(0.0, 1.0, (64, n, 1))) / np.hypot(*plans.transpose(2, 0, 1))[
-        ..., None
-    ]
+    speeds = v_max * rng.uniform(0.0, 1.0, (64, n))
+    plans *= (speeds / np.hypot(plans[..., 0], plans[..., 1]))[..., None]
+    toward = np.asarray(obstacle) / max(math.hypot(*obstacle), 1e-9)
+    plans[0] = v_max * toward
     starts = dt * np.concatenate([np.zeros((64, 1, 2)), np.cumsum(plans, axis=1)[:, :-1]], axis=1)
     t = np.linspace(0.0, tau, 301)
     rel = forecast.positions[0, :n][None] - starts  # (64, N, 2)
     w = plans - forecast.velocities[0, :n][None]
     gap = rel[..., None, :] - w[..., None, :] * t[:, None]  # (64, N, T, 2)
-    assert np.hypot(gap[..., 0], gap[..., 1]).min() > 0.9
+    assert np.hypot(gap[..., 0], gap[..., 1]).min() > radius
+
+
+def test_relevance_keeps_obstacles_that_can_be_reached() -> None:
+    """The bound is not vacuous: a near obstacle on the robot's way is relevant."""
+    forecast = _forecast(np.array([[5.0, 0.0], [40.0, 0.0]]), np.zeros((2, 2)), 10, 0.1)
+    combined = np.full((2, 11), 0.9)
+    relevant = relevant_tracks(forecast, np.zeros(2), combined, SPEC.max_speed, 0.1, 3.0)
+    assert relevant.tolist() == [True, False]
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.floats(-3.0, 3.0), min_size=20, max_size=20),
+    st.floats(0.0, 1.5),
+    st.floats(-math.pi, math.pi),
+)
+def test_within_limits_meets_both_limits(values, speed0, angle0) -> None:
+    """Brute-force check of each step's two discs; feasible plans pass through unchanged."""
+    v_max, dv_max = 1.5, 0.15
+    v0 = speed0 * np.array([math.cos(angle0), math.sin(angle0)])
+    plan = np.array(values).reshape(10, 2)
+    out = within_limits(plan, v0, v_max, dv_max)
+    steps = np.diff(np.vstack([v0, out]), axis=0)
+    assert np.all(np.hypot(out[:, 0], out[:, 1]) <= v_max + 1e-12)
+    assert np.all(np.hypot(steps[:, 0], steps[:, 1]) <= dv_max + 1e-12)
+    np.testing.assert_allclose(within_limits(out, v0, v_max, dv_max), out, rtol=0, atol=1e-12)
+    feasible = np.tile(v0, (10, 1))  # holding a feasible v0 is feasible: left as is
+    np.testing.assert_array_equal(within_limits(feasible, v0, v_max, dv_max), feasible)
+
+
+def test_nearest_obstacles_fill_the_slots() -> None:
+    policy = VOMPCPlanner(SPEC, max_obstacles=2)
+    distances = [6.0, 3.0, 9.0, 4.0, 12.0]
+    obstacles = [Obstacle((d, 2.0)) for d in distances]
+    scene = Scene(SPEC, (0.0, 0.0), (20.0, 0.0), obstacles)
+    policy.act(one_obstacle_obs(scene, (0.0, 0.0), (0.0, 0.0)))
+    vos = policy.debug.velocity_obstacles
+    np.testing.assert_allclose(np.sort(vos.distance), np.hypot([3.0, 4.0], 2.0), atol=1e-5)
