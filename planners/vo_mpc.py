@@ -42,12 +42,25 @@ dense active-set solver); ``"ipopt"`` is interior point. The Hessian
 (:attr:`VOMPCConfig.hessian`) is ``"convex"`` by default: the exact Hessian of the
 objective and of the convex speed and acceleration constraints, without the curvature of
 the VO constraints (which are linearised). It is positive definite, so every SQP
-subproblem is a convex QP, and the warm-started iteration converges in a few steps.
-``"exact"`` (for sqp with eigenvalue clipping) and ``"limited-memory"`` are selectable.
-With :attr:`VOMPCConfig.jit` the NLP functions are generated as C, compiled once with gcc
-and cached in :attr:`VOMPCConfig.cache_dir` under the hash of the generated source.
-Each step warm-starts from the previous plan shifted by one step (primal, and duals
-re-mapped to the slots' obstacle ids).
+subproblem is a convex QP, and the warm-started iteration usually converges in a few
+steps. Where it does not (it can cycle on strongly curved VO boundaries), the same
+problem is solved again from the same warm start with the ``"exact"`` Hessian
+(eigenvalue-clipped) before any fallback (:attr:`VOMPCConfig.retry_exact`). ``"exact"``
+alone is a poor default: its eigensolver can abort at symmetric points such as a robot
+at rest. ``"limited-memory"`` (BFGS) is selectable too. The velocity components are
+boxed to ±v_max (implied by the speed limit), which bounds every QP step. A solve that
+stops at the iteration limit with a feasible iterate is accepted. With
+:attr:`VOMPCConfig.jit` the NLP functions are generated as C, compiled once with gcc and
+cached in :attr:`VOMPCConfig.cache_dir` under the hash of the generated source. Each
+step warm-starts from the previous plan shifted by one step (primal, and duals re-mapped
+to the slots' obstacle ids). ``benchmarks/bench_planners.py --solvers`` compares the
+options in closed loop.
+
+Two guards keep the problem well posed. A warm start that heads exactly at an obstacle
+(no lateral gradient) is nudged to pass it on the right. An obstacle whose inflated
+radius the robot is already inside (the problem would be infeasible at step 1) has its
+radius capped at the current distance: the plan must not get closer. Returned plans are
+pulled exactly inside the speed and velocity-change limits (:func:`within_limits`).
 
 **Failure handling**: every candidate plan is checked numerically against the current
 parameters (the same constraint functions, evaluated outside the solver, within
@@ -67,6 +80,7 @@ Each is counted with :meth:`Planner._count_fallback` and logged at DEBUG level.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import logging
@@ -193,12 +207,13 @@ class VOMPCConfig:
         retry_exact: when the solver returns no feasible plan, solve again from the same
             warm start with the exact Hessian before falling back.
         jit: generate, compile (gcc) and cache C code for the NLP functions.
-        cache_dir: where compiled problems are cached; None: ``$XDG_CACHE_HOME/vo-gym``
-            (default ``~/.cache/vo-gym``), or the temp dir if that is not writable.
+        cache_dir: where compiled problems are cached; None: ``$XDG_CACHE_HOME/vo-gym/casadi``
+            (default ``~/.cache/vo-gym/casadi``), or the temp dir if that is not writable.
         max_iter: iteration limit of the NLP solver [-].
-        tol: optimality tolerance of the NLP solver [-].
+        tol: optimality (dual infeasibility) tolerance of the NLP solver [-].
         warm_start_duals: warm-start the multipliers too (shifted, re-mapped by obstacle id).
-        waypoints: optional global path (W, 2) [m], followed in order before the goal.
+        waypoints: optional global path (W, 2) [m], followed in order before the goal
+            (None or empty: none).
         waypoint_tolerance: a waypoint counts as reached within this distance [m].
     """
 
@@ -264,7 +279,7 @@ class VOMPCConfig:
             raise ValueError(
                 f"VOMPCConfig.cache_dir must be a path or None, got {self.cache_dir!r}"
             )
-        points = np.asarray(self.waypoints, dtype=np.float64)
+        points = np.asarray(() if self.waypoints is None else self.waypoints, dtype=np.float64)
         points = check_finite_array(
             "VOMPCConfig.waypoints", points.reshape(0, 2) if points.size == 0 else points, (None, 2)
         )
@@ -277,8 +292,6 @@ class VOMPCConfig:
         unknown = sorted(set(options) - known)
         if unknown:
             raise ValueError(f"unknown VO-MPC option(s) {unknown}; allowed: {sorted(known)}")
-        if "waypoints" in options and options["waypoints"] is None:
-            options["waypoints"] = ()
         base = base if base is not None else cls()
         return dataclasses.replace(base, **options) if options else base
 
@@ -497,28 +510,18 @@ def _solver_options(cfg: VOMPCConfig, hessian: str) -> tuple[str, dict[str, Any]
     return "sqpmethod", opts
 
 
-def default_cache_dir() -> Path:
-    """``$XDG_CACHE_HOME/vo-gym/casadi`` (default ``~/.cache/vo-gym/casadi``)."""
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "vo-gym" / "casadi"
-
-
 def _compile(solver: Any, nlp: dict[str, Any], cache_dir: Path) -> Path:
     """C code for the NLP functions of ``solver``, compiled once and cached by source hash.
 
     The library holds ``nlp`` (x, p) -> (f, g) and every ``nlp_*`` derivative function the
     solver uses (its own Hessian included), so ``nlpsol(name, plugin, path)`` finds them.
     """
-    with tempfile.TemporaryDirectory() as tmp:
-        source = Path(tmp) / "vo_mpc_nlp.c"
-        gen = ca.CodeGenerator(source.name)
-        gen.add(
-            ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"])
-        )
-        for name in solver.get_function():
-            if name.startswith("nlp_"):
-                gen.add(solver.get_function(name))
-        code = gen.dump()
+    gen = ca.CodeGenerator("vo_mpc_nlp.c")
+    gen.add(ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"]))
+    for name in solver.get_function():
+        if name.startswith("nlp_"):
+            gen.add(solver.get_function(name))
+    code = gen.dump()
     key = hashlib.sha256(
         "\n".join([ca.__version__, " ".join(_COMPILER_FLAGS), code]).encode()
     ).hexdigest()[:20]
@@ -550,14 +553,14 @@ def _compile(solver: Any, nlp: dict[str, Any], cache_dir: Path) -> Path:
 
 
 def _cache_dir(cfg: VOMPCConfig) -> Path:
-    """The configured cache dir, else the default one if writable, else the temp dir."""
+    """``cfg.cache_dir``, else ``$XDG_CACHE_HOME/vo-gym/casadi`` (default ``~/.cache/...``)
+    if it can be written, else ``vo-gym-casadi`` in the temp dir."""
     if cfg.cache_dir is not None:
         return Path(cfg.cache_dir)
-    path = default_cache_dir()
-    try:
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    path = Path(base) / "vo-gym" / "casadi"
+    with contextlib.suppress(OSError):
         path.mkdir(parents=True, exist_ok=True)
-    except OSError:
-        return Path(tempfile.gettempdir()) / "vo-gym-casadi"
     return path if os.access(path, os.W_OK) else Path(tempfile.gettempdir()) / "vo-gym-casadi"
 
 
@@ -823,14 +826,10 @@ class VOMPCPlanner(Planner):
         return (plan + nudge).ravel()
 
     def _warm_start(self, velocity: np.ndarray) -> np.ndarray:
-        """The previous plan shifted by one step (last velocity repeated), else v_0 held."""
+        """The previous plan shifted by one step, else the measured v_0 held (2N,) [m/s]."""
         if self._plan_prev is None:
             return np.tile(velocity, self._problem.n_steps)
-        return self._shifted_plan().ravel()
-
-    def _shifted_plan(self) -> np.ndarray:
-        assert self._plan_prev is not None
-        return np.vstack([self._plan_prev[1:], self._plan_prev[-1:]])
+        return _shifted(self._plan_prev).ravel()
 
     def _shifted_duals(self, ids: np.ndarray) -> np.ndarray | None:
         """Last multipliers shifted by one step, VO rows moved to the slots' new obstacles."""
@@ -925,7 +924,7 @@ class VOMPCPlanner(Planner):
         n = self._problem.n_steps
         # A solved plan may be shifted N-1 times; beyond, only its last velocity is left.
         if self._plan_prev is not None and self._shifts is not None and self._shifts < n - 1:
-            shifted = self._shifted_plan()
+            shifted = _shifted(self._plan_prev)
             planned = n - 1 - self._shifts  # the steps that were solved for, not repeated
             if self._violation(shifted, params, planned) <= FEASIBILITY_TOL:
                 self._count_fallback(FALLBACK_SHIFTED)
@@ -977,6 +976,11 @@ def within_limits(plan: np.ndarray, v0: np.ndarray, v_max: float, dv_max: float)
             nxt *= v_max / speed
         out[k] = prev = nxt
     return out
+
+
+def _shifted(plan: np.ndarray) -> np.ndarray:
+    """``plan`` (N, 2) one step on: v_2 … v_N, then v_N again."""
+    return np.vstack([plan[1:], plan[-1:]])
 
 
 def _braking_plan(velocity: np.ndarray, dv_max: float, n: int) -> np.ndarray:

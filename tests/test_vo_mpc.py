@@ -119,6 +119,18 @@ def test_longer_planning_step_and_short_horizon() -> None:
     check_plans(rec, SPEC, 0.2)
 
 
+def test_without_obstacle_slots() -> None:
+    """K = 0: obstacles are not constrained, the robot drives straight to the goal."""
+    policy = VOMPCPlanner(SPEC, max_obstacles=0)
+    scene = Scene(SPEC, (0.0, 0.0), (6.0, 2.0), [Obstacle((60.0, 60.0))])
+    rec = Recorder(policy)
+    rollout = run_closed_loop(policy, scene, max_steps=150, on_step=rec)
+    assert rollout.reached and policy.total_fallbacks == 0
+    off_line = rollout.positions[:, 0] * 2.0 - rollout.positions[:, 1] * 6.0  # x*gy - y*gx
+    assert np.abs(off_line).max() / math.hypot(6.0, 2.0) < 0.05
+    check_plans(rec, SPEC, SPEC.dt)
+
+
 def test_built_once_while_slots_switch_on_and_off() -> None:
     """Obstacles enter and leave sensor range and move between slots: never a rebuild."""
     obstacles = [
