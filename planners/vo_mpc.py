@@ -373,29 +373,6 @@ class _Solution(NamedTuple):
     lam: np.ndarray | None
 
 
-def _parameters(
-    p0: np.ndarray,
-    v0: np.ndarray,
-    waypoint: np.ndarray,
-    positions: np.ndarray,
-    velocities: np.ndarray,
-    radii: np.ndarray,
-    active: np.ndarray,
-) -> np.ndarray:
-    """Pack the parameter vector: slot arrays (K, N, 2), (K, N, 2), (K, N), flags (K,)."""
-    return np.concatenate(
-        [
-            p0,
-            v0,
-            waypoint,
-            positions.transpose(1, 2, 0).ravel(),
-            velocities.transpose(1, 2, 0).ravel(),
-            radii.T.ravel(),
-            active,
-        ]
-    )
-
-
 def _symbolic_problem(
     cfg: VOMPCConfig, spec: ControlSpec, step_dt: float
 ) -> tuple[dict[str, Any], ca.Function, np.ndarray]:
@@ -633,19 +610,18 @@ class VOMPCPlanner(Planner):
             raise ValueError(f"config must be a VOMPCConfig or None, got {type(config).__name__}")
         self.config = VOMPCConfig.from_options(config, **options)
         cfg = self.config
-        self.step_dt = spec.dt if cfg.step_dt is None else cfg.step_dt
         self.tracker = ObstacleTracker(cfg.tracker_config(spec.dt))
         self._vo_fallback = VOConfig(tau=cfg.tau, safety_margin=cfg.safety_margin)
         self._waypoints = np.asarray(cfg.waypoints, dtype=np.float64).reshape(-1, 2)
         self.builds = 0
-        self._problem = self._build()
+        self._problem = self._build(spec.dt if cfg.step_dt is None else cfg.step_dt)
         self._reset(None)
 
     # --- construction -------------------------------------------------------------------
 
-    def _build(self) -> _Problem:
+    def _build(self, step_dt: float) -> _Problem:
         start = time.perf_counter()
-        problem = _build_problem(self.config, self.spec, self.step_dt)
+        problem = _build_problem(self.config, self.spec, step_dt)
         self.builds += 1
         logger.debug(
             "VO-MPC problem built in %.3f s (N=%d, K=%d, %s)",
@@ -782,7 +758,19 @@ class VOMPCPlanner(Planner):
             np.zeros(k),
         )
         pos[:m], vel[:m], rad[:m], active[:m] = positions, velocities, radii, 1.0
-        return _parameters(obs.position, obs.velocity, waypoint, pos, vel, rad, active)
+        # The layout of ``p`` in :func:`_symbolic_problem`: vec() of the K x 2N and K x N
+        # matrices is column-major, i.e. step-major, then coordinate, then slot.
+        return np.concatenate(
+            [
+                obs.position,
+                obs.velocity,
+                waypoint,
+                pos.transpose(1, 2, 0).ravel(),
+                vel.transpose(1, 2, 0).ravel(),
+                rad.T.ravel(),
+                active,
+            ]
+        )
 
     def _break_symmetry(
         self,

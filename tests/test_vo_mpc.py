@@ -24,7 +24,7 @@ from planners.vo_mpc import (
     relevant_tracks,
     within_limits,
 )
-from vo_gym.geometry import VelocityObstacle
+from vo_gym.geometry import VelocityObstacle, vo_value
 from vo_gym.prediction import Forecast
 
 SPEC = default_spec()  # dt 0.1 s, 1.5 m/s, 1.5 m/s^2, radius 0.4 m
@@ -187,6 +187,51 @@ def test_debug_is_filled(planner: VOMPCPlanner) -> None:
     np.testing.assert_allclose(action * SPEC.max_speed, debug.chosen_velocity, atol=1e-6)
     assert debug.fallback == "" and debug.solve_time > 0.0
     assert planner.last_status == "Solve_Succeeded"
+
+
+def test_constraints_use_the_documented_forecast_indices(planner: VOMPCPlanner) -> None:
+    """Row (k, j) = vo_value(v_k, p_Bj[k-1] - p_{k-1}, v_Bj[k-1], r + r~_j[k] + margin, tau)."""
+    scene = SCENES["two_crossing"]
+    planner.reset()
+    seen: dict[str, np.ndarray] = {}
+    original = planner._attempt
+
+    def spy(solver, params, x0, lam0):
+        seen["params"] = params
+        return original(solver, params, x0, lam0)
+
+    planner._attempt = spy
+    try:
+        for k in range(3):  # a few updates so the Kalman forecast accelerates and inflates
+            pos, vel, rad = scene.obstacle_arrays()
+            obs = make_observation(
+                scene, np.array([0.1 * k, 0.0]), np.array([1.0, 0.0]), pos + k * 0.1 * vel, vel, rad
+            )
+            planner.act(obs)
+    finally:
+        del planner._attempt
+    n, slots = planner.config.horizon, planner.config.max_obstacles
+    rng = np.random.default_rng(0)
+    plan = rng.uniform(-1.0, 1.0, (n, 2))
+    rows = np.asarray(planner._problem.constraints(plan.ravel(), seen["params"])).ravel()
+    vo_rows = rows[: n * slots].reshape(n, slots)
+    forecast, p0 = planner.debug.forecast, np.array([0.2, 0.0])
+    starts = p0 + SPEC.dt * np.vstack([np.zeros(2), np.cumsum(plan, axis=0)[:-1]])
+    combined = forecast.inflated_radii + SPEC.radius + planner.config.safety_margin
+    order = np.argsort(np.hypot(*(forecast.positions[:, 0] - p0).T) - combined[:, 1])
+    for j, track in enumerate(order):
+        for k in range(1, n + 1):
+            expected = vo_value(
+                plan[k - 1],
+                forecast.positions[track, k - 1] - starts[k - 1],
+                forecast.velocities[track, k - 1],
+                combined[track, k],
+                planner.config.tau,
+                planner.config.vo_eps,
+            )
+            np.testing.assert_allclose(vo_rows[k - 1, j], expected[0], atol=1e-9)
+    np.testing.assert_allclose(vo_rows[:, len(order) :], -1.0)  # switched-off slots
+    np.testing.assert_allclose(rows[n * slots : n * slots + n], np.sum(plan**2, axis=1))
 
 
 # ---------------------------------------------------------------------------------------
