@@ -597,7 +597,8 @@ class VOMPCPlanner(Planner):
     After each :meth:`act`, ``self.debug`` holds the forecast, the VOs of the first step
     (against the slotted obstacles, combined radii with inflation and margin), the planned
     positions (N+1, 2) and velocities (N, 2), the fallback taken and the solve time;
-    :attr:`last_status` holds the solver's return status.
+    :attr:`last_status` holds the solver's return status and :attr:`retries` counts the
+    exact-Hessian re-solves of the episode (fallbacks are in :attr:`fallbacks`).
     """
 
     name = "vo-mpc"
