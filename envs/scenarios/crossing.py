@@ -70,7 +70,8 @@ class CrossingEnv(VoGymEnv):
             starts = np.column_stack((x_cross, np.zeros(n))) - vel * t_cross[:, None]
             if clear_of(starts, radii, np.array([start, goal]), cfg.robot.radius + 1.0):
                 break
-        span = float(np.abs(starts[:, 1]).max(initial=5.0)) + 2.0
+        # walls far from the path: planners do not observe them
+        span = max(float(np.abs(starts[:, 1]).max(initial=0.0)) + 2.0, 12.0)
         bounds = (
             (min(-3.0, float(starts[:, 0].min(initial=0.0)) - 2.0), -span),
             (max(d + 3.0, float(starts[:, 0].max(initial=0.0)) + 2.0), span),
