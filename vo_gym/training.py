@@ -36,6 +36,7 @@ A model's sidecar files share its stem, so :class:`planners.rl.RLPolicy` finds t
 from __future__ import annotations
 
 import argparse
+import copy
 import importlib.util
 import json
 import logging
@@ -542,7 +543,9 @@ def train(
     try:
         # --- model (new or resumed)
         algo_class = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
-        hp = {**default_hyperparameters(algo, n_envs), **(hyperparameters or {})}
+        # deep copy: SB3 edits policy_kwargs in place (adds use_sde), which would leak
+        # into the caller's dict and break a later run with another algorithm
+        hp = copy.deepcopy({**default_hyperparameters(algo, n_envs), **(hyperparameters or {})})
         noise_std = hp.pop("action_noise_std", None)
         if noise_std is not None and algo != "td3":
             raise ValueError("action_noise_std is a TD3 setting; use it with algo='td3' only")
