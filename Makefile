@@ -38,6 +38,7 @@ format: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/bench_env.py
 	$(PY) benchmarks/bench_planners.py
+	$(PY) benchmarks/bench_training.py --quick
 
 clean:
 	rm -rf $(VENV) results .pytest_cache .hypothesis

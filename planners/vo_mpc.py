@@ -434,6 +434,7 @@ def _solver_options(cfg: VOMPCConfig, hessian: str) -> tuple[str, dict[str, Any]
         opts: dict[str, Any] = {
             "print_time": False,
             "error_on_fail": False,
+            "show_eval_warnings": False,  # a NaN/Inf evaluation is a failed solve, counted
             "ipopt.print_level": 0,
             "ipopt.sb": "yes",
             "ipopt.tol": cfg.tol,
@@ -468,6 +469,7 @@ def _solver_options(cfg: VOMPCConfig, hessian: str) -> tuple[str, dict[str, Any]
     opts = {
         "print_time": False,
         "error_on_fail": False,
+        "show_eval_warnings": False,  # a NaN/Inf evaluation is a failed solve, counted
         "print_header": False,
         "print_iteration": False,
         "print_status": False,

@@ -393,6 +393,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="seed: keep finished episodes in --out")
     p.add_argument("--no-animation", action="store_true", help="seed: skip the GIF")
     p.set_defaults(func=_cmd_experiment)
+
+    from vo_gym.training import add_train_parser  # torch-free until a run starts
+
+    add_train_parser(sub)
     return parser
 
 
@@ -412,7 +416,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     try:
         return int(args.func(args))
-    except _UsageError as exc:
+    except (_UsageError, ValueError) as exc:
         print(f"vo-gym {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
 

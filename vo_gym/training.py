@@ -818,8 +818,10 @@ def add_train_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="train a PPO/SAC/TD3 baseline (needs the [rl] extra)",
         description="Train a stable-baselines3 agent on a vo_gym env; see vo_gym.training.",
     )
-    p.add_argument("algo", choices=ALGOS)
-    p.add_argument("env_id", help="registered id, e.g. vo_gym/SCurve-v0")
+    p.add_argument("algo", nargs="?", choices=ALGOS, help="algorithm (or --algo)")
+    p.add_argument("env_id", nargs="?", help="registered id, e.g. vo_gym/SCurve-v0 (or --env)")
+    p.add_argument("--algo", dest="algo_option", choices=ALGOS, help="algorithm")
+    p.add_argument("--env", dest="env_option", help="registered env id")
     p.add_argument("--timesteps", type=int, default=200_000, help="total env steps")
     p.add_argument("--n-envs", type=int, default=1, help="parallel training envs")
     p.add_argument("--seed", type=int, default=0)
@@ -848,6 +850,14 @@ def add_train_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def run_train_command(args: argparse.Namespace) -> int:
     """Run :func:`train` from parsed ``train`` arguments; prints the model path. Returns 0."""
+    for positional, option, flag in (
+        ("algo", "algo_option", "--algo"),
+        ("env_id", "env_option", "--env"),
+    ):
+        given = {getattr(args, positional, None), getattr(args, option, None)} - {None}
+        if len(given) != 1:
+            raise ValueError(f"train needs exactly one {positional} (positional or {flag})")
+        setattr(args, positional, given.pop())
     for name in ("env_kwargs", "hyperparameters"):
         try:
             value = json.loads(getattr(args, name))
