@@ -14,15 +14,25 @@ The method (see ``DESIGN.md``, "VO-MPC"), as built here:
   conditioned).
 - **Constraints**, for every obstacle slot j and step k = 1..N:
 
-  ``vo_value(v_k, p_Bj[k−1] − p_{k−1}, v_Bj[k−1], r_robot + r̃_j[k] + margin, tau) ≤ 0``
+  ``vo_value(v_k, p_Bj[k−1] − p_{k−1}, v_Bj[k−1], r_robot + r̃_j[k] + margin, tau_k) ≤ 0``
 
   where p_Bj[i], v_Bj[i] and r̃_j[i] are the Kalman forecast's position, velocity and
   uncertainty-inflated radius of obstacle j at forecast index i (i·Δt ahead, index 0 =
   now; :meth:`vo_gym.prediction.ObstacleTracker.forecast`). Step k starts at p_{k−1}, so
   the obstacle is taken at the same instant, index k−1, and moves on at v_Bj[k−1] inside
-  the truncated VO's horizon tau; the radius is the one at the step's end, index k, the
+  the truncated VO's horizon tau_k; the radius is the one at the step's end, index k, the
   larger and so the conservative one. Also ‖v_k‖² ≤ v_max² and
   ‖v_k − v_{k−1}‖² ≤ (a_max·Δt)².
+- **Truncation per step** (:func:`step_taus`): step k starts (k−1)·Δt from now, and with
+  :attr:`VOMPCConfig.shrink_tau` (default) its VO is truncated at
+  tau_k = max(tau − (k−1)·Δt, Δt), so every step certifies freedom from collision up to
+  the same instant, tau from now (and each step at least over its own length). With one
+  tau at every step, step k would look (k−1)·Δt + tau ahead, and the plan would have to
+  commit to velocities that stay clear until (N−1)·Δt + tau: among vehicles streaming by
+  (HighwayRamp) that leaves few plans but moving along with the stream, which carries the
+  robot past its goal (seeds 0–19 there: 12/20 reached the exit with one tau, 17/20 with
+  tau_k). :func:`relevant_tracks` keeps using tau, the largest tau_k (conservative).
+  ``shrink_tau=False`` gives tau_k = tau for every k.
 - **Receding horizon**: the first velocity v_1 is applied, the next observation re-solves.
 
 The problem is built **once**, at construction, as a parametric CasADi NLP (SX). The
@@ -114,6 +124,7 @@ __all__ = [
     "VOMPCConfig",
     "VOMPCPlanner",
     "relevant_tracks",
+    "step_taus",
     "within_limits",
 ]
 
@@ -188,7 +199,9 @@ class VOMPCConfig:
         step_dt: Δt, the length of a planned step [s]; None: the control period.
         w_goal: weight of the waypoint-distance cost Σ‖p_k − p_w‖ [1/m].
         w_smooth: weight of the velocity-change cost Σ‖v_k − v_{k−1}‖ [s/m].
-        tau: truncation horizon of the velocity obstacles [s].
+        tau: truncation horizon of the velocity obstacles [s] (of step 1's; see shrink_tau).
+        shrink_tau: truncate step k's VO at tau − (k−1)·step_dt (at least step_dt), so all
+            steps look ahead to the same instant; False: tau at every step (:func:`step_taus`).
         safety_margin: added to robot radius + inflated obstacle radius [m].
         max_obstacles: number of obstacle constraint slots K [-]; the nearest relevant
             obstacles fill them.
@@ -222,6 +235,7 @@ class VOMPCConfig:
     w_goal: float = 1.0
     w_smooth: float = 0.5
     tau: float = 3.0
+    shrink_tau: bool = True
     safety_margin: float = 0.1
     max_obstacles: int = 10
     goal_smoothing: float = 0.05
@@ -270,7 +284,7 @@ class VOMPCConfig:
         check_choice("VOMPCConfig.solver", self.solver, SOLVERS)
         check_choice("VOMPCConfig.qp_solver", self.qp_solver, QP_SOLVERS)
         check_choice("VOMPCConfig.hessian", self.hessian, HESSIANS)
-        for name in ("retry_exact", "jit", "warm_start_duals"):
+        for name in ("retry_exact", "jit", "warm_start_duals", "shrink_tau"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(
                     f"VOMPCConfig.{name} must be True or False, got {getattr(self, name)!r}"
@@ -306,6 +320,21 @@ class VOMPCConfig:
             inflation_k=self.inflation_k,
             max_inflation=self.max_inflation,
         )
+
+
+def step_taus(tau: float, n_steps: int, step_dt: float, shrink: bool = True) -> np.ndarray:
+    """The VO truncation horizon tau_k [s] of each step k = 1..N, shape (N,).
+
+    ``shrink``: tau_k = max(tau − (k−1)·step_dt, step_dt), i.e. every step's VO ends at the
+    same instant, ``tau`` [s] from now, and covers at least the step itself; else tau_k =
+    tau. ``step_dt`` [s] is the length of a planned step.
+    """
+    tau = check_real("tau", tau, 0.0, math.inf, low_open=True, high_open=True)
+    step_dt = check_real("step_dt", step_dt, 0.0, math.inf, low_open=True, high_open=True)
+    n_steps = check_int("n_steps", n_steps, 1, 10_000)
+    if not shrink:
+        return np.full(n_steps, tau)
+    return np.maximum(tau - step_dt * np.arange(n_steps), step_dt)
 
 
 # ---------------------------------------------------------------------------------------
@@ -395,13 +424,15 @@ def _symbolic_problem(
     cost = cfg.w_goal * ca.sum2(ca.sqrt(ca.sum1(to_goal**2) + cfg.goal_smoothing**2))
     cost += cfg.w_smooth * ca.sum2(ca.sqrt(ca.sum1(dv**2) + cfg.velocity_smoothing**2))
     # --- constraints ---
+    taus = step_taus(cfg.tau, n, step_dt, cfg.shrink_tau)
     vo_rows = []
     for k in range(1, n + 1):
         if k_slots == 0:
             break
         cols = slice(2 * (k - 1), 2 * k)
         rel = obs_pos[:, cols] - ca.repmat(positions[:, k - 1].T, k_slots, 1)
-        value = vo_value(v[:, k - 1], rel, obs_vel[:, cols], radius[:, k - 1], cfg.tau, cfg.vo_eps)
+        tau_k = float(taus[k - 1])
+        value = vo_value(v[:, k - 1], rel, obs_vel[:, cols], radius[:, k - 1], tau_k, cfg.vo_eps)
         vo_rows.append(active * value + (active - 1.0) * OFF_VALUE)
     speed_sq = ca.sum1(v**2).T
     dv_sq = ca.sum1(dv**2).T
@@ -462,9 +493,10 @@ def _solver_options(cfg: VOMPCConfig, hessian: str) -> tuple[str, dict[str, Any]
             }
         )
     elif cfg.qp_solver == "qrqp":
-        # qrqp's default of 1000 active-set iterations can take tens of seconds here
+        # qrqp's default of 1000 active-set iterations can take tens of seconds here; 100
+        # were too few for some steps (the SQP then stalls: Search_Direction_Becomes_Too_Small)
         qp_options.update(
-            {"print_iter": False, "print_header": False, "print_info": False, "max_iter": 100}
+            {"print_iter": False, "print_header": False, "print_info": False, "max_iter": 200}
         )
     opts = {
         "print_time": False,

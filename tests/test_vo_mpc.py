@@ -22,6 +22,7 @@ from planners.vo_mpc import (
     VOMPCConfig,
     VOMPCPlanner,
     relevant_tracks,
+    step_taus,
     within_limits,
 )
 from vo_gym.geometry import VelocityObstacle, vo_value
@@ -190,7 +191,7 @@ def test_debug_is_filled(planner: VOMPCPlanner) -> None:
 
 
 def test_constraints_use_the_documented_forecast_indices(planner: VOMPCPlanner) -> None:
-    """Row (k, j) = vo_value(v_k, p_Bj[k-1] - p_{k-1}, v_Bj[k-1], r + r~_j[k] + margin, tau)."""
+    """Row (k, j) = vo_value(v_k, p_Bj[k-1] - p_{k-1}, v_Bj[k-1], r + r~_j[k] + margin, tau_k)."""
     scene = SCENES["two_crossing"]
     planner.reset()
     seen: dict[str, np.ndarray] = {}
@@ -226,7 +227,7 @@ def test_constraints_use_the_documented_forecast_indices(planner: VOMPCPlanner) 
                 forecast.positions[track, k - 1] - starts[k - 1],
                 forecast.velocities[track, k - 1],
                 combined[track, k],
-                planner.config.tau,
+                max(planner.config.tau - (k - 1) * SPEC.dt, SPEC.dt),  # tau_k, shrink_tau
                 planner.config.vo_eps,
             )
             np.testing.assert_allclose(vo_rows[k - 1, j], expected[0], atol=1e-9)
@@ -505,3 +506,63 @@ def test_nearest_obstacles_fill_the_slots() -> None:
     policy.act(one_obstacle_obs(scene, (0.0, 0.0), (0.0, 0.0)))
     vos = policy.debug.velocity_obstacles
     np.testing.assert_allclose(np.sort(vos.distance), np.hypot([3.0, 4.0], 2.0), atol=1e-5)
+
+
+def test_step_taus_end_every_step_at_the_same_instant() -> None:
+    """tau_k = max(tau - (k-1) dt, dt) with shrinking, else tau; bad input raises."""
+    np.testing.assert_allclose(step_taus(3.0, 4, 0.5), [3.0, 2.5, 2.0, 1.5])
+    np.testing.assert_allclose(step_taus(1.0, 5, 0.3), [1.0, 0.7, 0.4, 0.3, 0.3])
+    np.testing.assert_allclose(step_taus(3.0, 3, 0.1, shrink=False), [3.0, 3.0, 3.0])
+    for args in ((0.0, 3, 0.1), (3.0, 0, 0.1), (3.0, 3, -0.1)):
+        with pytest.raises(ValueError):
+            step_taus(*args)
+
+
+def test_constant_tau_rows_without_shrinking() -> None:
+    """shrink_tau=False: every step's VO row is truncated at tau (checked on a plan that
+    would hit the obstacle after 2 s from step 10's start: inside only with tau there)."""
+    const = VOMPCPlanner(SPEC, shrink_tau=False, horizon=10)
+    shrink = VOMPCPlanner(SPEC, horizon=10)
+    scene = SCENES["head_on_static"]
+    obs = make_observation(scene, np.zeros(2), np.zeros(2), *scene.obstacle_arrays())
+    rows = {}
+    for name, policy in (("const", const), ("shrink", shrink)):
+        seen: dict[str, np.ndarray] = {}
+        original = policy._attempt
+
+        def spy(solver, params, x0, lam0, seen=seen, original=original):
+            seen["params"] = params
+            return original(solver, params, x0, lam0)
+
+        policy._attempt = spy
+        policy.act(obs)
+        del policy._attempt
+        # creep toward the static obstacle at x = 5 (combined radius ~1.1 m) at 1.4 m/s
+        plan = np.tile([1.4, 0.0], (10, 1)) * np.r_[np.zeros(9), 1.0][:, None]
+        g = np.asarray(policy._problem.constraints(plan.ravel(), seen["params"])).ravel()
+        rows[name] = g[: 10 * policy.config.max_obstacles : policy.config.max_obstacles]
+    # step 10 starts at the origin: closest approach 5 - 1.4 tau_10: tau = 3 reaches the
+    # obstacle, tau_10 = 3 - 0.9 = 2.1 stops 2.06 m short of its centre
+    assert rows["const"][-1] > 0.0 > rows["shrink"][-1]
+    np.testing.assert_allclose(rows["const"][0], rows["shrink"][0])
+
+
+def test_highway_ramp_seed_1_reaches_the_exit() -> None:
+    """HighwayRamp seed 1: with one tau at every step the robot was carried along with the
+    traffic into the end wall at x = 12 m; with tau_k it cuts across to the exit."""
+    gym = pytest.importorskip("gymnasium")
+    import vo_gym  # noqa: F401  (registers the envs)
+
+    env = gym.make("vo_gym/HighwayRamp-v0")
+    policy = planners.make("vo-mpc", env)
+    obs, info = env.reset(seed=1)
+    policy.reset(seed=1)
+    xs = []
+    while True:
+        obs, _, term, trunc, info = env.step(policy.act(obs))
+        xs.append(policy.debug.planned_positions[0, 0])
+        if term or trunc:
+            break
+    env.close()
+    assert info["outcome"] == "success"
+    assert max(xs) < 9.0  # never carried far past the exit at x = 3 m
