@@ -196,6 +196,10 @@ def test_plot_plan_and_bench() -> None:
     ax = viz.plot_bench({("vo", "a"): s, ("vo-mpc", "a"): s, ("vo", "b"): s, ("vo-mpc", "b"): s})
     assert len(ax.patches) == 4
     assert [p.get_height() for p in ax.patches] == pytest.approx([0.5] * 4)
+    # all successes: the Wilson upper bound rounds to a hair below 1.0
+    perfect = summarize([_record(i, "success") for i in range(100)])
+    ax = viz.plot_bench({("vo", "a"): perfect})
+    assert ax.patches[0].get_height() == pytest.approx(1.0)
 
 
 def test_animate_episode_writes_a_multi_frame_gif(tmp_path) -> None:

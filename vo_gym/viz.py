@@ -508,8 +508,9 @@ def plot_bench(
             stat = s.success if metric == "success" else s.time_to_goal
             centre = stat.rate if metric == "success" else stat.mean
             values.append(centre)
-            low.append(centre - stat.low if math.isfinite(stat.low) else 0.0)
-            high.append(stat.high - centre if math.isfinite(stat.high) else 0.0)
+            # clamp: a Wilson bound at k = n can round a hair past the rate
+            low.append(max(centre - stat.low, 0.0) if math.isfinite(stat.low) else 0.0)
+            high.append(max(stat.high - centre, 0.0) if math.isfinite(stat.high) else 0.0)
         ax.bar(
             x + (i - (len(planners) - 1) / 2) * width,
             values,
