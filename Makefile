@@ -36,9 +36,9 @@ format: $(STAMP)
 	$(VENV)/bin/ruff check --fix .
 
 bench: $(STAMP)
-	$(PY) benchmarks/bench_env.py
-	$(PY) benchmarks/bench_planners.py
-	$(PY) benchmarks/bench_training.py --quick
+	$(PY) tests/benchmarks/bench_env.py
+	$(PY) tests/benchmarks/bench_planners.py
+	$(PY) tests/benchmarks/bench_training.py --quick
 
 clean:
 	rm -rf $(VENV) results .pytest_cache .hypothesis

@@ -1,6 +1,6 @@
 """Env steps per second without rendering, beside a bare pymunk loop as the floor.
 
-Run: python benchmarks/bench_env.py [--steps N]
+Run: python tests/benchmarks/bench_env.py [--steps N]
 Prints, for 5, 10, 20 and 50 constant-velocity obstacles: the steps/s of
 ``gymnasium.make("vo_gym/Crossing-v0")`` (all wrappers), of the unwrapped env, and
 of a bare pymunk loop holding the same bodies (one space.step per control step,

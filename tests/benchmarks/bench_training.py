@@ -8,8 +8,8 @@ With two envs PPO steps them in subprocesses (SubprocVecEnv); SAC keeps them in-
 
 Usage::
 
-    python benchmarks/bench_training.py           # PPO 8192 steps, SAC 2000 steps per cell
-    python benchmarks/bench_training.py --quick   # PPO 2048, SAC 600
+    python tests/benchmarks/bench_training.py           # PPO 8192 steps, SAC 2000 steps per cell
+    python tests/benchmarks/bench_training.py --quick   # PPO 2048, SAC 600
 """
 
 from __future__ import annotations
@@ -48,7 +48,7 @@ def run_cell(algo: str, n_envs: int, steps: int, quick: bool) -> tuple[float, fl
             checkpoint_freq=0,
             hyperparameters=hp,
             vec_env=vec_env,
-            command="benchmarks/bench_training.py",
+            command="tests/benchmarks/bench_training.py",
         )
         total = time.perf_counter() - t0
         meta = json.loads(path.with_suffix(".json").read_text())

@@ -1,6 +1,6 @@
 """Planner latency: act() time of VO and VO-MPC over closed-loop episodes.
 
-Run: python benchmarks/bench_planners.py [--quick] [--calls N] [--solvers]
+Run: python tests/benchmarks/bench_planners.py [--quick] [--calls N] [--solvers]
 
 Each row drives ``vo_gym/Crossing-v0`` (GBM robot, constant-velocity traffic crossing its
 path) with ``n`` obstacles in closed loop for ``--calls`` act() calls, resetting on
