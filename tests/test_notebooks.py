@@ -78,11 +78,13 @@ def test_notebook_is_committed_without_outputs(path: Path) -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
 def test_notebook_runs_in_quick_mode(
-    path: Path, kernel_dir: Path, monkeypatch: pytest.MonkeyPatch
+    path: Path, kernel_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    # The kernel inherits this process's environment (quick mode); the pinned
-    # kernelspec is found through JUPYTER_PATH.
+    # The kernel inherits this process's environment: quick mode, scratch files (the
+    # notebooks' tempfile directories) under pytest's tmp_path, and the pinned
+    # kernelspec found through JUPYTER_PATH.
     monkeypatch.setenv("VO_GYM_QUICK", "1")
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
     search = [str(kernel_dir), *filter(None, os.environ.get("JUPYTER_PATH", "").split(os.pathsep))]
     monkeypatch.setenv("JUPYTER_PATH", os.pathsep.join(search))
     monkeypatch.setenv("PYDEVD_DISABLE_FILE_VALIDATION", "1")
