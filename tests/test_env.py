@@ -76,20 +76,29 @@ def test_two_seeded_rollouts_are_identical(env_id: str) -> None:
 
 
 _DIGEST = """
-import hashlib, sys, gymnasium as gym, numpy as np
+import hashlib, sys
+import gymnasium as gym
+import numpy as np
 import vo_gym  # noqa: F401
-env = gym.make(sys.argv[1])
-h = hashlib.sha256()
-obs, _ = env.reset(seed=7)
-env.action_space.seed(7)
-for _ in range(200):
-    obs, r, term, trunc, info = env.step(env.action_space.sample())
-    for k in sorted(obs):
-        h.update(np.ascontiguousarray(obs[k]).tobytes())
-    h.update(np.float64(r).tobytes())
-    if term or trunc:
-        obs, _ = env.reset()
-print(h.hexdigest())
+
+
+def digest(env_id):
+    env = gym.make(env_id)
+    h = hashlib.sha256()
+    obs, _ = env.reset(seed=7)
+    env.action_space.seed(7)
+    for _ in range(200):
+        obs, r, term, trunc, _ = env.step(env.action_space.sample())
+        for k in sorted(obs):
+            h.update(np.ascontiguousarray(obs[k]).tobytes())
+        h.update(np.float64(r).tobytes())
+        if term or trunc:
+            obs, _ = env.reset()
+    return h.hexdigest()
+
+
+if __name__ == "__main__":
+    print(digest(sys.argv[1]))
 """
 
 
@@ -102,21 +111,9 @@ def test_same_seed_same_episode_across_processes(env_id: str) -> None:
         for _ in range(2)
     }
     assert len(digests) == 1
-    # and the same as in this process
-    import hashlib
-
-    h = hashlib.sha256()
-    env = gym.make(env_id)
-    obs, _ = env.reset(seed=7)
-    env.action_space.seed(7)
-    for _ in range(200):
-        obs, r, term, trunc, _ = env.step(env.action_space.sample())
-        for k in sorted(obs):
-            h.update(np.ascontiguousarray(obs[k]).tobytes())
-        h.update(np.float64(r).tobytes())
-        if term or trunc:
-            obs, _ = env.reset()
-    assert digests == {h.hexdigest()}
+    namespace: dict = {}
+    exec(_DIGEST, namespace)  # and the same in this process
+    assert digests == {namespace["digest"](env_id)}
 
 
 def test_make_with_module_prefix_in_fresh_interpreter() -> None:
