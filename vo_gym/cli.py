@@ -1,4 +1,3 @@
-# ruff: noqa: T201  (this module is the command line: it prints)
 """The ``vo-gym`` command line.
 
 ::
@@ -22,7 +21,7 @@ import logging
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 __all__ = ["main"]
 
@@ -101,34 +100,24 @@ def _build_check(planner: str, options: dict[str, Any], env_id: str, env_kwargs:
     return env
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
+def _number(cast: type, low: float, strict: bool, what: str) -> Any:
+    """An argparse ``type`` that parses ``cast(text)`` and requires it > or ≥ ``low``."""
+
+    def parse(text: str) -> Any:
+        try:
+            value = cast(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if not (value > low if strict else value >= low):
+            raise argparse.ArgumentTypeError(f"expected {what}, got {value}")
+        return value
+
+    return parse
 
 
-def _non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer ≥ 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer ≥ 0, got {value}")
-    return value
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not value > 0.0:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {value}")
-    return value
+_positive_int = _number(int, 0, True, "a positive integer")
+_non_negative_int = _number(int, 0, False, "an integer ≥ 0")
+_positive_float = _number(float, 0.0, True, "a positive number")
 
 
 def _add_run_options(p: argparse.ArgumentParser, jobs_default: int = 1) -> None:
@@ -160,13 +149,19 @@ def _add_policy_options(p: argparse.ArgumentParser) -> None:
 # --------------------------------------------------------------------------- commands
 
 
+def _report(text: str, stream: TextIO | None = None) -> None:
+    """Write one line of the command's output (stdout by default): the user's result,
+    not a log record, so it goes to the terminal whatever the logging level."""
+    (stream or sys.stdout).write(f"{text}\n")
+
+
 def _cmd_list(args: argparse.Namespace) -> int:
-    print("environments:")
+    _report("environments:")
     for env_id in _env_ids():
-        print(f"  {env_id}")
-    print("planners:")
+        _report(f"  {env_id}")
+    _report("planners:")
     for name in _planner_names():
-        print(f"  {name}")
+        _report(f"  {name}")
     return EXIT_OK
 
 
@@ -192,11 +187,11 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         resume=args.resume,
         progress=not args.quiet,
     )
-    print(f"{PlannerFactory(planner, options).describe()} on {env_id}, seeds "
+    _report(f"{PlannerFactory(planner, options).describe()} on {env_id}, seeds "
           f"{args.seed}..{args.seed + args.episodes - 1}")  # fmt: skip
-    print(result.summary.format())
+    _report(result.summary.format())
     if args.out is not None:
-        print(f"results in {args.out}")
+        _report(f"results in {args.out}")
     return EXIT_OK
 
 
@@ -236,7 +231,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                     "fallbacks": f"{100 * s.fallback_rate:.1f}%",
                 }
             )
-    print(format_table(rows))
+    _report(format_table(rows))
     _atomic_write_text(out / "bench.csv", _csv(rows))
     from vo_gym import viz
 
@@ -245,7 +240,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     viz.plot_bench(summaries, "success", ax=left)
     viz.plot_bench(summaries, "time_to_goal", ax=right)
     viz.save_figure(fig, out / "bench.png")
-    print(f"wrote {out / 'bench.csv'} and {out / 'bench.png'}")
+    _report(f"wrote {out / 'bench.csv'} and {out / 'bench.png'}")
     return EXIT_OK
 
 
@@ -282,7 +277,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     else:
         viz.save_figure(viz.plot_episode(trace, title=title, focus=args.focus), out)
     time = f" in {record.time_to_goal:.2f} s" if record.outcome == "success" else ""
-    print(f"{record.outcome}{time} ({record.steps} steps); wrote {out}")
+    _report(f"{record.outcome}{time} ({record.steps} steps); wrote {out}")
     return EXIT_OK
 
 
@@ -299,7 +294,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
             resume=args.resume,
             animate=not args.no_animation,
         )
-        print(seed_result.report())
+        _report(seed_result.report())
         return EXIT_OK if seed_result.claims_hold else EXIT_CLAIMS_FAILED
     highway = experiments.run_highway_experiment(
         args.out or "results/highway",
@@ -308,7 +303,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         n_jobs=args.jobs,
         progress=not args.quiet,
     )
-    print(highway.report())
+    _report(highway.report())
     return EXIT_OK
 
 
@@ -412,12 +407,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         format="%(levelname)s %(name)s: %(message)s",
     )
     if getattr(args, "name", None) == "seed" and args.episodes == 0:
-        print("vo-gym experiment: error: seed needs --episodes ≥ 1", file=sys.stderr)
+        _report("vo-gym experiment: error: seed needs --episodes ≥ 1", stream=sys.stderr)
         return EXIT_USAGE
     try:
         return int(args.func(args))
     except (_UsageError, ValueError) as exc:
-        print(f"vo-gym {args.command}: error: {exc}", file=sys.stderr)
+        _report(f"vo-gym {args.command}: error: {exc}", stream=sys.stderr)
         return EXIT_USAGE
 
 
