@@ -16,7 +16,7 @@ from vo_gym._validation import check_choice, check_int, check_real
 from vo_gym.gbm import GBMSpec
 from vo_gym.interface import ACTION_MODES
 
-__all__ = ["ROBOT_ALIASES", "EnvConfig", "RewardWeights", "check_span"]
+__all__ = ["ROBOT_ALIASES", "EnvConfig", "RewardWeights"]
 
 C = TypeVar("C", bound="EnvConfig")
 
@@ -159,25 +159,3 @@ def _replace_checked(obj: Any, updates: dict[str, Any], what: str) -> Any:
     if unknown:
         raise ValueError(f"unknown {what} field(s) {unknown}; accepted: {sorted(names)}")
     return dataclasses.replace(obj, **updates)
-
-
-def check_span(
-    name: str,
-    span: Any,
-    low: float = -math.inf,
-    high: float = math.inf,
-    *,
-    integer: bool = False,
-) -> tuple[float, float]:
-    """Validate a (min, max) pair of a scenario config inside [low, high]."""
-    try:
-        a, b = span
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a (min, max) pair, got {span!r}") from None
-    if integer:
-        a, b = check_int(f"{name}[0]", a, int(low)), check_int(f"{name}[1]", b, int(low))
-    else:
-        a, b = check_real(f"{name}[0]", a, low, high), check_real(f"{name}[1]", b, low, high)
-    if a > b:
-        raise ValueError(f"{name} must satisfy min <= max, got {span!r}")
-    return a, b

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-__all__ = ["check_choice", "check_finite_array", "check_int", "check_real"]
+__all__ = ["check_choice", "check_finite_array", "check_int", "check_real", "check_span"]
 
 
 def _fmt_interval(low: float, high: float, low_open: bool, high_open: bool) -> str:
@@ -90,3 +90,25 @@ def check_finite_array(name: str, value: Any, shape: tuple[int | None, ...] | No
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got non-finite values (NaN or inf)")
     return arr
+
+
+def check_span(
+    name: str,
+    span: Any,
+    low: float = -math.inf,
+    high: float = math.inf,
+    *,
+    integer: bool = False,
+) -> tuple[float, float]:
+    """Validate a (min, max) pair of a scenario config inside [low, high]."""
+    try:
+        a, b = span
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a (min, max) pair, got {span!r}") from None
+    if integer:
+        a, b = check_int(f"{name}[0]", a, int(low)), check_int(f"{name}[1]", b, int(low))
+    else:
+        a, b = check_real(f"{name}[0]", a, low, high), check_real(f"{name}[1]", b, low, high)
+    if a > b:
+        raise ValueError(f"{name} must satisfy min <= max, got {span!r}")
+    return a, b

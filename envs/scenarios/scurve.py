@@ -24,9 +24,10 @@ from typing import Any, ClassVar
 import numpy as np
 
 from envs.base import Layout, VoGymEnv
-from envs.config import EnvConfig, check_span
+from envs.config import EnvConfig
 from envs.motion import SCurve
 from envs.scenarios._common import clear_of
+from vo_gym._validation import check_span
 
 __all__ = ["SCurveConfig", "SCurveEnv"]
 
