@@ -237,7 +237,9 @@ class VoGymEnv(gym.Env):
         self._last_velocity_cmd = (0.0, 0.0)
         self._prev_goal_dist = self._goal_distance()
         self._trail = [(float(layout.start[0]), float(layout.start[1]))]
-        self._done = False
+        self._robot_velocity = (0.0, 0.0)  # world frame [m/s], as of the last step
+        self._yaw_rate = 0.0  # [rad/s]
+        self._waypoint_switched = False
         if self._world.overlapping():
             raise RuntimeError(
                 f"{type(self).__name__} generated a start overlapping {self._world.overlapping()}"
@@ -302,13 +304,7 @@ class VoGymEnv(gym.Env):
             "smoothness": smooth,
         }
         weights = cfg.reward_weights
-        reward = (
-            weights.progress * terms["progress"]
-            + weights.goal * terms["goal"]
-            + weights.collision * terms["collision"]
-            + weights.time * terms["time"]
-            + weights.smoothness * terms["smoothness"]
-        )
+        reward = sum(getattr(weights, name) * value for name, value in terms.items())
         # --- terminated
         terminated = collided or reached
         # --- info
@@ -380,7 +376,7 @@ class VoGymEnv(gym.Env):
         cfg = self.config
         k = cfg.max_obstacles
         st = self._state
-        v = getattr(self, "_robot_velocity", (0.0, 0.0)) if self._steps else (0.0, 0.0)
+        v = self._robot_velocity
         robot = np.array(
             (
                 st.x,
@@ -388,7 +384,7 @@ class VoGymEnv(gym.Env):
                 v[0],
                 v[1],
                 math.remainder(st.heading, math.tau),
-                getattr(self, "_yaw_rate", 0.0) if self._steps else 0.0,
+                self._yaw_rate,
                 st.steer_front,
                 st.steer_rear,
                 st.speed_front,
@@ -489,9 +485,7 @@ class VoGymEnv(gym.Env):
         return {
             "time": self._time,
             "robot_position": np.array((st.x, st.y)),
-            "robot_velocity": np.array(
-                getattr(self, "_robot_velocity", (0.0, 0.0)) if self._steps else (0.0, 0.0)
-            ),
+            "robot_velocity": np.array(self._robot_velocity),
             "robot_heading": float(math.remainder(st.heading, math.tau)),
             "robot_radius": self.config.robot.radius,
             "steer": np.array((st.steer_front, st.steer_rear)),
