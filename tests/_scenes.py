@@ -242,3 +242,26 @@ def run_closed_loop(
         reached=reached,
         steps=steps,
     )
+
+
+def standard_scenes(spec: ControlSpec | None = None) -> dict[str, Scene]:
+    """The hand-built encounters every planner is tested on: head-on (moving and
+    static), 90° crossings from either side, overtaking a slow obstacle, two crossers."""
+    spec = default_spec() if spec is None else spec
+    return {
+        "head_on": Scene(
+            spec, (0.0, 0.0), (10.0, 0.0), [Obstacle((12.0, 0.0), (-1.5, 0.0))], (1.5, 0.0)
+        ),
+        "head_on_static": Scene(spec, (0.0, 0.0), (10.0, 0.0), [Obstacle((5.0, 0.0), radius=0.6)]),
+        "crossing_90": Scene(spec, (0.0, 0.0), (10.0, 0.0), [Obstacle((5.0, -3.4), (0.0, 1.0))]),
+        "crossing_90_from_left": Scene(
+            spec, (0.0, 0.0), (10.0, 0.0), [Obstacle((5.0, 4.0), (0.0, -1.2))]
+        ),
+        "overtaking": Scene(spec, (0.0, 0.0), (12.0, 0.0), [Obstacle((2.5, 0.0), (0.4, 0.0))]),
+        "two_crossing": Scene(
+            spec,
+            (0.0, 0.0),
+            (12.0, 0.0),
+            [Obstacle((6.0, -4.0), (0.0, 1.0)), Obstacle((4.0, 3.0), (0.0, -0.8), 0.3)],
+        ),
+    }

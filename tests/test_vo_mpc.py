@@ -8,7 +8,14 @@ import os
 
 import numpy as np
 import pytest
-from _scenes import Obstacle, Scene, default_spec, make_observation, run_closed_loop
+from _scenes import (
+    Obstacle,
+    Scene,
+    default_spec,
+    make_observation,
+    run_closed_loop,
+    standard_scenes,
+)
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -31,21 +38,7 @@ from vo_gym.prediction import Forecast
 SPEC = default_spec()  # dt 0.1 s, 1.5 m/s, 1.5 m/s^2, radius 0.4 m
 EPS = 1e-6  # [m/s] tolerance on the speed and velocity-change limits
 
-SCENES = {
-    "head_on": Scene(
-        SPEC, (0.0, 0.0), (10.0, 0.0), [Obstacle((12.0, 0.0), (-1.5, 0.0))], (1.5, 0.0)
-    ),
-    "head_on_static": Scene(SPEC, (0.0, 0.0), (10.0, 0.0), [Obstacle((5.0, 0.0), radius=0.6)]),
-    "crossing_90": Scene(SPEC, (0.0, 0.0), (10.0, 0.0), [Obstacle((5.0, -3.4), (0.0, 1.0))]),
-    "crossing_from_left": Scene(SPEC, (0.0, 0.0), (10.0, 0.0), [Obstacle((5.0, 4.0), (0.0, -1.2))]),
-    "overtaking": Scene(SPEC, (0.0, 0.0), (12.0, 0.0), [Obstacle((2.5, 0.0), (0.4, 0.0))]),
-    "two_crossing": Scene(
-        SPEC,
-        (0.0, 0.0),
-        (12.0, 0.0),
-        [Obstacle((6.0, -4.0), (0.0, 1.0)), Obstacle((4.0, 3.0), (0.0, -0.8), 0.3)],
-    ),
-}
+SCENES = standard_scenes(SPEC)
 
 
 @pytest.fixture(scope="module")

@@ -13,6 +13,7 @@ from _scenes import (
     make_observation,
     run_closed_loop,
     segment_min_distance,
+    standard_scenes,
 )
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -36,23 +37,7 @@ SPEC = default_spec()  # dt 0.1 s, 1.5 m/s, 1.5 m/s^2, radius 0.4 m
 AGILE = default_spec(dt=1.0, max_accel=3.0)
 FINE = {"grid_rings": 30, "grid_angles": 120}
 
-SCENES = {
-    "head_on": Scene(
-        SPEC, (0.0, 0.0), (10.0, 0.0), [Obstacle((12.0, 0.0), (-1.5, 0.0))], (1.5, 0.0)
-    ),
-    "head_on_static": Scene(SPEC, (0.0, 0.0), (10.0, 0.0), [Obstacle((5.0, 0.0), radius=0.6)]),
-    "crossing_90": Scene(SPEC, (0.0, 0.0), (10.0, 0.0), [Obstacle((5.0, -3.4), (0.0, 1.0))]),
-    "crossing_90_from_left": Scene(
-        SPEC, (0.0, 0.0), (10.0, 0.0), [Obstacle((5.0, 4.0), (0.0, -1.2))]
-    ),
-    "overtaking": Scene(SPEC, (0.0, 0.0), (12.0, 0.0), [Obstacle((2.5, 0.0), (0.4, 0.0))]),
-    "two_crossing": Scene(
-        SPEC,
-        (0.0, 0.0),
-        (12.0, 0.0),
-        [Obstacle((6.0, -4.0), (0.0, 1.0)), Obstacle((4.0, 3.0), (0.0, -0.8), 0.3)],
-    ),
-}
+SCENES = standard_scenes(SPEC)
 
 
 def min_distance_over_horizon(
