@@ -12,9 +12,9 @@ import math
 from dataclasses import dataclass, field, fields
 from typing import Any, TypeVar
 
-from vo_gym._validation import check_choice, check_int, check_real
 from vo_gym.gbm import GBMSpec
 from vo_gym.interface import ACTION_MODES
+from vo_gym.validation import check_choice, check_int, check_real
 
 __all__ = ["ROBOT_ALIASES", "EnvConfig", "RewardWeights"]
 

@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from vo_gym._validation import check_finite_array, check_int, check_real
+from vo_gym.validation import check_finite_array, check_int, check_real
 
 __all__ = [
     "AnalyticMotion",

@@ -48,8 +48,8 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import RecordConstructorArgs
 
-from vo_gym._validation import check_choice, check_int, check_real
 from vo_gym.interface import OBSTACLE_FIELDS, ROBOT_FIELDS, ControlSpec
+from vo_gym.validation import check_choice, check_int, check_real
 
 __all__ = [
     "ENCODER_VERSION",

@@ -68,9 +68,9 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from planners.base import PlanDebug, Planner, ideal_velocity
-from vo_gym._validation import check_choice, check_int, check_real
 from vo_gym.geometry import in_vo, velocity_obstacle, vo_value
 from vo_gym.interface import ControlSpec, Observation
+from vo_gym.validation import check_choice, check_int, check_real
 
 __all__ = [
     "FALLBACK_EMPTY_RAV",

@@ -108,10 +108,10 @@ import numpy as np
 
 from planners.base import PlanDebug, Planner, ideal_velocity
 from planners.vo import VOConfig, select_velocity
-from vo_gym._validation import check_choice, check_finite_array, check_int, check_real
 from vo_gym.geometry import velocity_obstacle, vo_value
 from vo_gym.interface import ControlSpec, Observation
 from vo_gym.prediction import Forecast, ObstacleTracker, TrackerConfig
+from vo_gym.validation import check_choice, check_finite_array, check_int, check_real
 
 __all__ = [
     "FALLBACK_BRAKE",

@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from vo_gym._validation import check_int, check_real
+from vo_gym.validation import check_int, check_real
 
 __all__ = [
     "TIMING_FIELDS",

@@ -31,7 +31,6 @@ from typing import Any
 
 import numpy as np
 
-from vo_gym._validation import check_int, check_real
 from vo_gym.evaluation import (
     EpisodeTrace,
     EvaluationResult,
@@ -43,6 +42,7 @@ from vo_gym.evaluation import (
     paired_difference,
     run_episode,
 )
+from vo_gym.validation import check_int, check_real
 
 __all__ = [
     "PAPER_HIGHWAY",

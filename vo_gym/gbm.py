@@ -28,7 +28,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from vo_gym._validation import check_finite_array, check_real
+from vo_gym.validation import check_finite_array, check_real
 
 __all__ = [
     "GBMSpec",

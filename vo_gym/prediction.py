@@ -26,8 +26,8 @@ import numpy as np
 from filterpy.common import Q_continuous_white_noise
 from filterpy.kalman import KalmanFilter
 
-from vo_gym._validation import check_finite_array, check_int, check_real
 from vo_gym.interface import Observation
+from vo_gym.validation import check_finite_array, check_int, check_real
 
 __all__ = [
     "DIM_X",

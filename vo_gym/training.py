@@ -54,7 +54,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from vo_gym._validation import check_choice, check_int, check_real
+from vo_gym.validation import check_choice, check_int, check_real
 
 __all__ = [
     "ALGOS",

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from vo_gym._validation import check_int, check_real
+from vo_gym.validation import check_int, check_real
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes

@@ -27,7 +27,7 @@ from envs.base import Layout, VoGymEnv
 from envs.config import EnvConfig
 from envs.motion import ConstantVelocity
 from envs.scenarios._common import clear_of
-from vo_gym._validation import check_real, check_span
+from vo_gym.validation import check_real, check_span
 
 __all__ = ["HighwayRampConfig", "HighwayRampEnv"]
 

@@ -29,7 +29,7 @@ import numpy as np
 from envs.base import Layout, VoGymEnv
 from envs.config import EnvConfig
 from envs.motion import Replay
-from vo_gym._validation import check_finite_array
+from vo_gym.validation import check_finite_array
 
 __all__ = ["ReplayConfig", "ReplayEnv", "default_recording", "load_recording"]
 
