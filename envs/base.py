@@ -21,7 +21,7 @@ from envs.config import EnvConfig
 from envs.motion import MotionModel, compose
 from envs.world import World, substeps_for
 from vo_gym.gbm import GBMState, WheelController
-from vo_gym.interface import ROBOT_FIELDS, ControlSpec
+from vo_gym.interface import ACTION_SIZES, ROBOT_FIELDS, ControlSpec
 
 __all__ = ["Layout", "VoGymEnv"]
 
@@ -146,7 +146,7 @@ class VoGymEnv(gym.Env):
                 "obstacle_id": spaces.Box(-1, np.iinfo(np.int32).max, (k,), np.int32),
             }
         )
-        n_act = {"velocity": 2, "twist": 3, "wheels": 4}[cfg.action_mode]
+        n_act = ACTION_SIZES[cfg.action_mode]
         self.action_space = spaces.Box(-1.0, 1.0, (n_act,), np.float32)
         self._renderer: Any = None
         self._layout: Layout | None = None
@@ -162,9 +162,11 @@ class VoGymEnv(gym.Env):
 
     @property
     def control_spec(self) -> ControlSpec:
-        """What a policy may know: robot model and limits, control period, action mode."""
+        """What a policy may know: robot model and limits, control period, action mode, K."""
         cfg = self.config
-        return ControlSpec(cfg.robot, cfg.dt, cfg.action_mode, cfg.max_yaw_rate)
+        return ControlSpec(
+            cfg.robot, cfg.dt, cfg.action_mode, cfg.max_yaw_rate, obstacle_slots=cfg.max_obstacles
+        )
 
     # ------------------------------------------------------------------ scenario hook
 

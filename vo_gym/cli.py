@@ -196,8 +196,9 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from vo_gym.evaluation import PlannerFactory, _atomic_write_text, evaluate
-    from vo_gym.experiments import _csv, format_table
+    from vo_gym.bench.store import csv_text, write_atomic
+    from vo_gym.evaluation import PlannerFactory, evaluate
+    from vo_gym.experiments import format_table
 
     envs = [_check_env(e) for e in (args.envs or _env_ids())]
     planners_ = [_check_planner(p) for p in args.planners]
@@ -232,7 +233,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                 }
             )
     _report(format_table(rows))
-    _atomic_write_text(out / "bench.csv", _csv(rows))
+    write_atomic(out / "bench.csv", csv_text(rows))
     from vo_gym import viz
 
     plt = viz._pyplot()

@@ -36,7 +36,6 @@ import logging
 import math
 import multiprocessing
 import os
-import tempfile
 import time
 from collections import Counter
 from collections.abc import Callable, Iterable, Sequence
@@ -46,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from vo_gym.bench.store import json_safe, write_atomic, write_json
 from vo_gym.validation import check_int, check_real
 
 __all__ = [
@@ -452,7 +452,7 @@ class EpisodeTrace:
         }
         buffer = io.BytesIO()
         np.savez_compressed(buffer, _meta=np.array(json.dumps(meta, default=str)), **arrays)
-        _atomic_write_bytes(path, buffer.getvalue())
+        write_atomic(path, buffer.getvalue())
         return path
 
     @classmethod
@@ -617,9 +617,9 @@ class EvaluationResult:
         importable) into ``out_dir``, each atomically."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        _atomic_write_text(out / "episodes.csv", records_to_csv(self.records))
-        payload = {"config": self.config, "summary": _json_safe(self.summary.to_dict())}
-        _atomic_write_text(out / "summary.json", json.dumps(payload, indent=2) + "\n")
+        write_atomic(out / "episodes.csv", records_to_csv(self.records))
+        payload = {"config": self.config, "summary": json_safe(self.summary.to_dict())}
+        write_json(out / "summary.json", payload)
         _write_parquet(out / "episodes.parquet", self.records)
 
 
@@ -1107,38 +1107,6 @@ def _check_same(expected: EpisodeTrace, got: EpisodeTrace, atol: float) -> None:
 # --------------------------------------------------------------------------- files
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to a temp file beside ``path``, fsync, then ``os.replace`` it."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    _atomic_write_bytes(path, text.encode("utf-8"))
-
-
-def _json_safe(value: Any) -> Any:
-    """NaN/inf -> None, numpy scalars -> Python, recursively (strict JSON)."""
-    if isinstance(value, dict):
-        return {str(k): _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
 def _write_parquet(path: Path, records: Sequence[EpisodeRecord]) -> None:
     try:
         import pyarrow as pa
@@ -1148,7 +1116,7 @@ def _write_parquet(path: Path, records: Sequence[EpisodeRecord]) -> None:
     table = pa.Table.from_pylist([r.to_dict() for r in records])
     sink = pa.BufferOutputStream()
     pq.write_table(table, sink)
-    _atomic_write_bytes(path, sink.getvalue().to_pybytes())
+    write_atomic(path, sink.getvalue().to_pybytes())
 
 
 _JSONL = "episodes.jsonl"
@@ -1205,11 +1173,10 @@ class _EpisodeLog:
         if resume and path.exists():
             if run_file.exists():
                 previous = json.loads(run_file.read_text())
-                changed = [k for k in _RESUME_KEYS if previous.get(k) != _json_safe(config.get(k))]
+                changed = [k for k in _RESUME_KEYS if previous.get(k) != json_safe(config.get(k))]
                 if changed:
                     detail = ", ".join(
-                        f"{k}: {previous.get(k)!r} -> {_json_safe(config.get(k))!r}"
-                        for k in changed
+                        f"{k}: {previous.get(k)!r} -> {json_safe(config.get(k))!r}" for k in changed
                     )
                     raise ValueError(
                         f"resume: out_dir {str(out)!r} holds a different run ({detail}); "
@@ -1227,13 +1194,13 @@ class _EpisodeLog:
             logger.info("%s exists and resume is off: starting a fresh log", path)
         # Rewrite the log with the readable lines only, then append to it.
         lines = "".join(self._line(self.done[s]) for s in sorted(self.done))
-        _atomic_write_text(path, lines)
-        _atomic_write_text(run_file, json.dumps(_json_safe(config), indent=2) + "\n")
+        write_atomic(path, lines)
+        write_json(run_file, config)
         self._fh = path.open("a", encoding="utf-8")
 
     @staticmethod
     def _line(record: EpisodeRecord) -> str:
-        return json.dumps(_json_safe(record.to_dict())) + "\n"
+        return json.dumps(json_safe(record.to_dict())) + "\n"
 
     def add(self, record: EpisodeRecord, trace: EpisodeTrace | None) -> None:
         if trace is not None:
@@ -1413,7 +1380,7 @@ def evaluate(
         records=records,
         summary=summarize(records),
         traces={s: traces[s] for s in seeds if s in traces},
-        config=_json_safe(config),
+        config=json_safe(config),
     )
     if out_dir is not None:
         result.save(out_dir)

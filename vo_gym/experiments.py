@@ -20,7 +20,6 @@ randomized seeds, with the reference numbers of Fiorini & Shiller (1998) as extr
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import os
@@ -31,13 +30,12 @@ from typing import Any
 
 import numpy as np
 
+from vo_gym.bench.store import csv_text, write_atomic, write_json
 from vo_gym.evaluation import (
     EpisodeTrace,
     EvaluationResult,
     Interval,
     PlannerFactory,
-    _atomic_write_text,
-    _json_safe,
     evaluate,
     paired_difference,
     run_episode,
@@ -99,17 +97,6 @@ def format_table(rows: Sequence[dict[str, Any]], columns: Sequence[str] | None =
     rule = "  ".join("-" * w for w in widths)
     body = ["  ".join(v.ljust(w) for v, w in zip(row, widths, strict=True)) for row in cells]
     return "\n".join([line, rule, *body])
-
-
-def _csv(rows: Sequence[dict[str, Any]]) -> str:
-    import csv
-    import io
-
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]), lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
-    return buffer.getvalue()
 
 
 def passing_strategy(trace: EpisodeTrace, max_clearance: float = 1.0) -> str:
@@ -314,7 +301,7 @@ def run_seed_experiment(
         rows.append(row)
     files: dict[str, Path] = {}
     files["table"] = out / "table.csv"
-    _atomic_write_text(files["table"], _csv(rows))
+    write_atomic(files["table"], csv_text(rows))
 
     from vo_gym import viz
 
@@ -342,7 +329,7 @@ def run_seed_experiment(
         "summaries": {p: r.summary.to_dict() for p, r in results.items()},
     }
     files["report"] = out / "report.json"
-    _atomic_write_text(files["report"], json.dumps(_json_safe(report), indent=2) + "\n")
+    write_json(files["report"], report)
     return experiment
 
 
@@ -446,7 +433,7 @@ def run_highway_experiment(
 
     files: dict[str, Path] = {}
     files["table"] = out / "table.csv"
-    _atomic_write_text(files["table"], _csv(rows))
+    write_atomic(files["table"], csv_text(rows))
     from vo_gym import viz
 
     ax = viz.compare_trajectories(
@@ -460,5 +447,5 @@ def run_highway_experiment(
         "summaries": {label: r.summary.to_dict() for label, r in results.items()},
     }
     files["report"] = out / "report.json"
-    _atomic_write_text(files["report"], json.dumps(_json_safe(report), indent=2) + "\n")
+    write_json(files["report"], report)
     return HighwayExperiment(out, canonical, results, rows, files)

@@ -47,6 +47,8 @@ from vo_gym.gbm import GBMSpec
 
 __all__ = [
     "ACTION_MODES",
+    "ACTION_SIZES",
+    "OBSTACLE_FIELDS",
     "ROBOT_FIELDS",
     "ControlSpec",
     "Observation",
@@ -76,6 +78,9 @@ ACTION_MODES: tuple[str, ...] = ("velocity", "twist", "wheels")
 """velocity: (vx, vy) world frame, heading held; twist: (vx, vy, yaw_rate);
 wheels: (steer_front, steer_rear, speed_front, speed_rear) targets."""
 
+ACTION_SIZES: dict[str, int] = {"velocity": 2, "twist": 3, "wheels": 4}
+"""Length of the action vector in each of :data:`ACTION_MODES`."""
+
 
 @dataclass(frozen=True)
 class ControlSpec:
@@ -86,12 +91,21 @@ class ControlSpec:
         dt: control period, the time between two actions [s].
         action_mode: one of :data:`ACTION_MODES`.
         max_yaw_rate: yaw-rate command scale in ``twist`` mode [rad/s].
+        obstacle_slots: K, the number of obstacle slots in the observation
+            (``obs["obstacles"]`` has 5K entries); None when the spec is built
+            without an env.
     """
 
     robot: GBMSpec
     dt: float
     action_mode: str = "velocity"
     max_yaw_rate: float = 1.0
+    obstacle_slots: int | None = None
+
+    @property
+    def action_size(self) -> int:
+        """Length of the action vector in this spec's ``action_mode``."""
+        return ACTION_SIZES[self.action_mode]
 
     @property
     def max_speed(self) -> float:
