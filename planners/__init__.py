@@ -9,6 +9,8 @@ Build one with :func:`make`::
 
 from __future__ import annotations
 
+__distribution__ = "vo-gym"  # checked by `import vo_gym`: PyPI has an unrelated `planners`
+
 from collections.abc import Callable
 from typing import Any
 

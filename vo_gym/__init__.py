@@ -13,11 +13,45 @@ Importing this package registers the environment ids::
 
 from __future__ import annotations
 
+import importlib.util
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 
 __version__ = "0.1.0"
+
+_SIBLINGS = ("envs", "planners")  # import names this distribution installs beside vo_gym
+_MARKER = '__distribution__ = "vo-gym"'
+
+
+def check_sibling_packages() -> None:
+    """Raise ImportError if ``envs`` or ``planners`` is not vo-gym's own package.
+
+    Both import names also belong to unrelated projects on PyPI; installing one of
+    them (``pip install envs``) overwrites ours. Each of our packages carries the
+    line ``__distribution__ = "vo-gym"`` in its ``__init__.py``; this reads that
+    file without importing the package.
+    """
+    for name in _SIBLINGS:
+        spec = importlib.util.find_spec(name)
+        origin = getattr(spec, "origin", None)
+        if spec is None or origin is None or not Path(origin).is_file():
+            raise ImportError(
+                f"vo-gym's {name!r} package is missing (vo_gym found at "
+                f"{Path(__file__).parent}); reinstall vo-gym: pip install --force-reinstall vo-gym"
+            )
+        with open(origin, encoding="utf-8", errors="replace") as fh:
+            head = fh.read(4096)
+        if _MARKER not in head:
+            raise ImportError(
+                f"the {name!r} package found at {origin} is not vo-gym's: another "
+                f"distribution installs the same import name (PyPI's {name!r} is an unrelated "
+                f"project). Uninstall it (pip uninstall {name}) and reinstall vo-gym."
+            )
+
+
+check_sibling_packages()
 
 # id -> (entry point, max_episode_steps). Entry points are strings, so registering
 # imports nothing heavy, and spawned vector-env workers re-import them on their own.
@@ -48,7 +82,7 @@ def _register() -> None:
 
 _register()
 
-__all__ = ["ENV_IDS", "__version__", "evaluate"]
+__all__ = ["ENV_IDS", "__version__", "check_sibling_packages", "evaluate"]
 
 
 def __getattr__(name: str) -> Any:
