@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vo_gym.gbm import GBMSpec
-from vo_gym.interface import ROBOT_FIELDS, ControlSpec, action_to_velocity
+from vo_gym.interface import ROBOT_FIELDS, ControlSpec, action_to_velocity, pack_observation
 
 __all__ = [
     "Obstacle",
@@ -100,36 +100,37 @@ def make_observation(
     obstacle_radii: np.ndarray,
 ) -> dict[str, np.ndarray]:
     """An observation dict in the :mod:`vo_gym.interface` layout for the given state."""
-    k = scene.slots
     h = len(obstacle_radii)
     slot_of = list(range(h)) if scene.slot_of is None else list(scene.slot_of)
     speed = float(np.hypot(velocity[0], velocity[1]))
     steer = float(np.arctan2(velocity[1], velocity[0])) if speed > 0 else 0.0
-    robot = np.zeros(len(ROBOT_FIELDS), dtype=np.float32)
+    robot = np.zeros(len(ROBOT_FIELDS))
     robot[0:2] = position
     robot[2:4] = velocity
     robot[6:8] = steer
     robot[8:10] = speed
-    table = np.zeros((k, 5), dtype=np.float32)
-    mask = np.zeros(k, dtype=np.int8)
-    ids = np.full(k, -1, dtype=np.int32)
-    for i in range(h):
-        slot = slot_of[i] if i < len(slot_of) else k
-        in_range = np.hypot(*(obstacle_positions[i] - position)) <= scene.sensor_range
-        if slot >= k or not in_range:
-            continue
-        table[slot, 0:2] = obstacle_positions[i]
-        table[slot, 2:4] = obstacle_velocities[i]
-        table[slot, 4] = obstacle_radii[i]
-        mask[slot] = 1
-        ids[slot] = scene.id_offset + i
-    return {
-        "robot": robot,
-        "goal": np.asarray(scene.goal, dtype=np.float32),
-        "obstacles": table,
-        "obstacle_mask": mask,
-        "obstacle_id": ids,
-    }
+    seen = [
+        i
+        for i in range(h)
+        if i < len(slot_of)
+        and slot_of[i] < scene.slots
+        and np.hypot(*(obstacle_positions[i] - position)) <= scene.sensor_range
+    ]
+    rows = np.column_stack(
+        (
+            np.asarray(obstacle_positions).reshape(h, 2)[seen],
+            np.asarray(obstacle_velocities).reshape(h, 2)[seen],
+            np.asarray(obstacle_radii).reshape(h)[seen],
+        )
+    )
+    return pack_observation(
+        robot,
+        scene.goal,
+        rows,
+        [scene.id_offset + i for i in seen],
+        obstacle_slots=scene.slots,
+        slot_index=[slot_of[i] for i in seen],
+    )
 
 
 def step_velocity(velocity: np.ndarray, command: np.ndarray, spec: ControlSpec) -> np.ndarray:

@@ -178,6 +178,9 @@ def test_state_world_velocity_is_the_rotated_twist(spec, u):
     np.testing.assert_allclose(
         state.world_velocity(spec), body_to_world(twist[:2], state.heading), atol=EPS
     )
+    vx, vy, w = state.world_twist(spec)
+    assert (vx, vy) == state.world_velocity(spec)  # one computation, the same bits
+    assert w == twist[2]
 
 
 @settings(max_examples=200, deadline=None)

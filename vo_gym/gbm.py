@@ -257,11 +257,19 @@ class GBMState:
             spec, self.speed_front, self.steer_front, self.speed_rear, self.steer_rear
         )
 
+    def world_twist(self, spec: GBMSpec) -> tuple[float, float, float]:
+        """World-frame velocity of the body centre and yaw rate (v_x, v_y [m/s], ω [rad/s]).
+
+        The body twist of the wheel state, its velocity rotated by ``heading``.
+        """
+        vx, vy, w = self.twist(spec)
+        c, s = math.cos(self.heading), math.sin(self.heading)
+        return c * vx - s * vy, s * vx + c * vy, w
+
     def world_velocity(self, spec: GBMSpec) -> tuple[float, float]:
         """Velocity of the body centre in the world frame (v_x, v_y) [m/s]."""
-        vx, vy, _ = self.twist(spec)
-        c, s = math.cos(self.heading), math.sin(self.heading)
-        return c * vx - s * vy, s * vx + c * vy
+        vx, vy, _ = self.world_twist(spec)
+        return vx, vy
 
 
 def integrate_pose(state: GBMState, spec: GBMSpec, dt: float) -> GBMState:

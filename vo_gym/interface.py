@@ -16,6 +16,8 @@ Observation (a ``gymnasium.spaces.Dict``)::
 
 An obstacle keeps its slot for as long as it stays in sensor range, and its id for
 the whole episode. Nothing about the future (trajectories, intentions) is observed.
+:func:`pack_observation` builds this dict (the env does, and so may tests);
+:func:`parse_observation` reads it back.
 
 Actions are symmetric float32 boxes in [-1, 1]; see :func:`action_to_velocity`.
 
@@ -38,10 +40,12 @@ position, velocity, radius and id, the goal, the start and the walls.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from vo_gym.gbm import GBMSpec
 
@@ -53,6 +57,7 @@ __all__ = [
     "ControlSpec",
     "Observation",
     "action_to_velocity",
+    "pack_observation",
     "parse_observation",
     "velocity_to_action",
 ]
@@ -178,6 +183,77 @@ def parse_observation(obs: dict[str, Any]) -> Observation:
     )
 
 
+def pack_observation(
+    robot: ArrayLike,
+    goal: ArrayLike,
+    obstacles: ArrayLike,
+    ids: ArrayLike,
+    *,
+    obstacle_slots: int,
+    slot_index: ArrayLike | None = None,
+) -> dict[str, np.ndarray]:
+    """Build an observation dict in the layout above; the inverse of :func:`parse_observation`.
+
+    Args:
+        robot: (10,) robot state in :data:`ROBOT_FIELDS` order [m, m/s, rad, rad/s].
+        goal: (2,) goal or current waypoint [m].
+        obstacles: (M, 5) rows of :data:`OBSTACLE_FIELDS` (x, y [m], vx, vy [m/s],
+            radius [m]) of the M observed obstacles, M ≤ K.
+        ids: (M,) their stable ids, ≥ 0.
+        obstacle_slots: K, the number of obstacle slots.
+        slot_index: (M,) distinct slot of each row in [0, K); rows fill slots 0..M-1
+            in order when omitted.
+
+    Returns:
+        ``robot`` (10,) float32, ``goal`` (2,) float32, ``obstacles`` (5K,) float32
+        (zeros in empty slots), ``obstacle_mask`` (K,) int8, ``obstacle_id`` (K,)
+        int32 (-1 in empty slots). Floats are rounded to float32 once.
+    """
+    k = int(obstacle_slots)
+    robot_arr = np.array(robot, dtype=np.float32)
+    if robot_arr.shape != (len(ROBOT_FIELDS),):
+        raise ValueError(f"robot must have shape ({len(ROBOT_FIELDS)},), got {robot_arr.shape}")
+    goal_arr = np.array(goal, dtype=np.float32)
+    if goal_arr.shape != (2,):
+        raise ValueError(f"goal must have shape (2,), got {goal_arr.shape}")
+    rows = np.asarray(obstacles, dtype=np.float64)
+    if rows.size == 0:
+        rows = rows.reshape(0, len(OBSTACLE_FIELDS))
+    m = rows.shape[0]
+    if rows.shape != (m, len(OBSTACLE_FIELDS)) or m > k:
+        raise ValueError(
+            f"obstacles must have shape (M, {len(OBSTACLE_FIELDS)}) with M <= K = {k}, "
+            f"got {rows.shape}"
+        )
+    id_arr = np.asarray(ids).reshape(-1)
+    if id_arr.shape != (m,) or (m and id_arr.min() < 0):
+        raise ValueError(f"ids must be {m} ids >= 0 (one per obstacle row), got {id_arr.tolist()}")
+    table = np.zeros((k, len(OBSTACLE_FIELDS)), dtype=np.float32)
+    mask = np.zeros(k, dtype=np.int8)
+    slot_ids = np.full(k, -1, dtype=np.int32)
+    if slot_index is None:
+        table[:m] = rows
+        mask[:m] = 1
+        slot_ids[:m] = id_arr
+    else:
+        where = np.asarray(slot_index, dtype=np.int64).reshape(-1)
+        distinct = where.shape == (m,) and len(set(where.tolist())) == m
+        if not distinct or (m and (where.min() < 0 or where.max() >= k)):
+            raise ValueError(
+                f"slot_index must hold {m} distinct slots in [0, {k}), got {where.tolist()}"
+            )
+        table[where] = rows
+        mask[where] = 1
+        slot_ids[where] = id_arr
+    return {
+        "robot": robot_arr,
+        "goal": goal_arr,
+        "obstacles": table.reshape(-1),
+        "obstacle_mask": mask,
+        "obstacle_id": slot_ids,
+    }
+
+
 def velocity_to_action(velocity: np.ndarray, spec: ControlSpec) -> np.ndarray:
     """World-frame velocity [m/s] -> ``velocity``-mode action in [-1, 1]^2 (float32).
 
@@ -194,11 +270,14 @@ def action_to_velocity(action: np.ndarray, spec: ControlSpec) -> np.ndarray:
     """``velocity``-mode action in [-1, 1]^2 -> world-frame velocity command [m/s].
 
     The action is clipped to the box, scaled by ``spec.max_speed``, then limited in
-    norm to ``spec.max_speed`` (so the box corners do not exceed top speed).
+    norm to ``spec.max_speed`` (so the box corners do not exceed top speed). This is
+    the env's own decoding (the first two entries of a ``twist`` action too), in plain
+    float arithmetic so that both give the same bits.
     """
-    a = np.clip(np.asarray(action, dtype=np.float64).reshape(2), -1.0, 1.0)
-    v = a * spec.max_speed
-    speed = float(np.hypot(v[0], v[1]))
-    if speed > spec.max_speed:
-        v = v * (spec.max_speed / speed)
-    return v
+    a = np.clip(np.asarray(action, dtype=np.float64).reshape(2), -1.0, 1.0).tolist()
+    vmax = spec.max_speed
+    vx, vy = a[0] * vmax, a[1] * vmax
+    speed = math.hypot(vx, vy)
+    if speed > vmax:
+        vx, vy = vx * vmax / speed, vy * vmax / speed
+    return np.array((vx, vy))
