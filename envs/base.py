@@ -3,8 +3,10 @@
 A scenario subclasses :class:`VoGymEnv` and implements :meth:`VoGymEnv._generate`,
 which draws a :class:`Layout` (start, goal, arena, obstacle motions and radii) from
 the episode's random generator. Everything else — physics, sensing, rewards, episode
-end, rendering — lives here, in a fixed ``step()`` skeleton:
-act → move → observe → reward → terminated → info.
+end, rendering — is run from here, in a fixed ``step()`` skeleton:
+apply action → move → route → observe → reward terms → terminated → info.
+The episode's state is one :class:`~envs.episode.EpisodeState`; sensing is
+:mod:`envs.sensing`, the reward terms :mod:`envs.rewards`.
 """
 
 from __future__ import annotations
@@ -18,10 +20,13 @@ import numpy as np
 from gymnasium import spaces
 
 from envs.config import EnvConfig
+from envs.episode import EpisodeState
 from envs.motion import MotionModel, compose
+from envs.rewards import command_change, reward_terms, weighted_sum, zero_terms
+from envs.sensing import Sensor, clearance, robot_row
 from envs.world import World, substeps_for
 from vo_gym.gbm import GBMState, WheelController
-from vo_gym.interface import ACTION_SIZES, ROBOT_FIELDS, ControlSpec
+from vo_gym.interface import ACTION_SIZES, ROBOT_FIELDS, ControlSpec, action_to_velocity
 
 __all__ = ["Layout", "VoGymEnv"]
 
@@ -116,7 +121,11 @@ class VoGymEnv(gym.Env):
     * v0: initial release.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
+    # the class default; an instance's render_fps is 1/dt (a video plays in simulated time)
+    metadata: dict[str, Any] = {  # noqa: RUF012  (gymnasium reads env.metadata)
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": 10,
+    }
     config_class: ClassVar[type[EnvConfig]] = EnvConfig
     scenario_options: ClassVar[tuple[str, ...]] = ()
 
@@ -135,8 +144,8 @@ class VoGymEnv(gym.Env):
             )
         self.config = base.replace(**overrides) if overrides else base
         self.render_mode = render_mode
-        cfg = self.config
-        k = cfg.max_obstacles
+        self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.config.dt}
+        k = self.config.max_obstacles
         self.observation_space = spaces.Dict(
             {
                 "robot": spaces.Box(-_OBS_BOUND, _OBS_BOUND, (len(ROBOT_FIELDS),), np.float32),
@@ -146,12 +155,10 @@ class VoGymEnv(gym.Env):
                 "obstacle_id": spaces.Box(-1, np.iinfo(np.int32).max, (k,), np.int32),
             }
         )
-        n_act = ACTION_SIZES[cfg.action_mode]
+        n_act = ACTION_SIZES[self.config.action_mode]
         self.action_space = spaces.Box(-1.0, 1.0, (n_act,), np.float32)
         self._renderer: Any = None
-        self._layout: Layout | None = None
-        self._world: World | None = None
-        self._trail: list[tuple[float, float]] = []
+        self._episode: EpisodeState | None = None
 
     # ------------------------------------------------------------------ properties
 
@@ -168,6 +175,11 @@ class VoGymEnv(gym.Env):
             cfg.robot, cfg.dt, cfg.action_mode, cfg.max_yaw_rate, obstacle_slots=cfg.max_obstacles
         )
 
+    @property
+    def physics_substeps(self) -> int:
+        """Physics substeps per control period in the current episode."""
+        return self._require_episode("physics_substeps").substeps
+
     # ------------------------------------------------------------------ scenario hook
 
     def _generate(self, rng: np.random.Generator, options: dict[str, Any]) -> Layout:
@@ -181,7 +193,45 @@ class VoGymEnv(gym.Env):
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """Start an episode. ``options`` may hold config overrides and scenario options."""
         super().reset(seed=seed)
-        options = dict(options or {})
+        scenario_options = self._apply_reset_options(dict(options or {}))
+        self._episode = self._new_episode(scenario_options)
+        world = self._episode.world
+        if world.overlapping():
+            raise RuntimeError(
+                f"{type(self).__name__} generated a start overlapping {world.overlapping()}"
+            )
+        obs = self._observe()
+        info = {
+            "is_success": False,
+            "clearance": self._clearance(),
+            "time": 0.0,
+            "rewards": zero_terms(self.config.reward_weights),
+        }
+        if self.render_mode == "human":
+            self.render()
+        return obs, info
+
+    def step(
+        self, action: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        """Apply ``action`` for one control period ``dt``."""
+        self._require_episode("step")
+        velocity_cmd = self._apply_action(action)
+        contacts = self._move()
+        reached = self._update_route()
+        obs = self._observe()
+        terms = self._reward_terms(velocity_cmd, reached, bool(contacts))
+        reward = weighted_sum(terms, self.config.reward_weights)
+        terminated = self._is_terminated(reached, contacts)
+        info = self._info(terms, reached, contacts, terminated)
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, terminated, False, info  # truncation is TimeLimit's
+
+    # ------------------------------------------------------------------ pieces of reset
+
+    def _apply_reset_options(self, options: dict[str, Any]) -> dict[str, Any]:
+        """Apply the config overrides among ``options``; return the scenario's options."""
         overrides = {k: options.pop(k) for k in list(options) if k in self.config.field_names()}
         for name in _SPACE_FIELDS:
             if name in overrides:
@@ -197,275 +247,54 @@ class VoGymEnv(gym.Env):
             )
         if overrides:
             self.config = self.config.replace(**overrides)
-        cfg = self.config
+            self.metadata["render_fps"] = 1.0 / self.config.dt
+            if self._renderer is not None:
+                self._renderer.fps = self.metadata["render_fps"]
+        return options
 
+    def _new_episode(self, options: dict[str, Any]) -> EpisodeState:
+        """Draw the layout, start the motion models and build the world."""
+        cfg = self.config
         layout_rng, motion_rng, noise_rng = self.np_random.spawn(3)
         layout = self._generate(layout_rng, options)
         self._check_layout(layout)
         motion = layout.motions[0] if len(layout.motions) == 1 else compose(layout.motions)
         motion.reset(motion_rng)
-        self._motion = motion
-        self._layout = layout
-        self._noise_rng = noise_rng
-        self._radii = np.asarray(layout.radii, dtype=np.float64)
-        self._obstacle_pos = motion.positions
-        self._world = World(cfg.robot.radius, self._radii, layout.bounds, layout.static_circles)
-        self._world.place_robot(layout.start, layout.start_heading)
-        self._world.place_obstacles(self._obstacle_pos)
-        self._state = GBMState(
+        radii = np.asarray(layout.radii, dtype=np.float64)
+        positions = motion.positions
+        world = World(cfg.robot.radius, radii, layout.bounds, layout.static_circles)
+        world.place_robot(layout.start, layout.start_heading)
+        world.place_obstacles(positions)
+        robot = GBMState(
             x=float(layout.start[0]), y=float(layout.start[1]), heading=layout.start_heading
         )
-        self._controller = WheelController(cfg.robot)
         max_obstacle_speed = motion.max_speed if motion.n else 0.0
-        min_radius = float(self._radii.min()) if self._radii.size else math.inf
+        min_radius = float(radii.min()) if radii.size else math.inf
         if layout.static_circles.size:
             min_radius = min(min_radius, float(layout.static_circles[:, 2].min()))
-        self._substeps = cfg.physics_substeps or substeps_for(
+        substeps = cfg.physics_substeps or substeps_for(
             cfg.dt,
             cfg.robot.max_speed + max_obstacle_speed,
             cfg.robot.radius + (min_radius if math.isfinite(min_radius) else cfg.robot.radius),
         )
-        self._waypoints = (
+        waypoints = (
             np.asarray(layout.waypoints, float).reshape(-1, 2)
             if layout.waypoints is not None
             else layout.goal.reshape(1, 2).astype(float)
         )
-        self._waypoint_index = 0
-        self._waypoint = tuple(self._waypoints[0].tolist())
-        self._all_ids = np.arange(self._radii.size)
-        self._time = 0.0
-        self._steps = 0
-        self._slot_of: dict[int, int] = {}
-        self._last_velocity_cmd = (0.0, 0.0)
-        self._prev_goal_dist = self._goal_distance()
-        self._trail = [(float(layout.start[0]), float(layout.start[1]))]
-        self._robot_velocity = (0.0, 0.0)  # world frame [m/s], as of the last step
-        self._yaw_rate = 0.0  # [rad/s]
-        self._waypoint_switched = False
-        if self._world.overlapping():
-            raise RuntimeError(
-                f"{type(self).__name__} generated a start overlapping {self._world.overlapping()}"
-            )
-        obs = self._observe()
-        info = {
-            "is_success": False,
-            "clearance": self._clearance(),
-            "time": 0.0,
-            "rewards": dict.fromkeys(self.config.reward_weights.__dataclass_fields__, 0.0),
-        }
-        if self.render_mode == "human":
-            self.render()
-        return obs, info
-
-    def step(
-        self, action: np.ndarray
-    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
-        """Apply ``action`` for one control period ``dt``."""
-        if self._world is None:
-            raise RuntimeError("call reset() before step()")
-        cfg = self.config
-        # --- act
-        velocity_cmd = self._apply_action(action)
-        # --- move
-        world = self._world
-        heading = world.robot.angle
-        state = self._state
-        state.heading = heading
-        vx_b, vy_b, w = state.twist(cfg.robot)
-        c, s = math.cos(heading), math.sin(heading)
-        robot_velocity = (c * vx_b - s * vy_b, s * vx_b + c * vy_b)
-        before = self._obstacle_pos
-        self._motion.step(cfg.dt)
-        after = self._motion.positions
-        contacts = world.step(cfg.dt, self._substeps, robot_velocity, w, before, after)
-        self._obstacle_pos = after
-        self._time += cfg.dt
-        self._steps += 1
-        x, y, heading = world.robot_pose
-        state.x, state.y, state.heading = x, y, heading
-        self._robot_velocity = robot_velocity
-        self._yaw_rate = w
-        self._trail.append((x, y))
-        # --- observe
-        reached = self._goal_distance() <= cfg.goal_tolerance and self._at_final_waypoint()
-        self._advance_waypoint()
-        obs = self._observe()
-        # --- reward
-        goal_dist = self._goal_distance()
-        progress = self._prev_goal_dist - goal_dist if not self._waypoint_switched else 0.0
-        self._prev_goal_dist = goal_dist
-        collided = bool(contacts)
-        last = self._last_velocity_cmd
-        smooth = math.hypot(velocity_cmd[0] - last[0], velocity_cmd[1] - last[1])
-        self._last_velocity_cmd = velocity_cmd
-        terms = {
-            "progress": float(progress),
-            "goal": float(reached and not collided),
-            "collision": float(collided),
-            "time": cfg.dt,
-            "smoothness": smooth,
-        }
-        weights = cfg.reward_weights
-        reward = sum(getattr(weights, name) * value for name, value in terms.items())
-        # --- terminated
-        terminated = collided or reached
-        # --- info
-        success = reached and not collided
-        info: dict[str, Any] = {
-            "rewards": terms,
-            "is_success": success,
-            "clearance": self._clearance(),
-            "time": self._time,
-        }
-        if terminated:  # a timeout is named by the EpisodeOutcome wrapper, after TimeLimit
-            info["outcome"] = "collision" if collided else "success"
-            info["collision_with"] = contacts[0] if collided else ""
-        if self.render_mode == "human":
-            self.render()
-        return obs, float(reward), bool(terminated), False, info
-
-    # ------------------------------------------------------------------ pieces of step
-
-    def _apply_action(self, action: np.ndarray) -> np.ndarray:
-        """Validate and clip ``action``, drive the wheel controller; return the world
-        velocity command [m/s] (for the smoothness term)."""
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        a = a.tolist()
-        if not all(map(math.isfinite, a)):
-            raise ValueError(f"action must be finite (no NaN or inf), got {a}")
-        a = [-1.0 if x < -1.0 else (1.0 if x > 1.0 else x) for x in a]
-        cfg = self.config
-        vmax = cfg.robot.max_speed
-        state = self._state
-        if cfg.action_mode == "wheels":
-            half_pi = 0.5 * math.pi
-            self._controller.step_wheels(
-                state,
-                a[0] * half_pi,
-                a[1] * half_pi,
-                a[2] * cfg.robot.max_wheel_speed,
-                a[3] * cfg.robot.max_wheel_speed,
-                cfg.dt,
-            )
-            return state.world_velocity(cfg.robot)
-        vx, vy = a[0] * vmax, a[1] * vmax
-        speed = math.hypot(vx, vy)
-        if speed > vmax:
-            vx, vy = vx * vmax / speed, vy * vmax / speed
-        yaw_rate = a[2] * cfg.max_yaw_rate if cfg.action_mode == "twist" else 0.0
-        self._controller.step_world(state, (vx, vy), yaw_rate, cfg.dt)
-        return (vx, vy)
-
-    def _goal_distance(self) -> float:
-        wx, wy = self._waypoint
-        return math.hypot(self._state.x - wx, self._state.y - wy)
-
-    def _at_final_waypoint(self) -> bool:
-        return self._waypoint_index == len(self._waypoints) - 1
-
-    def _advance_waypoint(self) -> None:
-        self._waypoint_switched = False
-        while not self._at_final_waypoint() and self._goal_distance() <= max(
-            self.config.goal_tolerance, self.config.robot.radius
-        ):
-            self._waypoint_index += 1
-            self._waypoint = tuple(self._waypoints[self._waypoint_index].tolist())
-            self._waypoint_switched = True
-
-    def _observe(self) -> dict[str, np.ndarray]:
-        cfg = self.config
-        k = cfg.max_obstacles
-        st = self._state
-        v = self._robot_velocity
-        robot = np.array(
-            (
-                st.x,
-                st.y,
-                v[0],
-                v[1],
-                math.remainder(st.heading, math.tau),
-                self._yaw_rate,
-                st.steer_front,
-                st.steer_rear,
-                st.speed_front,
-                st.speed_rear,
-            ),
-            dtype=np.float32,
+        return EpisodeState(
+            layout=layout,
+            motion=motion,
+            world=world,
+            robot=robot,
+            controller=WheelController(cfg.robot),
+            sensor=Sensor(cfg, radii, noise_rng),
+            spec=self.control_spec,
+            radii=radii,
+            obstacle_positions=positions,
+            substeps=substeps,
+            waypoints=waypoints,
         )
-        table = np.zeros((k, 5), dtype=np.float32)
-        mask = np.zeros(k, dtype=np.int8)
-        ids = np.full(k, -1, dtype=np.int32)
-        h = self._radii.size
-        if h:
-            pos = self._obstacle_pos
-            vel = self._motion.velocities
-            if cfg.position_noise > 0.0:
-                pos = pos + self._noise_rng.normal(0.0, cfg.position_noise, pos.shape)
-            if cfg.velocity_noise > 0.0:
-                vel = vel + self._noise_rng.normal(0.0, cfg.velocity_noise, vel.shape)
-            if h <= k and math.isinf(cfg.sensor_range):
-                # every obstacle always seen: obstacle i sits in slot i
-                table[:h, 0:2] = pos
-                table[:h, 2:4] = vel
-                table[:h, 4] = self._radii
-                mask[:h] = 1
-                ids[:h] = self._all_ids
-            else:
-                visible, slots = self._assign_slots()
-                table[slots, 0:2] = pos[visible]
-                table[slots, 2:4] = vel[visible]
-                table[slots, 4] = self._radii[visible]
-                mask[slots] = 1
-                ids[slots] = visible
-        return {
-            "robot": robot,
-            "goal": np.array(self._waypoint, dtype=np.float32),
-            "obstacles": table.reshape(-1),
-            "obstacle_mask": mask,
-            "obstacle_id": ids,
-        }
-
-    def _assign_slots(self) -> tuple[np.ndarray, np.ndarray]:
-        """Which obstacles are seen (ids = layout indices) and the slot of each.
-
-        An obstacle keeps its slot while it stays among the K nearest in range; a newly
-        seen one takes the lowest free slot, nearest first.
-        """
-        cfg = self.config
-        k = cfg.max_obstacles
-        d = np.hypot(
-            self._obstacle_pos[:, 0] - self._state.x, self._obstacle_pos[:, 1] - self._state.y
-        )
-        in_range = np.flatnonzero(d <= cfg.sensor_range)
-        seen = in_range[np.argsort(d[in_range], kind="stable")][:k]
-        seen_set = set(seen.tolist())
-        slot_of = {i: s for i, s in self._slot_of.items() if i in seen_set}
-        free = sorted(set(range(k)) - set(slot_of.values()))
-        for i in seen.tolist():
-            if i not in slot_of:
-                slot_of[i] = free.pop(0)
-        self._slot_of = slot_of
-        visible = np.array(sorted(slot_of), dtype=np.int64)
-        slots = np.array([slot_of[i] for i in visible.tolist()], dtype=np.int64)
-        return visible, slots
-
-    def _clearance(self) -> float:
-        """True surface distance from the robot to the nearest obstacle or wall [m]."""
-        st = self._state
-        r = self.config.robot.radius
-        (x0, y0), (x1, y1) = self._layout.bounds
-        best = min(st.x - x0, x1 - st.x, st.y - y0, y1 - st.y) - r
-        if self._radii.size:
-            rel = self._obstacle_pos - (st.x, st.y)
-            d = np.sqrt(np.einsum("ij,ij->i", rel, rel)) - self._radii
-            best = min(best, float(d.min()) - r)
-        sc = self._layout.static_circles
-        if sc.size:
-            d = np.hypot(sc[:, 0] - st.x, sc[:, 1] - st.y) - sc[:, 2]
-            best = min(best, float(d.min()) - r)
-        return float(best)
 
     def _check_layout(self, layout: Layout) -> None:
         radii = np.asarray(layout.radii, dtype=np.float64)
@@ -477,31 +306,144 @@ class VoGymEnv(gym.Env):
         if radii.size and not np.all(radii > 0.0):
             raise ValueError(f"obstacle radii must be in (0, inf), got {radii.tolist()}")
 
+    # ------------------------------------------------------------------ pieces of step
+
+    def _require_episode(self, what: str) -> EpisodeState:
+        if self._episode is None:
+            raise RuntimeError(f"call reset() before {what}()")
+        return self._episode
+
+    def _apply_action(self, action: np.ndarray) -> tuple[float, float]:
+        """Validate and clip ``action``, drive the wheel controller; return the world
+        velocity command [m/s] (for the smoothness term)."""
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
+        a = a.tolist()
+        if not all(map(math.isfinite, a)):
+            raise ValueError(f"action must be finite (no NaN or inf), got {a}")
+        a = [-1.0 if x < -1.0 else (1.0 if x > 1.0 else x) for x in a]
+        cfg = self.config
+        ep = self._episode
+        if cfg.action_mode == "wheels":
+            half_pi = 0.5 * math.pi
+            ep.controller.step_wheels(
+                ep.robot,
+                a[0] * half_pi,
+                a[1] * half_pi,
+                a[2] * cfg.robot.max_wheel_speed,
+                a[3] * cfg.robot.max_wheel_speed,
+                cfg.dt,
+            )
+            return ep.robot.world_velocity(cfg.robot)
+        vx, vy = action_to_velocity(a[:2], ep.spec).tolist()
+        yaw_rate = a[2] * cfg.max_yaw_rate if cfg.action_mode == "twist" else 0.0
+        ep.controller.step_world(ep.robot, (vx, vy), yaw_rate, cfg.dt)
+        return (vx, vy)
+
+    def _move(self) -> list[str]:
+        """Drive the robot with its wheel twist and the obstacles by their models for
+        ``dt``; return what the robot touched (e.g. ``"obstacle:3"``, ``"wall"``)."""
+        cfg = self.config
+        ep = self._episode
+        robot = ep.robot
+        robot.heading = ep.world.robot.angle
+        vx, vy, w = robot.world_twist(cfg.robot)
+        before = ep.obstacle_positions
+        ep.motion.step(cfg.dt)
+        after = ep.motion.positions
+        contacts = ep.world.step(cfg.dt, ep.substeps, (vx, vy), w, before, after)
+        ep.obstacle_positions = after
+        ep.time += cfg.dt
+        ep.steps += 1
+        robot.x, robot.y, robot.heading = ep.world.robot_pose
+        ep.robot_velocity = (vx, vy)
+        ep.yaw_rate = w
+        ep.trail.append((robot.x, robot.y))
+        return contacts
+
+    def _update_route(self) -> bool:
+        """Whether the goal is reached; then move on past the waypoints within reach."""
+        cfg = self.config
+        ep = self._episode
+        reached = ep.goal_distance() <= cfg.goal_tolerance and ep.at_final_waypoint()
+        ep.advance_waypoint(max(cfg.goal_tolerance, cfg.robot.radius))
+        return reached
+
+    def _observe(self) -> dict[str, np.ndarray]:
+        ep = self._episode
+        robot = robot_row(ep.robot, ep.robot_velocity, ep.yaw_rate)
+        return ep.sensor.observe(robot, ep.waypoint, ep.obstacle_positions, ep.motion.velocities)
+
+    def _reward_terms(
+        self, velocity_cmd: tuple[float, float], reached: bool, collided: bool
+    ) -> dict[str, float]:
+        """The named terms of this step (and remember the distance and command)."""
+        ep = self._episode
+        goal_distance = ep.goal_distance()
+        progress = ep.prev_goal_distance - goal_distance if not ep.waypoint_switched else 0.0
+        ep.prev_goal_distance = goal_distance
+        smoothness = command_change(velocity_cmd, ep.last_velocity_cmd)
+        ep.last_velocity_cmd = velocity_cmd
+        return reward_terms(progress, reached, collided, self.config.dt, smoothness)
+
+    def _is_terminated(self, reached: bool, contacts: list[str]) -> bool:
+        """The episode ends at the goal or at any contact."""
+        return bool(contacts) or reached
+
+    def _info(
+        self, terms: dict[str, float], reached: bool, contacts: list[str], terminated: bool
+    ) -> dict[str, Any]:
+        """The step ``info`` of :mod:`vo_gym.interface`; at the end, outcome and what was hit."""
+        collided = bool(contacts)
+        info: dict[str, Any] = {
+            "rewards": terms,
+            "is_success": reached and not collided,
+            "clearance": self._clearance(),
+            "time": self._episode.time,
+        }
+        if terminated:  # a timeout is named by the EpisodeOutcome wrapper, after TimeLimit
+            info["outcome"] = "collision" if collided else "success"
+            info["collision_with"] = contacts[0] if collided else ""
+        return info
+
+    def _clearance(self) -> float:
+        """True surface distance from the robot to the nearest obstacle or wall [m]."""
+        ep = self._episode
+        return clearance(
+            ep.robot.x,
+            ep.robot.y,
+            self.config.robot.radius,
+            ep.layout.bounds,
+            ep.obstacle_positions,
+            ep.radii,
+            ep.layout.static_circles,
+        )
+
     # ------------------------------------------------------------------ ground truth
 
     def world_state(self) -> dict[str, Any]:
         """Ground truth for logging and drawing (never for policies), in SI units."""
-        if self._layout is None:
-            raise RuntimeError("call reset() before world_state()")
-        st = self._state
+        ep = self._require_episode("world_state")
+        st = ep.robot
         return {
-            "time": self._time,
+            "time": ep.time,
             "robot_position": np.array((st.x, st.y)),
-            "robot_velocity": np.array(self._robot_velocity),
+            "robot_velocity": np.array(ep.robot_velocity),
             "robot_heading": float(math.remainder(st.heading, math.tau)),
             "robot_radius": self.config.robot.radius,
             "steer": np.array((st.steer_front, st.steer_rear)),
             "wheel_speed": np.array((st.speed_front, st.speed_rear)),
-            "obstacle_positions": self._obstacle_pos.copy(),
-            "obstacle_velocities": self._motion.velocities.copy(),
-            "obstacle_radii": self._radii.copy(),
-            "obstacle_ids": np.arange(self._radii.size),
-            "static_circles": self._layout.static_circles.copy(),
-            "goal": np.asarray(self._layout.goal, float).copy(),
-            "waypoint": self._waypoints[self._waypoint_index].copy(),
-            "start": np.asarray(self._layout.start, float).copy(),
-            "walls": self._world.walls(),
-            "bounds": self._layout.bounds,
+            "obstacle_positions": ep.obstacle_positions.copy(),
+            "obstacle_velocities": ep.motion.velocities.copy(),
+            "obstacle_radii": ep.radii.copy(),
+            "obstacle_ids": np.arange(ep.radii.size),
+            "static_circles": ep.layout.static_circles.copy(),
+            "goal": np.asarray(ep.layout.goal, float).copy(),
+            "waypoint": ep.waypoints[ep.waypoint_index].copy(),
+            "start": np.asarray(ep.layout.start, float).copy(),
+            "walls": ep.world.walls(),
+            "bounds": ep.layout.bounds,
         }
 
     # ------------------------------------------------------------------ rendering
@@ -511,13 +453,12 @@ class VoGymEnv(gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode to make")
             return None
-        if self._layout is None:
-            raise RuntimeError("call reset() before render()")
+        ep = self._require_episode("render")
         from envs.render import Renderer
 
         if self._renderer is None:
             self._renderer = Renderer(self.config, self.render_mode, self.metadata["render_fps"])
-        return self._renderer.draw(self.world_state(), self.config.robot, self._trail)
+        return self._renderer.draw(self.world_state(), self.config.robot, ep.trail)
 
     def close(self) -> None:
         """Release the display."""

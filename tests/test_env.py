@@ -12,9 +12,17 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import vo_gym
-from vo_gym.interface import parse_observation
+from vo_gym.interface import (
+    OBSTACLE_FIELDS,
+    ROBOT_FIELDS,
+    action_to_velocity,
+    pack_observation,
+    parse_observation,
+)
 
 ENV_IDS = list(vo_gym.ENV_IDS)
 
@@ -227,6 +235,17 @@ def test_out_of_range_action_is_clipped_to_top_speed() -> None:
     assert math.isclose(float(oa["robot"][2]), spec.max_speed, rel_tol=1e-6)
 
 
+@pytest.mark.parametrize("action", [(1.0, 1.0), (0.3, -0.7), (-2.0, 0.5), (0.0, 0.0)])
+def test_env_decodes_velocity_actions_like_action_to_velocity(action: tuple) -> None:
+    env = gym.make("vo_gym/SCurve-v0")
+    env.reset(seed=0)
+    a = np.array(action, dtype=np.float32)
+    info = env.step(a)[-1]
+    command = action_to_velocity(a, env.unwrapped.control_spec)
+    # from rest, the smoothness term is the norm of the first velocity command
+    assert info["rewards"]["smoothness"] == math.hypot(*command.tolist())
+
+
 def test_diagonal_action_never_exceeds_top_speed() -> None:
     env = gym.make("vo_gym/SCurve-v0")
     env.reset(seed=0)
@@ -322,6 +341,87 @@ def test_observation_holds_no_future_and_matches_truth() -> None:
         o.obstacle_positions, ws["obstacle_positions"][o.obstacle_ids], atol=1e-5
     )
     np.testing.assert_allclose(o.position, ws["robot_position"], atol=1e-5)
+
+
+finite32 = st.floats(-1.0e3, 1.0e3, width=32)
+
+
+@st.composite
+def packed_scenes(draw: st.DrawFn) -> tuple:
+    """(robot, goal, rows, ids, K, slot_index) with float32-exact values."""
+    k = draw(st.integers(1, 8))
+    m = draw(st.integers(0, k))
+    robot = draw(st.lists(finite32, min_size=len(ROBOT_FIELDS), max_size=len(ROBOT_FIELDS)))
+    goal = draw(st.lists(finite32, min_size=2, max_size=2))
+    cells = draw(st.lists(finite32, min_size=5 * m, max_size=5 * m))
+    ids = draw(st.lists(st.integers(0, 2**31 - 1), min_size=m, max_size=m, unique=True))
+    slots = draw(st.permutations(range(k)))[:m]
+    slot_index = draw(st.sampled_from([None, slots]))
+    rows = np.array(cells, dtype=np.float64).reshape(m, len(OBSTACLE_FIELDS))
+    return np.array(robot), np.array(goal), rows, np.array(ids, dtype=np.int64), k, slot_index
+
+
+@settings(max_examples=200, deadline=None)
+@given(scene=packed_scenes())
+def test_parse_observation_inverts_pack_observation(scene: tuple) -> None:
+    robot, goal, rows, ids, k, slot_index = scene
+    obs = pack_observation(robot, goal, rows, ids, obstacle_slots=k, slot_index=slot_index)
+    space = gym.make("vo_gym/Crossing-v0", max_obstacles=k).observation_space
+    assert space.contains(obs)
+    assert {key: v.dtype for key, v in obs.items()} == {
+        key: sub.dtype for key, sub in space.spaces.items()
+    }
+    o = parse_observation(obs)
+    order = np.arange(len(ids)) if slot_index is None else np.argsort(slot_index)
+    np.testing.assert_array_equal(o.obstacle_ids, ids[order])
+    np.testing.assert_array_equal(o.obstacle_positions, rows[order, 0:2])
+    np.testing.assert_array_equal(o.obstacle_velocities, rows[order, 2:4])
+    np.testing.assert_array_equal(o.obstacle_radii, rows[order, 4])
+    np.testing.assert_array_equal(o.position, robot[0:2])
+    np.testing.assert_array_equal(o.velocity, robot[2:4])
+    assert (o.heading, o.yaw_rate) == (robot[4], robot[5])
+    np.testing.assert_array_equal(o.steer, robot[6:8])
+    np.testing.assert_array_equal(o.wheel_speed, robot[8:10])
+    np.testing.assert_array_equal(o.goal, goal)
+
+
+def test_env_observation_is_pack_of_its_parse() -> None:
+    env = gym.make("vo_gym/Crossing-v0", sensor_range=4.0, max_obstacles=3)
+    obs, _ = env.reset(seed=2)
+    for _ in range(20):
+        obs = env.step(env.action_space.sample())[0]
+        o = parse_observation(obs)
+        rows = np.column_stack((o.obstacle_positions, o.obstacle_velocities, o.obstacle_radii))
+        robot = (*o.position, *o.velocity, o.heading, o.yaw_rate, *o.steer, *o.wheel_speed)
+        again = pack_observation(
+            robot,
+            o.goal,
+            rows,
+            o.obstacle_ids,
+            obstacle_slots=3,
+            slot_index=np.flatnonzero(obs["obstacle_mask"]),
+        )
+        assert_same(again, obs)
+        assert all(again[key].dtype == obs[key].dtype for key in obs)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"robot": np.zeros(9)}, "robot must have shape"),
+        ({"goal": np.zeros(3)}, "goal must have shape"),
+        ({"obstacles": np.zeros((3, 5)), "ids": [0, 1, 2]}, "M <= K"),
+        ({"obstacles": np.zeros((1, 4))}, "obstacles must have shape"),
+        ({"ids": [-1]}, "ids must be"),
+        ({"slot_index": [2]}, "slot_index must hold"),
+        ({"obstacles": np.zeros((2, 5)), "ids": [0, 1], "slot_index": [1, 1]}, "distinct"),
+    ],
+)
+def test_pack_observation_rejects_bad_input(kwargs: dict, match: str) -> None:
+    args = {"robot": np.zeros(10), "goal": np.zeros(2), "obstacles": np.zeros((1, 5)), "ids": [0]}
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=match):
+        pack_observation(**args, obstacle_slots=2)
 
 
 def test_sensor_range_and_stable_identity() -> None:
@@ -544,6 +644,20 @@ def test_rgb_array_render_shows_robot_wheels_and_obstacles() -> None:
         env.step(np.array([0.0, 1.0], dtype=np.float32))
     assert not np.array_equal(img, env.render())
     env.close()
+
+
+def test_render_fps_follows_dt_per_instance() -> None:
+    slow = gym.make("vo_gym/SCurve-v0", dt=0.25, render_mode="rgb_array")
+    fast = gym.make("vo_gym/SCurve-v0", render_mode="rgb_array")
+    assert slow.metadata["render_fps"] == 1.0 / 0.25  # seen through the wrappers
+    assert fast.metadata["render_fps"] == 1.0 / fast.unwrapped.dt
+    assert type(slow.unwrapped).metadata["render_fps"] == 10  # the class is untouched
+    slow.reset(seed=0, options={"dt": 0.5})
+    assert slow.unwrapped.metadata["render_fps"] == 2.0
+    slow.render()
+    assert slow.unwrapped._renderer.fps == 2.0
+    slow.close()
+    fast.close()
 
 
 def test_info_contract_keys() -> None:

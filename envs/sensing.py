@@ -1,0 +1,135 @@
+"""What the robot senses: its own state, the obstacles in range, and the true clearance.
+
+The observation layout is :mod:`vo_gym.interface`'s; :func:`~vo_gym.interface.pack_observation`
+builds it. A :class:`Sensor` lives for one episode: it remembers which obstacle holds
+which slot (stable identity) and draws the measurement noise from the episode's
+generator. Distances that decide what is seen use the true positions [m].
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from envs.config import EnvConfig
+from vo_gym.gbm import GBMState
+from vo_gym.interface import OBSTACLE_FIELDS, pack_observation
+
+__all__ = ["Sensor", "clearance", "robot_row"]
+
+
+def robot_row(state: GBMState, velocity: tuple[float, float], yaw_rate: float) -> tuple[float, ...]:
+    """``obs["robot"]`` entries as floats: pose [m, rad] (heading wrapped to [-π, π]),
+    world velocity [m/s], yaw rate [rad/s], steering angles [rad], wheel speeds [m/s]."""
+    return (
+        state.x,
+        state.y,
+        velocity[0],
+        velocity[1],
+        math.remainder(state.heading, math.tau),
+        yaw_rate,
+        state.steer_front,
+        state.steer_rear,
+        state.speed_front,
+        state.speed_rear,
+    )
+
+
+class Sensor:
+    """The obstacle sensor of one episode: range, K slots with stable ids, Gaussian noise.
+
+    Args:
+        config: the episode's config (``max_obstacles`` K, ``sensor_range`` [m],
+            ``position_noise`` [m], ``velocity_noise`` [m/s]).
+        radii: (H,) obstacle radii [m]; obstacle i has id i.
+        rng: the generator of the measurement noise.
+    """
+
+    def __init__(self, config: EnvConfig, radii: np.ndarray, rng: np.random.Generator) -> None:
+        self.slots = config.max_obstacles
+        self.sensor_range = config.sensor_range
+        self.position_noise = config.position_noise
+        self.velocity_noise = config.velocity_noise
+        self._radii = radii
+        self._rng = rng
+        self._all_ids = np.arange(radii.size)
+        self._slot_of: dict[int, int] = {}
+
+    def observe(
+        self,
+        robot: tuple[float, ...],
+        goal: tuple[float, float],
+        positions: np.ndarray,
+        velocities: np.ndarray,
+    ) -> dict[str, np.ndarray]:
+        """The observation dict for robot entries ``robot`` (see :func:`robot_row`), goal
+        [m] and the true obstacle positions (H, 2) [m] and velocities (H, 2) [m/s]."""
+        k = self.slots
+        h = self._radii.size
+        rows = np.zeros((0, len(OBSTACLE_FIELDS)))
+        ids = self._all_ids[:0]
+        slot_index = None
+        if h:
+            pos, vel = positions, velocities
+            if self.position_noise > 0.0:
+                pos = pos + self._rng.normal(0.0, self.position_noise, pos.shape)
+            if self.velocity_noise > 0.0:
+                vel = vel + self._rng.normal(0.0, self.velocity_noise, vel.shape)
+            if h <= k and math.isinf(self.sensor_range):
+                # every obstacle always seen: obstacle i sits in slot i
+                ids = self._all_ids
+            else:
+                ids, slot_index = self._assign_slots(robot[0], robot[1], positions)
+                pos, vel = pos[ids], vel[ids]
+            rows = np.empty((ids.size, len(OBSTACLE_FIELDS)))
+            rows[:, 0:2] = pos
+            rows[:, 2:4] = vel
+            rows[:, 4] = self._radii[ids]
+        return pack_observation(robot, goal, rows, ids, obstacle_slots=k, slot_index=slot_index)
+
+    def _assign_slots(
+        self, x: float, y: float, positions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Which obstacles are seen from (x, y) [m] (ids, ascending) and the slot of each.
+
+        An obstacle keeps its slot while it stays among the K nearest in range; a newly
+        seen one takes the lowest free slot, nearest first.
+        """
+        k = self.slots
+        d = np.hypot(positions[:, 0] - x, positions[:, 1] - y)
+        in_range = np.flatnonzero(d <= self.sensor_range)
+        seen = in_range[np.argsort(d[in_range], kind="stable")][:k]
+        seen_set = set(seen.tolist())
+        slot_of = {i: s for i, s in self._slot_of.items() if i in seen_set}
+        free = sorted(set(range(k)) - set(slot_of.values()))
+        for i in seen.tolist():
+            if i not in slot_of:
+                slot_of[i] = free.pop(0)
+        self._slot_of = slot_of
+        visible = np.array(sorted(slot_of), dtype=np.int64)
+        slots = np.array([slot_of[i] for i in visible.tolist()], dtype=np.int64)
+        return visible, slots
+
+
+def clearance(
+    x: float,
+    y: float,
+    robot_radius: float,
+    bounds: tuple[tuple[float, float], tuple[float, float]],
+    obstacle_positions: np.ndarray,
+    obstacle_radii: np.ndarray,
+    static_circles: np.ndarray,
+) -> float:
+    """True surface distance from the robot at (x, y) [m] to the nearest obstacle, static
+    circle (rows x, y, radius [m]) or wall of ``bounds`` [m]; negative when overlapping."""
+    (x0, y0), (x1, y1) = bounds
+    best = min(x - x0, x1 - x, y - y0, y1 - y) - robot_radius
+    if obstacle_radii.size:
+        rel = obstacle_positions - (x, y)
+        d = np.sqrt(np.einsum("ij,ij->i", rel, rel)) - obstacle_radii
+        best = min(best, float(d.min()) - robot_radius)
+    if static_circles.size:
+        d = np.hypot(static_circles[:, 0] - x, static_circles[:, 1] - y) - static_circles[:, 2]
+        best = min(best, float(d.min()) - robot_radius)
+    return float(best)
