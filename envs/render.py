@@ -16,6 +16,7 @@ from vo_gym.gbm import GBMSpec
 
 __all__ = ["Renderer"]
 
+# colours (RGB, 0-255)
 _BACKGROUND = (250, 250, 247)
 _WALL = (60, 60, 60)
 _ROBOT = (31, 119, 180)
@@ -24,6 +25,25 @@ _OBSTACLE = (214, 39, 40)
 _STATIC = (120, 120, 120)
 _GOAL = (44, 160, 44)
 _TRAIL = (140, 180, 220)
+
+# geometry of the view, in world units
+_VIEW_MARGIN = 0.5  # free border around the world bounds [m]
+_GOAL_RADIUS = 0.3  # radius of the goal ring [m]
+_GOAL_CROSS_HALF = 0.2  # half-length of the goal cross arms [m]
+_WHEEL_HALF_FRACTION = 0.35  # wheel half-length per min(front, rear offset, radius) [-]
+_WHEEL_HALF_MIN = 0.05  # added to the wheel half-length [m]
+# strokes and minimum sizes on screen, in pixels
+_WALL_WIDTH = 3  # wall line width [px]
+_GOAL_WIDTH = 2  # goal ring and cross line width [px]
+_GOAL_MIN_RADIUS = 3  # smallest drawn goal ring radius [px]
+_TRAIL_WIDTH = 2  # robot trail line width [px]
+_DISC_MIN_RADIUS = 2  # smallest drawn obstacle / static disc radius [px]
+_VELOCITY_WIDTH = 1  # obstacle velocity line (1 s of travel) width [px]
+_ROBOT_MIN_RADIUS = 3  # smallest drawn robot outline radius [px]
+_ROBOT_OUTLINE_WIDTH = 2  # robot outline width [px]
+_ROBOT_AXIS_WIDTH = 3  # body axis (rear to front wheel) width [px]
+_HEADING_TIP_RADIUS = 3  # heading marker dot radius [px]
+_WHEEL_WIDTH = 5  # wheel line width [px]
 
 
 class Renderer:
@@ -53,8 +73,7 @@ class Renderer:
 
     def _transform(self, bounds: tuple[tuple[float, float], tuple[float, float]]):
         (x0, y0), (x1, y1) = bounds
-        margin = 0.5
-        span = max(x1 - x0, y1 - y0) + 2 * margin
+        span = max(x1 - x0, y1 - y0) + 2 * _VIEW_MARGIN
         scale = self.fixed_scale or self.size / span
         cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
         half = 0.5 * self.size
@@ -73,20 +92,22 @@ class Renderer:
         surf.fill(_BACKGROUND)
         to_px, scale = self._transform(ws["bounds"])
         for a, b in ws["walls"]:
-            pg.draw.line(surf, _WALL, to_px(*a), to_px(*b), 3)
+            pg.draw.line(surf, _WALL, to_px(*a), to_px(*b), _WALL_WIDTH)
         gx, gy = ws["goal"]
-        pg.draw.circle(surf, _GOAL, to_px(gx, gy), max(3, int(0.3 * scale)), 2)
-        pg.draw.line(surf, _GOAL, to_px(gx - 0.2, gy), to_px(gx + 0.2, gy), 2)
-        pg.draw.line(surf, _GOAL, to_px(gx, gy - 0.2), to_px(gx, gy + 0.2), 2)
+        goal_px = max(_GOAL_MIN_RADIUS, int(_GOAL_RADIUS * scale))
+        pg.draw.circle(surf, _GOAL, to_px(gx, gy), goal_px, _GOAL_WIDTH)
+        arm = _GOAL_CROSS_HALF
+        pg.draw.line(surf, _GOAL, to_px(gx - arm, gy), to_px(gx + arm, gy), _GOAL_WIDTH)
+        pg.draw.line(surf, _GOAL, to_px(gx, gy - arm), to_px(gx, gy + arm), _GOAL_WIDTH)
         if len(trail) > 1:
-            pg.draw.lines(surf, _TRAIL, False, [to_px(x, y) for x, y in trail], 2)
+            pg.draw.lines(surf, _TRAIL, False, [to_px(x, y) for x, y in trail], _TRAIL_WIDTH)
         for x, y, r in ws["static_circles"]:
-            pg.draw.circle(surf, _STATIC, to_px(x, y), max(2, int(r * scale)))
+            pg.draw.circle(surf, _STATIC, to_px(x, y), max(_DISC_MIN_RADIUS, int(r * scale)))
         for (x, y), (vx, vy), r in zip(
             ws["obstacle_positions"], ws["obstacle_velocities"], ws["obstacle_radii"], strict=True
         ):
-            pg.draw.circle(surf, _OBSTACLE, to_px(x, y), max(2, int(r * scale)))
-            pg.draw.line(surf, _WALL, to_px(x, y), to_px(x + vx, y + vy), 1)
+            pg.draw.circle(surf, _OBSTACLE, to_px(x, y), max(_DISC_MIN_RADIUS, int(r * scale)))
+            pg.draw.line(surf, _WALL, to_px(x, y), to_px(x + vx, y + vy), _VELOCITY_WIDTH)
         self._draw_robot(surf, ws, robot, to_px, scale)
         if self.mode == "human":
             self.window.blit(surf, (0, 0))
@@ -102,19 +123,23 @@ class Renderer:
         pg = self._pg
         x, y = ws["robot_position"]
         h = ws["robot_heading"]
-        pg.draw.circle(surf, _ROBOT, to_px(x, y), max(3, int(robot.radius * scale)), 2)
+        robot_px = max(_ROBOT_MIN_RADIUS, int(robot.radius * scale))
+        pg.draw.circle(surf, _ROBOT, to_px(x, y), robot_px, _ROBOT_OUTLINE_WIDTH)
         c, s = math.cos(h), math.sin(h)
         front = (x + c * robot.front_offset, y + s * robot.front_offset)
         rear = (x - c * robot.rear_offset, y - s * robot.rear_offset)
         # the body axis, from rear to front wheel, with an arrow head for the heading
-        pg.draw.line(surf, _ROBOT, to_px(*rear), to_px(*front), 3)
+        pg.draw.line(surf, _ROBOT, to_px(*rear), to_px(*front), _ROBOT_AXIS_WIDTH)
         tip = (x + c * robot.radius, y + s * robot.radius)
-        pg.draw.circle(surf, _ROBOT, to_px(*tip), 3)
-        wheel_half = 0.35 * min(robot.front_offset, robot.rear_offset, robot.radius) + 0.05
+        pg.draw.circle(surf, _ROBOT, to_px(*tip), _HEADING_TIP_RADIUS)
+        smallest = min(robot.front_offset, robot.rear_offset, robot.radius)
+        wheel_half = _WHEEL_HALF_FRACTION * smallest + _WHEEL_HALF_MIN
         for (wx, wy), steer in ((front, ws["steer"][0]), (rear, ws["steer"][1])):
             ang = h + steer
             dx, dy = math.cos(ang) * wheel_half, math.sin(ang) * wheel_half
-            pg.draw.line(surf, _WHEEL, to_px(wx - dx, wy - dy), to_px(wx + dx, wy + dy), 5)
+            pg.draw.line(
+                surf, _WHEEL, to_px(wx - dx, wy - dy), to_px(wx + dx, wy + dy), _WHEEL_WIDTH
+            )
 
     def close(self) -> None:
         """Close the window."""

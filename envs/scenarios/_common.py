@@ -4,13 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["clear_of", "rotation"]
-
-
-def rotation(angle: float) -> np.ndarray:
-    """2x2 rotation matrix for ``angle`` [rad]."""
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s], [s, c]])
+__all__ = ["clear_of"]
 
 
 def clear_of(points: np.ndarray, radii: np.ndarray, centres: np.ndarray, margin: float) -> bool:
