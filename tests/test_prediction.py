@@ -216,6 +216,15 @@ def test_config_edge_values_are_accepted():
     assert dataclasses.replace(cfg, max_inflation=0.0).max_inflation == 0.0
 
 
+def test_config_without_dt_is_a_template_a_tracker_refuses():
+    """dt may be left None (a planner nesting the config fills in its control period)."""
+    template = TrackerConfig(inflation_k=1.0)
+    assert template.dt is None
+    with pytest.raises(ValueError, match=r"TrackerConfig\.dt"):
+        ObstacleTracker(template)
+    assert ObstacleTracker(dataclasses.replace(template, dt=DT)).config.dt == DT
+
+
 def test_bad_measurements_raise_value_error_naming_the_field():
     tracker = ObstacleTracker(TrackerConfig(dt=DT))
     ok = (np.array([1, 2]), np.ones(2), np.zeros((2, 2)), np.zeros((2, 2)), np.ones(2))

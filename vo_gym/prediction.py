@@ -143,7 +143,10 @@ class TrackerConfig:
     """Settings of :class:`ObstacleTracker`.
 
     Attributes:
-        dt: control period, the time between two :meth:`ObstacleTracker.update` calls [s].
+        dt: control period, the time between two :meth:`ObstacleTracker.update` calls [s];
+            None while the config is a template whose owner sets it (a planner that nests
+            a TrackerConfig fills in its control period); an :class:`ObstacleTracker`
+            needs it set.
         process_noise: white-jerk spectral density q [m^2/s^5]; the acceleration variance
             grows by about q per second without measurements.
         position_noise: std of the measured obstacle position [m].
@@ -153,7 +156,7 @@ class TrackerConfig:
         max_inflation: cap on the radius inflation [m].
     """
 
-    dt: float
+    dt: float | None = None
     process_noise: float = 1.0
     position_noise: float = 0.05
     velocity_noise: float = 0.1
@@ -163,6 +166,8 @@ class TrackerConfig:
 
     def __post_init__(self) -> None:
         for f in fields(self):
+            if f.name == "dt" and self.dt is None:
+                continue
             # dt and the noises must be positive; the inflation may be 0; an inf cap = no cap.
             check_real(
                 f"TrackerConfig.{f.name}",
@@ -233,6 +238,8 @@ class ObstacleTracker:
     def __init__(self, config: TrackerConfig) -> None:
         if not isinstance(config, TrackerConfig):
             raise ValueError(f"config must be a TrackerConfig, got {type(config).__name__}")
+        if config.dt is None:
+            raise ValueError("TrackerConfig.dt must be set (the control period [s]) for a tracker")
         self.config = config
         self._tracks: dict[int, _Track] = {}
 
