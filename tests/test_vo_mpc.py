@@ -1,4 +1,4 @@
-"""Tests of the VO-MPC planner (planners/vo_mpc.py) on hand-built scenes, in closed loop."""
+"""Tests of the VO-MPC planner (planners/vo_mpc/) on hand-built scenes, in closed loop."""
 
 from __future__ import annotations
 
@@ -26,6 +26,9 @@ from planners.vo_mpc import (
     FALLBACK_VO,
     HESSIANS,
     QP_SOLVERS,
+    VO_MPC_TRACKER,
+    PlanSolver,
+    SolverResult,
     VOMPCConfig,
     VOMPCPlanner,
     relevant_tracks,
@@ -33,7 +36,7 @@ from planners.vo_mpc import (
     within_limits,
 )
 from vo_gym.geometry import VelocityObstacle, vo_value
-from vo_gym.prediction import Forecast
+from vo_gym.prediction import Forecast, TrackerConfig
 
 SPEC = default_spec()  # dt 0.1 s, 1.5 m/s, 1.5 m/s^2, radius 0.4 m
 EPS = 1e-6  # [m/s] tolerance on the speed and velocity-change limits
@@ -66,7 +69,7 @@ class Recorder:
         self.velocities.append(debug.planned_velocities.copy())
         self.positions.append(debug.planned_positions.copy())
         self.n_vos.append(len(debug.velocity_obstacles.radius))
-        self.solvers.add(id(self.policy._problem.solver))
+        self.solvers.add(id(self.policy.solvers[0]))
 
 
 def check_plans(rec: Recorder, spec, step_dt: float) -> None:
@@ -79,6 +82,18 @@ def check_plans(rec: Recorder, spec, step_dt: float) -> None:
         assert np.all(np.hypot(vel[:, 0], vel[:, 1]) <= spec.max_speed + EPS)
         dv = np.diff(np.vstack([v0, vel]), axis=0)
         assert np.all(np.hypot(dv[:, 0], dv[:, 1]) <= spec.max_accel * step_dt + EPS)
+
+
+class SpySolver:
+    """A :class:`PlanSolver` that records the parameters it is given and delegates."""
+
+    def __init__(self, inner: PlanSolver, seen: dict[str, np.ndarray]) -> None:
+        self.inner = inner
+        self.seen = seen
+
+    def solve(self, params: np.ndarray, x0: np.ndarray, lam0: np.ndarray | None) -> SolverResult:
+        self.seen["params"] = params
+        return self.inner.solve(params, x0, lam0)
 
 
 @pytest.mark.parametrize("name", sorted(SCENES))
@@ -115,7 +130,7 @@ def test_longer_planning_step_and_short_horizon() -> None:
 
 def test_without_obstacle_slots() -> None:
     """K = 0: obstacles are not constrained, the robot drives straight to the goal."""
-    policy = VOMPCPlanner(SPEC, max_obstacles=0)
+    policy = VOMPCPlanner(SPEC, constraint_slots=0)
     scene = Scene(SPEC, (0.0, 0.0), (6.0, 2.0), [Obstacle((60.0, 60.0))])
     rec = Recorder(policy)
     rollout = run_closed_loop(policy, scene, max_steps=150, on_step=rec)
@@ -136,7 +151,7 @@ def test_built_once_while_slots_switch_on_and_off() -> None:
     scene = Scene(
         SPEC, (0.0, 0.0), (16.0, 0.0), obstacles, slots=6, slot_of=[4, 0, 2, 5], sensor_range=5.0
     )
-    policy = VOMPCPlanner(SPEC, max_obstacles=3)
+    policy = VOMPCPlanner(SPEC, constraint_slots=3)
     rec = Recorder(policy)
     rollout = run_closed_loop(policy, scene, max_steps=300, on_step=rec)
     assert rollout.reached and rollout.min_clearance >= 0.0
@@ -188,13 +203,8 @@ def test_constraints_use_the_documented_forecast_indices(planner: VOMPCPlanner) 
     scene = SCENES["two_crossing"]
     planner.reset()
     seen: dict[str, np.ndarray] = {}
-    original = planner._attempt
-
-    def spy(solver, params, x0, lam0):
-        seen["params"] = params
-        return original(solver, params, x0, lam0)
-
-    planner._attempt = spy
+    solvers = planner.solvers
+    planner.solvers = tuple(SpySolver(s, seen) for s in solvers)
     try:
         for k in range(3):  # a few updates so the Kalman forecast accelerates and inflates
             pos, vel, rad = scene.obstacle_arrays()
@@ -203,11 +213,11 @@ def test_constraints_use_the_documented_forecast_indices(planner: VOMPCPlanner) 
             )
             planner.act(obs)
     finally:
-        del planner._attempt
-    n, slots = planner.config.horizon, planner.config.max_obstacles
+        planner.solvers = solvers
+    n, slots = planner.config.horizon, planner.config.constraint_slots
     rng = np.random.default_rng(0)
     plan = rng.uniform(-1.0, 1.0, (n, 2))
-    rows = np.asarray(planner._problem.constraints(plan.ravel(), seen["params"])).ravel()
+    rows = np.asarray(planner.problem.constraints(plan.ravel(), seen["params"])).ravel()
     vo_rows = rows[: n * slots].reshape(n, slots)
     forecast, p0 = planner.debug.forecast, np.array([0.2, 0.0])
     starts = p0 + SPEC.dt * np.vstack([np.zeros(2), np.cumsum(plan, axis=0)[:-1]])
@@ -234,24 +244,35 @@ def test_constraints_use_the_documented_forecast_indices(planner: VOMPCPlanner) 
 
 
 class FakeSolver:
-    """Stands in for the CasADi solver: raises, or returns a fixed (bad) answer."""
+    """A :class:`PlanSolver` standing in for CasADi: raises, or returns a fixed (bad) answer.
 
-    def __init__(self, x: np.ndarray | None = None) -> None:
+    With ``succeed_first``, the first ``succeed_first`` calls go to ``inner`` (the real
+    solver) instead.
+    """
+
+    def __init__(
+        self,
+        x: np.ndarray | None = None,
+        inner: PlanSolver | None = None,
+        succeed_first: int = 0,
+    ) -> None:
         self.x = x
+        self.inner = inner
+        self.succeed_first = succeed_first
         self.calls = 0
 
-    def __call__(self, **kwargs: np.ndarray) -> dict[str, np.ndarray]:
+    def solve(self, params: np.ndarray, x0: np.ndarray, lam0: np.ndarray | None) -> SolverResult:
         self.calls += 1
+        if self.calls <= self.succeed_first:
+            return self.inner.solve(params, x0, lam0)
         if self.x is None:
             raise RuntimeError("Error in Function::call for 'vo_mpc' [Sqpmethod]: forced")
-        return {"x": self.x, "lam_g": np.zeros_like(kwargs["ubg"])}
-
-    def stats(self) -> dict[str, object]:
-        return {"return_status": "Forced_Failure", "success": False}
+        return SolverResult(self.x, None, "Forced_Failure", False)
 
 
 def break_solver(policy: VOMPCPlanner, fake: FakeSolver) -> None:
-    policy._problem = dataclasses.replace(policy._problem, solver=fake, retry_solver=fake)
+    """The public seam: the planner tries ``fake`` twice (as the solver and the retry)."""
+    policy.solvers = (fake, fake)
 
 
 def one_obstacle_obs(scene: Scene, position, velocity) -> dict[str, np.ndarray]:
@@ -317,6 +338,79 @@ def test_closed_loop_survives_a_solver_that_always_fails() -> None:
     assert set(policy.fallbacks) <= {FALLBACK_SHIFTED, FALLBACK_VO, FALLBACK_BRAKE}
 
 
+def fallback_sequence(policy: VOMPCPlanner, scene: Scene, max_steps: int = 200) -> list[str]:
+    """Each step's ``debug.fallback`` over a closed-loop run ("" for a solved step)."""
+    seq: list[str] = []
+    run_closed_loop(
+        policy,
+        scene,
+        max_steps=max_steps,
+        on_step=lambda k, o, a: seq.append(policy.debug.fallback),
+    )
+    return seq
+
+
+@pytest.mark.parametrize("solved", [0, 1], ids=["always-fails", "fails-after-one-solve"])
+def test_failing_solver_gives_the_documented_fallback_sequence(solved: int) -> None:
+    """The chain, step by step: a solved plan is shifted exactly N-1 times (each shift
+    checked on its remaining solved steps), then classic VO; without a solved plan, VO
+    from the start. Every step but the solved ones is one counted fallback."""
+    n = 5
+    policy = VOMPCPlanner(SPEC, horizon=n)
+    fake = FakeSolver(inner=policy.solvers[0], succeed_first=solved)
+    policy.solvers = (fake,)
+    seq = fallback_sequence(policy, SCENES["crossing_90"])
+    steps = len(seq)
+    expected = [""] * solved + [FALLBACK_SHIFTED] * (n - 1) * solved
+    expected += [FALLBACK_VO] * (steps - len(expected))
+    assert seq == expected
+    assert dict(policy.fallbacks) == {
+        k: v
+        for k, v in {FALLBACK_SHIFTED: (n - 1) * solved, FALLBACK_VO: steps - n * solved}.items()
+        if v
+    }
+    assert policy.total_fallbacks == steps - solved and fake.calls == steps
+
+
+@pytest.mark.parametrize("shift", [1, 2, 4, 5], ids=lambda s: f"shift-{s}")
+def test_no_shifted_plan_is_accepted_without_its_constraint_check(shift: int) -> None:
+    """A solved plan (N = 5), then a failing solver; the robot does what was planned, and at
+    shift ``shift`` an obstacle appears 2 m ahead. The shifted plan runs into it: its solved
+    steps fail the check (shifts 1-4), and after N-1 shifts no solved step is left to check
+    (shift 5), so it must not be taken either: VO or braking, never the shifted plan."""
+    n = 5
+    policy = VOMPCPlanner(SPEC, horizon=n)
+    scene = Scene(SPEC, (0.0, 0.0), (20.0, 0.0), [Obstacle((60.0, 60.0)), Obstacle((0.0, 0.0))])
+    far, blocker = scene.obstacle_arrays()[0][:1], np.zeros((1, 2))
+    position, velocity = np.zeros(2), np.array([1.0, 0.0])
+    fake = FakeSolver(inner=policy.solvers[0], succeed_first=1)
+    policy.solvers = (fake,)
+    for k in range(shift + 1):
+        if k == shift:
+            blocker = position + np.array([2.0, 0.0])
+        pos = np.vstack([far, blocker]) if k == shift else far
+        obs = make_observation(
+            scene, position, velocity, pos, np.zeros_like(pos), np.full(len(pos), 0.4)
+        )
+        policy.act(obs)
+        plan = policy.debug.planned_velocities
+        position, velocity = position + SPEC.dt * plan[0], plan[0].copy()
+        if k < shift:
+            assert policy.debug.fallback == ("" if k == 0 else FALLBACK_SHIFTED)
+    assert policy.debug.fallback in (FALLBACK_VO, FALLBACK_BRAKE)
+    assert policy.fallbacks[FALLBACK_SHIFTED] == shift - 1
+
+
+def test_solvers_can_be_injected_at_construction() -> None:
+    """The seam: any PlanSolver; the default ones are CasADi solvers implementing it."""
+    assert all(isinstance(s, PlanSolver) for s in VOMPCPlanner(SPEC, horizon=3).solvers)
+    fake = FakeSolver(np.full(2 * N_STEPS, 50.0))
+    policy = planners.make("vo-mpc", SPEC, solvers=[fake])
+    policy.act(one_obstacle_obs(SCENES["crossing_90"], (0.0, 0.0), (1.0, 0.0)))
+    assert fake.calls == 1 and policy.retries == 0  # one solver: no retry
+    assert policy.last_status == "Forced_Failure" and policy.debug.fallback == FALLBACK_VO
+
+
 def test_margin_already_entered_is_not_infeasible() -> None:
     """Inside the safety margin of a static obstacle: a plan, not a fallback, moving out."""
     policy = VOMPCPlanner(SPEC)
@@ -353,15 +447,17 @@ def test_every_solver_option_plans_a_feasible_first_step(options: dict[str, str]
 
 def test_jit_compiles_once_and_matches(tmp_path) -> None:
     """The compiled problem is cached by hash, reused, and solves like the interpreted one."""
-    small = {"horizon": 3, "max_obstacles": 1, "retry_exact": False}
+    small = {"horizon": 3, "constraint_slots": 1, "retry_exact": False}
     obs = one_obstacle_obs(SCENES["crossing_90"], (0.0, 0.0), (1.0, 0.0))
     plain = VOMPCPlanner(SPEC, **small)
     compiled = VOMPCPlanner(SPEC, jit=True, cache_dir=str(tmp_path), **small)
-    (library,) = compiled._problem.compiled
+    (solver,) = compiled.solvers
+    library = solver.library
     assert library.parent == tmp_path and library.exists()
     stamp = os.stat(library).st_mtime_ns
     again = VOMPCPlanner(SPEC, jit=True, cache_dir=str(tmp_path), **small)
-    assert again._problem.compiled == (library,) and os.stat(library).st_mtime_ns == stamp
+    assert [s.library for s in again.solvers] == [library]
+    assert os.stat(library).st_mtime_ns == stamp
     for policy in (plain, compiled):
         policy.act(obs)
     np.testing.assert_allclose(
@@ -382,7 +478,7 @@ def test_jit_compiles_once_and_matches(tmp_path) -> None:
         ("tau", 0.0),
         ("w_goal", -1.0),
         ("safety_margin", math.nan),
-        ("max_obstacles", 2.5),
+        ("constraint_slots", 2.5),
         ("solver", "snopt"),
         ("qp_solver", "gurobi"),
         ("hessian", "bfgs"),
@@ -405,6 +501,29 @@ def test_options_and_registry() -> None:
         VOMPCPlanner(SPEC, horizn=5)
     with pytest.raises(ValueError, match="velocity"):
         VOMPCPlanner(dataclasses.replace(SPEC, action_mode="wheels"))
+
+
+def test_tracker_config_is_nested_with_vo_mpcs_defaults() -> None:
+    """VO-MPC's tracker: TrackerConfig's defaults but inflation_k = 1 (its own default is
+    2), run at the control period; overridable as a TrackerConfig or a mapping."""
+    assert VOMPCConfig().tracker == VO_MPC_TRACKER == TrackerConfig(inflation_k=1.0)
+    assert TrackerConfig().inflation_k == 2.0
+    policy = VOMPCPlanner(SPEC, horizon=3)
+    assert policy.tracker.config == TrackerConfig(dt=SPEC.dt, inflation_k=1.0)
+    mapped = VOMPCPlanner(SPEC, horizon=3, tracker={"inflation_k": 2.0, "max_inflation": 0.5})
+    assert mapped.tracker.config == TrackerConfig(dt=SPEC.dt, inflation_k=2.0, max_inflation=0.5)
+    given_cfg = TrackerConfig(dt=SPEC.dt, position_noise=0.2)
+    assert VOMPCPlanner(SPEC, horizon=3, tracker=given_cfg).tracker.config == given_cfg
+    with pytest.raises(ValueError, match=r"tracker\.dt"):
+        VOMPCPlanner(SPEC, tracker=TrackerConfig(dt=2 * SPEC.dt))
+    with pytest.raises(ValueError, match="tracker"):
+        VOMPCConfig.from_options(tracker={"inflation": 2.0})
+    with pytest.raises(ValueError, match=r"VOMPCConfig\.tracker"):
+        VOMPCConfig(tracker={"inflation_k": 2.0})
+    with pytest.raises(ValueError, match=r"TrackerConfig\.inflation_k"):
+        VOMPCConfig(tracker=TrackerConfig(inflation_k=-1.0))
+    with pytest.raises(ValueError, match="max_obstacles"):  # renamed: constraint_slots
+        VOMPCPlanner(SPEC, max_obstacles=3)
 
 
 # ---------------------------------------------------------------------------------------
@@ -492,7 +611,7 @@ def test_within_limits_meets_both_limits(values, speed0, angle0) -> None:
 
 
 def test_nearest_obstacles_fill_the_slots() -> None:
-    policy = VOMPCPlanner(SPEC, max_obstacles=2)
+    policy = VOMPCPlanner(SPEC, constraint_slots=2)
     distances = [6.0, 3.0, 9.0, 4.0, 12.0]
     obstacles = [Obstacle((d, 2.0)) for d in distances]
     scene = Scene(SPEC, (0.0, 0.0), (20.0, 0.0), obstacles)
@@ -521,19 +640,12 @@ def test_constant_tau_rows_without_shrinking() -> None:
     rows = {}
     for name, policy in (("const", const), ("shrink", shrink)):
         seen: dict[str, np.ndarray] = {}
-        original = policy._attempt
-
-        def spy(solver, params, x0, lam0, seen=seen, original=original):
-            seen["params"] = params
-            return original(solver, params, x0, lam0)
-
-        policy._attempt = spy
+        policy.solvers = tuple(SpySolver(s, seen) for s in policy.solvers)
         policy.act(obs)
-        del policy._attempt
         # creep toward the static obstacle at x = 5 (combined radius ~1.1 m) at 1.4 m/s
         plan = np.tile([1.4, 0.0], (10, 1)) * np.r_[np.zeros(9), 1.0][:, None]
-        g = np.asarray(policy._problem.constraints(plan.ravel(), seen["params"])).ravel()
-        rows[name] = g[: 10 * policy.config.max_obstacles : policy.config.max_obstacles]
+        g = np.asarray(policy.problem.constraints(plan.ravel(), seen["params"])).ravel()
+        rows[name] = g[: 10 * policy.config.constraint_slots : policy.config.constraint_slots]
     # step 10 starts at the origin: closest approach 5 - 1.4 tau_10: tau = 3 reaches the
     # obstacle, tau_10 = 3 - 0.9 = 2.1 stops 2.06 m short of its centre
     assert rows["const"][-1] > 0.0 > rows["shrink"][-1]

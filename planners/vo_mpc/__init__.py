@@ -1,0 +1,139 @@
+"""VO-MPC: model-predictive control with velocity-obstacle constraints on Kalman forecasts.
+
+The method (see ``DESIGN.md``, "VO-MPC"), as built here:
+
+- **Decision variables**: velocities v_1 … v_N (2 each, world frame [m/s]) over N steps of
+  length Δt = :attr:`VOMPCConfig.step_dt` (default: the control period).
+- **Robot positions** p_k = p_0 + Δt·(v_1 + … + v_k), k = 0..N, functions of the decisions.
+- **Objective** w_goal·Σ_k ‖p_k − p_w‖ + w_smooth·Σ_k ‖v_k − v_{k−1}‖, k = 1..N, with v_0 the
+  measured velocity and p_w the waypoint (the first configured waypoint not yet reached,
+  then the goal). Norms are smoothed, ‖x‖ ≈ sqrt(‖x‖² + ε²), with ε =
+  :attr:`VOMPCConfig.goal_smoothing` [m] for positions and
+  :attr:`VOMPCConfig.velocity_smoothing` [m/s] for velocity changes (the latter makes the
+  smoothness cost quadratic for changes well below ε, which keeps the problem well
+  conditioned).
+- **Constraints**, for every obstacle slot j and step k = 1..N:
+
+  ``vo_value(v_k, p_Bj[k−1] − p_{k−1}, v_Bj[k−1], r_robot + r̃_j[k] + margin, tau_k) ≤ 0``
+
+  where p_Bj[i], v_Bj[i] and r̃_j[i] are the Kalman forecast's position, velocity and
+  uncertainty-inflated radius of obstacle j at forecast index i (i·Δt ahead, index 0 =
+  now; :meth:`vo_gym.prediction.ObstacleTracker.forecast`). Step k starts at p_{k−1}, so
+  the obstacle is taken at the same instant, index k−1, and moves on at v_Bj[k−1] inside
+  the truncated VO's horizon tau_k; the radius is the one at the step's end, index k, the
+  larger and so the conservative one. Also ‖v_k‖² ≤ v_max² and
+  ‖v_k − v_{k−1}‖² ≤ (a_max·Δt)².
+- **Truncation per step** (:func:`step_taus`): step k starts (k−1)·Δt from now, and with
+  :attr:`VOMPCConfig.shrink_tau` (default) its VO is truncated at
+  tau_k = max(tau − (k−1)·Δt, Δt), so every step certifies freedom from collision up to
+  the same instant, tau from now (and each step at least over its own length). With one
+  tau at every step, step k would look (k−1)·Δt + tau ahead, and the plan would have to
+  commit to velocities that stay clear until (N−1)·Δt + tau: among vehicles streaming by
+  (HighwayRamp) that leaves few plans but moving along with the stream, which carries the
+  robot past its goal (seeds 0–19 there: 12/20 reached the exit with one tau, 17/20 with
+  tau_k). :func:`relevant_tracks` keeps using tau, the largest tau_k (conservative).
+  ``shrink_tau=False`` gives tau_k = tau for every k.
+- **Receding horizon**: the first velocity v_1 is applied, the next observation re-solves.
+
+The problem is built **once**, at construction, as a parametric CasADi NLP (SX). The
+parameters are p_0, v_0, p_w, and per slot and step the forecast positions, velocities and
+combined radii, plus one on/off flag per slot. A slot that is switched off (flag 0) turns
+its constraints into ``flag·value + (flag − 1)``, i.e. the constant −1 m: always satisfied
+and far from active, with a zero gradient, so no rebuild is ever needed when obstacles come
+and go. Slots are filled each step with the tracked obstacles that can matter, nearest
+first (clearance to the combined radius); an obstacle is left out when no velocity plan
+within the speed limit can bring it inside its combined radius within the horizon (see
+:func:`relevant_tracks`), or when more than :attr:`VOMPCConfig.constraint_slots` are relevant
+(the farthest are dropped).
+
+**Solvers** (:attr:`VOMPCConfig.solver`): ``"sqp"`` is CasADi's ``sqpmethod`` with a QP
+solver shipped in the casadi wheel (:attr:`VOMPCConfig.qp_solver`, default ``"daqp"``, a
+dense active-set solver); ``"ipopt"`` is interior point. The Hessian
+(:attr:`VOMPCConfig.hessian`) is ``"convex"`` by default: the exact Hessian of the
+objective and of the convex speed and acceleration constraints, without the curvature of
+the VO constraints (which are linearised). It is positive definite, so every SQP
+subproblem is a convex QP, and the warm-started iteration usually converges in a few
+steps. Where it does not (it can cycle on strongly curved VO boundaries), the same
+problem is solved again from the same warm start with the ``"exact"`` Hessian
+(eigenvalue-clipped) before any fallback (:attr:`VOMPCConfig.retry_exact`). ``"exact"``
+alone is a poor default: its eigensolver can abort at symmetric points such as a robot
+at rest. ``"limited-memory"`` (BFGS) is selectable too. The velocity components are
+boxed to ±v_max (implied by the speed limit), which bounds every QP step. A solve that
+stops at the iteration limit with a feasible iterate is accepted. With
+:attr:`VOMPCConfig.jit` the NLP functions are generated as C, compiled once with gcc and
+cached in :attr:`VOMPCConfig.cache_dir` under the hash of the generated source. Each
+step warm-starts from the previous plan shifted by one step (primal, and duals re-mapped
+to the slots' obstacle ids). ``tests/benchmarks/bench_planners.py --solvers`` compares the
+options in closed loop.
+
+Two guards keep the problem well posed. A warm start that heads exactly at an obstacle
+(no lateral gradient) is nudged to pass it on the right. An obstacle whose inflated
+radius the robot is already inside (the problem would be infeasible at step 1) has its
+radius capped at the current distance: the plan must not get closer. Returned plans are
+pulled exactly inside the speed and velocity-change limits (:func:`within_limits`).
+
+**Failure handling**: the planner calls its solvers through a small protocol
+(:class:`PlanSolver`: parameters and warm start in, decision vector, multipliers and
+status out, or an exception), tried in order (:attr:`VOMPCPlanner.solvers`; by default
+the CasADi ones above, which may be replaced to inject another backend). Every candidate
+plan is checked numerically by the planner against the current parameters (the same
+constraint functions, evaluated outside the solver, within :data:`FEASIBILITY_TOL`),
+whichever solver returned it. A solver that raises, reports failure without a feasible
+iterate, or returns a non-finite or infeasible plan never crashes the planner; it falls
+back, in this order, to
+
+1. ``"shifted_plan"``: the previous solved plan shifted by one step (at most N−1 times
+   in a row), if its solved steps (not the repeated last velocity) pass the check
+   against the current forecast;
+2. ``"vo"``: classic VO's safe velocity (:func:`planners.vo.select_velocity`, without
+   inflation), if its reachable avoidance set is not empty;
+3. ``"brake"``: maximum deceleration toward zero.
+
+Each is counted with :meth:`Planner._count_fallback` and logged at DEBUG level.
+
+The package: :mod:`~planners.vo_mpc.config` (options), :mod:`~planners.vo_mpc.problem`
+(the NLP, built once, and its parameter layout), :mod:`~planners.vo_mpc.solver` (the
+solver protocol, the CasADi backends, JIT cache), :mod:`~planners.vo_mpc.planner` (the
+planner: warm starts, slots, the check and the fallback chain).
+"""
+
+from __future__ import annotations
+
+from planners.vo_mpc.config import (
+    FEASIBILITY_TOL,
+    HESSIANS,
+    QP_SOLVERS,
+    SOLVERS,
+    VO_MPC_TRACKER,
+    VOMPCConfig,
+)
+from planners.vo_mpc.planner import (
+    FALLBACK_BRAKE,
+    FALLBACK_SHIFTED,
+    FALLBACK_VO,
+    VOMPCPlanner,
+    within_limits,
+)
+from planners.vo_mpc.problem import Problem, relevant_tracks, step_taus
+from planners.vo_mpc.solver import CasadiSolver, PlanSolver, SolverError, SolverResult
+
+__all__ = [
+    "FALLBACK_BRAKE",
+    "FALLBACK_SHIFTED",
+    "FALLBACK_VO",
+    "FEASIBILITY_TOL",
+    "HESSIANS",
+    "QP_SOLVERS",
+    "SOLVERS",
+    "VO_MPC_TRACKER",
+    "CasadiSolver",
+    "PlanSolver",
+    "Problem",
+    "SolverError",
+    "SolverResult",
+    "VOMPCConfig",
+    "VOMPCPlanner",
+    "relevant_tracks",
+    "step_taus",
+    "within_limits",
+]

@@ -1,0 +1,202 @@
+"""VO-MPC's options (:class:`VOMPCConfig`) and the names its choice fields accept."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from vo_gym.prediction import TrackerConfig
+from vo_gym.validation import check_choice, check_finite_array, check_int, check_real
+
+__all__ = ["FEASIBILITY_TOL", "HESSIANS", "QP_SOLVERS", "SOLVERS", "VOMPCConfig"]
+
+SOLVERS: tuple[str, ...] = ("sqp", "ipopt")
+"""Names accepted by :attr:`VOMPCConfig.solver`."""
+
+QP_SOLVERS: tuple[str, ...] = ("daqp", "qpoases", "osqp", "qrqp")
+"""QP solvers of the casadi wheel accepted by :attr:`VOMPCConfig.qp_solver` (for ``"sqp"``)."""
+
+HESSIANS: tuple[str, ...] = ("convex", "exact", "limited-memory")
+"""Names accepted by :attr:`VOMPCConfig.hessian`."""
+
+FEASIBILITY_TOL = 1e-4
+"""[m] on VO values, [m²/s²] on the squared speed and velocity-change constraints: a plan
+violating a constraint by more than this is rejected."""
+
+VO_MPC_TRACKER = TrackerConfig(inflation_k=1.0)
+"""VO-MPC's default tracker settings: :class:`~vo_gym.prediction.TrackerConfig`'s
+defaults except ``inflation_k`` = 1.0 (the tracker's own default is 2.0); ``dt`` is left
+unset and becomes the planner's control period."""
+
+_REAL_RANGES: dict[str, tuple[bool, bool]] = {
+    "w_goal": (True, True),
+    "w_smooth": (False, True),
+    "tau": (True, True),
+    "safety_margin": (False, True),
+    "goal_smoothing": (True, True),
+    "velocity_smoothing": (True, True),
+    "vo_eps": (True, True),
+    "tol": (True, True),
+    "waypoint_tolerance": (True, True),
+}
+"""Real-valued fields of :class:`VOMPCConfig`, all >= 0: (0 excluded, inf excluded)."""
+
+
+@dataclass(frozen=True)
+class VOMPCConfig:
+    """Options of the VO-MPC planner, validated at construction.
+
+    Attributes:
+        horizon: N, the number of planned steps [-].
+        step_dt: Δt, the length of a planned step [s]; None: the control period.
+        w_goal: weight of the waypoint-distance cost Σ‖p_k − p_w‖ [1/m].
+        w_smooth: weight of the velocity-change cost Σ‖v_k − v_{k−1}‖ [s/m].
+        tau: truncation horizon of the velocity obstacles [s] (of step 1's; see shrink_tau).
+        shrink_tau: truncate step k's VO at tau − (k−1)·step_dt (at least step_dt), so all
+            steps look ahead to the same instant; False: tau at every step
+            (:func:`planners.vo_mpc.step_taus`).
+        safety_margin: added to robot radius + inflated obstacle radius [m].
+        constraint_slots: K, the number of obstacle constraint slots of the problem [-];
+            the nearest relevant obstacles fill them. (Not the env's observation slots,
+            ``EnvConfig.max_obstacles``: an observation may hold more or fewer obstacles.)
+        goal_smoothing: ε of the smoothed position norm [m].
+        velocity_smoothing: ε of the smoothed velocity-change norm [m/s].
+        vo_eps: smoothing of the distance norm inside :func:`vo_gym.geometry.vo_value` [m].
+        tracker: the obstacle tracker's settings (noises, inflation_k, max_inflation; see
+            :class:`~vo_gym.prediction.TrackerConfig`). The default,
+            :data:`VO_MPC_TRACKER`, is the tracker's defaults with ``inflation_k`` = 1.0
+            (the radius grows by one forecast position std, not two). Its ``dt`` may be
+            left None: the planner runs the tracker at the control period (a ``dt`` that
+            is set must equal it). :meth:`from_options` also takes ``tracker`` as a
+            mapping of field overrides, e.g. ``tracker={"inflation_k": 2.0}``.
+        solver: one of :data:`SOLVERS`.
+        qp_solver: QP solver of ``"sqp"``, one of :data:`QP_SOLVERS`.
+        hessian: one of :data:`HESSIANS` (see :mod:`planners.vo_mpc`).
+        retry_exact: when the solver returns no feasible plan, solve again from the same
+            warm start with the exact Hessian before falling back.
+        jit: generate, compile (gcc) and cache C code for the NLP functions.
+        cache_dir: where compiled problems are cached; None: ``$XDG_CACHE_HOME/vo-gym/casadi``
+            (default ``~/.cache/vo-gym/casadi``), or the temp dir if that is not writable.
+        max_iter: iteration limit of the NLP solver [-].
+        tol: optimality (dual infeasibility) tolerance of the NLP solver [-].
+        warm_start_duals: warm-start the multipliers too (shifted, re-mapped by obstacle id).
+        waypoints: optional global path (W, 2) [m], followed in order before the goal
+            (None or empty: none).
+        waypoint_tolerance: a waypoint counts as reached within this distance [m].
+    """
+
+    horizon: int = 10
+    step_dt: float | None = None
+    w_goal: float = 1.0
+    w_smooth: float = 0.5
+    tau: float = 3.0
+    shrink_tau: bool = True
+    safety_margin: float = 0.1
+    constraint_slots: int = 10
+    goal_smoothing: float = 0.05
+    velocity_smoothing: float = 0.1
+    vo_eps: float = 0.01
+    tracker: TrackerConfig = VO_MPC_TRACKER
+    solver: str = "sqp"
+    qp_solver: str = "daqp"
+    hessian: str = "convex"
+    retry_exact: bool = True
+    jit: bool = False
+    cache_dir: str | None = None
+    max_iter: int = 30
+    tol: float = 1e-4
+    warm_start_duals: bool = True
+    waypoints: tuple[tuple[float, float], ...] = ()
+    waypoint_tolerance: float = 0.5
+
+    def __post_init__(self) -> None:
+        def put(name: str, value: Any) -> None:
+            object.__setattr__(self, name, value)
+
+        for name, (low_open, high_open) in _REAL_RANGES.items():
+            value = check_real(
+                f"VOMPCConfig.{name}",
+                getattr(self, name),
+                0.0,
+                math.inf,
+                low_open=low_open,
+                high_open=high_open,
+            )
+            put(name, value)
+        if self.step_dt is not None:
+            put(
+                "step_dt",
+                check_real("VOMPCConfig.step_dt", self.step_dt, 0.0, math.inf, low_open=True),
+            )
+        put("horizon", check_int("VOMPCConfig.horizon", self.horizon, 1, 200))
+        put(
+            "constraint_slots",
+            check_int("VOMPCConfig.constraint_slots", self.constraint_slots, 0, 200),
+        )
+        put("max_iter", check_int("VOMPCConfig.max_iter", self.max_iter, 1, 10_000))
+        if not isinstance(self.tracker, TrackerConfig):
+            raise ValueError(
+                f"VOMPCConfig.tracker must be a TrackerConfig, got {type(self.tracker).__name__}"
+            )
+        check_choice("VOMPCConfig.solver", self.solver, SOLVERS)
+        check_choice("VOMPCConfig.qp_solver", self.qp_solver, QP_SOLVERS)
+        check_choice("VOMPCConfig.hessian", self.hessian, HESSIANS)
+        for name in ("retry_exact", "jit", "warm_start_duals", "shrink_tau"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(
+                    f"VOMPCConfig.{name} must be True or False, got {getattr(self, name)!r}"
+                )
+        if self.cache_dir is not None and not isinstance(self.cache_dir, (str, os.PathLike)):
+            raise ValueError(
+                f"VOMPCConfig.cache_dir must be a path or None, got {self.cache_dir!r}"
+            )
+        points = np.asarray(() if self.waypoints is None else self.waypoints, dtype=np.float64)
+        points = check_finite_array(
+            "VOMPCConfig.waypoints", points.reshape(0, 2) if points.size == 0 else points, (None, 2)
+        )
+        put("waypoints", tuple((float(x), float(y)) for x, y in points))
+
+    @classmethod
+    def from_options(cls, base: VOMPCConfig | None = None, **options: Any) -> VOMPCConfig:
+        """``base`` (default :class:`VOMPCConfig()`) with ``options`` replaced, names checked.
+
+        ``tracker`` may be a :class:`~vo_gym.prediction.TrackerConfig` or a mapping of its
+        fields, which then replace those of the base's tracker (e.g. on the command line,
+        ``-o "tracker={'inflation_k': 2.0}"``).
+        """
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(options) - known)
+        if unknown:
+            raise ValueError(f"unknown VO-MPC option(s) {unknown}; allowed: {sorted(known)}")
+        base = base if base is not None else cls()
+        tracker = options.get("tracker")
+        if isinstance(tracker, Mapping):
+            fields = {f.name for f in dataclasses.fields(TrackerConfig)}
+            bad = sorted(set(tracker) - fields)
+            if bad:
+                raise ValueError(
+                    f"unknown VOMPCConfig.tracker field(s) {bad}; allowed: {sorted(fields)}"
+                )
+            options["tracker"] = dataclasses.replace(base.tracker, **tracker)
+        return dataclasses.replace(base, **options) if options else base
+
+    def tracker_config(self, dt: float) -> TrackerConfig:
+        """:attr:`tracker` for control period ``dt`` [s]: its ``dt`` filled in if unset.
+
+        Raises:
+            ValueError: if :attr:`tracker` has a ``dt`` other than ``dt``.
+        """
+        if self.tracker.dt is None:
+            return dataclasses.replace(self.tracker, dt=dt)
+        if self.tracker.dt != dt:
+            raise ValueError(
+                f"VOMPCConfig.tracker.dt = {self.tracker.dt!r} s must be None or the control "
+                f"period {dt!r} s (the tracker is updated once per control step)"
+            )
+        return self.tracker

@@ -1,0 +1,415 @@
+"""The VO-MPC planner: tracking, slot filling, warm starts, solving and the fallback chain."""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time
+from collections.abc import Sequence
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from planners.base import PlanDebug, Planner, ideal_velocity
+from planners.vo import VOConfig, select_velocity
+from planners.vo_mpc.config import FEASIBILITY_TOL, VOMPCConfig
+from planners.vo_mpc.problem import Problem, build_problem, relevant_tracks
+from planners.vo_mpc.solver import PlanSolver, SolverError, casadi_solvers
+from vo_gym.geometry import velocity_obstacle
+from vo_gym.interface import ControlSpec, Observation
+from vo_gym.prediction import Forecast, ObstacleTracker
+
+__all__ = [
+    "FALLBACK_BRAKE",
+    "FALLBACK_SHIFTED",
+    "FALLBACK_VO",
+    "NEAR_ACTIVE",
+    "RADIUS_CAP_SLACK",
+    "SYMMETRY_NUDGE",
+    "VOMPCPlanner",
+    "within_limits",
+]
+
+logger = logging.getLogger(__name__)
+
+FALLBACK_SHIFTED = "shifted_plan"
+"""Fallback name: the solver failed; the previous plan, shifted by one step, was still safe."""
+
+FALLBACK_VO = "vo"
+"""Fallback name: the solver failed; classic VO's safe velocity was taken."""
+
+FALLBACK_BRAKE = "brake"
+"""Fallback name: the solver failed and nothing else was safe; braking at max deceleration."""
+
+
+RADIUS_CAP_SLACK = 0.01
+"""[m] How much closer than now a plan may bring an obstacle whose margin was entered."""
+
+NEAR_ACTIVE = 0.05
+"""[m] A VO constraint counts as (nearly) active when its value exceeds −NEAR_ACTIVE."""
+
+SYMMETRY_NUDGE = 0.1
+"""[-] Lateral warm-start nudge off an exact collision course, as a fraction of v_max."""
+
+
+class _Solution(NamedTuple):
+    """An accepted solve: the plan (N, 2) [m/s] and the multipliers (or None)."""
+
+    plan: np.ndarray
+    lam: np.ndarray | None
+
+
+class VOMPCPlanner(Planner):
+    """VO-MPC: receding-horizon velocity planning with VO constraints on Kalman forecasts.
+
+    Build it from the env's :class:`~vo_gym.interface.ControlSpec` and either a
+    :class:`VOMPCConfig` or its fields as keyword arguments (or both: the keywords override
+    the config). The CasADi problem is built (and with ``jit`` compiled) once, here;
+    :attr:`builds` counts the builds.
+
+    **Solvers.** :attr:`solvers` are tried in order, from the same warm start, until one
+    returns a plan that passes the check (finite, within :data:`FEASIBILITY_TOL` of every
+    constraint of :attr:`problem`); then the fallback chain takes over. By default they are
+    the CasADi solvers of the config (:func:`~planners.vo_mpc.solver.casadi_solvers`: the
+    configured Hessian, then the exact one with ``retry_exact``). Pass ``solvers`` (any
+    objects implementing :class:`~planners.vo_mpc.solver.PlanSolver`) to inject others, or
+    assign :attr:`solvers` between steps (e.g. a solver that fails, to exercise the
+    fallbacks); every plan they return is checked like the CasADi ones.
+
+    After each :meth:`act`, ``self.debug`` holds the forecast, the VOs of the first step
+    (against the slotted obstacles, combined radii with inflation and margin), the planned
+    positions (N+1, 2) and velocities (N, 2), the fallback taken and the solve time;
+    :attr:`last_status` holds the solver's return status and :attr:`retries` counts the
+    exact-Hessian re-solves of the episode (fallbacks are in :attr:`fallbacks`).
+    """
+
+    name = "vo-mpc"
+
+    def __init__(
+        self,
+        spec: ControlSpec,
+        config: VOMPCConfig | None = None,
+        *,
+        solvers: Sequence[PlanSolver] | None = None,
+        **options: Any,
+    ) -> None:
+        super().__init__(spec)
+        if config is not None and not isinstance(config, VOMPCConfig):
+            raise ValueError(f"config must be a VOMPCConfig or None, got {type(config).__name__}")
+        self.config = VOMPCConfig.from_options(config, **options)
+        cfg = self.config
+        self.tracker = ObstacleTracker(cfg.tracker_config(spec.dt))
+        self._vo_fallback = VOConfig(tau=cfg.tau, safety_margin=cfg.safety_margin)
+        self._waypoints = np.asarray(cfg.waypoints, dtype=np.float64).reshape(-1, 2)
+        self.builds = 0
+        self.problem: Problem = self._build(spec.dt if cfg.step_dt is None else cfg.step_dt)
+        """The parametric NLP: sizes, parameter packing and the constraint function."""
+        if solvers is None:
+            solvers = casadi_solvers(cfg, self.problem, spec.max_speed)
+        self.solvers: tuple[PlanSolver, ...] = tuple(solvers)
+        """Tried in order at each step until one's plan passes the check (may be replaced)."""
+        self._reset(None)
+
+    # --- construction -------------------------------------------------------------------
+
+    def _build(self, step_dt: float) -> Problem:
+        start = time.perf_counter()
+        problem = build_problem(self.config, self.spec, step_dt)
+        self.builds += 1
+        logger.debug(
+            "VO-MPC problem built in %.3f s (N=%d, K=%d, %s)",
+            time.perf_counter() - start,
+            problem.n_steps,
+            problem.n_slots,
+            self.config.solver,
+        )
+        return problem
+
+    def _reset(self, seed: int | None) -> None:
+        k = self.config.constraint_slots
+        self.tracker.reset()
+        self._plan_prev: np.ndarray | None = None  # (N, 2) last plan [m/s]
+        self._shifts: int | None = None  # shifts of the last solved plan; None: not solved
+        self._lam_prev: np.ndarray | None = None  # multipliers of the last solve
+        self._slot_ids = np.full(k, -1, dtype=np.int64)
+        self._waypoint_index = 0
+        self.last_status = ""  # the solver's return status at the last attempt
+        self.retries = 0  # exact-Hessian re-solves in this episode
+
+    # --- one step -----------------------------------------------------------------------
+
+    def _plan(self, obs: Observation) -> np.ndarray:
+        start = time.perf_counter()
+        cfg, problem = self.config, self.problem
+        self.debug = PlanDebug()
+        self.tracker.observe(obs)
+        forecast = self.tracker.forecast(problem.n_steps, dt=problem.step_dt)
+        waypoint = self._waypoint(obs.position, obs.goal)
+        ideal = ideal_velocity(dataclasses.replace(obs, goal=waypoint), self.spec)
+        combined = self._combined_radii(forecast, obs.position)
+        slots = self._select_slots(forecast, obs.position, combined)
+        n = problem.n_steps
+        positions, velocities = forecast.positions[slots, :n], forecast.velocities[slots, :n]
+        params = problem.pack(
+            obs.position, obs.velocity, waypoint, positions, velocities, combined[slots, 1 : n + 1]
+        )
+        lam0 = self._shifted_duals(forecast.ids[slots]) if cfg.warm_start_duals else None
+        self._slot_ids = np.full(problem.n_slots, -1, dtype=np.int64)
+        self._slot_ids[: len(slots)] = forecast.ids[slots]
+
+        x0 = self._warm_start(obs.velocity)
+        x0 = self._break_symmetry(x0, params, obs.position, positions, velocities)
+        solution = self._solve(params, x0, lam0)
+        if solution is None:
+            self._lam_prev = None
+            plan = self._fallback(obs, ideal, params)
+        else:
+            plan, self._lam_prev, self._shifts = solution.plan, solution.lam, 0
+        plan = within_limits(
+            plan, obs.velocity, self.spec.max_speed, self.spec.max_accel * problem.step_dt
+        )
+        self._plan_prev = plan
+
+        self.debug.ideal_velocity = ideal
+        self.debug.forecast = forecast
+        self.debug.velocity_obstacles = velocity_obstacle(
+            obs.position,
+            forecast.positions[slots, 0],
+            forecast.velocities[slots, 0],
+            combined[slots, 1],
+            cfg.tau,
+        )
+        self.debug.planned_velocities = plan.copy()
+        self.debug.planned_positions = np.vstack(
+            [obs.position, obs.position + problem.step_dt * np.cumsum(plan, axis=0)]
+        )
+        self.debug.solve_time = time.perf_counter() - start
+        return plan[0].copy()
+
+    def _waypoint(self, position: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """p_w: the first configured waypoint not yet reached, then the goal [m]."""
+        wps = self._waypoints
+        while self._waypoint_index < len(wps) and (
+            math.dist(position, wps[self._waypoint_index]) <= self.config.waypoint_tolerance
+        ):
+            self._waypoint_index += 1
+        return wps[self._waypoint_index].copy() if self._waypoint_index < len(wps) else goal
+
+    def _combined_radii(self, forecast: Forecast, position: np.ndarray) -> np.ndarray:
+        """r_robot + inflated radius + margin (H, N+1) [m], capped where already entered.
+
+        A robot already closer to an obstacle than its step-1 combined radius (the margin
+        or the inflation was entered, e.g. when the obstacle turned) cannot get out within
+        one step, and the problem would be infeasible. For such an obstacle the radius is
+        capped at the current centre distance minus :data:`RADIUS_CAP_SLACK` (never below
+        the bodies' radii r_robot + r_B): the plan must not get any closer.
+        """
+        combined = forecast.inflated_radii + (self.spec.radius + self.config.safety_margin)
+        now = forecast.positions[:, 0]
+        dist = np.hypot(now[:, 0] - position[0], now[:, 1] - position[1])
+        cap = np.maximum(dist - RADIUS_CAP_SLACK, forecast.radii + self.spec.radius)
+        entered = cap < combined[:, 1]
+        combined[entered] = np.minimum(combined[entered], cap[entered, None])
+        return combined
+
+    def _select_slots(
+        self, forecast: Forecast, position: np.ndarray, combined: np.ndarray
+    ) -> np.ndarray:
+        """Track indices for the slots: the relevant ones, nearest (by clearance) first."""
+        if len(forecast.ids) == 0 or self.problem.n_slots == 0:
+            return np.zeros(0, dtype=np.int64)
+        relevant = relevant_tracks(
+            forecast,
+            position,
+            combined,
+            self.spec.max_speed,
+            self.problem.step_dt,
+            self.config.tau,
+        )
+        now = forecast.positions[:, 0]
+        clearance = np.hypot(now[:, 0] - position[0], now[:, 1] - position[1]) - combined[:, 1]
+        order = np.argsort(np.where(relevant, clearance, np.inf), kind="stable")
+        return order[: min(int(relevant.sum()), self.problem.n_slots)]
+
+    def _break_symmetry(
+        self,
+        x0: np.ndarray,
+        params: np.ndarray,
+        position: np.ndarray,
+        obstacle_positions: np.ndarray,
+        obstacle_velocities: np.ndarray,
+    ) -> np.ndarray:
+        """Nudge a warm start that heads exactly at an obstacle so it passes on the right.
+
+        When the relative velocity w = v_k − v_B points straight at an obstacle (the ray
+        misses its centre by less than ``vo_eps``) and that slot's constraint is (nearly)
+        active, the VO value has no lateral gradient: the solver could only brake or back
+        off along the line of sight, a symmetric stationary point. Adding
+        :data:`SYMMETRY_NUDGE`·v_max to every planned velocity, perpendicular to the line
+        of sight and to its right, picks a side. ``obstacle_*``: the filled slots (M, N, 2).
+        """
+        n, m = self.problem.n_steps, len(obstacle_positions)
+        if m == 0:
+            return x0
+        plan = x0.reshape(n, 2)
+        starts = position + self.problem.step_dt * np.vstack([np.zeros(2), np.cumsum(plan, 0)[:-1]])
+        rel = obstacle_positions - starts  # (M, N, 2): p_B[k-1] - p_{k-1}
+        w = plan - obstacle_velocities
+        miss = np.abs(rel[..., 0] * w[..., 1] - rel[..., 1] * w[..., 0])  # |w| x distance
+        closing = np.sum(rel * w, axis=-1) > 0.0
+        head_on = closing & (miss < self.config.vo_eps * np.hypot(w[..., 0], w[..., 1]))
+        if not head_on.any():
+            return x0
+        g = np.asarray(self.problem.constraints(x0, params)).ravel()[: n * self.problem.n_slots]
+        head_on &= g.reshape(n, self.problem.n_slots)[:, :m].T > -NEAR_ACTIVE
+        if not head_on.any():
+            return x0
+        j, k = np.argwhere(head_on)[0]
+        los = rel[j, k] / math.hypot(rel[j, k, 0], rel[j, k, 1])
+        nudge = SYMMETRY_NUDGE * self.spec.max_speed * np.array([los[1], -los[0]])
+        logger.debug("VO-MPC: warm start heads straight at slot %d (step %d): nudged", j, k + 1)
+        return (plan + nudge).ravel()
+
+    def _warm_start(self, velocity: np.ndarray) -> np.ndarray:
+        """The previous plan shifted by one step, else the measured v_0 held (2N,) [m/s]."""
+        if self._plan_prev is None:
+            return np.tile(velocity, self.problem.n_steps)
+        return _shifted(self._plan_prev).ravel()
+
+    def _shifted_duals(self, ids: np.ndarray) -> np.ndarray | None:
+        """Last multipliers shifted by one step, VO rows moved to the slots' new obstacles."""
+        if self._lam_prev is None:
+            return None
+        n, k = self.problem.n_steps, self.problem.n_slots
+        old_slot = {ident: j for j, ident in enumerate(self._slot_ids.tolist()) if ident >= 0}
+        pairs = [(new, old_slot[i]) for new, i in enumerate(ids.tolist()) if i in old_slot]
+        vo_prev = self._lam_prev[: n * k].reshape(n, k)
+        vo = np.zeros((n, k))
+        if pairs:
+            new, old = np.array(pairs).T
+            vo[:-1, new], vo[-1, new] = vo_prev[1:, old], vo_prev[-1, old]
+        rest = self._lam_prev[n * k :].reshape(2, n)
+        return np.concatenate([vo.ravel(), np.hstack([rest[:, 1:], rest[:, -1:]]).ravel()])
+
+    def _solve(
+        self, params: np.ndarray, x0: np.ndarray, lam0: np.ndarray | None
+    ) -> _Solution | None:
+        """The solution of the first solver whose plan passes the check, else None."""
+        for attempt, solver in enumerate(self.solvers):
+            if attempt:
+                self.retries += 1
+                logger.debug("VO-MPC: retrying with solver %d at step %d", attempt, self.steps)
+            solution = self._attempt(solver, params, x0, lam0)
+            if solution is not None:
+                return solution
+        return None
+
+    def _attempt(
+        self, solver: PlanSolver, params: np.ndarray, x0: np.ndarray, lam0: np.ndarray | None
+    ) -> _Solution | None:
+        """One solve; its solution if the plan is finite and feasible, else None (never raises)."""
+        n = self.problem.n_steps
+        try:
+            result = solver.solve(params, x0, lam0)
+        except SolverError as exc:
+            self.last_status = str(exc)
+            logger.debug("VO-MPC solver ended without a plan at step %d: %s", self.steps, exc)
+            return None
+        except Exception as exc:  # casadi raises RuntimeError; never let the solver crash act()
+            self.last_status = f"exception: {exc}"
+            logger.debug("VO-MPC solver raised at step %d: %s", self.steps, exc)
+            return None
+        self.last_status = result.status
+        x = np.asarray(result.x, dtype=np.float64).ravel()
+        if x.shape != (2 * n,) or not np.all(np.isfinite(x)):
+            logger.debug("VO-MPC solver returned a non-finite plan (%s)", self.last_status)
+            return None
+        plan = x.reshape(n, 2)
+        violation = self.problem.violation(plan, params)
+        if not violation <= FEASIBILITY_TOL:
+            logger.debug(
+                "VO-MPC plan rejected (%s): constraint violation %.3g", self.last_status, violation
+            )
+            return None
+        if not result.success:
+            logger.debug("VO-MPC: feasible iterate accepted after %s", self.last_status)
+        lam = None if result.lam is None else np.asarray(result.lam, dtype=np.float64).ravel()
+        finite = (
+            lam is not None
+            and lam.shape == self.problem.ubg.shape
+            and bool(np.all(np.isfinite(lam)))
+        )
+        return _Solution(plan, lam if finite else None)
+
+    def _fallback(self, obs: Observation, ideal: np.ndarray, params: np.ndarray) -> np.ndarray:
+        """Shifted previous plan if still safe, else classic VO's safe velocity, else brake."""
+        n = self.problem.n_steps
+        # A solved plan may be shifted N-1 times; beyond, only its last velocity is left.
+        if self._plan_prev is not None and self._shifts is not None and self._shifts < n - 1:
+            shifted = _shifted(self._plan_prev)
+            planned = n - 1 - self._shifts  # the steps that were solved for, not repeated
+            if self.problem.violation(shifted, params, planned) <= FEASIBILITY_TOL:
+                self._count_fallback(FALLBACK_SHIFTED)
+                self._shifts += 1
+                return shifted
+        self._shifts = None
+        selection = select_velocity(
+            self.spec,
+            obs.velocity,
+            ideal,
+            obs.obstacle_positions - obs.position,
+            obs.obstacle_velocities,
+            obs.obstacle_radii,
+            self._vo_fallback,
+        )
+        if not selection.fallback:
+            self._count_fallback(FALLBACK_VO)
+            return np.tile(selection.velocity, (n, 1))
+        self._count_fallback(FALLBACK_BRAKE)
+        return _braking_plan(obs.velocity, self.spec.max_accel * self.problem.step_dt, n)
+
+
+def within_limits(plan: np.ndarray, v0: np.ndarray, v_max: float, dv_max: float) -> np.ndarray:
+    """``plan`` (N, 2) [m/s] pulled exactly inside ‖v_k‖ ≤ v_max and ‖v_k − v_{k−1}‖ ≤ dv_max.
+
+    Solvers meet the limits to their tolerance (and a shifted plan to the check's); this
+    removes the last 1e-6-sized excess. Each v_k is moved toward v_{k−1} along their
+    segment, by the least amount that satisfies both limits (both discs contain v_{k−1}
+    once v_{k−1} is within the speed limit), so a feasible plan is returned unchanged.
+    """
+    out = np.array(plan, dtype=np.float64, copy=True)
+    prev = np.asarray(v0, dtype=np.float64)
+    for k in range(len(out)):
+        d = out[k] - prev
+        step = math.hypot(d[0], d[1])
+        if step <= dv_max and math.hypot(out[k, 0], out[k, 1]) <= v_max:
+            prev = out[k]
+            continue
+        lam = min(1.0, dv_max / step) if step > 0.0 else 1.0
+        nxt = prev + lam * d
+        c = float(prev @ prev) - v_max * v_max
+        if math.hypot(nxt[0], nxt[1]) > v_max and c <= 0.0:
+            # Largest l in [0, lam] with |prev + l d| = v_max: root of a l^2 + b l + c = 0.
+            a, b = float(d @ d), 2.0 * float(prev @ d)
+            lam = min(lam, (-b + math.sqrt(max(b * b - 4.0 * a * c, 0.0))) / (2.0 * a))
+            nxt = prev + lam * d
+        speed = math.hypot(nxt[0], nxt[1])
+        if speed > v_max:  # v_{k-1} itself was too fast (a measured v_0): limit the speed
+            nxt *= v_max / speed
+        out[k] = prev = nxt
+    return out
+
+
+def _shifted(plan: np.ndarray) -> np.ndarray:
+    """``plan`` (N, 2) one step on: v_2 … v_N, then v_N again."""
+    return np.vstack([plan[1:], plan[-1:]])
+
+
+def _braking_plan(velocity: np.ndarray, dv_max: float, n: int) -> np.ndarray:
+    """Velocities (N, 2) [m/s] decelerating by at most ``dv_max`` per step toward zero."""
+    speed = math.hypot(velocity[0], velocity[1])
+    if speed <= 0.0:
+        return np.zeros((n, 2))
+    speeds = np.maximum(speed - dv_max * np.arange(1, n + 1), 0.0)
+    return (velocity / speed)[None, :] * speeds[:, None]

@@ -1,0 +1,236 @@
+"""VO-MPC's parametric NLP, built once: decision variables, dynamics, constraints,
+objective, the parameter layout and the numerical constraint check.
+
+Also the two pieces of the method that shape the problem's data: the per-step VO
+truncation horizons (:func:`step_taus`) and which tracks can matter at all
+(:func:`relevant_tracks`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from planners.vo_mpc.config import VOMPCConfig
+from vo_gym.geometry import vo_value
+from vo_gym.interface import ControlSpec
+from vo_gym.prediction import Forecast
+from vo_gym.validation import check_int, check_real
+
+__all__ = [
+    "HESSIAN_REGULARIZATION",
+    "OFF_VALUE",
+    "Problem",
+    "build_problem",
+    "relevant_tracks",
+    "step_taus",
+]
+
+OFF_VALUE = 1.0
+"""[m] A switched-off slot's constraint reads −OFF_VALUE ≤ 0 (inactive, never binding)."""
+
+HESSIAN_REGULARIZATION = 1e-6
+"""[cost/(m/s)²] Added to the diagonal of the convex Hessian so every QP is strictly convex."""
+
+
+def step_taus(tau: float, n_steps: int, step_dt: float, shrink: bool = True) -> np.ndarray:
+    """The VO truncation horizon tau_k [s] of each step k = 1..N, shape (N,).
+
+    ``shrink``: tau_k = max(tau − (k−1)·step_dt, step_dt), i.e. every step's VO ends at the
+    same instant, ``tau`` [s] from now, and covers at least the step itself; else tau_k =
+    tau. ``step_dt`` [s] is the length of a planned step.
+    """
+    tau = check_real("tau", tau, 0.0, math.inf, low_open=True, high_open=True)
+    step_dt = check_real("step_dt", step_dt, 0.0, math.inf, low_open=True, high_open=True)
+    n_steps = check_int("n_steps", n_steps, 1, 10_000)
+    if not shrink:
+        return np.full(n_steps, tau)
+    return np.maximum(tau - step_dt * np.arange(n_steps), step_dt)
+
+
+# ---------------------------------------------------------------------------------------
+# Slot selection
+# ---------------------------------------------------------------------------------------
+
+
+def relevant_tracks(
+    forecast: Forecast,
+    position: np.ndarray,
+    combined_radii: np.ndarray,
+    max_speed: float,
+    step_dt: float,
+    tau: float,
+) -> np.ndarray:
+    """Which forecast tracks can constrain a plan at all: bool (H,).
+
+    At step k the robot is at p_{k−1}, at most ``max_speed``·(k−1)·Δt from ``position``
+    [m], and the VO looks ``tau`` [s] ahead with both discs moving at most at
+    ``max_speed`` and |v_B[k−1]|; an obstacle whose forecast centre stays farther than
+    the sum of those reaches plus its combined radius ``combined_radii`` (H, N+1) [m] at
+    every step has a negative VO value for every admissible plan, so its slot can be
+    switched off without changing the problem.
+    """
+    n = forecast.n_steps
+    pos = forecast.positions[:, :n]
+    dist = np.hypot(pos[..., 0] - position[0], pos[..., 1] - position[1])
+    vel = forecast.velocities[:, :n]
+    speed_b = np.hypot(vel[..., 0], vel[..., 1])
+    robot_reach = max_speed * step_dt * np.arange(n)
+    gap = dist - robot_reach - (max_speed + speed_b) * tau - combined_radii[:, 1 : n + 1]
+    return np.any(gap <= 0.0, axis=1)
+
+
+# ---------------------------------------------------------------------------------------
+# The parametric problem
+# ---------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Problem:
+    """The NLP built once, with everything a solver backend and the planner's check need.
+
+    Constraint order: VO values (N·K, step-major: index (k−1)·K + j), then the squared
+    speeds (N), then the squared velocity changes (N); :attr:`row_steps` holds each row's
+    step k. The parameter vector's layout is :meth:`pack`'s.
+
+    Attributes:
+        nlp: the CasADi NLP dict (SX): ``x`` (2N,), ``p``, ``f`` and ``g``.
+        hess_lag: the convex part of the Lagrangian's Hessian, a ``ca.Function``
+            (x, p, lam_f, lam_g) -> hess_gamma_x_x, for the ``"convex"`` Hessian option.
+        constraints: ``ca.Function`` (x, p) -> g, for checking plans outside the solver.
+        ubg: upper bounds of g (lower bounds are −inf) [m, m²/s², m²/s²].
+        row_steps: the step k = 1..N of each row of g.
+        n_steps: N.
+        n_slots: K, the obstacle constraint slots.
+        step_dt: Δt, the length of a planned step [s].
+    """
+
+    nlp: dict[str, Any]
+    hess_lag: ca.Function
+    constraints: ca.Function
+    ubg: np.ndarray
+    row_steps: np.ndarray
+    n_steps: int
+    n_slots: int
+    step_dt: float
+
+    def pack(
+        self,
+        position: np.ndarray,
+        velocity: np.ndarray,
+        waypoint: np.ndarray,
+        positions: np.ndarray,
+        velocities: np.ndarray,
+        radii: np.ndarray,
+    ) -> np.ndarray:
+        """The parameter vector from p_0 [m], v_0 [m/s], p_w [m] and the M filled slots'
+        (M, N, 2) forecast positions [m], (M, N, 2) velocities [m/s] and (M, N) combined
+        radii [m].
+
+        Step k of a slot holds forecast index k−1 for position and velocity, k for the
+        radius (see :mod:`planners.vo_mpc`); slots M..K−1 are switched off (zeros, flag 0).
+        """
+        n, k = self.n_steps, self.n_slots
+        m = len(radii)
+        pos, vel, rad, active = (
+            np.zeros((k, n, 2)),
+            np.zeros((k, n, 2)),
+            np.zeros((k, n)),
+            np.zeros(k),
+        )
+        pos[:m], vel[:m], rad[:m], active[:m] = positions, velocities, radii, 1.0
+        # The layout of ``p`` in :func:`_symbolic_problem`: vec() of the K x 2N and K x N
+        # matrices is column-major, i.e. step-major, then coordinate, then slot.
+        return np.concatenate(
+            [
+                position,
+                velocity,
+                waypoint,
+                pos.transpose(1, 2, 0).ravel(),
+                vel.transpose(1, 2, 0).ravel(),
+                rad.T.ravel(),
+                active,
+            ]
+        )
+
+    def violation(self, plan: np.ndarray, params: np.ndarray, steps: int | None = None) -> float:
+        """Largest violation [m or m²/s²] of the constraints of ``plan`` (N, 2) under
+        ``params``, over its first ``steps`` steps (default: all N); −inf if no row is
+        checked (``steps`` < 1)."""
+        excess = np.asarray(self.constraints(plan.ravel(), params)).ravel()
+        excess = excess - self.ubg
+        if steps is not None:
+            excess = excess[self.row_steps <= steps]
+        return float(np.max(excess)) if excess.size else -math.inf
+
+
+def _symbolic_problem(
+    cfg: VOMPCConfig, spec: ControlSpec, step_dt: float
+) -> tuple[dict[str, Any], ca.Function, np.ndarray]:
+    """The NLP dict (SX), its convex-part Hessian function and the constraint upper bounds."""
+    n, k_slots = cfg.horizon, cfg.constraint_slots
+    # --- decision variables: v_1..v_N as the columns of a 2 x N matrix ---
+    v = ca.SX.sym("v", 2, n)
+    # --- parameters ---
+    p0, v0, waypoint = ca.SX.sym("p0", 2), ca.SX.sym("v0", 2), ca.SX.sym("waypoint", 2)
+    obs_pos = ca.SX.sym("obs_pos", k_slots, 2 * n)  # step k: columns 2(k-1), 2(k-1)+1
+    obs_vel = ca.SX.sym("obs_vel", k_slots, 2 * n)
+    radius = ca.SX.sym("radius", k_slots, n)  # combined radius of slot j at step k
+    active = ca.SX.sym("active", k_slots)
+    # --- dynamics: p_k = p_0 + dt * (v_1 + ... + v_k) ---
+    positions = ca.horzcat(p0, ca.repmat(p0, 1, n) + step_dt * ca.cumsum(v, 1))
+    previous = ca.horzcat(v0, v[:, : n - 1])
+    dv = v - previous
+    # --- objective ---
+    to_goal = positions[:, 1:] - ca.repmat(waypoint, 1, n)
+    cost = cfg.w_goal * ca.sum2(ca.sqrt(ca.sum1(to_goal**2) + cfg.goal_smoothing**2))
+    cost += cfg.w_smooth * ca.sum2(ca.sqrt(ca.sum1(dv**2) + cfg.velocity_smoothing**2))
+    # --- constraints ---
+    taus = step_taus(cfg.tau, n, step_dt, cfg.shrink_tau)
+    vo_rows = []
+    for k in range(1, n + 1):
+        if k_slots == 0:
+            break
+        cols = slice(2 * (k - 1), 2 * k)
+        rel = obs_pos[:, cols] - ca.repmat(positions[:, k - 1].T, k_slots, 1)
+        tau_k = float(taus[k - 1])
+        value = vo_value(v[:, k - 1], rel, obs_vel[:, cols], radius[:, k - 1], tau_k, cfg.vo_eps)
+        vo_rows.append(active * value + (active - 1.0) * OFF_VALUE)
+    speed_sq = ca.sum1(v**2).T
+    dv_sq = ca.sum1(dv**2).T
+    g = ca.vertcat(*vo_rows, speed_sq, dv_sq)
+    ubg = np.concatenate(
+        [
+            np.zeros(n * k_slots),
+            np.full(n, spec.max_speed**2),
+            np.full(n, (spec.max_accel * step_dt) ** 2),
+        ]
+    )
+    x = ca.vec(v)
+    p = ca.vertcat(p0, v0, waypoint, ca.vec(obs_pos), ca.vec(obs_vel), ca.vec(radius), active)
+    # --- convex part of the Lagrangian's Hessian: objective + convex constraints only ---
+    lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.shape[0])
+    convex = slice(n * k_slots, g.shape[0])
+    lagrangian = lam_f * cost + ca.dot(ca.fmax(lam_g[convex], 0.0), g[convex])
+    hess = ca.hessian(lagrangian, x)[0] + HESSIAN_REGULARIZATION * ca.SX.eye(2 * n)
+    if cfg.solver == "ipopt":
+        hess = ca.triu(hess)
+    hess_fn = ca.Function(
+        "nlp_hess_l", [x, p, lam_f, lam_g], [hess], ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"]
+    )
+    return {"x": x, "p": p, "f": cost, "g": g}, hess_fn, ubg
+
+
+def build_problem(cfg: VOMPCConfig, spec: ControlSpec, step_dt: float) -> Problem:
+    """Build the parametric NLP of ``cfg`` for ``spec`` with planned steps of ``step_dt`` [s]."""
+    nlp, hess_fn, ubg = _symbolic_problem(cfg, spec, step_dt)
+    constraints = ca.Function("vo_mpc_g", [nlp["x"], nlp["p"]], [nlp["g"]])
+    steps = np.arange(1, cfg.horizon + 1)
+    row_steps = np.concatenate([np.repeat(steps, cfg.constraint_slots), steps, steps])
+    return Problem(
+        nlp, hess_fn, constraints, ubg, row_steps, cfg.horizon, cfg.constraint_slots, step_dt
+    )
