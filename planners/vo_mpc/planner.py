@@ -81,7 +81,8 @@ class VOMPCPlanner(Planner):
     (against the slotted obstacles, combined radii with inflation and margin), the planned
     positions (N+1, 2) and velocities (N, 2), the fallback taken and the solve time;
     :attr:`last_status` holds the solver's return status and :attr:`retries` counts the
-    exact-Hessian re-solves of the episode (fallbacks are in :attr:`fallbacks`).
+    episode's re-solves by the second and later solvers (by default the exact-Hessian
+    retry; fallbacks are in :attr:`fallbacks`).
     """
 
     name = "vo-mpc"
@@ -135,7 +136,7 @@ class VOMPCPlanner(Planner):
         self._slot_ids = np.full(k, -1, dtype=np.int64)
         self._waypoint_index = 0
         self.last_status = ""  # the solver's return status at the last attempt
-        self.retries = 0  # exact-Hessian re-solves in this episode
+        self.retries = 0  # re-solves by a later solver in this episode
 
     # --- one step -----------------------------------------------------------------------
 
