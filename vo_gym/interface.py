@@ -13,11 +13,18 @@ Observation (a ``gymnasium.spaces.Dict``)::
                                    ``.reshape(K, 5)`` gives one row per slot)
     obstacle_mask  (K,)   int8     1 where the slot holds an obstacle in sensor range
     obstacle_id    (K,)   int32    stable identity of the slot's obstacle, -1 if empty
+    bounds         (4,)   float32  xmin, ymin, xmax, ymax of the walled arena [m, world]
+    static_circles (3S,)  float32  slot j at [3j, 3j+3): x, y, radius [m] of a fixed round
+                                   obstacle; zeros if empty (``.reshape(S, 3)``)
+    static_mask    (S,)   int8     1 where the static slot holds a circle
 
 An obstacle keeps its slot for as long as it stays in sensor range, and its id for
-the whole episode. Nothing about the future (trajectories, intentions) is observed.
+the whole episode. The walls and static circles are the map, which a policy may
+know: they are always observed, exactly (no sensor range, no noise). Nothing about
+the future (trajectories, intentions) is observed.
 :func:`pack_observation` builds this dict (the env does, and so may tests);
-:func:`parse_observation` reads it back.
+:func:`parse_observation` reads it back (a dict without the map keys, built by older
+code, reads as an unbounded arena without static circles).
 
 Actions are symmetric float32 boxes in [-1, 1]; see :func:`action_to_velocity`.
 
@@ -41,7 +48,7 @@ position, velocity, radius and id, the goal, the start and the walls.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -54,6 +61,7 @@ __all__ = [
     "ACTION_SIZES",
     "OBSTACLE_FIELDS",
     "ROBOT_FIELDS",
+    "STATIC_FIELDS",
     "ControlSpec",
     "Observation",
     "action_to_velocity",
@@ -79,6 +87,9 @@ ROBOT_FIELDS: tuple[str, ...] = (
 OBSTACLE_FIELDS: tuple[str, ...] = ("x", "y", "vx", "vy", "radius")
 """Names of the columns of ``obs["obstacles"]``, in order."""
 
+STATIC_FIELDS: tuple[str, ...] = ("x", "y", "radius")
+"""Names of the columns of ``obs["static_circles"]``, in order."""
+
 ACTION_MODES: tuple[str, ...] = ("velocity", "twist", "wheels")
 """velocity: (vx, vy) world frame, heading held; twist: (vx, vy, yaw_rate);
 wheels: (steer_front, steer_rear, speed_front, speed_rear) targets."""
@@ -99,6 +110,10 @@ class ControlSpec:
         obstacle_slots: K, the number of obstacle slots in the observation
             (``obs["obstacles"]`` has 5K entries); None when the spec is built
             without an env.
+        position_noise: declared std of the Gaussian noise on measured obstacle
+            positions [m] (0 when exact).
+        velocity_noise: declared std of the Gaussian noise on measured obstacle
+            velocities [m/s] (0 when exact).
     """
 
     robot: GBMSpec
@@ -106,6 +121,8 @@ class ControlSpec:
     action_mode: str = "velocity"
     max_yaw_rate: float = 1.0
     obstacle_slots: int | None = None
+    position_noise: float = 0.0
+    velocity_noise: float = 0.0
 
     @property
     def action_size(self) -> int:
@@ -140,6 +157,10 @@ class Observation:
         goal: (2,) [m].
         obstacle_ids: (M,) int. obstacle_positions: (M, 2) [m].
         obstacle_velocities: (M, 2) [m/s]. obstacle_radii: (M,) [m].
+        bounds: (4,) xmin, ymin, xmax, ymax of the walled arena [m]; ±inf when the
+            observation carries no ``bounds``.
+        static_circles: (S', 3) x, y, radius [m] of the S' static circles (valid
+            slots only; none when the observation carries no static keys).
     """
 
     position: np.ndarray
@@ -153,9 +174,13 @@ class Observation:
     obstacle_positions: np.ndarray
     obstacle_velocities: np.ndarray
     obstacle_radii: np.ndarray
+    bounds: np.ndarray = field(default_factory=lambda: _UNBOUNDED.copy())
+    static_circles: np.ndarray = field(default_factory=lambda: np.zeros((0, len(STATIC_FIELDS))))
 
 
 _OBS_KEYS = ("robot", "goal", "obstacles", "obstacle_mask", "obstacle_id")
+_STATIC_KEYS = ("static_circles", "static_mask")
+_UNBOUNDED = np.array((-math.inf, -math.inf, math.inf, math.inf))
 
 
 def parse_observation(obs: dict[str, Any]) -> Observation:
@@ -168,6 +193,25 @@ def parse_observation(obs: dict[str, Any]) -> Observation:
         raise ValueError(f"obs['robot'] must have shape ({len(ROBOT_FIELDS)},), got {robot.shape}")
     mask = np.asarray(obs["obstacle_mask"]).astype(bool)
     table = np.asarray(obs["obstacles"], dtype=np.float64).reshape(-1, len(OBSTACLE_FIELDS))[mask]
+    bounds = _UNBOUNDED.copy()
+    if "bounds" in obs:
+        bounds = np.asarray(obs["bounds"], dtype=np.float64).copy()
+        if bounds.shape != (4,):
+            raise ValueError(f"obs['bounds'] must have shape (4,), got {bounds.shape}")
+    statics = np.zeros((0, len(STATIC_FIELDS)))
+    present = [k for k in _STATIC_KEYS if k in obs]
+    if present:
+        if len(present) != len(_STATIC_KEYS):
+            missing = sorted(set(_STATIC_KEYS) - set(present))
+            raise KeyError(f"observation has {present} but is missing {missing}")
+        static_mask = np.asarray(obs["static_mask"]).astype(bool)
+        cells = np.asarray(obs["static_circles"], dtype=np.float64)
+        if cells.shape != (len(STATIC_FIELDS) * static_mask.size,):
+            raise ValueError(
+                f"obs['static_circles'] must have shape ({len(STATIC_FIELDS) * static_mask.size},)"
+                f" (3 per static_mask slot), got {cells.shape}"
+            )
+        statics = cells.reshape(-1, len(STATIC_FIELDS))[static_mask]
     return Observation(
         position=robot[0:2].copy(),
         velocity=robot[2:4].copy(),
@@ -180,6 +224,8 @@ def parse_observation(obs: dict[str, Any]) -> Observation:
         obstacle_positions=table[:, 0:2].copy(),
         obstacle_velocities=table[:, 2:4].copy(),
         obstacle_radii=table[:, 4].copy(),
+        bounds=bounds,
+        static_circles=statics,
     )
 
 
@@ -191,6 +237,9 @@ def pack_observation(
     *,
     obstacle_slots: int,
     slot_index: ArrayLike | None = None,
+    bounds: ArrayLike | None = None,
+    static_circles: ArrayLike | None = None,
+    static_slots: int = 0,
 ) -> dict[str, np.ndarray]:
     """Build an observation dict in the layout above; the inverse of :func:`parse_observation`.
 
@@ -203,11 +252,18 @@ def pack_observation(
         obstacle_slots: K, the number of obstacle slots.
         slot_index: (M,) distinct slot of each row in [0, K); rows fill slots 0..M-1
             in order when omitted.
+        bounds: the walled arena as ((xmin, ymin), (xmax, ymax)) or (xmin, ymin, xmax,
+            ymax) [m]; no ``bounds`` key when omitted.
+        static_circles: (N, 3) rows of :data:`STATIC_FIELDS` (x, y, radius [m]),
+            N ≤ S; they fill static slots 0..N-1 in order.
+        static_slots: S, the number of static slots; no static keys when 0.
 
     Returns:
         ``robot`` (10,) float32, ``goal`` (2,) float32, ``obstacles`` (5K,) float32
         (zeros in empty slots), ``obstacle_mask`` (K,) int8, ``obstacle_id`` (K,)
-        int32 (-1 in empty slots). Floats are rounded to float32 once.
+        int32 (-1 in empty slots); with ``bounds``, ``bounds`` (4,) float32; with S > 0,
+        ``static_circles`` (3S,) float32 (zeros in empty slots) and ``static_mask`` (S,)
+        int8. Floats are rounded to float32 once.
     """
     k = int(obstacle_slots)
     robot_arr = np.array(robot, dtype=np.float32)
@@ -245,13 +301,45 @@ def pack_observation(
         table[where] = rows
         mask[where] = 1
         slot_ids[where] = id_arr
-    return {
+    obs = {
         "robot": robot_arr,
         "goal": goal_arr,
         "obstacles": table.reshape(-1),
         "obstacle_mask": mask,
         "obstacle_id": slot_ids,
     }
+    if bounds is not None:
+        box = np.array(bounds, dtype=np.float32).reshape(-1)
+        if box.shape != (4,) or not (box[0] <= box[2] and box[1] <= box[3]):
+            raise ValueError(
+                "bounds must be ((xmin, ymin), (xmax, ymax)) with xmin <= xmax and "
+                f"ymin <= ymax, got {np.asarray(bounds).tolist()}"
+            )
+        obs["bounds"] = box
+    obs.update(_pack_statics(static_circles, static_slots))
+    return obs
+
+
+def _pack_statics(circles: ArrayLike | None, slots: int) -> dict[str, np.ndarray]:
+    """``static_circles`` (3S,) float32 and ``static_mask`` (S,) int8; nothing when S = 0."""
+    s = int(slots)
+    n_fields = len(STATIC_FIELDS)
+    rows = np.zeros((0, n_fields)) if circles is None else np.asarray(circles, dtype=np.float64)
+    if rows.size == 0:
+        rows = rows.reshape(0, n_fields)
+    n = rows.shape[0]
+    if s < 0 or rows.shape != (n, n_fields) or n > s:
+        raise ValueError(
+            f"static_circles must have shape (N, {n_fields}) with N <= static_slots = {s}, "
+            f"got {rows.shape}"
+        )
+    if s == 0:
+        return {}
+    table = np.zeros((s, n_fields), dtype=np.float32)
+    table[:n] = rows
+    mask = np.zeros(s, dtype=np.int8)
+    mask[:n] = 1
+    return {"static_circles": table.reshape(-1), "static_mask": mask}
 
 
 def velocity_to_action(velocity: np.ndarray, spec: ControlSpec) -> np.ndarray:
