@@ -31,7 +31,7 @@ from vo_gym.interface import ACTION_SIZES, ROBOT_FIELDS, ControlSpec, action_to_
 __all__ = ["Layout", "VoGymEnv"]
 
 # Options of reset() that would change the spaces, so they are refused there.
-_SPACE_FIELDS = ("max_obstacles", "action_mode")
+_SPACE_FIELDS = ("max_obstacles", "max_static_circles", "action_mode")
 # Bound on every coordinate in the observation space [m, m/s, rad, rad/s].
 _OBS_BOUND = 1.0e4
 
@@ -94,9 +94,13 @@ class VoGymEnv(gym.Env):
     | obstacles | (5K,) | per slot i, at [5i, 5i+5): x, y [m], vx, vy [m/s], radius [m] |
     | obstacle_mask | (K,) | 1 where a slot is filled |
     | obstacle_id | (K,) | the slot's obstacle id, -1 if empty |
+    | bounds | (4,) | xmin, ymin, xmax, ymax of the walled arena [m] |
+    | static_circles | (3S,) | per static slot j, at [3j, 3j+3): x, y, radius [m] |
+    | static_mask | (S,) | 1 where a static slot is filled |
 
     Obstacles farther than ``sensor_range`` are not seen; measurements carry
-    Gaussian noise if configured. Nothing about the future is observed.
+    Gaussian noise if configured. The map (walls, static circles) is always seen,
+    exactly. Nothing about the future is observed.
 
     ## Rewards
     ``info["rewards"]`` holds the named terms (progress [m], goal, collision, time [s],
@@ -114,8 +118,8 @@ class VoGymEnv(gym.Env):
     ``gymnasium.make(id, render_mode=None, **overrides)`` with any field of the
     scenario's config (see :class:`envs.config.EnvConfig`), e.g. ``dt=0.25``,
     ``robot_radius=0.3``, ``max_speed=1.0``, ``sensor_range=5.0``.
-    ``reset(options=...)`` accepts the same overrides (except ``max_obstacles`` and
-    ``action_mode``) plus scenario options.
+    ``reset(options=...)`` accepts the same overrides (except ``max_obstacles``,
+    ``max_static_circles`` and ``action_mode``) plus scenario options.
 
     ## Version History
     * v0: initial release.
@@ -146,6 +150,7 @@ class VoGymEnv(gym.Env):
         self.render_mode = render_mode
         self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.config.dt}
         k = self.config.max_obstacles
+        s = self.config.max_static_circles
         self.observation_space = spaces.Dict(
             {
                 "robot": spaces.Box(-_OBS_BOUND, _OBS_BOUND, (len(ROBOT_FIELDS),), np.float32),
@@ -153,6 +158,9 @@ class VoGymEnv(gym.Env):
                 "obstacles": spaces.Box(-_OBS_BOUND, _OBS_BOUND, (5 * k,), np.float32),
                 "obstacle_mask": spaces.MultiBinary(k),
                 "obstacle_id": spaces.Box(-1, np.iinfo(np.int32).max, (k,), np.int32),
+                "bounds": spaces.Box(-_OBS_BOUND, _OBS_BOUND, (4,), np.float32),
+                "static_circles": spaces.Box(-_OBS_BOUND, _OBS_BOUND, (3 * s,), np.float32),
+                "static_mask": spaces.MultiBinary(s),
             }
         )
         n_act = ACTION_SIZES[self.config.action_mode]
@@ -169,10 +177,17 @@ class VoGymEnv(gym.Env):
 
     @property
     def control_spec(self) -> ControlSpec:
-        """What a policy may know: robot model and limits, control period, action mode, K."""
+        """What a policy may know: robot model and limits, control period, action mode, K
+        and the declared sensor noise."""
         cfg = self.config
         return ControlSpec(
-            cfg.robot, cfg.dt, cfg.action_mode, cfg.max_yaw_rate, obstacle_slots=cfg.max_obstacles
+            cfg.robot,
+            cfg.dt,
+            cfg.action_mode,
+            cfg.max_yaw_rate,
+            obstacle_slots=cfg.max_obstacles,
+            position_noise=cfg.position_noise,
+            velocity_noise=cfg.velocity_noise,
         )
 
     @property
@@ -288,7 +303,7 @@ class VoGymEnv(gym.Env):
             world=world,
             robot=robot,
             controller=WheelController(cfg.robot),
-            sensor=Sensor(cfg, radii, noise_rng),
+            sensor=Sensor(cfg, radii, noise_rng, layout.bounds, layout.static_circles),
             spec=self.control_spec,
             radii=radii,
             obstacle_positions=positions,

@@ -61,6 +61,8 @@ class EnvConfig:
         physics_substeps: pymunk steps per control step; ``None`` picks enough that no
             obstacle can cross more than half the smallest combined radius per substep.
         max_obstacles: K, the number of obstacle slots in the observation.
+        max_static_circles: S, the number of static-circle slots in the observation; a
+            layout with more static circles is refused.
         sensor_range: obstacles whose centre is farther than this are not observed [m].
         position_noise: std of the Gaussian noise on measured obstacle positions [m].
         velocity_noise: std of the Gaussian noise on measured obstacle velocities [m/s].
@@ -76,6 +78,7 @@ class EnvConfig:
     dt: float = 0.1
     physics_substeps: int | None = None
     max_obstacles: int = 10
+    max_static_circles: int = 8
     sensor_range: float = math.inf
     position_noise: float = 0.0
     velocity_noise: float = 0.0
@@ -97,6 +100,7 @@ class EnvConfig:
         if self.physics_substeps is not None:
             check_int("physics_substeps", self.physics_substeps, 1, 1000)
         check_int("max_obstacles", self.max_obstacles, 1, 1000)
+        check_int("max_static_circles", self.max_static_circles, 1, 1000)
         check_real("sensor_range", self.sensor_range, 0.0, math.inf, low_open=True)
         check_real("position_noise", self.position_noise, 0.0, math.inf, high_open=True)
         check_real("velocity_noise", self.velocity_noise, 0.0, math.inf, high_open=True)

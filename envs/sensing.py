@@ -1,9 +1,11 @@
-"""What the robot senses: its own state, the obstacles in range, and the true clearance.
+"""What the robot senses: its own state, the obstacles in range, the map, and the true
+clearance.
 
 The observation layout is :mod:`vo_gym.interface`'s; :func:`~vo_gym.interface.pack_observation`
 builds it. A :class:`Sensor` lives for one episode: it remembers which obstacle holds
 which slot (stable identity) and draws the measurement noise from the episode's
-generator. Distances that decide what is seen use the true positions [m].
+generator. Distances that decide what is seen use the true positions [m]. The map
+(walls and static circles) is known: always observed, exactly.
 """
 
 from __future__ import annotations
@@ -37,16 +39,39 @@ def robot_row(state: GBMState, velocity: tuple[float, float], yaw_rate: float) -
 
 
 class Sensor:
-    """The obstacle sensor of one episode: range, K slots with stable ids, Gaussian noise.
+    """The sensor of one episode: obstacles in range in K slots with stable ids and
+    Gaussian noise, and the known map (walls, up to S static circles).
 
     Args:
-        config: the episode's config (``max_obstacles`` K, ``sensor_range`` [m],
-            ``position_noise`` [m], ``velocity_noise`` [m/s]).
+        config: the episode's config (``max_obstacles`` K, ``max_static_circles`` S,
+            ``sensor_range`` [m], ``position_noise`` [m], ``velocity_noise`` [m/s]).
         radii: (H,) obstacle radii [m]; obstacle i has id i.
         rng: the generator of the measurement noise.
+        bounds: the walled arena ((xmin, ymin), (xmax, ymax)) [m].
+        static_circles: (N, 3) rows of x, y, radius [m] of the fixed round obstacles.
+
+    Raises:
+        ValueError: more static circles than ``max_static_circles``.
     """
 
-    def __init__(self, config: EnvConfig, radii: np.ndarray, rng: np.random.Generator) -> None:
+    def __init__(
+        self,
+        config: EnvConfig,
+        radii: np.ndarray,
+        rng: np.random.Generator,
+        bounds: tuple[tuple[float, float], tuple[float, float]],
+        static_circles: np.ndarray,
+    ) -> None:
+        circles = np.asarray(static_circles, dtype=np.float64).reshape(-1, 3)
+        if circles.shape[0] > config.max_static_circles:
+            raise ValueError(
+                f"the layout has {circles.shape[0]} static circles, more than "
+                f"max_static_circles = {config.max_static_circles}; raise max_static_circles "
+                "at gymnasium.make"
+            )
+        self.static_slots = config.max_static_circles
+        self._bounds = bounds
+        self._static_circles = circles
         self.slots = config.max_obstacles
         self.sensor_range = config.sensor_range
         self.position_noise = config.position_noise
@@ -86,7 +111,17 @@ class Sensor:
             rows[:, 0:2] = pos
             rows[:, 2:4] = vel
             rows[:, 4] = self._radii[ids]
-        return pack_observation(robot, goal, rows, ids, obstacle_slots=k, slot_index=slot_index)
+        return pack_observation(
+            robot,
+            goal,
+            rows,
+            ids,
+            obstacle_slots=k,
+            slot_index=slot_index,
+            bounds=self._bounds,
+            static_circles=self._static_circles,
+            static_slots=self.static_slots,
+        )
 
     def _assign_slots(
         self, x: float, y: float, positions: np.ndarray

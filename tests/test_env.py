@@ -16,6 +16,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import vo_gym
+from envs import Layout, VoGymEnv
+from envs.motion import ConstantVelocity
 from vo_gym.interface import (
     OBSTACLE_FIELDS,
     ROBOT_FIELDS,
@@ -332,7 +334,16 @@ def test_reset_options_override_config_but_not_spaces() -> None:
 def test_observation_holds_no_future_and_matches_truth() -> None:
     env = gym.make("vo_gym/Irregular-v0")
     obs, _ = env.reset(seed=5)
-    assert set(obs) == {"robot", "goal", "obstacles", "obstacle_mask", "obstacle_id"}
+    assert set(obs) == {
+        "robot",
+        "goal",
+        "obstacles",
+        "obstacle_mask",
+        "obstacle_id",
+        "bounds",
+        "static_circles",
+        "static_mask",
+    }
     for _ in range(10):
         obs = env.step(env.action_space.sample())[0]
     ws = env.unwrapped.world_state()
@@ -348,7 +359,7 @@ finite32 = st.floats(-1.0e3, 1.0e3, width=32)
 
 @st.composite
 def packed_scenes(draw: st.DrawFn) -> tuple:
-    """(robot, goal, rows, ids, K, slot_index) with float32-exact values."""
+    """(robot, goal, rows, ids, K, slot_index, bounds, static rows, S), float32-exact."""
     k = draw(st.integers(1, 8))
     m = draw(st.integers(0, k))
     robot = draw(st.lists(finite32, min_size=len(ROBOT_FIELDS), max_size=len(ROBOT_FIELDS)))
@@ -358,15 +369,32 @@ def packed_scenes(draw: st.DrawFn) -> tuple:
     slots = draw(st.permutations(range(k)))[:m]
     slot_index = draw(st.sampled_from([None, slots]))
     rows = np.array(cells, dtype=np.float64).reshape(m, len(OBSTACLE_FIELDS))
-    return np.array(robot), np.array(goal), rows, np.array(ids, dtype=np.int64), k, slot_index
+    x = sorted(draw(st.lists(finite32, min_size=2, max_size=2)))
+    y = sorted(draw(st.lists(finite32, min_size=2, max_size=2)))
+    s = draw(st.integers(1, 4))
+    n = draw(st.integers(0, s))
+    static = np.array(draw(st.lists(finite32, min_size=3 * n, max_size=3 * n))).reshape(n, 3)
+    bounds = ((x[0], y[0]), (x[1], y[1]))
+    ids_arr = np.array(ids, dtype=np.int64)
+    return np.array(robot), np.array(goal), rows, ids_arr, k, slot_index, bounds, static, s
 
 
 @settings(max_examples=200, deadline=None)
 @given(scene=packed_scenes())
 def test_parse_observation_inverts_pack_observation(scene: tuple) -> None:
-    robot, goal, rows, ids, k, slot_index = scene
-    obs = pack_observation(robot, goal, rows, ids, obstacle_slots=k, slot_index=slot_index)
-    space = gym.make("vo_gym/Crossing-v0", max_obstacles=k).observation_space
+    robot, goal, rows, ids, k, slot_index, bounds, static, s = scene
+    obs = pack_observation(
+        robot,
+        goal,
+        rows,
+        ids,
+        obstacle_slots=k,
+        slot_index=slot_index,
+        bounds=bounds,
+        static_circles=static,
+        static_slots=s,
+    )
+    space = gym.make("vo_gym/Crossing-v0", max_obstacles=k, max_static_circles=s).observation_space
     assert space.contains(obs)
     assert {key: v.dtype for key, v in obs.items()} == {
         key: sub.dtype for key, sub in space.spaces.items()
@@ -383,6 +411,8 @@ def test_parse_observation_inverts_pack_observation(scene: tuple) -> None:
     np.testing.assert_array_equal(o.steer, robot[6:8])
     np.testing.assert_array_equal(o.wheel_speed, robot[8:10])
     np.testing.assert_array_equal(o.goal, goal)
+    np.testing.assert_array_equal(o.bounds, np.ravel(bounds))
+    np.testing.assert_array_equal(o.static_circles, static)
 
 
 def test_env_observation_is_pack_of_its_parse() -> None:
@@ -400,6 +430,9 @@ def test_env_observation_is_pack_of_its_parse() -> None:
             o.obstacle_ids,
             obstacle_slots=3,
             slot_index=np.flatnonzero(obs["obstacle_mask"]),
+            bounds=o.bounds,
+            static_circles=o.static_circles,
+            static_slots=env.unwrapped.config.max_static_circles,
         )
         assert_same(again, obs)
         assert all(again[key].dtype == obs[key].dtype for key in obs)
@@ -422,6 +455,84 @@ def test_pack_observation_rejects_bad_input(kwargs: dict, match: str) -> None:
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
         pack_observation(**args, obstacle_slots=2)
+
+
+# ---------------------------------------------------------------- the map: walls, static circles
+
+
+class Pillars(VoGymEnv):
+    """One walker and ``n_pillars`` static circles on the row y = 3 m."""
+
+    scenario_options = ("n_pillars",)
+
+    def _generate(self, rng: np.random.Generator, options: dict) -> Layout:
+        n = int(options.get("n_pillars", 3))
+        pillars = np.column_stack((2.0 + 1.5 * np.arange(n), np.full(n, 3.0), np.full(n, 0.5)))
+        return Layout(
+            start=np.zeros(2),
+            goal=np.array([12.0, 0.0]),
+            bounds=((-3.0, -6.0), (15.0, 6.0)),
+            motions=[ConstantVelocity(start=[[8.0, -4.0]], velocity=[[0.0, 0.5]])],
+            radii=np.array([0.4]),
+            static_circles=pillars,
+        )
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_spaces_contain_the_observation_and_bounds_are_the_layouts(env_id: str) -> None:
+    env = gym.make(env_id)
+    space = env.observation_space
+    obs, _ = env.reset(seed=0)
+    for _ in range(5):
+        assert space.contains(obs)
+        assert {key: v.dtype for key, v in obs.items()} == {
+            key: sub.dtype for key, sub in space.spaces.items()
+        }
+        (x0, y0), (x1, y1) = env.unwrapped.world_state()["bounds"]
+        np.testing.assert_array_equal(obs["bounds"], np.float32((x0, y0, x1, y1)))
+        obs = env.step(env.action_space.sample())[0]
+    s = env.unwrapped.config.max_static_circles
+    assert obs["static_circles"].shape == (3 * s,) and obs["static_mask"].shape == (s,)
+
+
+def test_static_circles_are_observed_exactly_without_range_or_noise() -> None:
+    env = Pillars(sensor_range=1.0, position_noise=0.5, velocity_noise=0.5)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env, skip_render_check=True)
+    obs, _ = env.reset(seed=0)
+    pillars = env.world_state()["static_circles"]
+    for _ in range(3):
+        assert env.observation_space.contains(obs)
+        np.testing.assert_array_equal(obs["static_mask"], [1, 1, 1, 0, 0, 0, 0, 0])
+        np.testing.assert_array_equal(obs["static_circles"][:9], pillars.reshape(-1))
+        np.testing.assert_array_equal(obs["static_circles"][9:], 0.0)
+        o = parse_observation(obs)
+        np.testing.assert_array_equal(o.static_circles, pillars)
+        np.testing.assert_array_equal(o.bounds, (-3.0, -6.0, 15.0, 6.0))
+        obs = env.step(np.array([0.5, 0.0], dtype=np.float32))[0]
+    obs, _ = env.reset(seed=0, options={"n_pillars": 0})
+    assert obs["static_mask"].sum() == 0 and parse_observation(obs).static_circles.shape == (0, 3)
+
+
+def test_more_static_circles_than_slots_is_refused() -> None:
+    env = Pillars(max_static_circles=3)
+    obs, _ = env.reset(seed=0)
+    assert obs["static_mask"].tolist() == [1, 1, 1]
+    with pytest.raises(ValueError, match="max_static_circles"):
+        env.reset(seed=0, options={"n_pillars": 4})
+    with pytest.raises(ValueError, match="max_static_circles"):
+        env.reset(options={"max_static_circles": 5})  # changes the spaces
+    with pytest.raises(ValueError, match=r"max_static_circles.*\[1, 1000\]"):
+        gym.make("vo_gym/SCurve-v0", max_static_circles=0)
+
+
+def test_control_spec_declares_the_sensor_noise() -> None:
+    env = gym.make("vo_gym/Crossing-v0", position_noise=0.05, velocity_noise=0.2)
+    spec = env.unwrapped.control_spec
+    assert (spec.position_noise, spec.velocity_noise) == (0.05, 0.2)
+    spec = gym.make("vo_gym/Crossing-v0").unwrapped.control_spec
+    assert (spec.position_noise, spec.velocity_noise) == (0.0, 0.0)
 
 
 def test_sensor_range_and_stable_identity() -> None:
