@@ -1,46 +1,22 @@
-"""The observation encoding that RL networks see: robot-centred, flat, float32, O(1).
+"""The Gymnasium wrapper that gives an RL agent the flat observation it trains on.
 
-:class:`ObservationEncoder` turns one raw vo_gym observation (the ``Dict`` of
-:mod:`vo_gym.interface`) into a flat float32 vector. It needs only the robot's
-:class:`~vo_gym.interface.ControlSpec` and the number of obstacle slots K, so a trained
-policy can apply it to observations without any access to the env.
-:class:`RobotCentricObservation` is the Gymnasium wrapper that applies it in training.
+:class:`RobotCentricObservation` replaces a vo_gym env's ``Dict`` observation by the
+vector of :class:`vo_gym.encoding.ObservationEncoder` (layout and units in
+:mod:`vo_gym.encoding`). Use it to train with stable-baselines3's own API::
 
-Frame. Positions are taken relative to the robot's centre, on **world-aligned axes**
-(not rotated into the body frame): the action is a world-frame velocity, so the
-network's inputs and outputs share one frame. The heading enters as sin/cos.
+    import gymnasium as gym, vo_gym
+    from envs import RobotCentricObservation
+    from stable_baselines3 import PPO
 
-Layout (version :data:`ENCODER_VERSION`; N = 16 + 7K entries, K = 10 gives 86)::
+    env = RobotCentricObservation(gym.make("vo_gym/SCurve-v0"))
+    model = PPO("MlpPolicy", env).learn(10_000)
 
-    index        content                                          scale (divided by)
-    0, 1         robot velocity vx, vy [m/s, world]               max_speed
-    2, 3         sin, cos of the heading                          -
-    4            yaw rate [rad/s]                                 max_yaw_rate
-    5, 6         sin, cos of the front steering angle [body]      -
-    7, 8         sin, cos of the rear steering angle [body]       -
-    9, 10        front, rear wheel speed [m/s, signed]            max_wheel_speed
-    11, 12       goal - robot position, x, y [m]                  position_scale
-    13           goal distance [m]                                position_scale
-    14, 15       unit vector toward the goal (0, 0 at the goal)   -
-    16 + 7j ...  obstacle row j (j = 0 .. K-1):
-      +0, +1     obstacle - robot position, x, y [m]              position_scale
-      +2, +3     obstacle - robot velocity, x, y [m/s]            max_speed
-      +4         obstacle radius [m]                              radius_scale
-      +5         surface distance: centre distance - r_obs - r_robot [m]   position_scale
-      +6         1 for a filled row, 0 for an empty one
-
-Order of the obstacle rows: ``order="distance"`` (default) sorts the filled slots by
-centre distance, nearest first (ties keep slot order), and puts the empty rows last;
-``order="slot"`` keeps the env's slot order. Empty rows are all zeros. Obstacle ids are
-dropped. Every entry is clipped to ``[-clip, clip]`` so a far goal or a fast obstacle
-cannot blow up the input; with the default scales the entries are O(1) in every
-scenario. The encoding is a pure, deterministic function of the observation.
+:func:`vo_gym.rl.make_training_env` builds the same env, as :func:`vo_gym.rl.train`
+does.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import asdict, dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -48,212 +24,23 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import RecordConstructorArgs
 
-from vo_gym.interface import OBSTACLE_FIELDS, ROBOT_FIELDS, ControlSpec
-from vo_gym.validation import check_choice, check_int, check_real
+from vo_gym.encoding import ObservationEncoder
 
-__all__ = [
-    "ENCODER_VERSION",
-    "ORDERS",
-    "EncoderConfig",
-    "ObservationEncoder",
-    "RobotCentricObservation",
-    "encoded_size",
-]
-
-ENCODER_VERSION = 1
-"""Bumped whenever the layout or the scaling changes; stored with every trained model."""
-
-ORDERS: tuple[str, ...] = ("distance", "slot")
-"""Accepted orders of the obstacle rows."""
-
-ROBOT_FEATURES = 16  # entries before the obstacle rows
-OBSTACLE_FEATURES = 7  # entries per obstacle row
-_N_OBS_FIELDS = len(OBSTACLE_FIELDS)
-
-
-def encoded_size(max_obstacles: int) -> int:
-    """Length of the encoded vector for K = ``max_obstacles`` slots."""
-    return ROBOT_FEATURES + OBSTACLE_FEATURES * int(max_obstacles)
-
-
-@dataclass(frozen=True)
-class EncoderConfig:
-    """The encoder's settings (saved with a model so it can be rebuilt exactly).
-
-    Attributes:
-        max_obstacles: K, the number of obstacle slots of the env's observation.
-        order: "distance" (nearest first, empty rows last) or "slot" (env order).
-        position_scale: positions and distances are divided by this [m].
-        radius_scale: radii are divided by this [m].
-        clip: every entry is clipped to [-clip, clip] (dimensionless).
-        version: the layout version, :data:`ENCODER_VERSION`.
-    """
-
-    max_obstacles: int = 10
-    order: str = "distance"
-    position_scale: float = 10.0
-    radius_scale: float = 1.0
-    clip: float = 10.0
-    version: int = ENCODER_VERSION
-
-    def __post_init__(self) -> None:
-        check_int("max_obstacles", self.max_obstacles, 1, 1000)
-        check_choice("order", self.order, ORDERS)
-        check_real("position_scale", self.position_scale, 0.0, math.inf, low_open=True)
-        check_real("radius_scale", self.radius_scale, 0.0, math.inf, low_open=True)
-        check_real("clip", self.clip, 0.0, math.inf, low_open=True)
-        if self.version != ENCODER_VERSION:
-            raise ValueError(
-                f"version must be {ENCODER_VERSION} (this code's encoder layout), got "
-                f"{self.version!r}; the model was trained with another observation encoding"
-            )
-
-    def to_dict(self) -> dict[str, Any]:
-        """The settings as a JSON-ready dict."""
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> EncoderConfig:
-        """Rebuild from :meth:`to_dict`'s output (unknown keys raise ValueError)."""
-        known = set(cls.__dataclass_fields__)
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f"unknown encoder setting(s) {unknown}; accepted: {sorted(known)}")
-        return cls(**data)
-
-
-class ObservationEncoder:
-    """Encodes raw vo_gym observations for a network (see the module docstring).
-
-    Args:
-        spec: the robot's control spec (gives max_speed, max_yaw_rate, wheel limits,
-            radius).
-        config: the encoder settings; ``config.max_obstacles`` must equal the env's K.
-    """
-
-    def __init__(self, spec: ControlSpec, config: EncoderConfig | None = None) -> None:
-        if not isinstance(spec, ControlSpec):
-            raise ValueError(f"spec must be a ControlSpec, got {type(spec).__name__}")
-        self.spec = spec
-        self.config = config if config is not None else EncoderConfig()
-        cfg = self.config
-        k = cfg.max_obstacles
-        self.size = encoded_size(k)
-        self.observation_space = spaces.Box(-cfg.clip, cfg.clip, (self.size,), np.float32)
-        self._inv_pos = 1.0 / cfg.position_scale
-        self._inv_speed = 1.0 / spec.max_speed
-        self._inv_yaw = 1.0 / spec.max_yaw_rate
-        self._inv_wheel = 1.0 / spec.robot.max_wheel_speed
-        self._inv_radius = 1.0 / cfg.radius_scale
-        self._robot_radius = spec.radius
-        self._order_by_distance = cfg.order == "distance"
-
-    def __call__(self, obs: dict[str, Any]) -> np.ndarray:
-        """Encode one observation; returns a (N,) float32 array."""
-        return self.encode(obs)
-
-    def encode(self, obs: dict[str, Any]) -> np.ndarray:
-        """Encode one raw observation into the (N,) float32 vector of the module docstring.
-
-        Raises:
-            ValueError: a key's shape does not match this encoder's K.
-        """
-        k = self.config.max_obstacles
-        robot = np.asarray(obs["robot"], dtype=np.float64)
-        goal = np.asarray(obs["goal"], dtype=np.float64)
-        table = np.asarray(obs["obstacles"], dtype=np.float64)
-        mask = np.asarray(obs["obstacle_mask"])
-        if robot.shape != (len(ROBOT_FIELDS),) or goal.shape != (2,):
-            raise ValueError(
-                f"obs['robot'] must have shape ({len(ROBOT_FIELDS)},) and obs['goal'] (2,), "
-                f"got {robot.shape} and {goal.shape}"
-            )
-        if table.shape != (_N_OBS_FIELDS * k,) or mask.shape != (k,):
-            raise ValueError(
-                f"this encoder expects K={k} obstacle slots: obs['obstacles'] of shape "
-                f"({_N_OBS_FIELDS * k},) and obs['obstacle_mask'] of shape ({k},), got "
-                f"{table.shape} and {mask.shape}"
-            )
-        x, y, vx, vy, heading, yaw_rate, steer_f, steer_r, speed_f, speed_r = robot.tolist()
-        gx, gy = goal[0] - x, goal[1] - y
-        dist = math.hypot(gx, gy)
-        ux, uy = (gx / dist, gy / dist) if dist > 1e-9 else (0.0, 0.0)
-        inv_pos, inv_speed, inv_wheel = self._inv_pos, self._inv_speed, self._inv_wheel
-        out = np.zeros(self.size, dtype=np.float64)
-        # --- robot and goal
-        out[:ROBOT_FEATURES] = (
-            vx * inv_speed,
-            vy * inv_speed,
-            math.sin(heading),
-            math.cos(heading),
-            yaw_rate * self._inv_yaw,
-            math.sin(steer_f),
-            math.cos(steer_f),
-            math.sin(steer_r),
-            math.cos(steer_r),
-            speed_f * inv_wheel,
-            speed_r * inv_wheel,
-            gx * inv_pos,
-            gy * inv_pos,
-            dist * inv_pos,
-            ux,
-            uy,
-        )
-        # --- obstacles
-        filled = np.flatnonzero(mask)
-        if filled.size:
-            rows = table.reshape(k, _N_OBS_FIELDS)[filled]
-            rel = rows[:, 0:2] - robot[0:2]
-            centre = np.hypot(rel[:, 0], rel[:, 1])
-            if self._order_by_distance:
-                order = np.argsort(centre, kind="stable")
-                rows, rel, centre = rows[order], rel[order], centre[order]
-                place = slice(0, filled.size)
-            else:
-                place = filled
-            block = out[ROBOT_FEATURES:].reshape(k, OBSTACLE_FEATURES)
-            block[place, 0:2] = rel * inv_pos
-            block[place, 2:4] = (rows[:, 2:4] - robot[2:4]) * inv_speed
-            block[place, 4] = rows[:, 4] * self._inv_radius
-            block[place, 5] = (centre - rows[:, 4] - self._robot_radius) * inv_pos
-            block[place, 6] = 1.0
-        clip = self.config.clip
-        np.clip(out, -clip, clip, out=out)
-        return out.astype(np.float32)
-
-    def encode_batch(self, obs: dict[str, Any]) -> np.ndarray:
-        """Encode a batch (every key with a leading axis B); returns (B, N) float32."""
-        n = np.asarray(obs["robot"]).shape[0]
-        return np.stack([self.encode({key: v[i] for key, v in obs.items()}) for i in range(n)])
-
-    @classmethod
-    def for_env(cls, env: gym.Env, **settings: Any) -> ObservationEncoder:
-        """The encoder for a vo_gym env (wrapped or not); ``settings`` go to EncoderConfig."""
-        spec = getattr(env.unwrapped, "control_spec", None)
-        if not isinstance(spec, ControlSpec):
-            raise ValueError(
-                "the env has no ControlSpec (env.unwrapped.control_spec): is it a vo_gym env? "
-                f"got {type(env.unwrapped).__name__}"
-            )
-        k = _slots_of(env.observation_space)
-        return cls(spec, EncoderConfig(max_obstacles=k, **settings))
-
-
-def _slots_of(space: spaces.Space) -> int:
-    """K from a raw vo_gym observation space."""
-    if not isinstance(space, spaces.Dict) or "obstacle_mask" not in space.spaces:
-        raise ValueError(
-            f"expected a vo_gym Dict observation space with an 'obstacle_mask' key, got {space}"
-        )
-    return int(np.prod(space["obstacle_mask"].shape))
+__all__ = ["RobotCentricObservation"]
 
 
 class RobotCentricObservation(gym.ObservationWrapper, RecordConstructorArgs):
-    """Replaces a vo_gym env's Dict observation by :class:`ObservationEncoder`'s vector.
+    """Replaces a vo_gym env's Dict observation by the encoder's flat float32 vector.
+
+    The encoder (:class:`~vo_gym.encoding.ObservationEncoder`, attribute ``encoder``)
+    is built from the env's control spec, K included.
 
     Args:
         env: a vo_gym env (wrapped or not) with the Dict observation.
-        order, position_scale, radius_scale, clip: see :class:`EncoderConfig`.
+        order, position_scale, radius_scale, clip: see :class:`vo_gym.encoding.EncoderConfig`.
+
+    Raises:
+        ValueError: the env is not a vo_gym env, or its observation is not the raw Dict.
     """
 
     def __init__(
@@ -268,6 +55,11 @@ class RobotCentricObservation(gym.ObservationWrapper, RecordConstructorArgs):
             self, order=order, position_scale=position_scale, radius_scale=radius_scale, clip=clip
         )
         gym.ObservationWrapper.__init__(self, env)
+        space = env.observation_space
+        if not isinstance(space, spaces.Dict) or "obstacle_mask" not in space.spaces:
+            raise ValueError(
+                f"expected a vo_gym Dict observation space with an 'obstacle_mask' key, got {space}"
+            )
         self.encoder = ObservationEncoder.for_env(
             env, order=order, position_scale=position_scale, radius_scale=radius_scale, clip=clip
         )

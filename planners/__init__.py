@@ -13,6 +13,7 @@ from collections.abc import Callable
 from typing import Any
 
 from planners.base import PlanDebug, Planner, Policy, control_spec_of
+from vo_gym.artifacts import ALGOS
 
 __all__ = ["PlanDebug", "Planner", "Policy", "available", "control_spec_of", "make", "register"]
 
@@ -65,5 +66,5 @@ def _rl(algo: str) -> Callable[..., Any]:
 
 register("vo", _vo)
 register("vo-mpc", _vo_mpc)
-for _algo in ("ppo", "sac", "td3"):
+for _algo in ALGOS:
     register(_algo, _rl(_algo))

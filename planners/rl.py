@@ -8,85 +8,51 @@
     policy = planners.make("sac", env, path="runs/sac/model.zip")
 
 The policy maps the env's raw Dict observation to an action itself: it applies the
-observation encoding the model was trained with (:class:`envs.rl_wrappers.ObservationEncoder`,
+observation encoding the model was trained with (:class:`vo_gym.encoding.ObservationEncoder`,
 rebuilt from the env's :class:`~vo_gym.interface.ControlSpec` and the encoder settings
 saved with the model) and, for models trained under ``VecNormalize``, the saved
 observation normalization. It needs no access to the env after loading.
 
 Files. A model ``<stem>.zip`` comes with ``<stem>.json`` (metadata written by
-:func:`vo_gym.training.train`: algorithm, env, encoder settings, observation
-normalization) and possibly ``<stem>_vecnormalize.pkl``. The shipped models live in
-``planners/models/`` as ``<algo>_<EnvName>.zip``, e.g. ``ppo_SCurve-v0.zip``.
+:func:`vo_gym.rl.train`: algorithm, env id, encoder settings, observation
+normalization) and possibly ``<stem>_vecnormalize.pkl`` (see :mod:`vo_gym.artifacts`).
+The shipped models live in ``planners/models/`` as ``<algo>_<EnvName>.zip``, e.g.
+``ppo_SCurve-v0.zip``.
 
 Torch and stable-baselines3 (the ``[rl]`` extra) are imported only when a model loads.
 """
 
 from __future__ import annotations
 
-import json
 import logging
 import os
-import pickle
-import re
-import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from vo_gym.artifacts import (
+    ALGOS,
+    algo_class,
+    detect_algo,
+    load_obs_normalization,
+    metadata_path,
+    read_metadata,
+)
+from vo_gym.encoding import EncoderConfig, ObservationEncoder
 from vo_gym.interface import ControlSpec
 
-__all__ = ["MODELS_DIR", "RLPolicy", "default_model_path", "detect_algo"]
+__all__ = ["MODELS_DIR", "RLPolicy", "default_model_path"]
 
 logger = logging.getLogger(__name__)
 
 MODELS_DIR = Path(__file__).resolve().parent / "models"
 """Where the shipped pretrained models live."""
 
-ALGOS: tuple[str, ...] = ("ppo", "sac", "td3")
-
-# Entries of an SB3 zip's ``data`` that only one of the algorithms saves.
-_ALGO_MARKERS: dict[str, tuple[str, ...]] = {
-    "ppo": ("n_epochs", "clip_range"),
-    "td3": ("policy_delay", "target_policy_noise"),
-    "sac": ("target_entropy", "ent_coef"),
-}
-
 
 def default_model_path(algo: str, env_id: str) -> Path:
     """Path of the shipped model for ``algo`` on ``env_id`` (which may not exist)."""
     return MODELS_DIR / f"{algo}_{env_id.split('/')[-1]}.zip"
-
-
-def detect_algo(path: str | os.PathLike[str]) -> str | None:
-    """The algorithm ("ppo", "sac", "td3") that saved the SB3 zip at ``path``, if knowable.
-
-    Reads the metadata JSON beside the zip when there is one, otherwise the zip's
-    ``data`` entry (the algorithm's saved attributes). None if neither tells.
-    """
-    path = Path(path)
-    meta = _read_json(path.with_suffix(".json"))
-    if meta is not None and meta.get("algo") in ALGOS:
-        return str(meta["algo"])
-    try:
-        with zipfile.ZipFile(path) as zf:
-            data = json.loads(zf.read("data").decode("utf-8"))
-    except (KeyError, zipfile.BadZipFile, json.JSONDecodeError, UnicodeDecodeError):
-        return None
-    for algo in ("ppo", "td3", "sac"):  # TD3 before SAC: SAC lacks policy_delay
-        if all(key in data for key in _ALGO_MARKERS[algo]):
-            return algo
-    module = str(data.get("policy_class", {}).get("__module__", ""))
-    for algo in ("sac", "td3"):
-        if f".{algo}." in module:
-            return algo
-    return None
-
-
-def _read_json(path: Path) -> dict[str, Any] | None:
-    if not path.is_file():
-        return None
-    return json.loads(path.read_text())
 
 
 def _env_id_of(env: Any) -> str | None:
@@ -149,8 +115,9 @@ class RLPolicy:
         Args:
             algo: "ppo", "sac" or "td3": the algorithm that trained the model.
             env_or_spec_or_env_id: a vo_gym env (wrapped or not), a registered env id, or
-                a :class:`ControlSpec` (then ``path`` is required, and K comes from the
-                model's metadata).
+                a :class:`ControlSpec` (then ``path`` is required). K, the number of
+                obstacle slots, is the spec's ``obstacle_slots``; for a spec without it,
+                the model's metadata.
             path: the model zip; None takes the shipped model for ``algo`` and the env's
                 id (``planners/models/<algo>_<EnvName>.zip``).
             deterministic: act with the policy's mean/mode action (else sample).
@@ -182,7 +149,7 @@ class RLPolicy:
             raise FileNotFoundError(
                 f"no {algo} model at {model_path}. Train one with "
                 f"`vo-gym train {algo} {env_id or '<env_id>'} --out <dir>` (or "
-                f"vo_gym.training.train({algo!r}, {env_id or '<env_id>'!r}, ...)) and pass "
+                f"vo_gym.rl.train({algo!r}, {env_id or '<env_id>'!r}, ...)) and pass "
                 f"path='<dir>/model.zip'; shipped models: {shipped or 'none'}"
             )
         found = detect_algo(model_path)
@@ -191,31 +158,21 @@ class RLPolicy:
                 f"{model_path} holds a {found.upper()} model, but it was loaded as {algo!r}; "
                 f"use planners.make({found!r}, env, path=...)"
             )
-        metadata = _read_json(model_path.with_suffix(".json")) or {}
-
-        from envs.rl_wrappers import EncoderConfig, ObservationEncoder
-
+        metadata = read_metadata(model_path) or {}
         settings = dict(metadata.get("encoder", {}))
         if k is None:
             if "max_obstacles" not in settings:
                 raise ValueError(
                     f"cannot tell the number of obstacle slots K: pass an env or env id, or a "
-                    f"model whose metadata ({model_path.with_suffix('.json')}) records it"
+                    f"model whose metadata ({metadata_path(model_path)}) records it"
                 )
             k = int(settings["max_obstacles"])
         settings["max_obstacles"] = k
         encoder = ObservationEncoder(spec, EncoderConfig.from_dict(settings))
 
+        model_class = algo_class(algo, what=f"planner {algo!r}")
         try:
-            import stable_baselines3 as sb3
-        except ImportError as exc:
-            raise ImportError(
-                f"planner {algo!r} needs stable-baselines3 and torch: pip install 'vo-gym[rl]'"
-            ) from exc
-
-        algo_class = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
-        try:
-            model = algo_class.load(str(model_path), device=device, print_system_info=False)
+            model = model_class.load(str(model_path), device=device, print_system_info=False)
         except (KeyError, TypeError, AttributeError) as exc:
             raise ValueError(
                 f"{model_path} could not be loaded as a {algo.upper()} model ({exc}); was it "
@@ -229,7 +186,7 @@ class RLPolicy:
                 f"{encoder.observation_space.shape} (K={k} obstacle slots, encoder "
                 f"version {encoder.config.version})"
             )
-        n_act = {"velocity": 2, "twist": 3, "wheels": 4}[spec.action_mode]
+        n_act = spec.action_size
         act_shape = tuple(model.action_space.shape or ())
         if act_shape != (n_act,):
             raise ValueError(
@@ -238,7 +195,7 @@ class RLPolicy:
             )
         norm = metadata.get("obs_normalization")
         if norm is None:
-            norm = _normalization_from_pickle(model_path)
+            norm = load_obs_normalization(model_path)
         if metadata.get("env_id") and env_id and metadata["env_id"] != env_id:
             logger.warning(
                 "%s was trained on %s and is used on %s", model_path, metadata["env_id"], env_id
@@ -249,11 +206,9 @@ class RLPolicy:
     def _resolve_env(target: Any) -> tuple[ControlSpec, int | None, str | None]:
         """(control spec, K or None, env id or None) of an env, env id or ControlSpec."""
         if isinstance(target, ControlSpec):
-            return target, None, None
+            return target, target.obstacle_slots, None
         if isinstance(target, str):
-            import gymnasium as gym
-
-            import vo_gym  # noqa: F401 - registers the ids
+            import gymnasium as gym  # the ids are registered: vo_gym is imported above
 
             env = gym.make(target)
             try:
@@ -271,8 +226,7 @@ class RLPolicy:
                 "RLPolicy needs the raw vo_gym env (Dict observation with 'obstacle_mask'), "
                 f"got observation space {space}; do not wrap it in RobotCentricObservation"
             )
-        k = int(np.prod(spaces_["obstacle_mask"].shape))
-        return spec, k, _env_id_of(target)
+        return spec, spec.obstacle_slots, _env_id_of(target)
 
     # ------------------------------------------------------------------ Policy protocol
 
@@ -322,23 +276,3 @@ class RLPolicy:
 
     def __repr__(self) -> str:
         return f"RLPolicy(algo={self.algo!r}, path={str(self.path)!r})"
-
-
-def _normalization_from_pickle(model_path: Path) -> dict[str, Any] | None:
-    """Observation statistics from ``<stem>_vecnormalize.pkl`` (or, for a training
-    checkpoint ``rl_model_<n>_steps.zip``, ``rl_model_vecnormalize_<n>_steps.pkl``)."""
-    pkl = model_path.with_name(model_path.stem + "_vecnormalize.pkl")
-    match = re.match(r"^(.*)_(\d+)_steps$", model_path.stem)
-    if not pkl.is_file() and match is not None:
-        pkl = model_path.with_name(f"{match.group(1)}_vecnormalize_{match.group(2)}_steps.pkl")
-    if not pkl.is_file():
-        return None
-    with pkl.open("rb") as f:
-        venv = pickle.load(f)  # written by VecNormalize.save during training
-    rms = venv.obs_rms
-    return {
-        "mean": np.asarray(rms.mean).tolist(),
-        "var": np.asarray(rms.var).tolist(),
-        "clip_obs": float(venv.clip_obs),
-        "epsilon": float(venv.epsilon),
-    }

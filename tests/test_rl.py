@@ -16,13 +16,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import vo_gym  # noqa: F401 - registers the ids
-from envs.rl_wrappers import (
-    ENCODER_VERSION,
-    EncoderConfig,
-    ObservationEncoder,
-    RobotCentricObservation,
-    encoded_size,
-)
+from envs import RobotCentricObservation
+from vo_gym.encoding import ENCODER_VERSION, EncoderConfig, ObservationEncoder, encoded_size
 from vo_gym.gbm import GBMSpec
 from vo_gym.interface import ControlSpec
 
@@ -179,6 +174,7 @@ def test_imports_work_without_torch() -> None:
         "import sys\n"
         "for m in ('torch', 'stable_baselines3'): sys.modules[m] = None\n"
         "import vo_gym, planners, envs, envs.rl_wrappers, planners.rl, vo_gym.training\n"
+        "import vo_gym.encoding, vo_gym.artifacts\n"
         "assert 'ppo' in planners.available()\n"
         "try:\n"
         "    planners.make('ppo', 'vo_gym/SCurve-v0', path=planners.rl.__file__)\n"
@@ -411,7 +407,7 @@ def test_pretrained_reproduces_reported_outcomes(model_path: Path) -> None:
 def test_td3_trains_and_loads(tmp_path: Path) -> None:
     pytest.importorskip("stable_baselines3")
     import planners
-    from planners.rl import detect_algo
+    from vo_gym.artifacts import detect_algo
     from vo_gym.training import train
 
     path = train(

@@ -8,7 +8,7 @@ What a run trains on. The env's own reward — the weighted sum of its named ter
 ``env_kwargs`` overrides ``reward_weights``: progress toward the goal +1.0 per metre,
 goal +10, collision -10, time -0.1 per second, smoothness -0.05 per m/s of command
 change. The network sees :class:`envs.rl_wrappers.RobotCentricObservation`'s flat
-vector (version :data:`envs.rl_wrappers.ENCODER_VERSION`); for PPO the observations
+vector (version :data:`vo_gym.encoding.ENCODER_VERSION`); for PPO the observations
 (and the rewards) are further normalized by ``VecNormalize``.
 
 Seeds. Training env ``i`` (of ``n_envs``) is seeded once with ``seed + i`` and then draws

@@ -1,0 +1,276 @@
+"""The observation encoding that RL networks see: robot-centred, flat, float32, O(1).
+
+:class:`ObservationEncoder` turns one raw vo_gym observation (the ``Dict`` of
+:mod:`vo_gym.interface`) into a flat float32 vector. It needs only the robot's
+:class:`~vo_gym.interface.ControlSpec` (whose ``obstacle_slots`` is the number of
+obstacle slots K), so a trained policy can apply it to observations without any
+access to the env. It is part of the contract: ``planners.rl`` encodes with it at
+inference, and the Gymnasium wrapper :class:`envs.rl_wrappers.RobotCentricObservation`
+applies it in training.
+
+Frame. Positions are taken relative to the robot's centre, on **world-aligned axes**
+(not rotated into the body frame): the action is a world-frame velocity, so the
+network's inputs and outputs share one frame. The heading enters as sin/cos.
+
+Layout (version :data:`ENCODER_VERSION`; N = 16 + 7K entries, K = 10 gives 86)::
+
+    index        content                                          scale (divided by)
+    0, 1         robot velocity vx, vy [m/s, world]               max_speed
+    2, 3         sin, cos of the heading                          -
+    4            yaw rate [rad/s]                                 max_yaw_rate
+    5, 6         sin, cos of the front steering angle [body]      -
+    7, 8         sin, cos of the rear steering angle [body]       -
+    9, 10        front, rear wheel speed [m/s, signed]            max_wheel_speed
+    11, 12       goal - robot position, x, y [m]                  position_scale
+    13           goal distance [m]                                position_scale
+    14, 15       unit vector toward the goal (0, 0 at the goal)   -
+    16 + 7j ...  obstacle row j (j = 0 .. K-1):
+      +0, +1     obstacle - robot position, x, y [m]              position_scale
+      +2, +3     obstacle - robot velocity, x, y [m/s]            max_speed
+      +4         obstacle radius [m]                              radius_scale
+      +5         surface distance: centre distance - r_obs - r_robot [m]   position_scale
+      +6         1 for a filled row, 0 for an empty one
+
+Order of the obstacle rows: ``order="distance"`` (default) sorts the filled slots by
+centre distance, nearest first (ties keep slot order), and puts the empty rows last;
+``order="slot"`` keeps the env's slot order. Empty rows are all zeros. Obstacle ids are
+dropped. Every entry is clipped to ``[-clip, clip]`` so a far goal or a fast obstacle
+cannot blow up the input; with the default scales the entries are O(1) in every
+scenario. The encoding is a pure, deterministic function of the observation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from vo_gym.interface import OBSTACLE_FIELDS, ROBOT_FIELDS, ControlSpec
+from vo_gym.validation import check_choice, check_int, check_real
+
+__all__ = [
+    "ENCODER_VERSION",
+    "OBSTACLE_FEATURES",
+    "ORDERS",
+    "ROBOT_FEATURES",
+    "EncoderConfig",
+    "ObservationEncoder",
+    "encoded_size",
+]
+
+ENCODER_VERSION = 1
+"""Bumped whenever the layout or the scaling changes; stored with every trained model."""
+
+ORDERS: tuple[str, ...] = ("distance", "slot")
+"""Accepted orders of the obstacle rows."""
+
+ROBOT_FEATURES = 16
+"""Entries before the obstacle rows."""
+
+OBSTACLE_FEATURES = 7
+"""Entries per obstacle row."""
+
+_N_OBS_FIELDS = len(OBSTACLE_FIELDS)
+
+
+def encoded_size(max_obstacles: int) -> int:
+    """Length of the encoded vector for K = ``max_obstacles`` slots."""
+    return ROBOT_FEATURES + OBSTACLE_FEATURES * int(max_obstacles)
+
+
+@dataclass(frozen=True)
+class EncoderConfig:
+    """The encoder's settings (saved with a model so it can be rebuilt exactly).
+
+    Attributes:
+        max_obstacles: K, the number of obstacle slots of the env's observation.
+        order: "distance" (nearest first, empty rows last) or "slot" (env order).
+        position_scale: positions and distances are divided by this [m].
+        radius_scale: radii are divided by this [m].
+        clip: every entry is clipped to [-clip, clip] (dimensionless).
+        version: the layout version, :data:`ENCODER_VERSION`.
+    """
+
+    max_obstacles: int = 10
+    order: str = "distance"
+    position_scale: float = 10.0
+    radius_scale: float = 1.0
+    clip: float = 10.0
+    version: int = ENCODER_VERSION
+
+    def __post_init__(self) -> None:
+        check_int("max_obstacles", self.max_obstacles, 1, 1000)
+        check_choice("order", self.order, ORDERS)
+        check_real("position_scale", self.position_scale, 0.0, math.inf, low_open=True)
+        check_real("radius_scale", self.radius_scale, 0.0, math.inf, low_open=True)
+        check_real("clip", self.clip, 0.0, math.inf, low_open=True)
+        if self.version != ENCODER_VERSION:
+            raise ValueError(
+                f"version must be {ENCODER_VERSION} (this code's encoder layout), got "
+                f"{self.version!r}; the model was trained with another observation encoding"
+            )
+
+    def to_dict(self) -> dict[str, Any]:
+        """The settings as a JSON-ready dict."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> EncoderConfig:
+        """Rebuild from :meth:`to_dict`'s output (unknown keys raise ValueError)."""
+        known = set(cls.__dataclass_fields__)
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"unknown encoder setting(s) {unknown}; accepted: {sorted(known)}")
+        return cls(**data)
+
+
+class ObservationEncoder:
+    """Encodes raw vo_gym observations for a network (see the module docstring).
+
+    Args:
+        spec: the robot's control spec (gives max_speed, max_yaw_rate, wheel limits,
+            radius).
+        config: the encoder settings; ``config.max_obstacles`` must equal the env's K.
+            None takes the defaults of :class:`EncoderConfig` with K =
+            ``spec.obstacle_slots`` (10 when the spec does not know K).
+
+    Raises:
+        ValueError: ``spec`` is not a ControlSpec, or its ``obstacle_slots`` differs
+            from ``config.max_obstacles``.
+    """
+
+    def __init__(self, spec: ControlSpec, config: EncoderConfig | None = None) -> None:
+        if not isinstance(spec, ControlSpec):
+            raise ValueError(f"spec must be a ControlSpec, got {type(spec).__name__}")
+        if config is None:
+            k_known = spec.obstacle_slots
+            config = EncoderConfig() if k_known is None else EncoderConfig(max_obstacles=k_known)
+        if spec.obstacle_slots is not None and spec.obstacle_slots != config.max_obstacles:
+            raise ValueError(
+                f"the encoder is set for K={config.max_obstacles} obstacle slots, but the "
+                f"control spec has obstacle_slots={spec.obstacle_slots}"
+            )
+        self.spec = spec
+        self.config = config
+        cfg = self.config
+        k = cfg.max_obstacles
+        self.size = encoded_size(k)
+        self.observation_space = spaces.Box(-cfg.clip, cfg.clip, (self.size,), np.float32)
+        self._inv_pos = 1.0 / cfg.position_scale
+        self._inv_speed = 1.0 / spec.max_speed
+        self._inv_yaw = 1.0 / spec.max_yaw_rate
+        self._inv_wheel = 1.0 / spec.robot.max_wheel_speed
+        self._inv_radius = 1.0 / cfg.radius_scale
+        self._robot_radius = spec.radius
+        self._order_by_distance = cfg.order == "distance"
+
+    def __call__(self, obs: dict[str, Any]) -> np.ndarray:
+        """Encode one observation; returns a (N,) float32 array."""
+        return self.encode(obs)
+
+    def encode(self, obs: dict[str, Any]) -> np.ndarray:
+        """Encode one raw observation into the (N,) float32 vector of the module docstring.
+
+        Raises:
+            ValueError: a key's shape does not match this encoder's K.
+        """
+        k = self.config.max_obstacles
+        robot = np.asarray(obs["robot"], dtype=np.float64)
+        goal = np.asarray(obs["goal"], dtype=np.float64)
+        table = np.asarray(obs["obstacles"], dtype=np.float64)
+        mask = np.asarray(obs["obstacle_mask"])
+        if robot.shape != (len(ROBOT_FIELDS),) or goal.shape != (2,):
+            raise ValueError(
+                f"obs['robot'] must have shape ({len(ROBOT_FIELDS)},) and obs['goal'] (2,), "
+                f"got {robot.shape} and {goal.shape}"
+            )
+        if table.shape != (_N_OBS_FIELDS * k,) or mask.shape != (k,):
+            raise ValueError(
+                f"this encoder expects K={k} obstacle slots: obs['obstacles'] of shape "
+                f"({_N_OBS_FIELDS * k},) and obs['obstacle_mask'] of shape ({k},), got "
+                f"{table.shape} and {mask.shape}"
+            )
+        x, y, vx, vy, heading, yaw_rate, steer_f, steer_r, speed_f, speed_r = robot.tolist()
+        gx, gy = goal[0] - x, goal[1] - y
+        dist = math.hypot(gx, gy)
+        ux, uy = (gx / dist, gy / dist) if dist > 1e-9 else (0.0, 0.0)
+        inv_pos, inv_speed, inv_wheel = self._inv_pos, self._inv_speed, self._inv_wheel
+        out = np.zeros(self.size, dtype=np.float64)
+        # --- robot and goal
+        out[:ROBOT_FEATURES] = (
+            vx * inv_speed,
+            vy * inv_speed,
+            math.sin(heading),
+            math.cos(heading),
+            yaw_rate * self._inv_yaw,
+            math.sin(steer_f),
+            math.cos(steer_f),
+            math.sin(steer_r),
+            math.cos(steer_r),
+            speed_f * inv_wheel,
+            speed_r * inv_wheel,
+            gx * inv_pos,
+            gy * inv_pos,
+            dist * inv_pos,
+            ux,
+            uy,
+        )
+        # --- obstacles
+        filled = np.flatnonzero(mask)
+        if filled.size:
+            rows = table.reshape(k, _N_OBS_FIELDS)[filled]
+            rel = rows[:, 0:2] - robot[0:2]
+            centre = np.hypot(rel[:, 0], rel[:, 1])
+            if self._order_by_distance:
+                order = np.argsort(centre, kind="stable")
+                rows, rel, centre = rows[order], rel[order], centre[order]
+                place = slice(0, filled.size)
+            else:
+                place = filled
+            block = out[ROBOT_FEATURES:].reshape(k, OBSTACLE_FEATURES)
+            block[place, 0:2] = rel * inv_pos
+            block[place, 2:4] = (rows[:, 2:4] - robot[2:4]) * inv_speed
+            block[place, 4] = rows[:, 4] * self._inv_radius
+            block[place, 5] = (centre - rows[:, 4] - self._robot_radius) * inv_pos
+            block[place, 6] = 1.0
+        clip = self.config.clip
+        np.clip(out, -clip, clip, out=out)
+        return out.astype(np.float32)
+
+    def encode_batch(self, obs: dict[str, Any]) -> np.ndarray:
+        """Encode a batch (every key with a leading axis B); returns (B, N) float32."""
+        n = np.asarray(obs["robot"]).shape[0]
+        return np.stack([self.encode({key: v[i] for key, v in obs.items()}) for i in range(n)])
+
+    @classmethod
+    def for_spec(cls, spec: ControlSpec, **settings: Any) -> ObservationEncoder:
+        """The encoder for a control spec that knows K (``spec.obstacle_slots``).
+
+        ``settings`` go to :class:`EncoderConfig` (order, scales, clip).
+
+        Raises:
+            ValueError: the spec's ``obstacle_slots`` is None.
+        """
+        if not isinstance(spec, ControlSpec):
+            raise ValueError(f"spec must be a ControlSpec, got {type(spec).__name__}")
+        if spec.obstacle_slots is None:
+            raise ValueError(
+                "the control spec does not say how many obstacle slots K the observation has "
+                "(obstacle_slots=None); pass EncoderConfig(max_obstacles=K) instead"
+            )
+        return cls(spec, EncoderConfig(max_obstacles=spec.obstacle_slots, **settings))
+
+    @classmethod
+    def for_env(cls, env: gym.Env, **settings: Any) -> ObservationEncoder:
+        """The encoder for a vo_gym env (wrapped or not); ``settings`` go to EncoderConfig."""
+        spec = getattr(env.unwrapped, "control_spec", None)
+        if not isinstance(spec, ControlSpec):
+            raise ValueError(
+                "the env has no ControlSpec (env.unwrapped.control_spec): is it a vo_gym env? "
+                f"got {type(env.unwrapped).__name__}"
+            )
+        return cls.for_spec(spec, **settings)
