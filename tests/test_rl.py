@@ -173,8 +173,8 @@ def test_imports_work_without_torch() -> None:
     code = (
         "import sys\n"
         "for m in ('torch', 'stable_baselines3'): sys.modules[m] = None\n"
-        "import vo_gym, planners, envs, envs.rl_wrappers, planners.rl, vo_gym.training\n"
-        "import vo_gym.encoding, vo_gym.artifacts\n"
+        "import vo_gym, planners, envs, envs.rl_wrappers, planners.rl\n"
+        "import vo_gym.encoding, vo_gym.artifacts, vo_gym.rl, vo_gym.rl.cli\n"
         "assert 'ppo' in planners.available()\n"
         "try:\n"
         "    planners.make('ppo', 'vo_gym/SCurve-v0', path=planners.rl.__file__)\n"
@@ -204,7 +204,7 @@ TINY_SAC = {
 @pytest.fixture(scope="module")
 def ppo_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     pytest.importorskip("stable_baselines3")
-    from vo_gym.training import train
+    from vo_gym.rl import train
 
     out = tmp_path_factory.mktemp("ppo")
     return train(
@@ -217,7 +217,7 @@ def ppo_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="module")
 def sac_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     pytest.importorskip("stable_baselines3")
-    from vo_gym.training import train
+    from vo_gym.rl import train
 
     out = tmp_path_factory.mktemp("sac")
     return train(
@@ -273,7 +273,7 @@ def test_policy_matches_training_pipeline(ppo_run: Path) -> None:
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     import planners
-    from vo_gym.training import make_training_env
+    from vo_gym.rl import make_training_env
 
     venv = VecNormalize.load(
         str(ppo_run.parent / "model_vecnormalize.pkl"),
@@ -306,7 +306,7 @@ def test_predict_works_with_evaluate_policy(ppo_run: Path) -> None:
 
 @pytest.mark.rl
 def test_resume_continues_timesteps(ppo_run: Path, sac_run: Path) -> None:
-    from vo_gym.training import train
+    from vo_gym.rl import train
 
     out = ppo_run.parent
     train(
@@ -353,7 +353,7 @@ def test_sac_loads_and_acts(sac_run: Path) -> None:
 def test_clear_errors(ppo_run: Path, sac_run: Path, tmp_path: Path) -> None:
     import planners
     from planners.rl import RLPolicy
-    from vo_gym.training import train
+    from vo_gym.rl import train
 
     env = gym.make(SCURVE)
     with pytest.raises(ValueError, match=r"holds a SAC model.*loaded as 'ppo'"):
@@ -408,7 +408,7 @@ def test_td3_trains_and_loads(tmp_path: Path) -> None:
     pytest.importorskip("stable_baselines3")
     import planners
     from vo_gym.artifacts import detect_algo
-    from vo_gym.training import train
+    from vo_gym.rl import train
 
     path = train(
         "td3", SCURVE, 300, seed=5, out_dir=tmp_path, progress=False, eval_freq=0,

@@ -390,9 +390,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-animation", action="store_true", help="seed: skip the GIF")
     p.set_defaults(func=_cmd_experiment)
 
-    from vo_gym.training import add_train_parser  # torch-free until a run starts
+    from vo_gym.rl.cli import add_train_parser  # torch-free until a run starts
 
-    add_train_parser(sub)
+    add_train_parser(sub, report=_report)
     return parser
 
 

@@ -1,6 +1,6 @@
 """Training throughput: env steps per second of PPO and SAC on SCurve, 1 and 2 envs.
 
-Each cell is a short :func:`vo_gym.training.train` run (no evaluations, no checkpoints,
+Each cell is a short :func:`vo_gym.rl.train` run (no evaluations, no checkpoints,
 one torch thread) in a temporary directory; the figure is the run's env steps divided by
 its training wall time (gradient updates included), as recorded in its metadata.
 With two envs PPO steps them in subprocesses (SubprocVecEnv); SAC keeps them in-process
@@ -26,7 +26,7 @@ ENV_ID = "vo_gym/SCurve-v0"
 
 def run_cell(algo: str, n_envs: int, steps: int, quick: bool) -> tuple[float, float]:
     """(env steps/s, total seconds including set-up) of one short training run."""
-    from vo_gym.training import train
+    from vo_gym.rl import train
 
     if algo == "ppo":
         hp = {"n_steps": 512 if quick else 1024}

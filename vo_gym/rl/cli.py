@@ -1,0 +1,200 @@
+"""The ``train`` subcommand of ``vo-gym`` (also ``python -m vo_gym.rl.cli``).
+
+::
+
+    vo-gym train ppo vo_gym/SCurve-v0 --timesteps 200000 --out runs/ppo_scurve
+    vo-gym train --algo sac --env vo_gym/Crossing-v0 --resume --out runs/sac_crossing
+
+Parsing needs neither torch nor stable-baselines3; a run does.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import logging
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from vo_gym.artifacts import ALGOS, read_metadata
+from vo_gym.rl.environments import VEC_ENVS
+
+__all__ = ["add_train_parser", "main", "run_train_command"]
+
+Report = Callable[[str], None]
+"""Writes one line of the command's output."""
+
+DESCRIPTION = (
+    "Train a stable-baselines3 agent (PPO, SAC or TD3, MlpPolicy) on a vo_gym env: the "
+    "network sees the robot-centred encoding of vo_gym.encoding, PPO's observations and "
+    "rewards are normalized by VecNormalize. Writes the model, its metadata JSON, "
+    "checkpoints and the evaluation log into --out, and prints the model's path and "
+    "figures. Needs the [rl] extra. Python API: vo_gym.rl.train."
+)
+
+
+class _DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows an option's default in ``--help``, except where it says nothing: None, and
+    flags (options without a value)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default is None or action.nargs == 0:
+            return action.help
+        return super()._get_help_string(action)
+
+
+def _write_line(text: str) -> None:
+    sys.stdout.write(f"{text}\n")
+
+
+def add_train_parser(subparsers: Any, report: Report | None = None) -> argparse.ArgumentParser:
+    """Add the ``train`` subcommand to an ``argparse`` subparsers object.
+
+    Args:
+        subparsers: what ``ArgumentParser.add_subparsers`` returned.
+        report: writes one line of the command's output (default: stdout).
+
+    Returns:
+        The subcommand's parser. Its ``func`` default runs :func:`run_train_command`
+        with ``report``, so a CLI can call ``args.func(args)`` after parsing.
+    """
+    p = subparsers.add_parser(
+        "train",
+        help="train a PPO/SAC/TD3 baseline (needs the [rl] extra)",
+        description=DESCRIPTION,
+        formatter_class=_DefaultsFormatter,
+    )
+    p.add_argument("algo", nargs="?", choices=ALGOS, help="algorithm (or --algo)")
+    p.add_argument("env_id", nargs="?", help="registered id, e.g. vo_gym/SCurve-v0 (or --env)")
+    p.add_argument("--algo", dest="algo_option", choices=ALGOS, help="algorithm")
+    p.add_argument("--env", dest="env_option", metavar="ENV_ID", help="registered env id")
+    p.add_argument("--timesteps", type=int, default=200_000, help="total env steps")
+    p.add_argument("--n-envs", type=int, default=1, help="parallel training envs")
+    p.add_argument("--seed", type=int, default=0, help="seeds the algorithm and the envs")
+    p.add_argument("--out", default=None, help="output dir (default runs/<algo>_<env>)")
+    p.add_argument(
+        "--env-kwargs", default="{}", help="JSON dict of env overrides, e.g. '{\"dt\": 0.2}'"
+    )
+    p.add_argument(
+        "--hyperparameters", default="{}", help="JSON dict of algorithm constructor overrides"
+    )
+    p.add_argument("--resume", action="store_true", help="continue the run in --out")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument("--eval-freq", type=int, default=10_000, help="env steps between evals")
+    p.add_argument("--eval-episodes", type=int, default=20, help="episodes per evaluation")
+    p.add_argument(
+        "--checkpoint-freq", type=int, default=50_000, help="env steps between checkpoints"
+    )
+    norm = p.add_mutually_exclusive_group()
+    norm.add_argument(
+        "--normalize", dest="normalize", action="store_true", default=None,
+        help="VecNormalize observations and rewards (default: PPO only)",
+    )  # fmt: skip
+    norm.add_argument(
+        "--no-normalize", dest="normalize", action="store_false", help="do not normalize"
+    )
+    p.add_argument(
+        "--vec-env", choices=VEC_ENVS, default="auto",
+        help="auto: one process for one env, subprocesses for more",
+    )  # fmt: skip
+    p.add_argument(
+        "--time-limit", type=float, default=None, help="stop after this many wall seconds"
+    )
+    p.set_defaults(func=functools.partial(run_train_command, report=report))
+    return p
+
+
+def _json_object(args: argparse.Namespace, name: str) -> dict[str, Any]:
+    """The JSON dict given as ``--<name>``."""
+    flag = f"--{name.replace('_', '-')}"
+    try:
+        value = json.loads(getattr(args, name))
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{flag} must be a JSON object: {exc}") from None
+    if not isinstance(value, dict):
+        raise ValueError(f"{flag} must be a JSON object, got {value!r}")
+    return value
+
+
+def run_train_command(args: argparse.Namespace, report: Report | None = None) -> int:
+    """Run :func:`vo_gym.rl.train` from parsed ``train`` arguments.
+
+    Reports the model's path, its timesteps, wall time and throughput, and its last
+    evaluation through ``report`` (default: stdout). Returns 0.
+
+    Raises:
+        ValueError: a bad argument (named in the message).
+    """
+    from vo_gym.rl.train import train
+
+    report = report or _write_line
+    for positional, option, flag in (
+        ("algo", "algo_option", "--algo"),
+        ("env_id", "env_option", "--env"),
+    ):
+        given = {getattr(args, positional, None), getattr(args, option, None)} - {None}
+        if len(given) != 1:
+            raise ValueError(f"train needs exactly one {positional} (positional or {flag})")
+        setattr(args, positional, given.pop())
+    env_kwargs = _json_object(args, "env_kwargs")
+    hyperparameters = _json_object(args, "hyperparameters")
+    out = args.out or f"runs/{args.algo}_{args.env_id.split('/')[-1]}"
+    path = train(
+        args.algo,
+        args.env_id,
+        args.timesteps,
+        n_envs=args.n_envs,
+        seed=args.seed,
+        out_dir=out,
+        env_kwargs=env_kwargs,
+        resume=args.resume,
+        progress=not args.no_progress,
+        eval_freq=args.eval_freq,
+        eval_episodes=args.eval_episodes,
+        checkpoint_freq=args.checkpoint_freq,
+        normalize=args.normalize,
+        hyperparameters=hyperparameters,
+        vec_env=args.vec_env,
+        time_limit_s=args.time_limit,
+    )
+    for line in _summary(path):
+        report(line)
+    return 0
+
+
+def _summary(path: Path) -> list[str]:
+    """The lines that report a trained model: path, timesteps, time, last evaluation."""
+    meta = read_metadata(path) or {}
+    lines = [f"model: {path}"]
+    if "num_timesteps" in meta:
+        lines.append(
+            f"{meta['algo']} on {meta['env_id']}: {meta['num_timesteps']} timesteps, "
+            f"{meta.get('wall_time_s', 0.0):.1f} s of training, "
+            f"{meta.get('env_steps_per_s') or 0.0:.0f} env steps/s"
+        )
+    last = meta.get("last_eval")
+    if last:
+        success = last.get("success_rate")
+        lines.append(
+            f"last evaluation at {last['timestep']} timesteps: mean return "
+            f"{last['mean_reward']:.2f}"
+            + ("" if success is None else f", success rate {success:.0%}")
+        )
+    return lines
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m vo_gym.rl.cli ALGO ENV_ID [options]`` (the options of ``vo-gym train``)."""
+    parser = argparse.ArgumentParser(prog="python -m vo_gym.rl.cli")
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_train_parser(sub)
+    args = parser.parse_args(["train", *(sys.argv[1:] if argv is None else argv)])
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
