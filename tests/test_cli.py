@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from vo_gym import cli, experiments
-from vo_gym.evaluation import EpisodeTrace
+from vo_gym import cli
+from vo_gym.bench import EpisodeTrace, experiments
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:

@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vo_gym.evaluation import (
+from vo_gym.bench import (
     TIMING_FIELDS,
     EpisodeRecord,
     EpisodeTrace,

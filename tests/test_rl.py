@@ -392,7 +392,7 @@ def test_pretrained_reproduces_reported_outcomes(model_path: Path) -> None:
     """The shipped model replays its recorded held-out outcomes on the first seeds."""
     pytest.importorskip("stable_baselines3")
     import planners
-    from vo_gym.evaluation import run_episode
+    from vo_gym.bench import run_episode
 
     meta = json.loads(model_path.with_suffix(".json").read_text())
     report = meta["heldout_eval"]

@@ -14,8 +14,8 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Ellipse, Polygon
 from PIL import Image
 
-from vo_gym import viz
-from vo_gym.evaluation import EpisodeRecord, EpisodeTrace, Summary, summarize
+from vo_gym.bench import EpisodeRecord, EpisodeTrace, Summary, summarize, viz
+from vo_gym.bench.viz import animation
 from vo_gym.geometry import velocity_obstacle
 
 
@@ -215,12 +215,15 @@ def test_animate_episode_writes_a_multi_frame_gif(tmp_path) -> None:
 def test_animate_episode_rejects_bad_paths(tmp_path, monkeypatch) -> None:
     with pytest.raises(ValueError, match=r"\.gif or \.mp4"):
         viz.animate_episode(make_trace(), tmp_path / "ep.avi")
-    monkeypatch.setattr(viz, "_ffmpeg", lambda: None)
+    monkeypatch.setattr(animation, "ffmpeg_path", lambda: None)
     with pytest.raises(RuntimeError, match="ffmpeg"):
         viz.animate_episode(make_trace(), tmp_path / "ep.mp4")
 
 
 def test_importing_vo_gym_does_not_import_matplotlib() -> None:
-    code = "import sys, vo_gym, vo_gym.viz, vo_gym.evaluation; print('matplotlib' in sys.modules)"
+    code = (
+        "import sys, vo_gym, vo_gym.bench, vo_gym.bench.viz, vo_gym.bench.experiments; "
+        "print('matplotlib' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"

@@ -86,7 +86,7 @@ def _build_check(planner: str, options: dict[str, Any], env_id: str, env_kwargs:
     """Build the env and the policy once here, so bad options fail fast with a usage error."""
     import gymnasium as gym
 
-    from vo_gym.evaluation import PlannerFactory
+    from vo_gym.bench.runner import PlannerFactory
 
     try:
         env = gym.make(env_id, **env_kwargs)
@@ -166,7 +166,7 @@ def _cmd_list(args: argparse.Namespace) -> int:
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
-    from vo_gym.evaluation import PlannerFactory, evaluate
+    from vo_gym.bench.runner import PlannerFactory, evaluate
 
     env_id = _check_env(args.env)
     planner = _check_planner(args.planner)
@@ -196,9 +196,9 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
+    from vo_gym.bench.experiments import format_table
+    from vo_gym.bench.runner import PlannerFactory, evaluate
     from vo_gym.bench.store import csv_text, write_atomic
-    from vo_gym.evaluation import PlannerFactory, evaluate
-    from vo_gym.experiments import format_table
 
     envs = [_check_env(e) for e in (args.envs or _env_ids())]
     planners_ = [_check_planner(p) for p in args.planners]
@@ -234,9 +234,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             )
     _report(format_table(rows))
     write_atomic(out / "bench.csv", csv_text(rows))
-    from vo_gym import viz
+    from vo_gym.bench import viz
 
-    plt = viz._pyplot()
+    plt = viz.pyplot()
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4), layout="constrained")
     viz.plot_bench(summaries, "success", ax=left)
     viz.plot_bench(summaries, "time_to_goal", ax=right)
@@ -250,8 +250,9 @@ _FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
-    from vo_gym import viz
-    from vo_gym.evaluation import PlannerFactory, run_episode
+    from vo_gym.bench import viz
+    from vo_gym.bench.rollout import run_episode
+    from vo_gym.bench.runner import PlannerFactory
 
     out = Path(args.out)
     suffix = out.suffix.lower()
@@ -260,7 +261,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
             f"--out must end in one of {', '.join(_ANIMATION_SUFFIXES + _FIGURE_SUFFIXES)}, "
             f"got {args.out!r}"
         )
-    if suffix == ".mp4" and viz._ffmpeg() is None:
+    if suffix == ".mp4" and viz.ffmpeg_path() is None:
         raise _UsageError("--out .mp4 needs ffmpeg, which was not found on PATH; use .gif")
     env_id = _check_env(args.env)
     planner = _check_planner(args.planner)
@@ -283,7 +284,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
 
 def _cmd_experiment(args: argparse.Namespace) -> int:
-    from vo_gym import experiments
+    from vo_gym.bench import experiments
 
     if args.name == "seed":
         seed_result = experiments.run_seed_experiment(

@@ -744,7 +744,7 @@ def evaluate_heldout(
 ) -> dict[str, Any]:
     """Score a trained model on held-out seeds ``seed .. seed + episodes - 1``.
 
-    Runs :func:`vo_gym.evaluation.evaluate` with the model as a deterministic policy on
+    Runs :func:`vo_gym.bench.evaluate` with the model as a deterministic policy on
     the env (and env kwargs) recorded in its metadata. With ``write``, the figures are
     stored under ``"heldout_eval"`` in the model's metadata JSON.
 
@@ -759,7 +759,7 @@ def evaluate_heldout(
     import functools
 
     import planners
-    from vo_gym.evaluation import evaluate
+    from vo_gym.bench.runner import evaluate
 
     path = Path(model_path)
     meta = read_metadata(path)

@@ -1,102 +1,48 @@
-"""Figures and animations of episodes, velocity obstacles, forecasts and plans (matplotlib).
+"""Figures of episodes, velocity obstacles, forecasts, plans and benchmarks (matplotlib).
 
-matplotlib is imported inside the functions, never when vo_gym is imported. When no
-backend has been chosen and there is no display, the non-interactive ``Agg`` backend is
-selected. Every plotting function draws into ``ax`` (a new figure's axes when None) and
-returns the axes; positions are in metres, velocities in m/s.
-
-Episode figures are drawn from an :class:`~vo_gym.evaluation.EpisodeTrace` (recorded with
-``evaluate(..., record=True)`` or :func:`~vo_gym.evaluation.run_episode`).
+Every plotting function draws into ``ax`` (a new figure's axes when None) and returns the
+axes; positions are in metres, velocities in m/s. Episode figures are drawn from an
+:class:`~vo_gym.bench.records.EpisodeTrace` (recorded with ``evaluate(..., record=True)``
+or :func:`~vo_gym.bench.rollout.run_episode`).
 """
 
 from __future__ import annotations
 
 import math
-import os
-import sys
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from vo_gym.bench.viz.common import (
+    GOAL_COLOR,
+    PLAN_COLOR,
+    ROBOT_COLOR,
+    VO_COLOR,
+    axes_or_new,
+    draw_scene,
+    ellipse_params,
+    finish_xy,
+    obstacle_colors,
+)
 from vo_gym.validation import check_int, check_real
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
-    from vo_gym.evaluation import EpisodeTrace, Summary
+    from vo_gym.bench.records import EpisodeTrace, Summary
 
 __all__ = [
-    "animate_episode",
     "compare_trajectories",
     "plot_bench",
     "plot_episode",
     "plot_forecast",
     "plot_plan",
     "plot_velocity_obstacles",
-    "save_figure",
 ]
 
-ROBOT_COLOR = "#1f5fbf"
-GOAL_COLOR = "#e0a000"
-START_COLOR = "#2a9d3a"
-VO_COLOR = "#d62728"
-PLAN_COLOR = "#9b30d9"
-WALL_COLOR = "0.15"
-_OBSTACLE_CMAP = "tab10"
 _MAX_TIME_LABELS = 12  # at most this many time labels along a path
 _PLANNER_COLORS = ("#1f5fbf", "#d62728", "#2a9d3a", "#9b30d9", "#e07000", "#17becf", "#8c564b")
-
-
-def _headless() -> bool:
-    if sys.platform in ("darwin", "win32"):
-        return False
-    return not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-
-
-def _pyplot() -> Any:
-    """matplotlib.pyplot, selecting ``Agg`` first when no backend is set and no display."""
-    import matplotlib
-
-    if "matplotlib.pyplot" not in sys.modules and not os.environ.get("MPLBACKEND"):
-        get_backend = getattr(matplotlib.rcParams, "_get_backend_or_none", None)
-        unset = get_backend() is None if get_backend is not None else True
-        if unset and _headless():
-            matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _axes(ax: Axes | None, figsize: tuple[float, float] = (7.0, 5.0)) -> Axes:
-    if ax is not None:
-        return ax
-    _, new = _pyplot().subplots(figsize=figsize, layout="constrained")
-    return new
-
-
-def _finish_xy(ax: Axes, legend: bool = True, outside: bool = False) -> None:
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    if legend and outside:
-        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize="small", frameon=False)
-    elif legend:
-        ax.legend(loc="best", fontsize="small", framealpha=0.85)
-
-
-def save_figure(ax_or_fig: Any, path: str | os.PathLike[str], dpi: int = 150) -> Path:
-    """Save the figure of ``ax_or_fig`` to ``path`` (format from the suffix, tight bounding
-    box) and close it."""
-    fig = getattr(ax_or_fig, "figure", ax_or_fig)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi, bbox_inches="tight")
-    plt = sys.modules.get("matplotlib.pyplot")
-    if plt is not None:
-        plt.close(fig)
-    return path
 
 
 def _mark_indices(time: np.ndarray, every: float | None) -> np.ndarray:
@@ -105,14 +51,6 @@ def _mark_indices(time: np.ndarray, every: float | None) -> np.ndarray:
         return np.zeros(0, dtype=int)
     marks = np.arange(0.0, float(time[-1]) + 1e-9, every)
     return np.unique(np.searchsorted(time, marks - 1e-9).clip(0, time.size - 1))
-
-
-def _obstacle_colors(n: int) -> list[Any]:
-    import matplotlib
-
-    cmap = matplotlib.colormaps[_OBSTACLE_CMAP]
-    # skip the blue, which is the robot's
-    return [cmap((i + 1) % 10) for i in range(n)]
 
 
 def _focus(ax: Axes, traces: Sequence[EpisodeTrace], margin: float | None) -> None:
@@ -127,26 +65,12 @@ def _focus(ax: Axes, traces: Sequence[EpisodeTrace], margin: float | None) -> No
     ax.set_ylim(lo[1], hi[1])
 
 
-def _draw_scene(ax: Axes, trace: EpisodeTrace) -> None:
-    """Walls, fixed obstacles, start and goal (legend entries for start and goal)."""
-    from matplotlib.collections import LineCollection, PatchCollection
-    from matplotlib.patches import Circle
-
-    if trace.walls.size:
-        ax.add_collection(LineCollection(trace.walls, colors=WALL_COLOR, linewidths=1.5))
-    if trace.static_circles.size:
-        discs = [Circle((x, y), r) for x, y, r in trace.static_circles]
-        ax.add_collection(PatchCollection(discs, facecolor="0.6", edgecolor=WALL_COLOR))
-    ax.plot(*trace.start, "s", color=START_COLOR, ms=8, label="start", zorder=5)
-    ax.plot(*trace.goal, "*", color=GOAL_COLOR, mec="k", mew=0.6, ms=15, label="goal", zorder=5)
-
-
 def _draw_obstacles(ax: Axes, trace: EpisodeTrace, marks: np.ndarray) -> None:
     """Obstacle paths with dots at the marks and faint discs there (one legend entry)."""
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Circle
 
-    colors = _obstacle_colors(len(trace.obstacle_ids))
+    colors = obstacle_colors(len(trace.obstacle_ids))
     discs, disc_colors = [], []
     for j, color in enumerate(colors):
         path = trace.obstacle_positions[:, j]
@@ -239,15 +163,15 @@ def plot_episode(
     """
     if time_marks is not None:
         time_marks = check_real("time_marks", time_marks, 0.0, low_open=True)
-    ax = _axes(ax)
+    ax = axes_or_new(ax)
     marks = _mark_indices(trace.time, time_marks)
-    _draw_scene(ax, trace)
+    draw_scene(ax, trace)
     if show_obstacles and trace.obstacle_ids.size:
         _draw_obstacles(ax, trace, marks)
     _draw_robot(ax, trace, marks, color, label or f"robot ({trace.outcome})", annotate)
     if title:
         ax.set_title(title)
-    _finish_xy(ax)
+    finish_xy(ax)
     _focus(ax, [trace], focus)
     return ax
 
@@ -267,11 +191,11 @@ def compare_trajectories(
     """
     if not traces:
         raise ValueError("traces must hold at least one trace, got none")
-    ax = _axes(ax)
+    ax = axes_or_new(ax)
     items = list(traces.items())
     first = items[0][1]
     marks = _mark_indices(first.time, time_marks)
-    _draw_scene(ax, first)
+    draw_scene(ax, first)
     if first.obstacle_ids.size:
         _draw_obstacles(ax, first, marks)
     for i, (name, trace) in enumerate(items):
@@ -280,7 +204,7 @@ def compare_trajectories(
         _draw_robot(ax, trace, _mark_indices(trace.time, time_marks), color, label, annotate=i == 0)
     if title:
         ax.set_title(title)
-    _finish_xy(ax, outside=True)
+    finish_xy(ax, outside=True)
     _focus(ax, [t for _, t in items], focus)
     return ax
 
@@ -295,18 +219,10 @@ def plot_plan(
     p = np.asarray(planned_positions, dtype=np.float64)
     if p.ndim != 2 or p.shape[1] != 2:
         raise ValueError(f"planned_positions must have shape (N, 2), got {p.shape}")
-    ax = _axes(ax)
+    ax = axes_or_new(ax)
     ax.plot(p[:, 0], p[:, 1], "--o", color=color, lw=1.2, ms=3, label=label, zorder=6)
-    _finish_xy(ax)
+    finish_xy(ax)
     return ax
-
-
-def _ellipse_params(cov: np.ndarray, n_sigma: float) -> tuple[float, float, float]:
-    """(width, height [m], angle [deg]) of the n-σ ellipse of a 2×2 covariance [m^2]."""
-    values, vectors = np.linalg.eigh(0.5 * (cov + cov.T))
-    values = np.clip(values, 0.0, None)
-    angle = math.degrees(math.atan2(vectors[1, 1], vectors[0, 1]))
-    return 2 * n_sigma * math.sqrt(values[1]), 2 * n_sigma * math.sqrt(values[0]), angle
 
 
 def plot_forecast(
@@ -336,8 +252,8 @@ def plot_forecast(
         )
     for s in sigmas:
         check_real("sigmas", s, 0.0, low_open=True)
-    ax = _axes(ax)
-    colors = _obstacle_colors(positions.shape[0]) if color is None else [color] * len(positions)
+    ax = axes_or_new(ax)
+    colors = obstacle_colors(positions.shape[0]) if color is None else [color] * len(positions)
     for h, c in enumerate(colors):
         path = positions[h]
         if not np.isfinite(path).any():
@@ -355,7 +271,7 @@ def plot_forecast(
             if not (np.all(np.isfinite(path[k])) and np.all(np.isfinite(cov[h, k]))):
                 continue
             for level, n_sigma in enumerate(sorted(sigmas)):
-                width, height, angle = _ellipse_params(cov[h, k], n_sigma)
+                width, height, angle = ellipse_params(cov[h, k], n_sigma)
                 ax.add_patch(
                     Ellipse(
                         tuple(path[k]),
@@ -369,7 +285,7 @@ def plot_forecast(
                         label="_nolegend_",
                     )
                 )
-    _finish_xy(ax)
+    finish_xy(ax)
     return ax
 
 
@@ -426,7 +342,7 @@ def plot_velocity_obstacles(
     if current_velocity is not None and max_delta_v is not None:
         reach = max(reach, float(np.linalg.norm(current_velocity)) + float(max_delta_v))
     view = 1.3 * max(reach, max(float(np.linalg.norm(p)) for p in points), 0.5)
-    ax = _axes(ax, figsize=(5.5, 5.0))
+    ax = axes_or_new(ax, figsize=(5.5, 5.0))
     first = True
     for vo in vos:
         apex_far = float(np.max(np.linalg.norm(vo.apex, axis=1))) if len(vo.apex) else 0.0
@@ -483,7 +399,7 @@ def plot_bench(
 ) -> Axes:
     """Grouped bars of one summary metric: scenarios on the x axis, a bar per planner.
 
-    ``summaries`` maps (planner, env id) to a :class:`~vo_gym.evaluation.Summary`;
+    ``summaries`` maps (planner, env id) to a :class:`~vo_gym.bench.records.Summary`;
     ``metric`` is "success" (rate, Wilson 95% error bars) or "time_to_goal" (mean [s],
     t 95% error bars).
     """
@@ -493,7 +409,7 @@ def plot_bench(
         raise ValueError("summaries must not be empty")
     planners = list(dict.fromkeys(p for p, _ in summaries))
     envs = list(dict.fromkeys(e for _, e in summaries))
-    ax = _axes(ax, figsize=(max(5.0, 1.6 * len(envs) * max(1, len(planners)) / 2), 4.0))
+    ax = axes_or_new(ax, figsize=(max(5.0, 1.6 * len(envs) * max(1, len(planners)) / 2), 4.0))
     width = 0.8 / len(planners)
     x = np.arange(len(envs))
     for i, planner in enumerate(planners):
@@ -526,203 +442,3 @@ def plot_bench(
         ax.set_ylim(0.0, 1.05)
     ax.legend(fontsize="small")
     return ax
-
-
-def _ffmpeg() -> str | None:
-    """Path of the ffmpeg executable (matplotlib's setting, else PATH), or None."""
-    import shutil
-
-    import matplotlib
-
-    configured = matplotlib.rcParams.get("animation.ffmpeg_path", "ffmpeg")
-    return shutil.which(configured) or shutil.which("ffmpeg")
-
-
-def _write_gif(frames: list[np.ndarray], path: Path, fps: float) -> None:
-    from PIL import Image
-
-    images = [Image.fromarray(f).convert("RGB") for f in frames]
-    images[0].save(
-        path,
-        save_all=True,
-        append_images=images[1:],
-        duration=max(1, round(1000.0 / fps)),
-        loop=0,
-    )
-
-
-def _write_mp4(frames: list[np.ndarray], path: Path, fps: float, ffmpeg: str) -> None:
-    import subprocess
-
-    height, width = frames[0].shape[:2]
-    command = [
-        ffmpeg, "-y", "-loglevel", "error",
-        "-f", "rawvideo", "-pix_fmt", "rgba", "-s", f"{width}x{height}", "-r", f"{fps:g}",
-        "-i", "-",
-        "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-pix_fmt", "yuv420p", "-vcodec", "libx264",
-        str(path),
-    ]  # fmt: skip
-    done = subprocess.run(
-        command, input=b"".join(f.tobytes() for f in frames), capture_output=True, check=False
-    )
-    if done.returncode != 0:
-        raise RuntimeError(f"ffmpeg failed writing {path}: {done.stderr.decode(errors='replace')}")
-
-
-def animate_episode(
-    trace: EpisodeTrace,
-    path: str | os.PathLike[str],
-    fps: float | None = None,
-    max_frames: int = 200,
-    dpi: int = 80,
-    show_plan: bool = True,
-    show_forecast: bool = True,
-    title: str | None = None,
-) -> Path:
-    """Write an animation of an episode: a GIF (Pillow) or an MP4 (ffmpeg).
-
-    Each frame shows the walls, start and goal, the obstacles' discs, the robot's disc and
-    trail, and, where the trace has them, the planner's planned positions and the
-    forecast obstacle positions with their 1σ ellipses (as planned at that state). Frames
-    are taken every ``ceil((T+1) / max_frames)`` states; the last state is always shown.
-
-    Args:
-        trace: the recorded episode.
-        path: output file, ``.gif`` or ``.mp4``.
-        fps: frames per second (default: real time, 1 / (dt · frame stride)).
-        max_frames: at most this many frames (about; ≥ 2).
-        dpi: resolution of the 6.4 × 4.8 in frame.
-        show_plan: draw ``trace.planned_positions``.
-        show_forecast: draw ``trace.forecast_positions`` with 1σ ellipses.
-        title: axes title.
-
-    Returns:
-        The written path.
-
-    Raises:
-        ValueError: ``path`` is neither .gif nor .mp4.
-        RuntimeError: .mp4 requested and ffmpeg is not available.
-    """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.collections import PatchCollection
-    from matplotlib.figure import Figure
-    from matplotlib.patches import Circle, Ellipse
-
-    path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix not in (".gif", ".mp4"):
-        raise ValueError(f"path must end in .gif or .mp4, got {str(path)!r}")
-    max_frames = check_int("max_frames", max_frames, 2)
-    dpi = check_int("dpi", dpi, 10)
-    ffmpeg = _ffmpeg() if suffix == ".mp4" else None
-    if suffix == ".mp4" and ffmpeg is None:
-        raise RuntimeError(
-            "saving an .mp4 needs ffmpeg, which was not found on PATH; install ffmpeg or "
-            "save a .gif instead"
-        )
-    n_states = trace.robot_position.shape[0]
-    stride = max(1, math.ceil(n_states / max_frames))
-    frame_states = list(range(0, n_states, stride))
-    if frame_states[-1] != n_states - 1:
-        frame_states.append(n_states - 1)
-    if fps is None:
-        fps = 1.0 / (trace.dt * stride)
-    fps = check_real("fps", fps, 0.0, low_open=True)
-
-    # Static layer: drawn once, then every frame blits the moving artists over it.
-    fig = Figure(figsize=(6.4, 4.8), dpi=dpi, layout="constrained")
-    canvas = FigureCanvasAgg(fig)
-    ax = fig.add_subplot()
-    _draw_scene(ax, trace)
-    colors = _obstacle_colors(len(trace.obstacle_ids))
-    for j, color in enumerate(colors):
-        q = trace.obstacle_positions[:, j]
-        ax.plot(q[:, 0], q[:, 1], "-", color=color, lw=0.6, alpha=0.3, label="_nolegend_")
-    p = trace.robot_position
-    ax.plot(p[:, 0], p[:, 1], "-", color=ROBOT_COLOR, lw=0.6, alpha=0.3, label="_nolegend_")
-    has_plan = show_plan and trace.planned_positions.size > 0
-    has_forecast = show_forecast and trace.forecast_positions.size > 0
-    (trail,) = ax.plot([], [], "-", color=ROBOT_COLOR, lw=2.0, label="robot", animated=True)
-    radius = trace.robot_radius if math.isfinite(trace.robot_radius) else 0.2
-    robot = Circle(tuple(p[0]), radius, fc=ROBOT_COLOR, ec="k", alpha=0.8, animated=True)
-    ax.add_patch(robot)
-    discs = []
-    for j, color in enumerate(colors):
-        label = "obstacles" if j == 0 else "_nolegend_"
-        disc = Circle((0.0, 0.0), float(trace.obstacle_radii[j]), fc=color, alpha=0.6, label=label)
-        disc.set_animated(True)
-        ax.add_patch(disc)
-        discs.append(disc)
-    plan_label = "plan" if has_plan else "_nolegend_"
-    (plan_line,) = ax.plot(
-        [], [], "--o", color=PLAN_COLOR, lw=1.2, ms=2.5, label=plan_label, animated=True
-    )
-    forecast_rings = PatchCollection([], facecolor="none", edgecolor="0.3", lw=0.6, alpha=0.6)
-    forecast_rings.set_animated(True)
-    ax.add_collection(forecast_rings)
-    forecast_label = "forecast ±1σ" if has_forecast else "_nolegend_"
-    (forecast_dots,) = ax.plot([], [], ".", color="0.3", ms=2, label=forecast_label, animated=True)
-    clock = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9, animated=True)
-    if title:
-        ax.set_title(title)
-    _finish_xy(ax)
-    ax.set_aspect("equal", adjustable="box")
-    # The view: the arena's walls, else everything that moved.
-    extent = (
-        trace.walls.reshape(-1, 2)
-        if trace.walls.size
-        else np.concatenate([p, trace.obstacle_positions.reshape(-1, 2)])
-    )
-    extent = extent[np.all(np.isfinite(extent), axis=1)]
-    lo, hi = extent.min(axis=0) - 0.5, extent.max(axis=0) + 0.5
-    ax.set_xlim(lo[0], hi[0])
-    ax.set_ylim(lo[1], hi[1])
-    canvas.draw()
-    fig.set_layout_engine("none")  # keep the layout of the first draw
-    background = canvas.copy_from_bbox(fig.bbox)
-    moving = [trail, plan_line, forecast_rings, forecast_dots, *discs, robot, clock]
-
-    def draw(k: int) -> np.ndarray:
-        robot.center = tuple(p[k])
-        trail.set_data(p[: k + 1, 0], p[: k + 1, 1])
-        for j, disc in enumerate(discs):
-            q = trace.obstacle_positions[k, j]
-            visible = bool(np.all(np.isfinite(q)))
-            disc.set_visible(visible)
-            if visible:
-                disc.center = tuple(q)
-        # The plan and forecast made at state k (none at the final state).
-        acted = k < trace.steps
-        if has_plan and acted:
-            plan = trace.planned_positions[k]
-            plan_line.set_data(plan[:, 0], plan[:, 1])
-        else:
-            plan_line.set_data([], [])
-        rings, dots = [], []
-        if has_forecast and acted:
-            fpos, fcov = trace.forecast_positions[k], trace.forecast_cov[k]
-            for h in range(fpos.shape[0]):
-                for kk in range(fpos.shape[1]):
-                    centre = fpos[h, kk]
-                    if not np.all(np.isfinite(centre)):
-                        continue
-                    dots.append(centre)
-                    if np.all(np.isfinite(fcov[h, kk])):
-                        width, height, angle = _ellipse_params(fcov[h, kk], 1.0)
-                        rings.append(Ellipse(tuple(centre), width, height, angle=angle))
-        forecast_rings.set_paths(rings)
-        dots_arr = np.asarray(dots, dtype=np.float64).reshape(-1, 2)
-        forecast_dots.set_data(dots_arr[:, 0], dots_arr[:, 1])
-        clock.set_text(f"t = {trace.time[k]:.1f} s")
-        canvas.restore_region(background)
-        for artist in moving:
-            ax.draw_artist(artist)
-        return np.array(canvas.buffer_rgba(), copy=True)
-
-    frames = [draw(k) for k in frame_states]
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if ffmpeg is None:
-        _write_gif(frames, path, fps)
-    else:
-        _write_mp4(frames, path, fps, ffmpeg)
-    return path

@@ -30,16 +30,11 @@ from typing import Any
 
 import numpy as np
 
+from vo_gym.bench.records import EpisodeTrace, EvaluationResult
+from vo_gym.bench.rollout import run_episode
+from vo_gym.bench.runner import PlannerFactory, evaluate
+from vo_gym.bench.stats import Interval, paired_difference
 from vo_gym.bench.store import csv_text, write_atomic, write_json
-from vo_gym.evaluation import (
-    EpisodeTrace,
-    EvaluationResult,
-    Interval,
-    PlannerFactory,
-    evaluate,
-    paired_difference,
-    run_episode,
-)
 from vo_gym.validation import check_int, check_real
 
 __all__ = [
@@ -303,7 +298,7 @@ def run_seed_experiment(
     files["table"] = out / "table.csv"
     write_atomic(files["table"], csv_text(rows))
 
-    from vo_gym import viz
+    from vo_gym.bench import viz
 
     ax = viz.compare_trajectories(
         {names[p]: canonical[p] for p in names}, title="SCurve, canonical instance"
@@ -434,7 +429,7 @@ def run_highway_experiment(
     files: dict[str, Path] = {}
     files["table"] = out / "table.csv"
     write_atomic(files["table"], csv_text(rows))
-    from vo_gym import viz
+    from vo_gym.bench import viz
 
     ax = viz.compare_trajectories(
         canonical, time_marks=1.0, title="HighwayRamp, canonical", focus=3.0

@@ -1,0 +1,46 @@
+"""Figures and animations of episodes, velocity obstacles, forecasts, plans and benchmarks.
+
+matplotlib (the ``[viz]`` extra) is imported inside the functions, never when this
+package is imported. :mod:`~vo_gym.bench.viz.plots` holds the figures,
+:mod:`~vo_gym.bench.viz.animation` the GIF/MP4 animations and
+:mod:`~vo_gym.bench.viz.common` the colours and helpers they share.
+"""
+
+from vo_gym.bench.viz.animation import animate_episode, ffmpeg_path
+from vo_gym.bench.viz.common import (
+    GOAL_COLOR,
+    PLAN_COLOR,
+    ROBOT_COLOR,
+    START_COLOR,
+    VO_COLOR,
+    WALL_COLOR,
+    pyplot,
+    save_figure,
+)
+from vo_gym.bench.viz.plots import (
+    compare_trajectories,
+    plot_bench,
+    plot_episode,
+    plot_forecast,
+    plot_plan,
+    plot_velocity_obstacles,
+)
+
+__all__ = [
+    "GOAL_COLOR",
+    "PLAN_COLOR",
+    "ROBOT_COLOR",
+    "START_COLOR",
+    "VO_COLOR",
+    "WALL_COLOR",
+    "animate_episode",
+    "compare_trajectories",
+    "ffmpeg_path",
+    "plot_bench",
+    "plot_episode",
+    "plot_forecast",
+    "plot_plan",
+    "plot_velocity_obstacles",
+    "pyplot",
+    "save_figure",
+]
