@@ -335,12 +335,23 @@ def test_wilson_interval_rejects_bad_input() -> None:
 
 def test_t_quantile_against_scipy() -> None:
     stats = pytest.importorskip("scipy.stats")
-    for conf in (0.90, 0.95, 0.99):
+    for conf in (0.80, 0.90, 0.95, 0.99):
         for df in [*range(1, 31), 35, 45, 55, 75, 99, 150, 300, 700, 5000, 10**6]:
             exact = stats.t.ppf((1 + conf) / 2, df)
-            assert t_quantile(df, conf) == pytest.approx(exact, abs=2e-3), (conf, df)
-    with pytest.raises(ValueError, match="confidence"):
-        t_quantile(10, 0.8)
+            assert t_quantile(df, conf) == pytest.approx(exact, rel=1e-12), (conf, df)
+    for bad in (0.0, 1.0, 1.5):
+        with pytest.raises(ValueError, match="confidence"):
+            t_quantile(10, bad)
+
+
+def test_wilson_interval_matches_scipy() -> None:
+    """The closed form (z given) equals scipy's Wilson interval at the same confidence."""
+    stats = pytest.importorskip("scipy.stats")
+    z = float(stats.norm.ppf(0.975))
+    for n in (1, 2, 7, 20, 50, 333):
+        for k in sorted({0, 1, n // 3, n // 2, n - 1, n}):
+            ci = stats.binomtest(k, n).proportion_ci(0.95, method="wilson")
+            assert wilson_interval(k, n, z) == pytest.approx((ci.low, ci.high), abs=1e-12)
 
 
 def test_mean_interval_known_values() -> None:
