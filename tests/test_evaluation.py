@@ -421,6 +421,28 @@ def test_summarize_rates_and_success_only_means() -> None:
         summarize([])
 
 
+def test_summary_str_is_a_readable_report() -> None:
+    records = [
+        _record(0, "success", time_to_goal=4.0),
+        _record(1, "success", time_to_goal=6.0),
+        _record(2, "collision"),
+        _record(3, "timeout"),
+    ]
+    s = summarize(records)
+    text = str(s)
+    assert text == s.format() and len(text.splitlines()) >= 10
+    lines = {line.split("  ")[1].strip(): line for line in text.splitlines()[1:-1]}
+    assert text.splitlines()[0] == "4 episodes (40 steps)"
+    assert s.success.format() in lines["success"] and "Wilson 95%" in lines["success"]
+    assert lines["collision"].endswith("(obstacle 1)")
+    assert s.timeout.format() in lines["timeout"]
+    assert f"{s.time_to_goal.format()} s" in lines["time to goal"] and "n=2" in text
+    assert lines["path ratio"].endswith(s.path_ratio.format(3))
+    assert f"{s.min_clearance.format(3)} m" in lines["min clearance"]
+    assert "ms" in lines["act() latency"] and "max 3.00" in lines["act() latency"]
+    assert lines["fallbacks"].endswith("4 (10.00% of steps)")
+
+
 def test_record_round_trips_through_json() -> None:
     rec = _record(3, "collision")
     back = EpisodeRecord.from_dict(json.loads(json.dumps({**rec.to_dict(), "time_to_goal": None})))

@@ -189,7 +189,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     )
     _report(f"{PlannerFactory(planner, options).describe()} on {env_id}, seeds "
           f"{args.seed}..{args.seed + args.episodes - 1}")  # fmt: skip
-    _report(result.summary.format())
+    _report(str(result.summary))
     if args.out is not None:
         _report(f"results in {args.out}")
     return EXIT_OK

@@ -258,23 +258,34 @@ class Summary:
         return dataclasses.asdict(self)
 
     def format(self) -> str:
-        """A few human-readable lines."""
-        lines = [
-            f"episodes        {self.episodes} ({self.steps} steps)",
-            f"success         {self.success.format()}",
-            f"collision       {self.collision.format()}"
-            + (f"  {dict(self.collisions_with)}" if self.collisions_with else ""),
-            f"timeout         {self.timeout.format()}",
-            f"time to goal    {self.time_to_goal.format()} s  (n={self.time_to_goal.n})",
-            f"path length     {self.path_length.format()} m  (ratio {self.path_ratio.format(3)})",
-            f"velocity change {self.velocity_change.format()} m/s",
-            f"jerk (RMS)      {self.jerk_rms.format()} m/s^3",
-            f"min clearance   {self.min_clearance.format(3)} m",
-            f"act() latency   {self.latency_mean_ms.format()} ms  "
-            f"(p95 {self.latency_p95_ms:.2f}, max {self.latency_max_ms:.2f})",
-            f"fallbacks       {self.fallbacks} ({100 * self.fallback_rate:.2f}% of steps)",
+        """The summary as labelled lines: rates with their Wilson 95% intervals, means ±
+        the half-width of their t 95% intervals, each with its unit (also ``str(summary)``)."""
+        kinds = ", ".join(f"{kind} {count}" for kind, count in self.collisions_with.items())
+        rows = [
+            ("success", f"{self.success.format()}  (Wilson 95%)"),
+            ("collision", self.collision.format() + (f"  ({kinds})" if kinds else "")),
+            ("timeout", self.timeout.format()),
+            ("time to goal", f"{self.time_to_goal.format()} s  (t 95%, n={self.time_to_goal.n})"),
+            ("path length", f"{self.path_length.format()} m"),
+            ("path ratio", self.path_ratio.format(3)),
+            ("velocity change", f"{self.velocity_change.format()} m/s"),
+            ("jerk (RMS)", f"{self.jerk_rms.format()} m/s^3"),
+            ("min clearance", f"{self.min_clearance.format(3)} m"),
+            (
+                "act() latency",
+                f"{self.latency_mean_ms.format()} ms  "
+                f"(p95 {self.latency_p95_ms:.2f}, max {self.latency_max_ms:.2f})",
+            ),
+            ("fallbacks", f"{self.fallbacks} ({100 * self.fallback_rate:.2f}% of steps)"),
         ]
+        width = max(len(name) for name, _ in rows)
+        lines = [f"{self.episodes} episodes ({self.steps} steps)"]
+        lines += [f"  {name.ljust(width)}  {value}" for name, value in rows]
+        lines.append("  (time to goal, path and smoothness over successes; the rest over all)")
         return "\n".join(lines)
+
+    def __str__(self) -> str:
+        return self.format()
 
 
 def summarize(records: Sequence[EpisodeRecord]) -> Summary:
