@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import functools
 import itertools
 import json
 import math
+import os
 from typing import Any
 
 import gymnasium as gym
@@ -530,6 +532,14 @@ def test_bad_arguments_are_named() -> None:
         evaluate(make_policy, make_env, episodes=1, resume=True, progress=False)
     with pytest.raises(TypeError, match="policy_or_factory"):
         evaluate(3, make_env, episodes=1, progress=False)
+
+
+def test_a_dying_worker_says_to_use_a_main_guard() -> None:
+    """A worker that dies (as under a script without a __main__ guard) gives a clear error."""
+    dies = functools.partial(os._exit, 3)  # the env factory kills the worker process
+    with pytest.raises(RuntimeError, match="__name__ == .__main__.") as caught:
+        evaluate(make_policy, dies, episodes=2, n_jobs=2, progress=False)
+    assert "n_jobs=1" in str(caught.value)
 
 
 @pytest.mark.parametrize("n_jobs", [1, 2])

@@ -177,6 +177,14 @@ def _worker_run(seed: int) -> tuple[EpisodeRecord, EpisodeTrace | None]:
     )
 
 
+_BROKEN_POOL = (
+    "evaluate(n_jobs > 1): a worker process died before finishing its episodes. The workers "
+    "start by re-importing the calling script, so a script must call evaluate() under "
+    '`if __name__ == "__main__":`; otherwise use n_jobs=1. (The episodes finished '
+    "before it are kept in out_dir for resume.)"
+)
+
+
 def _mp_context() -> multiprocessing.context.BaseContext:
     method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
     return multiprocessing.get_context(method)
@@ -227,6 +235,8 @@ def evaluate(
 
     Raises:
         ValueError: a bad argument (named in the message).
+        RuntimeError: ``n_jobs > 1`` and a worker process died (typically a script that
+            calls evaluate without an ``if __name__ == "__main__":`` guard).
         Exception: whatever an episode raised; the episodes finished before it are kept in
             ``out_dir`` for ``resume``.
     """
@@ -298,6 +308,8 @@ def evaluate(
                     for future in cf.as_completed(futures):
                         finished(*future.result())
                         bar.update(1)
+                except cf.process.BrokenProcessPool as exc:
+                    raise RuntimeError(_BROKEN_POOL) from exc
                 except BaseException:
                     for f in futures:
                         f.cancel()
