@@ -537,7 +537,7 @@ def test_bad_arguments_are_named() -> None:
 def test_a_dying_worker_says_to_use_a_main_guard() -> None:
     """A worker that dies (as under a script without a __main__ guard) gives a clear error."""
     dies = functools.partial(os._exit, 3)  # the env factory kills the worker process
-    with pytest.raises(RuntimeError, match="__name__ == .__main__.") as caught:
+    with pytest.raises(RuntimeError, match=r"under `if __name__ == \"__main__\":`") as caught:
         evaluate(make_policy, dies, episodes=2, n_jobs=2, progress=False)
     assert "n_jobs=1" in str(caught.value)
 
