@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import argparse
 import csv
 import json
+import os
+import stat
 import subprocess
 import sys
 
@@ -11,6 +14,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+import vo_gym
 from vo_gym import cli
 from vo_gym.bench import EpisodeTrace, experiments
 
@@ -216,3 +220,65 @@ def test_experiment_highway_canonical_only(capsys, tmp_path) -> None:
     paper_mv_tg = [line for line in out.splitlines() if line.startswith("1998 paper: MV+TG ")]
     assert len(paper_mv_tg) == 1 and paper_mv_tg[0].split()[3:5] == ["5.31", "S_fr"]
     assert (tmp_path / "highway.png").exists()
+
+
+# --------------------------------------------------------------------------- niceties
+
+
+def test_every_subcommand_has_a_description() -> None:
+    parser = cli.build_parser()
+    (sub,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    assert set(sub.choices) >= {"list", "eval", "bench", "render", "experiment", "train"}
+    for name, command in sub.choices.items():
+        assert command.description, name
+
+
+def test_version(capsys) -> None:
+    code, out, _ = run(capsys, "--version")
+    assert code == 0 and out == f"vo-gym {vo_gym.__version__}\n"
+
+
+@pytest.mark.parametrize(
+    ("argv", "verbose"),
+    [
+        (["list"], False),
+        (["-v", "list"], True),
+        (["list", "-v"], True),
+        (["list", "--verbose"], True),
+        (["eval", "--planner", "vo", "--env", "vo_gym/SCurve-v0", "-v"], True),
+        (["--verbose", "experiment", "seed"], True),
+    ],
+)
+def test_verbose_before_or_after_the_subcommand(argv, verbose) -> None:
+    assert cli.build_parser().parse_args(argv).verbose is verbose
+
+
+def test_list_offers_rl_algorithms_only_with_a_shipped_model(capsys) -> None:
+    from planners.rl import ALGOS, MODELS_DIR
+
+    _, out, _ = run(capsys, "list")
+    for algo in ALGOS:
+        shipped = sorted(MODELS_DIR.glob(f"{algo}_*.zip"))
+        assert (f"  {algo}\n" in out) == bool(shipped), algo
+    assert "  td3\n" not in out  # no TD3 model is shipped
+    assert "  ppo\n    shipped models: Crossing-v0, SCurve-v0\n" in out
+
+
+def test_no_progress_bars_when_stderr_is_not_a_terminal(capsys, tmp_path) -> None:
+    argv = ["eval", "--planner", "vo", "--env", "vo_gym/SCurve-v0", "-n", "1"]
+    code, out, err = run(capsys, *argv, "--out", str(tmp_path))  # progress on, no -q
+    assert code == 0 and "success" in out
+    assert err == ""  # capsys' stderr is not a terminal
+
+
+def test_results_are_written_with_normal_file_modes(capsys, tmp_path) -> None:
+    old = os.umask(0o022)
+    try:
+        argv = ["eval", "--planner", "vo", "--env", "vo_gym/SCurve-v0", "-n", "1", "-q"]
+        code, _, _ = run(capsys, *argv, "--out", str(tmp_path))
+    finally:
+        os.umask(old)
+    assert code == 0
+    for name in ("episodes.csv", "summary.json", "run.json", "episodes.jsonl"):
+        mode = stat.S_IMODE((tmp_path / name).stat().st_mode)
+        assert mode == 0o644, (name, oct(mode))  # 0666 less the umask, not mkstemp's 0600

@@ -52,6 +52,24 @@ def _planner_names() -> list[str]:
     return planners.available()
 
 
+def _shipped_models() -> dict[str, list[str]]:
+    """RL algorithm -> the env names it has a shipped model for (``planners/models/``)."""
+    from planners.rl import ALGOS, MODELS_DIR
+
+    found: dict[str, list[str]] = {}
+    for algo in ALGOS:
+        envs = sorted(p.stem.removeprefix(f"{algo}_") for p in MODELS_DIR.glob(f"{algo}_*.zip"))
+        found[algo] = envs
+    return found
+
+
+def _listed_planners() -> list[str]:
+    """What ``vo-gym list`` offers: every planner except RL algorithms without a shipped
+    model (those still load any model given with ``-o path=...``)."""
+    shipped = _shipped_models()
+    return [name for name in _planner_names() if shipped.get(name, [True])]
+
+
 def _key_value(text: str) -> tuple[str, Any]:
     """``key=value`` -> (key, value); the value is a Python literal if it parses as one
     (number, True/False/None, tuple, quoted string), else the raw string."""
@@ -160,8 +178,11 @@ def _cmd_list(args: argparse.Namespace) -> int:
     for env_id in _env_ids():
         _report(f"  {env_id}")
     _report("planners:")
-    for name in _planner_names():
+    shipped = _shipped_models()
+    for name in _listed_planners():
         _report(f"  {name}")
+        if shipped.get(name):
+            _report(f"    shipped models: {', '.join(shipped[name])}")
     return EXIT_OK
 
 
@@ -312,17 +333,35 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------- parser
 
 
+def _add_verbose(p: argparse.ArgumentParser, top: bool) -> None:
+    # After the subcommand the flag is SUPPRESSed when absent, so it never resets a
+    # --verbose given before the subcommand.
+    p.add_argument(
+        "--verbose", "-v", action="store_true", default=False if top else argparse.SUPPRESS,
+        help="log at INFO level",
+    )  # fmt: skip
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``vo-gym`` argument parser."""
+    from vo_gym import __version__
+
     parser = argparse.ArgumentParser(
         prog="vo-gym",
         description="Evaluate, benchmark and render VO / VO-MPC planners on the vo_gym envs.",
         epilog="Exit codes: 0 ok, 1 an experiment's claims failed, 2 usage error.",
     )
-    parser.add_argument("--verbose", "-v", action="store_true", help="log at INFO level")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    _add_verbose(parser, top=True)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    p = sub.add_parser("list", help="list env ids and planner names")
+    p = sub.add_parser(
+        "list",
+        help="list env ids and planner names",
+        description="List the registered vo_gym env ids and the planner names that "
+        "planners.make accepts; RL algorithms are listed with the envs they have a shipped "
+        "model for (and left out when none is shipped).",
+    )
     p.set_defaults(func=_cmd_list)
 
     p = sub.add_parser(
@@ -359,6 +398,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "render",
         help="run one episode and draw it (GIF/MP4 animation or PNG/PDF/SVG figure)",
+        description="Run one seeded episode of a planner and write it as an animation "
+        "(.gif with Pillow, .mp4 with ffmpeg) or as a figure of the paths (.png, .pdf, .svg).",
     )
     _add_policy_options(p)
     p.add_argument("--seed", type=_non_negative_int, default=0, help="episode seed (default 0)")
@@ -394,6 +435,8 @@ def build_parser() -> argparse.ArgumentParser:
     from vo_gym.training import add_train_parser  # torch-free until a run starts
 
     add_train_parser(sub)
+    for command in sub.choices.values():
+        _add_verbose(command, top=False)
     return parser
 
 

@@ -226,7 +226,7 @@ def evaluate(
             traces; None writes nothing.
         resume: with ``out_dir``, keep the episodes already finished there (same policy,
             env and options, else ValueError) and run only the missing seeds.
-        progress: show a tqdm progress bar (stderr).
+        progress: show a tqdm progress bar on stderr (only when stderr is a terminal).
         max_steps: stop an episode after this many steps as a timeout (None: only the
             env's own truncation ends it).
 
@@ -282,7 +282,13 @@ def evaluate(
 
     from tqdm import tqdm
 
-    bar = tqdm(total=len(todo), desc=f"{policy_desc} @ {env_desc}", disable=not progress, unit="ep")
+    # disable=None: tqdm draws only when stderr is a terminal (no bars in logs and pipes)
+    bar = tqdm(
+        total=len(todo),
+        desc=f"{policy_desc} @ {env_desc}",
+        disable=None if progress else True,
+        unit="ep",
+    )
     try:
         if todo and n_jobs == 1:
             own_env = env is None
