@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import subprocess
 import sys
@@ -227,3 +228,53 @@ def test_importing_vo_gym_does_not_import_matplotlib() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_one_colour_per_planner_in_every_figure() -> None:
+    from matplotlib.colors import to_hex
+
+    assert (
+        viz.planner_color("VO-MPC") == viz.planner_color("vo_mpc") == viz.PLANNER_COLORS["vo-mpc"]
+    )
+    assert viz.planner_color("VO  TG") == viz.PLANNER_COLORS["vo tg"]
+    assert viz.planner_color("my-planner") == viz.planner_color("My-Planner")  # from the name
+    assert len(set(viz.PLANNER_COLORS.values())) == len(viz.PLANNER_COLORS)
+    # The same planner gets the same colour whatever the order or the figure.
+    for order in (("VO", "VO-MPC"), ("VO-MPC", "VO")):
+        ax = viz.compare_trajectories({name: make_trace() for name in order})
+        paths = {ln.get_label().split(":")[0]: ln for ln in ax.lines if ":" in ln.get_label()}
+        for name, line in paths.items():
+            assert to_hex(line.get_color()) == viz.planner_color(name)
+    s = summarize([_record(0, "success"), _record(1, "collision")])
+    ax = viz.plot_bench({("vo-mpc", "a"): s, ("vo", "a"): s})
+    assert [to_hex(p.get_facecolor()) for p in ax.patches] == [
+        viz.PLANNER_COLORS["vo-mpc"],
+        viz.PLANNER_COLORS["vo"],
+    ]
+
+
+def test_plot_bench_slants_the_scenario_names() -> None:
+    s = summarize([_record(0, "success")])
+    envs = ["vo_gym/HighwayRamp-v0", "vo_gym/Irregular-v0", "vo_gym/Crossing-v0"]
+    ax = viz.plot_bench({(p, e): s for p in ("vo", "vo-mpc") for e in envs})
+    labels = ax.get_xticklabels()
+    assert [t.get_text() for t in labels] == ["HighwayRamp-v0", "Irregular-v0", "Crossing-v0"]
+    assert all(t.get_rotation() == pytest.approx(30.0) and t.get_ha() == "right" for t in labels)
+    fig = ax.figure
+    fig.canvas.draw()
+    boxes = [t.get_window_extent() for t in labels]
+    assert not any(a.overlaps(b) for a, b in itertools.pairwise(boxes))
+
+
+def test_obstacle_paths_carry_direction_arrows() -> None:
+    from matplotlib.quiver import Quiver
+
+    ax = viz.plot_episode(make_trace())
+    (arrows,) = [c for c in ax.collections if isinstance(c, Quiver)]
+    assert arrows.N == 2 * 3  # OBSTACLE_ARROWS per obstacle
+    directions = np.column_stack([arrows.U, arrows.V])
+    # obstacle 0 moves up (+y), obstacle 1 down (-y)
+    np.testing.assert_allclose(directions[:3], [[0.0, 1.0]] * 3, atol=1e-12)
+    np.testing.assert_allclose(directions[3:], [[0.0, -1.0]] * 3, atol=1e-12)
+    ax = viz.plot_episode(make_trace(), show_obstacles=False)
+    assert not [c for c in ax.collections if isinstance(c, Quiver)]

@@ -24,6 +24,26 @@ if TYPE_CHECKING:
 
 __all__ = ["animate_episode", "ffmpeg_path"]
 
+# Line widths and marker and font sizes in points, the frame in inches, alphas in [0, 1].
+FRAME_SIZE = (6.4, 4.8)  # [in]
+FRAME_DPI = 80  # [dots/in] default resolution
+GHOST_PATH_WIDTH = 0.6  # [pt] the whole paths, faint, under the moving artists
+GHOST_PATH_ALPHA = 0.3
+TRAIL_WIDTH = 2.0  # [pt] the robot's path so far
+ROBOT_ALPHA = 0.8
+DEFAULT_ROBOT_RADIUS = 0.2  # [m] drawn when the trace has no robot radius
+OBSTACLE_ALPHA = 0.6
+PLAN_WIDTH = 1.2  # [pt]
+PLAN_MARK_SIZE = 2.5  # [pt]
+FORECAST_COLOR = "0.3"
+FORECAST_RING_WIDTH = 0.6  # [pt]
+FORECAST_RING_ALPHA = 0.6
+FORECAST_DOT_SIZE = 2.0  # [pt]
+FORECAST_SIGMA = 1.0  # the rings are the 1σ contours
+CLOCK_POSITION = (0.02, 0.97)  # axes fraction, top left
+CLOCK_FONT_SIZE = 9.0  # [pt]
+VIEW_MARGIN = 0.5  # [m] around the walls (or everything that moved)
+
 
 def ffmpeg_path() -> str | None:
     """Path of the ffmpeg executable (matplotlib's setting, else PATH), or None."""
@@ -71,7 +91,7 @@ def animate_episode(
     path: str | os.PathLike[str],
     fps: float | None = None,
     max_frames: int = 200,
-    dpi: int = 80,
+    dpi: int = FRAME_DPI,
     show_plan: bool = True,
     show_forecast: bool = True,
     title: str | None = None,
@@ -88,7 +108,7 @@ def animate_episode(
         path: output file, ``.gif`` or ``.mp4``.
         fps: frames per second (default: real time, 1 / (dt · frame stride)).
         max_frames: at most this many frames (about; ≥ 2).
-        dpi: resolution of the 6.4 × 4.8 in frame.
+        dpi: resolution [dots/in] of the :data:`FRAME_SIZE` (6.4 × 4.8 in) frame.
         show_plan: draw ``trace.planned_positions``.
         show_forecast: draw ``trace.forecast_positions`` with 1σ ellipses.
         title: axes title.
@@ -127,39 +147,63 @@ def animate_episode(
     fps = check_real("fps", fps, 0.0, low_open=True)
 
     # Static layer: drawn once, then every frame blits the moving artists over it.
-    fig = Figure(figsize=(6.4, 4.8), dpi=dpi, layout="constrained")
+    fig = Figure(figsize=FRAME_SIZE, dpi=dpi, layout="constrained")
     canvas = FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     draw_scene(ax, trace)
     colors = obstacle_colors(len(trace.obstacle_ids))
     for j, color in enumerate(colors):
         q = trace.obstacle_positions[:, j]
-        ax.plot(q[:, 0], q[:, 1], "-", color=color, lw=0.6, alpha=0.3, label="_nolegend_")
+        ax.plot(
+            q[:, 0], q[:, 1], "-", color=color, lw=GHOST_PATH_WIDTH, alpha=GHOST_PATH_ALPHA,
+            label="_nolegend_",
+        )  # fmt: skip
     p = trace.robot_position
-    ax.plot(p[:, 0], p[:, 1], "-", color=ROBOT_COLOR, lw=0.6, alpha=0.3, label="_nolegend_")
+    ax.plot(
+        p[:, 0], p[:, 1], "-", color=ROBOT_COLOR, lw=GHOST_PATH_WIDTH, alpha=GHOST_PATH_ALPHA,
+        label="_nolegend_",
+    )  # fmt: skip
     has_plan = show_plan and trace.planned_positions.size > 0
     has_forecast = show_forecast and trace.forecast_positions.size > 0
-    (trail,) = ax.plot([], [], "-", color=ROBOT_COLOR, lw=2.0, label="robot", animated=True)
-    radius = trace.robot_radius if math.isfinite(trace.robot_radius) else 0.2
-    robot = Circle(tuple(p[0]), radius, fc=ROBOT_COLOR, ec="k", alpha=0.8, animated=True)
+    (trail,) = ax.plot([], [], "-", color=ROBOT_COLOR, lw=TRAIL_WIDTH, label="robot", animated=True)
+    radius = trace.robot_radius if math.isfinite(trace.robot_radius) else DEFAULT_ROBOT_RADIUS
+    robot = Circle(tuple(p[0]), radius, fc=ROBOT_COLOR, ec="k", alpha=ROBOT_ALPHA, animated=True)
     ax.add_patch(robot)
     discs = []
     for j, color in enumerate(colors):
         label = "obstacles" if j == 0 else "_nolegend_"
-        disc = Circle((0.0, 0.0), float(trace.obstacle_radii[j]), fc=color, alpha=0.6, label=label)
+        disc = Circle(
+            (0.0, 0.0), float(trace.obstacle_radii[j]), fc=color, alpha=OBSTACLE_ALPHA, label=label
+        )
         disc.set_animated(True)
         ax.add_patch(disc)
         discs.append(disc)
     plan_label = "plan" if has_plan else "_nolegend_"
     (plan_line,) = ax.plot(
-        [], [], "--o", color=PLAN_COLOR, lw=1.2, ms=2.5, label=plan_label, animated=True
+        [],
+        [],
+        "--o",
+        color=PLAN_COLOR,
+        lw=PLAN_WIDTH,
+        ms=PLAN_MARK_SIZE,
+        label=plan_label,
+        animated=True,
     )
-    forecast_rings = PatchCollection([], facecolor="none", edgecolor="0.3", lw=0.6, alpha=0.6)
+    forecast_rings = PatchCollection(
+        [], facecolor="none", edgecolor=FORECAST_COLOR, lw=FORECAST_RING_WIDTH,
+        alpha=FORECAST_RING_ALPHA,
+    )  # fmt: skip
     forecast_rings.set_animated(True)
     ax.add_collection(forecast_rings)
     forecast_label = "forecast ±1σ" if has_forecast else "_nolegend_"
-    (forecast_dots,) = ax.plot([], [], ".", color="0.3", ms=2, label=forecast_label, animated=True)
-    clock = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9, animated=True)
+    (forecast_dots,) = ax.plot(
+        [], [], ".", color=FORECAST_COLOR, ms=FORECAST_DOT_SIZE, label=forecast_label,
+        animated=True,
+    )  # fmt: skip
+    clock = ax.text(
+        *CLOCK_POSITION, "", transform=ax.transAxes, va="top", fontsize=CLOCK_FONT_SIZE,
+        animated=True,
+    )  # fmt: skip
     if title:
         ax.set_title(title)
     finish_xy(ax)
@@ -171,7 +215,7 @@ def animate_episode(
         else np.concatenate([p, trace.obstacle_positions.reshape(-1, 2)])
     )
     extent = extent[np.all(np.isfinite(extent), axis=1)]
-    lo, hi = extent.min(axis=0) - 0.5, extent.max(axis=0) + 0.5
+    lo, hi = extent.min(axis=0) - VIEW_MARGIN, extent.max(axis=0) + VIEW_MARGIN
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     canvas.draw()
@@ -205,7 +249,7 @@ def animate_episode(
                         continue
                     dots.append(centre)
                     if np.all(np.isfinite(fcov[h, kk])):
-                        width, height, angle = ellipse_params(fcov[h, kk], 1.0)
+                        width, height, angle = ellipse_params(fcov[h, kk], FORECAST_SIGMA)
                         rings.append(Ellipse(tuple(centre), width, height, angle=angle))
         forecast_rings.set_paths(rings)
         dots_arr = np.asarray(dots, dtype=np.float64).reshape(-1, 2)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+import zlib
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -22,9 +23,11 @@ if TYPE_CHECKING:
 
 __all__ = [
     "GOAL_COLOR",
+    "PLANNER_COLORS",
     "PLAN_COLOR",
     "ROBOT_COLOR",
     "START_COLOR",
+    "STATIC_COLOR",
     "VO_COLOR",
     "WALL_COLOR",
     "axes_or_new",
@@ -32,6 +35,7 @@ __all__ = [
     "ellipse_params",
     "finish_xy",
     "obstacle_colors",
+    "planner_color",
     "pyplot",
     "save_figure",
 ]
@@ -42,7 +46,49 @@ START_COLOR = "#2a9d3a"
 VO_COLOR = "#d62728"
 PLAN_COLOR = "#9b30d9"
 WALL_COLOR = "0.15"
+STATIC_COLOR = "0.6"  # fill of fixed round obstacles
 _OBSTACLE_CMAP = "tab10"
+_OBSTACLE_SKIP = (0, 3)  # tab10 blue and red
+
+PLANNER_COLORS: dict[str, str] = {
+    "vo": "#1f5fbf",
+    "vo-mpc": "#d62728",
+    "vo tg": "#17becf",
+    "vo mv": "#8c564b",
+    "vo mv+tg": "#e377c2",
+    "vo st": "#7f7f7f",
+    "ppo": "#2ca02c",
+    "sac": "#9467bd",
+    "td3": "#ff7f0e",
+}
+"""One colour per planner, the same in every figure and notebook. Keys are planner names
+as :func:`planner_color` normalizes them (lower case, single spaces): "VO-MPC", "vo-mpc"
+and "vo_mpc" all find "vo-mpc"; "VO TG" is classic VO with the TG heuristic."""
+
+_EXTRA_PLANNER_COLORS = ("#bcbd22", "#e07000", "#393b79", "#637939", "#843c39", "#7b4173")
+
+# Sizes shared by the figures. Figure sizes in inches, line widths, marker and font sizes
+# in points, alphas in [0, 1].
+FIGSIZE = (7.0, 5.0)  # [in] default figure
+DPI = 150  # [dots/in] saved figures
+WALL_WIDTH = 1.5  # [pt]
+START_MARKER_SIZE = 8.0  # [pt]
+GOAL_MARKER_SIZE = 15.0  # [pt]
+GOAL_EDGE_WIDTH = 0.6  # [pt]
+LEGEND_ALPHA = 0.85
+LEGEND_OUTSIDE_ANCHOR = (1.02, 1.0)  # axes fraction: a legend to the right of the axes
+
+
+def planner_color(name: str) -> str:
+    """The colour of planner ``name`` in every figure (see :data:`PLANNER_COLORS`).
+
+    Names not in the table get one of a few further colours, chosen from the name alone
+    (so the same in every figure too).
+    """
+    key = " ".join(name.lower().replace("_", "-").split())
+    if key in PLANNER_COLORS:
+        return PLANNER_COLORS[key]
+    return _EXTRA_PLANNER_COLORS[zlib.crc32(key.encode()) % len(_EXTRA_PLANNER_COLORS)]
 
 
 def _headless() -> bool:
@@ -65,7 +111,8 @@ def pyplot() -> Any:
     return plt
 
 
-def axes_or_new(ax: Axes | None, figsize: tuple[float, float] = (7.0, 5.0)) -> Axes:
+def axes_or_new(ax: Axes | None, figsize: tuple[float, float] = FIGSIZE) -> Axes:
+    """``ax``, or the axes of a new figure of ``figsize`` [in]."""
     if ax is not None:
         return ax
     _, new = pyplot().subplots(figsize=figsize, layout="constrained")
@@ -73,18 +120,21 @@ def axes_or_new(ax: Axes | None, figsize: tuple[float, float] = (7.0, 5.0)) -> A
 
 
 def finish_xy(ax: Axes, legend: bool = True, outside: bool = False) -> None:
+    """Equal aspect, x/y labels in metres, and the legend (inside, or right of the axes)."""
     ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     if legend and outside:
-        ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize="small", frameon=False)
+        ax.legend(
+            loc="upper left", bbox_to_anchor=LEGEND_OUTSIDE_ANCHOR, fontsize="small", frameon=False
+        )
     elif legend:
-        ax.legend(loc="best", fontsize="small", framealpha=0.85)
+        ax.legend(loc="best", fontsize="small", framealpha=LEGEND_ALPHA)
 
 
-def save_figure(ax_or_fig: Any, path: str | os.PathLike[str], dpi: int = 150) -> Path:
+def save_figure(ax_or_fig: Any, path: str | os.PathLike[str], dpi: int = DPI) -> Path:
     """Save the figure of ``ax_or_fig`` to ``path`` (format from the suffix, tight bounding
-    box) and close it."""
+    box, ``dpi`` [dots/in]) and close it."""
     fig = getattr(ax_or_fig, "figure", ax_or_fig)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -96,11 +146,13 @@ def save_figure(ax_or_fig: Any, path: str | os.PathLike[str], dpi: int = 150) ->
 
 
 def obstacle_colors(n: int) -> list[Any]:
+    """``n`` colours for obstacles: the tab10 map without its blue and red, which are the
+    robot's and the two VO planners' (:data:`PLANNER_COLORS`)."""
     import matplotlib
 
     cmap = matplotlib.colormaps[_OBSTACLE_CMAP]
-    # skip the blue, which is the robot's
-    return [cmap((i + 1) % 10) for i in range(n)]
+    palette = [i for i in range(cmap.N) if i not in _OBSTACLE_SKIP]
+    return [cmap(palette[i % len(palette)]) for i in range(n)]
 
 
 def draw_scene(ax: Axes, trace: EpisodeTrace) -> None:
@@ -109,12 +161,15 @@ def draw_scene(ax: Axes, trace: EpisodeTrace) -> None:
     from matplotlib.patches import Circle
 
     if trace.walls.size:
-        ax.add_collection(LineCollection(trace.walls, colors=WALL_COLOR, linewidths=1.5))
+        ax.add_collection(LineCollection(trace.walls, colors=WALL_COLOR, linewidths=WALL_WIDTH))
     if trace.static_circles.size:
         discs = [Circle((x, y), r) for x, y, r in trace.static_circles]
-        ax.add_collection(PatchCollection(discs, facecolor="0.6", edgecolor=WALL_COLOR))
-    ax.plot(*trace.start, "s", color=START_COLOR, ms=8, label="start", zorder=5)
-    ax.plot(*trace.goal, "*", color=GOAL_COLOR, mec="k", mew=0.6, ms=15, label="goal", zorder=5)
+        ax.add_collection(PatchCollection(discs, facecolor=STATIC_COLOR, edgecolor=WALL_COLOR))
+    ax.plot(*trace.start, "s", color=START_COLOR, ms=START_MARKER_SIZE, label="start", zorder=5)
+    ax.plot(
+        *trace.goal, "*", color=GOAL_COLOR, mec="k", mew=GOAL_EDGE_WIDTH, ms=GOAL_MARKER_SIZE,
+        label="goal", zorder=5,
+    )  # fmt: skip
 
 
 def ellipse_params(cov: np.ndarray, n_sigma: float) -> tuple[float, float, float]:

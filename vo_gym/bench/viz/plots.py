@@ -1,4 +1,4 @@
-"""Figures of episodes, velocity obstacles, forecasts, plans and benchmarks (matplotlib).
+"""Figures of episodes, of several planners on one instance, and of benchmarks (matplotlib).
 
 Every plotting function draws into ``ax`` (a new figure's axes when None) and returns the
 axes; positions are in metres, velocities in m/s. Episode figures are drawn from an
@@ -10,47 +10,62 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from vo_gym.bench.viz.common import (
-    GOAL_COLOR,
-    PLAN_COLOR,
+    LEGEND_ALPHA,
     ROBOT_COLOR,
-    VO_COLOR,
     axes_or_new,
     draw_scene,
-    ellipse_params,
     finish_xy,
     obstacle_colors,
+    planner_color,
 )
-from vo_gym.validation import check_int, check_real
+from vo_gym.validation import check_real
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
     from vo_gym.bench.records import EpisodeTrace, Summary
 
-__all__ = [
-    "compare_trajectories",
-    "plot_bench",
-    "plot_episode",
-    "plot_forecast",
-    "plot_plan",
-    "plot_velocity_obstacles",
-]
+__all__ = ["compare_trajectories", "plot_bench", "plot_episode"]
 
-_MAX_TIME_LABELS = 12  # at most this many time labels along a path
-_PLANNER_COLORS = ("#1f5fbf", "#d62728", "#2a9d3a", "#9b30d9", "#e07000", "#17becf", "#8c564b")
+# Sizes of the figures' artists: line widths, marker and font sizes and offsets in points,
+# figure sizes and arrow lengths in inches, alphas in [0, 1].
+MAX_TIME_LABELS = 12  # at most this many time labels along a path
+_MARK_TOLERANCE = 1e-9  # [s] a sample this much before a mark's time is on the mark
+OBSTACLE_PATH_WIDTH = 1.0  # [pt]
+OBSTACLE_MARK_SIZE = 2.5  # [pt]
+OBSTACLE_PATH_ALPHA = 0.9
+OBSTACLE_DISC_ALPHA = 0.12
+OBSTACLE_DISC_EDGE_WIDTH = 0.5  # [pt]
+OBSTACLE_ARROWS = 3  # direction-of-motion arrows along each obstacle path
+OBSTACLE_ARROW_LENGTH = 0.2  # [in] on the page, whatever the zoom
+OBSTACLE_ARROW_WIDTH = 0.025  # [in] shaft
+ROBOT_PATH_WIDTH = 2.0  # [pt]
+ROBOT_MARK_SIZE = 4.0  # [pt]
+ROBOT_RING_ALPHA = 0.35  # outlines of the robot's disc at the marks
+ROBOT_RING_WIDTH = 0.8  # [pt]
+ROBOT_FINAL_ALPHA = 0.6  # the robot's disc at its last position
+TIME_LABEL_OFFSET = (4.0, 4.0)  # [pt] from the mark
+TIME_LABEL_SIZE = 7.0  # [pt]
+BENCH_GROUP_WIDTH = 0.8  # fraction of a scenario's slot that its bars fill
+BENCH_WIDTH_PER_BAR = 0.8  # [in] of figure width per bar
+BENCH_MIN_WIDTH = 5.0  # [in]
+BENCH_HEIGHT = 4.0  # [in]
+BENCH_CAPSIZE = 3.0  # [pt] error bar caps
+BENCH_LABEL_ROTATION = 30.0  # [deg] scenario names, so long ones do not overlap
+SUCCESS_YMAX = 1.05  # room above a 100% bar for its error bar
 
 
 def _mark_indices(time: np.ndarray, every: float | None) -> np.ndarray:
     """Indices of the samples nearest to t = 0, every, 2·every, ... [s]."""
     if every is None or time.size == 0:
         return np.zeros(0, dtype=int)
-    marks = np.arange(0.0, float(time[-1]) + 1e-9, every)
-    return np.unique(np.searchsorted(time, marks - 1e-9).clip(0, time.size - 1))
+    marks = np.arange(0.0, float(time[-1]) + _MARK_TOLERANCE, every)
+    return np.unique(np.searchsorted(time, marks - _MARK_TOLERANCE).clip(0, time.size - 1))
 
 
 def _focus(ax: Axes, traces: Sequence[EpisodeTrace], margin: float | None) -> None:
@@ -65,13 +80,28 @@ def _focus(ax: Axes, traces: Sequence[EpisodeTrace], margin: float | None) -> No
     ax.set_ylim(lo[1], hi[1])
 
 
+def _direction_arrows(path: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(points (m, 2) [m], unit directions (m, 2)) at ``n`` samples spread along ``path``
+    (T, 2), where it moves; NaN samples (obstacle absent) are skipped."""
+    step = np.diff(path, axis=0)
+    length = np.linalg.norm(step, axis=1)
+    moving = np.flatnonzero(np.isfinite(length) & (length > 0.0))
+    if moving.size == 0:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    picks = moving[np.linspace(0, moving.size - 1, n + 2).round().astype(int)[1:-1]]
+    picks = np.unique(picks)
+    return path[picks], step[picks] / length[picks, None]
+
+
 def _draw_obstacles(ax: Axes, trace: EpisodeTrace, marks: np.ndarray) -> None:
-    """Obstacle paths with dots at the marks and faint discs there (one legend entry)."""
+    """Obstacle paths with dots at the marks, faint discs there and arrows along the
+    direction of motion (one legend entry)."""
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Circle
 
     colors = obstacle_colors(len(trace.obstacle_ids))
     discs, disc_colors = [], []
+    arrow_at, arrow_dir, arrow_colors = [], [], []
     for j, color in enumerate(colors):
         path = trace.obstacle_positions[:, j]
         ax.plot(
@@ -79,20 +109,35 @@ def _draw_obstacles(ax: Axes, trace: EpisodeTrace, marks: np.ndarray) -> None:
             path[:, 1],
             "-o",
             color=color,
-            lw=1.0,
-            ms=2.5,
+            lw=OBSTACLE_PATH_WIDTH,
+            ms=OBSTACLE_MARK_SIZE,
             markevery=list(marks),
-            alpha=0.9,
+            alpha=OBSTACLE_PATH_ALPHA,
             label="obstacles" if j == 0 else "_nolegend_",
         )
         for k in marks:
             if np.all(np.isfinite(path[k])):
                 discs.append(Circle(tuple(path[k]), float(trace.obstacle_radii[j])))
                 disc_colors.append(color)
+        at, direction = _direction_arrows(path, OBSTACLE_ARROWS)
+        arrow_at.append(at)
+        arrow_dir.append(direction)
+        arrow_colors += [color] * len(at)
     if discs:
         ax.add_collection(
-            PatchCollection(discs, facecolor=disc_colors, edgecolor=disc_colors, alpha=0.12, lw=0.5)
-        )
+            PatchCollection(
+                discs, facecolor=disc_colors, edgecolor=disc_colors, alpha=OBSTACLE_DISC_ALPHA,
+                lw=OBSTACLE_DISC_EDGE_WIDTH,
+            )
+        )  # fmt: skip
+    if arrow_colors:
+        at, direction = np.concatenate(arrow_at), np.concatenate(arrow_dir)
+        ax.quiver(
+            at[:, 0], at[:, 1], direction[:, 0], direction[:, 1], color=arrow_colors,
+            angles="xy", scale_units="inches", scale=1.0 / OBSTACLE_ARROW_LENGTH,
+            units="inches", width=OBSTACLE_ARROW_WIDTH, pivot="mid", zorder=3,
+            label="_nolegend_",
+        )  # fmt: skip
 
 
 def _draw_robot(
@@ -108,26 +153,37 @@ def _draw_robot(
     from matplotlib.patches import Circle
 
     p = trace.robot_position
-    ax.plot(p[:, 0], p[:, 1], "-", color=color, lw=2.0, label=label, zorder=4)
+    ax.plot(p[:, 0], p[:, 1], "-", color=color, lw=ROBOT_PATH_WIDTH, label=label, zorder=4)
     if marks.size:
-        ax.plot(p[marks, 0], p[marks, 1], "o", color=color, ms=4, zorder=4, label="_nolegend_")
+        ax.plot(
+            p[marks, 0], p[marks, 1], "o", color=color, ms=ROBOT_MARK_SIZE, zorder=4,
+            label="_nolegend_",
+        )  # fmt: skip
     radius = trace.robot_radius if math.isfinite(trace.robot_radius) else 0.0
     if radius > 0.0 and marks.size:
         discs = [Circle(tuple(p[k]), radius) for k in marks]
         ax.add_collection(
-            PatchCollection(discs, facecolor="none", edgecolor=color, alpha=0.35, lw=0.8)
+            PatchCollection(
+                discs,
+                facecolor="none",
+                edgecolor=color,
+                alpha=ROBOT_RING_ALPHA,
+                lw=ROBOT_RING_WIDTH,
+            )
         )
     if radius > 0.0:
-        ax.add_patch(Circle(tuple(p[-1]), radius, facecolor=color, edgecolor="k", alpha=0.6))
+        ax.add_patch(
+            Circle(tuple(p[-1]), radius, facecolor=color, edgecolor="k", alpha=ROBOT_FINAL_ALPHA)
+        )
     if annotate and marks.size > 1:
-        step = max(1, math.ceil((marks.size - 1) / _MAX_TIME_LABELS))
+        step = max(1, math.ceil((marks.size - 1) / MAX_TIME_LABELS))
         for k in marks[1::step]:
             ax.annotate(
                 f"{trace.time[k]:.0f} s",
                 tuple(p[k]),
-                xytext=(4, 4),
+                xytext=TIME_LABEL_OFFSET,
                 textcoords="offset points",
-                fontsize=7,
+                fontsize=TIME_LABEL_SIZE,
                 color=color,
             )
 
@@ -146,7 +202,8 @@ def plot_episode(
     """Draw an episode: robot and obstacle paths with time marks, discs, start and goal.
 
     Dots (and faint discs of the true radii) mark the positions every ``time_marks``
-    seconds; the robot's marks are labelled with their time. The robot's last position is
+    seconds; the robot's marks are labelled with their time, arrows along the obstacles'
+    paths show which way they move. The robot's last position is
     drawn as a filled disc. Walls and fixed obstacles are drawn when the trace has them.
 
     Args:
@@ -185,7 +242,9 @@ def compare_trajectories(
 ) -> Axes:
     """Robot paths of several planners on the same instance, over the first trace's obstacles.
 
-    Each path is labelled ``"<name>: <outcome>, <time> s"``. Obstacles are drawn from the
+    Each path is labelled ``"<name>: <outcome>, <time> s"`` and drawn in the planner's
+    colour (:func:`~vo_gym.bench.viz.common.planner_color` of ``name``, the same in every
+    figure). Obstacles are drawn from the
     first trace (the same seed gives the same obstacle motion when it does not react to
     the robot). ``focus`` [m]: as in :func:`plot_episode`, over all the paths.
     """
@@ -199,196 +258,13 @@ def compare_trajectories(
     if first.obstacle_ids.size:
         _draw_obstacles(ax, first, marks)
     for i, (name, trace) in enumerate(items):
-        color = _PLANNER_COLORS[i % len(_PLANNER_COLORS)]
+        color = planner_color(name)
         label = f"{name}: {trace.outcome}, {trace.time[-1]:.1f} s"
         _draw_robot(ax, trace, _mark_indices(trace.time, time_marks), color, label, annotate=i == 0)
     if title:
         ax.set_title(title)
     finish_xy(ax, outside=True)
     _focus(ax, [t for _, t in items], focus)
-    return ax
-
-
-def plot_plan(
-    planned_positions: Any,
-    ax: Axes | None = None,
-    color: str = PLAN_COLOR,
-    label: str = "VO-MPC plan",
-) -> Axes:
-    """Draw VO-MPC's planned robot positions (N+1, 2) [m] as a dashed line with dots."""
-    p = np.asarray(planned_positions, dtype=np.float64)
-    if p.ndim != 2 or p.shape[1] != 2:
-        raise ValueError(f"planned_positions must have shape (N, 2), got {p.shape}")
-    ax = axes_or_new(ax)
-    ax.plot(p[:, 0], p[:, 1], "--o", color=color, lw=1.2, ms=3, label=label, zorder=6)
-    finish_xy(ax)
-    return ax
-
-
-def plot_forecast(
-    forecast: Any,
-    ax: Axes | None = None,
-    sigmas: Sequence[float] = (1.0, 2.0),
-    every: int = 1,
-    color: str | None = None,
-) -> Axes:
-    """Draw predicted obstacle positions with their uncertainty ellipses.
-
-    ``forecast`` is a :class:`vo_gym.prediction.Forecast` (or anything with ``positions``
-    (H, N+1, 2) [m] and ``position_cov`` (H, N+1, 2, 2) [m^2]). For every track, the mean
-    path is a line with dots and, every ``every`` steps, one ellipse per entry of
-    ``sigmas`` (the n-σ contour of the position covariance).
-    """
-    from matplotlib.patches import Ellipse
-
-    every = check_int("every", every, 1)
-    positions = np.asarray(forecast.positions, dtype=np.float64)
-    cov = np.asarray(forecast.position_cov, dtype=np.float64)
-    if positions.ndim != 3 or positions.shape[-1] != 2:
-        raise ValueError(f"forecast.positions must have shape (H, N+1, 2), got {positions.shape}")
-    if cov.shape != (*positions.shape[:2], 2, 2):
-        raise ValueError(
-            f"forecast.position_cov must have shape {(*positions.shape[:2], 2, 2)}, got {cov.shape}"
-        )
-    for s in sigmas:
-        check_real("sigmas", s, 0.0, low_open=True)
-    ax = axes_or_new(ax)
-    colors = obstacle_colors(positions.shape[0]) if color is None else [color] * len(positions)
-    for h, c in enumerate(colors):
-        path = positions[h]
-        if not np.isfinite(path).any():
-            continue
-        ax.plot(
-            path[:, 0],
-            path[:, 1],
-            ":.",
-            color=c,
-            lw=1.0,
-            ms=3,
-            label="forecast" if h == 0 else "_nolegend_",
-        )
-        for k in range(0, path.shape[0], every):
-            if not (np.all(np.isfinite(path[k])) and np.all(np.isfinite(cov[h, k]))):
-                continue
-            for level, n_sigma in enumerate(sorted(sigmas)):
-                width, height, angle = ellipse_params(cov[h, k], n_sigma)
-                ax.add_patch(
-                    Ellipse(
-                        tuple(path[k]),
-                        width,
-                        height,
-                        angle=angle,
-                        facecolor="none",
-                        edgecolor=c,
-                        lw=0.8,
-                        alpha=0.7 / (1 + level),
-                        label="_nolegend_",
-                    )
-                )
-    finish_xy(ax)
-    return ax
-
-
-def _as_vos(debug_or_vos: Any) -> tuple[list[Any], Any, Any]:
-    """(VelocityObstacle list, chosen velocity, ideal velocity) from a PlanDebug or VOs."""
-    vos = debug_or_vos
-    chosen = ideal = None
-    if hasattr(debug_or_vos, "velocity_obstacles"):
-        vos = debug_or_vos.velocity_obstacles
-        chosen = getattr(debug_or_vos, "chosen_velocity", None)
-        ideal = getattr(debug_or_vos, "ideal_velocity", None)
-    if vos is None:
-        return [], chosen, ideal
-    if hasattr(vos, "polygon"):
-        return [vos], chosen, ideal
-    return list(vos), chosen, ideal
-
-
-def plot_velocity_obstacles(
-    debug_or_vos: Any,
-    chosen_velocity: Any = None,
-    ax: Axes | None = None,
-    current_velocity: Any = None,
-    max_delta_v: float | None = None,
-    max_speed: float | None = None,
-    ideal_velocity: Any = None,
-    length: float | None = None,
-) -> Axes:
-    """Draw velocity obstacles in velocity space with the reachable set and the choice.
-
-    Args:
-        debug_or_vos: a planner's ``PlanDebug`` (its ``velocity_obstacles``, chosen and
-            ideal velocities are used), a :class:`vo_gym.geometry.VelocityObstacle`
-            (vectorized over obstacles) or a list of them.
-        chosen_velocity: the selected velocity (2,) [m/s] (overrides the debug's).
-        ax: axes (None: a new figure).
-        current_velocity: the robot's velocity v_A (2,) [m/s], centre of the reachable
-            velocities RV.
-        max_delta_v: radius of RV, Δt·a_max [m/s].
-        max_speed: draw the ‖v‖ = v_max circle [m/s].
-        ideal_velocity: the preferred velocity (2,) [m/s] (overrides the debug's).
-        length: how far from its apex each VO cone is drawn [m/s] (default: from the view).
-    """
-    from matplotlib.patches import Circle, Polygon
-
-    vos, chosen, ideal = _as_vos(debug_or_vos)
-    chosen = chosen if chosen_velocity is None else chosen_velocity
-    ideal = ideal if ideal_velocity is None else ideal_velocity
-    points = [np.zeros(2)]
-    for v in (chosen, ideal, current_velocity):
-        if v is not None:
-            points.append(np.asarray(v, dtype=np.float64).reshape(2))
-    reach = float(max_speed) if max_speed is not None else 0.0
-    if current_velocity is not None and max_delta_v is not None:
-        reach = max(reach, float(np.linalg.norm(current_velocity)) + float(max_delta_v))
-    view = 1.3 * max(reach, max(float(np.linalg.norm(p)) for p in points), 0.5)
-    ax = axes_or_new(ax, figsize=(5.5, 5.0))
-    first = True
-    for vo in vos:
-        apex_far = float(np.max(np.linalg.norm(vo.apex, axis=1))) if len(vo.apex) else 0.0
-        polys = vo.polygon(length if length is not None else 3.0 * view + apex_far)
-        for verts in polys:
-            ax.add_patch(
-                Polygon(
-                    verts,
-                    closed=True,
-                    facecolor=VO_COLOR,
-                    edgecolor=VO_COLOR,
-                    alpha=0.25,
-                    lw=0.8,
-                    label="VO" if first else "_nolegend_",
-                )
-            )
-            first = False
-        ax.plot(vo.apex[:, 0], vo.apex[:, 1], "x", color=VO_COLOR, ms=5, label="_nolegend_")
-    if max_speed is not None:
-        ax.add_patch(
-            Circle((0.0, 0.0), float(max_speed), fill=False, ls=":", ec="k", label="‖v‖ = v_max")
-        )
-    if current_velocity is not None and max_delta_v is not None:
-        centre = tuple(np.asarray(current_velocity, dtype=np.float64).reshape(2))
-        ax.add_patch(
-            Circle(centre, float(max_delta_v), fill=False, ls="--", ec=ROBOT_COLOR, label="RV")
-        )
-        ax.plot(*centre, "o", color=ROBOT_COLOR, ms=4, label="current v")
-    if ideal is not None:
-        ax.plot(
-            *np.asarray(ideal).reshape(2), "D", color=GOAL_COLOR, mec="k", ms=6, label="ideal v"
-        )
-    if chosen is not None:
-        c = np.asarray(chosen, dtype=np.float64).reshape(2)
-        ax.annotate(
-            "", xy=tuple(c), xytext=(0.0, 0.0), arrowprops={"arrowstyle": "->", "color": "k"}
-        )
-        ax.plot(*c, "o", color="k", ms=6, label="chosen v")
-    ax.set_xlim(-view, view)
-    ax.set_ylim(-view, view)
-    ax.set_aspect("equal")
-    ax.set_xlabel("v_x [m/s]")
-    ax.set_ylabel("v_y [m/s]")
-    ax.axhline(0.0, color="0.8", lw=0.5, zorder=0)
-    ax.axvline(0.0, color="0.8", lw=0.5, zorder=0)
-    ax.legend(loc="upper right", fontsize="small", framealpha=0.85)
     return ax
 
 
@@ -401,7 +277,9 @@ def plot_bench(
 
     ``summaries`` maps (planner, env id) to a :class:`~vo_gym.bench.records.Summary`;
     ``metric`` is "success" (rate, Wilson 95% error bars) or "time_to_goal" (mean [s],
-    t 95% error bars).
+    t 95% error bars). Each planner's bars have its colour
+    (:func:`~vo_gym.bench.viz.common.planner_color`); scenario names are slanted so long
+    ones do not overlap.
     """
     if metric not in ("success", "time_to_goal"):
         raise ValueError(f"metric must be one of ['success', 'time_to_goal'], got {metric!r}")
@@ -409,8 +287,9 @@ def plot_bench(
         raise ValueError("summaries must not be empty")
     planners = list(dict.fromkeys(p for p, _ in summaries))
     envs = list(dict.fromkeys(e for _, e in summaries))
-    ax = axes_or_new(ax, figsize=(max(5.0, 1.6 * len(envs) * max(1, len(planners)) / 2), 4.0))
-    width = 0.8 / len(planners)
+    figwidth = max(BENCH_MIN_WIDTH, BENCH_WIDTH_PER_BAR * len(envs) * len(planners))
+    ax = axes_or_new(ax, figsize=(figwidth, BENCH_HEIGHT))
+    width = BENCH_GROUP_WIDTH / len(planners)
     x = np.arange(len(envs))
     for i, planner in enumerate(planners):
         values, low, high = [], [], []
@@ -432,13 +311,19 @@ def plot_bench(
             values,
             width,
             yerr=[low, high],
-            capsize=3,
+            capsize=BENCH_CAPSIZE,
             label=planner,
-            color=_PLANNER_COLORS[i % len(_PLANNER_COLORS)],
+            color=planner_color(planner),
         )
-    ax.set_xticks(x, [e.split("/")[-1] for e in envs])
+    ax.set_xticks(
+        x,
+        [e.split("/")[-1] for e in envs],
+        rotation=BENCH_LABEL_ROTATION,
+        ha="right",
+        rotation_mode="anchor",
+    )
     ax.set_ylabel("success rate" if metric == "success" else "time to goal [s]")
     if metric == "success":
-        ax.set_ylim(0.0, 1.05)
-    ax.legend(fontsize="small")
+        ax.set_ylim(0.0, SUCCESS_YMAX)
+    ax.legend(fontsize="small", framealpha=LEGEND_ALPHA)
     return ax
