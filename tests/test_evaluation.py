@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import functools
 import itertools
 import json
 import math
+import os
 from typing import Any
 
 import gymnasium as gym
@@ -13,7 +15,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vo_gym.evaluation import (
+from vo_gym.bench import (
     TIMING_FIELDS,
     EpisodeRecord,
     EpisodeTrace,
@@ -335,12 +337,23 @@ def test_wilson_interval_rejects_bad_input() -> None:
 
 def test_t_quantile_against_scipy() -> None:
     stats = pytest.importorskip("scipy.stats")
-    for conf in (0.90, 0.95, 0.99):
+    for conf in (0.80, 0.90, 0.95, 0.99):
         for df in [*range(1, 31), 35, 45, 55, 75, 99, 150, 300, 700, 5000, 10**6]:
             exact = stats.t.ppf((1 + conf) / 2, df)
-            assert t_quantile(df, conf) == pytest.approx(exact, abs=2e-3), (conf, df)
-    with pytest.raises(ValueError, match="confidence"):
-        t_quantile(10, 0.8)
+            assert t_quantile(df, conf) == pytest.approx(exact, rel=1e-12), (conf, df)
+    for bad in (0.0, 1.0, 1.5):
+        with pytest.raises(ValueError, match="confidence"):
+            t_quantile(10, bad)
+
+
+def test_wilson_interval_matches_scipy() -> None:
+    """The closed form (z given) equals scipy's Wilson interval at the same confidence."""
+    stats = pytest.importorskip("scipy.stats")
+    z = float(stats.norm.ppf(0.975))
+    for n in (1, 2, 7, 20, 50, 333):
+        for k in sorted({0, 1, n // 3, n // 2, n - 1, n}):
+            ci = stats.binomtest(k, n).proportion_ci(0.95, method="wilson")
+            assert wilson_interval(k, n, z) == pytest.approx((ci.low, ci.high), abs=1e-12)
 
 
 def test_mean_interval_known_values() -> None:
@@ -408,6 +421,28 @@ def test_summarize_rates_and_success_only_means() -> None:
     assert "success" in s.format()
     with pytest.raises(ValueError, match="records"):
         summarize([])
+
+
+def test_summary_str_is_a_readable_report() -> None:
+    records = [
+        _record(0, "success", time_to_goal=4.0),
+        _record(1, "success", time_to_goal=6.0),
+        _record(2, "collision"),
+        _record(3, "timeout"),
+    ]
+    s = summarize(records)
+    text = str(s)
+    assert text == s.format() and len(text.splitlines()) >= 10
+    lines = {line.split("  ")[1].strip(): line for line in text.splitlines()[1:-1]}
+    assert text.splitlines()[0] == "4 episodes (40 steps)"
+    assert s.success.format() in lines["success"] and "Wilson 95%" in lines["success"]
+    assert lines["collision"].endswith("(obstacle 1)")
+    assert s.timeout.format() in lines["timeout"]
+    assert f"{s.time_to_goal.format()} s" in lines["time to goal"] and "n=2" in text
+    assert lines["path ratio"].endswith(s.path_ratio.format(3))
+    assert f"{s.min_clearance.format(3)} m" in lines["min clearance"]
+    assert "ms" in lines["act() latency"] and "max 3.00" in lines["act() latency"]
+    assert lines["fallbacks"].endswith("4 (10.00% of steps)")
 
 
 def test_record_round_trips_through_json() -> None:
@@ -497,6 +532,14 @@ def test_bad_arguments_are_named() -> None:
         evaluate(make_policy, make_env, episodes=1, resume=True, progress=False)
     with pytest.raises(TypeError, match="policy_or_factory"):
         evaluate(3, make_env, episodes=1, progress=False)
+
+
+def test_a_dying_worker_says_to_use_a_main_guard() -> None:
+    """A worker that dies (as under a script without a __main__ guard) gives a clear error."""
+    dies = functools.partial(os._exit, 3)  # the env factory kills the worker process
+    with pytest.raises(RuntimeError, match=r"under `if __name__ == \"__main__\":`") as caught:
+        evaluate(make_policy, dies, episodes=2, n_jobs=2, progress=False)
+    assert "n_jobs=1" in str(caught.value)
 
 
 @pytest.mark.parametrize("n_jobs", [1, 2])

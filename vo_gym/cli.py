@@ -52,6 +52,24 @@ def _planner_names() -> list[str]:
     return planners.available()
 
 
+def _shipped_models() -> dict[str, list[str]]:
+    """RL algorithm -> the env names it has a shipped model for (``planners/models/``)."""
+    from planners.rl import ALGOS, MODELS_DIR
+
+    found: dict[str, list[str]] = {}
+    for algo in ALGOS:
+        envs = sorted(p.stem.removeprefix(f"{algo}_") for p in MODELS_DIR.glob(f"{algo}_*.zip"))
+        found[algo] = envs
+    return found
+
+
+def _listed_planners() -> list[str]:
+    """What ``vo-gym list`` offers: every planner except RL algorithms without a shipped
+    model (those still load any model given with ``-o path=...``)."""
+    shipped = _shipped_models()
+    return [name for name in _planner_names() if shipped.get(name, [True])]
+
+
 def _key_value(text: str) -> tuple[str, Any]:
     """``key=value`` -> (key, value); the value is a Python literal if it parses as one
     (number, True/False/None, tuple, quoted string), else the raw string."""
@@ -86,7 +104,7 @@ def _build_check(planner: str, options: dict[str, Any], env_id: str, env_kwargs:
     """Build the env and the policy once here, so bad options fail fast with a usage error."""
     import gymnasium as gym
 
-    from vo_gym.evaluation import PlannerFactory
+    from vo_gym.bench.runner import PlannerFactory
 
     try:
         env = gym.make(env_id, **env_kwargs)
@@ -160,13 +178,16 @@ def _cmd_list(args: argparse.Namespace) -> int:
     for env_id in _env_ids():
         _report(f"  {env_id}")
     _report("planners:")
-    for name in _planner_names():
+    shipped = _shipped_models()
+    for name in _listed_planners():
         _report(f"  {name}")
+        if shipped.get(name):
+            _report(f"    shipped models: {', '.join(shipped[name])}")
     return EXIT_OK
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
-    from vo_gym.evaluation import PlannerFactory, evaluate
+    from vo_gym.bench.runner import PlannerFactory, evaluate
 
     env_id = _check_env(args.env)
     planner = _check_planner(args.planner)
@@ -189,16 +210,16 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     )
     _report(f"{PlannerFactory(planner, options).describe()} on {env_id}, seeds "
           f"{args.seed}..{args.seed + args.episodes - 1}")  # fmt: skip
-    _report(result.summary.format())
+    _report(str(result.summary))
     if args.out is not None:
         _report(f"results in {args.out}")
     return EXIT_OK
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
+    from vo_gym.bench.experiments import format_table
+    from vo_gym.bench.runner import PlannerFactory, evaluate
     from vo_gym.bench.store import csv_text, write_atomic
-    from vo_gym.evaluation import PlannerFactory, evaluate
-    from vo_gym.experiments import format_table
 
     envs = [_check_env(e) for e in (args.envs or _env_ids())]
     planners_ = [_check_planner(p) for p in args.planners]
@@ -234,9 +255,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
             )
     _report(format_table(rows))
     write_atomic(out / "bench.csv", csv_text(rows))
-    from vo_gym import viz
+    from vo_gym.bench import viz
 
-    plt = viz._pyplot()
+    plt = viz.pyplot()
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4), layout="constrained")
     viz.plot_bench(summaries, "success", ax=left)
     viz.plot_bench(summaries, "time_to_goal", ax=right)
@@ -250,8 +271,9 @@ _FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
-    from vo_gym import viz
-    from vo_gym.evaluation import PlannerFactory, run_episode
+    from vo_gym.bench import viz
+    from vo_gym.bench.rollout import run_episode
+    from vo_gym.bench.runner import PlannerFactory
 
     out = Path(args.out)
     suffix = out.suffix.lower()
@@ -260,7 +282,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
             f"--out must end in one of {', '.join(_ANIMATION_SUFFIXES + _FIGURE_SUFFIXES)}, "
             f"got {args.out!r}"
         )
-    if suffix == ".mp4" and viz._ffmpeg() is None:
+    if suffix == ".mp4" and viz.ffmpeg_path() is None:
         raise _UsageError("--out .mp4 needs ffmpeg, which was not found on PATH; use .gif")
     env_id = _check_env(args.env)
     planner = _check_planner(args.planner)
@@ -283,7 +305,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
 
 def _cmd_experiment(args: argparse.Namespace) -> int:
-    from vo_gym import experiments
+    from vo_gym.bench import experiments
 
     if args.name == "seed":
         seed_result = experiments.run_seed_experiment(
@@ -311,17 +333,35 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------- parser
 
 
+def _add_verbose(p: argparse.ArgumentParser, top: bool) -> None:
+    # After the subcommand the flag is SUPPRESSed when absent, so it never resets a
+    # --verbose given before the subcommand.
+    p.add_argument(
+        "--verbose", "-v", action="store_true", default=False if top else argparse.SUPPRESS,
+        help="log at INFO level",
+    )  # fmt: skip
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``vo-gym`` argument parser."""
+    from vo_gym import __version__
+
     parser = argparse.ArgumentParser(
         prog="vo-gym",
         description="Evaluate, benchmark and render VO / VO-MPC planners on the vo_gym envs.",
         epilog="Exit codes: 0 ok, 1 an experiment's claims failed, 2 usage error.",
     )
-    parser.add_argument("--verbose", "-v", action="store_true", help="log at INFO level")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    _add_verbose(parser, top=True)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    p = sub.add_parser("list", help="list env ids and planner names")
+    p = sub.add_parser(
+        "list",
+        help="list env ids and planner names",
+        description="List the registered vo_gym env ids and the planner names that "
+        "planners.make accepts; RL algorithms are listed with the envs they have a shipped "
+        "model for (and left out when none is shipped).",
+    )
     p.set_defaults(func=_cmd_list)
 
     p = sub.add_parser(
@@ -358,6 +398,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "render",
         help="run one episode and draw it (GIF/MP4 animation or PNG/PDF/SVG figure)",
+        description="Run one seeded episode of a planner and write it as an animation "
+        "(.gif with Pillow, .mp4 with ffmpeg) or as a figure of the paths (.png, .pdf, .svg).",
     )
     _add_policy_options(p)
     p.add_argument("--seed", type=_non_negative_int, default=0, help="episode seed (default 0)")
@@ -393,6 +435,8 @@ def build_parser() -> argparse.ArgumentParser:
     from vo_gym.rl.cli import add_train_parser  # torch-free until a run starts
 
     add_train_parser(sub, report=_report)
+    for command in sub.choices.values():
+        _add_verbose(command, top=False)
     return parser
 
 
