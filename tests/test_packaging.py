@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -50,19 +51,16 @@ def test_import_vo_gym_accepts_its_own_siblings():
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory) -> zipfile.ZipFile:
     out = tmp_path_factory.mktemp("wheel")
+    # setuptools builds inside its source tree (build/, *.egg-info): build from a copy.
+    src = tmp_path_factory.mktemp("src") / "vo-gym"
+    ignore = shutil.ignore_patterns(
+        ".git", ".venv", "build", "dist", "*.egg-info", "__pycache__", ".*_cache", "results"
+    )
+    shutil.copytree(ROOT, src, ignore=ignore)
+    command = [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation"]
     subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pip",
-            "wheel",
-            "--no-deps",
-            "--no-build-isolation",
-            "-q",
-            "-w",
-            str(out),
-            str(ROOT),
-        ],
+        [*command, "-q", "-w", str(out), str(src)],
+        cwd=src,
         check=True,
         timeout=600,
         capture_output=True,
@@ -86,7 +84,7 @@ def test_wheel_holds_the_three_typed_packages_and_the_license(wheel):
 def test_wheel_metadata_declares_license_urls_and_extras(wheel):
     (meta_name,) = [n for n in wheel.namelist() if n.endswith(".dist-info/METADATA")]
     meta = wheel.read(meta_name).decode()
-    assert "License :: OSI Approved :: MIT License" in meta
+    assert "License-Expression: MIT" in meta
     assert "Robot Framework" not in meta
     assert "Project-URL: Changelog" in meta
     for extra in ("rl", "viz", "video", "notebooks", "dev"):
