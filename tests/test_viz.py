@@ -213,6 +213,15 @@ def test_animate_episode_writes_a_multi_frame_gif(tmp_path) -> None:
         assert gif.n_frames > 1
 
 
+def test_animate_episode_writes_an_mp4_with_the_video_extra(tmp_path) -> None:
+    # `make install` installs the [video] extra, whose imageio-ffmpeg wheel ships ffmpeg
+    assert animation.ffmpeg_path() is not None
+    path = viz.animate_episode(make_trace(), tmp_path / "ep.mp4", max_frames=10)
+    data = path.read_bytes()
+    assert len(data) > 1000
+    assert data[4:8] == b"ftyp"  # an ISO base media (MP4) file
+
+
 def test_animate_episode_rejects_bad_paths(tmp_path, monkeypatch) -> None:
     with pytest.raises(ValueError, match=r"\.gif or \.mp4"):
         viz.animate_episode(make_trace(), tmp_path / "ep.avi")

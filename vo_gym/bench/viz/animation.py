@@ -46,13 +46,27 @@ VIEW_MARGIN = 0.5  # [m] around the walls (or everything that moved)
 
 
 def ffmpeg_path() -> str | None:
-    """Path of the ffmpeg executable (matplotlib's setting, else PATH), or None."""
+    """Path of the ffmpeg executable, or None.
+
+    matplotlib's ``animation.ffmpeg_path`` setting, else ``ffmpeg`` on PATH, else the
+    binary shipped in the ``imageio-ffmpeg`` wheel (the ``[video]`` extra).
+    """
     import shutil
 
     import matplotlib
 
     configured = matplotlib.rcParams.get("animation.ffmpeg_path", "ffmpeg")
-    return shutil.which(configured) or shutil.which("ffmpeg")
+    found = shutil.which(configured) or shutil.which("ffmpeg")
+    if found:
+        return found
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        return None
+    try:
+        return imageio_ffmpeg.get_ffmpeg_exe()
+    except RuntimeError:  # the wheel holds no binary for this platform
+        return None
 
 
 def _write_gif(frames: list[np.ndarray], path: Path, fps: float) -> None:
