@@ -22,9 +22,16 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from hypothesis import strategies as st
 
 from vo_gym.gbm import GBMSpec
-from vo_gym.interface import ROBOT_FIELDS, ControlSpec, action_to_velocity, pack_observation
+from vo_gym.interface import (
+    OBSTACLE_FIELDS,
+    ROBOT_FIELDS,
+    ControlSpec,
+    action_to_velocity,
+    pack_observation,
+)
 
 __all__ = [
     "Obstacle",
@@ -266,3 +273,30 @@ def standard_scenes(spec: ControlSpec | None = None) -> dict[str, Scene]:
             [Obstacle((6.0, -4.0), (0.0, 1.0)), Obstacle((4.0, 3.0), (0.0, -0.8), 0.3)],
         ),
     }
+
+
+# ------------------------------------------------------------------ hypothesis
+
+finite32 = st.floats(-1.0e3, 1.0e3, width=32)
+
+
+@st.composite
+def packed_scenes(draw: st.DrawFn) -> tuple:
+    """(robot, goal, rows, ids, K, slot_index, bounds, static rows, S), float32-exact."""
+    k = draw(st.integers(1, 8))
+    m = draw(st.integers(0, k))
+    robot = draw(st.lists(finite32, min_size=len(ROBOT_FIELDS), max_size=len(ROBOT_FIELDS)))
+    goal = draw(st.lists(finite32, min_size=2, max_size=2))
+    cells = draw(st.lists(finite32, min_size=5 * m, max_size=5 * m))
+    ids = draw(st.lists(st.integers(0, 2**31 - 1), min_size=m, max_size=m, unique=True))
+    slots = draw(st.permutations(range(k)))[:m]
+    slot_index = draw(st.sampled_from([None, slots]))
+    rows = np.array(cells, dtype=np.float64).reshape(m, len(OBSTACLE_FIELDS))
+    x = sorted(draw(st.lists(finite32, min_size=2, max_size=2)))
+    y = sorted(draw(st.lists(finite32, min_size=2, max_size=2)))
+    s = draw(st.integers(1, 4))
+    n = draw(st.integers(0, s))
+    static = np.array(draw(st.lists(finite32, min_size=3 * n, max_size=3 * n))).reshape(n, 3)
+    bounds = ((x[0], y[0]), (x[1], y[1]))
+    ids_arr = np.array(ids, dtype=np.int64)
+    return np.array(robot), np.array(goal), rows, ids_arr, k, slot_index, bounds, static, s

@@ -11,16 +11,14 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from _scenes import packed_scenes
 from gymnasium.utils.env_checker import check_env
 from hypothesis import given, settings
-from hypothesis import strategies as st
 
 import vo_gym
 from envs import Layout, VoGymEnv
 from envs.motion import ConstantVelocity
 from vo_gym.interface import (
-    OBSTACLE_FIELDS,
-    ROBOT_FIELDS,
     action_to_velocity,
     pack_observation,
     parse_observation,
@@ -352,31 +350,6 @@ def test_observation_holds_no_future_and_matches_truth() -> None:
         o.obstacle_positions, ws["obstacle_positions"][o.obstacle_ids], atol=1e-5
     )
     np.testing.assert_allclose(o.position, ws["robot_position"], atol=1e-5)
-
-
-finite32 = st.floats(-1.0e3, 1.0e3, width=32)
-
-
-@st.composite
-def packed_scenes(draw: st.DrawFn) -> tuple:
-    """(robot, goal, rows, ids, K, slot_index, bounds, static rows, S), float32-exact."""
-    k = draw(st.integers(1, 8))
-    m = draw(st.integers(0, k))
-    robot = draw(st.lists(finite32, min_size=len(ROBOT_FIELDS), max_size=len(ROBOT_FIELDS)))
-    goal = draw(st.lists(finite32, min_size=2, max_size=2))
-    cells = draw(st.lists(finite32, min_size=5 * m, max_size=5 * m))
-    ids = draw(st.lists(st.integers(0, 2**31 - 1), min_size=m, max_size=m, unique=True))
-    slots = draw(st.permutations(range(k)))[:m]
-    slot_index = draw(st.sampled_from([None, slots]))
-    rows = np.array(cells, dtype=np.float64).reshape(m, len(OBSTACLE_FIELDS))
-    x = sorted(draw(st.lists(finite32, min_size=2, max_size=2)))
-    y = sorted(draw(st.lists(finite32, min_size=2, max_size=2)))
-    s = draw(st.integers(1, 4))
-    n = draw(st.integers(0, s))
-    static = np.array(draw(st.lists(finite32, min_size=3 * n, max_size=3 * n))).reshape(n, 3)
-    bounds = ((x[0], y[0]), (x[1], y[1]))
-    ids_arr = np.array(ids, dtype=np.int64)
-    return np.array(robot), np.array(goal), rows, ids_arr, k, slot_index, bounds, static, s
 
 
 @settings(max_examples=200, deadline=None)

@@ -6,58 +6,28 @@ import math
 
 import numpy as np
 import pytest
+from _scenes import packed_scenes
 from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from vo_gym.gbm import GBMSpec
 from vo_gym.interface import (
-    OBSTACLE_FIELDS,
-    ROBOT_FIELDS,
-    STATIC_FIELDS,
     ControlSpec,
     pack_observation,
     parse_observation,
 )
 
-finite32 = st.floats(-1.0e3, 1.0e3, width=32)
-
-
-@st.composite
-def mapped_scenes(draw: st.DrawFn) -> tuple:
-    """(robot, goal, obstacle rows, ids, K, bounds, static rows, S), float32-exact."""
-    k = draw(st.integers(1, 6))
-    m = draw(st.integers(0, k))
-    s = draw(st.integers(1, 6))
-    n = draw(st.integers(0, s))
-    robot = draw(st.lists(finite32, min_size=len(ROBOT_FIELDS), max_size=len(ROBOT_FIELDS)))
-    goal = draw(st.lists(finite32, min_size=2, max_size=2))
-    cells = draw(st.lists(finite32, min_size=5 * m, max_size=5 * m))
-    ids = draw(st.lists(st.integers(0, 2**31 - 1), min_size=m, max_size=m, unique=True))
-    x = sorted(draw(st.lists(finite32, min_size=2, max_size=2)))
-    y = sorted(draw(st.lists(finite32, min_size=2, max_size=2)))
-    static = draw(st.lists(finite32, min_size=3 * n, max_size=3 * n))
-    return (
-        np.array(robot),
-        np.array(goal),
-        np.array(cells, dtype=np.float64).reshape(m, len(OBSTACLE_FIELDS)),
-        np.array(ids, dtype=np.int64),
-        k,
-        ((x[0], y[0]), (x[1], y[1])),
-        np.array(static, dtype=np.float64).reshape(n, len(STATIC_FIELDS)),
-        s,
-    )
-
 
 @settings(max_examples=200, deadline=None)
-@given(scene=mapped_scenes())
+@given(scene=packed_scenes())
 def test_parse_inverts_pack_with_bounds_and_static_circles(scene: tuple) -> None:
-    robot, goal, rows, ids, k, bounds, static, s = scene
+    robot, goal, rows, ids, k, slot_index, bounds, static, s = scene
     obs = pack_observation(
         robot,
         goal,
         rows,
         ids,
         obstacle_slots=k,
+        slot_index=slot_index,
         bounds=bounds,
         static_circles=static,
         static_slots=s,
@@ -71,15 +41,18 @@ def test_parse_inverts_pack_with_bounds_and_static_circles(scene: tuple) -> None
     (x0, y0), (x1, y1) = bounds
     np.testing.assert_array_equal(o.bounds, (x0, y0, x1, y1))
     np.testing.assert_array_equal(o.static_circles, static)
-    np.testing.assert_array_equal(o.obstacle_ids, ids)
-    np.testing.assert_array_equal(o.obstacle_positions, rows[:, 0:2])
-    # and back again: pack(parse(obs)) == obs
+    order = np.arange(len(ids)) if slot_index is None else np.argsort(slot_index)
+    np.testing.assert_array_equal(o.obstacle_ids, ids[order])
+    np.testing.assert_array_equal(o.obstacle_positions, rows[order, 0:2])
+    # and back again: pack(parse(obs)) == obs; parse lists the rows in slot order
+    slots_again = None if slot_index is None else sorted(slot_index)
     again = pack_observation(
         (*o.position, *o.velocity, o.heading, o.yaw_rate, *o.steer, *o.wheel_speed),
         o.goal,
         np.column_stack((o.obstacle_positions, o.obstacle_velocities, o.obstacle_radii)),
         o.obstacle_ids,
         obstacle_slots=k,
+        slot_index=slots_again,
         bounds=o.bounds,
         static_circles=o.static_circles,
         static_slots=s,
