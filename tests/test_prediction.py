@@ -8,6 +8,8 @@ import dataclasses
 import numpy as np
 import pytest
 from filterpy.common import Q_continuous_white_noise
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from vo_gym.interface import parse_observation
 from vo_gym.prediction import (
@@ -266,3 +268,192 @@ def test_make_ca_filter_rejects_bad_noise():
         make_ca_filter(0.1, 1.0, 0.05, -0.1)
     with pytest.raises(ValueError, match="dt"):
         make_ca_filter(0.0, 1.0, 0.05, 0.1)
+
+
+# ---------------------------------------------------------------------------------------
+# Adaptive inflation: the calibration ratio alpha learnt from each track's own misses
+# ---------------------------------------------------------------------------------------
+
+
+def _adaptive(**overrides):
+    return ObstacleTracker(TrackerConfig(dt=DT, adaptive=True, **overrides))
+
+
+def _feed(tracker, states, rng=None, noise=(0.0, 0.0)):
+    """Feed positions/velocities (T, H, 4) with optional Gaussian sensor noise [m, m/s]."""
+    for x in states:
+        pos, vel = x[:, :2], x[:, 2:4]
+        if rng is not None:
+            pos = pos + rng.normal(0.0, noise[0], pos.shape)
+            vel = vel + rng.normal(0.0, noise[1], vel.shape)
+        h = len(x)
+        tracker.update(np.arange(h), np.ones(h), pos, vel, np.full(h, 0.3))
+
+
+def _constant_velocity(n, p0=(1.0, 0.0), v=(0.8, -0.5)):
+    t = DT * np.arange(n)[:, None]
+    pos = np.asarray(p0) + t * np.asarray(v)
+    return np.concatenate([pos, np.broadcast_to(v, pos.shape)], axis=1)[:, None, :]
+
+
+def _ornstein_uhlenbeck(n, rng, theta=1.0, sigma=2.0):
+    """An erratic obstacle: velocity mean-reverting with rate theta [1/s], noise sigma
+    [m/s/sqrt(s)] (Euler-Maruyama at DT); returns (n, 1, 4) position and velocity."""
+    p, v = np.zeros(2), np.array([1.0, 0.0])
+    out = np.empty((n, 1, 4))
+    for k in range(n):
+        out[k, 0] = np.concatenate([p, v])
+        v = v - theta * v * DT + sigma * np.sqrt(DT) * rng.normal(size=2)
+        p = p + v * DT
+    return out
+
+
+def _filter_model_motion(n, rng, cfg):
+    """Motion drawn from the filter's own model: x' = F x + w, w ~ N(0, Q); (n, 1, 4)."""
+    f, q = ca_transition(DT), ca_process_noise(DT, cfg.process_noise)
+    w = rng.multivariate_normal(np.zeros(6), q, size=n, method="eigh")
+    x, out = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0]), np.empty((n, 1, 4))
+    for k in range(n):
+        out[k, 0] = x[:4]
+        x = f @ x + w[k]
+    return out
+
+
+def test_adaptive_off_is_the_fixed_schedule_and_on_keeps_the_filter():
+    fixed = _tracker_with_history()
+    assert fixed.calibration.shape == (4, 10) and np.all(fixed.calibration == 1.0)
+    fc = fixed.forecast(12)
+    assert np.all(fc.calibration == 1.0) and fc.calibration.shape == fc.sigma.shape
+    assert np.array_equal(fc.inflated_radii, fc.radii[:, None] + np.minimum(2.0 * fc.sigma, 1.0))
+    adaptive = _tracker_with_history(adaptive=True)
+    fa = adaptive.forecast(12)
+    for name in ("ids", "radii", "positions", "velocities", "position_cov", "sigma"):
+        assert np.array_equal(getattr(fa, name), getattr(fc, name)), name
+    assert not np.all(fa.calibration == 1.0)
+
+
+def test_constant_velocity_without_noise_shrinks_alpha_and_inflation():
+    states = _constant_velocity(100)
+    tracker, fixed = _adaptive(), ObstacleTracker(TrackerConfig(dt=DT))
+    _feed(tracker, states)
+    _feed(fixed, states)
+    alpha = tracker.calibration[0]
+    assert np.all(alpha < 0.05), alpha  # measured: all at alpha_min = 0.01
+    fa, fc = tracker.forecast(10), fixed.forecast(10)
+    assert np.all(fa.inflated_radii[:, 1:] < fc.inflated_radii[:, 1:])
+    assert np.allclose(fa.inflated_radii - fa.radii, 2.0 * np.sqrt(fa.calibration) * fa.sigma)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_erratic_ornstein_uhlenbeck_obstacle_raises_alpha(seed):
+    rng = np.random.default_rng(seed)
+    tracker = _adaptive()
+    cfg = tracker.config
+    _feed(tracker, _ornstein_uhlenbeck(150, rng), rng, (cfg.position_noise, cfg.velocity_noise))
+    alpha = tracker.calibration[0]
+    assert np.all(alpha > 1.0), alpha  # measured: 1.9-3.0 one step ahead, 14-25 at 1 s
+    assert alpha[-1] > 5.0
+    fa = tracker.forecast(10)
+    fixed = np.minimum(2.0 * fa.sigma, cfg.max_inflation)
+    assert np.all(fa.inflated_radii - fa.radii >= fixed)
+
+
+def test_sensor_noise_matching_r_keeps_alpha_near_one():
+    """Motion from the filter's own model, measured with the filter's R: alpha ~ 1.
+
+    Measured over 20 seeds, steps 100-299: the mean alpha per horizon 1.00-1.02, each
+    seed's time-average (over horizons) 0.84-1.12, each seed's per-horizon average
+    0.74-1.34.
+    """
+    cfg = TrackerConfig(dt=DT, adaptive=True)
+    averages = []
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        tracker = ObstacleTracker(cfg)
+        states = _filter_model_motion(300, rng, cfg)
+        history = []
+        for k in range(300):
+            _feed(tracker, states[k : k + 1], rng, (cfg.position_noise, cfg.velocity_noise))
+            if k >= 100:
+                history.append(tracker.calibration[0])
+        averages.append(np.mean(history, axis=0))
+    averages = np.array(averages)  # (seeds, A)
+    assert np.all(np.abs(averages.mean(axis=0) - 1.0) < 0.1)
+    assert np.all((averages.mean(axis=1) > 0.7) & (averages.mean(axis=1) < 1.4))
+    assert np.all((averages > 0.5) & (averages < 2.0))
+
+
+def test_alpha_is_per_track():
+    """A steady and an erratic obstacle tracked together learn what each learns alone."""
+    n = 150
+    steady = _constant_velocity(n)
+    erratic = _ornstein_uhlenbeck(n, np.random.default_rng(3))
+    both = _adaptive()
+    _feed(both, np.concatenate([steady, erratic], axis=1))
+    alone = [_adaptive(), _adaptive()]
+    _feed(alone[0], steady)
+    _feed(alone[1], erratic)
+    alpha = both.calibration
+    assert np.array_equal(alpha[0], alone[0].calibration[0])
+    assert np.array_equal(alpha[1], alone[1].calibration[0])
+    assert np.all(alpha[0] < 0.05) and np.all(alpha[1] > 1.0)
+    fc = both.forecast(10)
+    inflation = fc.inflated_radii - fc.radii[:, None]
+    assert np.all(inflation[0, 1:] < inflation[1, 1:])
+
+
+def test_forecast_interpolates_alpha_over_its_own_steps():
+    tracker = _adaptive(calibration_steps=4)
+    _feed(tracker, _ornstein_uhlenbeck(60, np.random.default_rng(0)))
+    alpha = tracker.calibration[0]  # at 0.1, 0.2, 0.3, 0.4 s
+    same = tracker.forecast(6).calibration[0]
+    assert np.array_equal(same, np.concatenate([alpha[:1], alpha, alpha[-1:].repeat(2)]))
+    half = tracker.forecast(4, dt=0.05).calibration[0]  # at 0, 0.05, ..., 0.2 s
+    assert np.allclose(half, [alpha[0], alpha[0], alpha[0], 0.5 * (alpha[0] + alpha[1]), alpha[1]])
+
+
+def test_a_new_track_starts_calibrated_and_a_returning_identity_starts_again():
+    tracker = _adaptive()
+    _feed(tracker, _constant_velocity(50))
+    assert np.all(tracker.calibration < 0.05)
+    tracker.update(np.array([1]), np.ones(1), np.zeros((1, 2)), np.zeros((1, 2)), np.ones(1))
+    assert np.all(tracker.calibration == 1.0)  # identity 0 ended, identity 1 is new
+    tracker.update(np.array([0, 1]), np.ones(2), np.zeros((2, 2)), np.zeros((2, 2)), np.ones(2))
+    assert np.all(tracker.calibration[0] == 1.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.floats(1e-3, 1e3),
+    st.floats(0.01, 1.0),
+    st.floats(1.0, 100.0),
+)
+def test_alpha_stays_within_its_bounds(seed, scale, alpha_min, alpha_max):
+    """Whatever the measurements (here random walks of any scale), alpha is in bounds."""
+    rng = np.random.default_rng(seed)
+    tracker = _adaptive(alpha_min=alpha_min, alpha_max=alpha_max, calibration_time=0.2)
+    states = np.cumsum(rng.normal(0.0, scale, (40, 2, 4)), axis=0)
+    for k, x in enumerate(states):
+        _feed(tracker, x[None])
+        alpha = tracker.calibration
+        assert np.all((alpha >= alpha_min) & (alpha <= alpha_max)), (k, alpha)
+    inflation = tracker.forecast(15).inflated_radii - 0.3
+    assert np.all(inflation <= tracker.config.max_inflation + 1e-12)
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("adaptive", 1),
+        ("calibration_steps", 0),
+        ("calibration_time", 0.0),
+        ("alpha_min", 0.0),
+        ("alpha_min", 1.5),
+        ("alpha_max", 0.5),
+        ("alpha_max", float("inf")),
+    ],
+)
+def test_bad_adaptive_options_raise_value_error_naming_the_field(field, value):
+    with pytest.raises(ValueError, match=f"TrackerConfig.{field}"):
+        TrackerConfig(dt=DT, **{field: value})

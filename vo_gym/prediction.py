@@ -11,13 +11,59 @@ Each observed obstacle identity gets its own :class:`filterpy.kalman.KalmanFilte
 precomputed powers F^k and accumulated noise sum_j F^j Q F^jT (the same numbers as calling
 filterpy's ``predict()`` k times), and inflates each obstacle's radius by its positional
 uncertainty, so the danger region widens the farther the plan looks ahead.
+
+Adaptive inflation (``TrackerConfig(adaptive=True)``)
+-----------------------------------------------------
+A linear Kalman filter's covariance does not depend on the measurements, so the filter's
+sigma is the same for a steady obstacle and an erratic one. With ``adaptive`` on, each
+track also learns how good its own forecasts are:
+
+- after every update the track issues its forecast for the next A =
+  ``calibration_steps`` instants (mean position and position covariance 1..A steps ahead
+  at the tracker's ``dt``, from filterpy's F, Q and the filter's x, P) and keeps the
+  forecasts it issued over the last A updates;
+- at each update, before the filter's own update, the measured position z is scored
+  against every stored forecast for that instant: e^2 = d^T S^-1 d with d = z - mean and
+  S = forecast covariance + the position block of the filter's R. That is the normalised
+  squared error, chi-square with 2 degrees of freedom and mean 2 when the filter's model
+  and R are right;
+- for each horizon j = 1..A separately, e^2 / 2 feeds an exponential moving average with
+  time constant ``calibration_time`` [s]: the track's calibration ratio alpha_j, bounded
+  in [``alpha_min``, ``alpha_max``], 1 for a new track. alpha = 1: the forecasts miss as
+  much as the filter says; < 1: they hit better than claimed; > 1: worse. One ratio per
+  horizon because the filter's error is not off by the same factor near and far (with
+  one pooled ratio, the short horizons dominated and the 1 s inflation came out 40% too
+  small on noise-free S-curve motion);
+- :meth:`ObstacleTracker.forecast` interpolates alpha_j linearly in time to its instants
+  (constant before ``dt`` and beyond A * ``dt``) and inflates by
+  min(inflation_k * sqrt(alpha) * sigma, max_inflation): sqrt because alpha scales a
+  variance. ``Forecast.sigma`` and ``position_cov`` stay the filter's own;
+  ``Forecast.calibration`` holds the alpha applied (ones when not adaptive). The filter's
+  estimates are untouched: adaptive and fixed trackers forecast the same means and
+  covariances.
+
+Measured with the default TrackerConfig (q = 1 m^2/s^5, R = 0.05 m / 0.1 m/s) at the
+env's dt = 0.1 s, A = 10, ``calibration_time`` 1 s, on the obstacles of ``SCurve-v0``
+seeds 5000-5019 while VO drives the robot, against the env's true obstacle positions,
+forecasts issued after the first 3 s of each episode (1781 one-second forecasts
+noise-free, 1436 noisy):
+
+- noise-free sensing: the real 1 s forecast error is RMS 0.24 sigma (median 0.16 sigma),
+  about a fifth as the issue says. The learnt alpha at 1 s has median 0.037 (p10 0.010,
+  p90 0.11), so sqrt(alpha) sigma is about 0.19 sigma: the error over sqrt(alpha) sigma
+  has RMS 1.19 (sqrt 2 = 1.41 is a calibrated 2-D error);
+- sensor noise 0.15 m / 0.3 m/s (the filter still assuming 0.05 m / 0.1 m/s): the 1 sigma
+  disc one step ahead covers the true position 6.3% of the time with the fixed schedule
+  and 42% with sqrt(alpha) sigma (a calibrated isotropic 2-D Gaussian: 1 - e^-1/2 = 39%);
+  at 1 s the error over sigma has RMS 2.18 before and 1.42 after adaptation (alpha at 1 s:
+  median 2.4).
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from functools import lru_cache
 from types import MappingProxyType
 from typing import Any
@@ -138,6 +184,10 @@ def _propagators(dt: float, process_noise: float, n_steps: int) -> tuple[np.ndar
 # ---------------------------------------------------------------------------------------
 
 
+_NON_REAL_FIELDS = ("adaptive", "calibration_steps", "alpha_min", "alpha_max")
+"""TrackerConfig fields checked on their own (not as positive reals)."""
+
+
 @dataclass(frozen=True)
 class TrackerConfig:
     """Settings of :class:`ObstacleTracker`.
@@ -154,6 +204,14 @@ class TrackerConfig:
         initial_accel_std: prior std of a new track's acceleration [m/s^2].
         inflation_k: k in the radius inflation min(k * sigma, max_inflation) [-].
         max_inflation: cap on the radius inflation [m].
+        adaptive: learn each track's calibration ratio alpha from its own forecast errors
+            and inflate by min(k * sqrt(alpha) * sigma, max_inflation) (module docstring).
+            False (default): alpha = 1, today's fixed schedule.
+        calibration_steps: A, how many steps ahead (at ``dt``) the stored forecasts reach
+            and how many past updates' forecasts are kept and scored [-].
+        calibration_time: time constant of alpha's exponential moving average [s].
+        alpha_min: lower bound of alpha [-], in (0, 1].
+        alpha_max: upper bound of alpha [-], in [1, inf).
     """
 
     dt: float | None = None
@@ -163,10 +221,22 @@ class TrackerConfig:
     initial_accel_std: float = 1.0
     inflation_k: float = 2.0
     max_inflation: float = 1.0
+    adaptive: bool = False
+    calibration_steps: int = 10
+    calibration_time: float = 1.0
+    alpha_min: float = 0.01
+    alpha_max: float = 25.0
 
     def __post_init__(self) -> None:
+        if not isinstance(self.adaptive, (bool, np.bool_)):
+            raise ValueError(f"TrackerConfig.adaptive must be a bool, got {self.adaptive!r}")
+        object.__setattr__(self, "adaptive", bool(self.adaptive))
+        steps = check_int("TrackerConfig.calibration_steps", self.calibration_steps, 1, 1000)
+        object.__setattr__(self, "calibration_steps", steps)
+        check_real("TrackerConfig.alpha_min", self.alpha_min, 0.0, 1.0, low_open=True)
+        check_real("TrackerConfig.alpha_max", self.alpha_max, 1.0, math.inf, high_open=True)
         for f in fields(self):
-            if f.name == "dt" and self.dt is None:
+            if f.name in _NON_REAL_FIELDS or (f.name == "dt" and self.dt is None):
                 continue
             # dt and the noises must be positive; the inflation may be 0; an inf cap = no cap.
             check_real(
@@ -191,8 +261,12 @@ class Forecast:
         position_cov: (H, N+1, 2, 2) position covariance [m^2].
         sigma: (H, N+1) sqrt of the largest eigenvalue of ``position_cov`` [m]: the
             position std along the most uncertain direction.
-        inflated_radii: (H, N+1) radii + min(inflation_k * sigma, max_inflation) [m].
+        inflated_radii: (H, N+1) radii + min(inflation_k * sqrt(calibration) * sigma,
+            max_inflation) [m].
         dt: step length [s].
+        calibration: (H, N+1) the calibration ratio alpha [-] applied at each step (see
+            the module docstring); ones when the tracker is not adaptive (and when not
+            given).
     """
 
     ids: np.ndarray
@@ -203,11 +277,28 @@ class Forecast:
     sigma: np.ndarray
     inflated_radii: np.ndarray
     dt: float
+    calibration: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.calibration is None:
+            object.__setattr__(self, "calibration", np.ones(self.sigma.shape))
 
     @property
     def n_steps(self) -> int:
         """N, the number of steps ahead (the arrays hold N+1 instants)."""
         return self.positions.shape[1] - 1
+
+
+@lru_cache(maxsize=32)
+def _horizon_weights(step: float, n_steps: int, dt: float, n_alpha: int) -> np.ndarray:
+    """(N+1, A) weights mapping alpha at j*dt ahead (j = 1..A) to the forecast instants
+    k*step (k = 0..N): linear interpolation in time, held constant before dt and beyond
+    A*dt. Cached like :func:`_propagators`."""
+    t = step * np.arange(n_steps + 1)
+    knots = dt * np.arange(1, n_alpha + 1)
+    weights = np.array([np.interp(t, knots, e) for e in np.eye(n_alpha)]).T
+    weights.flags.writeable = False
+    return weights
 
 
 def _largest_std(cov: np.ndarray) -> np.ndarray:
@@ -224,8 +315,21 @@ def _largest_std(cov: np.ndarray) -> np.ndarray:
 
 @dataclass
 class _Track:
+    """One obstacle's filter and last radius [m].
+
+    With adaptive inflation also: ``alpha`` (A,), the calibration ratio at 1..A steps
+    ahead; the forecasts issued over the last A updates, row j issued j+1 updates ago and
+    its column i the forecast i+1 steps ahead of its issue (``means`` (A, A, 2) [m],
+    ``covs`` (A, A, 2, 2) [m^2]: forecast covariance plus the position measurement
+    noise); ``issued`` of those rows are valid.
+    """
+
     kf: KalmanFilter
     radius: float
+    alpha: np.ndarray = field(default_factory=lambda: np.ones(0))
+    means: np.ndarray | None = None
+    covs: np.ndarray | None = None
+    issued: int = 0
 
 
 class ObstacleTracker:
@@ -300,12 +404,64 @@ class ObstacleTracker:
                 logger.debug("track %d started", ident)
             else:
                 track.kf.predict()
+                if self.config.adaptive:
+                    self._calibrate(track, positions[i])
                 track.kf.update(z)
                 track.radius = float(radii[i])
             tracks[ident] = track
         for ident in self._tracks.keys() - tracks.keys():
             logger.debug("track %d ended", ident)
         self._tracks = tracks
+        if self.config.adaptive:
+            self._issue_forecasts()
+
+    def _calibrate(self, track: _Track, measured: np.ndarray) -> None:
+        """Score the measured position [m] against the stored forecasts for this instant
+        and move each horizon's alpha toward its normalised squared error / 2."""
+        n = track.issued
+        if n == 0 or track.means is None or track.covs is None:
+            return
+        j = np.arange(n)
+        d = measured[None, :] - track.means[j, j]  # (n, 2): row j forecast j+1 steps ahead
+        s = track.covs[j, j]  # (n, 2, 2)
+        a, b, c = s[:, 0, 0], s[:, 0, 1], s[:, 1, 1]
+        e2 = (c * d[:, 0] ** 2 - 2.0 * b * d[:, 0] * d[:, 1] + a * d[:, 1] ** 2) / (a * c - b * b)
+        cfg = self.config
+        weight = -math.expm1(-cfg.dt / cfg.calibration_time)
+        alpha = (1.0 - weight) * track.alpha[:n] + weight * 0.5 * e2
+        track.alpha[:n] = np.clip(alpha, cfg.alpha_min, cfg.alpha_max)
+
+    def _issue_forecasts(self) -> None:
+        """Store every track's forecast 1..A steps ahead (A = calibration_steps)."""
+        if not self._tracks:
+            return
+        cfg = self.config
+        a = cfg.calibration_steps
+        powers, noise = _propagators(float(cfg.dt), cfg.process_noise, a)
+        tracks = list(self._tracks.values())
+        x = np.array([t.kf.x[:, 0] for t in tracks])
+        p = np.array([t.kf.P for t in tracks])
+        g = powers[1:, :2]  # (A, 2, 6): rows of F^k giving position, k = 1..A
+        means = np.einsum("kij,hj->hki", g, x)  # (H, A, 2)
+        covs = g[None] @ p[:, None] @ g.transpose(0, 2, 1)[None] + noise[None, 1:, :2, :2]
+        covs = covs + (cfg.position_noise**2) * np.eye(2)
+        for h, track in enumerate(tracks):
+            if track.means is None or track.covs is None:
+                track.means, track.covs = np.empty((a, a, 2)), np.empty((a, a, 2, 2))
+                track.alpha = np.ones(a)
+            track.means[1:] = track.means[:-1].copy()
+            track.covs[1:] = track.covs[:-1].copy()
+            track.means[0], track.covs[0] = means[h], covs[h]
+            track.issued = min(track.issued + 1, a)
+
+    @property
+    def calibration(self) -> np.ndarray:
+        """(H, A) each live track's calibration ratio alpha [-] at 1..A steps ahead (A =
+        ``calibration_steps``, at the config's ``dt``), in the slot order of the last
+        update; ones when the tracker is not adaptive."""
+        a = self.config.calibration_steps
+        rows = [t.alpha if t.alpha.shape == (a,) else np.ones(a) for t in self._tracks.values()]
+        return np.array(rows, dtype=np.float64).reshape(len(rows), a)
 
     def _new_filter(self, z: np.ndarray) -> KalmanFilter:
         c = self.config
@@ -338,7 +494,13 @@ class ObstacleTracker:
         sigma = _largest_std(cov)
         radii = np.array([t.radius for t in tracks], dtype=np.float64).reshape(h)
         c = self.config
-        inflation = np.minimum(c.inflation_k * sigma, c.max_inflation)
+        if c.adaptive:
+            weights = _horizon_weights(float(step), n_steps, float(c.dt), c.calibration_steps)
+            alpha = self.calibration @ weights.T  # (H, N+1)
+            inflation = np.minimum(c.inflation_k * np.sqrt(alpha) * sigma, c.max_inflation)
+        else:
+            alpha = np.ones((h, n_steps + 1))
+            inflation = np.minimum(c.inflation_k * sigma, c.max_inflation)
         return Forecast(
             ids=self.ids,
             radii=radii,
@@ -348,6 +510,7 @@ class ObstacleTracker:
             sigma=sigma,
             inflated_radii=radii[:, None] + inflation,
             dt=float(step),
+            calibration=alpha,
         )
 
 
