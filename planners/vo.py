@@ -14,36 +14,10 @@ One step of the method, as in the paper:
    obstacle radius + ``safety_margin``. Membership is exact
    (:func:`vo_gym.geometry.in_vo`), evaluated for all candidates against all obstacles
    at once (an (M, H) array).
-3. **Heuristic** picking one velocity from RAV; ``v_ideal`` points at the goal at full
-   speed and slows near it (:func:`planners.base.ideal_velocity`), ``g`` is its direction
-   and ``s_ideal = |v_ideal|``:
-
-   - ``"opt"``: the RAV velocity closest to ``v_ideal``, i.e. the sampled solution of
-     ``min |v - v_ideal|`` s.t. ``v`` outside every VO^tau and ``|v| <= v_max``.
-   - ``"tg"`` (to goal): the largest speed component toward the goal, ``v . g``, capped
-     at ``s_ideal`` so the robot still stops at the goal; ties go to the velocity
-     closest to ``v_ideal``.
-   - ``"mv"`` (maximum velocity): the largest speed ``|v|`` (capped at ``s_ideal``) among
-     RAV velocities within ``mv_angle`` of ``g``; ties go to the velocity closest to
-     ``v_ideal``. No RAV velocity in that window: ``"tg"``.
-   - ``"mv+tg"``: TG's criterion restricted to MV's window: the largest component toward
-     the goal among RAV velocities within ``mv_angle`` of ``g``; none there: ``"tg"``
-     over all of RAV. It moves as fast toward the goal as MV's window allows, without
-     MV's preference for the window's edge.
-   - ``"st"`` (structure): every obstacle whose VO^tau contains ``v_ideal`` is passed on
-     a side fixed by perceived risk. With the robot's path the ray from the robot along
-     ``g`` and the obstacle's path the ray along its velocity, the robot passes *behind*
-     the obstacle when the obstacle reaches the crossing point first (its time
-     ``u/|v_B|`` is at most the robot's ``s/s_ideal``) or has already passed it, and *in
-     front* of it otherwise (also when the crossing lies behind the robot). Obstacles
-     that are static, move parallel to the robot's path or along the line of sight are
-     not constrained. A candidate is on the
-     side "behind B" when the relative velocity ``v - v_B`` passes B on the side opposite
-     to ``v_B``, ``sign(cross(p_rel, v - v_B)) * cross(p_rel, v_B) < 0``. The RAV velocity
-     closest to ``v_ideal`` that is on the decided side of every constrained obstacle
-     wins; if none is, ``"opt"``.
-
-   Without a goal direction (``v_ideal = 0``, at the goal) every heuristic is ``"opt"``.
+3. **Heuristic** picking one velocity from RAV: ``"opt"`` (closest to the ideal
+   velocity), ``"tg"``, ``"mv"``, ``"mv+tg"`` or ``"st"``, described in
+   :mod:`planners.vo_heuristics`. Without a goal direction (``v_ideal = 0``, at the goal)
+   every heuristic is ``"opt"``.
 4. **Empty RAV**: every reachable velocity is in some VO. The least-penetrating velocity
    is taken: minimise the worst :func:`vo_value` over obstacles (about the combined
    radius minus the closest approach within tau [m]), ties (within
@@ -63,11 +37,21 @@ import functools
 import math
 import time
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
 from planners.base import PlanDebug, Planner, ideal_velocity
+from planners.vo_heuristics import (
+    HEURISTICS,
+    PENETRATION_TOL,
+    SCORE_TOL,
+    SPEED_EPS,
+    Obstacles,
+    least_penetrating,
+    norm,
+    pick,
+)
 from vo_gym.geometry import in_vo, velocity_obstacle, vo_value
 from vo_gym.interface import ControlSpec, Observation
 from vo_gym.validation import check_choice, check_int, check_real
@@ -85,40 +69,11 @@ __all__ = [
     "select_velocity",
 ]
 
-HEURISTICS: tuple[str, ...] = ("opt", "tg", "mv", "mv+tg", "st")
-"""Names accepted by :attr:`VOConfig.heuristic`."""
-
 FALLBACK_EMPTY_RAV = "empty_rav"
 """Fallback name: RAV empty, the least-penetrating velocity was taken."""
 
 FALLBACK_EMPTY_RAV_BRAKE = "empty_rav_brake"
 """Fallback name: RAV empty and nothing penetrates less than braking, so the robot brakes."""
-
-SCORE_TOL = 1e-6
-"""[m/s] Heuristic scores closer than this are ties (broken toward the ideal velocity)."""
-
-PENETRATION_TOL = 1e-6
-"""[m] VO values closer than this are ties in the least-penetrating fallback."""
-
-SPEED_EPS = 1e-9
-"""[m/s] Below this speed a velocity has no direction (no goal direction, no MV angle)."""
-
-CROSS_EPS = 1e-9
-"""[-] |sin| of the angle between two unit directions below which they count as parallel."""
-
-
-class _Obstacles(NamedTuple):
-    """Obstacles relative to the robot: positions (H, 2) [m], velocities (H, 2) [m/s],
-    combined radii (robot + obstacle + margin) (H,) [m]."""
-
-    rel_positions: np.ndarray
-    velocities: np.ndarray
-    radii: np.ndarray
-
-
-# Row of the braking velocity among the candidates (after the current velocity, before
-# the reachable velocity closest to the ideal one and the grid).
-_BRAKE = 1
 
 
 @dataclass(frozen=True)
@@ -240,15 +195,9 @@ def _unit_polar_grid(rings: int, angles: int) -> np.ndarray:
     return grid
 
 
-def _norm(v: np.ndarray) -> np.ndarray:
-    """Euclidean norms of 2-vectors (..., 2), component-wise (faster than a sum over 2)."""
-    x, y = v[..., 0], v[..., 1]
-    return np.sqrt(x * x + y * y)
-
-
 def _limit_speed(v: np.ndarray, v_max: float) -> np.ndarray:
     """Pull velocities (..., 2) beyond ``v_max`` radially onto the speed circle [m/s]."""
-    speed = _norm(v)
+    speed = norm(v)
     scale = np.minimum(1.0, v_max / np.maximum(speed, SPEED_EPS))
     return v * scale[..., None]
 
@@ -281,7 +230,7 @@ def _closest_reachable(x: np.ndarray, v0: np.ndarray, reach: float, v_max: float
     h = math.sqrt(max(v_max * v_max - a * a, 0.0))
     perp = np.array([-u[1], u[0]])
     corners = a * u + np.array([h, -h])[:, None] * perp
-    best = corners[np.argmin(_norm(corners - x))]
+    best = corners[np.argmin(norm(corners - x))]
     return _limit_speed(best, v_max)
 
 
@@ -308,116 +257,6 @@ def reachable_velocities(
     radius = min(reach, speed0 + max_speed)
     grid = _limit_speed(v0 + radius * _unit_polar_grid(rings, angles), max_speed)
     return np.concatenate([v0[None], brake[None], closest[None], grid], axis=0)
-
-
-# ---------------------------------------------------------------------------------------
-# Heuristics (each returns a candidate row, or -1 when it has nothing to offer)
-# ---------------------------------------------------------------------------------------
-
-
-def _closest(mask: np.ndarray, dist_ideal: np.ndarray) -> int:
-    """Row in ``mask`` closest to the ideal velocity, -1 if ``mask`` is empty."""
-    if not mask.any():
-        return -1
-    return int(np.argmin(np.where(mask, dist_ideal, np.inf)))
-
-
-def _best_score(mask: np.ndarray, score: np.ndarray, dist_ideal: np.ndarray) -> int:
-    """Row in ``mask`` with the highest ``score``, ties toward the ideal velocity."""
-    if not mask.any():
-        return -1
-    top = np.max(np.where(mask, score, -np.inf))
-    return _closest(mask & (score >= top - SCORE_TOL), dist_ideal)
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """z-component of the 2-D cross product, broadcast over leading axes."""
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-
-
-def _structure_mask(
-    candidates: np.ndarray,
-    free: np.ndarray,
-    ideal: np.ndarray,
-    obstacles: _Obstacles,
-    threatening: np.ndarray,
-) -> np.ndarray:
-    """RAV rows on the perceived-risk side of every constrained obstacle (see module doc).
-
-    ``threatening`` (H,) marks the obstacles whose VO^tau contains the ideal velocity.
-    """
-    rel, vel = obstacles.rel_positions, obstacles.velocities
-    s_ideal = math.hypot(ideal[0], ideal[1])
-    g = ideal / s_ideal
-    speed_b = np.maximum(_norm(vel), SPEED_EPS)
-    heading_b = vel / speed_b[:, None]
-    det = -_cross(g, heading_b)  # determinant of the 2x2 system [g, -heading_b]
-    lateral = _cross(rel, vel)  # > 0: B crosses the line of sight counter-clockwise
-    constrained = (
-        threatening
-        & (speed_b > SPEED_EPS)
-        & (np.abs(det) > CROSS_EPS)
-        & (np.abs(lateral) > CROSS_EPS * speed_b)
-    )
-    if not constrained.any():
-        return free
-    safe_det = np.where(constrained, det, 1.0)
-    s = _cross(rel, -heading_b) / safe_det  # robot's path length to the crossing [m]
-    u = _cross(g, rel) / safe_det  # obstacle's path length to the crossing [m]
-    behind = (u < 0.0) | ((s >= 0.0) & (u / speed_b <= s / s_ideal))
-    # Required sign of cross(p_rel, v - v_B): opposite to v_B's side when passing behind.
-    required = np.where(behind, -np.sign(lateral), np.sign(lateral))
-    side = np.sign(_cross(rel, candidates[:, None, :] - vel))
-    ok = (side == required) | ~constrained
-    return free & ok.all(axis=1)
-
-
-def _pick(
-    cfg: VOConfig,
-    candidates: np.ndarray,
-    free: np.ndarray,
-    ideal: np.ndarray,
-    obstacles: _Obstacles,
-    threatening: np.ndarray,
-) -> tuple[int, str]:
-    """Apply ``cfg.heuristic`` to the RAV rows ``free`` (non-empty); returns (row, rule)."""
-    dist_ideal = _norm(candidates - ideal)
-    s_ideal = math.hypot(ideal[0], ideal[1])
-    if cfg.heuristic == "opt" or s_ideal <= SPEED_EPS:
-        return _closest(free, dist_ideal), "opt"
-    if cfg.heuristic == "st":
-        mask = _structure_mask(candidates, free, ideal, obstacles, threatening)
-        row = _closest(mask, dist_ideal)
-        return (row, "st") if row >= 0 else (_closest(free, dist_ideal), "opt")
-    g = ideal / s_ideal
-    toward = candidates @ g  # speed component toward the goal [m/s]
-    if cfg.heuristic in ("mv", "mv+tg"):
-        speed = _norm(candidates)
-        window = free & (speed > SPEED_EPS) & (toward >= speed * math.cos(cfg.mv_angle))
-        score = np.minimum(speed if cfg.heuristic == "mv" else toward, s_ideal)
-        row = _best_score(window, score, dist_ideal)
-        if row >= 0:
-            return row, cfg.heuristic
-    return _best_score(free, np.minimum(toward, s_ideal), dist_ideal), "tg"
-
-
-def _least_penetrating(values: np.ndarray, candidates: np.ndarray) -> tuple[int, str, float]:
-    """Empty-RAV rule on VO values (M, H): (row, rule, worst value of that row [m])."""
-    worst = values.max(axis=1)
-    total = np.maximum(values, 0.0).sum(axis=1)
-    to_brake = _norm(candidates - candidates[_BRAKE])
-    # Lexicographic (worst, total, distance to braking), the first two quantised to ties.
-    order = np.lexsort(
-        (to_brake, np.round(total / PENETRATION_TOL), np.round(worst / PENETRATION_TOL))
-    )
-    row = int(order[0])
-    improves = worst[row] < worst[_BRAKE] - PENETRATION_TOL or (
-        worst[row] <= worst[_BRAKE] + PENETRATION_TOL
-        and total[row] < total[_BRAKE] - PENETRATION_TOL
-    )
-    if not improves:
-        return _BRAKE, "brake", float(worst[_BRAKE])
-    return row, "least_penetrating", float(worst[row])
 
 
 # ---------------------------------------------------------------------------------------
@@ -458,7 +297,7 @@ def select_velocity(
             "rel_positions (H, 2), obstacle_velocities (H, 2) and obstacle_radii (H,) must "
             f"agree on H, got {rel.shape}, {vel.shape}, {radii.shape}"
         )
-    obstacles = _Obstacles(rel, vel, radii + (spec.radius + cfg.safety_margin))
+    obstacles = Obstacles(rel, vel, radii + (spec.radius + cfg.safety_margin))
     reach = cfg.accel_limit_scale * spec.max_accel * spec.dt
     candidates = reachable_velocities(
         velocity, ideal, reach, spec.max_speed, cfg.grid_rings, cfg.grid_angles
@@ -472,10 +311,12 @@ def select_velocity(
         inside = in_vo(queries, np.zeros(2), *obstacles, cfg.horizon)
         free, threatening = ~inside[:m].any(axis=1), inside[m]
     if free.any():
-        row, rule = _pick(cfg, candidates, free, ideal, obstacles, threatening)
+        row, rule = pick(
+            cfg.heuristic, cfg.mv_angle, candidates, free, ideal, obstacles, threatening
+        )
         return VOSelection(candidates[row].copy(), rule, "", candidates, free, row)
     values = vo_value(candidates, *obstacles, cfg.horizon)
-    row, rule, worst = _least_penetrating(values, candidates)
+    row, rule, worst = least_penetrating(values, candidates)
     fallback = FALLBACK_EMPTY_RAV_BRAKE if rule == "brake" else FALLBACK_EMPTY_RAV
     return VOSelection(candidates[row].copy(), rule, fallback, candidates, free, row, worst)
 
