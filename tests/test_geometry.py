@@ -5,17 +5,20 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 from matplotlib.path import Path
 
 from vo_gym.geometry import (
+    arena_walls,
     collision_cone,
     in_vo,
+    in_wall_vo,
     penetration,
     time_to_collision,
     velocity_obstacle,
     vo_value,
+    wall_vo_value,
 )
 
 N_SAMPLES = 2001  # time samples in [0, tau] for the brute-force checks
@@ -42,6 +45,10 @@ def _one(p_b, v_b, r):
 
 @settings(max_examples=300, deadline=None)
 @given(point, point, velocity, velocity, radius, horizon)
+# Exact graze at t = 5 (a sample): the relative path passes B at exactly r, a hit.
+@example(np.zeros(2), np.array([5.0, 1.0]), np.array([1.0, 0.0]), np.zeros(2), 1.0, 10.0)
+# Exact graze from a moving B: w = (1, 0) again, contact at t = 2.
+@example(np.zeros(2), np.array([2.0, -0.5]), np.array([1.5, 0.5]), np.array([0.5, 0.5]), 0.5, 4.0)
 def test_in_vo_matches_sampled_motion(p_a, p_b, v, v_b, r, tau):
     assume(np.linalg.norm(p_b - p_a) > r + 1e-3)
     t = np.linspace(0.0, tau, N_SAMPLES)
@@ -53,6 +60,7 @@ def test_in_vo_matches_sampled_motion(p_a, p_b, v, v_b, r, tau):
         assert dist.min() <= r + 0.5 * step + GRAZE
     else:
         assert dist.min() > r - GRAZE
+        assert dist.min() > r  # a sampled contact, a graze included, is a hit
 
 
 @settings(max_examples=300, deadline=None)
@@ -254,3 +262,104 @@ def test_bad_inputs_raise_value_error_naming_the_field():
         time_to_collision(np.zeros(2), np.zeros(3), p_b, v_b, 0.5)
     with pytest.raises(ValueError, match="length"):
         velocity_obstacle(p_a, p_b, v_b, 0.5).polygon(0.0)
+
+
+# ---------------------------------------------------------------------------------------
+# Walls (static half-planes) and static circles
+# ---------------------------------------------------------------------------------------
+
+arena = st.tuples(
+    st.floats(-10.0, -1.0), st.floats(-10.0, -1.0), st.floats(1.0, 10.0), st.floats(1.0, 10.0)
+).map(np.array)
+inner = st.tuples(st.floats(-0.9, 0.9), st.floats(-0.9, 0.9))
+
+
+def _wall_reach(v, p_a, bounds, r, t):
+    """Per wall (xmax, ymax, xmin, ymin): the deepest reach of the disc past the wall line
+    over the sampled times t [m], by direct simulation of the disc's coordinates."""
+    x = p_a[0] + t * v[0]
+    y = p_a[1] + t * v[1]
+    xmin, ymin, xmax, ymax = bounds
+    return np.array(
+        [(x + r - xmax).max(), (y + r - ymax).max(), (xmin - x + r).max(), (ymin - y + r).max()]
+    )
+
+
+@settings(max_examples=300, deadline=None)
+@given(arena, inner, velocity, st.floats(0.0, 0.9), horizon)
+# p_a = (0, 0) for frac (0.25, 0) in this arena.
+# Graze: the disc (r = 1) reaches x = 3 exactly at t = tau = 2.
+@example(np.array([-5.0, -5.0, 3.0, 5.0]), (0.25, 0.0), np.array([1.0, 0.0]), 1.0, 2.0)
+# Touching the wall at t = 0 (r = 3) and moving away: still a hit.
+@example(np.array([-5.0, -5.0, 3.0, 5.0]), (0.25, 0.0), np.array([-1.0, 0.0]), 3.0, 1.0)
+# Moving along the wall (parallel): no hit; standing still: no hit.
+@example(np.array([-5.0, -5.0, 3.0, 5.0]), (0.25, 0.0), np.array([0.0, 1.0]), 1.0, 2.0)
+@example(np.array([-5.0, -5.0, 3.0, 5.0]), (0.25, 0.0), np.zeros(2), 1.0, 2.0)
+# Stops just short: the disc reaches x = 2.9999 of a wall at 3.
+@example(np.array([-5.0, -5.0, 3.0, 5.0]), (0.25, 0.0), np.array([0.99995, 0.0]), 1.0, 2.0)
+def test_wall_vo_matches_sampled_motion(bounds, frac, v, r, tau):
+    """In the wall's static VO iff the sampled disc reaches the wall line within tau; the
+    value is the deepest reach past it. Times sampled on [0, tau], ends included."""
+    xmin, ymin, xmax, ymax = bounds
+    p_a = np.array(
+        [
+            0.5 * (xmin + xmax) + 0.5 * frac[0] * (xmax - xmin),
+            0.5 * (ymin + ymax) + 0.5 * frac[1] * (ymax - ymin),
+        ]
+    )
+    touching = _wall_reach(np.zeros(2), p_a, bounds, r, np.zeros(1))
+    assume(np.all(touching <= 0.0))
+    reach = _wall_reach(v, p_a, bounds, r, np.linspace(0.0, tau, N_SAMPLES))
+    normals, offsets = arena_walls(bounds)
+    inside = in_wall_vo(v, p_a, normals, offsets, r, tau)
+    assert inside.shape == (4,)
+    # The reach is linear in t, so its maximum is at a sampled end: exact both ways.
+    assert np.array_equal(inside, reach >= 0.0)
+    assert np.allclose(wall_vo_value(v, p_a, normals, offsets, r, tau), reach, atol=1e-9)
+    # Untruncated: a hit iff touching already or moving toward the wall at all.
+    toward = np.array([v[0], v[1], -v[0], -v[1]]) > 0.0
+    assert np.array_equal(in_wall_vo(v, p_a, normals, offsets, r), toward | (touching >= 0.0))
+
+
+def test_wall_touching_at_start_is_in_the_vo_for_every_velocity():
+    normals, offsets = arena_walls((-5.0, -5.0, 3.0, 5.0))
+    vs = np.array([[-1.0, 0.0], [0.0, 0.0], [1.0, 2.0], [0.0, -3.0]])
+    inside = in_wall_vo(vs, (2.0, 0.0), normals, offsets, 1.0, 0.5)
+    assert inside.shape == (4, 4) and np.all(inside[:, 0]) and not inside[:, 1:].any()
+    value = wall_vo_value(vs, (2.5, 0.0), normals, offsets, 1.0, 0.5)
+    assert np.allclose(value[:, 0], 0.5 + 0.5 * np.maximum(vs[:, 0], 0.0))
+
+
+def test_arena_walls_leave_out_infinite_sides_and_refuse_bad_bounds():
+    normals, offsets = arena_walls((-np.inf, -2.0, np.inf, 8.0))
+    assert np.array_equal(normals, [[0.0, 1.0], [0.0, -1.0]])
+    assert np.array_equal(offsets, [8.0, 2.0])
+    assert arena_walls(np.full(4, np.inf) * [-1, -1, 1, 1])[0].shape == (0, 2)
+    assert in_wall_vo(np.ones((3, 2)), np.zeros(2), np.zeros((0, 2)), np.zeros(0), 1.0).shape == (
+        3,
+        0,
+    )
+    for bad in [(1.0, 0.0, 0.0, 1.0), (0.0, 0.0, 1.0), (0.0, np.nan, 1.0, 1.0)]:
+        with pytest.raises(ValueError, match="bounds"):
+            arena_walls(bad)
+    with pytest.raises(ValueError, match="offsets"):
+        wall_vo_value(np.zeros(2), np.zeros(2), [[1.0, 0.0]], [np.inf], 1.0, 1.0)
+    with pytest.raises(ValueError, match="r"):
+        wall_vo_value(np.zeros(2), np.zeros(2), [[1.0, 0.0]], [1.0], -1.0, 1.0)
+
+
+@settings(max_examples=200, deadline=None)
+@given(point, point, velocity, radius, radius, horizon)
+def test_static_circle_is_a_vo_with_zero_velocity(p_a, c, v, r_robot, r_circle, tau):
+    """A static circle's VO is the collision cone (apex 0): the sampled disc meets it."""
+    r = r_robot + r_circle
+    assume(np.linalg.norm(c - p_a) > r + 1e-3)
+    dist = _distances(v, p_a, c, np.zeros(2), np.linspace(0.0, tau, N_SAMPLES))
+    inside = bool(in_vo(v, p_a, c[None], np.zeros((1, 2)), [r], tau)[0])
+    step = np.linalg.norm(v) * tau / (N_SAMPLES - 1)
+    if inside:
+        assert dist.min() <= r + 0.5 * step + GRAZE
+    else:
+        assert dist.min() > r
+    vo = velocity_obstacle(p_a, c, np.zeros(2), r, tau)
+    assert np.array_equal(vo.apex, np.zeros((1, 2)))
