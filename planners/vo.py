@@ -11,16 +11,20 @@ One step of the method, as in the paper:
    velocity closest to zero) and the reachable velocity closest to the ideal velocity.
 2. **Reachable avoidance velocities RAV** = RV minus the union of the truncated velocity
    obstacles VO^tau of all observed obstacles, with combined radius robot radius +
-   obstacle radius + ``safety_margin``. Membership is exact
-   (:func:`vo_gym.geometry.in_vo`), evaluated for all candidates against all obstacles
-   at once (an (M, H) array).
+   obstacle radius + ``safety_margin``, and of the static geometry the observation
+   carries: static circles are obstacles at rest, and each wall of the arena
+   (``Observation.bounds``) removes the velocities that bring the robot disc (radius +
+   margin) onto it within tau. Membership is exact (:func:`vo_gym.geometry.in_vo`,
+   :func:`vo_gym.geometry.in_wall_vo`), evaluated for all candidates against all
+   obstacles at once (an (M, H) array).
 3. **Heuristic** picking one velocity from RAV: ``"opt"`` (closest to the ideal
    velocity), ``"tg"``, ``"mv"``, ``"mv+tg"`` or ``"st"``, described in
    :mod:`planners.vo_heuristics`. Without a goal direction (``v_ideal = 0``, at the goal)
    every heuristic is ``"opt"``.
 4. **Empty RAV**: every reachable velocity is in some VO. The least-penetrating velocity
-   is taken: minimise the worst :func:`vo_value` over obstacles (about the combined
-   radius minus the closest approach within tau [m]), ties (within
+   is taken: minimise the worst :func:`vo_value` over obstacles and walls
+   (:func:`vo_gym.geometry.wall_vo_value`; about the combined radius minus the
+   closest approach within tau [m]), ties (within
    :data:`PENETRATION_TOL`) broken by the sum of the positive values over obstacles, then
    toward the braking velocity. If that does not improve on braking (the braking
    velocity is as good on both keys), brake. The planner counts the first case as the
@@ -52,7 +56,14 @@ from planners.vo_heuristics import (
     norm,
     pick,
 )
-from vo_gym.geometry import in_vo, velocity_obstacle, vo_value
+from vo_gym.geometry import (
+    arena_walls,
+    in_vo,
+    in_wall_vo,
+    velocity_obstacle,
+    vo_value,
+    wall_vo_value,
+)
 from vo_gym.interface import ControlSpec, Observation
 from vo_gym.validation import check_choice, check_int, check_real
 
@@ -272,6 +283,10 @@ def select_velocity(
     obstacle_velocities: np.ndarray,
     obstacle_radii: np.ndarray,
     config: VOConfig | None = None,
+    *,
+    position: np.ndarray | None = None,
+    bounds: np.ndarray | None = None,
+    static_circles: np.ndarray | None = None,
 ) -> VOSelection:
     """One classic-VO step as a pure function: sample RV, remove the VOs, pick a velocity.
 
@@ -283,6 +298,15 @@ def select_velocity(
         obstacle_velocities: (H, 2) [m/s].
         obstacle_radii: (H,) [m]; ``spec.radius + config.safety_margin`` is added.
         config: options; default :class:`VOConfig()`.
+        position: the robot position (2,) [m], world frame; needed with ``bounds`` or
+            ``static_circles``.
+        bounds: (4,) xmin, ymin, xmax, ymax of the walled arena [m] (±inf: no wall on
+            that side), or None. Each wall's static VO (the robot disc, radius
+            ``spec.radius + safety_margin``, reaching the wall within tau, see
+            :func:`vo_gym.geometry.in_wall_vo`) is kept out of RAV and scored by the
+            least-penetrating fallback.
+        static_circles: (S, 3) x, y, radius [m] of static round obstacles, world frame,
+            or None: obstacles at rest (after the moving ones in the VO arrays).
 
     Returns:
         The chosen velocity with the candidates and the rule that picked it.
@@ -297,6 +321,19 @@ def select_velocity(
             "rel_positions (H, 2), obstacle_velocities (H, 2) and obstacle_radii (H,) must "
             f"agree on H, got {rel.shape}, {vel.shape}, {radii.shape}"
         )
+    if bounds is not None or static_circles is not None:
+        if position is None:
+            raise ValueError("position (2,) [m] is needed with bounds or static_circles")
+        position = np.asarray(position, dtype=np.float64).reshape(2)
+    walls = arena_walls(bounds) if bounds is not None else None
+    if walls is not None and walls[1].size == 0:
+        walls = None
+    if static_circles is not None:
+        circles = np.asarray(static_circles, dtype=np.float64).reshape(-1, 3)
+        if circles.shape[0]:  # static circles: obstacles at rest, after the moving ones
+            rel = np.concatenate([rel, circles[:, :2] - position])
+            vel = np.concatenate([vel, np.zeros((circles.shape[0], 2))])
+            radii = np.concatenate([radii, circles[:, 2]])
     obstacles = Obstacles(rel, vel, radii + (spec.radius + cfg.safety_margin))
     reach = cfg.accel_limit_scale * spec.max_accel * spec.dt
     candidates = reachable_velocities(
@@ -310,12 +347,17 @@ def select_velocity(
         queries = np.concatenate([candidates, ideal[None]], axis=0)
         inside = in_vo(queries, np.zeros(2), *obstacles, cfg.horizon)
         free, threatening = ~inside[:m].any(axis=1), inside[m]
+    if walls is not None:
+        wall_args = (position, *walls, spec.radius + cfg.safety_margin, cfg.horizon)
+        free = free & ~in_wall_vo(candidates, *wall_args).any(axis=1)
     if free.any():
         row, rule = pick(
             cfg.heuristic, cfg.mv_angle, candidates, free, ideal, obstacles, threatening
         )
         return VOSelection(candidates[row].copy(), rule, "", candidates, free, row)
     values = vo_value(candidates, *obstacles, cfg.horizon)
+    if walls is not None:
+        values = np.concatenate([values, wall_vo_value(candidates, *wall_args)], axis=1)
     row, rule, worst = least_penetrating(values, candidates)
     fallback = FALLBACK_EMPTY_RAV_BRAKE if rule == "brake" else FALLBACK_EMPTY_RAV
     return VOSelection(candidates[row].copy(), rule, fallback, candidates, free, row, worst)
@@ -364,6 +406,9 @@ class VOPlanner(Planner):
             obs.obstacle_velocities,
             obs.obstacle_radii,
             self.config,
+            position=obs.position,
+            bounds=obs.bounds,
+            static_circles=obs.static_circles,
         )
         if selection.fallback:
             self._count_fallback(selection.fallback)

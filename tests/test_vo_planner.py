@@ -30,7 +30,7 @@ from planners.vo import (
     select_velocity,
 )
 from vo_gym.geometry import VelocityObstacle
-from vo_gym.interface import action_to_velocity, parse_observation
+from vo_gym.interface import action_to_velocity, pack_observation, parse_observation
 
 SPEC = default_spec()  # dt 0.1 s, 1.5 m/s, 1.5 m/s^2, radius 0.4 m
 # A robot that can reach any velocity of its speed disc in one step (reach 3 m/s >= 2 v_max).
@@ -423,3 +423,144 @@ def test_scene_helper_closest_approach_is_exact() -> None:
     assert segment_min_distance(np.array([-2.0, 1.0]), np.array([1.0, 0.0]), 1.0) == (
         pytest.approx(math.hypot(1.0, 1.0))
     )
+
+
+# ---------------------------------------------------------------------------------------
+# Static geometry: walls of the arena and static circles
+# ---------------------------------------------------------------------------------------
+
+
+class _WithMap:
+    """A planner seeing a static map: adds bounds and static circles to each observation
+    (the keys :func:`vo_gym.interface.pack_observation` writes), as an env with a map does."""
+
+    def __init__(self, planner, bounds, circles=()):
+        circles = np.asarray(circles, dtype=np.float64).reshape(-1, 3)
+        packed = pack_observation(
+            np.zeros(10),
+            np.zeros(2),
+            np.zeros((0, 5)),
+            [],
+            obstacle_slots=1,
+            bounds=bounds,
+            static_circles=circles,
+            static_slots=max(len(circles), 1),
+        )
+        self.map = {k: packed[k] for k in ("bounds", "static_circles", "static_mask")}
+        self.planner = planner
+
+    def reset(self, seed=None):
+        self.planner.reset(seed=seed)
+
+    def act(self, obs):
+        return self.planner.act({**obs, **self.map})
+
+
+@pytest.mark.parametrize("heuristic", HEURISTICS)
+def test_robot_heading_for_a_wall_stops_short_of_it(heuristic) -> None:
+    """The goal lies beyond the wall x = 6: the robot closes in and stops, never touching."""
+    scene = Scene(SPEC, (0.0, 0.0), (20.0, 1.0))
+    bounds = (-10.0, -8.0, 6.0, 8.0)
+    blind = run_closed_loop(VOPlanner(SPEC, heuristic=heuristic), scene, max_steps=150)
+    assert blind.positions[:, 0].max() + SPEC.radius > 6.0  # without the map it crosses
+    run = run_closed_loop(_WithMap(VOPlanner(SPEC, heuristic=heuristic), bounds), scene, 150)
+    # Straight segments between steps: the wall distance is linear, the ends are exact.
+    reach = run.positions[:, 0] + SPEC.radius
+    assert reach.max() < 6.0
+    assert reach[-1] > 6.0 - 0.6  # it did get near the wall
+    assert abs(run.velocities[-1, 0]) < 0.05  # and stopped there (it may slide along it)
+
+
+@pytest.mark.parametrize("heuristic", HEURISTICS)
+def test_robot_goes_around_a_static_circle(heuristic) -> None:
+    scene = Scene(SPEC, (0.0, 0.0), (10.0, 0.0))
+    center, radius = np.array([5.0, 0.05]), 0.6
+    planner = _WithMap(
+        VOPlanner(SPEC, heuristic=heuristic), (-20.0, -8.0, 20.0, 8.0), [(*center, radius)]
+    )
+    run = run_closed_loop(planner, scene, max_steps=300)
+    assert run.reached
+    moves = np.diff(run.positions, axis=0) / SPEC.dt
+    gaps = segment_min_distance(
+        (center - run.positions[:-1])[:, None, :], -moves[:, None, :], SPEC.dt
+    )
+    assert gaps.min() > radius + SPEC.radius
+    assert planner.planner.fallbacks.total() == 0
+
+
+def test_static_circles_are_obstacles_at_rest_and_infinite_bounds_change_nothing() -> None:
+    rng = np.random.default_rng(4)
+    position = np.array([1.0, -2.0])
+    rel = rng.uniform(-3.0, 3.0, (3, 2))
+    vel = rng.uniform(-1.0, 1.0, (3, 2))
+    radii = np.full(3, 0.3)
+    circles = np.array([[2.5, -1.0, 0.5], [0.0, 0.0, 0.7]])
+    v0, ideal = np.array([0.5, 0.2]), np.array([1.5, 0.0])
+    with_map = select_velocity(
+        SPEC, v0, ideal, rel, vel, radii, position=position, static_circles=circles
+    )
+    as_obstacles = select_velocity(
+        SPEC,
+        v0,
+        ideal,
+        np.concatenate([rel, circles[:, :2] - position]),
+        np.concatenate([vel, np.zeros((2, 2))]),
+        np.concatenate([radii, circles[:, 2]]),
+    )
+    assert np.array_equal(with_map.velocity, as_obstacles.velocity)
+    assert np.array_equal(with_map.free, as_obstacles.free)
+    plain = select_velocity(SPEC, v0, ideal, rel, vel, radii)
+    unbounded = select_velocity(
+        SPEC,
+        v0,
+        ideal,
+        rel,
+        vel,
+        radii,
+        position=position,
+        bounds=np.array([-np.inf, -np.inf, np.inf, np.inf]),
+        static_circles=np.zeros((0, 3)),
+    )
+    assert np.array_equal(plain.velocity, unbounded.velocity)
+    assert np.array_equal(plain.free, unbounded.free) and plain.rule == unbounded.rule
+    with pytest.raises(ValueError, match="position"):
+        select_velocity(SPEC, v0, ideal, rel, vel, radii, bounds=np.array([-5, -5, 5, 5.0]))
+
+
+def test_wall_vos_leave_rav_and_score_in_the_least_penetrating_fallback() -> None:
+    bounds = np.array([-10.0, -8.0, 2.0, 8.0])
+    none = np.zeros((0, 2))
+    # 3.6 m from the wall x = 2 at 1 m/s toward it: RAV keeps only velocities that do not
+    # bring the disc (radius 0.4 + 0.1 margin) onto it within tau = 3 s.
+    sel = select_velocity(
+        SPEC,
+        np.array([1.0, 0.0]),
+        np.array([1.5, 0.0]),
+        none,
+        none,
+        np.zeros(0),
+        position=np.array([-1.6, 0.0]),
+        bounds=bounds,
+    )
+    gap = 2.0 - (-1.6) - (SPEC.radius + 0.1)
+    toward = np.maximum(sel.candidates[:, 0], 0.0) * 3.0
+    assert not sel.fallback and sel.free.any() and not sel.free.all()
+    assert np.all(toward[sel.free] < gap + 1e-9) and np.all(toward[~sel.free] > gap - 1e-9)
+    assert sel.velocity[0] * 3.0 < gap + 1e-9
+    # The disc already past the wall line, moving toward it: every velocity is in the
+    # wall's VO and the worst reach within tau (0.7 m + 3 s * vx) is least for the
+    # slowest reachable vx: the fallback brakes as hard as it can (without the wall, RAV
+    # would be the whole reachable disc and it would speed up toward the goal).
+    stuck = select_velocity(
+        SPEC,
+        np.array([0.5, 0.0]),
+        np.array([1.5, 0.0]),
+        none,
+        none,
+        np.zeros(0),
+        position=np.array([1.8, 0.0]),
+        bounds=bounds,
+    )
+    assert stuck.rav_empty and stuck.fallback == FALLBACK_EMPTY_RAV_BRAKE
+    assert stuck.velocity == pytest.approx([0.5 - SPEC.max_accel * SPEC.dt, 0.0])
+    assert stuck.penetration == pytest.approx(1.8 + 0.5 - 2.0 + 3.0 * stuck.velocity[0])
