@@ -15,7 +15,7 @@ One step of the method, as in the paper:
    carries: static circles are obstacles at rest, and each wall of the arena
    (``Observation.bounds``) removes the velocities that bring the robot disc (radius +
    margin) onto it within tau. Membership is exact (:func:`vo_gym.geometry.in_vo`,
-   :func:`vo_gym.geometry.in_wall_vo`), evaluated for all candidates against all
+   :func:`vo_gym.walls.in_wall_vo`), evaluated for all candidates against all
    obstacles at once (an (M, H) array).
 3. **Heuristic** picking one velocity from RAV: ``"opt"`` (closest to the ideal
    velocity), ``"tg"``, ``"mv"``, ``"mv+tg"`` or ``"st"``, described in
@@ -23,7 +23,7 @@ One step of the method, as in the paper:
    every heuristic is ``"opt"``.
 4. **Empty RAV**: every reachable velocity is in some VO. The least-penetrating velocity
    is taken: minimise the worst :func:`vo_value` over obstacles and walls
-   (:func:`vo_gym.geometry.wall_vo_value`; about the combined radius minus the
+   (:func:`vo_gym.walls.wall_vo_value`; about the combined radius minus the
    closest approach within tau [m]), ties (within
    :data:`PENETRATION_TOL`) broken by the sum of the positive values over obstacles, then
    toward the braking velocity. If that does not improve on braking (the braking
@@ -57,15 +57,13 @@ from planners.vo_heuristics import (
     pick,
 )
 from vo_gym.geometry import (
-    arena_walls,
     in_vo,
-    in_wall_vo,
     velocity_obstacle,
     vo_value,
-    wall_vo_value,
 )
 from vo_gym.interface import ControlSpec, Observation
 from vo_gym.validation import check_choice, check_int, check_real
+from vo_gym.walls import arena_walls, in_wall_vo, wall_vo_value
 
 __all__ = [
     "FALLBACK_EMPTY_RAV",
@@ -303,7 +301,7 @@ def select_velocity(
         bounds: (4,) xmin, ymin, xmax, ymax of the walled arena [m] (±inf: no wall on
             that side), or None. Each wall's static VO (the robot disc, radius
             ``spec.radius + safety_margin``, reaching the wall within tau, see
-            :func:`vo_gym.geometry.in_wall_vo`) is kept out of RAV and scored by the
+            :func:`vo_gym.walls.in_wall_vo`) is kept out of RAV and scored by the
             least-penetrating fallback.
         static_circles: (S, 3) x, y, radius [m] of static round obstacles, world frame,
             or None: obstacles at rest (after the moving ones in the VO arrays).

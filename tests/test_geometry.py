@@ -10,16 +10,16 @@ from hypothesis import strategies as st
 from matplotlib.path import Path
 
 from vo_gym.geometry import (
-    arena_walls,
+    REL_SPEED_SQ_EPS,
+    VALUE_EPS,
     collision_cone,
     in_vo,
-    in_wall_vo,
     penetration,
     time_to_collision,
     velocity_obstacle,
     vo_value,
-    wall_vo_value,
 )
+from vo_gym.walls import arena_walls, in_wall_vo, wall_vo_value
 
 N_SAMPLES = 2001  # time samples in [0, tau] for the brute-force checks
 GRAZE = 1e-9  # [m] floating-point slack on "never within r"
@@ -95,7 +95,12 @@ def test_in_vo_agrees_with_sign_of_vo_value(p_a, p_b, v, v_b, r, tau):
     value = float(vo_value(v, (p_b - p_a)[None], v_b[None], np.array([r]), tau)[0])
     inside = bool(in_vo(v, p_a, *_one(p_b, v_b, r), tau=tau)[0])
     assert inside == (value > 0.0)
-    assert value == pytest.approx(r - closest, abs=2e-4)  # eps smoothing
+    # Two smoothings separate vo_value from the exact r - closest: the distance norm's
+    # (at most VALUE_EPS) and the regularised closest-approach time t* = p.w/(|w|^2 + d),
+    # off by at most t* d/|w|^2, which moves the distance by at most |w| times that
+    # (first order, where tau clips t*): |p| d / |w|^2 in all.
+    bound = VALUE_EPS + np.linalg.norm(p) * REL_SPEED_SQ_EPS / float(w @ w)
+    assert value == pytest.approx(r - closest, abs=bound + 1e-12)
 
 
 @settings(max_examples=200, deadline=None)

@@ -12,13 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vo_gym.interface import parse_observation
-from vo_gym.prediction import (
-    ObstacleTracker,
-    TrackerConfig,
-    ca_process_noise,
-    ca_transition,
-    make_ca_filter,
-)
+from vo_gym.kalman import ca_process_noise, ca_transition, make_ca_filter
+from vo_gym.prediction import ObstacleTracker, TrackerConfig
 
 DT = 0.1
 

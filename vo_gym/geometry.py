@@ -22,13 +22,7 @@ Static geometry:
 
 - a static circle (x, y, radius) is an obstacle with zero velocity: its VO is the
   collision cone itself, and every function above applies with ``v_b = 0``;
-- a wall is a half-plane {x : n . x >= b} (unit normal ``n`` pointing into the wall,
-  offset ``b`` [m]); :func:`arena_walls` gives the four walls of an axis-aligned arena.
-  A robot disc of radius r at ``p_a`` moving at ``v`` touches the wall at time t when
-  n . (p_a + v t) + r >= b; the truncated static VO of the wall is the set of velocities
-  that touch it at some t in [0, tau] (a graze counts): :func:`in_wall_vo`, with the
-  signed value :func:`wall_vo_value` (the disc's deepest reach past the wall line within
-  tau [m], > 0 inside, 0 on the boundary).
+- walls of an arena are half-planes: :mod:`vo_gym.walls`.
 """
 
 from __future__ import annotations
@@ -46,15 +40,12 @@ __all__ = [
     "VALUE_EPS",
     "CollisionCone",
     "VelocityObstacle",
-    "arena_walls",
     "collision_cone",
     "in_vo",
-    "in_wall_vo",
     "penetration",
     "time_to_collision",
     "velocity_obstacle",
     "vo_value",
-    "wall_vo_value",
 ]
 
 DIRECTION_EPS = 1e-12
@@ -432,72 +423,3 @@ def penetration(
     """
     p_rel = np.atleast_2d(np.asarray(p_b, dtype=np.float64)) - _point("p_a", p_a)
     return np.maximum(vo_value(v, p_rel, v_b, r, tau), 0.0)
-
-
-# ---------------------------------------------------------------------------------------
-# Walls: static half-planes
-# ---------------------------------------------------------------------------------------
-
-
-def arena_walls(bounds: Any) -> tuple[np.ndarray, np.ndarray]:
-    """The walls of the axis-aligned arena ``bounds`` = (xmin, ymin, xmax, ymax) [m].
-
-    Returns unit normals (W, 2), pointing out of the arena into each wall, and offsets
-    (W,) [m]: wall i is {x : normals[i] . x >= offsets[i]}. Order xmax, ymax, xmin, ymin;
-    infinite bounds (no wall on that side) are left out, so W <= 4.
-    """
-    b = np.asarray(bounds, dtype=np.float64)
-    if b.shape != (4,) or np.any(np.isnan(b)):
-        raise ValueError(f"bounds must be (xmin, ymin, xmax, ymax) without NaN, got {b!r}")
-    xmin, ymin, xmax, ymax = b
-    if not (xmin < xmax and ymin < ymax):
-        raise ValueError(f"bounds must have xmin < xmax and ymin < ymax, got {b.tolist()}")
-    normals = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
-    offsets = np.array([xmax, ymax, -xmin, -ymin])
-    finite = np.isfinite(offsets)
-    return normals[finite], offsets[finite]
-
-
-def _walls(normals: Any, offsets: Any) -> tuple[np.ndarray, np.ndarray]:
-    n = np.atleast_2d(np.asarray(normals, dtype=np.float64))
-    b = np.atleast_1d(np.asarray(offsets, dtype=np.float64))
-    if n.ndim != 2 or n.shape[1] != 2 or b.shape != (n.shape[0],):
-        raise ValueError(f"normals must be (W, 2) and offsets (W,), got {n.shape}, {b.shape}")
-    if not np.all(np.isfinite(b)):
-        raise ValueError("wall offsets must be finite (leave missing walls out)")
-    return n, b
-
-
-def wall_vo_value(
-    v: Any, p_a: Any, normals: Any, offsets: Any, r: float, tau: float | None = None
-) -> np.ndarray:
-    """Signed static-VO value of walls [m]: how far the robot disc reaches past each wall
-    line within [0, tau], shape (W,) or (..., W).
-
-    value = n . p_a + r - b + max(n . v, 0) * tau: > 0 when velocity ``v`` (..., 2) [m/s]
-    brings the disc of radius ``r`` [m] at ``p_a`` into the wall within ``tau`` [s], 0 on
-    a graze, < 0 (the remaining gap) when it does not. With ``tau=None`` (infinite
-    horizon) any velocity toward a wall gives +inf.
-    """
-    tau = _check_tau(tau)
-    n, b = _walls(normals, offsets)
-    r = float(r)
-    if not r >= 0.0:
-        raise ValueError(f"r (robot radius) must be in [0, inf), got {r!r}")
-    now = n @ _point("p_a", p_a) + r - b  # (W,): > 0 when already overlapping
-    toward = _velocities(v) @ n.T  # (..., W): speed toward each wall [m/s]
-    if tau is None:
-        return np.where(toward > 0.0, np.inf, now + 0.0 * toward)
-    return now + np.maximum(toward, 0.0) * tau
-
-
-def in_wall_vo(
-    v: Any, p_a: Any, normals: Any, offsets: Any, r: float, tau: float | None = None
-) -> np.ndarray:
-    """Whether velocity ``v`` (..., 2) [m/s] brings the robot disc (radius ``r`` [m], at
-    ``p_a``) onto each wall within [0, tau] [s]: bool (W,) or (..., W).
-
-    Exact (closed set: a graze counts); ``tau=None`` means an infinite horizon. A disc
-    already touching a wall is in its VO for every velocity.
-    """
-    return wall_vo_value(v, p_a, normals, offsets, r, tau) >= 0.0

@@ -69,115 +69,15 @@ from types import MappingProxyType
 from typing import Any
 
 import numpy as np
-from filterpy.common import Q_continuous_white_noise
 from filterpy.kalman import KalmanFilter
 
 from vo_gym.interface import Observation
+from vo_gym.kalman import DIM_X, make_ca_filter, propagators
 from vo_gym.validation import check_finite_array, check_int, check_real
 
-__all__ = [
-    "DIM_X",
-    "DIM_Z",
-    "Forecast",
-    "ObstacleTracker",
-    "TrackerConfig",
-    "ca_process_noise",
-    "ca_transition",
-    "make_ca_filter",
-]
+__all__ = ["Forecast", "ObstacleTracker", "TrackerConfig"]
 
 logger = logging.getLogger(__name__)
-
-DIM_X = 6
-"""State size: x, y [m], vx, vy [m/s], ax, ay [m/s^2]."""
-
-DIM_Z = 4
-"""Measurement size: x, y [m], vx, vy [m/s]."""
-
-_MEASURE = np.hstack([np.eye(DIM_Z), np.zeros((DIM_Z, 2))])
-"""Measurement matrix H: picks position and velocity out of the state."""
-
-
-# ---------------------------------------------------------------------------------------
-# Model matrices
-# ---------------------------------------------------------------------------------------
-
-
-def ca_transition(dt: float) -> np.ndarray:
-    """Constant-acceleration transition F (6, 6) over ``dt`` [s], state (x, y, vx, vy, ax, ay)."""
-    i2 = np.eye(2)
-    return np.block(
-        [
-            [i2, dt * i2, 0.5 * dt * dt * i2],
-            [0 * i2, i2, dt * i2],
-            [0 * i2, 0 * i2, i2],
-        ]
-    )
-
-
-def ca_process_noise(dt: float, process_noise: float) -> np.ndarray:
-    """Process noise Q (6, 6) of white jerk with spectral density ``process_noise`` [m^2/s^5]."""
-    return Q_continuous_white_noise(
-        dim=3, dt=dt, spectral_density=process_noise, block_size=2, order_by_dim=False
-    )
-
-
-def make_ca_filter(
-    dt: float,
-    process_noise: float,
-    position_noise: float,
-    velocity_noise: float,
-    initial_accel_std: float = 1.0,
-) -> KalmanFilter:
-    """A filterpy constant-acceleration filter for one obstacle, state at zero.
-
-    Args:
-        dt: time between two predict/update cycles [s].
-        process_noise: white-jerk spectral density [m^2/s^5], per axis.
-        position_noise: std of the measured position [m], per axis.
-        velocity_noise: std of the measured velocity [m/s], per axis.
-        initial_accel_std: prior std of the (unmeasured) acceleration [m/s^2].
-
-    The initial covariance P is diagonal: the measurement variances on position and
-    velocity (the filter is meant to start from a measurement) and ``initial_accel_std^2``
-    on acceleration.
-    """
-    dt = check_real("dt", dt, 0.0, math.inf, low_open=True, high_open=True)
-    for name, value in (
-        ("process_noise", process_noise),
-        ("position_noise", position_noise),
-        ("velocity_noise", velocity_noise),
-        ("initial_accel_std", initial_accel_std),
-    ):
-        check_real(name, value, 0.0, math.inf, low_open=True, high_open=True)
-    kf = KalmanFilter(dim_x=DIM_X, dim_z=DIM_Z)
-    kf.F = ca_transition(dt)
-    kf.Q = ca_process_noise(dt, process_noise)
-    kf.H = _MEASURE.copy()
-    pos_var, vel_var = position_noise**2, velocity_noise**2
-    kf.R = np.diag([pos_var, pos_var, vel_var, vel_var])
-    kf.P = np.diag([pos_var, pos_var, vel_var, vel_var] + [initial_accel_std**2] * 2)
-    return kf
-
-
-@lru_cache(maxsize=32)
-def _propagators(dt: float, process_noise: float, n_steps: int) -> tuple[np.ndarray, np.ndarray]:
-    """F^k (N+1, 6, 6) and accumulated noise sum_{j<k} F^j Q F^jT (N+1, 6, 6), k = 0..N.
-
-    The recursion A_k = F A_{k-1} F^T + Q is exactly what k filterpy ``predict()`` calls add
-    to F^k P F^kT. Cached: the planner asks for the same (dt, N) every step.
-    """
-    f, q = ca_transition(dt), ca_process_noise(dt, process_noise)
-    powers = np.empty((n_steps + 1, DIM_X, DIM_X))
-    noise = np.empty((n_steps + 1, DIM_X, DIM_X))
-    powers[0], noise[0] = np.eye(DIM_X), 0.0
-    for k in range(1, n_steps + 1):
-        powers[k] = f @ powers[k - 1]
-        noise[k] = f @ noise[k - 1] @ f.T + q
-    powers.flags.writeable = False
-    noise.flags.writeable = False
-    return powers, noise
-
 
 # ---------------------------------------------------------------------------------------
 # Configuration and forecast
@@ -293,7 +193,7 @@ class Forecast:
 def _horizon_weights(step: float, n_steps: int, dt: float, n_alpha: int) -> np.ndarray:
     """(N+1, A) weights mapping alpha at j*dt ahead (j = 1..A) to the forecast instants
     k*step (k = 0..N): linear interpolation in time, held constant before dt and beyond
-    A*dt. Cached like :func:`_propagators`."""
+    A*dt. Cached like :func:`vo_gym.kalman.propagators`."""
     t = step * np.arange(n_steps + 1)
     knots = dt * np.arange(1, n_alpha + 1)
     weights = np.array([np.interp(t, knots, e) for e in np.eye(n_alpha)]).T
@@ -437,7 +337,7 @@ class ObstacleTracker:
             return
         cfg = self.config
         a = cfg.calibration_steps
-        powers, noise = _propagators(float(cfg.dt), cfg.process_noise, a)
+        powers, noise = propagators(float(cfg.dt), cfg.process_noise, a)
         tracks = list(self._tracks.values())
         x = np.array([t.kf.x[:, 0] for t in tracks])
         p = np.array([t.kf.P for t in tracks])
@@ -483,7 +383,7 @@ class ObstacleTracker:
         """
         n_steps = check_int("n_steps", n_steps, 0)
         step = self.config.dt if dt is None else check_real("dt", dt, 0.0, math.inf, low_open=True)
-        powers, noise = _propagators(float(step), self.config.process_noise, n_steps)
+        powers, noise = propagators(float(step), self.config.process_noise, n_steps)
         h = len(self._tracks)
         tracks = self._tracks.values()
         x = np.array([t.kf.x[:, 0] for t in tracks]).reshape(h, DIM_X)
