@@ -47,6 +47,9 @@ class PlanDebug:
         planned_positions: VO-MPC's planned robot positions (N+1, 2) [m], or None.
         planned_velocities: VO-MPC's planned velocities (N, 2) [m/s], or None.
         fallback: the fallback taken at this step ("" if none).
+        slack: VO-MPC: the executed plan's worst VO penetration over its horizon [m], i.e.
+            its largest slack with soft constraints (0: the plan satisfies every VO
+            constraint).
         solve_time: time spent planning at this step [s].
     """
 
@@ -57,6 +60,7 @@ class PlanDebug:
     planned_positions: np.ndarray | None = None
     planned_velocities: np.ndarray | None = None
     fallback: str = ""
+    slack: float = 0.0
     solve_time: float = 0.0
 
 

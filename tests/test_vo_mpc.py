@@ -22,8 +22,10 @@ from hypothesis import strategies as st
 import planners
 from planners.vo_mpc import (
     FALLBACK_BRAKE,
+    FALLBACK_HOLD,
     FALLBACK_SHIFTED,
     FALLBACK_VO,
+    FALLBACK_VO_LEAST,
     HESSIANS,
     QP_SOLVERS,
     VO_MPC_TRACKER,
@@ -33,6 +35,7 @@ from planners.vo_mpc import (
     VOMPCPlanner,
     relevant_tracks,
     step_taus,
+    trusted_steps,
     within_limits,
 )
 from vo_gym.geometry import VelocityObstacle, vo_value
@@ -314,18 +317,76 @@ def test_failed_solve_reuses_the_shifted_plan() -> None:
     np.testing.assert_allclose(action * SPEC.max_speed, plan[1], atol=1e-6)
 
 
-def test_no_safe_velocity_brakes() -> None:
-    """Overlapping an obstacle: the solver and VO have nothing safe; maximum deceleration."""
+def test_no_safe_motion_takes_the_least_bad() -> None:
+    """Overlapping an obstacle that comes head on: nothing is safe, and no solver answers.
+    (This test used to pin braking; braking is not the least bad here.) The fallback takes
+    classic VO's least-penetrating velocity, which penetrates the planner's VO constraints
+    less than braking would."""
     policy = VOMPCPlanner(SPEC)
-    break_solver(policy, FakeSolver())
+    seen: dict[str, np.ndarray] = {}
+    break_solver(policy, SpySolver(FakeSolver(), seen))
     scene = Scene(SPEC, (0.0, 0.0), (10.0, 0.0), [Obstacle((0.5, 0.0), (-0.5, 0.0))])
     velocity = np.array([1.0, 0.0])
     action = policy.act(one_obstacle_obs(scene, (0.0, 0.0), velocity))
-    assert dict(policy.fallbacks) == {FALLBACK_BRAKE: 1}
-    expected = velocity * (1.0 - SPEC.max_accel * SPEC.dt / 1.0)
-    np.testing.assert_allclose(action * SPEC.max_speed, expected, atol=1e-6)
-    speeds = np.hypot(*policy.debug.planned_velocities.T)
-    assert np.all(np.diff(speeds) <= 0.0) and speeds[-1] == 0.0
+    assert dict(policy.fallbacks) == {FALLBACK_VO_LEAST: 1}
+    assert np.all(np.isfinite(action)) and np.all(np.abs(action) <= 1.0)
+    dv = SPEC.max_accel * SPEC.dt
+    braking = np.outer(np.maximum(1.0 - dv * np.arange(1, N_STEPS + 1), 0.0), velocity)
+    assert policy.debug.slack < policy.problem.penetration(braking, seen["params"])
+
+
+CLOSING_RANGE = 3.0
+"""[m] An obstacle within this distance that moves toward the robot "closes in"."""
+
+
+def brakes_while_closing(policy: VOMPCPlanner, scene: Scene, max_steps: int = 200):
+    """Run ``scene`` in closed loop; the rollout and the steps at which the fallback was
+    "brake" to (near) zero speed while an obstacle within :data:`CLOSING_RANGE` closed in."""
+    kinds: list[str] = []
+    rollout = run_closed_loop(
+        policy,
+        scene,
+        max_steps=max_steps,
+        on_step=lambda k, o, a: kinds.append(policy.debug.fallback),
+    )
+    bad = []
+    for k, kind in enumerate(kinds):
+        if kind != FALLBACK_BRAKE:
+            continue
+        to_robot = rollout.positions[k] - rollout.obstacle_positions[k]  # (H, 2)
+        moved = rollout.obstacle_positions[k + 1] - rollout.obstacle_positions[k]
+        near = np.hypot(to_robot[:, 0], to_robot[:, 1]) < CLOSING_RANGE
+        closing = near & (np.sum(moved * to_robot, axis=1) > 0.0)  # it moves at the robot
+        stopping = np.hypot(*rollout.commands[k]) < SPEC.max_accel * SPEC.dt
+        if closing.any() and stopping:
+            bad.append(k)
+    return rollout, kinds, bad
+
+
+@pytest.mark.parametrize(
+    "start, velocity",
+    [((-3.0, 0.0), (1.5, 0.0)), ((0.0, 3.0), (0.0, -1.5)), ((-2.5, -2.5), (1.0, 1.0))],
+    ids=["behind", "side", "diagonal-behind"],
+)
+def test_never_brakes_when_an_obstacle_comes_at_the_robot_at_rest(start, velocity) -> None:
+    """Robot at rest, an obstacle coming at it from behind or the side, no solver: standing
+    still is the worst choice; the fallback never brakes while it closes in, and the robot
+    gets away."""
+    policy = VOMPCPlanner(SPEC, solvers=[FakeSolver()])
+    scene = Scene(SPEC, (0.0, 0.0), (10.0, 0.0), [Obstacle(start, velocity)])
+    rollout, kinds, bad = brakes_while_closing(policy, scene, max_steps=40)
+    assert kinds[0] != FALLBACK_BRAKE and not bad, kinds
+    assert rollout.min_clearance >= 0.0
+
+
+@pytest.mark.parametrize("name", sorted(SCENES))
+def test_no_scene_brakes_to_a_stop_while_an_obstacle_closes_in(name: str) -> None:
+    """Every closed-loop scene, solved and with a solver that always fails."""
+    for solvers in (None, [FakeSolver()]):
+        policy = VOMPCPlanner(SPEC, solvers=solvers)
+        rollout, kinds, bad = brakes_while_closing(policy, SCENES[name], max_steps=250)
+        assert not bad, (name, solvers, kinds)
+        assert rollout.min_clearance >= 0.0, (name, solvers)
 
 
 def test_closed_loop_survives_a_solver_that_always_fails() -> None:
@@ -335,7 +396,8 @@ def test_closed_loop_survives_a_solver_that_always_fails() -> None:
     rollout = run_closed_loop(policy, SCENES["crossing_90"], max_steps=200)
     assert rollout.min_clearance >= 0.0 and rollout.reached
     assert policy.total_fallbacks == rollout.steps
-    assert set(policy.fallbacks) <= {FALLBACK_SHIFTED, FALLBACK_VO, FALLBACK_BRAKE}
+    kinds = {FALLBACK_SHIFTED, FALLBACK_VO, FALLBACK_VO_LEAST, FALLBACK_HOLD, FALLBACK_BRAKE}
+    assert set(policy.fallbacks) <= kinds
 
 
 def fallback_sequence(policy: VOMPCPlanner, scene: Scene, max_steps: int = 200) -> list[str]:
@@ -350,25 +412,44 @@ def fallback_sequence(policy: VOMPCPlanner, scene: Scene, max_steps: int = 200) 
     return seq
 
 
+# The fallbacks of crossing_90 (N = 5) step by step, as (kind, consecutive steps). Without
+# a solved plan: classic VO while it is safe and cheapest; one braking step where the
+# crossing obstacle's inflated disc is penetrated by everything but slowing down; holding
+# the velocity while that is safe and cheaper; braking only at the goal.
+_FAILING_TAIL = [
+    (FALLBACK_BRAKE, 1),
+    (FALLBACK_HOLD, 14),
+    (FALLBACK_VO, 1),
+    (FALLBACK_HOLD, 16),
+    (FALLBACK_VO, 35),
+    (FALLBACK_HOLD, 1),
+    (FALLBACK_VO, 1),
+    (FALLBACK_BRAKE, 2),
+]
+FALLBACK_SEQUENCES = {
+    0: [(FALLBACK_VO, 8), *_FAILING_TAIL],
+    1: [("", 1), (FALLBACK_SHIFTED, 2), (FALLBACK_VO, 5), *_FAILING_TAIL],
+}
+
+
 @pytest.mark.parametrize("solved", [0, 1], ids=["always-fails", "fails-after-one-solve"])
 def test_failing_solver_gives_the_documented_fallback_sequence(solved: int) -> None:
-    """The chain, step by step: a solved plan is shifted exactly N-1 times (each shift
-    checked on its remaining solved steps), then classic VO; without a solved plan, VO
-    from the start. Every step but the solved ones is one counted fallback."""
+    """The least bad motion, step by step (:data:`FALLBACK_SEQUENCES`). A solved plan is
+    shifted while it is the least bad (at most N-1 times). Every step but the solved ones
+    is one counted fallback, and braking never brings the robot to a stop on the way."""
     n = 5
     policy = VOMPCPlanner(SPEC, horizon=n)
     fake = FakeSolver(inner=policy.solvers[0], succeed_first=solved)
     policy.solvers = (fake,)
     seq = fallback_sequence(policy, SCENES["crossing_90"])
     steps = len(seq)
-    expected = [""] * solved + [FALLBACK_SHIFTED] * (n - 1) * solved
-    expected += [FALLBACK_VO] * (steps - len(expected))
+    expected = [kind for kind, count in FALLBACK_SEQUENCES[solved] for _ in range(count)]
     assert seq == expected
-    assert dict(policy.fallbacks) == {
-        k: v
-        for k, v in {FALLBACK_SHIFTED: (n - 1) * solved, FALLBACK_VO: steps - n * solved}.items()
-        if v
-    }
+    counts: dict[str, int] = {}
+    for kind in expected:
+        if kind:
+            counts[kind] = counts.get(kind, 0) + 1
+    assert dict(policy.fallbacks) == counts
     assert policy.total_fallbacks == steps - solved and fake.calls == steps
 
 
@@ -395,10 +476,11 @@ def test_no_shifted_plan_is_accepted_without_its_constraint_check(shift: int) ->
         policy.act(obs)
         plan = policy.debug.planned_velocities
         position, velocity = position + SPEC.dt * plan[0], plan[0].copy()
-        if k < shift:
-            assert policy.debug.fallback == ("" if k == 0 else FALLBACK_SHIFTED)
-    assert policy.debug.fallback in (FALLBACK_VO, FALLBACK_BRAKE)
-    assert policy.fallbacks[FALLBACK_SHIFTED] == shift - 1
+        if k == 0:
+            assert policy.debug.fallback == ""
+    # Before the blocker, the shifted plan competes with VO and holding on cost (either
+    # may win); once it runs into the blocker it is never the least bad.
+    assert policy.debug.fallback != FALLBACK_SHIFTED
 
 
 def test_solvers_can_be_injected_at_construction() -> None:
@@ -671,3 +753,89 @@ def test_highway_ramp_seed_1_reaches_the_exit() -> None:
     env.close()
     assert info["outcome"] == "success"
     assert max(xs) < 9.0  # never carried far past the exit at x = 3 m
+
+
+def test_scurve_dense_seed_5020_reaches_the_goal() -> None:
+    """Issue 9's reproduction: SCurve with 4-6 obstacles, seed 5020. VO-MPC used to brake
+    from step 1 and be hit at 1.4 s (VO solves it in 10.2 s)."""
+    gym = pytest.importorskip("gymnasium")
+    import vo_gym  # noqa: F401  (registers the envs)
+
+    env = gym.make("vo_gym/SCurve-v0", n_obstacles_range=(4, 6))
+    policy = planners.make("vo-mpc", env)
+    obs, info = env.reset(seed=5020)
+    policy.reset(seed=5020)
+    kinds = []
+    while True:
+        obs, _, term, trunc, info = env.step(policy.act(obs))
+        kinds.append(policy.debug.fallback)
+        if term or trunc:
+            break
+    env.close()
+    assert info["outcome"] == "success", (info["outcome"], policy.counters)
+    assert FALLBACK_BRAKE not in kinds and policy.steps * env.unwrapped.dt <= 10.2
+
+
+def test_soft_constraints_plan_through_an_infeasible_scene() -> None:
+    """Overlapping an obstacle's inflated disc: the hard problem has no plan (fallback);
+    the soft one returns the plan of least violation, counted in soft_steps."""
+    scene = Scene(SPEC, (0.0, 0.0), (10.0, 0.0), [Obstacle((0.5, 0.0), (-0.5, 0.0))])
+    obs = one_obstacle_obs(scene, (0.0, 0.0), (1.0, 0.0))
+    hard = VOMPCPlanner(SPEC, soft_constraints=False)
+    hard.act(obs)
+    assert hard.total_fallbacks == 1 and hard.soft_steps == 0
+    soft = VOMPCPlanner(SPEC)
+    soft.act(obs)
+    assert soft.total_fallbacks == 0 and soft.soft_steps == 1 and soft.debug.slack > 0.0
+    assert soft.counters["soft_steps"] == 1 and soft.counters["steps"] == 1
+    assert soft.problem.n_x == 2 * soft.problem.n_steps + soft.problem.n_slots
+
+
+def test_soft_and_hard_agree_where_the_hard_problem_is_feasible() -> None:
+    """The exact penalty: on a feasible scene, soft and hard plan the same (to tolerance)."""
+    soft, hard = VOMPCPlanner(SPEC), VOMPCPlanner(SPEC, soft_constraints=False)
+    obs = one_obstacle_obs(SCENES["crossing_90"], (0.0, 0.0), (1.0, 0.0))
+    soft.act(obs)
+    hard.act(obs)
+    assert soft.debug.slack == 0.0 and soft.soft_steps == 0
+    np.testing.assert_allclose(
+        soft.debug.planned_velocities, hard.debug.planned_velocities, atol=1e-3
+    )
+
+
+def _forecast_with_inflation(inflation: np.ndarray) -> Forecast:
+    """A Forecast of H static tracks whose inflation [m] over N+1 instants is given (H, N+1)."""
+    h, n1 = inflation.shape
+    radii = np.full(h, 0.4)
+    zeros = np.zeros((h, n1, 2))
+    return Forecast(
+        ids=np.arange(h),
+        radii=radii,
+        positions=zeros + 5.0,
+        velocities=zeros,
+        position_cov=np.zeros((h, n1, 2, 2)),
+        sigma=inflation,
+        inflated_radii=radii[:, None] + inflation,
+        dt=0.1,
+    )
+
+
+def test_adaptive_horizon_shortens_for_a_poor_forecast_only() -> None:
+    """A poorly forecast track (inflation growing fast) has its VO rows switched off
+    beyond the trusted steps (at least min_trusted_steps); a good one keeps all N."""
+    n = 10
+    good = np.linspace(0.0, 0.2, n + 1)
+    poor = np.linspace(0.0, 2.0, n + 1)  # 0.2 m per step: > 0.5 m from step 3
+    steps = trusted_steps(_forecast_with_inflation(np.vstack([good, poor])), n, 0.5, 2)
+    assert steps.tolist() == [n, 2]
+    steps = trusted_steps(_forecast_with_inflation(np.vstack([good, poor])), n, 0.5, 3)
+    assert steps.tolist() == [n, 3]
+    # In the planner: the activity parameters follow (slot 0 on at every step).
+    policy = VOMPCPlanner(SPEC, adaptive_horizon=True, trust_inflation=1e-9, min_trusted_steps=2)
+    seen: dict[str, np.ndarray] = {}
+    policy.solvers = (SpySolver(policy.solvers[0], seen),)
+    policy.act(one_obstacle_obs(SCENES["crossing_90"], (0.0, 0.0), (1.0, 0.0)))
+    k = policy.problem.n_slots
+    active = seen["params"][-n * k :].reshape(n, k)
+    assert active[:, 0].tolist() == [1.0] * 2 + [0.0] * (n - 2)
+    assert not active[:, 1:].any()

@@ -23,6 +23,20 @@ The method (see ``DESIGN.md``, "VO-MPC"), as built here:
   the truncated VO's horizon tau_k; the radius is the one at the step's end, index k, the
   larger and so the conservative one. Also ‖v_k‖² ≤ v_max² and
   ‖v_k − v_{k−1}‖² ≤ (a_max·Δt)².
+- **Soft VO constraints** (:attr:`VOMPCConfig.soft_constraints`, default): one slack
+  s_j ≥ 0 [m] per obstacle slot, every step's VO row of slot j reading value − s_j ≤ 0, and
+  the exact L1 penalty :attr:`VOMPCConfig.slack_weight`·Σ_j s_j in the objective (the
+  slacks enter the NLP scaled, as slack_weight·s_j, which keeps sqpmethod's merit function
+  and line search as in the hard problem). Where the hard problem is feasible and the
+  weight exceeds its VO multipliers the solution is the same; where it is not, the solver
+  returns the plan of least (weighted) violation instead of failing. ``False``: the hard
+  constraints, the problem exactly as without slack. :attr:`VOMPCPlanner.soft_steps`
+  counts the steps whose accepted plan has non-zero slack.
+- **Adaptive horizon** (:attr:`VOMPCConfig.adaptive_horizon`, off by default): a slot's VO
+  rows are switched off at the steps beyond where its forecast is trusted
+  (:func:`trusted_steps`: inflation above :attr:`VOMPCConfig.trust_inflation`), keeping at
+  least :attr:`VOMPCConfig.min_trusted_steps`; the on/off flags are parameters per
+  (slot, step).
 - **Truncation per step** (:func:`step_taus`): step k starts (k−1)·Δt from now, and with
   :attr:`VOMPCConfig.shrink_tau` (default) its VO is truncated at
   tau_k = max(tau − (k−1)·Δt, Δt), so every step certifies freedom from collision up to
@@ -36,9 +50,9 @@ The method (see ``DESIGN.md``, "VO-MPC"), as built here:
 - **Receding horizon**: the first velocity v_1 is applied, the next observation re-solves.
 
 The problem is built **once**, at construction, as a parametric CasADi NLP (SX). The
-parameters are p_0, v_0, p_w, and per slot and step the forecast positions, velocities and
-combined radii, plus one on/off flag per slot. A slot that is switched off (flag 0) turns
-its constraints into ``flag·value + (flag − 1)``, i.e. the constant −1 m: always satisfied
+parameters are p_0, v_0, p_w, and per slot and step the forecast positions, velocities,
+combined radii and an on/off flag. A row that is switched off (flag 0) turns
+into ``flag·value + (flag − 1)``, i.e. the constant −1 m: always satisfied
 and far from active, with a zero gradient, so no rebuild is ever needed when obstacles come
 and go. Slots are filled each step with the tracked obstacles that can matter, nearest
 first (clearance to the combined radius); an obstacle is left out when no velocity plan
@@ -78,23 +92,31 @@ status out, or an exception), tried in order (:attr:`VOMPCPlanner.solvers`; by d
 the CasADi ones above, which may be replaced to inject another backend). Every candidate
 plan is checked numerically by the planner against the current parameters (the same
 constraint functions, evaluated outside the solver, within :data:`FEASIBILITY_TOL`),
-whichever solver returned it. A solver that raises, reports failure without a feasible
-iterate, or returns a non-finite or infeasible plan never crashes the planner; it falls
-back, in this order, to
+whichever solver returned it: with soft constraints the speed and velocity-change limits
+(any VO violation is slack, recomputed from the plan), with hard ones every row. A solver
+that raises, reports failure without a feasible iterate, or returns a non-finite or
+rejected plan never crashes the planner. When no solver's plan is accepted the planner
+never freezes: it takes the **least bad motion** among
 
-1. ``"shifted_plan"``: the previous solved plan shifted by one step (at most N−1 times
-   in a row), if its solved steps (not the repeated last velocity) pass the check
-   against the current forecast;
-2. ``"vo"``: classic VO's safe velocity (:func:`planners.vo.select_velocity`, without
-   inflation), if its reachable avoidance set is not empty;
-3. ``"brake"``: maximum deceleration toward zero.
+- ``"shifted_plan"``: the previous solved plan shifted by one step (at most N−1 times in
+  a row);
+- ``"vo"``: classic VO's velocity (:func:`planners.vo.select_velocity`, on the measured,
+  uninflated obstacles), held over the horizon; ``"vo_least_penetrating"`` when VO's
+  reachable avoidance set is empty and it returns its least-penetrating velocity;
+- ``"hold"``: the current velocity held (when the robot moves);
+- ``"brake"``: maximum deceleration toward zero,
 
-Each is counted with :meth:`Planner._count_fallback` and logged at DEBUG level.
+each pulled inside the limits and scored by its worst value of the planner's own VO
+constraints (the **inflated** discs with margin and radius cap, as the solver saw them)
+over all N steps; penetrations within :data:`FEASIBILITY_TOL` of the least tie, ties go to
+the lower cost (the objective without slack), then :data:`FALLBACK_ORDER`. So the robot
+brakes only where braking is the least bad. Each kind is counted with
+:meth:`Planner._count_fallback` and logged at DEBUG level with the scores.
 
 The package: :mod:`~planners.vo_mpc.config` (options), :mod:`~planners.vo_mpc.problem`
 (the NLP, built once, and its parameter layout), :mod:`~planners.vo_mpc.solver` (the
 solver protocol, the CasADi backends, JIT cache), :mod:`~planners.vo_mpc.planner` (the
-planner: warm starts, slots, the check and the fallback chain).
+planner: warm starts, slots, the check and the least-bad fallback).
 """
 
 from __future__ import annotations
@@ -109,18 +131,24 @@ from planners.vo_mpc.config import (
 )
 from planners.vo_mpc.planner import (
     FALLBACK_BRAKE,
+    FALLBACK_HOLD,
+    FALLBACK_ORDER,
     FALLBACK_SHIFTED,
     FALLBACK_VO,
+    FALLBACK_VO_LEAST,
     VOMPCPlanner,
     within_limits,
 )
-from planners.vo_mpc.problem import Problem, relevant_tracks, step_taus
+from planners.vo_mpc.problem import Problem, relevant_tracks, step_taus, trusted_steps
 from planners.vo_mpc.solver import CasadiSolver, PlanSolver, SolverError, SolverResult
 
 __all__ = [
     "FALLBACK_BRAKE",
+    "FALLBACK_HOLD",
+    "FALLBACK_ORDER",
     "FALLBACK_SHIFTED",
     "FALLBACK_VO",
+    "FALLBACK_VO_LEAST",
     "FEASIBILITY_TOL",
     "HESSIANS",
     "QP_SOLVERS",
@@ -135,5 +163,6 @@ __all__ = [
     "VOMPCPlanner",
     "relevant_tracks",
     "step_taus",
+    "trusted_steps",
     "within_limits",
 ]

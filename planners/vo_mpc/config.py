@@ -44,6 +44,8 @@ _REAL_RANGES: dict[str, tuple[bool, bool]] = {
     "vo_eps": (True, True),
     "tol": (True, True),
     "waypoint_tolerance": (True, True),
+    "slack_weight": (True, True),
+    "trust_inflation": (False, True),
 }
 """Real-valued fields of :class:`VOMPCConfig`, all >= 0: (0 excluded, inf excluded)."""
 
@@ -89,6 +91,23 @@ class VOMPCConfig:
         waypoints: optional global path (W, 2) [m], followed in order before the goal
             (None or empty: none).
         waypoint_tolerance: a waypoint counts as reached within this distance [m].
+        soft_constraints: the VO constraints carry slack, one s_j >= 0 [m] per obstacle slot
+            (every step's row of slot j reads value − s_j <= 0), with the exact L1 penalty
+            ``slack_weight``·Σ s_j in the cost: an infeasible scene yields the plan of least
+            violation instead of a fallback. False: the hard constraints (the problem is then
+            exactly the one without slack).
+        slack_weight: cost per metre of slack [1/m, the cost's units per m]. The penalty is
+            exact (the soft problem's solution is the hard one's wherever that is feasible)
+            when it exceeds the sum over steps of a slot's VO multipliers at the hard optimum.
+            Measured in hard closed-loop solves (Crossing-v0 with 10 obstacles, SCurve-v0
+            with 4–6, 300 steps each, default options): median 0.0, p99 about 9, the
+            largest about 40 (rare, near-degenerate steps); 100 is well above them
+            while keeping the QPs well scaled.
+        adaptive_horizon: switch a slot's VO rows off at the steps beyond where its forecast
+            is trusted (its inflation, inflated radius − radius, exceeds ``trust_inflation``),
+            keeping at least ``min_trusted_steps`` steps (:func:`planners.vo_mpc.trusted_steps`).
+        trust_inflation: the largest forecast inflation that is still trusted [m].
+        min_trusted_steps: the fewest steps whose VO rows stay on per slot [-].
     """
 
     horizon: int = 10
@@ -114,6 +133,11 @@ class VOMPCConfig:
     warm_start_duals: bool = True
     waypoints: tuple[tuple[float, float], ...] = ()
     waypoint_tolerance: float = 0.5
+    soft_constraints: bool = True
+    slack_weight: float = 100.0
+    adaptive_horizon: bool = False
+    trust_inflation: float = 0.5
+    min_trusted_steps: int = 3
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
@@ -140,6 +164,10 @@ class VOMPCConfig:
             check_int("VOMPCConfig.constraint_slots", self.constraint_slots, 0, 200),
         )
         put("max_iter", check_int("VOMPCConfig.max_iter", self.max_iter, 1, 10_000))
+        put(
+            "min_trusted_steps",
+            check_int("VOMPCConfig.min_trusted_steps", self.min_trusted_steps, 1, 200),
+        )
         if not isinstance(self.tracker, TrackerConfig):
             raise ValueError(
                 f"VOMPCConfig.tracker must be a TrackerConfig, got {type(self.tracker).__name__}"
@@ -147,7 +175,14 @@ class VOMPCConfig:
         check_choice("VOMPCConfig.solver", self.solver, SOLVERS)
         check_choice("VOMPCConfig.qp_solver", self.qp_solver, QP_SOLVERS)
         check_choice("VOMPCConfig.hessian", self.hessian, HESSIANS)
-        for name in ("retry_exact", "jit", "warm_start_duals", "shrink_tau"):
+        for name in (
+            "retry_exact",
+            "jit",
+            "warm_start_duals",
+            "shrink_tau",
+            "soft_constraints",
+            "adaptive_horizon",
+        ):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(
                     f"VOMPCConfig.{name} must be True or False, got {getattr(self, name)!r}"

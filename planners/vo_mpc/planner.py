@@ -1,4 +1,4 @@
-"""The VO-MPC planner: tracking, slot filling, warm starts, solving and the fallback chain."""
+"""The VO-MPC planner: tracking, slot filling, warm starts, solving and the fallback."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import numpy as np
 from planners.base import PlanDebug, Planner, ideal_velocity
 from planners.vo import VOConfig, select_velocity
 from planners.vo_mpc.config import FEASIBILITY_TOL, VOMPCConfig
-from planners.vo_mpc.problem import Problem, build_problem, relevant_tracks
+from planners.vo_mpc.problem import Problem, build_problem, relevant_tracks, trusted_steps
 from planners.vo_mpc.solver import PlanSolver, SolverError, casadi_solvers
 from vo_gym.geometry import velocity_obstacle
 from vo_gym.interface import ControlSpec, Observation
@@ -22,8 +22,10 @@ from vo_gym.prediction import Forecast, ObstacleTracker
 
 __all__ = [
     "FALLBACK_BRAKE",
+    "FALLBACK_HOLD",
     "FALLBACK_SHIFTED",
     "FALLBACK_VO",
+    "FALLBACK_VO_LEAST",
     "NEAR_ACTIVE",
     "RADIUS_CAP_SLACK",
     "SYMMETRY_NUDGE",
@@ -34,13 +36,32 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 FALLBACK_SHIFTED = "shifted_plan"
-"""Fallback name: the solver failed; the previous plan, shifted by one step, was still safe."""
+"""Fallback name: no plan; the previous plan, shifted by one step, was the least bad."""
 
 FALLBACK_VO = "vo"
-"""Fallback name: the solver failed; classic VO's safe velocity was taken."""
+"""Fallback name: no plan; classic VO's velocity (its RAV not empty) was the least bad."""
+
+FALLBACK_VO_LEAST = "vo_least_penetrating"
+"""Fallback name: no plan; classic VO's least-penetrating velocity (its RAV empty) was the
+least bad."""
+
+FALLBACK_HOLD = "hold"
+"""Fallback name: no plan; holding the current velocity was the least bad."""
 
 FALLBACK_BRAKE = "brake"
-"""Fallback name: the solver failed and nothing else was safe; braking at max deceleration."""
+"""Fallback name: no plan; braking at max deceleration was the least bad."""
+
+FALLBACK_ORDER: tuple[str, ...] = (
+    FALLBACK_SHIFTED,
+    FALLBACK_VO,
+    FALLBACK_VO_LEAST,
+    FALLBACK_HOLD,
+    FALLBACK_BRAKE,
+)
+"""The fallback candidates in the order that breaks ties of penetration and cost."""
+
+HOLD_MIN_SPEED = 1e-6
+"""[m/s] Below this speed holding the velocity is braking, and is not a separate candidate."""
 
 
 RADIUS_CAP_SLACK = 0.01
@@ -54,10 +75,12 @@ SYMMETRY_NUDGE = 0.1
 
 
 class _Solution(NamedTuple):
-    """An accepted solve: the plan (N, 2) [m/s] and the multipliers (or None)."""
+    """An accepted solve: the plan (N, 2) [m/s], the multipliers (or None) and the plan's
+    worst VO value over slots and steps, at least 0 (its largest needed slack) [m]."""
 
     plan: np.ndarray
     lam: np.ndarray | None
+    slack: float
 
 
 class VOMPCPlanner(Planner):
@@ -79,10 +102,13 @@ class VOMPCPlanner(Planner):
 
     After each :meth:`act`, ``self.debug`` holds the forecast, the VOs of the first step
     (against the slotted obstacles, combined radii with inflation and margin), the planned
-    positions (N+1, 2) and velocities (N, 2), the fallback taken and the solve time;
-    :attr:`last_status` holds the solver's return status and :attr:`retries` counts the
-    episode's re-solves by the second and later solvers (by default the exact-Hessian
-    retry; fallbacks are in :attr:`fallbacks`).
+    positions (N+1, 2) and velocities (N, 2), the fallback taken, the executed plan's
+    worst VO penetration (``slack`` [m]) and the solve time; :attr:`last_status` holds the
+    solver's return status and :attr:`retries` counts the episode's re-solves by the
+    second and later solvers (by default the exact-Hessian retry; fallbacks are in
+    :attr:`fallbacks`). :attr:`soft_steps` counts the episode's steps whose accepted plan
+    has non-zero slack (a VO value above :data:`FEASIBILITY_TOL`); :attr:`counters` has
+    them all for a benchmark to read at an episode's end.
     """
 
     name = "vo-mpc"
@@ -137,6 +163,20 @@ class VOMPCPlanner(Planner):
         self._waypoint_index = 0
         self.last_status = ""  # the solver's return status at the last attempt
         self.retries = 0  # re-solves by a later solver in this episode
+        self.soft_steps = 0  # steps whose accepted plan has non-zero slack in this episode
+
+    @property
+    def counters(self) -> dict[str, int]:
+        """This episode's counts: ``steps``, ``soft_steps`` (accepted plans with non-zero
+        slack), ``retries``, ``fallbacks`` (all kinds) and one ``fallback:<kind>`` each."""
+        counts = {
+            "steps": self.steps,
+            "soft_steps": self.soft_steps,
+            "retries": self.retries,
+            "fallbacks": self.total_fallbacks,
+        }
+        counts.update({f"fallback:{k}": v for k, v in sorted(self.fallbacks.items())})
+        return counts
 
     # --- one step -----------------------------------------------------------------------
 
@@ -152,8 +192,18 @@ class VOMPCPlanner(Planner):
         slots = self._select_slots(forecast, obs.position, combined)
         n = problem.n_steps
         positions, velocities = forecast.positions[slots, :n], forecast.velocities[slots, :n]
+        active = None
+        if cfg.adaptive_horizon:
+            trusted = trusted_steps(forecast, n, cfg.trust_inflation, cfg.min_trusted_steps)
+            active = (np.arange(n)[None, :] < trusted[slots, None]).astype(np.float64)
         params = problem.pack(
-            obs.position, obs.velocity, waypoint, positions, velocities, combined[slots, 1 : n + 1]
+            obs.position,
+            obs.velocity,
+            waypoint,
+            positions,
+            velocities,
+            combined[slots, 1 : n + 1],
+            active,
         )
         lam0 = self._shifted_duals(forecast.ids[slots]) if cfg.warm_start_duals else None
         self._slot_ids = np.full(problem.n_slots, -1, dtype=np.int64)
@@ -161,12 +211,15 @@ class VOMPCPlanner(Planner):
 
         x0 = self._warm_start(obs.velocity)
         x0 = self._break_symmetry(x0, params, obs.position, positions, velocities)
-        solution = self._solve(params, x0, lam0)
+        solution = self._solve(params, problem.decision(x0, params), lam0)
         if solution is None:
             self._lam_prev = None
-            plan = self._fallback(obs, ideal, params)
+            plan, self.debug.slack = self._fallback(obs, ideal, params)
         else:
             plan, self._lam_prev, self._shifts = solution.plan, solution.lam, 0
+            self.debug.slack = solution.slack
+            if solution.slack > FEASIBILITY_TOL:
+                self.soft_steps += 1
         plan = within_limits(
             plan, obs.velocity, self.spec.max_speed, self.spec.max_accel * problem.step_dt
         )
@@ -323,11 +376,16 @@ class VOMPCPlanner(Planner):
             return None
         self.last_status = result.status
         x = np.asarray(result.x, dtype=np.float64).ravel()
-        if x.shape != (2 * n,) or not np.all(np.isfinite(x)):
+        if x.shape != (self.problem.n_x,) or not np.all(np.isfinite(x)):
             logger.debug("VO-MPC solver returned a non-finite plan (%s)", self.last_status)
             return None
-        plan = x.reshape(n, 2)
-        violation = self.problem.violation(plan, params)
+        plan = x[: 2 * n].reshape(n, 2)
+        # Soft constraints: any plan within the limits is feasible with its least slacks
+        # (recomputed from the plan, whatever the solver's); hard: every row is checked.
+        if self.problem.soft:
+            violation = self.problem.limit_violation(plan, params)
+        else:
+            violation = self.problem.violation(plan, params)
         if not violation <= FEASIBILITY_TOL:
             logger.debug(
                 "VO-MPC plan rejected (%s): constraint violation %.3g", self.last_status, violation
@@ -341,20 +399,27 @@ class VOMPCPlanner(Planner):
             and lam.shape == self.problem.ubg.shape
             and bool(np.all(np.isfinite(lam)))
         )
-        return _Solution(plan, lam if finite else None)
+        return _Solution(plan, lam if finite else None, self.problem.penetration(plan, params))
 
-    def _fallback(self, obs: Observation, ideal: np.ndarray, params: np.ndarray) -> np.ndarray:
-        """Shifted previous plan if still safe, else classic VO's safe velocity, else brake."""
-        n = self.problem.n_steps
+    def _fallback(
+        self, obs: Observation, ideal: np.ndarray, params: np.ndarray
+    ) -> tuple[np.ndarray, float]:
+        """The least bad motion when no solver returned a plan, and its penetration [m].
+
+        Candidates (each pulled inside the limits, :func:`within_limits`): the shifted
+        previous plan (a solved plan, at most N−1 times in a row), classic VO's velocity
+        held over the horizon (its least-penetrating velocity when its RAV is empty),
+        the current velocity held (if moving) and the braking plan. Each is scored by its
+        worst value of the problem's VO constraints under the current parameters (the
+        inflated discs, with margin, the radius cap and any adaptive-horizon switches; at
+        least 0) over all N steps; penetrations within :data:`FEASIBILITY_TOL` of the
+        least tie, and ties go to the lower cost, then :data:`FALLBACK_ORDER`.
+        """
+        n, dv_max = self.problem.n_steps, self.spec.max_accel * self.problem.step_dt
+        candidates: list[tuple[str, np.ndarray]] = []
         # A solved plan may be shifted N-1 times; beyond, only its last velocity is left.
         if self._plan_prev is not None and self._shifts is not None and self._shifts < n - 1:
-            shifted = _shifted(self._plan_prev)
-            planned = n - 1 - self._shifts  # the steps that were solved for, not repeated
-            if self.problem.violation(shifted, params, planned) <= FEASIBILITY_TOL:
-                self._count_fallback(FALLBACK_SHIFTED)
-                self._shifts += 1
-                return shifted
-        self._shifts = None
+            candidates.append((FALLBACK_SHIFTED, _shifted(self._plan_prev)))
         selection = select_velocity(
             self.spec,
             obs.velocity,
@@ -364,11 +429,29 @@ class VOMPCPlanner(Planner):
             obs.obstacle_radii,
             self._vo_fallback,
         )
-        if not selection.fallback:
-            self._count_fallback(FALLBACK_VO)
-            return np.tile(selection.velocity, (n, 1))
-        self._count_fallback(FALLBACK_BRAKE)
-        return _braking_plan(obs.velocity, self.spec.max_accel * self.problem.step_dt, n)
+        kind = FALLBACK_VO_LEAST if selection.fallback else FALLBACK_VO
+        candidates.append((kind, np.tile(selection.velocity, (n, 1))))
+        if math.hypot(obs.velocity[0], obs.velocity[1]) > HOLD_MIN_SPEED:
+            candidates.append((FALLBACK_HOLD, np.tile(obs.velocity, (n, 1))))
+        candidates.append((FALLBACK_BRAKE, _braking_plan(obs.velocity, dv_max, n)))
+        scored = []
+        for kind, plan in candidates:
+            plan = within_limits(plan, obs.velocity, self.spec.max_speed, dv_max)
+            penetration = self.problem.penetration(plan, params)
+            cost = float(self.problem.cost(plan.ravel(), params))
+            scored.append((penetration, cost, kind, plan))
+        least = min(item[0] for item in scored)
+        ties = [item for item in scored if item[0] <= least + FEASIBILITY_TOL]
+        penetration, _, kind, plan = min(ties, key=lambda item: item[1])
+        logger.debug(
+            "VO-MPC fallback at step %d: %s of (penetration [m], cost) %s",
+            self.steps,
+            kind,
+            {k: (round(pen, 4), round(c, 3)) for pen, c, k, _ in scored},
+        )
+        self._count_fallback(kind)
+        self._shifts = self._shifts + 1 if kind == FALLBACK_SHIFTED else None
+        return plan, penetration
 
 
 def within_limits(plan: np.ndarray, v0: np.ndarray, v_max: float, dv_max: float) -> np.ndarray:

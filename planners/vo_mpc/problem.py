@@ -28,6 +28,7 @@ __all__ = [
     "build_problem",
     "relevant_tracks",
     "step_taus",
+    "trusted_steps",
 ]
 
 OFF_VALUE = 1.0
@@ -84,6 +85,23 @@ def relevant_tracks(
     return np.any(gap <= 0.0, axis=1)
 
 
+def trusted_steps(
+    forecast: Forecast, n_steps: int, trust_inflation: float, min_steps: int
+) -> np.ndarray:
+    """How many leading steps of each track's forecast are trusted: int (H,) in
+    [min(min_steps, N), N].
+
+    Step k (k = 1..N) uses the radius at forecast index k; it is trusted while the track's
+    inflation there, ``inflated_radii − radii`` [m], is at most ``trust_inflation`` [m].
+    The count is the length of the leading run of trusted steps, at least ``min_steps``.
+    """
+    n = check_int("n_steps", n_steps, 1, forecast.n_steps)
+    inflation = forecast.inflated_radii[:, 1 : n + 1] - forecast.radii[:, None]
+    ok = inflation <= trust_inflation
+    lead = np.where(ok.all(axis=1), n, np.argmin(ok, axis=1)) if ok.size else np.zeros(0)
+    return np.clip(lead, min(min_steps, n), n).astype(np.int64)
+
+
 # ---------------------------------------------------------------------------------------
 # The parametric problem
 # ---------------------------------------------------------------------------------------
@@ -93,30 +111,56 @@ def relevant_tracks(
 class Problem:
     """The NLP built once, with everything a solver backend and the planner's check need.
 
-    Constraint order: VO values (N·K, step-major: index (k−1)·K + j), then the squared
-    speeds (N), then the squared velocity changes (N); :attr:`row_steps` holds each row's
-    step k. The parameter vector's layout is :meth:`pack`'s.
+    Decision vector ``x``: the velocities v_1..v_N (2N, step-major), then with soft
+    constraints one scaled slack σ_j = slack_weight·s_j >= 0 per obstacle slot (K) [cost],
+    s_j [m] being the slot's slack. Constraint order of ``g``:
+    VO rows (N·K, step-major: index (k−1)·K + j), then the squared speeds (N), then the
+    squared velocity changes (N); :attr:`row_steps` holds each row's step k. With soft
+    constraints the solver's VO rows read ``value − s_j ≤ 0``; :attr:`constraints` always
+    gives the plain values (the hard rows), which the planner checks and scores. The
+    parameter vector's layout is :meth:`pack`'s.
 
     Attributes:
-        nlp: the CasADi NLP dict (SX): ``x`` (2N,), ``p``, ``f`` and ``g``.
+        nlp: the CasADi NLP dict (SX): ``x`` (:attr:`n_x`,), ``p``, ``f`` and ``g``.
         hess_lag: the convex part of the Lagrangian's Hessian, a ``ca.Function``
             (x, p, lam_f, lam_g) -> hess_gamma_x_x, for the ``"convex"`` Hessian option.
-        constraints: ``ca.Function`` (x, p) -> g, for checking plans outside the solver.
+        constraints: ``ca.Function`` (plan (2N,), p) -> the hard rows of g (no slack), for
+            checking plans outside the solver.
+        cost: ``ca.Function`` (plan (2N,), p) -> the objective without the slack penalty.
         ubg: upper bounds of g (lower bounds are −inf) [m, m²/s², m²/s²].
+        lbx: lower bounds of x: −v_max [m/s] on velocities, 0 on slacks.
+        ubx: upper bounds of x: v_max [m/s] on velocities, +inf on slacks.
         row_steps: the step k = 1..N of each row of g.
         n_steps: N.
         n_slots: K, the obstacle constraint slots.
         step_dt: Δt, the length of a planned step [s].
+        soft: whether the VO rows carry slack (:attr:`VOMPCConfig.soft_constraints`).
+        slack_weight: the penalty per metre of slack (0 without slack).
     """
 
     nlp: dict[str, Any]
     hess_lag: ca.Function
     constraints: ca.Function
+    cost: ca.Function
     ubg: np.ndarray
+    lbx: np.ndarray
+    ubx: np.ndarray
     row_steps: np.ndarray
     n_steps: int
     n_slots: int
     step_dt: float
+    soft: bool
+    slack_weight: float
+
+    @property
+    def n_x(self) -> int:
+        """Length of the decision vector: 2N, plus K slacks with soft constraints."""
+        return 2 * self.n_steps + (self.n_slots if self.soft else 0)
+
+    @property
+    def n_vo_rows(self) -> int:
+        """N·K, the VO rows at the head of g."""
+        return self.n_steps * self.n_slots
 
     def pack(
         self,
@@ -126,6 +170,7 @@ class Problem:
         positions: np.ndarray,
         velocities: np.ndarray,
         radii: np.ndarray,
+        active: np.ndarray | None = None,
     ) -> np.ndarray:
         """The parameter vector from p_0 [m], v_0 [m/s], p_w [m] and the M filled slots'
         (M, N, 2) forecast positions [m], (M, N, 2) velocities [m/s] and (M, N) combined
@@ -133,16 +178,19 @@ class Problem:
 
         Step k of a slot holds forecast index k−1 for position and velocity, k for the
         radius (see :mod:`planners.vo_mpc`); slots M..K−1 are switched off (zeros, flag 0).
+        ``active`` (M, N) of 0/1 switches single steps of a filled slot off (default: all
+        on; see :attr:`VOMPCConfig.adaptive_horizon`).
         """
         n, k = self.n_steps, self.n_slots
         m = len(radii)
-        pos, vel, rad, active = (
+        pos, vel, rad, flags = (
             np.zeros((k, n, 2)),
             np.zeros((k, n, 2)),
             np.zeros((k, n)),
-            np.zeros(k),
+            np.zeros((k, n)),
         )
-        pos[:m], vel[:m], rad[:m], active[:m] = positions, velocities, radii, 1.0
+        pos[:m], vel[:m], rad[:m] = positions, velocities, radii
+        flags[:m] = 1.0 if active is None else active
         # The layout of ``p`` in :func:`_symbolic_problem`: vec() of the K x 2N and K x N
         # matrices is column-major, i.e. step-major, then coordinate, then slot.
         return np.concatenate(
@@ -153,34 +201,66 @@ class Problem:
                 pos.transpose(1, 2, 0).ravel(),
                 vel.transpose(1, 2, 0).ravel(),
                 rad.T.ravel(),
-                active,
+                flags.T.ravel(),
             ]
         )
 
+    def decision(self, plan: np.ndarray, params: np.ndarray) -> np.ndarray:
+        """The decision vector (:attr:`n_x`,) of ``plan`` (N, 2) [m/s]: with soft
+        constraints each slot's slack is the least that makes it feasible,
+        max(0, max_k value) [m] (:meth:`slacks`), scaled by :attr:`slack_weight`."""
+        x = np.asarray(plan, dtype=np.float64).ravel()
+        if not self.soft:
+            return x
+        return np.concatenate([x, self.slack_weight * self.slacks(plan, params)])
+
+    def slacks(self, plan: np.ndarray, params: np.ndarray) -> np.ndarray:
+        """Per slot, the largest VO value of ``plan`` over the steps, at least 0: (K,) [m]."""
+        g = np.asarray(self.constraints(np.ravel(plan), params)).ravel()
+        vo = g[: self.n_vo_rows].reshape(self.n_steps, self.n_slots)
+        return np.maximum(vo.max(axis=0), 0.0) if vo.size else np.zeros(self.n_slots)
+
     def violation(self, plan: np.ndarray, params: np.ndarray, steps: int | None = None) -> float:
-        """Largest violation [m or m²/s²] of the constraints of ``plan`` (N, 2) under
+        """Largest violation [m or m²/s²] of the hard constraints of ``plan`` (N, 2) under
         ``params``, over its first ``steps`` steps (default: all N); −inf if no row is
         checked (``steps`` < 1)."""
-        excess = np.asarray(self.constraints(plan.ravel(), params)).ravel()
+        excess = np.asarray(self.constraints(np.ravel(plan), params)).ravel()
         excess = excess - self.ubg
         if steps is not None:
             excess = excess[self.row_steps <= steps]
         return float(np.max(excess)) if excess.size else -math.inf
 
+    def limit_violation(self, plan: np.ndarray, params: np.ndarray) -> float:
+        """Largest violation of the speed and velocity-change limits alone [m²/s²]."""
+        excess = np.asarray(self.constraints(np.ravel(plan), params)).ravel() - self.ubg
+        rest = excess[self.n_vo_rows :]
+        return float(np.max(rest)) if rest.size else -math.inf
 
-def _symbolic_problem(
-    cfg: VOMPCConfig, spec: ControlSpec, step_dt: float
-) -> tuple[dict[str, Any], ca.Function, np.ndarray]:
-    """The NLP dict (SX), its convex-part Hessian function and the constraint upper bounds."""
+    def penetration(self, plan: np.ndarray, params: np.ndarray) -> float:
+        """Worst VO value of ``plan`` over slots and steps, at least 0 [m]."""
+        g = np.asarray(self.constraints(np.ravel(plan), params)).ravel()[: self.n_vo_rows]
+        return max(float(np.max(g)), 0.0) if g.size else 0.0
+
+
+def _symbolic_problem(cfg: VOMPCConfig, spec: ControlSpec, step_dt: float) -> dict[str, Any]:
+    """The NLP's symbols and expressions: ``x``, ``p``, ``f``, ``g`` (the solver's),
+    ``plan`` (the velocities), ``g_hard`` and ``cost`` (without slack), ``hess`` and the
+    bounds ``ubg``, ``lbx``, ``ubx``."""
     n, k_slots = cfg.horizon, cfg.constraint_slots
-    # --- decision variables: v_1..v_N as the columns of a 2 x N matrix ---
+    soft = cfg.soft_constraints and k_slots > 0
+    # --- decision variables: v_1..v_N as the columns of a 2 x N matrix; slacks ---
     v = ca.SX.sym("v", 2, n)
+    # The slacks enter scaled, σ_j = slack_weight·s_j [cost], so the cost's gradient in
+    # them is 1 and their bounds' multipliers are at most 1: unscaled, those multipliers
+    # (= slack_weight) would set sqpmethod's merit penalty and make its line search reject
+    # the steps of ordinary solves.
+    slack = ca.SX.sym("sigma", k_slots) if soft else ca.SX(0, 1)
     # --- parameters ---
     p0, v0, waypoint = ca.SX.sym("p0", 2), ca.SX.sym("v0", 2), ca.SX.sym("waypoint", 2)
     obs_pos = ca.SX.sym("obs_pos", k_slots, 2 * n)  # step k: columns 2(k-1), 2(k-1)+1
     obs_vel = ca.SX.sym("obs_vel", k_slots, 2 * n)
     radius = ca.SX.sym("radius", k_slots, n)  # combined radius of slot j at step k
-    active = ca.SX.sym("active", k_slots)
+    active = ca.SX.sym("active", k_slots, n)  # slot j's rows at step k on (1) or off (0)
     # --- dynamics: p_k = p_0 + dt * (v_1 + ... + v_k) ---
     positions = ca.horzcat(p0, ca.repmat(p0, 1, n) + step_dt * ca.cumsum(v, 1))
     previous = ca.horzcat(v0, v[:, : n - 1])
@@ -191,7 +271,7 @@ def _symbolic_problem(
     cost += cfg.w_smooth * ca.sum2(ca.sqrt(ca.sum1(dv**2) + cfg.velocity_smoothing**2))
     # --- constraints ---
     taus = step_taus(cfg.tau, n, step_dt, cfg.shrink_tau)
-    vo_rows = []
+    vo_rows, soft_rows = [], []
     for k in range(1, n + 1):
         if k_slots == 0:
             break
@@ -199,10 +279,14 @@ def _symbolic_problem(
         rel = obs_pos[:, cols] - ca.repmat(positions[:, k - 1].T, k_slots, 1)
         tau_k = float(taus[k - 1])
         value = vo_value(v[:, k - 1], rel, obs_vel[:, cols], radius[:, k - 1], tau_k, cfg.vo_eps)
-        vo_rows.append(active * value + (active - 1.0) * OFF_VALUE)
+        on = active[:, k - 1]
+        vo_rows.append(on * value + (on - 1.0) * OFF_VALUE)
+        if soft:
+            soft_rows.append(vo_rows[-1] - slack / cfg.slack_weight)
     speed_sq = ca.sum1(v**2).T
     dv_sq = ca.sum1(dv**2).T
-    g = ca.vertcat(*vo_rows, speed_sq, dv_sq)
+    g_hard = ca.vertcat(*vo_rows, speed_sq, dv_sq)
+    g = ca.vertcat(*soft_rows, speed_sq, dv_sq) if soft else g_hard
     ubg = np.concatenate(
         [
             np.zeros(n * k_slots),
@@ -210,27 +294,61 @@ def _symbolic_problem(
             np.full(n, (spec.max_accel * step_dt) ** 2),
         ]
     )
-    x = ca.vec(v)
-    p = ca.vertcat(p0, v0, waypoint, ca.vec(obs_pos), ca.vec(obs_vel), ca.vec(radius), active)
+    plan = ca.vec(v)
+    x = ca.vertcat(plan, slack)
+    # --- exact L1 penalty of the slacks ---
+    f = cost + ca.sum1(slack) if soft else cost
+    p = ca.vertcat(
+        p0, v0, waypoint, ca.vec(obs_pos), ca.vec(obs_vel), ca.vec(radius), ca.vec(active)
+    )
     # --- convex part of the Lagrangian's Hessian: objective + convex constraints only ---
     lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.shape[0])
     convex = slice(n * k_slots, g.shape[0])
-    lagrangian = lam_f * cost + ca.dot(ca.fmax(lam_g[convex], 0.0), g[convex])
-    hess = ca.hessian(lagrangian, x)[0] + HESSIAN_REGULARIZATION * ca.SX.eye(2 * n)
+    lagrangian = lam_f * f + ca.dot(ca.fmax(lam_g[convex], 0.0), g[convex])
+    n_x = x.shape[0]
+    hess = ca.hessian(lagrangian, x)[0] + HESSIAN_REGULARIZATION * ca.SX.eye(n_x)
     if cfg.solver == "ipopt":
         hess = ca.triu(hess)
     hess_fn = ca.Function(
         "nlp_hess_l", [x, p, lam_f, lam_g], [hess], ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"]
     )
-    return {"x": x, "p": p, "f": cost, "g": g}, hess_fn, ubg
+    n_slack = n_x - 2 * n
+    return {
+        "x": x,
+        "p": p,
+        "f": f,
+        "g": g,
+        "plan": plan,
+        "g_hard": g_hard,
+        "cost": cost,
+        "hess": hess_fn,
+        "ubg": ubg,
+        "lbx": np.concatenate([np.full(2 * n, -spec.max_speed), np.zeros(n_slack)]),
+        "ubx": np.concatenate([np.full(2 * n, spec.max_speed), np.full(n_slack, np.inf)]),
+        "soft": soft,
+    }
 
 
 def build_problem(cfg: VOMPCConfig, spec: ControlSpec, step_dt: float) -> Problem:
     """Build the parametric NLP of ``cfg`` for ``spec`` with planned steps of ``step_dt`` [s]."""
-    nlp, hess_fn, ubg = _symbolic_problem(cfg, spec, step_dt)
-    constraints = ca.Function("vo_mpc_g", [nlp["x"], nlp["p"]], [nlp["g"]])
+    sym = _symbolic_problem(cfg, spec, step_dt)
+    nlp = {name: sym[name] for name in ("x", "p", "f", "g")}
+    constraints = ca.Function("vo_mpc_g", [sym["plan"], sym["p"]], [sym["g_hard"]])
+    cost = ca.Function("vo_mpc_cost", [sym["plan"], sym["p"]], [sym["cost"]])
     steps = np.arange(1, cfg.horizon + 1)
     row_steps = np.concatenate([np.repeat(steps, cfg.constraint_slots), steps, steps])
     return Problem(
-        nlp, hess_fn, constraints, ubg, row_steps, cfg.horizon, cfg.constraint_slots, step_dt
+        nlp,
+        sym["hess"],
+        constraints,
+        cost,
+        sym["ubg"],
+        sym["lbx"],
+        sym["ubx"],
+        row_steps,
+        cfg.horizon,
+        cfg.constraint_slots,
+        step_dt,
+        sym["soft"],
+        cfg.slack_weight if sym["soft"] else 0.0,
     )

@@ -37,7 +37,8 @@ class SolverResult(NamedTuple):
     """What one solve returned (before the planner's check).
 
     Attributes:
-        x: the decision vector (2N,) = (v_1x, v_1y, …, v_Nx, v_Ny) [m/s].
+        x: the decision vector (:attr:`Problem.n_x`,) = (v_1x, v_1y, …, v_Nx, v_Ny) [m/s],
+            then with soft constraints the K slot slacks [m].
         lam: the constraint multipliers (one per row of the problem's g), or None.
         status: the solver's return status, e.g. ``"Solve_Succeeded"``.
         success: whether the solver reports convergence (a feasible iterate at the
@@ -59,7 +60,7 @@ class PlanSolver(Protocol):
     """One solve of VO-MPC's NLP (:class:`~planners.vo_mpc.problem.Problem`).
 
     ``solve`` takes the parameter vector ``params`` (:meth:`Problem.pack`), the primal
-    warm start ``x0`` (2N,) [m/s] and the multipliers' warm start ``lam0`` (or None), and
+    warm start ``x0`` (:attr:`Problem.n_x`,) and the multipliers' warm start ``lam0`` (or None), and
     returns a :class:`SolverResult`, or raises on failure (any exception; the planner
     catches it, counts no crash, and tries its next solver or falls back).
     """
@@ -97,19 +98,22 @@ class CasadiSolver:
 
     def solve(self, params: np.ndarray, x0: np.ndarray, lam0: np.ndarray | None) -> SolverResult:
         """One nlpsol call; raises what casadi raises, or :class:`SolverError` if it aborted."""
-        v_max = self.max_speed
         # Box bounds |v_x|, |v_y| <= v_max are implied by the speed limit; they bound every
         # QP step, which keeps SQP from diverging where the linearised speed limit does not.
+        # Slacks (soft constraints) are bounded below by 0.
+        soft = self.problem.soft
         args: dict[str, Any] = {
             "x0": x0,
             "p": params,
-            "lbx": -v_max,
-            "ubx": v_max,
+            "lbx": self.problem.lbx if soft else -self.max_speed,
+            "ubx": self.problem.ubx if soft else self.max_speed,
             "lbg": -np.inf,
             "ubg": self.problem.ubg,
         }
         if lam0 is not None:
             args["lam_g0"] = lam0
+        if soft:
+            args["lam_x0"] = self._slack_bound_duals(lam0)
         sol = self.nlpsol(**args)
         x = np.asarray(sol["x"], dtype=np.float64).ravel()
         lam = np.asarray(sol["lam_g"], dtype=np.float64).ravel()
@@ -122,6 +126,23 @@ class CasadiSolver:
         return SolverResult(
             x, lam, str(stats.get("return_status", "")), bool(stats.get("success", False))
         )
+
+    def _slack_bound_duals(self, lam0: np.ndarray | None) -> np.ndarray:
+        """Warm start of the bound multipliers: 0 on the velocity boxes; on the scaled
+        slack σ_j, min(Σ_k λ_jk / w − 1, 0) (casadi's sign: negative at an active lower
+        bound; w the slack weight), which makes the Lagrangian stationary in σ_j for the
+        VO multipliers λ_jk in ``lam0``.
+
+        Without it every SQP starts with a dual infeasibility of 1 at each slack resting
+        on its bound, and the line search, which moves the duals by the primal step's
+        length, takes several iterations to remove it.
+        """
+        problem = self.problem
+        n, k = problem.n_steps, problem.n_slots
+        lam_x = np.zeros(problem.n_x)
+        vo = np.zeros(k) if lam0 is None else np.asarray(lam0)[: n * k].reshape(n, k).sum(axis=0)
+        lam_x[2 * n :] = np.minimum(vo / problem.slack_weight - 1.0, 0.0)
+        return lam_x
 
 
 def casadi_solvers(

@@ -8,10 +8,16 @@ episode end with the next seed, so obstacles move and warm starts are realistic.
 ``policy.act(obs)`` alone (tracker, forecast, solve, fallbacks), not the env step.
 Printed per row: median, p95 and max wall-clock latency [ms], median and p95 CPU time of
 the calling thread [ms] (what the call costs when other processes share the cores), the
-fallback rate [% of calls] and the episode outcomes. Rows: VO at 1, 5, 10, 20, 50
-obstacles; VO-MPC (default options, 10 constraint slots) at horizons 5, 10, 20 x obstacles
-1, 5, 10, 20. With ``--solvers``,
-VO-MPC's solver options at N = 10 with 10 obstacles instead.
+fallback rate and (VO-MPC) the share of steps whose accepted plan has non-zero slack
+[% of calls], both read from the planner's per-episode counters at each episode's end,
+and the episode outcomes. Rows: VO at 1, 5, 10, 20, 50 obstacles; VO-MPC (default
+options: soft constraints, 10 constraint slots) at horizons 5, 10, 20 x obstacles 1, 5,
+10, 20, and beside N = 10 with 10 obstacles the hard constraints
+(``soft_constraints=False``) in the same run. Then the crowd table (:data:`CROWD`): 5
+obstacles at speeds near the robot's own, dt = 0.25 s, robot radius 0.3 m and top speed
+1 m/s, for VO and VO-MPC soft and hard, with the latencies also as percentages of the
+control period. With ``--solvers``, VO-MPC's solver options at N = 10 with 10 obstacles
+instead.
 
 One process, one thread for the BLAS and OpenMP pools (set below, before numpy loads).
 """
@@ -41,6 +47,15 @@ gym.register_envs(vo_gym)
 
 ENV_ID = "vo_gym/Crossing-v0"
 
+CROWD: dict[str, Any] = {
+    "dt": 0.25,
+    "robot_radius": 0.3,
+    "max_speed": 1.0,
+    "obstacle_speed_range": (0.8, 1.2),
+}
+"""The crowd row's env options: 5 obstacles (set by the row) at 0.8-1.2 m/s around a robot
+of top speed 1 m/s, radius 0.3 m, control period 0.25 s."""
+
 SOLVER_VARIANTS: tuple[tuple[str, dict[str, Any], int | None], ...] = (
     ("sqp daqp convex+exact retry (default)", {}, None),
     ("sqp daqp convex, no retry", {"retry_exact": False}, None),
@@ -69,11 +84,13 @@ class Row:
     times_ms: np.ndarray
     cpu_ms: np.ndarray
     fallbacks: int
+    soft_steps: int
     outcomes: Counter[str]
+    dt: float
 
     def cells(self) -> list[str]:
         t, cpu = self.times_ms, self.cpu_ms
-        rate = 100.0 * self.fallbacks / len(t)
+        period = 1e3 * self.dt
         ends = " ".join(f"{k}:{v}" for k, v in sorted(self.outcomes.items()))
         numbers = (
             np.median(t),
@@ -81,13 +98,16 @@ class Row:
             t.max(),
             np.median(cpu),
             np.percentile(cpu, 95),
-            rate,
+            100.0 * np.median(t) / period,
+            100.0 * np.percentile(t, 95) / period,
+            100.0 * self.fallbacks / len(t),
+            100.0 * self.soft_steps / len(t),
         )
         return [self.label, str(self.obstacles), str(len(t)), *(f"{x:.2f}" for x in numbers), ends]
 
 
 COLUMNS = ("planner", "obst", "calls", "median ms", "p95 ms", "max ms", "cpu med", "cpu p95",
-           "fallback %", "episodes")  # fmt: skip
+           "med % dt", "p95 % dt", "fallback %", "slack %", "episodes")  # fmt: skip
 
 
 def print_header(title: str, label_width: int) -> None:
@@ -107,18 +127,33 @@ def _line(cells: list[str], label_width: int) -> str:
     return "  ".join([first.ljust(label_width), *numbers, last])
 
 
+def episode_counts(policy: Any) -> tuple[int, int]:
+    """(fallbacks, steps with non-zero slack) of the policy's episode so far."""
+    counters = getattr(policy, "counters", None)
+    if counters is None:
+        return policy.total_fallbacks, 0
+    return counters["fallbacks"], counters["soft_steps"]
+
+
 def closed_loop(
-    label: str, make_policy: Callable[[Any], Any], n_obstacles: int, calls: int, seed: int = 0
+    label: str,
+    make_policy: Callable[[Any], Any],
+    n_obstacles: int,
+    calls: int,
+    seed: int = 0,
+    env_options: dict[str, Any] | None = None,
 ) -> Row:
-    """Drive ``ENV_ID`` with ``n_obstacles`` for ``calls`` act() calls; time each call."""
+    """Drive ``ENV_ID`` with ``n_obstacles`` (and ``env_options``) for ``calls`` act()
+    calls; time each call."""
     env = gym.make(
         ENV_ID,
         n_obstacles_range=(n_obstacles, n_obstacles),
         max_obstacles=max(n_obstacles, 10),
+        **(env_options or {}),
     )
     policy = make_policy(env)
     times, cpu = np.empty(calls), np.empty(calls)
-    fallbacks, outcomes, episode = 0, Counter(), 0
+    fallbacks, soft, outcomes, episode = 0, 0, Counter(), 0
     obs, _ = env.reset(seed=seed)
     policy.reset(seed=seed)
     for i in range(calls):
@@ -129,13 +164,14 @@ def closed_loop(
         obs, _, terminated, truncated, info = env.step(action)
         if terminated or truncated:
             outcomes[info.get("outcome", "timeout")] += 1
-            fallbacks += policy.total_fallbacks
+            fallbacks, soft = np.add((fallbacks, soft), episode_counts(policy))
             episode += 1
             obs, _ = env.reset(seed=seed + episode)
             policy.reset(seed=seed + episode)
-    fallbacks += policy.total_fallbacks
+    fallbacks, soft = np.add((fallbacks, soft), episode_counts(policy))
+    dt = env.unwrapped.dt
     env.close()
-    return Row(label, n_obstacles, 1e3 * times, 1e3 * cpu, fallbacks, outcomes)
+    return Row(label, n_obstacles, 1e3 * times, 1e3 * cpu, int(fallbacks), int(soft), outcomes, dt)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -162,10 +198,23 @@ def main(argv: list[str] | None = None) -> None:
     print_header(f"classic VO, {calls} calls each", 12)
     for n in (1, 10) if args.quick else (1, 5, 10, 20, 50):
         print_row(closed_loop("vo", vo, n, calls), 12)
-    print_header(f"VO-MPC (default options, 10 slots), {calls} calls each", 12)
+    width = 17
+    print_header(f"VO-MPC (default options, 10 slots), {calls} calls each", width)
     for horizon in (10,) if args.quick else (5, 10, 20):
         for n in (1, 10) if args.quick else (1, 5, 10, 20):
-            print_row(closed_loop(f"vo-mpc N={horizon}", vo_mpc(horizon=horizon), n, calls), 12)
+            label = f"vo-mpc N={horizon}"
+            print_row(closed_loop(label, vo_mpc(horizon=horizon), n, calls), width)
+            if horizon == 10 and n == 10:
+                hard = vo_mpc(horizon=horizon, soft_constraints=False)
+                print_row(closed_loop(f"{label} hard", hard, n, calls), width)
+    print_header(f"crowd: 5 obstacles, {CROWD}, {calls} calls each", width)
+    crowd = (
+        ("vo", vo),
+        ("vo-mpc N=10", vo_mpc()),
+        ("vo-mpc N=10 hard", vo_mpc(soft_constraints=False)),
+    )
+    for label, make in crowd:
+        print_row(closed_loop(label, make, 5, calls, env_options=CROWD), width)
 
 
 if __name__ == "__main__":
