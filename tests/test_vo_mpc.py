@@ -238,7 +238,9 @@ def test_constraints_use_the_documented_forecast_indices(planner: VOMPCPlanner) 
             )
             np.testing.assert_allclose(vo_rows[k - 1, j], expected[0], atol=1e-9)
     np.testing.assert_allclose(vo_rows[:, len(order) :], -1.0)  # switched-off slots
-    np.testing.assert_allclose(rows[n * slots : n * slots + n], np.sum(plan**2, axis=1))
+    np.testing.assert_allclose(rows[n * slots : n * slots + 4 * n], -1.0)  # no walls
+    speeds = slice(n * slots + 4 * n, n * slots + 5 * n)
+    np.testing.assert_allclose(rows[speeds], np.sum(plan**2, axis=1))
 
 
 # ---------------------------------------------------------------------------------------
@@ -788,7 +790,7 @@ def test_soft_constraints_plan_through_an_infeasible_scene() -> None:
     soft.act(obs)
     assert soft.total_fallbacks == 0 and soft.soft_steps == 1 and soft.debug.slack > 0.0
     assert soft.counters["soft_steps"] == 1 and soft.counters["steps"] == 1
-    assert soft.problem.n_x == 2 * soft.problem.n_steps + soft.problem.n_slots
+    assert soft.problem.n_x == 2 * soft.problem.n_steps + soft.problem.n_slots + 1
 
 
 def test_soft_and_hard_agree_where_the_hard_problem_is_feasible() -> None:
@@ -836,6 +838,73 @@ def test_adaptive_horizon_shortens_for_a_poor_forecast_only() -> None:
     policy.solvers = (SpySolver(policy.solvers[0], seen),)
     policy.act(one_obstacle_obs(SCENES["crossing_90"], (0.0, 0.0), (1.0, 0.0)))
     k = policy.problem.n_slots
-    active = seen["params"][-n * k :].reshape(n, k)
+    active = seen["params"][-n * k - 8 : -8].reshape(n, k)  # before the 4 walls and flags
     assert active[:, 0].tolist() == [1.0] * 2 + [0.0] * (n - 2)
     assert not active[:, 1:].any()
+
+
+# ---------------------------------------------------------------------------------------
+# Static geometry and declared noise
+# ---------------------------------------------------------------------------------------
+
+
+def with_map(obs: dict[str, np.ndarray], bounds=None, circles=()) -> dict[str, np.ndarray]:
+    """``obs`` with the arena ``bounds`` (4,) [m] and static ``circles`` (S, 3) [m]."""
+    out = dict(obs)
+    if bounds is not None:
+        out["bounds"] = np.asarray(bounds, dtype=np.float32)
+    circles = np.asarray(circles, dtype=np.float32).reshape(-1, 3)
+    out["static_circles"] = circles.ravel()
+    out["static_mask"] = np.ones(len(circles), dtype=np.int8)
+    return out
+
+
+@pytest.mark.parametrize("soft", [True, False], ids=["soft", "hard"])
+def test_walls_bound_every_planned_position(soft: bool) -> None:
+    """A wall at y = 1 m, the goal beyond it: every planned position stays inside the arena
+    shrunk by robot radius + margin (the plan slides along the wall)."""
+    policy = VOMPCPlanner(SPEC, soft_constraints=soft, constraint_slots=2)
+    scene = Scene(SPEC, (0.0, 0.0), (5.0, 5.0), [Obstacle((60.0, 60.0))])
+    bounds = (-10.0, -10.0, 10.0, 1.0)
+    limit = 1.0 - SPEC.radius - policy.config.safety_margin
+    position, velocity = np.zeros(2), np.zeros(2)
+    for _ in range(20):
+        obs = with_map(one_obstacle_obs(scene, position, velocity), bounds)
+        policy.act(obs)
+        planned = policy.debug.planned_positions
+        assert np.all(planned[:, 1] <= limit + 1e-4), planned[:, 1].max()
+        position, velocity = planned[1].copy(), policy.debug.planned_velocities[0].copy()
+    assert policy.total_fallbacks == 0 and position[0] > 1.0  # it slid toward the goal's x
+
+
+def test_static_circles_fill_slots_as_still_uninflated_obstacles() -> None:
+    """A static circle on the straight line to the goal is avoided, held in a slot with a
+    negative id, zero velocity and its bare radius (no inflation)."""
+    policy = VOMPCPlanner(SPEC)
+    scene = Scene(SPEC, (0.0, 0.0), (6.0, 0.0), [Obstacle((60.0, 60.0))])
+    position, velocity = np.zeros(2), np.zeros(2)
+    closest = np.inf
+    for k in range(80):
+        obs = with_map(one_obstacle_obs(scene, position, velocity), circles=[(3.0, 0.0, 0.5)])
+        policy.act(obs)
+        forecast = policy.debug.forecast
+        if k == 0:
+            assert forecast.ids[-1] < -1 and np.all(forecast.velocities[-1] == 0.0)
+            np.testing.assert_allclose(forecast.inflated_radii[-1], 0.5)
+        position, velocity = (
+            policy.debug.planned_positions[1].copy(),
+            policy.debug.planned_velocities[0].copy(),
+        )
+        closest = min(closest, math.dist(position, (3.0, 0.0)))
+    assert closest >= 0.5 + SPEC.radius and position[0] > 4.0
+    assert policy.total_fallbacks == 0
+
+
+def test_tracker_takes_the_declared_sensor_noise() -> None:
+    """The env's declared noise (> 0) replaces the tracker config's; 0 keeps it."""
+    noisy = dataclasses.replace(SPEC, position_noise=0.15, velocity_noise=0.3)
+    tracker = VOMPCPlanner(noisy, horizon=3).tracker.config
+    assert (tracker.position_noise, tracker.velocity_noise) == (0.15, 0.3)
+    own = VOMPCPlanner(SPEC, horizon=3).tracker.config
+    assert own.position_noise == VO_MPC_TRACKER.position_noise
+    assert own.velocity_noise == VO_MPC_TRACKER.velocity_noise

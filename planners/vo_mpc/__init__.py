@@ -32,6 +32,15 @@ The method (see ``DESIGN.md``, "VO-MPC"), as built here:
   returns the plan of least (weighted) violation instead of failing. ``False``: the hard
   constraints, the problem exactly as without slack. :attr:`VOMPCPlanner.soft_steps`
   counts the steps whose accepted plan has non-zero slack.
+- **Static geometry**: the walls (``obs.bounds``) bound every planned position p_k,
+  k = 1..N, inside the arena shrunk by robot radius + safety margin (4 linear rows per
+  step, switched off where a bound is infinite, moved out to the robot where it is already
+  closer; soft with their own slack). Static circles (``obs.static_circles``) fill obstacle
+  slots like tracked obstacles that stand still, uninflated, under ids below −1
+  (:data:`~planners.vo_mpc.planner.STATIC_ID_BASE`), so the VO rows handle them.
+- **Declared sensor noise**: the tracker takes the env's ``ControlSpec.position_noise`` and
+  ``velocity_noise`` where they are > 0 (:func:`~planners.vo_mpc.planner.declared_noise`),
+  else the tracker config's.
 - **Adaptive horizon** (:attr:`VOMPCConfig.adaptive_horizon`, off by default): a slot's VO
   rows are switched off at the steps beyond where its forecast is trusted
   (:func:`trusted_steps`: inflation above :attr:`VOMPCConfig.trust_inflation`), keeping at

@@ -92,17 +92,20 @@ class VOMPCConfig:
             (None or empty: none).
         waypoint_tolerance: a waypoint counts as reached within this distance [m].
         soft_constraints: the VO constraints carry slack, one s_j >= 0 [m] per obstacle slot
-            (every step's row of slot j reads value − s_j <= 0), with the exact L1 penalty
+            (every step's row of slot j reads value − s_j <= 0), and the wall rows one more
+            for them all, with the exact L1 penalty
             ``slack_weight``·Σ s_j in the cost: an infeasible scene yields the plan of least
             violation instead of a fallback. False: the hard constraints (the problem is then
             exactly the one without slack).
         slack_weight: cost per metre of slack [1/m, the cost's units per m]. The penalty is
             exact (the soft problem's solution is the hard one's wherever that is feasible)
             when it exceeds the sum over steps of a slot's VO multipliers at the hard optimum.
-            Measured in hard closed-loop solves (Crossing-v0 with 10 obstacles, SCurve-v0
-            with 4–6, 300 steps each, default options): median 0.0, p99 about 9, the
-            largest about 40 (rare, near-degenerate steps); 100 is well above them
-            while keeping the QPs well scaled.
+            Measured in hard closed-loop solves (default options, 400 steps each of
+            Crossing-v0 with 10 obstacles, SCurve-v0 with 4–6 and HighwayRamp-v0, seeds
+            from 5000): of 11970 slot-solves, 1477 had a binding VO multiplier sum, median
+            1.8, p90 7.2, p99 15.5, the largest 59.6; 100 is above them all. (The slacks
+            enter the NLP scaled by this weight, so a larger one costs no conditioning.)
+            The same weight prices the walls' slack.
         adaptive_horizon: switch a slot's VO rows off at the steps beyond where its forecast
             is trusted (its inflation, inflated radius − radius, exceeds ``trust_inflation``),
             keeping at least ``min_trusted_steps`` steps (:func:`planners.vo_mpc.trusted_steps`).

@@ -18,7 +18,7 @@ from planners.vo_mpc.problem import Problem, build_problem, relevant_tracks, tru
 from planners.vo_mpc.solver import PlanSolver, SolverError, casadi_solvers
 from vo_gym.geometry import velocity_obstacle
 from vo_gym.interface import ControlSpec, Observation
-from vo_gym.prediction import Forecast, ObstacleTracker
+from vo_gym.prediction import Forecast, ObstacleTracker, TrackerConfig
 
 __all__ = [
     "FALLBACK_BRAKE",
@@ -28,8 +28,11 @@ __all__ = [
     "FALLBACK_VO_LEAST",
     "NEAR_ACTIVE",
     "RADIUS_CAP_SLACK",
+    "STATIC_ID_BASE",
     "SYMMETRY_NUDGE",
     "VOMPCPlanner",
+    "declared_noise",
+    "with_static_circles",
     "within_limits",
 ]
 
@@ -72,6 +75,11 @@ NEAR_ACTIVE = 0.05
 
 SYMMETRY_NUDGE = 0.1
 """[-] Lateral warm-start nudge off an exact collision course, as a fraction of v_max."""
+
+STATIC_ID_BASE = -2
+"""Static circle j fills a slot under the id ``STATIC_ID_BASE − j``: below the empty-slot
+marker −1 and every obstacle id (>= 0), stable while the map is, so the dual warm start
+follows it like a tracked obstacle."""
 
 
 class _Solution(NamedTuple):
@@ -126,7 +134,7 @@ class VOMPCPlanner(Planner):
             raise ValueError(f"config must be a VOMPCConfig or None, got {type(config).__name__}")
         self.config = VOMPCConfig.from_options(config, **options)
         cfg = self.config
-        self.tracker = ObstacleTracker(cfg.tracker_config(spec.dt))
+        self.tracker = ObstacleTracker(declared_noise(cfg.tracker_config(spec.dt), spec))
         self._vo_fallback = VOConfig(tau=cfg.tau, safety_margin=cfg.safety_margin)
         self._waypoints = np.asarray(cfg.waypoints, dtype=np.float64).reshape(-1, 2)
         self.builds = 0
@@ -185,7 +193,9 @@ class VOMPCPlanner(Planner):
         cfg, problem = self.config, self.problem
         self.debug = PlanDebug()
         self.tracker.observe(obs)
-        forecast = self.tracker.forecast(problem.n_steps, dt=problem.step_dt)
+        forecast = with_static_circles(
+            self.tracker.forecast(problem.n_steps, dt=problem.step_dt), obs.static_circles
+        )
         waypoint = self._waypoint(obs.position, obs.goal)
         ideal = ideal_velocity(dataclasses.replace(obs, goal=waypoint), self.spec)
         combined = self._combined_radii(forecast, obs.position)
@@ -204,6 +214,7 @@ class VOMPCPlanner(Planner):
             velocities,
             combined[slots, 1 : n + 1],
             active,
+            self._wall_limits(obs),
         )
         lam0 = self._shifted_duals(forecast.ids[slots]) if cfg.warm_start_duals else None
         self._slot_ids = np.full(problem.n_slots, -1, dtype=np.int64)
@@ -249,6 +260,15 @@ class VOMPCPlanner(Planner):
         ):
             self._waypoint_index += 1
         return wps[self._waypoint_index].copy() if self._waypoint_index < len(wps) else goal
+
+    def _wall_limits(self, obs: Observation) -> np.ndarray:
+        """x_lo, y_lo, x_hi, y_hi [m] for the robot centre: the arena ``obs.bounds`` shrunk
+        by robot radius + safety margin (±inf stays off). A robot already closer to a wall
+        than that may not get any closer: that limit moves out to its position."""
+        shrink = self.spec.radius + self.config.safety_margin
+        lo = np.minimum(obs.bounds[:2] + shrink, obs.position)
+        hi = np.maximum(obs.bounds[2:] - shrink, obs.position)
+        return np.concatenate([lo, hi])
 
     def _combined_radii(self, forecast: Forecast, position: np.ndarray) -> np.ndarray:
         """r_robot + inflated radius + margin (H, N+1) [m], capped where already entered.
@@ -343,7 +363,7 @@ class VOMPCPlanner(Planner):
         if pairs:
             new, old = np.array(pairs).T
             vo[:-1, new], vo[-1, new] = vo_prev[1:, old], vo_prev[-1, old]
-        rest = self._lam_prev[n * k :].reshape(2, n)
+        rest = self._lam_prev[n * k :].reshape(-1, n)  # walls (4), speeds, changes
         return np.concatenate([vo.ravel(), np.hstack([rest[:, 1:], rest[:, -1:]]).ravel()])
 
     def _solve(
@@ -452,6 +472,39 @@ class VOMPCPlanner(Planner):
         self._count_fallback(kind)
         self._shifts = self._shifts + 1 if kind == FALLBACK_SHIFTED else None
         return plan, penetration
+
+
+def declared_noise(tracker: TrackerConfig, spec: ControlSpec) -> TrackerConfig:
+    """``tracker`` with the sensor noise the env declares (``spec.position_noise`` [m],
+    ``spec.velocity_noise`` [m/s]) where it declares one (> 0); else the tracker's own."""
+    changes = {
+        name: getattr(spec, name)
+        for name in ("position_noise", "velocity_noise")
+        if getattr(spec, name) > 0.0
+    }
+    return dataclasses.replace(tracker, **changes) if changes else tracker
+
+
+def with_static_circles(forecast: Forecast, circles: np.ndarray) -> Forecast:
+    """``forecast`` with the static circles (S, 3) x, y, radius [m] appended as tracks that
+    stand still, with no inflation (a map is known exactly) and ids from
+    :data:`STATIC_ID_BASE` down; unchanged if there are none."""
+    s = len(circles)
+    if s == 0:
+        return forecast
+    n1 = forecast.positions.shape[1]
+    positions = np.broadcast_to(circles[:, None, :2], (s, n1, 2))
+    radii = circles[:, 2].astype(np.float64)
+    return dataclasses.replace(
+        forecast,
+        ids=np.concatenate([forecast.ids, STATIC_ID_BASE - np.arange(s)]).astype(np.int64),
+        radii=np.concatenate([forecast.radii, radii]),
+        positions=np.concatenate([forecast.positions, positions]),
+        velocities=np.concatenate([forecast.velocities, np.zeros((s, n1, 2))]),
+        position_cov=np.concatenate([forecast.position_cov, np.zeros((s, n1, 2, 2))]),
+        sigma=np.concatenate([forecast.sigma, np.zeros((s, n1))]),
+        inflated_radii=np.concatenate([forecast.inflated_radii, np.repeat(radii[:, None], n1, 1)]),
+    )
 
 
 def within_limits(plan: np.ndarray, v0: np.ndarray, v_max: float, dv_max: float) -> np.ndarray:

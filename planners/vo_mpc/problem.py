@@ -113,8 +113,9 @@ class Problem:
 
     Decision vector ``x``: the velocities v_1..v_N (2N, step-major), then with soft
     constraints one scaled slack σ_j = slack_weight·s_j >= 0 per obstacle slot (K) [cost],
-    s_j [m] being the slot's slack. Constraint order of ``g``:
-    VO rows (N·K, step-major: index (k−1)·K + j), then the squared speeds (N), then the
+    s_j [m] being the slot's slack, and one for the walls. Constraint order of ``g``:
+    VO rows (N·K, step-major: index (k−1)·K + j), the wall rows (4N: x_lo − x_k,
+    y_lo − y_k, x_k − x_hi, y_k − y_hi, each for k = 1..N), then the squared speeds (N), then the
     squared velocity changes (N); :attr:`row_steps` holds each row's step k. With soft
     constraints the solver's VO rows read ``value − s_j ≤ 0``; :attr:`constraints` always
     gives the plain values (the hard rows), which the planner checks and scores. The
@@ -154,13 +155,18 @@ class Problem:
 
     @property
     def n_x(self) -> int:
-        """Length of the decision vector: 2N, plus K slacks with soft constraints."""
-        return 2 * self.n_steps + (self.n_slots if self.soft else 0)
+        """Length of the decision vector: 2N, plus K + 1 slacks with soft constraints."""
+        return 2 * self.n_steps + (self.n_slots + 1 if self.soft else 0)
 
     @property
     def n_vo_rows(self) -> int:
         """N·K, the VO rows at the head of g."""
         return self.n_steps * self.n_slots
+
+    @property
+    def n_position_rows(self) -> int:
+        """N·K + 4N: the VO rows, then the wall rows; their values are in metres."""
+        return self.n_vo_rows + 4 * self.n_steps
 
     def pack(
         self,
@@ -171,6 +177,7 @@ class Problem:
         velocities: np.ndarray,
         radii: np.ndarray,
         active: np.ndarray | None = None,
+        walls: np.ndarray | None = None,
     ) -> np.ndarray:
         """The parameter vector from p_0 [m], v_0 [m/s], p_w [m] and the M filled slots'
         (M, N, 2) forecast positions [m], (M, N, 2) velocities [m/s] and (M, N) combined
@@ -179,8 +186,13 @@ class Problem:
         Step k of a slot holds forecast index k−1 for position and velocity, k for the
         radius (see :mod:`planners.vo_mpc`); slots M..K−1 are switched off (zeros, flag 0).
         ``active`` (M, N) of 0/1 switches single steps of a filled slot off (default: all
-        on; see :attr:`VOMPCConfig.adaptive_horizon`).
+        on; see :attr:`VOMPCConfig.adaptive_horizon`). ``walls`` (4,): x_lo, y_lo, x_hi,
+        y_hi [m], the limits of the robot centre's planned positions; ±inf (the default)
+        switches a limit off.
         """
+        limits = np.full(4, np.inf) if walls is None else np.asarray(walls, dtype=np.float64)
+        walls_on = np.isfinite(limits).astype(np.float64)
+        limits = np.where(walls_on > 0.0, limits, 0.0)
         n, k = self.n_steps, self.n_slots
         m = len(radii)
         pos, vel, rad, flags = (
@@ -202,6 +214,8 @@ class Problem:
                 vel.transpose(1, 2, 0).ravel(),
                 rad.T.ravel(),
                 flags.T.ravel(),
+                limits,
+                walls_on,
             ]
         )
 
@@ -215,10 +229,13 @@ class Problem:
         return np.concatenate([x, self.slack_weight * self.slacks(plan, params)])
 
     def slacks(self, plan: np.ndarray, params: np.ndarray) -> np.ndarray:
-        """Per slot, the largest VO value of ``plan`` over the steps, at least 0: (K,) [m]."""
+        """Per slot, the largest VO value of ``plan`` over the steps, then the largest wall
+        row's, each at least 0: (K + 1,) [m]."""
         g = np.asarray(self.constraints(np.ravel(plan), params)).ravel()
         vo = g[: self.n_vo_rows].reshape(self.n_steps, self.n_slots)
-        return np.maximum(vo.max(axis=0), 0.0) if vo.size else np.zeros(self.n_slots)
+        per_slot = vo.max(axis=0) if vo.size else np.zeros(self.n_slots)
+        wall = g[self.n_vo_rows : self.n_position_rows].max()
+        return np.maximum(np.append(per_slot, wall), 0.0)
 
     def violation(self, plan: np.ndarray, params: np.ndarray, steps: int | None = None) -> float:
         """Largest violation [m or m²/s²] of the hard constraints of ``plan`` (N, 2) under
@@ -233,12 +250,12 @@ class Problem:
     def limit_violation(self, plan: np.ndarray, params: np.ndarray) -> float:
         """Largest violation of the speed and velocity-change limits alone [m²/s²]."""
         excess = np.asarray(self.constraints(np.ravel(plan), params)).ravel() - self.ubg
-        rest = excess[self.n_vo_rows :]
+        rest = excess[self.n_position_rows :]
         return float(np.max(rest)) if rest.size else -math.inf
 
     def penetration(self, plan: np.ndarray, params: np.ndarray) -> float:
-        """Worst VO value of ``plan`` over slots and steps, at least 0 [m]."""
-        g = np.asarray(self.constraints(np.ravel(plan), params)).ravel()[: self.n_vo_rows]
+        """Worst VO or wall value of ``plan`` over slots and steps, at least 0 [m]."""
+        g = np.asarray(self.constraints(np.ravel(plan), params)).ravel()[: self.n_position_rows]
         return max(float(np.max(g)), 0.0) if g.size else 0.0
 
 
@@ -255,12 +272,15 @@ def _symbolic_problem(cfg: VOMPCConfig, spec: ControlSpec, step_dt: float) -> di
     # (= slack_weight) would set sqpmethod's merit penalty and make its line search reject
     # the steps of ordinary solves.
     slack = ca.SX.sym("sigma", k_slots) if soft else ca.SX(0, 1)
+    wall_slack = ca.SX.sym("sigma_wall") if cfg.soft_constraints else ca.SX(0, 1)
     # --- parameters ---
     p0, v0, waypoint = ca.SX.sym("p0", 2), ca.SX.sym("v0", 2), ca.SX.sym("waypoint", 2)
     obs_pos = ca.SX.sym("obs_pos", k_slots, 2 * n)  # step k: columns 2(k-1), 2(k-1)+1
     obs_vel = ca.SX.sym("obs_vel", k_slots, 2 * n)
     radius = ca.SX.sym("radius", k_slots, n)  # combined radius of slot j at step k
     active = ca.SX.sym("active", k_slots, n)  # slot j's rows at step k on (1) or off (0)
+    walls = ca.SX.sym("walls", 4)  # x_lo, y_lo, x_hi, y_hi of the robot centre [m]
+    walls_on = ca.SX.sym("walls_on", 4)  # each limit on (1) or off (0)
     # --- dynamics: p_k = p_0 + dt * (v_1 + ... + v_k) ---
     positions = ca.horzcat(p0, ca.repmat(p0, 1, n) + step_dt * ca.cumsum(v, 1))
     previous = ca.horzcat(v0, v[:, : n - 1])
@@ -283,27 +303,43 @@ def _symbolic_problem(cfg: VOMPCConfig, spec: ControlSpec, step_dt: float) -> di
         vo_rows.append(on * value + (on - 1.0) * OFF_VALUE)
         if soft:
             soft_rows.append(vo_rows[-1] - slack / cfg.slack_weight)
+    # walls: linear position limits on p_1..p_N, rows grouped by limit (4 blocks of N)
+    pk = positions[:, 1:]
+    excess = [walls[0] - pk[0, :], walls[1] - pk[1, :], pk[0, :] - walls[2], pk[1, :] - walls[3]]
+    wall_rows = [(walls_on[i] * excess[i] + (walls_on[i] - 1.0) * OFF_VALUE).T for i in range(4)]
+    wall_g = ca.vertcat(*wall_rows)
     speed_sq = ca.sum1(v**2).T
     dv_sq = ca.sum1(dv**2).T
-    g_hard = ca.vertcat(*vo_rows, speed_sq, dv_sq)
-    g = ca.vertcat(*soft_rows, speed_sq, dv_sq) if soft else g_hard
+    g_hard = ca.vertcat(*vo_rows, wall_g, speed_sq, dv_sq)
+    wall_soft = wall_g - wall_slack / cfg.slack_weight if cfg.soft_constraints else wall_g
+    vo_g = ca.vertcat(*soft_rows) if soft else ca.vertcat(*vo_rows)
+    g = ca.vertcat(vo_g, wall_soft, speed_sq, dv_sq)
     ubg = np.concatenate(
         [
             np.zeros(n * k_slots),
+            np.zeros(4 * n),
             np.full(n, spec.max_speed**2),
             np.full(n, (spec.max_accel * step_dt) ** 2),
         ]
     )
     plan = ca.vec(v)
-    x = ca.vertcat(plan, slack)
+    x = ca.vertcat(plan, slack, wall_slack)
     # --- exact L1 penalty of the slacks ---
-    f = cost + ca.sum1(slack) if soft else cost
+    f = cost + ca.sum1(slack) + ca.sum1(wall_slack)
     p = ca.vertcat(
-        p0, v0, waypoint, ca.vec(obs_pos), ca.vec(obs_vel), ca.vec(radius), ca.vec(active)
+        p0,
+        v0,
+        waypoint,
+        ca.vec(obs_pos),
+        ca.vec(obs_vel),
+        ca.vec(radius),
+        ca.vec(active),
+        walls,
+        walls_on,
     )
     # --- convex part of the Lagrangian's Hessian: objective + convex constraints only ---
     lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.shape[0])
-    convex = slice(n * k_slots, g.shape[0])
+    convex = slice(n * k_slots + 4 * n, g.shape[0])
     lagrangian = lam_f * f + ca.dot(ca.fmax(lam_g[convex], 0.0), g[convex])
     n_x = x.shape[0]
     hess = ca.hessian(lagrangian, x)[0] + HESSIAN_REGULARIZATION * ca.SX.eye(n_x)
@@ -325,7 +361,7 @@ def _symbolic_problem(cfg: VOMPCConfig, spec: ControlSpec, step_dt: float) -> di
         "ubg": ubg,
         "lbx": np.concatenate([np.full(2 * n, -spec.max_speed), np.zeros(n_slack)]),
         "ubx": np.concatenate([np.full(2 * n, spec.max_speed), np.full(n_slack, np.inf)]),
-        "soft": soft,
+        "soft": cfg.soft_constraints,
     }
 
 
@@ -336,7 +372,9 @@ def build_problem(cfg: VOMPCConfig, spec: ControlSpec, step_dt: float) -> Proble
     constraints = ca.Function("vo_mpc_g", [sym["plan"], sym["p"]], [sym["g_hard"]])
     cost = ca.Function("vo_mpc_cost", [sym["plan"], sym["p"]], [sym["cost"]])
     steps = np.arange(1, cfg.horizon + 1)
-    row_steps = np.concatenate([np.repeat(steps, cfg.constraint_slots), steps, steps])
+    row_steps = np.concatenate(
+        [np.repeat(steps, cfg.constraint_slots), np.tile(steps, 4), steps, steps]
+    )
     return Problem(
         nlp,
         sym["hess"],

@@ -131,7 +131,7 @@ class CasadiSolver:
         """Warm start of the bound multipliers: 0 on the velocity boxes; on the scaled
         slack σ_j, min(Σ_k λ_jk / w − 1, 0) (casadi's sign: negative at an active lower
         bound; w the slack weight), which makes the Lagrangian stationary in σ_j for the
-        VO multipliers λ_jk in ``lam0``.
+        VO multipliers λ_jk in ``lam0`` (and likewise for the walls' slack).
 
         Without it every SQP starts with a dual infeasibility of 1 at each slack resting
         on its bound, and the line search, which moves the duals by the primal step's
@@ -141,7 +141,10 @@ class CasadiSolver:
         n, k = problem.n_steps, problem.n_slots
         lam_x = np.zeros(problem.n_x)
         vo = np.zeros(k) if lam0 is None else np.asarray(lam0)[: n * k].reshape(n, k).sum(axis=0)
-        lam_x[2 * n :] = np.minimum(vo / problem.slack_weight - 1.0, 0.0)
+        walls = 0.0
+        if lam0 is not None:
+            walls = float(np.sum(np.asarray(lam0)[problem.n_vo_rows : problem.n_position_rows]))
+        lam_x[2 * n :] = np.minimum(np.append(vo, walls) / problem.slack_weight - 1.0, 0.0)
         return lam_x
 
 
