@@ -37,9 +37,9 @@ The method (see ``DESIGN.md``, "VO-MPC"), as built here:
   step, switched off where a bound is infinite, moved out to the robot where it is already
   closer; soft with their own slack). Static circles (``obs.static_circles``) fill obstacle
   slots like tracked obstacles that stand still, uninflated, under ids below −1
-  (:data:`~planners.vo_mpc.planner.STATIC_ID_BASE`), so the VO rows handle them.
+  (:data:`~planners.vo_mpc.problem.STATIC_ID_BASE`), so the VO rows handle them.
 - **Declared sensor noise**: the tracker takes the env's ``ControlSpec.position_noise`` and
-  ``velocity_noise`` where they are > 0 (:func:`~planners.vo_mpc.planner.declared_noise`),
+  ``velocity_noise`` where they are > 0 (:func:`declared_noise`),
   else the tracker config's.
 - **Adaptive horizon** (:attr:`VOMPCConfig.adaptive_horizon`, off by default): a slot's VO
   rows are switched off at the steps beyond where its forecast is trusted
@@ -125,7 +125,8 @@ brakes only where braking is the least bad. Each kind is counted with
 The package: :mod:`~planners.vo_mpc.config` (options), :mod:`~planners.vo_mpc.problem`
 (the NLP, built once, and its parameter layout), :mod:`~planners.vo_mpc.solver` (the
 solver protocol, the CasADi backends, JIT cache), :mod:`~planners.vo_mpc.planner` (the
-planner: warm starts, slots, the check and the least-bad fallback).
+planner: warm starts, slots, the check and the least-bad fallback),
+:mod:`~planners.vo_mpc.plans` (the limits and the shifted and braking plans).
 """
 
 from __future__ import annotations
@@ -146,9 +147,16 @@ from planners.vo_mpc.planner import (
     FALLBACK_VO,
     FALLBACK_VO_LEAST,
     VOMPCPlanner,
-    within_limits,
 )
-from planners.vo_mpc.problem import Problem, relevant_tracks, step_taus, trusted_steps
+from planners.vo_mpc.plans import within_limits
+from planners.vo_mpc.problem import (
+    Problem,
+    declared_noise,
+    relevant_tracks,
+    step_taus,
+    trusted_steps,
+    with_static_circles,
+)
 from planners.vo_mpc.solver import CasadiSolver, PlanSolver, SolverError, SolverResult
 
 __all__ = [
@@ -170,8 +178,10 @@ __all__ = [
     "SolverResult",
     "VOMPCConfig",
     "VOMPCPlanner",
+    "declared_noise",
     "relevant_tracks",
     "step_taus",
     "trusted_steps",
+    "with_static_circles",
     "within_limits",
 ]

@@ -14,11 +14,19 @@ import numpy as np
 from planners.base import PlanDebug, Planner, ideal_velocity
 from planners.vo import VOConfig, select_velocity
 from planners.vo_mpc.config import FEASIBILITY_TOL, VOMPCConfig
-from planners.vo_mpc.problem import Problem, build_problem, relevant_tracks, trusted_steps
+from planners.vo_mpc.plans import braking_plan, shifted_plan, within_limits
+from planners.vo_mpc.problem import (
+    Problem,
+    build_problem,
+    declared_noise,
+    relevant_tracks,
+    trusted_steps,
+    with_static_circles,
+)
 from planners.vo_mpc.solver import PlanSolver, SolverError, casadi_solvers
 from vo_gym.geometry import velocity_obstacle
 from vo_gym.interface import ControlSpec, Observation
-from vo_gym.prediction import Forecast, ObstacleTracker, TrackerConfig
+from vo_gym.prediction import Forecast, ObstacleTracker
 
 __all__ = [
     "FALLBACK_BRAKE",
@@ -28,12 +36,8 @@ __all__ = [
     "FALLBACK_VO_LEAST",
     "NEAR_ACTIVE",
     "RADIUS_CAP_SLACK",
-    "STATIC_ID_BASE",
     "SYMMETRY_NUDGE",
     "VOMPCPlanner",
-    "declared_noise",
-    "with_static_circles",
-    "within_limits",
 ]
 
 logger = logging.getLogger(__name__)
@@ -75,11 +79,6 @@ NEAR_ACTIVE = 0.05
 
 SYMMETRY_NUDGE = 0.1
 """[-] Lateral warm-start nudge off an exact collision course, as a fraction of v_max."""
-
-STATIC_ID_BASE = -2
-"""Static circle j fills a slot under the id ``STATIC_ID_BASE − j``: below the empty-slot
-marker −1 and every obstacle id (>= 0), stable while the map is, so the dual warm start
-follows it like a tracked obstacle."""
 
 
 class _Solution(NamedTuple):
@@ -349,7 +348,7 @@ class VOMPCPlanner(Planner):
         """The previous plan shifted by one step, else the measured v_0 held (2N,) [m/s]."""
         if self._plan_prev is None:
             return np.tile(velocity, self.problem.n_steps)
-        return _shifted(self._plan_prev).ravel()
+        return shifted_plan(self._plan_prev).ravel()
 
     def _shifted_duals(self, ids: np.ndarray) -> np.ndarray | None:
         """Last multipliers shifted by one step, VO rows moved to the slots' new obstacles."""
@@ -439,7 +438,7 @@ class VOMPCPlanner(Planner):
         candidates: list[tuple[str, np.ndarray]] = []
         # A solved plan may be shifted N-1 times; beyond, only its last velocity is left.
         if self._plan_prev is not None and self._shifts is not None and self._shifts < n - 1:
-            candidates.append((FALLBACK_SHIFTED, _shifted(self._plan_prev)))
+            candidates.append((FALLBACK_SHIFTED, shifted_plan(self._plan_prev)))
         selection = select_velocity(
             self.spec,
             obs.velocity,
@@ -453,7 +452,7 @@ class VOMPCPlanner(Planner):
         candidates.append((kind, np.tile(selection.velocity, (n, 1))))
         if math.hypot(obs.velocity[0], obs.velocity[1]) > HOLD_MIN_SPEED:
             candidates.append((FALLBACK_HOLD, np.tile(obs.velocity, (n, 1))))
-        candidates.append((FALLBACK_BRAKE, _braking_plan(obs.velocity, dv_max, n)))
+        candidates.append((FALLBACK_BRAKE, braking_plan(obs.velocity, dv_max, n)))
         scored = []
         for kind, plan in candidates:
             plan = within_limits(plan, obs.velocity, self.spec.max_speed, dv_max)
@@ -472,81 +471,3 @@ class VOMPCPlanner(Planner):
         self._count_fallback(kind)
         self._shifts = self._shifts + 1 if kind == FALLBACK_SHIFTED else None
         return plan, penetration
-
-
-def declared_noise(tracker: TrackerConfig, spec: ControlSpec) -> TrackerConfig:
-    """``tracker`` with the sensor noise the env declares (``spec.position_noise`` [m],
-    ``spec.velocity_noise`` [m/s]) where it declares one (> 0); else the tracker's own."""
-    changes = {
-        name: getattr(spec, name)
-        for name in ("position_noise", "velocity_noise")
-        if getattr(spec, name) > 0.0
-    }
-    return dataclasses.replace(tracker, **changes) if changes else tracker
-
-
-def with_static_circles(forecast: Forecast, circles: np.ndarray) -> Forecast:
-    """``forecast`` with the static circles (S, 3) x, y, radius [m] appended as tracks that
-    stand still, with no inflation (a map is known exactly) and ids from
-    :data:`STATIC_ID_BASE` down; unchanged if there are none."""
-    s = len(circles)
-    if s == 0:
-        return forecast
-    n1 = forecast.positions.shape[1]
-    positions = np.broadcast_to(circles[:, None, :2], (s, n1, 2))
-    radii = circles[:, 2].astype(np.float64)
-    return dataclasses.replace(
-        forecast,
-        ids=np.concatenate([forecast.ids, STATIC_ID_BASE - np.arange(s)]).astype(np.int64),
-        radii=np.concatenate([forecast.radii, radii]),
-        positions=np.concatenate([forecast.positions, positions]),
-        velocities=np.concatenate([forecast.velocities, np.zeros((s, n1, 2))]),
-        position_cov=np.concatenate([forecast.position_cov, np.zeros((s, n1, 2, 2))]),
-        sigma=np.concatenate([forecast.sigma, np.zeros((s, n1))]),
-        inflated_radii=np.concatenate([forecast.inflated_radii, np.repeat(radii[:, None], n1, 1)]),
-    )
-
-
-def within_limits(plan: np.ndarray, v0: np.ndarray, v_max: float, dv_max: float) -> np.ndarray:
-    """``plan`` (N, 2) [m/s] pulled exactly inside ‖v_k‖ ≤ v_max and ‖v_k − v_{k−1}‖ ≤ dv_max.
-
-    Solvers meet the limits to their tolerance (and a shifted plan to the check's); this
-    removes the last 1e-6-sized excess. Each v_k is moved toward v_{k−1} along their
-    segment, by the least amount that satisfies both limits (both discs contain v_{k−1}
-    once v_{k−1} is within the speed limit), so a feasible plan is returned unchanged.
-    """
-    out = np.array(plan, dtype=np.float64, copy=True)
-    prev = np.asarray(v0, dtype=np.float64)
-    for k in range(len(out)):
-        d = out[k] - prev
-        step = math.hypot(d[0], d[1])
-        if step <= dv_max and math.hypot(out[k, 0], out[k, 1]) <= v_max:
-            prev = out[k]
-            continue
-        lam = min(1.0, dv_max / step) if step > 0.0 else 1.0
-        nxt = prev + lam * d
-        c = float(prev @ prev) - v_max * v_max
-        if math.hypot(nxt[0], nxt[1]) > v_max and c <= 0.0:
-            # Largest l in [0, lam] with |prev + l d| = v_max: root of a l^2 + b l + c = 0.
-            a, b = float(d @ d), 2.0 * float(prev @ d)
-            lam = min(lam, (-b + math.sqrt(max(b * b - 4.0 * a * c, 0.0))) / (2.0 * a))
-            nxt = prev + lam * d
-        speed = math.hypot(nxt[0], nxt[1])
-        if speed > v_max:  # v_{k-1} itself was too fast (a measured v_0): limit the speed
-            nxt *= v_max / speed
-        out[k] = prev = nxt
-    return out
-
-
-def _shifted(plan: np.ndarray) -> np.ndarray:
-    """``plan`` (N, 2) one step on: v_2 … v_N, then v_N again."""
-    return np.vstack([plan[1:], plan[-1:]])
-
-
-def _braking_plan(velocity: np.ndarray, dv_max: float, n: int) -> np.ndarray:
-    """Velocities (N, 2) [m/s] decelerating by at most ``dv_max`` per step toward zero."""
-    speed = math.hypot(velocity[0], velocity[1])
-    if speed <= 0.0:
-        return np.zeros((n, 2))
-    speeds = np.maximum(speed - dv_max * np.arange(1, n + 1), 0.0)
-    return (velocity / speed)[None, :] * speeds[:, None]

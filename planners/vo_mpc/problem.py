@@ -8,6 +8,7 @@ truncation horizons (:func:`step_taus`) and which tracks can matter at all
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -18,21 +19,29 @@ import numpy as np
 from planners.vo_mpc.config import VOMPCConfig
 from vo_gym.geometry import vo_value
 from vo_gym.interface import ControlSpec
-from vo_gym.prediction import Forecast
+from vo_gym.prediction import Forecast, TrackerConfig
 from vo_gym.validation import check_int, check_real
 
 __all__ = [
     "HESSIAN_REGULARIZATION",
     "OFF_VALUE",
+    "STATIC_ID_BASE",
     "Problem",
     "build_problem",
+    "declared_noise",
     "relevant_tracks",
     "step_taus",
     "trusted_steps",
+    "with_static_circles",
 ]
 
 OFF_VALUE = 1.0
 """[m] A switched-off slot's constraint reads −OFF_VALUE ≤ 0 (inactive, never binding)."""
+
+STATIC_ID_BASE = -2
+"""Static circle j fills a slot under the id ``STATIC_ID_BASE − j``: below the empty-slot
+marker −1 and every obstacle id (>= 0), stable while the map is, so the dual warm start
+follows it like a tracked obstacle."""
 
 HESSIAN_REGULARIZATION = 1e-6
 """[cost/(m/s)²] Added to the diagonal of the convex Hessian so every QP is strictly convex."""
@@ -100,6 +109,39 @@ def trusted_steps(
     ok = inflation <= trust_inflation
     lead = np.where(ok.all(axis=1), n, np.argmin(ok, axis=1)) if ok.size else np.zeros(0)
     return np.clip(lead, min(min_steps, n), n).astype(np.int64)
+
+
+def declared_noise(tracker: TrackerConfig, spec: ControlSpec) -> TrackerConfig:
+    """``tracker`` with the sensor noise the env declares (``spec.position_noise`` [m],
+    ``spec.velocity_noise`` [m/s]) where it declares one (> 0); else the tracker's own."""
+    changes = {
+        name: getattr(spec, name)
+        for name in ("position_noise", "velocity_noise")
+        if getattr(spec, name) > 0.0
+    }
+    return dataclasses.replace(tracker, **changes) if changes else tracker
+
+
+def with_static_circles(forecast: Forecast, circles: np.ndarray) -> Forecast:
+    """``forecast`` with the static circles (S, 3) x, y, radius [m] appended as tracks that
+    stand still, with no inflation (a map is known exactly) and ids from
+    :data:`STATIC_ID_BASE` down; unchanged if there are none."""
+    s = len(circles)
+    if s == 0:
+        return forecast
+    n1 = forecast.positions.shape[1]
+    positions = np.broadcast_to(circles[:, None, :2], (s, n1, 2))
+    radii = circles[:, 2].astype(np.float64)
+    return dataclasses.replace(
+        forecast,
+        ids=np.concatenate([forecast.ids, STATIC_ID_BASE - np.arange(s)]).astype(np.int64),
+        radii=np.concatenate([forecast.radii, radii]),
+        positions=np.concatenate([forecast.positions, positions]),
+        velocities=np.concatenate([forecast.velocities, np.zeros((s, n1, 2))]),
+        position_cov=np.concatenate([forecast.position_cov, np.zeros((s, n1, 2, 2))]),
+        sigma=np.concatenate([forecast.sigma, np.zeros((s, n1))]),
+        inflated_radii=np.concatenate([forecast.inflated_radii, np.repeat(radii[:, None], n1, 1)]),
+    )
 
 
 # ---------------------------------------------------------------------------------------

@@ -1,0 +1,55 @@
+"""Plan-level helpers of VO-MPC: the limits every executed plan meets, and the shifted and
+braking plans of the fallback. A plan is (N, 2) velocities [m/s], world frame."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["braking_plan", "shifted_plan", "within_limits"]
+
+
+def within_limits(plan: np.ndarray, v0: np.ndarray, v_max: float, dv_max: float) -> np.ndarray:
+    """``plan`` (N, 2) [m/s] pulled exactly inside ‖v_k‖ ≤ v_max and ‖v_k − v_{k−1}‖ ≤ dv_max.
+
+    Solvers meet the limits to their tolerance (and a shifted plan to the check's); this
+    removes the last 1e-6-sized excess. Each v_k is moved toward v_{k−1} along their
+    segment, by the least amount that satisfies both limits (both discs contain v_{k−1}
+    once v_{k−1} is within the speed limit), so a feasible plan is returned unchanged.
+    """
+    out = np.array(plan, dtype=np.float64, copy=True)
+    prev = np.asarray(v0, dtype=np.float64)
+    for k in range(len(out)):
+        d = out[k] - prev
+        step = math.hypot(d[0], d[1])
+        if step <= dv_max and math.hypot(out[k, 0], out[k, 1]) <= v_max:
+            prev = out[k]
+            continue
+        lam = min(1.0, dv_max / step) if step > 0.0 else 1.0
+        nxt = prev + lam * d
+        c = float(prev @ prev) - v_max * v_max
+        if math.hypot(nxt[0], nxt[1]) > v_max and c <= 0.0:
+            # Largest l in [0, lam] with |prev + l d| = v_max: root of a l^2 + b l + c = 0.
+            a, b = float(d @ d), 2.0 * float(prev @ d)
+            lam = min(lam, (-b + math.sqrt(max(b * b - 4.0 * a * c, 0.0))) / (2.0 * a))
+            nxt = prev + lam * d
+        speed = math.hypot(nxt[0], nxt[1])
+        if speed > v_max:  # v_{k-1} itself was too fast (a measured v_0): limit the speed
+            nxt *= v_max / speed
+        out[k] = prev = nxt
+    return out
+
+
+def shifted_plan(plan: np.ndarray) -> np.ndarray:
+    """``plan`` (N, 2) one step on: v_2 … v_N, then v_N again."""
+    return np.vstack([plan[1:], plan[-1:]])
+
+
+def braking_plan(velocity: np.ndarray, dv_max: float, n: int) -> np.ndarray:
+    """Velocities (N, 2) [m/s] decelerating by at most ``dv_max`` per step toward zero."""
+    speed = math.hypot(velocity[0], velocity[1])
+    if speed <= 0.0:
+        return np.zeros((n, 2))
+    speeds = np.maximum(speed - dv_max * np.arange(1, n + 1), 0.0)
+    return (velocity / speed)[None, :] * speeds[:, None]
