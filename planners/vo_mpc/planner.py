@@ -1,4 +1,4 @@
-"""The VO-MPC planner: tracking, slot filling, warm starts, solving and the fallback chain."""
+"""The VO-MPC planner: tracking, slot filling, warm starts, solving and the fallback."""
 
 from __future__ import annotations
 
@@ -14,7 +14,15 @@ import numpy as np
 from planners.base import PlanDebug, Planner, ideal_velocity
 from planners.vo import VOConfig, select_velocity
 from planners.vo_mpc.config import FEASIBILITY_TOL, VOMPCConfig
-from planners.vo_mpc.problem import Problem, build_problem, relevant_tracks
+from planners.vo_mpc.plans import braking_plan, shifted_plan, within_limits
+from planners.vo_mpc.problem import (
+    Problem,
+    build_problem,
+    declared_noise,
+    relevant_tracks,
+    trusted_steps,
+    with_static_circles,
+)
 from planners.vo_mpc.solver import PlanSolver, SolverError, casadi_solvers
 from vo_gym.geometry import velocity_obstacle
 from vo_gym.interface import ControlSpec, Observation
@@ -22,25 +30,45 @@ from vo_gym.prediction import Forecast, ObstacleTracker
 
 __all__ = [
     "FALLBACK_BRAKE",
+    "FALLBACK_HOLD",
     "FALLBACK_SHIFTED",
     "FALLBACK_VO",
+    "FALLBACK_VO_LEAST",
     "NEAR_ACTIVE",
     "RADIUS_CAP_SLACK",
     "SYMMETRY_NUDGE",
     "VOMPCPlanner",
-    "within_limits",
 ]
 
 logger = logging.getLogger(__name__)
 
 FALLBACK_SHIFTED = "shifted_plan"
-"""Fallback name: the solver failed; the previous plan, shifted by one step, was still safe."""
+"""Fallback name: no plan; the previous plan, shifted by one step, was the least bad."""
 
 FALLBACK_VO = "vo"
-"""Fallback name: the solver failed; classic VO's safe velocity was taken."""
+"""Fallback name: no plan; classic VO's velocity (its RAV not empty) was the least bad."""
+
+FALLBACK_VO_LEAST = "vo_least_penetrating"
+"""Fallback name: no plan; classic VO's least-penetrating velocity (its RAV empty) was the
+least bad."""
+
+FALLBACK_HOLD = "hold"
+"""Fallback name: no plan; holding the current velocity was the least bad."""
 
 FALLBACK_BRAKE = "brake"
-"""Fallback name: the solver failed and nothing else was safe; braking at max deceleration."""
+"""Fallback name: no plan; braking at max deceleration was the least bad."""
+
+FALLBACK_ORDER: tuple[str, ...] = (
+    FALLBACK_SHIFTED,
+    FALLBACK_VO,
+    FALLBACK_VO_LEAST,
+    FALLBACK_HOLD,
+    FALLBACK_BRAKE,
+)
+"""The fallback candidates in the order that breaks ties of penetration and cost."""
+
+HOLD_MIN_SPEED = 1e-6
+"""[m/s] Below this speed holding the velocity is braking, and is not a separate candidate."""
 
 
 RADIUS_CAP_SLACK = 0.01
@@ -54,10 +82,12 @@ SYMMETRY_NUDGE = 0.1
 
 
 class _Solution(NamedTuple):
-    """An accepted solve: the plan (N, 2) [m/s] and the multipliers (or None)."""
+    """An accepted solve: the plan (N, 2) [m/s], the multipliers (or None) and the plan's
+    worst VO value over slots and steps, at least 0 (its largest needed slack) [m]."""
 
     plan: np.ndarray
     lam: np.ndarray | None
+    slack: float
 
 
 class VOMPCPlanner(Planner):
@@ -79,10 +109,13 @@ class VOMPCPlanner(Planner):
 
     After each :meth:`act`, ``self.debug`` holds the forecast, the VOs of the first step
     (against the slotted obstacles, combined radii with inflation and margin), the planned
-    positions (N+1, 2) and velocities (N, 2), the fallback taken and the solve time;
-    :attr:`last_status` holds the solver's return status and :attr:`retries` counts the
-    episode's re-solves by the second and later solvers (by default the exact-Hessian
-    retry; fallbacks are in :attr:`fallbacks`).
+    positions (N+1, 2) and velocities (N, 2), the fallback taken, the executed plan's
+    worst VO penetration (``slack`` [m]) and the solve time; :attr:`last_status` holds the
+    solver's return status and :attr:`retries` counts the episode's re-solves by the
+    second and later solvers (by default the exact-Hessian retry; fallbacks are in
+    :attr:`fallbacks`). :attr:`soft_steps` counts the episode's steps whose accepted plan
+    has non-zero slack (a VO value above :data:`FEASIBILITY_TOL`); :attr:`counters` has
+    them all for a benchmark to read at an episode's end.
     """
 
     name = "vo-mpc"
@@ -100,7 +133,7 @@ class VOMPCPlanner(Planner):
             raise ValueError(f"config must be a VOMPCConfig or None, got {type(config).__name__}")
         self.config = VOMPCConfig.from_options(config, **options)
         cfg = self.config
-        self.tracker = ObstacleTracker(cfg.tracker_config(spec.dt))
+        self.tracker = ObstacleTracker(declared_noise(cfg.tracker_config(spec.dt), spec))
         self._vo_fallback = VOConfig(tau=cfg.tau, safety_margin=cfg.safety_margin)
         self._waypoints = np.asarray(cfg.waypoints, dtype=np.float64).reshape(-1, 2)
         self.builds = 0
@@ -137,6 +170,20 @@ class VOMPCPlanner(Planner):
         self._waypoint_index = 0
         self.last_status = ""  # the solver's return status at the last attempt
         self.retries = 0  # re-solves by a later solver in this episode
+        self.soft_steps = 0  # steps whose accepted plan has non-zero slack in this episode
+
+    @property
+    def counters(self) -> dict[str, int]:
+        """This episode's counts: ``steps``, ``soft_steps`` (accepted plans with non-zero
+        slack), ``retries``, ``fallbacks`` (all kinds) and one ``fallback:<kind>`` each."""
+        counts = {
+            "steps": self.steps,
+            "soft_steps": self.soft_steps,
+            "retries": self.retries,
+            "fallbacks": self.total_fallbacks,
+        }
+        counts.update({f"fallback:{k}": v for k, v in sorted(self.fallbacks.items())})
+        return counts
 
     # --- one step -----------------------------------------------------------------------
 
@@ -145,15 +192,28 @@ class VOMPCPlanner(Planner):
         cfg, problem = self.config, self.problem
         self.debug = PlanDebug()
         self.tracker.observe(obs)
-        forecast = self.tracker.forecast(problem.n_steps, dt=problem.step_dt)
+        forecast = with_static_circles(
+            self.tracker.forecast(problem.n_steps, dt=problem.step_dt), obs.static_circles
+        )
         waypoint = self._waypoint(obs.position, obs.goal)
         ideal = ideal_velocity(dataclasses.replace(obs, goal=waypoint), self.spec)
         combined = self._combined_radii(forecast, obs.position)
         slots = self._select_slots(forecast, obs.position, combined)
         n = problem.n_steps
         positions, velocities = forecast.positions[slots, :n], forecast.velocities[slots, :n]
+        active = None
+        if cfg.adaptive_horizon:
+            trusted = trusted_steps(forecast, n, cfg.trust_inflation, cfg.min_trusted_steps)
+            active = (np.arange(n)[None, :] < trusted[slots, None]).astype(np.float64)
         params = problem.pack(
-            obs.position, obs.velocity, waypoint, positions, velocities, combined[slots, 1 : n + 1]
+            obs.position,
+            obs.velocity,
+            waypoint,
+            positions,
+            velocities,
+            combined[slots, 1 : n + 1],
+            active,
+            self._wall_limits(obs),
         )
         lam0 = self._shifted_duals(forecast.ids[slots]) if cfg.warm_start_duals else None
         self._slot_ids = np.full(problem.n_slots, -1, dtype=np.int64)
@@ -161,12 +221,15 @@ class VOMPCPlanner(Planner):
 
         x0 = self._warm_start(obs.velocity)
         x0 = self._break_symmetry(x0, params, obs.position, positions, velocities)
-        solution = self._solve(params, x0, lam0)
+        solution = self._solve(params, problem.decision(x0, params), lam0)
         if solution is None:
             self._lam_prev = None
-            plan = self._fallback(obs, ideal, params)
+            plan, self.debug.slack = self._fallback(obs, ideal, params)
         else:
             plan, self._lam_prev, self._shifts = solution.plan, solution.lam, 0
+            self.debug.slack = solution.slack
+            if solution.slack > FEASIBILITY_TOL:
+                self.soft_steps += 1
         plan = within_limits(
             plan, obs.velocity, self.spec.max_speed, self.spec.max_accel * problem.step_dt
         )
@@ -196,6 +259,15 @@ class VOMPCPlanner(Planner):
         ):
             self._waypoint_index += 1
         return wps[self._waypoint_index].copy() if self._waypoint_index < len(wps) else goal
+
+    def _wall_limits(self, obs: Observation) -> np.ndarray:
+        """x_lo, y_lo, x_hi, y_hi [m] for the robot centre: the arena ``obs.bounds`` shrunk
+        by robot radius + safety margin (±inf stays off). A robot already closer to a wall
+        than that may not get any closer: that limit moves out to its position."""
+        shrink = self.spec.radius + self.config.safety_margin
+        lo = np.minimum(obs.bounds[:2] + shrink, obs.position)
+        hi = np.maximum(obs.bounds[2:] - shrink, obs.position)
+        return np.concatenate([lo, hi])
 
     def _combined_radii(self, forecast: Forecast, position: np.ndarray) -> np.ndarray:
         """r_robot + inflated radius + margin (H, N+1) [m], capped where already entered.
@@ -276,7 +348,7 @@ class VOMPCPlanner(Planner):
         """The previous plan shifted by one step, else the measured v_0 held (2N,) [m/s]."""
         if self._plan_prev is None:
             return np.tile(velocity, self.problem.n_steps)
-        return _shifted(self._plan_prev).ravel()
+        return shifted_plan(self._plan_prev).ravel()
 
     def _shifted_duals(self, ids: np.ndarray) -> np.ndarray | None:
         """Last multipliers shifted by one step, VO rows moved to the slots' new obstacles."""
@@ -290,7 +362,7 @@ class VOMPCPlanner(Planner):
         if pairs:
             new, old = np.array(pairs).T
             vo[:-1, new], vo[-1, new] = vo_prev[1:, old], vo_prev[-1, old]
-        rest = self._lam_prev[n * k :].reshape(2, n)
+        rest = self._lam_prev[n * k :].reshape(-1, n)  # walls (4), speeds, changes
         return np.concatenate([vo.ravel(), np.hstack([rest[:, 1:], rest[:, -1:]]).ravel()])
 
     def _solve(
@@ -323,11 +395,16 @@ class VOMPCPlanner(Planner):
             return None
         self.last_status = result.status
         x = np.asarray(result.x, dtype=np.float64).ravel()
-        if x.shape != (2 * n,) or not np.all(np.isfinite(x)):
+        if x.shape != (self.problem.n_x,) or not np.all(np.isfinite(x)):
             logger.debug("VO-MPC solver returned a non-finite plan (%s)", self.last_status)
             return None
-        plan = x.reshape(n, 2)
-        violation = self.problem.violation(plan, params)
+        plan = x[: 2 * n].reshape(n, 2)
+        # Soft constraints: any plan within the limits is feasible with its least slacks
+        # (recomputed from the plan, whatever the solver's); hard: every row is checked.
+        if self.problem.soft:
+            violation = self.problem.limit_violation(plan, params)
+        else:
+            violation = self.problem.violation(plan, params)
         if not violation <= FEASIBILITY_TOL:
             logger.debug(
                 "VO-MPC plan rejected (%s): constraint violation %.3g", self.last_status, violation
@@ -341,20 +418,27 @@ class VOMPCPlanner(Planner):
             and lam.shape == self.problem.ubg.shape
             and bool(np.all(np.isfinite(lam)))
         )
-        return _Solution(plan, lam if finite else None)
+        return _Solution(plan, lam if finite else None, self.problem.penetration(plan, params))
 
-    def _fallback(self, obs: Observation, ideal: np.ndarray, params: np.ndarray) -> np.ndarray:
-        """Shifted previous plan if still safe, else classic VO's safe velocity, else brake."""
-        n = self.problem.n_steps
+    def _fallback(
+        self, obs: Observation, ideal: np.ndarray, params: np.ndarray
+    ) -> tuple[np.ndarray, float]:
+        """The least bad motion when no solver returned a plan, and its penetration [m].
+
+        Candidates (each pulled inside the limits, :func:`within_limits`): the shifted
+        previous plan (a solved plan, at most N−1 times in a row), classic VO's velocity
+        held over the horizon (its least-penetrating velocity when its RAV is empty),
+        the current velocity held (if moving) and the braking plan. Each is scored by its
+        worst value of the problem's VO constraints under the current parameters (the
+        inflated discs, with margin, the radius cap and any adaptive-horizon switches; at
+        least 0) over all N steps; penetrations within :data:`FEASIBILITY_TOL` of the
+        least tie, and ties go to the lower cost, then :data:`FALLBACK_ORDER`.
+        """
+        n, dv_max = self.problem.n_steps, self.spec.max_accel * self.problem.step_dt
+        candidates: list[tuple[str, np.ndarray]] = []
         # A solved plan may be shifted N-1 times; beyond, only its last velocity is left.
         if self._plan_prev is not None and self._shifts is not None and self._shifts < n - 1:
-            shifted = _shifted(self._plan_prev)
-            planned = n - 1 - self._shifts  # the steps that were solved for, not repeated
-            if self.problem.violation(shifted, params, planned) <= FEASIBILITY_TOL:
-                self._count_fallback(FALLBACK_SHIFTED)
-                self._shifts += 1
-                return shifted
-        self._shifts = None
+            candidates.append((FALLBACK_SHIFTED, shifted_plan(self._plan_prev)))
         selection = select_velocity(
             self.spec,
             obs.velocity,
@@ -364,53 +448,26 @@ class VOMPCPlanner(Planner):
             obs.obstacle_radii,
             self._vo_fallback,
         )
-        if not selection.fallback:
-            self._count_fallback(FALLBACK_VO)
-            return np.tile(selection.velocity, (n, 1))
-        self._count_fallback(FALLBACK_BRAKE)
-        return _braking_plan(obs.velocity, self.spec.max_accel * self.problem.step_dt, n)
-
-
-def within_limits(plan: np.ndarray, v0: np.ndarray, v_max: float, dv_max: float) -> np.ndarray:
-    """``plan`` (N, 2) [m/s] pulled exactly inside ‖v_k‖ ≤ v_max and ‖v_k − v_{k−1}‖ ≤ dv_max.
-
-    Solvers meet the limits to their tolerance (and a shifted plan to the check's); this
-    removes the last 1e-6-sized excess. Each v_k is moved toward v_{k−1} along their
-    segment, by the least amount that satisfies both limits (both discs contain v_{k−1}
-    once v_{k−1} is within the speed limit), so a feasible plan is returned unchanged.
-    """
-    out = np.array(plan, dtype=np.float64, copy=True)
-    prev = np.asarray(v0, dtype=np.float64)
-    for k in range(len(out)):
-        d = out[k] - prev
-        step = math.hypot(d[0], d[1])
-        if step <= dv_max and math.hypot(out[k, 0], out[k, 1]) <= v_max:
-            prev = out[k]
-            continue
-        lam = min(1.0, dv_max / step) if step > 0.0 else 1.0
-        nxt = prev + lam * d
-        c = float(prev @ prev) - v_max * v_max
-        if math.hypot(nxt[0], nxt[1]) > v_max and c <= 0.0:
-            # Largest l in [0, lam] with |prev + l d| = v_max: root of a l^2 + b l + c = 0.
-            a, b = float(d @ d), 2.0 * float(prev @ d)
-            lam = min(lam, (-b + math.sqrt(max(b * b - 4.0 * a * c, 0.0))) / (2.0 * a))
-            nxt = prev + lam * d
-        speed = math.hypot(nxt[0], nxt[1])
-        if speed > v_max:  # v_{k-1} itself was too fast (a measured v_0): limit the speed
-            nxt *= v_max / speed
-        out[k] = prev = nxt
-    return out
-
-
-def _shifted(plan: np.ndarray) -> np.ndarray:
-    """``plan`` (N, 2) one step on: v_2 … v_N, then v_N again."""
-    return np.vstack([plan[1:], plan[-1:]])
-
-
-def _braking_plan(velocity: np.ndarray, dv_max: float, n: int) -> np.ndarray:
-    """Velocities (N, 2) [m/s] decelerating by at most ``dv_max`` per step toward zero."""
-    speed = math.hypot(velocity[0], velocity[1])
-    if speed <= 0.0:
-        return np.zeros((n, 2))
-    speeds = np.maximum(speed - dv_max * np.arange(1, n + 1), 0.0)
-    return (velocity / speed)[None, :] * speeds[:, None]
+        kind = FALLBACK_VO_LEAST if selection.fallback else FALLBACK_VO
+        candidates.append((kind, np.tile(selection.velocity, (n, 1))))
+        if math.hypot(obs.velocity[0], obs.velocity[1]) > HOLD_MIN_SPEED:
+            candidates.append((FALLBACK_HOLD, np.tile(obs.velocity, (n, 1))))
+        candidates.append((FALLBACK_BRAKE, braking_plan(obs.velocity, dv_max, n)))
+        scored = []
+        for kind, plan in candidates:
+            plan = within_limits(plan, obs.velocity, self.spec.max_speed, dv_max)
+            penetration = self.problem.penetration(plan, params)
+            cost = float(self.problem.cost(plan.ravel(), params))
+            scored.append((penetration, cost, kind, plan))
+        least = min(item[0] for item in scored)
+        ties = [item for item in scored if item[0] <= least + FEASIBILITY_TOL]
+        penetration, _, kind, plan = min(ties, key=lambda item: item[1])
+        logger.debug(
+            "VO-MPC fallback at step %d: %s of (penetration [m], cost) %s",
+            self.steps,
+            kind,
+            {k: (round(pen, 4), round(c, 3)) for pen, c, k, _ in scored},
+        )
+        self._count_fallback(kind)
+        self._shifts = self._shifts + 1 if kind == FALLBACK_SHIFTED else None
+        return plan, penetration
