@@ -447,6 +447,9 @@ class VOMPCPlanner(Planner):
             obs.obstacle_velocities,
             obs.obstacle_radii,
             self._vo_fallback,
+            position=obs.position,
+            bounds=obs.bounds,
+            static_circles=obs.static_circles,
         )
         kind = FALLBACK_VO_LEAST if selection.fallback else FALLBACK_VO
         candidates.append((kind, np.tile(selection.velocity, (n, 1))))

@@ -141,6 +141,7 @@ def with_static_circles(forecast: Forecast, circles: np.ndarray) -> Forecast:
         position_cov=np.concatenate([forecast.position_cov, np.zeros((s, n1, 2, 2))]),
         sigma=np.concatenate([forecast.sigma, np.zeros((s, n1))]),
         inflated_radii=np.concatenate([forecast.inflated_radii, np.repeat(radii[:, None], n1, 1)]),
+        calibration=np.concatenate([forecast.calibration, np.ones((s, n1))]),
     )
 
 
