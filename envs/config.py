@@ -12,11 +12,13 @@ import math
 from dataclasses import dataclass, field, fields
 from typing import Any, TypeVar
 
+from envs.world import MAX_SUBSTEPS, wall_substeps
 from vo_gym.gbm import GBMSpec
 from vo_gym.interface import ACTION_MODES
 from vo_gym.validation import check_choice, check_int, check_real
 
 __all__ = ["ROBOT_ALIASES", "EnvConfig", "RewardWeights"]
+
 
 C = TypeVar("C", bound="EnvConfig")
 
@@ -47,8 +49,10 @@ class RewardWeights:
     smoothness: float = -0.05
 
     def __post_init__(self) -> None:
+        put = _setter(self)
         for f in fields(self):
-            check_real(f"reward_weights.{f.name}", getattr(self, f.name))
+            name = f"reward_weights.{f.name}"
+            put(f.name, check_real(name, getattr(self, f.name), low_open=True, high_open=True))
 
 
 @dataclass(frozen=True)
@@ -93,22 +97,58 @@ class EnvConfig:
             raise ValueError(
                 f"reward_weights must be a RewardWeights, got {type(self.reward_weights).__name__}"
             )
-        check_real("dt", self.dt, 0.0, 10.0, low_open=True)
+        put = _setter(self)
+        put("dt", check_real("dt", self.dt, 0.0, 10.0, low_open=True))
         if self.physics_substeps is not None:
-            check_int("physics_substeps", self.physics_substeps, 1, 1000)
-        check_int("max_obstacles", self.max_obstacles, 1, 1000)
-        check_real("sensor_range", self.sensor_range, 0.0, math.inf, low_open=True)
-        check_real("position_noise", self.position_noise, 0.0, math.inf, high_open=True)
-        check_real("velocity_noise", self.velocity_noise, 0.0, math.inf, high_open=True)
-        check_real(
-            "goal_tolerance", self.goal_tolerance, 0.0, math.inf, low_open=True, high_open=True
+            put(
+                "physics_substeps",
+                check_int("physics_substeps", self.physics_substeps, 1, MAX_SUBSTEPS),
+            )
+        put("max_obstacles", check_int("max_obstacles", self.max_obstacles, 1, 1000))
+        put(
+            "sensor_range",
+            check_real("sensor_range", self.sensor_range, 0.0, math.inf, low_open=True),
         )
-        check_choice("action_mode", self.action_mode, ACTION_MODES)
-        check_real("max_yaw_rate", self.max_yaw_rate, 0.0, math.inf, low_open=True, high_open=True)
-        check_int("render_size", self.render_size, 16, 4096)
-        if self.render_scale is not None:
+        put(
+            "position_noise",
+            check_real("position_noise", self.position_noise, 0.0, math.inf, high_open=True),
+        )
+        put(
+            "velocity_noise",
+            check_real("velocity_noise", self.velocity_noise, 0.0, math.inf, high_open=True),
+        )
+        put(
+            "goal_tolerance",
             check_real(
-                "render_scale", self.render_scale, 0.0, math.inf, low_open=True, high_open=True
+                "goal_tolerance", self.goal_tolerance, 0.0, math.inf, low_open=True, high_open=True
+            ),
+        )
+        if not isinstance(self.action_mode, str):
+            raise ValueError(
+                f"action_mode must be one of {sorted(ACTION_MODES)}, got {self.action_mode!r}"
+            )
+        check_choice("action_mode", self.action_mode, ACTION_MODES)
+        put(
+            "max_yaw_rate",
+            check_real(
+                "max_yaw_rate", self.max_yaw_rate, 0.0, math.inf, low_open=True, high_open=True
+            ),
+        )
+        put("render_size", check_int("render_size", self.render_size, 16, 4096))
+        if self.render_scale is not None:
+            put(
+                "render_scale",
+                check_real(
+                    "render_scale", self.render_scale, 0.0, math.inf, low_open=True, high_open=True
+                ),
+            )
+        wall = wall_substeps(self.dt, self.robot.max_speed, self.robot.radius)
+        if wall > MAX_SUBSTEPS:
+            raise ValueError(
+                f"max_speed = {self.robot.max_speed:g} m/s with dt = {self.dt:g} s and "
+                f"robot_radius = {self.robot.radius:g} m needs {wall:.3g} physics substeps per "
+                f"step to keep the robot from passing through a wall (at most {MAX_SUBSTEPS}); "
+                "lower max_speed or dt, or raise robot_radius"
             )
 
     @classmethod
@@ -151,6 +191,15 @@ class EnvConfig:
                 self.reward_weights, weights, "reward_weights"
             )
         return dataclasses.replace(self, **plain)
+
+
+def _setter(obj: Any) -> Any:
+    """A function storing a (validated, converted) field value on the frozen ``obj``."""
+
+    def put(name: str, value: Any) -> None:
+        object.__setattr__(obj, name, value)
+
+    return put
 
 
 def _replace_checked(obj: Any, updates: dict[str, Any], what: str) -> Any:

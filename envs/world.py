@@ -17,15 +17,20 @@ from collections.abc import Sequence
 import numpy as np
 import pymunk
 
-__all__ = ["World", "substeps_for"]
+__all__ = ["MAX_SUBSTEPS", "World", "substeps_for", "wall_substeps"]
 
 ROBOT_TYPE = 1
 OBSTACLE_TYPE = 2
 STATIC_TYPE = 3
 WALL_TYPE = 4
 
+MAX_SUBSTEPS = 10_000
+"""Most physics substeps per control step; configs (or recordings) that would need more
+to keep every contact are refused, naming the field."""
+
 # Largest fraction of the smallest combined radius that anything may travel,
-# relative to the robot, in one physics substep: a disc cannot jump over another.
+# relative to the robot, in one physics substep: a disc cannot jump over another,
+# and the robot (a disc of its own radius) cannot jump over a wall (no thickness).
 TUNNEL_FRACTION = 0.5
 
 
@@ -33,6 +38,18 @@ TUNNEL_FRACTION = 0.5
 # ``__setattr__`` hook, which costs more than the setter itself.
 _set_velocity = pymunk.Body.velocity.fset
 _set_position = pymunk.Body.position.fset
+
+
+def wall_substeps(dt: float, robot_speed: float, robot_radius: float) -> int:
+    """Substeps per control step so that the robot moves at most ``TUNNEL_FRACTION`` of its
+    own radius per substep: enough for a zero-thickness wall to be touched [-].
+
+    Args:
+        dt: control period [s].
+        robot_speed: the robot's top speed [m/s].
+        robot_radius: [m].
+    """
+    return substeps_for(dt, robot_speed, robot_radius)
 
 
 def substeps_for(dt: float, max_relative_speed: float, min_combined_radius: float) -> int:
@@ -43,10 +60,17 @@ def substeps_for(dt: float, max_relative_speed: float, min_combined_radius: floa
         dt: control period [s].
         max_relative_speed: bound on the robot's speed plus the fastest obstacle's [m/s].
         min_combined_radius: smallest robot-plus-obstacle radius [m].
+
+    Returns:
+        The count, at least 1. It may exceed :data:`MAX_SUBSTEPS` (the caller refuses
+        such a config); a non-finite need gives ``MAX_SUBSTEPS + 1``.
     """
     if max_relative_speed <= 0.0:
         return 1
-    return max(1, math.ceil(dt * max_relative_speed / (TUNNEL_FRACTION * min_combined_radius)))
+    need = dt * max_relative_speed / (TUNNEL_FRACTION * min_combined_radius)
+    if not math.isfinite(need):
+        return MAX_SUBSTEPS + 1
+    return max(1, math.ceil(need))
 
 
 class World:

@@ -366,7 +366,9 @@ def packed_scenes(draw: st.DrawFn) -> tuple:
 def test_parse_observation_inverts_pack_observation(scene: tuple) -> None:
     robot, goal, rows, ids, k, slot_index = scene
     obs = pack_observation(robot, goal, rows, ids, obstacle_slots=k, slot_index=slot_index)
-    space = gym.make("vo_gym/Crossing-v0", max_obstacles=k).observation_space
+    space = gym.make(
+        "vo_gym/Crossing-v0", max_obstacles=k, n_obstacles_range=(0, k)
+    ).observation_space
     assert space.contains(obs)
     assert {key: v.dtype for key, v in obs.items()} == {
         key: sub.dtype for key, sub in space.spaces.items()
@@ -652,10 +654,12 @@ def test_render_fps_follows_dt_per_instance() -> None:
     assert slow.metadata["render_fps"] == 1.0 / 0.25  # seen through the wrappers
     assert fast.metadata["render_fps"] == 1.0 / fast.unwrapped.dt
     assert type(slow.unwrapped).metadata["render_fps"] == 10  # the class is untouched
-    slow.reset(seed=0, options={"dt": 0.5})
-    assert slow.unwrapped.metadata["render_fps"] == 2.0
+    with pytest.raises(ValueError, match="dt"):  # dt is set at make only
+        slow.reset(seed=0, options={"dt": 0.5})
+    slow.reset(seed=0)
+    assert slow.unwrapped.metadata["render_fps"] == 4.0
     slow.render()
-    assert slow.unwrapped._renderer.fps == 2.0
+    assert slow.unwrapped._renderer.fps == 4.0
     slow.close()
     fast.close()
 

@@ -174,7 +174,11 @@ def test_state_world_velocity_is_the_rotated_twist(spec, u):
     expected = forward_kinematics(
         spec, [state.steer_front, state.steer_rear], [state.speed_front, state.speed_rear]
     )
+    speed = float(np.hypot(*expected[:2]))
+    if speed > spec.max_speed:  # the realised body velocity is limited to top speed (D10)
+        expected[:2] *= spec.max_speed / speed
     np.testing.assert_allclose(twist, expected, atol=EPS)
+    assert math.hypot(twist[0], twist[1]) <= spec.max_speed * (1.0 + 1e-12)
     np.testing.assert_allclose(
         state.world_velocity(spec), body_to_world(twist[:2], state.heading), atol=EPS
     )

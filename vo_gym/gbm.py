@@ -49,6 +49,10 @@ _TWO_PI = 2.0 * math.pi
 _HALF_PI = 0.5 * math.pi
 ANGLE_TIE_EPS = 1e-9  # rad; steering errors this close to ±90° count as a tie
 SMALL_TURN = 1e-4  # rad; below this |ω·dt| the arc is integrated by its Taylor series
+# relative slack before a body speed counts as above top speed: consistent wheels,
+# whose centre speed is within top speed up to rounding, are never rescaled
+SPEED_RTOL = 1e-12
+_SPEED_SQ_SLACK = (1.0 + SPEED_RTOL) ** 2
 
 
 @dataclass(frozen=True)
@@ -73,7 +77,7 @@ class GBMSpec:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            check_real(
+            value = check_real(
                 f"GBMSpec.{f.name}",
                 getattr(self, f.name),
                 0.0,
@@ -81,6 +85,7 @@ class GBMSpec:
                 low_open=True,
                 high_open=True,
             )
+            object.__setattr__(self, f.name, value)
 
     @property
     def wheelbase(self) -> float:
@@ -252,10 +257,23 @@ class GBMState:
     speed_rear: float = 0.0
 
     def twist(self, spec: GBMSpec) -> tuple[float, float, float]:
-        """Body twist (v_x [m/s], v_y [m/s], ω [rad/s]) of the current wheel state."""
-        return forward_twist(
+        """Body twist (v_x [m/s], v_y [m/s], ω [rad/s]) that the current wheel state realises.
+
+        :func:`forward_twist`, with the body velocity (v_x, v_y) limited to
+        ``spec.max_speed`` in norm (ω kept). The centre of a rigid body moves at a
+        convex combination of its wheels' velocities, so consistent wheels never
+        exceed top speed; the least-squares fit of two disagreeing wheels (while they
+        steer) can when a ≠ b, by up to about 11 %, and is then scaled onto the limit.
+        """
+        vx, vy, w = forward_twist(
             spec, self.speed_front, self.steer_front, self.speed_rear, self.steer_rear
         )
+        top = spec.max_wheel_speed
+        if vx * vx + vy * vy > top * top * _SPEED_SQ_SLACK:
+            shrink = top / math.hypot(vx, vy)
+            vx *= shrink
+            vy *= shrink
+        return vx, vy, w
 
     def world_twist(self, spec: GBMSpec) -> tuple[float, float, float]:
         """World-frame velocity of the body centre and yaw rate (v_x, v_y [m/s], ω [rad/s]).

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import math
+import numbers
 from typing import Any
+
+import numpy as np
 
 __all__ = ["check_choice", "check_finite_array", "check_int", "check_real", "check_span"]
 
@@ -25,44 +28,58 @@ def check_real(
     low_open: bool = False,
     high_open: bool = False,
 ) -> float:
-    """Return ``value`` as a float, or raise ``ValueError`` naming ``name`` and the range.
+    """Return ``value`` as a Python float, or raise ``ValueError`` naming ``name`` and the range.
 
-    ``low_open``/``high_open`` make the bound exclusive. NaN is always rejected.
+    Only real numbers are accepted (Python or numpy ints and floats, 0-d numeric
+    arrays): ``bool``, ``str`` and other objects are refused even if ``float()``
+    could convert them. ``low_open``/``high_open`` make the bound exclusive. NaN is
+    always rejected.
     """
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"{name} must be a real number in {_fmt_interval(low, high, low_open, high_open)}, "
-            f"got {value!r}"
-        ) from None
+    span = _fmt_interval(low, high, low_open, high_open)
+    x = _as_real(name, value, f"a real number in {span}")
     ok = not math.isnan(x)
     ok = ok and (x > low if low_open else x >= low)
     ok = ok and (x < high if high_open else x <= high)
     if not ok:
-        raise ValueError(
-            f"{name} must be in {_fmt_interval(low, high, low_open, high_open)}, got {value!r}"
-        )
+        raise ValueError(f"{name} must be in {span}, got {value!r}")
     return x
 
 
 def check_int(name: str, value: Any, low: int = 0, high: int | None = None) -> int:
-    """Return ``value`` as an int in ``[low, high]``, or raise ``ValueError`` naming ``name``."""
+    """Return ``value`` as a Python int in ``[low, high]``, or raise ``ValueError`` naming ``name``.
+
+    Integral floats (``3.0``) are accepted; ``bool``, ``str`` and other non-numbers are not.
+    """
     span = f"[{low}, {'inf' if high is None else high}]"
-    if isinstance(value, bool) or not _is_number(value) or not float(value).is_integer():
-        raise ValueError(f"{name} must be an integer in {span}, got {value!r}")
-    x = int(value)
+    what = f"an integer in {span}"
+    if isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_):
+        x = int(value)
+    else:
+        f = _as_real(name, value, what)
+        if not f.is_integer():
+            raise ValueError(f"{name} must be {what}, got {value!r}")
+        x = int(f)
     if x < low or (high is not None and x > high):
-        raise ValueError(f"{name} must be an integer in {span}, got {value!r}")
+        raise ValueError(f"{name} must be {what}, got {value!r}")
     return x
 
 
-def _is_number(value: Any) -> bool:
+def _as_real(name: str, value: Any, what: str) -> float:
+    """``value`` as a float if it is a real number (not a bool or a string), else raise."""
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
+        value = value[()]
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise ValueError(f"{name} must be {what}, got {type(value).__name__} {value!r}")
     try:
-        float(value)
-    except (TypeError, ValueError):
-        return False
-    return True
+        return float(value)
+    except OverflowError:  # an int beyond the float range
+        raise ValueError(f"{name} must be {what}, got {_short(value)}") from None
+
+
+def _short(value: Any, limit: int = 60) -> str:
+    """``repr(value)``, cut to about ``limit`` characters."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def check_choice(name: str, value: Any, choices: tuple[str, ...] | list[str]) -> str:
@@ -72,14 +89,24 @@ def check_choice(name: str, value: Any, choices: tuple[str, ...] | list[str]) ->
     return value
 
 
-def check_finite_array(name: str, value: Any, shape: tuple[int | None, ...] | None = None):
+def check_finite_array(
+    name: str, value: Any, shape: tuple[int | None, ...] | None = None
+) -> np.ndarray:
     """Return ``value`` as a float64 array, checking that it is finite and of ``shape``.
 
-    ``None`` entries in ``shape`` match any length.
+    ``None`` entries in ``shape`` match any length. Strings, bools and Python ints
+    beyond the float range are refused with ``ValueError`` naming ``name``.
     """
-    import numpy as np
-
-    arr = np.asarray(value, dtype=np.float64)
+    try:
+        raw = np.asarray(value)
+    except ValueError:  # a ragged nesting
+        raise ValueError(f"{name} must be an array of real numbers, got {_short(value)}") from None
+    if raw.dtype.kind not in "iuf":
+        raise ValueError(
+            f"{name} must be an array of real numbers (not strings, bools or numbers "
+            f"beyond the float range), got {_short(value)}"
+        )
+    arr = raw.astype(np.float64, copy=False)
     if shape is not None:
         if arr.ndim != len(shape) or any(
             s is not None and s != n for s, n in zip(shape, arr.shape, strict=True)
@@ -100,13 +127,18 @@ def check_span(
     *,
     integer: bool = False,
 ) -> tuple[float, float]:
-    """Validate a (min, max) pair of a scenario config inside [low, high]."""
+    """Return a (min, max) pair of a scenario config inside [low, high] as Python numbers.
+
+    With ``integer`` both ends are ints (``high`` bounds them too, when finite).
+    Raises ``ValueError`` naming ``name``.
+    """
     try:
         a, b = span
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be a (min, max) pair, got {span!r}") from None
     if integer:
-        a, b = check_int(f"{name}[0]", a, int(low)), check_int(f"{name}[1]", b, int(low))
+        top = None if math.isinf(high) else int(high)
+        a, b = check_int(f"{name}[0]", a, int(low), top), check_int(f"{name}[1]", b, int(low), top)
     else:
         a, b = check_real(f"{name}[0]", a, low, high), check_real(f"{name}[1]", b, low, high)
     if a > b:

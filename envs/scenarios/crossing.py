@@ -17,7 +17,7 @@ import numpy as np
 from envs.base import Layout, VoGymEnv
 from envs.config import EnvConfig
 from envs.motion import ConstantVelocity
-from envs.scenarios._common import clear_of
+from envs.scenarios._common import check_count_span, check_robot_room, clear_of, put, start_clear
 from vo_gym.validation import check_span
 
 __all__ = ["CrossingConfig", "CrossingEnv"]
@@ -43,11 +43,16 @@ class CrossingConfig(EnvConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        check_span("distance_range", self.distance_range, 1.0, 1000.0)
-        check_span("n_obstacles_range", self.n_obstacles_range, 0, self.max_obstacles, integer=True)
-        check_span("obstacle_speed_range", self.obstacle_speed_range, 0.0, 100.0)
-        check_span("angle_range", self.angle_range, 0.0, math.pi)
-        check_span("radius_range", self.radius_range, 0.01, 100.0)
+        put(self, "distance_range", check_span("distance_range", self.distance_range, 1.0, 1000.0))
+        check_count_span(self)
+        put(
+            self,
+            "obstacle_speed_range",
+            check_span("obstacle_speed_range", self.obstacle_speed_range, 0.0, 100.0),
+        )
+        put(self, "angle_range", check_span("angle_range", self.angle_range, 0.0, math.pi))
+        put(self, "radius_range", check_span("radius_range", self.radius_range, 0.01, 100.0))
+        check_robot_room(self, 3.0, "Crossing")
 
 
 class CrossingEnv(VoGymEnv):
@@ -61,7 +66,7 @@ class CrossingEnv(VoGymEnv):
         start, goal = np.zeros(2), np.array([d, 0.0])
         lo, hi = cfg.n_obstacles_range
         n = int(rng.integers(lo, hi + 1))
-        for _ in range(100):
+        for _ in range(100):  # the last draw is kept if none is clear
             radii = rng.uniform(*cfg.radius_range, n)
             speed = rng.uniform(*cfg.obstacle_speed_range, n)
             angle = rng.uniform(*cfg.angle_range, n) * rng.choice([-1.0, 1.0], n)
@@ -71,6 +76,9 @@ class CrossingEnv(VoGymEnv):
             starts = np.column_stack((x_cross, np.zeros(n))) - vel * t_cross[:, None]
             if clear_of(starts, radii, np.array([start, goal]), cfg.robot.radius + 1.0):
                 break
+        else:  # no draw was clear: drop the obstacles the robot would start inside
+            keep = start_clear(starts, radii, start, cfg.robot.radius)
+            starts, vel, radii = starts[keep], vel[keep], radii[keep]
         # walls far from the path: planners do not observe them
         span = max(float(np.abs(starts[:, 1]).max(initial=0.0)) + 2.0, 12.0)
         bounds = (
@@ -81,6 +89,9 @@ class CrossingEnv(VoGymEnv):
             start=start,
             goal=goal,
             bounds=bounds,
-            motions=[ConstantVelocity(starts, vel)],
+            motions=[ConstantVelocity(starts, vel)] if len(starts) else [],
             radii=radii,
         )
+
+    def _obstacle_bounds(self, config: EnvConfig) -> tuple[float, float, str]:
+        return config.obstacle_speed_range[1], config.radius_range[0], "obstacle_speed_range"

@@ -26,10 +26,19 @@ import numpy as np
 from envs.base import Layout, VoGymEnv
 from envs.config import EnvConfig
 from envs.motion import ConstantVelocity
-from envs.scenarios._common import clear_of
-from vo_gym.validation import check_real, check_span
+from envs.scenarios._common import clear_of, put
+from vo_gym.validation import check_finite_array, check_real, check_span
 
 __all__ = ["HighwayRampConfig", "HighwayRampEnv"]
+
+# the road stretch on which vehicles are placed: x from -X_BACK to +X_FRONT [m]
+X_BACK = 30.0
+X_FRONT = 12.0
+# distance from the start (below the road) and the exit (above it) to the walls [m]
+WALL_MARGIN = 1.5
+MAX_LANES = 100
+# start and exit within ±_Y_LIMIT/2 keep the arena within the observation bound [m]
+_Y_LIMIT = 1.0e4
 
 
 @dataclass(frozen=True)
@@ -51,13 +60,65 @@ class HighwayRampConfig(EnvConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        check_real("lane_width", self.lane_width, 0.0, 100.0, low_open=True)
-        if len(self.lane_speeds) < 1:
-            raise ValueError("lane_speeds must hold at least one lane speed")
-        for i, s in enumerate(self.lane_speeds):
-            check_real(f"lane_speeds[{i}]", s, 0.0, 100.0)
-        check_real("vehicle_radius", self.vehicle_radius, 0.0, self.lane_width / 2, low_open=True)
-        check_span("gap_range", self.gap_range, 2.0 * self.vehicle_radius + 0.01, 1000.0)
+        put(
+            self, "lane_width", check_real("lane_width", self.lane_width, 0.0, 100.0, low_open=True)
+        )
+        try:
+            speeds = tuple(self.lane_speeds)
+        except TypeError:
+            raise ValueError(
+                f"lane_speeds must be a sequence of speeds [m/s], got {self.lane_speeds!r}"
+            ) from None
+        if len(speeds) < 1 or len(speeds) > MAX_LANES:
+            raise ValueError(
+                f"lane_speeds must hold 1 to {MAX_LANES} lane speeds, got {len(speeds)}"
+            )
+        put(
+            self,
+            "lane_speeds",
+            tuple(check_real(f"lane_speeds[{i}]", s, 0.0, 100.0) for i, s in enumerate(speeds)),
+        )
+        put(
+            self,
+            "vehicle_radius",
+            check_real(
+                "vehicle_radius", self.vehicle_radius, 0.0, self.lane_width / 2, low_open=True
+            ),
+        )
+        put(
+            self,
+            "gap_range",
+            check_span("gap_range", self.gap_range, 2.0 * self.vehicle_radius + 0.01, 1000.0),
+        )
+        top = len(self.lane_speeds) * self.lane_width
+        for name in ("start", "exit"):
+            point = check_finite_array(name, getattr(self, name), (2,))
+            x, y = point.tolist()
+            r = self.robot.radius
+            if not (-X_BACK + r < x < X_FRONT - r and abs(y) < 0.5 * _Y_LIMIT):
+                raise ValueError(
+                    f"{name} = {getattr(self, name)!r} must lie on the road stretch, "
+                    f"x in ({-X_BACK:g} + robot_radius, {X_FRONT:g} - robot_radius) m, "
+                    f"|y| < {0.5 * _Y_LIMIT:g} m"
+                )
+            band = (0.5 * self.lane_width - self.vehicle_radius, top - 0.5 * self.lane_width)
+            off_road = y + r <= band[0] or y - r >= band[1] + self.vehicle_radius
+            if not off_road:
+                raise ValueError(
+                    f"{name} = ({x:g}, {y:g}) with robot_radius = {r:g} m touches the "
+                    "lanes' vehicles (y from "
+                    f"{band[0]:g} to {band[1] + self.vehicle_radius:g} m); the robot "
+                    f"starts and exits off the road: move {name} or lower robot_radius"
+                )
+            put(self, name, (x, y))
+        bottom = min(self.start[1], 0.0) - WALL_MARGIN
+        ceiling = max(self.exit[1], top) + WALL_MARGIN
+        for name, (_, y) in (("start", self.start), ("exit", self.exit)):
+            if min(y - bottom, ceiling - y) <= self.robot.radius:
+                raise ValueError(
+                    f"robot_radius = {self.robot.radius:g} m does not fit between {name} "
+                    f"and the wall {min(y - bottom, ceiling - y):g} m away; lower robot_radius"
+                )
 
 
 class HighwayRampEnv(VoGymEnv):
@@ -66,14 +127,13 @@ class HighwayRampEnv(VoGymEnv):
     scenario_options: ClassVar[tuple[str, ...]] = ("canonical",)
     config: HighwayRampConfig
 
-    # the road stretch on which vehicles are placed: x from -X_BACK to +X_FRONT [m]
-    X_BACK = 30.0
-    X_FRONT = 12.0
+    X_BACK = X_BACK
+    X_FRONT = X_FRONT
 
     def _generate(self, rng: np.random.Generator, options: dict[str, Any]) -> Layout:
         cfg = self.config
         start, goal = np.array(cfg.start, float), np.array(cfg.exit, float)
-        canonical = bool(options.get("canonical", False))
+        canonical = self._flag(options, "canonical")
         for _ in range(100):
             positions, velocities = [], []
             for lane, speed in enumerate(cfg.lane_speeds):
@@ -102,7 +162,10 @@ class HighwayRampEnv(VoGymEnv):
             if clear_of(pos, radii, np.array([start, goal]), cfg.robot.radius + 0.2) or canonical:
                 break
         top = len(cfg.lane_speeds) * cfg.lane_width
-        bounds = ((-self.X_BACK, min(start[1], 0.0) - 1.5), (self.X_FRONT, max(goal[1], top) + 1.5))
+        bounds = (
+            (-self.X_BACK, min(start[1], 0.0) - WALL_MARGIN),
+            (self.X_FRONT, max(goal[1], top) + WALL_MARGIN),
+        )
         return Layout(
             start=start,
             goal=goal,
@@ -111,3 +174,6 @@ class HighwayRampEnv(VoGymEnv):
             motions=[ConstantVelocity(pos, np.array(velocities, float))],
             radii=radii,
         )
+
+    def _obstacle_bounds(self, config: EnvConfig) -> tuple[float, float, str]:
+        return max(config.lane_speeds), config.vehicle_radius, "lane_speeds"

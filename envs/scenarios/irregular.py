@@ -16,7 +16,7 @@ import numpy as np
 from envs.base import Layout, VoGymEnv
 from envs.config import EnvConfig
 from envs.motion import Irregular
-from envs.scenarios._common import clear_of
+from envs.scenarios._common import check_count_span, check_robot_room, clear_of, put, start_clear
 from vo_gym.validation import check_real, check_span
 
 __all__ = ["IrregularConfig", "IrregularEnv"]
@@ -42,11 +42,16 @@ class IrregularConfig(EnvConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        check_span("n_obstacles_range", self.n_obstacles_range, 0, self.max_obstacles, integer=True)
-        check_real("accel_std", self.accel_std, 0.0, 100.0)
-        check_real("accel_tau", self.accel_tau, 0.0, 1000.0, low_open=True)
-        check_real("obstacle_max_speed", self.obstacle_max_speed, 0.0, 100.0, low_open=True)
-        check_span("radius_range", self.radius_range, 0.01, 100.0)
+        check_count_span(self)
+        put(self, "accel_std", check_real("accel_std", self.accel_std, 0.0, 100.0))
+        put(self, "accel_tau", check_real("accel_tau", self.accel_tau, 0.0, 1000.0, low_open=True))
+        put(
+            self,
+            "obstacle_max_speed",
+            check_real("obstacle_max_speed", self.obstacle_max_speed, 0.0, 100.0, low_open=True),
+        )
+        put(self, "radius_range", check_span("radius_range", self.radius_range, 0.01, 100.0))
+        check_robot_room(self, 4.0, "Irregular")
 
 
 class IrregularEnv(VoGymEnv):
@@ -62,7 +67,7 @@ class IrregularEnv(VoGymEnv):
         lo, hi = cfg.n_obstacles_range
         n = int(rng.integers(lo, hi + 1))
         (x0, y0), (x1, y1) = self.BOUNDS
-        for _ in range(200):
+        for _ in range(200):  # the last draw is kept if none is clear
             radii = rng.uniform(*cfg.radius_range, n)
             starts = np.column_stack((rng.uniform(2.0, 10.0, n), rng.uniform(y0 + 1, y1 - 1, n)))
             apart = n < 2 or np.all(
@@ -71,9 +76,15 @@ class IrregularEnv(VoGymEnv):
             )
             if apart and clear_of(starts, radii, np.array([start, goal]), cfg.robot.radius + 1.5):
                 break
+        else:  # no draw was clear: drop the obstacles the robot would start inside
+            keep = start_clear(starts, radii, start, cfg.robot.radius)
+            starts, radii = starts[keep], radii[keep]
+            n = len(starts)
         heading = rng.uniform(-np.pi, np.pi, n)
         speed0 = rng.uniform(0.2, 0.8, n) * cfg.obstacle_max_speed
         vel = np.column_stack((np.cos(heading), np.sin(heading))) * speed0[:, None]
+        if n == 0:
+            return Layout(start=start, goal=goal, bounds=self.BOUNDS)
         motion = Irregular(
             starts,
             vel,
@@ -83,3 +94,6 @@ class IrregularEnv(VoGymEnv):
             bounds=((x0 + 0.5, y0 + 0.5), (x1 - 0.5, y1 - 0.5)),
         )
         return Layout(start=start, goal=goal, bounds=self.BOUNDS, motions=[motion], radii=radii)
+
+    def _obstacle_bounds(self, config: EnvConfig) -> tuple[float, float, str]:
+        return config.obstacle_max_speed, config.radius_range[0], "obstacle_max_speed"

@@ -18,6 +18,7 @@ sampled at 2.5 Hz, like the common pedestrian data sets) is used.
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -29,9 +30,16 @@ import numpy as np
 from envs.base import Layout, VoGymEnv
 from envs.config import EnvConfig
 from envs.motion import Replay
+from envs.scenarios._common import check_robot_room, put
 from vo_gym.validation import check_finite_array
 
 __all__ = ["ReplayConfig", "ReplayEnv", "default_recording", "load_recording"]
+
+# points within ±_POINT_LIMIT keep the arena (their span plus a margin) within the
+# observation bound of ±1e4 m [m]
+_POINT_LIMIT = 9.0e3
+# distance from the outermost point (start, goal or recorded position) to the wall [m]
+WALL_MARGIN = 3.0
 
 
 def default_recording() -> dict[str, np.ndarray]:
@@ -90,7 +98,10 @@ def load_recording(data: Any) -> dict[str, np.ndarray]:
                 f"got {vel.shape}"
             )
         out["velocities"] = vel
-    Replay(out["time"], out["positions"], out.get("velocities"))  # full validation
+    if h:
+        Replay(out["time"], out["positions"], out.get("velocities"))  # full validation
+    else:  # an empty recording: an episode without obstacles
+        check_finite_array("replay['positions']", positions)
     return out
 
 
@@ -109,10 +120,18 @@ class ReplayConfig(EnvConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        check_finite_array("start", self.start, (2,))
-        check_finite_array("goal", self.goal, (2,))
+        for name in ("start", "goal"):
+            point = check_finite_array(name, getattr(self, name), (2,))
+            if np.any(np.abs(point) > _POINT_LIMIT):
+                raise ValueError(
+                    f"{name} must lie within ±{_POINT_LIMIT:g} m, got {point.tolist()}"
+                )
+            put(self, name, tuple(point.tolist()))
+        check_robot_room(self, WALL_MARGIN, "Replay")
         if self.replay is not None:
-            load_recording(self.replay)
+            recording = load_recording(self.replay)
+            if np.any(np.abs(recording["positions"]) > _POINT_LIMIT):
+                raise ValueError(f"replay['positions'] must lie within ±{_POINT_LIMIT:g} m")
 
 
 class ReplayEnv(VoGymEnv):
@@ -132,12 +151,23 @@ class ReplayEnv(VoGymEnv):
         start = np.asarray(cfg.start, float)
         goal = np.asarray(cfg.goal, float)
         pts = np.concatenate([data["positions"].reshape(-1, 2), start[None], goal[None]])
-        lo, hi = pts.min(axis=0) - 3.0, pts.max(axis=0) + 3.0
+        lo, hi = pts.min(axis=0) - WALL_MARGIN, pts.max(axis=0) + WALL_MARGIN
+        bounds = (tuple(lo.tolist()), tuple(hi.tolist()))
+        if not h:
+            return Layout(start=start, goal=goal, bounds=bounds)
         motion = Replay(data["time"], data["positions"], data.get("velocities"))
-        return Layout(
-            start=start,
-            goal=goal,
-            bounds=(tuple(lo.tolist()), tuple(hi.tolist())),
-            motions=[motion],
-            radii=data["radii"],
+        return Layout(start=start, goal=goal, bounds=bounds, motions=[motion], radii=data["radii"])
+
+    def _obstacle_bounds(self, config: EnvConfig) -> tuple[float, float, str]:
+        cfg: ReplayConfig = config  # type: ignore[assignment]
+        data = load_recording(cfg.replay if cfg.replay is not None else default_recording())
+        if not data["positions"].shape[1]:
+            return 0.0, math.inf, ""
+        motion = Replay(data["time"], data["positions"], data.get("velocities"))
+        return motion.max_speed, float(data["radii"].min()), "replay['positions']"
+
+    def _placement_hint(self, touching: list[str]) -> str:
+        return (
+            "choose a start clear of the recording's obstacles at t = 0 and of the walls "
+            "(start=... and replay=... at make or in reset options), or lower robot_radius"
         )

@@ -26,7 +26,7 @@ import numpy as np
 from envs.base import Layout, VoGymEnv
 from envs.config import EnvConfig
 from envs.motion import SCurve
-from envs.scenarios._common import clear_of
+from envs.scenarios._common import check_count_span, check_robot_room, clear_of, put, start_clear
 from vo_gym.validation import check_span
 
 __all__ = ["SCurveConfig", "SCurveEnv"]
@@ -54,12 +54,19 @@ class SCurveConfig(EnvConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        check_span("distance_range", self.distance_range, 1.0, 1000.0)
-        check_span("n_obstacles_range", self.n_obstacles_range, 0, self.max_obstacles, integer=True)
-        check_span("obstacle_speed_range", self.obstacle_speed_range, 0.0, 100.0)
-        check_span("amplitude_range", self.amplitude_range, 0.0, 100.0)
-        check_span("period_range", self.period_range, 0.1, 1000.0)
-        check_span("radius_range", self.radius_range, 0.01, 100.0)
+        put(self, "distance_range", check_span("distance_range", self.distance_range, 1.0, 1000.0))
+        check_count_span(self)
+        put(
+            self,
+            "obstacle_speed_range",
+            check_span("obstacle_speed_range", self.obstacle_speed_range, 0.0, 100.0),
+        )
+        put(
+            self, "amplitude_range", check_span("amplitude_range", self.amplitude_range, 0.0, 100.0)
+        )
+        put(self, "period_range", check_span("period_range", self.period_range, 0.1, 1000.0))
+        put(self, "radius_range", check_span("radius_range", self.radius_range, 0.01, 100.0))
+        check_robot_room(self, 3.0, "SCurve")
 
 
 class SCurveEnv(VoGymEnv):
@@ -69,7 +76,7 @@ class SCurveEnv(VoGymEnv):
     config: SCurveConfig
 
     def _generate(self, rng: np.random.Generator, options: dict[str, Any]) -> Layout:
-        if options.get("canonical", False):
+        if self._flag(options, "canonical"):
             return self._canonical()
         cfg = self.config
         d = rng.uniform(*cfg.distance_range)
@@ -78,7 +85,7 @@ class SCurveEnv(VoGymEnv):
         bounds = ((-3.0, -8.0), (d + 3.0, 8.0))
         lo, hi = cfg.n_obstacles_range
         n = int(rng.integers(lo, hi + 1))
-        for _ in range(100):
+        for _ in range(100):  # the last draw is kept if none is clear
             radii = rng.uniform(*cfg.radius_range, n)
             speed = rng.uniform(*cfg.obstacle_speed_range, n)
             amplitude = rng.uniform(*cfg.amplitude_range, n)
@@ -98,8 +105,26 @@ class SCurveEnv(VoGymEnv):
             )
             if clear_of(starts, radii, np.array([start, goal]), cfg.robot.radius + 1.0):
                 break
+        else:  # no draw was clear: drop the obstacles the robot would start inside
+            keep = start_clear(starts, radii, start, cfg.robot.radius)
+            starts, heading, radii = starts[keep], heading[keep], radii[keep]
+            speed, amplitude, period, phase = (
+                speed[keep],
+                amplitude[keep],
+                period[keep],
+                phase[keep],
+            )
+        if not len(starts):
+            return Layout(start=start, goal=goal, bounds=bounds)
         motion = SCurve(starts, heading, speed, amplitude, period, phase)
         return Layout(start=start, goal=goal, bounds=bounds, motions=[motion], radii=radii)
+
+    def _obstacle_bounds(self, config: EnvConfig) -> tuple[float, float, str]:
+        cfg: SCurveConfig = config  # type: ignore[assignment]
+        travel = cfg.obstacle_speed_range[1]
+        sway = 2.0 * math.pi * cfg.amplitude_range[1] / cfg.period_range[0]
+        name = "obstacle_speed_range" if travel >= sway else "amplitude_range"
+        return math.hypot(travel, sway), cfg.radius_range[0], name
 
     def _canonical(self) -> Layout:
         motion = SCurve(
