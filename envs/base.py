@@ -391,7 +391,9 @@ class VoGymEnv(gym.Env):
         (x0, y0), (x1, y1) = _check_bounds(layout.bounds)
         start = _check_point("layout.start", layout.start)
         goal = _check_point("layout.goal", layout.goal)
-        layout.start_heading = check_real("layout.start_heading", layout.start_heading)
+        layout.start_heading = check_real(
+            "layout.start_heading", layout.start_heading, low_open=True, high_open=True
+        )
         for name, (px, py) in (("layout.start", start), ("layout.goal", goal)):
             if not (x0 < px < x1 and y0 < py < y1):
                 raise ValueError(

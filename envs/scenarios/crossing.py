@@ -22,6 +22,9 @@ from vo_gym.validation import check_span
 
 __all__ = ["CrossingConfig", "CrossingEnv"]
 
+# the arena's walls stay within ±ARENA_LIMIT, inside the observation bound [m]
+ARENA_LIMIT = 9.0e3
+
 
 @dataclass(frozen=True)
 class CrossingConfig(EnvConfig):
@@ -80,10 +83,12 @@ class CrossingEnv(VoGymEnv):
             keep = start_clear(starts, radii, start, cfg.robot.radius)
             starts, vel, radii = starts[keep], vel[keep], radii[keep]
         # walls far from the path: planners do not observe them
-        span = max(float(np.abs(starts[:, 1]).max(initial=0.0)) + 2.0, 12.0)
+        # (within ±ARENA_LIMIT: an obstacle starting farther out enters through the wall,
+        # which only the robot touches)
+        span = min(max(float(np.abs(starts[:, 1]).max(initial=0.0)) + 2.0, 12.0), ARENA_LIMIT)
         bounds = (
-            (min(-3.0, float(starts[:, 0].min(initial=0.0)) - 2.0), -span),
-            (max(d + 3.0, float(starts[:, 0].max(initial=0.0)) + 2.0), span),
+            (max(min(-3.0, float(starts[:, 0].min(initial=0.0)) - 2.0), -ARENA_LIMIT), -span),
+            (min(max(d + 3.0, float(starts[:, 0].max(initial=0.0)) + 2.0), ARENA_LIMIT), span),
         )
         return Layout(
             start=start,
