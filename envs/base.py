@@ -92,7 +92,8 @@ class VoGymEnv(gym.Env):
     shortened to it; the heading is held). ``action_mode="twist"`` adds a yaw-rate
     command scaled by ``max_yaw_rate`` (3,); ``action_mode="wheels"`` gives (4,):
     steering targets front/rear scaled by π/2 [rad] and wheel-speed targets scaled by
-    ``max_wheel_speed``. Out-of-range actions are clipped; non-finite ones raise.
+    ``max_wheel_speed``. Out-of-range actions are clipped; non-finite or non-numeric
+    ones (strings, bools) raise ``ValueError``.
 
     ## Observation Space
     A ``Dict`` (see :mod:`vo_gym.interface`):
@@ -107,7 +108,10 @@ class VoGymEnv(gym.Env):
     | obstacle_id | (K,) | the slot's obstacle id, -1 if empty |
 
     Obstacles farther than ``sensor_range`` are not seen; measurements carry
-    Gaussian noise if configured. Nothing about the future is observed.
+    Gaussian noise if configured. Nothing about the future is observed. Every
+    coordinate lies within ±1e4: a layout (arena, start, goal, waypoints, static
+    shapes) beyond it is refused; a moving value beyond it (an obstacle that drove off,
+    a very fast robot's velocity) is clipped to it.
 
     ## Rewards
     ``info["rewards"]`` holds the named terms (progress [m], goal, collision, time [s],
@@ -125,8 +129,13 @@ class VoGymEnv(gym.Env):
     ``gymnasium.make(id, render_mode=None, **overrides)`` with any field of the
     scenario's config (see :class:`envs.config.EnvConfig`), e.g. ``dt=0.25``,
     ``robot_radius=0.3``, ``max_speed=1.0``, ``sensor_range=5.0``.
-    ``reset(options=...)`` accepts the same overrides (except ``max_obstacles`` and
-    ``action_mode``) plus scenario options.
+    ``reset(options=...)`` accepts the same overrides for that episode only (a plain
+    ``reset()`` returns to the config given at make), except those that change the
+    spaces or the :class:`~vo_gym.interface.ControlSpec` a planner is built from
+    (``max_obstacles``, ``action_mode``, ``dt``, ``max_yaw_rate``, the robot's
+    geometry and limits), plus scenario options. Every value is validated, naming the
+    field; a config whose physics would need more than ``MAX_SUBSTEPS`` substeps per
+    step is refused.
 
     ## Version History
     * v0: initial release.
@@ -193,6 +202,19 @@ class VoGymEnv(gym.Env):
     def physics_substeps(self) -> int:
         """Physics substeps per control period in the current episode."""
         return self._require_episode("physics_substeps").substeps
+
+    @property
+    def safe_physics_substeps(self) -> int:
+        """The substeps per control period that keep every contact in the current episode
+        (no disc crosses another, nor the robot a wall, within one substep); the
+        automatic choice when ``physics_substeps`` is None."""
+        return self._require_episode("safe_physics_substeps").safe_substeps
+
+    @property
+    def last_contacts(self) -> tuple[str, ...]:
+        """Everything the robot touched during the last step, in order (e.g. ``"wall"``,
+        ``"obstacle:3"``); ``info["collision_with"]`` is the first."""
+        return tuple(self._require_episode("last_contacts").world.contacts)
 
     # ------------------------------------------------------------------ scenario hook
 
@@ -383,6 +405,7 @@ class VoGymEnv(gym.Env):
             radii=radii,
             obstacle_positions=positions,
             substeps=substeps,
+            safe_substeps=safe,
             waypoints=waypoints,
         )
 
@@ -440,7 +463,10 @@ class VoGymEnv(gym.Env):
     def _apply_action(self, action: np.ndarray) -> tuple[float, float]:
         """Validate and clip ``action``, drive the wheel controller; return the world
         velocity command [m/s] (for the smoothness term)."""
-        raw = np.asarray(action)
+        try:
+            raw = np.asarray(action)
+        except ValueError:  # a ragged nesting
+            raw = np.asarray(None)
         if raw.dtype.kind not in "iuf":
             raise ValueError(
                 "action must be an array of real numbers (not strings, bools, or numbers "

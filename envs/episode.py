@@ -35,6 +35,7 @@ class EpisodeState:
         radii: (H,) obstacle radii [m].
         obstacle_positions: (H, 2) true obstacle positions now [m].
         substeps: physics substeps per control period.
+        safe_substeps: the substeps that keep every contact (the automatic choice).
         waypoints: (W, 2) the route [m]; the last one is the goal.
         waypoint_index: index of the current waypoint in ``waypoints``.
         waypoint: the current waypoint (x, y) [m].
@@ -59,6 +60,7 @@ class EpisodeState:
     obstacle_positions: np.ndarray
     substeps: int
     waypoints: np.ndarray
+    safe_substeps: int = 1
     waypoint_index: int = 0
     waypoint: tuple[float, float] = (0.0, 0.0)
     waypoint_switched: bool = False
