@@ -229,16 +229,21 @@ class VoGymEnv(gym.Env):
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """Start an episode. ``options`` may hold config overrides and scenario options."""
         super().reset(seed=seed)
-        scenario_options = self._apply_reset_options(dict(options or {}))
-        self._episode = self._new_episode(scenario_options)
-        world = self._episode.world
-        touching = world.overlapping()
-        if touching:
-            raise ValueError(
-                f"{type(self).__name__}: the robot's start overlaps {sorted(set(touching))} "
-                f"with robot_radius = {self.config.robot.radius:g} m; "
-                f"{self._placement_hint(touching)}"
-            )
+        self._episode = None  # a refused reset leaves no episode to step
+        try:
+            scenario_options = self._apply_reset_options(dict(options or {}))
+            episode = self._new_episode(scenario_options)
+            touching = episode.world.overlapping()
+            if touching:
+                raise ValueError(
+                    f"{type(self).__name__}: the robot's start overlaps "
+                    f"{sorted(set(touching))} with robot_radius = "
+                    f"{self.config.robot.radius:g} m; {self._placement_hint(touching)}"
+                )
+        except Exception:
+            self.config = self._make_config
+            raise
+        self._episode = episode
         obs = self._observe()
         info = {
             "is_success": False,

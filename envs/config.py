@@ -22,6 +22,9 @@ __all__ = ["ROBOT_ALIASES", "EnvConfig", "RewardWeights"]
 
 C = TypeVar("C", bound="EnvConfig")
 
+MAX_NOISE = 1.0e4
+"""Largest measurement-noise std [m, m/s]: the observation's coordinate bound."""
+
 ROBOT_ALIASES: dict[str, str] = {
     "robot_radius": "radius",
     "max_speed": "max_wheel_speed",
@@ -66,8 +69,10 @@ class EnvConfig:
             obstacle can cross more than half the smallest combined radius per substep.
         max_obstacles: K, the number of obstacle slots in the observation.
         sensor_range: obstacles whose centre is farther than this are not observed [m].
-        position_noise: std of the Gaussian noise on measured obstacle positions [m].
-        velocity_noise: std of the Gaussian noise on measured obstacle velocities [m/s].
+        position_noise: std of the Gaussian noise on measured obstacle positions [m],
+            at most ``MAX_NOISE``.
+        velocity_noise: std of the Gaussian noise on measured obstacle velocities [m/s],
+            at most ``MAX_NOISE``.
         goal_tolerance: the goal is reached within this distance of its centre [m].
         action_mode: "velocity" (world vx, vy), "twist" (vx, vy, yaw rate) or "wheels".
         max_yaw_rate: yaw-rate scale of the "twist" action [rad/s].
@@ -111,11 +116,11 @@ class EnvConfig:
         )
         put(
             "position_noise",
-            check_real("position_noise", self.position_noise, 0.0, math.inf, high_open=True),
+            check_real("position_noise", self.position_noise, 0.0, MAX_NOISE),
         )
         put(
             "velocity_noise",
-            check_real("velocity_noise", self.velocity_noise, 0.0, math.inf, high_open=True),
+            check_real("velocity_noise", self.velocity_noise, 0.0, MAX_NOISE),
         )
         put(
             "goal_tolerance",

@@ -193,6 +193,10 @@ def fuzz(env_id: str, data: Any) -> None:
     config = data.draw(overrides(env_id), label="make")
     try:
         env = gym.make(env_id, disable_env_checker=True, **config)
+    except FileNotFoundError as err:  # a replay path that does not exist, named
+        assert isinstance(config.get("replay"), str) and repr(config["replay"]) in str(err)
+        event("refused at make")
+        return
     except (ValueError, TypeError) as err:
         assert names_a_field(err, None, config), err
         event("refused at make")

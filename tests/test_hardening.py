@@ -331,7 +331,12 @@ def test_d8_replay_start_inside_an_obstacle_is_a_value_error_naming_start() -> N
     env = gym.make("vo_gym/Replay-v0", replay=rec)
     with pytest.raises(ValueError, match="start"):
         env.reset(seed=0)
+    with pytest.raises(RuntimeError, match="reset"):  # no half-built episode to step
+        env.unwrapped.step(np.zeros(2, np.float32))
     env.reset(seed=0, options={"start": (0.0, 5.0)})  # a per-episode start clear of it
+    with pytest.raises(ValueError, match="start"):
+        env.reset(seed=0, options={"start": (0.5, 0.0)})
+    assert env.unwrapped.config.start == (0.0, 0.0)  # back to the config given at make
 
 
 @pytest.mark.parametrize("seed", range(5))

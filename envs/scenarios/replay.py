@@ -63,7 +63,7 @@ def load_recording(data: Any) -> dict[str, np.ndarray]:
     if isinstance(data, str | os.PathLike):
         path = Path(data)
         if not path.is_file():
-            raise FileNotFoundError(f"replay file not found: {str(path)!r}")
+            raise FileNotFoundError(f"replay file not found: {os.fspath(data)!r}")
         with np.load(path, allow_pickle=False) as npz:
             data = {k: npz[k] for k in npz.files}
     if not isinstance(data, Mapping):
