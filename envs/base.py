@@ -20,25 +20,20 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from envs.config import ROBOT_ALIASES, EnvConfig
+from envs import checks
+from envs.config import EnvConfig
 from envs.episode import EpisodeState
 from envs.motion import MotionModel, compose
 from envs.rewards import command_change, reward_terms, weighted_sum, zero_terms
 from envs.sensing import Sensor, clearance, robot_row
-from envs.world import MAX_SUBSTEPS, World, substeps_for, wall_substeps
+from envs.world import World
 from vo_gym.gbm import GBMState, WheelController
 from vo_gym.interface import ACTION_SIZES, ROBOT_FIELDS, ControlSpec, action_to_velocity
-from vo_gym.validation import check_finite_array, check_real
 
 __all__ = ["Layout", "VoGymEnv"]
 
 logger = logging.getLogger(__name__)
 
-# Options of reset() that would change the spaces, so they are refused there.
-_SPACE_FIELDS = ("max_obstacles", "action_mode")
-# Options of reset() that would change the ControlSpec a planner was built from: a
-# planner must never run with another dt or robot than the env's, so they are refused.
-_SPEC_FIELDS = ("robot", *ROBOT_ALIASES, "dt", "max_yaw_rate")
 # Bound on every coordinate in the observation space [m, m/s, rad, rad/s]. A layout
 # (arena, start, goal, waypoints, static shapes) must lie within it; what moves (the
 # obstacles, the robot's velocities) is clipped to it in the observation.
@@ -283,26 +278,7 @@ class VoGymEnv(gym.Env):
                 ``dt``, ``max_yaw_rate``), an unknown option, or a bad value.
         """
         base = self._make_config
-        overrides = {k: options.pop(k) for k in list(options) if k in base.field_names()}
-        for name in _SPACE_FIELDS:
-            if name in overrides:
-                raise ValueError(
-                    f"{name} changes the spaces and can only be set at gymnasium.make, "
-                    "not in reset(options=...)"
-                )
-        for name in _SPEC_FIELDS:
-            if name in overrides:
-                raise ValueError(
-                    f"{name} changes the ControlSpec a planner is built from and can only "
-                    f"be set at gymnasium.make (pass {name}=... to gymnasium.make), not in "
-                    "reset(options=...)"
-                )
-        unknown = sorted(set(options) - set(self.scenario_options))
-        if unknown:
-            raise ValueError(
-                f"unknown reset option(s) {unknown} for {type(self).__name__}; accepted: "
-                f"{sorted(self.scenario_options)} and config fields {base.field_names()}"
-            )
+        overrides = checks.pop_overrides(base, options, self.scenario_options, type(self).__name__)
         config = base.replace(**overrides) if overrides else base
         if config is not base:
             self._check_substep_cap(config)
@@ -312,12 +288,7 @@ class VoGymEnv(gym.Env):
     @staticmethod
     def _flag(options: dict[str, Any], name: str) -> bool:
         """The boolean scenario option ``name`` (False when absent); only a real bool."""
-        value = options.get(name, False)
-        if not isinstance(value, bool | np.bool_):
-            raise ValueError(
-                f"reset option {name!r} must be True or False, got {type(value).__name__} {value!r}"
-            )
-        return bool(value)
+        return checks.flag(options, name)
 
     # ------------------------------------------------------------------ physics limits
 
@@ -331,18 +302,7 @@ class VoGymEnv(gym.Env):
 
     def _check_substep_cap(self, config: EnvConfig) -> None:
         """Refuse a config whose obstacles need more than ``MAX_SUBSTEPS`` per step."""
-        speed, radius, name = self._obstacle_bounds(config)
-        if speed <= 0.0 or not name:
-            return
-        robot = config.robot
-        need = substeps_for(config.dt, robot.max_speed + speed, robot.radius + radius)
-        if need > MAX_SUBSTEPS:
-            raise ValueError(
-                f"{name}: obstacles up to {speed:g} m/s with dt = {config.dt:g} s, "
-                f"max_speed = {robot.max_speed:g} m/s and robot_radius = {robot.radius:g} m "
-                f"need {need:.3g} physics substeps per step (at most {MAX_SUBSTEPS}); lower "
-                f"{name}, dt or max_speed"
-            )
+        checks.check_substep_cap(config, *self._obstacle_bounds(config))
 
     def _placement_hint(self, touching: list[str]) -> str:
         """What to change when the robot's start overlaps ``touching`` (scenarios refine)."""
@@ -357,7 +317,7 @@ class VoGymEnv(gym.Env):
         cfg = self.config
         layout_rng, motion_rng, noise_rng = self.np_random.spawn(3)
         layout = self._generate(layout_rng, options)
-        self._check_layout(layout)
+        checks.check_layout(layout, _OBS_BOUND)
         motion = layout.motions[0] if len(layout.motions) == 1 else compose(layout.motions)
         motion.reset(motion_rng)
         radii = np.asarray(layout.radii, dtype=np.float64)
@@ -368,24 +328,12 @@ class VoGymEnv(gym.Env):
         robot = GBMState(
             x=float(layout.start[0]), y=float(layout.start[1]), heading=layout.start_heading
         )
-        max_obstacle_speed = motion.max_speed if motion.n else 0.0
         min_radius = float(radii.min()) if radii.size else math.inf
         if layout.static_circles.size:
             min_radius = min(min_radius, float(layout.static_circles[:, 2].min()))
-        safe = max(
-            substeps_for(
-                cfg.dt,
-                cfg.robot.max_speed + max_obstacle_speed,
-                cfg.robot.radius + (min_radius if math.isfinite(min_radius) else cfg.robot.radius),
-            ),
-            wall_substeps(cfg.dt, cfg.robot.max_speed, cfg.robot.radius),
+        safe = checks.safe_substeps(
+            cfg, motion.max_speed if motion.n else 0.0, min_radius, self._speed_field
         )
-        if safe > MAX_SUBSTEPS:
-            raise ValueError(
-                f"{self._speed_field()}: obstacles up to {max_obstacle_speed:.3g} m/s with "
-                f"dt = {cfg.dt:g} s need {safe:.3g} physics substeps per step (at most "
-                f"{MAX_SUBSTEPS}); slow the obstacles or lower dt"
-            )
         substeps = cfg.physics_substeps or safe
         if substeps < safe:
             logger.warning(
@@ -414,50 +362,6 @@ class VoGymEnv(gym.Env):
             waypoints=waypoints,
         )
 
-    def _check_layout(self, layout: Layout) -> None:
-        """Refuse a malformed :class:`Layout`, naming the field (``ValueError``)."""
-        (x0, y0), (x1, y1) = _check_bounds(layout.bounds)
-        start = _check_point("layout.start", layout.start)
-        goal = _check_point("layout.goal", layout.goal)
-        layout.start_heading = check_real(
-            "layout.start_heading", layout.start_heading, low_open=True, high_open=True
-        )
-        for name, (px, py) in (("layout.start", start), ("layout.goal", goal)):
-            if not (x0 < px < x1 and y0 < py < y1):
-                raise ValueError(
-                    f"{name} = ({px:g}, {py:g}) must lie inside the arena "
-                    f"(({x0:g}, {y0:g}), ({x1:g}, {y1:g}))"
-                )
-        radii = np.asarray(layout.radii, dtype=np.float64)
-        if radii.shape != (layout.n_obstacles,):
-            raise ValueError(
-                f"layout radii must have shape ({layout.n_obstacles},) (one per obstacle), "
-                f"got {radii.shape}"
-            )
-        if radii.size and not np.all((radii > 0.0) & np.isfinite(radii)):
-            raise ValueError(f"obstacle radii must be in (0, inf), got {radii.tolist()}")
-        statics = check_finite_array("layout.static_circles", layout.static_circles)
-        statics = statics.reshape(-1, 3) if statics.size == 0 else statics
-        if statics.ndim != 2 or statics.shape[1] != 3:
-            raise ValueError(
-                f"layout.static_circles must have shape (S, 3) (x, y, radius), got {statics.shape}"
-            )
-        if not np.all(statics[:, 2] > 0.0):
-            raise ValueError(
-                f"layout.static_circles radii must be in (0, inf), got {statics[:, 2].tolist()}"
-            )
-        if np.any(np.abs(statics[:, :2]) > _OBS_BOUND):
-            raise ValueError(f"layout.static_circles must lie within ±{_OBS_BOUND:g} m")
-        layout.static_circles = statics
-        if layout.waypoints is not None:
-            wps = check_finite_array("layout.waypoints", layout.waypoints)
-            if wps.size == 0 or wps.ndim != 2 or wps.shape[1] != 2:
-                raise ValueError(
-                    f"layout.waypoints must have shape (W, 2) with W >= 1, got {wps.shape}"
-                )
-            if np.any(np.abs(wps) > _OBS_BOUND):
-                raise ValueError(f"layout.waypoints must lie within ±{_OBS_BOUND:g} m")
-
     # ------------------------------------------------------------------ pieces of step
 
     def _require_episode(self, what: str) -> EpisodeState:
@@ -468,21 +372,7 @@ class VoGymEnv(gym.Env):
     def _apply_action(self, action: np.ndarray) -> tuple[float, float]:
         """Validate and clip ``action``, drive the wheel controller; return the world
         velocity command [m/s] (for the smoothness term)."""
-        try:
-            raw = np.asarray(action)
-        except ValueError:  # a ragged nesting
-            raw = np.asarray(None)
-        if raw.dtype.kind not in "iuf":
-            raise ValueError(
-                "action must be an array of real numbers (not strings, bools, or numbers "
-                f"beyond the float range), got {raw.dtype} {action!r:.60}"
-            )
-        a = raw.astype(np.float64, copy=False)
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        a = a.tolist()
-        if not all(map(math.isfinite, a)):
-            raise ValueError(f"action must be finite (no NaN or inf), got {a}")
+        a = checks.action_floats(action, self.action_space.shape)
         a = [-1.0 if x < -1.0 else (1.0 if x > 1.0 else x) for x in a]
         cfg = self.config
         ep = self._episode
@@ -635,25 +525,3 @@ class VoGymEnv(gym.Env):
         state = self.__dict__.copy()
         state["_renderer"] = None
         return state
-
-
-def _check_point(name: str, value: Any) -> np.ndarray:
-    """A finite (2,) point within the observation bound [m], or ``ValueError`` naming it."""
-    point = check_finite_array(name, value, (2,))
-    if np.any(np.abs(point) > _OBS_BOUND):
-        raise ValueError(f"{name} must lie within ±{_OBS_BOUND:g} m, got {point.tolist()}")
-    return point
-
-
-def _check_bounds(bounds: Any) -> tuple[tuple[float, float], tuple[float, float]]:
-    """A finite arena ((xmin, ymin), (xmax, ymax)) within the observation bound [m]."""
-    try:
-        arr = check_finite_array("layout.bounds", bounds, (2, 2))
-    except ValueError as err:
-        raise ValueError(f"{err} (layout.bounds is ((xmin, ymin), (xmax, ymax)))") from None
-    (x0, y0), (x1, y1) = arr.tolist()
-    if not (x0 < x1 and y0 < y1):
-        raise ValueError(f"layout.bounds must have xmin < xmax and ymin < ymax, got {bounds}")
-    if np.any(np.abs(arr) > _OBS_BOUND):
-        raise ValueError(f"layout.bounds must lie within ±{_OBS_BOUND:g} m, got {bounds}")
-    return (x0, y0), (x1, y1)
