@@ -11,6 +11,7 @@ The episode's state is one :class:`~envs.episode.EpisodeState`; sensing is
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -19,21 +20,26 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from envs import checks
 from envs.config import EnvConfig
 from envs.episode import EpisodeState
 from envs.motion import MotionModel, compose
 from envs.rewards import command_change, reward_terms, weighted_sum, zero_terms
 from envs.sensing import Sensor, clearance, robot_row
-from envs.world import World, substeps_for
+from envs.world import World
 from vo_gym.gbm import GBMState, WheelController
 from vo_gym.interface import ACTION_SIZES, ROBOT_FIELDS, ControlSpec, action_to_velocity
 
 __all__ = ["Layout", "VoGymEnv"]
 
-# Options of reset() that would change the spaces, so they are refused there.
-_SPACE_FIELDS = ("max_obstacles", "max_static_circles", "action_mode")
-# Bound on every coordinate in the observation space [m, m/s, rad, rad/s].
+logger = logging.getLogger(__name__)
+
+# Bound on every coordinate in the observation space [m, m/s, rad, rad/s]. A layout
+# (arena, start, goal, waypoints, static shapes) must lie within it; what moves (the
+# obstacles, the robot's velocities) is clipped to it in the observation.
 _OBS_BOUND = 1.0e4
+# the observation entries clipped to _OBS_BOUND (the goal is a layout point, inside it)
+_CLIPPED_KEYS = ("robot", "obstacles")
 
 
 @dataclass
@@ -81,7 +87,8 @@ class VoGymEnv(gym.Env):
     shortened to it; the heading is held). ``action_mode="twist"`` adds a yaw-rate
     command scaled by ``max_yaw_rate`` (3,); ``action_mode="wheels"`` gives (4,):
     steering targets front/rear scaled by π/2 [rad] and wheel-speed targets scaled by
-    ``max_wheel_speed``. Out-of-range actions are clipped; non-finite ones raise.
+    ``max_wheel_speed``. Out-of-range actions are clipped; non-finite or non-numeric
+    ones (strings, bools) raise ``ValueError``.
 
     ## Observation Space
     A ``Dict`` (see :mod:`vo_gym.interface`):
@@ -100,7 +107,10 @@ class VoGymEnv(gym.Env):
 
     Obstacles farther than ``sensor_range`` are not seen; measurements carry
     Gaussian noise if configured. The map (walls, static circles) is always seen,
-    exactly. Nothing about the future is observed.
+    exactly. Nothing about the future is observed. Every
+    coordinate lies within ±1e4: a layout (arena, start, goal, waypoints, static
+    shapes) beyond it is refused; a moving value beyond it (an obstacle that drove off,
+    a very fast robot's velocity) is clipped to it.
 
     ## Rewards
     ``info["rewards"]`` holds the named terms (progress [m], goal, collision, time [s],
@@ -118,8 +128,13 @@ class VoGymEnv(gym.Env):
     ``gymnasium.make(id, render_mode=None, **overrides)`` with any field of the
     scenario's config (see :class:`envs.config.EnvConfig`), e.g. ``dt=0.25``,
     ``robot_radius=0.3``, ``max_speed=1.0``, ``sensor_range=5.0``.
-    ``reset(options=...)`` accepts the same overrides (except ``max_obstacles``,
-    ``max_static_circles`` and ``action_mode``) plus scenario options.
+    ``reset(options=...)`` accepts the same overrides for that episode only (a plain
+    ``reset()`` returns to the config given at make), except those that change the
+    spaces or the :class:`~vo_gym.interface.ControlSpec` a planner is built from
+    (``max_obstacles``, ``max_static_circles``, ``action_mode``, ``dt``,
+    ``max_yaw_rate``, the robot's geometry and limits), plus scenario options. Every value is validated, naming the
+    field; a config whose physics would need more than ``MAX_SUBSTEPS`` substeps per
+    step is refused.
 
     ## Version History
     * v0: initial release.
@@ -147,6 +162,9 @@ class VoGymEnv(gym.Env):
                 f"config must be a {self.config_class.__name__}, got {type(base).__name__}"
             )
         self.config = base.replace(**overrides) if overrides else base
+        # the config given at make; reset options apply on top of it for one episode
+        self._make_config = self.config
+        self._check_substep_cap(self.config)
         self.render_mode = render_mode
         self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.config.dt}
         k = self.config.max_obstacles
@@ -195,6 +213,19 @@ class VoGymEnv(gym.Env):
         """Physics substeps per control period in the current episode."""
         return self._require_episode("physics_substeps").substeps
 
+    @property
+    def safe_physics_substeps(self) -> int:
+        """The substeps per control period that keep every contact in the current episode
+        (no disc crosses another, nor the robot a wall, within one substep); the
+        automatic choice when ``physics_substeps`` is None."""
+        return self._require_episode("safe_physics_substeps").safe_substeps
+
+    @property
+    def last_contacts(self) -> tuple[str, ...]:
+        """Everything the robot touched during the last step, in order (e.g. ``"wall"``,
+        ``"obstacle:3"``); ``info["collision_with"]`` is the first."""
+        return tuple(self._require_episode("last_contacts").world.contacts)
+
     # ------------------------------------------------------------------ scenario hook
 
     def _generate(self, rng: np.random.Generator, options: dict[str, Any]) -> Layout:
@@ -208,13 +239,21 @@ class VoGymEnv(gym.Env):
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """Start an episode. ``options`` may hold config overrides and scenario options."""
         super().reset(seed=seed)
-        scenario_options = self._apply_reset_options(dict(options or {}))
-        self._episode = self._new_episode(scenario_options)
-        world = self._episode.world
-        if world.overlapping():
-            raise RuntimeError(
-                f"{type(self).__name__} generated a start overlapping {world.overlapping()}"
-            )
+        self._episode = None  # a refused reset leaves no episode to step
+        try:
+            scenario_options = self._apply_reset_options(dict(options or {}))
+            episode = self._new_episode(scenario_options)
+            touching = episode.world.overlapping()
+            if touching:
+                raise ValueError(
+                    f"{type(self).__name__}: the robot's start overlaps "
+                    f"{sorted(set(touching))} with robot_radius = "
+                    f"{self.config.robot.radius:g} m; {self._placement_hint(touching)}"
+                )
+        except Exception:
+            self.config = self._make_config
+            raise
+        self._episode = episode
         obs = self._observe()
         info = {
             "is_success": False,
@@ -246,33 +285,54 @@ class VoGymEnv(gym.Env):
     # ------------------------------------------------------------------ pieces of reset
 
     def _apply_reset_options(self, options: dict[str, Any]) -> dict[str, Any]:
-        """Apply the config overrides among ``options``; return the scenario's options."""
-        overrides = {k: options.pop(k) for k in list(options) if k in self.config.field_names()}
-        for name in _SPACE_FIELDS:
-            if name in overrides:
-                raise ValueError(
-                    f"{name} changes the spaces and can only be set at gymnasium.make, "
-                    "not in reset(options=...)"
-                )
-        unknown = sorted(set(options) - set(self.scenario_options))
-        if unknown:
-            raise ValueError(
-                f"unknown reset option(s) {unknown} for {type(self).__name__}; accepted: "
-                f"{sorted(self.scenario_options)} and config fields {self.config.field_names()}"
-            )
-        if overrides:
-            self.config = self.config.replace(**overrides)
-            self.metadata["render_fps"] = 1.0 / self.config.dt
-            if self._renderer is not None:
-                self._renderer.fps = self.metadata["render_fps"]
+        """Set this episode's config: the config given at make with the overrides among
+        ``options`` (for this episode only); return the scenario's options.
+
+        Raises:
+            ValueError: an override of the spaces or of the :class:`ControlSpec` (robot,
+                ``dt``, ``max_yaw_rate``), an unknown option, or a bad value.
+        """
+        base = self._make_config
+        overrides = checks.pop_overrides(base, options, self.scenario_options, type(self).__name__)
+        config = base.replace(**overrides) if overrides else base
+        if config is not base:
+            self._check_substep_cap(config)
+        self.config = config
         return options
+
+    @staticmethod
+    def _flag(options: dict[str, Any], name: str) -> bool:
+        """The boolean scenario option ``name`` (False when absent); only a real bool."""
+        return checks.flag(options, name)
+
+    # ------------------------------------------------------------------ physics limits
+
+    def _obstacle_bounds(self, config: EnvConfig) -> tuple[float, float, str]:
+        """(top obstacle speed [m/s], smallest obstacle radius [m], the config field that
+        sets the speed) that ``config`` allows, for the substep cap checked at make.
+
+        Scenarios override it; the default (no moving obstacles known) is (0, inf, "").
+        """
+        return 0.0, math.inf, ""
+
+    def _check_substep_cap(self, config: EnvConfig) -> None:
+        """Refuse a config whose obstacles need more than ``MAX_SUBSTEPS`` per step."""
+        checks.check_substep_cap(config, *self._obstacle_bounds(config))
+
+    def _placement_hint(self, touching: list[str]) -> str:
+        """What to change when the robot's start overlaps ``touching`` (scenarios refine)."""
+        return "lower robot_radius"
+
+    def _speed_field(self) -> str:
+        """The config field (or data) that sets the obstacles' speeds, for error messages."""
+        return self._obstacle_bounds(self.config)[2] or "the obstacles' motion"
 
     def _new_episode(self, options: dict[str, Any]) -> EpisodeState:
         """Draw the layout, start the motion models and build the world."""
         cfg = self.config
         layout_rng, motion_rng, noise_rng = self.np_random.spawn(3)
         layout = self._generate(layout_rng, options)
-        self._check_layout(layout)
+        checks.check_layout(layout, _OBS_BOUND)
         motion = layout.motions[0] if len(layout.motions) == 1 else compose(layout.motions)
         motion.reset(motion_rng)
         radii = np.asarray(layout.radii, dtype=np.float64)
@@ -283,15 +343,20 @@ class VoGymEnv(gym.Env):
         robot = GBMState(
             x=float(layout.start[0]), y=float(layout.start[1]), heading=layout.start_heading
         )
-        max_obstacle_speed = motion.max_speed if motion.n else 0.0
         min_radius = float(radii.min()) if radii.size else math.inf
         if layout.static_circles.size:
             min_radius = min(min_radius, float(layout.static_circles[:, 2].min()))
-        substeps = cfg.physics_substeps or substeps_for(
-            cfg.dt,
-            cfg.robot.max_speed + max_obstacle_speed,
-            cfg.robot.radius + (min_radius if math.isfinite(min_radius) else cfg.robot.radius),
+        safe = checks.safe_substeps(
+            cfg, motion.max_speed if motion.n else 0.0, min_radius, self._speed_field
         )
+        substeps = cfg.physics_substeps or safe
+        if substeps < safe:
+            logger.warning(
+                "physics_substeps = %d is below the %d substeps per step that keep every "
+                "contact (the robot may pass through an obstacle or a wall)",
+                substeps,
+                safe,
+            )
         waypoints = (
             np.asarray(layout.waypoints, float).reshape(-1, 2)
             if layout.waypoints is not None
@@ -308,18 +373,9 @@ class VoGymEnv(gym.Env):
             radii=radii,
             obstacle_positions=positions,
             substeps=substeps,
+            safe_substeps=safe,
             waypoints=waypoints,
         )
-
-    def _check_layout(self, layout: Layout) -> None:
-        radii = np.asarray(layout.radii, dtype=np.float64)
-        if radii.shape != (layout.n_obstacles,):
-            raise ValueError(
-                f"layout radii must have shape ({layout.n_obstacles},) (one per obstacle), "
-                f"got {radii.shape}"
-            )
-        if radii.size and not np.all(radii > 0.0):
-            raise ValueError(f"obstacle radii must be in (0, inf), got {radii.tolist()}")
 
     # ------------------------------------------------------------------ pieces of step
 
@@ -331,12 +387,7 @@ class VoGymEnv(gym.Env):
     def _apply_action(self, action: np.ndarray) -> tuple[float, float]:
         """Validate and clip ``action``, drive the wheel controller; return the world
         velocity command [m/s] (for the smoothness term)."""
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        a = a.tolist()
-        if not all(map(math.isfinite, a)):
-            raise ValueError(f"action must be finite (no NaN or inf), got {a}")
+        a = checks.action_floats(action, self.action_space.shape)
         a = [-1.0 if x < -1.0 else (1.0 if x > 1.0 else x) for x in a]
         cfg = self.config
         ep = self._episode
@@ -388,7 +439,11 @@ class VoGymEnv(gym.Env):
     def _observe(self) -> dict[str, np.ndarray]:
         ep = self._episode
         robot = robot_row(ep.robot, ep.robot_velocity, ep.yaw_rate)
-        return ep.sensor.observe(robot, ep.waypoint, ep.obstacle_positions, ep.motion.velocities)
+        obs = ep.sensor.observe(robot, ep.waypoint, ep.obstacle_positions, ep.motion.velocities)
+        for key in _CLIPPED_KEYS:  # e.g. an obstacle that drove 10 km away
+            if np.abs(obs[key]).max(initial=0.0) > _OBS_BOUND:
+                obs[key] = np.clip(obs[key], -_OBS_BOUND, _OBS_BOUND)
+        return obs
 
     def _reward_terms(
         self, velocity_cmd: tuple[float, float], reached: bool, collided: bool

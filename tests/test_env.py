@@ -367,7 +367,9 @@ def test_parse_observation_inverts_pack_observation(scene: tuple) -> None:
         static_circles=static,
         static_slots=s,
     )
-    space = gym.make("vo_gym/Crossing-v0", max_obstacles=k, max_static_circles=s).observation_space
+    space = gym.make(
+        "vo_gym/Crossing-v0", max_obstacles=k, max_static_circles=s, n_obstacles_range=(0, k)
+    ).observation_space
     assert space.contains(obs)
     assert {key: v.dtype for key, v in obs.items()} == {
         key: sub.dtype for key, sub in space.spaces.items()
@@ -736,10 +738,12 @@ def test_render_fps_follows_dt_per_instance() -> None:
     assert slow.metadata["render_fps"] == 1.0 / 0.25  # seen through the wrappers
     assert fast.metadata["render_fps"] == 1.0 / fast.unwrapped.dt
     assert type(slow.unwrapped).metadata["render_fps"] == 10  # the class is untouched
-    slow.reset(seed=0, options={"dt": 0.5})
-    assert slow.unwrapped.metadata["render_fps"] == 2.0
+    with pytest.raises(ValueError, match="dt"):  # dt is set at make only
+        slow.reset(seed=0, options={"dt": 0.5})
+    slow.reset(seed=0)
+    assert slow.unwrapped.metadata["render_fps"] == 4.0
     slow.render()
-    assert slow.unwrapped._renderer.fps == 2.0
+    assert slow.unwrapped._renderer.fps == 4.0
     slow.close()
     fast.close()
 
