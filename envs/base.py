@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -23,7 +22,8 @@ from gymnasium import spaces
 from envs import checks
 from envs.config import EnvConfig
 from envs.episode import EpisodeState
-from envs.motion import MotionModel, compose
+from envs.layout import Layout
+from envs.motion import compose
 from envs.rewards import command_change, reward_terms, weighted_sum, zero_terms
 from envs.sensing import Sensor, clearance, robot_row
 from envs.world import World
@@ -40,36 +40,6 @@ logger = logging.getLogger(__name__)
 _OBS_BOUND = 1.0e4
 # the observation entries clipped to _OBS_BOUND (the goal is a layout point, inside it)
 _CLIPPED_KEYS = ("robot", "obstacles")
-
-
-@dataclass
-class Layout:
-    """One episode's scene, drawn by a scenario.
-
-    Attributes:
-        start: robot start position (2,) [m]. start_heading: [rad].
-        goal: goal position (2,) [m].
-        bounds: walled arena ((xmin, ymin), (xmax, ymax)) [m].
-        motions: motion models of the moving obstacles (together H obstacles).
-        radii: (H,) obstacle radii [m].
-        static_circles: (S, 3) rows of x, y, radius of fixed round obstacles [m].
-        waypoints: optional global path (W, 2) [m] ending at the goal; the observed
-            goal is then the first waypoint not yet reached.
-    """
-
-    start: np.ndarray
-    goal: np.ndarray
-    bounds: tuple[tuple[float, float], tuple[float, float]]
-    motions: list[MotionModel] = field(default_factory=list)
-    radii: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    start_heading: float = 0.0
-    static_circles: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
-    waypoints: np.ndarray | None = None
-
-    @property
-    def n_obstacles(self) -> int:
-        """H, the number of moving obstacles."""
-        return int(sum(m.n for m in self.motions))
 
 
 class VoGymEnv(gym.Env):
@@ -132,9 +102,9 @@ class VoGymEnv(gym.Env):
     ``reset()`` returns to the config given at make), except those that change the
     spaces or the :class:`~vo_gym.interface.ControlSpec` a planner is built from
     (``max_obstacles``, ``max_static_circles``, ``action_mode``, ``dt``,
-    ``max_yaw_rate``, the robot's geometry and limits), plus scenario options. Every value is validated, naming the
-    field; a config whose physics would need more than ``MAX_SUBSTEPS`` substeps per
-    step is refused.
+    ``max_yaw_rate``, the robot's geometry and limits), plus scenario options. Every
+    value is validated, naming the field; a config whose physics would need more than
+    ``MAX_SUBSTEPS`` substeps per step is refused.
 
     ## Version History
     * v0: initial release.

@@ -16,7 +16,7 @@ from envs.world import MAX_SUBSTEPS, substeps_for, wall_substeps
 from vo_gym.validation import check_finite_array, check_real
 
 if TYPE_CHECKING:
-    from envs.base import Layout
+    from envs.layout import Layout
 
 __all__ = [
     "SPACE_FIELDS",
@@ -145,7 +145,7 @@ def action_floats(action: Any, shape: tuple[int, ...]) -> list[float]:
 
 
 def check_layout(layout: Layout, bound: float) -> None:
-    """Refuse a malformed :class:`~envs.base.Layout` or one beyond ±``bound`` [m].
+    """Refuse a malformed :class:`~envs.layout.Layout` or one beyond ±``bound`` [m].
 
     Normalises ``start_heading`` to a float and ``static_circles`` to an (S, 3) array.
     """

@@ -15,7 +15,7 @@ from vo_gym.gbm import GBMState, WheelController
 from vo_gym.interface import ControlSpec
 
 if TYPE_CHECKING:
-    from envs.base import Layout
+    from envs.layout import Layout
 
 __all__ = ["EpisodeState"]
 

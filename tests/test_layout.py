@@ -19,7 +19,10 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("vo_gym", "envs", "planners")
 WINGS = ("vo_gym.bench", "vo_gym.rl", "vo_gym.cli")
 MAX_LINES = 500
-LONG_MODULES: dict[str, str] = {}
+LONG_MODULES: dict[str, str] = {
+    "envs.base": "the env's manual is its class docstring (Gymnasium's sections, ~75 "
+    "lines); the code is the step skeleton and reset, ~440 lines",
+}
 """module -> why it may be longer than MAX_LINES."""
 FACADE_EXPORTS: dict[str, set[str]] = {"vo_gym": {"vo_gym.bench", "vo_gym.bench.runner"}}
 """The package's front door may re-export from a wing, lazily (``vo_gym.evaluate``

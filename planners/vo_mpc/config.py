@@ -29,10 +29,14 @@ FEASIBILITY_TOL = 1e-4
 """[m] on VO values, [m²/s²] on the squared speed and velocity-change constraints: a plan
 violating a constraint by more than this is rejected."""
 
-VO_MPC_TRACKER = TrackerConfig(inflation_k=1.0)
+VO_MPC_TRACKER = TrackerConfig(inflation_k=1.0, adaptive=True)
 """VO-MPC's default tracker settings: :class:`~vo_gym.prediction.TrackerConfig`'s
-defaults except ``inflation_k`` = 1.0 (the tracker's own default is 2.0); ``dt`` is left
-unset and becomes the planner's control period."""
+defaults except ``inflation_k`` = 1.0 (the tracker's own default is 2.0) and
+``adaptive=True`` (the inflation follows how well each track's forecasts have matched the
+measurements: on HighwayRamp-v0 seeds 1, 7 and 9, where the fixed schedule's inflated
+discs made the robot ride along with a lane of traffic into the end wall or time out,
+the adaptive tracker reaches the exit); ``dt`` is left unset and becomes the planner's
+control period."""
 
 _REAL_RANGES: dict[str, tuple[bool, bool]] = {
     "w_goal": (True, True),
@@ -73,7 +77,8 @@ class VOMPCConfig:
         tracker: the obstacle tracker's settings (noises, inflation_k, max_inflation; see
             :class:`~vo_gym.prediction.TrackerConfig`). The default,
             :data:`VO_MPC_TRACKER`, is the tracker's defaults with ``inflation_k`` = 1.0
-            (the radius grows by one forecast position std, not two). Its ``dt`` may be
+            (the radius grows by one forecast position std, not two) and ``adaptive``
+            inflation (scaled by each track's measured forecast accuracy). Its ``dt`` may be
             left None: the planner runs the tracker at the control period (a ``dt`` that
             is set must equal it). :meth:`from_options` also takes ``tracker`` as a
             mapping of field overrides, e.g. ``tracker={"inflation_k": 2.0}``.
