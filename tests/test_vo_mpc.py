@@ -16,7 +16,7 @@ from _scenes import (
     run_closed_loop,
     standard_scenes,
 )
-from hypothesis import given, settings
+from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
 import planners
@@ -438,9 +438,10 @@ FALLBACK_SEQUENCES = {
 def test_failing_solver_gives_the_documented_fallback_sequence(solved: int) -> None:
     """The least bad motion, step by step (:data:`FALLBACK_SEQUENCES`). A solved plan is
     shifted while it is the least bad (at most N-1 times). Every step but the solved ones
-    is one counted fallback, and braking never brings the robot to a stop on the way."""
+    is one counted fallback, and braking never brings the robot to a stop on the way.
+    The tracker's fixed inflation schedule keeps the sequence about the fallback alone."""
     n = 5
-    policy = VOMPCPlanner(SPEC, horizon=n)
+    policy = VOMPCPlanner(SPEC, horizon=n, tracker={"adaptive": False})
     fake = FakeSolver(inner=policy.solvers[0], succeed_first=solved)
     policy.solvers = (fake,)
     seq = fallback_sequence(policy, SCENES["crossing_90"])
@@ -589,13 +590,16 @@ def test_options_and_registry() -> None:
 
 def test_tracker_config_is_nested_with_vo_mpcs_defaults() -> None:
     """VO-MPC's tracker: TrackerConfig's defaults but inflation_k = 1 (its own default is
-    2), run at the control period; overridable as a TrackerConfig or a mapping."""
-    assert VOMPCConfig().tracker == VO_MPC_TRACKER == TrackerConfig(inflation_k=1.0)
-    assert TrackerConfig().inflation_k == 2.0
+    2) and adaptive inflation (its own default is the fixed schedule), run at the control
+    period; overridable as a TrackerConfig or a mapping."""
+    assert VOMPCConfig().tracker == VO_MPC_TRACKER == TrackerConfig(inflation_k=1.0, adaptive=True)
+    assert TrackerConfig().inflation_k == 2.0 and not TrackerConfig().adaptive
     policy = VOMPCPlanner(SPEC, horizon=3)
-    assert policy.tracker.config == TrackerConfig(dt=SPEC.dt, inflation_k=1.0)
+    assert policy.tracker.config == TrackerConfig(dt=SPEC.dt, inflation_k=1.0, adaptive=True)
     mapped = VOMPCPlanner(SPEC, horizon=3, tracker={"inflation_k": 2.0, "max_inflation": 0.5})
-    assert mapped.tracker.config == TrackerConfig(dt=SPEC.dt, inflation_k=2.0, max_inflation=0.5)
+    assert mapped.tracker.config == TrackerConfig(
+        dt=SPEC.dt, inflation_k=2.0, max_inflation=0.5, adaptive=True
+    )
     given_cfg = TrackerConfig(dt=SPEC.dt, position_noise=0.2)
     assert VOMPCPlanner(SPEC, horizon=3, tracker=given_cfg).tracker.config == given_cfg
     with pytest.raises(ValueError, match=r"tracker\.dt"):
@@ -690,8 +694,12 @@ def test_within_limits_meets_both_limits(values, speed0, angle0) -> None:
     assert np.all(np.hypot(out[:, 0], out[:, 1]) <= v_max + 1e-12)
     assert np.all(np.hypot(steps[:, 0], steps[:, 1]) <= dv_max + 1e-12)
     np.testing.assert_allclose(within_limits(out, v0, v_max, dv_max), out, rtol=0, atol=1e-12)
-    feasible = np.tile(v0, (10, 1))  # holding a feasible v0 is feasible: left as is
-    np.testing.assert_array_equal(within_limits(feasible, v0, v_max, dv_max), feasible)
+    held = np.tile(v0, (10, 1))  # holding v0 is feasible when |v0| <= v_max: left as is
+    if math.hypot(v0[0], v0[1]) <= v_max:
+        np.testing.assert_array_equal(within_limits(held, v0, v_max, dv_max), held)
+    else:  # speed0 = v_max can round a hair above it: then pulled onto the speed limit
+        event("v0 rounds above v_max")
+        assert np.all(np.hypot(*within_limits(held, v0, v_max, dv_max).T) <= v_max)
 
 
 def test_nearest_obstacles_fill_the_slots() -> None:
