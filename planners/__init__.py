@@ -1,4 +1,5 @@
-"""Policies for vo-gym: classic VO, VO-MPC, RL adapters, behind one ``act()`` interface.
+"""Policies for vo-gym: classic VO, VO-MPC, the baselines (ORCA, APF, DWA, MPC, straight),
+RL adapters, behind one ``act()`` interface.
 
 Build one with :func:`make`::
 
@@ -57,6 +58,15 @@ def _vo_mpc(env: Any, **options: Any) -> Policy:
     return VOMPCPlanner(control_spec_of(env), **options)
 
 
+def _baseline(cls_name: str) -> Callable[..., Any]:
+    def factory(env: Any, **options: Any) -> Policy:
+        from planners import baselines
+
+        return getattr(baselines, cls_name)(control_spec_of(env), **options)
+
+    return factory
+
+
 def _rl(algo: str) -> Callable[..., Any]:
     def factory(env: Any, **options: Any) -> Policy:
         from planners.rl import RLPolicy
@@ -68,5 +78,7 @@ def _rl(algo: str) -> Callable[..., Any]:
 
 register("vo", _vo)
 register("vo-mpc", _vo_mpc)
+register("orca", _baseline("ORCAPlanner"))
+register("straight", _baseline("StraightPlanner"))
 for _algo in ALGOS:
     register(_algo, _rl(_algo))

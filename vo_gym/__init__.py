@@ -61,6 +61,7 @@ ENV_IDS: dict[str, tuple[str, int]] = {
     "vo_gym/HighwayRamp-v0": ("envs.scenarios.highway:HighwayRampEnv", 300),
     "vo_gym/Irregular-v0": ("envs.scenarios.irregular:IrregularEnv", 400),
     "vo_gym/Replay-v0": ("envs.scenarios.replay:ReplayEnv", 400),
+    "vo_gym/Crowd-v0": ("envs.scenarios.crowd:CrowdEnv", 100),  # 25 s at dt 0.25 s
 }
 
 
