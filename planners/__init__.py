@@ -80,5 +80,8 @@ register("vo", _vo)
 register("vo-mpc", _vo_mpc)
 register("orca", _baseline("ORCAPlanner"))
 register("straight", _baseline("StraightPlanner"))
+register("apf", _baseline("APFPlanner"))
+register("dwa", _baseline("DWAPlanner"))
+register("mpc", _baseline("MPCPlanner"))
 for _algo in ALGOS:
     register(_algo, _rl(_algo))

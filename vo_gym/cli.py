@@ -8,6 +8,7 @@
     vo-gym render --planner vo-mpc --env vo_gym/SCurve-v0 --canonical --out scurve.gif
     vo-gym experiment seed --out results/seed
     vo-gym experiment highway --out results/highway
+    vo-gym experiment crowdnav --planners orca,straight
 
 Exit codes: 0 success; 1 ``experiment``: a claim of the experiment failed; 2 usage
 error (bad option, unknown env or planner).
@@ -307,6 +308,18 @@ def _cmd_render(args: argparse.Namespace) -> int:
 def _cmd_experiment(args: argparse.Namespace) -> int:
     from vo_gym.bench import experiments
 
+    if args.name == "crowdnav":
+        from vo_gym.bench import crowdnav
+
+        rows = crowdnav.run_crowdnav(
+            planners=args.planners.split(","),
+            cases=args.episodes or crowdnav.CASES,
+            n_people=args.people,
+            people=args.people_model,
+            robot_visible=args.visible,
+        )
+        _report(crowdnav.format_crowdnav_table(rows))
+        return EXIT_OK
     if args.name == "seed":
         seed_result = experiments.run_seed_experiment(
             args.out or "results/seed",
@@ -416,20 +429,32 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "experiment",
-        help="run the seed or highway experiment",
+        help="run the seed, highway or crowdnav experiment",
         description="seed: VO against VO-MPC on SCurve, table + figure + GIF, and whether "
         "its two claims hold (exit 1 if not). highway: the VO heuristics and VO-MPC on "
-        "HighwayRamp beside the 1998 paper's numbers.",
+        "HighwayRamp beside the 1998 paper's numbers. crowdnav: every planner on CrowdNav's "
+        "500 test cases of both scenes, CrowdNav's table beside its published rows.",
     )
-    p.add_argument("name", choices=["seed", "highway"], help="which experiment")
+    p.add_argument("name", choices=["seed", "highway", "crowdnav"], help="which experiment")
     p.add_argument("--out", help="output directory (default results/<name>)")
     p.add_argument(
         "--episodes", "-n", type=_non_negative_int, default=None,
-        help="randomized seeds (default: seed 50, highway 10; highway accepts 0)",
+        help="randomized seeds (default: seed 50, highway 10; highway accepts 0); "
+        "crowdnav: test cases (default 500)",
     )  # fmt: skip
     _add_run_options(p, jobs_default=2)
     p.add_argument("--resume", action="store_true", help="seed: keep finished episodes in --out")
     p.add_argument("--no-animation", action="store_true", help="seed: skip the GIF")
+    p.add_argument(
+        "--planners", default="vo,vo-mpc,orca,apf,dwa,mpc,straight",
+        help="crowdnav: comma-separated planners (default: all seven)",
+    )  # fmt: skip
+    p.add_argument("--people", type=int, default=5, help="crowdnav: number of people")
+    p.add_argument(
+        "--people-model", choices=["orca", "social_force"], default="orca",
+        help="crowdnav: how the people move",
+    )  # fmt: skip
+    p.add_argument("--visible", action="store_true", help="crowdnav: the people see the robot")
     p.set_defaults(func=_cmd_experiment)
 
     from vo_gym.rl.cli import add_train_parser  # torch-free until a run starts

@@ -9,10 +9,13 @@
 * :class:`StraightPlanner` (``"straight"``): to the goal at top speed.
 
 Each is a :class:`~planners.base.Planner`: built from the env's control spec, it
-reads observations only.
+reads observations only. The ORCA planner needs the ``[crowd]`` extra (``pyrvo``).
 """
 
+from planners.baselines.apf import APFPlanner
+from planners.baselines.dwa import DWAPlanner
+from planners.baselines.mpc import MPCPlanner
 from planners.baselines.orca import ORCAPlanner
 from planners.baselines.straight import StraightPlanner
 
-__all__ = ["ORCAPlanner", "StraightPlanner"]
+__all__ = ["APFPlanner", "DWAPlanner", "MPCPlanner", "ORCAPlanner", "StraightPlanner"]
