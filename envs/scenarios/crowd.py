@@ -58,6 +58,7 @@ __all__ = [
     "CrowdEnv",
     "crowdnav_case",
     "draw_people",
+    "norms",
     "segment_gaps",
 ]
 
@@ -135,9 +136,15 @@ class CrowdConfig(EnvConfig):
 # --------------------------------------------------------------------------- generation
 
 
-def _too_close(x: float, y: float, points: list[tuple[float, float, float]], margin: float) -> bool:
-    """Whether (x, y) [m] is within r + margin of any (px, py, r) in ``points``."""
-    return any(np.linalg.norm((x - px, y - py)) < r + margin for px, py, r in points)
+def norms(d: np.ndarray) -> np.ndarray:
+    """Row norms of ``d`` (m, 2) [m], bit for bit those of ``np.linalg.norm`` of each row
+    (CrowdNav's measure: the square root of the row's dot product with itself)."""
+    return np.sqrt(np.matmul(d[:, None, :], d[:, :, None]).reshape(-1))
+
+
+def _too_close(x: float, y: float, points: np.ndarray, margin: float) -> bool:
+    """Whether (x, y) [m] is within r + margin of any row (px, py, r) of ``points``."""
+    return bool(np.any(norms(np.array((x, y)) - points[:, :2]) < points[:, 2] + margin))
 
 
 def draw_people(cfg: CrowdConfig, random: Callable[[], float]) -> tuple[np.ndarray, np.ndarray]:
@@ -151,8 +158,8 @@ def draw_people(cfg: CrowdConfig, random: Callable[[], float]) -> tuple[np.ndarr
     """
     r, v_pref, margin = cfg.person_radius, cfg.person_v_pref, cfg.discomfort_dist
     robot_r = cfg.robot.radius
-    starts: list[tuple[float, float, float]] = [(0.0, -cfg.circle_radius, robot_r)]
-    goals: list[tuple[float, float, float]] = [(0.0, cfg.circle_radius, robot_r)]
+    starts = np.array([(0.0, -cfg.circle_radius, robot_r)])
+    goals = np.array([(0.0, cfg.circle_radius, robot_r)])
     width = cfg.square_width
     for _ in range(cfg.n_people):
         if cfg.scene == "circle_crossing":
@@ -184,12 +191,9 @@ def draw_people(cfg: CrowdConfig, random: Callable[[], float]) -> tuple[np.ndarr
                     break
             else:
                 raise RuntimeError(f"cannot place {cfg.n_people} people's goals in the square")
-        starts.append((float(px), float(py), r))
-        goals.append((float(gx), float(gy), r))
-    return (
-        np.array([s[:2] for s in starts[1:]], dtype=np.float64).reshape(-1, 2),
-        np.array([g[:2] for g in goals[1:]], dtype=np.float64).reshape(-1, 2),
-    )
+        starts = np.vstack((starts, (px, py, r)))
+        goals = np.vstack((goals, (gx, gy, r)))
+    return starts[1:, :2].copy(), goals[1:, :2].copy()
 
 
 def crowdnav_case(cfg: CrowdConfig, case: int) -> tuple[np.ndarray, np.ndarray]:
@@ -332,12 +336,10 @@ class CrowdEnv(VoGymEnv):
         before = ep.obstacle_positions
         people.step(cfg.dt)
         after = people.positions
-        if cfg.rules == "crowdnav":  # kinematic: no physics, overlaps allowed
+        if cfg.rules == "crowdnav":  # kinematic, overlaps allowed: the pymunk world idles
             ep.robot.x += vx * cfg.dt
             ep.robot.y += vy * cfg.dt
             ep.robot.heading += w * cfg.dt
-            ep.world.place_robot((ep.robot.x, ep.robot.y), ep.robot.heading)
-            ep.world.place_obstacles(after)
         else:
             contacts = ep.world.step(cfg.dt, ep.substeps, (vx, vy), w, before, after)
             ep.robot.x, ep.robot.y, ep.robot.heading = ep.world.robot_pose

@@ -9,7 +9,9 @@ scene yields the least-penetrating plan instead of an infeasible one. The speed 
 the change of velocity per step are bounded by the robot's top speed and
 acceleration. The cost is the distance to the goal along the plan and the effort.
 The problem is built once with parameters; each step sets them and warm-starts from
-the shifted previous solution.
+the shifted previous solution, turned ``bias`` radians clockwise: on an exactly head-on
+course the distance constraints push only backwards, and the turned guess lets the
+solver find the pass on the right.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ class MPCPlanner(Planner):
         w_effort: weight of the squared velocity change [s²/m²].
         w_slack: weight of the constraint violation (exact penalty) [1/m²].
         max_iter: IPOPT iterations per solve.
+        bias: clockwise turn of the initial guess [rad].
     """
 
     name = "mpc"
@@ -46,13 +49,14 @@ class MPCPlanner(Planner):
     def __init__(
         self,
         spec: ControlSpec,
-        horizon: int = 8,
+        horizon: int = 15,
         margin: float = 0.05,
         w_goal: float = 1.0,
         w_terminal: float = 2.0,
         w_effort: float = 0.1,
         w_slack: float = 100.0,
         max_iter: int = 60,
+        bias: float = 0.1,
     ) -> None:
         super().__init__(spec)
         self.horizon = check_int("horizon", horizon, 1, 100)
@@ -62,6 +66,7 @@ class MPCPlanner(Planner):
         self.w_effort = check_real("w_effort", w_effort, 0.0)
         self.w_slack = check_real("w_slack", w_slack, 0.0, low_open=True)
         self.max_iter = check_int("max_iter", max_iter, 1)
+        self.bias = check_real("bias", bias, -np.pi, np.pi)
         self.slots = int(spec.obstacle_slots or 10)
         self._build()
         self._guess: np.ndarray | None = None
@@ -132,10 +137,13 @@ class MPCPlanner(Planner):
         t0 = time.perf_counter()
         n = self.horizon
         if self._guess is None:
-            guess = np.concatenate((np.tile(obs.velocity, n), np.zeros(self.slots * n)))
+            v = np.tile(obs.velocity, (n, 1))
         else:
             v = self._guess[: 2 * n].reshape(n, 2)
-            guess = np.concatenate((np.vstack((v[1:], v[-1:])).ravel(), np.zeros(self.slots * n)))
+            v = np.vstack((v[1:], v[-1:]))
+        c, s = np.cos(self.bias), np.sin(self.bias)
+        v = v @ np.array(((c, -s), (s, c)))  # row vectors: turned clockwise by bias
+        guess = np.concatenate((v.ravel(), np.zeros(self.slots * n)))
         sol = self._solver(
             x0=guess,
             p=self._params(obs),

@@ -166,6 +166,17 @@ def main(argv: list[str] | None = None) -> None:
     for horizon in (10,) if args.quick else (5, 10, 20):
         for n in (1, 10) if args.quick else (1, 5, 10, 20):
             print_row(closed_loop(f"vo-mpc N={horizon}", vo_mpc(horizon=horizon), n, calls), 12)
+    baseline_rows(calls, args.quick)
+
+
+def baseline_rows(calls: int, quick: bool) -> None:
+    """One latency row per classic baseline (planners.baselines) on ``ENV_ID``."""
+    print_header(f"baselines, {calls} calls each", 12)
+    for name in ("orca", "apf", "dwa", "mpc", "straight"):
+        for n in (10,) if quick else (5, 20):
+            print_row(
+                closed_loop(name, lambda env, name=name: planners.make(name, env), n, calls), 12
+            )
 
 
 if __name__ == "__main__":
