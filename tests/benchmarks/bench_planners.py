@@ -215,6 +215,17 @@ def main(argv: list[str] | None = None) -> None:
     )
     for label, make in crowd:
         print_row(closed_loop(label, make, 5, calls, env_options=CROWD), width)
+    baseline_rows(calls, args.quick, width)
+
+
+def baseline_rows(calls: int, quick: bool, width: int) -> None:
+    """One latency row per classic baseline (planners.baselines) on ``ENV_ID``."""
+    print_header(f"baselines, {calls} calls each", width)
+    for name in ("orca", "apf", "dwa", "mpc", "straight"):
+        for n in (10,) if quick else (5, 20):
+            print_row(
+                closed_loop(name, lambda env, name=name: planners.make(name, env), n, calls), width
+            )
 
 
 if __name__ == "__main__":
