@@ -107,6 +107,10 @@ class VoGymEnv(gym.Env):
     ``MAX_SUBSTEPS`` substeps per step is refused.
 
     ## Version History
+    * v1: the map is observed (``bounds``, ``static_circles``, ``static_mask``); the
+      robot never exceeds top speed with unequal wheel offsets; substeps sized against
+      walls too; per-episode reset options; stricter validation (see CHANGELOG.md).
+      Default episodes are otherwise unchanged.
     * v0: initial release.
     """
 

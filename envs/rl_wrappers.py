@@ -8,7 +8,7 @@ vector of :class:`vo_gym.encoding.ObservationEncoder` (layout and units in
     from envs import RobotCentricObservation
     from stable_baselines3 import PPO
 
-    env = RobotCentricObservation(gym.make("vo_gym/SCurve-v0"))
+    env = RobotCentricObservation(gym.make("vo_gym/SCurve-v1"))
     model = PPO("MlpPolicy", env).learn(10_000)
 
 :func:`vo_gym.rl.make_training_env` builds the same env, as :func:`vo_gym.rl.train`

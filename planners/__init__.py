@@ -4,7 +4,7 @@ RL adapters, behind one ``act()`` interface.
 Build one with :func:`make`::
 
     import gymnasium as gym, vo_gym, planners
-    env = gym.make("vo_gym/SCurve-v0")
+    env = gym.make("vo_gym/SCurve-v1")
     policy = planners.make("vo-mpc", env)
 """
 

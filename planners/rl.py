@@ -3,7 +3,7 @@
 ``planners.make("ppo", env)`` (likewise "sac", "td3") calls :meth:`RLPolicy.load`::
 
     import gymnasium as gym, vo_gym, planners
-    env = gym.make("vo_gym/SCurve-v0")
+    env = gym.make("vo_gym/SCurve-v1")
     policy = planners.make("ppo", env)                       # the shipped model
     policy = planners.make("sac", env, path="runs/sac/model.zip")
 
@@ -17,7 +17,9 @@ Files. A model ``<stem>.zip`` comes with ``<stem>.json`` (metadata written by
 :func:`vo_gym.rl.train`: algorithm, env id, encoder settings, observation
 normalization) and possibly ``<stem>_vecnormalize.pkl`` (see :mod:`vo_gym.artifacts`).
 The shipped models live in ``planners/models/`` as ``<algo>_<EnvName>.zip``, e.g.
-``ppo_SCurve-v0.zip``.
+``ppo_SCurve-v0.zip``. For an id with no model of its own version, the model of the
+newest earlier version of the same scenario is used (its metadata names the id it was
+trained on, and loading it on another id logs a warning).
 
 Torch and stable-baselines3 (the ``[rl]`` extra) are imported only when a model loads.
 """
@@ -51,8 +53,21 @@ MODELS_DIR = Path(__file__).resolve().parent / "models"
 
 
 def default_model_path(algo: str, env_id: str) -> Path:
-    """Path of the shipped model for ``algo`` on ``env_id`` (which may not exist)."""
-    return MODELS_DIR / f"{algo}_{env_id.split('/')[-1]}.zip"
+    """Path of the shipped model for ``algo`` on ``env_id`` (which may not exist).
+
+    ``<algo>_<Name>-vN.zip`` if shipped, else the newest ``<algo>_<Name>-vM.zip`` with
+    M < N (a model trained on an earlier version of the scenario), else the first path.
+    """
+    name = env_id.split("/")[-1]
+    exact = MODELS_DIR / f"{algo}_{name}.zip"
+    base, sep, version = name.rpartition("-v")
+    if exact.is_file() or not (sep and version.isdigit()):
+        return exact
+    for older in range(int(version) - 1, -1, -1):
+        path = MODELS_DIR / f"{algo}_{base}-v{older}.zip"
+        if path.is_file():
+            return path
+    return exact
 
 
 def _env_id_of(env: Any) -> str | None:

@@ -28,7 +28,7 @@ def run(capsys, *argv: str) -> tuple[int, str, str]:
 def test_list_names_envs_and_planners(capsys) -> None:
     code, out, _ = run(capsys, "list")
     assert code == 0
-    for name in ("vo_gym/SCurve-v0", "vo_gym/HighwayRamp-v0", "vo", "vo-mpc"):
+    for name in ("vo_gym/SCurve-v1", "vo_gym/HighwayRamp-v1", "vo", "vo-mpc"):
         assert f"  {name}\n" in out
 
 
@@ -37,7 +37,7 @@ def test_list_through_the_interpreter() -> None:
         [sys.executable, "-m", "vo_gym.cli", "list"], capture_output=True, text=True, check=False
     )
     assert done.returncode == 0, done.stderr
-    assert "vo_gym/Crossing-v0" in done.stdout and "planners:" in done.stdout
+    assert "vo_gym/Crossing-v1" in done.stdout and "planners:" in done.stdout
 
 
 def test_help_exits_zero(capsys) -> None:
@@ -48,13 +48,13 @@ def test_help_exits_zero(capsys) -> None:
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["eval", "--planner", "nope", "--env", "vo_gym/SCurve-v0"], "known planners: "),
+        (["eval", "--planner", "nope", "--env", "vo_gym/SCurve-v1"], "known planners: "),
         (["eval", "--planner", "vo", "--env", "vo_gym/Nope-v0"], "known envs: vo_gym/"),
-        (["eval", "--planner", "vo", "--env", "vo_gym/SCurve-v0", "-o", "bogus=1"], "bogus"),
-        (["eval", "--planner", "vo", "--env", "vo_gym/SCurve-v0", "-n", "0"], "positive"),
-        (["eval", "--planner", "vo", "--env", "vo_gym/SCurve-v0", "-o", "novalue"], "key=value"),
-        (["eval", "--planner", "vo", "--env", "vo_gym/SCurve-v0", "--resume"], "--out"),
-        (["render", "--planner", "vo", "--env", "vo_gym/SCurve-v0", "--out", "x.txt"], ".gif"),
+        (["eval", "--planner", "vo", "--env", "vo_gym/SCurve-v1", "-o", "bogus=1"], "bogus"),
+        (["eval", "--planner", "vo", "--env", "vo_gym/SCurve-v1", "-n", "0"], "positive"),
+        (["eval", "--planner", "vo", "--env", "vo_gym/SCurve-v1", "-o", "novalue"], "key=value"),
+        (["eval", "--planner", "vo", "--env", "vo_gym/SCurve-v1", "--resume"], "--out"),
+        (["render", "--planner", "vo", "--env", "vo_gym/SCurve-v1", "--out", "x.txt"], ".gif"),
         (["experiment", "nope"], "invalid choice"),
         (["experiment", "seed", "-n", "0"], "--episodes"),
         ([], "COMMAND"),
@@ -76,10 +76,10 @@ def test_key_value_parses_literals_else_strings() -> None:
 
 def test_eval_writes_results_and_resumes(capsys, tmp_path) -> None:
     out = tmp_path / "eval"
-    argv = ["eval", "--planner", "vo", "--env", "vo_gym/SCurve-v0", "-n", "2", "-q"]
+    argv = ["eval", "--planner", "vo", "--env", "vo_gym/SCurve-v1", "-n", "2", "-q"]
     code, stdout, _ = run(capsys, *argv, "-o", "heuristic=tg", "--out", str(out))
     assert code == 0
-    assert "vo(heuristic='tg') on vo_gym/SCurve-v0, seeds 0..1" in stdout
+    assert "vo(heuristic='tg') on vo_gym/SCurve-v1, seeds 0..1" in stdout
     assert "success" in stdout and "time to goal" in stdout
     with (out / "episodes.csv").open() as fh:
         rows = list(csv.DictReader(fh))
@@ -96,7 +96,7 @@ def test_eval_writes_results_and_resumes(capsys, tmp_path) -> None:
 
 
 def test_render_figure_and_gif(capsys, tmp_path) -> None:
-    base = ["render", "--planner", "vo", "--env", "vo_gym/SCurve-v0", "--canonical"]
+    base = ["render", "--planner", "vo", "--env", "vo_gym/SCurve-v1", "--canonical"]
     code, out, _ = run(capsys, *base, "--out", str(tmp_path / "ep.png"))
     assert code == 0 and "wrote" in out
     assert (tmp_path / "ep.png").stat().st_size > 10_000
@@ -108,7 +108,7 @@ def test_render_figure_and_gif(capsys, tmp_path) -> None:
 
 def test_bench_table_csv_and_plot(capsys, tmp_path) -> None:
     code, out, _ = run(
-        capsys, "bench", "--planners", "vo", "--envs", "vo_gym/SCurve-v0", "vo_gym/Crossing-v0",
+        capsys, "bench", "--planners", "vo", "--envs", "vo_gym/SCurve-v1", "vo_gym/Crossing-v1",
         "-n", "1", "-q", "--out", str(tmp_path),
     )  # fmt: skip
     assert code == 0
@@ -116,8 +116,8 @@ def test_bench_table_csv_and_plot(capsys, tmp_path) -> None:
     with (tmp_path / "bench.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     assert [(r["planner"], r["env"]) for r in rows] == [
-        ("vo", "vo_gym/SCurve-v0"),
-        ("vo", "vo_gym/Crossing-v0"),
+        ("vo", "vo_gym/SCurve-v1"),
+        ("vo", "vo_gym/Crossing-v1"),
     ]
     assert (tmp_path / "bench.png").stat().st_size > 10_000
 
@@ -245,7 +245,7 @@ def test_version(capsys) -> None:
         (["-v", "list"], True),
         (["list", "-v"], True),
         (["list", "--verbose"], True),
-        (["eval", "--planner", "vo", "--env", "vo_gym/SCurve-v0", "-v"], True),
+        (["eval", "--planner", "vo", "--env", "vo_gym/SCurve-v1", "-v"], True),
         (["--verbose", "experiment", "seed"], True),
     ],
 )
@@ -261,11 +261,11 @@ def test_list_offers_rl_algorithms_only_with_a_shipped_model(capsys) -> None:
         shipped = sorted(MODELS_DIR.glob(f"{algo}_*.zip"))
         assert (f"  {algo}\n" in out) == bool(shipped), algo
     assert "  td3\n" not in out  # no TD3 model is shipped
-    assert "  ppo\n    shipped models: Crossing-v0, SCurve-v0\n" in out
+    assert "  ppo\n    shipped models: Crossing-v0, SCurve-v0\n" in out  # trained on -v0
 
 
 def test_no_progress_bars_when_stderr_is_not_a_terminal(capsys, tmp_path) -> None:
-    argv = ["eval", "--planner", "vo", "--env", "vo_gym/SCurve-v0", "-n", "1"]
+    argv = ["eval", "--planner", "vo", "--env", "vo_gym/SCurve-v1", "-n", "1"]
     code, out, err = run(capsys, *argv, "--out", str(tmp_path))  # progress on, no -q
     assert code == 0 and "success" in out
     assert err == ""  # capsys' stderr is not a terminal
@@ -274,7 +274,7 @@ def test_no_progress_bars_when_stderr_is_not_a_terminal(capsys, tmp_path) -> Non
 def test_results_are_written_with_normal_file_modes(capsys, tmp_path) -> None:
     old = os.umask(0o022)
     try:
-        argv = ["eval", "--planner", "vo", "--env", "vo_gym/SCurve-v0", "-n", "1", "-q"]
+        argv = ["eval", "--planner", "vo", "--env", "vo_gym/SCurve-v1", "-n", "1", "-q"]
         code, _, _ = run(capsys, *argv, "--out", str(tmp_path))
     finally:
         os.umask(old)

@@ -11,7 +11,7 @@ from vo_gym.cli import main
 
 def test_train_requires_algo_and_env() -> None:
     assert main(["train", "--algo", "ppo"]) == 2
-    assert main(["train", "--algo", "dqn", "--env", "vo_gym/SCurve-v0"]) == 2
+    assert main(["train", "--algo", "dqn", "--env", "vo_gym/SCurve-v1"]) == 2
 
 
 @pytest.mark.rl
@@ -19,7 +19,7 @@ def test_train_tiny_ppo_with_issue_syntax(tmp_path) -> None:
     pytest.importorskip("stable_baselines3")
     out = tmp_path / "run"
     code = main([
-        "train", "--algo", "ppo", "--env", "vo_gym/SCurve-v0", "--timesteps", "256",
+        "train", "--algo", "ppo", "--env", "vo_gym/SCurve-v1", "--timesteps", "256",
         "--n-envs", "1", "--seed", "3", "--out", str(out), "--no-progress",
         "--eval-freq", "128", "--eval-episodes", "1",
     ])  # fmt: skip

@@ -78,7 +78,7 @@ def test_two_seeded_rollouts_are_identical(env_id: str) -> None:
     b = rollout(gym.make(env_id), seed=123, steps=150)
     assert_same(a, b)
     c = rollout(gym.make(env_id), seed=124, steps=150)
-    if env_id not in ("vo_gym/Replay-v0", "vo_gym/HighwayRamp-v0"):
+    if env_id not in ("vo_gym/Replay-v1", "vo_gym/HighwayRamp-v1"):
         with pytest.raises(AssertionError):
             assert_same(a, c)
 
@@ -110,7 +110,7 @@ if __name__ == "__main__":
 """
 
 
-@pytest.mark.parametrize("env_id", ["vo_gym/SCurve-v0", "vo_gym/Irregular-v0"])
+@pytest.mark.parametrize("env_id", ["vo_gym/SCurve-v1", "vo_gym/Irregular-v1"])
 def test_same_seed_same_episode_across_processes(env_id: str) -> None:
     digests = {
         subprocess.run(
@@ -127,7 +127,7 @@ def test_same_seed_same_episode_across_processes(env_id: str) -> None:
 def test_make_with_module_prefix_in_fresh_interpreter() -> None:
     code = (
         "import gymnasium as gym\n"
-        "env = gym.make('vo_gym:vo_gym/SCurve-v0')\n"
+        "env = gym.make('vo_gym:vo_gym/SCurve-v1')\n"
         "obs, info = env.reset(seed=0)\n"
         "print(env.unwrapped.dt, sorted(obs))"
     )
@@ -144,7 +144,7 @@ def test_register_envs_and_registry_entries() -> None:
 
 @pytest.mark.parametrize("mode", ["sync", "async"])
 def test_make_vec(mode: str) -> None:
-    envs = gym.make_vec("vo_gym/SCurve-v0", num_envs=2, vectorization_mode=mode)
+    envs = gym.make_vec("vo_gym/SCurve-v1", num_envs=2, vectorization_mode=mode)
     try:
         obs, _ = envs.reset(seed=3)
         assert obs["robot"].shape == (2, 10)
@@ -163,14 +163,14 @@ import vo_gym  # noqa: F401  (a user script imports the package once, at the top
 
 def main(context):
     envs = gym.vector.AsyncVectorEnv(
-        [lambda: gym.make("vo_gym/Crossing-v0")] * 2, context=context
+        [lambda: gym.make("vo_gym/Crossing-v1")] * 2, context=context
     )
     obs, _ = envs.reset(seed=0)
     envs.close()
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
-    venv = make_vec_env("vo_gym/SCurve-v0", n_envs=2, vec_env_cls=SubprocVecEnv,
+    venv = make_vec_env("vo_gym/SCurve-v1", n_envs=2, vec_env_cls=SubprocVecEnv,
                         vec_env_kwargs={"start_method": context})
     sb3_obs = venv.reset()
     venv.close()
@@ -198,7 +198,7 @@ def test_make_vec_async_with_spawn_needs_no_import_in_workers() -> None:
     # make_vec hands the resolved EnvSpec to the workers: its string entry point
     # imports the scenario (and with it vo_gym) on the way.
     vec = gym.make_vec(
-        "vo_gym/SCurve-v0",
+        "vo_gym/SCurve-v1",
         num_envs=2,
         vectorization_mode="async",
         vector_kwargs={"context": "spawn"},
@@ -214,7 +214,7 @@ def test_make_vec_async_with_spawn_needs_no_import_in_workers() -> None:
 
 
 def test_non_finite_action_raises_value_error() -> None:
-    env = gym.make("vo_gym/SCurve-v0")
+    env = gym.make("vo_gym/SCurve-v1")
     env.reset(seed=0)
     with pytest.raises(ValueError, match="finite"):
         env.step(np.array([np.nan, 0.0], dtype=np.float32))
@@ -223,8 +223,8 @@ def test_non_finite_action_raises_value_error() -> None:
 
 
 def test_out_of_range_action_is_clipped_to_top_speed() -> None:
-    a = gym.make("vo_gym/SCurve-v0")
-    b = gym.make("vo_gym/SCurve-v0")
+    a = gym.make("vo_gym/SCurve-v1")
+    b = gym.make("vo_gym/SCurve-v1")
     a.reset(seed=0)
     b.reset(seed=0)
     for _ in range(40):
@@ -237,7 +237,7 @@ def test_out_of_range_action_is_clipped_to_top_speed() -> None:
 
 @pytest.mark.parametrize("action", [(1.0, 1.0), (0.3, -0.7), (-2.0, 0.5), (0.0, 0.0)])
 def test_env_decodes_velocity_actions_like_action_to_velocity(action: tuple) -> None:
-    env = gym.make("vo_gym/SCurve-v0")
+    env = gym.make("vo_gym/SCurve-v1")
     env.reset(seed=0)
     a = np.array(action, dtype=np.float32)
     info = env.step(a)[-1]
@@ -247,7 +247,7 @@ def test_env_decodes_velocity_actions_like_action_to_velocity(action: tuple) -> 
 
 
 def test_diagonal_action_never_exceeds_top_speed() -> None:
-    env = gym.make("vo_gym/SCurve-v0")
+    env = gym.make("vo_gym/SCurve-v1")
     env.reset(seed=0)
     vmax = env.unwrapped.control_spec.max_speed
     for _ in range(60):
@@ -257,7 +257,7 @@ def test_diagonal_action_never_exceeds_top_speed() -> None:
 
 @pytest.mark.parametrize("mode,size", [("twist", 3), ("wheels", 4)])
 def test_other_action_modes(mode: str, size: int) -> None:
-    env = gym.make("vo_gym/SCurve-v0", action_mode=mode)
+    env = gym.make("vo_gym/SCurve-v1", action_mode=mode)
     assert env.action_space.shape == (size,)
     env.reset(seed=0)
     action = np.zeros(size, dtype=np.float32)
@@ -277,7 +277,7 @@ def test_other_action_modes(mode: str, size: int) -> None:
 
 
 def test_translation_keeps_heading() -> None:
-    env = gym.make("vo_gym/SCurve-v0")
+    env = gym.make("vo_gym/SCurve-v1")
     env.reset(seed=0)
     for k in range(80):
         angle = 0.3 * k
@@ -291,7 +291,7 @@ def test_translation_keeps_heading() -> None:
 
 
 def test_make_overrides_robot_and_dt() -> None:
-    env = gym.make("vo_gym/Replay-v0", robot_radius=0.3, max_speed=1.0, dt=0.25)
+    env = gym.make("vo_gym/Replay-v1", robot_radius=0.3, max_speed=1.0, dt=0.25)
     spec = env.unwrapped.control_spec
     assert (spec.radius, spec.max_speed, spec.dt) == (0.3, 1.0, 0.25)
     assert env.unwrapped.dt == 0.25
@@ -311,13 +311,13 @@ def test_make_overrides_robot_and_dt() -> None:
 )
 def test_bad_config_names_field_and_range(overrides: dict, words: list[str]) -> None:
     with pytest.raises(ValueError) as err:
-        gym.make("vo_gym/SCurve-v0", **overrides)
+        gym.make("vo_gym/SCurve-v1", **overrides)
     for w in words:
         assert w in str(err.value)
 
 
 def test_reset_options_override_config_but_not_spaces() -> None:
-    env = gym.make("vo_gym/SCurve-v0")
+    env = gym.make("vo_gym/SCurve-v1")
     env.reset(seed=0, options={"goal_tolerance": 1.0})
     assert env.unwrapped.config.goal_tolerance == 1.0
     with pytest.raises(ValueError, match="max_obstacles"):
@@ -330,7 +330,7 @@ def test_reset_options_override_config_but_not_spaces() -> None:
 
 
 def test_observation_holds_no_future_and_matches_truth() -> None:
-    env = gym.make("vo_gym/Irregular-v0")
+    env = gym.make("vo_gym/Irregular-v1")
     obs, _ = env.reset(seed=5)
     assert set(obs) == {
         "robot",
@@ -368,7 +368,7 @@ def test_parse_observation_inverts_pack_observation(scene: tuple) -> None:
         static_slots=s,
     )
     space = gym.make(
-        "vo_gym/Crossing-v0", max_obstacles=k, max_static_circles=s, n_obstacles_range=(0, k)
+        "vo_gym/Crossing-v1", max_obstacles=k, max_static_circles=s, n_obstacles_range=(0, k)
     ).observation_space
     assert space.contains(obs)
     assert {key: v.dtype for key, v in obs.items()} == {
@@ -391,7 +391,7 @@ def test_parse_observation_inverts_pack_observation(scene: tuple) -> None:
 
 
 def test_env_observation_is_pack_of_its_parse() -> None:
-    env = gym.make("vo_gym/Crossing-v0", sensor_range=4.0, max_obstacles=3)
+    env = gym.make("vo_gym/Crossing-v1", sensor_range=4.0, max_obstacles=3)
     obs, _ = env.reset(seed=2)
     for _ in range(20):
         obs = env.step(env.action_space.sample())[0]
@@ -499,20 +499,20 @@ def test_more_static_circles_than_slots_is_refused() -> None:
     with pytest.raises(ValueError, match="max_static_circles"):
         env.reset(options={"max_static_circles": 5})  # changes the spaces
     with pytest.raises(ValueError, match=r"max_static_circles.*\[1, 1000\]"):
-        gym.make("vo_gym/SCurve-v0", max_static_circles=0)
+        gym.make("vo_gym/SCurve-v1", max_static_circles=0)
 
 
 def test_control_spec_declares_the_sensor_noise() -> None:
-    env = gym.make("vo_gym/Crossing-v0", position_noise=0.05, velocity_noise=0.2)
+    env = gym.make("vo_gym/Crossing-v1", position_noise=0.05, velocity_noise=0.2)
     spec = env.unwrapped.control_spec
     assert (spec.position_noise, spec.velocity_noise) == (0.05, 0.2)
-    spec = gym.make("vo_gym/Crossing-v0").unwrapped.control_spec
+    spec = gym.make("vo_gym/Crossing-v1").unwrapped.control_spec
     assert (spec.position_noise, spec.velocity_noise) == (0.0, 0.0)
 
 
 def test_sensor_range_and_stable_identity() -> None:
     env = gym.make(
-        "vo_gym/Crossing-v0", sensor_range=4.0, max_obstacles=3, n_obstacles_range=(8, 8)
+        "vo_gym/Crossing-v1", sensor_range=4.0, max_obstacles=3, n_obstacles_range=(8, 8)
     )
     obs, _ = env.reset(seed=1)
     slot_of: dict[int, int] = {}
@@ -538,7 +538,7 @@ def test_sensor_range_and_stable_identity() -> None:
 
 
 def test_measurement_noise_has_configured_std() -> None:
-    env = gym.make("vo_gym/Crossing-v0", position_noise=0.1, velocity_noise=0.05)
+    env = gym.make("vo_gym/Crossing-v1", position_noise=0.1, velocity_noise=0.05)
     obs, _ = env.reset(seed=2)
     errs_p, errs_v = [], []
     for _ in range(100):
@@ -569,7 +569,7 @@ def drive_to_goal(env: gym.Env, options: dict | None = None, seed: int = 0) -> d
 
 def test_goal_reached_is_success() -> None:
     env = gym.make(
-        "vo_gym/Replay-v0",
+        "vo_gym/Replay-v1",
         replay={"time": [0.0, 1.0], "positions": [[[50.0, 50.0]], [[50.0, 51.0]]], "radii": [0.3]},
         start=(0.0, 0.0),
         goal=(5.0, 0.0),
@@ -583,7 +583,7 @@ def test_goal_reached_is_success() -> None:
 def test_collision_names_what_was_hit_and_terminates() -> None:
     # an obstacle sitting on the straight path
     rec = {"time": [0.0, 1.0], "positions": [[[3.0, 0.0]], [[3.0, 0.0]]], "radii": [0.5]}
-    env = gym.make("vo_gym/Replay-v0", replay=rec, start=(0.0, 0.0), goal=(6.0, 0.0))
+    env = gym.make("vo_gym/Replay-v1", replay=rec, start=(0.0, 0.0), goal=(6.0, 0.0))
     info = drive_to_goal(env)
     assert info["outcome"] == "collision"
     assert info["collision_with"] == "obstacle:0"
@@ -591,7 +591,7 @@ def test_collision_names_what_was_hit_and_terminates() -> None:
 
 
 def test_wall_collision() -> None:
-    env = gym.make("vo_gym/SCurve-v0")
+    env = gym.make("vo_gym/SCurve-v1")
     env.reset(seed=0)
     for _ in range(200):
         _, _, term, _, info = env.step(np.array([0.0, -1.0], dtype=np.float32))
@@ -601,7 +601,7 @@ def test_wall_collision() -> None:
 
 
 def test_timeout_outcome_at_max_episode_steps() -> None:
-    env = gym.make("vo_gym/SCurve-v0", max_episode_steps=20)
+    env = gym.make("vo_gym/SCurve-v1", max_episode_steps=20)
     env.reset(seed=0)
     for k in range(20):
         _, _, term, trunc, info = env.step(np.zeros(2, dtype=np.float32))
@@ -611,7 +611,7 @@ def test_timeout_outcome_at_max_episode_steps() -> None:
 
 
 def test_reward_is_weighted_sum_of_named_terms() -> None:
-    env = gym.make("vo_gym/SCurve-v0", reward_weights={"progress": 2.0, "time": -1.0})
+    env = gym.make("vo_gym/SCurve-v1", reward_weights={"progress": 2.0, "time": -1.0})
     env.reset(seed=0)
     w = env.unwrapped.config.reward_weights
     for _ in range(20):
@@ -629,7 +629,7 @@ def test_reward_is_weighted_sum_of_named_terms() -> None:
 
 
 def test_canonical_scurve_instance_is_fixed() -> None:
-    env = gym.make("vo_gym/SCurve-v0")
+    env = gym.make("vo_gym/SCurve-v1")
     ws = []
     for seed in (0, 1):
         env.reset(seed=seed, options={"canonical": True})
@@ -641,7 +641,7 @@ def test_canonical_scurve_instance_is_fixed() -> None:
 
 @pytest.mark.parametrize("seed", range(20))
 def test_scurve_layout_matches_its_description(seed: int) -> None:
-    env = gym.make("vo_gym/SCurve-v0")
+    env = gym.make("vo_gym/SCurve-v1")
     env.reset(seed=seed)
     ws = env.unwrapped.world_state()
     d = np.linalg.norm(ws["goal"] - ws["start"])
@@ -663,7 +663,7 @@ def test_replay_from_npz_and_per_episode_options(tmp_path) -> None:
     )
     path = tmp_path / "rec.npz"
     np.savez(path, time=t, positions=pos, radii=np.array([0.3, 0.4]))
-    env = gym.make("vo_gym/Replay-v0", replay=str(path), start=(0.0, 0.0), goal=(10.0, 0.0))
+    env = gym.make("vo_gym/Replay-v1", replay=str(path), start=(0.0, 0.0), goal=(10.0, 0.0))
     obs, _ = env.reset(seed=0)
     table = obs["obstacles"].reshape(-1, 5)
     np.testing.assert_allclose(table[:2, :2], pos[0], atol=1e-6)
@@ -701,12 +701,12 @@ def test_replay_from_npz_and_per_episode_options(tmp_path) -> None:
 )
 def test_replay_shape_errors_are_clear(replay: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
-        gym.make("vo_gym/Replay-v0", replay=replay)
+        gym.make("vo_gym/Replay-v1", replay=replay)
 
 
 def test_replay_missing_file() -> None:
     with pytest.raises(FileNotFoundError, match=r"nowhere\.npz"):
-        gym.make("vo_gym/Replay-v0", replay="/nowhere.npz")
+        gym.make("vo_gym/Replay-v1", replay="/nowhere.npz")
 
 
 def test_unknown_env_id_is_clear() -> None:
@@ -718,7 +718,7 @@ def test_unknown_env_id_is_clear() -> None:
 
 
 def test_rgb_array_render_shows_robot_wheels_and_obstacles() -> None:
-    env = gym.make("vo_gym/SCurve-v0", render_mode="rgb_array", render_size=200)
+    env = gym.make("vo_gym/SCurve-v1", render_mode="rgb_array", render_size=200)
     env.reset(seed=0, options={"canonical": True})
     img = env.render()
     assert img.shape == (200, 200, 3) and img.dtype == np.uint8
@@ -733,8 +733,8 @@ def test_rgb_array_render_shows_robot_wheels_and_obstacles() -> None:
 
 
 def test_render_fps_follows_dt_per_instance() -> None:
-    slow = gym.make("vo_gym/SCurve-v0", dt=0.25, render_mode="rgb_array")
-    fast = gym.make("vo_gym/SCurve-v0", render_mode="rgb_array")
+    slow = gym.make("vo_gym/SCurve-v1", dt=0.25, render_mode="rgb_array")
+    fast = gym.make("vo_gym/SCurve-v1", render_mode="rgb_array")
     assert slow.metadata["render_fps"] == 1.0 / 0.25  # seen through the wrappers
     assert fast.metadata["render_fps"] == 1.0 / fast.unwrapped.dt
     assert type(slow.unwrapped).metadata["render_fps"] == 10  # the class is untouched
@@ -749,7 +749,7 @@ def test_render_fps_follows_dt_per_instance() -> None:
 
 
 def test_info_contract_keys() -> None:
-    env = gym.make("vo_gym/Crossing-v0")
+    env = gym.make("vo_gym/Crossing-v1")
     _, info = env.reset(seed=0)
     assert {"rewards", "is_success", "clearance", "time"} <= set(info)
     _, _, _, _, info = env.step(np.zeros(2, dtype=np.float32))
@@ -758,7 +758,7 @@ def test_info_contract_keys() -> None:
 
 
 def test_rejected_action_loses_nothing() -> None:
-    a, b = gym.make("vo_gym/SCurve-v0"), gym.make("vo_gym/SCurve-v0")
+    a, b = gym.make("vo_gym/SCurve-v1"), gym.make("vo_gym/SCurve-v1")
     a.reset(seed=4)
     b.reset(seed=4)
     act = np.array([0.7, -0.2], dtype=np.float32)
@@ -777,7 +777,7 @@ def test_rejected_action_loses_nothing() -> None:
 def test_human_render_mode_opens_a_window(monkeypatch: pytest.MonkeyPatch) -> None:
     pytest.importorskip("pygame")
     monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")  # a virtual display
-    env = gym.make("vo_gym/SCurve-v0", render_mode="human", render_size=120)
+    env = gym.make("vo_gym/SCurve-v1", render_mode="human", render_size=120)
     env.reset(seed=0)
     for _ in range(3):
         env.step(np.array([1.0, 0.0], dtype=np.float32))

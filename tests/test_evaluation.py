@@ -619,12 +619,12 @@ def test_trace_save_requires_npz(tmp_path) -> None:
 
 def test_real_env_parallel_equals_serial_and_replays() -> None:
     kwargs = dict(episodes=3, seed=20, progress=False, record=True)
-    serial = evaluate("vo", "vo_gym/SCurve-v0", n_jobs=1, **kwargs)
-    parallel = evaluate("vo", "vo_gym/SCurve-v0", n_jobs=2, **kwargs)
+    serial = evaluate("vo", "vo_gym/SCurve-v1", n_jobs=1, **kwargs)
+    parallel = evaluate("vo", "vo_gym/SCurve-v1", n_jobs=2, **kwargs)
     _same(_comparable(parallel), _comparable(serial))
     for s in (20, 21, 22):
         np.testing.assert_array_equal(parallel.traces[s].actions, serial.traces[s].actions)
-    env = gym.make("vo_gym/SCurve-v0")
+    env = gym.make("vo_gym/SCurve-v1")
     again = replay(serial.traces[21], env)
     np.testing.assert_array_equal(again.robot_position, serial.traces[21].robot_position)
     rec = serial.records[1]

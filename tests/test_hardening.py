@@ -58,7 +58,7 @@ def one_step(env: gym.Env) -> float:
 
 def test_d1_small_robot_among_large_obstacles_stops_at_the_wall() -> None:
     rec = {"time": [0.0, 100.0], "positions": [[[8.0, 8.0]], [[8.0, 8.0]]], "radii": [3.0]}
-    env = gym.make("vo_gym/Replay-v0", dt=0.65, replay=rec)
+    env = gym.make("vo_gym/Replay-v1", dt=0.65, replay=rec)
     env.reset(seed=0)
     obs, info = run_into_wall(env, LEFT, 90)
     assert info["outcome"] == "collision" and info["collision_with"] == "wall"
@@ -66,7 +66,7 @@ def test_d1_small_robot_among_large_obstacles_stops_at_the_wall() -> None:
 
 
 def test_d1_tiny_robot_with_a_long_step_stops_at_the_wall() -> None:
-    env = gym.make("vo_gym/Irregular-v0", robot_radius=0.05, dt=0.5, n_obstacles_range=(0, 0))
+    env = gym.make("vo_gym/Irregular-v1", robot_radius=0.05, dt=0.5, n_obstacles_range=(0, 0))
     env.reset(seed=0)
     obs, info = run_into_wall(env, LEFT, 400)
     assert info["collision_with"] == "wall"
@@ -78,25 +78,25 @@ def test_d1_tiny_robot_with_a_long_step_stops_at_the_wall() -> None:
 def test_d7_a_huge_jump_in_a_recording_is_refused_naming_the_positions() -> None:
     far = {"time": [0.0, 1.0], "positions": [[[5.0, 5.0]], [[1e6, 5.0]]], "radii": [0.3]}
     with pytest.raises(ValueError, match=r"replay\['positions'\]"):
-        gym.make("vo_gym/Replay-v0", replay=far)
+        gym.make("vo_gym/Replay-v1", replay=far)
     fast = {"time": [0.0, 1e-3], "positions": [[[5.0, 5.0]], [[8000.0, 5.0]]], "radii": [0.3]}
     with pytest.raises(ValueError, match=r"replay\['positions'\].*substeps"):
-        gym.make("vo_gym/Replay-v0", replay=fast)
-    env = gym.make("vo_gym/Replay-v0")
+        gym.make("vo_gym/Replay-v1", replay=fast)
+    env = gym.make("vo_gym/Replay-v1")
     with pytest.raises(ValueError, match=r"replay\['positions'\]"):  # per episode too
         env.reset(seed=0, options={"replay": fast})
 
 
 def test_d7_an_absurd_top_speed_is_refused_at_make() -> None:
     with pytest.raises(ValueError, match=r"max_speed.*substeps") as err:
-        gym.make("vo_gym/SCurve-v0", max_speed=1e308)
+        gym.make("vo_gym/SCurve-v1", max_speed=1e308)
     assert str(MAX_SUBSTEPS) in str(err.value)
 
 
 def test_d7_fast_obstacles_beyond_the_cap_are_refused_naming_their_field() -> None:
     with pytest.raises(ValueError, match="obstacle_speed_range"):
         gym.make(
-            "vo_gym/Crossing-v0",
+            "vo_gym/Crossing-v1",
             dt=10.0,
             robot_radius=0.05,
             obstacle_speed_range=(100.0, 100.0),
@@ -108,7 +108,7 @@ def test_d7_fast_obstacles_beyond_the_cap_are_refused_naming_their_field() -> No
 
 
 def test_d10_wheels_mode_never_exceeds_top_speed_with_unequal_offsets() -> None:
-    env = gym.make("vo_gym/SCurve-v0", action_mode="wheels", front_offset=0.02, rear_offset=0.3)
+    env = gym.make("vo_gym/SCurve-v1", action_mode="wheels", front_offset=0.02, rear_offset=0.3)
     env.reset(seed=0)
     top = env.unwrapped.config.robot.max_speed
     action = np.array([math.acos(1 / 3) / (math.pi / 2), 0, 1, 1], np.float32)
@@ -122,7 +122,7 @@ def test_d10_wheels_mode_never_exceeds_top_speed_with_unequal_offsets() -> None:
 
 
 def test_d10_twist_mode_never_exceeds_top_speed_with_unequal_offsets() -> None:
-    env = gym.make("vo_gym/SCurve-v0", action_mode="twist", front_offset=0.02, rear_offset=0.5)
+    env = gym.make("vo_gym/SCurve-v1", action_mode="twist", front_offset=0.02, rear_offset=0.5)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     for _ in range(60):
@@ -192,7 +192,7 @@ def test_d2_zero_obstacles_works(name: str) -> None:
 
 def test_d2_zero_obstacles_in_a_replay() -> None:
     empty = {"time": [0.0, 1.0], "positions": np.zeros((2, 0, 2)), "radii": np.zeros(0)}
-    env = gym.make("vo_gym/Replay-v0", replay=empty)
+    env = gym.make("vo_gym/Replay-v1", replay=empty)
     obs, _ = env.reset(seed=0)
     assert obs["obstacle_mask"].sum() == 0
     env.step(np.array([1.0, 0.0], np.float32))
@@ -214,11 +214,11 @@ def test_d2_zero_obstacles_in_a_replay() -> None:
 )
 def test_d3_highway_start_and_exit_are_validated(overrides: dict, field: str) -> None:
     with pytest.raises(ValueError, match=field):
-        gym.make("vo_gym/HighwayRamp-v0", **overrides)
+        gym.make("vo_gym/HighwayRamp-v1", **overrides)
 
 
 def test_d3_a_valid_highway_exit_is_stored_as_floats() -> None:
-    env = gym.make("vo_gym/HighwayRamp-v0", exit=(2, 5))
+    env = gym.make("vo_gym/HighwayRamp-v1", exit=(2, 5))
     assert env.unwrapped.config.exit == (2.0, 5.0)
     obs, _ = env.reset(seed=0)
     np.testing.assert_array_equal(obs["goal"], [2.0, 5.0])
@@ -230,7 +230,7 @@ def test_d3_a_valid_highway_exit_is_stored_as_floats() -> None:
 @pytest.mark.parametrize("value", [math.inf, -math.inf, math.nan, "1", True])
 def test_d4_reward_weights_must_be_finite_numbers(value) -> None:
     with pytest.raises(ValueError, match=r"reward_weights\.goal"):
-        gym.make("vo_gym/SCurve-v0", reward_weights={"goal": value})
+        gym.make("vo_gym/SCurve-v1", reward_weights={"goal": value})
 
 
 @pytest.mark.parametrize(
@@ -251,13 +251,13 @@ def test_d4_reward_weights_must_be_finite_numbers(value) -> None:
 )
 def test_d5_strings_and_bools_are_refused_naming_the_field(overrides: dict, field: str) -> None:
     with pytest.raises(ValueError, match=field) as err:
-        gym.make("vo_gym/Crossing-v0", **overrides)
+        gym.make("vo_gym/Crossing-v1", **overrides)
     assert "TypeError" not in str(err.value)
 
 
 def test_d5_numbers_are_stored_as_python_numbers() -> None:
     cfg = gym.make(
-        "vo_gym/SCurve-v0",
+        "vo_gym/SCurve-v1",
         dt=np.float32(0.25),
         goal_tolerance=1,
         max_obstacles=np.int64(4),
@@ -305,7 +305,7 @@ def test_d6_obstacle_count_upper_bound_is_checked(name: str, overrides: dict) ->
 
 def test_d6_more_obstacles_than_slots_needs_a_finite_sensor_range() -> None:
     env = gym.make(
-        "vo_gym/Crossing-v0", max_obstacles=2, n_obstacles_range=(6, 8), sensor_range=5.0
+        "vo_gym/Crossing-v1", max_obstacles=2, n_obstacles_range=(6, 8), sensor_range=5.0
     )
     obs, _ = env.reset(seed=0)
     assert obs["obstacle_mask"].shape == (2,)
@@ -316,7 +316,7 @@ def test_d6_more_obstacles_than_slots_needs_a_finite_sensor_range() -> None:
 
 def test_d8_highway_robot_too_large_is_refused_at_make() -> None:
     with pytest.raises(ValueError, match="robot_radius"):
-        gym.make("vo_gym/HighwayRamp-v0", robot_radius=2.0)
+        gym.make("vo_gym/HighwayRamp-v1", robot_radius=2.0)
 
 
 @pytest.mark.parametrize("name,room", [("Crossing", 3.0), ("SCurve", 3.0), ("Irregular", 4.0)])
@@ -328,7 +328,7 @@ def test_d8_robot_larger_than_its_room_is_refused_at_make(name: str, room: float
 
 def test_d8_replay_start_inside_an_obstacle_is_a_value_error_naming_start() -> None:
     rec = {"time": [0.0, 1.0], "positions": [[[0.0, 0.0]], [[1.0, 0.0]]], "radii": [0.5]}
-    env = gym.make("vo_gym/Replay-v0", replay=rec)
+    env = gym.make("vo_gym/Replay-v1", replay=rec)
     with pytest.raises(ValueError, match="start"):
         env.reset(seed=0)
     with pytest.raises(RuntimeError, match="reset"):  # no half-built episode to step
@@ -342,7 +342,7 @@ def test_d8_replay_start_inside_an_obstacle_is_a_value_error_naming_start() -> N
 @pytest.mark.parametrize("seed", range(5))
 def test_d8_crowded_valid_configs_start_clear(seed: int) -> None:
     env = gym.make(
-        "vo_gym/Irregular-v0", robot_radius=2.5, n_obstacles_range=(10, 10), radius_range=(1, 1)
+        "vo_gym/Irregular-v1", robot_radius=2.5, n_obstacles_range=(10, 10), radius_range=(1, 1)
     )
     env.reset(seed=seed)
     assert not env.unwrapped._episode.world.overlapping()
@@ -352,7 +352,7 @@ def test_d8_crowded_valid_configs_start_clear(seed: int) -> None:
 
 
 def test_d9_reset_options_apply_to_one_episode() -> None:
-    env = gym.make("vo_gym/SCurve-v0")
+    env = gym.make("vo_gym/SCurve-v1")
     env.reset(seed=0, options={"goal_tolerance": 1.0, "reward_weights": {"goal": 3.0}})
     assert env.unwrapped.config.goal_tolerance == 1.0
     assert env.unwrapped.config.reward_weights.goal == 3.0
@@ -367,7 +367,7 @@ def test_d9_reset_options_apply_to_one_episode() -> None:
      "rear_offset", "max_yaw_rate", "robot", "action_mode", "max_obstacles"],
 )  # fmt: skip
 def test_d9_control_spec_fields_are_refused_in_reset_options(option: str) -> None:
-    env = gym.make("vo_gym/SCurve-v0")
+    env = gym.make("vo_gym/SCurve-v1")
     spec = env.unwrapped.control_spec
     value = {} if option == "robot" else ("twist" if option == "action_mode" else 0.5)
     with pytest.raises(ValueError, match=f"{option}.*gymnasium.make"):
@@ -378,7 +378,7 @@ def test_d9_control_spec_fields_are_refused_in_reset_options(option: str) -> Non
 def test_d9_a_planner_keeps_the_envs_dt() -> None:
     import planners
 
-    env = gym.make("vo_gym/SCurve-v0")
+    env = gym.make("vo_gym/SCurve-v1")
     policy = planners.make("vo", env)
     env.reset(seed=0)  # gymnasium's PassiveEnvChecker breaks step() if the first reset raised
     with pytest.raises(ValueError, match="dt"):
@@ -396,7 +396,7 @@ def test_d9_canonical_must_be_a_real_bool(value) -> None:
 
 
 def test_d9_canonical_true_and_false() -> None:
-    env = gym.make("vo_gym/SCurve-v0")
+    env = gym.make("vo_gym/SCurve-v1")
     canon, _ = env.reset(seed=0, options={"canonical": True})
     plain, _ = env.reset(seed=0, options={"canonical": np.bool_(False)})
     again, _ = env.reset(seed=0)
@@ -472,7 +472,7 @@ def test_d12_a_valid_custom_layout_runs() -> None:
     ],
 )
 def test_d12_bad_actions_are_value_errors(action, match: str) -> None:
-    env = gym.make("vo_gym/SCurve-v0")
+    env = gym.make("vo_gym/SCurve-v1")
     env.reset(seed=0)
     with pytest.raises(ValueError, match=match):
         env.step(action)
@@ -496,21 +496,21 @@ def test_d12_obstacles_beyond_the_observation_bound_are_clipped() -> None:
 
 def test_d12_coordinates_beyond_the_bound_are_refused_in_configs() -> None:
     with pytest.raises(ValueError, match="goal"):
-        gym.make("vo_gym/Replay-v0", goal=(2e4, 0.0))
+        gym.make("vo_gym/Replay-v1", goal=(2e4, 0.0))
     with pytest.raises(ValueError, match="exit"):
-        gym.make("vo_gym/HighwayRamp-v0", exit=(3.0, 2e4))
-    far = gym.make("vo_gym/Crossing-v0", max_speed=0.01, distance_range=(900, 1000))
+        gym.make("vo_gym/HighwayRamp-v1", exit=(3.0, 2e4))
+    far = gym.make("vo_gym/Crossing-v1", max_speed=0.01, distance_range=(900, 1000))
     obs, _ = far.reset(seed=0)  # obstacles start far out; the arena stays within the bound
     assert far.observation_space.contains(obs)
 
 
 def test_d12_physics_substeps_below_the_safe_count_warns(caplog: pytest.LogCaptureFixture) -> None:
     with caplog.at_level(logging.WARNING, logger="envs.base"):
-        gym.make("vo_gym/Irregular-v0", robot_radius=0.05, dt=0.5, physics_substeps=1).reset(seed=0)
+        gym.make("vo_gym/Irregular-v1", robot_radius=0.05, dt=0.5, physics_substeps=1).reset(seed=0)
     assert "physics_substeps = 1 is below" in caplog.text
     caplog.clear()
     with caplog.at_level(logging.WARNING, logger="envs.base"):
-        gym.make("vo_gym/Irregular-v0", physics_substeps=50).reset(seed=0)
+        gym.make("vo_gym/Irregular-v1", physics_substeps=50).reset(seed=0)
     assert "physics_substeps" not in caplog.text
 
 

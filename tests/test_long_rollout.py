@@ -14,7 +14,7 @@ psutil = pytest.importorskip("psutil")
 
 @pytest.mark.slow
 def test_100k_random_steps_no_leak_no_drift() -> None:
-    env = gym.make("vo_gym/Irregular-v0")
+    env = gym.make("vo_gym/Irregular-v1")
     env.reset(seed=0)
     env.action_space.seed(0)
     spec = env.unwrapped.control_spec

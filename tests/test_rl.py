@@ -15,7 +15,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-import vo_gym  # noqa: F401 - registers the ids
+import vo_gym
 from envs import RobotCentricObservation
 from vo_gym.encoding import ENCODER_VERSION, EncoderConfig, ObservationEncoder, encoded_size
 from vo_gym.gbm import GBMSpec
@@ -25,7 +25,7 @@ from vo_gym.interface import ControlSpec
 pytestmark = pytest.mark.xdist_group("rl")
 
 SPEC = ControlSpec(GBMSpec(), dt=0.1)
-SCURVE = "vo_gym/SCurve-v0"
+SCURVE = "vo_gym/SCurve-v1"
 MODELS = Path(__file__).resolve().parents[1] / "planners" / "models"
 
 
@@ -152,7 +152,7 @@ def test_encoder_translation_and_permutation_invariance(shift, positions, mask, 
 def test_wrapper_on_env_is_deterministic_and_in_space() -> None:
     from gymnasium.utils.env_checker import check_env
 
-    env = RobotCentricObservation(gym.make("vo_gym/Crossing-v0"))
+    env = RobotCentricObservation(gym.make("vo_gym/Crossing-v1"))
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message=".*different from the unwrapped version.*")
         check_env(env, skip_render_check=True)
@@ -181,7 +181,7 @@ def test_imports_work_without_torch() -> None:
         "import vo_gym.encoding, vo_gym.artifacts, vo_gym.rl, vo_gym.rl.cli\n"
         "assert 'ppo' in planners.available()\n"
         "try:\n"
-        "    planners.make('ppo', 'vo_gym/SCurve-v0', path=planners.rl.__file__)\n"
+        "    planners.make('ppo', 'vo_gym/SCurve-v1', path=planners.rl.__file__)\n"
         "except ImportError as e:\n"
         "    assert 'vo-gym[rl]' in str(e), e\n"
         "else:\n"
@@ -389,7 +389,9 @@ SHIPPED = sorted(MODELS.glob("*.zip")) if MODELS.is_dir() else []
 @pytest.mark.rl
 @pytest.mark.parametrize("model_path", SHIPPED, ids=[p.stem for p in SHIPPED])
 def test_pretrained_reproduces_reported_outcomes(model_path: Path) -> None:
-    """The shipped model replays its recorded held-out outcomes on the first seeds."""
+    """The shipped model replays its recorded held-out outcomes on the first seeds, on the
+    current version of the scenario it was trained on (a later version must leave its
+    default episodes unchanged, or the model must be retrained)."""
     pytest.importorskip("stable_baselines3")
     import planners
     from vo_gym.bench import run_episode
@@ -397,7 +399,9 @@ def test_pretrained_reproduces_reported_outcomes(model_path: Path) -> None:
     meta = json.loads(model_path.with_suffix(".json").read_text())
     report = meta["heldout_eval"]
     assert report["seed"] >= 10_000  # held-out seeds, never used in training
-    env = gym.make(meta["env_id"], **meta.get("env_kwargs", {}))
+    scenario = meta["env_id"].rpartition("-v")[0]
+    (current,) = [i for i in vo_gym.ENV_IDS if i.rpartition("-v")[0] == scenario]
+    env = gym.make(current, **meta.get("env_kwargs", {}))
     policy = planners.make(meta["algo"], env)  # the default path is the shipped model
     assert policy.path == model_path
     n = 6

@@ -264,10 +264,10 @@ def test_one_colour_per_planner_in_every_figure() -> None:
 
 def test_plot_bench_slants_the_scenario_names() -> None:
     s = summarize([_record(0, "success")])
-    envs = ["vo_gym/HighwayRamp-v0", "vo_gym/Irregular-v0", "vo_gym/Crossing-v0"]
+    envs = ["vo_gym/HighwayRamp-v1", "vo_gym/Irregular-v1", "vo_gym/Crossing-v1"]
     ax = viz.plot_bench({(p, e): s for p in ("vo", "vo-mpc") for e in envs})
     labels = ax.get_xticklabels()
-    assert [t.get_text() for t in labels] == ["HighwayRamp-v0", "Irregular-v0", "Crossing-v0"]
+    assert [t.get_text() for t in labels] == ["HighwayRamp-v1", "Irregular-v1", "Crossing-v1"]
     assert all(t.get_rotation() == pytest.approx(30.0) and t.get_ha() == "right" for t in labels)
     fig = ax.figure
     fig.canvas.draw()

@@ -750,7 +750,7 @@ def test_highway_ramp_seed_1_reaches_the_exit() -> None:
     gym = pytest.importorskip("gymnasium")
     import vo_gym  # noqa: F401  (registers the envs)
 
-    env = gym.make("vo_gym/HighwayRamp-v0")
+    env = gym.make("vo_gym/HighwayRamp-v1")
     policy = planners.make("vo-mpc", env)
     obs, info = env.reset(seed=1)
     policy.reset(seed=1)
@@ -771,7 +771,7 @@ def test_scurve_dense_seed_5020_reaches_the_goal() -> None:
     gym = pytest.importorskip("gymnasium")
     import vo_gym  # noqa: F401  (registers the envs)
 
-    env = gym.make("vo_gym/SCurve-v0", n_obstacles_range=(4, 6))
+    env = gym.make("vo_gym/SCurve-v1", n_obstacles_range=(4, 6))
     policy = planners.make("vo-mpc", env)
     obs, info = env.reset(seed=5020)
     policy.reset(seed=5020)

@@ -72,7 +72,7 @@ def test_fast_obstacle_in_env_is_detected() -> None:
     import gymnasium as gym
 
     rec = {"time": [0.0, 1.0], "positions": [[[-15.0, 0.0]], [[15.0, 0.0]]], "radii": [0.2]}
-    env = gym.make("vo_gym/Replay-v0", replay=rec, start=(0.0, 0.0), goal=(0.0, 5.0))
+    env = gym.make("vo_gym/Replay-v1", replay=rec, start=(0.0, 0.0), goal=(0.0, 5.0))
     env.reset(seed=0)
     assert env.unwrapped.physics_substeps >= math.ceil(0.1 * (30.0 + 1.5) / (0.5 * 0.6))
     for _ in range(12):

@@ -6,9 +6,9 @@ Importing this package registers the environment ids::
     import vo_gym
 
     gym.register_envs(vo_gym)
-    env = gym.make("vo_gym/SCurve-v0")
+    env = gym.make("vo_gym/SCurve-v1")
 
-``gym.make("vo_gym:vo_gym/SCurve-v0")`` imports it on the way.
+``gym.make("vo_gym:vo_gym/SCurve-v1")`` imports it on the way.
 """
 
 from __future__ import annotations
@@ -56,11 +56,11 @@ check_sibling_packages()
 # id -> (entry point, max_episode_steps). Entry points are strings, so registering
 # imports nothing heavy, and spawned vector-env workers re-import them on their own.
 ENV_IDS: dict[str, tuple[str, int]] = {
-    "vo_gym/SCurve-v0": ("envs.scenarios.scurve:SCurveEnv", 400),
-    "vo_gym/Crossing-v0": ("envs.scenarios.crossing:CrossingEnv", 400),
-    "vo_gym/HighwayRamp-v0": ("envs.scenarios.highway:HighwayRampEnv", 300),
-    "vo_gym/Irregular-v0": ("envs.scenarios.irregular:IrregularEnv", 400),
-    "vo_gym/Replay-v0": ("envs.scenarios.replay:ReplayEnv", 400),
+    "vo_gym/SCurve-v1": ("envs.scenarios.scurve:SCurveEnv", 400),
+    "vo_gym/Crossing-v1": ("envs.scenarios.crossing:CrossingEnv", 400),
+    "vo_gym/HighwayRamp-v1": ("envs.scenarios.highway:HighwayRampEnv", 300),
+    "vo_gym/Irregular-v1": ("envs.scenarios.irregular:IrregularEnv", 400),
+    "vo_gym/Replay-v1": ("envs.scenarios.replay:ReplayEnv", 400),
     "vo_gym/Crowd-v0": ("envs.scenarios.crowd:CrowdEnv", 100),  # 25 s at dt 0.25 s
 }
 

@@ -3,9 +3,9 @@
 ::
 
     vo-gym list
-    vo-gym eval --planner vo-mpc --env vo_gym/SCurve-v0 -n 100 --jobs 2 --out results/eval
+    vo-gym eval --planner vo-mpc --env vo_gym/SCurve-v1 -n 100 --jobs 2 --out results/eval
     vo-gym bench --planners vo vo-mpc -n 10 --out results/bench
-    vo-gym render --planner vo-mpc --env vo_gym/SCurve-v0 --canonical --out scurve.gif
+    vo-gym render --planner vo-mpc --env vo_gym/SCurve-v1 --canonical --out scurve.gif
     vo-gym experiment seed --out results/seed
     vo-gym experiment highway --out results/highway
     vo-gym experiment crowdnav --planners orca,straight
@@ -150,7 +150,7 @@ def _add_run_options(p: argparse.ArgumentParser, jobs_default: int = 1) -> None:
 
 def _add_policy_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--planner", required=True, help="planner name (see `vo-gym list`)")
-    p.add_argument("--env", required=True, help="env id, e.g. vo_gym/SCurve-v0")
+    p.add_argument("--env", required=True, help="env id, e.g. vo_gym/SCurve-v1")
     p.add_argument(
         "--option", "-o", type=_key_value, action="append", default=[], metavar="KEY=VALUE",
         help="planner option, repeatable (e.g. -o heuristic=tg -o horizon=12)",

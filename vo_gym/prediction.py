@@ -43,7 +43,7 @@ track also learns how good its own forecasts are:
   covariances.
 
 Measured with the default TrackerConfig (q = 1 m^2/s^5, R = 0.05 m / 0.1 m/s) at the
-env's dt = 0.1 s, A = 10, ``calibration_time`` 1 s, on the obstacles of ``SCurve-v0``
+env's dt = 0.1 s, A = 10, ``calibration_time`` 1 s, on the obstacles of ``SCurve-v1``
 seeds 5000-5019 while VO drives the robot, against the env's true obstacle positions,
 forecasts issued after the first 3 s of each episode (1781 one-second forecasts
 noise-free, 1436 noisy):

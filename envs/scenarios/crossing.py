@@ -1,4 +1,4 @@
-"""``vo_gym/Crossing-v0``: constant-velocity traffic crossing the robot's path at angles.
+"""``vo_gym/Crossing-v1``: constant-velocity traffic crossing the robot's path at angles.
 
 The robot drives from (0, 0) to (d, 0), d in ``distance_range``. Between
 ``n_obstacles_range`` obstacles move at constant velocity, each crossing the line

@@ -1,4 +1,4 @@
-"""``vo_gym/HighwayRamp-v0``: after Fiorini & Shiller's (1998) highway scenario.
+"""``vo_gym/HighwayRamp-v1``: after Fiorini & Shiller's (1998) highway scenario.
 
 Geometry (at the robot's scale; all in metres, seconds):
 

@@ -1,4 +1,4 @@
-"""``vo_gym/Irregular-v0``: obstacles with irregular, changing motion ("unknown intentions").
+"""``vo_gym/Irregular-v1``: obstacles with irregular, changing motion ("unknown intentions").
 
 The robot drives from (0, 0) to (12, 0) in a 20 m × 12 m arena. Between
 ``n_obstacles_range`` obstacles wander with Ornstein–Uhlenbeck accelerations

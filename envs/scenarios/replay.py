@@ -1,8 +1,8 @@
-"""``vo_gym/Replay-v0``: obstacles replayed from recorded trajectories.
+"""``vo_gym/Replay-v1``: obstacles replayed from recorded trajectories.
 
 Feed your own data, at ``make`` or per episode::
 
-    env = gymnasium.make("vo_gym/Replay-v0", replay={"time": t, "positions": P, "radii": r},
+    env = gymnasium.make("vo_gym/Replay-v1", replay={"time": t, "positions": P, "radii": r},
                          start=(0, 0), goal=(12, 0))
     env.reset(options={"replay": "walkers.npz", "start": (0, 0), "goal": (10, 2)})
 

@@ -1,4 +1,4 @@
-"""``vo_gym/SCurve-v0``: the seed experiment — obstacles crossing on S-shaped paths.
+"""``vo_gym/SCurve-v1``: the seed experiment — obstacles crossing on S-shaped paths.
 
 The robot drives from A = (0, 0) to B = (d, y_B), d in ``distance_range`` (10–15 m).
 Between 1 and 3 obstacles cross the straight line A→B, each travelling roughly

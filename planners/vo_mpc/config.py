@@ -33,7 +33,7 @@ VO_MPC_TRACKER = TrackerConfig(inflation_k=1.0, adaptive=True)
 """VO-MPC's default tracker settings: :class:`~vo_gym.prediction.TrackerConfig`'s
 defaults except ``inflation_k`` = 1.0 (the tracker's own default is 2.0) and
 ``adaptive=True`` (the inflation follows how well each track's forecasts have matched the
-measurements: on HighwayRamp-v0 seeds 1, 7 and 9, where the fixed schedule's inflated
+measurements: on HighwayRamp-v1 seeds 1, 7 and 9, where the fixed schedule's inflated
 discs made the robot ride along with a lane of traffic into the end wall or time out,
 the adaptive tracker reaches the exit); ``dt`` is left unset and becomes the planner's
 control period."""
@@ -106,7 +106,7 @@ class VOMPCConfig:
             exact (the soft problem's solution is the hard one's wherever that is feasible)
             when it exceeds the sum over steps of a slot's VO multipliers at the hard optimum.
             Measured in hard closed-loop solves (default options, 400 steps each of
-            Crossing-v0 with 10 obstacles, SCurve-v0 with 4–6 and HighwayRamp-v0, seeds
+            Crossing-v1 with 10 obstacles, SCurve-v1 with 4–6 and HighwayRamp-v1, seeds
             from 5000): of 11970 slot-solves, 1477 had a binding VO multiplier sum, median
             1.8, p90 7.2, p99 15.5, the largest 59.6; 100 is above them all. (The slacks
             enter the NLP scaled by this weight, so a larger one costs no conditioning.)

@@ -2,7 +2,7 @@
 
 Run: python tests/benchmarks/bench_env.py [--steps N]
 Prints, for 5, 10, 20 and 50 constant-velocity obstacles: the steps/s of
-``gymnasium.make("vo_gym/Crossing-v0")`` (all wrappers), of the unwrapped env, and
+``gymnasium.make("vo_gym/Crossing-v1")`` (all wrappers), of the unwrapped env, and
 of a bare pymunk loop holding the same bodies (one space.step per control step,
 velocities set, no sensing, no rewards).
 """
@@ -25,7 +25,7 @@ import vo_gym  # noqa: F401
 
 def bench_env(n: int, steps: int, unwrapped: bool) -> float:
     env = gym.make(
-        "vo_gym/Crossing-v0",
+        "vo_gym/Crossing-v1",
         n_obstacles_range=(n, n),
         max_obstacles=max(n, 10),
         max_episode_steps=10**9,

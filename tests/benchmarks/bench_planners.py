@@ -2,7 +2,7 @@
 
 Run: python tests/benchmarks/bench_planners.py [--quick] [--calls N] [--solvers]
 
-Each row drives ``vo_gym/Crossing-v0`` (GBM robot, constant-velocity traffic crossing its
+Each row drives ``vo_gym/Crossing-v1`` (GBM robot, constant-velocity traffic crossing its
 path) with ``n`` obstacles in closed loop for ``--calls`` act() calls, resetting on
 episode end with the next seed, so obstacles move and warm starts are realistic. Timed:
 ``policy.act(obs)`` alone (tracker, forecast, solve, fallbacks), not the env step.
@@ -45,7 +45,7 @@ import vo_gym
 
 gym.register_envs(vo_gym)
 
-ENV_ID = "vo_gym/Crossing-v0"
+ENV_ID = "vo_gym/Crossing-v1"
 
 CROWD: dict[str, Any] = {
     "dt": 0.25,

@@ -21,7 +21,7 @@ import os
 import tempfile
 import time
 
-ENV_ID = "vo_gym/SCurve-v0"
+ENV_ID = "vo_gym/SCurve-v1"
 
 
 def run_cell(algo: str, n_envs: int, steps: int, quick: bool) -> tuple[float, float]:

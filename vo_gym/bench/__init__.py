@@ -9,7 +9,7 @@ experiments in :mod:`vo_gym.bench.experiments`.
 
     from vo_gym.bench import evaluate
 
-    result = evaluate("vo-mpc", "vo_gym/SCurve-v0", episodes=20)
+    result = evaluate("vo-mpc", "vo_gym/SCurve-v1", episodes=20)
     print(result.summary)
 """
 

@@ -4,7 +4,7 @@ Both write their numbers, figures and a JSON report into an output directory and
 an object whose :meth:`report` is the text the command line prints (``vo-gym experiment
 seed`` / ``vo-gym experiment highway``); nothing here prints.
 
-Seed experiment (``vo_gym/SCurve-v0``): classic VO and VO-MPC on the same randomized seeds
+Seed experiment (``vo_gym/SCurve-v1``): classic VO and VO-MPC on the same randomized seeds
 ``seed, ..., seed + episodes − 1`` and on the canonical instance (``reset(options=
 {"canonical": True})``, seed 0). It checks two claims:
 
@@ -13,7 +13,7 @@ Seed experiment (``vo_gym/SCurve-v0``): classic VO and VO-MPC on the same random
 2. VO-MPC is faster: over the seeds where both planners succeed, the paired difference
    of travel times t_VO-MPC − t_VO has a 95% t-interval entirely below zero.
 
-Highway experiment (``vo_gym/HighwayRamp-v0``): the VO heuristics TG, MV, MV+TG and ST
+Highway experiment (``vo_gym/HighwayRamp-v1``): the VO heuristics TG, MV, MV+TG and ST
 beside VO-MPC, on the canonical instance (motion time and passing strategy) and on
 randomized seeds, with the reference numbers of Fiorini & Shiller (1998) as extra rows.
 """
@@ -51,8 +51,8 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-SCURVE_ID = "vo_gym/SCurve-v0"
-HIGHWAY_ID = "vo_gym/HighwayRamp-v0"
+SCURVE_ID = "vo_gym/SCurve-v1"
+HIGHWAY_ID = "vo_gym/HighwayRamp-v1"
 CANONICAL = {"canonical": True}
 CANONICAL_SEED = 0
 SEED_EPISODES = 50

@@ -79,7 +79,7 @@ class EnvFactory:
         return gymnasium.make(self.env_id, **self.kwargs)
 
     def describe(self) -> str:
-        """``"vo_gym/SCurve-v0"`` or with its kwargs."""
+        """``"vo_gym/SCurve-v1"`` or with its kwargs."""
         if not self.kwargs:
             return self.env_id
         opts = ", ".join(f"{k}={v!r}" for k, v in sorted(self.kwargs.items()))

@@ -10,7 +10,7 @@ flat observation of :mod:`vo_gym.encoding`::
     from stable_baselines3 import PPO
     from vo_gym.rl import make_training_env
 
-    model = PPO("MlpPolicy", make_training_env("vo_gym/SCurve-v0")).learn(10_000)
+    model = PPO("MlpPolicy", make_training_env("vo_gym/SCurve-v1")).learn(10_000)
 
 What a run trains on. The env's own reward — the weighted sum of its named terms
 (``info["rewards"]``) with the weights of :class:`envs.config.RewardWeights` unless

@@ -2,8 +2,8 @@
 
 ::
 
-    vo-gym train ppo vo_gym/SCurve-v0 --timesteps 200000 --out runs/ppo_scurve
-    vo-gym train --algo sac --env vo_gym/Crossing-v0 --resume --out runs/sac_crossing
+    vo-gym train ppo vo_gym/SCurve-v1 --timesteps 200000 --out runs/ppo_scurve
+    vo-gym train --algo sac --env vo_gym/Crossing-v1 --resume --out runs/sac_crossing
 
 Parsing needs neither torch nor stable-baselines3; a run does.
 """
@@ -68,7 +68,7 @@ def add_train_parser(subparsers: Any, report: Report | None = None) -> argparse.
         formatter_class=_DefaultsFormatter,
     )
     p.add_argument("algo", nargs="?", choices=ALGOS, help="algorithm (or --algo)")
-    p.add_argument("env_id", nargs="?", help="registered id, e.g. vo_gym/SCurve-v0 (or --env)")
+    p.add_argument("env_id", nargs="?", help="registered id, e.g. vo_gym/SCurve-v1 (or --env)")
     p.add_argument("--algo", dest="algo_option", choices=ALGOS, help="algorithm")
     p.add_argument("--env", dest="env_option", metavar="ENV_ID", help="registered env id")
     p.add_argument("--timesteps", type=int, default=200_000, help="total env steps")

@@ -7,7 +7,7 @@ stable-baselines3's own API::
     from stable_baselines3 import PPO
     from vo_gym.rl import make_training_env
 
-    model = PPO("MlpPolicy", make_training_env("vo_gym/SCurve-v0")).learn(10_000)
+    model = PPO("MlpPolicy", make_training_env("vo_gym/SCurve-v1")).learn(10_000)
 
 Seeds. Training env ``i`` (of ``n_envs``) is seeded once with ``seed + i`` and then
 draws its episodes from that generator (a resumed segment ``s`` uses
@@ -92,7 +92,7 @@ def make_training_env(
     """``gymnasium.make(env_id, **env_kwargs)`` wrapped in the RL observation encoding.
 
     Args:
-        env_id: a registered vo_gym id, e.g. "vo_gym/SCurve-v0".
+        env_id: a registered vo_gym id, e.g. "vo_gym/SCurve-v1".
         env_kwargs: ``gymnasium.make`` overrides of the env config.
         encoder_kwargs: settings of :class:`envs.RobotCentricObservation` (order,
             position_scale [m], radius_scale [m], clip).

@@ -91,7 +91,7 @@ def train(
 
     Args:
         algo: "ppo", "sac" or "td3" (stable-baselines3, ``MlpPolicy``).
-        env_id: a registered vo_gym id, e.g. "vo_gym/SCurve-v0".
+        env_id: a registered vo_gym id, e.g. "vo_gym/SCurve-v1".
         timesteps: total env steps of the run (all envs together; on resume, the total
             including the steps already done).
         n_envs: parallel training envs (≥ 1).
