@@ -630,3 +630,14 @@ def test_real_env_parallel_equals_serial_and_replays() -> None:
     rec = serial.records[1]
     assert rec.fallbacks >= 0 and rec.path_ratio > 0.5
     assert rec.min_clearance == pytest.approx(float(np.min(serial.traces[21].clearance)))
+
+
+def test_claim_1_takes_the_wilson_lower_bound_not_the_point_estimate() -> None:
+    from vo_gym.bench.experiments import SUCCESS_TARGET, claim1_holds
+    from vo_gym.bench.stats import Rate
+
+    assert SUCCESS_TARGET == 0.98
+    assert not claim1_holds(Rate.of(50, 50), True)  # 100% but the bound is 92.9%
+    assert claim1_holds(Rate.of(200, 200), True)  # bound 98.1%
+    assert not claim1_holds(Rate.of(199, 200), True)  # bound 97.2%
+    assert not claim1_holds(Rate.of(200, 200), False)  # canonical instance not solved

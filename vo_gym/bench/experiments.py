@@ -8,8 +8,10 @@ Seed experiment (``vo_gym/SCurve-v1``): classic VO and VO-MPC on the same random
 ``seed, ..., seed + episodes − 1`` and on the canonical instance (``reset(options=
 {"canonical": True})``, seed 0). It checks two claims:
 
-1. VO-MPC reaches the goal without collision: success rate ≥ 98% on the randomized
-   seeds, and success on the canonical instance.
+1. VO-MPC reaches the goal without collision: the Wilson 95% lower bound of its success
+   rate on the randomized seeds is at least 98% (:func:`claim1_holds`; with the default
+   200 seeds that takes 200 successes: 199/200 gives a lower bound of 97.2%), and the
+   canonical instance is solved.
 2. VO-MPC is faster: over the seeds where both planners succeed, the paired difference
    of travel times t_VO-MPC − t_VO has a 95% t-interval entirely below zero.
 
@@ -33,7 +35,7 @@ import numpy as np
 from vo_gym.bench.records import EpisodeTrace, EvaluationResult
 from vo_gym.bench.rollout import run_episode
 from vo_gym.bench.runner import PlannerFactory, evaluate
-from vo_gym.bench.stats import Interval, paired_difference
+from vo_gym.bench.stats import Interval, Rate, paired_difference
 from vo_gym.bench.store import csv_text, write_atomic, write_json
 from vo_gym.validation import check_int, check_real
 
@@ -43,6 +45,7 @@ __all__ = [
     "Claim",
     "HighwayExperiment",
     "SeedExperiment",
+    "claim1_holds",
     "format_table",
     "passing_strategy",
     "run_highway_experiment",
@@ -55,7 +58,7 @@ SCURVE_ID = "vo_gym/SCurve-v1"
 HIGHWAY_ID = "vo_gym/HighwayRamp-v1"
 CANONICAL = {"canonical": True}
 CANONICAL_SEED = 0
-SEED_EPISODES = 50
+SEED_EPISODES = 200
 """Default number of randomized seeds of the seed experiment (fits in 3 min on 2 cores)."""
 SUCCESS_TARGET = 0.98
 """Claim 1's threshold on VO-MPC's success rate."""
@@ -116,6 +119,13 @@ def passing_strategy(trace: EpisodeTrace, max_clearance: float = 1.0) -> str:
         ahead = float(np.dot(trace.robot_position[k] - q[k], trace.obstacle_velocities[k, j]))
         passes.append((k, "f" if ahead > 0.0 else "r"))
     return "S_" + "".join(letter for _, letter in sorted(passes))
+
+
+def claim1_holds(success: Rate, canonical_solved: bool) -> bool:
+    """Claim 1's verdict: the Wilson 95% lower bound of the success rate reaches
+    :data:`SUCCESS_TARGET` (a point estimate of 50/50 does not: its bound is 92.9%), and
+    the canonical instance was solved."""
+    return success.low >= SUCCESS_TARGET and canonical_solved
 
 
 @dataclass(frozen=True)
@@ -266,9 +276,9 @@ def run_seed_experiment(
     canon_ok = canonical_records["vo-mpc"].outcome == "success"
     claim1 = Claim(
         "1",
-        f"VO-MPC reaches the goal without collision (success ≥ {100 * SUCCESS_TARGET:.0f}% "
-        "and the canonical instance solved)",
-        holds=mpc.success.rate >= SUCCESS_TARGET and canon_ok,
+        "VO-MPC reaches the goal without collision (Wilson 95% lower bound of success "
+        f"≥ {100 * SUCCESS_TARGET:.0f}% and the canonical instance solved)",
+        holds=claim1_holds(mpc.success, canon_ok),
         evidence=f"success {mpc.success.format()}, {mpc.collision.k} collisions, "
         f"{mpc.timeout.k} timeouts in {mpc.episodes} seeds; canonical: "
         f"{_fmt_time(canonical_records['vo-mpc'])}",
