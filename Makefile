@@ -12,7 +12,7 @@ install: $(STAMP)
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PIP) install --upgrade pip
-	$(PIP) install -c constraints.txt -e ".[dev,viz,video,rl,notebooks]"
+	$(PIP) install -c constraints.txt -e ".[dev,viz,video,rl,notebooks,ray]"
 	touch $(STAMP)
 
 ## Run the whole test suite (what CI runs).

@@ -1,7 +1,8 @@
 """Per-episode metrics: pure functions on recorded arrays (positions [m], velocities [m/s]).
 
 :func:`path_length`, :func:`path_ratio`, :func:`velocity_change_sum`, :func:`jerk_rms` and
-:func:`latency_stats` are what :class:`~vo_gym.bench.records.EpisodeRecord` holds.
+:func:`latency_stats` are what :class:`~vo_gym.bench.records.EpisodeRecord` holds;
+:func:`time_optimal_bound` is the yardstick of a time to goal.
 """
 
 from __future__ import annotations
@@ -13,7 +14,14 @@ import numpy as np
 
 from vo_gym.validation import check_real
 
-__all__ = ["jerk_rms", "latency_stats", "path_length", "path_ratio", "velocity_change_sum"]
+__all__ = [
+    "jerk_rms",
+    "latency_stats",
+    "path_length",
+    "path_ratio",
+    "time_optimal_bound",
+    "velocity_change_sum",
+]
 
 _EPS = 1e-12  # [m] below this a start-goal distance counts as zero
 
@@ -78,3 +86,22 @@ def latency_stats(latencies_s: Any) -> tuple[float, float, float]:
     if x.size == 0:
         return math.nan, math.nan, math.nan
     return float(np.mean(x)), float(np.percentile(x, 95.0)), float(np.max(x))
+
+
+def time_optimal_bound(distance: float, max_speed: float, max_accel: float) -> float:
+    """Least time [s] to cover ``distance`` [m] from rest to rest on a straight line.
+
+    The robot accelerates at ``max_accel`` [m/s^2] up to ``max_speed`` [m/s], cruises, and
+    brakes at ``max_accel``: t* = d/v + v/a when d ≥ v²/a (the top speed is reached),
+    else 2·sqrt(d/a) (a triangular profile). No obstacle-free path is shorter, so a time
+    to goal divided by t* is ≥ 1. ``distance`` 0 gives 0.
+
+    Raises:
+        ValueError: a negative distance, or a speed or acceleration that is not > 0.
+    """
+    d = check_real("distance", distance, 0.0)
+    v = check_real("max_speed", max_speed, 0.0, low_open=True)
+    a = check_real("max_accel", max_accel, 0.0, low_open=True)
+    if d >= v * v / a:
+        return d / v + v / a
+    return 2.0 * math.sqrt(d / a)

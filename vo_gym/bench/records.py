@@ -63,6 +63,13 @@ class EpisodeRecord:
         latency_mean_ms, latency_p95_ms, latency_max_ms: wall time of ``policy.act`` [ms].
         fallbacks: planner fallbacks in the episode (``policy.total_fallbacks``, else 0).
         episode_return: sum of the rewards.
+        fallback_kinds: the fallbacks by kind, ``"brake=1;vo=3"`` (sorted by kind) from the
+            policy's ``fallbacks`` Counter; "" when none or when the policy has no Counter.
+        soft_steps: steps whose plan used a non-zero slack of a soft constraint
+            (``policy.soft_steps``, else 0).
+
+    The last two fields were added later: records written before them read back with
+    their defaults ("" and 0).
     """
 
     seed: int
@@ -81,6 +88,8 @@ class EpisodeRecord:
     latency_max_ms: float
     fallbacks: int
     episode_return: float
+    fallback_kinds: str = ""
+    soft_steps: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (NaN kept as float NaN)."""
@@ -92,10 +101,17 @@ class EpisodeRecord:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> EpisodeRecord:
-        """Inverse of :meth:`to_dict`; ``None`` stands for NaN in float fields."""
+        """Inverse of :meth:`to_dict`; ``None`` stands for NaN in float fields.
+
+        A field with a default (one added after the first records were written) may be
+        missing and takes its default.
+        """
         kwargs: dict[str, Any] = {}
         for f in dataclasses.fields(cls):
             if f.name not in data:
+                if f.default is not dataclasses.MISSING:
+                    kwargs[f.name] = f.default
+                    continue
                 raise ValueError(f"episode record is missing field {f.name!r}")
             value = data[f.name]
             if f.type in ("int",):

@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -265,6 +266,14 @@ def _env_id_of(env: Any) -> str:
     return str(getattr(spec, "id", None) or type(_unwrapped(env)).__qualname__)
 
 
+def _fallback_kinds(policy: Any) -> str:
+    """``"brake=1;vo=3"`` from the policy's ``fallbacks`` mapping (kind -> count), else ""."""
+    counts = getattr(policy, "fallbacks", None)
+    if not isinstance(counts, Mapping):
+        return ""
+    return ";".join(f"{kind}={int(n)}" for kind, n in sorted(counts.items()) if n)
+
+
 def run_episode(
     env: Any,
     policy: Any,
@@ -332,6 +341,8 @@ def run_episode(
         latency_max_ms=lat_max,
         fallbacks=int(getattr(policy, "total_fallbacks", 0) or 0),
         episode_return=float(np.sum(recorder.rewards)),
+        fallback_kinds=_fallback_kinds(policy),
+        soft_steps=int(getattr(policy, "soft_steps", 0) or 0),
     )
     trace = recorder.trace(seed, _env_id_of(env), options, outcome, hit) if record else None
     return record_, trace

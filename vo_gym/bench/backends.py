@@ -1,0 +1,469 @@
+"""Run a benchmark suite's episodes on this machine or on a Ray cluster, into one store.
+
+A suite run is a set of *jobs*, one per (cell, planner): an env recipe
+(:class:`~vo_gym.bench.runner.EnvFactory`), a planner recipe
+(:class:`~vo_gym.bench.runner.PlannerFactory`), reset options, a step limit and the seeds.
+The missing seeds of each job are cut into *batches*; a worker runs a batch with
+:func:`run_batch`, which builds the job's env and planner once per worker (kept in a small
+per-worker cache) and runs :func:`~vo_gym.bench.rollout.run_episode` on each seed. An
+episode depends on its seed only, so every backend gives the same records (the wall-clock
+latency fields aside).
+
+Backends:
+
+- :class:`LocalBackend` (``n_jobs``): in this process (``n_jobs=1``), or one pool of
+  ``n_jobs`` worker processes for the whole suite (the ``forkserver`` context, as
+  :func:`vo_gym.bench.evaluate` uses).
+- :class:`RayBackend`: one Ray actor per worker (``ray.init(address=...)`` joins a
+  cluster, no address starts a local one), batches as actor tasks; Ray is imported only
+  here, when the backend starts (the ``[ray]`` extra).
+
+Store: ``out_dir/<cell>/<planner>/`` is an :func:`~vo_gym.bench.evaluate` results
+directory (``run.json``, ``episodes.jsonl`` appended and fsynced as each batch comes back,
+then ``episodes.csv`` and ``summary.json``); ``out_dir/suite.json`` holds the suite, its
+sha256 and the cells' limits. A run resumes from the store whatever backend wrote it, and
+``evaluate(..., out_dir=<cell>/<planner>, resume=True)`` accepts those directories too.
+"""
+
+from __future__ import annotations
+
+import collections
+import concurrent.futures as cf
+import dataclasses
+import json
+import logging
+import math
+import multiprocessing
+import os
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from vo_gym.bench.records import EpisodeRecord, EvaluationResult, summarize
+from vo_gym.bench.results import EpisodeLog
+from vo_gym.bench.rollout import run_episode
+from vo_gym.bench.runner import EnvFactory, PlannerFactory
+from vo_gym.bench.store import json_safe, write_json
+from vo_gym.bench.suite import Cell, Suite, SuiteError
+from vo_gym.validation import check_int
+
+__all__ = [
+    "BACKENDS",
+    "Batch",
+    "CellLimits",
+    "LocalBackend",
+    "RayBackend",
+    "RunStats",
+    "cell_limits",
+    "make_backend",
+    "run_batch",
+    "run_dir",
+    "run_suite",
+]
+
+logger = logging.getLogger(__name__)
+
+BACKENDS: tuple[str, ...] = ("local", "ray")
+"""Names accepted by :func:`make_backend`."""
+
+SUITE_FILE = "suite.json"
+_CACHE_SIZE = 4  # (env, policy) pairs a worker keeps
+
+
+@dataclass(frozen=True)
+class Batch:
+    """Seeds of one job, run by one worker with one env and one planner.
+
+    Attributes:
+        key: the job, ``"<cell>/<planner>"`` (also the results directory under out_dir).
+        env_factory, planner_factory: the picklable recipes.
+        reset_options: ``options`` of every ``env.reset``.
+        max_steps: step limit (a timeout), None: the env's own.
+        seeds: the episodes' seeds, in order.
+    """
+
+    key: str
+    env_factory: EnvFactory
+    planner_factory: PlannerFactory
+    reset_options: dict[str, Any]
+    max_steps: int | None
+    seeds: tuple[int, ...]
+
+
+_CACHE: collections.OrderedDict[str, tuple[Any, Any]] = collections.OrderedDict()
+
+
+def run_batch(batch: Batch) -> list[EpisodeRecord]:
+    """Run a batch's episodes with this worker's env and planner for its job.
+
+    The env and planner are built on the job's first batch in this process and kept for
+    its later batches (the last few jobs are kept; older ones' envs are closed).
+    """
+    entry = _CACHE.get(batch.key)
+    if entry is None:
+        env = batch.env_factory()
+        entry = (env, batch.planner_factory(env))
+        _CACHE[batch.key] = entry
+        while len(_CACHE) > _CACHE_SIZE:
+            _, (old_env, _old_policy) = _CACHE.popitem(last=False)
+            old_env.close()
+    else:
+        _CACHE.move_to_end(batch.key)
+    env, policy = entry
+    return [
+        run_episode(env, policy, s, batch.reset_options, False, batch.max_steps)[0]
+        for s in batch.seeds
+    ]
+
+
+def clear_worker_cache() -> None:
+    """Close this process's cached envs and drop its planners."""
+    while _CACHE:
+        _, (env, _policy) = _CACHE.popitem()
+        env.close()
+
+
+Sink = Callable[[Batch, list[EpisodeRecord]], None]
+"""Receives each batch's records as the batch finishes."""
+
+
+class LocalBackend:
+    """Episodes in this process (``n_jobs=1``) or in one pool of ``n_jobs`` processes."""
+
+    name = "local"
+
+    def __init__(self, n_jobs: int = 1) -> None:
+        self.n_jobs = check_int("n_jobs", n_jobs, 1)
+
+    @property
+    def workers(self) -> int:
+        """Number of episodes run at once."""
+        return self.n_jobs
+
+    def run(self, batches: Sequence[Batch], sink: Sink) -> None:
+        """Run the batches, handing each one's records to ``sink`` as it finishes."""
+        if self.n_jobs == 1:
+            try:
+                for batch in batches:
+                    sink(batch, run_batch(batch))
+            finally:
+                clear_worker_cache()
+            return
+        method = (
+            "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+        )
+        with cf.ProcessPoolExecutor(
+            max_workers=self.n_jobs, mp_context=multiprocessing.get_context(method)
+        ) as pool:
+            futures = {pool.submit(run_batch, b): b for b in batches}
+            try:
+                for future in cf.as_completed(futures):
+                    sink(futures[future], future.result())
+            except cf.process.BrokenProcessPool as exc:
+                raise RuntimeError(
+                    "a benchmark worker process died; a script that runs a suite with "
+                    'n_jobs > 1 must do so under `if __name__ == "__main__":` (the finished '
+                    "episodes are kept in out_dir: run again to resume)"
+                ) from exc
+            except BaseException:
+                for f in futures:
+                    f.cancel()
+                raise
+
+
+def _import_ray() -> Any:
+    try:
+        import ray
+    except ImportError:
+        raise SuiteError(
+            "the ray backend needs Ray: pip install 'vo-gym[ray]' (or use --backend local)"
+        ) from None
+    return ray
+
+
+def _source_roots() -> list[str]:
+    """Directories holding the vo_gym, envs and planners packages this process imports."""
+    import envs
+    import planners
+    import vo_gym
+
+    roots = {str(Path(m.__file__).resolve().parents[1]) for m in (vo_gym, envs, planners)}
+    return sorted(roots)
+
+
+class RayBackend:
+    """Episodes as Ray actor tasks: one actor per worker, each fed batches as it frees up.
+
+    Args:
+        address: a running cluster's address (``"auto"``, ``"ray://host:10001"``); None
+            starts a local cluster of ``num_cpus`` CPUs (default: all of this machine's).
+            A cluster's nodes must have the same vo-gym installed; a local cluster's
+            workers get this process's package directories on their ``PYTHONPATH``.
+        workers: actors to start (default: the cluster's CPUs).
+        num_cpus: CPUs of a local cluster (ignored with an address).
+    """
+
+    name = "ray"
+
+    def __init__(
+        self, address: str | None = None, workers: int | None = None, num_cpus: int | None = None
+    ) -> None:
+        self.address = address
+        self._workers = None if workers is None else check_int("workers", workers, 1)
+        self.num_cpus = None if num_cpus is None else check_int("num_cpus", num_cpus, 1)
+
+    @property
+    def workers(self) -> int:
+        """Number of actors (known once the cluster is up; the requested number before)."""
+        return self._workers or 1
+
+    def _init(self, ray: Any) -> bool:
+        """Start or join the cluster; True if this call started it (and must shut it down)."""
+        if ray.is_initialized():
+            return False
+        kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
+        if self.address is not None:
+            ray.init(address=self.address, **kwargs)
+        else:
+            path = os.pathsep.join([*_source_roots(), os.environ.get("PYTHONPATH", "")])
+            ray.init(
+                num_cpus=self.num_cpus,
+                runtime_env={"env_vars": {"PYTHONPATH": path.rstrip(os.pathsep)}},
+                **kwargs,
+            )
+        return True
+
+    def run(self, batches: Sequence[Batch], sink: Sink) -> None:
+        """Run the batches on the actors, handing each one's records to ``sink``."""
+        ray = _import_ray()
+        started = self._init(ray)
+        try:
+            if self._workers is None:
+                self._workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
+            worker_cls = ray.remote(num_cpus=1)(_RayWorker)
+            actors = [worker_cls.remote() for _ in range(max(1, min(self.workers, len(batches))))]
+            # Two batches in flight per actor; the next goes to whichever actor finishes
+            # first. Batches come job by job, so an actor meets a job's batches together
+            # and its cache builds each planner once.
+            queue = collections.deque(batches)
+            pending: dict[Any, tuple[Batch, Any]] = {}
+
+            def submit(actor: Any) -> None:
+                if queue:
+                    batch = queue.popleft()
+                    pending[actor.run.remote(batch)] = (batch, actor)
+
+            for actor in actors:
+                submit(actor)
+                submit(actor)
+            while pending:
+                ready, _ = ray.wait(list(pending), num_returns=1)
+                for ref in ready:
+                    batch, actor = pending.pop(ref)
+                    sink(batch, ray.get(ref))
+                    submit(actor)
+            for actor in actors:
+                ray.kill(actor)
+        finally:
+            if started:
+                ray.shutdown()
+
+
+class _RayWorker:
+    """A Ray actor's body: :func:`run_batch` in the actor's process (its cache included)."""
+
+    def run(self, batch: Batch) -> list[EpisodeRecord]:
+        return run_batch(batch)
+
+
+def make_backend(
+    name: str = "local",
+    n_jobs: int = 1,
+    address: str | None = None,
+    num_cpus: int | None = None,
+) -> LocalBackend | RayBackend:
+    """``"local"`` with ``n_jobs`` processes, or ``"ray"`` (``n_jobs`` workers if > 1, else
+    the cluster's CPUs) at ``address``.
+
+    Raises:
+        ValueError: an unknown name, or an address with the local backend.
+    """
+    if name == "local":
+        if address is not None:
+            raise ValueError("--address is for the ray backend only")
+        return LocalBackend(n_jobs)
+    if name == "ray":
+        return RayBackend(address, workers=n_jobs if n_jobs > 1 else None, num_cpus=num_cpus)
+    raise ValueError(f"backend must be one of {list(BACKENDS)}, got {name!r}")
+
+
+# --------------------------------------------------------------------------- suite runs
+
+
+@dataclass(frozen=True)
+class CellLimits:
+    """What a cell's statistics need from its env: control period [s], the episode's time
+    limit [s], the robot's top speed [m/s] and acceleration [m/s^2]."""
+
+    dt: float
+    time_limit: float
+    max_speed: float
+    max_accel: float
+
+
+def cell_limits(cell: Cell) -> CellLimits:
+    """Build the cell's env once to read its control period, time limit and robot limits."""
+    env = cell.env_factory()()
+    try:
+        dt = float(env.unwrapped.dt)
+        steps = getattr(getattr(env, "spec", None), "max_episode_steps", None)
+        if cell.max_steps is not None:
+            steps = cell.max_steps if steps is None else min(steps, cell.max_steps)
+        spec = getattr(env.unwrapped, "control_spec", None)
+        return CellLimits(
+            dt=dt,
+            time_limit=dt * steps if steps else math.nan,
+            max_speed=float(spec.max_speed) if spec is not None else math.nan,
+            max_accel=float(spec.max_accel) if spec is not None else math.nan,
+        )
+    finally:
+        env.close()
+
+
+def run_dir(out_dir: str | os.PathLike[str], cell: str, planner: str) -> Path:
+    """The results directory of one (cell, planner) of a suite run."""
+    return Path(out_dir) / cell / planner
+
+
+def _run_config(suite: Suite, cell: Cell, label: str) -> dict[str, Any]:
+    """The ``run.json`` of a job: :func:`~vo_gym.bench.evaluate`'s keys plus the suite's."""
+    return {
+        "policy": suite.planner(label).factory().describe(),
+        "env": cell.env_factory().describe(),
+        "reset_options": dict(cell.reset_options),
+        "max_steps": cell.max_steps,
+        "seed": cell.seeds.start,
+        "episodes": cell.seeds.count,
+        "record": False,
+        "suite": {
+            "name": suite.name,
+            "sha256": suite.sha256,
+            "cell": cell.name,
+            "planner": label,
+        },
+    }
+
+
+def _check_store(out: Path, suite: Suite) -> None:
+    """Refuse an out_dir holding the results of another suite file."""
+    manifest = out / SUITE_FILE
+    if not manifest.exists():
+        return
+    previous = json.loads(manifest.read_text())
+    if previous.get("sha256") != suite.sha256:
+        raise SuiteError(
+            f"{out} holds results of suite {previous.get('name')!r} with sha256 "
+            f"{str(previous.get('sha256'))[:12]}…, not of this file ({suite.sha256[:12]}…): "
+            "a pre-registered suite cannot change under its results; use another --out"
+        )
+
+
+def _chunks(seeds: Sequence[int], size: int) -> Iterator[tuple[int, ...]]:
+    for i in range(0, len(seeds), size):
+        yield tuple(seeds[i : i + size])
+
+
+@dataclass(frozen=True)
+class RunStats:
+    """What a suite run did: episodes run now and found done, workers, wall time [s]."""
+
+    episodes_run: int
+    episodes_resumed: int
+    workers: int
+    wall_time_s: float
+
+    @property
+    def episodes_per_s(self) -> float:
+        """Episodes run per wall-clock second."""
+        return self.episodes_run / self.wall_time_s if self.wall_time_s > 0 else math.nan
+
+
+def run_suite(
+    suite: Suite,
+    out_dir: str | os.PathLike[str],
+    backend: LocalBackend | RayBackend | None = None,
+    batch_size: int | None = None,
+) -> RunStats:
+    """Run every (cell, planner, seed) of ``suite`` missing in ``out_dir``.
+
+    The planners are built once first (:meth:`Suite.check_planners`), so a bad option fails
+    before any episode. Finished episodes already in ``out_dir`` are kept (resume), as long
+    as it holds the same suite file (same sha256).
+
+    Args:
+        backend: where episodes run (default: this process).
+        batch_size: seeds per batch (default: a job's missing seeds spread over four
+            batches per worker, at most 25).
+
+    Raises:
+        SuiteError: another suite's results in ``out_dir``, or a planner's bad options.
+    """
+    backend = backend or LocalBackend(1)
+    out = Path(out_dir)
+    _check_store(out, suite)
+    suite.check_planners()
+    limits = {c.name: cell_limits(c) for c in suite.cells}
+    manifest = suite.manifest()
+    manifest["limits"] = {k: dataclasses.asdict(v) for k, v in limits.items()}
+    write_json(out / SUITE_FILE, manifest)
+
+    logs: dict[str, tuple[EpisodeLog, dict[str, Any], list[int]]] = {}
+    batches: list[Batch] = []
+    resumed = 0
+    for cell in suite.cells:
+        for planner in suite.planners:
+            key = f"{cell.name}/{planner.label}"
+            config = _run_config(suite, cell, planner.label)
+            log = EpisodeLog(run_dir(out, cell.name, planner.label), config, True, False)
+            seeds = cell.seeds.seeds()
+            todo = [s for s in seeds if s not in log.done]
+            resumed += len(seeds) - len(todo)
+            logs[key] = (log, config, seeds)
+            size = batch_size or max(1, min(25, math.ceil(len(todo) / (4 * backend.workers))))
+            batches.extend(
+                Batch(
+                    key,
+                    cell.env_factory(),
+                    planner.factory(),
+                    dict(cell.reset_options),
+                    cell.max_steps,
+                    chunk,
+                )
+                for chunk in _chunks(todo, size)
+            )
+    ran = 0
+
+    def sink(batch: Batch, records: list[EpisodeRecord]) -> None:
+        nonlocal ran
+        log = logs[batch.key][0]
+        for record in records:
+            log.add(record, None)
+            log.done[record.seed] = record
+        ran += len(records)
+
+    if resumed:
+        logger.info("resume: %d episodes already finished in %s", resumed, out)
+    start = time.perf_counter()
+    try:
+        if batches:
+            backend.run(batches, sink)
+    finally:
+        for log, _config, _seeds in logs.values():
+            log.close()
+    wall = time.perf_counter() - start
+    for log, config, seeds in logs.values():
+        records = [log.done[s] for s in seeds]
+        EvaluationResult(records, summarize(records), {}, json_safe(config)).save(log.out)
+    return RunStats(ran, resumed, backend.workers, wall)
