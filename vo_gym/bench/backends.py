@@ -305,12 +305,14 @@ def make_backend(
 @dataclass(frozen=True)
 class CellLimits:
     """What a cell's statistics need from its env: control period [s], the episode's time
-    limit [s], the robot's top speed [m/s] and acceleration [m/s^2]."""
+    limit [s], the robot's top speed [m/s] and acceleration [m/s^2], and the distance
+    from the goal's centre at which it counts as reached [m] (NaN where unknown)."""
 
     dt: float
     time_limit: float
     max_speed: float
     max_accel: float
+    goal_tolerance: float = math.nan
 
 
 def cell_limits(cell: Cell) -> CellLimits:
@@ -327,6 +329,9 @@ def cell_limits(cell: Cell) -> CellLimits:
             time_limit=dt * steps if steps else math.nan,
             max_speed=float(spec.max_speed) if spec is not None else math.nan,
             max_accel=float(spec.max_accel) if spec is not None else math.nan,
+            goal_tolerance=float(
+                getattr(getattr(env.unwrapped, "config", None), "goal_tolerance", math.nan)
+            ),
         )
     finally:
         env.close()

@@ -88,13 +88,20 @@ def latency_stats(latencies_s: Any) -> tuple[float, float, float]:
     return float(np.mean(x)), float(np.percentile(x, 95.0)), float(np.max(x))
 
 
-def time_optimal_bound(distance: float, max_speed: float, max_accel: float) -> float:
-    """Least time [s] to cover ``distance`` [m] from rest to rest on a straight line.
+def time_optimal_bound(
+    distance: float, max_speed: float, max_accel: float, stop: bool = True
+) -> float:
+    """Least time [s] to cover ``distance`` [m] from rest on a straight line.
 
-    The robot accelerates at ``max_accel`` [m/s^2] up to ``max_speed`` [m/s], cruises, and
-    brakes at ``max_accel``: t* = d/v + v/a when d ≥ v²/a (the top speed is reached),
-    else 2·sqrt(d/a) (a triangular profile). No obstacle-free path is shorter, so a time
-    to goal divided by t* is ≥ 1. ``distance`` 0 gives 0.
+    The robot accelerates at ``max_accel`` [m/s^2] up to ``max_speed`` [m/s] and cruises.
+
+    - ``stop=True`` (rest to rest, braking at ``max_accel`` at the end): t* = d/v + v/a
+      when d ≥ v²/a (the top speed is reached), else 2·sqrt(d/a) (a triangular profile).
+    - ``stop=False`` (rest to arrival at full speed, as an episode that ends when the goal
+      is reached): t* = d/v + v/(2a) when d ≥ v²/(2a), else sqrt(2d/a).
+
+    No obstacle-free motion is faster, so a time divided by the matching t* is ≥ 1.
+    ``distance`` 0 gives 0.
 
     Raises:
         ValueError: a negative distance, or a speed or acceleration that is not > 0.
@@ -102,6 +109,10 @@ def time_optimal_bound(distance: float, max_speed: float, max_accel: float) -> f
     d = check_real("distance", distance, 0.0)
     v = check_real("max_speed", max_speed, 0.0, low_open=True)
     a = check_real("max_accel", max_accel, 0.0, low_open=True)
-    if d >= v * v / a:
-        return d / v + v / a
-    return 2.0 * math.sqrt(d / a)
+    if stop:
+        if d >= v * v / a:
+            return d / v + v / a
+        return 2.0 * math.sqrt(d / a)
+    if d >= v * v / (2.0 * a):
+        return d / v + v / (2.0 * a)
+    return math.sqrt(2.0 * d / a)
