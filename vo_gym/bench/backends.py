@@ -128,6 +128,9 @@ def clear_worker_cache() -> None:
 Sink = Callable[[Batch, list[EpisodeRecord]], None]
 """Receives each batch's records as the batch finishes."""
 
+TaskSink = Callable[[Any, Any], None]
+"""Receives ``(item, result)`` of each task of :meth:`LocalBackend.map` as it finishes."""
+
 
 class LocalBackend:
     """Episodes in this process (``n_jobs=1``) or in one pool of ``n_jobs`` processes."""
@@ -141,6 +144,29 @@ class LocalBackend:
     def workers(self) -> int:
         """Number of episodes run at once."""
         return self.n_jobs
+
+    def map(self, fn: Callable[[Any], Any], items: Sequence[Any], sink: TaskSink) -> None:
+        """Call the picklable module-level ``fn`` on each item in the workers, handing
+        ``(item, result)`` to ``sink`` as each finishes (any order)."""
+        if self.n_jobs == 1 or len(items) <= 1:
+            for item in items:
+                sink(item, fn(item))
+            return
+        method = (
+            "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+        )
+        workers = min(self.n_jobs, len(items))
+        with cf.ProcessPoolExecutor(
+            workers, mp_context=multiprocessing.get_context(method)
+        ) as pool:
+            futures = {pool.submit(fn, item): item for item in items}
+            try:
+                for future in cf.as_completed(futures):
+                    sink(futures[future], future.result())
+            except BaseException:
+                for f in futures:
+                    f.cancel()
+                raise
 
     def run(self, batches: Sequence[Batch], sink: Sink) -> None:
         """Run the batches, handing each one's records to ``sink`` as it finishes."""
@@ -234,6 +260,22 @@ class RayBackend:
                 **kwargs,
             )
         return True
+
+    def map(self, fn: Callable[[Any], Any], items: Sequence[Any], sink: TaskSink) -> None:
+        """Call the picklable ``fn`` on each item as one Ray task (1 CPU each), handing
+        ``(item, result)`` to ``sink`` as each finishes (any order)."""
+        ray = _import_ray()
+        started = self._init(ray)
+        try:
+            remote = ray.remote(num_cpus=1)(fn)
+            pending = {remote.remote(item): item for item in items}
+            while pending:
+                ready, _ = ray.wait(list(pending), num_returns=1)
+                for ref in ready:
+                    sink(pending.pop(ref), ray.get(ref))
+        finally:
+            if started:
+                ray.shutdown()
 
     def run(self, batches: Sequence[Batch], sink: Sink) -> None:
         """Run the batches on the actors, handing each one's records to ``sink``."""

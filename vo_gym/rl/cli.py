@@ -4,6 +4,7 @@
 
     vo-gym train ppo vo_gym/SCurve-v0 --timesteps 200000 --out runs/ppo_scurve
     vo-gym train --algo sac --env vo_gym/Crossing-v0 --resume --out runs/sac_crossing
+    vo-gym train ppo vo_gym/SCurve-v0 --seeds 0 1 2 --backend ray --out runs/ppo_seeds
 
 Parsing needs neither torch nor stable-baselines3; a run does.
 """
@@ -103,6 +104,20 @@ def add_train_parser(subparsers: Any, report: Report | None = None) -> argparse.
     p.add_argument(
         "--time-limit", type=float, default=None, help="stop after this many wall seconds"
     )
+    p.add_argument(
+        "--seeds", type=int, nargs="+", default=None, metavar="SEED",
+        help="train one model per seed (into --out/seed_<s>, replaces --seed) and report "
+        "mean ± std over seeds",
+    )  # fmt: skip
+    p.add_argument(
+        "--backend", choices=["local", "ray"], default="local",
+        help="with --seeds: local worker processes, or Ray tasks (the [ray] extra)",
+    )  # fmt: skip
+    p.add_argument("--address", default=None, help="with --backend ray: a running cluster")
+    p.add_argument(
+        "--jobs", type=int, default=None,
+        help="with --seeds: seeds trained at once (default: all of them, local backend)",
+    )  # fmt: skip
     p.set_defaults(func=functools.partial(run_train_command, report=report))
     return p
 
@@ -142,6 +157,10 @@ def run_train_command(args: argparse.Namespace, report: Report | None = None) ->
     env_kwargs = _json_object(args, "env_kwargs")
     hyperparameters = _json_object(args, "hyperparameters")
     out = args.out or f"runs/{args.algo}_{args.env_id.split('/')[-1]}"
+    if args.seeds is not None:
+        return _run_seeds(args, out, env_kwargs, hyperparameters, report)
+    if args.backend != "local" or args.address is not None or args.jobs is not None:
+        raise ValueError("--backend, --address and --jobs go with --seeds")
     path = train(
         args.algo,
         args.env_id,
@@ -161,6 +180,45 @@ def run_train_command(args: argparse.Namespace, report: Report | None = None) ->
         time_limit_s=args.time_limit,
     )
     for line in _summary(path):
+        report(line)
+    return 0
+
+
+def _run_seeds(
+    args: argparse.Namespace,
+    out: str,
+    env_kwargs: dict[str, Any],
+    hyperparameters: dict[str, Any],
+    report: Report,
+) -> int:
+    """``--seeds``: one model per seed through the benchmark engine's backends."""
+    from vo_gym.bench.backends import make_backend
+    from vo_gym.rl.seeds import train_seeds
+
+    jobs = len(args.seeds) if args.jobs is None and args.backend == "local" else args.jobs or 1
+    if jobs < 1:
+        raise ValueError(f"--jobs must be ≥ 1, got {jobs}")
+    backend = make_backend(args.backend, n_jobs=jobs, address=args.address)
+    summary = train_seeds(
+        args.algo,
+        args.env_id,
+        args.timesteps,
+        args.seeds,
+        out,
+        backend=backend,
+        n_envs=args.n_envs,
+        env_kwargs=env_kwargs,
+        resume=args.resume,
+        progress=not args.no_progress,
+        eval_freq=args.eval_freq,
+        eval_episodes=args.eval_episodes,
+        checkpoint_freq=args.checkpoint_freq,
+        normalize=args.normalize,
+        hyperparameters=hyperparameters,
+        vec_env=args.vec_env,
+        time_limit_s=args.time_limit,
+    )
+    for line in summary.lines():
         report(line)
     return 0
 

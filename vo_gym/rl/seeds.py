@@ -1,0 +1,181 @@
+"""One model per seed, trained in parallel through the benchmark engine's backends.
+
+:func:`train_seeds` runs :func:`vo_gym.rl.train` once per seed, into
+``out_dir/seed_<seed>/``, as tasks of a :class:`~vo_gym.bench.backends.LocalBackend`
+(worker processes) or a :class:`~vo_gym.bench.backends.RayBackend` (one Ray task per
+seed), and summarizes the seeds' last evaluations: mean ± sample standard deviation and
+the range over seeds. Each run is an ordinary training run (stable-baselines3, its own
+metadata, checkpoints and ``resume``).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vo_gym.artifacts import read_metadata
+
+__all__ = ["SeedRun", "SeedsSummary", "Spread", "seed_dir", "train_seeds"]
+
+
+def seed_dir(out_dir: str | os.PathLike[str], seed: int) -> Path:
+    """The run directory of one seed."""
+    return Path(out_dir) / f"seed_{seed}"
+
+
+@dataclass(frozen=True)
+class SeedRun:
+    """One seed's trained model and its last evaluation (NaN when none was made).
+
+    Attributes:
+        seed, model: the seed and the saved model's path.
+        timesteps: env steps trained. wall_time_s: training time [s].
+        mean_reward: mean return of the last evaluation. success_rate: its share of
+            successes (NaN when the env reports none).
+    """
+
+    seed: int
+    model: Path
+    timesteps: int
+    wall_time_s: float
+    mean_reward: float
+    success_rate: float
+
+    @classmethod
+    def read(cls, seed: int, model: Path) -> SeedRun:
+        """From a trained model's metadata."""
+        meta = read_metadata(model) or {}
+        last = meta.get("last_eval") or {}
+        success = last.get("success_rate")
+        return cls(
+            seed=seed,
+            model=model,
+            timesteps=int(meta.get("num_timesteps", 0)),
+            wall_time_s=float(meta.get("wall_time_s", math.nan)),
+            mean_reward=float(last.get("mean_reward", math.nan)),
+            success_rate=math.nan if success is None else float(success),
+        )
+
+
+@dataclass(frozen=True)
+class Spread:
+    """Mean, sample standard deviation (ddof 1; NaN for one value) and range of values."""
+
+    mean: float
+    std: float
+    low: float
+    high: float
+    n: int
+
+    @classmethod
+    def of(cls, values: Sequence[float]) -> Spread:
+        """Over the finite values."""
+        x = np.asarray(values, dtype=np.float64)
+        x = x[np.isfinite(x)]
+        if x.size == 0:
+            return cls(math.nan, math.nan, math.nan, math.nan, 0)
+        std = float(np.std(x, ddof=1)) if x.size > 1 else math.nan
+        return cls(float(np.mean(x)), std, float(np.min(x)), float(np.max(x)), int(x.size))
+
+    def format(self, digits: int = 2) -> str:
+        """``"1.23 ± 0.45 (range 0.90–1.60, n=3)"``, or ``"–"`` with no value."""
+        if self.n == 0:
+            return "–"
+        std = f" ± {self.std:.{digits}f}" if math.isfinite(self.std) else ""
+        return (
+            f"{self.mean:.{digits}f}{std} (range {self.low:.{digits}f}–{self.high:.{digits}f}, "
+            f"n={self.n})"
+        )
+
+
+@dataclass(frozen=True)
+class SeedsSummary:
+    """The seeds' runs (in seed order) and the spread of their last evaluations."""
+
+    runs: list[SeedRun]
+
+    @property
+    def mean_reward(self) -> Spread:
+        """Last-evaluation mean return over seeds."""
+        return Spread.of([r.mean_reward for r in self.runs])
+
+    @property
+    def success_rate(self) -> Spread:
+        """Last-evaluation success rate over seeds."""
+        return Spread.of([r.success_rate for r in self.runs])
+
+    def lines(self) -> list[str]:
+        """The summary as report lines: one per seed, then mean ± std over seeds."""
+        out = [
+            f"seed {r.seed}: {r.model} ({r.timesteps} timesteps, {r.wall_time_s:.1f} s), "
+            f"return {r.mean_reward:.2f}"
+            + ("" if math.isnan(r.success_rate) else f", success {r.success_rate:.0%}")
+            for r in self.runs
+        ]
+        out.append(f"over {len(self.runs)} seeds: return {self.mean_reward.format()}")
+        if self.success_rate.n:
+            out.append(f"over {len(self.runs)} seeds: success rate {self.success_rate.format()}")
+        return out
+
+
+def _train_one(job: tuple[int, dict[str, Any]]) -> str:
+    """Train one seed (a module-level function, so worker processes and Ray can run it)."""
+    from vo_gym.rl.train import train
+
+    seed, kwargs = job
+    return str(train(seed=seed, **kwargs))
+
+
+def train_seeds(
+    algo: str,
+    env_id: str,
+    timesteps: int,
+    seeds: Sequence[int],
+    out_dir: str | os.PathLike[str],
+    backend: Any = None,
+    **train_kwargs: Any,
+) -> SeedsSummary:
+    """Train one model per seed, in parallel on ``backend``, and summarize them.
+
+    Args:
+        seeds: distinct seeds (each a :func:`vo_gym.rl.train` ``seed``).
+        out_dir: seed ``s`` trains into ``out_dir/seed_<s>/``.
+        backend: a :class:`~vo_gym.bench.backends.LocalBackend` or
+            :class:`~vo_gym.bench.backends.RayBackend` (default: one seed after the other
+            in this process). On a multi-machine Ray cluster ``out_dir`` must be on a
+            file system every node shares.
+        train_kwargs: the other arguments of :func:`vo_gym.rl.train` (``progress`` is
+            forced off in parallel runs).
+
+    Raises:
+        ValueError: no seeds, repeated seeds, or ``seed``/``out_dir`` in ``train_kwargs``.
+    """
+    from vo_gym.bench.backends import LocalBackend
+
+    seeds = [int(s) for s in seeds]
+    if not seeds:
+        raise ValueError("seeds must hold at least one seed")
+    if len(set(seeds)) != len(seeds):
+        raise ValueError(f"seeds must be distinct, got {seeds}")
+    clash = sorted({"seed", "out_dir"} & set(train_kwargs))
+    if clash:
+        raise ValueError(f"train_seeds sets {clash} itself (seeds, out_dir/seed_<s>)")
+    backend = backend or LocalBackend(1)
+    parallel = not (isinstance(backend, LocalBackend) and backend.n_jobs == 1)
+    kwargs = {"algo": algo, "env_id": env_id, "timesteps": timesteps, **train_kwargs}
+    if parallel:
+        kwargs["progress"] = False
+    jobs = [(s, {**kwargs, "out_dir": str(seed_dir(out_dir, s))}) for s in seeds]
+    models: dict[int, Path] = {}
+
+    def sink(job: tuple[int, dict[str, Any]], path: str) -> None:
+        models[job[0]] = Path(path)
+
+    backend.map(_train_one, jobs, sink)
+    return SeedsSummary([SeedRun.read(s, models[s]) for s in seeds])
