@@ -132,6 +132,19 @@ TaskSink = Callable[[Any, Any], None]
 """Receives ``(item, result)`` of each task of :meth:`LocalBackend.map` as it finishes."""
 
 
+_PRELOAD = ["vo_gym.bench.backends", "envs", "planners.vo", "planners.vo_mpc"]
+
+
+def _mp_context() -> multiprocessing.context.BaseContext:
+    """The ``forkserver`` context (``spawn`` where there is none), the forkserver
+    preloading the simulator and planners so each worker starts without importing them."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(_PRELOAD)
+    return ctx
+
+
 class LocalBackend:
     """Episodes in this process (``n_jobs=1``) or in one pool of ``n_jobs`` processes."""
 
@@ -152,13 +165,8 @@ class LocalBackend:
             for item in items:
                 sink(item, fn(item))
             return
-        method = (
-            "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
-        )
         workers = min(self.n_jobs, len(items))
-        with cf.ProcessPoolExecutor(
-            workers, mp_context=multiprocessing.get_context(method)
-        ) as pool:
+        with cf.ProcessPoolExecutor(workers, mp_context=_mp_context()) as pool:
             futures = {pool.submit(fn, item): item for item in items}
             try:
                 for future in cf.as_completed(futures):
@@ -177,12 +185,7 @@ class LocalBackend:
             finally:
                 clear_worker_cache()
             return
-        method = (
-            "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
-        )
-        with cf.ProcessPoolExecutor(
-            max_workers=self.n_jobs, mp_context=multiprocessing.get_context(method)
-        ) as pool:
+        with cf.ProcessPoolExecutor(max_workers=self.n_jobs, mp_context=_mp_context()) as pool:
             futures = {pool.submit(run_batch, b): b for b in batches}
             try:
                 for future in cf.as_completed(futures):
