@@ -17,7 +17,7 @@ import scipy.stats
 import planners
 import vo_gym  # noqa: F401  (registers the ids)
 from vo_gym.bench import EpisodeRecord, load_results, run_episode
-from vo_gym.bench.backends import LocalBackend, RayBackend, make_backend, run_dir, run_suite
+from vo_gym.bench.backends import LocalBackend, RayBackend, make_backend
 from vo_gym.bench.compare import compare_cell, mcnemar_exact, parse_fallback_kinds
 from vo_gym.bench.metrics import time_optimal_bound
 from vo_gym.bench.report import load_suite_run, suite_statistics, write_report
@@ -29,6 +29,7 @@ from vo_gym.bench.suite import (
     parse_suite,
     suite_path,
 )
+from vo_gym.bench.suite_runs import run_dir, run_suite
 from vo_gym.cli import main
 
 # --------------------------------------------------------------------------- suites

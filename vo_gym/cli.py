@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import ast
 import logging
-import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -333,63 +332,6 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _check_writable(out: Path) -> None:
-    """Create ``out`` if needed and check a file can be written in it (before any work)."""
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / f".vo-gym-write-check-{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise _UsageError(f"--out {str(out)!r} is not a writable directory: {exc}") from None
-
-
-def _cmd_benchmark(args: argparse.Namespace) -> int:
-    from vo_gym.bench.suite import SuiteError, load_suite
-
-    try:
-        if args.action == "report":
-            return _benchmark_report(Path(args.target))
-        suite = load_suite(args.target)
-        suite = suite.select(cells=args.cells, planners=args.planners, episodes=args.episodes)
-    except SuiteError as exc:
-        raise _UsageError(str(exc)) from None
-    if args.out is None:
-        raise _UsageError("benchmark run needs --out DIR")
-    out = Path(args.out)
-    _check_writable(out)
-    from vo_gym.bench.backends import make_backend, run_suite
-
-    backend = make_backend(args.backend, n_jobs=args.jobs, address=args.address)
-    try:
-        stats = run_suite(suite, out, backend)
-    except SuiteError as exc:
-        raise _UsageError(str(exc)) from None
-    _report(
-        f"suite {suite.name} (sha256 {suite.sha256[:12]}…): {stats.episodes_run} episodes run "
-        f"on {backend.name} with {stats.workers} worker(s) in {stats.wall_time_s:.1f} s"
-        + (f", {stats.episodes_resumed} resumed" if stats.episodes_resumed else "")
-    )
-    return _benchmark_report(out)
-
-
-def _benchmark_report(out: Path) -> int:
-    from vo_gym.bench.report import load_suite_run, suite_statistics, write_report
-
-    if not (out / "suite.json").exists():
-        raise _UsageError(f"{str(out)!r} holds no suite run (no suite.json)")
-    path = write_report(out)
-    for cell, cs in suite_statistics(load_suite_run(out)).items():
-        verdicts = ", ".join(
-            f"{label} {s.comparison.verdict}"
-            for label, s in cs.planners.items()
-            if s.comparison is not None
-        )
-        _report(f"  {cell}: {verdicts or 'reference only'}")
-    _report(f"report in {path}")
-    return EXIT_OK
-
-
 # --------------------------------------------------------------------------- parser
 
 
@@ -492,34 +434,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-animation", action="store_true", help="seed: skip the GIF")
     p.set_defaults(func=_cmd_experiment)
 
-    p = sub.add_parser(
-        "benchmark",
-        help="run a pre-registered benchmark suite, or report on one",
-        description="run: run a suite (a shipped name: smoke, robustness, ablation, "
-        "horizon; or a TOML file) into --out, resuming what is there, then write its "
-        "report. report: write report.md, report.json and forest.png from a run's --out.",
-    )
-    p.add_argument("action", choices=["run", "report"], help="run a suite, or report on a run")
-    p.add_argument("target", metavar="FILE_OR_NAME|DIR", help="run: suite; report: run dir")
-    p.add_argument("--out", help="run: output directory (checked writable before any work)")
-    p.add_argument(
-        "--backend", choices=["local", "ray"], default="local",
-        help="local: worker processes here; ray: a Ray cluster (the [ray] extra)",
-    )  # fmt: skip
-    p.add_argument(
-        "--address", help="ray: address of a running cluster (default: start a local one)"
-    )
-    p.add_argument(
-        "--jobs", "-j", type=_positive_int, default=1,
-        help="local: worker processes; ray: actors (default: the cluster's CPUs)",
-    )  # fmt: skip
-    p.add_argument(
-        "--episodes", "-n", type=_positive_int,
-        help="seeds per cell instead of the suite's (quick runs; same first seed)",
-    )  # fmt: skip
-    p.add_argument("--cells", nargs="+", help="run only these cells")
-    p.add_argument("--planners", nargs="+", help="run only these planners (and the reference)")
-    p.set_defaults(func=_cmd_benchmark)
+    from vo_gym.bench.suite_cli import add_benchmark_parser
+
+    add_benchmark_parser(sub, report=_report)
 
     from vo_gym.rl.cli import add_train_parser  # torch-free until a run starts
 

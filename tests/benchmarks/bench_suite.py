@@ -17,8 +17,9 @@ import tempfile
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from vo_gym.bench.backends import LocalBackend, RayBackend, run_suite
+from vo_gym.bench.backends import LocalBackend, RayBackend
 from vo_gym.bench.suite import load_suite
+from vo_gym.bench.suite_runs import run_suite
 
 
 def main() -> None:

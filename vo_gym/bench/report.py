@@ -18,11 +18,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from vo_gym.bench.backends import SUITE_FILE
 from vo_gym.bench.compare import CellStats, PlannerStats, compare_cell
 from vo_gym.bench.records import EpisodeRecord
 from vo_gym.bench.results import load_results
 from vo_gym.bench.store import json_safe, write_atomic, write_json
+from vo_gym.bench.suite_runs import SUITE_FILE
 
 __all__ = [
     "SuiteRun",
