@@ -9,6 +9,8 @@
     vo-gym experiment seed --out results/seed
     vo-gym experiment highway --out results/highway
     vo-gym experiment crowdnav --planners orca,straight
+    vo-gym benchmark run robustness --out results/robustness --backend ray
+    vo-gym benchmark report results/robustness
 
 Exit codes: 0 success; 1 ``experiment``: a claim of the experiment failed; 2 usage
 error (bad option, unknown env or planner).
@@ -456,6 +458,10 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     p.add_argument("--visible", action="store_true", help="crowdnav: the people see the robot")
     p.set_defaults(func=_cmd_experiment)
+
+    from vo_gym.bench.suite_cli import add_benchmark_parser
+
+    add_benchmark_parser(sub, report=_report)
 
     from vo_gym.rl.cli import add_train_parser  # torch-free until a run starts
 
