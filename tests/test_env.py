@@ -65,6 +65,7 @@ def test_gymnasium_check_env_passes_without_warnings(env_id: str) -> None:
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.rl
 def test_sb3_check_env_passes_without_warnings(env_id: str) -> None:
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
     with warnings.catch_warnings():
@@ -182,6 +183,7 @@ if __name__ == "__main__":
 """
 
 
+@pytest.mark.rl
 @pytest.mark.parametrize("context", ["spawn", "forkserver"])
 def test_registration_survives_spawn_and_forkserver_workers(context: str, tmp_path) -> None:
     pytest.importorskip("stable_baselines3")
@@ -281,10 +283,13 @@ def test_translation_keeps_heading() -> None:
     env.reset(seed=0)
     for k in range(80):
         angle = 0.3 * k
-        obs = env.step(np.array([math.cos(angle), math.sin(angle)], dtype=np.float32))[0]
+        obs, _r, term, trunc, _info = env.step(
+            np.array([math.cos(angle), math.sin(angle)], dtype=np.float32)
+        )
         assert obs["robot"][4] == 0.0
-        if obs["robot"] is None:
+        if term or trunc:
             break
+    assert k >= 20  # the heading was held for a good part of a turn of commands
 
 
 # ---------------------------------------------------------------- configuration
@@ -514,6 +519,7 @@ def test_sensor_range_and_stable_identity() -> None:
     )
     obs, _ = env.reset(seed=1)
     slot_of: dict[int, int] = {}
+    kept = 0  # steps at which an obstacle still in view was checked to keep its slot
     for _ in range(100):
         obs, _, term, trunc, _ = env.step(np.array([0.5, 0.0], dtype=np.float32))
         table = obs["obstacles"].reshape(3, 5)
@@ -522,8 +528,9 @@ def test_sensor_range_and_stable_identity() -> None:
             if obs["obstacle_mask"][slot]:
                 assert np.hypot(*(table[slot, :2] - robot)) <= 4.0 + 1e-4
                 oid = int(obs["obstacle_id"][slot])
-                if oid in slot_of and slot_of[oid] != slot:
-                    pytest.fail(f"obstacle {oid} changed slot while in view")
+                if oid in slot_of:
+                    assert slot_of[oid] == slot, f"obstacle {oid} changed slot while in view"
+                    kept += 1
                 slot_of[oid] = slot
             else:
                 assert obs["obstacle_id"][slot] == -1
@@ -532,7 +539,7 @@ def test_sensor_range_and_stable_identity() -> None:
         slot_of = {i: s for i, s in slot_of.items() if i in seen}
         if term or trunc:
             break
-    assert slot_of or True
+    assert kept >= 10  # the identity check ran, for more than a glimpse
 
 
 def test_measurement_noise_has_configured_std() -> None:
@@ -608,22 +615,119 @@ def test_timeout_outcome_at_max_episode_steps() -> None:
     assert info["outcome"] == "timeout" and info["is_success"] is False
 
 
-def test_reward_is_weighted_sum_of_named_terms() -> None:
-    env = gym.make("vo_gym/SCurve-v0", reward_weights={"progress": 2.0, "time": -1.0})
+def test_reward_is_weighted_sum_of_terms_computed_independently() -> None:
+    # every weight distinct and non-zero, so a dropped or swapped term shows
+    weights = {"progress": 2.0, "goal": 7.0, "collision": -3.0, "time": -1.5, "smoothness": -0.25}
+    far = {"time": [0.0, 1.0], "positions": [[[50.0, 50.0]], [[50.0, 51.0]]], "radii": [0.3]}
+    env = gym.make(
+        "vo_gym/Replay-v0", replay=far, start=(0.0, 0.0), goal=(3.0, 1.0), reward_weights=weights
+    )
+    obs, _ = env.reset(seed=0)
+    cfg = env.unwrapped.config
+    vmax, goal = cfg.robot.max_wheel_speed, np.array([3.0, 1.0])
+    distance = float(np.linalg.norm(goal))
+    last_command = np.zeros(2)
+    for k in range(200):
+        d = goal - obs["robot"][:2].astype(np.float64)
+        a = (d / max(np.linalg.norm(d), 1e-9) * min(1.0, np.linalg.norm(d))).astype(np.float32)
+        if k % 7 == 3:
+            a = (0.5 * a).astype(np.float32)  # a change of command now and then
+        obs, r, term, trunc, info = env.step(a)
+        command = np.asarray(a, np.float64) * vmax  # |a| <= 1: no clipping, no shortening
+        now = float(np.linalg.norm(goal - env.unwrapped.world_state()["robot_position"]))
+        terms = {
+            "progress": distance - now,
+            "goal": float(now <= cfg.goal_tolerance),
+            "collision": 0.0,
+            "time": cfg.dt,
+            "smoothness": float(np.linalg.norm(command - last_command)),
+        }
+        expected = sum(weights[name] * value for name, value in terms.items())
+        assert r == pytest.approx(expected, rel=1e-6, abs=1e-6), (k, terms, info["rewards"])
+        assert info["rewards"] == pytest.approx(terms, rel=1e-6, abs=1e-6)
+        distance, last_command = now, command
+        if term or trunc:
+            break
+    assert term and info["outcome"] == "success"
+    assert terms["goal"] == 1.0 and r > weights["goal"] - 1.0  # the goal step was checked
+
+
+def test_collision_inside_the_goal_tolerance_is_a_collision_not_a_success() -> None:
+    # the robot rests inside the goal tolerance; an obstacle runs into it in the first step
+    env = OnTheGoal()
     env.reset(seed=0)
-    w = env.unwrapped.config.reward_weights
-    for _ in range(20):
-        _, r, _, _, info = env.step(np.array([1.0, 0.3], dtype=np.float32))
-        t = info["rewards"]
-        expected = (
-            w.progress * t["progress"]
-            + w.goal * t["goal"]
-            + w.collision * t["collision"]
-            + w.time * t["time"]
-            + w.smoothness * t["smoothness"]
+    _, r, term, trunc, info = env.step(np.zeros(2, dtype=np.float32))
+    robot = env.world_state()["robot_position"]
+    assert np.linalg.norm(robot) <= env.config.goal_tolerance  # the goal was reached...
+    assert term and not trunc  # ...and the robot was hit in the same step
+    assert info["outcome"] == "collision" and info["collision_with"] == "obstacle:0"
+    assert info["is_success"] is False
+    assert info["rewards"]["goal"] == 0.0 and info["rewards"]["collision"] == 1.0
+    w = env.config.reward_weights
+    assert r == pytest.approx(w.collision + w.time * env.config.dt, abs=1e-9)
+
+
+class OnTheGoal(VoGymEnv):
+    """The robot starts 0.1 m from the goal; a disc 0.2 m away closes in at 5 m/s."""
+
+    def _generate(self, rng: np.random.Generator, options: dict) -> Layout:
+        gap = 0.4 + 0.3 + 0.2  # robot radius + obstacle radius + 0.2 m
+        return Layout(
+            start=np.array([0.1, 0.0]),
+            goal=np.zeros(2),
+            bounds=((-5.0, -5.0), (5.0, 5.0)),
+            motions=[ConstantVelocity(start=[[0.1, gap]], velocity=[[0.0, -5.0]])],
+            radii=np.array([0.3]),
         )
-        assert r == pytest.approx(expected)
-    assert t["progress"] > 0.0 and t["time"] == pytest.approx(0.1)
+
+
+class Route(VoGymEnv):
+    """An empty arena and a route of three waypoints; the last one is the goal."""
+
+    scenario_options = ("start",)
+
+    def _generate(self, rng: np.random.Generator, options: dict) -> Layout:
+        return Layout(
+            start=np.asarray(options.get("start", (0.0, 0.0)), float),
+            goal=np.array([4.0, 3.0]),
+            bounds=((-2.0, -2.0), (6.0, 5.0)),
+            motions=[ConstantVelocity(start=[[-1.5, -1.5]], velocity=[[0.0, 0.0]])],
+            radii=np.array([0.2]),
+            waypoints=np.array([[2.0, 0.0], [2.0, 3.0], [4.0, 3.0]]),
+        )
+
+
+def test_observed_goal_advances_along_the_waypoints_and_the_last_ends_in_success() -> None:
+    env = Route()
+    obs, _ = env.reset(seed=0)
+    reach = max(env.config.goal_tolerance, env.config.robot.radius)
+    observed = [tuple(obs["goal"].tolist())]
+    for _ in range(300):
+        d = obs["goal"] - obs["robot"][:2]
+        a = (d / max(np.linalg.norm(d), 1e-9) * min(1.0, np.linalg.norm(d))).astype(np.float32)
+        before = obs["goal"].copy()
+        obs, _r, term, trunc, info = env.step(a)
+        robot = env.world_state()["robot_position"]
+        if not np.array_equal(obs["goal"], before):
+            observed.append(tuple(obs["goal"].tolist()))
+            assert np.linalg.norm(robot - before) <= reach + 1e-9  # passed within reach
+            assert info["rewards"]["progress"] == 0.0  # no jump in progress at a switch
+            np.testing.assert_array_equal(env.world_state()["waypoint"], obs["goal"])
+        if term or trunc:
+            break
+        assert info["rewards"]["goal"] == 0.0 and not info["is_success"]
+    assert observed == [(2.0, 0.0), (2.0, 3.0), (4.0, 3.0)]
+    assert term and info["outcome"] == "success" and info["is_success"] is True
+    assert np.linalg.norm(robot - (4.0, 3.0)) <= env.config.goal_tolerance
+
+
+def test_passing_a_waypoint_inside_the_goal_tolerance_is_no_success() -> None:
+    # the robot starts on the first waypoint: it is skipped, the episode goes on
+    env = Route(goal_tolerance=0.5)
+    env.reset(seed=0, options={"start": (2.0, 0.0)})
+    obs, _r, term, _trunc, info = env.step(np.zeros(2, dtype=np.float32))
+    np.testing.assert_array_equal(obs["goal"], np.float32((2.0, 3.0)))
+    assert not term and not info["is_success"] and info["rewards"]["goal"] == 0.0
 
 
 def test_canonical_scurve_instance_is_fixed() -> None:
