@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -92,6 +92,9 @@ states_u = st.tuples(*[unit] * 7)
     ),
     fraction=unit,
 )
+# a wheel driven straight backwards with a -0.0 lateral component: atan2 gives -π, the
+# wrap must turn it into π (front wheel: vy = ω = -0.0; rear wheel: vy = -0.0, ω = 0.0)
+@example(spec=GBMSpec(), twist=np.array([[[-1.0, -0.0, -0.0], [-1.0, -0.0, 0.0]]]), fraction=0.5)
 def test_forward_of_inverse_kinematics_is_identity(spec, twist, fraction):
     twist = feasible(spec, twist, fraction)
     steer, speed = inverse_kinematics(spec, twist)
@@ -117,6 +120,15 @@ def test_inverse_kinematics_matches_rigid_body_point_velocity(spec, twist):
         contact = v3 + np.cross(omega3, np.array(r))  # v + ω × r
         np.testing.assert_allclose(rebuilt[:, i], contact[:, :2], atol=EPS)
         np.testing.assert_allclose(wheel_velocities(spec, twist)[:, i], contact[:, :2], atol=EPS)
+
+
+def test_inverse_kinematics_wraps_a_backward_wheel_to_plus_pi():
+    # atan2(-0.0, x < 0) is -π: each wheel driven backwards must report +π
+    steer, speed = inverse_kinematics(
+        GBMSpec(), np.array([[-1.0, -0.0, -0.0], [-1.0, -0.0, 0.0], [-1.0, 0.0, 0.0]])
+    )
+    np.testing.assert_array_equal(steer, np.full((3, 2), math.pi))
+    np.testing.assert_array_equal(speed, np.ones((3, 2)))
 
 
 def test_inverse_kinematics_gives_zero_angle_to_a_wheel_at_rest():
@@ -185,6 +197,11 @@ def test_state_world_velocity_is_the_rotated_twist(spec, u):
 
 @settings(max_examples=200, deadline=None)
 @given(angle=st.floats(-50.0, 50.0))
+@example(angle=-math.pi)
+@example(angle=math.pi)
+@example(angle=-0.0)
+@example(angle=3 * math.pi)
+@example(angle=-3 * math.pi)
 def test_wrap_angle(angle):
     wrapped = wrap_angle(angle)
     assert -math.pi < wrapped <= math.pi

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import event, example, given, settings
 from hypothesis import strategies as st
 
 from envs.world import TUNNEL_FRACTION, World, substeps_for
@@ -26,6 +26,10 @@ def min_distance_on_segment(p0: np.ndarray, p1: np.ndarray, q: np.ndarray) -> fl
     robot_r=st.floats(0.2, 0.6),
     obstacle_r=st.floats(0.1, 0.8),
 )
+@example(speed=10.0, angle=0.0, offset=0.0, robot_r=0.4, obstacle_r=0.3)  # head-on
+@example(speed=40.0, angle=-math.pi, offset=0.69, robot_r=0.4, obstacle_r=0.3)  # a sure skim
+@example(speed=0.1, angle=1.0, offset=0.72, robot_r=0.4, obstacle_r=0.3)  # passes clear
+@example(speed=40.0, angle=0.5, offset=1.5, robot_r=0.6, obstacle_r=0.8)  # widest clear miss
 def test_contact_detected_iff_discs_overlap_during_the_step(
     speed: float, angle: float, offset: float, robot_r: float, obstacle_r: float
 ) -> None:
@@ -37,8 +41,8 @@ def test_contact_detected_iff_discs_overlap_during_the_step(
     start = -0.5 * travel * u + offset * n - (robot_r + obstacle_r + 0.01) * u  # clear, behind
     end = start + (travel + 2 * (robot_r + obstacle_r) + 0.02) * u
     combined = robot_r + obstacle_r
-    if np.linalg.norm(start) <= combined or np.linalg.norm(end) <= combined:
-        return
+    # the segment starts and ends clear of the robot (by construction, > combined + 0.01)
+    assert min(np.linalg.norm(start), np.linalg.norm(end)) > combined
     seg_speed = float(np.linalg.norm(end - start)) / dt
     world = World(robot_r, np.array([obstacle_r]), ((-100.0, -100.0), (100.0, 100.0)))
     world.place_robot((0.0, 0.0), 0.0)
@@ -51,9 +55,13 @@ def test_contact_detected_iff_discs_overlap_during_the_step(
     # guaranteed detection when the chord inside the combined disc exceeds one substep
     sure = math.sqrt(max(combined**2 - (0.5 * step_len) ** 2, 0.0))
     if d < sure - 1e-6:
+        event("overlap: contact is certain")
         assert contacts == ["obstacle:0"], (d, combined, substeps)
     elif d > combined + 1e-6:
+        event("clear: no contact")
         assert contacts == []
+    else:
+        event("graze band: either answer is right")  # within one substep of tangency
 
 
 def test_fast_obstacle_tunnels_with_one_substep_but_not_with_enough() -> None:
