@@ -6,9 +6,11 @@ import argparse
 import csv
 import json
 import os
+import re
 import stat
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -186,12 +188,11 @@ def test_passing_strategy_front_then_rear() -> None:
 
 
 def test_paper_reference_numbers() -> None:
-    assert experiments.PAPER_HIGHWAY == (
-        ("global search", 3.5, "S_ff"),
-        ("TG", 6.07, "S_rr"),
-        ("MV", 3.56, "S_ff"),
-        ("MV+TG", 5.31, "S_fr"),
-    )
+    # the 1998 paper's rows of the README's highway table are the experiment's reference
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    rows = re.findall(r"^\| 1998 paper: ([^|]+?) \| ([0-9.]+) \| (S_[fr]+) \|", readme, re.M)
+    assert [(m, float(t), s) for m, t, s in rows] == list(experiments.PAPER_HIGHWAY)
+    assert [m for m, _, _ in experiments.PAPER_HIGHWAY] == ["global search", "TG", "MV", "MV+TG"]
 
 
 def test_experiment_seed_tiny_run(capsys, tmp_path) -> None:

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy import stats
 
 from vo_gym.bench import (
     TIMING_FIELDS,
@@ -336,7 +337,6 @@ def test_wilson_interval_rejects_bad_input() -> None:
 
 
 def test_t_quantile_against_scipy() -> None:
-    stats = pytest.importorskip("scipy.stats")
     for conf in (0.80, 0.90, 0.95, 0.99):
         for df in [*range(1, 31), 35, 45, 55, 75, 99, 150, 300, 700, 5000, 10**6]:
             exact = stats.t.ppf((1 + conf) / 2, df)
@@ -348,7 +348,6 @@ def test_t_quantile_against_scipy() -> None:
 
 def test_wilson_interval_matches_scipy() -> None:
     """The closed form (z given) equals scipy's Wilson interval at the same confidence."""
-    stats = pytest.importorskip("scipy.stats")
     z = float(stats.norm.ppf(0.975))
     for n in (1, 2, 7, 20, 50, 333):
         for k in sorted({0, 1, n // 3, n // 2, n - 1, n}):
@@ -472,7 +471,9 @@ def _same(a, b) -> None:
 def test_run_episode_measures_the_episode() -> None:
     env = FakeEnv()
     rec, trace = run_episode(env, FakePolicy(env), seed=4, record=True)
-    assert rec.outcome in ("success", "collision", "timeout")
+    # seed 4 runs into an obstacle: the record names it, and the trace shows the contact
+    assert rec.outcome == trace.outcome == "collision"
+    assert trace.clearance[-1] <= 0.0 < np.min(trace.clearance[:-1])
     assert rec.steps == trace.steps == len(trace.rewards)
     assert rec.path_length == pytest.approx(path_length(trace.robot_position))
     assert rec.velocity_change == pytest.approx(velocity_change_sum(trace.robot_velocity))
@@ -492,9 +493,10 @@ def test_outcomes_are_recognised() -> None:
     assert rec.outcome == "timeout" and math.isnan(rec.time_to_goal)
     env = FakeEnv()
     rec, _ = run_episode(env, FakePolicy(env), seed=0, reset_options={"canonical": True})
-    assert rec.outcome in ("success", "collision")
-    if rec.outcome == "success":
-        assert rec.time_to_goal == pytest.approx(rec.duration)
+    assert rec.outcome == "collision" and math.isnan(rec.time_to_goal)
+    rec, _ = run_episode(env, FakePolicy(env, speed=0.5), seed=1)
+    assert rec.outcome == "success"
+    assert rec.time_to_goal == pytest.approx(rec.duration) == pytest.approx(rec.steps * env.dt)
     # max_steps cuts an episode short as a timeout
     rec, _ = run_episode(env, FakePolicy(env), seed=0, max_steps=3)
     assert (rec.outcome, rec.steps) == ("timeout", 3)
@@ -511,8 +513,8 @@ def test_parallel_equals_serial() -> None:
     serial = evaluate(make_policy, make_env, episodes=6, seed=3, n_jobs=1, progress=False)
     parallel = evaluate(make_policy, make_env, episodes=6, seed=3, n_jobs=2, progress=False)
     _same(_comparable(parallel), _comparable(serial))
-    outcomes = {r.outcome for r in serial.records}
-    assert outcomes, "the fake env should give some episodes"
+    # the episodes differ from each other, so the comparison pins each one to its seed
+    assert len({(r.steps, r.fallbacks) for r in serial.records}) == 6
 
 
 def test_parallel_needs_recipes_not_instances() -> None:
@@ -628,5 +630,5 @@ def test_real_env_parallel_equals_serial_and_replays() -> None:
     again = replay(serial.traces[21], env)
     np.testing.assert_array_equal(again.robot_position, serial.traces[21].robot_position)
     rec = serial.records[1]
-    assert rec.fallbacks >= 0 and rec.path_ratio > 0.5
+    assert rec.fallbacks == parallel.records[1].fallbacks <= rec.steps and rec.path_ratio > 0.5
     assert rec.min_clearance == pytest.approx(float(np.min(serial.traces[21].clearance)))

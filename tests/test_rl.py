@@ -297,11 +297,15 @@ def test_predict_works_with_evaluate_policy(ppo_run: Path) -> None:
     from stable_baselines3.common.evaluation import evaluate_policy
 
     import planners
+    from vo_gym.bench import run_episode
 
     venv = make_vec_env(SCURVE, n_envs=1, seed=0)
     policy = planners.make("ppo", venv.envs[0], path=ppo_run)
     rewards, lengths = evaluate_policy(policy, venv, n_eval_episodes=1, return_episode_rewards=True)
-    assert len(rewards) == 1 and 1 <= lengths[0] <= 400
+    # SB3's episode (make_vec_env seeds its env with 0) is the one vo-gym's runner plays
+    rec, _ = run_episode(gym.make(SCURVE), policy, seed=0)
+    assert (len(rewards), lengths[0]) == (1, rec.steps)
+    assert rewards[0] == pytest.approx(rec.episode_return, rel=1e-5)
 
 
 @pytest.mark.rl
