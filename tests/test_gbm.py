@@ -480,3 +480,108 @@ def test_kinematics_reject_bad_shapes():
         forward_kinematics(spec, np.zeros(3), np.zeros(2))
     with pytest.raises(ValueError, match="twist must be finite"):
         inverse_kinematics(spec, np.array([np.nan, 0.0, 0.0]))
+
+
+# ---------------------------------------------------------------------------
+# Edges pinned by mutation testing (tests/benchmarks/mutation.py)
+# ---------------------------------------------------------------------------
+
+
+def test_kinematics_errors_name_the_argument():
+    spec = GBMSpec()
+    with pytest.raises(ValueError, match=r"^steer must be finite"):
+        forward_kinematics(spec, [math.nan, 0.0], [0.0, 0.0])
+    with pytest.raises(ValueError, match=r"^speed must be finite"):
+        forward_kinematics(spec, [0.0, 0.0], [0.0, math.inf])
+    with pytest.raises(ValueError, match=r"^steer must have shape \(\.\.\., 2\), got \(4, 3\)$"):
+        forward_kinematics(spec, np.zeros((4, 3)), np.zeros((4, 2)))
+    with pytest.raises(ValueError, match=r"^speed must have shape \(\.\.\., 2\), got \(4, 3\)$"):
+        forward_kinematics(spec, np.zeros((4, 2)), np.zeros((4, 3)))
+    with pytest.raises(ValueError, match=r"^vec must have shape \(\.\.\., 2\), got \(3,\)$"):
+        body_to_world(np.zeros(3), 0.0)
+    with pytest.raises(ValueError, match=r"^vec must have shape \(\.\.\., 2\), got \(\)$"):
+        world_to_body(np.float64(1.0), 0.0)
+
+
+def test_wheel_controller_validates_stop_speed():
+    spec = GBMSpec()
+    controller = WheelController(spec, stop_speed=0.0)
+    assert controller.spec is spec and controller.stop_speed == 0.0
+    for bad in (-1e-9, math.inf, math.nan):
+        with pytest.raises(ValueError, match=r"^stop_speed must be (a real number )?in \[0, inf\)"):
+            WheelController(spec, stop_speed=bad)
+
+
+@pytest.mark.parametrize("turn", [9.9e-5, -6e-5, 2e-5])
+def test_small_turn_series_matches_the_exact_arc(turn):
+    # below SMALL_TURN the arc uses its Taylor series; it must agree with the closed form
+    # (written without cancellation) to rounding, so a wrong coefficient shows
+    spec = GBMSpec(front_offset=0.3, rear_offset=0.5)
+    dt = 0.1
+    state = GBMState(x=1.0, y=-2.0, heading=0.7, steer_front=0.4, steer_rear=0.4)
+    vx, vy, _ = GBMState(steer_front=0.4, steer_rear=0.4, speed_front=1.2, speed_rear=1.2).twist(
+        spec
+    )
+    # a front wheel slightly faster sideways gives the wanted yaw rate ω = turn / dt
+    w = turn / dt
+    front = (vx, vy + w * spec.front_offset)
+    rear = (vx, vy - w * spec.rear_offset)
+    state.steer_front, state.speed_front = math.atan2(front[1], front[0]), math.hypot(*front)
+    state.steer_rear, state.speed_rear = math.atan2(rear[1], rear[0]), math.hypot(*rear)
+    vx, vy, w = state.twist(spec)
+    phi = w * dt
+    assert abs(phi) < 1e-4
+    sin_over_w = math.sin(phi) / w
+    versin_over_w = 2.0 * math.sin(0.5 * phi) ** 2 / w
+    dx = sin_over_w * vx - versin_over_w * vy
+    dy = versin_over_w * vx + sin_over_w * vy
+    c, s = math.cos(0.7), math.sin(0.7)
+    integrate_pose(state, spec, dt)
+    assert state.x - 1.0 == pytest.approx(c * dx - s * dy, rel=1e-13, abs=0.0)
+    assert state.y + 2.0 == pytest.approx(s * dx + c * dy, rel=1e-13, abs=0.0)
+    # the lateral drift of the arc alone (straight motion along x in the body frame)
+    straight = GBMState(steer_front=0.0, steer_rear=0.0, speed_front=1.0, speed_rear=1.0)
+    straight.steer_front = math.atan2(w * spec.front_offset, 1.0)
+    straight.speed_front = math.hypot(1.0, w * spec.front_offset)
+    straight.steer_rear = math.atan2(-w * spec.rear_offset, 1.0)
+    straight.speed_rear = math.hypot(1.0, w * spec.rear_offset)
+    vx, vy, w = straight.twist(spec)
+    phi = w * dt
+    integrate_pose(straight, spec, dt)
+    expected_y = 2.0 * math.sin(0.5 * phi) ** 2 / w * vx + math.sin(phi) / w * vy
+    assert straight.y == pytest.approx(expected_y, rel=1e-12, abs=0.0)
+
+
+def test_step_wheels_drives_each_wheel_to_its_own_clipped_target():
+    spec = GBMSpec(max_wheel_speed=1.5)
+    controller = WheelController(spec)
+    state = GBMState()
+    for _ in range(200):
+        controller.step_wheels(state, 0.3, -0.5, 1.0, -0.4, 0.05)
+    assert (state.steer_front, state.steer_rear) == pytest.approx((0.3, -0.5), abs=1e-12)
+    assert (state.speed_front, state.speed_rear) == pytest.approx((1.0, -0.4), abs=1e-12)
+    for _ in range(200):
+        controller.step_wheels(state, 0.3, -0.5, -10.0, 10.0, 0.05)
+    assert (state.speed_front, state.speed_rear) == (-1.5, 1.5)
+
+
+def test_a_turning_wheel_drives_at_the_speed_along_its_remaining_error():
+    # no acceleration limit in one step: the new speed is target · cos(error left after turning)
+    spec = GBMSpec(max_wheel_accel=100.0, max_steer_rate=1.0)
+    state = GBMState()
+    WheelController(spec).step_wheels(state, 1.2, -1.0, 1.0, 0.5, 0.1)
+    assert (state.steer_front, state.steer_rear) == pytest.approx((0.1, -0.1), abs=1e-12)
+    assert state.speed_front == pytest.approx(math.cos(1.1), abs=1e-12)
+    assert state.speed_rear == pytest.approx(0.5 * math.cos(0.9), abs=1e-12)
+
+
+def test_wheel_targets_at_the_stop_speed_and_at_a_ninety_degree_tie():
+    spec = GBMSpec()
+    controller = WheelController(spec, stop_speed=1e-3)
+    state = GBMState(steer_front=0.5, steer_rear=-0.25)
+    # a command exactly at stop_speed is a stop: angles held, speeds 0
+    held = controller.wheel_targets(state, (1e-3, 0.0, 0.0))
+    assert tuple(held) == (0.5, 0.0, -0.25, 0.0)
+    # from rest, a sideways command is a ±90° tie: no flip, the wheels turn to +π/2
+    tie = controller.wheel_targets(GBMState(), (0.0, 0.5, 0.0))
+    assert tuple(tie) == pytest.approx((math.pi / 2, 0.5, math.pi / 2, 0.5), abs=1e-12)
