@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 PIP    := $(PY) -m pip
 STAMP  := $(VENV)/.installed
 
-.PHONY: install test test-fast demo lint format bench clean
+.PHONY: install test test-fast demo lint format bench mutation clean
 
 install: $(STAMP)
 
@@ -39,6 +39,10 @@ bench: $(STAMP)
 	$(PY) tests/benchmarks/bench_env.py
 	$(PY) tests/benchmarks/bench_planners.py
 	$(PY) tests/benchmarks/bench_training.py --quick
+
+## Mutation testing of the core (slow, not in CI): score per module and the survivors.
+mutation: $(STAMP)
+	$(PY) tests/benchmarks/mutation.py
 
 clean:
 	rm -rf $(VENV) results .pytest_cache .hypothesis
