@@ -852,6 +852,9 @@ def test_info_contract_keys() -> None:
     env = gym.make("vo_gym/Crossing-v0")
     _, info = env.reset(seed=0)
     assert {"rewards", "is_success", "clearance", "time"} <= set(info)
+    names = ("progress", "goal", "collision", "time", "smoothness")
+    assert info["rewards"] == dict.fromkeys(names, 0.0)
+    assert all(type(v) is float for v in info["rewards"].values())
     _, _, _, _, info = env.step(np.zeros(2, dtype=np.float32))
     assert set(info["rewards"]) == {"progress", "goal", "collision", "time", "smoothness"}
     json.dumps(info)  # plain Python types only
