@@ -36,6 +36,7 @@ from vo_gym.bench import (
     velocity_change_sum,
     wilson_interval,
 )
+from vo_gym.bench.stats import Interval, Rate
 from vo_gym.gbm import GBMSpec
 from vo_gym.interface import ControlSpec, action_to_velocity, velocity_to_action
 
@@ -632,3 +633,34 @@ def test_real_env_parallel_equals_serial_and_replays() -> None:
     rec = serial.records[1]
     assert rec.fallbacks == parallel.records[1].fallbacks <= rec.steps and rec.path_ratio > 0.5
     assert rec.min_clearance == pytest.approx(float(np.min(serial.traces[21].clearance)))
+
+
+# --------------------------------------------------------------------------- stats edges
+# (pinned by mutation testing: tests/benchmarks/mutation.py vo_gym/bench/stats.py)
+
+
+def test_interval_format_digits_and_undefined_cases() -> None:
+    iv = Interval(1.23456, 1.0, 1.5, 3)
+    assert iv.format() == "1.23 ± 0.25" and iv.format(3) == "1.235 ± 0.250"
+    assert Interval(2.0, math.nan, math.nan, 1).format() == "2.00"  # no spread with n = 1
+    assert Interval(math.nan, math.nan, math.nan, 0).format() == "–"
+    assert Interval(0.0, math.nan, math.nan, 0).format() == "–"  # n = 0 wins over the mean
+    assert Interval(math.inf, 0.0, 1.0, 2).format() == "–"  # a non-finite mean too
+
+
+def test_rate_format_in_percent_with_its_wilson_bounds() -> None:
+    assert Rate.of(48, 50).format() == "96.0% [86.5, 98.9]"
+    assert Rate.of(0, 10).format() == "0.0% [0.0, 27.8]"
+    assert Rate.of(10, 10).format() == "100.0% [72.2, 100.0]"
+
+
+def test_paired_difference_flattens_drops_missing_pairs_and_takes_the_confidence() -> None:
+    # None (a missing time, as loaded from JSON) is NaN: that pair is left out
+    d = paired_difference([1.0, None, 3.0, 2.0], [0.5, 1.0, 1.0, 1.0])
+    assert (d.n, d.mean) == (3, pytest.approx(7 / 6))
+    assert d.low == pytest.approx(-0.7306248501317132) and d.high == pytest.approx(3.06395818346)
+    assert paired_difference([[1.0, 3.0], [2.0, 4.0]], [0.0, 1.0, 1.0, 2.0]).n == 4
+    narrow = paired_difference([1.0, 3.0, 2.0], [0.5, 1.0, 1.0], 0.5)
+    assert (narrow.low, narrow.high) == pytest.approx((0.8066255167551188, 1.5267078165782146))
+    with pytest.raises(ValueError, match="same length"):
+        paired_difference([1.0, 2.0], [1.0])
