@@ -32,14 +32,14 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 COPIED = ("vo_gym", "envs", "planners", "tests", "pyproject.toml")
 
-# module -> the test files that pin its behaviour
+# module -> the test files that pin its behaviour (files not in the tree are left out)
 MODULES: dict[str, tuple[str, ...]] = {
     "vo_gym/geometry.py": ("tests/test_geometry.py",),
     "vo_gym/gbm.py": ("tests/test_gbm.py",),
     "vo_gym/prediction.py": ("tests/test_prediction.py",),
     "vo_gym/bench/stats.py": ("tests/test_evaluation.py",),
     "envs/rewards.py": ("tests/test_env.py",),
-    "envs/base.py": ("tests/test_env.py", "tests/test_world.py"),
+    "envs/base.py": ("tests/test_env.py", "tests/test_world.py", "tests/test_hardening.py"),
     "planners/vo.py": ("tests/test_vo_planner.py",),
     "planners/vo_mpc/planner.py": ("tests/test_vo_mpc.py",),
     "planners/vo_mpc/solver.py": ("tests/test_vo_mpc.py",),
