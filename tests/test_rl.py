@@ -170,9 +170,15 @@ def test_wrapper_on_env_is_deterministic_and_in_space() -> None:
 
 
 def test_imports_work_without_torch() -> None:
+    # torch and SB3 cannot be imported, as when the [rl] extra is not installed (a finder
+    # that refuses them; a None in sys.modules would also break scipy's torch probe)
     code = (
         "import sys\n"
-        "for m in ('torch', 'stable_baselines3'): sys.modules[m] = None\n"
+        "class Absent:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name.partition('.')[0] in ('torch', 'stable_baselines3'):\n"
+        "            raise ModuleNotFoundError(f'No module named {name!r}', name=name)\n"
+        "sys.meta_path.insert(0, Absent())\n"
         "import vo_gym, planners, envs, envs.rl_wrappers, planners.rl\n"
         "import vo_gym.encoding, vo_gym.artifacts, vo_gym.rl, vo_gym.rl.cli\n"
         "assert 'ppo' in planners.available()\n"
