@@ -660,6 +660,8 @@ def test_paired_difference_flattens_drops_missing_pairs_and_takes_the_confidence
     assert (d.n, d.mean) == (3, pytest.approx(7 / 6))
     assert d.low == pytest.approx(-0.7306248501317132) and d.high == pytest.approx(3.06395818346)
     assert paired_difference([[1.0, 3.0], [2.0, 4.0]], [0.0, 1.0, 1.0, 2.0]).n == 4
+    assert paired_difference([0.0, 1.0, 1.0, 2.0], [[1.0, 3.0], [2.0, 4.0]]).n == 4
+    assert paired_difference([0.5, 1.0, 1.0, 1.0], [1.0, None, 3.0, 2.0]).mean == -d.mean
     narrow = paired_difference([1.0, 3.0, 2.0], [0.5, 1.0, 1.0], 0.5)
     assert (narrow.low, narrow.high) == pytest.approx((0.8066255167551188, 1.5267078165782146))
     with pytest.raises(ValueError, match="same length"):
