@@ -747,7 +747,8 @@ def test_constant_tau_rows_without_shrinking() -> None:
 def test_highway_ramp_seed_1_reaches_the_exit() -> None:
     """HighwayRamp seed 1: with one tau at every step the robot was carried along with the
     traffic into the end wall at x = 12 m; with tau_k it cuts across to the exit."""
-    gym = pytest.importorskip("gymnasium")
+    import gymnasium as gym
+
     import vo_gym  # noqa: F401  (registers the envs)
 
     env = gym.make("vo_gym/HighwayRamp-v1")
@@ -768,7 +769,8 @@ def test_highway_ramp_seed_1_reaches_the_exit() -> None:
 def test_scurve_dense_seed_5020_reaches_the_goal() -> None:
     """Issue 9's reproduction: SCurve with 4-6 obstacles, seed 5020. VO-MPC used to brake
     from step 1 and be hit at 1.4 s (VO solves it in 10.2 s)."""
-    gym = pytest.importorskip("gymnasium")
+    import gymnasium as gym
+
     import vo_gym  # noqa: F401  (registers the envs)
 
     env = gym.make("vo_gym/SCurve-v1", n_obstacles_range=(4, 6))
