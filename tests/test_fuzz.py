@@ -127,6 +127,20 @@ SCENARIO: dict[str, dict[str, st.SearchStrategy]] = {
         "exit": point(20.0),
     },
     "Replay": {"replay": recording(), "start": point(15.0), "goal": point(15.0)},
+    "Crowd": {
+        "scene": st.sampled_from(["circle_crossing", "square_crossing", "ring", 1]),
+        "n_people": st.one_of(st.integers(0, 12), JUNK),
+        "person_radius": real(0.05, 1.0),
+        "person_v_pref": real(0.1, 3.0),
+        "circle_radius": real(1.0, 10.0),
+        "square_width": real(2.0, 20.0),
+        "discomfort_dist": real(0.0, 1.0),
+        "people": st.sampled_from(["orca", "social_force", "boids"]),
+        "robot_visible": st.one_of(st.booleans(), JUNK),
+        "rules": st.sampled_from(["vo_gym", "crowdnav", "other"]),
+        "robot_model": st.sampled_from(["gbm", "holonomic", "tank"]),
+        "time_limit": real(1.0, 40.0),
+    },
 }
 # reset options: per-episode fields, plus the refused ControlSpec / space fields
 PER_EPISODE = ("goal_tolerance", "sensor_range", "position_noise", "physics_substeps",

@@ -182,7 +182,7 @@ def test_d10_equal_offsets_are_never_rescaled() -> None:
 
 @pytest.mark.parametrize("name", GENERATED)
 def test_d2_zero_obstacles_works(name: str) -> None:
-    env = gym.make(f"vo_gym/{name}-v0", n_obstacles_range=(0, 0))
+    env = gym.make(f"vo_gym/{name}-v1", n_obstacles_range=(0, 0))
     obs, _ = env.reset(seed=0)
     assert obs["obstacle_mask"].sum() == 0
     for _ in range(5):
@@ -300,7 +300,7 @@ def test_d5_validation_helpers_refuse_non_numbers() -> None:
 @pytest.mark.parametrize("name", GENERATED)
 def test_d6_obstacle_count_upper_bound_is_checked(name: str, overrides: dict) -> None:
     with pytest.raises(ValueError, match="n_obstacles_range"):
-        gym.make(f"vo_gym/{name}-v0", **overrides)
+        gym.make(f"vo_gym/{name}-v1", **overrides)
 
 
 def test_d6_more_obstacles_than_slots_needs_a_finite_sensor_range() -> None:
@@ -322,8 +322,8 @@ def test_d8_highway_robot_too_large_is_refused_at_make() -> None:
 @pytest.mark.parametrize("name,room", [("Crossing", 3.0), ("SCurve", 3.0), ("Irregular", 4.0)])
 def test_d8_robot_larger_than_its_room_is_refused_at_make(name: str, room: float) -> None:
     with pytest.raises(ValueError, match="robot_radius"):
-        gym.make(f"vo_gym/{name}-v0", robot_radius=room)
-    gym.make(f"vo_gym/{name}-v0", robot_radius=0.9 * room).reset(seed=0)
+        gym.make(f"vo_gym/{name}-v1", robot_radius=room)
+    gym.make(f"vo_gym/{name}-v1", robot_radius=0.9 * room).reset(seed=0)
 
 
 def test_d8_replay_start_inside_an_obstacle_is_a_value_error_naming_start() -> None:
@@ -392,7 +392,7 @@ def test_d9_a_planner_keeps_the_envs_dt() -> None:
 def test_d9_canonical_must_be_a_real_bool(value) -> None:
     for name in ("SCurve", "HighwayRamp"):
         with pytest.raises(ValueError, match="canonical"):
-            gym.make(f"vo_gym/{name}-v0").reset(seed=0, options={"canonical": value})
+            gym.make(f"vo_gym/{name}-v1").reset(seed=0, options={"canonical": value})
 
 
 def test_d9_canonical_true_and_false() -> None:
@@ -539,7 +539,7 @@ def test_property_the_robot_never_leaves_the_arena_without_a_wall_collision(
     if name != "Replay":
         kwargs["n_obstacles_range"] = (0, 1)
     try:
-        env = gym.make(f"vo_gym/{name}-v0", max_episode_steps=None, **kwargs)
+        env = gym.make(f"vo_gym/{name}-v1", max_episode_steps=None, **kwargs)
     except ValueError:
         return  # refused, naming the field: nothing can go wrong
     env.reset(seed=seed)

@@ -43,6 +43,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from envs import checks
 from envs.base import Layout, VoGymEnv
 from envs.config import EnvConfig
 from envs.motion.crowd import CrowdMotion, OrcaCrowd, SocialForceCrowd
@@ -113,7 +114,12 @@ class CrowdConfig(EnvConfig):
     def __post_init__(self) -> None:
         super().__post_init__()
         check_choice("scene", self.scene, SCENES)
-        check_int("n_people", self.n_people, 1, self.max_obstacles)
+        n_people = check_int("n_people", self.n_people, 1, 1000)
+        if n_people > self.max_obstacles:
+            raise ValueError(
+                f"n_people ({n_people}) must not exceed max_obstacles ({self.max_obstacles}), "
+                "the observation's obstacle slots"
+            )
         check_real("person_radius", self.person_radius, 0.0, 10.0, low_open=True)
         check_real("person_v_pref", self.person_v_pref, 0.0, 10.0, low_open=True)
         check_real("circle_radius", self.circle_radius, 0.0, 1000.0, low_open=True)
@@ -305,11 +311,7 @@ class CrowdEnv(VoGymEnv):
         if self.config.robot_model == "gbm":
             self._command = super()._apply_action(action)
             return self._command
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite (no NaN or inf), got {a.tolist()}")
+        a = np.asarray(checks.action_floats(action, self.action_space.shape), dtype=np.float64)
         vx, vy = action_to_velocity(a, self._episode.spec).tolist()
         self._command = (vx, vy)
         return self._command
