@@ -179,7 +179,12 @@ def draw_people(cfg: CrowdConfig, random: Callable[[], float]) -> tuple[np.ndarr
                 if not (_too_close(px, py, starts, m) or _too_close(px, py, goals, m)):
                     break
             else:
-                raise RuntimeError(f"cannot place {cfg.n_people} people on the circle")
+                raise ValueError(
+                    f"cannot place n_people={cfg.n_people} of person_radius "
+                    f"{cfg.person_radius} m clear of each other on a circle of circle_radius "
+                    f"{cfg.circle_radius} m; lower n_people or person_radius, or raise "
+                    "circle_radius"
+                )
             gx, gy = -px, -py
         else:
             sign = -1 if random() > 0.5 else 1
@@ -189,14 +194,20 @@ def draw_people(cfg: CrowdConfig, random: Callable[[], float]) -> tuple[np.ndarr
                 if not _too_close(px, py, starts, r + margin):
                     break
             else:
-                raise RuntimeError(f"cannot place {cfg.n_people} people's starts in the square")
+                raise ValueError(
+                    f"cannot place n_people={cfg.n_people} starts of person_radius "
+                    f"{cfg.person_radius} m in a square of square_width {cfg.square_width} m"
+                )
             for _ in range(_MAX_REDRAWS):
                 gx = random() * width * 0.5 * -sign
                 gy = (random() - 0.5) * width
                 if not _too_close(gx, gy, goals, r + margin):
                     break
             else:
-                raise RuntimeError(f"cannot place {cfg.n_people} people's goals in the square")
+                raise ValueError(
+                    f"cannot place n_people={cfg.n_people} goals of person_radius "
+                    f"{cfg.person_radius} m in a square of square_width {cfg.square_width} m"
+                )
         starts = np.vstack((starts, (px, py, r)))
         goals = np.vstack((goals, (gx, gy, r)))
     return starts[1:, :2].copy(), goals[1:, :2].copy()
