@@ -165,23 +165,32 @@ def run_train_command(args: argparse.Namespace, report: Report | None = None) ->
         args.algo,
         args.env_id,
         args.timesteps,
-        n_envs=args.n_envs,
         seed=args.seed,
         out_dir=out,
-        env_kwargs=env_kwargs,
-        resume=args.resume,
-        progress=not args.no_progress,
-        eval_freq=args.eval_freq,
-        eval_episodes=args.eval_episodes,
-        checkpoint_freq=args.checkpoint_freq,
-        normalize=args.normalize,
-        hyperparameters=hyperparameters,
-        vec_env=args.vec_env,
-        time_limit_s=args.time_limit,
+        **_run_options(args, env_kwargs, hyperparameters),
     )
     for line in _summary(path):
         report(line)
     return 0
+
+
+def _run_options(
+    args: argparse.Namespace, env_kwargs: dict[str, Any], hyperparameters: dict[str, Any]
+) -> dict[str, Any]:
+    """The keyword arguments one training run and a run of several seeds share."""
+    return {
+        "n_envs": args.n_envs,
+        "env_kwargs": env_kwargs,
+        "resume": args.resume,
+        "progress": not args.no_progress,
+        "eval_freq": args.eval_freq,
+        "eval_episodes": args.eval_episodes,
+        "checkpoint_freq": args.checkpoint_freq,
+        "normalize": args.normalize,
+        "hyperparameters": hyperparameters,
+        "vec_env": args.vec_env,
+        "time_limit_s": args.time_limit,
+    }
 
 
 def _run_seeds(
@@ -206,17 +215,7 @@ def _run_seeds(
         args.seeds,
         out,
         backend=backend,
-        n_envs=args.n_envs,
-        env_kwargs=env_kwargs,
-        resume=args.resume,
-        progress=not args.no_progress,
-        eval_freq=args.eval_freq,
-        eval_episodes=args.eval_episodes,
-        checkpoint_freq=args.checkpoint_freq,
-        normalize=args.normalize,
-        hyperparameters=hyperparameters,
-        vec_env=args.vec_env,
-        time_limit_s=args.time_limit,
+        **_run_options(args, env_kwargs, hyperparameters),
     )
     for line in summary.lines():
         report(line)
