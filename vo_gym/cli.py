@@ -26,6 +26,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
+from vo_gym.bench.outputs import check_output_dir, check_output_file
+
 __all__ = ["main"]
 
 EXIT_OK = 0
@@ -103,22 +105,66 @@ def _check_planner(name: str) -> str:
     return name
 
 
+def _check_model(
+    planner: str, options: dict[str, Any], env_id: str, hint: str | None = None
+) -> None:
+    """An RL planner without ``-o path=...`` needs a shipped model for ``env_id``; say how
+    to get one in this command line's own syntax (or give ``hint`` instead)."""
+    from planners.rl import ALGOS, default_model_path
+
+    if planner not in ALGOS or "path" in options:
+        return
+    if not default_model_path(planner, env_id).is_file():
+        shipped = ", ".join(_shipped_models().get(planner, [])) or "none"
+        hint = hint or (
+            f"train one with `vo-gym train {planner} {env_id} --out DIR` and pass "
+            "`-o path=DIR/model.zip`"
+        )
+        raise _UsageError(f"no shipped {planner} model for {env_id} (shipped: {shipped}); {hint}")
+
+
 def _build_check(planner: str, options: dict[str, Any], env_id: str, env_kwargs: dict[str, Any]):
-    """Build the env and the policy once here, so bad options fail fast with a usage error."""
+    """Build the env and the policy once here, so bad options fail fast with a usage error
+    (before any output is written)."""
     import gymnasium as gym
 
     from vo_gym.bench.runner import PlannerFactory
 
     try:
         env = gym.make(env_id, **env_kwargs)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, FileNotFoundError) as exc:
         raise _UsageError(f"bad --env-option for {env_id}: {exc}") from None
     try:
+        _check_model(planner, options, env_id)
         PlannerFactory(planner, options)(env)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, FileNotFoundError) as exc:
         env.close()
-        raise _UsageError(f"bad --option for planner {planner!r}: {exc}") from None
+        raise _UsageError(f"bad --option for planner {planner!r} on {env_id}: {exc}") from None
+    except _UsageError:
+        env.close()
+        raise
     return env
+
+
+def _crowdnav_check(names: list[str], args: argparse.Namespace) -> None:
+    """Build each crowdnav scene and each planner on it once, so bad settings fail fast."""
+    import planners as registry
+    from vo_gym.bench import crowdnav
+
+    for scene in crowdnav.SCENES:
+        try:
+            env = crowdnav.crowdnav_env(scene, args.people, args.people_model, args.visible)
+        except (TypeError, ValueError) as exc:
+            raise _UsageError(f"bad crowdnav setting (--people {args.people}): {exc}") from None
+        try:
+            for name in names:
+                _check_model(name, {}, "vo_gym/Crowd-v0", hint="crowdnav runs shipped models only")
+                try:
+                    registry.make(name, env)
+                except (TypeError, ValueError, FileNotFoundError) as exc:
+                    raise _UsageError(f"planner {name!r} on crowdnav's {scene}: {exc}") from None
+        finally:
+            env.close()
 
 
 def _number(cast: type, low: float, strict: bool, what: str) -> Any:
@@ -198,6 +244,8 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     if args.resume and args.out is None:
         raise _UsageError("--resume needs --out (the directory to resume from)")
     _build_check(planner, options, env_id, env_kwargs).close()
+    if args.out is not None:
+        check_output_dir(args.out)
     result = evaluate(
         PlannerFactory(planner, options),
         env_id,
@@ -226,7 +274,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
     envs = [_check_env(e) for e in (args.envs or _env_ids())]
     planners_ = [_check_planner(p) for p in args.planners]
-    out = Path(args.out)
+    for planner in planners_:
+        for env_id in envs:
+            _build_check(planner, {}, env_id, {}).close()
+    out = check_output_dir(args.out)
     summaries = {}
     rows = []
     for planner in planners_:
@@ -292,6 +343,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     options, env_kwargs = dict(args.option), dict(args.env_option)
     env = _build_check(planner, options, env_id, env_kwargs)
     try:
+        check_output_file(out)
         policy = PlannerFactory(planner, options)(env)
         reset_options = {"canonical": True} if args.canonical else None
         record, trace = run_episode(env, policy, args.seed, reset_options, record=True)
@@ -313,18 +365,32 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     if args.name == "crowdnav":
         from vo_gym.bench import crowdnav
 
+        names = [_check_planner(name.strip()) for name in args.planners.split(",")]
+        _crowdnav_check(names, args)
+        out = None if args.out is None else check_output_dir(args.out)
         rows = crowdnav.run_crowdnav(
-            planners=args.planners.split(","),
+            planners=names,
             cases=args.episodes or crowdnav.CASES,
             n_people=args.people,
             people=args.people_model,
             robot_visible=args.visible,
         )
-        _report(crowdnav.format_crowdnav_table(rows))
+        table = crowdnav.format_crowdnav_table(rows)
+        _report(table)
+        if out is not None:
+            from dataclasses import asdict
+
+            from vo_gym.bench.store import csv_text, write_atomic
+
+            write_atomic(out / "crowdnav.csv", csv_text([asdict(row) for row in rows]))
+            write_atomic(out / "crowdnav.txt", f"{table}\n")
+            _report(f"wrote {out / 'crowdnav.csv'} and {out / 'crowdnav.txt'}")
         return EXIT_OK
+    out = args.out or f"results/{args.name}"
+    check_output_dir(out)
     if args.name == "seed":
         seed_result = experiments.run_seed_experiment(
-            args.out or "results/seed",
+            out,
             episodes=args.episodes or experiments.SEED_EPISODES,
             seed=args.seed,
             n_jobs=args.jobs,
@@ -335,7 +401,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         _report(seed_result.report())
         return EXIT_OK if seed_result.claims_hold else EXIT_CLAIMS_FAILED
     highway = experiments.run_highway_experiment(
-        args.out or "results/highway",
+        out,
         episodes=10 if args.episodes is None else args.episodes,
         seed=args.seed,
         n_jobs=args.jobs,
@@ -438,7 +504,11 @@ def build_parser() -> argparse.ArgumentParser:
         "500 test cases of both scenes, CrowdNav's table beside its published rows.",
     )
     p.add_argument("name", choices=["seed", "highway", "crowdnav"], help="which experiment")
-    p.add_argument("--out", help="output directory (default results/<name>)")
+    p.add_argument(
+        "--out",
+        help="output directory (default results/<name>; crowdnav: none, with --out it "
+        "writes crowdnav.csv and crowdnav.txt)",
+    )
     p.add_argument(
         "--episodes", "-n", type=_non_negative_int, default=None,
         help="randomized seeds (default: seed 50, highway 10; highway accepts 0); "

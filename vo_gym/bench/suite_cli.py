@@ -13,11 +13,12 @@ from __future__ import annotations
 
 import argparse
 import functools
-import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+from vo_gym.bench.outputs import check_output_dir
 
 __all__ = ["add_benchmark_parser", "run_benchmark_command"]
 
@@ -73,17 +74,6 @@ def add_benchmark_parser(subparsers: Any, report: Report | None = None) -> argpa
     return p
 
 
-def _check_writable(out: Path) -> None:
-    """Create ``out`` if needed and check a file can be written in it (before any work)."""
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / f".vo-gym-write-check-{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise ValueError(f"--out {str(out)!r} is not a writable directory: {exc}") from None
-
-
 def run_benchmark_command(args: argparse.Namespace, report: Report | None = None) -> int:
     """Run or report on a suite from parsed ``benchmark`` arguments; returns 0.
 
@@ -100,8 +90,7 @@ def run_benchmark_command(args: argparse.Namespace, report: Report | None = None
     suite = suite.select(cells=args.cells, planners=args.planners, episodes=args.episodes)
     if args.out is None:
         raise ValueError("benchmark run needs --out DIR")
-    out = Path(args.out)
-    _check_writable(out)
+    out = check_output_dir(args.out)
     from vo_gym.bench.backends import make_backend
     from vo_gym.bench.suite_runs import run_suite
 

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from vo_gym.artifacts import ALGOS, read_metadata
+from vo_gym.bench.outputs import check_output_dir
 from vo_gym.rl.environments import VEC_ENVS
 
 __all__ = ["add_train_parser", "main", "run_train_command"]
@@ -143,8 +144,6 @@ def run_train_command(args: argparse.Namespace, report: Report | None = None) ->
     Raises:
         ValueError: a bad argument (named in the message).
     """
-    from vo_gym.rl.train import train
-
     report = report or _write_line
     for positional, option, flag in (
         ("algo", "algo_option", "--algo"),
@@ -157,10 +156,15 @@ def run_train_command(args: argparse.Namespace, report: Report | None = None) ->
     env_kwargs = _json_object(args, "env_kwargs")
     hyperparameters = _json_object(args, "hyperparameters")
     out = args.out or f"runs/{args.algo}_{args.env_id.split('/')[-1]}"
+    if args.seeds is None and (
+        args.backend != "local" or args.address is not None or args.jobs is not None
+    ):
+        raise ValueError("--backend, --address and --jobs go with --seeds")
+    check_output_dir(out)  # before torch is imported and any step is taken
     if args.seeds is not None:
         return _run_seeds(args, out, env_kwargs, hyperparameters, report)
-    if args.backend != "local" or args.address is not None or args.jobs is not None:
-        raise ValueError("--backend, --address and --jobs go with --seeds")
+    from vo_gym.rl.train import train
+
     path = train(
         args.algo,
         args.env_id,
@@ -251,7 +255,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     add_train_parser(sub)
     args = parser.parse_args(["train", *(sys.argv[1:] if argv is None else argv)])
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
-    return int(args.func(args))
+    try:
+        return int(args.func(args))
+    except ValueError as exc:  # a usage problem, named in the message: exit 2, as vo-gym
+        sys.stderr.write(f"{parser.prog}: error: {exc}\n")
+        return 2
 
 
 if __name__ == "__main__":
