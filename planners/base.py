@@ -16,7 +16,13 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from vo_gym.interface import ControlSpec, Observation, parse_observation, velocity_to_action
+from vo_gym.interface import (
+    ROBOT_FIELDS,
+    ControlSpec,
+    Observation,
+    parse_observation,
+    velocity_to_action,
+)
 
 __all__ = ["PlanDebug", "Planner", "Policy", "control_spec_of"]
 
@@ -111,8 +117,14 @@ class Planner(abc.ABC):
         self._reset(seed)
 
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        """Plan for ``obs`` and return a ``velocity``-mode action in [-1, 1]^2 (float32)."""
+        """Plan for ``obs`` and return a ``velocity``-mode action in [-1, 1]^2 (float32).
+
+        Raises:
+            ValueError: ``obs['robot']`` (position [m], velocity [m/s], ...) or
+                ``obs['goal']`` [m] holds NaN or inf, or the goal is not of shape (2,).
+        """
         parsed = parse_observation(obs)
+        _check_finite(parsed)
         velocity = np.asarray(self._plan(parsed), dtype=np.float64).reshape(2)
         if not np.all(np.isfinite(velocity)):
             self._count_fallback("non_finite_plan")
@@ -162,6 +174,22 @@ class Planner(abc.ABC):
     @abc.abstractmethod
     def _plan(self, obs: Observation) -> np.ndarray:
         """Return the world-frame velocity command [m/s] for this observation."""
+
+
+def _check_finite(obs: Observation) -> None:
+    """Refuse a robot state or a goal with NaN or inf: no plan can be made from them."""
+    robot = np.concatenate(
+        [obs.position, obs.velocity, [obs.heading, obs.yaw_rate], obs.steer, obs.wheel_speed]
+    )
+    bad = [name for name, value in zip(ROBOT_FIELDS, robot, strict=True) if not np.isfinite(value)]
+    if bad:
+        raise ValueError(
+            f"obs['robot'] must be finite, got NaN or inf in {', '.join(bad)}: {robot.tolist()}"
+        )
+    if obs.goal.shape != (2,):
+        raise ValueError(f"obs['goal'] must have shape (2,), got {obs.goal.shape}")
+    if not np.all(np.isfinite(obs.goal)):
+        raise ValueError(f"obs['goal'] must be finite, got {obs.goal.tolist()}")
 
 
 def ideal_velocity(
