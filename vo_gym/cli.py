@@ -13,7 +13,8 @@
     vo-gym benchmark report results/robustness
 
 Exit codes: 0 success; 1 ``experiment``: a claim of the experiment failed; 2 usage
-error (bad option, unknown env or planner).
+error (bad option or option value, unknown env or planner, missing model or recording,
+an ``--out`` that cannot be written), reported as one line on stderr before any work.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
+from vo_gym.bench import cli_checks as checks
 from vo_gym.bench.outputs import check_output_dir, check_output_file
 
 __all__ = ["main"]
@@ -33,46 +35,10 @@ __all__ = ["main"]
 EXIT_OK = 0
 EXIT_CLAIMS_FAILED = 1
 EXIT_USAGE = 2
-ENV_PREFIX = "vo_gym/"
+ENV_PREFIX = checks.ENV_PREFIX
 
 
 # --------------------------------------------------------------------------- helpers
-
-
-class _UsageError(Exception):
-    """A usage problem found after parsing (unknown env, bad planner option...)."""
-
-
-def _env_ids() -> list[str]:
-    import gymnasium as gym
-
-    import vo_gym  # noqa: F401  (registers the ids)
-
-    return sorted(k for k in gym.registry if k.startswith(ENV_PREFIX))
-
-
-def _planner_names() -> list[str]:
-    import planners
-
-    return planners.available()
-
-
-def _shipped_models() -> dict[str, list[str]]:
-    """RL algorithm -> the env names it has a shipped model for (``planners/models/``)."""
-    from planners.rl import ALGOS, MODELS_DIR
-
-    found: dict[str, list[str]] = {}
-    for algo in ALGOS:
-        envs = sorted(p.stem.removeprefix(f"{algo}_") for p in MODELS_DIR.glob(f"{algo}_*.zip"))
-        found[algo] = envs
-    return found
-
-
-def _listed_planners() -> list[str]:
-    """What ``vo-gym list`` offers: every planner except RL algorithms without a shipped
-    model (those still load any model given with ``-o path=...``)."""
-    shipped = _shipped_models()
-    return [name for name in _planner_names() if shipped.get(name, [True])]
 
 
 def _key_value(text: str) -> tuple[str, Any]:
@@ -89,82 +55,6 @@ def _key_value(text: str) -> tuple[str, Any]:
     except (ValueError, SyntaxError):
         value = raw
     return key, value
-
-
-def _check_env(env_id: str) -> str:
-    known = _env_ids()
-    if env_id not in known:
-        raise _UsageError(f"unknown env {env_id!r}; known envs: {', '.join(known)}")
-    return env_id
-
-
-def _check_planner(name: str) -> str:
-    known = _planner_names()
-    if name not in known:
-        raise _UsageError(f"unknown planner {name!r}; known planners: {', '.join(known)}")
-    return name
-
-
-def _check_model(
-    planner: str, options: dict[str, Any], env_id: str, hint: str | None = None
-) -> None:
-    """An RL planner without ``-o path=...`` needs a shipped model for ``env_id``; say how
-    to get one in this command line's own syntax (or give ``hint`` instead)."""
-    from planners.rl import ALGOS, default_model_path
-
-    if planner not in ALGOS or "path" in options:
-        return
-    if not default_model_path(planner, env_id).is_file():
-        shipped = ", ".join(_shipped_models().get(planner, [])) or "none"
-        hint = hint or (
-            f"train one with `vo-gym train {planner} {env_id} --out DIR` and pass "
-            "`-o path=DIR/model.zip`"
-        )
-        raise _UsageError(f"no shipped {planner} model for {env_id} (shipped: {shipped}); {hint}")
-
-
-def _build_check(planner: str, options: dict[str, Any], env_id: str, env_kwargs: dict[str, Any]):
-    """Build the env and the policy once here, so bad options fail fast with a usage error
-    (before any output is written)."""
-    import gymnasium as gym
-
-    from vo_gym.bench.runner import PlannerFactory
-
-    try:
-        env = gym.make(env_id, **env_kwargs)
-    except (TypeError, ValueError, FileNotFoundError) as exc:
-        raise _UsageError(f"bad --env-option for {env_id}: {exc}") from None
-    try:
-        _check_model(planner, options, env_id)
-        PlannerFactory(planner, options)(env)
-    except (TypeError, ValueError, FileNotFoundError) as exc:
-        env.close()
-        raise _UsageError(f"bad --option for planner {planner!r} on {env_id}: {exc}") from None
-    except _UsageError:
-        env.close()
-        raise
-    return env
-
-
-def _crowdnav_check(names: list[str], args: argparse.Namespace) -> None:
-    """Build each crowdnav scene and each planner on it once, so bad settings fail fast."""
-    import planners as registry
-    from vo_gym.bench import crowdnav
-
-    for scene in crowdnav.SCENES:
-        try:
-            env = crowdnav.crowdnav_env(scene, args.people, args.people_model, args.visible)
-        except (TypeError, ValueError) as exc:
-            raise _UsageError(f"bad crowdnav setting (--people {args.people}): {exc}") from None
-        try:
-            for name in names:
-                _check_model(name, {}, "vo_gym/Crowd-v0", hint="crowdnav runs shipped models only")
-                try:
-                    registry.make(name, env)
-                except (TypeError, ValueError, FileNotFoundError) as exc:
-                    raise _UsageError(f"planner {name!r} on crowdnav's {scene}: {exc}") from None
-        finally:
-            env.close()
 
 
 def _number(cast: type, low: float, strict: bool, what: str) -> Any:
@@ -224,11 +114,11 @@ def _report(text: str, stream: TextIO | None = None) -> None:
 
 def _cmd_list(args: argparse.Namespace) -> int:
     _report("environments:")
-    for env_id in _env_ids():
+    for env_id in checks.env_ids():
         _report(f"  {env_id}")
     _report("planners:")
-    shipped = _shipped_models()
-    for name in _listed_planners():
+    shipped = checks.shipped_models()
+    for name in checks.listed_planners():
         _report(f"  {name}")
         if shipped.get(name):
             _report(f"    shipped models: {', '.join(shipped[name])}")
@@ -238,12 +128,12 @@ def _cmd_list(args: argparse.Namespace) -> int:
 def _cmd_eval(args: argparse.Namespace) -> int:
     from vo_gym.bench.runner import PlannerFactory, evaluate
 
-    env_id = _check_env(args.env)
-    planner = _check_planner(args.planner)
+    env_id = checks.check_env(args.env)
+    planner = checks.check_planner(args.planner)
     options, env_kwargs = dict(args.option), dict(args.env_option)
     if args.resume and args.out is None:
-        raise _UsageError("--resume needs --out (the directory to resume from)")
-    _build_check(planner, options, env_id, env_kwargs).close()
+        raise checks.UsageError("--resume needs --out (the directory to resume from)")
+    checks.build_check(planner, options, env_id, env_kwargs).close()
     if args.out is not None:
         check_output_dir(args.out)
     result = evaluate(
@@ -272,11 +162,11 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     from vo_gym.bench.runner import PlannerFactory, evaluate
     from vo_gym.bench.store import csv_text, write_atomic
 
-    envs = [_check_env(e) for e in (args.envs or _env_ids())]
-    planners_ = [_check_planner(p) for p in args.planners]
+    envs = [checks.check_env(e) for e in (args.envs or checks.env_ids())]
+    planners_ = [checks.check_planner(p) for p in args.planners]
     for planner in planners_:
         for env_id in envs:
-            _build_check(planner, {}, env_id, {}).close()
+            checks.build_check(planner, {}, env_id, {}).close()
     out = check_output_dir(args.out)
     summaries = {}
     rows = []
@@ -332,16 +222,16 @@ def _cmd_render(args: argparse.Namespace) -> int:
     out = Path(args.out)
     suffix = out.suffix.lower()
     if suffix not in _ANIMATION_SUFFIXES + _FIGURE_SUFFIXES:
-        raise _UsageError(
+        raise checks.UsageError(
             f"--out must end in one of {', '.join(_ANIMATION_SUFFIXES + _FIGURE_SUFFIXES)}, "
             f"got {args.out!r}"
         )
     if suffix == ".mp4" and viz.ffmpeg_path() is None:
-        raise _UsageError("--out .mp4 needs ffmpeg, which was not found on PATH; use .gif")
-    env_id = _check_env(args.env)
-    planner = _check_planner(args.planner)
+        raise checks.UsageError("--out .mp4 needs ffmpeg, which was not found on PATH; use .gif")
+    env_id = checks.check_env(args.env)
+    planner = checks.check_planner(args.planner)
     options, env_kwargs = dict(args.option), dict(args.env_option)
-    env = _build_check(planner, options, env_id, env_kwargs)
+    env = checks.build_check(planner, options, env_id, env_kwargs)
     try:
         check_output_file(out)
         policy = PlannerFactory(planner, options)(env)
@@ -365,8 +255,8 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     if args.name == "crowdnav":
         from vo_gym.bench import crowdnav
 
-        names = [_check_planner(name.strip()) for name in args.planners.split(",")]
-        _crowdnav_check(names, args)
+        names = [checks.check_planner(name.strip()) for name in args.planners.split(",")]
+        checks.crowdnav_check(names, args.people, args.people_model, args.visible)
         out = None if args.out is None else check_output_dir(args.out)
         rows = crowdnav.run_crowdnav(
             planners=names,
@@ -557,7 +447,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     try:
         return int(args.func(args))
-    except (_UsageError, ValueError) as exc:
+    except ValueError as exc:  # UsageError is one
         _report(f"vo-gym {args.command}: error: {exc}", stream=sys.stderr)
         return EXIT_USAGE
 
