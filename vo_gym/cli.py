@@ -13,7 +13,8 @@
     vo-gym benchmark report results/robustness
 
 Exit codes: 0 success; 1 ``experiment``: a claim of the experiment failed; 2 usage
-error (bad option, unknown env or planner).
+error (bad option or option value, unknown env or planner, missing model or recording,
+an ``--out`` that cannot be written), reported as one line on stderr before any work.
 """
 
 from __future__ import annotations
@@ -26,51 +27,18 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
+from vo_gym.bench import cli_checks as checks
+from vo_gym.bench.outputs import check_output_dir, check_output_file
+
 __all__ = ["main"]
 
 EXIT_OK = 0
 EXIT_CLAIMS_FAILED = 1
 EXIT_USAGE = 2
-ENV_PREFIX = "vo_gym/"
+ENV_PREFIX = checks.ENV_PREFIX
 
 
 # --------------------------------------------------------------------------- helpers
-
-
-class _UsageError(Exception):
-    """A usage problem found after parsing (unknown env, bad planner option...)."""
-
-
-def _env_ids() -> list[str]:
-    import gymnasium as gym
-
-    import vo_gym  # noqa: F401  (registers the ids)
-
-    return sorted(k for k in gym.registry if k.startswith(ENV_PREFIX))
-
-
-def _planner_names() -> list[str]:
-    import planners
-
-    return planners.available()
-
-
-def _shipped_models() -> dict[str, list[str]]:
-    """RL algorithm -> the env names it has a shipped model for (``planners/models/``)."""
-    from planners.rl import ALGOS, MODELS_DIR
-
-    found: dict[str, list[str]] = {}
-    for algo in ALGOS:
-        envs = sorted(p.stem.removeprefix(f"{algo}_") for p in MODELS_DIR.glob(f"{algo}_*.zip"))
-        found[algo] = envs
-    return found
-
-
-def _listed_planners() -> list[str]:
-    """What ``vo-gym list`` offers: every planner except RL algorithms without a shipped
-    model (those still load any model given with ``-o path=...``)."""
-    shipped = _shipped_models()
-    return [name for name in _planner_names() if shipped.get(name, [True])]
 
 
 def _key_value(text: str) -> tuple[str, Any]:
@@ -87,38 +55,6 @@ def _key_value(text: str) -> tuple[str, Any]:
     except (ValueError, SyntaxError):
         value = raw
     return key, value
-
-
-def _check_env(env_id: str) -> str:
-    known = _env_ids()
-    if env_id not in known:
-        raise _UsageError(f"unknown env {env_id!r}; known envs: {', '.join(known)}")
-    return env_id
-
-
-def _check_planner(name: str) -> str:
-    known = _planner_names()
-    if name not in known:
-        raise _UsageError(f"unknown planner {name!r}; known planners: {', '.join(known)}")
-    return name
-
-
-def _build_check(planner: str, options: dict[str, Any], env_id: str, env_kwargs: dict[str, Any]):
-    """Build the env and the policy once here, so bad options fail fast with a usage error."""
-    import gymnasium as gym
-
-    from vo_gym.bench.runner import PlannerFactory
-
-    try:
-        env = gym.make(env_id, **env_kwargs)
-    except (TypeError, ValueError) as exc:
-        raise _UsageError(f"bad --env-option for {env_id}: {exc}") from None
-    try:
-        PlannerFactory(planner, options)(env)
-    except (TypeError, ValueError) as exc:
-        env.close()
-        raise _UsageError(f"bad --option for planner {planner!r}: {exc}") from None
-    return env
 
 
 def _number(cast: type, low: float, strict: bool, what: str) -> Any:
@@ -178,11 +114,11 @@ def _report(text: str, stream: TextIO | None = None) -> None:
 
 def _cmd_list(args: argparse.Namespace) -> int:
     _report("environments:")
-    for env_id in _env_ids():
+    for env_id in checks.env_ids():
         _report(f"  {env_id}")
     _report("planners:")
-    shipped = _shipped_models()
-    for name in _listed_planners():
+    shipped = checks.shipped_models()
+    for name in checks.listed_planners():
         _report(f"  {name}")
         if shipped.get(name):
             _report(f"    shipped models: {', '.join(shipped[name])}")
@@ -192,12 +128,14 @@ def _cmd_list(args: argparse.Namespace) -> int:
 def _cmd_eval(args: argparse.Namespace) -> int:
     from vo_gym.bench.runner import PlannerFactory, evaluate
 
-    env_id = _check_env(args.env)
-    planner = _check_planner(args.planner)
+    env_id = checks.check_env(args.env)
+    planner = checks.check_planner(args.planner)
     options, env_kwargs = dict(args.option), dict(args.env_option)
     if args.resume and args.out is None:
-        raise _UsageError("--resume needs --out (the directory to resume from)")
-    _build_check(planner, options, env_id, env_kwargs).close()
+        raise checks.UsageError("--resume needs --out (the directory to resume from)")
+    checks.build_check(planner, options, env_id, env_kwargs).close()
+    if args.out is not None:
+        check_output_dir(args.out)
     result = evaluate(
         PlannerFactory(planner, options),
         env_id,
@@ -224,9 +162,12 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     from vo_gym.bench.runner import PlannerFactory, evaluate
     from vo_gym.bench.store import csv_text, write_atomic
 
-    envs = [_check_env(e) for e in (args.envs or _env_ids())]
-    planners_ = [_check_planner(p) for p in args.planners]
-    out = Path(args.out)
+    envs = [checks.check_env(e) for e in (args.envs or checks.env_ids())]
+    planners_ = [checks.check_planner(p) for p in args.planners]
+    for planner in planners_:
+        for env_id in envs:
+            checks.build_check(planner, {}, env_id, {}).close()
+    out = check_output_dir(args.out)
     summaries = {}
     rows = []
     for planner in planners_:
@@ -281,17 +222,18 @@ def _cmd_render(args: argparse.Namespace) -> int:
     out = Path(args.out)
     suffix = out.suffix.lower()
     if suffix not in _ANIMATION_SUFFIXES + _FIGURE_SUFFIXES:
-        raise _UsageError(
+        raise checks.UsageError(
             f"--out must end in one of {', '.join(_ANIMATION_SUFFIXES + _FIGURE_SUFFIXES)}, "
             f"got {args.out!r}"
         )
     if suffix == ".mp4" and viz.ffmpeg_path() is None:
-        raise _UsageError("--out .mp4 needs ffmpeg, which was not found on PATH; use .gif")
-    env_id = _check_env(args.env)
-    planner = _check_planner(args.planner)
+        raise checks.UsageError("--out .mp4 needs ffmpeg, which was not found on PATH; use .gif")
+    env_id = checks.check_env(args.env)
+    planner = checks.check_planner(args.planner)
     options, env_kwargs = dict(args.option), dict(args.env_option)
-    env = _build_check(planner, options, env_id, env_kwargs)
+    env = checks.build_check(planner, options, env_id, env_kwargs)
     try:
+        check_output_file(out)
         policy = PlannerFactory(planner, options)(env)
         reset_options = {"canonical": True} if args.canonical else None
         record, trace = run_episode(env, policy, args.seed, reset_options, record=True)
@@ -313,18 +255,32 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     if args.name == "crowdnav":
         from vo_gym.bench import crowdnav
 
+        names = [checks.check_planner(name.strip()) for name in args.planners.split(",")]
+        checks.crowdnav_check(names, args.people, args.people_model, args.visible)
+        out = None if args.out is None else check_output_dir(args.out)
         rows = crowdnav.run_crowdnav(
-            planners=args.planners.split(","),
+            planners=names,
             cases=args.episodes or crowdnav.CASES,
             n_people=args.people,
             people=args.people_model,
             robot_visible=args.visible,
         )
-        _report(crowdnav.format_crowdnav_table(rows))
+        table = crowdnav.format_crowdnav_table(rows)
+        _report(table)
+        if out is not None:
+            from dataclasses import asdict
+
+            from vo_gym.bench.store import csv_text, write_atomic
+
+            write_atomic(out / "crowdnav.csv", csv_text([asdict(row) for row in rows]))
+            write_atomic(out / "crowdnav.txt", f"{table}\n")
+            _report(f"wrote {out / 'crowdnav.csv'} and {out / 'crowdnav.txt'}")
         return EXIT_OK
+    out = args.out or f"results/{args.name}"
+    check_output_dir(out)
     if args.name == "seed":
         seed_result = experiments.run_seed_experiment(
-            args.out or "results/seed",
+            out,
             episodes=args.episodes or experiments.SEED_EPISODES,
             seed=args.seed,
             n_jobs=args.jobs,
@@ -335,7 +291,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         _report(seed_result.report())
         return EXIT_OK if seed_result.claims_hold else EXIT_CLAIMS_FAILED
     highway = experiments.run_highway_experiment(
-        args.out or "results/highway",
+        out,
         episodes=10 if args.episodes is None else args.episodes,
         seed=args.seed,
         n_jobs=args.jobs,
@@ -438,7 +394,11 @@ def build_parser() -> argparse.ArgumentParser:
         "500 test cases of both scenes, CrowdNav's table beside its published rows.",
     )
     p.add_argument("name", choices=["seed", "highway", "crowdnav"], help="which experiment")
-    p.add_argument("--out", help="output directory (default results/<name>)")
+    p.add_argument(
+        "--out",
+        help="output directory (default results/<name>; crowdnav: none, with --out it "
+        "writes crowdnav.csv and crowdnav.txt)",
+    )
     p.add_argument(
         "--episodes", "-n", type=_non_negative_int, default=None,
         help="randomized seeds (default: seed 50, highway 10; highway accepts 0); "
@@ -487,7 +447,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     try:
         return int(args.func(args))
-    except (_UsageError, ValueError) as exc:
+    except ValueError as exc:  # UsageError is one
         _report(f"vo-gym {args.command}: error: {exc}", stream=sys.stderr)
         return EXIT_USAGE
 
