@@ -216,8 +216,9 @@ def fuzz(env_id: str, data: Any) -> None:
         event("refused at make")
         return
     cfg = env.unwrapped.config
+    seed = data.draw(st.integers(0, 2**16), label="seed")
     try:
-        env.reset(seed=data.draw(st.integers(0, 2**16), label="seed"))
+        env.reset(seed=seed)
     except (ValueError, TypeError) as err:  # per-episode data (a replay's start) only
         assert names_a_field(err, cfg, config), err
         event("refused at reset")
@@ -230,14 +231,16 @@ def fuzz(env_id: str, data: Any) -> None:
         if flag is not None:
             options["canonical"] = flag
     try:
-        env.reset(seed=0, options=options)
+        env.reset(seed=seed, options=options)
     except (ValueError, TypeError) as err:
         assert names_a_field(err, cfg, options), err
-        env.reset(seed=0)
-        assert env.unwrapped.config == cfg  # a refused reset changes nothing
+        # a refused reset changes nothing: the seed that worked still works (another seed
+        # may draw a scene this config cannot place, e.g. a crowd on a tight circle)
+        env.reset(seed=seed)
+        assert env.unwrapped.config == cfg
         return
     check_episode(env, data.draw)
-    env.reset(seed=1)
+    env.reset(seed=seed)
     assert env.unwrapped.config == cfg  # options were for one episode
 
 
