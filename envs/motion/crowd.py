@@ -29,6 +29,7 @@ Units: metres, seconds, kilograms.
 
 from __future__ import annotations
 
+import abc
 import math
 from typing import Any
 
@@ -127,9 +128,9 @@ class CrowdMotion(MotionModel):
     def _reset_model(self) -> None:
         """Subclass hook: forget per-episode state."""
 
+    @abc.abstractmethod
     def _decide(self, dt: float) -> np.ndarray:
         """The new velocities (n, 2) [m/s] from the current state."""
-        raise NotImplementedError
 
 
 class OrcaCrowd(CrowdMotion):
