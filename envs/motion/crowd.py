@@ -36,7 +36,8 @@ from typing import Any
 import numpy as np
 
 from envs.motion.base import MotionModel, _check_dt, _per_obstacle, _points, _readonly
-from vo_gym.validation import check_int, check_real
+from vo_gym.rvo import RVOParams
+from vo_gym.validation import check_real
 
 __all__ = ["CrowdMotion", "OrcaCrowd", "SocialForceCrowd", "preferred_velocities"]
 
@@ -167,14 +168,10 @@ class OrcaCrowd(CrowdMotion):
 
         self._rvo = pyrvo
         self.one_sim_per_person = bool(one_sim_per_person)
-        self.neighbor_dist = check_real("neighbor_dist", neighbor_dist, 0.0)
-        self.max_neighbors = check_int("max_neighbors", max_neighbors, 0)
-        self.time_horizon = check_real("time_horizon", time_horizon, 0.0, low_open=True)
-        self.time_horizon_obst = check_real(
-            "time_horizon_obst", time_horizon_obst, 0.0, low_open=True
-        )
-        self.radius_margin = check_real("radius_margin", radius_margin, 0.0)
-        self.other_max_speed = check_real("other_max_speed", other_max_speed, 0.0)
+        self.rvo = RVOParams(
+            neighbor_dist, max_neighbors, time_horizon, time_horizon_obst, radius_margin,
+            other_max_speed,
+        )  # fmt: skip
         self._sims: list[Any] = []
         self._sim_dt = math.nan
         super().__init__(starts, goals, radii, v_pref, robot_visible=robot_visible)
@@ -183,26 +180,27 @@ class OrcaCrowd(CrowdMotion):
         self._sims = []
         self._sim_dt = math.nan
 
-    def _params(self) -> tuple[float, int, float, float]:
-        return (self.neighbor_dist, self.max_neighbors, self.time_horizon, self.time_horizon_obst)
-
     def _build(self, dt: float) -> None:
         """The RVO2 simulations (agent radii and speed limits are fixed at creation)."""
-        params = self._params()
+        params = self.rvo.agent_args
         n = self.n
-        radii = (self.radii + self.radius_margin).tolist()
-        robot_radius = self._robot[4] + self.radius_margin
+        radii = (self.radii + self.rvo.radius_margin).tolist()
+        robot_radius = self._robot[4] + self.rvo.radius_margin
         sims = []
         owners = range(n) if self.one_sim_per_person else [None]
         for owner in owners:
             sim = self._rvo.RVOSimulator(dt, *params, 0.3, 1.0)
             for j in self._agent_order(owner):
                 speed = (
-                    float(self.v_pref[j]) if owner is None or j == owner else self.other_max_speed
+                    float(self.v_pref[j])
+                    if owner is None or j == owner
+                    else self.rvo.other_max_speed
                 )
                 sim.add_agent((0.0, 0.0), *params, radii[j], speed, (0.0, 0.0))
             if self.robot_visible:
-                sim.add_agent((0.0, 0.0), *params, robot_radius, self.other_max_speed, (0.0, 0.0))
+                sim.add_agent(
+                    (0.0, 0.0), *params, robot_radius, self.rvo.other_max_speed, (0.0, 0.0)
+                )
             sims.append(sim)
         self._sims = sims
         self._sim_dt = dt

@@ -18,7 +18,8 @@ import numpy as np
 
 from planners.base import Planner
 from vo_gym.interface import ControlSpec, Observation
-from vo_gym.validation import check_int, check_real
+from vo_gym.rvo import RVOParams
+from vo_gym.validation import check_real
 
 __all__ = ["ORCAPlanner"]
 
@@ -54,14 +55,10 @@ class ORCAPlanner(Planner):
 
         self._rvo = pyrvo
         self.safety_space = check_real("safety_space", safety_space, 0.0)
-        self.params = (
-            check_real("neighbor_dist", neighbor_dist, 0.0),
-            check_int("max_neighbors", max_neighbors, 0),
-            check_real("time_horizon", time_horizon, 0.0, low_open=True),
-            check_real("time_horizon_obst", time_horizon_obst, 0.0, low_open=True),
-        )
-        self.radius_margin = check_real("radius_margin", radius_margin, 0.0)
-        self.other_max_speed = check_real("other_max_speed", other_max_speed, 0.0)
+        self.rvo = RVOParams(
+            neighbor_dist, max_neighbors, time_horizon, time_horizon_obst, radius_margin,
+            other_max_speed,
+        )  # fmt: skip
         self.pref_speed_cap = check_real("pref_speed_cap", pref_speed_cap, 0.0)
         self._sim: Any = None
         self._radii: tuple[float, ...] = ()
@@ -73,11 +70,12 @@ class ORCAPlanner(Planner):
         """The RVO2 simulation for these obstacle radii (rebuilt when they change)."""
         key = tuple(radii.tolist())
         if self._sim is None or key != self._radii:
-            pad = self.radius_margin + self.safety_space
-            sim = self._rvo.RVOSimulator(self.spec.dt, *self.params, 0.3, 1.0)
-            sim.add_agent((0.0, 0.0), *self.params, self.spec.radius + pad, self.spec.max_speed)
+            pad = self.rvo.radius_margin + self.safety_space
+            args = self.rvo.agent_args
+            sim = self._rvo.RVOSimulator(self.spec.dt, *args, 0.3, 1.0)
+            sim.add_agent((0.0, 0.0), *args, self.spec.radius + pad, self.spec.max_speed)
             for r in key:
-                sim.add_agent((0.0, 0.0), *self.params, r + pad, self.other_max_speed)
+                sim.add_agent((0.0, 0.0), *args, r + pad, self.rvo.other_max_speed)
             self._sim, self._radii = sim, key
         return self._sim
 

@@ -10,7 +10,7 @@ experiments in :mod:`vo_gym.bench.experiments`.
     from vo_gym.bench import evaluate
 
     result = evaluate("vo-mpc", "vo_gym/SCurve-v1", episodes=20)
-    print(result.summary)
+    report = str(result.summary)  # a labelled multi-line report
 """
 
 from vo_gym.bench.metrics import (
