@@ -5,7 +5,8 @@ intervals; time to goal over successes, and *censored* over all episodes (a fail
 counts as the cell's time limit); path ratio; time ratio against the time-optimal bound
 (:func:`~vo_gym.bench.metrics.time_optimal_bound`, rest to arrival over the straight
 line less the goal tolerance); clearance, jerk, act() latency,
-fallbacks (by kind) and soft-constraint steps.
+fallbacks (by kind), brakes to a standstill while an obstacle closes in, and
+soft-constraint steps.
 
 Against the reference planner on the same seeds (:class:`Comparison`):
 
@@ -132,6 +133,7 @@ class PlannerStats:
     fallback_kinds: dict[str, int]
     soft_steps: int
     soft_rate: float
+    standstill_brakes: int
     comparison: Comparison | None
 
     def to_dict(self) -> dict[str, Any]:
@@ -223,6 +225,7 @@ def _own_stats(
         "fallback_kinds": dict(sorted(kinds.items())),
         "soft_steps": soft,
         "soft_rate": soft / steps if steps else 0.0,
+        "standstill_brakes": int(sum(r.standstill_brakes for r in records)),
     }
 
 

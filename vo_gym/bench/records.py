@@ -67,9 +67,14 @@ class EpisodeRecord:
             policy's ``fallbacks`` Counter; "" when none or when the policy has no Counter.
         soft_steps: steps whose plan used a non-zero slack of a soft constraint
             (``policy.soft_steps``, else 0).
+        standstill_brakes: steps at which the policy's fallback was a brake, the robot
+            ended the step below
+            :data:`~vo_gym.bench.rollout.STANDSTILL_SPEED` and an obstacle was closing in
+            (see :func:`~vo_gym.bench.rollout.closing_in`): the freeze the VO-MPC issue
+            rules out. 0 for policies without a ``fallbacks`` Counter.
 
-    The last two fields were added later: records written before them read back with
-    their defaults ("" and 0).
+    The last three fields were added later: records written before them read back with
+    their defaults ("", 0 and 0).
     """
 
     seed: int
@@ -90,6 +95,7 @@ class EpisodeRecord:
     episode_return: float
     fallback_kinds: str = ""
     soft_steps: int = 0
+    standstill_brakes: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (NaN kept as float NaN)."""
@@ -249,6 +255,8 @@ class Summary:
         latency_p95_ms: mean of the per-episode 95th percentiles [ms].
         latency_max_ms: the largest act() latency seen [ms].
         fallbacks: total planner fallbacks. fallback_rate: fallbacks per step.
+        standstill_brakes: brakes to a standstill while an obstacle closed in (see
+            :attr:`EpisodeRecord.standstill_brakes`).
     """
 
     episodes: int
@@ -268,6 +276,7 @@ class Summary:
     latency_max_ms: float
     fallbacks: int
     fallback_rate: float
+    standstill_brakes: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         """Nested plain dict (NaN kept as float NaN)."""
@@ -292,7 +301,15 @@ class Summary:
                 f"{self.latency_mean_ms.format()} ms  "
                 f"(p95 {self.latency_p95_ms:.2f}, max {self.latency_max_ms:.2f})",
             ),
-            ("fallbacks", f"{self.fallbacks} ({100 * self.fallback_rate:.2f}% of steps)"),
+            (
+                "fallbacks",
+                f"{self.fallbacks} ({100 * self.fallback_rate:.2f}% of steps)"
+                + (
+                    f", {self.standstill_brakes} brakes at a standstill with an obstacle closing"
+                    if self.standstill_brakes
+                    else ""
+                ),
+            ),
         ]
         width = max(len(name) for name, _ in rows)
         lines = [f"{self.episodes} episodes ({self.steps} steps)"]
@@ -344,6 +361,7 @@ def summarize(records: Sequence[EpisodeRecord]) -> Summary:
         latency_max_ms=float(np.nanmax(worst)) if np.isfinite(worst).any() else math.nan,
         fallbacks=fallbacks,
         fallback_rate=fallbacks / steps if steps else 0.0,
+        standstill_brakes=int(sum(r.standstill_brakes for r in records)),
     )
 
 

@@ -164,6 +164,8 @@ def _columns(s: PlannerStats, statistics: set[str]) -> dict[str, str]:
         row["fallbacks"] = f"{s.fallbacks} ({100 * s.fallback_rate:.2f}%)" + (
             f" {kinds}" if kinds else ""
         )
+        if s.standstill_brakes or "brake" in s.fallback_kinds:
+            row["fallbacks"] += f" ({s.standstill_brakes} at standstill, obstacle closing)"
     if "soft_steps" in statistics:
         row["soft steps"] = f"{s.soft_steps} ({100 * s.soft_rate:.2f}%)"
     row["verdict"] = "reference" if c is None else c.verdict

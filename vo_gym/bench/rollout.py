@@ -23,9 +23,18 @@ from vo_gym.bench.metrics import (
     velocity_change_sum,
 )
 from vo_gym.bench.records import OUTCOMES, EpisodeRecord, EpisodeTrace, ReplayError
+from vo_gym.geometry import time_to_collision
 from vo_gym.validation import check_int, check_real
 
-__all__ = ["replay", "run_episode"]
+__all__ = ["CLOSING_HORIZON", "STANDSTILL_SPEED", "closing_in", "replay", "run_episode"]
+
+STANDSTILL_SPEED = 0.05
+"""Below this robot speed [m/s] a brake has brought the robot to a standstill."""
+CLOSING_HORIZON = 3.0
+"""An obstacle closes in when, at constant velocities, it would touch the robot within
+this time [s]."""
+BRAKE = "brake"
+"""The fallback kind that decelerates toward zero speed (VO-MPC's ``"brake"``)."""
 
 logger = logging.getLogger(__name__)
 
@@ -266,6 +275,36 @@ def _env_id_of(env: Any) -> str:
     return str(getattr(spec, "id", None) or type(_unwrapped(env)).__qualname__)
 
 
+def closing_in(world: Mapping[str, Any], horizon: float = CLOSING_HORIZON) -> bool:
+    """Whether some obstacle would touch the robot within ``horizon`` [s] at the current
+    ground-truth velocities (both keep theirs), from ``env.unwrapped.world_state()``.
+
+    Contact is at the sum of the radii; an obstacle already touching counts.
+    """
+    pos = np.asarray(world.get("obstacle_positions", ()), dtype=np.float64).reshape(-1, 2)
+    if not len(pos):
+        return False
+    vel = np.asarray(world.get("obstacle_velocities", ()), dtype=np.float64).reshape(-1, 2)
+    rad = np.asarray(world.get("obstacle_radii", ()), dtype=np.float64).reshape(-1)
+    p_r = np.asarray(world["robot_position"], dtype=np.float64).reshape(2)
+    v_r = np.asarray(world["robot_velocity"], dtype=np.float64).reshape(2)
+    radius = float(world.get("robot_radius", 0.0))
+    ttc = time_to_collision(v_r, p_r, pos, vel, rad + radius)
+    return bool(np.any(ttc <= horizon))
+
+
+def _brakes(policy: Any) -> int:
+    counts = getattr(policy, "fallbacks", None)
+    return int(counts.get(BRAKE, 0)) if isinstance(counts, Mapping) else 0
+
+
+def _standstill(env: Any) -> bool:
+    """The robot is below :data:`STANDSTILL_SPEED` and an obstacle closes in."""
+    world = _world_state(env)
+    speed = float(np.hypot(*np.asarray(world["robot_velocity"], dtype=np.float64).reshape(2)))
+    return speed < STANDSTILL_SPEED and closing_in(world)
+
+
 def _fallback_kinds(policy: Any) -> str:
     """``"brake=1;vo=3"`` from the policy's ``fallbacks`` mapping (kind -> count), else ""."""
     counts = getattr(policy, "fallbacks", None)
@@ -303,7 +342,8 @@ def run_episode(
     dt = float(_unwrapped(env).dt)
     clearances = [float(info["clearance"])] if "clearance" in info else []
     latencies: list[float] = []
-    steps = 0
+    steps = standstill_brakes = 0
+    brakes = _brakes(policy)
     terminated = truncated = False
     while not (terminated or truncated):
         t0 = time.perf_counter()
@@ -311,6 +351,9 @@ def run_episode(
         latencies.append(time.perf_counter() - t0)
         obs, reward, terminated, truncated, info = env.step(action)
         steps += 1
+        braked, brakes = _brakes(policy) > brakes, _brakes(policy)
+        if braked and _standstill(env):
+            standstill_brakes += 1
         recorder.observe(float(info.get("time", steps * dt)))
         recorder.act(action, float(reward), info, policy)
         if "clearance" in info:
@@ -318,6 +361,12 @@ def run_episode(
         if max_steps is not None and steps >= max_steps and not (terminated or truncated):
             truncated = True
             info = {**info, "outcome": "timeout", "collision_with": ""}
+    if standstill_brakes:
+        logger.warning(
+            "seed %d: %d brakes left the robot standing while an obstacle closed in",
+            seed,
+            standstill_brakes,
+        )
     outcome = _outcome_of(info, terminated, truncated)
     hit = str(info.get("collision_with", "")) if outcome == "collision" else ""
     positions = np.asarray(recorder.position)
@@ -343,6 +392,7 @@ def run_episode(
         episode_return=float(np.sum(recorder.rewards)),
         fallback_kinds=_fallback_kinds(policy),
         soft_steps=int(getattr(policy, "soft_steps", 0) or 0),
+        standstill_brakes=standstill_brakes,
     )
     trace = recorder.trace(seed, _env_id_of(env), options, outcome, hit) if record else None
     return record_, trace
