@@ -9,6 +9,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+import pytest
 from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 
@@ -60,12 +61,14 @@ def test_closing_in_without_obstacles_is_false() -> None:
 
 
 class BrakingPolicy:
-    """Stands still and reports every step as a ``"brake"`` fallback, like VO-MPC's chain."""
+    """Stands still and reports every step as a ``kind`` fallback (VO-MPC's ``"brake"``,
+    VO's ``"empty_rav_brake"``, or a kind that is no brake)."""
 
     name = "braking"
 
-    def __init__(self, env: Any) -> None:
+    def __init__(self, env: Any, kind: str = "brake") -> None:
         self.spec = env.unwrapped.control_spec
+        self.kind = kind
         self.fallbacks: Counter[str] = Counter()
 
     @property
@@ -76,7 +79,7 @@ class BrakingPolicy:
         self.fallbacks = Counter()
 
     def act(self, obs: dict[str, np.ndarray]) -> np.ndarray:
-        self.fallbacks["brake"] += 1
+        self.fallbacks[self.kind] += 1
         return velocity_to_action(np.zeros(2), self.spec)
 
 
@@ -101,9 +104,10 @@ def _expected_standstill(trace) -> int:
     return count
 
 
-def test_a_policy_that_brakes_in_traffic_is_counted_as_the_trace_says() -> None:
+@pytest.mark.parametrize("kind", ["brake", "empty_rav_brake"])
+def test_a_policy_that_brakes_in_traffic_is_counted_as_the_trace_says(kind: str) -> None:
     env = gym.make("vo_gym/Irregular-v1")
-    policy = BrakingPolicy(env)
+    policy = BrakingPolicy(env, kind)
     record, trace = run_episode(env, policy, seed=4, record=True, max_steps=120)
     expected = _expected_standstill(trace)
     assert expected > 0, "the scene must bring an obstacle at the standing robot"
@@ -111,6 +115,12 @@ def test_a_policy_that_brakes_in_traffic_is_counted_as_the_trace_says() -> None:
     assert summarize([record]).standstill_brakes == expected
     cell = compare_cell("crossing", {"braking": [record]}, "braking", time_limit=30.0)
     assert cell.planners["braking"].standstill_brakes == expected
+
+
+def test_standing_still_under_another_fallback_kind_is_not_a_brake() -> None:
+    env = gym.make("vo_gym/Irregular-v1")
+    record, _ = run_episode(env, BrakingPolicy(env, "hold"), seed=4, max_steps=120)
+    assert record.fallbacks == record.steps and record.standstill_brakes == 0
 
 
 def test_a_planner_without_brakes_counts_none_and_old_records_read_back_zero() -> None:

@@ -67,11 +67,11 @@ class EpisodeRecord:
             policy's ``fallbacks`` Counter; "" when none or when the policy has no Counter.
         soft_steps: steps whose plan used a non-zero slack of a soft constraint
             (``policy.soft_steps``, else 0).
-        standstill_brakes: steps at which the policy's fallback was a brake, the robot
-            ended the step below
-            :data:`~vo_gym.bench.rollout.STANDSTILL_SPEED` and an obstacle was closing in
-            (see :func:`~vo_gym.bench.rollout.closing_in`): the freeze the VO-MPC issue
-            rules out. 0 for policies without a ``fallbacks`` Counter.
+        standstill_brakes: steps at which the policy's fallback was a brake (a kind
+            named ``*brake*`` in its ``fallbacks`` Counter), the robot ended the step
+            below :data:`~vo_gym.bench.rollout.STANDSTILL_SPEED` and an obstacle was
+            closing in (see :func:`~vo_gym.bench.rollout.closing_in`): the freeze the
+            VO-MPC issue rules out. 0 for policies without a ``fallbacks`` Counter.
 
     The last three fields were added later: records written before them read back with
     their defaults ("", 0 and 0).

@@ -164,7 +164,7 @@ def _columns(s: PlannerStats, statistics: set[str]) -> dict[str, str]:
         row["fallbacks"] = f"{s.fallbacks} ({100 * s.fallback_rate:.2f}%)" + (
             f" {kinds}" if kinds else ""
         )
-        if s.standstill_brakes or "brake" in s.fallback_kinds:
+        if s.standstill_brakes or any("brake" in k for k in s.fallback_kinds):
             row["fallbacks"] += f" ({s.standstill_brakes} at standstill, obstacle closing)"
     if "soft_steps" in statistics:
         row["soft steps"] = f"{s.soft_steps} ({100 * s.soft_rate:.2f}%)"

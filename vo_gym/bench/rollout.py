@@ -34,7 +34,8 @@ CLOSING_HORIZON = 3.0
 """An obstacle closes in when, at constant velocities, it would touch the robot within
 this time [s]."""
 BRAKE = "brake"
-"""The fallback kind that decelerates toward zero speed (VO-MPC's ``"brake"``)."""
+"""Fallback kinds whose name holds this word decelerate toward zero speed (VO-MPC's
+``"brake"``, VO's ``"empty_rav_brake"``)."""
 
 logger = logging.getLogger(__name__)
 
@@ -295,7 +296,9 @@ def closing_in(world: Mapping[str, Any], horizon: float = CLOSING_HORIZON) -> bo
 
 def _brakes(policy: Any) -> int:
     counts = getattr(policy, "fallbacks", None)
-    return int(counts.get(BRAKE, 0)) if isinstance(counts, Mapping) else 0
+    if not isinstance(counts, Mapping):
+        return 0
+    return int(sum(n for kind, n in counts.items() if BRAKE in str(kind)))
 
 
 def _standstill(env: Any) -> bool:
