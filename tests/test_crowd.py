@@ -309,6 +309,17 @@ def test_metrics_as_crowdnavs_explorer() -> None:
     assert row.discomfort == pytest.approx(6 / ((10 + 5 + 25 + 12) / 0.25))
 
 
+def test_run_crowdnav_gives_the_same_rows_on_two_workers(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Cases split into chunks over worker processes give the serial run's rows exactly."""
+    import vo_gym.bench.crowdnav as crowdnav_module
+
+    monkeypatch.setattr(crowdnav_module, "_CHUNK", 4)  # 6 cases: chunks of 4 and 2
+    kwargs = {"planners": ["orca", "vo"], "scenes": ["circle_crossing"], "cases": 6}
+    assert run_crowdnav(**kwargs, n_jobs=2) == run_crowdnav(**kwargs)
+    with pytest.raises(ValueError, match="make_policy needs n_jobs=1"):
+        run_crowdnav(**kwargs, n_jobs=2, make_policy=lambda name, env: None)
+
+
 def test_run_crowdnav_table() -> None:
     rows = run_crowdnav(planners=["straight"], scenes=["square_crossing"], cases=3)
     table = format_crowdnav_table(rows)

@@ -264,6 +264,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
             n_people=args.people,
             people=args.people_model,
             robot_visible=args.visible,
+            n_jobs=args.jobs,
         )
         table = crowdnav.format_crowdnav_table(rows)
         _report(table)

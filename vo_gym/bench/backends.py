@@ -48,6 +48,7 @@ __all__ = [
     "RayBackend",
     "clear_worker_cache",
     "make_backend",
+    "mp_context",
     "run_batch",
 ]
 
@@ -122,7 +123,7 @@ TaskSink = Callable[[Any, Any], None]
 _PRELOAD = ["vo_gym.bench.backends", "envs", "planners.vo", "planners.vo_mpc"]
 
 
-def _mp_context() -> multiprocessing.context.BaseContext:
+def mp_context() -> multiprocessing.context.BaseContext:
     """The ``forkserver`` context (``spawn`` where there is none), the forkserver
     preloading the simulator and planners so each worker starts without importing them."""
     if "forkserver" not in multiprocessing.get_all_start_methods():
@@ -153,7 +154,7 @@ class LocalBackend:
                 sink(item, fn(item))
             return
         workers = min(self.n_jobs, len(items))
-        with cf.ProcessPoolExecutor(workers, mp_context=_mp_context()) as pool:
+        with cf.ProcessPoolExecutor(workers, mp_context=mp_context()) as pool:
             futures = {pool.submit(fn, item): item for item in items}
             try:
                 for future in cf.as_completed(futures):
@@ -172,7 +173,7 @@ class LocalBackend:
             finally:
                 clear_worker_cache()
             return
-        with cf.ProcessPoolExecutor(max_workers=self.n_jobs, mp_context=_mp_context()) as pool:
+        with cf.ProcessPoolExecutor(max_workers=self.n_jobs, mp_context=mp_context()) as pool:
             futures = {pool.submit(run_batch, b): b for b in batches}
             try:
                 for future in cf.as_completed(futures):

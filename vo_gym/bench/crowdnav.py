@@ -21,6 +21,8 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from vo_gym.validation import check_int
+
 __all__ = [
     "PUBLISHED",
     "CaseResult",
@@ -145,6 +147,33 @@ def crowdnav_metrics(
     )
 
 
+_CHUNK = 50
+"""Test cases per worker task."""
+
+
+_WORKER_CACHE: dict[tuple[Any, ...], tuple[Any, Any]] = {}
+
+
+def _run_chunk(
+    scene: str,
+    name: str,
+    cases: tuple[int, ...],
+    n_people: int,
+    people: str,
+    robot_visible: bool,
+) -> list[CaseResult]:
+    """One worker task: ``cases`` of ``scene`` with planner ``name`` (env and planner
+    built once per worker and kept for its next tasks)."""
+    key = (scene, name, n_people, people, robot_visible)
+    if key not in _WORKER_CACHE:
+        import planners as planner_registry
+
+        env = crowdnav_env(scene, n_people, people, robot_visible)
+        _WORKER_CACHE[key] = (env, planner_registry.make(name, env))
+    env, policy = _WORKER_CACHE[key]
+    return [run_case(env, policy, i) for i in cases]
+
+
 def run_crowdnav(
     planners: Iterable[str] = PLANNERS,
     scenes: Iterable[str] = SCENES,
@@ -154,13 +183,28 @@ def run_crowdnav(
     robot_visible: bool = False,
     make_policy: Callable[[str, Any], Any] | None = None,
     progress: Callable[[CrowdNavRow], None] | None = None,
+    n_jobs: int = 1,
 ) -> list[CrowdNavRow]:
     """Run every planner on cases 0 … ``cases`` − 1 of every scene.
 
+    Every case resets the env with its own case number and the policy with
+    ``seed=case``, so the rows do not depend on ``n_jobs`` or on the order of the work.
+
     Args:
-        make_policy: ``(name, env) -> policy`` (default :func:`planners.make`).
+        make_policy: ``(name, env) -> policy`` (default :func:`planners.make`); only with
+            ``n_jobs=1`` (the workers build their planners with :func:`planners.make`).
         progress: called with each row as it is done.
+        n_jobs: worker processes; the cases are cut into chunks of 50 per task.
     """
+    planners = list(planners)
+    scenes = list(scenes)
+    n_jobs = check_int("n_jobs", n_jobs, 1)
+    if n_jobs > 1 and make_policy is not None:
+        raise ValueError("make_policy needs n_jobs=1: workers build planners by name")
+    if n_jobs > 1:
+        return _run_parallel(
+            planners, scenes, cases, n_people, people, robot_visible, progress, n_jobs
+        )
     if make_policy is None:
         import planners as planner_registry
 
@@ -172,12 +216,54 @@ def run_crowdnav(
         for name in planners:
             policy = make_policy(name, env)
             results = [run_case(env, policy, i) for i in range(cases)]
-            row = crowdnav_metrics(results, cfg.time_limit, cfg.dt, scene, name)
-            logger.info("%s %s: %s", scene, name, row)
-            rows.append(row)
-            if progress is not None:
-                progress(row)
+            rows.append(_row(results, cfg, scene, name, progress))
         env.close()
+    return rows
+
+
+def _row(
+    results: Sequence[CaseResult],
+    cfg: Any,
+    scene: str,
+    name: str,
+    progress: Callable[[CrowdNavRow], None] | None,
+) -> CrowdNavRow:
+    row = crowdnav_metrics(results, cfg.time_limit, cfg.dt, scene, name)
+    logger.info("%s %s: %s", scene, name, row)
+    if progress is not None:
+        progress(row)
+    return row
+
+
+def _run_parallel(
+    planners: Sequence[str],
+    scenes: Sequence[str],
+    cases: int,
+    n_people: int,
+    people: str,
+    robot_visible: bool,
+    progress: Callable[[CrowdNavRow], None] | None,
+    n_jobs: int,
+) -> list[CrowdNavRow]:
+    from concurrent.futures import ProcessPoolExecutor
+
+    from vo_gym.bench.backends import mp_context
+
+    chunks = [tuple(range(a, min(a + _CHUNK, cases))) for a in range(0, cases, _CHUNK)]
+    jobs = [(scene, name) for scene in scenes for name in planners]
+    with ProcessPoolExecutor(n_jobs, mp_context=mp_context()) as pool:
+        futures = {
+            job: [
+                pool.submit(_run_chunk, *job, chunk, n_people, people, robot_visible)
+                for chunk in chunks
+            ]
+            for job in jobs
+        }
+        rows = []
+        for scene, name in jobs:
+            results = [r for f in futures[(scene, name)] for r in f.result()]
+            cfg = crowdnav_env(scene, n_people, people, robot_visible).unwrapped.config
+            rows.append(_row(results, cfg, scene, name, progress))
     return rows
 
 
