@@ -62,13 +62,14 @@ def test_shipped_suites_load_and_hash_their_file() -> None:
         assert suite.sha256 == hashlib.sha256(suite_path(name).read_bytes()).hexdigest()
         assert suite.reference in [p.label for p in suite.planners]
         assert set(suite.statistics) <= set(STATISTICS)
+        if name != "smoke":  # the shipped suites pair at least 200 seeds in every cell
+            assert min(c.seeds.count for c in suite.cells) >= 200, name
     smoke = load_suite("smoke")
     assert (len(smoke.cells), len(smoke.planners), smoke.cells[0].seeds.count) == (2, 2, 3)
     robustness = load_suite("robustness")
     assert [p.label for p in robustness.planners] == ["vo", "vo-mpc"]
     counts = {c.name: (c.seeds.start, c.seeds.count) for c in robustness.cells}
-    assert counts["highway-ramp"] == (5000, 50)
-    assert all(v == (5000, 200) for k, v in counts.items() if k != "highway-ramp")
+    assert all(v == (5000, 200) for v in counts.values())
     assert "crossing" in counts
     hard = robustness.cell("scurve-hard").overrides
     assert hard == {
