@@ -126,6 +126,15 @@ SCENARIO: dict[str, dict[str, st.SearchStrategy]] = {
         "start": point(20.0),
         "exit": point(20.0),
     },
+    "HighwayPaper": {
+        "lane_width": real(0.3, 3.0),
+        "vehicle_speeds": st.one_of(st.lists(st.floats(0.0, 4.0), min_size=0, max_size=3), JUNK),
+        "vehicle_radius": real(0.05, 1.0),
+        "start": point(20.0),
+        "exit": point(20.0),
+        "lag": real(-3.0, 3.0),
+        "jitter": real(0.0, 1.0),
+    },
     "Replay": {"replay": recording(), "start": point(15.0), "goal": point(15.0)},
     "Crowd": {
         "scene": st.sampled_from(["circle_crossing", "square_crossing", "ring", 1]),
@@ -226,7 +235,7 @@ def fuzz(env_id: str, data: Any) -> None:
     event("ran")
     check_episode(env, data.draw)
     options = data.draw(overrides(env_id, PER_EPISODE), label="reset options")
-    if scenario_of(env_id) in ("SCurve", "HighwayRamp"):
+    if scenario_of(env_id) in ("SCurve", "HighwayRamp", "HighwayPaper"):
         flag = data.draw(st.sampled_from([None, True, False, "no", 1]), label="canonical")
         if flag is not None:
             options["canonical"] = flag

@@ -59,6 +59,7 @@ ENV_IDS: dict[str, tuple[str, int]] = {
     "vo_gym/SCurve-v1": ("envs.scenarios.scurve:SCurveEnv", 400),
     "vo_gym/Crossing-v1": ("envs.scenarios.crossing:CrossingEnv", 400),
     "vo_gym/HighwayRamp-v1": ("envs.scenarios.highway:HighwayRampEnv", 300),
+    "vo_gym/HighwayPaper-v0": ("envs.scenarios.highway_paper:HighwayPaperEnv", 200),
     "vo_gym/Irregular-v1": ("envs.scenarios.irregular:IrregularEnv", 400),
     "vo_gym/Replay-v1": ("envs.scenarios.replay:ReplayEnv", 400),
     "vo_gym/Crowd-v0": ("envs.scenarios.crowd:CrowdEnv", 100),  # 25 s at dt 0.25 s

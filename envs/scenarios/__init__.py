@@ -2,6 +2,7 @@
 
 from envs.scenarios.crossing import CrossingConfig, CrossingEnv
 from envs.scenarios.highway import HighwayRampConfig, HighwayRampEnv
+from envs.scenarios.highway_paper import HighwayPaperConfig, HighwayPaperEnv
 from envs.scenarios.irregular import IrregularConfig, IrregularEnv
 from envs.scenarios.replay import ReplayConfig, ReplayEnv
 from envs.scenarios.scurve import SCurveConfig, SCurveEnv
@@ -9,6 +10,8 @@ from envs.scenarios.scurve import SCurveConfig, SCurveEnv
 __all__ = [
     "CrossingConfig",
     "CrossingEnv",
+    "HighwayPaperConfig",
+    "HighwayPaperEnv",
     "HighwayRampConfig",
     "HighwayRampEnv",
     "IrregularConfig",
