@@ -1,5 +1,5 @@
-"""Policies for vo-gym: classic VO, VO-MPC, the baselines (ORCA, APF, DWA, MPC, straight),
-RL adapters, behind one ``act()`` interface.
+"""Policies for vo-gym: classic VO, VO-MPC, the global search (vo-tree), the baselines
+(ORCA, APF, DWA, MPC, straight), RL adapters, behind one ``act()`` interface.
 
 Build one with :func:`make`::
 
@@ -58,6 +58,12 @@ def _vo_mpc(env: Any, **options: Any) -> Policy:
     return VOMPCPlanner(control_spec_of(env), **options)
 
 
+def _vo_tree(env: Any, **options: Any) -> Policy:
+    from planners.vo_tree import VOTreePlanner
+
+    return VOTreePlanner(control_spec_of(env), **options)
+
+
 def _baseline(cls_name: str) -> Callable[..., Any]:
     def factory(env: Any, **options: Any) -> Policy:
         from planners import baselines
@@ -78,6 +84,7 @@ def _rl(algo: str) -> Callable[..., Any]:
 
 register("vo", _vo)
 register("vo-mpc", _vo_mpc)
+register("vo-tree", _vo_tree)
 register("orca", _baseline("ORCAPlanner"))
 register("straight", _baseline("StraightPlanner"))
 register("apf", _baseline("APFPlanner"))
