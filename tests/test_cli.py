@@ -18,7 +18,7 @@ from PIL import Image
 
 import vo_gym
 from vo_gym import cli
-from vo_gym.bench import EpisodeTrace, experiments
+from vo_gym.bench import EpisodeTrace, experiments, highway
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:
@@ -188,11 +188,18 @@ def test_passing_strategy_front_then_rear() -> None:
 
 
 def test_paper_reference_numbers() -> None:
-    # the 1998 paper's rows of the README's highway table are the experiment's reference
+    # the 1998 paper's numbers in the README's highway table are the experiment's reference
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    rows = re.findall(r"^\| 1998 paper: ([^|]+?) \| ([0-9.]+) \| (S_[fr]+) \|", readme, re.M)
-    assert [(m, float(t), s) for m, t, s in rows] == list(experiments.PAPER_HIGHWAY)
-    assert [m for m, _, _ in experiments.PAPER_HIGHWAY] == ["global search", "TG", "MV", "MV+TG"]
+    readme = readme.split("\n## Highway example\n", 1)[1].split("\n## ", 1)[0]
+    paper = {m: (t, s) for m, t, s in highway.PAPER_HIGHWAY}
+    assert list(paper) == ["global search", "TG", "MV", "MV+TG"]
+    for label, paper_row, *_ in highway.HIGHWAY_METHODS:
+        (row,) = re.findall(rf"^\| {re.escape(label)} \|(.*)$", readme, re.M)
+        cells = [c.strip() for c in row.split("|")]
+        if paper_row:
+            assert (float(cells[2]), cells[3]) == paper[paper_row], label
+        else:
+            assert cells[2:4] == ["", ""], label
 
 
 def test_experiment_seed_tiny_run(capsys, tmp_path) -> None:
@@ -213,13 +220,19 @@ def test_experiment_seed_tiny_run(capsys, tmp_path) -> None:
 def test_experiment_highway_canonical_only(capsys, tmp_path) -> None:
     code, out, _ = run(capsys, "experiment", "highway", "-n", "0", "-q", "--out", str(tmp_path))
     assert code == 0
-    rows = json.loads((tmp_path / "report.json").read_text())["rows"]
-    methods = [r["method"] for r in rows]
-    assert methods[:5] == ["VO TG", "VO MV", "VO MV+TG", "VO ST", "VO-MPC"]
-    assert methods[5:] == [f"1998 paper: {m}" for m in ("global search", "TG", "MV", "MV+TG")]
-    assert all(r["strategy"].startswith("S_") for r in rows)
-    paper_mv_tg = [line for line in out.splitlines() if line.startswith("1998 paper: MV+TG ")]
-    assert len(paper_mv_tg) == 1 and paper_mv_tg[0].split()[3:5] == ["5.31", "S_fr"]
+    report = json.loads((tmp_path / "report.json").read_text())
+    methods = [r["method"] for r in report["rows"]]
+    assert methods == [label for label, *_ in highway.HIGHWAY_METHODS]
+    assert methods[0] == "global search (vo-tree)" and methods[-1] == "VO-MPC"
+    assert all(len(r["manoeuvre"]) == 4 and r["manoeuvre"].startswith("S_") for r in report["rows"])
+    assert [c["name"] for c in report["claims"]] == [
+        "time ordering", "global S_ff", "MV S_ff", "TG S_rr"
+    ]  # fmt: skip
+    mv_tg = [line for line in out.splitlines() if line.startswith("VO MV+TG ")][:1]  # paper scene
+    assert len(mv_tg) == 1 and mv_tg[0].split()[4:6] == ["5.31", "S_fr"]
+    assert "time ordering: HOLDS" in out or "time ordering: FAILS" in out
+    assert "planning time per decision" in out
+    assert [r["method"] for r in report["ramp_rows"]] == methods
     assert (tmp_path / "highway.png").exists()
 
 

@@ -290,9 +290,11 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         )
         _report(seed_result.report())
         return EXIT_OK if seed_result.claims_hold else EXIT_CLAIMS_FAILED
-    highway = experiments.run_highway_experiment(
+    from vo_gym.bench import highway as highway_experiment
+
+    highway = highway_experiment.run_highway_experiment(
         out,
-        episodes=10 if args.episodes is None else args.episodes,
+        episodes=highway_experiment.VARIANTS if args.episodes is None else args.episodes,
         seed=args.seed,
         n_jobs=args.jobs,
         progress=not args.quiet,
@@ -389,8 +391,10 @@ def build_parser() -> argparse.ArgumentParser:
         "experiment",
         help="run the seed, highway or crowdnav experiment",
         description="seed: VO against VO-MPC on SCurve, table + figure + GIF, and whether "
-        "its two claims hold (exit 1 if not). highway: the VO heuristics and VO-MPC on "
-        "HighwayRamp beside the 1998 paper's numbers. crowdnav: every planner on CrowdNav's "
+        "its two claims hold (exit 1 if not). highway: the 1998 paper's highway "
+        "example (HighwayPaper-v0): the global search (vo-tree), the VO heuristics and "
+        "VO-MPC beside the paper's rows, its qualitative result checked, on the paper's "
+        "scene and randomised variants. crowdnav: every planner on CrowdNav's "
         "500 test cases of both scenes, CrowdNav's table beside its published rows.",
     )
     p.add_argument("name", choices=["seed", "highway", "crowdnav"], help="which experiment")
@@ -401,7 +405,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--episodes", "-n", type=_non_negative_int, default=None,
-        help="randomized seeds (default: seed 50, highway 10; highway accepts 0); "
+        help="randomized seeds (default: seed 50, highway 100 variants; highway accepts 0); "
         "crowdnav: test cases (default 500)",
     )  # fmt: skip
     _add_run_options(p, jobs_default=2)

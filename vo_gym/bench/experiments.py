@@ -1,8 +1,8 @@
-"""The project's two experiments: VO-MPC against classic VO (seed), and the 1998 highway.
+"""The seed experiment (VO-MPC against classic VO) and the experiments' shared helpers.
 
-Both write their numbers, figures and a JSON report into an output directory and return
+It writes its numbers, figures and a JSON report into an output directory and returns
 an object whose :meth:`report` is the text the command line prints (``vo-gym experiment
-seed`` / ``vo-gym experiment highway``); nothing here prints.
+seed``); nothing here prints. The 1998 highway experiment is :mod:`vo_gym.bench.highway`.
 
 Seed experiment (``vo_gym/SCurve-v1``): classic VO and VO-MPC on the same randomized seeds
 ``seed, ..., seed + episodes − 1`` and on the canonical instance (``reset(options=
@@ -14,10 +14,6 @@ Seed experiment (``vo_gym/SCurve-v1``): classic VO and VO-MPC on the same random
    canonical instance is solved.
 2. VO-MPC is faster: over the seeds where both planners succeed, the paired difference
    of travel times t_VO-MPC − t_VO has a 95% t-interval entirely below zero.
-
-Highway experiment (``vo_gym/HighwayRamp-v1``): the VO heuristics TG, MV, MV+TG and ST
-beside VO-MPC, on the canonical instance (motion time and passing strategy) and on
-randomized seeds, with the reference numbers of Fiorini & Shiller (1998) as extra rows.
 """
 
 from __future__ import annotations
@@ -40,46 +36,24 @@ from vo_gym.bench.store import csv_text, write_atomic, write_json
 from vo_gym.validation import check_int, check_real
 
 __all__ = [
-    "PAPER_HIGHWAY",
     "SEED_EPISODES",
     "Claim",
-    "HighwayExperiment",
     "SeedExperiment",
     "claim1_holds",
     "format_table",
     "passing_strategy",
-    "run_highway_experiment",
     "run_seed_experiment",
 ]
 
 logger = logging.getLogger(__name__)
 
 SCURVE_ID = "vo_gym/SCurve-v1"
-HIGHWAY_ID = "vo_gym/HighwayRamp-v1"
 CANONICAL = {"canonical": True}
 CANONICAL_SEED = 0
 SEED_EPISODES = 200
 """Default number of randomized seeds of the seed experiment (fits in 3 min on 2 cores)."""
 SUCCESS_TARGET = 0.98
 """Claim 1's threshold on VO-MPC's success rate."""
-
-PAPER_HIGHWAY: tuple[tuple[str, float, str], ...] = (
-    ("global search", 3.5, "S_ff"),
-    ("TG", 6.07, "S_rr"),
-    ("MV", 3.56, "S_ff"),
-    ("MV+TG", 5.31, "S_fr"),
-)
-"""Fiorini & Shiller (1998), highway example: (method, motion time [s], strategy)."""
-
-HIGHWAY_METHODS: tuple[tuple[str, str, dict[str, Any]], ...] = (
-    ("VO TG", "vo", {"heuristic": "tg"}),
-    ("VO MV", "vo", {"heuristic": "mv"}),
-    ("VO MV+TG", "vo", {"heuristic": "mv+tg"}),
-    ("VO ST", "vo", {"heuristic": "st"}),
-    ("VO-MPC", "vo-mpc", {}),
-)
-"""(label, planner, options) of the highway experiment's methods."""
-
 
 # --------------------------------------------------------------------------- helpers
 
@@ -336,121 +310,3 @@ def run_seed_experiment(
     files["report"] = out / "report.json"
     write_json(files["report"], report)
     return experiment
-
-
-# --------------------------------------------------------------------------- highway
-
-
-@dataclass
-class HighwayExperiment:
-    """Results of :func:`run_highway_experiment`.
-
-    Attributes:
-        out_dir: where everything was written.
-        canonical: method label -> recorded canonical episode.
-        results: method label -> evaluation on randomized seeds (empty with episodes=0).
-        rows: the printed table's rows (methods, then the paper's reference rows).
-        files: name -> written path.
-    """
-
-    out_dir: Path
-    canonical: dict[str, EpisodeTrace]
-    results: dict[str, EvaluationResult]
-    rows: list[dict[str, str]]
-    files: dict[str, Path] = field(default_factory=dict)
-
-    def report(self) -> str:
-        """The table and the written files, as text."""
-        n = next(iter(self.results.values())).summary.episodes if self.results else 0
-        lines = [
-            f"Highway experiment on {HIGHWAY_ID}: canonical instance"
-            + (f" + {n} randomized seeds" if n else ""),
-            "(motion time = time to reach the exit; strategy: f/r = passed in front of/behind"
-            " each vehicle approached within 1 m, in order)",
-            "",
-            format_table(self.rows),
-            "",
-        ]
-        lines.extend(f"wrote {name}: {path}" for name, path in self.files.items())
-        return "\n".join(lines)
-
-
-def run_highway_experiment(
-    out_dir: str | os.PathLike[str],
-    episodes: int = 10,
-    seed: int = 0,
-    n_jobs: int = 2,
-    progress: bool = True,
-) -> HighwayExperiment:
-    """HighwayRamp: VO with the TG, MV, MV+TG and ST heuristics beside VO-MPC.
-
-    Each method drives the canonical instance once (motion time, passing strategy,
-    figure) and, with ``episodes > 0``, the randomized seeds ``seed … seed + episodes − 1``
-    (success rate and mean motion time). The 1998 paper's numbers are appended as
-    reference rows (:data:`PAPER_HIGHWAY`; their scene is not this one, the comparison
-    is of orderings, not of seconds).
-
-    Writes ``table.csv``, ``report.json``, ``highway.png`` and per-method results
-    under ``out_dir``.
-    """
-    episodes = check_int("episodes", episodes, 0)
-    seed = check_int("seed", seed, 0)
-    n_jobs = check_int("n_jobs", n_jobs, 1)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    canonical: dict[str, EpisodeTrace] = {}
-    results: dict[str, EvaluationResult] = {}
-    rows: list[dict[str, str]] = []
-    for label, planner, options in HIGHWAY_METHODS:
-        trace, record = _canonical_trace(planner, options, HIGHWAY_ID)
-        canonical[label] = trace
-        row = {
-            "method": label,
-            "motion time [s]": _fmt_time(record),
-            "strategy": passing_strategy(trace),
-            "min clearance [m]": f"{record.min_clearance:.2f}",
-        }
-        if episodes:
-            slug = label.lower().replace(" ", "_").replace("+", "_")
-            result = evaluate(
-                PlannerFactory(planner, options),
-                HIGHWAY_ID,
-                episodes=episodes,
-                seed=seed,
-                n_jobs=n_jobs,
-                out_dir=out / slug,
-                progress=progress,
-            )
-            results[label] = result
-            row["random: success"] = result.summary.success.format()
-            row["random: time [s]"] = result.summary.time_to_goal.format()
-        rows.append(row)
-    for method, seconds, strategy in PAPER_HIGHWAY:
-        ref = {
-            "method": f"1998 paper: {method}",
-            "motion time [s]": f"{seconds:.2f}",
-            "strategy": strategy,
-            "min clearance [m]": "",
-        }
-        if episodes:
-            ref.update({"random: success": "", "random: time [s]": ""})
-        rows.append(ref)
-
-    files: dict[str, Path] = {}
-    files["table"] = out / "table.csv"
-    write_atomic(files["table"], csv_text(rows))
-    from vo_gym.bench import viz
-
-    ax = viz.compare_trajectories(
-        canonical, time_marks=1.0, title="HighwayRamp, canonical", focus=3.0
-    )
-    files["figure"] = viz.save_figure(ax, out / "highway.png")
-    report = {
-        "env": HIGHWAY_ID,
-        "rows": rows,
-        "paper": [dict(zip(("method", "time", "strategy"), p, strict=True)) for p in PAPER_HIGHWAY],
-        "summaries": {label: r.summary.to_dict() for label, r in results.items()},
-    }
-    files["report"] = out / "report.json"
-    write_json(files["report"], report)
-    return HighwayExperiment(out, canonical, results, rows, files)
