@@ -5,22 +5,22 @@ PY     := $(VENV)/bin/python
 PIP    := $(PY) -m pip
 STAMP  := $(VENV)/.installed
 
-.PHONY: install test test-fast demo lint format bench mutation clean
+.PHONY: install test test-fast demo lint format bench mutation docs browser clean
 
 install: $(STAMP)
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PIP) install --upgrade pip
-	$(PIP) install -c constraints.txt -e ".[dev,viz,video,rl,notebooks,crowd,ray]"
+	$(PIP) install -c constraints.txt -e ".[dev,viz,video,rl,notebooks,crowd,ray,docs]"
 	touch $(STAMP)
 
-## Run the whole test suite (what CI runs).
-test: $(STAMP)
+## Run the whole test suite (what CI runs); the docs' browser test needs Chromium.
+test: $(STAMP) browser
 	$(PY) -m pytest -n 2 --dist loadgroup
 
 ## Fast tests only.
-test-fast: $(STAMP)
+test-fast: $(STAMP) browser
 	$(PY) -m pytest -n 2 -m "not slow"
 
 ## The main job: the seed experiment, VO-MPC against VO on the S-curve scenario.
@@ -44,5 +44,16 @@ bench: $(STAMP)
 mutation: $(STAMP)
 	$(PY) tests/benchmarks/mutation.py
 
+## The documentation site (MkDocs + Material + mkdocstrings), strict, into site/.
+docs: $(STAMP)
+	DISABLE_MKDOCS_2_WARNING=true NO_MKDOCS_2_WARNING=1 $(PY) -m mkdocs build --strict --site-dir site
+
+## Headless Chromium from Debian's packages, for the docs' browser test (needs root or sudo).
+browser:
+	@command -v chromium >/dev/null || { \
+	  SUDO=$$([ "$$(id -u)" = 0 ] || echo sudo); \
+	  $$SUDO apt-get update && \
+	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y --no-install-recommends chromium; }
+
 clean:
-	rm -rf $(VENV) results .pytest_cache .hypothesis
+	rm -rf $(VENV) results site .pytest_cache .hypothesis

@@ -1,6 +1,6 @@
 """Planner latency: act() time of VO and VO-MPC over closed-loop episodes.
 
-Run: python tests/benchmarks/bench_planners.py [--quick] [--calls N] [--solvers]
+Run: python tests/benchmarks/bench_planners.py [--quick] [--calls N] [--solvers] [--out FILE]
 
 Each row drives ``vo_gym/Crossing-v1`` (GBM robot, constant-velocity traffic crossing its
 path) with ``n`` obstacles in closed loop for ``--calls`` act() calls, resetting on
@@ -19,6 +19,10 @@ obstacles at speeds near the robot's own, dt = 0.25 s, robot radius 0.3 m and to
 control period. With ``--solvers``, VO-MPC's solver options at N = 10 with 10 obstacles
 instead.
 
+With ``--out FILE.json`` the rows are also written there, with the date, the command, the
+load average and the machine: ``docs/latency.json`` is that file, committed, and the
+documentation's planner pages show its rows (the site never re-measures).
+
 One process, one thread for the BLAS and OpenMP pools (set below, before numpy loads).
 """
 
@@ -31,10 +35,16 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
 
 import argparse
+import datetime
+import json
+import platform
+import shlex
+import sys
 import time
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -117,8 +127,51 @@ def print_header(title: str, label_width: int) -> None:
     print(_line(["-" * len(c) for c in COLUMNS], label_width))
 
 
-def print_row(row: Row, label_width: int) -> None:
+RECORDED: list[tuple[str, Row]] = []
+"""(table, row) of every row printed, for ``--out``."""
+
+
+def print_row(row: Row, label_width: int, table: str = "Crossing-v1") -> None:
     print(_line(row.cells(), label_width), flush=True)
+    RECORDED.append((table, row))
+
+
+def row_record(table: str, row: Row) -> dict[str, Any]:
+    """One row of the ``--out`` file: the planners.make name, the row label and its figures."""
+    t, cpu = row.times_ms, row.cpu_ms
+    return {
+        "planner": row.label.split()[0],
+        "label": row.label,
+        "table": table,
+        "obstacles": row.obstacles,
+        "calls": len(t),
+        "median_ms": float(np.median(t)),
+        "p95_ms": float(np.percentile(t, 95)),
+        "max_ms": float(t.max()),
+        "cpu_median_ms": float(np.median(cpu)),
+        "cpu_p95_ms": float(np.percentile(cpu, 95)),
+        "fallback_pct": 100.0 * row.fallbacks / len(t),
+        "slack_pct": 100.0 * row.soft_steps / len(t),
+        "dt_s": row.dt,
+        "outcomes": dict(sorted(row.outcomes.items())),
+    }
+
+
+def write_results(path: Path, calls: int, load_average: float) -> None:
+    """Write :data:`RECORDED` with when, how and where it was measured to ``path`` (JSON)."""
+    argv = ["python", "tests/benchmarks/bench_planners.py", *sys.argv[1:]]
+    data = {
+        "date": datetime.date.today().isoformat(),
+        "command": shlex.join(argv),
+        "calls": calls,
+        "load_average": load_average,
+        "machine": (
+            f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}"
+        ),
+        "rows": [row_record(table, row) for table, row in RECORDED],
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
 
 
 def _line(cells: list[str], label_width: int) -> str:
@@ -179,8 +232,19 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--quick", action="store_true", help="fewer calls and rows (smoke run)")
     parser.add_argument("--calls", type=int, default=None, help="act() calls per row (default 300)")
     parser.add_argument("--solvers", action="store_true", help="compare VO-MPC solver options")
+    parser.add_argument("--out", type=Path, help="also write the rows to this JSON file")
     args = parser.parse_args(argv)
     calls = args.calls or (60 if args.quick else 300)
+    load_average = os.getloadavg()[0]
+    RECORDED.clear()
+    run(args, calls)
+    if args.out is not None:
+        write_results(args.out, calls, load_average)
+        print(f"\nwrote {args.out}")
+
+
+def run(args: argparse.Namespace, calls: int) -> None:
+    """Print (and record) the tables the options ask for."""
 
     def vo(env: Any) -> Any:
         return planners.make("vo", env)
@@ -193,7 +257,8 @@ def main(argv: list[str] | None = None) -> None:
         width = max(len(label) for label, _, _ in variants)
         print_header(f"VO-MPC solver options, N = 10, 10 obstacles, {calls} calls", width)
         for label, opts, cap in variants:
-            print_row(closed_loop(label, vo_mpc(**opts), 10, min(calls, cap or calls)), width)
+            row = closed_loop(label, vo_mpc(**opts), 10, min(calls, cap or calls))
+            print_row(row, width, "solvers")
         return
     print_header(f"classic VO, {calls} calls each", 12)
     for n in (1, 10) if args.quick else (1, 5, 10, 20, 50):
@@ -214,7 +279,7 @@ def main(argv: list[str] | None = None) -> None:
         ("vo-mpc N=10 hard", vo_mpc(soft_constraints=False)),
     )
     for label, make in crowd:
-        print_row(closed_loop(label, make, 5, calls, env_options=CROWD), width)
+        print_row(closed_loop(label, make, 5, calls, env_options=CROWD), width, "crowd")
     baseline_rows(calls, args.quick, width)
 
 

@@ -1,0 +1,452 @@
+"""mkdocs-gen-files script: the pages that are read from the code at build time.
+
+* ``envs/<Name>.md`` per id of :data:`vo_gym.ENV_IDS`: the class docstring, the config
+  table (units from the docstrings, defaults from the dataclass, ranges from the
+  validator), the spaces as ``gymnasium.make(id)`` reports them, the id's lines of
+  CHANGELOG.md and a GIF of one seeded episode drawn with :mod:`vo_gym.bench.viz`;
+* ``planners/<name>.md`` per name of :func:`planners.available`: the method (module
+  docstring), the class docstring, the options table and the committed latency rows of
+  ``docs/latency.json`` (written by ``tests/benchmarks/bench_planners.py --out``);
+* ``cli.md``: every subcommand's ``--help`` from the argparse parser;
+* ``api/...``: one mkdocstrings page per public module;
+* ``notebooks/*.ipynb``: the committed notebooks, rendered by mkdocs-jupyter unexecuted.
+
+A name without a page (a planner whose class cannot be found) fails the build.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import io
+import json
+import logging
+import os
+import pkgutil
+import re
+import sys
+import tempfile
+from contextlib import redirect_stdout
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import gymnasium as gym
+import mkdocs_gen_files
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(Path(__file__).parent))
+
+import docmeta  # noqa: E402
+
+import planners  # noqa: E402
+import vo_gym  # noqa: E402
+
+log = logging.getLogger("mkdocs.plugins.gen_pages")
+gym.register_envs(vo_gym)
+
+ANIMATION_SEED = 0
+"""Seed of the episode each env page animates."""
+ANIMATION_PLANNER = "vo"
+"""The planner driving it (the fastest of the model-based ones)."""
+ANIMATION_FRAMES = 24
+ANIMATION_SECONDS = 4.0
+ANIMATION_DPI = 60
+API_PACKAGES = ("vo_gym", "envs", "planners")
+MODULE_SKIP = re.compile(r"(^|\.)_|\.cli$|\.cli_checks$|\.suite_cli$")
+
+
+def env_name(env_id: str) -> str:
+    return env_id.split("/")[-1]
+
+
+def env_class(env_id: str) -> type:
+    module, _, name = vo_gym.ENV_IDS[env_id][0].partition(":")
+    return getattr(importlib.import_module(module), name)
+
+
+def changelog_lines(name: str) -> list[tuple[str, str]]:
+    """(release heading, bullet) of every CHANGELOG.md bullet naming the env ``name``."""
+    base = name.split("-v")[0]
+    release, bullet, out = "", [], []
+    pattern = re.compile(rf"\b{re.escape(base)}\b")
+
+    def flush() -> None:
+        text = " ".join(bullet)
+        if text and pattern.search(text):
+            out.append((release, text))
+
+    for line in (ROOT / "CHANGELOG.md").read_text(encoding="utf-8").splitlines():
+        if line.startswith("## "):
+            flush()
+            release, bullet = line[3:].strip(), []
+        elif line.startswith("- ") or line.startswith("#"):
+            flush()
+            bullet = [line[2:].strip()] if line.startswith("- ") else []
+        elif line.startswith("  ") and bullet:
+            bullet.append(line.strip())
+        else:
+            flush()
+            bullet = []
+    flush()
+    return out
+
+
+def animation(env_id: str) -> tuple[bytes, str]:
+    """A GIF of one seeded episode of :data:`ANIMATION_PLANNER` and its one-line result."""
+    from vo_gym.bench import viz
+    from vo_gym.bench.rollout import run_episode
+
+    env = gym.make(env_id)
+    try:
+        policy = planners.make(ANIMATION_PLANNER, env)
+        record, trace = run_episode(env, policy, ANIMATION_SEED, None, record=True)
+    finally:
+        env.close()
+    frames = min(ANIMATION_FRAMES, trace.robot_position.shape[0])
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "episode.gif"
+        viz.animate_episode(
+            trace,
+            path,
+            fps=frames / ANIMATION_SECONDS,
+            max_frames=frames,
+            dpi=ANIMATION_DPI,
+            title=f"{ANIMATION_PLANNER} on {env_name(env_id)}, seed {ANIMATION_SEED}",
+        )
+        data = path.read_bytes()
+    time = f" in {record.time_to_goal:.2f} s" if record.outcome == "success" else ""
+    return data, f"{record.outcome}{time} ({record.steps} steps)"
+
+
+def env_page(env_id: str) -> str:
+    name = env_name(env_id)
+    cls = env_class(env_id)
+    config = cls.config_class
+    env = gym.make(env_id)
+    spaces = (str(env.observation_space), str(env.action_space), env.spec.max_episode_steps)
+    env.close()
+    gif, result = animation(env_id)
+    with mkdocs_gen_files.open(f"envs/{name}.gif", "wb") as fh:
+        fh.write(gif)
+    rows = list(docmeta.config_rows(config))
+    obs = spaces[0].replace("Dict(", "Dict(\n    ").replace("), '", "),\n    '")
+    parts = [
+        f"# `{env_id}`",
+        "",
+        f"![{ANIMATION_PLANNER} on {name}, seed {ANIMATION_SEED}]({name}.gif)",
+        "",
+        f'*`planners.make("{ANIMATION_PLANNER}", env)` on `env.reset(seed={ANIMATION_SEED})`:'
+        f" {result}. Drawn at build time by `vo_gym.bench.viz.animate_episode`.*",
+        "",
+        f"Entry point `{vo_gym.ENV_IDS[env_id][0]}`, config"
+        f" `{config.__module__}.{config.__name__}`, `max_episode_steps={spaces[2]}`.",
+        "",
+        docmeta.markdown_docstring(cls.__doc__, heading_level=2, owner=cls),
+        "",
+        "## Spaces, as `gymnasium.make` reports them",
+        "",
+        "```text",
+        f"observation_space = {obs}",
+        f"action_space = {spaces[1]}",
+        "```",
+        "",
+        "## Configuration",
+        "",
+        f'Every field of `{config.__name__}`: pass it to `gymnasium.make("{env_id}", ...)`'
+        ' (nested fields as a dict, e.g. `robot={"radius": 0.3}`, or by their flat aliases'
+        f" {', '.join(f'`{a}`' for a in _aliases())}). *Allowed* is what the validator answers"
+        " to a value outside every range.",
+        "",
+        docmeta.markdown_table(rows),
+        "",
+        "## Changes in CHANGELOG.md",
+        "",
+    ]
+    changes = changelog_lines(name)
+    if changes:
+        parts += [f"- **{release}**: {docmeta.markdown_inline(text)}" for release, text in changes]
+    else:
+        parts.append("No entry names this scenario.")
+    return "\n".join(parts) + "\n"
+
+
+def _aliases() -> list[str]:
+    from envs.config import ROBOT_ALIASES
+
+    return list(ROBOT_ALIASES)
+
+
+# ---------------------------------------------------------------- planners
+
+
+def planner_classes() -> dict[str, type]:
+    """``name -> class`` of every model-based planner (subclasses of ``planners.Planner``)."""
+    importlib.import_module("planners.vo")
+    importlib.import_module("planners.vo_mpc")
+    importlib.import_module("planners.baselines")
+    found: dict[str, type] = {}
+    todo = [planners.Planner]
+    while todo:
+        cls = todo.pop()
+        todo.extend(cls.__subclasses__())
+        name = cls.__dict__.get("name")
+        if isinstance(name, str) and cls.__module__.startswith("planners."):
+            found[name] = cls
+    return found
+
+
+def planner_rows(cls: type, spec: Any) -> list[docmeta.FieldRow]:
+    params = inspect.signature(cls.__init__).parameters
+    config = params.get("config")
+    if config is not None:
+        hints = inspect.get_annotations(cls.__init__, eval_str=True)
+        config_cls = next(
+            t
+            for t in getattr(hints["config"], "__args__", (hints["config"],))
+            if t is not type(None)
+        )
+        return list(docmeta.config_rows(config_cls))
+    return list(
+        docmeta.parameter_rows(
+            cls.__init__, cls.__doc__, ("self", "spec"), lambda **kw: cls(spec, **kw)
+        )
+    )
+
+
+def latency_section(name: str, bench: dict[str, Any]) -> list[str]:
+    rows = [r for r in bench["rows"] if r["planner"] == name]
+    head = [
+        "## Latency",
+        "",
+    ]
+    if not rows:
+        return [
+            *head,
+            f"The committed benchmark (`docs/latency.json`, {bench['date']}) has no row for"
+            f" `{name}`.",
+            "",
+        ]
+    lines = [
+        *head,
+        f"act() latency from the committed benchmark file `docs/latency.json`, measured on"
+        f" {bench['date']} with `{bench['command']}` ({bench['calls']} calls a row,"
+        f" load average {bench['load_average']:.1f} at the start; {bench['machine']}).",
+        "Not re-measured at build time.",
+        "",
+        "| row | scene | obstacles | median [ms] | p95 [ms] | CPU median [ms] | fallbacks [%] |",
+        "|---|---|---:|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['label']} | {r['table']} | {r['obstacles']} | {r['median_ms']:.2f} |"
+            f" {r['p95_ms']:.2f} | {r['cpu_median_ms']:.2f} | {r['fallback_pct']:.1f} |"
+        )
+    return [*lines, ""]
+
+
+def planner_page(name: str, cls: type | None, spec: Any, bench: dict[str, Any]) -> str:
+    parts = [f"# `{name}`", ""]
+    if cls is None:  # an RL algorithm: RLPolicy.load
+        from planners.rl import RLPolicy
+        from vo_gym.artifacts import ALGOS
+
+        if name not in ALGOS:
+            raise RuntimeError(f"planner {name!r} has no class to document; add it to gen_pages")
+        module = importlib.import_module(RLPolicy.__module__)
+        parts += [
+            f'`planners.make("{name}", env, **options)` loads a stable-baselines3'
+            f" {name.upper()} model through `{RLPolicy.__module__}.RLPolicy.load`.",
+            "",
+            "## Method",
+            "",
+            docmeta.markdown_docstring(module.__doc__, 3),
+            "",
+            "## The policy",
+            "",
+            docmeta.markdown_docstring(RLPolicy.__doc__, 3),
+            "",
+            "## Options",
+            "",
+            docmeta.markdown_table(
+                list(
+                    docmeta.parameter_rows(
+                        RLPolicy.load,
+                        RLPolicy.load.__doc__,
+                        ("cls", "algo", "env_or_spec_or_env_id"),
+                        None,
+                    )
+                )
+            ),
+            "",
+        ]
+    else:
+        module = importlib.import_module(
+            cls.__module__.rsplit(".", 1)[0]
+            if cls.__module__.endswith(".planner")
+            else cls.__module__
+        )
+        parts += [
+            f'`planners.make("{name}", env, **options)` builds `{cls.__module__}.{cls.__name__}`'
+            " from the env's `ControlSpec`; the options are the keywords below.",
+            "",
+            "## Method",
+            "",
+            docmeta.markdown_docstring(module.__doc__, 3),
+            "",
+            f"## `{cls.__name__}`",
+            "",
+            docmeta.markdown_docstring(cls.__doc__, 3),
+            "",
+            "## Options",
+            "",
+            "*Allowed* is what the planner's validator answers to a value outside every range.",
+            "",
+            docmeta.markdown_table(planner_rows(cls, spec)),
+            "",
+        ]
+    return "\n".join(parts + latency_section(name, bench))
+
+
+# ---------------------------------------------------------------- CLI
+
+
+def cli_page() -> str:
+    from vo_gym.cli import build_parser
+
+    parser = build_parser()
+    parts = [
+        "# Command line",
+        "",
+        "Generated from `vo_gym.cli.build_parser()`: each command's `--help`.",
+        "",
+        "```text",
+        parser.format_help().rstrip(),
+        "```",
+        "",
+    ]
+
+    def walk(p: Any, words: list[str]) -> None:
+        for action in p._actions:
+            if action.__class__.__name__ == "_SubParsersAction":
+                for name, sub in action.choices.items():
+                    parts.extend([f"## `{' '.join([*words, name])}`", "", "```text"])
+                    parts.append(sub.format_help().rstrip())
+                    parts.extend(["```", ""])
+                    walk(sub, [*words, name])
+
+    walk(parser, ["vo-gym"])
+    return "\n".join(parts)
+
+
+# ---------------------------------------------------------------- API
+
+
+def public_modules() -> list[str]:
+    names = []
+    for package in API_PACKAGES:
+        pkg = importlib.import_module(package)
+        names.append(package)
+        for info in pkgutil.walk_packages(pkg.__path__, prefix=f"{package}."):
+            if not MODULE_SKIP.search(info.name):
+                names.append(info.name)
+    return sorted(names)
+
+
+def summary(text: str | None) -> str:
+    """The first line of a docstring, as Markdown."""
+    return docmeta.markdown_inline((text or "").strip().splitlines()[0] if text else "")
+
+
+def write(path: str, text: str) -> None:
+    with mkdocs_gen_files.open(path, "w") as fh:
+        fh.write(text)
+
+
+_NOTEBOOK_NOTE = """
+The pages of this section show each notebook as committed (cleared: the outputs are kept
+out of git), without executing it; run them with Jupyter to see the figures.
+"""
+
+
+def main() -> None:
+    nav = mkdocs_gen_files.Nav()
+    index = [
+        "# Environments",
+        "",
+        "One page per id of `vo_gym.ENV_IDS`, generated from the code when the site is built.",
+        "",
+        "| id | scene |",
+        "|---|---|",
+    ]
+    nav["Overview"] = "index.md"
+    for env_id in vo_gym.ENV_IDS:
+        name = env_name(env_id)
+        write(f"envs/{name}.md", env_page(env_id))
+        nav[name] = f"{name}.md"
+        module = importlib.import_module(env_class(env_id).__module__)
+        scene = summary(module.__doc__).split(": ", 1)[-1]
+        index.append(f"| [`{env_id}`]({name}.md) | {scene} |")
+    write("envs/index.md", "\n".join(index) + "\n")
+    with mkdocs_gen_files.open("envs/SUMMARY.md", "w") as fh:
+        fh.writelines(nav.build_literate_nav())
+
+    bench = json.loads((ROOT / "docs" / "latency.json").read_text(encoding="utf-8"))
+    classes = planner_classes()
+    env = gym.make("vo_gym/Crossing-v1")
+    spec = planners.control_spec_of(env)
+    env.close()
+    nav = mkdocs_gen_files.Nav()
+    nav["Overview"] = "index.md"
+    index = [
+        "# Planners",
+        "",
+        "One page per name of `planners.available()`, generated from the code when the site is"
+        " built. Every one is built by `planners.make(name, env, **options)`.",
+        "",
+        "| name | what it is |",
+        "|---|---|",
+    ]
+    for name in planners.available():
+        cls = classes.get(name)
+        write(f"planners/{name}.md", planner_page(name, cls, spec, bench))
+        nav[name] = f"{name}.md"
+        what = summary(cls.__doc__) if cls else f"a trained stable-baselines3 {name.upper()} model"
+        index.append(f"| [`{name}`]({name}.md) | {what} |")
+    write("planners/index.md", "\n".join(index) + "\n")
+    with mkdocs_gen_files.open("planners/SUMMARY.md", "w") as fh:
+        fh.writelines(nav.build_literate_nav())
+
+    with mkdocs_gen_files.open("cli.md", "w") as fh:
+        fh.write(cli_page())
+
+    nav = mkdocs_gen_files.Nav()
+    nav["Overview"] = "index.md"
+    index = ["# API reference", "", "Every public module, documented from its docstrings.", ""]
+    for module in public_modules():
+        link = Path(*module.split(".")).with_suffix(".md").as_posix()
+        index.append(f"- [`{module}`]({link}): {summary(importlib.import_module(module).__doc__)}")
+    write("api/index.md", "\n".join(index) + "\n")
+    for module in public_modules():
+        path = Path("api", *module.split(".")).with_suffix(".md")
+        with mkdocs_gen_files.open(path.as_posix(), "w") as fh:
+            fh.write(f"# `{module}`\n\n::: {module}\n")
+        nav[module.split(".")] = Path(*module.split(".")).with_suffix(".md").as_posix()
+    with mkdocs_gen_files.open("api/SUMMARY.md", "w") as fh:
+        fh.writelines(nav.build_literate_nav())
+
+    nav = mkdocs_gen_files.Nav()
+    nav["Overview"] = "index.md"
+    readme = (ROOT / "notebooks" / "README.md").read_text(encoding="utf-8")
+    write("notebooks/index.md", readme + _NOTEBOOK_NOTE)
+    for notebook in sorted((ROOT / "notebooks").glob("*.ipynb")):
+        with mkdocs_gen_files.open(f"notebooks/{notebook.name}", "wb") as fh:
+            fh.write(notebook.read_bytes())
+        nav[notebook.stem] = notebook.name
+    with mkdocs_gen_files.open("notebooks/SUMMARY.md", "w") as fh:
+        fh.writelines(nav.build_literate_nav())
+
+
+with redirect_stdout(io.StringIO()):  # a library that prints must not write into the build log
+    main()

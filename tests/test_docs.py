@@ -1,0 +1,317 @@
+"""The documentation site: its tutorials run, it builds in strict mode, a browser renders it.
+
+The build runs once per session (``site`` fixture) into a temporary directory, with
+``mkdocs build --strict``: any warning (a broken link or cross-reference, a docstring the
+API reference cannot parse, a page missing from the nav) fails it. The generated pages
+are checked against the code they come from: one page per ``vo_gym.ENV_IDS`` id with its
+GIF and every config field, one per ``planners.available()`` name, the CLI reference with
+every subcommand. The front page is then opened in headless Chromium (Debian's package,
+``make browser`` installs it) over HTTP: the screenshot must not be blank, the DOM must
+hold the title and the quick start, no error box, and the browser must have fetched the
+front page's animation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import http.server
+import importlib
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+TUTORIALS = ("tutorials/add-scenario.md", "tutorials/add-planner.md")
+CHROMIUM_FLAGS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--hide-scrollbars",
+)
+
+QUIET_BANNERS = {"DISABLE_MKDOCS_2_WARNING": "true", "NO_MKDOCS_2_WARNING": "1"}
+"""Turn off the notices Material and ProperDocs print about MkDocs' future (not about the
+site; the Makefile's ``docs`` target sets them too)."""
+
+pytestmark = pytest.mark.xdist_group("docs")
+
+
+def in_ci() -> bool:
+    """As ``tests/conftest.py`` reads it: ``CI`` set, and not to ``0``/``false``/``no``."""
+    return os.environ.get("CI", "").strip().lower() not in ("", "0", "false", "no")
+
+
+def python_blocks(page: str) -> list[str]:
+    """The ```python blocks of a docs page, in order."""
+    return re.findall(
+        r"^```python\n(.*?)^```", (DOCS / page).read_text(encoding="utf-8"), re.M | re.S
+    )
+
+
+def run_python(code: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess[str]:
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
+    }
+    env["MPLBACKEND"] = "Agg"
+    return subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+# ---------------------------------------------------------------- tutorials
+
+
+@pytest.mark.parametrize("page", TUTORIALS)
+def test_tutorial_code_blocks_run_as_one_script(page: str, tmp_path: Path) -> None:
+    blocks = python_blocks(page)
+    assert len(blocks) >= 4, f"{page} lost its code blocks"
+    result = run_python("\n".join(blocks), tmp_path)
+    assert result.returncode == 0, f"{page}'s code failed:\n{result.stderr[-3000:]}"
+
+
+def test_a_failing_tutorial_block_fails(tmp_path: Path) -> None:
+    """The runner above reports a broken block (so the tutorial tests can fail)."""
+    result = run_python(python_blocks(TUTORIALS[0])[0] + "\nassert False, 'broken'\n", tmp_path)
+    assert result.returncode != 0 and "broken" in result.stderr
+
+
+# ---------------------------------------------------------------- page metadata
+
+
+def _docmeta() -> ModuleType:
+    sys.path.insert(0, str(DOCS / "scripts"))
+    try:
+        return importlib.import_module("docmeta")
+    finally:
+        sys.path.remove(str(DOCS / "scripts"))
+
+
+def test_units_and_sections_are_read_from_docstrings() -> None:
+    meta = _docmeta()
+    doc = """Something.
+
+    Args:
+        spec: the env's control spec.
+        rings, spokes: polar samples.
+        neighbor_dist: [m]. max_neighbors: count. horizon: look-ahead
+            over [s], in [0, 5].
+    """
+    entries = meta.section_entries(doc, "Args")
+    assert entries["rings"] == entries["spokes"] == "polar samples."
+    assert entries["neighbor_dist"] == "[m]."
+    assert entries["max_neighbors"] == "count."
+    assert entries["horizon"] == "look-ahead over [s], in [0, 5]."
+    assert meta.unit_of("over [0, 5] and [m/s^2]") == "m/s^2"
+    assert meta.unit_of("cost per metre [1/m, the cost's units per m]") == "1/m"
+    assert meta.unit_of("no unit, in [1, inf)") == "—"
+
+
+def test_ranges_are_what_the_validators_answer() -> None:
+    from envs.scenarios.crowd import CrowdConfig
+    from envs.scenarios.scurve import SCurveConfig
+
+    meta = _docmeta()
+    rows = {r.name: r for r in meta.config_rows(SCurveConfig)}
+    assert {f.name for f in dataclasses.fields(SCurveConfig)} - {"robot", "reward_weights"} <= set(
+        rows
+    )
+    assert (rows["dt"].unit, rows["dt"].default, rows["dt"].allowed) == ("s", "0.1", "(0, 10]")
+    assert rows["robot.radius"].unit == "m"
+    assert rows["max_obstacles"].allowed == "[1, 1000]"
+    assert rows["radius_range"].allowed == "each in [0.01, 100], min ≤ max"
+    assert rows["action_mode"].allowed == "one of `twist`, `velocity`, `wheels`"
+    for row in rows.values():  # each stated range is enforced: its lower end - 1 is refused
+        match = re.fullmatch(r"[\[(](-?[\d.]+), .*", row.allowed)
+        if match and "." not in row.name and "range" not in row.name:
+            low = float(match[1]) - 1.0
+            with pytest.raises(ValueError, match=row.name):
+                SCurveConfig(**{row.name: low})
+    crowd = {r.name: r for r in meta.config_rows(CrowdConfig)}
+    assert crowd["robot_visible"].allowed == "bool"
+    assert crowd["dt"].default == "0.25"
+
+
+# ---------------------------------------------------------------- the build
+
+
+@pytest.fixture(scope="session")
+def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The site built by ``mkdocs build --strict`` into a temporary directory."""
+    pytest.importorskip("mkdocs")
+    pytest.importorskip("mkdocstrings")
+    out = tmp_path_factory.mktemp("site")
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
+    }
+    result = subprocess.run(
+        [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(out)],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert result.returncode == 0, f"mkdocs build --strict failed:\n{result.stderr[-5000:]}"
+    warnings = [line for line in result.stderr.splitlines() if re.match(r"WARNING\s+-", line)]
+    assert not warnings, "\n".join(warnings)
+    return out
+
+
+def test_site_has_a_generated_page_per_env(site: Path) -> None:
+    import gymnasium as gym
+
+    import vo_gym
+
+    gym.register_envs(vo_gym)
+    for env_id in vo_gym.ENV_IDS:
+        name = env_id.split("/")[-1]
+        page = (site / "envs" / name / "index.html").read_text(encoding="utf-8")
+        assert env_id in page
+        gif = site / "envs" / f"{name}.gif"
+        assert gif.read_bytes()[:6] in (b"GIF87a", b"GIF89a"), f"{gif} is not a GIF"
+        assert f"{name}.gif" in page
+        env = gym.make(env_id)
+        assert str(env.action_space) in page
+        config = env.unwrapped.config
+        env.close()
+        for field in dataclasses.fields(config):
+            assert f"<code>{field.name}" in page, f"{env_id}: no row for {field.name}"
+
+
+def test_site_has_a_generated_page_per_planner(site: Path) -> None:
+    import planners
+
+    bench = json.loads((DOCS / "latency.json").read_text(encoding="utf-8"))
+    measured = {row["planner"] for row in bench["rows"]}
+    for name in planners.available():
+        page = (site / "planners" / name / "index.html").read_text(encoding="utf-8")
+        assert f"planners.make(&quot;{name}&quot;" in page or f'planners.make("{name}"' in page
+        assert "Options" in page
+        if name in measured:
+            assert bench["command"] in page.replace("&quot;", '"')
+            assert bench["date"] in page
+
+
+def test_site_has_the_cli_reference(site: Path) -> None:
+    from vo_gym.cli import build_parser
+
+    page = (site / "cli" / "index.html").read_text(encoding="utf-8")
+    sub = next(a for a in build_parser()._actions if a.__class__.__name__ == "_SubParsersAction")
+    for command in sub.choices:
+        assert f"vo-gym {command}" in page
+
+
+def test_site_renders_the_notebooks_and_the_api(site: Path) -> None:
+    notebooks = sorted(p.stem for p in (ROOT / "notebooks").glob("*.ipynb"))
+    assert notebooks
+    for stem in notebooks:
+        assert (site / "notebooks" / stem / "index.html").is_file()
+    geometry = (site / "api" / "vo_gym" / "geometry" / "index.html").read_text(encoding="utf-8")
+    assert "vo_value" in geometry
+
+
+# ---------------------------------------------------------------- the browser
+
+
+class _Handler(http.server.SimpleHTTPRequestHandler):
+    served: list[tuple[str, int]]
+
+    def log_request(self, code: int | str = "-", size: int | str = "-") -> None:
+        self.served.append((self.path, int(code) if str(code).isdigit() else 0))
+
+    def log_message(self, format: str, *args: object) -> None:
+        pass
+
+
+@pytest.fixture
+def served_site(site: Path) -> Iterator[tuple[str, list[tuple[str, int]]]]:
+    """The built site over HTTP on localhost: (base URL, requests served as (path, code))."""
+    served: list[tuple[str, int]] = []
+    handler = type("Handler", (_Handler,), {"served": served})
+    server = http.server.ThreadingHTTPServer(
+        ("127.0.0.1", 0), functools.partial(handler, directory=str(site))
+    )
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        yield f"http://127.0.0.1:{server.server_address[1]}/", served
+    finally:
+        server.shutdown()
+        server.server_close()
+
+
+def chromium() -> str:
+    path = shutil.which("chromium") or shutil.which("chromium-browser")
+    if path is None:
+        message = "chromium is not installed (make browser installs Debian's package)"
+        if in_ci():
+            pytest.fail(f"a required program is missing in CI (CI is set): {message}")
+        pytest.skip(message)
+    return path
+
+
+def run_chromium(args: list[str], profile: Path) -> subprocess.CompletedProcess[str]:
+    profile.mkdir()
+    return subprocess.run(
+        [chromium(), *CHROMIUM_FLAGS, f"--user-data-dir={profile}", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
+def test_front_page_renders_in_headless_chromium(
+    served_site: tuple[str, list[tuple[str, int]]], tmp_path: Path
+) -> None:
+    from PIL import Image
+
+    url, served = served_site
+    png = tmp_path / "front.png"
+    shot = run_chromium(
+        [f"--screenshot={png}", "--window-size=1280,1400", "--virtual-time-budget=5000", url],
+        tmp_path / "profile-shot",
+    )
+    assert png.is_file(), f"no screenshot:\n{shot.stderr[-3000:]}"
+    dom = run_chromium(["--dump-dom", "--virtual-time-budget=5000", url], tmp_path / "profile-dom")
+    assert dom.returncode == 0, dom.stderr[-3000:]
+    html = dom.stdout
+    assert re.search(r"<title>\s*vo-gym\s*</title>", html), "the page has no vo-gym title"
+    text = re.sub(r"\s+", " ", re.sub(r"<[^>]+>", "", html))
+    assert 'id="quick-start"' in html and "Quick start" in text
+    assert "make demo" in text and "make test" in text
+    for error in ("404", "Traceback", 'class="admonition error"', "Page not found"):
+        assert error not in html, f"the front page shows {error!r}"
+    assert ("/envs/SCurve-v1.gif", 200) in served, f"the animation was not fetched: {served}"
+    assert ("/", 200) in served
+    pixels = np.asarray(Image.open(png).convert("RGB"), dtype=np.float64)
+    assert pixels.shape[:2] == (1400, 1280)
+    assert pixels.std() > 20.0, "the screenshot is blank"
+    colours = np.unique(pixels.reshape(-1, 3)[::7], axis=0)
+    assert len(colours) > 50, f"the screenshot has {len(colours)} colours: nothing rendered"
+    keep = os.environ.get("VO_GYM_SCREENSHOT")  # a path to keep the screenshot at, to look at
+    if keep:
+        shutil.copy(png, keep)
