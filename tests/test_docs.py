@@ -181,6 +181,47 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
+@pytest.mark.parametrize(
+    ("page", "complaint"),
+    [
+        ("See [the guide](no-such-page.md).", "no-such-page.md"),
+        ("See [`Thing`][vo_gym.no_such_object].", "vo_gym.no_such_object"),
+        ("See [the home page](index.md).", None),  # the control: a good link passes
+    ],
+)
+def test_strict_settings_fail_a_broken_link_or_cross_reference(
+    page: str, complaint: str | None, tmp_path: Path
+) -> None:
+    """mkdocs.yml's strictness and link validation, on a two-page site with one bad link."""
+    yaml = pytest.importorskip("yaml")
+    pytest.importorskip("mkdocs")
+    config = yaml.safe_load((ROOT / "mkdocs.yml").read_text(encoding="utf-8"))
+    assert config["strict"] is True
+    docs = tmp_path / "docs"
+    docs.mkdir()
+    (docs / "index.md").write_text("# Home\n\n[the other page](other.md)\n", encoding="utf-8")
+    (docs / "other.md").write_text(f"# Other\n\n{page}\n", encoding="utf-8")
+    keep = ("site_name", "strict", "validation", "markdown_extensions")
+    small = {key: config[key] for key in keep}
+    small.update(docs_dir=str(docs), site_dir=str(tmp_path / "site"), plugins=["autorefs"])
+    small["nav"] = ["index.md", "other.md"]
+    (tmp_path / "mkdocs.yml").write_text(yaml.safe_dump(small), encoding="utf-8")
+    env = {**os.environ, **QUIET_BANNERS}
+    result = subprocess.run(
+        [sys.executable, "-m", "mkdocs", "build", "-f", str(tmp_path / "mkdocs.yml")],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    if complaint is None:
+        assert result.returncode == 0, result.stderr[-3000:]
+    else:
+        assert result.returncode != 0, "a broken link passed the strict build"
+        assert complaint in result.stderr
+
+
 def test_site_has_a_generated_page_per_env(site: Path) -> None:
     import gymnasium as gym
 
