@@ -16,7 +16,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import http.server
-import importlib
+import importlib.util
 import json
 import os
 import re
@@ -102,11 +102,15 @@ def test_a_failing_tutorial_block_fails(tmp_path: Path) -> None:
 
 
 def _docmeta() -> ModuleType:
-    sys.path.insert(0, str(DOCS / "scripts"))
-    try:
-        return importlib.import_module("docmeta")
-    finally:
-        sys.path.remove(str(DOCS / "scripts"))
+    """``docs/scripts/docmeta.py``, loaded from its file (the folder is not a package)."""
+    spec = importlib.util.spec_from_file_location(
+        "vo_gym_docs_docmeta", DOCS / "scripts" / "docmeta.py"
+    )
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
 
 
 def test_units_and_sections_are_read_from_docstrings() -> None:

@@ -9,13 +9,29 @@ NaNs), defaults from the dataclass or the signature.
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import inspect
 import math
 import re
+import sys
 from collections.abc import Callable, Iterator
+from pathlib import Path
+from types import ModuleType
 from typing import Any
 
-import griffe_docstrings
+
+def load_script(name: str) -> ModuleType:
+    """A module of ``docs/scripts`` by file name (the folder is not a package)."""
+    path = Path(__file__).with_name(f"{name}.py")
+    spec = importlib.util.spec_from_file_location(f"vo_gym_docs_{name}", path)
+    assert spec is not None and spec.loader is not None, path
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+griffe_docstrings = load_script("griffe_docstrings")
 
 __all__ = [
     "FieldRow",

@@ -17,6 +17,7 @@ A name without a page (a planner whose class cannot be found) fails the build.
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import inspect
 import io
 import json
@@ -28,6 +29,7 @@ import sys
 import tempfile
 from contextlib import redirect_stdout
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 os.environ.setdefault("MPLBACKEND", "Agg")
@@ -35,13 +37,25 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 import gymnasium as gym
 import mkdocs_gen_files
 
+import planners
+import vo_gym
+
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(Path(__file__).parent))
 
-import docmeta  # noqa: E402
 
-import planners  # noqa: E402
-import vo_gym  # noqa: E402
+def _load_docmeta() -> ModuleType:
+    """``docmeta.py`` beside this script (``docs/scripts`` is not a package)."""
+    spec = importlib.util.spec_from_file_location(
+        "vo_gym_docs_docmeta", Path(__file__).with_name("docmeta.py")
+    )
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return module
+
+
+docmeta = _load_docmeta()
 
 log = logging.getLogger("mkdocs.plugins.gen_pages")
 gym.register_envs(vo_gym)
