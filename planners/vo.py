@@ -9,6 +9,8 @@ One step of the method, as in the paper:
    speed are pulled radially onto the speed circle, which keeps them reachable), plus
    three points that matter: the current velocity, the braking velocity (the reachable
    velocity closest to zero) and the reachable velocity closest to the ideal velocity.
+   With ``robot_model="gbm"`` RV is instead the GBM's exact one-step reachable set from
+   the observed wheel state (:mod:`vo_gym.reachable`), with the same three rows first.
 2. **Reachable avoidance velocities RAV** = RV minus the union of the truncated velocity
    obstacles VO^tau of all observed obstacles, with combined radius robot radius +
    obstacle radius + ``safety_margin``, and of the static geometry the observation
@@ -62,6 +64,7 @@ from vo_gym.geometry import (
     vo_value,
 )
 from vo_gym.interface import ControlSpec, Observation
+from vo_gym.reachable import PLANNING_MODELS, TranslationReach, observed_reach
 from vo_gym.validation import check_choice, check_int, check_real
 from vo_gym.walls import arena_walls, in_wall_vo, wall_vo_value
 
@@ -99,7 +102,12 @@ class VOConfig:
         mv_angle: alpha, the half-width of MV's window around the goal direction [rad].
         accel_limit_scale: fraction of ``max_accel`` assumed available in every
             direction [-], in (0, 1]; below 1 is conservative for a GBM that has to steer
-            its wheels before accelerating sideways.
+            its wheels before accelerating sideways. Used by ``robot_model="point"`` only.
+        robot_model: the robot model RV is built from, one of
+            :data:`vo_gym.reachable.PLANNING_MODELS`: ``"point"`` (the disc above) or
+            ``"gbm"`` (the GBM's exact one-step reachable set from the observed wheel
+            state, :class:`vo_gym.reachable.TranslationReach`, sampled on a polar grid of
+            ``grid_rings`` signed wheel speeds by ``grid_angles`` wheel angles).
     """
 
     heuristic: str = "opt"
@@ -109,9 +117,11 @@ class VOConfig:
     safety_margin: float = 0.1
     mv_angle: float = math.pi / 6.0
     accel_limit_scale: float = 1.0
+    robot_model: str = "point"
 
     def __post_init__(self) -> None:
         check_choice("VOConfig.heuristic", self.heuristic, HEURISTICS)
+        check_choice("VOConfig.robot_model", self.robot_model, PLANNING_MODELS)
         tau = check_real("VOConfig.tau", self.tau, 0.0, math.inf, low_open=True)
         object.__setattr__(self, "tau", tau)
         object.__setattr__(
@@ -285,6 +295,7 @@ def select_velocity(
     position: np.ndarray | None = None,
     bounds: np.ndarray | None = None,
     static_circles: np.ndarray | None = None,
+    reach: TranslationReach | None = None,
 ) -> VOSelection:
     """One classic-VO step as a pure function: sample RV, remove the VOs, pick a velocity.
 
@@ -305,6 +316,8 @@ def select_velocity(
             least-penetrating fallback.
         static_circles: (S, 3) x, y, radius [m] of static round obstacles, world frame,
             or None: obstacles at rest (after the moving ones in the VO arrays).
+        reach: the GBM's reachable set (:func:`vo_gym.reachable.observed_reach`); needed
+            with ``config.robot_model == "gbm"``, which samples RV from it.
 
     Returns:
         The chosen velocity with the candidates and the rule that picked it.
@@ -333,10 +346,15 @@ def select_velocity(
             vel = np.concatenate([vel, np.zeros((circles.shape[0], 2))])
             radii = np.concatenate([radii, circles[:, 2]])
     obstacles = Obstacles(rel, vel, radii + (spec.radius + cfg.safety_margin))
-    reach = cfg.accel_limit_scale * spec.max_accel * spec.dt
-    candidates = reachable_velocities(
-        velocity, ideal, reach, spec.max_speed, cfg.grid_rings, cfg.grid_angles
-    )
+    if cfg.robot_model == "gbm":
+        if reach is None:
+            raise ValueError("robot_model='gbm' needs reach, the GBM's reachable set")
+        candidates = reach.candidates(ideal, cfg.grid_rings, cfg.grid_angles)
+    else:
+        radius = cfg.accel_limit_scale * spec.max_accel * spec.dt
+        candidates = reachable_velocities(
+            velocity, ideal, radius, spec.max_speed, cfg.grid_rings, cfg.grid_angles
+        )
     m = candidates.shape[0]
     if rel.shape[0] == 0:
         free, threatening = np.ones(m, dtype=bool), np.zeros(0, dtype=bool)
@@ -407,6 +425,7 @@ class VOPlanner(Planner):
             position=obs.position,
             bounds=obs.bounds,
             static_circles=obs.static_circles,
+            reach=observed_reach(obs, self.spec) if self.config.robot_model == "gbm" else None,
         )
         if selection.fallback:
             self._count_fallback(selection.fallback)
