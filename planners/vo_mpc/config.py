@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from vo_gym.prediction import TrackerConfig
+from vo_gym.reachable import PLANNING_MODELS
 from vo_gym.validation import check_choice, check_finite_array, check_int, check_real
 
 __all__ = ["FEASIBILITY_TOL", "HESSIANS", "QP_SOLVERS", "SOLVERS", "VOMPCConfig"]
@@ -26,8 +27,9 @@ HESSIANS: tuple[str, ...] = ("convex", "exact", "limited-memory")
 """Names accepted by :attr:`VOMPCConfig.hessian`."""
 
 FEASIBILITY_TOL = 1e-4
-"""[m] on VO values, [m²/s²] on the squared speed and velocity-change constraints: a plan
-violating a constraint by more than this is rejected."""
+"""[m] on VO values, [m²/s²] on the squared speed and velocity-change constraints, [m/s] on
+the rows of ``robot_model="gbm"``: a plan violating a constraint by more than this is
+rejected."""
 
 VO_MPC_TRACKER = TrackerConfig(inflation_k=1.0, adaptive=True)
 """VO-MPC's default tracker settings: :class:`~vo_gym.prediction.TrackerConfig`'s
@@ -116,6 +118,11 @@ class VOMPCConfig:
             keeping at least ``min_trusted_steps`` steps (:func:`planners.vo_mpc.trusted_steps`).
         trust_inflation: the largest forecast inflation that is still trusted [m].
         min_trusted_steps: the fewest steps whose VO rows stay on per slot [-].
+        robot_model: the model of the robot's velocity limits, one of
+            :data:`vo_gym.reachable.PLANNING_MODELS`: ``"point"``, ‖v_k − v_{k−1}‖ ≤
+            a_max·Δt; ``"gbm"``, the GBM's one-step reachable set per step, with the wheel
+            state propagated through the horizon (:mod:`planners.vo_mpc.wheels`; needs
+            ``step_dt`` None or the control period).
     """
 
     horizon: int = 10
@@ -146,6 +153,7 @@ class VOMPCConfig:
     adaptive_horizon: bool = False
     trust_inflation: float = 0.5
     min_trusted_steps: int = 3
+    robot_model: str = "point"
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
@@ -183,6 +191,7 @@ class VOMPCConfig:
         check_choice("VOMPCConfig.solver", self.solver, SOLVERS)
         check_choice("VOMPCConfig.qp_solver", self.qp_solver, QP_SOLVERS)
         check_choice("VOMPCConfig.hessian", self.hessian, HESSIANS)
+        check_choice("VOMPCConfig.robot_model", self.robot_model, PLANNING_MODELS)
         for name in (
             "retry_exact",
             "jit",

@@ -24,9 +24,11 @@ from planners.vo_mpc.problem import (
     with_static_circles,
 )
 from planners.vo_mpc.solver import PlanSolver, SolverError, casadi_solvers
+from planners.vo_mpc.wheels import gbm_warm_start, horizon_frames, realised_plan
 from vo_gym.geometry import velocity_obstacle
 from vo_gym.interface import ControlSpec, Observation
 from vo_gym.prediction import Forecast, ObstacleTracker
+from vo_gym.reachable import observed_reach
 
 __all__ = [
     "FALLBACK_BRAKE",
@@ -134,7 +136,15 @@ class VOMPCPlanner(Planner):
         self.config = VOMPCConfig.from_options(config, **options)
         cfg = self.config
         self.tracker = ObstacleTracker(declared_noise(cfg.tracker_config(spec.dt), spec))
-        self._vo_fallback = VOConfig(tau=cfg.tau, safety_margin=cfg.safety_margin)
+        self._vo_fallback = VOConfig(
+            tau=cfg.tau, safety_margin=cfg.safety_margin, robot_model=cfg.robot_model
+        )
+        if cfg.robot_model == "gbm" and cfg.step_dt not in (None, spec.dt):
+            raise ValueError(
+                f"VOMPCConfig.step_dt must be None or the control period {spec.dt!r} s with "
+                f"robot_model='gbm' (the wheel state is propagated per control step), got "
+                f"{cfg.step_dt!r}"
+            )
         self._waypoints = np.asarray(cfg.waypoints, dtype=np.float64).reshape(-1, 2)
         self.builds = 0
         self.problem: Problem = self._build(spec.dt if cfg.step_dt is None else cfg.step_dt)
@@ -205,6 +215,12 @@ class VOMPCPlanner(Planner):
         if cfg.adaptive_horizon:
             trusted = trusted_steps(forecast, n, cfg.trust_inflation, cfg.min_trusted_steps)
             active = (np.arange(n)[None, :] < trusted[slots, None]).astype(np.float64)
+        gbm = cfg.robot_model == "gbm"
+        if gbm:
+            x0 = gbm_warm_start(self.spec.robot, obs, problem.step_dt, self._plan_prev, ideal, n)
+        else:
+            x0 = self._warm_start(obs.velocity)
+        frames = horizon_frames(self.spec.robot, obs, problem.step_dt, x0, ideal) if gbm else None
         params = problem.pack(
             obs.position,
             obs.velocity,
@@ -214,12 +230,12 @@ class VOMPCPlanner(Planner):
             combined[slots, 1 : n + 1],
             active,
             self._wall_limits(obs),
+            frames,
         )
         lam0 = self._shifted_duals(forecast.ids[slots]) if cfg.warm_start_duals else None
         self._slot_ids = np.full(problem.n_slots, -1, dtype=np.int64)
         self._slot_ids[: len(slots)] = forecast.ids[slots]
 
-        x0 = self._warm_start(obs.velocity)
         x0 = self._break_symmetry(x0, params, obs.position, positions, velocities)
         solution = self._solve(params, problem.decision(x0, params), lam0)
         if solution is None:
@@ -230,9 +246,7 @@ class VOMPCPlanner(Planner):
             self.debug.slack = solution.slack
             if solution.slack > FEASIBILITY_TOL:
                 self.soft_steps += 1
-        plan = within_limits(
-            plan, obs.velocity, self.spec.max_speed, self.spec.max_accel * problem.step_dt
-        )
+        plan = self._within_limits(plan, obs)
         self._plan_prev = plan
 
         self.debug.ideal_velocity = ideal
@@ -344,6 +358,15 @@ class VOMPCPlanner(Planner):
         logger.debug("VO-MPC: warm start heads straight at slot %d (step %d): nudged", j, k + 1)
         return (plan + nudge).ravel()
 
+    def _within_limits(self, plan: np.ndarray, obs: Observation) -> np.ndarray:
+        """``plan`` (N, 2) [m/s] made one the robot model can fly: pulled inside the point
+        model's limits (:func:`within_limits`), or for ``robot_model="gbm"`` the velocities
+        the wheel controller reaches along it (:func:`realised_plan`)."""
+        step_dt = self.problem.step_dt
+        if self.config.robot_model == "gbm":
+            return realised_plan(self.spec.robot, obs, step_dt, plan)
+        return within_limits(plan, obs.velocity, self.spec.max_speed, self.spec.max_accel * step_dt)
+
     def _warm_start(self, velocity: np.ndarray) -> np.ndarray:
         """The previous plan shifted by one step, else the measured v_0 held (2N,) [m/s]."""
         if self._plan_prev is None:
@@ -450,6 +473,7 @@ class VOMPCPlanner(Planner):
             position=obs.position,
             bounds=obs.bounds,
             static_circles=obs.static_circles,
+            reach=observed_reach(obs, self.spec) if self.config.robot_model == "gbm" else None,
         )
         kind = FALLBACK_VO_LEAST if selection.fallback else FALLBACK_VO
         candidates.append((kind, np.tile(selection.velocity, (n, 1))))
@@ -458,7 +482,7 @@ class VOMPCPlanner(Planner):
         candidates.append((FALLBACK_BRAKE, braking_plan(obs.velocity, dv_max, n)))
         scored = []
         for kind, plan in candidates:
-            plan = within_limits(plan, obs.velocity, self.spec.max_speed, dv_max)
+            plan = self._within_limits(plan, obs)
             penetration = self.problem.penetration(plan, params)
             cost = float(self.problem.cost(plan.ravel(), params))
             scored.append((penetration, cost, kind, plan))

@@ -17,6 +17,7 @@ import casadi as ca
 import numpy as np
 
 from planners.vo_mpc.config import VOMPCConfig
+from planners.vo_mpc.wheels import gbm_rows
 from vo_gym.geometry import vo_value
 from vo_gym.interface import ControlSpec
 from vo_gym.prediction import Forecast, TrackerConfig
@@ -180,6 +181,9 @@ class Problem:
         step_dt: Δt, the length of a planned step [s].
         soft: whether the VO rows carry slack (:attr:`VOMPCConfig.soft_constraints`).
         slack_weight: the penalty per metre of slack (0 without slack).
+        robot_model: :attr:`VOMPCConfig.robot_model`; with ``"gbm"`` the velocity-change
+            rows are the 4N rows of :func:`planners.vo_mpc.wheels.gbm_rows` (blocks (A),
+            (B), (C+), (C−) of N) [m/s], and the parameters end with the frames e_1..e_N.
     """
 
     nlp: dict[str, Any]
@@ -195,6 +199,7 @@ class Problem:
     step_dt: float
     soft: bool
     slack_weight: float
+    robot_model: str = "point"
 
     @property
     def n_x(self) -> int:
@@ -221,6 +226,7 @@ class Problem:
         radii: np.ndarray,
         active: np.ndarray | None = None,
         walls: np.ndarray | None = None,
+        frames: np.ndarray | None = None,
     ) -> np.ndarray:
         """The parameter vector from p_0 [m], v_0 [m/s], p_w [m] and the M filled slots'
         (M, N, 2) forecast positions [m], (M, N, 2) velocities [m/s] and (M, N) combined
@@ -231,8 +237,15 @@ class Problem:
         ``active`` (M, N) of 0/1 switches single steps of a filled slot off (default: all
         on; see :attr:`VOMPCConfig.adaptive_horizon`). ``walls`` (4,): x_lo, y_lo, x_hi,
         y_hi [m], the limits of the robot centre's planned positions; ±inf (the default)
-        switches a limit off.
+        switches a limit off. ``frames`` (N, 2): the unit travel directions e_k of
+        ``robot_model="gbm"`` (:func:`planners.vo_mpc.wheels.horizon_frames`), required
+        there and refused otherwise.
         """
+        if (frames is not None) != (self.robot_model == "gbm"):
+            raise ValueError(
+                f"frames (N, 2) must be given exactly when robot_model is 'gbm', here "
+                f"{self.robot_model!r}"
+            )
         limits = np.full(4, np.inf) if walls is None else np.asarray(walls, dtype=np.float64)
         walls_on = np.isfinite(limits).astype(np.float64)
         limits = np.where(walls_on > 0.0, limits, 0.0)
@@ -259,6 +272,11 @@ class Problem:
                 flags.T.ravel(),
                 limits,
                 walls_on,
+                *(
+                    [np.asarray(frames, dtype=np.float64).reshape(n * 2)]
+                    if frames is not None
+                    else []
+                ),
             ]
         )
 
@@ -324,6 +342,8 @@ def _symbolic_problem(cfg: VOMPCConfig, spec: ControlSpec, step_dt: float) -> di
     active = ca.SX.sym("active", k_slots, n)  # slot j's rows at step k on (1) or off (0)
     walls = ca.SX.sym("walls", 4)  # x_lo, y_lo, x_hi, y_hi of the robot centre [m]
     walls_on = ca.SX.sym("walls_on", 4)  # each limit on (1) or off (0)
+    gbm = cfg.robot_model == "gbm"
+    frames = ca.SX.sym("frames", 2, n) if gbm else None  # e_k, the travel direction at step k
     # --- dynamics: p_k = p_0 + dt * (v_1 + ... + v_k) ---
     positions = ca.horzcat(p0, ca.repmat(p0, 1, n) + step_dt * ca.cumsum(v, 1))
     previous = ca.horzcat(v0, v[:, : n - 1])
@@ -352,7 +372,7 @@ def _symbolic_problem(cfg: VOMPCConfig, spec: ControlSpec, step_dt: float) -> di
     wall_rows = [(walls_on[i] * excess[i] + (walls_on[i] - 1.0) * OFF_VALUE).T for i in range(4)]
     wall_g = ca.vertcat(*wall_rows)
     speed_sq = ca.sum1(v**2).T
-    dv_sq = ca.sum1(dv**2).T
+    dv_sq = gbm_rows(v, v0, frames, spec.robot, step_dt) if gbm else ca.sum1(dv**2).T
     g_hard = ca.vertcat(*vo_rows, wall_g, speed_sq, dv_sq)
     wall_soft = wall_g - wall_slack / cfg.slack_weight if cfg.soft_constraints else wall_g
     vo_g = ca.vertcat(*soft_rows) if soft else ca.vertcat(*vo_rows)
@@ -362,7 +382,7 @@ def _symbolic_problem(cfg: VOMPCConfig, spec: ControlSpec, step_dt: float) -> di
             np.zeros(n * k_slots),
             np.zeros(4 * n),
             np.full(n, spec.max_speed**2),
-            np.full(n, (spec.max_accel * step_dt) ** 2),
+            np.zeros(4 * n) if gbm else np.full(n, (spec.max_accel * step_dt) ** 2),
         ]
     )
     plan = ca.vec(v)
@@ -379,6 +399,7 @@ def _symbolic_problem(cfg: VOMPCConfig, spec: ControlSpec, step_dt: float) -> di
         ca.vec(active),
         walls,
         walls_on,
+        *([ca.vec(frames)] if gbm else []),
     )
     # --- convex part of the Lagrangian's Hessian: objective + convex constraints only ---
     lam_f, lam_g = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", g.shape[0])
@@ -415,8 +436,9 @@ def build_problem(cfg: VOMPCConfig, spec: ControlSpec, step_dt: float) -> Proble
     constraints = ca.Function("vo_mpc_g", [sym["plan"], sym["p"]], [sym["g_hard"]])
     cost = ca.Function("vo_mpc_cost", [sym["plan"], sym["p"]], [sym["cost"]])
     steps = np.arange(1, cfg.horizon + 1)
+    change_steps = np.tile(steps, 4) if cfg.robot_model == "gbm" else steps
     row_steps = np.concatenate(
-        [np.repeat(steps, cfg.constraint_slots), np.tile(steps, 4), steps, steps]
+        [np.repeat(steps, cfg.constraint_slots), np.tile(steps, 4), steps, change_steps]
     )
     return Problem(
         nlp,
@@ -432,4 +454,5 @@ def build_problem(cfg: VOMPCConfig, spec: ControlSpec, step_dt: float) -> Proble
         step_dt,
         sym["soft"],
         cfg.slack_weight if sym["soft"] else 0.0,
+        cfg.robot_model,
     )
