@@ -16,8 +16,10 @@ options: soft constraints, 10 constraint slots) at horizons 5, 10, 20 x obstacle
 (``soft_constraints=False``) in the same run. Then the crowd table (:data:`CROWD`): 5
 obstacles at speeds near the robot's own, dt = 0.25 s, robot radius 0.3 m and top speed
 1 m/s, for VO and VO-MPC soft and hard, with the latencies also as percentages of the
-control period. With ``--solvers``, VO-MPC's solver options at N = 10 with 10 obstacles
-instead.
+control period. Then the robot models (:func:`model_rows`): VO and VO-MPC (N = 10) with
+``robot_model="point"`` and ``"gbm"`` side by side at 1 and 10 obstacles. With
+``--solvers``, VO-MPC's solver options at N = 10 with 10 obstacles instead; with
+``--models``, only the robot-model table.
 
 One process, one thread for the BLAS and OpenMP pools (set below, before numpy loads).
 """
@@ -179,8 +181,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--quick", action="store_true", help="fewer calls and rows (smoke run)")
     parser.add_argument("--calls", type=int, default=None, help="act() calls per row (default 300)")
     parser.add_argument("--solvers", action="store_true", help="compare VO-MPC solver options")
+    parser.add_argument("--models", action="store_true", help="only robot_model point vs gbm")
     args = parser.parse_args(argv)
     calls = args.calls or (60 if args.quick else 300)
+    if args.models:
+        model_rows(calls, 17)
+        return
 
     def vo(env: Any) -> Any:
         return planners.make("vo", env)
@@ -215,7 +221,21 @@ def main(argv: list[str] | None = None) -> None:
     )
     for label, make in crowd:
         print_row(closed_loop(label, make, 5, calls, env_options=CROWD), width)
+    model_rows(calls, width)
     baseline_rows(calls, args.quick, width)
+
+
+def model_rows(calls: int, width: int) -> None:
+    """VO and VO-MPC (N = 10) with ``robot_model`` "point" and "gbm", at 1 and 10 obstacles,
+    interleaved so both models of a row pair see the same machine load."""
+    print_header(f"robot_model point vs gbm, {calls} calls each", width)
+    for n in (1, 10):
+        for name, short in (("vo", "vo"), ("vo-mpc", "vo-mpc N=10")):
+            for model in ("point", "gbm"):
+                make = lambda env, name=name, model=model: planners.make(  # noqa: E731
+                    name, env, robot_model=model
+                )
+                print_row(closed_loop(f"{short} {model}", make, n, calls), width)
 
 
 def baseline_rows(calls: int, quick: bool, width: int) -> None:
