@@ -151,3 +151,31 @@ def test_gbm_vo_turns_faster_than_point_on_a_sharp_change_of_direction():
         lateral[model] = float(planner._plan(o)[1])
     assert lateral["point"] == pytest.approx(0.15 * math.sin(math.pi / 4), abs=1e-9)
     assert lateral["gbm"] == pytest.approx(1.35 * math.sin(0.3), abs=1e-9)
+
+
+@pytest.mark.parametrize("planner", ["vo", "vo-mpc"])
+def test_gbm_planners_are_deterministic(planner):
+    def actions() -> np.ndarray:
+        env = gym.make("vo_gym/Crossing-v1")
+        obs, _ = env.reset(seed=11)
+        policy = planners.make(planner, env, robot_model="gbm")
+        policy.reset(seed=11)
+        out = []
+        for _ in range(30):
+            out.append(policy.act(obs))
+            obs, *_ = env.step(out[-1])
+        return np.array(out)
+
+    assert np.array_equal(actions(), actions())
+
+
+def test_pack_refuses_frames_for_the_wrong_model():
+    spec = ControlSpec(GBMSpec(), 0.1)
+    empty = (np.zeros((0, 2, 2)), np.zeros((0, 2, 2)), np.zeros((0, 2)))
+    point = build_problem(VOMPCConfig(horizon=2, constraint_slots=0), spec, 0.1)
+    gbm = build_problem(VOMPCConfig(horizon=2, constraint_slots=0, robot_model="gbm"), spec, 0.1)
+    with pytest.raises(ValueError, match="frames"):
+        point.pack(np.zeros(2), np.zeros(2), np.ones(2), *empty, frames=np.ones((2, 2)))
+    with pytest.raises(ValueError, match="frames"):
+        gbm.pack(np.zeros(2), np.zeros(2), np.ones(2), *empty)
+    assert gbm.ubg.size == point.ubg.size + 3 * 2  # 4N gbm rows instead of N
