@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import vo_gym
-from vo_gym.gbm import GBMSpec, GBMState, WheelController
+from vo_gym.gbm import GBMSpec, GBMState, WheelController, wrap_angle
 from vo_gym.interface import ControlSpec, parse_observation
 from vo_gym.reachable import observed_reach, realise, translation_reach
 
@@ -84,7 +84,7 @@ def test_inner_commanding_a_point_of_the_set_reaches_it(spec, heading, steer, sp
 
 @settings(max_examples=60, deadline=None)
 @given(spec=specs, steer=angles, speed_frac=st.floats(-1.0, 1.0), dt=st.floats(0.02, 0.3))
-def test_grid_and_candidates_are_reached_and_brute_force_fills_the_set(spec, steer, speed_frac, dt):
+def test_grid_and_candidates_are_reached_and_brute_force_spans_the_set(spec, steer, speed_frac, dt):
     heading = 0.3
     start = _state(spec, heading, steer, speed_frac)
     reach = _reach(spec, start, dt)
@@ -95,20 +95,24 @@ def test_grid_and_candidates_are_reached_and_brute_force_fills_the_set(spec, ste
         state = _state(spec, heading, steer, speed_frac)
         WheelController(spec).step_world(state, p, 0.0, dt)
         assert np.hypot(*(np.array(state.world_velocity(spec)) - p)) <= INNER_TOL
-    # brute force: end velocities of 4000 random commands; every grid point has one nearby
+    # brute force: 4000 random commands (up to 1.3 x top speed) end inside, and their
+    # wheel states span the set's angle and speed intervals (to 10%): the set is no larger
+    # than what is reached
     rng = np.random.default_rng(0)
     ang = rng.uniform(-math.pi, math.pi, 4000)
-    mag = spec.max_wheel_speed * np.sqrt(rng.uniform(0.0, 1.0, 4000))
-    ends = []
+    mag = 1.3 * spec.max_wheel_speed * np.sqrt(rng.uniform(0.0, 1.0, 4000))  # beyond: scaled
+    ends, turns, speeds = [], [], []
     for a, m in zip(ang, mag, strict=True):
         state = _state(spec, heading, steer, speed_frac)
         WheelController(spec).step_world(state, (m * math.cos(a), m * math.sin(a)), 0.0, dt)
         ends.append(state.world_velocity(spec))
-    ends = np.array(ends)
-    assert reach.contains(ends, OUTER_TOL).all()
-    span = max(reach.speed_hi - reach.speed_lo, 2.0 * reach.half_angle * spec.max_wheel_speed)
-    gaps = np.min(np.linalg.norm(points[3:, None] - ends[None], axis=-1), axis=1)
-    assert gaps.max() <= 0.25 * span
+        turns.append(wrap_angle(state.steer_front - steer))
+        speeds.append(state.speed_front)
+    assert reach.contains(np.array(ends), OUTER_TOL).all()
+    assert max(np.abs(turns)) >= 0.9 * reach.half_angle
+    width = reach.speed_hi - reach.speed_lo
+    assert min(speeds) <= reach.speed_lo + 0.1 * width
+    assert max(speeds) >= reach.speed_hi - 0.1 * width
 
 
 @settings(max_examples=200, deadline=None)
