@@ -56,7 +56,7 @@ seeds = { count = 1 }
 
 
 def test_shipped_suites_load_and_hash_their_file() -> None:
-    assert available_suites() == ["ablation", "horizon", "robustness", "smoke"]
+    assert available_suites() == ["ablation", "horizon", "robot-model", "robustness", "smoke"]
     for name in available_suites():
         suite = load_suite(name)
         assert suite.sha256 == hashlib.sha256(suite_path(name).read_bytes()).hexdigest()
