@@ -82,9 +82,9 @@ def _tracker_with_history(seed=5, h=4, n=30, **overrides):
 def test_vectorized_forecast_equals_filterpy_predict_loop(dt):
     tracker = _tracker_with_history()
     rng = np.random.default_rng(11)
-    for kf in tracker.filters.values():  # correlated covariances, so sigma's eigen-part counts
+    for h in range(len(tracker)):  # correlated covariances, so sigma's eigen-part counts
         m = rng.normal(0.0, 0.3, (6, 6))
-        kf.P = m @ m.T + 1e-3 * np.eye(6)
+        tracker._p[h] = m @ m.T + 1e-3 * np.eye(6)  # the stacked covariances, row = slot
     n = 15
     fc = tracker.forecast(n, dt=dt)
     step = DT if dt is None else dt
@@ -143,10 +143,11 @@ def test_tracks_follow_identities_across_slots():
 
     feed([7, 3, None], [1, 1, 0], 0)
     assert list(tracker.ids) == [7, 3]
-    kf7 = tracker.filters[7]
+    fresh_p = tracker.state(7)[1]
     feed([3, 7, None], [1, 1, 0], 1)  # re-ordered slots
     assert list(tracker.ids) == [3, 7]
-    assert tracker.filters[7] is kf7
+    p7 = tracker.state(7)[1]
+    assert np.all(np.diag(p7)[:4] < np.diag(fresh_p)[:4])  # updated, not restarted
     fc = tracker.forecast(0)
     assert np.allclose(fc.positions[:, 0], [pos[3] + vel[3] * DT, pos[7] + vel[7] * DT], atol=0.05)
     assert np.allclose(fc.radii, [0.3, 0.5])  # radii follow the slots they were measured in
@@ -154,7 +155,7 @@ def test_tracks_follow_identities_across_slots():
     assert list(tracker.ids) == [9, 7]
     assert 3 not in tracker.filters
     assert np.allclose(tracker.filters[9].x[:, 0], [*pos[9] + vel[9] * 2 * DT, *vel[9], 0, 0])
-    assert tracker.filters[7] is kf7
+    assert not np.allclose(tracker.state(7)[1], fresh_p)  # 7 goes on (not restarted)
     feed([3, None, None], [1, 0, 0], 3)  # 3 comes back: a fresh track
     assert list(tracker.ids) == [3] and len(tracker) == 1
     assert np.allclose(tracker.filters[3].x[4:6, 0], 0.0)
@@ -452,3 +453,77 @@ def test_alpha_stays_within_its_bounds(seed, scale, alpha_min, alpha_max):
 def test_bad_adaptive_options_raise_value_error_naming_the_field(field, value):
     with pytest.raises(ValueError, match=f"TrackerConfig.{field}"):
         TrackerConfig(dt=DT, **{field: value})
+
+
+# --- the batched filters against filterpy's own predict/update -------------------------
+
+
+class _ReferenceTracker:
+    """The tracker as one filterpy KalmanFilter per identity, stepped with filterpy's own
+    ``predict()`` and ``update()``, with the adaptive calibration written per track in
+    plain loops: the independent check of the batched tracker."""
+
+    def __init__(self, cfg):
+        self.cfg, self.tracks = cfg, {}
+
+    def update(self, ids, positions, velocities):
+        cfg, a = self.cfg, self.cfg.calibration_steps
+        weight = -np.expm1(-cfg.dt / cfg.calibration_time)
+        tracks = {}
+        for i, ident in enumerate(ids):
+            z = np.concatenate([positions[i], velocities[i]])
+            if ident not in self.tracks:
+                kf = make_ca_filter(
+                    cfg.dt, cfg.process_noise, cfg.position_noise, cfg.velocity_noise
+                )
+                kf.x = np.concatenate([z, np.zeros(2)])[:, None]
+                tracks[ident] = {"kf": kf, "alpha": np.ones(a), "issued": []}
+                continue
+            t = tracks[ident] = self.tracks[ident]
+            t["kf"].predict()
+            for j, (mean, cov) in enumerate(t["issued"]):  # j+1 updates ago
+                d = positions[i] - mean[j]
+                e2 = d @ np.linalg.solve(cov[j], d)
+                new = (1.0 - weight) * t["alpha"][j] + weight * 0.5 * e2
+                t["alpha"][j] = min(max(new, cfg.alpha_min), cfg.alpha_max)
+            t["kf"].update(z)
+        for t in tracks.values():  # issue the forecasts 1..A steps ahead, newest first
+            kf = copy.deepcopy(t["kf"])
+            means, covs = [], []
+            for _ in range(a):
+                kf.predict()
+                means.append(kf.x[:2, 0].copy())
+                covs.append(kf.P[:2, :2] + cfg.position_noise**2 * np.eye(2))
+            t["issued"] = [(np.array(means), np.array(covs)), *t["issued"]][:a]
+        self.tracks = tracks
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n_steps=st.integers(1, 12),
+    adaptive=st.booleans(),
+)
+def test_batched_filters_equal_filterpy_predict_update_with_births_and_deaths(
+    seed, n_steps, adaptive
+):
+    rng = np.random.default_rng(seed)
+    cfg = TrackerConfig(dt=DT, adaptive=adaptive, calibration_steps=int(rng.integers(1, 6)))
+    tracker, reference = ObstacleTracker(cfg), _ReferenceTracker(cfg)
+    for _ in range(n_steps):
+        # a random subset of 8 identities, in random slot order: tracks are born and die
+        ids = rng.permutation(8)[: rng.integers(0, 9)]
+        pos = rng.uniform(-5.0, 5.0, (len(ids), 2))
+        vel = rng.uniform(-2.0, 2.0, (len(ids), 2))
+        tracker.update(ids, np.ones(len(ids)), pos, vel, np.full(len(ids), 0.3))
+        reference.update(ids.tolist(), pos, vel)
+        assert tracker.ids.tolist() == ids.tolist()
+        for h, ident in enumerate(ids.tolist()):
+            x, p = tracker.state(ident)
+            kf = reference.tracks[ident]["kf"]
+            np.testing.assert_allclose(x, kf.x[:, 0], rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(p, kf.P, rtol=1e-12, atol=1e-12)
+            np.testing.assert_allclose(tracker.filters[ident].P, kf.P, rtol=1e-12, atol=1e-12)
+            if adaptive:
+                alpha = reference.tracks[ident]["alpha"]
+                np.testing.assert_allclose(tracker.calibration[h], alpha, rtol=1e-9)

@@ -5,6 +5,10 @@ State ``(x, y, vx, vy, ax, ay)`` [m, m/s, m/s^2], world frame; measurement
 continuous white jerk (filterpy's ``Q_continuous_white_noise``). :func:`propagators`
 precomputes F^k and the accumulated noise over a horizon, the numbers k filterpy
 ``predict()`` calls produce, for vectorized forecasts (:mod:`vo_gym.prediction`).
+:func:`batch_predict` and :func:`batch_update` run filterpy's ``predict()`` and
+``update()`` equations for a stack of filters at once (same operations in the same order,
+so the same numbers bit for bit; ``tests/test_prediction.py`` checks them against
+filterpy's own methods).
 """
 
 from __future__ import annotations
@@ -18,7 +22,16 @@ from filterpy.kalman import KalmanFilter
 
 from vo_gym.validation import check_real
 
-__all__ = ["DIM_X", "DIM_Z", "ca_process_noise", "ca_transition", "make_ca_filter", "propagators"]
+__all__ = [
+    "DIM_X",
+    "DIM_Z",
+    "batch_predict",
+    "batch_update",
+    "ca_process_noise",
+    "ca_transition",
+    "make_ca_filter",
+    "propagators",
+]
 
 DIM_X = 6
 """State size: x, y [m], vx, vy [m/s], ax, ay [m/s^2]."""
@@ -104,3 +117,46 @@ def propagators(dt: float, process_noise: float, n_steps: int) -> tuple[np.ndarr
     powers.flags.writeable = False
     noise.flags.writeable = False
     return powers, noise
+
+
+def batch_predict(
+    x: np.ndarray, p: np.ndarray, f: np.ndarray, q: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """filterpy's ``KalmanFilter.predict()`` (no control input, fading memory 1) for a stack.
+
+    Args:
+        x: (M, n, 1) state column vectors (units of the model's state).
+        p: (M, n, n) state covariances.
+        f: (n, n) transition F.
+        q: (n, n) process noise Q.
+
+    Returns:
+        The prior states (M, n, 1) and covariances (M, n, n): x = F x, P = F P F^T + Q.
+    """
+    return f @ x, (f @ p) @ f.T + q
+
+
+def batch_update(
+    x: np.ndarray, p: np.ndarray, z: np.ndarray, h: np.ndarray, r: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """filterpy's ``KalmanFilter.update(z)`` for a stack, with its Joseph-form covariance.
+
+    Args:
+        x: (M, n, 1) prior states.
+        p: (M, n, n) prior covariances.
+        z: (M, m, 1) measurements (units of the measurement).
+        h: (m, n) measurement matrix H.
+        r: (m, m) measurement noise R.
+
+    Returns:
+        The posterior states (M, n, 1) and covariances (M, n, n): y = z - H x,
+        S = H P H^T + R, K = P H^T S^-1, x + K y and (I - K H) P (I - K H)^T + K R K^T.
+    """
+    y = z - h @ x
+    pht = p @ h.T
+    s = h @ pht + r
+    k = pht @ np.linalg.inv(s)
+    x = x + k @ y
+    i_kh = np.eye(p.shape[-1]) - k @ h
+    kt = k.transpose(0, 2, 1)
+    return x, (i_kh @ p) @ i_kh.transpose(0, 2, 1) + (k @ r) @ kt

@@ -1,6 +1,8 @@
 """Obstacle tracking and forecasting with constant-acceleration Kalman filters (filterpy).
 
-Each observed obstacle identity gets its own :class:`filterpy.kalman.KalmanFilter` with
+Each observed obstacle identity gets its own filter (filterpy's model: a
+:class:`filterpy.kalman.KalmanFilter`'s F, Q, H and R; all tracks' predict and update run
+batched) with
 
 - state ``(x, y, vx, vy, ax, ay)`` [m, m/s, m/s^2], world frame;
 - measurement ``(x, y, vx, vy)`` (the env measures position and velocity);
@@ -61,9 +63,10 @@ noise-free, 1436 noisy):
 
 from __future__ import annotations
 
+import copy
 import logging
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from functools import lru_cache
 from types import MappingProxyType
 from typing import Any
@@ -72,7 +75,7 @@ import numpy as np
 from filterpy.kalman import KalmanFilter
 
 from vo_gym.interface import Observation
-from vo_gym.kalman import DIM_X, make_ca_filter, propagators
+from vo_gym.kalman import DIM_X, DIM_Z, batch_predict, batch_update, make_ca_filter, propagators
 from vo_gym.validation import check_finite_array, check_int, check_real
 
 __all__ = ["Forecast", "ObstacleTracker", "TrackerConfig"]
@@ -213,30 +216,21 @@ def _largest_std(cov: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------------------------------
 
 
-@dataclass
-class _Track:
-    """One obstacle's filter and last radius [m].
-
-    With adaptive inflation also: ``alpha`` (A,), the calibration ratio at 1..A steps
-    ahead; the forecasts issued over the last A updates, row j issued j+1 updates ago and
-    its column i the forecast i+1 steps ahead of its issue (``means`` (A, A, 2) [m],
-    ``covs`` (A, A, 2, 2) [m^2]: forecast covariance plus the position measurement
-    noise); ``issued`` of those rows are valid.
-    """
-
-    kf: KalmanFilter
-    radius: float
-    alpha: np.ndarray = field(default_factory=lambda: np.ones(0))
-    means: np.ndarray | None = None
-    covs: np.ndarray | None = None
-    issued: int = 0
-
-
 class ObstacleTracker:
     """One constant-acceleration Kalman filter per observed obstacle identity.
 
     A track starts on an identity's first sighting (from the measurement, acceleration 0)
-    and ends as soon as an update no longer observes it.
+    and ends as soon as an update no longer observes it. The filters' model (F, Q, H, R
+    and the initial P) is filterpy's (:func:`vo_gym.kalman.make_ca_filter`); their states
+    are kept stacked, one row per track in the slot order of the last update, and every
+    update runs filterpy's predict and update equations for all tracks at once
+    (:func:`vo_gym.kalman.batch_predict`, :func:`vo_gym.kalman.batch_update`).
+
+    With adaptive inflation the tracker also keeps, per track: ``alpha`` (A,), the
+    calibration ratio at 1..A steps ahead; the forecasts issued over the last A updates,
+    row j issued j+1 updates ago and its column i the forecast i+1 steps ahead of its
+    issue (means (A, A, 2) [m], covariances (A, A, 2, 2) [m^2]: forecast covariance plus
+    the position measurement noise); and how many of those rows are valid.
     """
 
     def __init__(self, config: TrackerConfig) -> None:
@@ -245,24 +239,51 @@ class ObstacleTracker:
         if config.dt is None:
             raise ValueError("TrackerConfig.dt must be set (the control period [s]) for a tracker")
         self.config = config
-        self._tracks: dict[int, _Track] = {}
+        c = config
+        self._model = make_ca_filter(
+            c.dt, c.process_noise, c.position_noise, c.velocity_noise, c.initial_accel_std
+        )
+        a = c.calibration_steps
+        self._weight = -math.expm1(-c.dt / c.calibration_time)  # alpha's EMA step weight
+        self._ids: list[int] = []
+        self._slot: dict[int, int] = {}  # id -> row of the stacked arrays
+        self._x = np.empty((0, DIM_X, 1))  # states (H, 6, 1)
+        self._p = np.empty((0, DIM_X, DIM_X))  # covariances (H, 6, 6)
+        self._radii = np.empty(0)  # last measured radii [m]
+        self._alpha = np.ones((0, a))  # calibration ratios (adaptive)
+        self._means = np.zeros((0, a, a, 2))  # issued forecast means [m] (adaptive)
+        self._covs = np.zeros((0, a, a, 2, 2))  # issued forecast covariances [m^2] (adaptive)
+        self._issued = np.zeros(0, dtype=np.int64)  # valid rows of means/covs (adaptive)
 
     def reset(self) -> None:
         """Drop every track (call at an episode's start)."""
-        self._tracks = {}
+        self._select(np.zeros(0, dtype=np.int64), [])
 
     def __len__(self) -> int:
-        return len(self._tracks)
+        return len(self._ids)
 
     @property
     def ids(self) -> np.ndarray:
         """(H,) identities of the live tracks, in the slot order of the last update."""
-        return np.fromiter(self._tracks, dtype=np.int64, count=len(self._tracks))
+        return np.array(self._ids, dtype=np.int64)
 
     @property
     def filters(self) -> MappingProxyType[int, KalmanFilter]:
-        """Read-only view id -> the track's filterpy filter."""
-        return MappingProxyType({i: t.kf for i, t in self._tracks.items()})
+        """Read-only view id -> a filterpy filter holding the track's model, state x and
+        covariance P: a snapshot, built on each access (changing it leaves the track as
+        it is)."""
+        out = {}
+        for h, ident in enumerate(self._ids):
+            kf = copy.deepcopy(self._model)
+            kf.x, kf.P = self._x[h].copy(), self._p[h].copy()
+            out[ident] = kf
+        return MappingProxyType(out)
+
+    def state(self, ident: int) -> tuple[np.ndarray, np.ndarray]:
+        """Copies of the track ``ident``'s state x (6,) [m, m/s, m/s^2] and covariance
+        P (6, 6); KeyError if no live track has that identity."""
+        h = self._slot[int(ident)]
+        return self._x[h, :, 0].copy(), self._p[h].copy()
 
     def observe(self, obs: Observation) -> None:
         """:meth:`update` from a parsed observation (its obstacles are all valid)."""
@@ -295,81 +316,101 @@ class ObstacleTracker:
         ids, positions, velocities, radii = _valid_measurements(
             ids, mask, positions, velocities, radii
         )
-        tracks: dict[int, _Track] = {}
-        for i, ident in enumerate(ids.tolist()):
-            z = np.concatenate([positions[i], velocities[i]])
-            track = self._tracks.get(ident)
-            if track is None:
-                track = _Track(self._new_filter(z), float(radii[i]))
-                logger.debug("track %d started", ident)
-            else:
-                track.kf.predict()
-                if self.config.adaptive:
-                    self._calibrate(track, positions[i])
-                track.kf.update(z)
-                track.radius = float(radii[i])
-            tracks[ident] = track
-        for ident in self._tracks.keys() - tracks.keys():
+        id_list = ids.tolist()
+        rows = [self._slot.get(ident, -1) for ident in id_list]
+        for ident in self._slot.keys() - set(id_list):
             logger.debug("track %d ended", ident)
-        self._tracks = tracks
+        for ident, row in zip(id_list, rows, strict=True):
+            if row < 0:
+                logger.debug("track %d started", ident)
+        old = np.array(rows, dtype=np.int64)
+        z = np.concatenate([positions, velocities], axis=1)[:, :, None]  # (H, 4, 1)
+        kept = old >= 0
+        self._select(old, id_list)
+        self._radii = radii.astype(np.float64)
+        model = self._model
+        if kept.any():
+            x, p = batch_predict(self._x[kept], self._p[kept], model.F, model.Q)
+            if self.config.adaptive:
+                self._calibrate(kept, positions[kept])
+            self._x[kept], self._p[kept] = batch_update(x, p, z[kept], model.H, model.R)
+        new = ~kept
+        if new.any():
+            self._x[new, :DIM_Z] = z[new]
+            self._x[new, DIM_Z:] = 0.0
+            self._p[new] = model.P
         if self.config.adaptive:
             self._issue_forecasts()
 
-    def _calibrate(self, track: _Track, measured: np.ndarray) -> None:
-        """Score the measured position [m] against the stored forecasts for this instant
-        and move each horizon's alpha toward its normalised squared error / 2."""
-        n = track.issued
-        if n == 0 or track.means is None or track.covs is None:
+    def _select(self, old: np.ndarray, ids: list[int]) -> None:
+        """Re-stack the per-track arrays: row i from the old row ``old[i]``, a fresh track
+        (state to be filled in, alpha 1, nothing issued) where ``old[i]`` < 0."""
+        new = old < 0
+        src = np.where(new, 0, old)
+        a = self.config.calibration_steps
+        self._ids = ids
+        self._slot = {ident: h for h, ident in enumerate(ids)}
+        if len(self._x):
+            self._x, self._p = self._x[src], self._p[src]
+        else:
+            self._x, self._p = np.zeros((len(ids), DIM_X, 1)), np.zeros((len(ids), DIM_X, DIM_X))
+        if not self.config.adaptive:
             return
-        j = np.arange(n)
-        d = measured[None, :] - track.means[j, j]  # (n, 2): row j forecast j+1 steps ahead
-        s = track.covs[j, j]  # (n, 2, 2)
-        a, b, c = s[:, 0, 0], s[:, 0, 1], s[:, 1, 1]
-        e2 = (c * d[:, 0] ** 2 - 2.0 * b * d[:, 0] * d[:, 1] + a * d[:, 1] ** 2) / (a * c - b * b)
-        cfg = self.config
-        weight = -math.expm1(-cfg.dt / cfg.calibration_time)
-        alpha = (1.0 - weight) * track.alpha[:n] + weight * 0.5 * e2
-        track.alpha[:n] = np.clip(alpha, cfg.alpha_min, cfg.alpha_max)
+        if len(self._alpha):
+            self._alpha, self._issued = self._alpha[src], self._issued[src]
+            self._means, self._covs = self._means[src], self._covs[src]
+        else:
+            self._alpha, self._issued = np.ones((len(ids), a)), np.zeros(len(ids), np.int64)
+            self._means, self._covs = (
+                np.zeros((len(ids), a, a, 2)),
+                np.zeros((len(ids), a, a, 2, 2)),
+            )
+        self._alpha[new], self._issued[new] = 1.0, 0
+        self._means[new], self._covs[new] = 0.0, np.eye(2)
+
+    def _calibrate(self, rows: np.ndarray, measured: np.ndarray) -> None:
+        """Score the measured positions (R, 2) [m] of the tracks ``rows`` (a mask) against
+        their stored forecasts for this instant and move each horizon's alpha toward its
+        normalised squared error / 2 (horizons not yet issued are left alone)."""
+        a = self.config.calibration_steps
+        j = np.arange(a)
+        means = self._means[rows][:, j, j]  # (R, A, 2): row j forecast j+1 steps ahead
+        s = self._covs[rows][:, j, j]  # (R, A, 2, 2)
+        d = measured[:, None, :] - means
+        a_, b, c = s[..., 0, 0], s[..., 0, 1], s[..., 1, 1]
+        d0, d1 = d[..., 0], d[..., 1]
+        e2 = (c * d0**2 - 2.0 * b * d0 * d1 + a_ * d1**2) / (a_ * c - b * b)
+        cfg, weight = self.config, self._weight
+        alpha = self._alpha[rows]
+        moved = np.clip((1.0 - weight) * alpha + weight * 0.5 * e2, cfg.alpha_min, cfg.alpha_max)
+        issued = j[None, :] < self._issued[rows][:, None]
+        self._alpha[rows] = np.where(issued, moved, alpha)
 
     def _issue_forecasts(self) -> None:
         """Store every track's forecast 1..A steps ahead (A = calibration_steps)."""
-        if not self._tracks:
+        if not self._ids:
             return
         cfg = self.config
         a = cfg.calibration_steps
         powers, noise = propagators(float(cfg.dt), cfg.process_noise, a)
-        tracks = list(self._tracks.values())
-        x = np.array([t.kf.x[:, 0] for t in tracks])
-        p = np.array([t.kf.P for t in tracks])
+        x, p = np.ascontiguousarray(self._x[:, :, 0]), self._p
         g = powers[1:, :2]  # (A, 2, 6): rows of F^k giving position, k = 1..A
         means = np.einsum("kij,hj->hki", g, x)  # (H, A, 2)
         covs = g[None] @ p[:, None] @ g.transpose(0, 2, 1)[None] + noise[None, 1:, :2, :2]
         covs = covs + (cfg.position_noise**2) * np.eye(2)
-        for h, track in enumerate(tracks):
-            if track.means is None or track.covs is None:
-                track.means, track.covs = np.empty((a, a, 2)), np.empty((a, a, 2, 2))
-                track.alpha = np.ones(a)
-            track.means[1:] = track.means[:-1].copy()
-            track.covs[1:] = track.covs[:-1].copy()
-            track.means[0], track.covs[0] = means[h], covs[h]
-            track.issued = min(track.issued + 1, a)
+        self._means[:, 1:] = self._means[:, :-1].copy()
+        self._covs[:, 1:] = self._covs[:, :-1].copy()
+        self._means[:, 0], self._covs[:, 0] = means, covs
+        self._issued = np.minimum(self._issued + 1, a)
 
     @property
     def calibration(self) -> np.ndarray:
         """(H, A) each live track's calibration ratio alpha [-] at 1..A steps ahead (A =
         ``calibration_steps``, at the config's ``dt``), in the slot order of the last
         update; ones when the tracker is not adaptive."""
-        a = self.config.calibration_steps
-        rows = [t.alpha if t.alpha.shape == (a,) else np.ones(a) for t in self._tracks.values()]
-        return np.array(rows, dtype=np.float64).reshape(len(rows), a)
-
-    def _new_filter(self, z: np.ndarray) -> KalmanFilter:
-        c = self.config
-        kf = make_ca_filter(
-            c.dt, c.process_noise, c.position_noise, c.velocity_noise, c.initial_accel_std
-        )
-        kf.x = np.concatenate([z, np.zeros(2)])[:, None]
-        return kf
+        if not self.config.adaptive:
+            return np.ones((len(self._ids), self.config.calibration_steps))
+        return self._alpha.copy()
 
     def forecast(self, n_steps: int, dt: float | None = None) -> Forecast:
         """Predicted states and inflated radii of every track for k = 0..n_steps.
@@ -384,19 +425,17 @@ class ObstacleTracker:
         n_steps = check_int("n_steps", n_steps, 0)
         step = self.config.dt if dt is None else check_real("dt", dt, 0.0, math.inf, low_open=True)
         powers, noise = propagators(float(step), self.config.process_noise, n_steps)
-        h = len(self._tracks)
-        tracks = self._tracks.values()
-        x = np.array([t.kf.x[:, 0] for t in tracks]).reshape(h, DIM_X)
-        p = np.array([t.kf.P for t in tracks]).reshape(h, DIM_X, DIM_X)
+        h = len(self._ids)
+        x, p = np.ascontiguousarray(self._x[:, :, 0]), self._p
         states = np.einsum("kij,hj->hki", powers[:, :4], x)  # (H, N+1, 4): position, velocity
         g = powers[:, :2]  # (N+1, 2, 6): rows of F^k giving position
         cov = g[None] @ p[:, None] @ g.transpose(0, 2, 1)[None] + noise[None, :, :2, :2]
         sigma = _largest_std(cov)
-        radii = np.array([t.radius for t in tracks], dtype=np.float64).reshape(h)
+        radii = self._radii.copy()
         c = self.config
         if c.adaptive:
             weights = _horizon_weights(float(step), n_steps, float(c.dt), c.calibration_steps)
-            alpha = self.calibration @ weights.T  # (H, N+1)
+            alpha = self._alpha @ weights.T  # (H, N+1)
             inflation = np.minimum(c.inflation_k * np.sqrt(alpha) * sigma, c.max_inflation)
         else:
             alpha = np.ones((h, n_steps + 1))
