@@ -11,6 +11,7 @@ from __future__ import annotations
 import abc
 import logging
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -40,6 +41,34 @@ class Policy(Protocol):
         """Map an env observation to an action in the env's action space."""
 
 
+class _Deferred:
+    """A value built on first read: ``build(*args)``, then kept."""
+
+    __slots__ = ("args", "build")
+
+    def __init__(self, build: Callable[..., Any], args: tuple[Any, ...]) -> None:
+        self.build, self.args = build, args
+
+
+class _DeferredField:
+    """Descriptor of a :class:`PlanDebug` field whose value may be deferred
+    (:meth:`PlanDebug.defer`): reading it builds the value once and stores it."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self._slot = f"_{name}_value"
+
+    def __get__(self, obj: Any, owner: type | None = None) -> Any:
+        if obj is None:
+            return None  # the dataclass default
+        value = obj.__dict__.get(self._slot)
+        if isinstance(value, _Deferred):
+            value = obj.__dict__[self._slot] = value.build(*value.args)
+        return value
+
+    def __set__(self, obj: Any, value: Any) -> None:
+        obj.__dict__[self._slot] = value
+
+
 @dataclass
 class PlanDebug:
     """What a planner planned at its last step, for drawing and notebooks.
@@ -47,7 +76,9 @@ class PlanDebug:
     Attributes:
         chosen_velocity: the commanded world-frame velocity (2,) [m/s].
         ideal_velocity: the preferred velocity before avoidance (2,) [m/s].
-        velocity_obstacles: the VOs used (a ``vo_gym.geometry.VelocityObstacle``) or None.
+        velocity_obstacles: the VOs used (a ``vo_gym.geometry.VelocityObstacle``) or None;
+            planners defer building it (:meth:`defer`) to its first read, so a step whose
+            debug nobody draws does not pay for it.
         forecast: predicted obstacle states with uncertainty (``vo_gym.prediction.Forecast``)
             or None.
         planned_positions: VO-MPC's planned robot positions (N+1, 2) [m], or None.
@@ -61,13 +92,20 @@ class PlanDebug:
 
     chosen_velocity: np.ndarray = field(default_factory=lambda: np.zeros(2))
     ideal_velocity: np.ndarray = field(default_factory=lambda: np.zeros(2))
-    velocity_obstacles: Any = None
+    velocity_obstacles: Any = _DeferredField()
     forecast: Any = None
     planned_positions: np.ndarray | None = None
     planned_velocities: np.ndarray | None = None
     fallback: str = ""
     slack: float = 0.0
     solve_time: float = 0.0
+
+    def defer(self, name: str, build: Callable[..., Any], *args: Any) -> None:
+        """Set the deferred field ``name`` (``"velocity_obstacles"``) to ``build(*args)``,
+        computed when first read; ``args`` must not change until then (pass copies)."""
+        if not isinstance(type(self).__dict__.get(name), _DeferredField):
+            raise ValueError(f"name must be a deferred field of PlanDebug, got {name!r}")
+        setattr(self, name, _Deferred(build, args))
 
 
 def control_spec_of(env_or_spec: Any) -> ControlSpec:

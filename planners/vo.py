@@ -412,10 +412,12 @@ class VOPlanner(Planner):
             self._count_fallback(selection.fallback)
         self.last_selection = selection
         self.debug.ideal_velocity = ideal
-        self.debug.velocity_obstacles = velocity_obstacle(
-            obs.position,
-            obs.obstacle_positions,
-            obs.obstacle_velocities,
+        self.debug.defer(
+            "velocity_obstacles",
+            velocity_obstacle,
+            obs.position.copy(),
+            obs.obstacle_positions.copy(),
+            obs.obstacle_velocities.copy(),
             obs.obstacle_radii + (self.spec.radius + self.config.safety_margin),
             self.config.horizon,
         )

@@ -564,3 +564,40 @@ def test_wall_vos_leave_rav_and_score_in_the_least_penetrating_fallback() -> Non
     assert stuck.rav_empty and stuck.fallback == FALLBACK_EMPTY_RAV_BRAKE
     assert stuck.velocity == pytest.approx([0.5 - SPEC.max_accel * SPEC.dt, 0.0])
     assert stuck.penetration == pytest.approx(1.8 + 0.5 - 2.0 + 3.0 * stuck.velocity[0])
+
+
+def test_debug_velocity_obstacles_are_built_on_first_read_only(monkeypatch):
+    """The VOs for drawing are deferred: a step nobody reads them on never builds them;
+    reading builds them once, from the step's own inputs."""
+    import gymnasium as gym
+
+    import planners.vo as vo_module
+    import vo_gym
+    from planners.base import PlanDebug
+
+    gym.register_envs(vo_gym)
+
+    calls = []
+    real = vo_module.velocity_obstacle
+
+    def counting(*args):
+        calls.append(args)
+        return real(*args)
+
+    monkeypatch.setattr(vo_module, "velocity_obstacle", counting)
+    env = gym.make("vo_gym/Crossing-v1")
+    obs, _ = env.reset(seed=1)
+    policy = planners.make("vo", env)
+    for _ in range(3):
+        policy.act(obs)
+        obs, *_ = env.step(policy.act(obs))
+    assert calls == []
+    vos = policy.debug.velocity_obstacles
+    assert len(calls) == 1 and policy.debug.velocity_obstacles is vos
+    (position, positions, velocities, radii, tau) = calls[0]
+    np.testing.assert_array_equal(vos.apex, velocities)
+    expected = real(position, positions, velocities, radii, tau)
+    np.testing.assert_array_equal(vos.distance, expected.distance)
+    assert len(vos.radius) == len(radii) > 0
+    with pytest.raises(ValueError, match="deferred field"):
+        PlanDebug().defer("forecast", lambda: None)

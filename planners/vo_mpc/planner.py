@@ -237,8 +237,10 @@ class VOMPCPlanner(Planner):
 
         self.debug.ideal_velocity = ideal
         self.debug.forecast = forecast
-        self.debug.velocity_obstacles = velocity_obstacle(
-            obs.position,
+        self.debug.defer(
+            "velocity_obstacles",
+            velocity_obstacle,
+            obs.position.copy(),
             forecast.positions[slots, 0],
             forecast.velocities[slots, 0],
             combined[slots, 1],
