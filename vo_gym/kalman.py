@@ -119,6 +119,14 @@ def propagators(dt: float, process_noise: float, n_steps: int) -> tuple[np.ndarr
     return powers, noise
 
 
+@lru_cache(maxsize=8)
+def _identity(n: int) -> np.ndarray:
+    """The read-only n x n identity (filterpy's ``_I``)."""
+    eye = np.eye(n)
+    eye.flags.writeable = False
+    return eye
+
+
 def batch_predict(
     x: np.ndarray, p: np.ndarray, f: np.ndarray, q: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -157,6 +165,6 @@ def batch_update(
     s = h @ pht + r
     k = pht @ np.linalg.inv(s)
     x = x + k @ y
-    i_kh = np.eye(p.shape[-1]) - k @ h
+    i_kh = _identity(p.shape[-1]) - k @ h
     kt = k.transpose(0, 2, 1)
     return x, (i_kh @ p) @ i_kh.transpose(0, 2, 1) + (k @ r) @ kt

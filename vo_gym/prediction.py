@@ -228,9 +228,9 @@ class ObstacleTracker:
 
     With adaptive inflation the tracker also keeps, per track: ``alpha`` (A,), the
     calibration ratio at 1..A steps ahead; the forecasts issued over the last A updates,
-    row j issued j+1 updates ago and its column i the forecast i+1 steps ahead of its
-    issue (means (A, A, 2) [m], covariances (A, A, 2, 2) [m^2]: forecast covariance plus
-    the position measurement noise); and how many of those rows are valid.
+    kept in a ring (the latest at slot ``head``), its column i the forecast i+1 steps ahead
+    of its issue (means (A, A, 2) [m], covariances (A, A, 2, 2) [m^2]: forecast
+    covariance plus the position measurement noise); and how many of those are valid.
     """
 
     def __init__(self, config: TrackerConfig) -> None:
@@ -254,6 +254,8 @@ class ObstacleTracker:
         self._means = np.zeros((0, a, a, 2))  # issued forecast means [m] (adaptive)
         self._covs = np.zeros((0, a, a, 2, 2))  # issued forecast covariances [m^2] (adaptive)
         self._issued = np.zeros(0, dtype=np.int64)  # valid rows of means/covs (adaptive)
+        self._head = 0  # ring slot of the latest issued forecasts in means/covs (adaptive)
+        self._measured_cov = (c.position_noise**2) * np.eye(2)  # position block of R [m^2]
 
     def reset(self) -> None:
         """Drop every track (call at an episode's start)."""
@@ -317,25 +319,33 @@ class ObstacleTracker:
             ids, mask, positions, velocities, radii
         )
         id_list = ids.tolist()
-        rows = [self._slot.get(ident, -1) for ident in id_list]
-        for ident in self._slot.keys() - set(id_list):
-            logger.debug("track %d ended", ident)
-        for ident, row in zip(id_list, rows, strict=True):
-            if row < 0:
-                logger.debug("track %d started", ident)
-        old = np.array(rows, dtype=np.int64)
         z = np.concatenate([positions, velocities], axis=1)[:, :, None]  # (H, 4, 1)
-        kept = old >= 0
-        self._select(old, id_list)
         self._radii = radii.astype(np.float64)
         model = self._model
-        if kept.any():
-            x, p = batch_predict(self._x[kept], self._p[kept], model.F, model.Q)
-            if self.config.adaptive:
-                self._calibrate(kept, positions[kept])
-            self._x[kept], self._p[kept] = batch_update(x, p, z[kept], model.H, model.R)
-        new = ~kept
-        if new.any():
+        if id_list == self._ids:  # the same tracks in the same slots: no re-stacking
+            kept = None
+        else:
+            rows = [self._slot.get(ident, -1) for ident in id_list]
+            for ident in self._slot.keys() - set(id_list):
+                logger.debug("track %d ended", ident)
+            old = np.array(rows, dtype=np.int64)
+            kept = old >= 0
+            for ident in ids[~kept].tolist():
+                logger.debug("track %d started", ident)
+            self._select(old, id_list)
+        if kept is None or kept.all():
+            if id_list:
+                x, p = batch_predict(self._x, self._p, model.F, model.Q)
+                if self.config.adaptive:
+                    self._calibrate(None, positions)
+                self._x, self._p = batch_update(x, p, z, model.H, model.R)
+        else:
+            if kept.any():
+                x, p = batch_predict(self._x[kept], self._p[kept], model.F, model.Q)
+                if self.config.adaptive:
+                    self._calibrate(kept, positions[kept])
+                self._x[kept], self._p[kept] = batch_update(x, p, z[kept], model.H, model.R)
+            new = ~kept
             self._x[new, :DIM_Z] = z[new]
             self._x[new, DIM_Z:] = 0.0
             self._p[new] = model.P
@@ -368,26 +378,44 @@ class ObstacleTracker:
         self._alpha[new], self._issued[new] = 1.0, 0
         self._means[new], self._covs[new] = 0.0, np.eye(2)
 
-    def _calibrate(self, rows: np.ndarray, measured: np.ndarray) -> None:
-        """Score the measured positions (R, 2) [m] of the tracks ``rows`` (a mask) against
-        their stored forecasts for this instant and move each horizon's alpha toward its
-        normalised squared error / 2 (horizons not yet issued are left alone)."""
+    def _calibrate(self, rows: np.ndarray | None, measured: np.ndarray) -> None:
+        """Score the measured positions (R, 2) [m] of the tracks ``rows`` (a mask; None:
+        all) against their stored forecasts for this instant and move each horizon's alpha
+        toward its normalised squared error / 2 (horizons not yet issued are left alone).
+
+        The forecasts are kept in a ring over the last A updates (:meth:`_issue_forecasts`):
+        the one issued j+1 updates ago is at ring slot (head - j) mod A, and its column j
+        is its forecast for now."""
         a = self.config.calibration_steps
         j = np.arange(a)
-        means = self._means[rows][:, j, j]  # (R, A, 2): row j forecast j+1 steps ahead
-        s = self._covs[rows][:, j, j]  # (R, A, 2, 2)
+        ring = (self._head - j) % a
+        means, covs = (
+            (self._means, self._covs)
+            if rows is None
+            else (
+                self._means[rows],
+                self._covs[rows],
+            )
+        )
+        means = means[:, ring, j]  # (R, A, 2): issued j+1 updates ago, j+1 steps ahead
+        s = covs[:, ring, j]  # (R, A, 2, 2)
         d = measured[:, None, :] - means
         a_, b, c = s[..., 0, 0], s[..., 0, 1], s[..., 1, 1]
         d0, d1 = d[..., 0], d[..., 1]
         e2 = (c * d0**2 - 2.0 * b * d0 * d1 + a_ * d1**2) / (a_ * c - b * b)
         cfg, weight = self.config, self._weight
-        alpha = self._alpha[rows]
+        alpha = self._alpha if rows is None else self._alpha[rows]
+        issued = self._issued if rows is None else self._issued[rows]
         moved = np.clip((1.0 - weight) * alpha + weight * 0.5 * e2, cfg.alpha_min, cfg.alpha_max)
-        issued = j[None, :] < self._issued[rows][:, None]
-        self._alpha[rows] = np.where(issued, moved, alpha)
+        moved = np.where(j[None, :] < issued[:, None], moved, alpha)
+        if rows is None:
+            self._alpha = moved
+        else:
+            self._alpha[rows] = moved
 
     def _issue_forecasts(self) -> None:
-        """Store every track's forecast 1..A steps ahead (A = calibration_steps)."""
+        """Store every track's forecast 1..A steps ahead (A = calibration_steps) in the
+        next slot of the ring of the last A updates' forecasts."""
         if not self._ids:
             return
         cfg = self.config
@@ -395,12 +423,10 @@ class ObstacleTracker:
         powers, noise = propagators(float(cfg.dt), cfg.process_noise, a)
         x, p = np.ascontiguousarray(self._x[:, :, 0]), self._p
         g = powers[1:, :2]  # (A, 2, 6): rows of F^k giving position, k = 1..A
-        means = np.einsum("kij,hj->hki", g, x)  # (H, A, 2)
         covs = g[None] @ p[:, None] @ g.transpose(0, 2, 1)[None] + noise[None, 1:, :2, :2]
-        covs = covs + (cfg.position_noise**2) * np.eye(2)
-        self._means[:, 1:] = self._means[:, :-1].copy()
-        self._covs[:, 1:] = self._covs[:, :-1].copy()
-        self._means[:, 0], self._covs[:, 0] = means, covs
+        self._head = (self._head + 1) % a
+        self._means[:, self._head] = np.einsum("kij,hj->hki", g, x)  # (H, A, 2)
+        self._covs[:, self._head] = covs + self._measured_cov
         self._issued = np.minimum(self._issued + 1, a)
 
     @property
@@ -470,12 +496,17 @@ def _valid_measurements(
         if a.shape != shapes[name]:
             raise ValueError(f"{name} must have shape {shapes[name]} (K={k} slots), got {a.shape}")
     valid = arrays["mask"].astype(bool)
-    positions = check_finite_array("positions", arrays["positions"][valid])
-    velocities = check_finite_array("velocities", arrays["velocities"][valid])
-    radii = check_finite_array("radii", arrays["radii"][valid])
-    if np.any(radii < 0.0):
+    every = bool(valid.all())
+    checked = []
+    for name in ("positions", "velocities", "radii"):
+        a = arrays[name] if every else arrays[name][valid]
+        if a.dtype != np.float64 or not np.isfinite(a).all():
+            a = check_finite_array(name, a)  # converts, or raises naming the field
+        checked.append(a)
+    positions, velocities, radii = checked
+    if (radii < 0.0).any():
         raise ValueError("radii must be in [0, inf), got a negative value")
-    ids = ids[valid].astype(np.int64)
-    if len(np.unique(ids)) != len(ids):
+    ids = (ids if every else ids[valid]).astype(np.int64)
+    if len(set(ids.tolist())) != len(ids):
         raise ValueError(f"ids must be unique among valid slots, got {ids.tolist()}")
     return ids, positions, velocities, radii
