@@ -220,11 +220,12 @@ class VOMPCPlanner(Planner):
         self._slot_ids[: len(slots)] = forecast.ids[slots]
 
         x0 = self._warm_start(obs.velocity)
-        x0 = self._break_symmetry(x0, params, obs.position, positions, velocities)
-        solution = self._solve(params, problem.decision(x0, params), lam0)
+        p_dm = problem.casadi_params(params)  # converted once for every evaluation below
+        x0 = self._break_symmetry(x0, p_dm, obs.position, positions, velocities)
+        solution = self._solve(params, p_dm, problem.decision(x0, p_dm), lam0)
         if solution is None:
             self._lam_prev = None
-            plan, self.debug.slack = self._fallback(obs, ideal, params)
+            plan, self.debug.slack = self._fallback(obs, ideal, p_dm)
         else:
             plan, self._lam_prev, self._shifts = solution.plan, solution.lam, 0
             self.debug.slack = solution.slack
@@ -310,7 +311,7 @@ class VOMPCPlanner(Planner):
     def _break_symmetry(
         self,
         x0: np.ndarray,
-        params: np.ndarray,
+        params: Any,
         position: np.ndarray,
         obstacle_positions: np.ndarray,
         obstacle_velocities: np.ndarray,
@@ -368,20 +369,26 @@ class VOMPCPlanner(Planner):
         return np.concatenate([vo.ravel(), np.hstack([rest[:, 1:], rest[:, -1:]]).ravel()])
 
     def _solve(
-        self, params: np.ndarray, x0: np.ndarray, lam0: np.ndarray | None
+        self, params: np.ndarray, p_dm: Any, x0: np.ndarray, lam0: np.ndarray | None
     ) -> _Solution | None:
-        """The solution of the first solver whose plan passes the check, else None."""
+        """The solution of the first solver whose plan passes the check, else None;
+        ``p_dm``: ``params`` as :meth:`Problem.casadi_params`, for the checks."""
         for attempt, solver in enumerate(self.solvers):
             if attempt:
                 self.retries += 1
                 logger.debug("VO-MPC: retrying with solver %d at step %d", attempt, self.steps)
-            solution = self._attempt(solver, params, x0, lam0)
+            solution = self._attempt(solver, params, p_dm, x0, lam0)
             if solution is not None:
                 return solution
         return None
 
     def _attempt(
-        self, solver: PlanSolver, params: np.ndarray, x0: np.ndarray, lam0: np.ndarray | None
+        self,
+        solver: PlanSolver,
+        params: np.ndarray,
+        p_dm: Any,
+        x0: np.ndarray,
+        lam0: np.ndarray | None,
     ) -> _Solution | None:
         """One solve; its solution if the plan is finite and feasible, else None (never raises)."""
         n = self.problem.n_steps
@@ -403,10 +410,7 @@ class VOMPCPlanner(Planner):
         plan = x[: 2 * n].reshape(n, 2)
         # Soft constraints: any plan within the limits is feasible with its least slacks
         # (recomputed from the plan, whatever the solver's); hard: every row is checked.
-        if self.problem.soft:
-            violation = self.problem.limit_violation(plan, params)
-        else:
-            violation = self.problem.violation(plan, params)
+        violation, penetration = self.problem.assess(plan, p_dm)
         if not violation <= FEASIBILITY_TOL:
             logger.debug(
                 "VO-MPC plan rejected (%s): constraint violation %.3g", self.last_status, violation
@@ -420,10 +424,10 @@ class VOMPCPlanner(Planner):
             and lam.shape == self.problem.ubg.shape
             and bool(np.all(np.isfinite(lam)))
         )
-        return _Solution(plan, lam if finite else None, self.problem.penetration(plan, params))
+        return _Solution(plan, lam if finite else None, penetration)
 
     def _fallback(
-        self, obs: Observation, ideal: np.ndarray, params: np.ndarray
+        self, obs: Observation, ideal: np.ndarray, params: Any
     ) -> tuple[np.ndarray, float]:
         """The least bad motion when no solver returned a plan, and its penetration [m].
 

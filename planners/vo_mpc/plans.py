@@ -19,25 +19,31 @@ def within_limits(plan: np.ndarray, v0: np.ndarray, v_max: float, dv_max: float)
     once v_{k−1} is within the speed limit), so a feasible plan is returned unchanged.
     """
     out = np.array(plan, dtype=np.float64, copy=True)
-    prev = np.asarray(v0, dtype=np.float64)
-    for k in range(len(out)):
-        d = out[k] - prev
-        step = math.hypot(d[0], d[1])
-        if step <= dv_max and math.hypot(out[k, 0], out[k, 1]) <= v_max:
-            prev = out[k]
+    v0 = np.asarray(v0, dtype=np.float64)
+    # Python floats: the same IEEE operations as on 2-vectors, without the arrays; the
+    # dot products stay numpy's (they round like a fused multiply-add).
+    px, py = float(v0[0]), float(v0[1])
+    for k, (x, y) in enumerate(out.tolist()):
+        dx, dy = x - px, y - py
+        step = math.hypot(dx, dy)
+        if step <= dv_max and math.hypot(x, y) <= v_max:
+            px, py = x, y
             continue
         lam = min(1.0, dv_max / step) if step > 0.0 else 1.0
-        nxt = prev + lam * d
-        c = float(prev @ prev) - v_max * v_max
-        if math.hypot(nxt[0], nxt[1]) > v_max and c <= 0.0:
-            # Largest l in [0, lam] with |prev + l d| = v_max: root of a l^2 + b l + c = 0.
-            a, b = float(d @ d), 2.0 * float(prev @ d)
-            lam = min(lam, (-b + math.sqrt(max(b * b - 4.0 * a * c, 0.0))) / (2.0 * a))
-            nxt = prev + lam * d
-        speed = math.hypot(nxt[0], nxt[1])
+        nx, ny = px + lam * dx, py + lam * dy
+        if math.hypot(nx, ny) > v_max:
+            prev, d = np.array([px, py]), np.array([dx, dy])
+            c = float(prev @ prev) - v_max * v_max
+            if c <= 0.0:
+                # Largest l in [0, lam] with |prev + l d| = v_max: root of a l^2 + b l + c.
+                a, b = float(d @ d), 2.0 * float(prev @ d)
+                lam = min(lam, (-b + math.sqrt(max(b * b - 4.0 * a * c, 0.0))) / (2.0 * a))
+                nx, ny = px + lam * dx, py + lam * dy
+        speed = math.hypot(nx, ny)
         if speed > v_max:  # v_{k-1} itself was too fast (a measured v_0): limit the speed
-            nxt *= v_max / speed
-        out[k] = prev = nxt
+            scale = v_max / speed
+            nx, ny = nx * scale, ny * scale
+        out[k] = px, py = nx, ny
     return out
 
 

@@ -262,6 +262,12 @@ class Problem:
             ]
         )
 
+    @staticmethod
+    def casadi_params(params: np.ndarray) -> ca.DM:
+        """The parameter vector (:meth:`pack`) as a CasADi DM: the functions below take it
+        like the array, without converting it again at each call."""
+        return ca.DM(params)
+
     def decision(self, plan: np.ndarray, params: np.ndarray) -> np.ndarray:
         """The decision vector (:attr:`n_x`,) of ``plan`` (N, 2) [m/s]: with soft
         constraints each slot's slack is the least that makes it feasible,
@@ -295,6 +301,18 @@ class Problem:
         excess = np.asarray(self.constraints(np.ravel(plan), params)).ravel() - self.ubg
         rest = excess[self.n_position_rows :]
         return float(np.max(rest)) if rest.size else -math.inf
+
+    def assess(self, plan: np.ndarray, params: Any) -> tuple[float, float]:
+        """(violation, penetration) of ``plan`` (N, 2) [m/s] from one evaluation of the
+        hard rows: the violation the planner accepts a solve by (with soft constraints
+        :meth:`limit_violation`, else :meth:`violation`) and :meth:`penetration` [m]."""
+        g = np.asarray(self.constraints(np.ravel(plan), params)).ravel()
+        excess = g - self.ubg
+        checked = excess[self.n_position_rows :] if self.soft else excess
+        violation = float(np.max(checked)) if checked.size else -math.inf
+        position = g[: self.n_position_rows]
+        penetration = max(float(np.max(position)), 0.0) if position.size else 0.0
+        return violation, penetration
 
     def penetration(self, plan: np.ndarray, params: np.ndarray) -> float:
         """Worst VO or wall value of ``plan`` over slots and steps, at least 0 [m]."""

@@ -95,6 +95,14 @@ class CasadiSolver:
         self.max_speed = max_speed
         self.hessian = hessian
         self.library = library
+        # The bounds are the same at every call: converted to CasADi once, here.
+        soft = problem.soft
+        self._bounds: dict[str, Any] = {
+            "lbx": ca.DM(problem.lbx) if soft else -max_speed,
+            "ubx": ca.DM(problem.ubx) if soft else max_speed,
+            "lbg": -np.inf,
+            "ubg": ca.DM(problem.ubg),
+        }
 
     def solve(self, params: np.ndarray, x0: np.ndarray, lam0: np.ndarray | None) -> SolverResult:
         """One nlpsol call; raises what casadi raises, or :class:`SolverError` if it aborted."""
@@ -102,14 +110,7 @@ class CasadiSolver:
         # QP step, which keeps SQP from diverging where the linearised speed limit does not.
         # Slacks (soft constraints) are bounded below by 0.
         soft = self.problem.soft
-        args: dict[str, Any] = {
-            "x0": x0,
-            "p": params,
-            "lbx": self.problem.lbx if soft else -self.max_speed,
-            "ubx": self.problem.ubx if soft else self.max_speed,
-            "lbg": -np.inf,
-            "ubg": self.problem.ubg,
-        }
+        args: dict[str, Any] = {"x0": x0, "p": params, **self._bounds}
         if lam0 is not None:
             args["lam_g0"] = lam0
         if soft:
