@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import abc
 import logging
+import math
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -164,7 +165,7 @@ class Planner(abc.ABC):
         parsed = parse_observation(obs)
         _check_finite(parsed)
         velocity = np.asarray(self._plan(parsed), dtype=np.float64).reshape(2)
-        if not np.all(np.isfinite(velocity)):
+        if not (math.isfinite(velocity[0]) and math.isfinite(velocity[1])):
             self._count_fallback("non_finite_plan")
             velocity = np.zeros(2)
         self.debug.chosen_velocity = velocity
@@ -219,6 +220,8 @@ def _check_finite(obs: Observation) -> None:
     robot = np.concatenate(
         [obs.position, obs.velocity, [obs.heading, obs.yaw_rate], obs.steer, obs.wheel_speed]
     )
+    if np.isfinite(robot).all() and obs.goal.shape == (2,) and np.isfinite(obs.goal).all():
+        return
     bad = [name for name, value in zip(ROBOT_FIELDS, robot, strict=True) if not np.isfinite(value)]
     if bad:
         raise ValueError(

@@ -76,9 +76,11 @@ def _obstacle_arrays(p_b: Any, v_b: Any, r: Any) -> tuple[np.ndarray, np.ndarray
     r = np.asarray(r, dtype=np.float64)
     if r.shape not in ((), (1,), (h,)):
         raise ValueError(f"r must be a scalar or have shape ({h},), got {r.shape}")
-    if np.any(r < 0.0):
+    if (r < 0.0).any():
         raise ValueError("r (combined radius) must be in [0, inf), got a negative value")
-    return p_b, np.broadcast_to(v_b, (h, 2)), np.broadcast_to(r, (h,))
+    if v_b.shape != (h, 2):
+        v_b = np.broadcast_to(v_b, (h, 2))
+    return p_b, v_b, r if r.shape == (h,) else np.broadcast_to(r, (h,))
 
 
 def _point(name: str, x: Any) -> np.ndarray:
@@ -282,10 +284,15 @@ def time_to_collision(v: Any, p_a: Any, p_b: Any, v_b: Any, r: Any) -> np.ndarra
     Exact root of |p - w t|^2 = r^2: 0 if the discs already overlap, ``inf`` if the relative
     ray never comes within r (moving apart, missing, or w = 0).
     """
-    p, w, r = _relative(v, p_a, p_b, v_b, r)
-    s = np.sum(p * w, axis=-1)  # p.w: > 0 when closing in
-    q = np.sum(w * w, axis=-1)  # |w|^2
-    c = np.sum(p * p, axis=-1) - r * r  # |p|^2 - r^2: > 0 when apart
+    p_b, v_b, r = _obstacle_arrays(p_b, v_b, r)
+    p = p_b - _point("p_a", p_a)
+    v = _velocities(v)
+    # Component-wise (the same sums as over the last axis of length 2, without reductions)
+    px, py = p[:, 0], p[:, 1]
+    wx, wy = v[..., 0, None] - v_b[:, 0], v[..., 1, None] - v_b[:, 1]  # w = v - v_b
+    s = px * wx + py * wy  # p.w: > 0 when closing in
+    q = wx * wx + wy * wy  # |w|^2
+    c = (px * px + py * py) - r * r  # |p|^2 - r^2: > 0 when apart
     disc = s * s - q * c  # quarter discriminant of q t^2 - 2 s t + c = 0
     hits = (s > 0.0) & (disc >= 0.0)
     # Smaller root c / (s + sqrt(disc)): the stable form of (s - sqrt(disc)) / q.

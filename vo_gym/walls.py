@@ -12,6 +12,7 @@ are obstacles with zero velocity for :mod:`vo_gym.geometry`.
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -26,18 +27,29 @@ def arena_walls(bounds: Any) -> tuple[np.ndarray, np.ndarray]:
 
     Returns unit normals (W, 2), pointing out of the arena into each wall, and offsets
     (W,) [m]: wall i is {x : normals[i] . x >= offsets[i]}. Order xmax, ymax, xmin, ymin;
-    infinite bounds (no wall on that side) are left out, so W <= 4.
+    infinite bounds (no wall on that side) are left out, so W <= 4. The arrays are
+    read-only (shared between calls with the same bounds).
     """
     b = np.asarray(bounds, dtype=np.float64)
-    if b.shape != (4,) or np.any(np.isnan(b)):
+    if b.shape != (4,) or np.isnan(b).any():
         raise ValueError(f"bounds must be (xmin, ymin, xmax, ymax) without NaN, got {b!r}")
+    return _arena_walls(b.tobytes())  # bytes: keeps -0.0 apart from 0.0
+
+
+@lru_cache(maxsize=64)
+def _arena_walls(key: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`arena_walls` of the bounds whose float64 bytes are ``key``, cached: an arena
+    rarely changes."""
+    b = np.frombuffer(key, dtype=np.float64)
     xmin, ymin, xmax, ymax = b
     if not (xmin < xmax and ymin < ymax):
         raise ValueError(f"bounds must have xmin < xmax and ymin < ymax, got {b.tolist()}")
     normals = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
     offsets = np.array([xmax, ymax, -xmin, -ymin])
     finite = np.isfinite(offsets)
-    return normals[finite], offsets[finite]
+    normals, offsets = normals[finite], offsets[finite]
+    normals.flags.writeable = offsets.flags.writeable = False
+    return normals, offsets
 
 
 def _walls(normals: Any, offsets: Any) -> tuple[np.ndarray, np.ndarray]:
