@@ -28,7 +28,7 @@ from envs.rewards import command_change, reward_terms, weighted_sum, zero_terms
 from envs.sensing import Sensor, clearance, robot_row
 from envs.world import World
 from vo_gym.gbm import GBMState, WheelController
-from vo_gym.interface import ACTION_SIZES, ROBOT_FIELDS, ControlSpec, action_to_velocity
+from vo_gym.interface import ACTION_SIZES, ROBOT_FIELDS, ControlSpec, unit_to_velocity
 
 __all__ = ["Layout", "VoGymEnv"]
 
@@ -376,7 +376,7 @@ class VoGymEnv(gym.Env):
                 cfg.dt,
             )
             return ep.robot.world_velocity(cfg.robot)
-        vx, vy = action_to_velocity(a[:2], ep.spec).tolist()
+        vx, vy = unit_to_velocity(a[0], a[1], ep.spec.max_speed)
         yaw_rate = a[2] * cfg.max_yaw_rate if cfg.action_mode == "twist" else 0.0
         ep.controller.step_world(ep.robot, (vx, vy), yaw_rate, cfg.dt)
         return (vx, vy)
@@ -387,7 +387,7 @@ class VoGymEnv(gym.Env):
         cfg = self.config
         ep = self._episode
         robot = ep.robot
-        robot.heading = ep.world.robot.angle
+        robot.heading = ep.world.robot_angle
         vx, vy, w = robot.world_twist(cfg.robot)
         before = ep.obstacle_positions
         ep.motion.step(cfg.dt)
@@ -399,7 +399,8 @@ class VoGymEnv(gym.Env):
         robot.x, robot.y, robot.heading = ep.world.robot_pose
         ep.robot_velocity = (vx, vy)
         ep.yaw_rate = w
-        ep.trail.append((robot.x, robot.y))
+        if self.render_mode is not None:  # the trail is drawn, and only drawn
+            ep.trail.append((robot.x, robot.y))
         return contacts
 
     def _update_route(self) -> bool:

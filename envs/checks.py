@@ -6,6 +6,7 @@ option or ``layout.<attribute>``) and what it must be. Units: metres, seconds.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -135,11 +136,10 @@ def action_floats(action: Any, shape: tuple[int, ...]) -> list[float]:
             "action must be an array of real numbers (not strings, bools, or numbers "
             f"beyond the float range), got {raw.dtype} {action!r:.60}"
         )
-    a = raw.astype(np.float64, copy=False)
-    if a.shape != shape:
-        raise ValueError(f"action must have shape {shape}, got {a.shape}")
-    values = a.tolist()
-    if not all(map(np.isfinite, values)):
+    if raw.shape != shape:
+        raise ValueError(f"action must have shape {shape}, got {raw.shape}")
+    values = [float(x) for x in raw.tolist()]  # exact: every float32 is a float64
+    if not all(map(math.isfinite, values)):
         raise ValueError(f"action must be finite (no NaN or inf), got {values}")
     return values
 

@@ -20,6 +20,9 @@ from vo_gym.interface import OBSTACLE_FIELDS, pack_observation
 
 __all__ = ["Sensor", "clearance", "robot_row"]
 
+_MOVING_KEYS = ("robot", "goal", "obstacles", "obstacle_mask", "obstacle_id")
+"""The observation keys that change from step to step (the rest is the map)."""
+
 
 def robot_row(state: GBMState, velocity: tuple[float, float], yaw_rate: float) -> tuple[float, ...]:
     """``obs["robot"]`` entries as floats: pose [m, rad] (heading wrapped to [-π, π]),
@@ -80,6 +83,23 @@ class Sensor:
         self._rng = rng
         self._all_ids = np.arange(radii.size)
         self._slot_of: dict[int, int] = {}
+        # What does not change within the episode, packed (and checked) once: the map
+        # keys and, when every obstacle is always seen in its own slot, the slot mask and
+        # ids. Each observation gets copies (the caller may keep or change them).
+        h = radii.size
+        self._all_seen = h <= self.slots and math.isinf(self.sensor_range)
+        packed = pack_observation(
+            np.zeros(10),
+            (0.0, 0.0),
+            np.zeros((h, len(OBSTACLE_FIELDS))) if self._all_seen else np.zeros((0, 5)),
+            self._all_ids if self._all_seen else self._all_ids[:0],
+            obstacle_slots=self.slots,
+            bounds=bounds,
+            static_circles=circles,
+            static_slots=self.static_slots,
+        )
+        self._fixed = {k: v for k, v in packed.items() if k not in _MOVING_KEYS}
+        self._mask, self._slot_ids = packed["obstacle_mask"], packed["obstacle_id"]
 
     def observe(
         self,
@@ -92,6 +112,8 @@ class Sensor:
         [m] and the true obstacle positions (H, 2) [m] and velocities (H, 2) [m/s]."""
         k = self.slots
         h = self._radii.size
+        if self._all_seen:
+            return self._observe_all(robot, goal, positions, velocities)
         rows = np.zeros((0, len(OBSTACLE_FIELDS)))
         ids = self._all_ids[:0]
         slot_index = None
@@ -122,6 +144,36 @@ class Sensor:
             static_circles=self._static_circles,
             static_slots=self.static_slots,
         )
+
+    def _observe_all(
+        self,
+        robot: tuple[float, ...],
+        goal: tuple[float, float],
+        positions: np.ndarray,
+        velocities: np.ndarray,
+    ) -> dict[str, np.ndarray]:
+        """:meth:`observe` when every obstacle is seen, obstacle i in slot i: the
+        :func:`~vo_gym.interface.pack_observation` layout and values, written directly."""
+        h = self._radii.size
+        pos, vel = positions, velocities
+        if h and self.position_noise > 0.0:
+            pos = pos + self._rng.normal(0.0, self.position_noise, pos.shape)
+        if h and self.velocity_noise > 0.0:
+            vel = vel + self._rng.normal(0.0, self.velocity_noise, vel.shape)
+        table = np.zeros((self.slots, len(OBSTACLE_FIELDS)), dtype=np.float32)
+        table[:h, 0:2] = pos
+        table[:h, 2:4] = vel
+        table[:h, 4] = self._radii
+        obs = {
+            "robot": np.array(robot, dtype=np.float32),
+            "goal": np.array(goal, dtype=np.float32),
+            "obstacles": table.reshape(-1),
+            "obstacle_mask": self._mask.copy(),
+            "obstacle_id": self._slot_ids.copy(),
+        }
+        for key, value in self._fixed.items():
+            obs[key] = value.copy()
+        return obs
 
     def _assign_slots(
         self, x: float, y: float, positions: np.ndarray
@@ -161,8 +213,8 @@ def clearance(
     (x0, y0), (x1, y1) = bounds
     best = min(x - x0, x1 - x, y - y0, y1 - y) - robot_radius
     if obstacle_radii.size:
-        rel = obstacle_positions - (x, y)
-        d = np.sqrt(np.einsum("ij,ij->i", rel, rel)) - obstacle_radii
+        rx, ry = obstacle_positions[:, 0] - x, obstacle_positions[:, 1] - y
+        d = np.sqrt(rx * rx + ry * ry) - obstacle_radii
         best = min(best, float(d.min()) - robot_radius)
     if static_circles.size:
         d = np.hypot(static_circles[:, 0] - x, static_circles[:, 1] - y) - static_circles[:, 2]

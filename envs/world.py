@@ -37,7 +37,13 @@ TUNNEL_FRACTION = 0.5
 # The property setters, called directly: the per-step loops skip pymunk's generic
 # ``__setattr__`` hook, which costs more than the setter itself.
 _set_velocity = pymunk.Body.velocity.fset
-_set_position = pymunk.Body.position.fset
+_set_angular_velocity = pymunk.Body.angular_velocity.fset
+# The per-obstacle loops go one level further, to the Chipmunk functions those setters
+# call (pymunk's cffi library, with each body's handle): the same C calls, no Python frame.
+_cp_set_velocity = pymunk.body.lib.cpBodySetVelocity
+_cp_set_position = pymunk.body.lib.cpBodySetPosition
+_cp_get_position = pymunk.body.lib.cpBodyGetPosition
+_cp_get_angle = pymunk.body.lib.cpBodyGetAngle
 
 
 def wall_substeps(dt: float, robot_speed: float, robot_radius: float) -> int:
@@ -107,6 +113,7 @@ class World:
         self.robot_shape.sensor = True
         self.robot_shape.collision_type = ROBOT_TYPE
         self.space.add(self.robot, self.robot_shape)
+        self._robot_handle = self.robot._body
 
         # Obstacles: kinematic discs.
         self.obstacles: list[pymunk.Body] = []
@@ -117,6 +124,7 @@ class World:
             self.space.add(body, shape)
             self.obstacles.append(body)
             self._labels[shape] = f"obstacle:{i}"
+        self._handles = [body._body for body in self.obstacles]  # Chipmunk's cpBody pointers
 
         # Static obstacles and walls.
         static = self.space.static_body
@@ -176,18 +184,21 @@ class World:
         self.contacts = []
         robot = self.robot
         _set_velocity(robot, robot_velocity)
-        robot.angular_velocity = robot_yaw_rate
-        if self.obstacles:
+        _set_angular_velocity(robot, robot_yaw_rate)
+        handles = self._handles
+        if handles:
             vel = ((obstacles_next - obstacles_now) * (1.0 / dt)).tolist()
-            for body, v in zip(self.obstacles, vel, strict=True):
-                _set_velocity(body, v)
+            set_velocity = _cp_set_velocity
+            for body, v in zip(handles, vel, strict=True):
+                set_velocity(body, v)
         h = dt / substeps
         step = self.space.step
         for _ in range(substeps):
             step(h)
-        if self.obstacles:
-            for body, p in zip(self.obstacles, obstacles_next.tolist(), strict=True):
-                _set_position(body, p)
+        if handles:
+            set_position = _cp_set_position
+            for body, p in zip(handles, obstacles_next.tolist(), strict=True):
+                set_position(body, p)
         return self.contacts
 
     def overlapping(self) -> list[str]:
@@ -198,8 +209,13 @@ class World:
     @property
     def robot_pose(self) -> tuple[float, float, float]:
         """(x [m], y [m], heading [rad, unwrapped])."""
-        p = self.robot.position
-        return p.x, p.y, self.robot.angle
+        p = _cp_get_position(self._robot_handle)
+        return p.x, p.y, _cp_get_angle(self._robot_handle)
+
+    @property
+    def robot_angle(self) -> float:
+        """The robot body's heading [rad, unwrapped]."""
+        return _cp_get_angle(self._robot_handle)
 
     def walls(self) -> list[tuple[tuple[float, float], tuple[float, float]]]:
         """The arena's wall segments [m]."""

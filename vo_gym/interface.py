@@ -67,6 +67,7 @@ __all__ = [
     "action_to_velocity",
     "pack_observation",
     "parse_observation",
+    "unit_to_velocity",
     "velocity_to_action",
 ]
 
@@ -362,10 +363,18 @@ def action_to_velocity(action: np.ndarray, spec: ControlSpec) -> np.ndarray:
     the env's own decoding (the first two entries of a ``twist`` action too), in plain
     float arithmetic so that both give the same bits.
     """
-    a = np.clip(np.asarray(action, dtype=np.float64).reshape(2), -1.0, 1.0).tolist()
-    vmax = spec.max_speed
-    vx, vy = a[0] * vmax, a[1] * vmax
+    a = np.asarray(action, dtype=np.float64).reshape(2).tolist()
+    return np.array(unit_to_velocity(a[0], a[1], spec.max_speed))
+
+
+def unit_to_velocity(ax: float, ay: float, max_speed: float) -> tuple[float, float]:
+    """:func:`action_to_velocity` in plain floats: the action entries ``ax``, ``ay``
+    clipped to [-1, 1] (NaN stays NaN), times ``max_speed`` [m/s], then limited in norm
+    to ``max_speed``; returns (vx, vy) [m/s]."""
+    ax = -1.0 if ax < -1.0 else (1.0 if ax > 1.0 else ax)
+    ay = -1.0 if ay < -1.0 else (1.0 if ay > 1.0 else ay)
+    vx, vy = ax * max_speed, ay * max_speed
     speed = math.hypot(vx, vy)
-    if speed > vmax:
-        vx, vy = vx * vmax / speed, vy * vmax / speed
-    return np.array((vx, vy))
+    if speed > max_speed:
+        vx, vy = vx * max_speed / speed, vy * max_speed / speed
+    return vx, vy

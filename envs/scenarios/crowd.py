@@ -361,7 +361,8 @@ class CrowdEnv(VoGymEnv):
         ep.steps += 1
         ep.robot_velocity = (vx, vy)
         ep.yaw_rate = w
-        ep.trail.append((ep.robot.x, ep.robot.y))
+        if self.render_mode is not None:  # the trail is drawn, and only drawn
+            ep.trail.append((ep.robot.x, ep.robot.y))
         if cfg.rules == "vo_gym":
             self._min_gap = self._people_gap()
         return contacts

@@ -1,17 +1,32 @@
 """Env steps per second without rendering, beside a bare pymunk loop as the floor.
 
-Run: python tests/benchmarks/bench_env.py [--steps N]
-Prints, for 5, 10, 20 and 50 constant-velocity obstacles: the steps/s of
-``gymnasium.make("vo_gym/Crossing-v1")`` (all wrappers), of the unwrapped env, and
-of a bare pymunk loop holding the same bodies (one space.step per control step,
-velocities set, no sensing, no rewards).
+Run: python tests/benchmarks/bench_env.py [--steps N] [--rounds R] [--quick]
+
+For 5, 10, 20 and 50 constant-velocity obstacles: the steps/s of
+``gymnasium.make("vo_gym/Crossing-v1")`` (all wrappers), of the unwrapped env, and of a
+bare pymunk loop holding the same bodies (one space.step per control step, velocities
+set, no sensing, no rewards), and the ratio env / floor. Then ``vo_gym/Crowd-v0`` with
+10 and 20 ORCA people (through ``gymnasium.make``, the robot standing still), beside
+the peers measured on this machine with 10 moving agents (IR-SIM: in the same run when
+``--irsim PYTHON`` names an interpreter that has ``irsim`` installed; else the figures
+of an earlier measurement, labelled so).
+
+The machine may be shared: each row runs ``--rounds`` rounds of ``--steps`` steps of
+every loop in turn (env, unwrapped, floor, ...), so that the loops of a round see the
+same load, and prints the median over the rounds of each rate and of the per-round
+ratio. Rates are per CPU second of this thread (``time.thread_time``), which waiting for
+the CPU does not inflate; ``--wall`` uses wall-clock time instead.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import subprocess
+import sys
+import textwrap
 import time
+from collections.abc import Callable
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -22,57 +37,174 @@ import pymunk
 
 import vo_gym  # noqa: F401
 
+PEERS_EARLIER = {"IR-SIM": 1_046.0, "CrowdNav": 1_589.0, "highway-env": 43.0}
+"""Peers' steps/s with 10 moving agents, headless, measured earlier on this machine
+(issue #15); printed when a peer cannot be run here."""
 
-def bench_env(n: int, steps: int, unwrapped: bool) -> float:
-    env = gym.make(
-        "vo_gym/Crossing-v1",
-        n_obstacles_range=(n, n),
-        max_obstacles=max(n, 10),
-        max_episode_steps=10**9,
-    )
+IRSIM_WORLD = """\
+world:
+  height: 20
+  width: 20
+  step_time: 0.1
+  sample_time: 0.1
+  collision_mode: 'unobstructed'
+robot:
+  - kinematics: {name: 'diff'}
+    shape: {name: 'circle', radius: 0.3}
+    state: [1, 1, 0]
+    goal: [19, 19, 0]
+obstacle:
+  - number: 10
+    distribution: {name: 'random', range_low: [2, 2, -3.14], range_high: [18, 18, 3.14]}
+    kinematics: {name: 'omni'}
+    shape: {name: 'circle', radius: 0.3}
+    behavior: {name: 'rvo', wander: True, range_low: [2, 2, -3.14],
+               range_high: [18, 18, 3.14], vxmax: 1.0, vymax: 1.0, factor: 1.0}
+    vel_max: [1.0, 1.0]
+"""
+"""IR-SIM's own world file for 10 ORCA (RVO) agents wandering around a robot."""
+
+IRSIM_LOOP = """\
+import sys, time
+import irsim
+env = irsim.make(sys.argv[1], display=False)
+for _ in range(50):
+    env.step()
+t = time.thread_time() if sys.argv[3] == "cpu" else time.perf_counter()
+for _ in range(int(sys.argv[2])):
+    env.step()
+now = time.thread_time() if sys.argv[3] == "cpu" else time.perf_counter()
+print(int(sys.argv[2]) / (now - t))
+"""
+
+
+class Clock:
+    """The timer of the run: thread CPU time (default) or wall-clock time [s]."""
+
+    def __init__(self, wall: bool) -> None:
+        self.now = time.perf_counter if wall else time.thread_time
+
+
+def env_loop(env_id: str, unwrapped: bool, **options: object) -> Callable[[int], None]:
+    """A function stepping one env (the robot standing still, no episode end) n times."""
+    env = gym.make(env_id, max_episode_steps=10**9, **options)
     target = env.unwrapped if unwrapped else env
     env.reset(seed=0)
     action = np.zeros(2, dtype=np.float32)  # stand still: no episode ends
     for _ in range(200):
         target.step(action)
-    t = time.perf_counter()
-    for _ in range(steps):
-        target.step(action)
-    return steps / (time.perf_counter() - t)
+
+    def run(n: int) -> None:
+        for _ in range(n):
+            target.step(action)
+
+    return run
 
 
-def bench_pymunk(n: int, steps: int) -> float:
+def pymunk_loop(n_bodies: int) -> Callable[[int], None]:
+    """The floor: a robot and ``n_bodies`` kinematic discs in a bare pymunk space, their
+    velocities set and one space.step per control step."""
     space = pymunk.Space()
     robot = pymunk.Body(1.0, float("inf"))
     shape = pymunk.Circle(robot, 0.4)
     shape.sensor = True
     space.add(robot, shape)
     bodies = []
-    for i in range(n):
+    for i in range(n_bodies):
         b = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
         b.position = (i * 2.0, 5.0)
         space.add(b, pymunk.Circle(b, 0.4))
         bodies.append(b)
-    vel = [(0.1, -0.1)] * n
-    t = time.perf_counter()
-    for _ in range(steps):
-        robot.velocity = (0.0, 0.0)
-        for b, v in zip(bodies, vel, strict=True):
-            b.velocity = v
-        space.step(0.1)
-    return steps / (time.perf_counter() - t)
+    vel = [(0.1, -0.1)] * n_bodies
+
+    def run(n: int) -> None:
+        for _ in range(n):
+            robot.velocity = (0.0, 0.0)
+            for b, v in zip(bodies, vel, strict=True):
+                b.velocity = v
+            space.step(0.1)
+
+    return run
+
+
+def interleaved(
+    loops: dict[str, Callable[[int], None]], steps: int, rounds: int, clock: Clock
+) -> dict[str, np.ndarray]:
+    """Steps/s of each loop in each round (rounds, in turn): name -> (rounds,)."""
+    rates: dict[str, list[float]] = {name: [] for name in loops}
+    for _ in range(rounds):
+        for name, run in loops.items():
+            t = clock.now()
+            run(steps)
+            rates[name].append(steps / (clock.now() - t))
+    return {name: np.array(r) for name, r in rates.items()}
+
+
+def irsim_rate(python: str, steps: int, wall: bool) -> float | None:
+    """IR-SIM's steps/s with 10 RVO agents, run by ``python`` (None if it fails)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        world = os.path.join(tmp, "world.yaml")
+        with open(world, "w") as f:
+            f.write(IRSIM_WORLD)
+        try:
+            out = subprocess.run(
+                [python, "-c", IRSIM_LOOP, world, str(steps), "wall" if wall else "cpu"],
+                capture_output=True,
+                text=True,
+                timeout=600,
+                check=True,
+            )
+        except (OSError, subprocess.SubprocessError) as exc:
+            print(f"  (IR-SIM did not run: {exc})", file=sys.stderr)
+            return None
+    return float(out.stdout.strip().splitlines()[-1])
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=20_000)
+    parser.add_argument("--steps", type=int, default=2_000, help="steps per loop and round")
+    parser.add_argument("--rounds", type=int, default=7, help="rounds per row (median)")
+    parser.add_argument("--quick", action="store_true", help="500 steps x 3 rounds")
+    parser.add_argument("--wall", action="store_true", help="wall-clock instead of CPU time")
+    parser.add_argument("--irsim", metavar="PYTHON", help="an interpreter with irsim installed")
     args = parser.parse_args()
-    print(f"{'obstacles':>9} {'make() steps/s':>15} {'unwrapped':>11} {'bare pymunk':>12}")
+    steps, rounds = (500, 3) if args.quick else (args.steps, args.rounds)
+    clock = Clock(args.wall)
+    unit = "wall" if args.wall else "CPU"
+    print(f"steps/s per {unit} second, median of {rounds} rounds of {steps} steps")
+    print(f"{'obstacles':>9} {'make()':>9} {'unwrapped':>10} {'floor':>9} {'make/floor':>11}")
     for n in (5, 10, 20, 50):
-        wrapped = bench_env(n, args.steps, unwrapped=False)
-        raw = bench_env(n, args.steps, unwrapped=True)
-        floor = bench_pymunk(n, args.steps)
-        print(f"{n:>9} {wrapped:>15,.0f} {raw:>11,.0f} {floor:>12,.0f}")
+        options = {"n_obstacles_range": (n, n), "max_obstacles": max(n, 10)}
+        loops = {
+            "make": env_loop("vo_gym/Crossing-v1", False, **options),
+            "raw": env_loop("vo_gym/Crossing-v1", True, **options),
+            "floor": pymunk_loop(n),
+        }
+        r = interleaved(loops, steps, rounds, clock)
+        ratio = float(np.median(r["floor"] / r["make"]))
+        med = {k: float(np.median(v)) for k, v in r.items()}
+        rates = f"{med['make']:>9,.0f} {med['raw']:>10,.0f} {med['floor']:>9,.0f}"
+        print(f"{n:>9} {rates} {ratio:>10.2f}x")
+    print("\nvo_gym/Crowd-v0, ORCA people (gymnasium.make), beside peers with 10 agents")
+    crowd = {}
+    for n in (10, 20):
+        options = {"n_people": n, "max_obstacles": max(n, 10)}
+        crowd[n] = interleaved(
+            {"crowd": env_loop("vo_gym/Crowd-v0", False, **options)}, steps, rounds, clock
+        )["crowd"]
+        print(f"  Crowd-v0, {n} ORCA people: {float(np.median(crowd[n])):,.0f} steps/s")
+    ten = float(np.median(crowd[10]))
+    irsim = irsim_rate(args.irsim, max(steps // 4, 200), args.wall) if args.irsim else None
+    peers = dict(PEERS_EARLIER)
+    if irsim is not None:
+        print(f"  IR-SIM, 10 RVO agents, this run: {irsim:,.0f} steps/s")
+        print(f"  Crowd-v0 (10) / IR-SIM, this run: {ten / irsim:.1f}x")
+        del peers["IR-SIM"]
+    for name, rate in peers.items():
+        note = textwrap.shorten(f"{name} (earlier measurement, 10 agents, not this run)", 60)
+        print(f"  {note}: {rate:,.0f} steps/s; Crowd-v0 (10) / it: {ten / rate:.1f}x")
 
 
 if __name__ == "__main__":
