@@ -195,6 +195,10 @@ class Problem:
     step_dt: float
     soft: bool
     slack_weight: float
+    _last_params: list[Any] = dataclasses.field(
+        default_factory=lambda: [None, None, None], repr=False, compare=False
+    )
+    """The last array of :meth:`casadi_params`, a copy of it and its DM."""
 
     @property
     def n_x(self) -> int:
@@ -262,11 +266,15 @@ class Problem:
             ]
         )
 
-    @staticmethod
-    def casadi_params(params: np.ndarray) -> ca.DM:
-        """The parameter vector (:meth:`pack`) as a CasADi DM: the functions below take it
-        like the array, without converting it again at each call."""
-        return ca.DM(params)
+    def casadi_params(self, params: np.ndarray) -> ca.DM:
+        """The parameter vector (:meth:`pack`) as a CasADi DM: the functions below (and the
+        solver) take it like the array, without converting it again at each call. The last
+        conversion is kept and reused for the same, unchanged array."""
+        last, copy, dm = self._last_params
+        if last is not params or not np.array_equal(copy, params):  # new, or changed since
+            dm = ca.DM(params)
+            self._last_params[:] = params, params.copy(), dm
+        return dm
 
     def decision(self, plan: np.ndarray, params: np.ndarray) -> np.ndarray:
         """The decision vector (:attr:`n_x`,) of ``plan`` (N, 2) [m/s]: with soft

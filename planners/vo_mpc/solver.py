@@ -110,7 +110,8 @@ class CasadiSolver:
         # QP step, which keeps SQP from diverging where the linearised speed limit does not.
         # Slacks (soft constraints) are bounded below by 0.
         soft = self.problem.soft
-        args: dict[str, Any] = {"x0": x0, "p": params, **self._bounds}
+        p = self.problem.casadi_params(params) if isinstance(params, np.ndarray) else params
+        args: dict[str, Any] = {"x0": x0, "p": p, **self._bounds}
         if lam0 is not None:
             args["lam_g0"] = lam0
         if soft:

@@ -155,6 +155,7 @@ def irsim_rate(python: str, steps: int, wall: bool) -> float | None:
                 text=True,
                 timeout=600,
                 check=True,
+                env={**os.environ, "MPLBACKEND": "Agg"},
             )
         except (OSError, subprocess.SubprocessError) as exc:
             print(f"  (IR-SIM did not run: {exc})", file=sys.stderr)
