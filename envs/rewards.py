@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import fields
+from functools import lru_cache
 
 from envs.config import RewardWeights
 
@@ -45,7 +46,15 @@ def reward_terms(
 
 def weighted_sum(terms: dict[str, float], weights: RewardWeights) -> float:
     """Σ weight · term over ``terms`` in their order."""
-    return float(sum(getattr(weights, name) * value for name, value in terms.items()))
+    factors = _factors(weights, tuple(terms))
+    return float(sum(w * value for w, value in zip(factors, terms.values(), strict=True)))
+
+
+@lru_cache(maxsize=64)
+def _factors(weights: RewardWeights, names: tuple[str, ...]) -> tuple[float, ...]:
+    """The weights of the terms ``names``, in that order (cached: a config's weights are
+    fixed)."""
+    return tuple(getattr(weights, name) for name in names)
 
 
 def zero_terms(weights: RewardWeights) -> dict[str, float]:

@@ -350,9 +350,16 @@ def velocity_to_action(velocity: np.ndarray, spec: ControlSpec) -> np.ndarray:
     """
     v = np.asarray(velocity, dtype=np.float64).reshape(2)
     speed = float(np.hypot(v[0], v[1]))
-    if speed > spec.max_speed:
-        v = v * (spec.max_speed / speed)
-    return np.clip(v / spec.max_speed, -1.0, 1.0).astype(np.float32)
+    vx, vy = v.tolist()
+    vmax = spec.max_speed
+    if speed > vmax:
+        scale = vmax / speed
+        vx, vy = vx * scale, vy * scale
+    # np.clip's result, in floats, then rounded to float32 once
+    ax, ay = vx / vmax, vy / vmax
+    ax = -1.0 if ax < -1.0 else (1.0 if ax > 1.0 else ax)
+    ay = -1.0 if ay < -1.0 else (1.0 if ay > 1.0 else ay)
+    return np.array((ax, ay), dtype=np.float32)
 
 
 def action_to_velocity(action: np.ndarray, spec: ControlSpec) -> np.ndarray:

@@ -7,9 +7,11 @@ For 5, 10, 20 and 50 constant-velocity obstacles: the steps/s of
 bare pymunk loop holding the same bodies (one space.step per control step, velocities
 set, no sensing, no rewards), and the ratio env / floor. Then ``vo_gym/Crowd-v0`` with
 10 and 20 ORCA people (through ``gymnasium.make``, the robot standing still), beside
-the peers measured on this machine with 10 moving agents (IR-SIM: in the same run when
-``--irsim PYTHON`` names an interpreter that has ``irsim`` installed; else the figures
-of an earlier measurement, labelled so).
+the peers measured on this machine with 10 moving agents: IR-SIM (installed with the
+``crowd`` extra) in the same run, in a subprocess of this interpreter (``--irsim
+PYTHON`` for another one, ``--irsim none`` to skip it) with its own world file of 10
+wandering RVO agents; CrowdNav and highway-env (and IR-SIM when it cannot run) as the
+figures of an earlier measurement, labelled so.
 
 The machine may be shared: each row runs ``--rounds`` rounds of ``--steps`` steps of
 every loop in turn (env, unwrapped, floor, ...), so that the loops of a round see the
@@ -21,6 +23,7 @@ the CPU does not inflate; ``--wall`` uses wall-clock time instead.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import subprocess
 import sys
@@ -169,7 +172,12 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=7, help="rounds per row (median)")
     parser.add_argument("--quick", action="store_true", help="500 steps x 3 rounds")
     parser.add_argument("--wall", action="store_true", help="wall-clock instead of CPU time")
-    parser.add_argument("--irsim", metavar="PYTHON", help="an interpreter with irsim installed")
+    parser.add_argument(
+        "--irsim",
+        metavar="PYTHON",
+        default=sys.executable if importlib.util.find_spec("irsim") else "none",
+        help="the interpreter that runs IR-SIM ('none': skip; default: this one if it has irsim)",
+    )
     args = parser.parse_args()
     steps, rounds = (500, 3) if args.quick else (args.steps, args.rounds)
     clock = Clock(args.wall)
@@ -197,7 +205,9 @@ def main() -> None:
         )["crowd"]
         print(f"  Crowd-v0, {n} ORCA people: {float(np.median(crowd[n])):,.0f} steps/s")
     ten = float(np.median(crowd[10]))
-    irsim = irsim_rate(args.irsim, max(steps // 4, 200), args.wall) if args.irsim else None
+    irsim = None
+    if args.irsim != "none":
+        irsim = irsim_rate(args.irsim, max(steps // 4, 200), args.wall)
     peers = dict(PEERS_EARLIER)
     if irsim is not None:
         print(f"  IR-SIM, 10 RVO agents, this run: {irsim:,.0f} steps/s")
