@@ -76,7 +76,7 @@ from filterpy.kalman import KalmanFilter
 
 from vo_gym.interface import Observation
 from vo_gym.kalman import DIM_X, DIM_Z, batch_predict, batch_update, make_ca_filter, propagators
-from vo_gym.validation import check_finite_array, check_int, check_real
+from vo_gym.validation import check_int, check_measurements, check_real
 
 __all__ = ["Forecast", "ObstacleTracker", "TrackerConfig"]
 
@@ -315,7 +315,7 @@ class ObstacleTracker:
             velocities: (K, 2) measured velocities [m/s].
             radii: (K,) measured radii [m].
         """
-        ids, positions, velocities, radii = _valid_measurements(
+        ids, positions, velocities, radii = check_measurements(
             ids, mask, positions, velocities, radii
         )
         id_list = ids.tolist()
@@ -477,36 +477,3 @@ class ObstacleTracker:
             dt=float(step),
             calibration=alpha,
         )
-
-
-def _valid_measurements(
-    ids: Any, mask: Any, positions: Any, velocities: Any, radii: Any
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Check the K-slot measurement arrays and keep the valid slots."""
-    ids = np.asarray(ids)
-    if ids.ndim != 1:
-        raise ValueError(f"ids must have shape (K,), got {ids.shape}")
-    k = ids.shape[0]
-    if k and not np.issubdtype(ids.dtype, np.integer):
-        raise ValueError(f"ids must be integers, got dtype {ids.dtype}")
-    arrays = {"mask": mask, "positions": positions, "velocities": velocities, "radii": radii}
-    shapes = {"mask": (k,), "positions": (k, 2), "velocities": (k, 2), "radii": (k,)}
-    arrays = {name: np.asarray(a) for name, a in arrays.items()}
-    for name, a in arrays.items():
-        if a.shape != shapes[name]:
-            raise ValueError(f"{name} must have shape {shapes[name]} (K={k} slots), got {a.shape}")
-    valid = arrays["mask"].astype(bool)
-    every = bool(valid.all())
-    checked = []
-    for name in ("positions", "velocities", "radii"):
-        a = arrays[name] if every else arrays[name][valid]
-        if a.dtype != np.float64 or not np.isfinite(a).all():
-            a = check_finite_array(name, a)  # converts, or raises naming the field
-        checked.append(a)
-    positions, velocities, radii = checked
-    if (radii < 0.0).any():
-        raise ValueError("radii must be in [0, inf), got a negative value")
-    ids = (ids if every else ids[valid]).astype(np.int64)
-    if len(set(ids.tolist())) != len(ids):
-        raise ValueError(f"ids must be unique among valid slots, got {ids.tolist()}")
-    return ids, positions, velocities, radii

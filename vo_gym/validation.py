@@ -8,7 +8,14 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["check_choice", "check_finite_array", "check_int", "check_real", "check_span"]
+__all__ = [
+    "check_choice",
+    "check_finite_array",
+    "check_int",
+    "check_measurements",
+    "check_real",
+    "check_span",
+]
 
 
 def _fmt_interval(low: float, high: float, low_open: bool, high_open: bool) -> str:
@@ -144,3 +151,48 @@ def check_span(
     if a > b:
         raise ValueError(f"{name} must satisfy min <= max, got {span!r}")
     return a, b
+
+
+def check_measurements(
+    ids: Any, mask: Any, positions: Any, velocities: Any, radii: Any
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Check K slots of obstacle measurements and keep the valid ones.
+
+    Args:
+        ids: (K,) integer identities, unique among the valid slots.
+        mask: (K,) validity, nonzero where the slot holds an obstacle.
+        positions: (K, 2) [m]; velocities: (K, 2) [m/s]; radii: (K,) [m], >= 0.
+
+    Returns:
+        The valid slots' ids (int64), positions, velocities and radii (float64).
+
+    Raises:
+        ValueError: naming the field (shape, dtype, finiteness, sign, uniqueness).
+    """
+    ids = np.asarray(ids)
+    if ids.ndim != 1:
+        raise ValueError(f"ids must have shape (K,), got {ids.shape}")
+    k = ids.shape[0]
+    if k and not np.issubdtype(ids.dtype, np.integer):
+        raise ValueError(f"ids must be integers, got dtype {ids.dtype}")
+    arrays = {"mask": mask, "positions": positions, "velocities": velocities, "radii": radii}
+    shapes = {"mask": (k,), "positions": (k, 2), "velocities": (k, 2), "radii": (k,)}
+    arrays = {name: np.asarray(a) for name, a in arrays.items()}
+    for name, a in arrays.items():
+        if a.shape != shapes[name]:
+            raise ValueError(f"{name} must have shape {shapes[name]} (K={k} slots), got {a.shape}")
+    valid = arrays["mask"].astype(bool)
+    every = bool(valid.all())
+    checked = []
+    for name in ("positions", "velocities", "radii"):
+        a = arrays[name] if every else arrays[name][valid]
+        if a.dtype != np.float64 or not np.isfinite(a).all():
+            a = check_finite_array(name, a)  # converts, or raises naming the field
+        checked.append(a)
+    positions, velocities, radii = checked
+    if (radii < 0.0).any():
+        raise ValueError("radii must be in [0, inf), got a negative value")
+    ids = (ids if every else ids[valid]).astype(np.int64)
+    if len(set(ids.tolist())) != len(ids):
+        raise ValueError(f"ids must be unique among valid slots, got {ids.tolist()}")
+    return ids, positions, velocities, radii
