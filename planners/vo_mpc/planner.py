@@ -196,7 +196,8 @@ class VOMPCPlanner(Planner):
             self.tracker.forecast(problem.n_steps, dt=problem.step_dt), obs.static_circles
         )
         waypoint = self._waypoint(obs.position, obs.goal)
-        ideal = ideal_velocity(dataclasses.replace(obs, goal=waypoint), self.spec)
+        toward = obs if waypoint is obs.goal else dataclasses.replace(obs, goal=waypoint)
+        ideal = ideal_velocity(toward, self.spec)
         combined = self._combined_radii(forecast, obs.position)
         slots = self._select_slots(forecast, obs.position, combined)
         n = problem.n_steps
