@@ -34,14 +34,12 @@ to keep every contact are refused, naming the field."""
 TUNNEL_FRACTION = 0.5
 
 
-# The property setters, called directly: the per-step loops skip pymunk's generic
-# ``__setattr__`` hook, which costs more than the setter itself.
-_set_velocity = pymunk.Body.velocity.fset
-_set_angular_velocity = pymunk.Body.angular_velocity.fset
-# The per-obstacle loops go one level further, to the Chipmunk functions those setters
-# call (pymunk's cffi library, with each body's handle): the same C calls, no Python frame.
+# The per-step loops call the Chipmunk functions that pymunk's Body property setters call
+# (pymunk's cffi library, with each body's handle): the same C calls, without pymunk's
+# generic ``__setattr__`` hook and the setters' Python frames.
 _cp_set_velocity = pymunk.body.lib.cpBodySetVelocity
 _cp_set_position = pymunk.body.lib.cpBodySetPosition
+_cp_set_angular_velocity = pymunk.body.lib.cpBodySetAngularVelocity
 _cp_get_position = pymunk.body.lib.cpBodyGetPosition
 _cp_get_angle = pymunk.body.lib.cpBodyGetAngle
 
@@ -182,23 +180,20 @@ class World:
         [rad/s].
         """
         self.contacts = []
-        robot = self.robot
-        _set_velocity(robot, robot_velocity)
-        _set_angular_velocity(robot, robot_yaw_rate)
+        _cp_set_velocity(self._robot_handle, robot_velocity)
+        _cp_set_angular_velocity(self._robot_handle, robot_yaw_rate)
         handles = self._handles
         if handles:
             vel = ((obstacles_next - obstacles_now) * (1.0 / dt)).tolist()
-            set_velocity = _cp_set_velocity
-            for body, v in zip(handles, vel, strict=True):
-                set_velocity(body, v)
+            if len(vel) != len(handles):
+                raise ValueError(f"obstacles must have shape ({len(handles)}, 2)")
+            list(map(_cp_set_velocity, handles, vel))  # in order, without a Python loop
         h = dt / substeps
         step = self.space.step
         for _ in range(substeps):
             step(h)
         if handles:
-            set_position = _cp_set_position
-            for body, p in zip(handles, obstacles_next.tolist(), strict=True):
-                set_position(body, p)
+            list(map(_cp_set_position, handles, obstacles_next.tolist()))
         return self.contacts
 
     def overlapping(self) -> list[str]:
