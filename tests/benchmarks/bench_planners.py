@@ -1,6 +1,7 @@
 """Planner latency: act() time of VO and VO-MPC over closed-loop episodes.
 
-Run: python tests/benchmarks/bench_planners.py [--quick] [--calls N] [--solvers]
+Run: python tests/benchmarks/bench_planners.py [--quick] [--calls N] [--repeat R]
+[--no-baselines] [--solvers]
 
 Each row drives ``vo_gym/Crossing-v1`` (GBM robot, constant-velocity traffic crossing its
 path) with ``n`` obstacles in closed loop for ``--calls`` act() calls, resetting on
@@ -17,7 +18,8 @@ options: soft constraints, 10 constraint slots) at horizons 5, 10, 20 x obstacle
 obstacles at speeds near the robot's own, dt = 0.25 s, robot radius 0.3 m and top speed
 1 m/s, for VO and VO-MPC soft and hard, with the latencies also as percentages of the
 control period. With ``--solvers``, VO-MPC's solver options at N = 10 with 10 obstacles
-instead.
+instead. ``--repeat R`` runs each row R times (the same seeds) and pools the calls: on a
+loaded machine the figures of one run swing from row to row.
 
 One process, one thread for the BLAS and OpenMP pools (set below, before numpy loads).
 """
@@ -135,7 +137,7 @@ def episode_counts(policy: Any) -> tuple[int, int]:
     return counters["fallbacks"], counters["soft_steps"]
 
 
-def closed_loop(
+def run_row(
     label: str,
     make_policy: Callable[[Any], Any],
     n_obstacles: int,
@@ -174,13 +176,34 @@ def closed_loop(
     return Row(label, n_obstacles, 1e3 * times, 1e3 * cpu, int(fallbacks), int(soft), outcomes, dt)
 
 
+def pooled(rows: list[Row]) -> Row:
+    """One row from repeated runs of the same row: calls, counts and outcomes pooled."""
+    first = rows[0]
+    outcomes: Counter[str] = Counter()
+    for r in rows:
+        outcomes.update(r.outcomes)
+    return Row(
+        first.label,
+        first.obstacles,
+        np.concatenate([r.times_ms for r in rows]),
+        np.concatenate([r.cpu_ms for r in rows]),
+        sum(r.fallbacks for r in rows),
+        sum(r.soft_steps for r in rows),
+        outcomes,
+        first.dt,
+    )
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="fewer calls and rows (smoke run)")
     parser.add_argument("--calls", type=int, default=None, help="act() calls per row (default 300)")
     parser.add_argument("--solvers", action="store_true", help="compare VO-MPC solver options")
+    parser.add_argument("--repeat", type=int, default=1, help="runs per row, pooled (default 1)")
+    parser.add_argument("--no-baselines", action="store_true", help="skip the baselines' rows")
     args = parser.parse_args(argv)
     calls = args.calls or (60 if args.quick else 300)
+    repeat = max(1, args.repeat)
 
     def vo(env: Any) -> Any:
         return planners.make("vo", env)
@@ -193,20 +216,21 @@ def main(argv: list[str] | None = None) -> None:
         width = max(len(label) for label, _, _ in variants)
         print_header(f"VO-MPC solver options, N = 10, 10 obstacles, {calls} calls", width)
         for label, opts, cap in variants:
-            print_row(closed_loop(label, vo_mpc(**opts), 10, min(calls, cap or calls)), width)
+            row = closed_loop(label, vo_mpc(**opts), 10, min(calls, cap or calls), repeat=repeat)
+            print_row(row, width)
         return
     print_header(f"classic VO, {calls} calls each", 12)
     for n in (1, 10) if args.quick else (1, 5, 10, 20, 50):
-        print_row(closed_loop("vo", vo, n, calls), 12)
+        print_row(closed_loop("vo", vo, n, calls, repeat=repeat), 12)
     width = 17
     print_header(f"VO-MPC (default options, 10 slots), {calls} calls each", width)
     for horizon in (10,) if args.quick else (5, 10, 20):
         for n in (1, 10) if args.quick else (1, 5, 10, 20):
             label = f"vo-mpc N={horizon}"
-            print_row(closed_loop(label, vo_mpc(horizon=horizon), n, calls), width)
+            print_row(closed_loop(label, vo_mpc(horizon=horizon), n, calls, repeat=repeat), width)
             if horizon == 10 and n == 10:
                 hard = vo_mpc(horizon=horizon, soft_constraints=False)
-                print_row(closed_loop(f"{label} hard", hard, n, calls), width)
+                print_row(closed_loop(f"{label} hard", hard, n, calls, repeat=repeat), width)
     print_header(f"crowd: 5 obstacles, {CROWD}, {calls} calls each", width)
     crowd = (
         ("vo", vo),
@@ -214,17 +238,38 @@ def main(argv: list[str] | None = None) -> None:
         ("vo-mpc N=10 hard", vo_mpc(soft_constraints=False)),
     )
     for label, make in crowd:
-        print_row(closed_loop(label, make, 5, calls, env_options=CROWD), width)
-    baseline_rows(calls, args.quick, width)
+        print_row(closed_loop(label, make, 5, calls, env_options=CROWD, repeat=repeat), width)
+    if not args.no_baselines:
+        baseline_rows(calls, args.quick, width, repeat)
 
 
-def baseline_rows(calls: int, quick: bool, width: int) -> None:
+def closed_loop(
+    label: str,
+    make_policy: Callable[[Any], Any],
+    n_obstacles: int,
+    calls: int,
+    seed: int = 0,
+    env_options: dict[str, Any] | None = None,
+    repeat: int = 1,
+) -> Row:
+    """:func:`run_row` ``repeat`` times, :func:`pooled`."""
+    runs = [
+        run_row(label, make_policy, n_obstacles, calls, seed, env_options)
+        for _ in range(max(1, repeat))
+    ]
+    return pooled(runs)
+
+
+def baseline_rows(calls: int, quick: bool, width: int, repeat: int = 1) -> None:
     """One latency row per classic baseline (planners.baselines) on ``ENV_ID``."""
     print_header(f"baselines, {calls} calls each", width)
     for name in ("orca", "apf", "dwa", "mpc", "straight"):
         for n in (10,) if quick else (5, 20):
             print_row(
-                closed_loop(name, lambda env, name=name: planners.make(name, env), n, calls), width
+                closed_loop(
+                    name, lambda env, name=name: planners.make(name, env), n, calls, repeat=repeat
+                ),
+                width,
             )
 
 
