@@ -34,10 +34,14 @@ to keep every contact are refused, naming the field."""
 TUNNEL_FRACTION = 0.5
 
 
-# The property setters, called directly: the per-step loops skip pymunk's generic
-# ``__setattr__`` hook, which costs more than the setter itself.
-_set_velocity = pymunk.Body.velocity.fset
-_set_position = pymunk.Body.position.fset
+# The per-step loops call the Chipmunk functions that pymunk's Body property setters call
+# (pymunk's cffi library, with each body's handle): the same C calls, without pymunk's
+# generic ``__setattr__`` hook and the setters' Python frames.
+_cp_set_velocity = pymunk.body.lib.cpBodySetVelocity
+_cp_set_position = pymunk.body.lib.cpBodySetPosition
+_cp_set_angular_velocity = pymunk.body.lib.cpBodySetAngularVelocity
+_cp_get_position = pymunk.body.lib.cpBodyGetPosition
+_cp_get_angle = pymunk.body.lib.cpBodyGetAngle
 
 
 def wall_substeps(dt: float, robot_speed: float, robot_radius: float) -> int:
@@ -107,6 +111,7 @@ class World:
         self.robot_shape.sensor = True
         self.robot_shape.collision_type = ROBOT_TYPE
         self.space.add(self.robot, self.robot_shape)
+        self._robot_handle = self.robot._body
 
         # Obstacles: kinematic discs.
         self.obstacles: list[pymunk.Body] = []
@@ -117,6 +122,7 @@ class World:
             self.space.add(body, shape)
             self.obstacles.append(body)
             self._labels[shape] = f"obstacle:{i}"
+        self._handles = [body._body for body in self.obstacles]  # Chipmunk's cpBody pointers
 
         # Static obstacles and walls.
         static = self.space.static_body
@@ -174,20 +180,20 @@ class World:
         [rad/s].
         """
         self.contacts = []
-        robot = self.robot
-        _set_velocity(robot, robot_velocity)
-        robot.angular_velocity = robot_yaw_rate
-        if self.obstacles:
+        _cp_set_velocity(self._robot_handle, robot_velocity)
+        _cp_set_angular_velocity(self._robot_handle, robot_yaw_rate)
+        handles = self._handles
+        if handles:
             vel = ((obstacles_next - obstacles_now) * (1.0 / dt)).tolist()
-            for body, v in zip(self.obstacles, vel, strict=True):
-                _set_velocity(body, v)
+            if len(vel) != len(handles):
+                raise ValueError(f"obstacles must have shape ({len(handles)}, 2)")
+            list(map(_cp_set_velocity, handles, vel))  # in order, without a Python loop
         h = dt / substeps
         step = self.space.step
         for _ in range(substeps):
             step(h)
-        if self.obstacles:
-            for body, p in zip(self.obstacles, obstacles_next.tolist(), strict=True):
-                _set_position(body, p)
+        if handles:
+            list(map(_cp_set_position, handles, obstacles_next.tolist()))
         return self.contacts
 
     def overlapping(self) -> list[str]:
@@ -198,8 +204,13 @@ class World:
     @property
     def robot_pose(self) -> tuple[float, float, float]:
         """(x [m], y [m], heading [rad, unwrapped])."""
-        p = self.robot.position
-        return p.x, p.y, self.robot.angle
+        p = _cp_get_position(self._robot_handle)
+        return p.x, p.y, _cp_get_angle(self._robot_handle)
+
+    @property
+    def robot_angle(self) -> float:
+        """The robot body's heading [rad, unwrapped]."""
+        return _cp_get_angle(self._robot_handle)
 
     def walls(self) -> list[tuple[tuple[float, float], tuple[float, float]]]:
         """The arena's wall segments [m]."""

@@ -14,7 +14,14 @@ import numpy as np
 from planners.base import PlanDebug, Planner, ideal_velocity
 from planners.vo import VOConfig, select_velocity
 from planners.vo_mpc.config import FEASIBILITY_TOL, VOMPCConfig
-from planners.vo_mpc.plans import braking_plan, shifted_plan, within_limits
+from planners.vo_mpc.plans import (
+    RADIUS_CAP_SLACK,
+    braking_plan,
+    combined_radii,
+    shifted_plan,
+    wall_limits,
+    within_limits,
+)
 from planners.vo_mpc.problem import (
     Problem,
     build_problem,
@@ -71,10 +78,6 @@ FALLBACK_ORDER: tuple[str, ...] = (
 
 HOLD_MIN_SPEED = 1e-6
 """[m/s] Below this speed holding the velocity is braking, and is not a separate candidate."""
-
-
-RADIUS_CAP_SLACK = 0.01
-"""[m] How much closer than now a plan may bring an obstacle whose margin was entered."""
 
 NEAR_ACTIVE = 0.05
 """[m] A VO constraint counts as (nearly) active when its value exceeds −NEAR_ACTIVE."""
@@ -206,8 +209,11 @@ class VOMPCPlanner(Planner):
             self.tracker.forecast(problem.n_steps, dt=problem.step_dt), obs.static_circles
         )
         waypoint = self._waypoint(obs.position, obs.goal)
-        ideal = ideal_velocity(dataclasses.replace(obs, goal=waypoint), self.spec)
-        combined = self._combined_radii(forecast, obs.position)
+        toward = obs if waypoint is obs.goal else dataclasses.replace(obs, goal=waypoint)
+        ideal = ideal_velocity(toward, self.spec)
+        combined = combined_radii(
+            forecast, obs.position, self.spec.radius + self.config.safety_margin, self.spec.radius
+        )
         slots = self._select_slots(forecast, obs.position, combined)
         n = problem.n_steps
         positions, velocities = forecast.positions[slots, :n], forecast.velocities[slots, :n]
@@ -229,18 +235,19 @@ class VOMPCPlanner(Planner):
             velocities,
             combined[slots, 1 : n + 1],
             active,
-            self._wall_limits(obs),
+            wall_limits(obs.bounds, obs.position, self.spec.radius + self.config.safety_margin),
             frames,
         )
         lam0 = self._shifted_duals(forecast.ids[slots]) if cfg.warm_start_duals else None
         self._slot_ids = np.full(problem.n_slots, -1, dtype=np.int64)
         self._slot_ids[: len(slots)] = forecast.ids[slots]
 
-        x0 = self._break_symmetry(x0, params, obs.position, positions, velocities)
-        solution = self._solve(params, problem.decision(x0, params), lam0)
+        p_dm = problem.casadi_params(params)  # converted once for every evaluation below
+        x0 = self._break_symmetry(x0, p_dm, obs.position, positions, velocities)
+        solution = self._solve(params, p_dm, problem.decision(x0, p_dm), lam0)
         if solution is None:
             self._lam_prev = None
-            plan, self.debug.slack = self._fallback(obs, ideal, params)
+            plan, self.debug.slack = self._fallback(obs, ideal, p_dm)
         else:
             plan, self._lam_prev, self._shifts = solution.plan, solution.lam, 0
             self.debug.slack = solution.slack
@@ -251,8 +258,10 @@ class VOMPCPlanner(Planner):
 
         self.debug.ideal_velocity = ideal
         self.debug.forecast = forecast
-        self.debug.velocity_obstacles = velocity_obstacle(
-            obs.position,
+        self.debug.defer(
+            "velocity_obstacles",
+            velocity_obstacle,
+            obs.position.copy(),
             forecast.positions[slots, 0],
             forecast.velocities[slots, 0],
             combined[slots, 1],
@@ -273,32 +282,6 @@ class VOMPCPlanner(Planner):
         ):
             self._waypoint_index += 1
         return wps[self._waypoint_index].copy() if self._waypoint_index < len(wps) else goal
-
-    def _wall_limits(self, obs: Observation) -> np.ndarray:
-        """x_lo, y_lo, x_hi, y_hi [m] for the robot centre: the arena ``obs.bounds`` shrunk
-        by robot radius + safety margin (±inf stays off). A robot already closer to a wall
-        than that may not get any closer: that limit moves out to its position."""
-        shrink = self.spec.radius + self.config.safety_margin
-        lo = np.minimum(obs.bounds[:2] + shrink, obs.position)
-        hi = np.maximum(obs.bounds[2:] - shrink, obs.position)
-        return np.concatenate([lo, hi])
-
-    def _combined_radii(self, forecast: Forecast, position: np.ndarray) -> np.ndarray:
-        """r_robot + inflated radius + margin (H, N+1) [m], capped where already entered.
-
-        A robot already closer to an obstacle than its step-1 combined radius (the margin
-        or the inflation was entered, e.g. when the obstacle turned) cannot get out within
-        one step, and the problem would be infeasible. For such an obstacle the radius is
-        capped at the current centre distance minus :data:`RADIUS_CAP_SLACK` (never below
-        the bodies' radii r_robot + r_B): the plan must not get any closer.
-        """
-        combined = forecast.inflated_radii + (self.spec.radius + self.config.safety_margin)
-        now = forecast.positions[:, 0]
-        dist = np.hypot(now[:, 0] - position[0], now[:, 1] - position[1])
-        cap = np.maximum(dist - RADIUS_CAP_SLACK, forecast.radii + self.spec.radius)
-        entered = cap < combined[:, 1]
-        combined[entered] = np.minimum(combined[entered], cap[entered, None])
-        return combined
 
     def _select_slots(
         self, forecast: Forecast, position: np.ndarray, combined: np.ndarray
@@ -322,7 +305,7 @@ class VOMPCPlanner(Planner):
     def _break_symmetry(
         self,
         x0: np.ndarray,
-        params: np.ndarray,
+        params: Any,
         position: np.ndarray,
         obstacle_positions: np.ndarray,
         obstacle_velocities: np.ndarray,
@@ -389,20 +372,26 @@ class VOMPCPlanner(Planner):
         return np.concatenate([vo.ravel(), np.hstack([rest[:, 1:], rest[:, -1:]]).ravel()])
 
     def _solve(
-        self, params: np.ndarray, x0: np.ndarray, lam0: np.ndarray | None
+        self, params: np.ndarray, p_dm: Any, x0: np.ndarray, lam0: np.ndarray | None
     ) -> _Solution | None:
-        """The solution of the first solver whose plan passes the check, else None."""
+        """The solution of the first solver whose plan passes the check, else None;
+        ``p_dm``: ``params`` as :meth:`Problem.casadi_params`, for the checks."""
         for attempt, solver in enumerate(self.solvers):
             if attempt:
                 self.retries += 1
                 logger.debug("VO-MPC: retrying with solver %d at step %d", attempt, self.steps)
-            solution = self._attempt(solver, params, x0, lam0)
+            solution = self._attempt(solver, params, p_dm, x0, lam0)
             if solution is not None:
                 return solution
         return None
 
     def _attempt(
-        self, solver: PlanSolver, params: np.ndarray, x0: np.ndarray, lam0: np.ndarray | None
+        self,
+        solver: PlanSolver,
+        params: np.ndarray,
+        p_dm: Any,
+        x0: np.ndarray,
+        lam0: np.ndarray | None,
     ) -> _Solution | None:
         """One solve; its solution if the plan is finite and feasible, else None (never raises)."""
         n = self.problem.n_steps
@@ -424,10 +413,7 @@ class VOMPCPlanner(Planner):
         plan = x[: 2 * n].reshape(n, 2)
         # Soft constraints: any plan within the limits is feasible with its least slacks
         # (recomputed from the plan, whatever the solver's); hard: every row is checked.
-        if self.problem.soft:
-            violation = self.problem.limit_violation(plan, params)
-        else:
-            violation = self.problem.violation(plan, params)
+        violation, penetration = self.problem.assess(plan, p_dm)
         if not violation <= FEASIBILITY_TOL:
             logger.debug(
                 "VO-MPC plan rejected (%s): constraint violation %.3g", self.last_status, violation
@@ -441,10 +427,10 @@ class VOMPCPlanner(Planner):
             and lam.shape == self.problem.ubg.shape
             and bool(np.all(np.isfinite(lam)))
         )
-        return _Solution(plan, lam if finite else None, self.problem.penetration(plan, params))
+        return _Solution(plan, lam if finite else None, penetration)
 
     def _fallback(
-        self, obs: Observation, ideal: np.ndarray, params: np.ndarray
+        self, obs: Observation, ideal: np.ndarray, params: Any
     ) -> tuple[np.ndarray, float]:
         """The least bad motion when no solver returned a plan, and its penetration [m].
 

@@ -1,13 +1,56 @@
-"""Plan-level helpers of VO-MPC: the limits every executed plan meets, and the shifted and
-braking plans of the fallback. A plan is (N, 2) velocities [m/s], world frame."""
+"""Plan-level helpers of VO-MPC: the limits every executed plan meets, the shifted and
+braking plans of the fallback, and the position limits and combined radii the problem is
+packed with. A plan is (N, 2) velocities [m/s], world frame."""
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
-__all__ = ["braking_plan", "shifted_plan", "within_limits"]
+__all__ = [
+    "RADIUS_CAP_SLACK",
+    "braking_plan",
+    "combined_radii",
+    "shifted_plan",
+    "wall_limits",
+    "within_limits",
+]
+
+RADIUS_CAP_SLACK = 0.01
+"""[m] How much closer than now a plan may bring an obstacle whose margin was entered."""
+
+
+def wall_limits(bounds: np.ndarray, position: np.ndarray, shrink: float) -> np.ndarray:
+    """x_lo, y_lo, x_hi, y_hi [m] for the robot centre: the arena ``bounds`` shrunk by
+    ``shrink`` (robot radius + safety margin; ±inf stays off). A robot already closer to
+    a wall than that may not get any closer: that limit moves out to its position."""
+    lo = np.minimum(bounds[:2] + shrink, position)
+    hi = np.maximum(bounds[2:] - shrink, position)
+    return np.concatenate([lo, hi])
+
+
+def combined_radii(
+    forecast: Any, position: np.ndarray, added: float, robot_radius: float
+) -> np.ndarray:
+    """Inflated radius + ``added`` (robot radius + margin), (H, N+1) [m], capped where
+    already entered.
+
+    A robot already closer to an obstacle than its step-1 combined radius (the margin
+    or the inflation was entered, e.g. when the obstacle turned) cannot get out within
+    one step, and the problem would be infeasible. For such an obstacle the radius is
+    capped at the current centre distance minus :data:`RADIUS_CAP_SLACK` (never below
+    the bodies' radii r_robot + r_B): the plan must not get any closer. ``forecast`` is a
+    :class:`~vo_gym.prediction.Forecast`.
+    """
+    combined = forecast.inflated_radii + added
+    now = forecast.positions[:, 0]
+    dist = np.hypot(now[:, 0] - position[0], now[:, 1] - position[1])
+    cap = np.maximum(dist - RADIUS_CAP_SLACK, forecast.radii + robot_radius)
+    entered = cap < combined[:, 1]
+    combined[entered] = np.minimum(combined[entered], cap[entered, None])
+    return combined
 
 
 def within_limits(plan: np.ndarray, v0: np.ndarray, v_max: float, dv_max: float) -> np.ndarray:
@@ -19,25 +62,31 @@ def within_limits(plan: np.ndarray, v0: np.ndarray, v_max: float, dv_max: float)
     once v_{k−1} is within the speed limit), so a feasible plan is returned unchanged.
     """
     out = np.array(plan, dtype=np.float64, copy=True)
-    prev = np.asarray(v0, dtype=np.float64)
-    for k in range(len(out)):
-        d = out[k] - prev
-        step = math.hypot(d[0], d[1])
-        if step <= dv_max and math.hypot(out[k, 0], out[k, 1]) <= v_max:
-            prev = out[k]
+    v0 = np.asarray(v0, dtype=np.float64)
+    # Python floats: the same IEEE operations as on 2-vectors, without the arrays; the
+    # dot products stay numpy's (they round like a fused multiply-add).
+    px, py = float(v0[0]), float(v0[1])
+    for k, (x, y) in enumerate(out.tolist()):
+        dx, dy = x - px, y - py
+        step = math.hypot(dx, dy)
+        if step <= dv_max and math.hypot(x, y) <= v_max:
+            px, py = x, y
             continue
         lam = min(1.0, dv_max / step) if step > 0.0 else 1.0
-        nxt = prev + lam * d
-        c = float(prev @ prev) - v_max * v_max
-        if math.hypot(nxt[0], nxt[1]) > v_max and c <= 0.0:
-            # Largest l in [0, lam] with |prev + l d| = v_max: root of a l^2 + b l + c = 0.
-            a, b = float(d @ d), 2.0 * float(prev @ d)
-            lam = min(lam, (-b + math.sqrt(max(b * b - 4.0 * a * c, 0.0))) / (2.0 * a))
-            nxt = prev + lam * d
-        speed = math.hypot(nxt[0], nxt[1])
+        nx, ny = px + lam * dx, py + lam * dy
+        if math.hypot(nx, ny) > v_max:
+            prev, d = np.array([px, py]), np.array([dx, dy])
+            c = float(prev @ prev) - v_max * v_max
+            if c <= 0.0:
+                # Largest l in [0, lam] with |prev + l d| = v_max: root of a l^2 + b l + c.
+                a, b = float(d @ d), 2.0 * float(prev @ d)
+                lam = min(lam, (-b + math.sqrt(max(b * b - 4.0 * a * c, 0.0))) / (2.0 * a))
+                nx, ny = px + lam * dx, py + lam * dy
+        speed = math.hypot(nx, ny)
         if speed > v_max:  # v_{k-1} itself was too fast (a measured v_0): limit the speed
-            nxt *= v_max / speed
-        out[k] = prev = nxt
+            scale = v_max / speed
+            nx, ny = nx * scale, ny * scale
+        out[k] = px, py = nx, ny
     return out
 
 

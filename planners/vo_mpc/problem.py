@@ -200,6 +200,10 @@ class Problem:
     soft: bool
     slack_weight: float
     robot_model: str = "point"
+    _last_params: list[Any] = dataclasses.field(
+        default_factory=lambda: [None, None, None], repr=False, compare=False
+    )
+    """The last array of :meth:`casadi_params`, a copy of it and its DM."""
 
     @property
     def n_x(self) -> int:
@@ -280,6 +284,16 @@ class Problem:
             ]
         )
 
+    def casadi_params(self, params: np.ndarray) -> ca.DM:
+        """The parameter vector (:meth:`pack`) as a CasADi DM: the functions below (and the
+        solver) take it like the array, without converting it again at each call. The last
+        conversion is kept and reused for the same, unchanged array."""
+        last, copy, dm = self._last_params
+        if last is not params or not np.array_equal(copy, params):  # new, or changed since
+            dm = ca.DM(params)
+            self._last_params[:] = params, params.copy(), dm
+        return dm
+
     def decision(self, plan: np.ndarray, params: np.ndarray) -> np.ndarray:
         """The decision vector (:attr:`n_x`,) of ``plan`` (N, 2) [m/s]: with soft
         constraints each slot's slack is the least that makes it feasible,
@@ -313,6 +327,18 @@ class Problem:
         excess = np.asarray(self.constraints(np.ravel(plan), params)).ravel() - self.ubg
         rest = excess[self.n_position_rows :]
         return float(np.max(rest)) if rest.size else -math.inf
+
+    def assess(self, plan: np.ndarray, params: Any) -> tuple[float, float]:
+        """(violation, penetration) of ``plan`` (N, 2) [m/s] from one evaluation of the
+        hard rows: the violation the planner accepts a solve by (with soft constraints
+        :meth:`limit_violation`, else :meth:`violation`) and :meth:`penetration` [m]."""
+        g = np.asarray(self.constraints(np.ravel(plan), params)).ravel()
+        excess = g - self.ubg
+        checked = excess[self.n_position_rows :] if self.soft else excess
+        violation = float(np.max(checked)) if checked.size else -math.inf
+        position = g[: self.n_position_rows]
+        penetration = max(float(np.max(position)), 0.0) if position.size else 0.0
+        return violation, penetration
 
     def penetration(self, plan: np.ndarray, params: np.ndarray) -> float:
         """Worst VO or wall value of ``plan`` over slots and steps, at least 0 [m]."""
