@@ -324,3 +324,5 @@ def test_run_crowdnav_table() -> None:
     rows = run_crowdnav(planners=["straight"], scenes=["square_crossing"], cases=3)
     table = format_crowdnav_table(rows)
     assert "straight (CrowdNav)" in table and "square_crossing" in table
+    other = format_crowdnav_table(rows, published=False)  # e.g. visible people
+    assert "CrowdNav" not in other and "sarl" not in other and "square_crossing" in other

@@ -266,7 +266,8 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
             robot_visible=args.visible,
             n_jobs=args.jobs,
         )
-        table = crowdnav.format_crowdnav_table(rows)
+        default_test = args.people == 5 and args.people_model == "orca" and not args.visible
+        table = crowdnav.format_crowdnav_table(rows, published=default_test)
         _report(table)
         if out is not None:
             from dataclasses import asdict

@@ -271,9 +271,14 @@ def _fmt(x: float | None, spec: str) -> str:
     return "—" if x is None else format(x, spec)
 
 
-def format_crowdnav_table(rows: Sequence[CrowdNavRow]) -> str:
+def format_crowdnav_table(rows: Sequence[CrowdNavRow], published: bool = True) -> str:
     """CrowdNav's table (success, collision, timeout, nav time, discomfort) per scene,
-    each measured row followed by CrowdNav's published one where there is one."""
+    each measured row followed by CrowdNav's published one where there is one.
+
+    Args:
+        published: show CrowdNav's own rows; they were measured in its default test
+            (5 invisible ORCA people), so pass False for any other setting.
+    """
     head = (
         f"{'scene':<16} {'planner':<18} {'cases':>5} {'success':>8} {'collision':>9} "
         f"{'timeout':>8} {'nav time':>8} {'discomfort':>10}"
@@ -284,7 +289,7 @@ def format_crowdnav_table(rows: Sequence[CrowdNavRow]) -> str:
             f"{r.scene:<16} {r.planner:<18} {r.cases:>5} {r.success:>8.3f} {r.collision:>9.3f} "
             f"{r.timeout:>8.3f} {r.nav_time:>8.2f} {r.discomfort:>10.3f}"
         )
-        pub = PUBLISHED.get((r.scene, r.planner))
+        pub = PUBLISHED.get((r.scene, r.planner)) if published else None
         if pub is not None:
             s, c, t, nav = pub
             lines.append(
@@ -292,7 +297,7 @@ def format_crowdnav_table(rows: Sequence[CrowdNavRow]) -> str:
                 f"{_fmt(c, '9.3f'):>9} {_fmt(t, '8.3f'):>8} {_fmt(nav, '8.2f'):>8} {'—':>10}"
             )
     scenes = {r.scene for r in rows}
-    for (scene, planner), (s, _, _, nav) in PUBLISHED.items():
+    for (scene, planner), (s, _, _, nav) in PUBLISHED.items() if published else ():
         if planner == "sarl" and scene in scenes:
             lines.append(
                 f"{scene:<16} {'sarl (paper)':<18} {'':>5} {s:>8.3f} {'—':>9} {'—':>8} "
