@@ -27,22 +27,62 @@ import sys
 import tempfile
 import time
 from dataclasses import dataclass
+from fnmatch import fnmatch
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 COPIED = ("vo_gym", "envs", "planners", "tests", "pyproject.toml")
 
-# module -> the test files that pin its behaviour (files not in the tree are left out)
+# The env's step, termination and reward: the tests that drive step() to its ends (a
+# whole test_env.py per mutant, with its subprocess and vector-env tests, takes hours).
+_ENV_STEP_TESTS = (
+    "tests/test_mutation_env.py",
+    "tests/test_env.py::test_goal_reached_is_success",
+    "tests/test_env.py::test_collision_names_what_was_hit_and_terminates",
+    "tests/test_env.py::test_wall_collision",
+    "tests/test_env.py::test_timeout_outcome_at_max_episode_steps",
+    "tests/test_env.py::test_reward_is_weighted_sum_of_terms_computed_independently",
+    "tests/test_env.py::test_collision_inside_the_goal_tolerance_is_a_collision_not_a_success",
+    "tests/test_env.py::test_observed_goal_advances_along_the_waypoints_and_the_last_ends_in_success",
+    "tests/test_env.py::test_passing_a_waypoint_inside_the_goal_tolerance_is_no_success",
+    "tests/test_env.py::test_out_of_range_action_is_clipped_to_top_speed",
+    "tests/test_env.py::test_other_action_modes",
+    "tests/test_env.py::test_translation_keeps_heading",
+    "tests/test_env.py::test_observation_holds_no_future_and_matches_truth",
+    "tests/test_env.py::test_info_contract_keys",
+    "tests/test_env.py::test_rejected_action_loses_nothing",
+    "tests/test_world.py",
+    "tests/test_hardening.py::test_d12_obstacles_beyond_the_observation_bound_are_clipped",
+)
+# module -> the test files (or test ids) that pin its behaviour (files not in the tree are
+# left out)
 MODULES: dict[str, tuple[str, ...]] = {
-    "vo_gym/geometry.py": ("tests/test_geometry.py",),
+    "vo_gym/geometry.py": ("tests/test_geometry.py", "tests/test_mutation_geometry.py"),
     "vo_gym/gbm.py": ("tests/test_gbm.py",),
     "vo_gym/prediction.py": ("tests/test_prediction.py",),
     "vo_gym/bench/stats.py": ("tests/test_evaluation.py",),
     "envs/rewards.py": ("tests/test_env.py",),
-    "envs/base.py": ("tests/test_env.py", "tests/test_world.py", "tests/test_hardening.py"),
+    "envs/base.py": _ENV_STEP_TESTS,
+    "envs/episode.py": _ENV_STEP_TESTS,
     "planners/vo.py": ("tests/test_vo_planner.py",),
     "planners/vo_mpc/planner.py": ("tests/test_vo_mpc.py",),
     "planners/vo_mpc/solver.py": ("tests/test_vo_mpc.py",),
+}
+# module -> the only functions (or methods) mutated in it; a module not listed here is
+# mutated whole. The rest of these modules (space and config building, solver options,
+# rendering) is not the behaviour the mutation table is about.
+FUNCTIONS: dict[str, tuple[str, ...]] = {
+    "envs/base.py": (
+        "step",
+        "_apply_action",
+        "_move",
+        "_update_route",
+        "_observe",
+        "_reward_terms",
+        "_is_terminated",
+        "_info",
+        "_clearance",
+    ),
 }
 # a mutant's status as mutmut names it -> counted as
 KILLED = {"killed", "timeout", "caught by type check", "segfault"}
@@ -85,6 +125,20 @@ def _setup_cfg(module: str, tests: tuple[str, ...]) -> str:
     )
 
 
+def _patterns(module: str) -> tuple[str, ...]:
+    """mutmut's mutant-name globs for the functions of ``module`` in :data:`FUNCTIONS`.
+
+    mutmut names a mutant ``<dotted module>.x_<function>__mutmut_<n>``, or for a method
+    ``<dotted module>.xǁ<Class>ǁ<method>__mutmut_<n>``; () when the module is mutated whole.
+    """
+    dotted = module.removesuffix(".py").replace("/", ".")
+    return tuple(
+        pattern
+        for name in FUNCTIONS.get(module, ())
+        for pattern in (f"{dotted}.x_{name}__mutmut_*", f"{dotted}.x\u01c1*\u01c1{name}__mutmut_*")
+    )
+
+
 def _mutmut(workdir: Path, *args: str) -> subprocess.CompletedProcess[str]:
     exe = Path(sys.executable).with_name("mutmut")
     command = [str(exe)] if exe.exists() else [sys.executable, "-m", "mutmut"]
@@ -104,14 +158,17 @@ def run_module(module: str, base: Path, children: int) -> Score:
             shutil.copytree(source, workdir / name, ignore=shutil.ignore_patterns("__pycache__"))
         else:
             shutil.copy2(source, workdir / name)
-    tests = tuple(t for t in MODULES[module] if (ROOT / t).exists())
+    tests = tuple(t for t in MODULES[module] if (ROOT / t.partition("::")[0]).exists())
     (workdir / "setup.cfg").write_text(_setup_cfg(module, tests))
     start = time.perf_counter()
-    run = _mutmut(workdir, "run", "--max-children", str(children))
+    run = _mutmut(workdir, "run", "--max-children", str(children), *_patterns(module))
     if run.returncode != 0:
         raise RuntimeError(f"mutmut run failed for {module}:\n{run.stdout[-3000:]}{run.stderr}")
     listed = _mutmut(workdir, "results", "--all", "true")
     status = dict(re.findall(r"^\s*(\S+): (.+?)\s*$", listed.stdout, flags=re.MULTILINE))
+    patterns = _patterns(module)
+    if patterns:  # mutants of the other functions are listed as not checked: leave them out
+        status = {k: v for k, v in status.items() if any(fnmatch(k, p) for p in patterns)}
     return Score(module, status, time.perf_counter() - start)
 
 
@@ -134,7 +191,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.list:
         for module, tests in MODULES.items():
-            print(f"{module:32s} {' '.join(tests)}")
+            only = f" (only {', '.join(FUNCTIONS[module])})" if module in FUNCTIONS else ""
+            print(f"{module:32s} {' '.join(tests)}{only}")
         return 0
     unknown = sorted(set(args.modules) - set(MODULES))
     if unknown:
