@@ -101,9 +101,7 @@ def _positions(env: VoGymEnv, action: np.ndarray, steps: int = 4) -> np.ndarray:
 )
 def test_actions_beyond_the_box_act_as_their_clipped_values(mode, beyond, clipped):
     a, b = Open(action_mode=mode), Open(action_mode=mode)
-    np.testing.assert_array_equal(
-        _positions(a, np.array(beyond)), _positions(b, np.array(clipped))
-    )
+    np.testing.assert_array_equal(_positions(a, np.array(beyond)), _positions(b, np.array(clipped)))
 
 
 class Big(VoGymEnv):
@@ -185,10 +183,12 @@ class AtTolerance(VoGymEnv):
 def test_goal_at_exactly_the_tolerance_is_reached():
     env = AtTolerance(goal_tolerance=0.25)
     env.reset(seed=0)
-    _, r, term, trunc, info = env.step(np.zeros(2, dtype=np.float32))
+    _, reward, term, trunc, info = env.step(np.zeros(2, dtype=np.float32))
     assert np.array_equal(env.world_state()["robot_position"], [0.5, 1.0])  # at rest
     assert term and not trunc and info["outcome"] == "success" and info["is_success"] is True
     assert info["rewards"]["goal"] == 1.0
+    w = env.config.reward_weights
+    assert reward == pytest.approx(w.goal + w.time * env.dt, abs=1e-12)
     # a hair farther, it is not
     env = AtTolerance(goal_tolerance=float(np.nextafter(0.25, 0.0)))
     env.reset(seed=0)

@@ -54,6 +54,19 @@ _ENV_STEP_TESTS = (
     "tests/test_world.py",
     "tests/test_hardening.py::test_d12_obstacles_beyond_the_observation_bound_are_clipped",
 )
+# VO-MPC's fallback chain and plan checks: the tests that drive a failing solver
+_FALLBACK_TESTS = (
+    "tests/test_mutation_planners.py",
+    "tests/test_vo_mpc.py::test_failed_first_solve_falls_back_to_vo",
+    "tests/test_vo_mpc.py::test_failed_solve_reuses_the_shifted_plan",
+    "tests/test_vo_mpc.py::test_no_safe_motion_takes_the_least_bad",
+    "tests/test_vo_mpc.py::test_closed_loop_survives_a_solver_that_always_fails",
+    "tests/test_vo_mpc.py::test_failing_solver_gives_the_documented_fallback_sequence",
+    "tests/test_vo_mpc.py::test_no_shifted_plan_is_accepted_without_its_constraint_check",
+    "tests/test_vo_mpc.py::test_solvers_can_be_injected_at_construction",
+    "tests/test_vo_mpc.py::test_soft_constraints_plan_through_an_infeasible_scene",
+    "tests/test_vo_mpc.py::test_within_limits_meets_both_limits",
+)
 # module -> the test files (or test ids) that pin its behaviour (files not in the tree are
 # left out)
 MODULES: dict[str, tuple[str, ...]] = {
@@ -64,9 +77,16 @@ MODULES: dict[str, tuple[str, ...]] = {
     "envs/rewards.py": ("tests/test_env.py",),
     "envs/base.py": _ENV_STEP_TESTS,
     "envs/episode.py": _ENV_STEP_TESTS,
-    "planners/vo.py": ("tests/test_vo_planner.py",),
-    "planners/vo_mpc/planner.py": ("tests/test_vo_mpc.py",),
-    "planners/vo_mpc/solver.py": ("tests/test_vo_mpc.py",),
+    "planners/vo.py": (
+        "tests/test_mutation_planners.py",
+        "tests/test_vo_planner.py::test_closest_reachable_point_beats_dense_sampling",
+        "tests/test_vo_planner.py::test_rav_membership_matches_brute_force",
+        "tests/test_vo_planner.py::test_without_obstacles_takes_the_ideal_velocity_when_reachable",
+        "tests/test_vo_planner.py::test_empty_rav_brakes_when_nothing_penetrates_less",
+    ),
+    "planners/vo_mpc/plans.py": _FALLBACK_TESTS,
+    "planners/vo_mpc/planner.py": _FALLBACK_TESTS,
+    "planners/vo_mpc/solver.py": _FALLBACK_TESTS,
 }
 # module -> the only functions (or methods) mutated in it; a module not listed here is
 # mutated whole. The rest of these modules (space and config building, solver options,
@@ -83,6 +103,9 @@ FUNCTIONS: dict[str, tuple[str, ...]] = {
         "_info",
         "_clearance",
     ),
+    "planners/vo.py": ("_limit_speed", "_closest_reachable", "reachable_velocities"),
+    "planners/vo_mpc/planner.py": ("_fallback", "_solve", "_attempt"),
+    "planners/vo_mpc/solver.py": ("solve", "_slack_bound_duals"),
 }
 # a mutant's status as mutmut names it -> counted as
 KILLED = {"killed", "timeout", "caught by type check", "segfault"}

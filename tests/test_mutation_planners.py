@@ -1,0 +1,93 @@
+"""The planners' limit and fallback code, pinned where the mutation run
+(``tests/benchmarks/mutation.py``) found it loose: VO-MPC's plan limits, shifted and
+braking plans, and classic VO's reachable velocities. Units: m/s, seconds."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import assume, example, given, settings
+from hypothesis import strategies as st
+
+from planners.vo import reachable_velocities
+from planners.vo_mpc.plans import braking_plan, shifted_plan, within_limits
+
+component = st.floats(-2.5, 2.5, allow_nan=False)
+vector = st.tuples(component, component).map(np.array)
+
+
+def _brute_step(prev: np.ndarray, target: np.ndarray, v_max: float, dv_max: float) -> np.ndarray:
+    """The point of the segment prev -> target farthest toward target that meets both
+    limits, by scanning the segment (prev itself within the speed limit)."""
+    lam = np.linspace(0.0, 1.0, 10_001)
+    pts = prev[None, :] + lam[:, None] * (target - prev)[None, :]
+    ok = (np.hypot(pts[:, 0], pts[:, 1]) <= v_max) & (lam * math.hypot(*(target - prev)) <= dv_max)
+    return pts[np.flatnonzero(ok)[-1]]
+
+
+@settings(max_examples=100, deadline=None)
+@given(vector, vector, st.floats(0.5, 2.0), st.floats(0.05, 1.0))
+@example(np.array([1.4, 0.0]), np.array([1.4, 0.8]), 1.5, 1.0)  # the speed limit binds
+@example(np.array([0.0, 0.0]), np.array([2.0, 0.0]), 1.5, 0.3)  # the change limit binds
+@example(np.array([1.0, 0.0]), np.array([1.3, 0.0]), 1.5, 0.3)  # a step of exactly dv_max
+def test_one_step_moves_toward_the_target_as_far_as_both_limits_allow(prev, target, v_max, dv):
+    assume(math.hypot(*prev) <= v_max)
+    got = within_limits(target[None, :], prev, v_max, dv)[0]
+    want = _brute_step(prev, target, v_max, dv)
+    step = math.hypot(*(target - prev))
+    assert np.allclose(got, want, rtol=0.0, atol=2e-4 * step + 1e-12)
+    assert math.hypot(*got) <= v_max + 1e-12 and math.hypot(*(got - prev)) <= dv + 1e-12
+    if math.hypot(*target) <= v_max and step <= dv:
+        assert np.array_equal(got, target)  # feasible: unchanged
+
+
+def test_known_plans_are_limited_step_by_step():
+    v_max, dv = 1.5, 0.3
+    # the change limit: 0.3 m/s per step toward (2, 0), then the speed limit at 1.5
+    plan = np.array([[2.0, 0.0], [2.0, 0.0], [2.0, 0.0]])
+    got = within_limits(plan, np.array([1.0, 0.0]), v_max, dv)
+    np.testing.assert_allclose(got, [[1.3, 0.0], [1.5, 0.0], [1.5, 0.0]], rtol=0, atol=1e-12)
+    # the speed limit along the segment: (1.4, 0) -> (1.4, 0.8) stops on the speed circle
+    got = within_limits(np.array([[1.4, 0.8]]), np.array([1.4, 0.0]), v_max, 1.0)
+    np.testing.assert_allclose(got, [[1.4, math.sqrt(1.5**2 - 1.4**2)]], rtol=0, atol=1e-12)
+    # a measured v0 above the speed limit: the held velocity is pulled onto the circle
+    got = within_limits(np.array([[2.0, 0.0], [2.0, 0.0]]), np.array([2.0, 0.0]), v_max, 0.15)
+    np.testing.assert_allclose(got, [[1.5, 0.0], [1.5, 0.0]], rtol=0, atol=1e-12)
+    # the input is not changed in place
+    assert np.array_equal(plan, [[2.0, 0.0]] * 3)
+
+
+def test_shifted_plan_drops_the_first_and_repeats_the_last():
+    plan = np.array([[1.0, 0.0], [2.0, 0.5], [3.0, 1.0]])
+    np.testing.assert_array_equal(shifted_plan(plan), [[2.0, 0.5], [3.0, 1.0], [3.0, 1.0]])
+
+
+def test_braking_plan_slows_by_dv_per_step_along_the_velocity():
+    got = braking_plan(np.array([0.6, 0.8]), 0.3, 5)  # speed 1 along (0.6, 0.8)
+    speeds = np.array([0.7, 0.4, 0.1, 0.0, 0.0])
+    np.testing.assert_allclose(got, speeds[:, None] * [0.6, 0.8], rtol=0, atol=1e-12)
+    assert braking_plan(np.zeros(2), 0.3, 4).shape == (4, 2)
+    assert np.array_equal(braking_plan(np.zeros(2), 0.3, 4), np.zeros((4, 2)))
+    assert np.array_equal(braking_plan(np.array([0.0, -0.2]), 0.3, 2), np.zeros((2, 2)))
+
+
+@pytest.mark.parametrize(
+    ("velocity", "reach", "brake"),
+    [
+        ((1.0, 0.0), 0.3, (0.7, 0.0)),
+        ((0.0, -0.2), 0.3, (0.0, 0.0)),
+        ((0.3, 0.4), 0.5, (0.0, 0.0)),  # reach = speed exactly: a full stop
+        ((3.0, 4.0), 0.5, (0.6, 0.8)),  # above top speed 1.5: first limited to 1.5
+    ],
+)
+def test_reachable_rows_are_current_brake_and_closest(velocity, reach, brake):
+    v_max = 1.5
+    rows = reachable_velocities(np.array(velocity), np.array([0.0, 1.4]), reach, v_max, 2, 8)
+    assert rows.shape == (3 + 2 * 8, 2)
+    v0 = np.array(velocity) * min(1.0, v_max / math.hypot(*velocity))
+    np.testing.assert_allclose(rows[0], v0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(rows[1], brake, rtol=0, atol=1e-12)
+    speeds, steps = np.hypot(*rows.T), np.hypot(*(rows - v0).T)
+    assert np.all(speeds <= v_max + 1e-12) and np.all(steps <= reach + 1e-12)
