@@ -194,3 +194,25 @@ def test_goal_at_exactly_the_tolerance_is_reached():
     env.reset(seed=0)
     _, _, term, _, info = env.step(np.zeros(2, dtype=np.float32))
     assert not term and info["rewards"]["goal"] == 0.0
+
+
+class WaypointAtReach(AtTolerance):
+    """AtTolerance with a route: the first waypoint is 0.25 m from the start (exactly)."""
+
+    def _generate(self, rng: np.random.Generator, options: dict) -> Layout:
+        layout = super()._generate(rng, options)
+        layout.goal = np.array([5.0, 1.0])
+        layout.waypoints = np.array([[0.75, 1.0], [5.0, 1.0]])
+        return layout
+
+
+def test_a_waypoint_at_exactly_the_reach_is_passed():
+    # reach = max(goal_tolerance, robot radius) = 0.25 m = the distance to the waypoint
+    env = WaypointAtReach(goal_tolerance=0.25, robot_radius=0.25)
+    obs, _ = env.reset(seed=0)
+    np.testing.assert_array_equal(obs["goal"], np.float32([0.75, 1.0]))
+    obs, _, term, _, info = env.step(np.zeros(2, dtype=np.float32))
+    np.testing.assert_array_equal(obs["goal"], np.float32([5.0, 1.0]))
+    assert not term and info["rewards"]["progress"] == 0.0 and info["rewards"]["goal"] == 0.0
+    obs, _, _, _, info = env.step(np.zeros(2, dtype=np.float32))
+    np.testing.assert_array_equal(obs["goal"], np.float32([5.0, 1.0]))
