@@ -32,6 +32,7 @@ def _brute_step(prev: np.ndarray, target: np.ndarray, v_max: float, dv_max: floa
 @example(np.array([1.4, 0.0]), np.array([1.4, 0.8]), 1.5, 1.0)  # the speed limit binds
 @example(np.array([0.0, 0.0]), np.array([2.0, 0.0]), 1.5, 0.3)  # the change limit binds
 @example(np.array([1.0, 0.0]), np.array([1.3, 0.0]), 1.5, 0.3)  # a step of exactly dv_max
+@example(np.array([1.5, 0.0]), np.array([1.5, 0.5]), 1.5, 1.0)  # from on the speed circle
 def test_one_step_moves_toward_the_target_as_far_as_both_limits_allow(prev, target, v_max, dv):
     assume(math.hypot(*prev) <= v_max)
     got = within_limits(target[None, :], prev, v_max, dv)[0]
@@ -91,3 +92,21 @@ def test_reachable_rows_are_current_brake_and_closest(velocity, reach, brake):
     np.testing.assert_allclose(rows[1], brake, rtol=0, atol=1e-12)
     speeds, steps = np.hypot(*rows.T), np.hypot(*(rows - v0).T)
     assert np.all(speeds <= v_max + 1e-12) and np.all(steps <= reach + 1e-12)
+
+
+def test_a_measured_v0_above_the_speed_limit_is_pulled_onto_the_circle():
+    v_max = 1.5
+    # too fast, the plan's first velocity turns a little: the speed is limited along it
+    for v0, target in (((2.0, 0.0), (1.9, 0.1)), ((0.5, 2.0), (0.5, 1.9))):
+        got = within_limits(np.array([target]), np.array(v0), v_max, 0.5)[0]
+        want = v_max * np.array(target) / math.hypot(*target)
+        np.testing.assert_allclose(got, want, rtol=0.0, atol=1e-12)
+    # a plan through the speed disc to beyond it: its end limited radially, not at the exit
+    got = within_limits(np.array([[-1.7, 0.3]]), np.array([1.8, 0.0]), v_max, 5.0)[0]
+    np.testing.assert_allclose(got, v_max * np.array([-1.7, 0.3]) / math.hypot(-1.7, 0.3))
+
+
+def test_integer_plans_come_back_as_floats():
+    got = within_limits(np.array([[3, 0], [3, 0]]), np.array([0, 0]), 1.5, 0.3)
+    assert got.dtype == np.float64
+    np.testing.assert_allclose(got, [[0.3, 0.0], [0.6, 0.0]], rtol=0.0, atol=1e-12)
