@@ -110,3 +110,42 @@ def test_integer_plans_come_back_as_floats():
     got = within_limits(np.array([[3, 0], [3, 0]]), np.array([0, 0]), 1.5, 0.3)
     assert got.dtype == np.float64
     np.testing.assert_allclose(got, [[0.3, 0.0], [0.6, 0.0]], rtol=0.0, atol=1e-12)
+
+
+def _disc_samples(v0: np.ndarray, reach: float, v_max: float) -> np.ndarray:
+    """Dense samples of {|v - v0| <= reach} ∩ {|v| <= v_max}: its interior and both
+    boundary circles (the brute-force check of the closest reachable velocity)."""
+    rng = np.random.default_rng(0)
+    r, a = reach * np.sqrt(rng.random(20_000)), rng.uniform(0.0, 2.0 * np.pi, 20_000)
+    ring = np.linspace(0.0, 2.0 * np.pi, 4000, endpoint=False)
+    unit = np.stack([np.cos(ring), np.sin(ring)], axis=1)
+    pts = np.vstack(
+        [
+            v0 + r[:, None] * np.stack([np.cos(a), np.sin(a)], axis=1),
+            v0 + reach * unit,
+            v_max * unit,
+        ]
+    )
+    keep = (np.hypot(*pts.T) <= v_max + 1e-12) & (np.hypot(*(pts - v0).T) <= reach + 1e-12)
+    return pts[keep]
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    vector,
+    st.tuples(st.floats(-4.0, 4.0), st.floats(-4.0, 4.0)).map(np.array),
+    st.floats(0.05, 3.5),
+)
+@example(np.array([1.0, 0.0]), np.array([3.0, 0.0]), 0.8)  # ideal beyond top speed, reachable
+@example(np.array([1.0, 0.0]), np.array([0.0, 3.0]), 0.5)  # beyond both: a corner
+@example(np.array([0.0, 0.0]), np.array([0.0, -2.5]), 2.0)  # on the speed circle's ray
+def test_closest_reachable_to_any_ideal_beats_dense_sampling(v0, ideal, reach):
+    """The ideal anywhere, inside or beyond top speed, reachable or not."""
+    v_max = 1.5
+    assume(math.hypot(*v0) <= v_max)
+    closest = reachable_velocities(v0, ideal, reach, v_max, 2, 4)[2]
+    assert math.hypot(*closest) <= v_max + 1e-9
+    assert math.hypot(*(closest - v0)) <= reach + 1e-9
+    samples = _disc_samples(v0, reach, v_max)
+    best = np.hypot(*(samples - ideal).T).min()
+    assert math.hypot(*(closest - ideal)) <= best + 1e-9
