@@ -149,3 +149,11 @@ def test_closest_reachable_to_any_ideal_beats_dense_sampling(v0, ideal, reach):
     samples = _disc_samples(v0, reach, v_max)
     best = np.hypot(*(samples - ideal).T).min()
     assert math.hypot(*(closest - ideal)) <= best + 1e-9
+
+
+def test_reachable_grid_defaults_to_six_rings_of_24():
+    rows = reachable_velocities(np.zeros(2), np.array([1.0, 0.0]), 0.3, 1.5)
+    assert rows.shape == (3 + 6 * 24, 2)
+    # the sixth and outermost ring is the reach circle around v0 (here 0)
+    np.testing.assert_allclose(np.hypot(*rows[3 + 5 * 24 :].T), 0.3, rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(np.hypot(*rows[3 + 4 * 24 : 3 + 5 * 24].T), 0.25, rtol=0, atol=1e-12)
