@@ -138,6 +138,8 @@ def _disc_samples(v0: np.ndarray, reach: float, v_max: float) -> np.ndarray:
 )
 @example(np.array([1.0, 0.0]), np.array([3.0, 0.0]), 0.8)  # ideal beyond top speed, reachable
 @example(np.array([1.0, 0.0]), np.array([0.0, 3.0]), 0.5)  # beyond both: a corner
+@example(np.array([1.2, 0.0]), np.array([3.0, 3.0]), 0.5)  # a corner, |v0| != 1
+@example(np.array([0.0, -1.3]), np.array([2.0, -2.0]), 0.4)  # the other corner
 @example(np.array([0.0, 0.0]), np.array([0.0, -2.5]), 2.0)  # on the speed circle's ray
 def test_closest_reachable_to_any_ideal_beats_dense_sampling(v0, ideal, reach):
     """The ideal anywhere, inside or beyond top speed, reachable or not."""
@@ -154,6 +156,15 @@ def test_closest_reachable_to_any_ideal_beats_dense_sampling(v0, ideal, reach):
 def test_reachable_grid_defaults_to_six_rings_of_24():
     rows = reachable_velocities(np.zeros(2), np.array([1.0, 0.0]), 0.3, 1.5)
     assert rows.shape == (3 + 6 * 24, 2)
+    # ring by ring from the inside, each counter-clockwise from +x (odd rings staggered)
+    np.testing.assert_allclose(rows[3], [0.05, 0.0], rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(rows[4], 0.05 * np.array([np.cos(np.pi / 12), np.sin(np.pi / 12)]))
     # the sixth and outermost ring is the reach circle around v0 (here 0)
     np.testing.assert_allclose(np.hypot(*rows[3 + 5 * 24 :].T), 0.3, rtol=0.0, atol=1e-12)
     np.testing.assert_allclose(np.hypot(*rows[3 + 4 * 24 : 3 + 5 * 24].T), 0.25, rtol=0, atol=1e-12)
+
+
+def test_velocity_may_be_given_as_one_row():
+    a = reachable_velocities(np.array([[1.0, 0.2]]), np.array([0.0, 1.0]), 0.3, 1.5)
+    b = reachable_velocities(np.array([1.0, 0.2]), np.array([0.0, 1.0]), 0.3, 1.5)
+    np.testing.assert_array_equal(a, b)
