@@ -139,6 +139,7 @@ def _disc_samples(v0: np.ndarray, reach: float, v_max: float) -> np.ndarray:
 @example(np.array([1.0, 0.0]), np.array([3.0, 0.0]), 0.8)  # ideal beyond top speed, reachable
 @example(np.array([1.0, 0.0]), np.array([0.0, 3.0]), 0.5)  # beyond both: a corner
 @example(np.array([1.2, 0.0]), np.array([3.0, 3.0]), 0.5)  # a corner, |v0| != 1
+@example(np.array([0.8, 0.0]), np.array([3.0, 3.0]), 1.0)  # a corner, |v0| < 1
 @example(np.array([0.0, -1.3]), np.array([2.0, -2.0]), 0.4)  # the other corner
 @example(np.array([0.0, 0.0]), np.array([0.0, -2.5]), 2.0)  # on the speed circle's ray
 def test_closest_reachable_to_any_ideal_beats_dense_sampling(v0, ideal, reach):
