@@ -169,3 +169,68 @@ def test_velocity_may_be_given_as_one_row():
     a = reachable_velocities(np.array([[1.0, 0.2]]), np.array([0.0, 1.0]), 0.3, 1.5)
     b = reachable_velocities(np.array([1.0, 0.2]), np.array([0.0, 1.0]), 0.3, 1.5)
     np.testing.assert_array_equal(a, b)
+
+
+# ---------------------------------------------------------------------------------------
+# VO-MPC's solver loop: statuses, retries, warm starts and its debug log
+# ---------------------------------------------------------------------------------------
+
+
+class _Scripted:
+    """A PlanSolver that records each call's ``lam0`` and answers from a script: a plan to
+    delegate to ``inner``, or an exception to raise."""
+
+    def __init__(self, inner, script):
+        self.inner, self.script, self.lam0s = inner, list(script), []
+
+    def solve(self, params, x0, lam0):
+        self.lam0s.append(lam0)
+        step = self.script.pop(0)
+        if step == "solve":
+            return self.inner.solve(params, x0, lam0)
+        raise step
+
+
+def _scene_obs(k: int):
+    from _scenes import Obstacle, Scene, default_spec, make_observation
+
+    spec = default_spec()
+    scene = Scene(spec, (0.0, 0.0), (10.0, 0.0), [Obstacle((4.0, 1.0))])
+    pos, vel, rad = scene.obstacle_arrays()
+    p = np.array([0.1 * k, 0.0])
+    return spec, make_observation(scene, p, np.array([1.0, 0.0]), pos, vel, rad)
+
+
+def test_solver_loop_statuses_retries_warm_starts_and_log(caplog):
+    from planners.vo_mpc import FALLBACK_SHIFTED, SolverError, VOMPCPlanner
+
+    spec, obs = _scene_obs(0)
+    policy = VOMPCPlanner(spec, horizon=5)
+    assert policy.config.warm_start_duals
+    first, second = policy.solvers[0], policy.solvers[-1]
+    one = _Scripted(first, ["solve", SolverError("aborted: eigen"), "solve"])
+    two = _Scripted(second, [RuntimeError("casadi broke")])
+    policy.solvers = (one, two)
+    with caplog.at_level("DEBUG", logger="planners.vo_mpc.planner"):
+        policy.act(obs)  # step 0: solved by the first solver
+        assert policy.retries == 0 and policy.debug.fallback == ""
+        policy.act(_scene_obs(1)[1])  # step 1: both fail, the shifted plan is the cheapest
+    assert policy.retries == 1 and policy.debug.fallback == FALLBACK_SHIFTED
+    assert policy.last_status == "exception: casadi broke"
+    # the first solver was warm-started without duals, then with the last solve's
+    assert one.lam0s[0] is None and two.lam0s[0] is not None
+    assert one.lam0s[1].shape == policy.problem.ubg.shape
+    assert np.array_equal(one.lam0s[1], two.lam0s[0])
+    messages = [r.getMessage() for r in caplog.records]
+    assert "VO-MPC solver ended without a plan at step 1: aborted: eigen" in messages
+    assert "VO-MPC: retrying with solver 1 at step 1" in messages
+    assert "VO-MPC solver raised at step 1: casadi broke" in messages
+    (fallback,) = [m for m in messages if m.startswith("VO-MPC fallback at step 1: ")]
+    assert fallback.startswith("VO-MPC fallback at step 1: shifted_plan of (penetration [m], cost)")
+    for kind in ("'shifted_plan': (0.0, ", "'vo': (0.0, ", "'hold': (0.0, ", "'brake': (0.0, "):
+        assert kind in fallback
+    # the status of an aborted solve is its message
+    policy.solvers = (one,)
+    one.script = [SolverError("aborted: again")]
+    policy.act(_scene_obs(2)[1])
+    assert policy.last_status == "aborted: again" and policy.retries == 1
