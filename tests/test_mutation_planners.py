@@ -234,3 +234,66 @@ def test_solver_loop_statuses_retries_warm_starts_and_log(caplog):
     one.script = [SolverError("aborted: again")]
     policy.act(_scene_obs(2)[1])
     assert policy.last_status == "aborted: again" and policy.retries == 1
+
+
+class _Returning:
+    """A PlanSolver returning the decision vectors of a script, unconverged."""
+
+    def __init__(self, xs):
+        self.xs = list(xs)
+
+    def solve(self, params, x0, lam0):
+        from planners.vo_mpc import SolverResult
+
+        return SolverResult(self.xs.pop(0), None, "Forced_Failure", False)
+
+
+def test_plans_of_the_wrong_size_or_infeasible_are_refused(caplog):
+    from planners.vo_mpc import FALLBACK_VO, VOMPCPlanner
+
+    spec, obs = _scene_obs(0)
+    policy = VOMPCPlanner(spec, horizon=5)
+    n_x = policy.problem.n_x
+    policy.solvers = (_Returning([np.zeros(n_x + 2), np.full(n_x, 50.0)]),) * 2
+    with caplog.at_level("DEBUG", logger="planners.vo_mpc.planner"):
+        action = policy.act(obs)  # a finite plan of the wrong size, then an infeasible one
+    assert policy.debug.fallback == FALLBACK_VO and np.all(np.abs(action) <= 1.0)
+    assert policy.retries == 1 and policy.last_status == "Forced_Failure"
+    messages = [r.getMessage() for r in caplog.records]
+    assert "VO-MPC solver returned a non-finite plan (Forced_Failure)" in messages
+    rejected = [m for m in messages if m.startswith("VO-MPC plan rejected (Forced_Failure): ")]
+    assert len(rejected) == 1 and float(rejected[0].rsplit(" ", 1)[1]) > 1.0
+
+
+class _Unconverged:
+    """Delegates, then reports the solve as unconverged, with ``lam`` replaced."""
+
+    def __init__(self, inner, lam):
+        self.inner, self.lam, self.lam0s = inner, lam, []
+
+    def solve(self, params, x0, lam0):
+        self.lam0s.append(lam0)
+        result = self.inner.solve(params, x0, lam0)
+        lam = result.lam if self.lam == "keep" else self.lam
+        return result._replace(lam=lam, status="Maximum_Iterations_Exceeded", success=False)
+
+
+@pytest.mark.parametrize("lam", ["keep", "short", "nan"])
+def test_a_feasible_unconverged_iterate_is_accepted_and_bad_duals_dropped(lam, caplog):
+    from planners.vo_mpc import VOMPCPlanner
+
+    spec, obs = _scene_obs(0)
+    policy = VOMPCPlanner(spec, horizon=5)
+    m = policy.problem.ubg.shape[0]
+    bad = {"keep": "keep", "short": np.zeros(m - 1), "nan": np.full(m, np.nan)}[lam]
+    solver = _Unconverged(policy.solvers[0], bad)
+    policy.solvers = (solver,)
+    with caplog.at_level("DEBUG", logger="planners.vo_mpc.planner"):
+        policy.act(obs)
+    assert policy.debug.fallback == "" and policy.total_fallbacks == 0
+    assert policy.last_status == "Maximum_Iterations_Exceeded"
+    policy.act(_scene_obs(1)[1])
+    messages = [r.getMessage() for r in caplog.records]
+    assert "VO-MPC: feasible iterate accepted after Maximum_Iterations_Exceeded" in messages
+    # duals of the right size and finite warm-start the next solve; others are dropped
+    assert (solver.lam0s[1] is not None) == (lam == "keep")
