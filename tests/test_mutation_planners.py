@@ -274,7 +274,7 @@ class _Unconverged:
     def solve(self, params, x0, lam0):
         self.lam0s.append(lam0)
         result = self.inner.solve(params, x0, lam0)
-        lam = result.lam if self.lam == "keep" else self.lam
+        lam = result.lam if isinstance(self.lam, str) else self.lam
         return result._replace(lam=lam, status="Maximum_Iterations_Exceeded", success=False)
 
 
