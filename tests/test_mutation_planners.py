@@ -297,3 +297,28 @@ def test_a_feasible_unconverged_iterate_is_accepted_and_bad_duals_dropped(lam, c
     assert "VO-MPC: feasible iterate accepted after Maximum_Iterations_Exceeded" in messages
     # duals of the right size and finite warm-start the next solve; others are dropped
     assert (solver.lam0s[1] is not None) == (lam == "keep")
+
+
+def test_a_solved_plan_is_shifted_at_most_n_minus_1_times():
+    """One solve (N = 5), then a failing solver; the robot does what was planned, at top
+    speed toward the goal. The shifted plan is the least bad 4 times; then it would only
+    hold v_N, and ties with VO's velocity (equal plans): VO is taken, as no fifth shift
+    is a candidate (with one, the tie would go to the shifted plan)."""
+    from _scenes import Obstacle, Scene, default_spec, make_observation
+
+    from planners.vo_mpc import FALLBACK_SHIFTED, FALLBACK_VO, VOMPCPlanner
+
+    spec = default_spec()
+    scene = Scene(spec, (0.0, 0.0), (20.0, 0.0), [Obstacle((60.0, 60.0))])
+    pos, vel, rad = scene.obstacle_arrays()
+    policy = VOMPCPlanner(spec, horizon=5)
+    policy.solvers = (_Scripted(policy.solvers[0], ["solve"] + [RuntimeError("x")] * 8),)
+    p, v = np.zeros(2), np.array([1.5, 0.0])
+    seq = []
+    for _ in range(9):
+        policy.act(make_observation(scene, p, v, pos, vel, rad))
+        plan = policy.debug.planned_velocities
+        seq.append(policy.debug.fallback)
+        p, v = p + spec.dt * plan[0], plan[0].copy()
+    assert seq == ["", *[FALLBACK_SHIFTED] * 4, *[FALLBACK_VO] * 4]
+    assert dict(policy.fallbacks) == {FALLBACK_SHIFTED: 4, FALLBACK_VO: 4}
