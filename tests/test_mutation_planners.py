@@ -322,3 +322,67 @@ def test_a_solved_plan_is_shifted_at_most_n_minus_1_times():
         p, v = p + spec.dt * plan[0], plan[0].copy()
     assert seq == ["", *[FALLBACK_SHIFTED] * 4, *[FALLBACK_VO] * 4]
     assert dict(policy.fallbacks) == {FALLBACK_SHIFTED: 4, FALLBACK_VO: 4}
+
+
+class _Spy:
+    """A PlanSolver that keeps the parameters and always fails."""
+
+    params = None
+
+    def solve(self, params, x0, lam0):
+        self.params = params
+        raise RuntimeError("no plan")
+
+
+@pytest.mark.parametrize(
+    "circle", [(3.4, 3.1, 0.3), (3.9, 1.6, 0.2)], ids=["the-wall-binds", "the-circle-binds"]
+)
+def test_the_vo_candidate_is_classic_vo_on_the_whole_observation(circle, caplog):
+    """The fallback's VO candidate (scored in its debug log) is classic VO's velocity for
+    the observation as it is: obstacles relative to the robot, the walls, the static
+    circles and the planner's tau and margin."""
+    import re
+
+    from _scenes import Obstacle, Scene, default_spec, make_observation
+
+    from planners.base import ideal_velocity
+    from planners.vo import VOConfig, select_velocity
+    from planners.vo_mpc import VOMPCPlanner
+    from vo_gym.interface import parse_observation
+
+    spec = default_spec()
+    scene = Scene(spec, (3.0, 2.0), (8.0, 2.0), [Obstacle((4.6, 2.1), (-0.5, 0.0))])
+    pos, vel, rad = scene.obstacle_arrays()
+    obs = make_observation(scene, np.array([3.0, 2.0]), np.array([1.0, -0.3]), pos, vel, rad)
+    obs["bounds"] = np.float32([0.0, 1.3, 10.0, 6.0])
+    obs["static_circles"] = np.float32(circle)
+    obs["static_mask"] = np.int8([1])
+    policy = VOMPCPlanner(spec, horizon=5, tau=2.0, safety_margin=0.15)
+    spy = _Spy()
+    policy.solvers = (spy,)
+    with caplog.at_level("DEBUG", logger="planners.vo_mpc.planner"):
+        policy.act(obs)
+    o = parse_observation(obs)
+    sel = select_velocity(
+        spec,
+        o.velocity,
+        ideal_velocity(o, spec),
+        o.obstacle_positions - o.position,
+        o.obstacle_velocities,
+        o.obstacle_radii,
+        VOConfig(tau=2.0, safety_margin=0.15),
+        position=o.position,
+        bounds=o.bounds,
+        static_circles=o.static_circles,
+    )
+    dv = spec.max_accel * policy.problem.step_dt
+    plan = within_limits(np.tile(sel.velocity, (5, 1)), o.velocity, spec.max_speed, dv)
+    cost = float(policy.problem.cost(plan.ravel(), spy.params))
+    (line,) = [r.getMessage() for r in caplog.records if "fallback at step 0" in r.getMessage()]
+    kind = "vo_least_penetrating" if sel.fallback else "vo"
+    logged = re.search(rf"'{kind}': \(([-0-9.e]+), ([-0-9.e]+)\)", line)
+    assert logged is not None, line
+    assert float(logged[2]) == pytest.approx(round(cost, 3), abs=1e-9)
+    assert float(logged[1]) == pytest.approx(
+        round(policy.problem.penetration(plan, spy.params), 4), abs=1e-9
+    )
