@@ -234,6 +234,11 @@ def test_solver_loop_statuses_retries_warm_starts_and_log(caplog):
     one.script = [SolverError("aborted: again")]
     policy.act(_scene_obs(2)[1])
     assert policy.last_status == "aborted: again" and policy.retries == 1
+    # the episode's retries add up
+    one.script, two.script = [SolverError("aborted")], [RuntimeError("broke")]
+    policy.solvers = (one, two)
+    policy.act(_scene_obs(3)[1])
+    assert policy.retries == 2
 
 
 class _Returning:
