@@ -14,7 +14,7 @@ Usage (from the repository root; ``make mutation`` runs every module)::
     python tests/benchmarks/mutation.py --list                # the module table
     python tests/benchmarks/mutation.py --keep /tmp/mut ...   # keep the copies
 
-Not run in CI: it is slow (the whole table takes about an hour on two cores).
+Not run in CI: it is slow (the whole table takes a few hours on two shared cores).
 """
 
 from __future__ import annotations
