@@ -141,7 +141,8 @@ def test_twist_action_sets_the_yaw_rate():
 
 
 def test_episode_counts_its_steps_and_keeps_the_trail():
-    env = Open()
+    """The trail is kept for a renderer only (nothing else reads it); the steps always."""
+    env = Open(render_mode="rgb_array")
     env.reset(seed=0)
     ep = env._episode
     trail = [tuple(env.world_state()["robot_position"].tolist())]
@@ -150,6 +151,12 @@ def test_episode_counts_its_steps_and_keeps_the_trail():
         trail.append(tuple(env.world_state()["robot_position"].tolist()))
         assert ep.steps == k
     assert ep.trail == trail
+    headless = Open()
+    headless.reset(seed=0)
+    for k in range(1, 4):
+        headless.step(np.array([0.5, 0.5], dtype=np.float32))
+        assert headless._episode.steps == k
+    assert headless._episode.trail == trail[:1]
 
 
 class Fleeing(Big):
