@@ -70,6 +70,10 @@ CASES = {
         *["experiment", "crowdnav", "-n", "1", "--planners", "straight,nope"],
         *["--out", "{out}"],
     ],
+    "crowdnav-unknown-scene": [
+        *["experiment", "crowdnav", "-n", "1", "--planners", "straight"],
+        *["--scenes", "square", "--out", "{out}"],
+    ],
 }
 
 
@@ -150,3 +154,8 @@ def test_crowdnav_writes_its_table_into_out(capsys, tmp_path: Path) -> None:
     assert {r["scene"] for r in rows} == {"circle_crossing", "square_crossing"}
     assert all(r["planner"] == "straight" and r["cases"] == "1" for r in rows)
     assert "straight" in (out / "crowdnav.txt").read_text()
+    only = tmp_path / "square"
+    argv = ["experiment", "crowdnav", "-n", "1", "--planners", "straight", "--out", str(only)]
+    assert cli.main([*argv, "--scenes", "square_crossing"]) == 0
+    with open(only / "crowdnav.csv", newline="") as fh:
+        assert [r["scene"] for r in csv.DictReader(fh)] == ["square_crossing"]

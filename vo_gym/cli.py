@@ -256,10 +256,12 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         from vo_gym.bench import crowdnav
 
         names = [checks.check_planner(name.strip()) for name in args.planners.split(",")]
-        checks.crowdnav_check(names, args.people, args.people_model, args.visible)
+        scenes = [scene.strip() for scene in args.scenes.split(",")]
+        checks.crowdnav_check(names, args.people, args.people_model, args.visible, scenes)
         out = None if args.out is None else check_output_dir(args.out)
         rows = crowdnav.run_crowdnav(
             planners=names,
+            scenes=scenes,
             cases=args.episodes or crowdnav.CASES,
             n_people=args.people,
             people=args.people_model,
@@ -416,6 +418,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--planners", default="vo,vo-mpc,orca,apf,dwa,mpc,straight",
         help="crowdnav: comma-separated planners (default: all seven)",
+    )  # fmt: skip
+    p.add_argument(
+        "--scenes", default="circle_crossing,square_crossing",
+        help="crowdnav: comma-separated scenes (default: both)",
     )  # fmt: skip
     p.add_argument("--people", type=int, default=5, help="crowdnav: number of people")
     p.add_argument(

@@ -123,17 +123,29 @@ def build_check(
     return env
 
 
-def crowdnav_check(names: list[str], n_people: int, people: str, robot_visible: bool) -> None:
-    """Build each crowdnav scene (:func:`vo_gym.bench.crowdnav.crowdnav_env`'s arguments)
-    and each planner on it once, so bad settings fail fast."""
+def crowdnav_check(
+    names: list[str],
+    n_people: int,
+    people: str,
+    robot_visible: bool,
+    scenes: list[str] | None = None,
+) -> None:
+    """Build and reset each crowdnav scene (:func:`vo_gym.bench.crowdnav.crowdnav_env`'s
+    arguments; default both) and build each planner on it once, so bad settings fail
+    fast."""
     import planners as registry
     from vo_gym.bench import crowdnav
 
-    for scene in crowdnav.SCENES:
+    for scene in crowdnav.SCENES if scenes is None else scenes:
+        if scene not in crowdnav.SCENES:
+            raise UsageError(f"--scenes: unknown scene {scene!r}; one of {list(crowdnav.SCENES)}")
         try:
             env = crowdnav.crowdnav_env(scene, n_people, people, robot_visible)
+            env.reset(options={"case": 0})
         except (TypeError, ValueError) as exc:
-            raise UsageError(f"bad crowdnav setting (--people {n_people}): {exc}") from None
+            raise UsageError(
+                f"bad crowdnav setting (--people {n_people}) for {scene}: {exc}"
+            ) from None
         try:
             for name in names:
                 check_model(name, {}, "vo_gym/Crowd-v0", hint="crowdnav runs shipped models only")
