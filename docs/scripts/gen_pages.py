@@ -197,9 +197,8 @@ def _aliases() -> list[str]:
 
 def planner_classes() -> dict[str, type]:
     """``name -> class`` of every model-based planner (subclasses of ``planners.Planner``)."""
-    importlib.import_module("planners.vo")
-    importlib.import_module("planners.vo_mpc")
-    importlib.import_module("planners.baselines")
+    for info in pkgutil.walk_packages(planners.__path__, "planners."):
+        importlib.import_module(info.name)  # every planner class, including new ones
     found: dict[str, type] = {}
     todo = [planners.Planner]
     while todo:
