@@ -27,6 +27,7 @@ from planners.vo_mpc import (
     FALLBACK_VO,
     FALLBACK_VO_LEAST,
     HESSIANS,
+    LIMIT_REPAIR_TOL,
     QP_SOLVERS,
     VO_MPC_TRACKER,
     PlanSolver,
@@ -918,3 +919,31 @@ def test_tracker_takes_the_declared_sensor_noise() -> None:
     own = VOMPCPlanner(SPEC, horizon=3).tracker.config
     assert own.position_noise == VO_MPC_TRACKER.position_noise
     assert own.velocity_noise == VO_MPC_TRACKER.velocity_noise
+
+
+@pytest.mark.parametrize("over, repaired", [(0.01, True), (0.4, False)])
+def test_a_plan_just_outside_the_limits_is_pulled_inside_not_rejected(
+    over: float, repaired: bool
+) -> None:
+    """An SQP stopped by its iteration limit returns an iterate a little outside the
+    velocity-change limit: with soft constraints it is pulled inside (and accepted, no
+    fallback); one far outside (beyond LIMIT_REPAIR_TOL) is still rejected."""
+    v0 = np.array([1.0, 0.0])
+    dv_max = SPEC.max_accel * SPEC.dt
+    step = np.array([dv_max + over, 0.0])  # the first change exceeds the limit by `over`
+    probe = VOMPCPlanner(SPEC)
+    x = np.zeros(probe.problem.n_x)
+    x[: 2 * N_STEPS] = np.tile(v0 + step, N_STEPS)
+    excess = (dv_max + over) ** 2 - dv_max**2  # [m²/s²], the squared row's violation
+    assert (excess <= LIMIT_REPAIR_TOL) == repaired
+    policy = VOMPCPlanner(SPEC, solvers=[FakeSolver(x)])
+    policy.act(one_obstacle_obs(SCENES["crossing_90"], (0.0, 0.0), v0))
+    if repaired:
+        assert policy.debug.fallback == "" and policy.total_fallbacks == 0
+        assert policy.repairs == 1 and policy.counters["repairs"] == 1
+        plan = policy.debug.planned_velocities
+        np.testing.assert_allclose(plan[0], v0 + np.array([dv_max, 0.0]), atol=1e-9)  # limit
+        assert np.all(np.hypot(*(np.diff(plan, axis=0)).T) <= dv_max + 1e-9)
+    else:
+        assert policy.debug.fallback != "" and policy.total_fallbacks == 1
+        assert policy.repairs == 0

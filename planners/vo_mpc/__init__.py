@@ -146,6 +146,7 @@ from planners.vo_mpc.planner import (
     FALLBACK_SHIFTED,
     FALLBACK_VO,
     FALLBACK_VO_LEAST,
+    LIMIT_REPAIR_TOL,
     VOMPCPlanner,
 )
 from planners.vo_mpc.plans import within_limits
@@ -168,6 +169,7 @@ __all__ = [
     "FALLBACK_VO_LEAST",
     "FEASIBILITY_TOL",
     "HESSIANS",
+    "LIMIT_REPAIR_TOL",
     "QP_SOLVERS",
     "SOLVERS",
     "VO_MPC_TRACKER",

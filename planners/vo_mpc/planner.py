@@ -18,6 +18,7 @@ from planners.vo_mpc.plans import (
     RADIUS_CAP_SLACK,
     braking_plan,
     combined_radii,
+    shifted_duals,
     shifted_plan,
     wall_limits,
     within_limits,
@@ -43,6 +44,7 @@ __all__ = [
     "FALLBACK_SHIFTED",
     "FALLBACK_VO",
     "FALLBACK_VO_LEAST",
+    "LIMIT_REPAIR_TOL",
     "NEAR_ACTIVE",
     "RADIUS_CAP_SLACK",
     "SYMMETRY_NUDGE",
@@ -75,6 +77,10 @@ FALLBACK_ORDER: tuple[str, ...] = (
     FALLBACK_BRAKE,
 )
 """The fallback candidates in the order that breaks ties of penetration and cost."""
+
+LIMIT_REPAIR_TOL = 0.05
+"""[m²/s²] With soft constraints, a solver's plan that exceeds the squared speed or
+velocity-change limits by at most this much is pulled inside them instead of rejected."""
 
 HOLD_MIN_SPEED = 1e-6
 """[m/s] Below this speed holding the velocity is braking, and is not a separate candidate."""
@@ -183,16 +189,19 @@ class VOMPCPlanner(Planner):
         self._waypoint_index = 0
         self.last_status = ""  # the solver's return status at the last attempt
         self.retries = 0  # re-solves by a later solver in this episode
+        self.repairs = 0  # solver plans pulled inside the limits, then accepted
         self.soft_steps = 0  # steps whose accepted plan has non-zero slack in this episode
 
     @property
     def counters(self) -> dict[str, int]:
         """This episode's counts: ``steps``, ``soft_steps`` (accepted plans with non-zero
-        slack), ``retries``, ``fallbacks`` (all kinds) and one ``fallback:<kind>`` each."""
+        slack), ``retries``, ``repairs`` (plans pulled inside the limits and accepted),
+        ``fallbacks`` (all kinds) and one ``fallback:<kind>`` each."""
         counts = {
             "steps": self.steps,
             "soft_steps": self.soft_steps,
             "retries": self.retries,
+            "repairs": self.repairs,
             "fallbacks": self.total_fallbacks,
         }
         counts.update({f"fallback:{k}": v for k, v in sorted(self.fallbacks.items())})
@@ -238,13 +247,17 @@ class VOMPCPlanner(Planner):
             wall_limits(obs.bounds, obs.position, self.spec.radius + self.config.safety_margin),
             frames,
         )
-        lam0 = self._shifted_duals(forecast.ids[slots]) if cfg.warm_start_duals else None
+        lam0 = (
+            shifted_duals(self._lam_prev, self._slot_ids, forecast.ids[slots], n)
+            if cfg.warm_start_duals
+            else None
+        )
         self._slot_ids = np.full(problem.n_slots, -1, dtype=np.int64)
         self._slot_ids[: len(slots)] = forecast.ids[slots]
 
         p_dm = problem.casadi_params(params)  # converted once for every evaluation below
         x0 = self._break_symmetry(x0, p_dm, obs.position, positions, velocities)
-        solution = self._solve(params, p_dm, problem.decision(x0, p_dm), lam0)
+        solution = self._solve(params, p_dm, problem.decision(x0, p_dm), lam0, obs)
         if solution is None:
             self._lam_prev = None
             plan, self.debug.slack = self._fallback(obs, ideal, p_dm)
@@ -356,23 +369,13 @@ class VOMPCPlanner(Planner):
             return np.tile(velocity, self.problem.n_steps)
         return shifted_plan(self._plan_prev).ravel()
 
-    def _shifted_duals(self, ids: np.ndarray) -> np.ndarray | None:
-        """Last multipliers shifted by one step, VO rows moved to the slots' new obstacles."""
-        if self._lam_prev is None:
-            return None
-        n, k = self.problem.n_steps, self.problem.n_slots
-        old_slot = {ident: j for j, ident in enumerate(self._slot_ids.tolist()) if ident >= 0}
-        pairs = [(new, old_slot[i]) for new, i in enumerate(ids.tolist()) if i in old_slot]
-        vo_prev = self._lam_prev[: n * k].reshape(n, k)
-        vo = np.zeros((n, k))
-        if pairs:
-            new, old = np.array(pairs).T
-            vo[:-1, new], vo[-1, new] = vo_prev[1:, old], vo_prev[-1, old]
-        rest = self._lam_prev[n * k :].reshape(-1, n)  # walls (4), speeds, changes
-        return np.concatenate([vo.ravel(), np.hstack([rest[:, 1:], rest[:, -1:]]).ravel()])
-
     def _solve(
-        self, params: np.ndarray, p_dm: Any, x0: np.ndarray, lam0: np.ndarray | None
+        self,
+        params: np.ndarray,
+        p_dm: Any,
+        x0: np.ndarray,
+        lam0: np.ndarray | None,
+        obs: Observation,
     ) -> _Solution | None:
         """The solution of the first solver whose plan passes the check, else None;
         ``p_dm``: ``params`` as :meth:`Problem.casadi_params`, for the checks."""
@@ -380,7 +383,7 @@ class VOMPCPlanner(Planner):
             if attempt:
                 self.retries += 1
                 logger.debug("VO-MPC: retrying with solver %d at step %d", attempt, self.steps)
-            solution = self._attempt(solver, params, p_dm, x0, lam0)
+            solution = self._attempt(solver, params, p_dm, x0, lam0, obs)
             if solution is not None:
                 return solution
         return None
@@ -392,8 +395,15 @@ class VOMPCPlanner(Planner):
         p_dm: Any,
         x0: np.ndarray,
         lam0: np.ndarray | None,
+        obs: Observation,
     ) -> _Solution | None:
-        """One solve; its solution if the plan is finite and feasible, else None (never raises)."""
+        """One solve; its solution if the plan is finite and feasible, else None (never raises).
+
+        With soft constraints an iterate within :data:`LIMIT_REPAIR_TOL` of the speed and
+        velocity-change limits (an SQP stopped by its iteration limit) is pulled inside
+        them (:meth:`_within_limits`, as every executed plan is) and checked again: any
+        plan within the limits is feasible with its least slacks. Counted in
+        :attr:`repairs`."""
         n = self.problem.n_steps
         try:
             result = solver.solve(params, x0, lam0)
@@ -414,6 +424,10 @@ class VOMPCPlanner(Planner):
         # Soft constraints: any plan within the limits is feasible with its least slacks
         # (recomputed from the plan, whatever the solver's); hard: every row is checked.
         violation, penetration = self.problem.assess(plan, p_dm)
+        if self.problem.soft and FEASIBILITY_TOL < violation <= LIMIT_REPAIR_TOL:
+            plan = self._within_limits(plan, obs)
+            violation, penetration = self.problem.assess(plan, p_dm)
+            self.repairs += violation <= FEASIBILITY_TOL
         if not violation <= FEASIBILITY_TOL:
             logger.debug(
                 "VO-MPC plan rejected (%s): constraint violation %.3g", self.last_status, violation

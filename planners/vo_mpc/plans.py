@@ -13,6 +13,7 @@ __all__ = [
     "RADIUS_CAP_SLACK",
     "braking_plan",
     "combined_radii",
+    "shifted_duals",
     "shifted_plan",
     "wall_limits",
     "within_limits",
@@ -102,3 +103,23 @@ def braking_plan(velocity: np.ndarray, dv_max: float, n: int) -> np.ndarray:
         return np.zeros((n, 2))
     speeds = np.maximum(speed - dv_max * np.arange(1, n + 1), 0.0)
     return (velocity / speed)[None, :] * speeds[:, None]
+
+
+def shifted_duals(
+    lam_prev: np.ndarray | None, slot_ids: np.ndarray, ids: np.ndarray, n: int
+) -> np.ndarray | None:
+    """The last solve's multipliers ``lam_prev`` shifted by one step, their VO rows moved
+    from the slots' old obstacles (``slot_ids``, −1 for empty) to the new ones (``ids``);
+    None without a last solve. ``n``: the horizon N (K = ``len(slot_ids)`` slots)."""
+    if lam_prev is None:
+        return None
+    k = len(slot_ids)
+    old_slot = {ident: j for j, ident in enumerate(slot_ids.tolist()) if ident >= 0}
+    pairs = [(new, old_slot[i]) for new, i in enumerate(ids.tolist()) if i in old_slot]
+    vo_prev = lam_prev[: n * k].reshape(n, k)
+    vo = np.zeros((n, k))
+    if pairs:
+        new, old = np.array(pairs).T
+        vo[:-1, new], vo[-1, new] = vo_prev[1:, old], vo_prev[-1, old]
+    rest = lam_prev[n * k :].reshape(-1, n)  # walls (4), speeds, changes
+    return np.concatenate([vo.ravel(), np.hstack([rest[:, 1:], rest[:, -1:]]).ravel()])
