@@ -372,6 +372,38 @@ def summary(text: str | None) -> str:
     return docmeta.markdown_inline((text or "").strip().splitlines()[0] if text else "")
 
 
+REPRODUCED = (
+    "## The seed experiment",
+    "## Robustness",
+    "## Highway example",
+    "## Crowds",
+    "## RL baselines",
+)
+"""The README sections the "Reproduce the research" page is made of, in this order."""
+
+
+def reproduce_page() -> str:
+    """The README's measured sections (:data:`REPRODUCED`), copied at build time so the
+    page always shows the README's figures with their commands."""
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    sections = re.split(r"(?m)^(?=## )", readme)
+    parts = [
+        "# Reproduce the research",
+        "",
+        "Each experiment is one command. The sections below are the README's, copied when",
+        "the site is built: the measurements with the command that produced them and the",
+        "machine's conditions as recorded (a shared 2-core development machine); rerun the",
+        "command to measure your own.",
+        "",
+    ]
+    for head in REPRODUCED:
+        found = [sec for sec in sections if sec.startswith(head)]
+        if len(found) != 1:
+            raise RuntimeError(f"README.md has {len(found)} sections starting {head!r}")
+        parts.append(found[0].rstrip() + "\n")
+    return "\n".join(parts)
+
+
 def write(path: str, text: str) -> None:
     with mkdocs_gen_files.open(path, "w") as fh:
         fh.write(text)
@@ -402,6 +434,7 @@ def main() -> None:
         scene = summary(module.__doc__).split(": ", 1)[-1]
         index.append(f"| [`{env_id}`]({name}.md) | {scene} |")
     write("envs/index.md", "\n".join(index) + "\n")
+    write("reproduce.md", reproduce_page())
     with mkdocs_gen_files.open("envs/SUMMARY.md", "w") as fh:
         fh.writelines(nav.build_literate_nav())
 
