@@ -73,6 +73,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "vo_gym/geometry.py": ("tests/test_geometry.py", "tests/test_mutation_geometry.py"),
     "vo_gym/gbm.py": ("tests/test_gbm.py",),
     "vo_gym/prediction.py": ("tests/test_prediction.py", "tests/test_mutation_prediction.py"),
+    "vo_gym/kalman.py": ("tests/test_mutation_kalman.py", "tests/test_prediction.py"),
     "vo_gym/bench/stats.py": ("tests/test_evaluation.py",),
     "envs/rewards.py": ("tests/test_env.py",),
     "envs/base.py": _ENV_STEP_TESTS,
