@@ -101,7 +101,9 @@ def test_forecast_errors_name_n_steps_and_dt():
 def test_a_new_track_starts_with_the_configured_acceleration_prior():
     cfg = TrackerConfig(dt=DT, position_noise=0.2, velocity_noise=0.3, initial_accel_std=2.5)
     tracker = ObstacleTracker(cfg)
-    tracker.update(np.array([4]), np.ones(1), np.array([[1.0, 2.0]]), np.array([[0.5, -1.0]]), [0.3])
+    tracker.update(
+        np.array([4]), np.ones(1), np.array([[1.0, 2.0]]), np.array([[0.5, -1.0]]), [0.3]
+    )
     x, p = tracker.state(4)
     assert np.array_equal(x, [1.0, 2.0, 0.5, -1.0, 0.0, 0.0])
     assert np.array_equal(p, np.diag([0.2**2, 0.2**2, 0.3**2, 0.3**2, 6.25, 6.25]))

@@ -87,7 +87,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     ),
     "planners/vo_mpc/plans.py": _FALLBACK_TESTS,
     "planners/vo_mpc/planner.py": _FALLBACK_TESTS,
-    "planners/vo_mpc/solver.py": _FALLBACK_TESTS,
+    "planners/vo_mpc/solver.py": ("tests/test_mutation_solver.py", *_FALLBACK_TESTS),
 }
 # module -> the only functions (or methods) mutated in it; a module not listed here is
 # mutated whole. The rest of these modules (space and config building, solver options,
