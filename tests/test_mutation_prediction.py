@@ -4,6 +4,8 @@ Written against the public API only (the tracker's internals are being rewritten
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 import pytest
 
@@ -132,3 +134,64 @@ def test_alpha_moves_by_the_exponential_weight_of_dt_over_calibration_time():
     expected = (1.0 - w) + w * 0.5 * e2
     assert 1.0 < expected < cfg.alpha_max
     assert tracker.calibration[0, 0] == pytest.approx(expected, rel=1e-12)
+
+
+def test_track_births_and_deaths_are_logged_at_debug(caplog):
+    tracker = ObstacleTracker(TrackerConfig(dt=DT))
+    zeros = np.zeros((2, 2))
+    with caplog.at_level(logging.DEBUG, logger="vo_gym.prediction"):
+        tracker.update(np.array([4, 7]), np.ones(2), zeros, zeros, np.ones(2))
+        tracker.update(np.array([7, 9]), np.ones(2), zeros, zeros, np.ones(2))
+    messages = [r.getMessage() for r in caplog.records if r.name == "vo_gym.prediction"]
+    assert messages == ["track 4 started", "track 7 started", "track 4 ended", "track 9 started"]
+    assert all(r.levelno == logging.DEBUG for r in caplog.records)
+
+
+def test_a_new_tracker_forecasts_nothing():
+    for adaptive in (False, True):
+        tracker = ObstacleTracker(TrackerConfig(dt=DT, adaptive=adaptive, calibration_steps=2))
+        assert len(tracker) == 0 and tracker.ids.shape == (0,)
+        fc = tracker.forecast(2)
+        assert fc.ids.shape == (0,) and fc.radii.shape == (0,)
+        assert fc.positions.shape == fc.velocities.shape == (0, 3, 2)
+        assert fc.position_cov.shape == (0, 3, 2, 2) and fc.inflated_radii.shape == (0, 3)
+        assert tracker.calibration.shape == (0, 2)
+
+
+def _two_tracks_then_reset(adaptive: bool) -> ObstacleTracker:
+    tracker = ObstacleTracker(TrackerConfig(dt=DT, adaptive=adaptive, calibration_steps=2))
+    z = np.zeros((2, 2))
+    for _ in range(2):
+        tracker.update(np.array([1, 2]), np.ones(2), z, z, np.ones(2))
+    tracker.reset()
+    return tracker
+
+
+def test_reset_drops_every_track():
+    for adaptive in (False, True):
+        tracker = _two_tracks_then_reset(adaptive)
+        assert len(tracker) == 0 and tracker.ids.shape == (0,)
+        assert tracker.calibration.shape == (0, 2)
+        tracker.update(np.array([5]), np.ones(1), np.ones((1, 2)), np.zeros((1, 2)), [0.4])
+        fc = tracker.forecast(1)
+        assert fc.ids.tolist() == [5] and fc.positions.shape == (1, 2, 2)
+        assert np.array_equal(tracker.calibration, np.ones((1, 2)))
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=ValueError,
+    reason="library bug: reset() keeps the last update's radii, so forecast() before the "
+    "next update broadcasts H old radii against 0 tracks",
+)
+def test_a_reset_tracker_forecasts_nothing():
+    fc = _two_tracks_then_reset(adaptive=False).forecast(2)
+    assert fc.radii.shape == (0,) and fc.inflated_radii.shape == (0, 3)
+
+
+def test_a_tracks_filter_snapshot_holds_a_state_column():
+    tracker = ObstacleTracker(TrackerConfig(dt=DT))
+    tracker.update(np.array([3]), np.ones(1), np.array([[1.0, 2.0]]), np.zeros((1, 2)), [0.2])
+    kf = tracker.filters[3]
+    assert kf.x.shape == (6, 1) and kf.P.shape == (6, 6)
+    assert np.array_equal(kf.x[:, 0], [1.0, 2.0, 0.0, 0.0, 0.0, 0.0])
