@@ -154,6 +154,84 @@ def test_closest_reachable_to_any_ideal_beats_dense_sampling(v0, ideal, reach):
     assert math.hypot(*(closest - ideal)) <= best + 1e-9
 
 
+def _rotated(p: tuple[float, float], degrees: float) -> np.ndarray:
+    c, s = math.cos(math.radians(degrees)), math.sin(math.radians(degrees))
+    return np.array([c * p[0] - s * p[1], s * p[0] + c * p[1]])
+
+
+def _corner(v0: np.ndarray, ideal: np.ndarray, reach: float, v_max: float) -> np.ndarray:
+    """The crossing of |v| = v_max and |v - v0| = reach nearer to ``ideal``, by rotating
+    into the frame where v0 lies on +x (crossings at (a, ±h)) and back."""
+    d, phi = math.hypot(*v0), math.atan2(v0[1], v0[0])
+    a = (v_max**2 - reach**2 + d**2) / (2.0 * d)
+    h = math.sqrt(v_max**2 - a**2)
+    both = [_rotated((a, h), math.degrees(phi)), _rotated((a, -h), math.degrees(phi))]
+    return min(both, key=lambda c: math.hypot(*(c - ideal)))
+
+
+@pytest.mark.parametrize(
+    ("v0", "ideal"),
+    [
+        (_rotated((1.2, 0.0), 30.0), _rotated((3.0, 3.0), 30.0)),  # v0 off the axes, +h side
+        (_rotated((1.2, 0.0), 30.0), _rotated((3.0, -3.0), 30.0)),  # the -h side
+        (np.array([0.0, 1.2]), np.array([-3.0, 3.0])),  # v0 along +y; on_speed is 0.14 off in y
+        (np.array([0.0, 1.4]), np.array([1.078, 2.8])),  # on_speed 0.54 away, 0.0002 in y
+        (np.array([0.0, -1.3]), np.array([-2.0, -3.0])),  # along -y, the second crossing
+    ],
+)
+def test_an_ideal_beyond_both_circles_takes_the_nearer_crossing(v0, ideal):
+    reach, v_max = 0.5, 1.5
+    closest = reachable_velocities(v0, ideal, reach, v_max, 2, 4)[2]
+    assert math.hypot(*closest) == pytest.approx(v_max, abs=1e-12)
+    assert math.hypot(*(closest - v0)) == pytest.approx(reach, abs=1e-12)
+    np.testing.assert_allclose(closest, _corner(v0, ideal, reach, v_max), rtol=0, atol=1e-12)
+    samples = _disc_samples(v0, reach, v_max)
+    assert math.hypot(*(closest - ideal)) <= np.hypot(*(samples - ideal).T).min() + 1e-9
+
+
+def test_a_candidate_within_the_slack_of_a_circle_is_taken_as_it_is():
+    """``_closest_reachable`` accepts a candidate up to slack = 1e-12 (1 + v_max + reach)
+    [m/s] outside either circle unchanged, bit for bit, and projects one beyond it."""
+    reach, v_max = 0.5, 1.5
+    slack = 1e-12 * (1.0 + v_max + reach)
+    # the reach circle, around v0 = 0: exactly at reach + slack (the bound itself) is kept
+    at = np.array([reach + slack, 0.0])
+    assert np.array_equal(reachable_velocities(np.zeros(2), at, reach, v_max, 1, 3)[2], at)
+    beyond = np.array([reach + 3.5e-12, 0.0])  # 0.5e-12 beyond the slack
+    got = reachable_velocities(np.zeros(2), beyond, reach, v_max, 1, 3)[2]
+    assert got[0] != beyond[0] and abs(got[0] - reach) <= 1e-15 and got[1] == 0.0
+    # the speed circle, v0 = (1.2, 0) well within reach: v_max + slack is kept
+    v0 = np.array([1.2, 0.0])
+    at = np.array([v_max + slack, 0.0])
+    assert np.array_equal(reachable_velocities(v0, at, reach, v_max, 1, 3)[2], at)
+
+
+def test_the_brake_row_is_plus_zero_when_the_reach_covers_the_speed():
+    rows = reachable_velocities(np.array([-0.5, 0.0]), np.zeros(2), 0.5, 1.5, 1, 3)
+    assert np.array_equal(rows[1], [0.0, 0.0]) and not np.signbit(rows[1]).any()
+    rows = reachable_velocities(np.array([-0.5, 0.0]), np.zeros(2), 0.25, 1.5, 1, 3)
+    assert np.array_equal(rows[1], [-0.25, 0.0])
+
+
+@pytest.mark.parametrize(
+    ("velocity", "ideal"),
+    [
+        ((2.0, 1.0), (0.0, 1.0)),  # v0 above top speed: limited
+        ((1.25, 0.0), (3.0, 0.5)),  # the ideal's radial projection on the speed circle
+        ((1.25, 0.0), (1.0, 0.25)),  # a feasible ideal, as it is
+    ],
+)
+def test_rows_do_not_depend_on_the_inputs_float_width(velocity, ideal):
+    """Inputs exact in float32 give the float64 rows bit for bit, whatever their dtype."""
+    want = reachable_velocities(np.array(velocity), np.array(ideal), 0.5, 1.5, 2, 4)
+    assert want.dtype == np.float64
+    for dtype in (np.float32, np.float16):
+        got = reachable_velocities(
+            np.array(velocity, dtype), np.array(ideal, dtype), 0.5, 1.5, 2, 4
+        )
+        assert got.dtype == np.float64 and np.array_equal(got, want)
+
+
 def test_reachable_grid_defaults_to_six_rings_of_24():
     rows = reachable_velocities(np.zeros(2), np.array([1.0, 0.0]), 0.3, 1.5)
     assert rows.shape == (3 + 6 * 24, 2)
