@@ -206,6 +206,32 @@ def test_a_candidate_within_the_slack_of_a_circle_is_taken_as_it_is():
     assert np.array_equal(reachable_velocities(v0, at, reach, v_max, 1, 3)[2], at)
 
 
+@pytest.mark.parametrize(
+    ("v0", "ideal", "reach", "onto"),
+    [  # found by a random search: here the crossing's own formula rounds differently
+        ((-1.009030250172122, 0.5113238567670011), (-2.099183556586942, -0.43161898744862814),
+         0.645661742304361, "reach"),
+        ((-0.0435174734942769, 1.4396398689362482), (0.13107750290352585, 3.446009323980414),
+         0.11670663912337546, "speed"),
+    ],
+)  # fmt: skip
+def test_a_projection_landing_on_the_other_circle_is_taken_bit_for_bit(v0, ideal, reach, onto):
+    """The ideal's projection on one circle that lies on the other (a crossing, to
+    rounding) is returned as projected, not recomputed as a crossing."""
+    v_max = 1.5
+    v0, ideal = np.array(v0), np.array(ideal)
+    if onto == "reach":  # projected on the reach circle, then limited radially
+        d0 = ideal - v0
+        p = v0 + d0 * (reach / math.hypot(*d0))
+        want = p * min(1.0, v_max / math.hypot(*p))
+    else:  # projected radially on the speed circle
+        want = ideal * (v_max / math.hypot(*ideal))
+    assert math.hypot(*want) == pytest.approx(v_max, abs=1e-12)
+    assert math.hypot(*(want - v0)) == pytest.approx(reach, abs=1e-12)
+    got = reachable_velocities(v0, ideal, reach, v_max, 1, 3)[2]
+    assert np.array_equal(got, want)
+
+
 def test_the_brake_row_is_plus_zero_when_the_reach_covers_the_speed():
     rows = reachable_velocities(np.array([-0.5, 0.0]), np.zeros(2), 0.5, 1.5, 1, 3)
     assert np.array_equal(rows[1], [0.0, 0.0]) and not np.signbit(rows[1]).any()
