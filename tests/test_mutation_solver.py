@@ -5,6 +5,7 @@ passes and each field it returns is checked exactly. Units: m/s, m."""
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 import pytest
 from _scenes import default_spec
@@ -82,17 +83,19 @@ def test_soft_solve_passes_bounds_warm_starts_and_returns_floats(soft_problem):
     nlpsol = _Recording(range(n_x), [0.5] * n_g, {"return_status": "Solve_Succeeded", "success": 1})
     solver = CasadiSolver(nlpsol, problem, SPEC.max_speed, "convex")
     params = np.zeros(problem.nlp["p"].shape[0])
-    x0, lam0 = np.full(n_x, 0.1), np.zeros(n_g)
+    x0, lam0 = np.full(n_x, 0.1), np.full(n_g, 0.75)  # slot sums 2.25: duals -0.4375
     result = solver.solve(params, x0, lam0)
     (call,) = nlpsol.calls
     assert set(call) == {"x0", "p", "lbx", "ubx", "lbg", "ubg", "lam_g0", "lam_x0"}
     assert call["x0"] is x0 and call["lam_g0"] is lam0
+    assert isinstance(call["p"], ca.DM)  # converted once, here, for the solver
     assert np.array_equal(np.asarray(call["p"]).ravel(), params)
     assert np.array_equal(np.asarray(call["lbx"]).ravel(), problem.lbx)
     assert np.array_equal(np.asarray(call["ubx"]).ravel(), problem.ubx)
     assert call["lbg"] == -np.inf
     assert np.array_equal(np.asarray(call["ubg"]).ravel(), problem.ubg)
     assert np.array_equal(call["lam_x0"], solver._slack_bound_duals(lam0))
+    assert np.array_equal(call["lam_x0"][2 * problem.n_steps : -1], [-0.4375, -0.4375])
     assert isinstance(result, SolverResult)
     assert result.x.dtype == np.float64 and np.array_equal(result.x, np.arange(n_x))
     assert result.lam.dtype == np.float64 and np.array_equal(result.lam, np.full(n_g, 0.5))
@@ -101,6 +104,11 @@ def test_soft_solve_passes_bounds_warm_starts_and_returns_floats(soft_problem):
     solver.solve(params, x0, None)
     assert "lam_g0" not in nlpsol.calls[-1]
     assert np.array_equal(nlpsol.calls[-1]["lam_x0"], solver._slack_bound_duals(None))
+    assert nlpsol.calls[-1]["p"] is call["p"]  # the same unchanged array: the same DM
+    # a DM is passed on as it is
+    dm = ca.DM(params)
+    solver.solve(dm, x0, None)
+    assert nlpsol.calls[-1]["p"] is dm
 
 
 def test_hard_solve_bounds_the_velocity_boxes_and_reads_missing_stats(hard_problem):
