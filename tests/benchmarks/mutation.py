@@ -73,6 +73,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     "vo_gym/geometry.py": ("tests/test_geometry.py", "tests/test_mutation_geometry.py"),
     "vo_gym/gbm.py": ("tests/test_gbm.py",),
     "vo_gym/prediction.py": ("tests/test_prediction.py", "tests/test_mutation_prediction.py"),
+    "vo_gym/kalman.py": ("tests/test_mutation_kalman.py", "tests/test_prediction.py"),
     "vo_gym/bench/stats.py": ("tests/test_evaluation.py",),
     "envs/rewards.py": ("tests/test_env.py",),
     "envs/base.py": _ENV_STEP_TESTS,
@@ -86,7 +87,7 @@ MODULES: dict[str, tuple[str, ...]] = {
     ),
     "planners/vo_mpc/plans.py": _FALLBACK_TESTS,
     "planners/vo_mpc/planner.py": _FALLBACK_TESTS,
-    "planners/vo_mpc/solver.py": _FALLBACK_TESTS,
+    "planners/vo_mpc/solver.py": ("tests/test_mutation_solver.py", *_FALLBACK_TESTS),
 }
 # module -> the only functions (or methods) mutated in it; a module not listed here is
 # mutated whole. The rest of these modules (space and config building, solver options,
