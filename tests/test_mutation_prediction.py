@@ -178,12 +178,6 @@ def test_reset_drops_every_track():
         assert np.array_equal(tracker.calibration, np.ones((1, 2)))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=ValueError,
-    reason="library bug: reset() keeps the last update's radii, so forecast() before the "
-    "next update broadcasts H old radii against 0 tracks",
-)
 def test_a_reset_tracker_forecasts_nothing():
     fc = _two_tracks_then_reset(adaptive=False).forecast(2)
     assert fc.radii.shape == (0,) and fc.inflated_radii.shape == (0, 3)

@@ -260,6 +260,7 @@ class ObstacleTracker:
     def reset(self) -> None:
         """Drop every track (call at an episode's start)."""
         self._select(np.zeros(0, dtype=np.int64), [])
+        self._radii = np.empty(0)
 
     def __len__(self) -> int:
         return len(self._ids)
