@@ -38,7 +38,6 @@ that need a VO fallback without building a :class:`VOPlanner`.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 import time
@@ -65,7 +64,7 @@ from vo_gym.geometry import (
 )
 from vo_gym.interface import ControlSpec, Observation
 from vo_gym.reachable import PLANNING_MODELS, TranslationReach, observed_reach
-from vo_gym.validation import check_choice, check_int, check_real
+from vo_gym.validation import check_choice, check_int, check_real, replace_fields
 from vo_gym.walls import arena_walls, in_wall_vo, wall_vo_value
 
 __all__ = [
@@ -155,12 +154,7 @@ class VOConfig:
     @classmethod
     def from_options(cls, base: VOConfig | None = None, **options: Any) -> VOConfig:
         """``base`` (default :class:`VOConfig()`) with ``options`` replaced, names checked."""
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(options) - known)
-        if unknown:
-            raise ValueError(f"unknown VO option(s) {unknown}; allowed: {sorted(known)}")
-        base = base if base is not None else cls()
-        return dataclasses.replace(base, **options) if options else base
+        return replace_fields(base if base is not None else cls(), options, "VO")
 
 
 @dataclass(frozen=True)

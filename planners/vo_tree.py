@@ -32,7 +32,6 @@ if still no child is collision-free, the child of largest clearance is taken
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -43,7 +42,13 @@ import numpy as np
 from planners.base import PlanDebug, Planner
 from planners.vo_tree_search import TreePlan, TreeProblem, search_tree
 from vo_gym.interface import ControlSpec, Observation
-from vo_gym.validation import check_choice, check_finite_array, check_int, check_real
+from vo_gym.validation import (
+    check_choice,
+    check_finite_array,
+    check_int,
+    check_real,
+    replace_fields,
+)
 
 __all__ = [
     "COSTS",
@@ -138,12 +143,7 @@ class VOTreeConfig:
     @classmethod
     def from_options(cls, base: VOTreeConfig | None = None, **options: Any) -> VOTreeConfig:
         """``base`` (default :class:`VOTreeConfig()`) with ``options`` replaced, names checked."""
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(options) - known)
-        if unknown:
-            raise ValueError(f"unknown vo-tree option(s) {unknown}; allowed: {sorted(known)}")
-        base = base if base is not None else cls()
-        return dataclasses.replace(base, **options) if options else base
+        return replace_fields(base if base is not None else cls(), options, "vo-tree")
 
 
 @dataclass(frozen=True)

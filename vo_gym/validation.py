@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 import numpy as np
@@ -13,8 +15,10 @@ __all__ = [
     "check_finite_array",
     "check_int",
     "check_measurements",
+    "check_names",
     "check_real",
     "check_span",
+    "replace_fields",
 ]
 
 
@@ -196,3 +200,22 @@ def check_measurements(
     if len(set(ids.tolist())) != len(ids):
         raise ValueError(f"ids must be unique among valid slots, got {ids.tolist()}")
     return ids, positions, velocities, radii
+
+
+def check_names(fields_of: Any, names: Iterable[str], what: str, noun: str = "option") -> None:
+    """Refuse any of ``names`` that is no field of the dataclass (or instance) ``fields_of``.
+
+    Raises:
+        ValueError: "unknown {what} {noun}(s) [...]; allowed: [...]".
+    """
+    known = {f.name for f in dataclasses.fields(fields_of)}
+    unknown = sorted(set(names) - known)
+    if unknown:
+        raise ValueError(f"unknown {what} {noun}(s) {unknown}; allowed: {sorted(known)}")
+
+
+def replace_fields(base: Any, options: Mapping[str, Any], what: str, noun: str = "option") -> Any:
+    """The frozen dataclass ``base`` with the fields ``options`` names replaced (``base``
+    itself when there are none), the names checked first (:func:`check_names`)."""
+    check_names(base, options, what, noun)
+    return dataclasses.replace(base, **options) if options else base

@@ -13,7 +13,14 @@ import numpy as np
 
 from vo_gym.prediction import TrackerConfig
 from vo_gym.reachable import PLANNING_MODELS
-from vo_gym.validation import check_choice, check_finite_array, check_int, check_real
+from vo_gym.validation import (
+    check_choice,
+    check_finite_array,
+    check_int,
+    check_names,
+    check_real,
+    replace_fields,
+)
 
 __all__ = ["FEASIBILITY_TOL", "HESSIANS", "QP_SOLVERS", "SOLVERS", "VOMPCConfig"]
 
@@ -222,20 +229,13 @@ class VOMPCConfig:
         fields, which then replace those of the base's tracker (e.g. on the command line,
         ``-o "tracker={'inflation_k': 2.0}"``).
         """
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(options) - known)
-        if unknown:
-            raise ValueError(f"unknown VO-MPC option(s) {unknown}; allowed: {sorted(known)}")
+        check_names(cls, options, "VO-MPC")
         base = base if base is not None else cls()
         tracker = options.get("tracker")
         if isinstance(tracker, Mapping):
-            fields = {f.name for f in dataclasses.fields(TrackerConfig)}
-            bad = sorted(set(tracker) - fields)
-            if bad:
-                raise ValueError(
-                    f"unknown VOMPCConfig.tracker field(s) {bad}; allowed: {sorted(fields)}"
-                )
-            options["tracker"] = dataclasses.replace(base.tracker, **tracker)
+            options["tracker"] = replace_fields(
+                base.tracker, tracker, "VOMPCConfig.tracker", "field"
+            )
         return dataclasses.replace(base, **options) if options else base
 
     def tracker_config(self, dt: float) -> TrackerConfig:

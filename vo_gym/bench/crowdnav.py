@@ -259,11 +259,13 @@ def _run_parallel(
             ]
             for job in jobs
         }
+        configs = {
+            s: crowdnav_env(s, n_people, people, robot_visible).unwrapped.config for s in scenes
+        }
         rows = []
         for scene, name in jobs:
             results = [r for f in futures[(scene, name)] for r in f.result()]
-            cfg = crowdnav_env(scene, n_people, people, robot_visible).unwrapped.config
-            rows.append(_row(results, cfg, scene, name, progress))
+            rows.append(_row(results, configs[scene], scene, name, progress))
     return rows
 
 

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from vo_gym.bench.records import EpisodeTrace, EvaluationResult
+from vo_gym.bench.records import EpisodeRecord, EpisodeTrace, EvaluationResult
 from vo_gym.bench.rollout import run_episode
 from vo_gym.bench.runner import PlannerFactory, evaluate
 from vo_gym.bench.stats import Interval, Rate, paired_difference
@@ -42,6 +42,7 @@ __all__ = [
     "claim1_holds",
     "format_table",
     "passing_strategy",
+    "run_canonical",
     "run_seed_experiment",
 ]
 
@@ -112,10 +113,11 @@ class Claim:
     evidence: str
 
 
-def _canonical_trace(
+def run_canonical(
     planner: str, options: dict[str, Any], env_id: str
-) -> tuple[EpisodeTrace, Any]:
-    """Run the canonical instance once, recorded; returns (trace, record)."""
+) -> tuple[EpisodeRecord, EpisodeTrace, Any]:
+    """Run ``env_id``'s canonical instance once with ``planner``, recorded; returns
+    (record, trace, the policy after the episode)."""
     import gymnasium as gym
 
     env = gym.make(env_id)
@@ -126,7 +128,7 @@ def _canonical_trace(
         env.close()
     if trace is None:  # run_episode returns a trace whenever record=True
         raise RuntimeError("run_episode(record=True) returned no trace")
-    return trace, record
+    return record, trace, policy
 
 
 def _fmt_time(record: Any) -> str:
@@ -243,7 +245,7 @@ def run_seed_experiment(
             resume=resume,
             progress=progress,
         )
-        canonical[planner], canonical_records[planner] = _canonical_trace(planner, {}, SCURVE_ID)
+        canonical_records[planner], canonical[planner], _ = run_canonical(planner, {}, SCURVE_ID)
 
     # Claim 1: VO-MPC reaches the goal without collision.
     mpc = results["vo-mpc"].summary

@@ -45,7 +45,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from vo_gym.bench.experiments import Claim, format_table
+from vo_gym.bench.experiments import Claim, format_table, run_canonical
 from vo_gym.bench.manoeuvres import manoeuvre_of_trace
 from vo_gym.bench.records import EpisodeRecord, EpisodeTrace
 from vo_gym.bench.rollout import run_episode
@@ -67,8 +67,6 @@ logger = logging.getLogger(__name__)
 
 PAPER_ID = "vo_gym/HighwayPaper-v0"
 RAMP_ID = "vo_gym/HighwayRamp-v1"
-CANONICAL = {"canonical": True}
-CANONICAL_SEED = 0
 VARIANTS = 100
 """Default number of randomised variants."""
 SAME_TIME = 0.05
@@ -195,14 +193,7 @@ class HighwayExperiment:
 def _canonical(
     env_id: str, planner: str, options: dict[str, Any]
 ) -> tuple[EpisodeRecord, EpisodeTrace, list[float]]:
-    env = gym.make(env_id)
-    try:
-        policy = PlannerFactory(planner, options)(env)
-        record, trace = run_episode(env, policy, CANONICAL_SEED, CANONICAL, record=True)
-    finally:
-        env.close()
-    if trace is None:  # run_episode returns a trace whenever record=True
-        raise RuntimeError("run_episode(record=True) returned no trace")
+    record, trace, policy = run_canonical(planner, options, env_id)
     return record, trace, list(getattr(policy, "decision_times", []))
 
 

@@ -354,9 +354,10 @@ def run_episode(
         latencies.append(time.perf_counter() - t0)
         obs, reward, terminated, truncated, info = env.step(action)
         steps += 1
-        braked, brakes = _brakes(policy) > brakes, _brakes(policy)
-        if braked and _standstill(env):
+        now = _brakes(policy)
+        if now > brakes and _standstill(env):
             standstill_brakes += 1
+        brakes = now
         recorder.observe(float(info.get("time", steps * dt)))
         recorder.act(action, float(reward), info, policy)
         if "clearance" in info:
