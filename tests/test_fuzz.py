@@ -136,6 +136,15 @@ SCENARIO: dict[str, dict[str, st.SearchStrategy]] = {
         "jitter": real(0.0, 1.0),
     },
     "Replay": {"replay": recording(), "start": point(15.0), "goal": point(15.0)},
+    "SharpTurn": {
+        "distance_range": span(1.0, 30.0),
+        "wall_distance_range": span(0.5, 20.0),
+        "wall_speed_range": span(0.0, 5.0),
+        "overhang_range": span(0.0, 5.0),
+        "radius_range": span(0.01, 2.0),
+        "side_room_range": span(0.05, 5.0),
+        "open_width": real(0.05, 10.0),
+    },
     "Crowd": {
         "scene": st.sampled_from(["circle_crossing", "square_crossing", "ring", 1]),
         "n_people": st.one_of(st.integers(0, 12), JUNK),

@@ -6,6 +6,7 @@ from envs.scenarios.highway_paper import HighwayPaperConfig, HighwayPaperEnv
 from envs.scenarios.irregular import IrregularConfig, IrregularEnv
 from envs.scenarios.replay import ReplayConfig, ReplayEnv
 from envs.scenarios.scurve import SCurveConfig, SCurveEnv
+from envs.scenarios.sharp_turn import SharpTurnConfig, SharpTurnEnv
 
 __all__ = [
     "CrossingConfig",
@@ -20,4 +21,6 @@ __all__ = [
     "ReplayEnv",
     "SCurveConfig",
     "SCurveEnv",
+    "SharpTurnConfig",
+    "SharpTurnEnv",
 ]
