@@ -16,6 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
+import planners
 from vo_gym.bench import (
     TIMING_FIELDS,
     EpisodeRecord,
@@ -633,6 +634,14 @@ def test_real_env_parallel_equals_serial_and_replays() -> None:
     rec = serial.records[1]
     assert rec.fallbacks == parallel.records[1].fallbacks <= rec.steps and rec.path_ratio > 0.5
     assert rec.min_clearance == pytest.approx(float(np.min(serial.traces[21].clearance)))
+
+
+def test_recording_vo_mpc_with_nothing_in_sight() -> None:
+    """A VO-MPC forecast of no obstacles (all out of sensor range) records as empty."""
+    env = gym.make("vo_gym/Crossing-v1", sensor_range=1.0, max_episode_steps=30)
+    rec, trace = run_episode(env, planners.make("vo-mpc", env), seed=2, record=True)
+    assert rec.steps == len(trace.actions) > 0
+    assert trace.forecast_positions is not None and trace.forecast_positions.shape[-1] == 2
 
 
 def test_claim_1_takes_the_wilson_lower_bound_not_the_point_estimate() -> None:

@@ -107,7 +107,7 @@ def _forecast_arrays(forecast: Any) -> _ForecastArrays | None:
     if radii is None:
         radii = getattr(forecast, "radii", None)
     rad_arr = np.full(pos.shape[:2], math.nan)
-    if radii is not None:
+    if radii is not None and pos.shape[0] > 0:  # an empty forecast has no radii to shape
         rad_arr = np.broadcast_to(
             np.asarray(radii, dtype=np.float64).reshape(pos.shape[0], -1), pos.shape[:2]
         ).copy()
