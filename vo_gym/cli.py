@@ -435,9 +435,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_benchmark_parser(sub, report=_report)
 
-    from vo_gym.rl.cli import add_train_parser  # torch-free until a run starts
+    from vo_gym.rl.cli import add_curves_parser, add_train_parser  # torch-free until a run
 
     add_train_parser(sub, report=_report)
+    add_curves_parser(sub, report=_report)
     for command in sub.choices.values():
         _add_verbose(command, top=False)
     return parser

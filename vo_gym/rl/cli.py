@@ -5,6 +5,7 @@
     vo-gym train ppo vo_gym/SCurve-v1 --timesteps 200000 --out runs/ppo_scurve
     vo-gym train --algo sac --env vo_gym/Crossing-v1 --resume --out runs/sac_crossing
     vo-gym train ppo vo_gym/SCurve-v1 --seeds 0 1 2 --backend ray --out runs/ppo_seeds
+    vo-gym rl-curves runs/ppo_seeds --out runs/ppo_seeds/curves.png
 
 Parsing needs neither torch nor stable-baselines3; a run does.
 """
@@ -20,17 +21,27 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from vo_gym.artifacts import ALGOS, read_metadata
 from vo_gym.bench.outputs import check_output_dir
 from vo_gym.rl.environments import VEC_ENVS
+from vo_gym.rl.hyperparameters import POLICIES
 
-__all__ = ["add_train_parser", "main", "run_train_command"]
+__all__ = [
+    "add_curves_parser",
+    "add_train_parser",
+    "main",
+    "run_curves_command",
+    "run_train_command",
+]
 
 Report = Callable[[str], None]
 """Writes one line of the command's output."""
 
 DESCRIPTION = (
-    "Train a stable-baselines3 agent (PPO, SAC or TD3, MlpPolicy) on a vo_gym env: the "
+    "Train a stable-baselines3 agent (PPO, SAC or TD3; a flat MLP or the crowd-aware "
+    "attention extractor of vo_gym.rl.attention) on a vo_gym env: the "
     "network sees the robot-centred encoding of vo_gym.encoding, PPO's observations and "
     "rewards are normalized by VecNormalize. Writes the model, its metadata JSON, "
     "checkpoints and the evaluation log into --out, and prints the model's path and "
@@ -73,10 +84,19 @@ def add_train_parser(subparsers: Any, report: Report | None = None) -> argparse.
     p.add_argument("env_id", nargs="?", help="registered id, e.g. vo_gym/SCurve-v1 (or --env)")
     p.add_argument("--algo", dest="algo_option", choices=ALGOS, help="algorithm")
     p.add_argument("--env", dest="env_option", metavar="ENV_ID", help="registered env id")
+    p.add_argument(
+        "--policy", choices=POLICIES, default="mlp",
+        help="mlp: MlpPolicy on the flat encoding; attention: with the set-attention "
+        "features extractor over the obstacle slots (vo_gym.rl.attention); sizes in "
+        "vo_gym/rl/hyperparameters/<algo>.toml",
+    )  # fmt: skip
     p.add_argument("--timesteps", type=int, default=200_000, help="total env steps")
     p.add_argument("--n-envs", type=int, default=1, help="parallel training envs")
     p.add_argument("--seed", type=int, default=0, help="seeds the algorithm and the envs")
-    p.add_argument("--out", default=None, help="output dir (default runs/<algo>_<env>)")
+    p.add_argument(
+        "--out", default=None,
+        help="output dir (default runs/<algo>_<env>, runs/<algo>_attention_<env>)",
+    )  # fmt: skip
     p.add_argument(
         "--env-kwargs", default="{}", help="JSON dict of env overrides, e.g. '{\"dt\": 0.2}'"
     )
@@ -155,7 +175,8 @@ def run_train_command(args: argparse.Namespace, report: Report | None = None) ->
         setattr(args, positional, given.pop())
     env_kwargs = _json_object(args, "env_kwargs")
     hyperparameters = _json_object(args, "hyperparameters")
-    out = args.out or f"runs/{args.algo}_{args.env_id.split('/')[-1]}"
+    kind = "" if args.policy == "mlp" else f"_{args.policy}"
+    out = args.out or f"runs/{args.algo}{kind}_{args.env_id.split('/')[-1]}"
     if args.seeds is None and (
         args.backend != "local" or args.address is not None or args.jobs is not None
     ):
@@ -183,6 +204,7 @@ def _run_options(
 ) -> dict[str, Any]:
     """The keyword arguments one training run and a run of several seeds share."""
     return {
+        "policy": args.policy,
         "n_envs": args.n_envs,
         "env_kwargs": env_kwargs,
         "resume": args.resume,
@@ -245,6 +267,58 @@ def _summary(path: Path) -> list[str]:
             + ("" if success is None else f", success rate {success:.0%}")
         )
     return lines
+
+
+def add_curves_parser(subparsers: Any, report: Report | None = None) -> argparse.ArgumentParser:
+    """Add the ``rl-curves`` subcommand (learning curves of a run's seeds in one figure).
+
+    Its ``func`` default runs :func:`run_curves_command` with ``report``.
+    """
+    p = subparsers.add_parser(
+        "rl-curves",
+        help="draw the learning curves of a `train --seeds` run (needs the [viz] extra)",
+        description="Draw the evaluation success rate and mean return against env steps "
+        "of every seed of a `vo-gym train ... --seeds ... --out RUN_DIR` run (its "
+        "seed_<s>/evaluations.npz), one line per seed and their mean, in one figure. "
+        "Python API: vo_gym.rl.curves.plot_learning_curves.",
+        formatter_class=_DefaultsFormatter,
+    )
+    p.add_argument("run_dir", help="the --out folder of a `vo-gym train --seeds` run")
+    p.add_argument("--out", required=True, help="figure file (format from its suffix)")
+    p.add_argument("--title", default=None, help="figure title (default: the folder name)")
+    p.set_defaults(func=functools.partial(run_curves_command, report=report))
+    return p
+
+
+def run_curves_command(args: argparse.Namespace, report: Report | None = None) -> int:
+    """Draw :func:`vo_gym.rl.curves.plot_learning_curves` of ``args.run_dir`` into
+    ``args.out``; reports the figure's path and each seed's last evaluation. Returns 0.
+
+    Raises:
+        ValueError: no evaluation log under the folder, or ``--out`` cannot be written.
+    """
+    from vo_gym.bench.outputs import check_output_file
+    from vo_gym.rl.curves import learning_curves, mean_curve, plot_learning_curves
+
+    report = report or _write_line
+    check_output_file(args.out)
+    try:
+        curves = learning_curves(args.run_dir)
+    except FileNotFoundError as exc:
+        raise ValueError(str(exc)) from None
+    plot_learning_curves(curves, args.out, title=args.title or Path(args.run_dir).name)
+    named = [("run" if c.seed < 0 else f"seed {c.seed}", c) for c in curves]
+    if len(curves) > 1:
+        named.append((f"mean of {len(curves)} seeds", mean_curve(curves)))
+    for name, c in named:
+        success = c.success_rate[-1]
+        report(
+            f"{name}: {len(c.timesteps)} evaluations up to {c.timesteps[-1]} steps, last "
+            f"return {c.mean_reward[-1]:.2f}"
+            + ("" if np.isnan(success) else f", success {success:.0%}")
+        )
+    report(f"figure: {Path(args.out)}")
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:

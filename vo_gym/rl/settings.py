@@ -13,6 +13,7 @@ import gymnasium as gym
 import vo_gym
 from vo_gym.artifacts import ALGOS
 from vo_gym.rl.environments import VEC_ENVS
+from vo_gym.rl.hyperparameters import POLICIES
 from vo_gym.validation import check_choice, check_int, check_real
 
 __all__ = ["RunSettings", "check_settings"]
@@ -23,6 +24,7 @@ class RunSettings:
     """A training run's checked settings (see :func:`vo_gym.rl.train` for their meaning)."""
 
     algo: str
+    policy: str
     env_id: str
     timesteps: int
     n_envs: int
@@ -47,6 +49,7 @@ class RunSettings:
 def check_settings(
     *,
     algo: str,
+    policy: str,
     env_id: str,
     timesteps: int,
     n_envs: int,
@@ -79,6 +82,7 @@ def check_settings(
         time_limit_s = check_real("time_limit_s", time_limit_s, 0.0, math.inf, low_open=True)
     return RunSettings(
         algo=algo,
+        policy=check_choice("policy", policy, POLICIES),
         env_id=env_id,
         timesteps=check_int("timesteps", timesteps, 1),
         n_envs=check_int("n_envs", n_envs, 1, 64),

@@ -86,6 +86,7 @@ def train(
     device: str = "cpu",
     command: str | None = None,
     time_limit_s: float | None = None,
+    policy: str = "mlp",
 ) -> Path:
     """Train ``algo`` on ``env_id`` for ``timesteps`` env steps and save the model.
 
@@ -117,6 +118,10 @@ def train(
         time_limit_s: stop this run's training after this much wall time [s] (checked
             every step; the model is saved as usual, ``num_timesteps`` in the metadata
             says how far it got). None: no limit.
+        policy: "mlp" (``MlpPolicy`` on the flat encoding) or "attention" (the same
+            policy with :class:`vo_gym.rl.attention.CrowdAttention` as its features
+            extractor, sizes from the algorithm's hyperparameters file). Ignored on
+            resume: the saved model keeps its own.
 
     Returns:
         The path of the saved final model (``out_dir/model.zip``).
@@ -131,6 +136,7 @@ def train(
 
     run = check_settings(
         algo=algo,
+        policy=policy,
         env_id=env_id,
         timesteps=timesteps,
         n_envs=n_envs,
@@ -189,8 +195,15 @@ def _hyperparameters(run: RunSettings) -> tuple[dict[str, Any], float | None]:
     # deep copy: SB3 edits policy_kwargs in place (adds use_sde), which would leak
     # into the caller's dict and break a later run with another algorithm
     hp = copy.deepcopy(
-        {**default_hyperparameters(run.algo, run.n_envs), **(run.hyperparameters or {})}
+        {
+            **default_hyperparameters(run.algo, run.n_envs, run.policy),
+            **(run.hyperparameters or {}),
+        }
     )
+    if run.policy == "attention":
+        from vo_gym.rl.attention import CrowdAttention
+
+        hp["policy_kwargs"] = {"features_extractor_class": CrowdAttention, **hp["policy_kwargs"]}
     noise_std = hp.pop("action_noise_std", None)
     if noise_std is not None and run.algo != "td3":
         raise ValueError("action_noise_std is a TD3 setting; use it with algo='td3' only")
@@ -260,6 +273,7 @@ def _base_metadata(
     """What every model of the run records: the run's settings, seeds and machine."""
     return {
         "algo": run.algo,
+        "policy": run.policy,
         "env_id": run.env_id,
         "env_kwargs": run.env_kwargs,
         "seed": run.seed,
@@ -275,7 +289,7 @@ def _base_metadata(
         "test_seed_base": TEST_SEED_BASE,
         "command": run.command if run.command is not None else command_line(),
         "call": (
-            f"vo_gym.rl.train(algo={run.algo!r}, env_id={run.env_id!r}, "
+            f"vo_gym.rl.train(algo={run.algo!r}, policy={run.policy!r}, env_id={run.env_id!r}, "
             f"timesteps={run.timesteps}, n_envs={run.n_envs}, seed={run.seed}, "
             f"env_kwargs={run.env_kwargs!r}, normalize={run.normalize!r}, "
             f"hyperparameters={run.hyperparameters!r}, encoder_kwargs={run.encoder_kwargs!r})"
