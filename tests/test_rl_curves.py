@@ -107,3 +107,17 @@ def test_curves_of_a_tiny_multi_seed_run(
     assert main(["rl-curves", str(run), "--out", str(figure)]) == 0
     assert b"<svg" in figure.read_bytes()[:500]
     assert capsys.readouterr().out.splitlines()[-1] == f"figure: {figure}"
+    # held-out scores of every seed (best model; written into its metadata)
+    assert main(["rl-heldout", str(run), "-n", "2", "--seed", "10000"]) == 0
+    text = capsys.readouterr().out.splitlines()
+    figures = []
+    for seed in (0, 1):
+        meta = json.loads((run / f"seed_{seed}" / "best_model.json").read_text())
+        held = meta["heldout_eval"]
+        assert held["episodes"] == 2 and held["seed"] == 10000 and len(held["outcomes"]) == 2
+        figures.append(held["success_rate"])
+        assert text[seed].startswith(f"seed {seed}: {run / f'seed_{seed}' / 'best_model.zip'}")
+        assert f"held-out success {held['success_rate']:.0%} of 2" in text[seed]
+    mean = f"{np.mean(figures):.2f}"
+    assert any(line.startswith(f"over 2 seeds: held-out success rate {mean}") for line in text)
+    assert main(["rl-heldout", str(tmp_path / "none")]) == 2

@@ -20,6 +20,27 @@ def test_spread_over_seeds() -> None:
     runs = [SeedRun(k, Path(f"m{k}.zip"), 10, 1.0, float(k), math.nan) for k in (0, 2)]
     lines = SeedsSummary(runs).lines()
     assert lines[-1] == "over 2 seeds: return 1.00 ± 1.41 (range 0.00–2.00, n=2)"
+    scored = [
+        SeedRun(0, Path("a.zip"), 10, 1.0, 2.0, 0.5, 0.9, 10.0, 100),
+        SeedRun(1, Path("b.zip"), 10, math.nan, math.nan, math.nan, 0.7, 12.0, 100),
+        SeedRun(2, Path("c.zip"), 10, 1.0, 1.0, math.nan),  # not scored
+    ]
+    summary = SeedsSummary(scored)
+    assert (summary.heldout_success.mean, summary.heldout_success.n) == (0.8, 2)
+    lines = summary.lines()
+    assert lines[0] == (
+        "seed 0: a.zip (10 timesteps, 1.0 s), return 2.00, success 50%; held-out success "
+        "90% of 100, time to goal 10.00 s"
+    )
+    assert lines[1] == (
+        "seed 1: b.zip (10 timesteps), last evaluation –; held-out success 70% of 100, "
+        "time to goal 12.00 s"
+    )
+    assert lines[2] == "seed 2: c.zip (10 timesteps, 1.0 s), return 1.00"
+    assert lines[-2] == "over 2 seeds: held-out success rate 0.80 ± 0.14 (range 0.70–0.90, n=2)"
+    assert lines[-1] == (
+        "over 2 seeds: held-out time to goal [s] 11.00 ± 1.41 (range 10.00–12.00, n=2)"
+    )
 
 
 def test_train_seeds_rejects_bad_seeds(tmp_path: Path) -> None:

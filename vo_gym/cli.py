@@ -435,10 +435,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_benchmark_parser(sub, report=_report)
 
-    from vo_gym.rl.cli import add_curves_parser, add_train_parser  # torch-free until a run
+    from vo_gym.rl import cli as rl_cli  # torch-free until a run starts
 
-    add_train_parser(sub, report=_report)
-    add_curves_parser(sub, report=_report)
+    rl_cli.add_train_parser(sub, report=_report)
+    rl_cli.add_curves_parser(sub, report=_report)
+    rl_cli.add_heldout_parser(sub, report=_report)
     for command in sub.choices.values():
         _add_verbose(command, top=False)
     return parser

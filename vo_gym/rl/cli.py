@@ -6,6 +6,7 @@
     vo-gym train --algo sac --env vo_gym/Crossing-v1 --resume --out runs/sac_crossing
     vo-gym train ppo vo_gym/SCurve-v1 --seeds 0 1 2 --backend ray --out runs/ppo_seeds
     vo-gym rl-curves runs/ppo_seeds --out runs/ppo_seeds/curves.png
+    vo-gym rl-heldout runs/ppo_seeds -n 100 --jobs 2
 
 Parsing needs neither torch nor stable-baselines3; a run does.
 """
@@ -30,9 +31,11 @@ from vo_gym.rl.hyperparameters import POLICIES
 
 __all__ = [
     "add_curves_parser",
+    "add_heldout_parser",
     "add_train_parser",
     "main",
     "run_curves_command",
+    "run_heldout_command",
     "run_train_command",
 ]
 
@@ -318,6 +321,61 @@ def run_curves_command(args: argparse.Namespace, report: Report | None = None) -
             + ("" if np.isnan(success) else f", success {success:.0%}")
         )
     report(f"figure: {Path(args.out)}")
+    return 0
+
+
+def add_heldout_parser(subparsers: Any, report: Report | None = None) -> argparse.ArgumentParser:
+    """Add the ``rl-heldout`` subcommand (score every seed of a run on held-out seeds).
+
+    Its ``func`` default runs :func:`run_heldout_command` with ``report``.
+    """
+    from vo_gym.rl.environments import TEST_SEED_BASE
+    from vo_gym.rl.seeds import MODEL_CHOICES
+
+    p = subparsers.add_parser(
+        "rl-heldout",
+        help="score every seed of a `train --seeds` run on held-out seeds",
+        description="Score each seed's model of a `vo-gym train ... --seeds ... --out "
+        "RUN_DIR` run on the held-out seeds (the episodes of `vo-gym bench -n N --seed "
+        "SEED`), write the figures into each model's metadata (heldout_eval) and report "
+        "mean ± std over the training seeds. Python API: vo_gym.rl.seeds.score_seeds.",
+        formatter_class=_DefaultsFormatter,
+    )
+    p.add_argument("run_dir", help="the --out folder of a `vo-gym train --seeds` run")
+    p.add_argument("--episodes", "-n", type=int, default=100, help="held-out episodes")
+    p.add_argument("--seed", type=int, default=TEST_SEED_BASE, help="first held-out seed")
+    p.add_argument(
+        "--model", choices=tuple(MODEL_CHOICES), default="best",
+        help="best: the evaluation callback's best model (the final one if none); final",
+    )  # fmt: skip
+    p.add_argument("--jobs", "-j", type=int, default=1, help="worker processes")
+    p.set_defaults(func=functools.partial(run_heldout_command, report=report))
+    return p
+
+
+def run_heldout_command(args: argparse.Namespace, report: Report | None = None) -> int:
+    """Run :func:`vo_gym.rl.seeds.score_seeds` from parsed ``rl-heldout`` arguments and
+    report its lines. Returns 0.
+
+    Raises:
+        ValueError: a bad argument, or no trained seed under the folder.
+    """
+    from vo_gym.rl.seeds import score_seeds
+
+    report = report or _write_line
+    if args.jobs < 1:
+        raise ValueError(f"--jobs must be ≥ 1, got {args.jobs}")
+    if args.episodes < 1 or args.seed < 0:
+        raise ValueError(f"--episodes must be ≥ 1 and --seed ≥ 0, got {args.episodes}, {args.seed}")
+    try:
+        summary = score_seeds(
+            args.run_dir, episodes=args.episodes, seed=args.seed, model=args.model,
+            n_jobs=args.jobs,
+        )  # fmt: skip
+    except FileNotFoundError as exc:
+        raise ValueError(str(exc)) from None
+    for line in summary.lines():
+        report(line)
     return 0
 
 

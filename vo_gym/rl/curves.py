@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,8 +23,6 @@ import numpy as np
 from vo_gym.artifacts import EVALUATIONS
 
 __all__ = ["LearningCurve", "learning_curves", "mean_curve", "plot_learning_curves"]
-
-_SEED_DIR = re.compile(r"^seed_(\d+)$")
 
 
 @dataclass(frozen=True)
@@ -75,13 +72,12 @@ def learning_curves(run_dir: str | os.PathLike[str]) -> list[LearningCurve]:
     Raises:
         FileNotFoundError: no evaluation log under ``run_dir``.
     """
+    from vo_gym.rl.seeds import seed_dirs
+
     root = Path(run_dir)
-    found: list[tuple[int, Path]] = []
-    if root.is_dir():
-        for child in root.iterdir():
-            match = _SEED_DIR.match(child.name)
-            if match and (child / EVALUATIONS).is_file():
-                found.append((int(match.group(1)), child / EVALUATIONS))
+    found = [
+        (s, d / EVALUATIONS) for s, d in seed_dirs(root).items() if (d / EVALUATIONS).is_file()
+    ]
     if not found and (root / EVALUATIONS).is_file():
         found.append((-1, root / EVALUATIONS))
     if not found:

@@ -19,14 +19,41 @@ from typing import Any
 
 import numpy as np
 
-from vo_gym.artifacts import read_metadata
+from vo_gym.artifacts import BEST_MODEL, FINAL_MODEL, read_metadata
+from vo_gym.rl.environments import TEST_SEED_BASE
+from vo_gym.validation import check_choice, check_int
 
-__all__ = ["SeedRun", "SeedsSummary", "Spread", "seed_dir", "train_seeds"]
+__all__ = [
+    "MODEL_CHOICES",
+    "SeedRun",
+    "SeedsSummary",
+    "Spread",
+    "score_seeds",
+    "seed_dir",
+    "seed_dirs",
+    "train_seeds",
+]
+
+MODEL_CHOICES: dict[str, str] = {"best": BEST_MODEL, "final": FINAL_MODEL}
+"""Which model of a seed's run is scored: the evaluation callback's best (selected on
+the evaluation seeds, never the held-out ones) or the final one."""
 
 
 def seed_dir(out_dir: str | os.PathLike[str], seed: int) -> Path:
     """The run directory of one seed."""
     return Path(out_dir) / f"seed_{seed}"
+
+
+def seed_dirs(out_dir: str | os.PathLike[str]) -> dict[int, Path]:
+    """The ``seed_<s>`` folders under ``out_dir``, by seed, in seed order."""
+    root = Path(out_dir)
+    found = {}
+    if root.is_dir():
+        for child in root.iterdir():
+            name = child.name
+            if child.is_dir() and name.startswith("seed_") and name[5:].isdigit():
+                found[int(name[5:])] = child
+    return dict(sorted(found.items()))
 
 
 @dataclass(frozen=True)
@@ -38,6 +65,9 @@ class SeedRun:
         timesteps: env steps trained. wall_time_s: training time [s].
         mean_reward: mean return of the last evaluation. success_rate: its share of
             successes (NaN when the env reports none).
+        heldout_success: success rate on the held-out seeds (``heldout_eval`` of the
+            model's metadata; NaN when not scored). heldout_time_s: mean time to goal of
+            those successes [s] (NaN without any). heldout_episodes: how many (0: none).
     """
 
     seed: int
@@ -46,6 +76,9 @@ class SeedRun:
     wall_time_s: float
     mean_reward: float
     success_rate: float
+    heldout_success: float = math.nan
+    heldout_time_s: float = math.nan
+    heldout_episodes: int = 0
 
     @classmethod
     def read(cls, seed: int, model: Path) -> SeedRun:
@@ -53,6 +86,8 @@ class SeedRun:
         meta = read_metadata(model) or {}
         last = meta.get("last_eval") or {}
         success = last.get("success_rate")
+        held = meta.get("heldout_eval") or {}
+        ttg = held.get("time_to_goal_mean_s")
         return cls(
             seed=seed,
             model=model,
@@ -60,6 +95,9 @@ class SeedRun:
             wall_time_s=float(meta.get("wall_time_s", math.nan)),
             mean_reward=float(last.get("mean_reward", math.nan)),
             success_rate=math.nan if success is None else float(success),
+            heldout_success=float(held.get("success_rate", math.nan)),
+            heldout_time_s=math.nan if ttg is None else float(ttg),
+            heldout_episodes=int(held.get("episodes", 0)),
         )
 
 
@@ -110,17 +148,44 @@ class SeedsSummary:
         """Last-evaluation success rate over seeds."""
         return Spread.of([r.success_rate for r in self.runs])
 
+    @property
+    def heldout_success(self) -> Spread:
+        """Held-out success rate over the scored seeds."""
+        return Spread.of([r.heldout_success for r in self.runs])
+
+    @property
+    def heldout_time(self) -> Spread:
+        """Held-out mean time to goal [s] over the scored seeds."""
+        return Spread.of([r.heldout_time_s for r in self.runs])
+
     def lines(self) -> list[str]:
         """The summary as report lines: one per seed, then mean ± std over seeds."""
-        out = [
-            f"seed {r.seed}: {r.model} ({r.timesteps} timesteps, {r.wall_time_s:.1f} s), "
-            f"return {r.mean_reward:.2f}"
-            + ("" if math.isnan(r.success_rate) else f", success {r.success_rate:.0%}")
-            for r in self.runs
-        ]
-        out.append(f"over {len(self.runs)} seeds: return {self.mean_reward.format()}")
+        out = []
+        for r in self.runs:
+            line = f"seed {r.seed}: {r.model} ({r.timesteps} timesteps"
+            line += "), " if math.isnan(r.wall_time_s) else f", {r.wall_time_s:.1f} s), "
+            line += "last evaluation " if math.isnan(r.mean_reward) else ""
+            line += f"return {r.mean_reward:.2f}" if math.isfinite(r.mean_reward) else "–"
+            line += "" if math.isnan(r.success_rate) else f", success {r.success_rate:.0%}"
+            if r.heldout_episodes:
+                line += f"; held-out success {r.heldout_success:.0%} of {r.heldout_episodes}"
+                if math.isfinite(r.heldout_time_s):
+                    line += f", time to goal {r.heldout_time_s:.2f} s"
+            out.append(line)
+        n = len(self.runs)
+        out.append(f"over {n} seeds: return {self.mean_reward.format()}")
         if self.success_rate.n:
-            out.append(f"over {len(self.runs)} seeds: success rate {self.success_rate.format()}")
+            out.append(f"over {n} seeds: success rate {self.success_rate.format()}")
+        if self.heldout_success.n:
+            out.append(
+                f"over {self.heldout_success.n} seeds: held-out success rate "
+                f"{self.heldout_success.format()}"
+            )
+        if self.heldout_time.n:
+            out.append(
+                f"over {self.heldout_time.n} seeds: held-out time to goal [s] "
+                f"{self.heldout_time.format()}"
+            )
         return out
 
 
@@ -179,3 +244,47 @@ def train_seeds(
 
     backend.map(_train_one, jobs, sink)
     return SeedsSummary([SeedRun.read(s, models[s]) for s in seeds])
+
+
+def score_seeds(
+    out_dir: str | os.PathLike[str],
+    episodes: int = 100,
+    seed: int = TEST_SEED_BASE,
+    model: str = "best",
+    n_jobs: int = 1,
+) -> SeedsSummary:
+    """Score every seed's model of a :func:`train_seeds` run on held-out seeds.
+
+    Runs :func:`vo_gym.rl.evaluate_heldout` (seeds ``seed .. seed + episodes - 1``, the
+    episodes of ``vo-gym bench -n episodes --seed seed``) on each ``out_dir/seed_<s>``'s
+    model, one seed after the other, and writes the figures into that model's metadata
+    (``heldout_eval``).
+
+    Args:
+        model: "best" (``best_model.zip``, the evaluation callback's pick; the final
+            model when a run has none) or "final" (``model.zip``).
+        n_jobs: worker processes of each evaluation.
+
+    Raises:
+        FileNotFoundError: no ``seed_<s>`` folder with a model under ``out_dir``.
+        ValueError: a bad argument (named in the message).
+    """
+    from vo_gym.rl.heldout import evaluate_heldout
+
+    model = check_choice("model", model, tuple(MODEL_CHOICES))
+    episodes = check_int("episodes", episodes, 1)
+    runs = []
+    for s, folder in seed_dirs(out_dir).items():
+        path = folder / MODEL_CHOICES[model]
+        if not path.is_file():
+            path = folder / FINAL_MODEL
+        if not path.is_file():
+            continue
+        evaluate_heldout(path, episodes=episodes, seed=seed, n_jobs=n_jobs)
+        runs.append(SeedRun.read(s, path))
+    if not runs:
+        raise FileNotFoundError(
+            f"no trained seed under {out_dir} (expected {out_dir}/seed_<s>/{FINAL_MODEL}, "
+            "as `vo-gym train ... --seeds S1 S2 --out DIR` writes)"
+        )
+    return SeedsSummary(runs)
