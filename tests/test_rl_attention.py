@@ -303,6 +303,16 @@ def test_ppo_attention_trains_records_and_loads(tmp_path: Path) -> None:
         obs, _, term, trunc, _ = env.step(action)
         if term or trunc:
             break
+    # resume continues an attention run, and only as one
+    with pytest.raises(ValueError, match="policy 'attention'"):
+        train("ppo", CROSSING, 384, out_dir=tmp_path, resume=True, progress=False)
+    again = train(
+        "ppo", CROSSING, 384, seed=1, out_dir=tmp_path, resume=True, progress=False,
+        eval_freq=0, checkpoint_freq=0, hyperparameters=TINY_PPO, policy="attention",
+    )  # fmt: skip
+    meta = json.loads(again.with_suffix(".json").read_text())
+    assert meta["num_timesteps"] == 384 and meta["policy"] == "attention"
+    assert len(meta["segments"]) == 2
     # the default stays the flat MLP
     mlp = train(
         "ppo", CROSSING, 128, seed=1, out_dir=tmp_path / "mlp", progress=False, eval_freq=0,

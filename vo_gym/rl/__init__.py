@@ -20,6 +20,18 @@ change. The network sees the encoding of :mod:`vo_gym.encoding` (version
 :data:`vo_gym.encoding.ENCODER_VERSION`); for PPO the observations (and the rewards)
 are further normalized by ``VecNormalize``.
 
+Policies (``policy=`` / ``--policy``): "mlp", stable-baselines3's ``MlpPolicy`` on the
+flat encoding, or "attention", the same policy with the crowd-aware features extractor
+:class:`vo_gym.rl.attention.CrowdAttention` (the obstacle slots as a set, attention
+pooling in the spirit of SARL). Every setting, the reward weights included, is in one
+documented file per algorithm, ``vo_gym/rl/hyperparameters/<algo>.toml``
+(:func:`default_hyperparameters`).
+
+Several seeds: ``vo-gym train ... --seeds 0 1 2 --out RUN`` (:mod:`vo_gym.rl.seeds`),
+then ``vo-gym rl-heldout RUN`` (every seed on the held-out seeds, mean ± std over
+training seeds) and ``vo-gym rl-curves RUN --out FIG.png`` (all seeds' learning curves
+in one figure, :mod:`vo_gym.rl.curves`).
+
 Seeds: see :mod:`vo_gym.rl.environments` (training ``seed + i``, evaluations from
 :data:`EVAL_SEED_BASE`, held-out reporting from :data:`TEST_SEED_BASE`, 10 000).
 

@@ -61,7 +61,7 @@ def resume_model(
 
     Raises:
         FileNotFoundError: nothing to resume, or VecNormalize statistics missing.
-        ValueError: ``run.out`` holds a run of another algorithm or env.
+        ValueError: ``run.out`` holds a run of another algorithm, env or policy.
     """
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -80,6 +80,12 @@ def resume_model(
             raise ValueError(
                 f"resume: {out} holds a {old_meta.get('algo')!r} run on "
                 f"{old_meta.get('env_id')!r}, not {run.algo!r} on {run.env_id!r}"
+            )
+        old_policy = old_meta.get("policy", "mlp")  # runs before --policy were MLP runs
+        if old_policy != run.policy:
+            raise ValueError(
+                f"resume: {out} holds a run of policy {old_policy!r}, not {run.policy!r}; "
+                f"resume it with policy={old_policy!r} (--policy {old_policy})"
             )
         segments = list(old_meta.get("segments", []))
     if run.normalize:

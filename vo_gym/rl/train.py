@@ -91,7 +91,7 @@ def train(
     """Train ``algo`` on ``env_id`` for ``timesteps`` env steps and save the model.
 
     Args:
-        algo: "ppo", "sac" or "td3" (stable-baselines3, ``MlpPolicy``).
+        algo: "ppo", "sac" or "td3" (stable-baselines3, ``MlpPolicy``; see ``policy``).
         env_id: a registered vo_gym id, e.g. "vo_gym/SCurve-v1".
         timesteps: total env steps of the run (all envs together; on resume, the total
             including the steps already done).
@@ -120,8 +120,8 @@ def train(
             says how far it got). None: no limit.
         policy: "mlp" (``MlpPolicy`` on the flat encoding) or "attention" (the same
             policy with :class:`vo_gym.rl.attention.CrowdAttention` as its features
-            extractor, sizes from the algorithm's hyperparameters file). Ignored on
-            resume: the saved model keeps its own.
+            extractor, sizes from the algorithm's hyperparameters file). On resume it
+            must be the run's own.
 
     Returns:
         The path of the saved final model (``out_dir/model.zip``).
