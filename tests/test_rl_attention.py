@@ -360,27 +360,34 @@ def test_cli_policy_option(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
 
 
 @pytest.mark.rl
-def test_crowd_attention_model_runs_heldout_and_crowdnav_cases(tmp_path: Path) -> None:
-    """Crowd-v0 with CrowdNav's test set-up (holonomic robot, its rules, invisible
-    people, K = 5 slots): training, the held-out evaluation, and CrowdNav's test cases."""
+@pytest.mark.parametrize("robot_model", ["holonomic", "gbm"])
+def test_crowd_attention_model_runs_heldout_and_crowdnav_cases(
+    tmp_path: Path, robot_model: str
+) -> None:
+    """Crowd-v0 with CrowdNav's test set-up (its rules, invisible people, K = 5 slots;
+    the holonomic robot, and the GBM): training, the held-out evaluation, and (for the
+    holonomic robot, CrowdNav's own) CrowdNav's test cases."""
     pytest.importorskip("stable_baselines3")
     pytest.importorskip("pyrvo")
     import planners
     from vo_gym.bench.crowdnav import crowdnav_env, run_case
     from vo_gym.rl import evaluate_heldout, train
 
+    kwargs = {**CROWD_KWARGS, "robot_model": robot_model}
     path = train(
         "ppo", "vo_gym/Crowd-v0", 128, seed=0, out_dir=tmp_path, progress=False,
         eval_freq=0, checkpoint_freq=0, hyperparameters=TINY_PPO, policy="attention",
-        env_kwargs=CROWD_KWARGS,
+        env_kwargs=kwargs,
     )  # fmt: skip
     meta = json.loads(path.with_suffix(".json").read_text())
-    assert meta["env_kwargs"] == CROWD_KWARGS and meta["encoder"]["max_obstacles"] == 5
+    assert meta["env_kwargs"] == kwargs and meta["encoder"]["max_obstacles"] == 5
     figures = evaluate_heldout(path, episodes=2)
     assert figures["episodes"] == 2 and len(figures["outcomes"]) == 2
     assert json.loads(path.with_suffix(".json").read_text())["heldout_eval"] == json.loads(
         json.dumps(figures).replace("NaN", "null")
     )
+    if robot_model == "gbm":
+        return
     env = crowdnav_env("circle_crossing")
     assert env.unwrapped.config.robot_visible is False
     result = run_case(env, planners.make("ppo", env, path=str(path)), 0)
