@@ -6,6 +6,11 @@ its training wall time (gradient updates included), as recorded in its metadata.
 With two envs PPO steps them in subprocesses (SubprocVecEnv); SAC keeps them in-process
 (DummyVecEnv: its time goes to gradient steps, one per vector step).
 
+The floor row is stable-baselines3's own PPO loop with the same hyperparameters, the
+same observation and action spaces, VecNormalize and one torch thread, on an env whose
+step costs nothing (zeros out, 200-step episodes): the most any env can get from SB3's
+PPO on this machine. vo-gym / floor is measured in the same run.
+
 Usage::
 
     python tests/benchmarks/bench_training.py           # PPO 8192 steps, SAC 2000 steps per cell
@@ -55,6 +60,42 @@ def run_cell(algo: str, n_envs: int, steps: int, quick: bool) -> tuple[float, fl
     return float(meta["env_steps_per_s"]), total
 
 
+def run_floor(steps: int, obs_dim: int = 86, n_steps: int = 1024) -> float:
+    """Env steps/s of SB3 PPO (vo-gym's PPO hyperparameters, 1 env) on an env that costs nothing."""
+    import gymnasium as gym
+    import numpy as np
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from vo_gym.rl.hyperparameters import default_hyperparameters
+
+    class NullEnv(gym.Env):
+        observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32)
+        action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
+
+        def __init__(self) -> None:
+            self._t = 0
+            self._obs = np.zeros(obs_dim, np.float32)
+
+        def reset(self, *, seed=None, options=None):
+            super().reset(seed=seed)
+            self._t = 0
+            return self._obs.copy(), {}
+
+        def step(self, action):
+            self._t += 1
+            return self._obs.copy(), 0.0, False, self._t >= 200, {}
+
+    torch.set_num_threads(1)
+    hp = {**default_hyperparameters("ppo"), "n_steps": n_steps}
+    venv = VecNormalize(DummyVecEnv([NullEnv]), norm_obs=True, norm_reward=True, gamma=hp["gamma"])
+    model = PPO("MlpPolicy", venv, seed=0, verbose=0, device="cpu", **hp)
+    t0 = time.perf_counter()
+    model.learn(steps)
+    return steps / (time.perf_counter() - t0)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter runs")
@@ -67,6 +108,13 @@ def main() -> None:
         for n_envs in (1, 2):
             rate, total = run_cell(algo, n_envs, steps[algo], args.quick)
             print(f"{algo:<5} {n_envs:>6} {steps[algo]:>6} {rate:>12.0f} {total:>7.1f}")
+            if algo == "ppo" and n_envs == 1:
+                ppo_1 = rate
+    floor = run_floor(steps["ppo"], n_steps=512 if args.quick else 1024)
+    print(
+        f"{'floor':<5} {1:>6} {steps['ppo']:>6} {floor:>12.0f}   (SB3 PPO, an env costing nothing)"
+    )
+    print(f"PPO 1 env: vo-gym / floor = {ppo_1 / floor:.2f}")
 
 
 if __name__ == "__main__":
