@@ -38,8 +38,6 @@ logger = logging.getLogger(__name__)
 # (arena, start, goal, waypoints, static shapes) must lie within it; what moves (the
 # obstacles, the robot's velocities) is clipped to it in the observation.
 _OBS_BOUND = 1.0e4
-# the observation entries clipped to _OBS_BOUND (the goal is a layout point, inside it)
-_CLIPPED_KEYS = ("robot", "obstacles")
 
 
 class VoGymEnv(gym.Env):
@@ -342,7 +340,7 @@ class VoGymEnv(gym.Env):
             world=world,
             robot=robot,
             controller=WheelController(cfg.robot),
-            sensor=Sensor(cfg, radii, noise_rng, layout.bounds, layout.static_circles),
+            sensor=Sensor(cfg, radii, noise_rng, layout.bounds, layout.static_circles, _OBS_BOUND),
             spec=self.control_spec,
             radii=radii,
             obstacle_positions=positions,
@@ -414,11 +412,9 @@ class VoGymEnv(gym.Env):
     def _observe(self) -> dict[str, np.ndarray]:
         ep = self._episode
         robot = robot_row(ep.robot, ep.robot_velocity, ep.yaw_rate)
-        obs = ep.sensor.observe(robot, ep.waypoint, ep.obstacle_positions, ep.motion.velocities)
-        for key in _CLIPPED_KEYS:  # e.g. an obstacle that drove 10 km away
-            if np.abs(obs[key]).max(initial=0.0) > _OBS_BOUND:
-                obs[key] = np.clip(obs[key], -_OBS_BOUND, _OBS_BOUND)
-        return obs
+        # the robot's entries and the obstacles' rows come clipped to ±_OBS_BOUND (e.g.
+        # an obstacle that drove 10 km away)
+        return ep.sensor.observe(robot, ep.waypoint, ep.obstacle_positions, ep.motion.velocities)
 
     def _reward_terms(
         self, velocity_cmd: tuple[float, float], reached: bool, collided: bool

@@ -20,8 +20,10 @@ from vo_gym.interface import OBSTACLE_FIELDS, pack_observation
 
 __all__ = ["Sensor", "clearance", "robot_row"]
 
-_MOVING_KEYS = ("robot", "goal", "obstacles", "obstacle_mask", "obstacle_id")
-"""The observation keys that change from step to step (the rest is the map)."""
+# Up to this many obstacles :func:`clearance` loops over floats, which is faster than
+# numpy's calls on arrays this small; beyond it, numpy. Both give the same bits (IEEE
+# subtraction, product, sum and square root, in the same order).
+_FLOAT_LOOP_MAX = 12
 
 
 def robot_row(state: GBMState, velocity: tuple[float, float], yaw_rate: float) -> tuple[float, ...]:
@@ -52,6 +54,8 @@ class Sensor:
         rng: the generator of the measurement noise.
         bounds: the walled arena ((xmin, ymin), (xmax, ymax)) [m].
         static_circles: (N, 3) rows of x, y, radius [m] of the fixed round obstacles.
+        bound: what moves (the robot's entries, the obstacles' rows) is clipped to
+            ±``bound`` [m, m/s, rad, rad/s] in the observation.
 
     Raises:
         ValueError: more static circles than ``max_static_circles``.
@@ -64,6 +68,7 @@ class Sensor:
         rng: np.random.Generator,
         bounds: tuple[tuple[float, float], tuple[float, float]],
         static_circles: np.ndarray,
+        bound: float = math.inf,
     ) -> None:
         circles = np.asarray(static_circles, dtype=np.float64).reshape(-1, 3)
         if circles.shape[0] > config.max_static_circles:
@@ -84,8 +89,8 @@ class Sensor:
         self._all_ids = np.arange(radii.size)
         self._slot_of: dict[int, int] = {}
         # What does not change within the episode, packed (and checked) once: the map
-        # keys and, when every obstacle is always seen in its own slot, the slot mask and
-        # ids. Each observation gets copies (the caller may keep or change them).
+        # keys and, when every obstacle is always seen in its own slot, the slot mask,
+        # ids and radii. Each observation gets copies (the caller may keep or change them).
         h = radii.size
         self._all_seen = h <= self.slots and math.isinf(self.sensor_range)
         packed = pack_observation(
@@ -98,8 +103,9 @@ class Sensor:
             static_circles=circles,
             static_slots=self.static_slots,
         )
-        self._fixed = {k: v for k, v in packed.items() if k not in _MOVING_KEYS}
-        self._mask, self._slot_ids = packed["obstacle_mask"], packed["obstacle_id"]
+        self._bound = float(bound)
+        if self._all_seen:
+            self._pack_templates(packed)
 
     def observe(
         self,
@@ -133,7 +139,7 @@ class Sensor:
             rows[:, 0:2] = pos
             rows[:, 2:4] = vel
             rows[:, 4] = self._radii[ids]
-        return pack_observation(
+        obs = pack_observation(
             robot,
             goal,
             rows,
@@ -144,6 +150,40 @@ class Sensor:
             static_circles=self._static_circles,
             static_slots=self.static_slots,
         )
+        self._clip(obs["robot"])
+        self._clip(obs["obstacles"])
+        return obs
+
+    def _clip(self, values: np.ndarray) -> None:
+        """Clip ``values`` to ±bound in place (values within it keep their bits)."""
+        np.minimum(values, self._bound, out=values)
+        np.maximum(values, -self._bound, out=values)
+
+    def _pack_templates(self, packed: dict[str, np.ndarray]) -> None:
+        """Lay the observation out in one buffer per dtype (float32, int8, int32), filled
+        with what does not change within the episode: the map, the slot mask and ids
+        and the obstacles' radii. :meth:`_observe_all` copies each buffer once per step,
+        writes the robot, goal and obstacle states into the copy and hands out views of
+        it, one per key (in :func:`~vo_gym.interface.pack_observation`'s key order)."""
+        h = self._radii.size
+        packed["obstacles"].reshape(self.slots, len(OBSTACLE_FIELDS))[:h, 4] = self._radii
+        dtypes = list(dict.fromkeys(v.dtype for v in packed.values()))
+        where: dict[str, tuple[int, int, int]] = {}
+        sizes = [0] * len(dtypes)
+        for key, value in packed.items():
+            d = dtypes.index(value.dtype)
+            where[key] = (d, sizes[d], sizes[d] + value.size)
+            sizes[d] += value.size
+        self._templates = [
+            np.concatenate([v for v in packed.values() if v.dtype == dt]) for dt in dtypes
+        ]
+        self._where = [(key, *where[key]) for key in packed]
+        # robot, goal and obstacles lead the float32 buffer, in that order
+        self._floats = dtypes.index(np.dtype(np.float32))
+        self._goal_at = where["goal"][1]
+        obstacles_at = where["obstacles"][1]
+        self._moving_end = where["obstacles"][2]
+        self._table_slice = slice(obstacles_at, obstacles_at + h * len(OBSTACLE_FIELDS))
 
     def _observe_all(
         self,
@@ -153,27 +193,25 @@ class Sensor:
         velocities: np.ndarray,
     ) -> dict[str, np.ndarray]:
         """:meth:`observe` when every obstacle is seen, obstacle i in slot i: the
-        :func:`~vo_gym.interface.pack_observation` layout and values, written directly."""
+        :func:`~vo_gym.interface.pack_observation` layout and values, written directly
+        into copies of the buffers of :meth:`_pack_templates`."""
         h = self._radii.size
-        pos, vel = positions, velocities
-        if h and self.position_noise > 0.0:
-            pos = pos + self._rng.normal(0.0, self.position_noise, pos.shape)
-        if h and self.velocity_noise > 0.0:
-            vel = vel + self._rng.normal(0.0, self.velocity_noise, vel.shape)
-        table = np.zeros((self.slots, len(OBSTACLE_FIELDS)), dtype=np.float32)
-        table[:h, 0:2] = pos
-        table[:h, 2:4] = vel
-        table[:h, 4] = self._radii
-        obs = {
-            "robot": np.array(robot, dtype=np.float32),
-            "goal": np.array(goal, dtype=np.float32),
-            "obstacles": table.reshape(-1),
-            "obstacle_mask": self._mask.copy(),
-            "obstacle_id": self._slot_ids.copy(),
-        }
-        for key, value in self._fixed.items():
-            obs[key] = value.copy()
-        return obs
+        buffers = [t.copy() for t in self._templates]
+        values = buffers[self._floats]
+        at = self._goal_at
+        values[:at] = robot
+        values[at : at + 2] = goal
+        if h:
+            pos, vel = positions, velocities
+            if self.position_noise > 0.0:
+                pos = pos + self._rng.normal(0.0, self.position_noise, pos.shape)
+            if self.velocity_noise > 0.0:
+                vel = vel + self._rng.normal(0.0, self.velocity_noise, vel.shape)
+            table = values[self._table_slice].reshape(h, len(OBSTACLE_FIELDS))
+            table[:, 0:2] = pos
+            table[:, 2:4] = vel
+        self._clip(values[: self._moving_end])  # the goal lies within the bound
+        return {key: buffers[d][a:b] for key, d, a, b in self._where}
 
     def _assign_slots(
         self, x: float, y: float, positions: np.ndarray
@@ -212,7 +250,18 @@ def clearance(
     circle (rows x, y, radius [m]) or wall of ``bounds`` [m]; negative when overlapping."""
     (x0, y0), (x1, y1) = bounds
     best = min(x - x0, x1 - x, y - y0, y1 - y) - robot_radius
-    if obstacle_radii.size:
+    n = obstacle_radii.size
+    if n and n <= _FLOAT_LOOP_MAX:  # the same operations on floats: the same bits
+        nearest = min(
+            [
+                math.sqrt((px - x) * (px - x) + (py - y) * (py - y)) - r
+                for (px, py), r in zip(
+                    obstacle_positions.tolist(), obstacle_radii.tolist(), strict=True
+                )
+            ]
+        )
+        best = min(best, nearest - robot_radius)
+    elif n:
         rx, ry = obstacle_positions[:, 0] - x, obstacle_positions[:, 1] - y
         d = np.sqrt(rx * rx + ry * ry) - obstacle_radii
         best = min(best, float(d.min()) - robot_radius)

@@ -16,6 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 import pymunk
+import pymunk.batch
 
 __all__ = ["MAX_SUBSTEPS", "World", "substeps_for", "wall_substeps"]
 
@@ -42,6 +43,50 @@ _cp_set_position = pymunk.body.lib.cpBodySetPosition
 _cp_set_angular_velocity = pymunk.body.lib.cpBodySetAngularVelocity
 _cp_get_position = pymunk.body.lib.cpBodyGetPosition
 _cp_get_angle = pymunk.body.lib.cpBodyGetAngle
+
+
+class _BodySetter:
+    """Sets one field (velocity or position) of every body of a space in one C call.
+
+    The records are the rows of :attr:`rows` (bodies, 2) [m or m/s], in the space's own
+    body order (found at construction); :meth:`apply` hands them to the iterator of
+    :func:`pymunk.batch.set_space_bodies`, which calls the Chipmunk setter of the field
+    for each body, as the per-body setters would, once per body and without a Python
+    call per body. The batch record (pymunk's ``pmBatchedData``) is built once here
+    rather than at every call; a pymunk without those internals gets the public function.
+    """
+
+    def __init__(self, space: pymunk.Space, field: pymunk.batch.BodyFields, rows: np.ndarray):
+        self.rows = rows
+        buffer = pymunk.batch.Buffer()
+        buffer.set_float_buf(rows.reshape(-1))
+        try:
+            from pymunk._chipmunk import ffi, lib
+
+            data = ffi.new("pmBatchedData *")
+            data.fields = field.value
+            data.floatArray = buffer._float_arr
+            data.intArray = buffer._int_arr
+            self._call = (
+                lib.cpSpaceEachBody,
+                space._space,
+                ffi.addressof(lib, "pmSpaceBodySetIteratorFuncBatched"),
+                data,
+            )
+            self._array = buffer._float_arr
+        except (ImportError, AttributeError):  # pragma: no cover (another pymunk)
+            self._call = None
+            self._public = (space, field, buffer)
+        self._buffer = buffer  # holds the exported rows
+
+    def apply(self) -> None:
+        """Set the field of every body to its row."""
+        call = self._call
+        if call is None:  # pragma: no cover (another pymunk)
+            pymunk.batch.set_space_bodies(*self._public)
+            return
+        self._array.num = 0  # the iterator reads the records from the start
+        call[0](call[1], call[2], call[3])
 
 
 def wall_substeps(dt: float, robot_speed: float, robot_radius: float) -> int:
@@ -141,6 +186,28 @@ class World:
 
         for other in (OBSTACLE_TYPE, STATIC_TYPE, WALL_TYPE):
             self.space.on_collision(ROBOT_TYPE, other, begin=self._on_contact)
+        self._batch = self._batch_setters()
+
+    def _batch_setters(self) -> tuple[_BodySetter, _BodySetter] | None:
+        """The velocity and position setters of all bodies at once, or None when the
+        space does not list the robot first and the obstacles next, in order (then
+        :meth:`step` sets the bodies one by one)."""
+        fields = pymunk.batch.BodyFields
+        found = pymunk.batch.Buffer()
+        flags = fields.BODY_ID | fields.POSITION | fields.VELOCITY
+        pymunk.batch.get_space_bodies(self.space, flags, found)
+        ids = list(memoryview(found.int_buf()).cast("P"))
+        expected = [self.robot.id] + [body.id for body in self.obstacles]
+        if not self.obstacles or ids[: len(expected)] != expected:
+            return None  # pragma: no cover (another pymunk's body order)
+        layout = pymunk.batch.get_body_layout(flags)
+        records = np.frombuffer(found.float_buf(), dtype=np.float64)
+        records = records.reshape(len(ids), layout.float_stride)
+        p0, v0 = layout[fields.POSITION][0], layout[fields.VELOCITY][0]
+        # the rows of the other bodies (the static body) keep their current values
+        velocity = _BodySetter(self.space, fields.VELOCITY, records[:, v0 : v0 + 2].copy())
+        position = _BodySetter(self.space, fields.POSITION, records[:, p0 : p0 + 2].copy())
+        return velocity, position
 
     def _on_contact(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         a, b = arbiter.shapes
@@ -180,19 +247,36 @@ class World:
         [rad/s].
         """
         self.contacts = []
-        _cp_set_velocity(self._robot_handle, robot_velocity)
-        _cp_set_angular_velocity(self._robot_handle, robot_yaw_rate)
+        robot = self._robot_handle
+        _cp_set_angular_velocity(robot, robot_yaw_rate)
         handles = self._handles
-        if handles:
-            vel = ((obstacles_next - obstacles_now) * (1.0 / dt)).tolist()
-            if len(vel) != len(handles):
-                raise ValueError(f"obstacles must have shape ({len(handles)}, 2)")
-            list(map(_cp_set_velocity, handles, vel))  # in order, without a Python loop
+        batch = self._batch
+        n = len(handles)
+        if n and (obstacles_now.shape != (n, 2) or obstacles_next.shape != (n, 2)):
+            raise ValueError(f"obstacles must have shape ({n}, 2)")
+        if batch is not None:  # every body's velocity in one call, the robot's in row 0
+            velocity, position = batch
+            rows = velocity.rows
+            rows[0] = robot_velocity
+            out = rows[1 : n + 1]
+            np.multiply(np.subtract(obstacles_next, obstacles_now, out=out), 1.0 / dt, out=out)
+            velocity.apply()
+        else:
+            _cp_set_velocity(robot, robot_velocity)
+            if n:
+                vel = ((obstacles_next - obstacles_now) * (1.0 / dt)).tolist()
+                list(map(_cp_set_velocity, handles, vel))  # in order, without a Python loop
         h = dt / substeps
         step = self.space.step
         for _ in range(substeps):
             step(h)
-        if handles:
+        if batch is not None:  # the robot's row: where it is (set to itself)
+            rows = position.rows
+            p = _cp_get_position(robot)
+            rows[0] = (p.x, p.y)
+            rows[1 : n + 1] = obstacles_next
+            position.apply()
+        elif n:
             list(map(_cp_set_position, handles, obstacles_next.tolist()))
         return self.contacts
 
