@@ -309,8 +309,33 @@ def in_vo(v: Any, p_a: Any, p_b: Any, v_b: Any, r: Any, tau: float | None = None
     Returns bool of shape (H,) or (..., H).
     """
     tau = _check_tau(tau)
-    ttc = time_to_collision(v, p_a, p_b, v_b, r)
-    return np.isfinite(ttc) if tau is None else ttc <= tau
+    if tau is None:
+        return np.isfinite(time_to_collision(v, p_a, p_b, v_b, r))
+    # ttc <= tau, with time_to_collision's arithmetic but without building ttc: inside
+    # when already overlapping (c <= 0), or when closing in (s > 0) with the smaller root
+    # c / (s + sqrt(disc)) within tau. A negative discriminant (no contact) gives a NaN
+    # root, and NaN <= tau is False, so it needs no mask of its own; the root of the
+    # other cases is the same quotient, bit for bit.
+    p_b, v_b, r = _obstacle_arrays(p_b, v_b, r)
+    p = p_b - _point("p_a", p_a)
+    v = _velocities(v)
+    px, py = p[:, 0], p[:, 1]
+    wx, wy = v[..., 0, None] - v_b[:, 0], v[..., 1, None] - v_b[:, 1]
+    s = px * wx
+    s += py * wy  # p.w
+    q = wx * wx
+    q += wy * wy  # |w|^2
+    c = (px * px + py * py) - r * r
+    disc = s * s
+    disc -= q * c
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        np.sqrt(disc, out=disc)
+        disc += s
+        root = np.divide(c, disc, out=disc)
+    inside = root <= tau
+    inside &= s > 0.0
+    inside |= c <= 0.0
+    return inside
 
 
 # ---------------------------------------------------------------------------------------
