@@ -208,6 +208,10 @@ def _unit_polar_grid(rings: int, angles: int) -> np.ndarray:
     return grid
 
 
+# ``mask.any(axis=1)``: the same reduction, without ndarray.any's Python wrapper
+_any_row = functools.partial(np.logical_or.reduce, axis=1)
+
+
 def _limit_speed(v: np.ndarray, v_max: float) -> np.ndarray:
     """Pull velocities (..., 2) beyond ``v_max`` radially onto the speed circle [m/s]."""
     speed = norm(v)
@@ -356,10 +360,10 @@ def select_velocity(
         # One membership evaluation for the candidates and (last row) the ideal velocity.
         queries = np.concatenate([candidates, ideal[None]], axis=0)
         inside = in_vo(queries, np.zeros(2), *obstacles, cfg.horizon)
-        free, threatening = ~inside[:m].any(axis=1), inside[m]
+        free, threatening = ~_any_row(inside[:m]), inside[m]
     if walls is not None:
         wall_args = (position, *walls, spec.radius + cfg.safety_margin, cfg.horizon)
-        free = free & ~in_wall_vo(candidates, *wall_args).any(axis=1)
+        free = free & ~_any_row(in_wall_vo(candidates, *wall_args))
     if free.any():
         row, rule = pick(
             cfg.heuristic, cfg.mv_angle, candidates, free, ideal, obstacles, threatening
