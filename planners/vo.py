@@ -214,9 +214,20 @@ _any_row = functools.partial(np.logical_or.reduce, axis=1)
 
 def _limit_speed(v: np.ndarray, v_max: float) -> np.ndarray:
     """Pull velocities (..., 2) beyond ``v_max`` radially onto the speed circle [m/s]."""
-    speed = norm(v)
-    scale = np.minimum(1.0, v_max / np.maximum(speed, SPEED_EPS))
+    scale = np.asarray(norm(v))  # then, in place: min(1, v_max / max(speed, SPEED_EPS))
+    np.maximum(scale, SPEED_EPS, out=scale)
+    np.divide(v_max, scale, out=scale)
+    np.minimum(scale, 1.0, out=scale)
     return v * scale[..., None]
+
+
+@functools.lru_cache(maxsize=16)
+def _polar_grid(rings: int, angles: int, radius: float) -> np.ndarray:
+    """:func:`_unit_polar_grid` scaled by ``radius`` [m/s] (cached: the radius is the
+    reach, fixed for a planner, unless the robot is slower than it)."""
+    grid = radius * _unit_polar_grid(rings, angles)
+    grid.setflags(write=False)
+    return grid
 
 
 def _closest_reachable(x: np.ndarray, v0: np.ndarray, reach: float, v_max: float) -> np.ndarray:
@@ -268,12 +279,14 @@ def reachable_velocities(
     """
     v0 = _limit_speed(np.asarray(velocity, dtype=np.float64).reshape(2), max_speed)
     speed0 = math.hypot(v0[0], v0[1])
-    brake = np.zeros(2) if speed0 <= reach else v0 * (1.0 - reach / speed0)
-    closest = _closest_reachable(np.asarray(ideal, dtype=np.float64), v0, reach, max_speed)
+    out = np.empty((3 + rings * angles, 2))
+    out[0] = v0
+    out[1] = 0.0 if speed0 <= reach else v0 * (1.0 - reach / speed0)  # braking
+    out[2] = _closest_reachable(np.asarray(ideal, dtype=np.float64), v0, reach, max_speed)
     # Beyond |v0| + max_speed the reachable disc has no point of the speed disc.
     radius = min(reach, speed0 + max_speed)
-    grid = _limit_speed(v0 + radius * _unit_polar_grid(rings, angles), max_speed)
-    return np.concatenate([v0[None], brake[None], closest[None], grid], axis=0)
+    out[3:] = _limit_speed(v0 + _polar_grid(rings, angles, radius), max_speed)
+    return out
 
 
 # ---------------------------------------------------------------------------------------

@@ -196,7 +196,7 @@ def parse_observation(obs: dict[str, Any]) -> Observation:
     table = np.asarray(obs["obstacles"], dtype=np.float64).reshape(-1, len(OBSTACLE_FIELDS))[mask]
     bounds = _UNBOUNDED.copy()
     if "bounds" in obs:
-        bounds = np.asarray(obs["bounds"], dtype=np.float64).copy()
+        bounds = np.array(obs["bounds"], dtype=np.float64)  # a copy
         if bounds.shape != (4,):
             raise ValueError(f"obs['bounds'] must have shape (4,), got {bounds.shape}")
     statics = np.zeros((0, len(STATIC_FIELDS)))
@@ -220,7 +220,7 @@ def parse_observation(obs: dict[str, Any]) -> Observation:
         yaw_rate=float(robot[5]),
         steer=robot[6:8].copy(),
         wheel_speed=robot[8:10].copy(),
-        goal=np.asarray(obs["goal"], dtype=np.float64).copy(),
+        goal=np.array(obs["goal"], dtype=np.float64),  # a copy
         obstacle_ids=np.asarray(obs["obstacle_id"])[mask].astype(np.int64),
         obstacle_positions=table[:, 0:2].copy(),
         obstacle_velocities=table[:, 2:4].copy(),
