@@ -177,10 +177,10 @@ class Sensor:
         self._templates = [
             np.concatenate([v for v in packed.values() if v.dtype == dt]) for dt in dtypes
         ]
-        self._where = [(key, *where[key]) for key in packed]
+        self._where = [(key, where[key][0], slice(*where[key][1:])) for key in packed]
         # robot, goal and obstacles lead the float32 buffer, in that order
         self._floats = dtypes.index(np.dtype(np.float32))
-        self._goal_at = where["goal"][1]
+        self._goal_end = where["goal"][2]
         obstacles_at = where["obstacles"][1]
         self._moving_end = where["obstacles"][2]
         self._table_slice = slice(obstacles_at, obstacles_at + h * len(OBSTACLE_FIELDS))
@@ -198,9 +198,7 @@ class Sensor:
         h = self._radii.size
         buffers = [t.copy() for t in self._templates]
         values = buffers[self._floats]
-        at = self._goal_at
-        values[:at] = robot
-        values[at : at + 2] = goal
+        values[: self._goal_end] = (*robot, *goal)
         if h:
             pos, vel = positions, velocities
             if self.position_noise > 0.0:
@@ -211,7 +209,7 @@ class Sensor:
             table[:, 0:2] = pos
             table[:, 2:4] = vel
         self._clip(values[: self._moving_end])  # the goal lies within the bound
-        return {key: buffers[d][a:b] for key, d, a, b in self._where}
+        return {key: buffers[d][part] for key, d, part in self._where}
 
     def _assign_slots(
         self, x: float, y: float, positions: np.ndarray
