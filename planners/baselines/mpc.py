@@ -3,20 +3,33 @@ constant-velocity forecasts (CasADi + IPOPT), no velocity obstacles.
 
 Over ``horizon`` steps of dt the decision variables are the robot's velocities
 v_1 … v_N (positions p_k = p_0 + dt Σ v); each obstacle j is forecast at constant
-velocity, o_j + k·dt·u_j, and must stay at least r + r_j + ``margin`` away from p_k.
-The distance constraints are soft (a slack with an exact L1 penalty), so a crowded
-scene yields the least-penetrating plan instead of an infeasible one. The speed and
-the change of velocity per step are bounded by the robot's top speed and
-acceleration. The cost is the distance to the goal along the plan and the effort.
-The problem is built once with parameters; each step sets them and warm-starts from
-the shifted previous solution, turned ``bias`` radians clockwise: on an exactly head-on
-course the distance constraints push only backwards, and the turned guess lets the
-solver find the pass on the right.
+velocity, o_j + k·dt·u_j, and must stay at least r + r_j + ``margin`` away from p_k
+(squared form, ‖p_k − o_jk‖² ≥ (r + r_j + margin)²). The distance constraints are soft:
+one slack per obstacle and step [m²] with an exact L1 penalty, so the problem is always
+feasible and a crowded scene yields the least-penetrating plan instead of an infeasible
+one. The speed and the change of velocity per step are bounded by the robot's top speed
+and acceleration. The cost is the distance to the goal along the plan and the effort.
+
+The problem is built once with parameters. Each step warm-starts IPOPT from the shifted
+previous solution, primal and dual (the multipliers shifted by one step as well), with
+the slacks set to the guess's own violations, so the guess is feasible; the guess is
+turned ``bias`` radians clockwise: on an exactly head-on course the distance constraints
+push only backwards, and the turned guess lets the solver find the pass on the right.
+IPOPT stops at ``tol`` (the default 1e-8 of IPOPT would need hundreds of iterations on
+these degenerate, slack-touching optima; 1e-4 is far below what a 0.25 s control step
+can tell apart).
+
+A solve that does not converge never ends the episode: its iterate is used if it is
+finite and within the speed and acceleration limits (pulled inside them), else the
+shifted previous plan, else holding the current velocity inside the limits; each case is
+counted in :attr:`~planners.base.Planner.fallbacks` and :attr:`MPCPlanner.solver_stats`.
 """
 
 from __future__ import annotations
 
+import logging
 import time
+from collections import Counter
 
 import numpy as np
 
@@ -26,7 +39,10 @@ from vo_gym.validation import check_int, check_real
 
 __all__ = ["MPCPlanner"]
 
+logger = logging.getLogger(__name__)
+
 _FAR = 1.0e3  # where empty obstacle slots are put [m]
+_LIMIT_TOL = 1e-6  # an iterate this far outside the speed or acceleration limit is pulled in [m/s]
 
 
 class MPCPlanner(Planner):
@@ -41,7 +57,15 @@ class MPCPlanner(Planner):
         w_effort: weight of the squared velocity change [s²/m²].
         w_slack: weight of the constraint violation (exact penalty) [1/m²].
         max_iter: IPOPT iterations per solve.
+        tol: IPOPT's convergence tolerance (scaled NLP error) [-]; 10·tol is its
+            "acceptable" level.
         bias: clockwise turn of the initial guess [rad].
+
+    Attributes:
+        solver_stats: since the last reset: ``solves``, ``converged`` (IPOPT reported
+            success, acceptable level included), ``iterations`` (summed over the
+            converged solves and those stopped by ``max_iter``) and one count per IPOPT
+            return status (``status:<name>``; ``status:exception`` if casadi raised).
     """
 
     name = "mpc"
@@ -55,7 +79,8 @@ class MPCPlanner(Planner):
         w_terminal: float = 2.0,
         w_effort: float = 0.1,
         w_slack: float = 100.0,
-        max_iter: int = 60,
+        max_iter: int = 100,
+        tol: float = 1e-4,
         bias: float = 0.1,
     ) -> None:
         super().__init__(spec)
@@ -66,10 +91,14 @@ class MPCPlanner(Planner):
         self.w_effort = check_real("w_effort", w_effort, 0.0)
         self.w_slack = check_real("w_slack", w_slack, 0.0, low_open=True)
         self.max_iter = check_int("max_iter", max_iter, 1)
+        self.tol = check_real("tol", tol, 0.0, 1.0, low_open=True)
         self.bias = check_real("bias", bias, -np.pi, np.pi)
         self.slots = int(spec.obstacle_slots or 10)
         self._build()
         self._guess: np.ndarray | None = None
+        self._lam_g: np.ndarray | None = None
+        self._lam_x: np.ndarray | None = None
+        self.solver_stats: Counter[str] = Counter()
 
     def _build(self) -> None:
         import casadi as ca
@@ -87,12 +116,14 @@ class MPCPlanner(Planner):
         dv = v - ca.horzcat(v0, v[:, : n - 1])
         # --- constraints: speed, acceleration, soft distances
         g = [ca.sum1(v**2).T, ca.sum1(dv**2).T]
+        violations = []
         for step in range(n):
             future = o_pos + (step + 1) * dt * o_vel
             rel = future - ca.repmat(positions[:, step].T, k, 1)
             dist_sq = ca.sum2(rel**2)
             need = (o_rad + self.spec.radius + self.margin) ** 2
-            g.append(active * (need - dist_sq) - s[:, step])
+            violations.append(active * (need - dist_sq))
+            g.append(violations[-1] - s[:, step])
         # --- objective
         to_goal = positions - ca.repmat(goal, 1, n)
         dist = ca.sqrt(ca.sum1(to_goal**2) + 1e-4)
@@ -102,14 +133,25 @@ class MPCPlanner(Planner):
         p = ca.vertcat(p0, v0, goal, ca.vec(o_pos), ca.vec(o_vel), o_rad, active)
         nlp = {"x": x, "p": p, "f": cost, "g": ca.vertcat(*g)}
         opts = {
-            "ipopt.print_level": 0,
-            "ipopt.max_iter": self.max_iter,
-            "ipopt.sb": "yes",
             "print_time": False,
+            "error_on_fail": False,
+            "show_eval_warnings": False,
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "ipopt.max_iter": self.max_iter,
+            "ipopt.tol": self.tol,
+            "ipopt.acceptable_tol": 10.0 * self.tol,
+            "ipopt.acceptable_iter": 3,
             "ipopt.warm_start_init_point": "yes",
+            "ipopt.warm_start_bound_push": 1e-6,
+            "ipopt.warm_start_mult_bound_push": 1e-6,
+            "ipopt.mu_init": 1e-3,
         }
         self._solver = ca.nlpsol("mpc", "ipopt", nlp, opts)
+        # the distance violations (K·N,) [m²] of velocities v (2N,) for the slack guess
+        self._violation = ca.Function("violation", [ca.vec(v), p], [ca.vertcat(*violations)])
         vmax, dvmax = self.spec.max_speed, self.spec.max_accel * dt
+        self._vmax, self._dvmax = vmax, dvmax
         self._ubg = np.concatenate((np.full(n, vmax**2), np.full(n, dvmax**2), np.zeros(k * n)))
         self._lbg = np.concatenate((np.zeros(2 * n), np.full(k * n, -np.inf)))
         self._lbx = np.concatenate((np.full(2 * n, -vmax), np.zeros(k * n)))
@@ -117,6 +159,9 @@ class MPCPlanner(Planner):
 
     def _reset(self, seed: int | None) -> None:
         self._guess = None
+        self._lam_g = None
+        self._lam_x = None
+        self.solver_stats = Counter()
 
     def _params(self, obs: Observation) -> np.ndarray:
         k = self.slots
@@ -133,33 +178,112 @@ class MPCPlanner(Planner):
             (obs.position, obs.velocity, obs.goal, pos.T.ravel(), vel.T.ravel(), rad, act)
         )
 
-    def _plan(self, obs: Observation) -> np.ndarray:
-        t0 = time.perf_counter()
+    def _shift(self, a: np.ndarray, width: int) -> np.ndarray:
+        """``a`` (N blocks of ``width``, step-major) shifted one step, the last repeated."""
+        blocks = a.reshape(self.horizon, width)
+        return np.vstack((blocks[1:], blocks[-1:])).ravel()
+
+    def _shift_duals(self, lam: np.ndarray) -> np.ndarray:
+        """Multipliers of g (speed N, acceleration N, distance K·N) shifted one step."""
+        n, k = self.horizon, self.slots
+        return np.concatenate(
+            (
+                self._shift(lam[:n], 1),
+                self._shift(lam[n : 2 * n], 1),
+                self._shift(lam[2 * n :], k),
+            )
+        )
+
+    def _within_limits(self, velocities: np.ndarray, v0: np.ndarray) -> np.ndarray:
+        """``velocities`` (N, 2) [m/s] pulled inside the speed and acceleration limits, step by
+        step from the current velocity ``v0`` [m/s] (a step change is cut to a·dt, then the
+        speed to v_max)."""
+        out = np.empty_like(velocities)
+        prev = np.asarray(v0, dtype=np.float64)
+        for i, vel in enumerate(velocities):
+            step = vel - prev
+            norm = float(np.hypot(*step))
+            if norm > self._dvmax:
+                vel = prev + step * (self._dvmax / norm)
+            speed = float(np.hypot(*vel))
+            if speed > self._vmax:
+                vel = vel * (self._vmax / speed)
+            out[i] = vel
+            prev = vel
+        return out
+
+    def _initial_guess(self, obs: Observation, params: np.ndarray) -> np.ndarray:
         n = self.horizon
         if self._guess is None:
             v = np.tile(obs.velocity, (n, 1))
         else:
-            v = self._guess[: 2 * n].reshape(n, 2)
-            v = np.vstack((v[1:], v[-1:]))
+            v = self._shift(self._guess[: 2 * n], 2).reshape(n, 2)
         c, s = np.cos(self.bias), np.sin(self.bias)
         v = v @ np.array(((c, -s), (s, c)))  # row vectors: turned clockwise by bias
-        guess = np.concatenate((v.ravel(), np.zeros(self.slots * n)))
-        sol = self._solver(
-            x0=guess,
-            p=self._params(obs),
-            lbx=self._lbx,
-            ubx=self._ubx,
-            lbg=self._lbg,
-            ubg=self._ubg,
-        )
-        x = np.asarray(sol["x"]).ravel()
-        if not self._solver.stats().get("success", False):
-            self._count_fallback("solver_not_converged")  # the iterate is still the least bad
-        self._guess = x
-        velocities = x[: 2 * n].reshape(n, 2)
+        v = self._within_limits(v, obs.velocity)
+        # slacks at the guess's own violations: the guess is feasible
+        viol = np.asarray(self._violation(v.ravel(), params)).ravel()
+        return np.concatenate((v.ravel(), np.maximum(viol, 0.0)))
+
+    def _plan(self, obs: Observation) -> np.ndarray:
+        t0 = time.perf_counter()
+        n = self.horizon
+        params = self._params(obs)
+        guess = self._initial_guess(obs, params)
+        args = {
+            "x0": guess,
+            "p": params,
+            "lbx": self._lbx,
+            "ubx": self._ubx,
+            "lbg": self._lbg,
+            "ubg": self._ubg,
+        }
+        if self._lam_g is not None and self._lam_x is not None:
+            args["lam_g0"] = self._shift_duals(self._lam_g)
+            lam_x = self._lam_x.copy()
+            lam_x[: 2 * n] = self._shift(lam_x[: 2 * n], 2)
+            lam_x[2 * n :] = self._shift(lam_x[2 * n :], self.slots)
+            args["lam_x0"] = lam_x
+        self.solver_stats["solves"] += 1
+        try:
+            sol = self._solver(**args)
+            stats = self._solver.stats()
+            x = np.asarray(sol["x"], dtype=np.float64).ravel()
+            status = str(stats.get("return_status", ""))
+            converged = bool(stats.get("success", False))
+            if converged or status == "Maximum_Iterations_Exceeded":
+                self.solver_stats["iterations"] += int(stats.get("iter_count", 0))
+        except RuntimeError as exc:  # casadi raises on an evaluation error
+            logger.debug("mpc solve raised: %s", exc)
+            x, status, converged = np.full_like(guess, np.nan), "exception", False
+        self.solver_stats[f"status:{status}"] += 1
+        velocities = self._accepted(x, guess, obs, converged)
+        if converged:
+            self.solver_stats["converged"] += 1
+            self._guess = x
+            self._lam_g = np.asarray(sol["lam_g"], dtype=np.float64).ravel()
+            self._lam_x = np.asarray(sol["lam_x"], dtype=np.float64).ravel()
+        else:
+            self._guess = np.concatenate((velocities.ravel(), np.zeros(self.slots * n)))
+            self._lam_g = self._lam_x = None
         self.debug.planned_velocities = velocities
         self.debug.planned_positions = obs.position + self.spec.dt * np.vstack(
             (np.zeros(2), np.cumsum(velocities, axis=0))
         )
+        viol = np.asarray(self._violation(velocities.ravel(), params)).ravel()
+        self.debug.slack = float(max(viol.max(initial=0.0), 0.0))
         self.debug.solve_time = time.perf_counter() - t0
         return velocities[0]
+
+    def _accepted(
+        self, x: np.ndarray, guess: np.ndarray, obs: Observation, converged: bool
+    ) -> np.ndarray:
+        """The plan (N, 2) [m/s] to execute: the solution, or the least bad fallback."""
+        n = self.horizon
+        if converged:
+            return self._within_limits(x[: 2 * n].reshape(n, 2), obs.velocity)
+        if np.all(np.isfinite(x[: 2 * n])):
+            self._count_fallback("solver_not_converged")  # the iterate is the least bad
+            return self._within_limits(x[: 2 * n].reshape(n, 2), obs.velocity)
+        self._count_fallback("solver_failed")  # no iterate: the (feasible) guess
+        return guess[: 2 * n].reshape(n, 2)
