@@ -42,7 +42,6 @@ __all__ = ["MPCPlanner"]
 logger = logging.getLogger(__name__)
 
 _FAR = 1.0e3  # where empty obstacle slots are put [m]
-_LIMIT_TOL = 1e-6  # an iterate this far outside the speed or acceleration limit is pulled in [m/s]
 
 
 class MPCPlanner(Planner):
