@@ -73,11 +73,11 @@ def _baseline(cls_name: str) -> Callable[..., Any]:
     return factory
 
 
-def _rl(algo: str) -> Callable[..., Any]:
+def _rl(algo: str, policy: str = "mlp") -> Callable[..., Any]:
     def factory(env: Any, **options: Any) -> Policy:
         from planners.rl import RLPolicy
 
-        return RLPolicy.load(algo, env, **options)
+        return RLPolicy.load(algo, env, policy=policy, **options)
 
     return factory
 
@@ -92,3 +92,4 @@ register("dwa", _baseline("DWAPlanner"))
 register("mpc", _baseline("MPCPlanner"))
 for _algo in ALGOS:
     register(_algo, _rl(_algo))
+    register(f"{_algo}-attention", _rl(_algo, "attention"))

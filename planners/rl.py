@@ -44,7 +44,7 @@ from vo_gym.artifacts import (
 from vo_gym.encoding import EncoderConfig, ObservationEncoder
 from vo_gym.interface import ControlSpec
 
-__all__ = ["MODELS_DIR", "RLPolicy", "default_model_path"]
+__all__ = ["MODELS_DIR", "POLICIES", "RLPolicy", "default_model_path"]
 
 logger = logging.getLogger(__name__)
 
@@ -52,19 +52,27 @@ MODELS_DIR = Path(__file__).resolve().parent / "models"
 """Where the shipped pretrained models live."""
 
 
-def default_model_path(algo: str, env_id: str) -> Path:
-    """Path of the shipped model for ``algo`` on ``env_id`` (which may not exist).
+POLICIES = ("mlp", "attention")
+"""The policy networks of the shipped models: the flat MLP and the set-attention extractor."""
 
-    ``<algo>_<Name>-vN.zip`` if shipped, else the newest ``<algo>_<Name>-vM.zip`` with
-    M < N (a model trained on an earlier version of the scenario), else the first path.
+
+def default_model_path(algo: str, env_id: str, policy: str = "mlp") -> Path:
+    """Path of the shipped model for ``algo`` (and ``policy``) on ``env_id`` (which may not exist).
+
+    ``<algo>_<Name>-vN.zip`` (``<algo>-attention_<Name>-vN.zip`` for the attention
+    policy) if shipped, else the newest such file of version M < N (a model trained on an
+    earlier version of the scenario), else the first path.
     """
+    if policy not in POLICIES:
+        raise ValueError(f"policy must be one of {list(POLICIES)}, got {policy!r}")
+    stem = algo if policy == "mlp" else f"{algo}-{policy}"
     name = env_id.split("/")[-1]
-    exact = MODELS_DIR / f"{algo}_{name}.zip"
+    exact = MODELS_DIR / f"{stem}_{name}.zip"
     base, sep, version = name.rpartition("-v")
     if exact.is_file() or not (sep and version.isdigit()):
         return exact
     for older in range(int(version) - 1, -1, -1):
-        path = MODELS_DIR / f"{algo}_{base}-v{older}.zip"
+        path = MODELS_DIR / f"{stem}_{base}-v{older}.zip"
         if path.is_file():
             return path
     return exact
@@ -124,6 +132,7 @@ class RLPolicy:
         path: str | os.PathLike[str] | None = None,
         deterministic: bool = True,
         device: str = "cpu",
+        policy: str = "mlp",
     ) -> RLPolicy:
         """Load a trained model for an env.
 
@@ -137,6 +146,9 @@ class RLPolicy:
                 id (``planners/models/<algo>_<EnvName>.zip``).
             deterministic: act with the policy's mean/mode action (else sample).
             device: torch device.
+            policy: with ``path=None``, which shipped network: "mlp" or "attention"
+                (``planners.make("ppo-attention", env)`` passes "attention"). A model
+                given by ``path`` is loaded whatever its network.
 
         Raises:
             ValueError: unknown algo; the zip was saved by another algorithm; the
@@ -154,17 +166,19 @@ class RLPolicy:
                     "path is required when the policy is built from a ControlSpec (no env id "
                     "to find the shipped model by)"
                 )
-            model_path = default_model_path(algo, env_id)
+            model_path = default_model_path(algo, env_id, policy)
         else:
             model_path = Path(path)
         if model_path.suffix != ".zip" and not model_path.is_file():
             model_path = model_path.with_suffix(".zip")
         if not model_path.is_file():
             shipped = sorted(p.name for p in MODELS_DIR.glob("*.zip"))
+            option = "" if policy == "mlp" else f" --policy {policy}"
+            argument = "" if policy == "mlp" else f", policy={policy!r}"
             raise FileNotFoundError(
                 f"no {algo} model at {model_path}. Train one with "
-                f"`vo-gym train {algo} {env_id or '<env_id>'} --out <dir>` (or "
-                f"vo_gym.rl.train({algo!r}, {env_id or '<env_id>'!r}, ...)) and pass "
+                f"`vo-gym train {algo} {env_id or '<env_id>'}{option} --out <dir>` (or "
+                f"vo_gym.rl.train({algo!r}, {env_id or '<env_id>'!r}{argument}, ...)) and pass "
                 f"path='<dir>/model.zip'; shipped models: {shipped or 'none'}"
             )
         found = detect_algo(model_path)

@@ -393,3 +393,26 @@ def test_crowd_attention_model_runs_heldout_and_crowdnav_cases(
     result = run_case(env, planners.make("ppo", env, path=str(path)), 0)
     assert result.outcome in ("success", "collision", "timeout") and result.steps > 0
     env.close()
+
+
+def test_shipped_attention_models_have_their_own_names(tmp_path: Path, monkeypatch) -> None:
+    import planners
+    import planners.rl as rl
+
+    assert "ppo-attention" in planners.available() and "sac-attention" in planners.available()
+    monkeypatch.setattr(rl, "MODELS_DIR", tmp_path)
+    assert rl.default_model_path("ppo", "vo_gym/Crowd-v0", "attention") == (
+        tmp_path / "ppo-attention_Crowd-v0.zip"
+    )
+    assert rl.default_model_path("ppo", "vo_gym/Crowd-v0") == tmp_path / "ppo_Crowd-v0.zip"
+    (tmp_path / "ppo-attention_Crossing-v0.zip").write_bytes(b"")  # an older version only
+    assert rl.default_model_path("ppo", "vo_gym/Crossing-v1", "attention").name == (
+        "ppo-attention_Crossing-v0.zip"
+    )
+    assert rl.default_model_path("ppo", "vo_gym/Crossing-v1").name == "ppo_Crossing-v1.zip"
+    with pytest.raises(ValueError, match="policy must be one of"):
+        rl.default_model_path("ppo", "vo_gym/Crowd-v0", "transformer")
+    env = gym.make("vo_gym/Crowd-v0")
+    with pytest.raises(FileNotFoundError, match=r"ppo-attention_Crowd-v0\.zip.*--policy attention"):
+        planners.make("ppo-attention", env)
+    env.close()

@@ -265,12 +265,21 @@ def planner_page(name: str, cls: type | None, spec: Any, bench: dict[str, Any]) 
         from planners.rl import RLPolicy
         from vo_gym.artifacts import ALGOS
 
-        if name not in ALGOS:
+        algo, _, network = name.partition("-")
+        if algo not in ALGOS or network not in ("", "attention"):
             raise RuntimeError(f"planner {name!r} has no class to document; add it to gen_pages")
         module = importlib.import_module(RLPolicy.__module__)
+        shipped = (
+            "the shipped model with the set-attention features extractor"
+            " (`vo_gym.rl.attention.CrowdAttention`), `planners/models/"
+            f"{name}_<EnvName>.zip`"
+            if network
+            else f"the shipped model `planners/models/{algo}_<EnvName>.zip` (flat MLP)"
+        )
         parts += [
             f'`planners.make("{name}", env, **options)` loads a stable-baselines3'
-            f" {name.upper()} model through `{RLPolicy.__module__}.RLPolicy.load`.",
+            f" {algo.upper()} model through `{RLPolicy.__module__}.RLPolicy.load`: without"
+            f" `path`, {shipped}.",
             "",
             "## Method",
             "",
@@ -458,7 +467,13 @@ def main() -> None:
         cls = classes.get(name)
         write(f"planners/{name}.md", planner_page(name, cls, spec, bench))
         nav[name] = f"{name}.md"
-        what = summary(cls.__doc__) if cls else f"a trained stable-baselines3 {name.upper()} model"
+        algo, _, network = name.partition("-")
+        what = (
+            summary(cls.__doc__)
+            if cls
+            else f"a trained stable-baselines3 {algo.upper()} model"
+            + (" with the set-attention extractor" if network else "")
+        )
         index.append(f"| [`{name}`]({name}.md) | {what} |")
     write("planners/index.md", "\n".join(index) + "\n")
     with mkdocs_gen_files.open("planners/SUMMARY.md", "w") as fh:
