@@ -5,7 +5,6 @@ passes and each field it returns is checked exactly. Units: m/s, m."""
 
 from __future__ import annotations
 
-import casadi as ca
 import numpy as np
 import pytest
 from _scenes import default_spec
@@ -88,8 +87,7 @@ def test_soft_solve_passes_bounds_warm_starts_and_returns_floats(soft_problem):
     (call,) = nlpsol.calls
     assert set(call) == {"x0", "p", "lbx", "ubx", "lbg", "ubg", "lam_g0", "lam_x0"}
     assert call["x0"] is x0 and call["lam_g0"] is lam0
-    assert isinstance(call["p"], ca.DM)  # converted once, here, for the solver
-    assert np.array_equal(np.asarray(call["p"]).ravel(), params)
+    assert call["p"] is params  # passed on as it is (a Function is called without DMs)
     assert np.array_equal(np.asarray(call["lbx"]).ravel(), problem.lbx)
     assert np.array_equal(np.asarray(call["ubx"]).ravel(), problem.ubx)
     assert call["lbg"] == -np.inf
@@ -104,11 +102,7 @@ def test_soft_solve_passes_bounds_warm_starts_and_returns_floats(soft_problem):
     solver.solve(params, x0, None)
     assert "lam_g0" not in nlpsol.calls[-1]
     assert np.array_equal(nlpsol.calls[-1]["lam_x0"], solver._slack_bound_duals(None))
-    assert nlpsol.calls[-1]["p"] is call["p"]  # the same unchanged array: the same DM
-    # a DM is passed on as it is
-    dm = ca.DM(params)
-    solver.solve(dm, x0, None)
-    assert nlpsol.calls[-1]["p"] is dm
+    assert nlpsol.calls[-1]["p"] is params
 
 
 def test_hard_solve_bounds_the_velocity_boxes_and_reads_missing_stats(hard_problem):

@@ -255,12 +255,11 @@ class VOMPCPlanner(Planner):
         self._slot_ids = np.full(problem.n_slots, -1, dtype=np.int64)
         self._slot_ids[: len(slots)] = forecast.ids[slots]
 
-        p_dm = problem.casadi_params(params)  # converted once for every evaluation below
-        x0 = self._break_symmetry(x0, p_dm, obs.position, positions, velocities)
-        solution = self._solve(params, p_dm, problem.decision(x0, p_dm), lam0, obs)
+        x0 = self._break_symmetry(x0, params, obs.position, positions, velocities)
+        solution = self._solve(params, problem.decision(x0, params), lam0, obs)
         if solution is None:
             self._lam_prev = None
-            plan, self.debug.slack = self._fallback(obs, ideal, p_dm)
+            plan, self.debug.slack = self._fallback(obs, ideal, params)
         else:
             plan, self._lam_prev, self._shifts = solution.plan, solution.lam, 0
             self.debug.slack = solution.slack
@@ -344,7 +343,7 @@ class VOMPCPlanner(Planner):
         head_on = closing & (miss < self.config.vo_eps * np.hypot(w[..., 0], w[..., 1]))
         if not head_on.any():
             return x0
-        g = np.asarray(self.problem.constraints(x0, params)).ravel()[: n * self.problem.n_slots]
+        g = self.problem.hard_rows(x0, params)[: n * self.problem.n_slots]
         head_on &= g.reshape(n, self.problem.n_slots)[:, :m].T > -NEAR_ACTIVE
         if not head_on.any():
             return x0
@@ -370,20 +369,14 @@ class VOMPCPlanner(Planner):
         return shifted_plan(self._plan_prev).ravel()
 
     def _solve(
-        self,
-        params: np.ndarray,
-        p_dm: Any,
-        x0: np.ndarray,
-        lam0: np.ndarray | None,
-        obs: Observation,
+        self, params: np.ndarray, x0: np.ndarray, lam0: np.ndarray | None, obs: Observation
     ) -> _Solution | None:
-        """The solution of the first solver whose plan passes the check, else None;
-        ``p_dm``: ``params`` as :meth:`Problem.casadi_params`, for the checks."""
+        """The solution of the first solver whose plan passes the check, else None."""
         for attempt, solver in enumerate(self.solvers):
             if attempt:
                 self.retries += 1
                 logger.debug("VO-MPC: retrying with solver %d at step %d", attempt, self.steps)
-            solution = self._attempt(solver, params, p_dm, x0, lam0, obs)
+            solution = self._attempt(solver, params, x0, lam0, obs)
             if solution is not None:
                 return solution
         return None
@@ -392,7 +385,6 @@ class VOMPCPlanner(Planner):
         self,
         solver: PlanSolver,
         params: np.ndarray,
-        p_dm: Any,
         x0: np.ndarray,
         lam0: np.ndarray | None,
         obs: Observation,
@@ -423,10 +415,10 @@ class VOMPCPlanner(Planner):
         plan = x[: 2 * n].reshape(n, 2)
         # Soft constraints: any plan within the limits is feasible with its least slacks
         # (recomputed from the plan, whatever the solver's); hard: every row is checked.
-        violation, penetration = self.problem.assess(plan, p_dm)
+        violation, penetration = self.problem.assess(plan, params)
         if self.problem.soft and FEASIBILITY_TOL < violation <= LIMIT_REPAIR_TOL:
             plan = self._within_limits(plan, obs)
-            violation, penetration = self.problem.assess(plan, p_dm)
+            violation, penetration = self.problem.assess(plan, params)
             self.repairs += violation <= FEASIBILITY_TOL
         if not violation <= FEASIBILITY_TOL:
             logger.debug(
@@ -484,7 +476,7 @@ class VOMPCPlanner(Planner):
         for kind, plan in candidates:
             plan = self._within_limits(plan, obs)
             penetration = self.problem.penetration(plan, params)
-            cost = float(self.problem.cost(plan.ravel(), params))
+            cost = self.problem.plan_cost(plan, params)
             scored.append((penetration, cost, kind, plan))
         least = min(item[0] for item in scored)
         ties = [item for item in scored if item[0] <= least + FEASIBILITY_TOL]

@@ -17,6 +17,7 @@ import casadi as ca
 import numpy as np
 
 from planners.vo_mpc.config import VOMPCConfig
+from planners.vo_mpc.numeric import NumericFunction
 from planners.vo_mpc.wheels import gbm_rows
 from vo_gym.geometry import vo_value
 from vo_gym.interface import ControlSpec
@@ -200,10 +201,10 @@ class Problem:
     soft: bool
     slack_weight: float
     robot_model: str = "point"
-    _last_params: list[Any] = dataclasses.field(
-        default_factory=lambda: [None, None, None], repr=False, compare=False
+    _numeric: dict[str, NumericFunction] = dataclasses.field(
+        default_factory=dict, repr=False, compare=False
     )
-    """The last array of :meth:`casadi_params`, a copy of it and its DM."""
+    """:attr:`constraints` and :attr:`cost` as :class:`NumericFunction`, built on first use."""
 
     @property
     def n_x(self) -> int:
@@ -284,15 +285,22 @@ class Problem:
             ]
         )
 
-    def casadi_params(self, params: np.ndarray) -> ca.DM:
-        """The parameter vector (:meth:`pack`) as a CasADi DM: the functions below (and the
-        solver) take it like the array, without converting it again at each call. The last
-        conversion is kept and reused for the same, unchanged array."""
-        last, copy, dm = self._last_params
-        if last is not params or not np.array_equal(copy, params):  # new, or changed since
-            dm = ca.DM(params)
-            self._last_params[:] = params, params.copy(), dm
-        return dm
+    def hard_rows(self, plan: np.ndarray, params: Any) -> np.ndarray:
+        """:attr:`constraints` of ``plan`` (N, 2) or (2N,) [m/s] under ``params`` (the
+        array of :meth:`pack`, or a DM): the hard rows of g (no slack), 1-D, bit for bit a
+        CasADi call's, without converting to DMs and back."""
+        return self._numeric_function("constraints")(plan, params)[0]
+
+    def plan_cost(self, plan: np.ndarray, params: Any) -> float:
+        """:attr:`cost` of ``plan`` (N, 2) or (2N,) [m/s] under ``params``: the objective
+        without the slack penalty [cost], like :meth:`hard_rows`."""
+        return float(self._numeric_function("cost")(plan, params)[0][0])
+
+    def _numeric_function(self, name: str) -> NumericFunction:
+        numeric = self._numeric.get(name)
+        if numeric is None:
+            numeric = self._numeric[name] = NumericFunction(getattr(self, name))
+        return numeric
 
     def decision(self, plan: np.ndarray, params: np.ndarray) -> np.ndarray:
         """The decision vector (:attr:`n_x`,) of ``plan`` (N, 2) [m/s]: with soft
@@ -306,7 +314,7 @@ class Problem:
     def slacks(self, plan: np.ndarray, params: np.ndarray) -> np.ndarray:
         """Per slot, the largest VO value of ``plan`` over the steps, then the largest wall
         row's, each at least 0: (K + 1,) [m]."""
-        g = np.asarray(self.constraints(np.ravel(plan), params)).ravel()
+        g = self.hard_rows(plan, params)
         vo = g[: self.n_vo_rows].reshape(self.n_steps, self.n_slots)
         per_slot = vo.max(axis=0) if vo.size else np.zeros(self.n_slots)
         wall = g[self.n_vo_rows : self.n_position_rows].max()
@@ -316,7 +324,7 @@ class Problem:
         """Largest violation [m or m²/s²] of the hard constraints of ``plan`` (N, 2) under
         ``params``, over its first ``steps`` steps (default: all N); −inf if no row is
         checked (``steps`` < 1)."""
-        excess = np.asarray(self.constraints(np.ravel(plan), params)).ravel()
+        excess = self.hard_rows(plan, params)
         excess = excess - self.ubg
         if steps is not None:
             excess = excess[self.row_steps <= steps]
@@ -324,7 +332,7 @@ class Problem:
 
     def limit_violation(self, plan: np.ndarray, params: np.ndarray) -> float:
         """Largest violation of the speed and velocity-change limits alone [m²/s²]."""
-        excess = np.asarray(self.constraints(np.ravel(plan), params)).ravel() - self.ubg
+        excess = self.hard_rows(plan, params) - self.ubg
         rest = excess[self.n_position_rows :]
         return float(np.max(rest)) if rest.size else -math.inf
 
@@ -332,7 +340,7 @@ class Problem:
         """(violation, penetration) of ``plan`` (N, 2) [m/s] from one evaluation of the
         hard rows: the violation the planner accepts a solve by (with soft constraints
         :meth:`limit_violation`, else :meth:`violation`) and :meth:`penetration` [m]."""
-        g = np.asarray(self.constraints(np.ravel(plan), params)).ravel()
+        g = self.hard_rows(plan, params)
         excess = g - self.ubg
         checked = excess[self.n_position_rows :] if self.soft else excess
         violation = float(np.max(checked)) if checked.size else -math.inf
@@ -342,7 +350,7 @@ class Problem:
 
     def penetration(self, plan: np.ndarray, params: np.ndarray) -> float:
         """Worst VO or wall value of ``plan`` over slots and steps, at least 0 [m]."""
-        g = np.asarray(self.constraints(np.ravel(plan), params)).ravel()[: self.n_position_rows]
+        g = self.hard_rows(plan, params)[: self.n_position_rows]
         return max(float(np.max(g)), 0.0) if g.size else 0.0
 
 

@@ -23,6 +23,7 @@ import casadi as ca
 import numpy as np
 
 from planners.vo_mpc.config import FEASIBILITY_TOL, VOMPCConfig
+from planners.vo_mpc.numeric import NumericFunction
 from planners.vo_mpc.problem import Problem
 
 __all__ = ["CasadiSolver", "PlanSolver", "SolverError", "SolverResult", "casadi_solvers"]
@@ -73,6 +74,10 @@ class PlanSolver(Protocol):
 class CasadiSolver:
     """A CasADi ``nlpsol`` over the problem, with the velocity boxes |v_x|, |v_y| <= v_max.
 
+    A ``ca.Function`` is called through a :class:`~planners.vo_mpc.numeric.NumericFunction`
+    (the same numbers as a keyword call with DMs, without the conversions); any other
+    object is called as it is, by keyword, and read with its ``stats()``.
+
     Args:
         nlpsol: the CasADi solver (``ca.nlpsol``) of ``problem.nlp``.
         problem: the problem it solves (for the constraint bounds).
@@ -91,17 +96,17 @@ class CasadiSolver:
         library: Path | None = None,
     ) -> None:
         self.nlpsol = nlpsol
+        self._call = NumericFunction(nlpsol) if isinstance(nlpsol, ca.Function) else nlpsol
         self.problem = problem
         self.max_speed = max_speed
         self.hessian = hessian
         self.library = library
-        # The bounds are the same at every call: converted to CasADi once, here.
         soft = problem.soft
         self._bounds: dict[str, Any] = {
-            "lbx": ca.DM(problem.lbx) if soft else -max_speed,
-            "ubx": ca.DM(problem.ubx) if soft else max_speed,
+            "lbx": problem.lbx if soft else -max_speed,
+            "ubx": problem.ubx if soft else max_speed,
             "lbg": -np.inf,
-            "ubg": ca.DM(problem.ubg),
+            "ubg": problem.ubg,
         }
 
     def solve(self, params: np.ndarray, x0: np.ndarray, lam0: np.ndarray | None) -> SolverResult:
@@ -110,17 +115,16 @@ class CasadiSolver:
         # QP step, which keeps SQP from diverging where the linearised speed limit does not.
         # Slacks (soft constraints) are bounded below by 0.
         soft = self.problem.soft
-        p = self.problem.casadi_params(params) if isinstance(params, np.ndarray) else params
-        args: dict[str, Any] = {"x0": x0, "p": p, **self._bounds}
+        args: dict[str, Any] = {"x0": x0, "p": params, **self._bounds}
         if lam0 is not None:
             args["lam_g0"] = lam0
         if soft:
             args["lam_x0"] = self._slack_bound_duals(lam0)
-        sol = self.nlpsol(**args)
+        sol = self._call(**args)
         x = np.asarray(sol["x"], dtype=np.float64).ravel()
         lam = np.asarray(sol["lam_g"], dtype=np.float64).ravel()
         try:
-            stats = self.nlpsol.stats()
+            stats = self._call.stats()
         except Exception as exc:
             # sqpmethod aborted inside an iteration (e.g. eigen-clip's eigensolver did not
             # converge): x is then just the warm start, feasible or not, and no plan.
