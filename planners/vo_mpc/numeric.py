@@ -29,8 +29,10 @@ class NumericFunction:
     given takes the function's default (``Function.default_in``: 0, or ±inf for an
     ``nlpsol``'s bounds), as in a CasADi call. It returns the outputs as fresh 1-D float64
     arrays: a list in output order, or with keyword inputs a dict by output name.
-    :meth:`stats` reads the statistics of the last evaluation (an ``nlpsol``'s return
-    status, ...), from the buffer's own memory.
+    :meth:`stats` reads the statistics of the buffer's own memory: the last evaluation's
+    return status, success and iteration count for an ``nlpsol``, but its per-function
+    call counts and times (``n_call_*``, ``t_proc_*``, ``t_wall_*``) add up over all the
+    buffer's evaluations (a CasADi call resets them; the buffer skips that step).
 
     Raises ``RuntimeError`` where the CasADi call raises (the buffer's evaluation turns a
     CasADi exception into one), and ``ValueError`` at construction for a function with a
