@@ -1,7 +1,7 @@
 """Planner latency: act() time of VO and VO-MPC over closed-loop episodes.
 
 Run: python tests/benchmarks/bench_planners.py [--quick] [--calls N] [--repeat R]
-[--no-baselines] [--solvers] [--models] [--out FILE]
+[--no-baselines] [--jit] [--solvers] [--models] [--out FILE]
 
 Each row drives ``vo_gym/Crossing-v1`` (GBM robot, constant-velocity traffic crossing its
 path) with ``n`` obstacles in closed loop for ``--calls`` act() calls, resetting on
@@ -20,7 +20,9 @@ obstacles at speeds near the robot's own, dt = 0.25 s, robot radius 0.3 m and to
 control period. Then the robot models (:func:`model_rows`): VO and VO-MPC (N = 10) with
 ``robot_model="point"`` and ``"gbm"`` side by side at 1 and 10 obstacles. With
 ``--solvers``, VO-MPC's solver options at N = 10 with 10 obstacles instead; with
-``--models``, only the robot-model table. ``--repeat R`` runs each row R times (the same
+``--models``, only the robot-model table. ``--jit`` builds every VO-MPC row with
+``jit=True`` (the compiled problem is cached, so only the first run of a configuration
+pays gcc's compile time, outside the timed calls). ``--repeat R`` runs each row R times (the same
 seeds) and pools the calls: on a loaded machine the figures of one run swing from row
 to row.
 
@@ -258,6 +260,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--models", action="store_true", help="only robot_model point vs gbm")
     parser.add_argument("--repeat", type=int, default=1, help="runs per row, pooled (default 1)")
     parser.add_argument("--no-baselines", action="store_true", help="skip the baselines' rows")
+    parser.add_argument("--jit", action="store_true", help="VO-MPC rows with jit=True")
     parser.add_argument("--out", type=Path, help="also write the rows to this JSON file")
     args = parser.parse_args(argv)
     calls = args.calls or (60 if args.quick else 300)
@@ -272,15 +275,16 @@ def main(argv: list[str] | None = None) -> None:
 def run(args: argparse.Namespace, calls: int) -> None:
     """Print (and record) the tables the options ask for."""
     repeat = max(1, args.repeat)
+    jit = {"jit": True} if args.jit else {}
     if args.models:
-        model_rows(calls, 17, repeat)
+        model_rows(calls, 17, repeat, jit)
         return
 
     def vo(env: Any) -> Any:
         return planners.make("vo", env)
 
     def vo_mpc(**options: Any) -> Callable[[Any], Any]:
-        return lambda env: planners.make("vo-mpc", env, **options)
+        return lambda env: planners.make("vo-mpc", env, **{**options, **jit})
 
     if args.solvers:
         variants = SOLVER_VARIANTS[:3] if args.quick else SOLVER_VARIANTS
@@ -312,7 +316,7 @@ def run(args: argparse.Namespace, calls: int) -> None:
         print_row(
             closed_loop(label, make, 5, calls, env_options=CROWD, repeat=repeat), width, "crowd"
         )
-    model_rows(calls, width, repeat)
+    model_rows(calls, width, repeat, jit)
     if not args.no_baselines:
         baseline_rows(calls, args.quick, width, repeat)
 
@@ -334,15 +338,17 @@ def closed_loop(
     return pooled(runs)
 
 
-def model_rows(calls: int, width: int, repeat: int = 1) -> None:
+def model_rows(calls: int, width: int, repeat: int = 1, jit: dict[str, Any] | None = None) -> None:
     """VO and VO-MPC (N = 10) with ``robot_model`` "point" and "gbm", at 1 and 10 obstacles,
-    interleaved so both models of a row pair see the same machine load."""
+    interleaved so both models of a row pair see the same machine load; ``jit``: extra
+    VO-MPC options (``{"jit": True}`` with ``--jit``)."""
     print_header(f"robot_model point vs gbm, {calls} calls each", width)
     for n in (1, 10):
         for name, short in (("vo", "vo"), ("vo-mpc", "vo-mpc N=10")):
+            extra = (jit or {}) if name == "vo-mpc" else {}
             for model in ("point", "gbm"):
-                make = lambda env, name=name, model=model: planners.make(  # noqa: E731
-                    name, env, robot_model=model
+                make = lambda env, name=name, model=model, extra=extra: planners.make(  # noqa: E731
+                    name, env, robot_model=model, **extra
                 )
                 row = closed_loop(f"{short} {model}", make, n, calls, repeat=repeat)
                 print_row(row, width, "robot models")
