@@ -135,7 +135,9 @@ def test_the_whole_wall_is_in_range_a_fifth_of_a_second_after_it_appears() -> No
     [
         ({"wall_distance_range": (16.0, 20.0)}, "before distance_range"),
         ({"wall_distance_range": (1.2, 3.0), "radius_range": (0.9, 1.0)}, "must start above"),
-        ({"overhang_range": (0.5, 9.0)}, "overhang_range"),
+        ({"overhang_range": (0.5, 9.0)}, "must end within open_width = 4 m"),
+        ({"open_width": 1.0}, r"overhang_range = \(0.5, 1.2\) must end within open_width"),
+        ({"overhang_range": (0.5, 2000.0)}, r"overhang_range\[1\] must be in \[0, 1000\]"),
         ({"side_room_range": (0.2, 1.0)}, "robot_radius"),
         ({"radius_range": (0.05, 0.1)}, "max_obstacles"),
         ({"wall_speed_range": (-1.0, 1.0)}, "wall_speed_range"),

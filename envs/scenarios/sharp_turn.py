@@ -94,8 +94,14 @@ class SharpTurnConfig(EnvConfig):
         put(
             self,
             "overhang_range",
-            check_span("overhang_range", self.overhang_range, 0.0, self.open_width),
+            check_span("overhang_range", self.overhang_range, 0.0, 1000.0),
         )
+        if self.overhang_range[1] > self.open_width:
+            raise ValueError(
+                f"overhang_range = {self.overhang_range!r} must end within open_width = "
+                f"{self.open_width:g} m: the wall's free end stays inside the arena; lower "
+                "overhang_range or raise open_width"
+            )
         if self.wall_distance_range[1] >= self.distance_range[0]:
             raise ValueError(
                 f"wall_distance_range = {self.wall_distance_range!r} must end before "
