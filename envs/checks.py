@@ -36,6 +36,9 @@ SPEC_FIELDS = ("robot", *ROBOT_ALIASES, "dt", "max_yaw_rate")
 """Options of reset() that would change the ControlSpec a planner was built from: a
 planner must never run with another dt or robot than the env's, so they are refused."""
 
+_FLOAT32 = np.dtype(np.float32)
+_FLOAT64 = np.dtype(np.float64)
+
 
 def pop_overrides(
     config: EnvConfig, options: dict[str, Any], scenario_options: Sequence[str], env_name: str
@@ -127,6 +130,17 @@ def action_floats(action: Any, shape: tuple[int, ...]) -> list[float]:
         ValueError: non-numeric entries (strings, bools, ints beyond the float range),
             another shape, or NaN/inf.
     """
+    if (
+        type(action) is np.ndarray
+        and ((dtype := action.dtype) is _FLOAT32 or dtype is _FLOAT64)
+        and action.shape == shape
+    ):
+        # a float32 or float64 array of the right shape, what agents pass: tolist() gives
+        # the floats that float() of each entry gives (exact: every float32 is a float64)
+        values = action.tolist()
+        if all(map(math.isfinite, values)):
+            return values
+        raise ValueError(f"action must be finite (no NaN or inf), got {values}")
     try:
         raw = np.asarray(action)
     except ValueError:  # a ragged nesting

@@ -10,6 +10,7 @@ velocity command [m/s]). The reward is Σ weight · term with the weights of
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import fields
 from functools import lru_cache
 
@@ -46,8 +47,20 @@ def reward_terms(
 
 def weighted_sum(terms: dict[str, float], weights: RewardWeights) -> float:
     """Σ weight · term over ``terms`` in their order."""
-    factors = _factors(weights, tuple(terms))
-    return float(sum(w * value for w, value in zip(factors, terms.values(), strict=True)))
+    names = tuple(terms)
+    last = _LAST[0]  # one tuple, read and replaced whole (safe across threads)
+    if weights is last[0] and names == last[1]:
+        factors = last[2]
+    else:
+        factors = _factors(weights, names)
+        _LAST[0] = (weights, names, factors)
+    return float(sum(map(operator.mul, factors, terms.values())))
+
+
+# the weights, term names and factors of the last call: an env's weights and terms are the
+# same object and names every step, so most calls skip hashing the weights (a frozen
+# dataclass, hashed field by field) for the cache below
+_LAST: list[tuple[RewardWeights | None, tuple[str, ...], tuple[float, ...]]] = [(None, (), ())]
 
 
 @lru_cache(maxsize=64)

@@ -1,6 +1,8 @@
 """The step's and VO's fast paths against their plain forms, bit for bit: the batched
 body setters of the world, the observation written into one buffer, clearance over
-floats and VO membership without contact times. Units: metres, seconds."""
+floats, VO membership without contact times, the GBM wheel controller written out in one
+function, the reward's weighted sum without hashing the weights and the float-array
+action check. Units: metres, seconds, radians."""
 
 from __future__ import annotations
 
@@ -11,9 +13,12 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from envs.config import EnvConfig
+from envs.checks import action_floats
+from envs.config import EnvConfig, RewardWeights
+from envs.rewards import reward_terms, weighted_sum
 from envs.sensing import _FLOAT_LOOP_MAX, Sensor, clearance
 from envs.world import World
+from vo_gym.gbm import GBMSpec, GBMState, WheelController, wrap_angle
 from vo_gym.geometry import in_vo, time_to_collision
 from vo_gym.interface import pack_observation
 
@@ -145,3 +150,184 @@ def test_world_step_refuses_obstacle_arrays_of_another_shape() -> None:
     world = World(0.4, np.full(3, 0.3), ((0.0, 0.0), (10.0, 10.0)))
     with pytest.raises(ValueError, match=r"obstacles must have shape \(3, 2\)"):
         world.step(0.1, 1, (0.0, 0.0), 0.0, np.zeros((3, 2)), np.zeros((2, 2)))
+
+
+# --------------------------------------------------------------------------- GBM controller
+
+
+def _same(a: float, b: float) -> bool:
+    """Equal as floats, the sign of zero included (NaN never occurs here)."""
+    return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
+
+
+def _advance_wheel_plain(
+    ctl: WheelController, steer: float, speed: float, target_steer: float, target_speed: float,
+    dt: float,
+) -> tuple[float, float]:  # fmt: skip
+    """Steps 2-5 for one wheel as the controller computed them through its functions."""
+    goal_steer, goal_speed = ctl._choose_target(steer, speed, target_steer, target_speed)
+    error = goal_steer - steer
+    max_turn = ctl.spec.max_steer_rate * dt
+    turn = min(max(error, -max_turn), max_turn)
+    alignment = math.cos(error - turn)
+    goal_speed = goal_speed * alignment if alignment > 0.0 else 0.0
+    max_change = ctl.spec.max_wheel_accel * dt
+    change = min(max(goal_speed - speed, -max_change), max_change)
+    vmax = ctl.spec.max_wheel_speed
+    return wrap_angle(steer + turn), min(max(speed + change, -vmax), vmax)
+
+
+def _step_plain(ctl: WheelController, state: GBMState, twist: tuple, dt: float) -> None:
+    """WheelController.step through its functions (inverse kinematics, then each wheel)."""
+    vx, vy, w = twist
+    df, sf, dr, sr = ctl._ik_targets(state, vx, vy, w)
+    state.steer_front, state.speed_front = _advance_wheel_plain(
+        ctl, state.steer_front, state.speed_front, df, sf, dt
+    )
+    state.steer_rear, state.speed_rear = _advance_wheel_plain(
+        ctl, state.steer_rear, state.speed_rear, dr, sr, dt
+    )
+
+
+half = math.pi / 2
+tie = 1e-9  # the controller's ANGLE_TIE_EPS
+# angles near the ±90° ties and the ±π wrap, beside arbitrary ones (also beyond ±π)
+wheel_angle = st.sampled_from(
+    [0.0, half, -half, half + tie, half - tie, math.pi, -math.pi, 3.5, -7.0]
+) | st.floats(-10.0, 10.0)
+wheel_speed = st.sampled_from([0.0, -0.0, 1e-6, -1e-6, 1.5, -1.5]) | st.floats(-3.0, 3.0)
+gbm_specs = st.builds(
+    GBMSpec,
+    max_wheel_speed=st.floats(0.2, 3.0),
+    max_wheel_accel=st.floats(0.2, 5.0),
+    max_steer_rate=st.floats(0.5, 10.0),
+)
+
+
+@settings(max_examples=500, deadline=None)
+@given(
+    gbm_specs, wheel_angle, wheel_speed, wheel_angle, wheel_speed,
+    st.floats(0.001, 0.5) | st.just(0.1), st.sampled_from([1e-6, 0.0, 0.5]),
+)  # fmt: skip
+@example(GBMSpec(), 0.0, 1.0, half, 1.0, 0.1, 1e-6)  # a 90° tie, same drive direction
+@example(GBMSpec(), 0.0, -1.0, half, 1.0, 0.1, 1e-6)  # a 90° tie, reversed drive
+@example(GBMSpec(), 0.3, 0.5, 2.0, 1e-6, 0.1, 1e-6)  # a command at the stop speed
+@example(GBMSpec(), 3.1, 1.0, -3.1, 1.0, 0.1, 1e-6)  # the wrap at ±π
+@example(GBMSpec(), -math.pi, 0.0, 1.0, 0.0, 0.1, 1e-6)  # held at -π: wrapped to +π
+@example(GBMSpec(), 0.0, 1e-13 - 1.5, 0.0, 1e-13 - 1.5, 0.1, 1e-6)  # just inside -vmax
+@example(GBMSpec(), 0.0, 1.5 - 1e-13, 0.0, 1.5 - 1e-13, 0.1, 1e-6)  # just inside +vmax
+def test_advance_wheel_written_out_equals_the_plain_form(
+    spec, steer, speed, target_steer, target_speed, dt, stop
+) -> None:
+    ctl = WheelController(spec, stop_speed=stop)
+    got = ctl._advance_wheel(steer, speed, target_steer, target_speed, dt)
+    want = _advance_wheel_plain(ctl, steer, speed, target_steer, target_speed, dt)
+    assert _same(got[0], want[0]) and _same(got[1], want[1]), (got, want)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    gbm_specs,
+    st.lists(
+        st.tuples(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0), st.floats(-4.0, 4.0),
+                  st.booleans()),
+        min_size=1, max_size=40,
+    ),
+    st.floats(0.01, 0.3),
+    st.floats(-math.pi, math.pi),
+)  # fmt: skip
+def test_controller_steps_equal_the_plain_composition(spec, commands, dt, heading) -> None:
+    ctl = WheelController(spec)
+    fast, plain = GBMState(heading=heading), GBMState(heading=heading)
+    for vx, vy, w, in_world in commands:
+        if in_world:
+            ctl.step_world(fast, (vx, vy), w, dt)
+            c, s = math.cos(heading), math.sin(heading)
+            _step_plain(ctl, plain, (c * vx + s * vy, c * vy - s * vx, w), dt)
+        else:
+            ctl.step(fast, (vx, vy, w), dt)
+            _step_plain(ctl, plain, (vx, vy, w), dt)
+        for name in ("steer_front", "speed_front", "steer_rear", "speed_rear"):
+            assert _same(getattr(fast, name), getattr(plain, name)), name
+
+
+def test_controller_fast_path_refuses_what_the_plain_one_refused() -> None:
+    ctl = WheelController(GBMSpec())
+    for dt in (0.0, -0.1, math.nan, math.inf):
+        with pytest.raises(ValueError, match=r"^dt must be in \(0, inf\)"):
+            ctl.step_world(GBMState(), (1.0, 0.0), 0.0, dt)
+    with pytest.raises(ValueError, match=r"^twist_cmd_body must be finite"):
+        ctl.step_world(GBMState(), (math.inf, 0.0), 0.0, 0.1)
+    state = GBMState(steer_front=0.2, speed_front=0.4)
+    with pytest.raises(ValueError, match=r"^twist_cmd_body must be finite"):
+        ctl.step(state, (0.0, 0.0, math.nan), 0.1)
+    assert (state.steer_front, state.speed_front) == (0.2, 0.4)  # untouched
+
+
+# --------------------------------------------------------------------------- reward, action
+
+
+def _weighted_sum_plain(terms: dict[str, float], weights: RewardWeights) -> float:
+    return float(sum(getattr(weights, name) * value for name, value in terms.items()))
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.integers(0, 2),
+            st.floats(-2.0, 2.0), st.booleans(), st.booleans(), st.floats(0.01, 1.0),
+            st.floats(0.0, 3.0), st.booleans(),
+        ),
+        min_size=1, max_size=12,
+    )
+)  # fmt: skip
+def test_weighted_sum_equals_the_plain_sum_across_weights_and_orders(calls) -> None:
+    weights = [
+        RewardWeights(),
+        RewardWeights(progress=2.0, goal=5.0, collision=-3.0, time=-0.3, smoothness=-0.01),
+        RewardWeights(),  # equal to the first, another object
+    ]
+    for which, progress, reached, collided, dt, smooth, reverse in calls:
+        terms = reward_terms(progress, reached, collided, dt, smooth)
+        if reverse:  # the same names in another order: other factors
+            terms = dict(reversed(terms.items()))
+        got = weighted_sum(terms, weights[which])
+        assert got == _weighted_sum_plain(terms, weights[which])
+        assert type(got) is float
+    partial = {"time": 0.1, "goal": 1.0}  # a subset of the terms
+    assert weighted_sum(partial, weights[1]) == -0.3 * 0.1 + 5.0 * 1.0
+    with pytest.raises(AttributeError):
+        weighted_sum({"speed": 1.0}, weights[0])
+
+
+def _action_floats_general(action: object, shape: tuple[int, ...]) -> list[float]:
+    """action_floats by its general path (a list is never taken by the fast one)."""
+    return action_floats(np.asarray(action).tolist(), shape)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.sampled_from([np.float32, np.float64]),
+    st.lists(
+        st.floats(allow_nan=True, allow_infinity=True, width=32) | st.just(-0.0),
+        min_size=1, max_size=4,
+    ),
+    st.sampled_from([None, (2,), (3,), (4,)]),
+)  # fmt: skip
+def test_action_floats_of_float_arrays_equal_the_general_path(dtype, values, shape) -> None:
+    action = np.array(values, dtype=dtype)
+    shape = action.shape if shape is None else shape
+    try:
+        want: list[float] | str = _action_floats_general(action, shape)
+    except ValueError as err:
+        want = str(err).split(",")[0]
+    try:
+        got: list[float] | str = action_floats(action, shape)
+    except ValueError as err:
+        got = str(err).split(",")[0]
+    if isinstance(want, str):
+        assert got == want
+    else:
+        assert all(type(v) is float for v in got)
+        assert [v.hex() for v in got] == [v.hex() for v in want]
