@@ -1,8 +1,9 @@
-"""The step's and VO's fast paths against their plain forms, bit for bit: the batched
-body setters of the world, the observation written into one buffer, clearance over
-floats, VO membership without contact times, the GBM wheel controller written out in one
-function, the reward's weighted sum without hashing the weights and the float-array
-action check. Units: metres, seconds, radians."""
+"""The step's, VO's and the RL encoder's fast paths against their plain forms, bit for
+bit: the batched body setters of the world, the observation written into one buffer,
+clearance over floats, VO membership without contact times, the GBM wheel controller
+written out in one function, the reward's weighted sum without hashing the weights, the
+float-array action check and the encoder's obstacle rows computed at once. Units:
+metres, seconds, radians."""
 
 from __future__ import annotations
 
@@ -18,9 +19,10 @@ from envs.config import EnvConfig, RewardWeights
 from envs.rewards import reward_terms, weighted_sum
 from envs.sensing import _FLOAT_LOOP_MAX, Sensor, clearance
 from envs.world import World
+from vo_gym.encoding import EncoderConfig, ObservationEncoder
 from vo_gym.gbm import GBMSpec, GBMState, WheelController, wrap_angle
 from vo_gym.geometry import in_vo, time_to_collision
-from vo_gym.interface import pack_observation
+from vo_gym.interface import ControlSpec, pack_observation
 
 # small integers over 4 make exact zeros, grazes and parallel motion common
 coord = st.integers(-8, 8).map(lambda k: k / 4.0) | st.floats(-6.0, 6.0)
@@ -331,3 +333,114 @@ def test_action_floats_of_float_arrays_equal_the_general_path(dtype, values, sha
     else:
         assert all(type(v) is float for v in got)
         assert [v.hex() for v in got] == [v.hex() for v in want]
+
+
+# --------------------------------------------------------------------------- RL encoder
+
+
+def _obstacle_rows_plain(enc: ObservationEncoder, obs: dict) -> np.ndarray:
+    """The encoder's vector as it computed the obstacle rows block by block."""
+    k = enc.config.max_obstacles
+    robot = np.asarray(obs["robot"], dtype=np.float64)
+    table = np.asarray(obs["obstacles"], dtype=np.float64)
+    out = np.zeros(enc.size)
+    out[:16] = enc.encode(obs)[:16]  # the robot part (unchanged floats; checked in bits below)
+    filled = np.flatnonzero(obs["obstacle_mask"])
+    if filled.size:
+        rows = table.reshape(k, 5)[filled]
+        rel = rows[:, 0:2] - robot[0:2]
+        centre = np.hypot(rel[:, 0], rel[:, 1])
+        if enc.config.order == "distance":
+            order = np.argsort(centre, kind="stable")
+            rows, rel, centre = rows[order], rel[order], centre[order]
+            place = slice(0, filled.size)
+        else:
+            place = filled
+        inv_pos = 1.0 / enc.config.position_scale
+        block = out[16:].reshape(k, 7)
+        block[place, 0:2] = rel * inv_pos
+        block[place, 2:4] = (rows[:, 2:4] - robot[2:4]) * (1.0 / enc.spec.max_speed)
+        block[place, 4] = rows[:, 4] * (1.0 / enc.config.radius_scale)
+        block[place, 5] = (centre - rows[:, 4] - enc.spec.radius) * inv_pos
+        block[place, 6] = 1.0
+    clip = enc.config.clip
+    np.clip(out, -clip, clip, out=out)
+    return out.astype(np.float32)
+
+
+def _robot_part_plain(enc: ObservationEncoder, obs: dict) -> np.ndarray:
+    x, y, vx, vy, heading, yaw, sf, sr, wf, wr = np.asarray(obs["robot"], float).tolist()
+    gx, gy = (np.asarray(obs["goal"], float) - (x, y)).tolist()
+    dist = math.hypot(gx, gy)
+    ux, uy = (gx / dist, gy / dist) if dist > 1e-9 else (0.0, 0.0)
+    spec, inv_pos = enc.spec, 1.0 / enc.config.position_scale
+    wheel = 1.0 / spec.robot.max_wheel_speed
+    part = [
+        vx * (1.0 / spec.max_speed), vy * (1.0 / spec.max_speed), math.sin(heading),
+        math.cos(heading), yaw * (1.0 / spec.max_yaw_rate), math.sin(sf), math.cos(sf),
+        math.sin(sr), math.cos(sr), wf * wheel, wr * wheel, gx * inv_pos, gy * inv_pos,
+        dist * inv_pos, ux, uy,
+    ]  # fmt: skip
+    clip = enc.config.clip
+    return np.clip(np.array(part), -clip, clip).astype(np.float32)
+
+
+ENC_SPEC = ControlSpec(GBMSpec(rear_offset=0.4), dt=0.1, max_yaw_rate=0.8, obstacle_slots=6)
+# coarse coordinates make equal distances (ties of the sort) and exact clip values common
+enc_coord = st.integers(-40, 40).map(lambda i: i / 2.0) | st.floats(-1.0e4, 1.0e4, width=32)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(st.tuples(enc_coord, enc_coord, enc_coord, enc_coord, st.floats(0.1, 2.0)),
+             min_size=6, max_size=6),
+    st.lists(st.booleans(), min_size=6, max_size=6),
+    st.tuples(enc_coord, enc_coord), st.tuples(enc_coord, enc_coord),
+    st.sampled_from(["distance", "slot"]),
+    st.sampled_from([10.0, 0.75, 1.3, 1e6]),
+    st.sampled_from([np.float32, np.float64]),
+)  # fmt: skip
+def test_encoder_rows_at_once_equal_the_plain_form(
+    rows, mask, robot_xy, goal, order, clip, dtype
+) -> None:
+    enc = ObservationEncoder(ENC_SPEC, EncoderConfig(max_obstacles=6, order=order, clip=clip))
+    robot = [*robot_xy, 0.4, -0.2, 2.5, 0.3, 0.1, -0.4, 0.8, -0.5]
+    obs = {
+        "robot": np.array(robot, dtype),
+        "goal": np.array(goal, dtype),
+        "obstacles": np.array(rows, dtype).reshape(-1),
+        "obstacle_mask": np.array(mask, np.int8),
+        "obstacle_id": np.arange(6, dtype=np.int32),
+    }
+    got = enc.encode(obs)
+    assert got.dtype == np.float32 and got.shape == (enc.size,)
+    assert got[:16].tobytes() == _robot_part_plain(enc, obs).tobytes()
+    assert got.tobytes() == _obstacle_rows_plain(enc, obs).tobytes()
+
+
+@pytest.mark.parametrize("order", ["distance", "slot"])
+def test_encoder_keeps_slot_order_among_many_equal_distances(order) -> None:
+    """40 filled slots on a ring of radius 2 m (ties everywhere): the stable order, which
+    numpy's default sort does not keep beyond 16 entries."""
+    k = 40
+    spec = ControlSpec(GBMSpec(), dt=0.1, obstacle_slots=k)
+    enc = ObservationEncoder(spec, EncoderConfig(max_obstacles=k, order=order))
+    ring = [(2.0, 0.0), (0.0, 2.0), (-2.0, 0.0), (0.0, -2.0)]
+    rows = [(*ring[i % 4], 0.0, 0.0, 0.2 + 0.01 * i) for i in range(k)]
+    mask = np.ones(k, np.int8)
+    mask[[3, 17]] = 0
+    obs = {
+        "robot": np.zeros(10, np.float32),
+        "goal": np.array([5.0, 0.0], np.float32),
+        "obstacles": np.array(rows, np.float32).reshape(-1),
+        "obstacle_mask": mask,
+        "obstacle_id": np.arange(k, dtype=np.int32),
+    }
+    got = enc.encode(obs)
+    assert got.tobytes() == _obstacle_rows_plain(enc, obs).tobytes()
+    radii = got[16:].reshape(k, 7)[:, 4]
+    want = [0.2 + 0.01 * i for i in range(k) if mask[i]]
+    if order == "distance":
+        np.testing.assert_allclose(radii[: k - 2], want, rtol=1e-6)  # slot order kept
+    else:
+        assert radii[3] == radii[17] == 0.0

@@ -165,6 +165,7 @@ class ObservationEncoder:
         self._inv_yaw = 1.0 / spec.max_yaw_rate
         self._inv_wheel = 1.0 / spec.robot.max_wheel_speed
         self._inv_radius = 1.0 / cfg.radius_scale
+        self._rel_scale = np.array((self._inv_pos, self._inv_pos, self._inv_speed, self._inv_speed))
         self._robot_radius = spec.radius
         self._order_by_distance = cfg.order == "distance"
 
@@ -219,26 +220,32 @@ class ObservationEncoder:
             ux,
             uy,
         )
-        # --- obstacles
-        filled = np.flatnonzero(mask)
-        if filled.size:
-            rows = table.reshape(k, _N_OBS_FIELDS)[filled]
-            rel = rows[:, 0:2] - robot[0:2]
+        # --- obstacles: every filled row's features at once, then placed (the array
+        # methods rather than the np.* functions, and clip as maximum then minimum, which
+        # is what np.clip computes, without its wrappers)
+        filled = mask.nonzero()[0]
+        n = filled.size
+        if n:
+            rows = table.reshape(k, _N_OBS_FIELDS).take(filled, 0)
+            feats = np.empty((n, OBSTACLE_FEATURES))
+            rel = feats[:, 0:4]
+            np.subtract(rows[:, 0:4], robot[0:4], out=rel)  # position, velocity - the robot's
             centre = np.hypot(rel[:, 0], rel[:, 1])
-            if self._order_by_distance:
-                order = np.argsort(centre, kind="stable")
-                rows, rel, centre = rows[order], rel[order], centre[order]
-                place = slice(0, filled.size)
-            else:
-                place = filled
+            rel *= self._rel_scale  # (1/position_scale, 1/position_scale, 1/max_speed, ...)
+            radius = rows[:, 4]
+            np.multiply(radius, self._inv_radius, out=feats[:, 4])
+            surface = feats[:, 5]
+            np.subtract(centre, radius, out=surface)
+            surface -= self._robot_radius
+            surface *= inv_pos
+            feats[:, 6] = 1.0
             block = out[ROBOT_FEATURES:].reshape(k, OBSTACLE_FEATURES)
-            block[place, 0:2] = rel * inv_pos
-            block[place, 2:4] = (rows[:, 2:4] - robot[2:4]) * inv_speed
-            block[place, 4] = rows[:, 4] * self._inv_radius
-            block[place, 5] = (centre - rows[:, 4] - self._robot_radius) * inv_pos
-            block[place, 6] = 1.0
+            if self._order_by_distance:
+                feats.take(centre.argsort(kind="stable"), 0, out=block[:n], mode="clip")
+            else:
+                block[filled] = feats
         clip = self.config.clip
-        np.clip(out, -clip, clip, out=out)
+        np.minimum(np.maximum(out, -clip, out=out), clip, out=out)
         return out.astype(np.float32)
 
     def encode_batch(self, obs: dict[str, Any]) -> np.ndarray:
