@@ -2,8 +2,8 @@
 bit: the batched body setters of the world, the observation written into one buffer,
 clearance over floats, VO membership without contact times, the GBM wheel controller
 written out in one function, the reward's weighted sum without hashing the weights, the
-float-array action check and the encoder's obstacle rows computed at once. Units:
-metres, seconds, radians."""
+float-array action check, the motion models' closed forms evaluated in place and the
+encoder's obstacle rows computed at once. Units: metres, seconds, radians."""
 
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 
 from envs.checks import action_floats
 from envs.config import EnvConfig, RewardWeights
+from envs.motion import ConstantVelocity, SCurve
 from envs.rewards import reward_terms, weighted_sum
 from envs.sensing import _FLOAT_LOOP_MAX, Sensor, clearance
 from envs.world import World
@@ -333,6 +334,30 @@ def test_action_floats_of_float_arrays_equal_the_general_path(dtype, values, sha
     else:
         assert all(type(v) is float for v in got)
         assert [v.hex() for v in got] == [v.hex() for v in want]
+
+
+# --------------------------------------------------------------------------- motion
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 12), st.integers(0, 2**32 - 1), st.floats(0.01, 0.5), st.integers(1, 30))
+def test_motion_closed_forms_in_place_equal_the_plain_expressions(n, seed, dt, steps) -> None:
+    rng = np.random.default_rng(seed)
+    start, velocity = rng.uniform(-10, 10, (n, 2)), rng.uniform(-2, 2, (n, 2))
+    cv = ConstantVelocity(start, velocity)
+    sc = SCurve(
+        start, rng.uniform(-4, 4, n), rng.uniform(0, 2, n), rng.uniform(0, 1, n),
+        rng.uniform(0.5, 5, n), rng.uniform(-3, 3, n),
+    )  # fmt: skip
+    for _ in range(steps):
+        cv.step(dt)
+        sc.step(dt)
+    t = cv.t
+    assert cv.positions.tobytes() == (start + velocity * t).tobytes()
+    plain = sc._base4 + sc._drift4 * t + sc._gain4 * np.sin(sc._omega4 * t + sc._shift4)
+    assert sc.positions.tobytes() == np.ascontiguousarray(plain[:, :2]).tobytes()
+    assert sc.velocities.tobytes() == np.ascontiguousarray(plain[:, 2:]).tobytes()
+    assert not (cv.positions.flags.writeable or sc.positions.flags.writeable)
 
 
 # --------------------------------------------------------------------------- RL encoder

@@ -44,7 +44,9 @@ class ConstantVelocity(AnalyticMotion):
         return self._max_speed
 
     def _state_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        return self._start + self._v * t, self._v
+        pos = self._v * t
+        pos += self._start  # start + v t, one array fewer (sums commute: same bits)
+        return pos, self._v
 
 
 # ---------------------------------------------------------------------------

@@ -105,6 +105,10 @@ class SCurve(AnalyticMotion):
     def _state_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         state = self._drift4 * t
         state += self._base4
-        state += self._gain4 * np.sin(self._omega4 * t + self._shift4)
+        sway = self._omega4 * t
+        sway += self._shift4
+        np.sin(sway, out=sway)
+        sway *= self._gain4  # gain·sin(ω t + shift), in place (products commute: same bits)
+        state += sway
         state.flags.writeable = False
         return state[:, :2], state[:, 2:]
