@@ -15,6 +15,12 @@ Usage::
 
     python tests/benchmarks/bench_training.py           # PPO 8192 steps, SAC 2000 steps per cell
     python tests/benchmarks/bench_training.py --quick   # PPO 2048, SAC 600
+    python tests/benchmarks/bench_training.py --ppo1 --repeat 3   # PPO 1 env and the floor,
+                                                                  # in turn, 3 times
+
+With ``--repeat R`` the PPO 1-env cell and the floor run in turn R times (so that each
+pair sees the same load) and the medians of the two rates and of the per-pair ratio
+are printed.
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ import argparse
 import json
 import logging
 import os
+import statistics
 import tempfile
 import time
 
@@ -99,22 +106,46 @@ def run_floor(steps: int, obs_dim: int = 86, n_steps: int = 1024) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter runs")
+    parser.add_argument("--ppo1", action="store_true", help="only PPO with 1 env, and the floor")
+    parser.add_argument(
+        "--repeat", type=int, default=1, help="pairs of PPO 1 env and floor runs (medians)"
+    )
     args = parser.parse_args()
+    if args.repeat < 1:
+        parser.error(f"--repeat must be >= 1, got {args.repeat}")
     logging.basicConfig(level=logging.WARNING)
     steps = {"ppo": 2048 if args.quick else 8192, "sac": 600 if args.quick else 2000}
+    n_steps = 512 if args.quick else 1024
     print(f"training throughput on {ENV_ID} ({os.cpu_count()} cores, load-dependent)")
     print(f"{'algo':<5} {'n_envs':>6} {'steps':>6} {'env steps/s':>12} {'wall s':>7}")
-    for algo in ("ppo", "sac"):
-        for n_envs in (1, 2):
-            rate, total = run_cell(algo, n_envs, steps[algo], args.quick)
-            print(f"{algo:<5} {n_envs:>6} {steps[algo]:>6} {rate:>12.0f} {total:>7.1f}")
-            if algo == "ppo" and n_envs == 1:
-                ppo_1 = rate
-    floor = run_floor(steps["ppo"], n_steps=512 if args.quick else 1024)
-    print(
-        f"{'floor':<5} {1:>6} {steps['ppo']:>6} {floor:>12.0f}   (SB3 PPO, an env costing nothing)"
-    )
-    print(f"PPO 1 env: vo-gym / floor = {ppo_1 / floor:.2f}")
+    cells = [("ppo", 1)] if args.ppo1 else [("ppo", 1), ("ppo", 2), ("sac", 1), ("sac", 2)]
+    ppo_1: list[float] = []
+    floors: list[float] = []
+    for algo, n_envs in cells:
+        rate, total = run_cell(algo, n_envs, steps[algo], args.quick)
+        print(f"{algo:<5} {n_envs:>6} {steps[algo]:>6} {rate:>12.0f} {total:>7.1f}")
+        if algo == "ppo" and n_envs == 1:
+            ppo_1.append(rate)
+            floors.append(run_floor(steps["ppo"], n_steps=n_steps))
+    for _ in range(args.repeat - 1):
+        rate, total = run_cell("ppo", 1, steps["ppo"], args.quick)
+        print(f"{'ppo':<5} {1:>6} {steps['ppo']:>6} {rate:>12.0f} {total:>7.1f}")
+        ppo_1.append(rate)
+        floors.append(run_floor(steps["ppo"], n_steps=n_steps))
+    for floor in floors:
+        print(
+            f"{'floor':<5} {1:>6} {steps['ppo']:>6} {floor:>12.0f}   "
+            "(SB3 PPO, an env costing nothing)"
+        )
+    ratios = [p / f for p, f in zip(ppo_1, floors, strict=True)]
+    if len(ratios) == 1:
+        print(f"PPO 1 env: vo-gym / floor = {ratios[0]:.2f}")
+    else:
+        print(
+            f"PPO 1 env, medians of {len(ratios)} pairs: vo-gym {statistics.median(ppo_1):.0f} "
+            f"steps/s, floor {statistics.median(floors):.0f} steps/s, vo-gym / floor = "
+            f"{statistics.median(ratios):.2f}"
+        )
 
 
 if __name__ == "__main__":
