@@ -219,6 +219,7 @@ gbm_specs = st.builds(
 @example(GBMSpec(), -math.pi, 0.0, 1.0, 0.0, 0.1, 1e-6)  # held at -π: wrapped to +π
 @example(GBMSpec(), 0.0, 1e-13 - 1.5, 0.0, 1e-13 - 1.5, 0.1, 1e-6)  # just inside -vmax
 @example(GBMSpec(), 0.0, 1.5 - 1e-13, 0.0, 1.5 - 1e-13, 0.1, 1e-6)  # just inside +vmax
+@example(GBMSpec(), 0.0, 0.0, 0.0, 0.15 - 1e-9, 0.1, 1e-6)  # just inside the accel limit
 def test_advance_wheel_written_out_equals_the_plain_form(
     spec, steer, speed, target_steer, target_speed, dt, stop
 ) -> None:

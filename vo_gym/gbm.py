@@ -374,8 +374,9 @@ class WheelController:
         Returns:
             ``state`` (the same object).
         """
+        _check_dt(dt)
         vx, vy, w = twist_cmd_body
-        self._drive(state, vx, vy, w, dt)
+        self._advance(state, *self._ik_targets(state, vx, vy, w), dt)
         return state
 
     def step_world(
@@ -387,8 +388,7 @@ class WheelController:
         """
         vwx, vwy = velocity_world
         c, s = math.cos(state.heading), math.sin(state.heading)
-        self._drive(state, c * vwx + s * vwy, c * vwy - s * vwx, yaw_rate, dt)
-        return state
+        return self.step(state, (c * vwx + s * vwy, c * vwy - s * vwx, yaw_rate), dt)
 
     def step_wheels(
         self,
@@ -427,22 +427,10 @@ class WheelController:
 
     # -- per-step internals (plain floats) ------------------------------------
 
-    def _drive(self, state: GBMState, vx: float, vy: float, w: float, dt: float) -> None:
-        """Steps 1-5 toward the body twist (vx, vy [m/s], w [rad/s]) for ``dt`` [s]."""
-        if not (dt > 0.0 and math.isfinite(dt)):
-            _check_dt(dt)  # raises
-        df, sf, dr, sr = self._ik_targets(state, vx, vy, w)
-        advance = self._advance_wheel
-        state.steer_front, state.speed_front = advance(
-            state.steer_front, state.speed_front, df, sf, dt
-        )
-        state.steer_rear, state.speed_rear = advance(state.steer_rear, state.speed_rear, dr, sr, dt)
-
     def _ik_targets(
         self, state: GBMState, vx: float, vy: float, w: float
     ) -> tuple[float, float, float, float]:
-        """Step 1: (δ_f, s_f, δ_r, s_r) by inverse kinematics of the body twist (vx, vy
-        [m/s], w [rad/s]), scaled into the speed limit."""
+        """Step 1: (δ_f, s_f, δ_r, s_r) by inverse kinematics, scaled into the speed limit."""
         vx, vy, w = float(vx), float(vy), float(w)
         if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(w)):
             raise ValueError(f"twist_cmd_body must be finite, got {(vx, vy, w)!r}")
@@ -480,56 +468,20 @@ class WheelController:
     def _advance_wheel(
         self, steer: float, speed: float, target_steer: float, target_speed: float, dt: float
     ) -> tuple[float, float]:
-        """Steps 2-5 for one wheel: its new (angle [rad], speed [m/s]) after ``dt``.
-
-        :meth:`_choose_target`, the rate limits and :func:`wrap_angle` written out in
-        one function (the same comparisons, in the same order, as ``min``/``max`` and
-        the functions: the same floats; ``tests/test_fast_paths.py`` pins them).
-        """
-        # steps 2-3 (_choose_target)
-        if abs(target_speed) <= self.stop_speed:
-            goal_steer, goal_speed = steer, 0.0
-        else:
-            error = target_steer - steer
-            if not (-math.pi < error <= math.pi):
-                error = math.remainder(error, _TWO_PI)
-                if error <= -math.pi:
-                    error += _TWO_PI
-            size = abs(error)
-            flip = size > _HALF_PI + ANGLE_TIE_EPS
-            if not flip and size >= _HALF_PI - ANGLE_TIE_EPS:
-                flip = target_speed * speed < 0.0  # a ±90° tie: keep the drive direction
-            if flip:
-                error = error - math.pi if error > 0.0 else error + math.pi
-                target_speed = -target_speed
-            goal_steer, goal_speed = steer + error, target_speed
-        # step 4: turn by at most max_steer_rate·dt (min(max(error, -limit), limit))
-        error = goal_steer - steer
-        limit = self._max_rate * dt
-        turn = -limit if -limit > error else error
-        if limit < turn:
-            turn = limit
-        # step 5: the speed, scaled by the alignment, within max_wheel_accel·dt and ±vmax
+        """Steps 2-5 for one wheel: its new (angle [rad], speed [m/s]) after ``dt``. Each
+        clamp is min(max(x, -limit), limit) written out (the same floats for limit ≥ 0)."""
+        goal_steer, goal_speed = self._choose_target(steer, speed, target_steer, target_speed)
+        error, limit = goal_steer - steer, self._max_rate * dt
+        turn = -limit if error < -limit else (limit if error > limit else error)
         alignment = math.cos(error - turn)
         goal_speed = goal_speed * alignment if alignment > 0.0 else 0.0
-        limit = self._max_accel * dt
-        change = goal_speed - speed
-        if -limit > change:
-            change = -limit
-        if limit < change:
-            change = limit
+        change, limit = goal_speed - speed, self._max_accel * dt
+        change = -limit if change < -limit else (limit if change > limit else change)
         vmax = self._max_speed
-        speed = speed + change
-        if -vmax > speed:
-            speed = -vmax
-        if vmax < speed:
-            speed = vmax
-        steer = steer + turn
-        if not (-math.pi < steer <= math.pi):  # wrap_angle
-            steer = math.remainder(steer, _TWO_PI)
-            if steer <= -math.pi:
-                steer += _TWO_PI
-        return steer, speed
+        speed += change
+        speed = -vmax if speed < -vmax else (vmax if speed > vmax else speed)
+        steer += turn
+        return (steer if -math.pi < steer <= math.pi else wrap_angle(steer)), speed
 
     def _advance(
         self, state: GBMState, df: float, sf: float, dr: float, sr: float, dt: float
