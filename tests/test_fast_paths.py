@@ -1,6 +1,9 @@
-"""The step's and VO's fast paths against their plain forms, bit for bit: the batched
-body setters of the world, the observation written into one buffer, clearance over
-floats and VO membership without contact times. Units: metres, seconds."""
+"""The step's, VO's and the RL encoder's fast paths against their plain forms, bit for
+bit: the batched body setters of the world, the observation written into one buffer,
+clearance over floats, VO membership without contact times, the GBM wheel controller
+written out in one function, the reward's weighted sum without hashing the weights, the
+float-array action check, the motion models' closed forms evaluated in place and the
+encoder's obstacle rows computed at once. Units: metres, seconds, radians."""
 
 from __future__ import annotations
 
@@ -11,11 +14,16 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from envs.config import EnvConfig
+from envs.checks import action_floats
+from envs.config import EnvConfig, RewardWeights
+from envs.motion import ConstantVelocity, SCurve
+from envs.rewards import reward_terms, weighted_sum
 from envs.sensing import _FLOAT_LOOP_MAX, Sensor, clearance
 from envs.world import World
+from vo_gym.encoding import EncoderConfig, ObservationEncoder
+from vo_gym.gbm import GBMSpec, GBMState, WheelController, wrap_angle
 from vo_gym.geometry import in_vo, time_to_collision
-from vo_gym.interface import pack_observation
+from vo_gym.interface import ControlSpec, pack_observation
 
 # small integers over 4 make exact zeros, grazes and parallel motion common
 coord = st.integers(-8, 8).map(lambda k: k / 4.0) | st.floats(-6.0, 6.0)
@@ -145,3 +153,320 @@ def test_world_step_refuses_obstacle_arrays_of_another_shape() -> None:
     world = World(0.4, np.full(3, 0.3), ((0.0, 0.0), (10.0, 10.0)))
     with pytest.raises(ValueError, match=r"obstacles must have shape \(3, 2\)"):
         world.step(0.1, 1, (0.0, 0.0), 0.0, np.zeros((3, 2)), np.zeros((2, 2)))
+
+
+# --------------------------------------------------------------------------- GBM controller
+
+
+def _same(a: float, b: float) -> bool:
+    """Equal as floats, the sign of zero included (NaN never occurs here)."""
+    return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
+
+
+def _advance_wheel_plain(
+    ctl: WheelController, steer: float, speed: float, target_steer: float, target_speed: float,
+    dt: float,
+) -> tuple[float, float]:  # fmt: skip
+    """Steps 2-5 for one wheel as the controller computed them through its functions."""
+    goal_steer, goal_speed = ctl._choose_target(steer, speed, target_steer, target_speed)
+    error = goal_steer - steer
+    max_turn = ctl.spec.max_steer_rate * dt
+    turn = min(max(error, -max_turn), max_turn)
+    alignment = math.cos(error - turn)
+    goal_speed = goal_speed * alignment if alignment > 0.0 else 0.0
+    max_change = ctl.spec.max_wheel_accel * dt
+    change = min(max(goal_speed - speed, -max_change), max_change)
+    vmax = ctl.spec.max_wheel_speed
+    return wrap_angle(steer + turn), min(max(speed + change, -vmax), vmax)
+
+
+def _step_plain(ctl: WheelController, state: GBMState, twist: tuple, dt: float) -> None:
+    """WheelController.step through its functions (inverse kinematics, then each wheel)."""
+    vx, vy, w = twist
+    df, sf, dr, sr = ctl._ik_targets(state, vx, vy, w)
+    state.steer_front, state.speed_front = _advance_wheel_plain(
+        ctl, state.steer_front, state.speed_front, df, sf, dt
+    )
+    state.steer_rear, state.speed_rear = _advance_wheel_plain(
+        ctl, state.steer_rear, state.speed_rear, dr, sr, dt
+    )
+
+
+half = math.pi / 2
+tie = 1e-9  # the controller's ANGLE_TIE_EPS
+# angles near the ±90° ties and the ±π wrap, beside arbitrary ones (also beyond ±π)
+wheel_angle = st.sampled_from(
+    [0.0, half, -half, half + tie, half - tie, math.pi, -math.pi, 3.5, -7.0]
+) | st.floats(-10.0, 10.0)
+wheel_speed = st.sampled_from([0.0, -0.0, 1e-6, -1e-6, 1.5, -1.5]) | st.floats(-3.0, 3.0)
+gbm_specs = st.builds(
+    GBMSpec,
+    max_wheel_speed=st.floats(0.2, 3.0),
+    max_wheel_accel=st.floats(0.2, 5.0),
+    max_steer_rate=st.floats(0.5, 10.0),
+)
+
+
+@settings(max_examples=500, deadline=None)
+@given(
+    gbm_specs, wheel_angle, wheel_speed, wheel_angle, wheel_speed,
+    st.floats(0.001, 0.5) | st.just(0.1), st.sampled_from([1e-6, 0.0, 0.5]),
+)  # fmt: skip
+@example(GBMSpec(), 0.0, 1.0, half, 1.0, 0.1, 1e-6)  # a 90° tie, same drive direction
+@example(GBMSpec(), 0.0, -1.0, half, 1.0, 0.1, 1e-6)  # a 90° tie, reversed drive
+@example(GBMSpec(), 0.3, 0.5, 2.0, 1e-6, 0.1, 1e-6)  # a command at the stop speed
+@example(GBMSpec(), 3.1, 1.0, -3.1, 1.0, 0.1, 1e-6)  # the wrap at ±π
+@example(GBMSpec(), -math.pi, 0.0, 1.0, 0.0, 0.1, 1e-6)  # held at -π: wrapped to +π
+@example(GBMSpec(), 0.0, 1e-13 - 1.5, 0.0, 1e-13 - 1.5, 0.1, 1e-6)  # just inside -vmax
+@example(GBMSpec(), 0.0, 1.5 - 1e-13, 0.0, 1.5 - 1e-13, 0.1, 1e-6)  # just inside +vmax
+@example(GBMSpec(), 0.0, 0.0, 0.0, 0.15 - 1e-9, 0.1, 1e-6)  # just inside the accel limit
+def test_advance_wheel_written_out_equals_the_plain_form(
+    spec, steer, speed, target_steer, target_speed, dt, stop
+) -> None:
+    ctl = WheelController(spec, stop_speed=stop)
+    got = ctl._advance_wheel(steer, speed, target_steer, target_speed, dt)
+    want = _advance_wheel_plain(ctl, steer, speed, target_steer, target_speed, dt)
+    assert _same(got[0], want[0]) and _same(got[1], want[1]), (got, want)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    gbm_specs,
+    st.lists(
+        st.tuples(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0), st.floats(-4.0, 4.0),
+                  st.booleans()),
+        min_size=1, max_size=40,
+    ),
+    st.floats(0.01, 0.3),
+    st.floats(-math.pi, math.pi),
+)  # fmt: skip
+def test_controller_steps_equal_the_plain_composition(spec, commands, dt, heading) -> None:
+    ctl = WheelController(spec)
+    fast, plain = GBMState(heading=heading), GBMState(heading=heading)
+    for vx, vy, w, in_world in commands:
+        if in_world:
+            ctl.step_world(fast, (vx, vy), w, dt)
+            c, s = math.cos(heading), math.sin(heading)
+            _step_plain(ctl, plain, (c * vx + s * vy, c * vy - s * vx, w), dt)
+        else:
+            ctl.step(fast, (vx, vy, w), dt)
+            _step_plain(ctl, plain, (vx, vy, w), dt)
+        for name in ("steer_front", "speed_front", "steer_rear", "speed_rear"):
+            assert _same(getattr(fast, name), getattr(plain, name)), name
+
+
+def test_controller_fast_path_refuses_what_the_plain_one_refused() -> None:
+    ctl = WheelController(GBMSpec())
+    for dt in (0.0, -0.1, math.nan, math.inf):
+        with pytest.raises(ValueError, match=r"^dt must be in \(0, inf\)"):
+            ctl.step_world(GBMState(), (1.0, 0.0), 0.0, dt)
+    with pytest.raises(ValueError, match=r"^twist_cmd_body must be finite"):
+        ctl.step_world(GBMState(), (math.inf, 0.0), 0.0, 0.1)
+    state = GBMState(steer_front=0.2, speed_front=0.4)
+    with pytest.raises(ValueError, match=r"^twist_cmd_body must be finite"):
+        ctl.step(state, (0.0, 0.0, math.nan), 0.1)
+    assert (state.steer_front, state.speed_front) == (0.2, 0.4)  # untouched
+
+
+# --------------------------------------------------------------------------- reward, action
+
+
+def _weighted_sum_plain(terms: dict[str, float], weights: RewardWeights) -> float:
+    return float(sum(getattr(weights, name) * value for name, value in terms.items()))
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.integers(0, 2),
+            st.floats(-2.0, 2.0), st.booleans(), st.booleans(), st.floats(0.01, 1.0),
+            st.floats(0.0, 3.0), st.booleans(),
+        ),
+        min_size=1, max_size=12,
+    )
+)  # fmt: skip
+def test_weighted_sum_equals_the_plain_sum_across_weights_and_orders(calls) -> None:
+    weights = [
+        RewardWeights(),
+        RewardWeights(progress=2.0, goal=5.0, collision=-3.0, time=-0.3, smoothness=-0.01),
+        RewardWeights(),  # equal to the first, another object
+    ]
+    for which, progress, reached, collided, dt, smooth, reverse in calls:
+        terms = reward_terms(progress, reached, collided, dt, smooth)
+        if reverse:  # the same names in another order: other factors
+            terms = dict(reversed(terms.items()))
+        got = weighted_sum(terms, weights[which])
+        assert got == _weighted_sum_plain(terms, weights[which])
+        assert type(got) is float
+    partial = {"time": 0.1, "goal": 1.0}  # a subset of the terms
+    assert weighted_sum(partial, weights[1]) == -0.3 * 0.1 + 5.0 * 1.0
+    with pytest.raises(AttributeError):
+        weighted_sum({"speed": 1.0}, weights[0])
+
+
+def _action_floats_general(action: object, shape: tuple[int, ...]) -> list[float]:
+    """action_floats by its general path (a list is never taken by the fast one)."""
+    return action_floats(np.asarray(action).tolist(), shape)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.sampled_from([np.float32, np.float64]),
+    st.lists(
+        st.floats(allow_nan=True, allow_infinity=True, width=32) | st.just(-0.0),
+        min_size=1, max_size=4,
+    ),
+    st.sampled_from([None, (2,), (3,), (4,)]),
+)  # fmt: skip
+def test_action_floats_of_float_arrays_equal_the_general_path(dtype, values, shape) -> None:
+    action = np.array(values, dtype=dtype)
+    shape = action.shape if shape is None else shape
+    try:
+        want: list[float] | str = _action_floats_general(action, shape)
+    except ValueError as err:
+        want = str(err).split(",")[0]
+    try:
+        got: list[float] | str = action_floats(action, shape)
+    except ValueError as err:
+        got = str(err).split(",")[0]
+    if isinstance(want, str):
+        assert got == want
+    else:
+        assert all(type(v) is float for v in got)
+        assert [v.hex() for v in got] == [v.hex() for v in want]
+
+
+# --------------------------------------------------------------------------- motion
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 12), st.integers(0, 2**32 - 1), st.floats(0.01, 0.5), st.integers(1, 30))
+def test_motion_closed_forms_in_place_equal_the_plain_expressions(n, seed, dt, steps) -> None:
+    rng = np.random.default_rng(seed)
+    start, velocity = rng.uniform(-10, 10, (n, 2)), rng.uniform(-2, 2, (n, 2))
+    cv = ConstantVelocity(start, velocity)
+    sc = SCurve(
+        start, rng.uniform(-4, 4, n), rng.uniform(0, 2, n), rng.uniform(0, 1, n),
+        rng.uniform(0.5, 5, n), rng.uniform(-3, 3, n),
+    )  # fmt: skip
+    for _ in range(steps):
+        cv.step(dt)
+        sc.step(dt)
+    t = cv.t
+    assert cv.positions.tobytes() == (start + velocity * t).tobytes()
+    plain = sc._base4 + sc._drift4 * t + sc._gain4 * np.sin(sc._omega4 * t + sc._shift4)
+    assert sc.positions.tobytes() == np.ascontiguousarray(plain[:, :2]).tobytes()
+    assert sc.velocities.tobytes() == np.ascontiguousarray(plain[:, 2:]).tobytes()
+    assert not (cv.positions.flags.writeable or sc.positions.flags.writeable)
+
+
+# --------------------------------------------------------------------------- RL encoder
+
+
+def _obstacle_rows_plain(enc: ObservationEncoder, obs: dict) -> np.ndarray:
+    """The encoder's vector as it computed the obstacle rows block by block."""
+    k = enc.config.max_obstacles
+    robot = np.asarray(obs["robot"], dtype=np.float64)
+    table = np.asarray(obs["obstacles"], dtype=np.float64)
+    out = np.zeros(enc.size)
+    out[:16] = enc.encode(obs)[:16]  # the robot part (unchanged floats; checked in bits below)
+    filled = np.flatnonzero(obs["obstacle_mask"])
+    if filled.size:
+        rows = table.reshape(k, 5)[filled]
+        rel = rows[:, 0:2] - robot[0:2]
+        centre = np.hypot(rel[:, 0], rel[:, 1])
+        if enc.config.order == "distance":
+            order = np.argsort(centre, kind="stable")
+            rows, rel, centre = rows[order], rel[order], centre[order]
+            place = slice(0, filled.size)
+        else:
+            place = filled
+        inv_pos = 1.0 / enc.config.position_scale
+        block = out[16:].reshape(k, 7)
+        block[place, 0:2] = rel * inv_pos
+        block[place, 2:4] = (rows[:, 2:4] - robot[2:4]) * (1.0 / enc.spec.max_speed)
+        block[place, 4] = rows[:, 4] * (1.0 / enc.config.radius_scale)
+        block[place, 5] = (centre - rows[:, 4] - enc.spec.radius) * inv_pos
+        block[place, 6] = 1.0
+    clip = enc.config.clip
+    np.clip(out, -clip, clip, out=out)
+    return out.astype(np.float32)
+
+
+def _robot_part_plain(enc: ObservationEncoder, obs: dict) -> np.ndarray:
+    x, y, vx, vy, heading, yaw, sf, sr, wf, wr = np.asarray(obs["robot"], float).tolist()
+    gx, gy = (np.asarray(obs["goal"], float) - (x, y)).tolist()
+    dist = math.hypot(gx, gy)
+    ux, uy = (gx / dist, gy / dist) if dist > 1e-9 else (0.0, 0.0)
+    spec, inv_pos = enc.spec, 1.0 / enc.config.position_scale
+    wheel = 1.0 / spec.robot.max_wheel_speed
+    part = [
+        vx * (1.0 / spec.max_speed), vy * (1.0 / spec.max_speed), math.sin(heading),
+        math.cos(heading), yaw * (1.0 / spec.max_yaw_rate), math.sin(sf), math.cos(sf),
+        math.sin(sr), math.cos(sr), wf * wheel, wr * wheel, gx * inv_pos, gy * inv_pos,
+        dist * inv_pos, ux, uy,
+    ]  # fmt: skip
+    clip = enc.config.clip
+    return np.clip(np.array(part), -clip, clip).astype(np.float32)
+
+
+ENC_SPEC = ControlSpec(GBMSpec(rear_offset=0.4), dt=0.1, max_yaw_rate=0.8, obstacle_slots=6)
+# coarse coordinates make equal distances (ties of the sort) and exact clip values common
+enc_coord = st.integers(-40, 40).map(lambda i: i / 2.0) | st.floats(-1.0e4, 1.0e4, width=32)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(st.tuples(enc_coord, enc_coord, enc_coord, enc_coord, st.floats(0.1, 2.0)),
+             min_size=6, max_size=6),
+    st.lists(st.booleans(), min_size=6, max_size=6),
+    st.tuples(enc_coord, enc_coord), st.tuples(enc_coord, enc_coord),
+    st.sampled_from(["distance", "slot"]),
+    st.sampled_from([10.0, 0.75, 1.3, 1e6]),
+    st.sampled_from([np.float32, np.float64]),
+)  # fmt: skip
+def test_encoder_rows_at_once_equal_the_plain_form(
+    rows, mask, robot_xy, goal, order, clip, dtype
+) -> None:
+    enc = ObservationEncoder(ENC_SPEC, EncoderConfig(max_obstacles=6, order=order, clip=clip))
+    robot = [*robot_xy, 0.4, -0.2, 2.5, 0.3, 0.1, -0.4, 0.8, -0.5]
+    obs = {
+        "robot": np.array(robot, dtype),
+        "goal": np.array(goal, dtype),
+        "obstacles": np.array(rows, dtype).reshape(-1),
+        "obstacle_mask": np.array(mask, np.int8),
+        "obstacle_id": np.arange(6, dtype=np.int32),
+    }
+    got = enc.encode(obs)
+    assert got.dtype == np.float32 and got.shape == (enc.size,)
+    assert got[:16].tobytes() == _robot_part_plain(enc, obs).tobytes()
+    assert got.tobytes() == _obstacle_rows_plain(enc, obs).tobytes()
+
+
+@pytest.mark.parametrize("order", ["distance", "slot"])
+def test_encoder_keeps_slot_order_among_many_equal_distances(order) -> None:
+    """40 filled slots on a ring of radius 2 m (ties everywhere): the stable order, which
+    numpy's default sort does not keep beyond 16 entries."""
+    k = 40
+    spec = ControlSpec(GBMSpec(), dt=0.1, obstacle_slots=k)
+    enc = ObservationEncoder(spec, EncoderConfig(max_obstacles=k, order=order))
+    ring = [(2.0, 0.0), (0.0, 2.0), (-2.0, 0.0), (0.0, -2.0)]
+    rows = [(*ring[i % 4], 0.0, 0.0, 0.2 + 0.01 * i) for i in range(k)]
+    mask = np.ones(k, np.int8)
+    mask[[3, 17]] = 0
+    obs = {
+        "robot": np.zeros(10, np.float32),
+        "goal": np.array([5.0, 0.0], np.float32),
+        "obstacles": np.array(rows, np.float32).reshape(-1),
+        "obstacle_mask": mask,
+        "obstacle_id": np.arange(k, dtype=np.int32),
+    }
+    got = enc.encode(obs)
+    assert got.tobytes() == _obstacle_rows_plain(enc, obs).tobytes()
+    radii = got[16:].reshape(k, 7)[:, 4]
+    want = [0.2 + 0.01 * i for i in range(k) if mask[i]]
+    if order == "distance":
+        np.testing.assert_allclose(radii[: k - 2], want, rtol=1e-6)  # slot order kept
+    else:
+        assert radii[3] == radii[17] == 0.0

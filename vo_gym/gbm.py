@@ -375,8 +375,8 @@ class WheelController:
             ``state`` (the same object).
         """
         _check_dt(dt)
-        df, sf, dr, sr = self._ik_targets(state, twist_cmd_body)
-        self._advance(state, df, sf, dr, sr, dt)
+        vx, vy, w = twist_cmd_body
+        self._advance(state, *self._ik_targets(state, vx, vy, w), dt)
         return state
 
     def step_world(
@@ -419,7 +419,8 @@ class WheelController:
 
         Angles are in (-π, π] and within 90° of the wheel's current angle.
         """
-        df, sf, dr, sr = self._ik_targets(state, twist_cmd_body)
+        vx, vy, w = twist_cmd_body
+        df, sf, dr, sr = self._ik_targets(state, vx, vy, w)
         df, sf = self._choose_target(state.steer_front, state.speed_front, df, sf)
         dr, sr = self._choose_target(state.steer_rear, state.speed_rear, dr, sr)
         return WheelTargets(wrap_angle(df), sf, wrap_angle(dr), sr)
@@ -427,10 +428,9 @@ class WheelController:
     # -- per-step internals (plain floats) ------------------------------------
 
     def _ik_targets(
-        self, state: GBMState, twist_cmd_body: Sequence[float]
+        self, state: GBMState, vx: float, vy: float, w: float
     ) -> tuple[float, float, float, float]:
         """Step 1: (δ_f, s_f, δ_r, s_r) by inverse kinematics, scaled into the speed limit."""
-        vx, vy, w = twist_cmd_body
         vx, vy, w = float(vx), float(vy), float(w)
         if not (math.isfinite(vx) and math.isfinite(vy) and math.isfinite(w)):
             raise ValueError(f"twist_cmd_body must be finite, got {(vx, vy, w)!r}")
@@ -468,17 +468,20 @@ class WheelController:
     def _advance_wheel(
         self, steer: float, speed: float, target_steer: float, target_speed: float, dt: float
     ) -> tuple[float, float]:
-        """Steps 2-5 for one wheel: its new (angle [rad], speed [m/s]) after ``dt``."""
+        """Steps 2-5 for one wheel: its new (angle [rad], speed [m/s]) after ``dt``. Each
+        clamp is min(max(x, -limit), limit) written out (the same floats for limit ≥ 0)."""
         goal_steer, goal_speed = self._choose_target(steer, speed, target_steer, target_speed)
-        error = goal_steer - steer
-        max_turn = self._max_rate * dt
-        turn = min(max(error, -max_turn), max_turn)
+        error, limit = goal_steer - steer, self._max_rate * dt
+        turn = -limit if error < -limit else (limit if error > limit else error)
         alignment = math.cos(error - turn)
         goal_speed = goal_speed * alignment if alignment > 0.0 else 0.0
-        max_change = self._max_accel * dt
-        change = min(max(goal_speed - speed, -max_change), max_change)
+        change, limit = goal_speed - speed, self._max_accel * dt
+        change = -limit if change < -limit else (limit if change > limit else change)
         vmax = self._max_speed
-        return wrap_angle(steer + turn), min(max(speed + change, -vmax), vmax)
+        speed += change
+        speed = -vmax if speed < -vmax else (vmax if speed > vmax else speed)
+        steer += turn
+        return (steer if -math.pi < steer <= math.pi else wrap_angle(steer)), speed
 
     def _advance(
         self, state: GBMState, df: float, sf: float, dr: float, sr: float, dt: float
