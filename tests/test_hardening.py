@@ -15,7 +15,7 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import vo_gym
@@ -524,6 +524,7 @@ def test_d12_wheel_controller_refuses_non_finite_targets() -> None:
 
 
 @settings(max_examples=25, deadline=None)
+@example(name="Irregular", radius=0.5, dt=1.0, max_speed=3.0, heading=1.5, seed=2813)
 @given(
     name=st.sampled_from(["Crossing", "SCurve", "Irregular", "Replay"]),
     radius=st.floats(0.02, 1.0),
@@ -549,7 +550,10 @@ def test_property_the_robot_never_leaves_the_arena_without_a_wall_collision(
         _, _, terminated, _, info = env.step(action)
         x, y = env.unwrapped.world_state()["robot_position"].tolist()
         if not inside(env, x, y):
-            assert terminated and info["collision_with"] == "wall"
+            # the wall is among the step's contacts; the first (collision_with) may be an
+            # obstacle the robot met earlier in the same step
+            assert terminated and "wall" in env.unwrapped.last_contacts
+            assert info["collision_with"] == env.unwrapped.last_contacts[0]
             break
         if terminated:
             break
