@@ -315,6 +315,31 @@ def test_predict_works_with_evaluate_policy(ppo_run: Path) -> None:
 
 
 @pytest.mark.rl
+def test_resume_continues_the_evaluations_and_the_best_model(tmp_path: Path) -> None:
+    pytest.importorskip("stable_baselines3")
+    import numpy as np
+
+    from vo_gym.rl import train
+
+    kwargs = dict(
+        seed=5, out_dir=tmp_path, progress=False, eval_freq=256, eval_episodes=2,
+        checkpoint_freq=0, hyperparameters=TINY_PPO, vec_env="dummy",
+    )  # fmt: skip
+    train("ppo", SCURVE, 512, **kwargs)
+    with np.load(tmp_path / "evaluations.npz") as first:
+        steps, results = first["timesteps"].tolist(), first["results"].copy()
+    assert steps == [256, 512]
+    train("ppo", SCURVE, 1024, resume=True, **kwargs)
+    with np.load(tmp_path / "evaluations.npz") as whole:
+        assert whole["timesteps"].tolist() == [256, 512, 768, 1024]
+        np.testing.assert_array_equal(whole["results"][:2], results)  # kept, not replaced
+        means = whole["results"].mean(axis=1)
+    best = json.loads((tmp_path / "best_model.json").read_text())
+    # the best model is the best evaluation of the whole run (the first on a tie)
+    assert best["num_timesteps"] == [256, 512, 768, 1024][int(np.argmax(means))]
+
+
+@pytest.mark.rl
 def test_resume_continues_timesteps(ppo_run: Path, sac_run: Path) -> None:
     from vo_gym.rl import train
 

@@ -14,12 +14,20 @@ import time
 from pathlib import Path
 from typing import Any
 
-from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
 
 from vo_gym.artifacts import BEST_MODEL, obs_normalization, vecnormalize_path
 from vo_gym.rl.metadata import write_metadata
 
-__all__ = ["PruningCheckpoint", "SaveNormalizationOnBest", "StepRate", "TimeLimit", "TqdmBar"]
+__all__ = [
+    "ContinuedEval",
+    "PruningCheckpoint",
+    "SaveNormalizationOnBest",
+    "StepRate",
+    "TimeLimit",
+    "TqdmBar",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -128,3 +136,27 @@ class PruningCheckpoint(CheckpointCallback):
             for old in buffers[:-1]:
                 old.unlink()
         return result
+
+
+class ContinuedEval(EvalCallback):
+    """stable-baselines3's EvalCallback that continues an earlier run's evaluations.
+
+    With ``resume`` and an ``evaluations.npz`` in ``log_path``, its time steps, returns,
+    lengths and successes are loaded first, so the file keeps the whole run's learning
+    curve, and the best mean return so far is the earlier segments' best: a resumed run
+    replaces ``best_model.zip`` only with a better one. Without them it is EvalCallback.
+    """
+
+    def __init__(self, *args: Any, resume: bool = False, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        path = Path(f"{self.log_path}.npz") if self.log_path is not None else None
+        if not (resume and path is not None and path.is_file()):
+            return
+        with np.load(path) as earlier:
+            self.evaluations_timesteps = [int(t) for t in earlier["timesteps"]]
+            self.evaluations_results = [list(r) for r in earlier["results"]]
+            self.evaluations_length = [list(n) for n in earlier["ep_lengths"]]
+            if "successes" in earlier.files:
+                self.evaluations_successes = [list(x) for x in earlier["successes"]]
+        if self.evaluations_results:
+            self.best_mean_reward = max(float(np.mean(r)) for r in self.evaluations_results)

@@ -309,8 +309,6 @@ def _callbacks(
     run: RunSettings, base_meta: dict[str, Any], eval_venv: Any, remaining: int
 ) -> tuple[list[Any], bool]:
     """(the run's callbacks, whether SB3's rich progress bar is used instead of tqdm)."""
-    from stable_baselines3.common.callbacks import EvalCallback
-
     from vo_gym.rl import callbacks as cb
 
     out = run.out
@@ -329,8 +327,9 @@ def _callbacks(
         )
     if run.eval_freq:
         callbacks.append(
-            EvalCallback(
+            cb.ContinuedEval(
                 eval_venv,
+                resume=run.resume,
                 callback_on_new_best=cb.SaveNormalizationOnBest(out, base_meta),
                 n_eval_episodes=run.eval_episodes,
                 eval_freq=max(run.eval_freq // run.n_envs, 1),
