@@ -81,6 +81,7 @@ nav:
       - Add a scenario: tutorials/add-scenario.md
       - Add a planner: tutorials/add-planner.md
   - Benchmark suites and Ray: benchmarks.md
+  - Performance: performance.md
   - Notebooks: notebooks/
   - Command line: cli.md
   - API reference: api/
