@@ -121,3 +121,11 @@ def test_curves_of_a_tiny_multi_seed_run(
     mean = f"{np.mean(figures):.2f}"
     assert any(line.startswith(f"over 2 seeds: held-out success rate {mean}") for line in text)
     assert main(["rl-heldout", str(tmp_path / "none")]) == 2
+
+
+def test_step_tick_labels_are_short() -> None:
+    from vo_gym.rl.curves import _steps_label
+
+    assert [_steps_label(x) for x in (0, 500, 25000, 150000, 1500000)] == [
+        "0", "500", "25k", "150k", "1.5M",
+    ]  # fmt: skip

@@ -113,6 +113,15 @@ def mean_curve(curves: Sequence[LearningCurve]) -> LearningCurve:
     return LearningCurve(-1, common, reward, success)
 
 
+def _steps_label(x: float, _pos: object = None) -> str:
+    """A tick label for env steps: 150000 → "150k", 1500000 → "1.5M"."""
+    if abs(x) >= 1e6:
+        return f"{x / 1e6:g}M"
+    if abs(x) >= 1e3:
+        return f"{x / 1e3:g}k"
+    return f"{x:g}"
+
+
 def plot_learning_curves(
     run_dir: str | os.PathLike[str] | Sequence[LearningCurve],
     path: str | os.PathLike[str] | None = None,
@@ -158,6 +167,7 @@ def plot_learning_curves(
     ax_r.set_ylabel("mean return")
     for ax in (ax_s, ax_r):
         ax.set_xlabel("env steps")
+        ax.xaxis.set_major_formatter(_steps_label)
         ax.grid(True, alpha=0.3)
     ax_r.legend(loc="lower right", fontsize="small")
     if title:
