@@ -47,13 +47,16 @@ def planner_names() -> list[str]:
 
 
 def shipped_models() -> dict[str, list[str]]:
-    """RL algorithm -> the env names it has a shipped model for (``planners/models/``)."""
-    from planners.rl import ALGOS, MODELS_DIR
+    """RL planner name (``ppo``, ``ppo-attention``, ...) -> the env names it has a shipped
+    model for (``planners/models/``)."""
+    from planners.rl import ALGOS, MODELS_DIR, POLICIES
 
     found: dict[str, list[str]] = {}
     for algo in ALGOS:
-        envs = sorted(p.stem.removeprefix(f"{algo}_") for p in MODELS_DIR.glob(f"{algo}_*.zip"))
-        found[algo] = envs
+        for policy in POLICIES:
+            name = algo if policy == "mlp" else f"{algo}-{policy}"
+            envs = sorted(p.stem.removeprefix(f"{name}_") for p in MODELS_DIR.glob(f"{name}_*.zip"))
+            found[name] = envs
     return found
 
 
