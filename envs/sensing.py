@@ -124,11 +124,7 @@ class Sensor:
         ids = self._all_ids[:0]
         slot_index = None
         if h:
-            pos, vel = positions, velocities
-            if self.position_noise > 0.0:
-                pos = pos + self._rng.normal(0.0, self.position_noise, pos.shape)
-            if self.velocity_noise > 0.0:
-                vel = vel + self._rng.normal(0.0, self.velocity_noise, vel.shape)
+            pos, vel = self._noisy(positions, velocities)
             if h <= k and math.isinf(self.sensor_range):
                 # every obstacle always seen: obstacle i sits in slot i
                 ids = self._all_ids
@@ -185,6 +181,18 @@ class Sensor:
         self._moving_end = where["obstacles"][2]
         self._table_slice = slice(obstacles_at, obstacles_at + h * len(OBSTACLE_FIELDS))
 
+    def _noisy(
+        self, positions: np.ndarray, velocities: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The measured obstacle positions [m] and velocities [m/s]: the true ones plus the
+        sensor's Gaussian noise (positions drawn first, then velocities; none when zero)."""
+        pos, vel = positions, velocities
+        if self.position_noise > 0.0:
+            pos = pos + self._rng.normal(0.0, self.position_noise, pos.shape)
+        if self.velocity_noise > 0.0:
+            vel = vel + self._rng.normal(0.0, self.velocity_noise, vel.shape)
+        return pos, vel
+
     def _observe_all(
         self,
         robot: tuple[float, ...],
@@ -200,11 +208,7 @@ class Sensor:
         values = buffers[self._floats]
         values[: self._goal_end] = (*robot, *goal)
         if h:
-            pos, vel = positions, velocities
-            if self.position_noise > 0.0:
-                pos = pos + self._rng.normal(0.0, self.position_noise, pos.shape)
-            if self.velocity_noise > 0.0:
-                vel = vel + self._rng.normal(0.0, self.velocity_noise, vel.shape)
+            pos, vel = self._noisy(positions, velocities)
             table = values[self._table_slice].reshape(h, len(OBSTACLE_FIELDS))
             table[:, 0:2] = pos
             table[:, 2:4] = vel
