@@ -16,6 +16,7 @@ from collections.abc import Callable
 from typing import Any
 
 from planners.base import PlanDebug, Planner, Policy, control_spec_of
+from planners.rl import POLICIES, planner_name
 from vo_gym.artifacts import ALGOS
 
 __all__ = ["PlanDebug", "Planner", "Policy", "available", "control_spec_of", "make", "register"]
@@ -91,5 +92,5 @@ register("apf", _baseline("APFPlanner"))
 register("dwa", _baseline("DWAPlanner"))
 register("mpc", _baseline("MPCPlanner"))
 for _algo in ALGOS:
-    register(_algo, _rl(_algo))
-    register(f"{_algo}-attention", _rl(_algo, "attention"))
+    for _policy in POLICIES:
+        register(planner_name(_algo, _policy), _rl(_algo, _policy))

@@ -44,7 +44,7 @@ from vo_gym.artifacts import (
 from vo_gym.encoding import EncoderConfig, ObservationEncoder
 from vo_gym.interface import ControlSpec
 
-__all__ = ["MODELS_DIR", "POLICIES", "RLPolicy", "default_model_path"]
+__all__ = ["MODELS_DIR", "POLICIES", "RLPolicy", "default_model_path", "planner_name"]
 
 logger = logging.getLogger(__name__)
 
@@ -56,6 +56,14 @@ POLICIES = ("mlp", "attention")
 """The policy networks of the shipped models: the flat MLP and the set-attention extractor."""
 
 
+def planner_name(algo: str, policy: str = "mlp") -> str:
+    """The ``planners.make`` name of a trained model, and its shipped files' stem:
+    ``"ppo"`` for the MLP, ``"ppo-attention"`` for the attention policy."""
+    if policy not in POLICIES:
+        raise ValueError(f"policy must be one of {list(POLICIES)}, got {policy!r}")
+    return algo if policy == "mlp" else f"{algo}-{policy}"
+
+
 def default_model_path(algo: str, env_id: str, policy: str = "mlp") -> Path:
     """Path of the shipped model for ``algo`` (and ``policy``) on ``env_id`` (which may not exist).
 
@@ -63,9 +71,7 @@ def default_model_path(algo: str, env_id: str, policy: str = "mlp") -> Path:
     policy) if shipped, else the newest such file of version M < N (a model trained on an
     earlier version of the scenario), else the first path.
     """
-    if policy not in POLICIES:
-        raise ValueError(f"policy must be one of {list(POLICIES)}, got {policy!r}")
-    stem = algo if policy == "mlp" else f"{algo}-{policy}"
+    stem = planner_name(algo, policy)
     name = env_id.split("/")[-1]
     exact = MODELS_DIR / f"{stem}_{name}.zip"
     base, sep, version = name.rpartition("-v")

@@ -433,8 +433,9 @@ def test_pretrained_reproduces_reported_outcomes(model_path: Path) -> None:
     scenario = meta["env_id"].rpartition("-v")[0]
     (current,) = [i for i in vo_gym.ENV_IDS if i.rpartition("-v")[0] == scenario]
     env = gym.make(current, **meta.get("env_kwargs", {}))
-    network = meta.get("policy", "mlp")
-    name = meta["algo"] if network == "mlp" else f"{meta['algo']}-{network}"
+    from planners.rl import planner_name
+
+    name = planner_name(meta["algo"], meta.get("policy", "mlp"))
     policy = planners.make(name, env)  # the default: this model, or one for the current id
     current_model = model_path.with_name(f"{name}_{current.split('/')[-1]}.zip")
     assert policy.path in (model_path, current_model) and policy.path.is_file()

@@ -49,12 +49,12 @@ def planner_names() -> list[str]:
 def shipped_models() -> dict[str, list[str]]:
     """RL planner name (``ppo``, ``ppo-attention``, ...) -> the env names it has a shipped
     model for (``planners/models/``)."""
-    from planners.rl import ALGOS, MODELS_DIR, POLICIES
+    from planners.rl import ALGOS, MODELS_DIR, POLICIES, planner_name
 
     found: dict[str, list[str]] = {}
     for algo in ALGOS:
         for policy in POLICIES:
-            name = algo if policy == "mlp" else f"{algo}-{policy}"
+            name = planner_name(algo, policy)
             envs = sorted(p.stem.removeprefix(f"{name}_") for p in MODELS_DIR.glob(f"{name}_*.zip"))
             found[name] = envs
     return found
