@@ -47,20 +47,8 @@ def reward_terms(
 
 def weighted_sum(terms: dict[str, float], weights: RewardWeights) -> float:
     """Σ weight · term over ``terms`` in their order."""
-    names = tuple(terms)
-    last = _LAST[0]  # one tuple, read and replaced whole (safe across threads)
-    if weights is last[0] and names == last[1]:
-        factors = last[2]
-    else:
-        factors = _factors(weights, names)
-        _LAST[0] = (weights, names, factors)
+    factors = _factors(weights, tuple(terms))
     return float(sum(map(operator.mul, factors, terms.values())))
-
-
-# the weights, term names and factors of the last call: an env's weights and terms are the
-# same object and names every step, so most calls skip hashing the weights (a frozen
-# dataclass, hashed field by field) for the cache below
-_LAST: list[tuple[RewardWeights | None, tuple[str, ...], tuple[float, ...]]] = [(None, (), ())]
 
 
 @lru_cache(maxsize=64)
