@@ -84,6 +84,19 @@ def default_model_path(algo: str, env_id: str, policy: str = "mlp") -> Path:
     return exact
 
 
+def _shipped_or_given(path: Path) -> Path:
+    """``path`` (``.zip`` added when missing), else, for a relative path that is not a
+    file here, the same path under :data:`MODELS_DIR` if that is a file."""
+    candidates = [path]
+    if not path.is_absolute():
+        candidates.append(MODELS_DIR / path)
+    for candidate in candidates:
+        for option in (candidate, candidate.with_suffix(".zip")):
+            if option.is_file():
+                return option
+    return path if path.suffix == ".zip" or path.is_file() else path.with_suffix(".zip")
+
+
 def _env_id_of(env: Any) -> str | None:
     spec = getattr(env, "spec", None)
     return getattr(spec, "id", None)
@@ -148,8 +161,11 @@ class RLPolicy:
                 a :class:`ControlSpec` (then ``path`` is required). K, the number of
                 obstacle slots, is the spec's ``obstacle_slots``; for a spec without it,
                 the model's metadata.
-            path: the model zip; None takes the shipped model for ``algo`` and the env's
-                id (``planners/models/<algo>_<EnvName>.zip``).
+            path: the model zip; a relative path that is not a file here is looked up
+                under ``planners/models/`` (the shipped training seeds, e.g.
+                ``runs/ppo_attention_Crossing-v1/seed_1/best_model.zip``); None takes
+                the shipped model for ``algo`` and the env's id
+                (``planners/models/<algo>_<EnvName>.zip``).
             deterministic: act with the policy's mean/mode action (else sample).
             device: torch device.
             policy: with ``path=None``, which shipped network: "mlp" or "attention"
@@ -174,9 +190,7 @@ class RLPolicy:
                 )
             model_path = default_model_path(algo, env_id, policy)
         else:
-            model_path = Path(path)
-        if model_path.suffix != ".zip" and not model_path.is_file():
-            model_path = model_path.with_suffix(".zip")
+            model_path = _shipped_or_given(Path(path))
         if not model_path.is_file():
             shipped = sorted(p.name for p in MODELS_DIR.glob("*.zip"))
             option = "" if policy == "mlp" else f" --policy {policy}"

@@ -127,6 +127,85 @@ def test_planner_options_are_checked_when_the_run_starts(tmp_path: Path) -> None
     assert not (tmp_path / "out" / "suite.json").exists()
 
 
+GROUPED = """
+[suite]
+name = "grouped"
+reference = "vo"
+[suite.seeds]
+start = 11
+count = 2
+[[planners]]
+label = "vo"
+[[planners]]
+label = "mpc-a"
+planner = "vo-mpc"
+options = { horizon = 5 }
+cells = ["s"]
+group = "mpc"
+[[planners]]
+label = "mpc-b"
+planner = "vo-mpc"
+options = { horizon = 6 }
+cells = ["s"]
+group = "mpc"
+[[cells]]
+name = "s"
+env = "vo_gym/SCurve-v1"
+[[cells]]
+name = "c"
+env = "vo_gym/Crossing-v1"
+"""
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda t: t.replace('cells = ["s"]\ngroup', 'cells = ["x"]\ngroup', 1), "no cell"),
+        (lambda t: t.replace('cells = ["s"]', "cells = []", 1), "non-empty list"),
+        (lambda t: t.replace('cells = ["s"]', 'cells = "s"', 1), "non-empty list"),
+        (lambda t: t.replace('group = "mpc"', 'group = "a b"', 1), "group must be"),
+        (lambda t: t.replace('label = "vo"', 'label = "vo"\ncells = ["c"]'), "every cell"),
+    ],
+)
+def test_parse_suite_checks_planner_cells_and_groups(edit: Any, message: str) -> None:
+    with pytest.raises(SuiteError, match=message):
+        parse_suite(edit(GROUPED), "grouped.toml")
+
+
+def test_planners_run_on_their_cells_and_groups_report_their_spread(tmp_path: Path) -> None:
+    suite = parse_suite(GROUPED, "grouped.toml")
+    assert [p.runs_on("c") for p in suite.planners] == [True, False, False]
+    assert [p.label for p in suite.select(cells=["c"]).planners] == ["vo"]
+    assert [p.label for p in suite.select(cells=["s"]).planners] == ["vo", "mpc-a", "mpc-b"]
+    # a suite without cells/group keys keeps its manifest's planner entries as before
+    assert parse_suite(MINIMAL).manifest()["planners"][0] == {
+        "label": "vo",
+        "planner": "vo",
+        "options": {},
+    }
+    out = tmp_path / "grouped"
+    stats = run_suite(suite, out)
+    assert stats.episodes_run == 2 * 3 + 2  # s: three planners, c: the reference only
+    assert (out / "s" / "mpc-b" / "summary.json").exists()
+    assert not (out / "c" / "mpc-a").exists()
+    cells = suite_statistics(load_suite_run(out))
+    assert set(cells["c"].planners) == {"vo"}
+    members = [cells["s"].planners[k] for k in ("mpc-a", "mpc-b")]
+    rates = np.array([m.success.rate for m in members])
+    times = np.array([m.time_to_goal.mean for m in members])
+    text = write_report(out, figure=False).read_text()
+    assert "Not run yet" not in text  # mpc-a and mpc-b are not missing from cell c
+    assert "| mpc | mpc-a, mpc-b |" in text
+    group = json.loads((out / "report.json").read_text())["groups"]["s"]["mpc"]
+    assert group["members"] == ["mpc-a", "mpc-b"]
+    assert group["success"]["mean"] == pytest.approx(rates.mean())
+    assert group["success"]["n"] == 2
+    finite = times[np.isfinite(times)]
+    if finite.size == 2:
+        assert group["time_to_goal"]["std"] == pytest.approx(np.std(finite, ddof=1))
+    assert json.loads((out / "report.json").read_text())["groups"]["c"] == {}
+
+
 # --------------------------------------------------------------------------- statistics
 
 

@@ -9,6 +9,7 @@ the reference with their intervals.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import math
@@ -21,12 +22,15 @@ from typing import Any
 from vo_gym.bench.compare import CellStats, PlannerStats, compare_cell
 from vo_gym.bench.records import EpisodeRecord
 from vo_gym.bench.results import load_results
+from vo_gym.bench.stats import Spread
 from vo_gym.bench.store import json_safe, write_atomic, write_json
 from vo_gym.bench.suite_runs import SUITE_FILE
 
 __all__ = [
     "SuiteRun",
     "forest_plot",
+    "group_rows",
+    "group_spreads",
     "load_suite_run",
     "markdown_report",
     "suite_statistics",
@@ -179,6 +183,46 @@ def _markdown_table(rows: list[dict[str, str]]) -> str:
     return "\n".join(lines)
 
 
+def group_spreads(planners: list[Mapping[str, Any]], cell: CellStats) -> dict[str, dict[str, Any]]:
+    """Per planner group of ``cell`` (an RL agent's training seeds, say): its members and
+    the :class:`~vo_gym.bench.stats.Spread` over them of the success rate, the collision
+    rate and the mean time to goal of the successes [s]. ``planners``: the manifest's
+    planner entries. Groups none of whose members ran here are left out."""
+    members: dict[str, list[PlannerStats]] = {}
+    for entry in planners:
+        group, label = entry.get("group"), entry["label"]
+        if group is not None and label in cell.planners:
+            members.setdefault(str(group), []).append(cell.planners[label])
+    return {
+        group: {
+            "members": [m.planner for m in ms],
+            "success": Spread.of([m.success.rate for m in ms]),
+            "collision": Spread.of([m.collision.rate for m in ms]),
+            "time_to_goal": Spread.of([m.time_to_goal.mean for m in ms]),
+        }
+        for group, ms in members.items()
+    }
+
+
+def group_rows(
+    planners: list[Mapping[str, Any]], cell: CellStats, statistics: set[str]
+) -> list[dict[str, str]]:
+    """:func:`group_spreads` as report rows (mean ± sample std, range, n)."""
+    rows = []
+    for group, g in group_spreads(planners, cell).items():
+        row = {
+            "group": group,
+            "members": ", ".join(g["members"]),
+            "success": g["success"].format(3),
+        }
+        if "collision" in statistics:
+            row["collision"] = g["collision"].format(3)
+        if "time" in statistics:
+            row["time, successes [s]"] = g["time_to_goal"].format()
+        rows.append(row)
+    return rows
+
+
 def markdown_report(run: SuiteRun, stats: Mapping[str, CellStats]) -> str:
     """The report's Markdown text: the suite's identity, the verdict rule, a table per cell."""
     m = run.manifest
@@ -217,7 +261,15 @@ def markdown_report(run: SuiteRun, stats: Mapping[str, CellStats]) -> str:
         cs = stats[name]
         rows = [_columns(s, statistics) for s in cs.planners.values()]
         lines.append(_markdown_table(rows))
-        missing = [p for p in planners if p not in cs.planners]
+        groups = group_rows(m["planners"], cs, statistics)
+        if groups:
+            lines += ["", "Over each group's members (mean ± sample std):", ""]
+            lines.append(_markdown_table(groups))
+        missing = [
+            p
+            for p, entry in planners.items()
+            if p not in cs.planners and (entry.get("cells") is None or name in entry["cells"])
+        ]
         if missing:
             lines += ["", f"Not run yet: {', '.join(missing)}."]
         lines.append("")
@@ -286,6 +338,18 @@ def write_report(out_dir: str | os.PathLike[str], figure: bool = True) -> Path:
             "suite": run.manifest["name"],
             "sha256": run.manifest["sha256"],
             "cells": {k: json_safe(v.to_dict()) for k, v in stats.items()},
+            "groups": {
+                k: json_safe(
+                    {
+                        g: {
+                            n: dataclasses.asdict(x) if isinstance(x, Spread) else x
+                            for n, x in d.items()
+                        }
+                        for g, d in group_spreads(run.manifest["planners"], v).items()
+                    }
+                )
+                for k, v in stats.items()
+            },
         },
     )
     return write_atomic(out / "report.md", text)

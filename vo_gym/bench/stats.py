@@ -2,12 +2,14 @@
 
 :func:`wilson_interval` and :class:`Rate` for proportions (success, collision, timeout);
 :func:`t_quantile`, :func:`mean_interval`, :class:`Interval` and :func:`paired_difference`
-for means of per-episode metrics.
+for means of per-episode metrics; :class:`Spread` for a handful of values such as one
+agent's training seeds.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,6 +21,7 @@ from vo_gym.validation import check_int, check_real
 __all__ = [
     "Interval",
     "Rate",
+    "Spread",
     "mean_interval",
     "paired_difference",
     "t_quantile",
@@ -139,3 +142,34 @@ class Rate:
     def format(self) -> str:
         """``"96.0% [86.5, 98.9]"``."""
         return f"{100 * self.rate:.1f}% [{100 * self.low:.1f}, {100 * self.high:.1f}]"
+
+
+@dataclass(frozen=True)
+class Spread:
+    """Mean, sample standard deviation (ddof 1; NaN for one value) and range of values."""
+
+    mean: float
+    std: float
+    low: float
+    high: float
+    n: int
+
+    @classmethod
+    def of(cls, values: Sequence[float]) -> Spread:
+        """Over the finite values."""
+        x = np.asarray(values, dtype=np.float64)
+        x = x[np.isfinite(x)]
+        if x.size == 0:
+            return cls(math.nan, math.nan, math.nan, math.nan, 0)
+        std = float(np.std(x, ddof=1)) if x.size > 1 else math.nan
+        return cls(float(np.mean(x)), std, float(np.min(x)), float(np.max(x)), int(x.size))
+
+    def format(self, digits: int = 2) -> str:
+        """``"1.23 ± 0.45 (range 0.90–1.60, n=3)"``, or ``"–"`` with no value."""
+        if self.n == 0:
+            return "–"
+        std = f" ± {self.std:.{digits}f}" if math.isfinite(self.std) else ""
+        return (
+            f"{self.mean:.{digits}f}{std} (range {self.low:.{digits}f}–{self.high:.{digits}f}, "
+            f"n={self.n})"
+        )

@@ -18,6 +18,13 @@ A suite file (the shipped ones are ``vo_gym/benchmarks/<name>.toml``) reads::
     planner = "vo-mpc"               # a planners.make name (default: the label)
     options = { soft_constraints = false }
 
+    [[planners]]                     # one training seed of an RL agent
+    label = "ppo-s1"
+    planner = "ppo"
+    options = { path = "runs/ppo_mlp_SCurve-v1/seed_1/best_model.zip" }
+    cells = ["scurve-dense"]         # optional: the cells it runs on (default: all)
+    group = "ppo"                    # optional: the report gives a group's mean ± std
+
     [[cells]]
     name = "scurve-dense"            # unique; names the results directory
     env = "vo_gym/SCurve-v1"
@@ -85,7 +92,7 @@ STATISTICS: tuple[str, ...] = (
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
 _SUITE_KEYS = {"name", "description", "reference", "alpha", "statistics", "seeds"}
-_PLANNER_KEYS = {"label", "planner", "options"}
+_PLANNER_KEYS = {"label", "planner", "options", "cells", "group"}
 _CELL_KEYS = {"name", "env", "overrides", "reset_options", "seeds", "max_steps"}
 
 
@@ -116,11 +123,23 @@ class SeedRange:
 
 @dataclass(frozen=True)
 class PlannerEntry:
-    """A planner of a suite: ``planners.make(planner, env, **options)``, named ``label``."""
+    """A planner of a suite: ``planners.make(planner, env, **options)``, named ``label``.
+
+    Attributes:
+        cells: names of the cells it runs on; None: every cell.
+        group: the label shared by planners that are one agent trained with different
+            seeds (the report gives the group's mean ± std over them); None: no group.
+    """
 
     label: str
     planner: str
     options: dict[str, Any] = field(default_factory=dict)
+    cells: tuple[str, ...] | None = None
+    group: str | None = None
+
+    def runs_on(self, cell: str) -> bool:
+        """Whether it runs on the cell named ``cell``."""
+        return self.cells is None or cell in self.cells
 
     def factory(self) -> PlannerFactory:
         """The picklable recipe that builds it."""
@@ -195,7 +214,8 @@ class Suite:
     ) -> Suite:
         """A copy with only the named cells and planners, and ``episodes`` seeds per cell.
 
-        The reference planner is always kept (every comparison needs it). ``episodes``
+        The reference planner is always kept (every comparison needs it); a planner left
+        without any of the chosen cells to run on is dropped. ``episodes``
         keeps each cell's first seed and replaces its count (for quick runs); the sha256
         stays the file's.
 
@@ -223,6 +243,12 @@ class Suite:
                 )
             labels.add(self.reference)
             chosen_planners = tuple(p for p in self.planners if p.label in labels)
+        chosen_names = {c.name for c in chosen_cells}
+        chosen_planners = tuple(
+            p
+            for p in chosen_planners
+            if p.label == self.reference or p.cells is None or chosen_names & set(p.cells)
+        )
         if episodes is not None:
             if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
                 raise SuiteError(f"episodes must be an integer ≥ 1, got {episodes!r}")
@@ -233,27 +259,32 @@ class Suite:
         return dataclasses.replace(self, cells=chosen_cells, planners=chosen_planners)
 
     def check_planners(self) -> None:
-        """Build every planner once, on its first cell's env, so bad options fail now.
+        """Build every planner once, on the env of the first cell it runs on, so bad
+        options fail now.
 
         Raises:
-            SuiteError: a planner rejects its options; the message names the planner, the
-                options and the planner's own message (which names the option).
+            SuiteError: a planner rejects its options (or cannot be built on its cell's
+                env, e.g. a trained model for another observation shape); the message
+                names the planner, the options, the cell and the planner's own message.
         """
-        if not self.cells:
-            return
-        cell = self.cells[0]
-        env = cell.env_factory()()
-        try:
-            for p in self.planners:
-                try:
-                    p.factory()(env)
-                except (TypeError, ValueError) as exc:
-                    raise SuiteError(
-                        f"suite {self.name!r}: planner {p.label!r} ({p.planner} with options "
-                        f"{p.options}) cannot be built: {exc}"
-                    ) from None
-        finally:
-            env.close()
+        first: dict[str, list[PlannerEntry]] = {}
+        for p in self.planners:
+            cell = next((c for c in self.cells if p.runs_on(c.name)), None)
+            if cell is not None:
+                first.setdefault(cell.name, []).append(p)
+        for name, entries in first.items():
+            env = self.cell(name).env_factory()()
+            try:
+                for p in entries:
+                    try:
+                        p.factory()(env)
+                    except (TypeError, ValueError) as exc:
+                        raise SuiteError(
+                            f"suite {self.name!r}: planner {p.label!r} ({p.planner} with "
+                            f"options {p.options}) cannot be built on cell {name!r}: {exc}"
+                        ) from None
+            finally:
+                env.close()
 
     def manifest(self) -> dict[str, Any]:
         """The suite as plain JSON values (written beside the results as ``suite.json``)."""
@@ -265,7 +296,10 @@ class Suite:
             "reference": self.reference,
             "alpha": self.alpha,
             "statistics": list(self.statistics),
-            "planners": [dataclasses.asdict(p) for p in self.planners],
+            "planners": [
+                {k: v for k, v in dataclasses.asdict(p).items() if v is not None}
+                for p in self.planners
+            ],
             "cells": [dataclasses.asdict(c) for c in self.cells],
             "text": self.text,
         }
@@ -374,7 +408,25 @@ def parse_suite(text: str, source: str = "<string>") -> Suite:
         planner = table.get("planner", label)
         if not isinstance(planner, str) or not planner:
             raise SuiteError(f"{where}.planner must be a planner name, got {planner!r}")
-        planners.append(PlannerEntry(label, planner, _mapping(table.get("options", {}), where)))
+        runs_on = table.get("cells")
+        if runs_on is not None and (
+            not isinstance(runs_on, list)
+            or not runs_on
+            or not all(isinstance(c, str) for c in runs_on)
+        ):
+            raise SuiteError(
+                f"{where}.cells must be a non-empty list of cell names, got {runs_on!r}"
+            )
+        group = table.get("group")
+        planners.append(
+            PlannerEntry(
+                label,
+                planner,
+                _mapping(table.get("options", {}), where),
+                None if runs_on is None else tuple(runs_on),
+                None if group is None else _name(group, f"{where}.group"),
+            )
+        )
     labels = [p.label for p in planners]
     if len(set(labels)) != len(labels):
         raise SuiteError(f"{source}: planner labels must be unique, got {labels}")
@@ -411,6 +463,13 @@ def parse_suite(text: str, source: str = "<string>") -> Suite:
     names = [c.name for c in cells]
     if len(set(names)) != len(names):
         raise SuiteError(f"{source}: cell names must be unique, got {names}")
+    for i, p in enumerate(planners):
+        if unknown := [c for c in p.cells or () if c not in names]:
+            raise SuiteError(f"{source} planners[{i}].cells: no cell(s) {unknown}; cells: {names}")
+    if planners[[p.label for p in planners].index(reference)].cells is not None:
+        raise SuiteError(
+            f"{source}: the reference planner {reference!r} must run on every cell (no cells key)"
+        )
     description = head.get("description", "")
     return Suite(
         name=name,

@@ -167,6 +167,8 @@ def run_suite(
     resumed = 0
     for cell in suite.cells:
         for planner in suite.planners:
+            if not planner.runs_on(cell.name):
+                continue
             key = f"{cell.name}/{planner.label}"
             config = _run_config(suite, cell, planner.label)
             log = EpisodeLog(run_dir(out, cell.name, planner.label), config, True, False)

@@ -17,9 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from vo_gym.artifacts import BEST_MODEL, FINAL_MODEL, read_metadata
+from vo_gym.bench.stats import Spread
 from vo_gym.rl.environments import TEST_SEED_BASE
 from vo_gym.validation import check_choice, check_int
 
@@ -98,37 +97,6 @@ class SeedRun:
             heldout_success=float(held.get("success_rate", math.nan)),
             heldout_time_s=math.nan if ttg is None else float(ttg),
             heldout_episodes=int(held.get("episodes", 0)),
-        )
-
-
-@dataclass(frozen=True)
-class Spread:
-    """Mean, sample standard deviation (ddof 1; NaN for one value) and range of values."""
-
-    mean: float
-    std: float
-    low: float
-    high: float
-    n: int
-
-    @classmethod
-    def of(cls, values: Sequence[float]) -> Spread:
-        """Over the finite values."""
-        x = np.asarray(values, dtype=np.float64)
-        x = x[np.isfinite(x)]
-        if x.size == 0:
-            return cls(math.nan, math.nan, math.nan, math.nan, 0)
-        std = float(np.std(x, ddof=1)) if x.size > 1 else math.nan
-        return cls(float(np.mean(x)), std, float(np.min(x)), float(np.max(x)), int(x.size))
-
-    def format(self, digits: int = 2) -> str:
-        """``"1.23 ± 0.45 (range 0.90–1.60, n=3)"``, or ``"–"`` with no value."""
-        if self.n == 0:
-            return "–"
-        std = f" ± {self.std:.{digits}f}" if math.isfinite(self.std) else ""
-        return (
-            f"{self.mean:.{digits}f}{std} (range {self.low:.{digits}f}–{self.high:.{digits}f}, "
-            f"n={self.n})"
         )
 
 
