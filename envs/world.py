@@ -12,7 +12,7 @@ Units: metres, seconds, radians.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import pymunk
@@ -56,8 +56,11 @@ class _BodySetter:
     rather than at every call; a pymunk without those internals gets the public function.
     """
 
-    def __init__(self, space: pymunk.Space, field: pymunk.batch.BodyFields, rows: np.ndarray):
+    def __init__(
+        self, space: pymunk.Space, field: pymunk.batch.BodyFields, rows: np.ndarray, n: int
+    ):
         self.rows = rows
+        self.obstacle_rows = rows[1 : n + 1]  # the obstacles' rows, after the robot's
         buffer = pymunk.batch.Buffer()
         buffer.set_float_buf(rows.reshape(-1))
         try:
@@ -87,6 +90,21 @@ class _BodySetter:
             return
         self._array.num = 0  # the iterator reads the records from the start
         call[0](call[1], call[2], call[3])
+
+
+def _direct_step(space: pymunk.Space) -> Callable[[object, float], None] | None:
+    """Chipmunk's ``cpSpaceStep``, when ``space`` is an unthreaded pymunk space with the
+    internals :meth:`World._advance` reads around it; None otherwise (then the world
+    steps through ``Space.step``)."""
+    try:
+        from pymunk._chipmunk import lib
+
+        internals = (space._space, space._bodies_to_check, space._locked)
+    except (ImportError, AttributeError):  # pragma: no cover (another pymunk)
+        return None
+    if space.threaded or internals[2]:  # pragma: no cover (the world never threads)
+        return None
+    return lib.cpSpaceStep
 
 
 def wall_substeps(dt: float, robot_speed: float, robot_radius: float) -> int:
@@ -187,6 +205,8 @@ class World:
         for other in (OBSTACLE_TYPE, STATIC_TYPE, WALL_TYPE):
             self.space.on_collision(ROBOT_TYPE, other, begin=self._on_contact)
         self._batch = self._batch_setters()
+        self._shape = (len(self.obstacles), 2)
+        self._cp_step = _direct_step(self.space)
 
     def _batch_setters(self) -> tuple[_BodySetter, _BodySetter] | None:
         """The velocity and position setters of all bodies at once, or None when the
@@ -205,8 +225,9 @@ class World:
         records = records.reshape(len(ids), layout.float_stride)
         p0, v0 = layout[fields.POSITION][0], layout[fields.VELOCITY][0]
         # the rows of the other bodies (the static body) keep their current values
-        velocity = _BodySetter(self.space, fields.VELOCITY, records[:, v0 : v0 + 2].copy())
-        position = _BodySetter(self.space, fields.POSITION, records[:, p0 : p0 + 2].copy())
+        n = len(self.obstacles)
+        velocity = _BodySetter(self.space, fields.VELOCITY, records[:, v0 : v0 + 2].copy(), n)
+        position = _BodySetter(self.space, fields.POSITION, records[:, p0 : p0 + 2].copy(), n)
         return velocity, position
 
     def _on_contact(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
@@ -249,36 +270,58 @@ class World:
         self.contacts = []
         robot = self._robot_handle
         _cp_set_angular_velocity(robot, robot_yaw_rate)
-        handles = self._handles
         batch = self._batch
-        n = len(handles)
-        if n and (obstacles_now.shape != (n, 2) or obstacles_next.shape != (n, 2)):
+        shape = self._shape
+        n = shape[0]
+        if n and (obstacles_now.shape != shape or obstacles_next.shape != shape):
             raise ValueError(f"obstacles must have shape ({n}, 2)")
         if batch is not None:  # every body's velocity in one call, the robot's in row 0
             velocity, position = batch
-            rows = velocity.rows
-            rows[0] = robot_velocity
-            out = rows[1 : n + 1]
-            np.multiply(np.subtract(obstacles_next, obstacles_now, out=out), 1.0 / dt, out=out)
+            velocity.rows[0] = robot_velocity
+            out = velocity.obstacle_rows
+            np.subtract(obstacles_next, obstacles_now, out=out)
+            np.multiply(out, 1.0 / dt, out=out)
             velocity.apply()
         else:
             _cp_set_velocity(robot, robot_velocity)
             if n:
                 vel = ((obstacles_next - obstacles_now) * (1.0 / dt)).tolist()
-                list(map(_cp_set_velocity, handles, vel))  # in order, without a Python loop
-        h = dt / substeps
-        step = self.space.step
-        for _ in range(substeps):
-            step(h)
+                list(map(_cp_set_velocity, self._handles, vel))  # in order, no Python loop
+        self._advance(dt / substeps, substeps)
         if batch is not None:  # the robot's row: where it is (set to itself)
-            rows = position.rows
             p = _cp_get_position(robot)
-            rows[0] = (p.x, p.y)
-            rows[1 : n + 1] = obstacles_next
+            position.rows[0] = (p.x, p.y)
+            position.obstacle_rows[...] = obstacles_next
             position.apply()
         elif n:
-            list(map(_cp_set_position, handles, obstacles_next.tolist()))
+            list(map(_cp_set_position, self._handles, obstacles_next.tolist()))
         return self.contacts
+
+    def _advance(self, h: float, substeps: int) -> None:
+        """``substeps`` physics steps of ``h`` [s]: pymunk's ``Space.step``, or Chipmunk's
+        ``cpSpaceStep`` called directly once pymunk has nothing of its own to do around it.
+
+        ``Space.step`` checks the bodies added since its last call (their masses), locks
+        the space against additions and removals for the step, calls ``cpSpaceStep``,
+        then carries out the additions, removals and post-step callbacks queued during
+        it. The only Python code that runs during this world's steps is the contact
+        callback, which records a label and queues nothing; so once no added body is
+        left to check, the direct call (with the space locked around it, as pymunk does)
+        is the same physics, the same contacts, in the same order.
+        """
+        space = self.space
+        cp_step = self._cp_step
+        if cp_step is None or space._bodies_to_check:
+            for _ in range(substeps):
+                space.step(h)
+            return
+        handle = space._space
+        space._locked = True
+        try:
+            for _ in range(substeps):
+                cp_step(handle, h)
+        finally:
+            space._locked = False
 
     def overlapping(self) -> list[str]:
         """Labels of the shapes the robot overlaps right now (a direct query)."""
