@@ -11,6 +11,7 @@ generator. Distances that decide what is seen use the true positions [m]. The ma
 from __future__ import annotations
 
 import math
+import operator
 
 import numpy as np
 
@@ -24,6 +25,11 @@ __all__ = ["Sensor", "clearance", "robot_row"]
 # numpy's calls on arrays this small; beyond it, numpy. Both give the same bits (IEEE
 # subtraction, product, sum and square root, in the same order).
 _FLOAT_LOOP_MAX = 12
+
+
+def _whole(buffer: np.ndarray) -> tuple[np.ndarray]:
+    """The one view of a buffer that holds a single key's values: the buffer itself."""
+    return (buffer,)
 
 
 def robot_row(state: GBMState, velocity: tuple[float, float], yaw_rate: float) -> tuple[float, ...]:
@@ -104,6 +110,7 @@ class Sensor:
             static_slots=self.static_slots,
         )
         self._bound = float(bound)
+        self._noise = self.position_noise > 0.0 or self.velocity_noise > 0.0
         if self._all_seen:
             self._pack_templates(packed)
 
@@ -158,28 +165,38 @@ class Sensor:
     def _pack_templates(self, packed: dict[str, np.ndarray]) -> None:
         """Lay the observation out in one buffer per dtype (float32, int8, int32), filled
         with what does not change within the episode: the map, the slot mask and ids
-        and the obstacles' radii. :meth:`_observe_all` copies each buffer once per step,
-        writes the robot, goal and obstacle states into the copy and hands out views of
-        it, one per key (in :func:`~vo_gym.interface.pack_observation`'s key order)."""
+        and the obstacles' radii (in :func:`~vo_gym.interface.pack_observation`'s key
+        order within each buffer). :meth:`_observe_all` writes the robot, goal and
+        obstacle states into the float32 buffer (the work buffer, kept), clips them
+        there, copies each buffer once per step and hands out views of the copies, one
+        per key, in ``packed``'s key order."""
         h = self._radii.size
         packed["obstacles"].reshape(self.slots, len(OBSTACLE_FIELDS))[:h, 4] = self._radii
         dtypes = list(dict.fromkeys(v.dtype for v in packed.values()))
-        where: dict[str, tuple[int, int, int]] = {}
-        sizes = [0] * len(dtypes)
-        for key, value in packed.items():
-            d = dtypes.index(value.dtype)
-            where[key] = (d, sizes[d], sizes[d] + value.size)
-            sizes[d] += value.size
-        self._templates = [
-            np.concatenate([v for v in packed.values() if v.dtype == dt]) for dt in dtypes
-        ]
-        self._where = [(key, where[key][0], slice(*where[key][1:])) for key in packed]
-        # robot, goal and obstacles lead the float32 buffer, in that order
-        self._floats = dtypes.index(np.dtype(np.float32))
-        self._goal_end = where["goal"][2]
-        obstacles_at = where["obstacles"][1]
-        self._moving_end = where["obstacles"][2]
-        self._table_slice = slice(obstacles_at, obstacles_at + h * len(OBSTACLE_FIELDS))
+        self._order = dict.fromkeys(packed)  # the key order, values set at each step
+        groups = []
+        for dt in dtypes:
+            keys = tuple(key for key, value in packed.items() if value.dtype == dt)
+            ends = np.cumsum([packed[key].size for key in keys]).tolist()
+            parts = [slice(start, end) for start, end in zip([0, *ends], ends, strict=False)]
+            views = operator.itemgetter(*parts) if len(parts) > 1 else _whole
+            groups.append((np.concatenate([packed[key] for key in keys]), keys, views))
+        # robot, goal and obstacles lead the float32 buffer, in that order: the work buffer
+        floats = dtypes.index(np.dtype(np.float32))
+        groups.insert(0, groups.pop(floats))
+        self._groups = groups
+        work = groups[0][0]
+        assert groups[0][1][:3] == ("robot", "goal", "obstacles")
+        goal_end = packed["robot"].size + packed["goal"].size
+        self._head = work[:goal_end]
+        self._moving = work[: goal_end + packed["obstacles"].size]
+        table = work[goal_end : goal_end + h * len(OBSTACLE_FIELDS)].reshape(
+            h, len(OBSTACLE_FIELDS)
+        )
+        self._table_pos = table[:, 0:2]
+        self._table_vel = table[:, 2:4]
+        self._high = np.array(self._bound, dtype=np.float32)  # 0-d: the cheapest operand
+        self._low = np.array(-self._bound, dtype=np.float32)
 
     def _noisy(
         self, positions: np.ndarray, velocities: np.ndarray
@@ -201,19 +218,22 @@ class Sensor:
         velocities: np.ndarray,
     ) -> dict[str, np.ndarray]:
         """:meth:`observe` when every obstacle is seen, obstacle i in slot i: the
-        :func:`~vo_gym.interface.pack_observation` layout and values, written directly
-        into copies of the buffers of :meth:`_pack_templates`."""
-        h = self._radii.size
-        buffers = [t.copy() for t in self._templates]
-        values = buffers[self._floats]
-        values[: self._goal_end] = (*robot, *goal)
-        if h:
-            pos, vel = self._noisy(positions, velocities)
-            table = values[self._table_slice].reshape(h, len(OBSTACLE_FIELDS))
-            table[:, 0:2] = pos
-            table[:, 2:4] = vel
-        self._clip(values[: self._moving_end])  # the goal lies within the bound
-        return {key: buffers[d][part] for key, d, part in self._where}
+        :func:`~vo_gym.interface.pack_observation` layout and values, written into the
+        work buffer of :meth:`_pack_templates`, clipped there and handed out as views
+        of one copy per dtype."""
+        self._head[...] = (*robot, *goal)
+        if self._radii.size:
+            if self._noise:
+                positions, velocities = self._noisy(positions, velocities)
+            self._table_pos[...] = positions
+            self._table_vel[...] = velocities
+        moving = self._moving  # the goal lies within the bound
+        np.minimum(moving, self._high, out=moving)
+        np.maximum(moving, self._low, out=moving)
+        obs = self._order.copy()
+        for buffer, keys, views in self._groups:
+            obs.update(zip(keys, views(buffer.copy()), strict=True))
+        return obs
 
     def _assign_slots(
         self, x: float, y: float, positions: np.ndarray

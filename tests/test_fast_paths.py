@@ -80,17 +80,29 @@ def test_clearance_over_floats_equals_the_numpy_form(n, seed, x, y) -> None:
         assert got == _clearance_numpy(x, y, 0.4, bounds, positions, radii, c)  # exact
 
 
-@pytest.mark.parametrize(("h", "k", "s"), [(0, 3, 1), (3, 5, 2), (10, 10, 8), (4, 4, 1)])
-def test_all_seen_observation_equals_pack_observation(h, k, s) -> None:
+@pytest.mark.parametrize(
+    ("h", "k", "s", "noise"),
+    [(0, 3, 1, 0.0), (3, 5, 2, 0.0), (10, 10, 8, 0.0), (4, 4, 1, 0.0), (6, 8, 3, 0.0),
+     (10, 10, 2, 0.05), (5, 5, 1, 0.2)],
+)  # fmt: skip
+def test_all_seen_observation_equals_pack_observation(h, k, s, noise) -> None:
     rng = np.random.default_rng(h + 10 * k)
-    config = EnvConfig(max_obstacles=k, max_static_circles=s)
+    config = EnvConfig(
+        max_obstacles=k, max_static_circles=s, position_noise=noise, velocity_noise=2 * noise
+    )
     radii = rng.uniform(0.2, 0.6, h)
     circles = np.column_stack([rng.uniform(1, 9, (min(s, 2), 2)), np.full(min(s, 2), 0.5)])
     bounds = ((0.0, 0.0), (10.0, 8.0))
-    sensor = Sensor(config, radii, rng, bounds, circles, bound=1.0e4)
+    sensor = Sensor(config, radii, np.random.default_rng(7), bounds, circles, bound=1.0e4)
+    plain = Sensor(config, radii, np.random.default_rng(7), bounds, circles, bound=1.0e4)
+    assert sensor._all_seen
+    plain._all_seen = False  # the general path: pack_observation, then the clip
+    noise_rng = np.random.default_rng(7)  # the sensor's draws, made again here
     first = None
-    for step in range(3):
+    for step in range(4):
         robot = tuple(rng.uniform(-3, 3, 10).tolist())
+        if step == 3:
+            robot = (2.0e4, *robot[1:5], -math.inf, *robot[6:])  # beyond the bound
         goal = (7.5, 1.25)
         positions = rng.uniform(0, 10, (h, 2))
         velocities = rng.uniform(-2, 2, (h, 2))
@@ -98,22 +110,31 @@ def test_all_seen_observation_equals_pack_observation(h, k, s) -> None:
             positions[0, 0] = 3.0e4  # drove off: clipped to the bound
             velocities[-1, 1] = -math.inf
         obs = sensor.observe(robot, goal, positions, velocities)
-        rows = np.column_stack([positions, velocities, radii])
+        pos, vel = positions, velocities
+        if noise and h:
+            pos = pos + noise_rng.normal(0.0, noise, pos.shape)
+            vel = vel + noise_rng.normal(0.0, 2 * noise, vel.shape)
+        rows = np.column_stack([pos, vel, radii])
         ref = pack_observation(
             robot, goal, rows, np.arange(h), obstacle_slots=k, bounds=bounds,
             static_circles=circles, static_slots=s,
         )  # fmt: skip
         for key in ("robot", "obstacles"):
             ref[key] = np.clip(ref[key], -1.0e4, 1.0e4)
-        assert list(obs) == list(ref)
-        for key in ref:
-            assert obs[key].dtype == ref[key].dtype and obs[key].shape == ref[key].shape
-            assert obs[key].tobytes() == ref[key].tobytes(), key
+        general = plain.observe(robot, goal, positions, velocities)
+        for want in (ref, general):
+            assert list(obs) == list(want)
+            for key in want:
+                assert obs[key].dtype == want[key].dtype and obs[key].shape == want[key].shape
+                assert obs[key].tobytes() == want[key].tobytes(), key
         if first is None:
             first = {key: value.copy() for key, value in obs.items()}
-            obs["bounds"][:] = -1.0  # the caller may change what it was given
-        elif step == 1:  # ... without changing the next observation
-            assert obs["bounds"].tobytes() == first["bounds"].tobytes()
+            for value in obs.values():  # the caller may change what it was given ...
+                value[:] = -1
+        else:  # ... without changing the next observation
+            for key in ("bounds", "obstacle_mask", "obstacle_id"):
+                assert obs[key].tobytes() == first[key].tobytes(), key
+        assert not np.shares_memory(obs["robot"], sensor._groups[0][0])  # a copy
 
 
 @settings(max_examples=40, deadline=None)
@@ -147,6 +168,53 @@ def test_batched_body_setters_move_the_world_as_the_per_body_setters(n, seed, su
     np.testing.assert_array_equal(
         np.array([tuple(b.position) for b in worlds[0].obstacles]), now
     )  # snapped onto the motion's positions
+
+
+def _direct_and_space_step(n: int, seed: int, substeps: int) -> int:
+    """Step a world through cpSpaceStep directly and a twin through pymunk's Space.step
+    (obstacles sweeping about the robot), asserting the same bodies and contacts after
+    every step; return the steps with a contact."""
+    rng = np.random.default_rng(seed)
+    radii = rng.uniform(0.2, 0.6, n)
+    bounds = ((0.0, 0.0), (8.0, 8.0))
+    circles = np.array([[4.0, 4.0, 0.5]])
+    worlds = [World(0.4, radii, bounds, circles) for _ in range(2)]
+    assert worlds[0]._cp_step is not None
+    worlds[1]._cp_step = None  # every substep through Space.step
+    start = rng.uniform(1.0, 7.0, (n, 2))
+    for w in worlds:
+        w.place_robot((4.0, 2.5), 0.3)
+        w.place_obstacles(start)
+    assert worlds[0].space._bodies_to_check  # the first step checks the new bodies
+    now, touched = start, 0
+    for _ in range(25):
+        nxt = now + rng.uniform(-0.5, 0.5, (n, 2))
+        twist = (float(rng.uniform(-2, 2)), float(rng.uniform(-2, 2)))
+        yaw = float(rng.uniform(-1, 1))
+        contacts = [list(w.step(0.1, substeps, twist, yaw, now, nxt)) for w in worlds]
+        assert contacts[0] == contacts[1]
+        touched += bool(contacts[0])
+        assert worlds[0].robot_pose == worlds[1].robot_pose
+        for a, b in zip(worlds[0].obstacles, worlds[1].obstacles, strict=True):
+            assert tuple(a.position) == tuple(b.position)
+            assert tuple(a.velocity) == tuple(b.velocity)
+        assert tuple(worlds[0].robot.velocity) == tuple(worlds[1].robot.velocity)
+        assert not worlds[0].space._bodies_to_check and not worlds[0].space._locked
+        now = nxt
+    return touched
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 12), st.integers(0, 2**32 - 1), st.integers(1, 4))
+def test_direct_chipmunk_step_moves_the_world_as_space_step(n, seed, substeps) -> None:
+    _direct_and_space_step(n, seed, substeps)
+
+
+def test_direct_chipmunk_step_reports_the_contacts_of_space_step() -> None:
+    """Seeds whose obstacles touch the robot in many steps (walls, obstacles, the
+    static circle): the comparison above covers contacts."""
+    assert _direct_and_space_step(6, 3, 4) >= 5
+    assert _direct_and_space_step(12, 2, 1) >= 3
 
 
 def test_world_step_refuses_obstacle_arrays_of_another_shape() -> None:
