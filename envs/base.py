@@ -25,7 +25,7 @@ from envs.episode import EpisodeState
 from envs.layout import Layout
 from envs.motion import compose
 from envs.rewards import command_change, reward_terms, weighted_sum, zero_terms
-from envs.sensing import Sensor, clearance, robot_row
+from envs.sensing import Sensor, robot_row
 from envs.world import World
 from vo_gym.gbm import GBMState, WheelController
 from vo_gym.interface import ACTION_SIZES, ROBOT_FIELDS, ControlSpec, unit_to_velocity
@@ -451,15 +451,7 @@ class VoGymEnv(gym.Env):
     def _clearance(self) -> float:
         """True surface distance from the robot to the nearest obstacle or wall [m]."""
         ep = self._episode
-        return clearance(
-            ep.robot.x,
-            ep.robot.y,
-            self.config.robot.radius,
-            ep.layout.bounds,
-            ep.obstacle_positions,
-            ep.radii,
-            ep.layout.static_circles,
-        )
+        return ep.sensor.clearance(ep.robot.x, ep.robot.y, ep.obstacle_positions)
 
     # ------------------------------------------------------------------ ground truth
 

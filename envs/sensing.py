@@ -111,6 +111,11 @@ class Sensor:
         )
         self._bound = float(bound)
         self._noise = self.position_noise > 0.0 or self.velocity_noise > 0.0
+        # what clearance() reads, as floats once per episode
+        (x0, y0), (x1, y1) = bounds
+        self._walls = (float(x0), float(x1), float(y0), float(y1))
+        self._robot_radius = float(config.robot.radius)
+        self._radii_list = radii.tolist() if 0 < h <= _FLOAT_LOOP_MAX else None
         if self._all_seen:
             self._pack_templates(packed)
 
@@ -156,6 +161,33 @@ class Sensor:
         self._clip(obs["robot"])
         self._clip(obs["obstacles"])
         return obs
+
+    def clearance(self, x: float, y: float, positions: np.ndarray) -> float:
+        """:func:`clearance` of the robot at (x, y) [m] among the true obstacle positions
+        (H, 2) [m], with this episode's robot radius, radii, arena and static circles
+        read once per episode (the same operations in the same order: the same bits)."""
+        x0, x1, y0, y1 = self._walls
+        robot_radius = self._robot_radius
+        best = min(x - x0, x1 - x, y - y0, y1 - y) - robot_radius
+        radii = self._radii_list
+        if radii is not None:
+            sqrt = math.sqrt
+            nearest = min(
+                [
+                    sqrt((px - x) * (px - x) + (py - y) * (py - y)) - r
+                    for (px, py), r in zip(positions.tolist(), radii, strict=True)
+                ]
+            )
+            best = min(best, nearest - robot_radius)
+        elif self._radii.size:
+            rx, ry = positions[:, 0] - x, positions[:, 1] - y
+            d = np.sqrt(rx * rx + ry * ry) - self._radii
+            best = min(best, float(d.min()) - robot_radius)
+        circles = self._static_circles
+        if circles.size:
+            d = np.hypot(circles[:, 0] - x, circles[:, 1] - y) - circles[:, 2]
+            best = min(best, float(d.min()) - robot_radius)
+        return float(best)
 
     def _clip(self, values: np.ndarray) -> None:
         """Clip ``values`` to ±bound in place (values within it keep their bits)."""

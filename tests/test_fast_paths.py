@@ -80,6 +80,33 @@ def test_clearance_over_floats_equals_the_numpy_form(n, seed, x, y) -> None:
         assert got == _clearance_numpy(x, y, 0.4, bounds, positions, radii, c)  # exact
 
 
+@settings(max_examples=200, deadline=None)
+@given(
+    st.integers(0, 2 * _FLOAT_LOOP_MAX),
+    st.integers(0, 2**32 - 1),
+    st.floats(-2.0, 22.0) | st.sampled_from([0.0, 20.0, 0.4]),
+    st.floats(-2.0, 17.0) | st.sampled_from([0.0, 15.0, 0.4]),
+    st.integers(0, 3),
+    st.sampled_from([0.4, 0.25]),
+)
+def test_sensor_clearance_equals_the_function(n, seed, x, y, n_static, robot_radius) -> None:
+    """Sensor.clearance (the episode's constants read once) against clearance()."""
+    rng = np.random.default_rng(seed)
+    positions = rng.uniform(-5.0, 25.0, (n, 2))
+    if n:
+        positions[0] = (x + 0.5, y)  # one touching or overlapping the robot
+    radii = rng.uniform(0.1, 1.0, n)
+    circles = np.column_stack([rng.uniform(0, 20, (n_static, 2)), rng.uniform(0.2, 1.0, n_static)])
+    bounds = ((0.0, 0.0), (20.0, 15.0))
+    config = EnvConfig(max_obstacles=max(n, 1), max_static_circles=3).replace(
+        robot=GBMSpec(radius=robot_radius)
+    )
+    sensor = Sensor(config, radii, rng, bounds, circles, bound=1.0e4)
+    got = sensor.clearance(x, y, positions)
+    want = clearance(x, y, robot_radius, bounds, positions, radii, circles)
+    assert type(got) is float and got.hex() == want.hex()
+
+
 @pytest.mark.parametrize(
     ("h", "k", "s", "noise"),
     [(0, 3, 1, 0.0), (3, 5, 2, 0.0), (10, 10, 8, 0.0), (4, 4, 1, 0.0), (6, 8, 3, 0.0),
