@@ -241,7 +241,8 @@ class VoGymEnv(gym.Env):
         self, action: np.ndarray
     ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         """Apply ``action`` for one control period ``dt``."""
-        self._require_episode("step")
+        if self._episode is None:
+            raise RuntimeError("call reset() before step()")
         velocity_cmd = self._apply_action(action)
         contacts = self._move()
         reached = self._update_route()
@@ -360,10 +361,11 @@ class VoGymEnv(gym.Env):
         """Validate and clip ``action``, drive the wheel controller; return the world
         velocity command [m/s] (for the smoothness term)."""
         a = checks.action_floats(action, self.action_space.shape)
-        a = [-1.0 if x < -1.0 else (1.0 if x > 1.0 else x) for x in a]
         cfg = self.config
         ep = self._episode
-        if cfg.action_mode == "wheels":
+        mode = cfg.action_mode
+        if mode == "wheels":
+            a = [-1.0 if x < -1.0 else (1.0 if x > 1.0 else x) for x in a]
             half_pi = 0.5 * math.pi
             ep.controller.step_wheels(
                 ep.robot,
@@ -374,8 +376,8 @@ class VoGymEnv(gym.Env):
                 cfg.dt,
             )
             return ep.robot.world_velocity(cfg.robot)
-        vx, vy = unit_to_velocity(a[0], a[1], ep.spec.max_speed)
-        yaw_rate = a[2] * cfg.max_yaw_rate if cfg.action_mode == "twist" else 0.0
+        vx, vy = unit_to_velocity(a[0], a[1], ep.spec.max_speed)  # clips a[0], a[1] to [-1, 1]
+        yaw_rate = min(max(a[2], -1.0), 1.0) * cfg.max_yaw_rate if mode == "twist" else 0.0
         ep.controller.step_world(ep.robot, (vx, vy), yaw_rate, cfg.dt)
         return (vx, vy)
 
@@ -383,18 +385,19 @@ class VoGymEnv(gym.Env):
         """Drive the robot with its wheel twist and the obstacles by their models for
         ``dt``; return what the robot touched (e.g. ``"obstacle:3"``, ``"wall"``)."""
         cfg = self.config
+        dt = cfg.dt
         ep = self._episode
-        robot = ep.robot
-        robot.heading = ep.world.robot_angle
+        robot, world, motion = ep.robot, ep.world, ep.motion
+        robot.heading = world.robot_angle
         vx, vy, w = robot.world_twist(cfg.robot)
         before = ep.obstacle_positions
-        ep.motion.step(cfg.dt)
-        after = ep.motion.positions
-        contacts = ep.world.step(cfg.dt, ep.substeps, (vx, vy), w, before, after)
+        motion.step(dt)
+        after = motion.positions
+        contacts = world.step(dt, ep.substeps, (vx, vy), w, before, after)
         ep.obstacle_positions = after
-        ep.time += cfg.dt
+        ep.time += dt
         ep.steps += 1
-        robot.x, robot.y, robot.heading = ep.world.robot_pose
+        robot.x, robot.y, robot.heading = world.robot_pose
         ep.robot_velocity = (vx, vy)
         ep.yaw_rate = w
         if self.render_mode is not None:  # the trail is drawn, and only drawn
@@ -405,9 +408,11 @@ class VoGymEnv(gym.Env):
         """Whether the goal is reached; then move on past the waypoints within reach."""
         cfg = self.config
         ep = self._episode
-        reached = ep.goal_distance() <= cfg.goal_tolerance and ep.at_final_waypoint()
+        if ep.at_final_waypoint():  # nothing to move past (advance_waypoint's no-op)
+            ep.waypoint_switched = False
+            return ep.goal_distance() <= cfg.goal_tolerance
         ep.advance_waypoint(max(cfg.goal_tolerance, cfg.robot.radius))
-        return reached
+        return False  # the goal is the last waypoint
 
     def _observe(self) -> dict[str, np.ndarray]:
         ep = self._episode

@@ -128,10 +128,10 @@ class Sensor:
     ) -> dict[str, np.ndarray]:
         """The observation dict for robot entries ``robot`` (see :func:`robot_row`), goal
         [m] and the true obstacle positions (H, 2) [m] and velocities (H, 2) [m/s]."""
-        k = self.slots
-        h = self._radii.size
         if self._all_seen:
             return self._observe_all(robot, goal, positions, velocities)
+        k = self.slots
+        h = self._radii.size
         rows = np.zeros((0, len(OBSTACLE_FIELDS)))
         ids = self._all_ids[:0]
         slot_index = None

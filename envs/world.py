@@ -60,6 +60,7 @@ class _BodySetter:
         self, space: pymunk.Space, field: pymunk.batch.BodyFields, rows: np.ndarray, n: int
     ):
         self.rows = rows
+        self.robot_row = rows[0]  # the robot's row, set entry by entry
         self.obstacle_rows = rows[1 : n + 1]  # the obstacles' rows, after the robot's
         buffer = pymunk.batch.Buffer()
         buffer.set_float_buf(rows.reshape(-1))
@@ -206,6 +207,7 @@ class World:
             self.space.on_collision(ROBOT_TYPE, other, begin=self._on_contact)
         self._batch = self._batch_setters()
         self._shape = (len(self.obstacles), 2)
+        self._dt, self._inv_dt = math.nan, np.array(math.nan)  # 1 / dt, set at a step
         self._cp_step = _direct_step(self.space)
 
     def _batch_setters(self) -> tuple[_BodySetter, _BodySetter] | None:
@@ -277,10 +279,14 @@ class World:
             raise ValueError(f"obstacles must have shape ({n}, 2)")
         if batch is not None:  # every body's velocity in one call, the robot's in row 0
             velocity, position = batch
-            velocity.rows[0] = robot_velocity
+            row = velocity.robot_row
+            row[0], row[1] = robot_velocity
+            if dt != self._dt:
+                self._dt = dt
+                self._inv_dt = np.array(1.0 / dt)  # 0-d: the cheapest operand, same float
             out = velocity.obstacle_rows
             np.subtract(obstacles_next, obstacles_now, out=out)
-            np.multiply(out, 1.0 / dt, out=out)
+            np.multiply(out, self._inv_dt, out=out)
             velocity.apply()
         else:
             _cp_set_velocity(robot, robot_velocity)
@@ -290,7 +296,8 @@ class World:
         self._advance(dt / substeps, substeps)
         if batch is not None:  # the robot's row: where it is (set to itself)
             p = _cp_get_position(robot)
-            position.rows[0] = (p.x, p.y)
+            row = position.robot_row
+            row[0], row[1] = p.x, p.y
             position.obstacle_rows[...] = obstacles_next
             position.apply()
         elif n:

@@ -14,16 +14,18 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
+from envs.base import Layout, VoGymEnv
 from envs.checks import action_floats
 from envs.config import EnvConfig, RewardWeights
 from envs.motion import ConstantVelocity, SCurve
 from envs.rewards import reward_terms, weighted_sum
+from envs.scenarios.crossing import CrossingEnv
 from envs.sensing import _FLOAT_LOOP_MAX, Sensor, clearance
 from envs.world import World
 from vo_gym.encoding import EncoderConfig, ObservationEncoder
 from vo_gym.gbm import GBMSpec, GBMState, WheelController, wrap_angle
 from vo_gym.geometry import in_vo, time_to_collision
-from vo_gym.interface import ControlSpec, pack_observation
+from vo_gym.interface import ControlSpec, pack_observation, unit_to_velocity
 
 # small integers over 4 make exact zeros, grazes and parallel motion common
 coord = st.integers(-8, 8).map(lambda k: k / 4.0) | st.floats(-6.0, 6.0)
@@ -430,6 +432,90 @@ def test_action_floats_of_float_arrays_equal_the_general_path(dtype, values, sha
     else:
         assert all(type(v) is float for v in got)
         assert [v.hex() for v in got] == [v.hex() for v in want]
+
+
+def _apply_action_plain(env, action) -> tuple[float, float]:
+    """VoGymEnv._apply_action in the velocity and twist modes as it was written: every
+    entry clipped to [-1, 1] first, then the velocity and the yaw rate."""
+    a = action_floats(action, env.action_space.shape)
+    a = [-1.0 if x < -1.0 else (1.0 if x > 1.0 else x) for x in a]
+    cfg, ep = env.config, env._episode
+    vx, vy = unit_to_velocity(a[0], a[1], ep.spec.max_speed)
+    yaw_rate = a[2] * cfg.max_yaw_rate if cfg.action_mode == "twist" else 0.0
+    ep.controller.step_world(ep.robot, (vx, vy), yaw_rate, cfg.dt)
+    return (vx, vy)
+
+
+action_entry = st.sampled_from([0.0, -0.0, 1.0, -1.0, 1.5, -7.0, 1e-300]) | st.floats(-3.0, 3.0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.sampled_from(["velocity", "twist"]),
+    st.lists(st.tuples(action_entry, action_entry, action_entry), min_size=1, max_size=20),
+)
+def test_apply_action_clips_as_the_plain_form(mode, actions) -> None:
+    """Only the entries used are clipped (unit_to_velocity clips the velocity's own): the
+    same command and the same wheel states, bit for bit."""
+    envs = [CrossingEnv(action_mode=mode) for _ in range(2)]
+    for env in envs:
+        env.reset(seed=3)
+    width = envs[0].action_space.shape[0]
+    for values in actions:
+        action = np.array(values[:width], dtype=np.float64)
+        got = envs[0]._apply_action(action)
+        want = _apply_action_plain(envs[1], action)
+        assert [v.hex() for v in got] == [v.hex() for v in want]
+        fast, plain = envs[0]._episode.robot, envs[1]._episode.robot
+        for name in ("steer_front", "speed_front", "steer_rear", "speed_rear"):
+            assert _same(getattr(fast, name), getattr(plain, name)), name
+
+
+class _Route(VoGymEnv):
+    """An empty arena, a still obstacle in a corner and a route of three waypoints."""
+
+    def _generate(self, rng: np.random.Generator, options: dict) -> Layout:
+        return Layout(
+            start=np.zeros(2),
+            goal=np.array([4.0, 3.0]),
+            bounds=((-2.0, -2.0), (6.0, 5.0)),
+            motions=[ConstantVelocity(start=[[-1.5, -1.5]], velocity=[[0.0, 0.0]])],
+            radii=np.array([0.2]),
+            waypoints=np.array([[2.0, 0.0], [2.0, 3.0], [4.0, 3.0]]),
+        )
+
+
+def _update_route_plain(env: VoGymEnv) -> bool:
+    """VoGymEnv._update_route as it was written, for every waypoint the same way."""
+    cfg, ep = env.config, env._episode
+    reached = ep.goal_distance() <= cfg.goal_tolerance and ep.at_final_waypoint()
+    ep.advance_waypoint(max(cfg.goal_tolerance, cfg.robot.radius))
+    return reached
+
+
+route_coord = st.integers(-8, 24).map(lambda i: i / 4.0) | st.floats(-2.0, 6.0)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    st.lists(st.tuples(route_coord, route_coord), min_size=1, max_size=12),
+    st.sampled_from([0.25, 0.5, 0.4]),
+)
+@example([(2.0, 0.0), (2.0, 3.0), (4.0, 3.5), (4.25, 3.0), (4.0, 3.0), (9.0, 9.0)], 0.25)
+@example([(2.0, 0.4), (2.0, 2.6), (4.4, 3.0), (4.0, 2.5), (3.75, 3.0)], 0.5)  # at the reach
+def test_update_route_at_the_goal_equals_the_plain_form(points, tolerance) -> None:
+    """Robot positions about the route (on and at the tolerances of its waypoints): the
+    same reached flags, waypoint index, current waypoint and switch flag."""
+    envs = [_Route(goal_tolerance=tolerance) for _ in range(2)]
+    for env in envs:
+        env.reset(seed=0)
+    for x, y in points:
+        for env in envs:
+            env._episode.robot.x, env._episode.robot.y = x, y
+        assert envs[0]._update_route() is _update_route_plain(envs[1])
+        fast, plain = envs[0]._episode, envs[1]._episode
+        assert (fast.waypoint_index, fast.waypoint) == (plain.waypoint_index, plain.waypoint)
+        assert fast.waypoint_switched is plain.waypoint_switched
 
 
 # --------------------------------------------------------------------------- motion
