@@ -170,14 +170,16 @@ class Sensor:
         robot_radius = self._robot_radius
         best = min(x - x0, x1 - x, y - y0, y1 - y) - robot_radius
         radii = self._radii_list
-        if radii is not None:
+        if radii is not None:  # min() over the list written out: the first least value
             sqrt = math.sqrt
-            nearest = min(
-                [
-                    sqrt((px - x) * (px - x) + (py - y) * (py - y)) - r
-                    for (px, py), r in zip(positions.tolist(), radii, strict=True)
-                ]
-            )
+            nearest = None
+            flat = iter(positions.ravel().tolist())
+            for px, py, r in zip(flat, flat, radii, strict=True):
+                dx = px - x
+                dy = py - y
+                d = sqrt(dx * dx + dy * dy) - r
+                if nearest is None or d < nearest:
+                    nearest = d
             best = min(best, nearest - robot_radius)
         elif self._radii.size:
             rx, ry = positions[:, 0] - x, positions[:, 1] - y
@@ -205,7 +207,6 @@ class Sensor:
         h = self._radii.size
         packed["obstacles"].reshape(self.slots, len(OBSTACLE_FIELDS))[:h, 4] = self._radii
         dtypes = list(dict.fromkeys(v.dtype for v in packed.values()))
-        self._order = dict.fromkeys(packed)  # the key order, values set at each step
         groups = []
         for dt in dtypes:
             keys = tuple(key for key, value in packed.items() if value.dtype == dt)
@@ -216,9 +217,14 @@ class Sensor:
         # robot, goal and obstacles lead the float32 buffer, in that order: the work buffer
         floats = dtypes.index(np.dtype(np.float32))
         groups.insert(0, groups.pop(floats))
-        self._groups = groups
+        self._groups = [(buffer, views) for buffer, _, views in groups]
+        self._keys = tuple(packed)
+        # the views come grouped by dtype; this puts them in the key order
+        by_dtype = [key for _, keys, _ in groups for key in keys]
+        self._in_key_order = operator.itemgetter(*[by_dtype.index(key) for key in packed])
         work = groups[0][0]
-        assert groups[0][1][:3] == ("robot", "goal", "obstacles")
+        if groups[0][1][:3] != ("robot", "goal", "obstacles"):  # pragma: no cover
+            raise RuntimeError("pack_observation's float32 keys must start robot, goal, obstacles")
         goal_end = packed["robot"].size + packed["goal"].size
         self._head = work[:goal_end]
         self._moving = work[: goal_end + packed["obstacles"].size]
@@ -262,10 +268,10 @@ class Sensor:
         moving = self._moving  # the goal lies within the bound
         np.minimum(moving, self._high, out=moving)
         np.maximum(moving, self._low, out=moving)
-        obs = self._order.copy()
-        for buffer, keys, views in self._groups:
-            obs.update(zip(keys, views(buffer.copy()), strict=True))
-        return obs
+        parts: tuple[np.ndarray, ...] = ()
+        for buffer, views in self._groups:
+            parts += views(buffer.copy())
+        return dict(zip(self._keys, self._in_key_order(parts), strict=True))
 
     def _assign_slots(
         self, x: float, y: float, positions: np.ndarray

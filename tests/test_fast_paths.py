@@ -90,13 +90,18 @@ def test_clearance_over_floats_equals_the_numpy_form(n, seed, x, y) -> None:
     st.floats(-2.0, 17.0) | st.sampled_from([0.0, 15.0, 0.4]),
     st.integers(0, 3),
     st.sampled_from([0.4, 0.25]),
+    st.sampled_from([None, 0, 1, 5]),
 )
-def test_sensor_clearance_equals_the_function(n, seed, x, y, n_static, robot_radius) -> None:
-    """Sensor.clearance (the episode's constants read once) against clearance()."""
+def test_sensor_clearance_equals_the_function(
+    n, seed, x, y, n_static, robot_radius, nan_at
+) -> None:
+    """Sensor.clearance (the episode's constants read once, the minimum written out)
+    against clearance(), NaN distances included (min keeps a leading NaN only)."""
     rng = np.random.default_rng(seed)
     positions = rng.uniform(-5.0, 25.0, (n, 2))
-    if n:
-        positions[0] = (x + 0.5, y)  # one touching or overlapping the robot
+    positions[:2] = np.reshape(((x + 0.5, y), (x, y - 0.3))[:n], (-1, 2))  # touching the robot
+    if nan_at is not None and nan_at < n:
+        positions[nan_at, 1] = math.nan
     radii = rng.uniform(0.1, 1.0, n)
     circles = np.column_stack([rng.uniform(0, 20, (n_static, 2)), rng.uniform(0.2, 1.0, n_static)])
     bounds = ((0.0, 0.0), (20.0, 15.0))
@@ -107,6 +112,7 @@ def test_sensor_clearance_equals_the_function(n, seed, x, y, n_static, robot_rad
     got = sensor.clearance(x, y, positions)
     want = clearance(x, y, robot_radius, bounds, positions, radii, circles)
     assert type(got) is float and got.hex() == want.hex()
+    assert sensor.clearance(x, y, np.asfortranarray(positions)).hex() == want.hex()
 
 
 @pytest.mark.parametrize(
