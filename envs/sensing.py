@@ -21,10 +21,12 @@ from vo_gym.interface import OBSTACLE_FIELDS, pack_observation
 
 __all__ = ["Sensor", "clearance", "robot_row"]
 
-# Up to this many obstacles :func:`clearance` loops over floats, which is faster than
-# numpy's calls on arrays this small; beyond it, numpy. Both give the same bits (IEEE
-# subtraction, product, sum and square root, in the same order).
-_FLOAT_LOOP_MAX = 12
+# Up to this many obstacles :func:`clearance` and :meth:`Sensor.clearance` loop over
+# floats, which is faster than numpy's calls on arrays this small (Sensor.clearance's
+# loop: 2.4 against 4.2 µs at 12 obstacles, 3.3 against 4.3 at 20, 4.5 against 4.4 at
+# 30; CPU time, round 4); beyond it, numpy. Both give the same bits (IEEE subtraction,
+# product, sum and square root, in the same order).
+_FLOAT_LOOP_MAX = 24
 
 
 def _whole(buffer: np.ndarray) -> tuple[np.ndarray]:
