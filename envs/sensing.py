@@ -11,6 +11,7 @@ generator. Distances that decide what is seen use the true positions [m]. The ma
 from __future__ import annotations
 
 import math
+import operator
 
 import numpy as np
 
@@ -20,10 +21,17 @@ from vo_gym.interface import OBSTACLE_FIELDS, pack_observation
 
 __all__ = ["Sensor", "clearance", "robot_row"]
 
-# Up to this many obstacles :func:`clearance` loops over floats, which is faster than
-# numpy's calls on arrays this small; beyond it, numpy. Both give the same bits (IEEE
-# subtraction, product, sum and square root, in the same order).
-_FLOAT_LOOP_MAX = 12
+# Up to this many obstacles :func:`clearance` and :meth:`Sensor.clearance` loop over
+# floats, which is faster than numpy's calls on arrays this small (Sensor.clearance's
+# loop: 2.4 against 4.2 µs at 12 obstacles, 3.3 against 4.3 at 20, 4.5 against 4.4 at
+# 30; CPU time, round 4); beyond it, numpy. Both give the same bits (IEEE subtraction,
+# product, sum and square root, in the same order).
+_FLOAT_LOOP_MAX = 24
+
+
+def _whole(buffer: np.ndarray) -> tuple[np.ndarray]:
+    """The one view of a buffer that holds a single key's values: the buffer itself."""
+    return (buffer,)
 
 
 def robot_row(state: GBMState, velocity: tuple[float, float], yaw_rate: float) -> tuple[float, ...]:
@@ -104,6 +112,12 @@ class Sensor:
             static_slots=self.static_slots,
         )
         self._bound = float(bound)
+        self._noise = self.position_noise > 0.0 or self.velocity_noise > 0.0
+        # what clearance() reads, as floats once per episode
+        (x0, y0), (x1, y1) = bounds
+        self._walls = (float(x0), float(x1), float(y0), float(y1))
+        self._robot_radius = float(config.robot.radius)
+        self._radii_list = radii.tolist() if 0 < h <= _FLOAT_LOOP_MAX else None
         if self._all_seen:
             self._pack_templates(packed)
 
@@ -116,10 +130,10 @@ class Sensor:
     ) -> dict[str, np.ndarray]:
         """The observation dict for robot entries ``robot`` (see :func:`robot_row`), goal
         [m] and the true obstacle positions (H, 2) [m] and velocities (H, 2) [m/s]."""
-        k = self.slots
-        h = self._radii.size
         if self._all_seen:
             return self._observe_all(robot, goal, positions, velocities)
+        k = self.slots
+        h = self._radii.size
         rows = np.zeros((0, len(OBSTACLE_FIELDS)))
         ids = self._all_ids[:0]
         slot_index = None
@@ -150,6 +164,35 @@ class Sensor:
         self._clip(obs["obstacles"])
         return obs
 
+    def clearance(self, x: float, y: float, positions: np.ndarray) -> float:
+        """:func:`clearance` of the robot at (x, y) [m] among the true obstacle positions
+        (H, 2) [m], with this episode's robot radius, radii, arena and static circles
+        read once per episode (the same operations in the same order: the same bits)."""
+        x0, x1, y0, y1 = self._walls
+        robot_radius = self._robot_radius
+        best = min(x - x0, x1 - x, y - y0, y1 - y) - robot_radius
+        radii = self._radii_list
+        if radii is not None:  # min() over the list written out: the first least value
+            sqrt = math.sqrt
+            nearest = None
+            flat = iter(positions.ravel().tolist())
+            for px, py, r in zip(flat, flat, radii, strict=True):
+                dx = px - x
+                dy = py - y
+                d = sqrt(dx * dx + dy * dy) - r
+                if nearest is None or d < nearest:
+                    nearest = d
+            best = min(best, nearest - robot_radius)
+        elif self._radii.size:
+            rx, ry = positions[:, 0] - x, positions[:, 1] - y
+            d = np.sqrt(rx * rx + ry * ry) - self._radii
+            best = min(best, float(d.min()) - robot_radius)
+        circles = self._static_circles
+        if circles.size:
+            d = np.hypot(circles[:, 0] - x, circles[:, 1] - y) - circles[:, 2]
+            best = min(best, float(d.min()) - robot_radius)
+        return float(best)
+
     def _clip(self, values: np.ndarray) -> None:
         """Clip ``values`` to ±bound in place (values within it keep their bits)."""
         np.minimum(values, self._bound, out=values)
@@ -158,28 +201,42 @@ class Sensor:
     def _pack_templates(self, packed: dict[str, np.ndarray]) -> None:
         """Lay the observation out in one buffer per dtype (float32, int8, int32), filled
         with what does not change within the episode: the map, the slot mask and ids
-        and the obstacles' radii. :meth:`_observe_all` copies each buffer once per step,
-        writes the robot, goal and obstacle states into the copy and hands out views of
-        it, one per key (in :func:`~vo_gym.interface.pack_observation`'s key order)."""
+        and the obstacles' radii (in :func:`~vo_gym.interface.pack_observation`'s key
+        order within each buffer). :meth:`_observe_all` writes the robot, goal and
+        obstacle states into the float32 buffer (the work buffer, kept), clips them
+        there, copies each buffer once per step and hands out views of the copies, one
+        per key, in ``packed``'s key order."""
         h = self._radii.size
         packed["obstacles"].reshape(self.slots, len(OBSTACLE_FIELDS))[:h, 4] = self._radii
         dtypes = list(dict.fromkeys(v.dtype for v in packed.values()))
-        where: dict[str, tuple[int, int, int]] = {}
-        sizes = [0] * len(dtypes)
-        for key, value in packed.items():
-            d = dtypes.index(value.dtype)
-            where[key] = (d, sizes[d], sizes[d] + value.size)
-            sizes[d] += value.size
-        self._templates = [
-            np.concatenate([v for v in packed.values() if v.dtype == dt]) for dt in dtypes
-        ]
-        self._where = [(key, where[key][0], slice(*where[key][1:])) for key in packed]
-        # robot, goal and obstacles lead the float32 buffer, in that order
-        self._floats = dtypes.index(np.dtype(np.float32))
-        self._goal_end = where["goal"][2]
-        obstacles_at = where["obstacles"][1]
-        self._moving_end = where["obstacles"][2]
-        self._table_slice = slice(obstacles_at, obstacles_at + h * len(OBSTACLE_FIELDS))
+        groups = []
+        for dt in dtypes:
+            keys = tuple(key for key, value in packed.items() if value.dtype == dt)
+            ends = np.cumsum([packed[key].size for key in keys]).tolist()
+            parts = [slice(start, end) for start, end in zip([0, *ends], ends, strict=False)]
+            views = operator.itemgetter(*parts) if len(parts) > 1 else _whole
+            groups.append((np.concatenate([packed[key] for key in keys]), keys, views))
+        # robot, goal and obstacles lead the float32 buffer, in that order: the work buffer
+        floats = dtypes.index(np.dtype(np.float32))
+        groups.insert(0, groups.pop(floats))
+        self._groups = [(buffer, views) for buffer, _, views in groups]
+        self._keys = tuple(packed)
+        # the views come grouped by dtype; this puts them in the key order
+        by_dtype = [key for _, keys, _ in groups for key in keys]
+        self._in_key_order = operator.itemgetter(*[by_dtype.index(key) for key in packed])
+        work = groups[0][0]
+        if groups[0][1][:3] != ("robot", "goal", "obstacles"):  # pragma: no cover
+            raise RuntimeError("pack_observation's float32 keys must start robot, goal, obstacles")
+        goal_end = packed["robot"].size + packed["goal"].size
+        self._head = work[:goal_end]
+        self._moving = work[: goal_end + packed["obstacles"].size]
+        table = work[goal_end : goal_end + h * len(OBSTACLE_FIELDS)].reshape(
+            h, len(OBSTACLE_FIELDS)
+        )
+        self._table_pos = table[:, 0:2]
+        self._table_vel = table[:, 2:4]
+        self._high = np.array(self._bound, dtype=np.float32)  # 0-d: the cheapest operand
+        self._low = np.array(-self._bound, dtype=np.float32)
 
     def _noisy(
         self, positions: np.ndarray, velocities: np.ndarray
@@ -201,19 +258,22 @@ class Sensor:
         velocities: np.ndarray,
     ) -> dict[str, np.ndarray]:
         """:meth:`observe` when every obstacle is seen, obstacle i in slot i: the
-        :func:`~vo_gym.interface.pack_observation` layout and values, written directly
-        into copies of the buffers of :meth:`_pack_templates`."""
-        h = self._radii.size
-        buffers = [t.copy() for t in self._templates]
-        values = buffers[self._floats]
-        values[: self._goal_end] = (*robot, *goal)
-        if h:
-            pos, vel = self._noisy(positions, velocities)
-            table = values[self._table_slice].reshape(h, len(OBSTACLE_FIELDS))
-            table[:, 0:2] = pos
-            table[:, 2:4] = vel
-        self._clip(values[: self._moving_end])  # the goal lies within the bound
-        return {key: buffers[d][part] for key, d, part in self._where}
+        :func:`~vo_gym.interface.pack_observation` layout and values, written into the
+        work buffer of :meth:`_pack_templates`, clipped there and handed out as views
+        of one copy per dtype."""
+        self._head[...] = (*robot, *goal)
+        if self._radii.size:
+            if self._noise:
+                positions, velocities = self._noisy(positions, velocities)
+            self._table_pos[...] = positions
+            self._table_vel[...] = velocities
+        moving = self._moving  # the goal lies within the bound
+        np.minimum(moving, self._high, out=moving)
+        np.maximum(moving, self._low, out=moving)
+        parts: tuple[np.ndarray, ...] = ()
+        for buffer, views in self._groups:
+            parts += views(buffer.copy())
+        return dict(zip(self._keys, self._in_key_order(parts), strict=True))
 
     def _assign_slots(
         self, x: float, y: float, positions: np.ndarray

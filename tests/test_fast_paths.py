@@ -14,16 +14,18 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
+from envs.base import Layout, VoGymEnv
 from envs.checks import action_floats
 from envs.config import EnvConfig, RewardWeights
 from envs.motion import ConstantVelocity, SCurve
 from envs.rewards import reward_terms, weighted_sum
+from envs.scenarios.crossing import CrossingEnv
 from envs.sensing import _FLOAT_LOOP_MAX, Sensor, clearance
 from envs.world import World
 from vo_gym.encoding import EncoderConfig, ObservationEncoder
 from vo_gym.gbm import GBMSpec, GBMState, WheelController, wrap_angle
 from vo_gym.geometry import in_vo, time_to_collision
-from vo_gym.interface import ControlSpec, pack_observation
+from vo_gym.interface import ControlSpec, pack_observation, unit_to_velocity
 
 # small integers over 4 make exact zeros, grazes and parallel motion common
 coord = st.integers(-8, 8).map(lambda k: k / 4.0) | st.floats(-6.0, 6.0)
@@ -80,17 +82,62 @@ def test_clearance_over_floats_equals_the_numpy_form(n, seed, x, y) -> None:
         assert got == _clearance_numpy(x, y, 0.4, bounds, positions, radii, c)  # exact
 
 
-@pytest.mark.parametrize(("h", "k", "s"), [(0, 3, 1), (3, 5, 2), (10, 10, 8), (4, 4, 1)])
-def test_all_seen_observation_equals_pack_observation(h, k, s) -> None:
+@settings(max_examples=200, deadline=None)
+@given(
+    st.integers(0, 2 * _FLOAT_LOOP_MAX),
+    st.integers(0, 2**32 - 1),
+    st.floats(-2.0, 22.0) | st.sampled_from([0.0, 20.0, 0.4]),
+    st.floats(-2.0, 17.0) | st.sampled_from([0.0, 15.0, 0.4]),
+    st.integers(0, 3),
+    st.sampled_from([0.4, 0.25]),
+    st.sampled_from([None, 0, 1, 5]),
+)
+def test_sensor_clearance_equals_the_function(
+    n, seed, x, y, n_static, robot_radius, nan_at
+) -> None:
+    """Sensor.clearance (the episode's constants read once, the minimum written out)
+    against clearance(), NaN distances included (min keeps a leading NaN only)."""
+    rng = np.random.default_rng(seed)
+    positions = rng.uniform(-5.0, 25.0, (n, 2))
+    positions[:2] = np.reshape(((x + 0.5, y), (x, y - 0.3))[:n], (-1, 2))  # touching the robot
+    if nan_at is not None and nan_at < n:
+        positions[nan_at, 1] = math.nan
+    radii = rng.uniform(0.1, 1.0, n)
+    circles = np.column_stack([rng.uniform(0, 20, (n_static, 2)), rng.uniform(0.2, 1.0, n_static)])
+    bounds = ((0.0, 0.0), (20.0, 15.0))
+    config = EnvConfig(max_obstacles=max(n, 1), max_static_circles=3).replace(
+        robot=GBMSpec(radius=robot_radius)
+    )
+    sensor = Sensor(config, radii, rng, bounds, circles, bound=1.0e4)
+    got = sensor.clearance(x, y, positions)
+    want = clearance(x, y, robot_radius, bounds, positions, radii, circles)
+    assert type(got) is float and got.hex() == want.hex()
+    assert sensor.clearance(x, y, np.asfortranarray(positions)).hex() == want.hex()
+
+
+@pytest.mark.parametrize(
+    ("h", "k", "s", "noise"),
+    [(0, 3, 1, 0.0), (3, 5, 2, 0.0), (10, 10, 8, 0.0), (4, 4, 1, 0.0), (6, 8, 3, 0.0),
+     (10, 10, 2, 0.05), (5, 5, 1, 0.2)],
+)  # fmt: skip
+def test_all_seen_observation_equals_pack_observation(h, k, s, noise) -> None:
     rng = np.random.default_rng(h + 10 * k)
-    config = EnvConfig(max_obstacles=k, max_static_circles=s)
+    config = EnvConfig(
+        max_obstacles=k, max_static_circles=s, position_noise=noise, velocity_noise=2 * noise
+    )
     radii = rng.uniform(0.2, 0.6, h)
     circles = np.column_stack([rng.uniform(1, 9, (min(s, 2), 2)), np.full(min(s, 2), 0.5)])
     bounds = ((0.0, 0.0), (10.0, 8.0))
-    sensor = Sensor(config, radii, rng, bounds, circles, bound=1.0e4)
+    sensor = Sensor(config, radii, np.random.default_rng(7), bounds, circles, bound=1.0e4)
+    plain = Sensor(config, radii, np.random.default_rng(7), bounds, circles, bound=1.0e4)
+    assert sensor._all_seen
+    plain._all_seen = False  # the general path: pack_observation, then the clip
+    noise_rng = np.random.default_rng(7)  # the sensor's draws, made again here
     first = None
-    for step in range(3):
+    for step in range(4):
         robot = tuple(rng.uniform(-3, 3, 10).tolist())
+        if step == 3:
+            robot = (2.0e4, *robot[1:5], -math.inf, *robot[6:])  # beyond the bound
         goal = (7.5, 1.25)
         positions = rng.uniform(0, 10, (h, 2))
         velocities = rng.uniform(-2, 2, (h, 2))
@@ -98,22 +145,31 @@ def test_all_seen_observation_equals_pack_observation(h, k, s) -> None:
             positions[0, 0] = 3.0e4  # drove off: clipped to the bound
             velocities[-1, 1] = -math.inf
         obs = sensor.observe(robot, goal, positions, velocities)
-        rows = np.column_stack([positions, velocities, radii])
+        pos, vel = positions, velocities
+        if noise and h:
+            pos = pos + noise_rng.normal(0.0, noise, pos.shape)
+            vel = vel + noise_rng.normal(0.0, 2 * noise, vel.shape)
+        rows = np.column_stack([pos, vel, radii])
         ref = pack_observation(
             robot, goal, rows, np.arange(h), obstacle_slots=k, bounds=bounds,
             static_circles=circles, static_slots=s,
         )  # fmt: skip
         for key in ("robot", "obstacles"):
             ref[key] = np.clip(ref[key], -1.0e4, 1.0e4)
-        assert list(obs) == list(ref)
-        for key in ref:
-            assert obs[key].dtype == ref[key].dtype and obs[key].shape == ref[key].shape
-            assert obs[key].tobytes() == ref[key].tobytes(), key
+        general = plain.observe(robot, goal, positions, velocities)
+        for want in (ref, general):
+            assert list(obs) == list(want)
+            for key in want:
+                assert obs[key].dtype == want[key].dtype and obs[key].shape == want[key].shape
+                assert obs[key].tobytes() == want[key].tobytes(), key
         if first is None:
             first = {key: value.copy() for key, value in obs.items()}
-            obs["bounds"][:] = -1.0  # the caller may change what it was given
-        elif step == 1:  # ... without changing the next observation
-            assert obs["bounds"].tobytes() == first["bounds"].tobytes()
+            for value in obs.values():  # the caller may change what it was given ...
+                value[:] = -1
+        else:  # ... without changing the next observation
+            for key in ("bounds", "obstacle_mask", "obstacle_id"):
+                assert obs[key].tobytes() == first[key].tobytes(), key
+        assert not np.shares_memory(obs["robot"], sensor._groups[0][0])  # a copy
 
 
 @settings(max_examples=40, deadline=None)
@@ -147,6 +203,53 @@ def test_batched_body_setters_move_the_world_as_the_per_body_setters(n, seed, su
     np.testing.assert_array_equal(
         np.array([tuple(b.position) for b in worlds[0].obstacles]), now
     )  # snapped onto the motion's positions
+
+
+def _direct_and_space_step(n: int, seed: int, substeps: int) -> int:
+    """Step a world through cpSpaceStep directly and a twin through pymunk's Space.step
+    (obstacles sweeping about the robot), asserting the same bodies and contacts after
+    every step; return the steps with a contact."""
+    rng = np.random.default_rng(seed)
+    radii = rng.uniform(0.2, 0.6, n)
+    bounds = ((0.0, 0.0), (8.0, 8.0))
+    circles = np.array([[4.0, 4.0, 0.5]])
+    worlds = [World(0.4, radii, bounds, circles) for _ in range(2)]
+    assert worlds[0]._cp_step is not None
+    worlds[1]._cp_step = None  # every substep through Space.step
+    start = rng.uniform(1.0, 7.0, (n, 2))
+    for w in worlds:
+        w.place_robot((4.0, 2.5), 0.3)
+        w.place_obstacles(start)
+    assert worlds[0].space._bodies_to_check  # the first step checks the new bodies
+    now, touched = start, 0
+    for _ in range(25):
+        nxt = now + rng.uniform(-0.5, 0.5, (n, 2))
+        twist = (float(rng.uniform(-2, 2)), float(rng.uniform(-2, 2)))
+        yaw = float(rng.uniform(-1, 1))
+        contacts = [list(w.step(0.1, substeps, twist, yaw, now, nxt)) for w in worlds]
+        assert contacts[0] == contacts[1]
+        touched += bool(contacts[0])
+        assert worlds[0].robot_pose == worlds[1].robot_pose
+        for a, b in zip(worlds[0].obstacles, worlds[1].obstacles, strict=True):
+            assert tuple(a.position) == tuple(b.position)
+            assert tuple(a.velocity) == tuple(b.velocity)
+        assert tuple(worlds[0].robot.velocity) == tuple(worlds[1].robot.velocity)
+        assert not worlds[0].space._bodies_to_check and not worlds[0].space._locked
+        now = nxt
+    return touched
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 12), st.integers(0, 2**32 - 1), st.integers(1, 4))
+def test_direct_chipmunk_step_moves_the_world_as_space_step(n, seed, substeps) -> None:
+    _direct_and_space_step(n, seed, substeps)
+
+
+def test_direct_chipmunk_step_reports_the_contacts_of_space_step() -> None:
+    """Seeds whose obstacles touch the robot in many steps (walls, obstacles, the
+    static circle): the comparison above covers contacts."""
+    assert _direct_and_space_step(6, 3, 4) >= 5
+    assert _direct_and_space_step(12, 2, 1) >= 3
 
 
 def test_world_step_refuses_obstacle_arrays_of_another_shape() -> None:
@@ -335,6 +438,90 @@ def test_action_floats_of_float_arrays_equal_the_general_path(dtype, values, sha
     else:
         assert all(type(v) is float for v in got)
         assert [v.hex() for v in got] == [v.hex() for v in want]
+
+
+def _apply_action_plain(env, action) -> tuple[float, float]:
+    """VoGymEnv._apply_action in the velocity and twist modes as it was written: every
+    entry clipped to [-1, 1] first, then the velocity and the yaw rate."""
+    a = action_floats(action, env.action_space.shape)
+    a = [-1.0 if x < -1.0 else (1.0 if x > 1.0 else x) for x in a]
+    cfg, ep = env.config, env._episode
+    vx, vy = unit_to_velocity(a[0], a[1], ep.spec.max_speed)
+    yaw_rate = a[2] * cfg.max_yaw_rate if cfg.action_mode == "twist" else 0.0
+    ep.controller.step_world(ep.robot, (vx, vy), yaw_rate, cfg.dt)
+    return (vx, vy)
+
+
+action_entry = st.sampled_from([0.0, -0.0, 1.0, -1.0, 1.5, -7.0, 1e-300]) | st.floats(-3.0, 3.0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.sampled_from(["velocity", "twist"]),
+    st.lists(st.tuples(action_entry, action_entry, action_entry), min_size=1, max_size=20),
+)
+def test_apply_action_clips_as_the_plain_form(mode, actions) -> None:
+    """Only the entries used are clipped (unit_to_velocity clips the velocity's own): the
+    same command and the same wheel states, bit for bit."""
+    envs = [CrossingEnv(action_mode=mode) for _ in range(2)]
+    for env in envs:
+        env.reset(seed=3)
+    width = envs[0].action_space.shape[0]
+    for values in actions:
+        action = np.array(values[:width], dtype=np.float64)
+        got = envs[0]._apply_action(action)
+        want = _apply_action_plain(envs[1], action)
+        assert [v.hex() for v in got] == [v.hex() for v in want]
+        fast, plain = envs[0]._episode.robot, envs[1]._episode.robot
+        for name in ("steer_front", "speed_front", "steer_rear", "speed_rear"):
+            assert _same(getattr(fast, name), getattr(plain, name)), name
+
+
+class _Route(VoGymEnv):
+    """An empty arena, a still obstacle in a corner and a route of three waypoints."""
+
+    def _generate(self, rng: np.random.Generator, options: dict) -> Layout:
+        return Layout(
+            start=np.zeros(2),
+            goal=np.array([4.0, 3.0]),
+            bounds=((-2.0, -2.0), (6.0, 5.0)),
+            motions=[ConstantVelocity(start=[[-1.5, -1.5]], velocity=[[0.0, 0.0]])],
+            radii=np.array([0.2]),
+            waypoints=np.array([[2.0, 0.0], [2.0, 3.0], [4.0, 3.0]]),
+        )
+
+
+def _update_route_plain(env: VoGymEnv) -> bool:
+    """VoGymEnv._update_route as it was written, for every waypoint the same way."""
+    cfg, ep = env.config, env._episode
+    reached = ep.goal_distance() <= cfg.goal_tolerance and ep.at_final_waypoint()
+    ep.advance_waypoint(max(cfg.goal_tolerance, cfg.robot.radius))
+    return reached
+
+
+route_coord = st.integers(-8, 24).map(lambda i: i / 4.0) | st.floats(-2.0, 6.0)
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    st.lists(st.tuples(route_coord, route_coord), min_size=1, max_size=12),
+    st.sampled_from([0.25, 0.5, 0.4]),
+)
+@example([(2.0, 0.0), (2.0, 3.0), (4.0, 3.5), (4.25, 3.0), (4.0, 3.0), (9.0, 9.0)], 0.25)
+@example([(2.0, 0.4), (2.0, 2.6), (4.4, 3.0), (4.0, 2.5), (3.75, 3.0)], 0.5)  # at the reach
+def test_update_route_at_the_goal_equals_the_plain_form(points, tolerance) -> None:
+    """Robot positions about the route (on and at the tolerances of its waypoints): the
+    same reached flags, waypoint index, current waypoint and switch flag."""
+    envs = [_Route(goal_tolerance=tolerance) for _ in range(2)]
+    for env in envs:
+        env.reset(seed=0)
+    for x, y in points:
+        for env in envs:
+            env._episode.robot.x, env._episode.robot.y = x, y
+        assert envs[0]._update_route() is _update_route_plain(envs[1])
+        fast, plain = envs[0]._episode, envs[1]._episode
+        assert (fast.waypoint_index, fast.waypoint) == (plain.waypoint_index, plain.waypoint)
+        assert fast.waypoint_switched is plain.waypoint_switched
 
 
 # --------------------------------------------------------------------------- motion
