@@ -9,6 +9,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+import vo_gym  # noqa: F401  (registers the ids: this file may run alone)
+
 psutil = pytest.importorskip("psutil")
 
 
