@@ -26,7 +26,15 @@ from planners.vo_mpc.config import FEASIBILITY_TOL, VOMPCConfig
 from planners.vo_mpc.numeric import NumericFunction
 from planners.vo_mpc.problem import Problem
 
-__all__ = ["CasadiSolver", "PlanSolver", "SolverError", "SolverResult", "casadi_solvers"]
+__all__ = [
+    "CasadiSolver",
+    "PlanSolver",
+    "SolverError",
+    "SolverResult",
+    "casadi_solvers",
+    "derivative_functions",
+    "eliminated",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -155,19 +163,50 @@ class CasadiSolver:
 
 
 def casadi_solvers(
-    cfg: VOMPCConfig, problem: Problem, max_speed: float
+    cfg: VOMPCConfig, problem: Problem, max_speed: float, *, eliminate: bool = True
 ) -> tuple[CasadiSolver, ...]:
     """The CasADi solvers of ``cfg``, in the order the planner tries them.
 
     First the configured Hessian's; with ``cfg.retry_exact`` (and a Hessian other than
     ``"exact"``) then the exact Hessian's, tried from the same warm start when the first
     returns no accepted plan. With ``cfg.jit`` each is compiled (or loaded from the cache).
-    ``max_speed``: v_max [m/s].
+    ``max_speed``: v_max [m/s]. ``eliminate``: give ``sqpmethod`` its Jacobian (both
+    solvers share it) and the convex Hessian with common subexpressions eliminated
+    (:func:`derivative_functions`); False: the functions as CasADi generates them.
     """
-    solvers = [_make_solver(cfg, problem, max_speed, cfg.hessian, "vo_mpc")]
+    derivatives = derivative_functions(problem) if eliminate and cfg.solver == "sqp" else {}
+    solvers = [_make_solver(cfg, problem, max_speed, cfg.hessian, "vo_mpc", derivatives)]
     if cfg.retry_exact and cfg.hessian != "exact":
-        solvers.append(_make_solver(cfg, problem, max_speed, "exact", "vo_mpc_exact"))
+        exact = {"jac_fg": derivatives["jac_fg"]} if derivatives else {}
+        solvers.append(_make_solver(cfg, problem, max_speed, "exact", "vo_mpc_exact", exact))
     return tuple(solvers)
+
+
+def derivative_functions(problem: Problem) -> dict[str, ca.Function]:
+    """``sqpmethod``'s derivative functions of ``problem`` with common subexpressions
+    eliminated (``casadi.cse``), as its ``jac_fg`` and ``hess_lag`` options.
+
+    ``jac_fg``: (x, p) -> (f, ∇f, g, ∂g/∂x), made by the factory call ``sqpmethod`` makes
+    for its own ``nlp_jac_fg``; ``hess_lag``: :attr:`Problem.hess_lag` (the convex
+    Hessian). Eliminating a subexpression only evaluates it once where the generated
+    function evaluated it several times, on the same numbers: the outputs are bit for bit
+    those of the plain functions (tested), and the SQP's iterates with them. The
+    Jacobian's instructions drop by about 45% (22,164 to 12,498 at N = 10, K = 10) and the
+    convex Hessian's by about 40%; the exact Hessian (the retry's) is left as CasADi
+    builds it.
+    """
+    nlp = problem.nlp
+    oracle = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"])
+    jac = oracle.factory("nlp_jac_fg", ["x", "p"], ["f", "grad:f:x", "g", "jac:g:x"])
+    return {"jac_fg": eliminated(jac), "hess_lag": eliminated(problem.hess_lag)}
+
+
+def eliminated(function: ca.Function) -> ca.Function:
+    """The SX ``function`` with its common subexpressions eliminated (``casadi.cse``):
+    the same name, inputs and outputs, each shared subexpression evaluated once."""
+    inputs = function.sx_in()
+    outputs = ca.cse(function.call(inputs))
+    return ca.Function(function.name(), inputs, outputs, function.name_in(), function.name_out())
 
 
 def _solver_options(cfg: VOMPCConfig, hessian: str) -> tuple[str, dict[str, Any]]:
@@ -287,14 +326,21 @@ def _cache_dir(cfg: VOMPCConfig) -> Path:
 
 
 def _make_solver(
-    cfg: VOMPCConfig, problem: Problem, max_speed: float, hessian: str, name: str
+    cfg: VOMPCConfig,
+    problem: Problem,
+    max_speed: float,
+    hessian: str,
+    name: str,
+    derivatives: dict[str, ca.Function],
 ) -> CasadiSolver:
-    """One nlpsol for the problem with ``hessian``; with ``cfg.jit`` compiled (or cached)."""
+    """One nlpsol for the problem with ``hessian``; with ``cfg.jit`` compiled (or cached).
+    ``derivatives``: derivative functions to give it (:func:`derivative_functions`)."""
     nlp = problem.nlp
     plugin, opts = _solver_options(cfg, hessian)
     symbolic_opts = dict(opts, expand=True)
     if hessian == "convex":
         symbolic_opts["hess_lag"] = problem.hess_lag
+    symbolic_opts.update(derivatives)
     solver = ca.nlpsol(name, plugin, nlp, symbolic_opts)
     if not cfg.jit:
         return CasadiSolver(solver, problem, max_speed, hessian)

@@ -1,0 +1,133 @@
+"""VO-MPC's fast paths of issue #15's round 4, each pinned bit for bit to its plain form:
+the SQP's derivative functions with common subexpressions eliminated
+(:func:`planners.vo_mpc.solver.derivative_functions`) against the ones CasADi generates,
+and whole closed-loop episodes with them against episodes without. Units: m, m/s."""
+
+from __future__ import annotations
+
+import casadi as ca
+import gymnasium as gym
+import numpy as np
+import pytest
+from _scenes import default_spec
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import planners
+import vo_gym
+from planners.vo_mpc import VOMPCConfig, VOMPCPlanner
+from planners.vo_mpc.problem import build_problem
+from planners.vo_mpc.solver import _solver_options, casadi_solvers, derivative_functions
+
+gym.register_envs(vo_gym)
+
+SPEC = default_spec()  # 1.5 m/s top speed
+
+CONFIGS = {
+    "soft": VOMPCConfig(horizon=5, constraint_slots=3),
+    "hard": VOMPCConfig(horizon=5, constraint_slots=3, soft_constraints=False),
+    "gbm": VOMPCConfig(horizon=4, constraint_slots=2, robot_model="gbm"),
+}
+
+
+@pytest.fixture(scope="module", params=sorted(CONFIGS))
+def generated(request):
+    """(problem, CasADi's own nlp_jac_fg, the eliminated functions) of one config."""
+    cfg = CONFIGS[request.param]
+    problem = build_problem(cfg, SPEC, SPEC.dt)
+    plugin, opts = _solver_options(cfg, "convex")
+    plain = ca.nlpsol("plain", plugin, problem.nlp, dict(opts, expand=True))
+    return problem, plain.get_function("nlp_jac_fg"), derivative_functions(problem)
+
+
+def _dense(values) -> list[np.ndarray]:
+    return [np.asarray(ca.DM(v).full()) for v in values]
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), scale=st.sampled_from([1e-3, 1.0, 30.0]))
+def test_eliminated_derivatives_equal_casadis_bit_for_bit(generated, seed, scale):
+    problem, own_jacobian, derivatives = generated
+    rng = np.random.default_rng(seed)
+    x = scale * rng.normal(size=problem.n_x)
+    p = scale * rng.normal(size=problem.nlp["p"].numel())
+    lam_g = rng.normal(size=len(problem.ubg))
+    jacobian, hessian = derivatives["jac_fg"], derivatives["hess_lag"]
+    assert jacobian.name_out() == own_jacobian.name_out()
+    for mine, theirs in zip(_dense(jacobian(x, p)), _dense(own_jacobian(x, p)), strict=True):
+        assert mine.shape == theirs.shape
+        assert np.array_equal(mine, theirs, equal_nan=True)
+        assert np.array_equal(np.signbit(mine), np.signbit(theirs))
+    for lam_f in (0.0, 1.0):
+        (mine,) = _dense([hessian(x, p, lam_f, lam_g)])
+        (theirs,) = _dense([problem.hess_lag(x, p, lam_f, lam_g)])
+        assert np.array_equal(mine, theirs, equal_nan=True)
+        assert np.array_equal(np.signbit(mine), np.signbit(theirs))
+
+
+def test_elimination_shrinks_the_functions(generated):
+    problem, own_jacobian, derivatives = generated
+    assert derivatives["jac_fg"].n_instructions() < own_jacobian.n_instructions()
+    assert derivatives["hess_lag"].n_instructions() < problem.hess_lag.n_instructions()
+    for name in ("jac_fg", "hess_lag"):
+        for i in range(derivatives[name].n_out()):
+            expected = own_jacobian if name == "jac_fg" else problem.hess_lag
+            assert derivatives[name].sparsity_out(i) == expected.sparsity_out(i)
+
+
+def _episode_trace(env_id: str, env_options: dict, calls: int, **options) -> list[bytes]:
+    """Every act()'s action, plan, multipliers and status over a closed loop, with the
+    solvers built with (default) or without (``eliminate=False``) the eliminated
+    derivatives."""
+    traces = []
+    for eliminate in (True, False):
+        env = gym.make(env_id, **env_options)
+        policy = planners.make("vo-mpc", env, **options)
+        if not eliminate:
+            spec = policy.spec
+            policy.solvers = casadi_solvers(
+                policy.config, policy.problem, spec.max_speed, eliminate=False
+            )
+        obs, _ = env.reset(seed=4)
+        policy.reset(seed=4)
+        trace = []
+        for _ in range(calls):
+            action = policy.act(obs)
+            lam = policy._lam_prev
+            trace.append(
+                action.tobytes()
+                + policy.debug.planned_velocities.tobytes()
+                + (b"" if lam is None else lam.tobytes())
+                + policy.last_status.encode()
+            )
+            obs, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                break
+        env.close()
+        traces.append(trace)
+    return traces
+
+
+@pytest.mark.parametrize(
+    ("env_options", "options"),
+    [
+        ({"n_obstacles_range": (10, 10), "max_obstacles": 10}, {}),
+        ({"n_obstacles_range": (10, 10), "max_obstacles": 10}, {"soft_constraints": False}),
+        ({"n_obstacles_range": (6, 6), "dt": 0.25, "max_speed": 1.0}, {"robot_model": "gbm"}),
+    ],
+)
+def test_episodes_with_eliminated_derivatives_are_bit_identical(env_options, options):
+    with_cse, without = _episode_trace("vo_gym/Crossing-v1", env_options, 40, **options)
+    assert len(with_cse) == len(without) > 10
+    assert with_cse == without
+
+
+def test_the_retry_solver_shares_the_eliminated_jacobian():
+    policy = VOMPCPlanner(SPEC, horizon=4, constraint_slots=2)
+    first, retry = policy.solvers
+    assert retry.hessian == "exact"
+    jac_first = first.nlpsol.get_function("nlp_jac_fg")
+    jac_retry = retry.nlpsol.get_function("nlp_jac_fg")
+    assert jac_first.n_instructions() == jac_retry.n_instructions()
+    plain = casadi_solvers(policy.config, policy.problem, SPEC.max_speed, eliminate=False)
+    assert jac_first.n_instructions() < plain[0].nlpsol.get_function("nlp_jac_fg").n_instructions()
