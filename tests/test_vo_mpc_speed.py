@@ -131,3 +131,61 @@ def test_the_retry_solver_shares_the_eliminated_jacobian():
     assert jac_first.n_instructions() == jac_retry.n_instructions()
     plain = casadi_solvers(policy.config, policy.problem, SPEC.max_speed, eliminate=False)
     assert jac_first.n_instructions() < plain[0].nlpsol.get_function("nlp_jac_fg").n_instructions()
+
+
+def _solve_args(problem, rng):
+    n = problem.n_steps
+    positions = rng.uniform(1.0, 3.0, (problem.n_slots, n, 2))
+    velocities = rng.uniform(-1.0, 1.0, (problem.n_slots, n, 2))
+    radii = rng.uniform(0.3, 0.8, (problem.n_slots, n))
+    params = problem.pack(
+        np.zeros(2), np.array([0.5, 0.0]), np.array([4.0, 0.0]),
+        positions, velocities, radii, None, np.array([-5.0, -5.0, 5.0, 5.0]),
+    )  # fmt: skip
+    x0 = problem.decision(np.tile([0.5, 0.0], (n, 1)), params)
+    return params, x0
+
+
+@pytest.mark.parametrize("soft", [True, False])
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), with_duals=st.booleans())
+def test_the_in_place_solve_equals_the_keyword_dm_call(soft, seed, with_duals):
+    cfg = VOMPCConfig(horizon=4, constraint_slots=2, soft_constraints=soft)
+    problem = _problems(cfg)
+    solver = casadi_solvers(cfg, problem, 1.5)[0]
+    assert solver._in_place
+    rng = np.random.default_rng(seed)
+    params, x0 = _solve_args(problem, rng)
+    lam0 = rng.uniform(0.0, 0.5, len(problem.ubg)) if with_duals else None
+    result = solver.solve(params, x0, lam0)
+    kwargs = {"x0": ca.DM(x0), "p": ca.DM(params), "lbg": -np.inf, "ubg": problem.ubg}
+    kwargs.update({"lbx": problem.lbx, "ubx": problem.ubx} if soft else {"lbx": -1.5, "ubx": 1.5})
+    if lam0 is not None:
+        kwargs["lam_g0"] = lam0
+    if soft:  # the warm start of the bound multipliers, written out independently
+        n, k = problem.n_steps, problem.n_slots
+        vo = np.zeros(k) if lam0 is None else lam0[: n * k].reshape(n, k).sum(axis=0)
+        walls = 0.0 if lam0 is None else float(np.sum(lam0[n * k : n * k + 4 * n]))
+        lam_x0 = np.zeros(problem.n_x)
+        lam_x0[2 * n :] = np.minimum(np.append(vo, walls) / problem.slack_weight - 1.0, 0.0)
+        assert np.array_equal(solver._slack_bound_duals(lam0), lam_x0)
+        kwargs["lam_x0"] = lam_x0
+    ref = solver.nlpsol(**kwargs)
+    assert np.array_equal(result.x, np.asarray(ref["x"]).ravel())
+    assert np.array_equal(result.lam, np.asarray(ref["lam_g"]).ravel())
+    assert result.status == solver.nlpsol.stats()["return_status"]
+    # a second solve with other numbers leaves nothing of the first in the buffer
+    again = solver.solve(params, x0, None)
+    ref = solver.nlpsol(
+        **{**kwargs, "lam_g0": 0.0, **({"lam_x0": solver._slack_bound_duals(None)} if soft else {})}
+    )
+    assert np.array_equal(again.x, np.asarray(ref["x"]).ravel())
+
+
+_PROBLEMS: dict = {}
+
+
+def _problems(cfg):
+    if cfg not in _PROBLEMS:
+        _PROBLEMS[cfg] = build_problem(cfg, SPEC, SPEC.dt)
+    return _PROBLEMS[cfg]

@@ -17,7 +17,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-__all__ = ["NumericFunction"]
+__all__ = ["NumericFunction", "as_input"]
 
 
 class NumericFunction:
@@ -33,6 +33,12 @@ class NumericFunction:
     return status, success and iteration count for an ``nlpsol``, but its per-function
     call counts and times (``n_call_*``, ``t_proc_*``, ``t_wall_*``) add up over all the
     buffer's evaluations (a CasADi call resets them; the buffer skips that step).
+
+    For a caller that evaluates the same function many times, :attr:`inputs` and
+    :attr:`outputs` are the buffer's own arrays: write every input into :attr:`inputs`
+    (all of them: an input left alone keeps the previous evaluation's value), call
+    :meth:`evaluate`, and read (copy what is kept) :attr:`outputs`; the same numbers as a
+    call, without building argument lists and output copies.
 
     Raises ``RuntimeError`` where the CasADi call raises (the buffer's evaluation turns a
     CasADi exception into one), and ``ValueError`` at construction for a function with a
@@ -63,6 +69,15 @@ class NumericFunction:
             self._buffer.set_arg(i, memoryview(array))
         for i, array in enumerate(self._out):
             self._buffer.set_res(i, memoryview(array))
+        self.inputs: tuple[np.ndarray, ...] = tuple(self._in)
+        """The buffer's input arrays (1-D float64, in input order), for :meth:`evaluate`."""
+        self.outputs: tuple[np.ndarray, ...] = tuple(self._out)
+        """The buffer's output arrays (1-D float64, in output order), which every
+        evaluation overwrites."""
+
+    def evaluate(self) -> None:
+        """Evaluate on the values now in :attr:`inputs`, into :attr:`outputs`."""
+        self._eval()
 
     def __call__(self, *args: Any, **kwargs: Any) -> Any:
         """Evaluate; positional inputs give a list of outputs, keyword ones a dict."""
@@ -77,14 +92,14 @@ class NumericFunction:
                     f"allowed: {list(self.names_in)}"
                 )
             for name, array, default in zip(self.names_in, inputs, self._defaults, strict=True):
-                array[...] = _flat(kwargs.get(name, default))
+                array[...] = as_input(kwargs.get(name, default))
         else:
             if len(args) != len(inputs):
                 raise ValueError(
                     f"{self.function.name()} takes {len(inputs)} inputs, got {len(args)}"
                 )
             for array, value in zip(inputs, args, strict=True):
-                array[...] = _flat(value)
+                array[...] = as_input(value)
         self._eval()
         outputs = [array.copy() for array in self._out]
         return dict(zip(self.names_out, outputs, strict=True)) if kwargs else outputs
@@ -105,7 +120,7 @@ class NumericFunction:
         self.__init__(state["function"])  # type: ignore[misc]
 
 
-def _flat(value: Any) -> Any:
+def as_input(value: Any) -> Any:
     """``value`` as something numpy assigns to a 1-D input array: a scalar as it is, a DM
     flattened column-major (as CasADi stores it), an array flattened row-major."""
     if isinstance(value, (float, int)):

@@ -289,7 +289,14 @@ class Problem:
         """:attr:`constraints` of ``plan`` (N, 2) or (2N,) [m/s] under ``params`` (the
         array of :meth:`pack`, or a DM): the hard rows of g (no slack), 1-D, bit for bit a
         CasADi call's, without converting to DMs and back."""
-        return self._numeric_function("constraints")(plan, params)[0]
+        numeric = self._numeric_function("constraints")
+        if type(plan) is not np.ndarray or type(params) is not np.ndarray:
+            return numeric(plan, params)[0]
+        plan_in, params_in = numeric.inputs
+        plan_in[...] = plan.ravel()
+        params_in[...] = params
+        numeric.evaluate()
+        return numeric.outputs[0].copy()
 
     def plan_cost(self, plan: np.ndarray, params: Any) -> float:
         """:attr:`cost` of ``plan`` (N, 2) or (2N,) [m/s] under ``params``: the objective

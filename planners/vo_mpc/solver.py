@@ -23,7 +23,7 @@ import casadi as ca
 import numpy as np
 
 from planners.vo_mpc.config import FEASIBILITY_TOL, VOMPCConfig
-from planners.vo_mpc.numeric import NumericFunction
+from planners.vo_mpc.numeric import NumericFunction, as_input
 from planners.vo_mpc.problem import Problem
 
 __all__ = [
@@ -37,6 +37,9 @@ __all__ = [
 ]
 
 logger = logging.getLogger(__name__)
+
+_NLPSOL_INPUTS: tuple[str, ...] = ("x0", "p", "lbx", "ubx", "lbg", "ubg", "lam_x0", "lam_g0")
+"""An ``nlpsol``'s inputs, in order: what :meth:`CasadiSolver.solve` writes in place."""
 
 _COMPILER_FLAGS: tuple[str, ...] = ("-O1", "-fPIC", "-shared")
 """gcc flags of the JIT build (-O1: most of -O3's speed at a fraction of its compile time)."""
@@ -116,21 +119,27 @@ class CasadiSolver:
             "lbg": -np.inf,
             "ubg": problem.ubg,
         }
+        names = getattr(self._call, "names_in", ())
+        self._in_place = isinstance(self._call, NumericFunction) and names == _NLPSOL_INPUTS
+        if self._in_place:  # x and lam_g, the outputs read
+            self._outputs = tuple(self._call.names_out.index(k) for k in ("x", "lam_g"))
 
     def solve(self, params: np.ndarray, x0: np.ndarray, lam0: np.ndarray | None) -> SolverResult:
         """One nlpsol call; raises what casadi raises, or :class:`SolverError` if it aborted."""
         # Box bounds |v_x|, |v_y| <= v_max are implied by the speed limit; they bound every
         # QP step, which keeps SQP from diverging where the linearised speed limit does not.
         # Slacks (soft constraints) are bounded below by 0.
-        soft = self.problem.soft
-        args: dict[str, Any] = {"x0": x0, "p": params, **self._bounds}
-        if lam0 is not None:
-            args["lam_g0"] = lam0
-        if soft:
-            args["lam_x0"] = self._slack_bound_duals(lam0)
-        sol = self._call(**args)
-        x = np.asarray(sol["x"], dtype=np.float64).ravel()
-        lam = np.asarray(sol["lam_g"], dtype=np.float64).ravel()
+        if self._in_place:
+            x, lam = self._solve_in_place(params, x0, lam0)
+        else:
+            args: dict[str, Any] = {"x0": x0, "p": params, **self._bounds}
+            if lam0 is not None:
+                args["lam_g0"] = lam0
+            if self.problem.soft:
+                args["lam_x0"] = self._slack_bound_duals(lam0)
+            sol = self._call(**args)
+            x = np.asarray(sol["x"], dtype=np.float64).ravel()
+            lam = np.asarray(sol["lam_g"], dtype=np.float64).ravel()
         try:
             stats = self._call.stats()
         except Exception as exc:
@@ -141,7 +150,32 @@ class CasadiSolver:
             x, lam, str(stats.get("return_status", "")), bool(stats.get("success", False))
         )
 
-    def _slack_bound_duals(self, lam0: np.ndarray | None) -> np.ndarray:
+    def _solve_in_place(
+        self, params: np.ndarray, x0: np.ndarray, lam0: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The keyword call's evaluation, written straight into the buffer's inputs (every
+        input, as the call does; lam_g0 and lam_x0 default to 0): (x, lam_g), copies."""
+        call = self._call
+        x0_in, p_in, lbx_in, ubx_in, lbg_in, ubg_in, lam_x_in, lam_g_in = call.inputs
+        bounds = self._bounds
+        x0_in[...] = as_input(x0)
+        p_in[...] = as_input(params)
+        lbx_in[...] = bounds["lbx"]
+        ubx_in[...] = bounds["ubx"]
+        lbg_in[...] = bounds["lbg"]
+        ubg_in[...] = bounds["ubg"]
+        lam_g_in[...] = 0.0 if lam0 is None else as_input(lam0)
+        if self.problem.soft:
+            self._slack_bound_duals(lam0, out=lam_x_in)
+        else:
+            lam_x_in[...] = 0.0
+        call.evaluate()
+        x_out, lam_out = self._outputs
+        return call.outputs[x_out].copy(), call.outputs[lam_out].copy()
+
+    def _slack_bound_duals(
+        self, lam0: np.ndarray | None, out: np.ndarray | None = None
+    ) -> np.ndarray:
         """Warm start of the bound multipliers: 0 on the velocity boxes; on the scaled
         slack σ_j, min(Σ_k λ_jk / w − 1, 0) (casadi's sign: negative at an active lower
         bound; w the slack weight), which makes the Lagrangian stationary in σ_j for the
@@ -153,12 +187,19 @@ class CasadiSolver:
         """
         problem = self.problem
         n, k = problem.n_steps, problem.n_slots
-        lam_x = np.zeros(problem.n_x)
-        vo = np.zeros(k) if lam0 is None else np.asarray(lam0)[: n * k].reshape(n, k).sum(axis=0)
-        walls = 0.0
-        if lam0 is not None:
-            walls = float(np.sum(np.asarray(lam0)[problem.n_vo_rows : problem.n_position_rows]))
-        lam_x[2 * n :] = np.minimum(np.append(vo, walls) / problem.slack_weight - 1.0, 0.0)
+        lam_x = np.zeros(problem.n_x) if out is None else out
+        slacks = lam_x[2 * n :]
+        if lam0 is None:
+            slacks[...] = 0.0
+        else:
+            lam0 = np.asarray(lam0)
+            slacks[:k] = lam0[: n * k].reshape(n, k).sum(axis=0)
+            slacks[k] = lam0[problem.n_vo_rows : problem.n_position_rows].sum()
+        np.divide(slacks, problem.slack_weight, out=slacks)
+        np.subtract(slacks, 1.0, out=slacks)
+        np.minimum(slacks, 0.0, out=slacks)
+        if out is not None:
+            lam_x[: 2 * n] = 0.0
         return lam_x
 
 
