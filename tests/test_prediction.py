@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vo_gym.interface import parse_observation
-from vo_gym.kalman import ca_process_noise, ca_transition, make_ca_filter
+from vo_gym.kalman import ca_process_noise, ca_transition, forecast_covariances, make_ca_filter
 from vo_gym.prediction import ObstacleTracker, TrackerConfig
 
 DT = 0.1
@@ -81,25 +81,40 @@ def _tracker_with_history(seed=5, h=4, n=30, **overrides):
 @pytest.mark.parametrize("dt", [None, 0.25])
 def test_vectorized_forecast_equals_filterpy_predict_loop(dt):
     tracker = _tracker_with_history()
-    rng = np.random.default_rng(11)
-    for h in range(len(tracker)):  # correlated covariances, so sigma's eigen-part counts
-        m = rng.normal(0.0, 0.3, (6, 6))
-        tracker._p[h] = m @ m.T + 1e-3 * np.eye(6)  # the stacked covariances, row = slot
     n = 15
     fc = tracker.forecast(n, dt=dt)
     step = DT if dt is None else dt
+    q = tracker.config.process_noise
+    rng = np.random.default_rng(11)
+    correlated = []  # covariances with correlations, so sigma's eigen-part counts
     for h, ident in enumerate(fc.ids):
         kf = copy.deepcopy(tracker.filters[int(ident)])
         if dt is not None:
-            kf.F, kf.Q = ca_transition(step), ca_process_noise(step, tracker.config.process_noise)
+            kf.F, kf.Q = ca_transition(step), ca_process_noise(step, q)
+        m = rng.normal(0.0, 0.3, (6, 6))
+        twin = copy.deepcopy(kf)
+        twin.P = m @ m.T + 1e-3 * np.eye(6)
+        correlated.append(twin.P.copy())
+        twin_cov, twin_sigma = forecast_covariances(twin.P[None], step, q, n)
         for k in range(n + 1):
             if k:
                 kf.predict()
+                twin.predict()
             assert np.allclose(fc.positions[h, k], kf.x[0:2, 0], rtol=1e-12, atol=1e-12)
             assert np.allclose(fc.velocities[h, k], kf.x[2:4, 0], rtol=1e-12, atol=1e-12)
-            assert np.allclose(fc.position_cov[h, k], kf.P[0:2, 0:2], rtol=1e-10, atol=1e-14)
-            eig_max = np.linalg.eigvalsh(kf.P[0:2, 0:2])[-1]
-            assert fc.sigma[h, k] == pytest.approx(np.sqrt(eig_max), rel=1e-9)
+            for cov, sigma, f in (
+                (fc.position_cov[h, k], fc.sigma[h, k], kf),
+                (twin_cov[0, k], twin_sigma[0, k], twin),
+            ):
+                assert np.allclose(cov, f.P[0:2, 0:2], rtol=1e-10, atol=1e-14)
+                eig_max = np.linalg.eigvalsh(f.P[0:2, 0:2])[-1]
+                assert sigma == pytest.approx(np.sqrt(eig_max), rel=1e-9)
+    # stacked, each matrix as on its own
+    stacked = forecast_covariances(np.array(correlated), step, q, n)
+    for h, p in enumerate(correlated):
+        alone = forecast_covariances(p[None], step, q, n)
+        assert np.array_equal(stacked[0][h], alone[0][0])
+        assert np.array_equal(stacked[1][h], alone[1][0])
     assert fc.dt == step
 
 

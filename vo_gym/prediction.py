@@ -67,7 +67,6 @@ import copy
 import logging
 import math
 from dataclasses import dataclass, fields
-from functools import lru_cache
 from types import MappingProxyType
 from typing import Any
 
@@ -75,7 +74,14 @@ import numpy as np
 from filterpy.kalman import KalmanFilter
 
 from vo_gym.interface import Observation
-from vo_gym.kalman import DIM_X, DIM_Z, batch_predict, batch_update, make_ca_filter, propagators
+from vo_gym.kalman import (
+    DIM_X,
+    DIM_Z,
+    CovarianceSchedule,
+    horizon_weights,
+    make_ca_filter,
+    propagators,
+)
 from vo_gym.validation import check_int, check_measurements, check_real
 
 __all__ = ["Forecast", "ObstacleTracker", "TrackerConfig"]
@@ -192,23 +198,25 @@ class Forecast:
         return self.positions.shape[1] - 1
 
 
-@lru_cache(maxsize=32)
-def _horizon_weights(step: float, n_steps: int, dt: float, n_alpha: int) -> np.ndarray:
-    """(N+1, A) weights mapping alpha at j*dt ahead (j = 1..A) to the forecast instants
-    k*step (k = 0..N): linear interpolation in time, held constant before dt and beyond
-    A*dt. Cached like :func:`vo_gym.kalman.propagators`."""
-    t = step * np.arange(n_steps + 1)
-    knots = dt * np.arange(1, n_alpha + 1)
-    weights = np.array([np.interp(t, knots, e) for e in np.eye(n_alpha)]).T
-    weights.flags.writeable = False
-    return weights
-
-
-def _largest_std(cov: np.ndarray) -> np.ndarray:
-    """sqrt of the largest eigenvalue of symmetric 2x2 matrices (..., 2, 2), closed form."""
-    a, b, c = cov[..., 0, 0], cov[..., 0, 1], cov[..., 1, 1]
-    half_trace, half_gap = 0.5 * (a + c), 0.5 * (a - c)
-    return np.sqrt(np.maximum(half_trace + np.hypot(half_gap, b), 0.0))
+def _parsed_measurements(
+    ids: np.ndarray, positions: np.ndarray, velocities: np.ndarray, radii: np.ndarray
+) -> bool:
+    """Whether the measurements pass :func:`~vo_gym.validation.check_measurements`
+    unchanged: int64 ids (M,), unique; float64 positions and velocities (M, 2) and radii
+    (M,), all finite, radii >= 0."""
+    m = len(ids)
+    return (
+        ids.dtype == np.int64
+        and ids.ndim == 1
+        and positions.dtype == velocities.dtype == radii.dtype == np.float64
+        and positions.shape == velocities.shape == (m, 2)
+        and radii.shape == (m,)
+        and bool(np.isfinite(positions).all())
+        and bool(np.isfinite(velocities).all())
+        and bool(np.isfinite(radii).all())
+        and not bool((radii < 0.0).any())
+        and len(set(ids.tolist())) == m
+    )
 
 
 # ---------------------------------------------------------------------------------------
@@ -224,13 +232,16 @@ class ObstacleTracker:
     and the initial P) is filterpy's (:func:`vo_gym.kalman.make_ca_filter`); their states
     are kept stacked, one row per track in the slot order of the last update, and every
     update runs filterpy's predict and update equations for all tracks at once
-    (:func:`vo_gym.kalman.batch_predict`, :func:`vo_gym.kalman.batch_update`).
+    (:func:`vo_gym.kalman.batch_predict`, :func:`vo_gym.kalman.batch_update`). Their
+    covariance half depends on a track's age alone (updates since its first sighting):
+    P, the gain and every forecast covariance are looked up by age in a
+    :class:`~vo_gym.kalman.CovarianceSchedule`, the same numbers bit for bit.
 
     With adaptive inflation the tracker also keeps, per track: ``alpha`` (A,), the
-    calibration ratio at 1..A steps ahead; the forecasts issued over the last A updates,
-    kept in a ring (the latest at slot ``head``), its column i the forecast i+1 steps ahead
-    of its issue (means (A, A, 2) [m], covariances (A, A, 2, 2) [m^2]: forecast
-    covariance plus the position measurement noise); and how many of those are valid.
+    calibration ratio at 1..A steps ahead; the means of the forecasts issued over the last
+    A updates, kept in a ring (the latest at slot ``head``), its column i the forecast i+1
+    steps ahead of its issue (A, A, 2) [m] (their covariances, by age, in the schedule);
+    and how many of those are valid.
     """
 
     def __init__(self, config: TrackerConfig) -> None:
@@ -248,14 +259,16 @@ class ObstacleTracker:
         self._ids: list[int] = []
         self._slot: dict[int, int] = {}  # id -> row of the stacked arrays
         self._x = np.empty((0, DIM_X, 1))  # states (H, 6, 1)
-        self._p = np.empty((0, DIM_X, DIM_X))  # covariances (H, 6, 6)
+        self._age = np.zeros(0, dtype=np.int64)  # (folded) updates since each first sighting
+        self._measured_cov = (c.position_noise**2) * np.eye(2)  # position block of R [m^2]
+        self._schedule = CovarianceSchedule(
+            self._model, c.dt, c.process_noise, a, self._measured_cov
+        )  # the covariances, gains and forecast covariances by age
         self._radii = np.empty(0)  # last measured radii [m]
         self._alpha = np.ones((0, a))  # calibration ratios (adaptive)
         self._means = np.zeros((0, a, a, 2))  # issued forecast means [m] (adaptive)
-        self._covs = np.zeros((0, a, a, 2, 2))  # issued forecast covariances [m^2] (adaptive)
-        self._issued = np.zeros(0, dtype=np.int64)  # valid rows of means/covs (adaptive)
-        self._head = 0  # ring slot of the latest issued forecasts in means/covs (adaptive)
-        self._measured_cov = (c.position_noise**2) * np.eye(2)  # position block of R [m^2]
+        self._issued = np.zeros(0, dtype=np.int64)  # valid rows of means (adaptive)
+        self._head = 0  # ring slot of the latest issued forecasts in means (adaptive)
 
     def reset(self) -> None:
         """Drop every track (call at an episode's start)."""
@@ -278,7 +291,7 @@ class ObstacleTracker:
         out = {}
         for h, ident in enumerate(self._ids):
             kf = copy.deepcopy(self._model)
-            kf.x, kf.P = self._x[h].copy(), self._p[h].copy()
+            kf.x, kf.P = self._x[h].copy(), self._schedule.post(self._age[h])
             out[ident] = kf
         return MappingProxyType(out)
 
@@ -286,18 +299,20 @@ class ObstacleTracker:
         """Copies of the track ``ident``'s state x (6,) [m, m/s, m/s^2] and covariance
         P (6, 6); KeyError if no live track has that identity."""
         h = self._slot[int(ident)]
-        return self._x[h, :, 0].copy(), self._p[h].copy()
+        return self._x[h, :, 0].copy(), self._schedule.post(self._age[h])
 
     def observe(self, obs: Observation) -> None:
-        """:meth:`update` from a parsed observation (its obstacles are all valid)."""
-        m = len(obs.obstacle_ids)
-        self.update(
-            obs.obstacle_ids,
-            np.ones(m, dtype=bool),
-            obs.obstacle_positions,
-            obs.obstacle_velocities,
-            obs.obstacle_radii,
-        )
+        """:meth:`update` from a parsed observation (its obstacles are all valid).
+
+        Arrays as :func:`~vo_gym.interface.parse_observation` makes them (int64 ids,
+        float64 rows, all finite, radii >= 0, ids unique) skip :meth:`update`'s
+        conversions; anything else goes through them (and their errors)."""
+        ids, positions = obs.obstacle_ids, obs.obstacle_positions
+        velocities, radii = obs.obstacle_velocities, obs.obstacle_radii
+        if _parsed_measurements(ids, positions, velocities, radii):
+            self._update(ids, positions, velocities, radii)
+        else:
+            self.update(ids, np.ones(len(ids), dtype=bool), positions, velocities, radii)
 
     def update(
         self,
@@ -319,10 +334,17 @@ class ObstacleTracker:
         ids, positions, velocities, radii = check_measurements(
             ids, mask, positions, velocities, radii
         )
+        self._update(ids, positions, velocities, radii)
+
+    def _update(
+        self, ids: np.ndarray, positions: np.ndarray, velocities: np.ndarray, radii: np.ndarray
+    ) -> None:
+        """:meth:`update` of checked measurements: the valid slots' int64 ids, float64
+        positions (H, 2) [m], velocities (H, 2) [m/s] and radii (H,) [m]."""
         id_list = ids.tolist()
         z = np.concatenate([positions, velocities], axis=1)[:, :, None]  # (H, 4, 1)
         self._radii = radii.astype(np.float64)
-        model = self._model
+        model, schedule = self._model, self._schedule
         if id_list == self._ids:  # the same tracks in the same slots: no re-stacking
             kept = None
         else:
@@ -334,22 +356,28 @@ class ObstacleTracker:
             for ident in ids[~kept].tolist():
                 logger.debug("track %d started", ident)
             self._select(old, id_list)
+        # filterpy's predict and update (batch_predict, batch_update), their covariance
+        # half looked up by age: x = F x, then x + K (z - H x)
         if kept is None or kept.all():
             if id_list:
-                x, p = batch_predict(self._x, self._p, model.F, model.Q)
+                ages = schedule.advance(self._age)
+                x = model.F @ self._x
                 if self.config.adaptive:
                     self._calibrate(None, positions)
-                self._x, self._p = batch_update(x, p, z, model.H, model.R)
+                self._x = x + schedule.gains(ages) @ (z - model.H @ x)
+                self._age = ages
         else:
             if kept.any():
-                x, p = batch_predict(self._x[kept], self._p[kept], model.F, model.Q)
+                ages = schedule.advance(self._age[kept])
+                x = model.F @ self._x[kept]
                 if self.config.adaptive:
                     self._calibrate(kept, positions[kept])
-                self._x[kept], self._p[kept] = batch_update(x, p, z[kept], model.H, model.R)
+                self._x[kept] = x + schedule.gains(ages) @ (z[kept] - model.H @ x)
+                self._age[kept] = ages
             new = ~kept
             self._x[new, :DIM_Z] = z[new]
             self._x[new, DIM_Z:] = 0.0
-            self._p[new] = model.P
+            self._age[new] = 0
         if self.config.adaptive:
             self._issue_forecasts()
 
@@ -362,22 +390,19 @@ class ObstacleTracker:
         self._ids = ids
         self._slot = {ident: h for h, ident in enumerate(ids)}
         if len(self._x):
-            self._x, self._p = self._x[src], self._p[src]
+            self._x, self._age = self._x[src], self._age[src]
         else:
-            self._x, self._p = np.zeros((len(ids), DIM_X, 1)), np.zeros((len(ids), DIM_X, DIM_X))
+            self._x, self._age = np.zeros((len(ids), DIM_X, 1)), np.zeros(len(ids), np.int64)
         if not self.config.adaptive:
             return
         if len(self._alpha):
             self._alpha, self._issued = self._alpha[src], self._issued[src]
-            self._means, self._covs = self._means[src], self._covs[src]
+            self._means = self._means[src]
         else:
             self._alpha, self._issued = np.ones((len(ids), a)), np.zeros(len(ids), np.int64)
-            self._means, self._covs = (
-                np.zeros((len(ids), a, a, 2)),
-                np.zeros((len(ids), a, a, 2, 2)),
-            )
+            self._means = np.zeros((len(ids), a, a, 2))
         self._alpha[new], self._issued[new] = 1.0, 0
-        self._means[new], self._covs[new] = 0.0, np.eye(2)
+        self._means[new] = 0.0
 
     def _calibrate(self, rows: np.ndarray | None, measured: np.ndarray) -> None:
         """Score the measured positions (R, 2) [m] of the tracks ``rows`` (a mask; None:
@@ -390,20 +415,15 @@ class ObstacleTracker:
         a = self.config.calibration_steps
         j = np.arange(a)
         ring = (self._head - j) % a
-        means, covs = (
-            (self._means, self._covs)
-            if rows is None
-            else (
-                self._means[rows],
-                self._covs[rows],
-            )
-        )
+        means = self._means if rows is None else self._means[rows]
         means = means[:, ring, j]  # (R, A, 2): issued j+1 updates ago, j+1 steps ahead
-        s = covs[:, ring, j]  # (R, A, 2, 2)
+        # their covariances S (+ R's position block) depend on the track's age alone
+        ages = self._age if rows is None else self._age[rows]
+        terms = self._schedule.calibration_terms(ages)  # (R, A, 4): S00, S01, S11, det S
         d = measured[:, None, :] - means
-        a_, b, c = s[..., 0, 0], s[..., 0, 1], s[..., 1, 1]
+        a_, b, c, det = terms[..., 0], terms[..., 1], terms[..., 2], terms[..., 3]
         d0, d1 = d[..., 0], d[..., 1]
-        e2 = (c * d0**2 - 2.0 * b * d0 * d1 + a_ * d1**2) / (a_ * c - b * b)
+        e2 = (c * d0**2 - 2.0 * b * d0 * d1 + a_ * d1**2) / det
         cfg, weight = self.config, self._weight
         alpha = self._alpha if rows is None else self._alpha[rows]
         issued = self._issued if rows is None else self._issued[rows]
@@ -421,13 +441,11 @@ class ObstacleTracker:
             return
         cfg = self.config
         a = cfg.calibration_steps
-        powers, noise = propagators(float(cfg.dt), cfg.process_noise, a)
-        x, p = np.ascontiguousarray(self._x[:, :, 0]), self._p
+        powers = propagators(float(cfg.dt), cfg.process_noise, a)[0]
+        x = np.ascontiguousarray(self._x[:, :, 0])
         g = powers[1:, :2]  # (A, 2, 6): rows of F^k giving position, k = 1..A
-        covs = g[None] @ p[:, None] @ g.transpose(0, 2, 1)[None] + noise[None, 1:, :2, :2]
         self._head = (self._head + 1) % a
         self._means[:, self._head] = np.einsum("kij,hj->hki", g, x)  # (H, A, 2)
-        self._covs[:, self._head] = covs + self._measured_cov
         self._issued = np.minimum(self._issued + 1, a)
 
     @property
@@ -451,17 +469,16 @@ class ObstacleTracker:
         """
         n_steps = check_int("n_steps", n_steps, 0)
         step = self.config.dt if dt is None else check_real("dt", dt, 0.0, math.inf, low_open=True)
-        powers, noise = propagators(float(step), self.config.process_noise, n_steps)
+        powers = propagators(float(step), self.config.process_noise, n_steps)[0]
         h = len(self._ids)
-        x, p = np.ascontiguousarray(self._x[:, :, 0]), self._p
+        x = np.ascontiguousarray(self._x[:, :, 0])
         states = np.einsum("kij,hj->hki", powers[:, :4], x)  # (H, N+1, 4): position, velocity
-        g = powers[:, :2]  # (N+1, 2, 6): rows of F^k giving position
-        cov = g[None] @ p[:, None] @ g.transpose(0, 2, 1)[None] + noise[None, :, :2, :2]
-        sigma = _largest_std(cov)
+        covs, sigmas = self._schedule.forecast(step, n_steps)  # by age
+        cov, sigma = covs[self._age], sigmas[self._age]
         radii = self._radii.copy()
         c = self.config
         if c.adaptive:
-            weights = _horizon_weights(float(step), n_steps, float(c.dt), c.calibration_steps)
+            weights = horizon_weights(float(step), n_steps, float(c.dt), c.calibration_steps)
             alpha = self._alpha @ weights.T  # (H, N+1)
             inflation = np.minimum(c.inflation_k * np.sqrt(alpha) * sigma, c.max_inflation)
         else:
