@@ -5,6 +5,8 @@ and whole closed-loop episodes with them against episodes without. Units: m, m/s
 
 from __future__ import annotations
 
+import math
+
 import casadi as ca
 import gymnasium as gym
 import numpy as np
@@ -16,6 +18,7 @@ from hypothesis import strategies as st
 import planners
 import vo_gym
 from planners.vo_mpc import VOMPCConfig, VOMPCPlanner
+from planners.vo_mpc.plans import within_limits
 from planners.vo_mpc.problem import build_problem
 from planners.vo_mpc.solver import _solver_options, casadi_solvers, derivative_functions
 
@@ -189,3 +192,62 @@ def _problems(cfg):
     if cfg not in _PROBLEMS:
         _PROBLEMS[cfg] = build_problem(cfg, SPEC, SPEC.dt)
     return _PROBLEMS[cfg]
+
+
+def _plain_within_limits(plan, v0, v_max, dv_max):
+    """within_limits as it was: the plan's rows set one by one, fresh 2-vectors for the
+    dot products (``@``)."""
+    out = np.array(plan, dtype=np.float64, copy=True)
+    px, py = float(v0[0]), float(v0[1])
+    for k, (x, y) in enumerate(out.tolist()):
+        dx, dy = x - px, y - py
+        step = math.hypot(dx, dy)
+        if step <= dv_max and math.hypot(x, y) <= v_max:
+            px, py = x, y
+            continue
+        lam = min(1.0, dv_max / step) if step > 0.0 else 1.0
+        nx, ny = px + lam * dx, py + lam * dy
+        if math.hypot(nx, ny) > v_max:
+            prev, d = np.array([px, py]), np.array([dx, dy])
+            c = float(prev @ prev) - v_max * v_max
+            if c <= 0.0:
+                a, b = float(d @ d), 2.0 * float(prev @ d)
+                lam = min(lam, (-b + math.sqrt(max(b * b - 4.0 * a * c, 0.0))) / (2.0 * a))
+                nx, ny = px + lam * dx, py + lam * dy
+        speed = math.hypot(nx, ny)
+        if speed > v_max:
+            scale = v_max / speed
+            nx, ny = nx * scale, ny * scale
+        out[k] = px, py = nx, ny
+    return out
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    n=st.integers(0, 12),
+    seed=st.integers(0, 2**32 - 1),
+    excess=st.sampled_from([0.0, 1e-9, 1e-6, 1e-3, 0.3]),
+    v_max=st.floats(0.5, 2.0),
+    dv_max=st.floats(0.01, 0.5),
+)
+def test_within_limits_equals_its_plain_form_bit_for_bit(n, seed, excess, v_max, dv_max):
+    rng = np.random.default_rng(seed)
+    angles = rng.uniform(-np.pi, np.pi, n)
+    speeds = v_max * (1.0 + excess * rng.uniform(-1.0, 1.0, n))
+    plan = np.stack([speeds * np.cos(angles), speeds * np.sin(angles)], axis=1).reshape(n, 2)
+    if rng.random() < 0.5:  # a smooth plan near the limits, like a solver's
+        plan = v_max * (1.0 + excess) * np.tile([np.cos(angles[:1]), np.sin(angles[:1])], n).T
+        plan = plan.reshape(n, 2)
+    v0 = rng.uniform(-1.2, 1.2, 2) * v_max
+    mine = within_limits(plan, v0, v_max, dv_max)
+    plain = _plain_within_limits(plan, v0, v_max, dv_max)
+    assert mine.shape == plain.shape == (n, 2) and mine.dtype == np.float64
+    assert mine.tobytes() == plain.tobytes()
+    assert mine is not plan
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-3.0, 3.0), min_size=4, max_size=4))
+def test_np_dot_of_two_vectors_is_the_matmul(values):
+    a, b = np.array(values[:2]), np.array(values[2:])
+    assert float(np.dot(a, b)) == float(a @ b) and float(np.dot(a, a)) == float(a @ a)

@@ -285,7 +285,7 @@ class CovarianceSchedule:
 
     def calibration_terms(self, ages: np.ndarray) -> np.ndarray:
         """(H, A, 4) for tracks of (folded) ``ages`` before an update: of the forecast
-        issued j+1 updates ago for now (j = 0..A-1), its covariance's s00, s01, s11 and
+        issued j+1 updates ago for now (j = 0..A-1), its covariance's s00, 2 s01, s11 and
         determinant s00 s11 - s01 s01 [m^2, m^4]; the identity's where it was not issued."""
         return self._terms.array[ages]
 
@@ -357,4 +357,5 @@ class CovarianceSchedule:
         for j in range(min(age, a - 1) + 1):  # issued j+1 updates ago, at age - j
             s[j] = self._issued[age - j][j]
         s00, s01, s11 = s[:, 0, 0], s[:, 0, 1], s[:, 1, 1]
-        self._terms.append(np.stack([s00, s01, s11, s00 * s11 - s01 * s01], axis=1)[None])
+        terms = [s00, 2.0 * s01, s11, s00 * s11 - s01 * s01]
+        self._terms.append(np.stack(terms, axis=1)[None])

@@ -269,6 +269,8 @@ class ObstacleTracker:
         self._means = np.zeros((0, a, a, 2))  # issued forecast means [m] (adaptive)
         self._issued = np.zeros(0, dtype=np.int64)  # valid rows of means (adaptive)
         self._head = 0  # ring slot of the latest issued forecasts in means (adaptive)
+        self._columns = np.arange(a)  # j: the forecasts issued j+1 updates ago
+        self._rings = (np.arange(a)[:, None] - self._columns) % a  # head -> their ring slots
 
     def reset(self) -> None:
         """Drop every track (call at an episode's start)."""
@@ -412,23 +414,24 @@ class ObstacleTracker:
         The forecasts are kept in a ring over the last A updates (:meth:`_issue_forecasts`):
         the one issued j+1 updates ago is at ring slot (head - j) mod A, and its column j
         is its forecast for now."""
-        a = self.config.calibration_steps
-        j = np.arange(a)
-        ring = (self._head - j) % a
+        a, j = self.config.calibration_steps, self._columns
         means = self._means if rows is None else self._means[rows]
-        means = means[:, ring, j]  # (R, A, 2): issued j+1 updates ago, j+1 steps ahead
+        # (R, A, 2): issued j+1 updates ago, j+1 steps ahead; ring slot (head - j) mod A
+        means = means[:, self._rings[self._head], j]
         # their covariances S (+ R's position block) depend on the track's age alone
         ages = self._age if rows is None else self._age[rows]
-        terms = self._schedule.calibration_terms(ages)  # (R, A, 4): S00, S01, S11, det S
+        terms = self._schedule.calibration_terms(ages)  # (R, A, 4): S00, 2 S01, S11, det S
         d = measured[:, None, :] - means
-        a_, b, c, det = terms[..., 0], terms[..., 1], terms[..., 2], terms[..., 3]
+        a_, b2, c, det = terms[..., 0], terms[..., 1], terms[..., 2], terms[..., 3]
         d0, d1 = d[..., 0], d[..., 1]
-        e2 = (c * d0**2 - 2.0 * b * d0 * d1 + a_ * d1**2) / det
+        e2 = (c * d0**2 - b2 * d0 * d1 + a_ * d1**2) / det  # b2 * d0 * d1 = 2.0 * b * d0 * d1
         cfg, weight = self.config, self._weight
         alpha = self._alpha if rows is None else self._alpha[rows]
         issued = self._issued if rows is None else self._issued[rows]
-        moved = np.clip((1.0 - weight) * alpha + weight * 0.5 * e2, cfg.alpha_min, cfg.alpha_max)
-        moved = np.where(j[None, :] < issued[:, None], moved, alpha)
+        moved = (1.0 - weight) * alpha + (weight * 0.5) * e2  # = (1-w) alpha + w * 0.5 * e2
+        moved = np.minimum(np.maximum(moved, cfg.alpha_min), cfg.alpha_max)  # np.clip's
+        if len(issued) and issued.min() < a:
+            moved = np.where(j[None, :] < issued[:, None], moved, alpha)
         if rows is None:
             self._alpha = moved
         else:

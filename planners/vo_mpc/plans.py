@@ -19,6 +19,8 @@ __all__ = [
     "within_limits",
 ]
 
+_dot = np.dot  # numpy's dot of two 2-vectors (BLAS ddot), as ``a @ b``
+
 RADIUS_CAP_SLACK = 0.01
 """[m] How much closer than now a plan may bring an obstacle whose margin was entered."""
 
@@ -65,9 +67,13 @@ def within_limits(plan: np.ndarray, v0: np.ndarray, v_max: float, dv_max: float)
     out = np.array(plan, dtype=np.float64, copy=True)
     v0 = np.asarray(v0, dtype=np.float64)
     # Python floats: the same IEEE operations as on 2-vectors, without the arrays; the
-    # dot products stay numpy's (they round like a fused multiply-add).
+    # dot products stay numpy's (they round like a fused multiply-add), on two scratch
+    # 2-vectors.
     px, py = float(v0[0]), float(v0[1])
-    for k, (x, y) in enumerate(out.tolist()):
+    prev, d = np.empty(2), np.empty(2)
+    rows = out.tolist()
+    changed = False
+    for k, (x, y) in enumerate(rows):
         dx, dy = x - px, y - py
         step = math.hypot(dx, dy)
         if step <= dv_max and math.hypot(x, y) <= v_max:
@@ -76,19 +82,20 @@ def within_limits(plan: np.ndarray, v0: np.ndarray, v_max: float, dv_max: float)
         lam = min(1.0, dv_max / step) if step > 0.0 else 1.0
         nx, ny = px + lam * dx, py + lam * dy
         if math.hypot(nx, ny) > v_max:
-            prev, d = np.array([px, py]), np.array([dx, dy])
-            c = float(prev @ prev) - v_max * v_max
+            prev[0], prev[1], d[0], d[1] = px, py, dx, dy
+            c = float(_dot(prev, prev)) - v_max * v_max
             if c <= 0.0:
                 # Largest l in [0, lam] with |prev + l d| = v_max: root of a l^2 + b l + c.
-                a, b = float(d @ d), 2.0 * float(prev @ d)
+                a, b = float(_dot(d, d)), 2.0 * float(_dot(prev, d))
                 lam = min(lam, (-b + math.sqrt(max(b * b - 4.0 * a * c, 0.0))) / (2.0 * a))
                 nx, ny = px + lam * dx, py + lam * dy
         speed = math.hypot(nx, ny)
         if speed > v_max:  # v_{k-1} itself was too fast (a measured v_0): limit the speed
             scale = v_max / speed
             nx, ny = nx * scale, ny * scale
-        out[k] = px, py = nx, ny
-    return out
+        rows[k] = px, py = nx, ny
+        changed = True
+    return np.array(rows, dtype=np.float64) if changed else out
 
 
 def shifted_plan(plan: np.ndarray) -> np.ndarray:
