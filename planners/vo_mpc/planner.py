@@ -335,12 +335,15 @@ class VOMPCPlanner(Planner):
         if m == 0:
             return x0
         plan = x0.reshape(n, 2)
-        starts = position + self.problem.step_dt * np.vstack([np.zeros(2), np.cumsum(plan, 0)[:-1]])
+        travelled = np.zeros((n, 2))  # p_{k-1} - p_0 over step_dt
+        np.cumsum(plan[:-1], axis=0, out=travelled[1:])
+        starts = position + self.problem.step_dt * travelled
         rel = obstacle_positions - starts  # (M, N, 2): p_B[k-1] - p_{k-1}
         w = plan - obstacle_velocities
-        miss = np.abs(rel[..., 0] * w[..., 1] - rel[..., 1] * w[..., 0])  # |w| x distance
-        closing = np.sum(rel * w, axis=-1) > 0.0
-        head_on = closing & (miss < self.config.vo_eps * np.hypot(w[..., 0], w[..., 1]))
+        rx, ry, wx, wy = rel[..., 0], rel[..., 1], w[..., 0], w[..., 1]
+        miss = np.abs(rx * wy - ry * wx)  # |w| x distance
+        closing = rx * wx + ry * wy > 0.0  # the sum over the 2 coordinates
+        head_on = closing & (miss < self.config.vo_eps * np.hypot(wx, wy))
         if not head_on.any():
             return x0
         g = self.problem.hard_rows(x0, params)[: n * self.problem.n_slots]

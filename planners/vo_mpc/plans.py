@@ -52,7 +52,8 @@ def combined_radii(
     dist = np.hypot(now[:, 0] - position[0], now[:, 1] - position[1])
     cap = np.maximum(dist - RADIUS_CAP_SLACK, forecast.radii + robot_radius)
     entered = cap < combined[:, 1]
-    combined[entered] = np.minimum(combined[entered], cap[entered, None])
+    if entered.any():
+        combined[entered] = np.minimum(combined[entered], cap[entered, None])
     return combined
 
 
@@ -123,10 +124,12 @@ def shifted_duals(
     k = len(slot_ids)
     old_slot = {ident: j for j, ident in enumerate(slot_ids.tolist()) if ident >= 0}
     pairs = [(new, old_slot[i]) for new, i in enumerate(ids.tolist()) if i in old_slot]
-    vo_prev = lam_prev[: n * k].reshape(n, k)
-    vo = np.zeros((n, k))
+    out = np.zeros(len(lam_prev))
+    vo_prev, vo = lam_prev[: n * k].reshape(n, k), out[: n * k].reshape(n, k)
     if pairs:
         new, old = np.array(pairs).T
         vo[:-1, new], vo[-1, new] = vo_prev[1:, old], vo_prev[-1, old]
-    rest = lam_prev[n * k :].reshape(-1, n)  # walls (4), speeds, changes
-    return np.concatenate([vo.ravel(), np.hstack([rest[:, 1:], rest[:, -1:]]).ravel()])
+    # walls (4), speeds, changes: each block of N rows one step on, its last row kept
+    rest_prev, rest = lam_prev[n * k :].reshape(-1, n), out[n * k :].reshape(-1, n)
+    rest[:, :-1], rest[:, -1] = rest_prev[:, 1:], rest_prev[:, -1]
+    return out

@@ -93,7 +93,7 @@ def relevant_tracks(
     speed_b = np.hypot(vel[..., 0], vel[..., 1])
     robot_reach = max_speed * step_dt * np.arange(n)
     gap = dist - robot_reach - (max_speed + speed_b) * tau - combined_radii[:, 1 : n + 1]
-    return np.any(gap <= 0.0, axis=1)
+    return (gap <= 0.0).any(axis=1)
 
 
 def trusted_steps(
@@ -256,34 +256,24 @@ class Problem:
         limits = np.where(walls_on > 0.0, limits, 0.0)
         n, k = self.n_steps, self.n_slots
         m = len(radii)
-        pos, vel, rad, flags = (
-            np.zeros((k, n, 2)),
-            np.zeros((k, n, 2)),
-            np.zeros((k, n)),
-            np.zeros((k, n)),
-        )
-        pos[:m], vel[:m], rad[:m] = positions, velocities, radii
-        flags[:m] = 1.0 if active is None else active
         # The layout of ``p`` in :func:`_symbolic_problem`: vec() of the K x 2N and K x N
-        # matrices is column-major, i.e. step-major, then coordinate, then slot.
-        return np.concatenate(
-            [
-                position,
-                velocity,
-                waypoint,
-                pos.transpose(1, 2, 0).ravel(),
-                vel.transpose(1, 2, 0).ravel(),
-                rad.T.ravel(),
-                flags.T.ravel(),
-                limits,
-                walls_on,
-                *(
-                    [np.asarray(frames, dtype=np.float64).reshape(n * 2)]
-                    if frames is not None
-                    else []
-                ),
-            ]
-        )
+        # matrices is column-major, i.e. step-major, then coordinate, then slot; slots
+        # M..K-1 stay 0 (switched off).
+        nk = n * k
+        out = np.zeros(6 + 6 * nk + 8 + (2 * n if frames is not None else 0))
+        out[0:2], out[2:4], out[4:6] = position, velocity, waypoint
+        blocks = 6 + np.cumsum([0, 2 * nk, 2 * nk, nk, nk])
+        pos, vel = (out[b : b + 2 * nk].reshape(n, 2, k) for b in blocks[:2])
+        rad, flags = (out[b : b + nk].reshape(n, k) for b in blocks[2:4])
+        pos[:, :, :m] = np.asarray(positions).transpose(1, 2, 0)
+        vel[:, :, :m] = np.asarray(velocities).transpose(1, 2, 0)
+        rad[:, :m] = np.asarray(radii).T
+        flags[:, :m] = 1.0 if active is None else np.asarray(active).T
+        end = blocks[4]
+        out[end : end + 4], out[end + 4 : end + 8] = limits, walls_on
+        if frames is not None:
+            out[end + 8 :] = np.asarray(frames, dtype=np.float64).reshape(n * 2)
+        return out
 
     def hard_rows(self, plan: np.ndarray, params: Any) -> np.ndarray:
         """:attr:`constraints` of ``plan`` (N, 2) or (2N,) [m/s] under ``params`` (the
@@ -322,10 +312,12 @@ class Problem:
         """Per slot, the largest VO value of ``plan`` over the steps, then the largest wall
         row's, each at least 0: (K + 1,) [m]."""
         g = self.hard_rows(plan, params)
-        vo = g[: self.n_vo_rows].reshape(self.n_steps, self.n_slots)
-        per_slot = vo.max(axis=0) if vo.size else np.zeros(self.n_slots)
-        wall = g[self.n_vo_rows : self.n_position_rows].max()
-        return np.maximum(np.append(per_slot, wall), 0.0)
+        k = self.n_slots
+        out = np.zeros(k + 1)
+        if k:
+            out[:k] = g[: self.n_vo_rows].reshape(self.n_steps, k).max(axis=0)
+        out[k] = g[self.n_vo_rows : self.n_position_rows].max()
+        return np.maximum(out, 0.0, out=out)
 
     def violation(self, plan: np.ndarray, params: np.ndarray, steps: int | None = None) -> float:
         """Largest violation [m or m²/s²] of the hard constraints of ``plan`` (N, 2) under
@@ -348,11 +340,11 @@ class Problem:
         hard rows: the violation the planner accepts a solve by (with soft constraints
         :meth:`limit_violation`, else :meth:`violation`) and :meth:`penetration` [m]."""
         g = self.hard_rows(plan, params)
-        excess = g - self.ubg
-        checked = excess[self.n_position_rows :] if self.soft else excess
-        violation = float(np.max(checked)) if checked.size else -math.inf
+        start = self.n_position_rows if self.soft else 0
+        checked = g[start:] - self.ubg[start:]
+        violation = float(checked.max()) if checked.size else -math.inf
         position = g[: self.n_position_rows]
-        penetration = max(float(np.max(position)), 0.0) if position.size else 0.0
+        penetration = max(float(position.max()), 0.0) if position.size else 0.0
         return violation, penetration
 
     def penetration(self, plan: np.ndarray, params: np.ndarray) -> float:
