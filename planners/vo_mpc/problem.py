@@ -260,16 +260,19 @@ class Problem:
         # matrices is column-major, i.e. step-major, then coordinate, then slot; slots
         # M..K-1 stay 0 (switched off).
         nk = n * k
-        out = np.zeros(6 + 6 * nk + 8 + (2 * n if frames is not None else 0))
+        end = 6 + 6 * nk
+        out = np.zeros(end + 8 + (2 * n if frames is not None else 0))
         out[0:2], out[2:4], out[4:6] = position, velocity, waypoint
-        blocks = 6 + np.cumsum([0, 2 * nk, 2 * nk, nk, nk])
-        pos, vel = (out[b : b + 2 * nk].reshape(n, 2, k) for b in blocks[:2])
-        rad, flags = (out[b : b + nk].reshape(n, k) for b in blocks[2:4])
-        pos[:, :, :m] = np.asarray(positions).transpose(1, 2, 0)
-        vel[:, :, :m] = np.asarray(velocities).transpose(1, 2, 0)
-        rad[:, :m] = np.asarray(radii).T
-        flags[:, :m] = 1.0 if active is None else np.asarray(active).T
-        end = blocks[4]
+        if m:
+            slots = out[6:end]
+            pos = slots[: 2 * nk].reshape(n, 2, k)
+            vel = slots[2 * nk : 4 * nk].reshape(n, 2, k)
+            rad = slots[4 * nk : 5 * nk].reshape(n, k)
+            pos[:, :, :m] = np.asarray(positions).transpose(1, 2, 0)
+            vel[:, :, :m] = np.asarray(velocities).transpose(1, 2, 0)
+            rad[:, :m] = np.asarray(radii).T
+            flags = slots[5 * nk :].reshape(n, k)
+            flags[:, :m] = 1.0 if active is None else np.asarray(active).T
         out[end : end + 4], out[end + 4 : end + 8] = limits, walls_on
         if frames is not None:
             out[end + 8 :] = np.asarray(frames, dtype=np.float64).reshape(n * 2)
