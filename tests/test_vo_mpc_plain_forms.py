@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from planners.vo_mpc import VOMPCConfig, VOMPCPlanner
 from planners.vo_mpc.planner import NEAR_ACTIVE, SYMMETRY_NUDGE
-from planners.vo_mpc.plans import RADIUS_CAP_SLACK, combined_radii, shifted_duals
+from planners.vo_mpc.plans import RADIUS_CAP_SLACK, combined_radii, shifted_duals, shifted_plan
 from planners.vo_mpc.problem import build_problem
 
 SPEC = default_spec()
@@ -197,3 +197,37 @@ def test_combined_radii_equal_their_plain_form(seed, h, close):
     entered = cap < plain[:, 1]
     plain[entered] = np.minimum(plain[entered], cap[entered, None])
     assert mine.tobytes() == plain.tobytes()
+
+
+@settings(max_examples=60, deadline=None)
+@given(n=st.integers(1, 12), seed=st.integers(0, 2**32 - 1), fortran=st.booleans())
+def test_shifted_plan_equals_its_plain_form(n, seed, fortran):
+    plan = np.random.default_rng(seed).normal(size=(n, 2))
+    plan = np.asfortranarray(plan) if fortran else plan
+    mine = shifted_plan(plan)
+    plain = np.vstack([plan[1:], plan[-1:]])
+    assert mine.flags.c_contiguous and mine.dtype == plain.dtype
+    assert mine.tobytes() == plain.tobytes()
+
+
+def test_planned_positions_equal_their_plain_form():
+    rng = np.random.default_rng(5)
+    planner = VOMPCPlanner(SPEC, horizon=6, constraint_slots=2)
+    planner.reset(seed=0)
+    for _ in range(5):
+        obs = {
+            "robot": np.concatenate([rng.normal(size=2), rng.uniform(-1, 1, 2), np.zeros(6)]),
+            "goal": rng.uniform(3.0, 6.0, 2),
+            "obstacles": np.concatenate([rng.uniform(-3, 3, 2), [0.5, 0.0, 0.4], np.zeros(5)]),
+            "obstacle_mask": np.array([1, 0], dtype=np.int8),
+            "obstacle_id": np.array([0, -1], dtype=np.int32),
+        }
+        floats = ("robot", "goal", "obstacles")
+        planner.act({k: v.astype(np.float32) if k in floats else v for k, v in obs.items()})
+        debug = planner.debug
+        position = np.asarray(obs["robot"][:2], dtype=np.float32).astype(np.float64)
+        step_dt = planner.problem.step_dt
+        plain = np.vstack(
+            [position, position + step_dt * np.cumsum(debug.planned_velocities, axis=0)]
+        )
+        assert debug.planned_positions.tobytes() == plain.tobytes()

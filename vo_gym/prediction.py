@@ -211,9 +211,7 @@ def _parsed_measurements(
         and positions.dtype == velocities.dtype == radii.dtype == np.float64
         and positions.shape == velocities.shape == (m, 2)
         and radii.shape == (m,)
-        and bool(np.isfinite(positions).all())
-        and bool(np.isfinite(velocities).all())
-        and bool(np.isfinite(radii).all())
+        and all(bool(np.isfinite(a).all()) for a in (positions, velocities, radii))
         and not bool((radii < 0.0).any())
         and len(set(ids.tolist())) == m
     )
@@ -418,9 +416,8 @@ class ObstacleTracker:
         means = self._means if rows is None else self._means[rows]
         # (R, A, 2): issued j+1 updates ago, j+1 steps ahead; ring slot (head - j) mod A
         means = means[:, self._rings[self._head], j]
-        # their covariances S (+ R's position block) depend on the track's age alone
-        ages = self._age if rows is None else self._age[rows]
-        terms = self._schedule.calibration_terms(ages)  # (R, A, 4): S00, 2 S01, S11, det S
+        ages = self._age if rows is None else self._age[rows]  # S (+ R) by age, (R, A, 4):
+        terms = self._schedule.calibration_terms(ages)  # S00, 2 S01, S11, det S
         d = measured[:, None, :] - means
         a_, b2, c, det = terms[..., 0], terms[..., 1], terms[..., 2], terms[..., 3]
         d0, d1 = d[..., 0], d[..., 1]
@@ -470,8 +467,11 @@ class ObstacleTracker:
         Vectorized over tracks and steps; equal to k filterpy ``predict()`` calls with the
         transition and process noise of ``dt``.
         """
-        n_steps = check_int("n_steps", n_steps, 0)
-        step = self.config.dt if dt is None else check_real("dt", dt, 0.0, math.inf, low_open=True)
+        if type(n_steps) is not int or n_steps < 0:  # (else check_int's own value)
+            n_steps = check_int("n_steps", n_steps, 0)
+        step = self.config.dt if dt is None else dt
+        if dt is not None and (type(dt) is not float or not 0.0 < dt < math.inf):
+            step = check_real("dt", dt, 0.0, math.inf, low_open=True)
         powers = propagators(float(step), self.config.process_noise, n_steps)[0]
         h = len(self._ids)
         x = np.ascontiguousarray(self._x[:, :, 0])

@@ -280,9 +280,12 @@ class VOMPCPlanner(Planner):
             cfg.tau,
         )
         self.debug.planned_velocities = plan.copy()
-        self.debug.planned_positions = np.vstack(
-            [obs.position, obs.position + problem.step_dt * np.cumsum(plan, axis=0)]
-        )
+        positions = np.empty((n + 1, 2))  # p_0, then p_0 + step_dt * (v_1 + ... + v_k)
+        positions[0] = obs.position
+        travelled = np.cumsum(plan, axis=0, out=positions[1:])
+        travelled *= problem.step_dt
+        travelled += obs.position
+        self.debug.planned_positions = positions
         self.debug.solve_time = time.perf_counter() - start
         return plan[0].copy()
 

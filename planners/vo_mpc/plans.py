@@ -101,7 +101,9 @@ def within_limits(plan: np.ndarray, v0: np.ndarray, v_max: float, dv_max: float)
 
 def shifted_plan(plan: np.ndarray) -> np.ndarray:
     """``plan`` (N, 2) one step on: v_2 … v_N, then v_N again."""
-    return np.vstack([plan[1:], plan[-1:]])
+    out = np.empty_like(plan, order="C")
+    out[:-1], out[-1] = plan[1:], plan[-1]
+    return out
 
 
 def braking_plan(velocity: np.ndarray, dv_max: float, n: int) -> np.ndarray:
