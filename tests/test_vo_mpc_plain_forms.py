@@ -122,6 +122,10 @@ def test_shifted_duals_equal_their_plain_form(n, k, blocks, seed):
     pool = rng.permutation(12)
     slot_ids = np.where(rng.random(k) < 0.8, pool[:k], -1).astype(np.int64)
     ids = rng.permutation(np.concatenate([pool[: k // 2 + 1], pool[k : k + 2]]))[:k]
+    if rng.random() < 0.5:  # the same obstacles in the same slots, or static circles' ids
+        ids = slot_ids[: rng.integers(0, k + 1)].copy()
+        if len(ids) and rng.random() < 0.3:
+            ids[rng.integers(0, len(ids))] = -2 - rng.integers(0, 3)
     mine = shifted_duals(lam_prev, slot_ids, ids.astype(np.int64), n)
     plain = _plain_shifted_duals(lam_prev, slot_ids, ids.astype(np.int64), n)
     assert mine.shape == plain.shape and mine.tobytes() == plain.tobytes()

@@ -92,6 +92,16 @@ SYMMETRY_NUDGE = 0.1
 """[-] Lateral warm-start nudge off an exact collision course, as a fraction of v_max."""
 
 
+def _first_vos(
+    position: np.ndarray, forecast: Forecast, slots: np.ndarray, combined: np.ndarray, tau: float
+) -> Any:
+    """The VOs of the first planned step against the slotted obstacles (debug)."""
+    return velocity_obstacle(
+        position, forecast.positions[slots, 0], forecast.velocities[slots, 0],
+        combined[slots, 1], tau,
+    )  # fmt: skip
+
+
 class _Solution(NamedTuple):
     """An accepted solve: the plan (N, 2) [m/s], the multipliers (or None) and the plan's
     worst VO value over slots and steps, at least 0 (its largest needed slack) [m]."""
@@ -270,15 +280,9 @@ class VOMPCPlanner(Planner):
 
         self.debug.ideal_velocity = ideal
         self.debug.forecast = forecast
-        self.debug.defer(
-            "velocity_obstacles",
-            velocity_obstacle,
-            obs.position.copy(),
-            forecast.positions[slots, 0],
-            forecast.velocities[slots, 0],
-            combined[slots, 1],
-            cfg.tau,
-        )
+        # the step-1 VOs, built when read; forecast and combined are this step's own
+        self.debug.defer("velocity_obstacles", _first_vos, obs.position.copy(), forecast,
+                         slots, combined, cfg.tau)  # fmt: skip
         self.debug.planned_velocities = plan.copy()
         positions = np.empty((n + 1, 2))  # p_0, then p_0 + step_dt * (v_1 + ... + v_k)
         positions[0] = obs.position
@@ -415,7 +419,7 @@ class VOMPCPlanner(Planner):
             return None
         self.last_status = result.status
         x = np.asarray(result.x, dtype=np.float64).ravel()
-        if x.shape != (self.problem.n_x,) or not np.all(np.isfinite(x)):
+        if x.shape != (self.problem.n_x,) or not np.isfinite(x).all():
             logger.debug("VO-MPC solver returned a non-finite plan (%s)", self.last_status)
             return None
         plan = x[: 2 * n].reshape(n, 2)
@@ -435,9 +439,7 @@ class VOMPCPlanner(Planner):
             logger.debug("VO-MPC: feasible iterate accepted after %s", self.last_status)
         lam = None if result.lam is None else np.asarray(result.lam, dtype=np.float64).ravel()
         finite = (
-            lam is not None
-            and lam.shape == self.problem.ubg.shape
-            and bool(np.all(np.isfinite(lam)))
+            lam is not None and lam.shape == self.problem.ubg.shape and bool(np.isfinite(lam).all())
         )
         return _Solution(plan, lam if finite else None, penetration)
 

@@ -123,14 +123,18 @@ def shifted_duals(
     None without a last solve. ``n``: the horizon N (K = ``len(slot_ids)`` slots)."""
     if lam_prev is None:
         return None
-    k = len(slot_ids)
-    old_slot = {ident: j for j, ident in enumerate(slot_ids.tolist()) if ident >= 0}
-    pairs = [(new, old_slot[i]) for new, i in enumerate(ids.tolist()) if i in old_slot]
+    k, m = len(slot_ids), len(ids)
     out = np.zeros(len(lam_prev))
     vo_prev, vo = lam_prev[: n * k].reshape(n, k), out[: n * k].reshape(n, k)
-    if pairs:
-        new, old = np.array(pairs).T
-        vo[:-1, new], vo[-1, new] = vo_prev[1:, old], vo_prev[-1, old]
+    if 0 < m <= k and (ids >= 0).all() and (slot_ids[:m] == ids).all():
+        # the same obstacles in the same slots (the usual step): slot j from slot j
+        vo[:-1, :m], vo[-1, :m] = vo_prev[1:, :m], vo_prev[-1, :m]
+    else:
+        old_slot = {ident: j for j, ident in enumerate(slot_ids.tolist()) if ident >= 0}
+        pairs = [(new, old_slot[i]) for new, i in enumerate(ids.tolist()) if i in old_slot]
+        if pairs:
+            new, old = np.array(pairs).T
+            vo[:-1, new], vo[-1, new] = vo_prev[1:, old], vo_prev[-1, old]
     # walls (4), speeds, changes: each block of N rows one step on, its last row kept
     rest_prev, rest = lam_prev[n * k :].reshape(-1, n), out[n * k :].reshape(-1, n)
     rest[:, :-1], rest[:, -1] = rest_prev[:, 1:], rest_prev[:, -1]
