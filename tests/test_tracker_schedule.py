@@ -179,3 +179,15 @@ def test_the_schedule_folds_into_the_period_of_p(config):
         assert _same(schedule.post(ages)[0], p[0])
     assert schedule._limit is not None and schedule._post.n == schedule._limit
     assert schedule._post.n < 3000
+
+
+def test_a_tracks_covariance_is_a_copy():
+    tracker = ObstacleTracker(CONFIGS[0])
+    for _ in range(3):
+        tracker.update([4], [1], [[0.0, 1.0]], [[0.5, 0.0]], [0.3])
+    _, p = tracker.state(4)
+    kept = p.copy()
+    p[:] = 7.0  # the caller's copy, not the schedule's table
+    assert np.array_equal(tracker.state(4)[1], kept)
+    tracker.filters[4].P[:] = 9.0
+    assert np.array_equal(tracker.state(4)[1], kept)

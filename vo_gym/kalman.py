@@ -276,8 +276,8 @@ class CovarianceSchedule:
         self._append(model.P[None].copy(), np.zeros((1, DIM_X, DIM_Z)))
 
     def post(self, ages: np.ndarray) -> np.ndarray:
-        """P of tracks of (folded) ``ages`` (H,): (H, 6, 6), a copy."""
-        return self._post.array[ages]
+        """P of tracks of (folded) ``ages`` (H,) (or of one age: (6, 6)): (H, 6, 6), a copy."""
+        return np.take(self._post.array, ages, axis=0)
 
     def gains(self, ages: np.ndarray) -> np.ndarray:
         """K (H, 6, 4) of the updates that brought tracks to (folded) ``ages``, a copy."""
