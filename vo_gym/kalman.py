@@ -249,9 +249,10 @@ class CovarianceSchedule:
     computes for every track (tested against it).
 
     In floating point the sequence P_a becomes periodic (it repeats a P byte for byte,
-    after 30 to 2,000 updates for control periods 0.05 to 0.5 s; the period is 1 to about
-    20). From then on the table folds ages into one period (:meth:`advance`), so it stays
-    as long as the track ages it has seen, and at most one period beyond the repeat.
+    after 26 to 1,879 updates in 20 settings with control periods 0.05 to 0.5 s; the
+    period is 1 to 21). From then on the table folds ages into one period
+    (:meth:`advance`), so it grows only as far as the track ages it has seen, and at most
+    A plus one period beyond the first repeated P.
     """
 
     def __init__(
