@@ -92,6 +92,16 @@ SYMMETRY_NUDGE = 0.1
 """[-] Lateral warm-start nudge off an exact collision course, as a fraction of v_max."""
 
 
+def _first_vos(
+    position: np.ndarray, forecast: Forecast, slots: np.ndarray, combined: np.ndarray, tau: float
+) -> Any:
+    """The VOs of the first planned step against the slotted obstacles (debug)."""
+    return velocity_obstacle(
+        position, forecast.positions[slots, 0], forecast.velocities[slots, 0],
+        combined[slots, 1], tau,
+    )  # fmt: skip
+
+
 class _Solution(NamedTuple):
     """An accepted solve: the plan (N, 2) [m/s], the multipliers (or None) and the plan's
     worst VO value over slots and steps, at least 0 (its largest needed slack) [m]."""
@@ -270,19 +280,16 @@ class VOMPCPlanner(Planner):
 
         self.debug.ideal_velocity = ideal
         self.debug.forecast = forecast
-        self.debug.defer(
-            "velocity_obstacles",
-            velocity_obstacle,
-            obs.position.copy(),
-            forecast.positions[slots, 0],
-            forecast.velocities[slots, 0],
-            combined[slots, 1],
-            cfg.tau,
-        )
+        # the step-1 VOs, built when read; forecast and combined are this step's own
+        self.debug.defer("velocity_obstacles", _first_vos, obs.position.copy(), forecast,
+                         slots, combined, cfg.tau)  # fmt: skip
         self.debug.planned_velocities = plan.copy()
-        self.debug.planned_positions = np.vstack(
-            [obs.position, obs.position + problem.step_dt * np.cumsum(plan, axis=0)]
-        )
+        positions = np.empty((n + 1, 2))  # p_0, then p_0 + step_dt * (v_1 + ... + v_k)
+        positions[0] = obs.position
+        travelled = np.cumsum(plan, axis=0, out=positions[1:])
+        travelled *= problem.step_dt
+        travelled += obs.position
+        self.debug.planned_positions = positions
         self.debug.solve_time = time.perf_counter() - start
         return plan[0].copy()
 
@@ -335,12 +342,15 @@ class VOMPCPlanner(Planner):
         if m == 0:
             return x0
         plan = x0.reshape(n, 2)
-        starts = position + self.problem.step_dt * np.vstack([np.zeros(2), np.cumsum(plan, 0)[:-1]])
+        travelled = np.zeros((n, 2))  # p_{k-1} - p_0 over step_dt
+        np.cumsum(plan[:-1], axis=0, out=travelled[1:])
+        starts = position + self.problem.step_dt * travelled
         rel = obstacle_positions - starts  # (M, N, 2): p_B[k-1] - p_{k-1}
         w = plan - obstacle_velocities
-        miss = np.abs(rel[..., 0] * w[..., 1] - rel[..., 1] * w[..., 0])  # |w| x distance
-        closing = np.sum(rel * w, axis=-1) > 0.0
-        head_on = closing & (miss < self.config.vo_eps * np.hypot(w[..., 0], w[..., 1]))
+        rx, ry, wx, wy = rel[..., 0], rel[..., 1], w[..., 0], w[..., 1]
+        miss = np.abs(rx * wy - ry * wx)  # |w| x distance
+        closing = rx * wx + ry * wy > 0.0  # the sum over the 2 coordinates
+        head_on = closing & (miss < self.config.vo_eps * np.hypot(wx, wy))
         if not head_on.any():
             return x0
         g = self.problem.hard_rows(x0, params)[: n * self.problem.n_slots]
@@ -409,7 +419,7 @@ class VOMPCPlanner(Planner):
             return None
         self.last_status = result.status
         x = np.asarray(result.x, dtype=np.float64).ravel()
-        if x.shape != (self.problem.n_x,) or not np.all(np.isfinite(x)):
+        if x.shape != (self.problem.n_x,) or not np.isfinite(x).all():
             logger.debug("VO-MPC solver returned a non-finite plan (%s)", self.last_status)
             return None
         plan = x[: 2 * n].reshape(n, 2)
@@ -429,9 +439,7 @@ class VOMPCPlanner(Planner):
             logger.debug("VO-MPC: feasible iterate accepted after %s", self.last_status)
         lam = None if result.lam is None else np.asarray(result.lam, dtype=np.float64).ravel()
         finite = (
-            lam is not None
-            and lam.shape == self.problem.ubg.shape
-            and bool(np.all(np.isfinite(lam)))
+            lam is not None and lam.shape == self.problem.ubg.shape and bool(np.isfinite(lam).all())
         )
         return _Solution(plan, lam if finite else None, penetration)
 

@@ -19,6 +19,8 @@ __all__ = [
     "within_limits",
 ]
 
+_dot = np.dot  # numpy's dot of two 2-vectors (BLAS ddot), as ``a @ b``
+
 RADIUS_CAP_SLACK = 0.01
 """[m] How much closer than now a plan may bring an obstacle whose margin was entered."""
 
@@ -50,7 +52,8 @@ def combined_radii(
     dist = np.hypot(now[:, 0] - position[0], now[:, 1] - position[1])
     cap = np.maximum(dist - RADIUS_CAP_SLACK, forecast.radii + robot_radius)
     entered = cap < combined[:, 1]
-    combined[entered] = np.minimum(combined[entered], cap[entered, None])
+    if entered.any():
+        combined[entered] = np.minimum(combined[entered], cap[entered, None])
     return combined
 
 
@@ -65,9 +68,13 @@ def within_limits(plan: np.ndarray, v0: np.ndarray, v_max: float, dv_max: float)
     out = np.array(plan, dtype=np.float64, copy=True)
     v0 = np.asarray(v0, dtype=np.float64)
     # Python floats: the same IEEE operations as on 2-vectors, without the arrays; the
-    # dot products stay numpy's (they round like a fused multiply-add).
+    # dot products stay numpy's (they round like a fused multiply-add), on two scratch
+    # 2-vectors.
     px, py = float(v0[0]), float(v0[1])
-    for k, (x, y) in enumerate(out.tolist()):
+    prev, d = np.empty(2), np.empty(2)
+    rows = out.tolist()
+    changed = False
+    for k, (x, y) in enumerate(rows):
         dx, dy = x - px, y - py
         step = math.hypot(dx, dy)
         if step <= dv_max and math.hypot(x, y) <= v_max:
@@ -76,24 +83,27 @@ def within_limits(plan: np.ndarray, v0: np.ndarray, v_max: float, dv_max: float)
         lam = min(1.0, dv_max / step) if step > 0.0 else 1.0
         nx, ny = px + lam * dx, py + lam * dy
         if math.hypot(nx, ny) > v_max:
-            prev, d = np.array([px, py]), np.array([dx, dy])
-            c = float(prev @ prev) - v_max * v_max
+            prev[0], prev[1], d[0], d[1] = px, py, dx, dy
+            c = float(_dot(prev, prev)) - v_max * v_max
             if c <= 0.0:
                 # Largest l in [0, lam] with |prev + l d| = v_max: root of a l^2 + b l + c.
-                a, b = float(d @ d), 2.0 * float(prev @ d)
+                a, b = float(_dot(d, d)), 2.0 * float(_dot(prev, d))
                 lam = min(lam, (-b + math.sqrt(max(b * b - 4.0 * a * c, 0.0))) / (2.0 * a))
                 nx, ny = px + lam * dx, py + lam * dy
         speed = math.hypot(nx, ny)
         if speed > v_max:  # v_{k-1} itself was too fast (a measured v_0): limit the speed
             scale = v_max / speed
             nx, ny = nx * scale, ny * scale
-        out[k] = px, py = nx, ny
-    return out
+        rows[k] = px, py = nx, ny
+        changed = True
+    return np.array(rows, dtype=np.float64) if changed else out
 
 
 def shifted_plan(plan: np.ndarray) -> np.ndarray:
     """``plan`` (N, 2) one step on: v_2 … v_N, then v_N again."""
-    return np.vstack([plan[1:], plan[-1:]])
+    out = np.empty_like(plan, order="C")
+    out[:-1], out[-1] = plan[1:], plan[-1]
+    return out
 
 
 def braking_plan(velocity: np.ndarray, dv_max: float, n: int) -> np.ndarray:
@@ -113,13 +123,19 @@ def shifted_duals(
     None without a last solve. ``n``: the horizon N (K = ``len(slot_ids)`` slots)."""
     if lam_prev is None:
         return None
-    k = len(slot_ids)
-    old_slot = {ident: j for j, ident in enumerate(slot_ids.tolist()) if ident >= 0}
-    pairs = [(new, old_slot[i]) for new, i in enumerate(ids.tolist()) if i in old_slot]
-    vo_prev = lam_prev[: n * k].reshape(n, k)
-    vo = np.zeros((n, k))
-    if pairs:
-        new, old = np.array(pairs).T
-        vo[:-1, new], vo[-1, new] = vo_prev[1:, old], vo_prev[-1, old]
-    rest = lam_prev[n * k :].reshape(-1, n)  # walls (4), speeds, changes
-    return np.concatenate([vo.ravel(), np.hstack([rest[:, 1:], rest[:, -1:]]).ravel()])
+    k, m = len(slot_ids), len(ids)
+    out = np.zeros(len(lam_prev))
+    vo_prev, vo = lam_prev[: n * k].reshape(n, k), out[: n * k].reshape(n, k)
+    if 0 < m <= k and (ids >= 0).all() and (slot_ids[:m] == ids).all():
+        # the same obstacles in the same slots (the usual step): slot j from slot j
+        vo[:-1, :m], vo[-1, :m] = vo_prev[1:, :m], vo_prev[-1, :m]
+    else:
+        old_slot = {ident: j for j, ident in enumerate(slot_ids.tolist()) if ident >= 0}
+        pairs = [(new, old_slot[i]) for new, i in enumerate(ids.tolist()) if i in old_slot]
+        if pairs:
+            new, old = np.array(pairs).T
+            vo[:-1, new], vo[-1, new] = vo_prev[1:, old], vo_prev[-1, old]
+    # walls (4), speeds, changes: each block of N rows one step on, its last row kept
+    rest_prev, rest = lam_prev[n * k :].reshape(-1, n), out[n * k :].reshape(-1, n)
+    rest[:, :-1], rest[:, -1] = rest_prev[:, 1:], rest_prev[:, -1]
+    return out
