@@ -79,6 +79,16 @@ def test_wheel_holds_the_three_typed_packages_and_the_license(wheel):
     ), sorted(n for n in names if "dist-info" in n)
     assert not any(n.startswith("tests/") for n in names)
     assert any(n.startswith("planners/models/") and n.endswith(".zip") for n in names)
+    # the rl-baselines suite's models (every training seed's) are in the wheel too
+    import vo_gym.bench.suite as suites
+
+    models = [
+        f"planners/models/{p.options['path']}"
+        for p in suites.load_suite("rl-baselines").planners
+        if "path" in p.options
+    ]
+    assert models and all(m in names for m in models), sorted(set(models) - names)
+    assert all(m.replace(".zip", "_vecnormalize.pkl") in names for m in models)
 
 
 def test_wheel_metadata_declares_license_urls_and_extras(wheel):

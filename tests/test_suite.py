@@ -16,6 +16,8 @@ import scipy.stats
 
 import planners
 import vo_gym  # noqa: F401  (registers the ids)
+from planners.rl import MODELS_DIR
+from vo_gym.artifacts import read_metadata
 from vo_gym.bench import EpisodeRecord, load_results, run_episode
 from vo_gym.bench.backends import LocalBackend, RayBackend, make_backend
 from vo_gym.bench.compare import compare_cell, mcnemar_exact, parse_fallback_kinds
@@ -56,7 +58,14 @@ seeds = { count = 1 }
 
 
 def test_shipped_suites_load_and_hash_their_file() -> None:
-    assert available_suites() == ["ablation", "horizon", "robot-model", "robustness", "smoke"]
+    assert available_suites() == [
+        "ablation",
+        "horizon",
+        "rl-baselines",
+        "robot-model",
+        "robustness",
+        "smoke",
+    ]
     for name in available_suites():
         suite = load_suite(name)
         assert suite.sha256 == hashlib.sha256(suite_path(name).read_bytes()).hexdigest()
@@ -204,6 +213,27 @@ def test_planners_run_on_their_cells_and_groups_report_their_spread(tmp_path: Pa
     if finite.size == 2:
         assert group["time_to_goal"]["std"] == pytest.approx(np.std(finite, ddof=1))
     assert json.loads((out / "report.json").read_text())["groups"]["c"] == {}
+
+
+def test_rl_baselines_suite_names_every_shipped_training_seed() -> None:
+    suite = load_suite("rl-baselines")
+    assert [p.label for p in suite.planners[:2]] == ["vo-mpc", "vo"]
+    agents = suite.planners[2:]
+    assert len(agents) == len(suite.cells) * 2 * 3  # MLP and attention, 3 seeds, per cell
+    for cell in suite.cells:
+        mine = [p for p in agents if p.cells == (cell.name,)]
+        assert sorted((p.group, Path(p.options["path"]).parent.name) for p in mine) == [
+            (g, f"seed_{s}") for g in ("ppo", "ppo-attention") for s in range(3)
+        ], cell.name
+        for p in mine:
+            model = MODELS_DIR / p.options["path"]
+            assert model.is_file(), model
+            meta = read_metadata(model)  # trained on this cell's env, options and seed
+            assert meta["env_id"] == cell.env and meta["env_kwargs"] == dict(cell.overrides)
+            assert meta["policy"] == ("attention" if p.group == "ppo-attention" else "mlp")
+            assert f"seed_{meta['seed']}" in p.options["path"]
+            held = meta["heldout_eval"]  # scored by `vo-gym rl-heldout` on the suite's seeds
+            assert (held["seed"], held["episodes"]) == (cell.seeds.start, cell.seeds.count)
 
 
 # --------------------------------------------------------------------------- statistics
