@@ -229,11 +229,16 @@ class RLPolicy:
             ) from exc
         obs_shape = tuple(model.observation_space.shape or ())
         if obs_shape != encoder.observation_space.shape:
+            trained = ""
+            if metadata.get("env_id"):
+                trained = f"; it was trained on {metadata['env_id']}" + (
+                    f" with {metadata['env_kwargs']}" if metadata.get("env_kwargs") else ""
+                )
             raise ValueError(
                 f"incompatible observation space: {model_path} expects observations of shape "
                 f"{obs_shape}, but this env's encoded observation has shape "
                 f"{encoder.observation_space.shape} (K={k} obstacle slots, encoder "
-                f"version {encoder.config.version})"
+                f"version {encoder.config.version}){trained}"
             )
         n_act = spec.action_size
         act_shape = tuple(model.action_space.shape or ())

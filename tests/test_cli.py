@@ -275,8 +275,11 @@ def test_list_offers_rl_algorithms_only_with_a_shipped_model(capsys) -> None:
         shipped = sorted(MODELS_DIR.glob(f"{algo}_*.zip"))
         assert (f"  {algo}\n" in out) == bool(shipped), algo
     assert "  td3\n" not in out  # no TD3 model is shipped
-    assert "  ppo\n    shipped models: Crossing-v0, Crossing-v1, SCurve-v0\n" in out
-    assert "  ppo-attention\n    shipped models: Crossing-v1, Crowd-v0\n" in out
+    assert (
+        "  ppo\n    shipped models: Crossing-v0, Crossing-v1, Crowd-v0, SCurve-v0, SCurve-v1\n"
+        in out
+    )
+    assert "  ppo-attention\n    shipped models: Crossing-v1, Crowd-v0, SCurve-v1\n" in out
     assert "  sac-attention\n" not in out and "  td3-attention\n" not in out
 
 
