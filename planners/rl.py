@@ -44,7 +44,15 @@ from vo_gym.artifacts import (
 from vo_gym.encoding import EncoderConfig, ObservationEncoder
 from vo_gym.interface import ControlSpec
 
-__all__ = ["MODELS_DIR", "POLICIES", "RLPolicy", "default_model_path", "planner_name"]
+__all__ = [
+    "MODELS_DIR",
+    "POLICIES",
+    "SHIPPED",
+    "RLPolicy",
+    "default_model_path",
+    "model_file",
+    "planner_name",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -84,17 +92,20 @@ def default_model_path(algo: str, env_id: str, policy: str = "mlp") -> Path:
     return exact
 
 
-def _shipped_or_given(path: Path) -> Path:
-    """``path`` (``.zip`` added when missing), else, for a relative path that is not a
-    file here, the same path under :data:`MODELS_DIR` if that is a file."""
-    candidates = [path]
-    if not path.is_absolute():
-        candidates.append(MODELS_DIR / path)
-    for candidate in candidates:
-        for option in (candidate, candidate.with_suffix(".zip")):
-            if option.is_file():
-                return option
-    return path if path.suffix == ".zip" or path.is_file() else path.with_suffix(".zip")
+SHIPPED = "shipped:"
+"""Prefix of a model path inside :data:`MODELS_DIR`, whatever the working directory:
+``"shipped:runs/ppo_attention_Crowd-v0-gbm/seed_1/best_model.zip"``."""
+
+
+def model_file(path: str | os.PathLike[str]) -> Path:
+    """The file a model ``path`` names: ``shipped:<p>`` is ``MODELS_DIR / <p>``, any other
+    path is taken as it is (relative to the working directory); ``.zip`` is added when
+    the path has no suffix and names no file."""
+    text = os.fspath(path)
+    given = MODELS_DIR / text[len(SHIPPED) :] if text.startswith(SHIPPED) else Path(text)
+    if given.suffix != ".zip" and not given.is_file():
+        return given.with_suffix(".zip")
+    return given
 
 
 def _env_id_of(env: Any) -> str | None:
@@ -161,11 +172,11 @@ class RLPolicy:
                 a :class:`ControlSpec` (then ``path`` is required). K, the number of
                 obstacle slots, is the spec's ``obstacle_slots``; for a spec without it,
                 the model's metadata.
-            path: the model zip; a relative path that is not a file here is looked up
-                under ``planners/models/`` (the shipped training seeds, e.g.
-                ``runs/ppo_attention_Crossing-v1/seed_1/best_model.zip``); None takes
-                the shipped model for ``algo`` and the env's id
-                (``planners/models/<algo>_<EnvName>.zip``).
+            path: the model zip; ``"shipped:<p>"`` is ``planners/models/<p>`` (the
+                shipped training seeds, e.g.
+                ``"shipped:runs/ppo_attention_Crossing-v1/seed_1/best_model.zip"``,
+                :func:`model_file`); None takes the shipped model for ``algo`` and the
+                env's id (``planners/models/<algo>_<EnvName>.zip``).
             deterministic: act with the policy's mean/mode action (else sample).
             device: torch device.
             policy: with ``path=None``, which shipped network: "mlp" or "attention"
@@ -190,7 +201,7 @@ class RLPolicy:
                 )
             model_path = default_model_path(algo, env_id, policy)
         else:
-            model_path = _shipped_or_given(Path(path))
+            model_path = model_file(path)
         if not model_path.is_file():
             shipped = sorted(p.name for p in MODELS_DIR.glob("*.zip"))
             option = "" if policy == "mlp" else f" --policy {policy}"

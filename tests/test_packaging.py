@@ -83,7 +83,7 @@ def test_wheel_holds_the_three_typed_packages_and_the_license(wheel):
     import vo_gym.bench.suite as suites
 
     models = [
-        f"planners/models/{p.options['path']}"
+        f"planners/models/{p.options['path'].removeprefix('shipped:')}"
         for p in suites.load_suite("rl-baselines").planners
         if "path" in p.options
     ]

@@ -16,7 +16,7 @@ import scipy.stats
 
 import planners
 import vo_gym  # noqa: F401  (registers the ids)
-from planners.rl import MODELS_DIR
+from planners.rl import MODELS_DIR, SHIPPED, model_file
 from vo_gym.artifacts import read_metadata
 from vo_gym.bench import EpisodeRecord, load_results, run_episode
 from vo_gym.bench.backends import LocalBackend, RayBackend, make_backend
@@ -215,6 +215,20 @@ def test_planners_run_on_their_cells_and_groups_report_their_spread(tmp_path: Pa
     assert json.loads((out / "report.json").read_text())["groups"]["c"] == {}
 
 
+def test_model_file_takes_shipped_paths_from_the_package_and_others_as_given(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    shipped = "runs/ppo_mlp_SCurve-v1/seed_0/best_model.zip"
+    own = tmp_path / shipped  # a working directory with a file of the same relative path
+    own.parent.mkdir(parents=True)
+    own.write_bytes(b"")
+    monkeypatch.chdir(tmp_path)
+    assert model_file(SHIPPED + shipped) == MODELS_DIR / shipped
+    assert model_file(shipped) == Path(shipped)  # relative to the working directory
+    assert model_file(SHIPPED + "runs/x/best_model") == MODELS_DIR / "runs/x/best_model.zip"
+    assert model_file(tmp_path / "m") == tmp_path / "m.zip"
+
+
 def test_rl_baselines_suite_names_every_shipped_training_seed() -> None:
     suite = load_suite("rl-baselines")
     assert [p.label for p in suite.planners[:2]] == ["vo-mpc", "vo"]
@@ -226,8 +240,9 @@ def test_rl_baselines_suite_names_every_shipped_training_seed() -> None:
             (g, f"seed_{s}") for g in ("ppo", "ppo-attention") for s in range(3)
         ], cell.name
         for p in mine:
-            model = MODELS_DIR / p.options["path"]
-            assert model.is_file(), model
+            assert p.options["path"].startswith(SHIPPED)  # not the working directory's
+            model = model_file(p.options["path"])
+            assert model.is_file() and MODELS_DIR in model.parents, model
             meta = read_metadata(model)  # trained on this cell's env, options and seed
             assert meta["env_id"] == cell.env and meta["env_kwargs"] == dict(cell.overrides)
             assert meta["policy"] == ("attention" if p.group == "ppo-attention" else "mlp")
