@@ -217,6 +217,14 @@ class Planner(abc.ABC):
 
 def _check_finite(obs: Observation) -> None:
     """Refuse a robot state or a goal with NaN or inf: no plan can be made from them."""
+    if obs.goal.shape == (2,):
+        # A sum is finite only if every term is (NaN and inf carry through; inf - inf is
+        # NaN); a finite state whose sum overflows takes the full check below.
+        total = obs.heading + obs.yaw_rate
+        for part in (obs.position, obs.velocity, obs.steer, obs.wheel_speed, obs.goal):
+            total += sum(part.tolist())
+        if math.isfinite(total):
+            return
     robot = np.concatenate(
         [obs.position, obs.velocity, [obs.heading, obs.yaw_rate], obs.steer, obs.wheel_speed]
     )

@@ -208,17 +208,36 @@ def _unit_polar_grid(rings: int, angles: int) -> np.ndarray:
     return grid
 
 
-# ``mask.any(axis=1)``: the same reduction, without ndarray.any's Python wrapper
+# ``mask.any(axis=...)``: the same reductions, without ndarray.any's Python wrapper
 _any_row = functools.partial(np.logical_or.reduce, axis=1)
+_any_column = functools.partial(np.logical_or.reduce, axis=0)
+_any = functools.partial(np.logical_or.reduce, axis=None)
+
+_ORIGIN = np.zeros(2)
+_ORIGIN.setflags(write=False)
 
 
 def _limit_speed(v: np.ndarray, v_max: float) -> np.ndarray:
-    """Pull velocities (..., 2) beyond ``v_max`` radially onto the speed circle [m/s]."""
+    """Pull velocities (..., 2) beyond ``v_max`` radially onto the speed circle [m/s], in
+    place; returns ``v``."""
     scale = np.asarray(norm(v))  # then, in place: min(1, v_max / max(speed, SPEED_EPS))
     np.maximum(scale, SPEED_EPS, out=scale)
     np.divide(v_max, scale, out=scale)
     np.minimum(scale, 1.0, out=scale)
-    return v * scale[..., None]
+    v *= scale[..., None]
+    return v
+
+
+def _limit_speed_xy(vx: float, vy: float, v_max: float) -> tuple[float, float]:
+    """:func:`_limit_speed` of one velocity (vx, vy) [m/s] in plain floats, bit for bit
+    (NaN stays NaN, as with numpy's maximum and minimum)."""
+    scale = math.sqrt(vx * vx + vy * vy)
+    if scale < SPEED_EPS:
+        scale = SPEED_EPS
+    scale = v_max / scale
+    if scale > 1.0:
+        scale = 1.0
+    return vx * scale, vy * scale
 
 
 @functools.lru_cache(maxsize=16)
@@ -230,36 +249,44 @@ def _polar_grid(rings: int, angles: int, radius: float) -> np.ndarray:
     return grid
 
 
-def _closest_reachable(x: np.ndarray, v0: np.ndarray, reach: float, v_max: float) -> np.ndarray:
+def _closest_reachable(
+    x: tuple[float, float], v0: tuple[float, float], reach: float, v_max: float
+) -> tuple[float, float]:
     """The point of {|v - v0| <= reach} ∩ {|v| <= v_max} closest to ``x`` [m/s].
 
     ``v0`` must lie in the speed disc. Cases: x itself if feasible; else its projection on
-    one disc if that lies in the other; else a corner where the two circles cross.
+    one disc if that lies in the other; else a corner where the two circles cross. Plain
+    floats, each step the arithmetic of the 2-vector form it replaced.
     """
+    xx, xy = x
+    v0x, v0y = v0
     slack = 1e-12 * (1.0 + v_max + reach)
-    d0 = x - v0
-    dist0 = math.hypot(d0[0], d0[1])
-    speed = math.hypot(x[0], x[1])
+    d0x, d0y = xx - v0x, xy - v0y
+    dist0 = math.hypot(d0x, d0y)
+    speed = math.hypot(xx, xy)
     in_reach, in_speed = dist0 <= reach + slack, speed <= v_max + slack
     if in_reach and in_speed:
-        return x.copy()
+        return xx, xy
     if not in_reach:
-        on_reach = v0 + d0 * (reach / dist0)
-        if math.hypot(on_reach[0], on_reach[1]) <= v_max + slack:
-            return _limit_speed(on_reach, v_max)
+        k = reach / dist0
+        on_x, on_y = v0x + d0x * k, v0y + d0y * k
+        if math.hypot(on_x, on_y) <= v_max + slack:
+            return _limit_speed_xy(on_x, on_y, v_max)
     if not in_speed:
-        on_speed = x * (v_max / speed)
-        if math.hypot(on_speed[0] - v0[0], on_speed[1] - v0[1]) <= reach + slack:
-            return on_speed
+        k = v_max / speed
+        on_x, on_y = xx * k, xy * k
+        if math.hypot(on_x - v0x, on_y - v0y) <= reach + slack:
+            return on_x, on_y
     # The closest point is one of the two crossings of |v| = v_max and |v - v0| = reach.
-    d = math.hypot(v0[0], v0[1])
-    u = v0 / d
+    d = math.hypot(v0x, v0y)
+    ux, uy = v0x / d, v0y / d
     a = (v_max * v_max - reach * reach + d * d) / (2.0 * d)
     h = math.sqrt(max(v_max * v_max - a * a, 0.0))
-    perp = np.array([-u[1], u[0]])
-    corners = a * u + np.array([h, -h])[:, None] * perp
-    best = corners[np.argmin(norm(corners - x))]
-    return _limit_speed(best, v_max)
+    corners = [(a * ux + sign * -uy, a * uy + sign * ux) for sign in (h, -h)]
+    gaps = [math.sqrt((cx - xx) * (cx - xx) + (cy - xy) * (cy - xy)) for cx, cy in corners]
+    # np.argmin's choice: the first NaN, else the first minimum
+    first = 0 if math.isnan(gaps[0]) else int(math.isnan(gaps[1]) or gaps[1] < gaps[0])
+    return _limit_speed_xy(*corners[first], v_max)
 
 
 def reachable_velocities(
@@ -277,15 +304,21 @@ def reachable_velocities(
     of radius ``reach`` [m/s] around the current velocity, with points beyond
     ``max_speed`` [m/s] pulled radially onto the speed circle (still within ``reach``).
     """
-    v0 = _limit_speed(np.asarray(velocity, dtype=np.float64).reshape(2), max_speed)
-    speed0 = math.hypot(v0[0], v0[1])
+    vx, vy = np.asarray(velocity, dtype=np.float64).reshape(2).tolist()
+    v0 = _limit_speed_xy(vx, vy, max_speed)
+    speed0 = math.hypot(*v0)
     out = np.empty((3 + rings * angles, 2))
     out[0] = v0
-    out[1] = 0.0 if speed0 <= reach else v0 * (1.0 - reach / speed0)  # braking
-    out[2] = _closest_reachable(np.asarray(ideal, dtype=np.float64), v0, reach, max_speed)
+    if speed0 <= reach:
+        out[1] = 0.0
+    else:  # braking
+        k = 1.0 - reach / speed0
+        out[1] = v0[0] * k, v0[1] * k
+    x = np.asarray(ideal, dtype=np.float64).reshape(2).tolist()
+    out[2] = _closest_reachable((x[0], x[1]), v0, reach, max_speed)
     # Beyond |v0| + max_speed the reachable disc has no point of the speed disc.
     radius = min(reach, speed0 + max_speed)
-    out[3:] = _limit_speed(v0 + _polar_grid(rings, angles, radius), max_speed)
+    _limit_speed(np.add(out[0], _polar_grid(rings, angles, radius), out=out[3:]), max_speed)
     return out
 
 
@@ -370,14 +403,16 @@ def select_velocity(
     if rel.shape[0] == 0:
         free, threatening = np.ones(m, dtype=bool), np.zeros(0, dtype=bool)
     else:
-        # One membership evaluation for the candidates and (last row) the ideal velocity.
+        # One membership evaluation for the candidates and (last column) the ideal
+        # velocity, obstacles on axis 0: (H, M + 1).
         queries = np.concatenate([candidates, ideal[None]], axis=0)
-        inside = in_vo(queries, np.zeros(2), *obstacles, cfg.horizon)
-        free, threatening = ~_any_row(inside[:m]), inside[m]
+        inside = in_vo(queries, _ORIGIN, *obstacles, cfg.horizon, obstacles_first=True)
+        free, threatening = _any_column(inside[:, :m]), inside[:, m]
+        np.logical_not(free, out=free)
     if walls is not None:
         wall_args = (position, *walls, spec.radius + cfg.safety_margin, cfg.horizon)
-        free = free & ~_any_row(in_wall_vo(candidates, *wall_args))
-    if free.any():
+        free &= ~_any_row(in_wall_vo(candidates, *wall_args))
+    if _any(free):
         row, rule = pick(
             cfg.heuristic, cfg.mv_angle, candidates, free, ideal, obstacles, threatening
         )

@@ -39,6 +39,7 @@ the braking velocity; brake if that does not improve on braking.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
@@ -98,16 +99,20 @@ def norm(v: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------------------------------
 
 
+# ``mask.any()``: the same reduction, without ndarray.any's Python wrapper
+_any = functools.partial(np.logical_or.reduce, axis=None)
+
+
 def _closest(mask: np.ndarray, dist_ideal: np.ndarray) -> int:
     """Row in ``mask`` closest to the ideal velocity, -1 if ``mask`` is empty."""
-    if not mask.any():
+    if not _any(mask):
         return -1
     return int(np.argmin(np.where(mask, dist_ideal, np.inf)))
 
 
 def _best_score(mask: np.ndarray, score: np.ndarray, dist_ideal: np.ndarray) -> int:
     """Row in ``mask`` with the highest ``score``, ties toward the ideal velocity."""
-    if not mask.any():
+    if not _any(mask):
         return -1
     top = np.max(np.where(mask, score, -np.inf))
     return _closest(mask & (score >= top - SCORE_TOL), dist_ideal)

@@ -27,6 +27,7 @@ Static geometry:
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -66,21 +67,29 @@ relative speeds below ~sqrt(eps) = 1 mm/s feel it (t* stays finite at w = 0)."""
 
 def _obstacle_arrays(p_b: Any, v_b: Any, r: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Obstacle positions (H,2), velocities (H,2) and combined radii (H,) as float64."""
-    p_b = np.atleast_2d(np.asarray(p_b, dtype=np.float64))
+    p_b = np.asarray(p_b, dtype=np.float64)
+    if p_b.ndim < 2:  # np.atleast_2d
+        p_b = p_b.reshape(1, -1)
     if p_b.ndim != 2 or p_b.shape[1] != 2:
         raise ValueError(f"p_b must have shape (H, 2) or (2,), got {p_b.shape}")
     h = p_b.shape[0]
-    v_b = np.atleast_2d(np.asarray(v_b, dtype=np.float64))
+    v_b = np.asarray(v_b, dtype=np.float64)
+    if v_b.ndim < 2:
+        v_b = v_b.reshape(1, -1)
     if v_b.shape not in ((h, 2), (1, 2)):
         raise ValueError(f"v_b must have shape ({h}, 2) or (2,), got {v_b.shape}")
     r = np.asarray(r, dtype=np.float64)
     if r.shape not in ((), (1,), (h,)):
         raise ValueError(f"r must be a scalar or have shape ({h},), got {r.shape}")
-    if (r < 0.0).any():
+    if _any(r < 0.0):
         raise ValueError("r (combined radius) must be in [0, inf), got a negative value")
     if v_b.shape != (h, 2):
         v_b = np.broadcast_to(v_b, (h, 2))
     return p_b, v_b, r if r.shape == (h,) else np.broadcast_to(r, (h,))
+
+
+# ``mask.any()``: the same reduction, without ndarray.any's Python wrapper
+_any = functools.partial(np.logical_or.reduce, axis=None)
 
 
 def _point(name: str, x: Any) -> np.ndarray:
@@ -302,39 +311,80 @@ def time_to_collision(v: Any, p_a: Any, p_b: Any, v_b: Any, r: Any) -> np.ndarra
     return np.where(c <= 0.0, 0.0, np.where(hits, root, np.inf))
 
 
-def in_vo(v: Any, p_a: Any, p_b: Any, v_b: Any, r: Any, tau: float | None = None) -> np.ndarray:
+def in_vo(
+    v: Any,
+    p_a: Any,
+    p_b: Any,
+    v_b: Any,
+    r: Any,
+    tau: float | None = None,
+    *,
+    obstacles_first: bool = False,
+) -> np.ndarray:
     """Whether velocity ``v`` brings A within ``r`` of each B at some t in [0, tau].
 
     Exact (closed set: a graze counts). ``tau=None`` means an infinite horizon.
-    Returns bool of shape (H,) or (..., H).
+    Returns bool of shape (H,) or (..., H); with ``obstacles_first`` (H,) or (H, ...), the
+    same values with the obstacles on axis 0 (faster to reduce over the obstacles).
     """
     tau = _check_tau(tau)
     if tau is None:
-        return np.isfinite(time_to_collision(v, p_a, p_b, v_b, r))
-    # ttc <= tau, with time_to_collision's arithmetic but without building ttc: inside
-    # when already overlapping (c <= 0), or when closing in (s > 0) with the smaller root
-    # c / (s + sqrt(disc)) within tau. A negative discriminant (no contact) gives a NaN
-    # root, and NaN <= tau is False, so it needs no mask of its own; the root of the
-    # other cases is the same quotient, bit for bit.
+        inside = np.isfinite(time_to_collision(v, p_a, p_b, v_b, r))
+        return np.moveaxis(inside, -1, 0).copy() if obstacles_first else inside
     p_b, v_b, r = _obstacle_arrays(p_b, v_b, r)
     p = p_b - _point("p_a", p_a)
     v = _velocities(v)
-    px, py = p[:, 0], p[:, 1]
-    wx, wy = v[..., 0, None] - v_b[:, 0], v[..., 1, None] - v_b[:, 1]
-    s = px * wx
-    s += py * wy  # p.w
-    q = wx * wx
-    q += wy * wy  # |w|^2
+    px, py, bx, by = p[:, 0], p[:, 1], v_b[:, 0], v_b[:, 1]
     c = (px * px + py * py) - r * r
-    disc = s * s
-    disc -= q * c
+    vx, vy = v[..., 0], v[..., 1]
+    if obstacles_first:
+        column = (-1,) + (1,) * vx.ndim
+        px, py, bx, by = (x.reshape(column) for x in (px, py, bx, by))
+        shape, c = (p.shape[0], *vx.shape), c.reshape(column)
+    else:
+        vx, vy, shape = vx[..., None], vy[..., None], (*vx.shape, p.shape[0])
+    return _within(vx, vy, px, py, bx, by, c, tau, shape)
+
+
+def _within(
+    vx: np.ndarray,
+    vy: np.ndarray,
+    px: np.ndarray,
+    py: np.ndarray,
+    bx: np.ndarray,
+    by: np.ndarray,
+    c: np.ndarray,
+    tau: float,
+    shape: tuple[int, ...],
+) -> np.ndarray:
+    """:func:`in_vo`'s test with a finite ``tau`` [s] on arrays broadcast to ``shape``: the
+    velocity (vx, vy) [m/s], the relative position (px, py) [m], the obstacle velocity
+    (bx, by) [m/s] and c = |p|^2 - r^2 [m^2].
+
+    ttc <= tau, with time_to_collision's arithmetic but without building ttc: inside when
+    already overlapping (c <= 0), or when closing in (s > 0) with the smaller root
+    c / (s + sqrt(disc)) within tau. A negative discriminant (no contact) gives a NaN
+    root, and NaN <= tau is False, so it needs no mask of its own; the root of the other
+    cases is the same quotient, bit for bit. The float steps write into four buffers.
+    """
+    wx = np.subtract(vx, bx, out=np.empty(shape))  # w = v - v_b
+    wy = np.subtract(vy, by, out=np.empty(shape))
+    s = np.multiply(px, wx, out=np.empty(shape))
+    tmp = np.multiply(py, wy, out=np.empty(shape))
+    s += tmp  # p.w
+    q = np.multiply(wx, wx, out=wx)
+    q += np.multiply(wy, wy, out=tmp)  # |w|^2
+    disc = np.multiply(s, s, out=wy)
+    disc -= np.multiply(q, c, out=tmp)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         np.sqrt(disc, out=disc)
         disc += s
         root = np.divide(c, disc, out=disc)
     inside = root <= tau
     inside &= s > 0.0
-    inside |= c <= 0.0
+    overlapping = c <= 0.0
+    if _any(overlapping):
+        inside |= overlapping
     return inside
 
 

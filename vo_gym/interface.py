@@ -47,6 +47,7 @@ position, velocity, radius and id, the goal, the start and the walls.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -182,6 +183,9 @@ class Observation:
 _OBS_KEYS = ("robot", "goal", "obstacles", "obstacle_mask", "obstacle_id")
 _STATIC_KEYS = ("static_circles", "static_mask")
 _UNBOUNDED = np.array((-math.inf, -math.inf, math.inf, math.inf))
+# ``mask.any()``, ``mask.all()``: the same reductions, without ndarray's Python wrappers
+_any = functools.partial(np.logical_or.reduce, axis=None)
+_all = functools.partial(np.logical_and.reduce, axis=None)
 
 
 def parse_observation(obs: dict[str, Any]) -> Observation:
@@ -193,15 +197,21 @@ def parse_observation(obs: dict[str, Any]) -> Observation:
     if robot.shape != (len(ROBOT_FIELDS),):
         raise ValueError(f"obs['robot'] must have shape ({len(ROBOT_FIELDS)},), got {robot.shape}")
     mask = np.asarray(obs["obstacle_mask"]).astype(bool)
-    table = np.asarray(obs["obstacles"], dtype=np.float64).reshape(-1, len(OBSTACLE_FIELDS))[mask]
-    bounds = _UNBOUNDED.copy()
+    table = np.asarray(obs["obstacles"], dtype=np.float64).reshape(-1, len(OBSTACLE_FIELDS))
+    ids = np.asarray(obs["obstacle_id"])
+    # Every slot full (or none): the rows as they are, without boolean indexing
+    if not (mask.shape == ids.shape == table.shape[:1] and _all(mask)):
+        table, ids = table[mask], ids[mask]
     if "bounds" in obs:
         bounds = np.array(obs["bounds"], dtype=np.float64)  # a copy
         if bounds.shape != (4,):
             raise ValueError(f"obs['bounds'] must have shape (4,), got {bounds.shape}")
-    statics = np.zeros((0, len(STATIC_FIELDS)))
+    else:
+        bounds = _UNBOUNDED.copy()
     present = [k for k in _STATIC_KEYS if k in obs]
-    if present:
+    if not present:
+        statics = np.zeros((0, len(STATIC_FIELDS)))
+    else:
         if len(present) != len(_STATIC_KEYS):
             missing = sorted(set(_STATIC_KEYS) - set(present))
             raise KeyError(f"observation has {present} but is missing {missing}")
@@ -212,16 +222,21 @@ def parse_observation(obs: dict[str, Any]) -> Observation:
                 f"obs['static_circles'] must have shape ({len(STATIC_FIELDS) * static_mask.size},)"
                 f" (3 per static_mask slot), got {cells.shape}"
             )
-        statics = cells.reshape(-1, len(STATIC_FIELDS))[static_mask]
+        statics = cells.reshape(-1, len(STATIC_FIELDS))
+        if static_mask.ndim == 1 and not _any(static_mask):  # no circle: a fresh (0, 3)
+            statics = np.zeros((0, len(STATIC_FIELDS)))
+        else:
+            statics = statics[static_mask]
+    heading, yaw_rate = robot[4:6].tolist()
     return Observation(
         position=robot[0:2].copy(),
         velocity=robot[2:4].copy(),
-        heading=float(robot[4]),
-        yaw_rate=float(robot[5]),
+        heading=heading,
+        yaw_rate=yaw_rate,
         steer=robot[6:8].copy(),
         wheel_speed=robot[8:10].copy(),
         goal=np.array(obs["goal"], dtype=np.float64),  # a copy
-        obstacle_ids=np.asarray(obs["obstacle_id"])[mask].astype(np.int64),
+        obstacle_ids=ids.astype(np.int64),
         obstacle_positions=table[:, 0:2].copy(),
         obstacle_velocities=table[:, 2:4].copy(),
         obstacle_radii=table[:, 4].copy(),

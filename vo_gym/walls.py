@@ -12,7 +12,7 @@ are obstacles with zero velocity for :mod:`vo_gym.geometry`.
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import lru_cache, partial
 from typing import Any
 
 import numpy as np
@@ -20,6 +20,10 @@ import numpy as np
 from vo_gym.geometry import _check_tau, _point, _velocities
 
 __all__ = ["arena_walls", "in_wall_vo", "wall_vo_value"]
+
+# ``mask.any()``, ``mask.all()``: the same reductions, without ndarray's Python wrappers
+_any = partial(np.logical_or.reduce, axis=None)
+_all = partial(np.logical_and.reduce, axis=None)
 
 
 def arena_walls(bounds: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -31,7 +35,7 @@ def arena_walls(bounds: Any) -> tuple[np.ndarray, np.ndarray]:
     read-only (shared between calls with the same bounds).
     """
     b = np.asarray(bounds, dtype=np.float64)
-    if b.shape != (4,) or np.isnan(b).any():
+    if b.shape != (4,) or _any(np.isnan(b)):
         raise ValueError(f"bounds must be (xmin, ymin, xmax, ymax) without NaN, got {b!r}")
     return _arena_walls(b.tobytes())  # bytes: keeps -0.0 apart from 0.0
 
@@ -53,11 +57,15 @@ def _arena_walls(key: bytes) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _walls(normals: Any, offsets: Any) -> tuple[np.ndarray, np.ndarray]:
-    n = np.atleast_2d(np.asarray(normals, dtype=np.float64))
-    b = np.atleast_1d(np.asarray(offsets, dtype=np.float64))
+    n = np.asarray(normals, dtype=np.float64)
+    if n.ndim < 2:  # np.atleast_2d
+        n = n.reshape(1, -1)
+    b = np.asarray(offsets, dtype=np.float64)
+    if b.ndim == 0:  # np.atleast_1d
+        b = b.reshape(1)
     if n.ndim != 2 or n.shape[1] != 2 or b.shape != (n.shape[0],):
         raise ValueError(f"normals must be (W, 2) and offsets (W,), got {n.shape}, {b.shape}")
-    if not np.all(np.isfinite(b)):
+    if not _all(np.isfinite(b)):
         raise ValueError("wall offsets must be finite (leave missing walls out)")
     return n, b
 
@@ -82,7 +90,11 @@ def wall_vo_value(
     toward = _velocities(v) @ n.T  # (..., W): speed toward each wall [m/s]
     if tau is None:
         return np.where(toward > 0.0, np.inf, now + 0.0 * toward)
-    return now + np.maximum(toward, 0.0) * tau
+    # now + max(toward, 0) * tau, in place (the sum's operands swapped: the same bits)
+    value = np.maximum(toward, 0.0, out=toward)
+    value *= tau
+    value += now
+    return value
 
 
 def in_wall_vo(
