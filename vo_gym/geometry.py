@@ -64,6 +64,9 @@ relative speeds below ~sqrt(eps) = 1 mm/s feel it (t* stays finite at w = 0)."""
 # Input normalisation (numpy)
 # ---------------------------------------------------------------------------------------
 
+# ``mask.any()``: the same reduction, without ndarray.any's Python wrapper
+_any = functools.partial(np.logical_or.reduce, axis=None)
+
 
 def _obstacle_arrays(p_b: Any, v_b: Any, r: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Obstacle positions (H,2), velocities (H,2) and combined radii (H,) as float64."""
@@ -86,10 +89,6 @@ def _obstacle_arrays(p_b: Any, v_b: Any, r: Any) -> tuple[np.ndarray, np.ndarray
     if v_b.shape != (h, 2):
         v_b = np.broadcast_to(v_b, (h, 2))
     return p_b, v_b, r if r.shape == (h,) else np.broadcast_to(r, (h,))
-
-
-# ``mask.any()``: the same reduction, without ndarray.any's Python wrapper
-_any = functools.partial(np.logical_or.reduce, axis=None)
 
 
 def _point(name: str, x: Any) -> np.ndarray:
@@ -343,23 +342,15 @@ def in_vo(
         shape, c = (p.shape[0], *vx.shape), c.reshape(column)
     else:
         vx, vy, shape = vx[..., None], vy[..., None], (*vx.shape, p.shape[0])
-    return _within(vx, vy, px, py, bx, by, c, tau, shape)
+    return _within((vx, vy, px, py, bx, by), c, tau, shape)
 
 
 def _within(
-    vx: np.ndarray,
-    vy: np.ndarray,
-    px: np.ndarray,
-    py: np.ndarray,
-    bx: np.ndarray,
-    by: np.ndarray,
-    c: np.ndarray,
-    tau: float,
-    shape: tuple[int, ...],
+    arrays: tuple[np.ndarray, ...], c: np.ndarray, tau: float, shape: tuple[int, ...]
 ) -> np.ndarray:
-    """:func:`in_vo`'s test with a finite ``tau`` [s] on arrays broadcast to ``shape``: the
-    velocity (vx, vy) [m/s], the relative position (px, py) [m], the obstacle velocity
-    (bx, by) [m/s] and c = |p|^2 - r^2 [m^2].
+    """:func:`in_vo`'s test with a finite ``tau`` [s] on ``arrays`` = (vx, vy, px, py, bx,
+    by), broadcast to ``shape`` with c = |p|^2 - r^2 [m^2]: the velocity [m/s], the
+    relative position [m] and the obstacle velocity [m/s].
 
     ttc <= tau, with time_to_collision's arithmetic but without building ttc: inside when
     already overlapping (c <= 0), or when closing in (s > 0) with the smaller root
@@ -367,6 +358,7 @@ def _within(
     root, and NaN <= tau is False, so it needs no mask of its own; the root of the other
     cases is the same quotient, bit for bit. The float steps write into four buffers.
     """
+    vx, vy, px, py, bx, by = arrays
     wx = np.subtract(vx, bx, out=np.empty(shape))  # w = v - v_b
     wy = np.subtract(vy, by, out=np.empty(shape))
     s = np.multiply(px, wx, out=np.empty(shape))
