@@ -213,6 +213,15 @@ _any_row = functools.partial(np.logical_or.reduce, axis=1)
 _any_column = functools.partial(np.logical_or.reduce, axis=0)
 _any = functools.partial(np.logical_or.reduce, axis=None)
 
+
+def _any_wall(inside: np.ndarray) -> np.ndarray:
+    """``inside.any(axis=1)`` of an (M, W) bool array; with the W = 4 walls of a closed
+    arena, each row's four bytes read as one uint32 (non-zero iff a byte is True)."""
+    if inside.shape[1:] == (4,) and inside.flags.c_contiguous:
+        return inside.view(np.uint32).reshape(-1) != 0
+    return _any_row(inside)
+
+
 _ORIGIN = np.zeros(2)
 _ORIGIN.setflags(write=False)
 
@@ -411,7 +420,7 @@ def select_velocity(
         np.logical_not(free, out=free)
     if walls is not None:
         wall_args = (position, *walls, spec.radius + cfg.safety_margin, cfg.horizon)
-        free &= ~_any_row(in_wall_vo(candidates, *wall_args))
+        free &= ~_any_wall(in_wall_vo(candidates, *wall_args))
     if _any(free):
         row, rule = pick(
             cfg.heuristic, cfg.mv_angle, candidates, free, ideal, obstacles, threatening

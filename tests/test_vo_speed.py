@@ -15,7 +15,7 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from planners.base import _check_finite
-from planners.vo import VOConfig, reachable_velocities, select_velocity
+from planners.vo import VOConfig, _any_wall, reachable_velocities, select_velocity
 from planners.vo_heuristics import SPEED_EPS
 from vo_gym.geometry import _obstacle_arrays, in_vo, time_to_collision
 from vo_gym.interface import _UNBOUNDED, Observation, pack_observation, parse_observation
@@ -320,12 +320,27 @@ def test_wall_values_equal_their_plain_form(v, p_a, bounds, r, tau):
 
 
 def test_walls_refuse_what_they_refused():
+    # finite offsets whose sum overflows pass, as they did
+    huge = wall_vo_value([0.0, 0.0], [0.0, 0.0], [[1.0, 0.0], [-1.0, 0.0]], [1.7e308] * 2, 0.1)
+    _same(huge, np.array([-1.7e308, -1.7e308]))
+    with pytest.raises(ValueError, match="finite"):
+        wall_vo_value([0.0, 0.0], [0.0, 0.0], [[1.0, 0.0], [-1.0, 0.0]], [1.7e308, np.nan], 0.1)
     with pytest.raises(ValueError, match="normals must be"):
         wall_vo_value([0.0, 0.0], [0.0, 0.0], [[1.0, 0.0]], [1.0, 2.0], 0.1)
     with pytest.raises(ValueError, match="finite"):
         wall_vo_value([0.0, 0.0], [0.0, 0.0], [[1.0, 0.0]], [np.inf], 0.1)
     with pytest.raises(ValueError, match="without NaN"):
         arena_walls([0.0, np.nan, 1.0, 1.0])
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(0, 12), st.integers(1, 6), st.booleans())
+def test_any_wall_is_any_over_the_rows(seed, m, w, strided):
+    rng = np.random.default_rng(seed)
+    inside = rng.random((m, 2 * w if strided else w)) < rng.uniform(0.0, 0.5)
+    if strided:  # not contiguous: the plain reduction
+        inside = inside[:, ::2]
+    _same(_any_wall(inside), inside.any(axis=1))
 
 
 @settings(max_examples=150, deadline=None)

@@ -12,6 +12,7 @@ are obstacles with zero velocity for :mod:`vo_gym.geometry`.
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache, partial
 from typing import Any
 
@@ -65,7 +66,8 @@ def _walls(normals: Any, offsets: Any) -> tuple[np.ndarray, np.ndarray]:
         b = b.reshape(1)
     if n.ndim != 2 or n.shape[1] != 2 or b.shape != (n.shape[0],):
         raise ValueError(f"normals must be (W, 2) and offsets (W,), got {n.shape}, {b.shape}")
-    if not _all(np.isfinite(b)):
+    # a finite sum has finite terms; one that overflows takes the element-wise check
+    if not math.isfinite(sum(b.tolist())) and not _all(np.isfinite(b)):
         raise ValueError("wall offsets must be finite (leave missing walls out)")
     return n, b
 
