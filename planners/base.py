@@ -256,7 +256,7 @@ def ideal_velocity(
     v_max = spec.max_speed
     if slow_radius is None:
         # speed at which braking at max_accel stops at the goal: v = sqrt(2 a d)
-        speed = min(v_max, float(np.sqrt(2.0 * spec.max_accel * dist)), dist / spec.dt)
+        speed = min(v_max, math.sqrt(2.0 * spec.max_accel * dist), dist / spec.dt)
     else:
         speed = v_max * min(1.0, dist / slow_radius)
     return to_goal / dist * speed

@@ -89,9 +89,10 @@ class Obstacles(NamedTuple):
 
 
 def norm(v: np.ndarray) -> np.ndarray:
-    """Euclidean norms of 2-vectors (..., 2), component-wise (faster than a sum over 2)."""
-    x, y = v[..., 0], v[..., 1]
-    return np.sqrt(x * x + y * y)
+    """Euclidean norms of 2-vectors (..., 2): sqrt(x*x + y*y), the squares in one pass
+    (faster than a sum over the last axis, and than squaring each component)."""
+    squares = v * v
+    return np.sqrt(squares[..., 0] + squares[..., 1])
 
 
 # ---------------------------------------------------------------------------------------
@@ -107,7 +108,7 @@ def _closest(mask: np.ndarray, dist_ideal: np.ndarray) -> int:
     """Row in ``mask`` closest to the ideal velocity, -1 if ``mask`` is empty."""
     if not _any(mask):
         return -1
-    return int(np.argmin(np.where(mask, dist_ideal, np.inf)))
+    return int(np.where(mask, dist_ideal, np.inf).argmin())
 
 
 def _best_score(mask: np.ndarray, score: np.ndarray, dist_ideal: np.ndarray) -> int:

@@ -14,9 +14,9 @@ from _scenes import default_spec
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from planners.base import _check_finite
+from planners.base import _check_finite, ideal_velocity
 from planners.vo import VOConfig, _any_wall, reachable_velocities, select_velocity
-from planners.vo_heuristics import SPEED_EPS
+from planners.vo_heuristics import SPEED_EPS, norm
 from vo_gym.geometry import _obstacle_arrays, in_vo, time_to_collision
 from vo_gym.interface import _UNBOUNDED, Observation, pack_observation, parse_observation
 from vo_gym.walls import arena_walls, in_wall_vo, wall_vo_value
@@ -438,3 +438,44 @@ def test_the_finite_check_accepts_and_refuses_as_the_plain_form(entries):
     else:
         with pytest.raises(ValueError, match="must be finite"):
             _check_finite(obs)
+
+
+# ---------------------------------------------------------------------------------------
+# Norms and the ideal velocity
+# ---------------------------------------------------------------------------------------
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(st.floats(), st.floats()), min_size=0, max_size=20), st.booleans())
+def test_norm_equals_its_plain_form(rows, single):
+    v = np.array(rows, dtype=np.float64).reshape(-1, 2)
+    if single and len(rows):
+        v = v[0]  # (2,): a numpy scalar, as before
+    with np.errstate(over="ignore", invalid="ignore"):
+        got, want = norm(v), _plain_norm(v)
+    assert type(got) is type(want)
+    _same(got, want)
+
+
+def _plain_ideal_velocity(obs, spec):
+    to_goal = obs.goal - obs.position
+    dist = float(np.hypot(to_goal[0], to_goal[1]))
+    if dist < 1e-9:
+        return np.zeros(2)
+    speed = min(spec.max_speed, float(np.sqrt(2.0 * spec.max_accel * dist)), dist / spec.dt)
+    return to_goal / dist * speed
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.tuples(POSITION, POSITION), st.tuples(POSITION, POSITION), st.floats(0.0, 1e-3))
+def test_ideal_velocity_equals_its_plain_form(position, goal, nudge):
+    goal = np.array(goal) + nudge  # from far to within braking distance and 1e-9 of it
+    obs = Observation(
+        position=np.array(position), velocity=np.zeros(2), heading=0.0, yaw_rate=0.0,
+        steer=np.zeros(2), wheel_speed=np.zeros(2), goal=goal,
+        obstacle_ids=np.zeros(0, np.int64), obstacle_positions=np.zeros((0, 2)),
+        obstacle_velocities=np.zeros((0, 2)), obstacle_radii=np.zeros(0),
+    )  # fmt: skip
+    for p in (obs.position, obs.goal - np.array([1e-10, 0.0]), obs.goal - 0.05):
+        moved = Observation(**{**obs.__dict__, "position": p})
+        _same(ideal_velocity(moved, SPEC), _plain_ideal_velocity(moved, SPEC))
