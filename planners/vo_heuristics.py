@@ -39,6 +39,7 @@ the braking velocity; brake if that does not improve on braking.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
@@ -88,9 +89,10 @@ class Obstacles(NamedTuple):
 
 
 def norm(v: np.ndarray) -> np.ndarray:
-    """Euclidean norms of 2-vectors (..., 2), component-wise (faster than a sum over 2)."""
-    x, y = v[..., 0], v[..., 1]
-    return np.sqrt(x * x + y * y)
+    """Euclidean norms of 2-vectors (..., 2): sqrt(x*x + y*y), the squares in one pass
+    (faster than a sum over the last axis, and than squaring each component)."""
+    squares = v * v
+    return np.sqrt(squares[..., 0] + squares[..., 1])
 
 
 # ---------------------------------------------------------------------------------------
@@ -98,16 +100,20 @@ def norm(v: np.ndarray) -> np.ndarray:
 # ---------------------------------------------------------------------------------------
 
 
+# ``mask.any()``: the same reduction, without ndarray.any's Python wrapper
+_any = functools.partial(np.logical_or.reduce, axis=None)
+
+
 def _closest(mask: np.ndarray, dist_ideal: np.ndarray) -> int:
     """Row in ``mask`` closest to the ideal velocity, -1 if ``mask`` is empty."""
-    if not mask.any():
+    if not _any(mask):
         return -1
-    return int(np.argmin(np.where(mask, dist_ideal, np.inf)))
+    return int(np.where(mask, dist_ideal, np.inf).argmin())
 
 
 def _best_score(mask: np.ndarray, score: np.ndarray, dist_ideal: np.ndarray) -> int:
     """Row in ``mask`` with the highest ``score``, ties toward the ideal velocity."""
-    if not mask.any():
+    if not _any(mask):
         return -1
     top = np.max(np.where(mask, score, -np.inf))
     return _closest(mask & (score >= top - SCORE_TOL), dist_ideal)
