@@ -318,8 +318,12 @@ def test_wall_vo_matches_sampled_motion(bounds, frac, v, r, tau):
     normals, offsets = arena_walls(bounds)
     inside = in_wall_vo(v, p_a, normals, offsets, r, tau)
     assert inside.shape == (4,)
-    # The reach is linear in t, so its maximum is at a sampled end: exact both ways.
-    assert np.array_equal(inside, reach >= 0.0)
+    # The reach is linear in t, so its maximum is at a sampled end: the same verdict both
+    # ways, but for a reach within rounding of 0 and not exactly 0 (a near graze), where
+    # the two float forms of the same number may fall on either side.
+    scale = 1.0 + np.abs(bounds).max() + r + tau * np.abs(v).max()
+    decided = (reach == 0.0) | (np.abs(reach) > 1e-12 * scale)
+    assert np.array_equal(inside[decided], (reach >= 0.0)[decided])
     assert np.allclose(wall_vo_value(v, p_a, normals, offsets, r, tau), reach, atol=1e-9)
     # Untruncated: a hit iff touching already or moving toward the wall at all.
     toward = np.array([v[0], v[1], -v[0], -v[1]]) > 0.0
