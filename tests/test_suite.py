@@ -409,6 +409,19 @@ def test_smoke_gives_identical_records_on_every_backend_and_resumes_across_them(
     assert run_suite(suite, tmp_path / "ray", LocalBackend(1)).episodes_run == 0
 
 
+def test_runs_of_some_cells_into_one_store_report_every_cell(tmp_path: Path) -> None:
+    out = tmp_path / "smoke"
+    smoke = load_suite("smoke")
+    run_suite(smoke.select(cells=["crossing"], episodes=1), out)
+    run_suite(smoke.select(cells=["scurve"], episodes=1), out)
+    manifest = json.loads((out / "suite.json").read_text())
+    assert [c["name"] for c in manifest["cells"]] == [c.name for c in smoke.cells]
+    assert set(manifest["limits"]) == {c.name for c in smoke.cells}
+    assert set(suite_statistics(load_suite_run(out))) == {"scurve", "crossing"}
+    text = write_report(out, figure=False).read_text()
+    assert "## scurve" in text and "## crossing" in text
+
+
 def test_store_refuses_another_suite_file(tmp_path: Path) -> None:
     suite = parse_suite(MINIMAL, "mini.toml").select(planners=["vo"])
     run_suite(suite, tmp_path)

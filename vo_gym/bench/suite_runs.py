@@ -30,7 +30,7 @@ from vo_gym.bench.backends import Batch, LocalBackend, RayBackend
 from vo_gym.bench.records import EpisodeRecord, EvaluationResult, summarize
 from vo_gym.bench.results import EpisodeLog
 from vo_gym.bench.store import json_safe, write_json
-from vo_gym.bench.suite import Cell, Suite, SuiteError
+from vo_gym.bench.suite import Cell, Suite, SuiteError, parse_suite
 
 __all__ = ["SUITE_FILE", "CellLimits", "RunStats", "cell_limits", "run_dir", "run_suite"]
 
@@ -113,6 +113,30 @@ def _check_store(out: Path, suite: Suite) -> None:
         )
 
 
+def _merged_manifest(out: Path, suite: Suite, limits: dict[str, CellLimits]) -> dict[str, Any]:
+    """The manifest of ``suite`` (a selection, maybe) joined with the one already in
+    ``out`` (same file, checked): the cells and planners of earlier runs stay, this run's
+    replace those of the same name, all in the file's order, so that the report of a
+    store filled by several ``--cells`` runs covers every cell."""
+    manifest = suite.manifest()
+    manifest["limits"] = {k: dataclasses.asdict(v) for k, v in limits.items()}
+    path = out / SUITE_FILE
+    if not path.exists():
+        return manifest
+    previous = json.loads(path.read_text())
+    full = parse_suite(suite.text, suite.source)
+    for key, name, order in (
+        ("cells", "name", [c.name for c in full.cells]),
+        ("planners", "label", [p.label for p in full.planners]),
+    ):
+        joined = {e[name]: e for e in previous.get(key, [])}
+        joined.update({e[name]: e for e in manifest[key]})
+        rank = {n: i for i, n in enumerate(order)}
+        manifest[key] = sorted(joined.values(), key=lambda e: rank.get(e[name], len(rank)))
+    manifest["limits"] = {**previous.get("limits", {}), **manifest["limits"]}
+    return manifest
+
+
 def _chunks(seeds: Sequence[int], size: int) -> Iterator[tuple[int, ...]]:
     for i in range(0, len(seeds), size):
         yield tuple(seeds[i : i + size])
@@ -158,9 +182,7 @@ def run_suite(
     _check_store(out, suite)
     suite.check_planners()
     limits = {c.name: cell_limits(c) for c in suite.cells}
-    manifest = suite.manifest()
-    manifest["limits"] = {k: dataclasses.asdict(v) for k, v in limits.items()}
-    write_json(out / SUITE_FILE, manifest)
+    write_json(out / SUITE_FILE, _merged_manifest(out, suite, limits))
 
     logs: dict[str, tuple[EpisodeLog, dict[str, Any], list[int]]] = {}
     batches: list[Batch] = []
