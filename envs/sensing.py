@@ -167,31 +167,17 @@ class Sensor:
     def clearance(self, x: float, y: float, positions: np.ndarray) -> float:
         """:func:`clearance` of the robot at (x, y) [m] among the true obstacle positions
         (H, 2) [m], with this episode's robot radius, radii, arena and static circles
-        read once per episode (the same operations in the same order: the same bits)."""
-        x0, x1, y0, y1 = self._walls
-        robot_radius = self._robot_radius
-        best = min(x - x0, x1 - x, y - y0, y1 - y) - robot_radius
-        radii = self._radii_list
-        if radii is not None:  # min() over the list written out: the first least value
-            sqrt = math.sqrt
-            nearest = None
-            flat = iter(positions.ravel().tolist())
-            for px, py, r in zip(flat, flat, radii, strict=True):
-                dx = px - x
-                dy = py - y
-                d = sqrt(dx * dx + dy * dy) - r
-                if nearest is None or d < nearest:
-                    nearest = d
-            best = min(best, nearest - robot_radius)
-        elif self._radii.size:
-            rx, ry = positions[:, 0] - x, positions[:, 1] - y
-            d = np.sqrt(rx * rx + ry * ry) - self._radii
-            best = min(best, float(d.min()) - robot_radius)
-        circles = self._static_circles
-        if circles.size:
-            d = np.hypot(circles[:, 0] - x, circles[:, 1] - y) - circles[:, 2]
-            best = min(best, float(d.min()) - robot_radius)
-        return float(best)
+        read once per episode."""
+        return _clearance(
+            x,
+            y,
+            self._robot_radius,
+            self._walls,
+            positions,
+            self._radii,
+            self._radii_list,
+            self._static_circles,
+        )
 
     def _clip(self, values: np.ndarray) -> None:
         """Clip ``values`` to ±bound in place (values within it keep their bits)."""
@@ -311,23 +297,51 @@ def clearance(
     """True surface distance from the robot at (x, y) [m] to the nearest obstacle, static
     circle (rows x, y, radius [m]) or wall of ``bounds`` [m]; negative when overlapping."""
     (x0, y0), (x1, y1) = bounds
-    best = min(x - x0, x1 - x, y - y0, y1 - y) - robot_radius
     n = obstacle_radii.size
-    if n and n <= _FLOAT_LOOP_MAX:  # the same operations on floats: the same bits
-        nearest = min(
-            [
-                math.sqrt((px - x) * (px - x) + (py - y) * (py - y)) - r
-                for (px, py), r in zip(
-                    obstacle_positions.tolist(), obstacle_radii.tolist(), strict=True
-                )
-            ]
-        )
+    return _clearance(
+        x,
+        y,
+        robot_radius,
+        (x0, x1, y0, y1),
+        obstacle_positions,
+        obstacle_radii,
+        obstacle_radii.tolist() if 0 < n <= _FLOAT_LOOP_MAX else None,
+        static_circles,
+    )
+
+
+def _clearance(
+    x: float,
+    y: float,
+    robot_radius: float,
+    walls: tuple[float, float, float, float],
+    positions: np.ndarray,
+    radii: np.ndarray,
+    radii_list: list[float] | None,
+    circles: np.ndarray,
+) -> float:
+    """:func:`clearance` with the arena as (x0, x1, y0, y1) [m] and, for at most
+    ``_FLOAT_LOOP_MAX`` obstacles, their radii as a list: then a loop over floats (the
+    first least value, as ``min()`` keeps it, a leading NaN included), else numpy; the
+    same bits either way (IEEE operations in the same order)."""
+    x0, x1, y0, y1 = walls
+    best = min(x - x0, x1 - x, y - y0, y1 - y) - robot_radius
+    if radii_list is not None:
+        sqrt = math.sqrt
+        nearest = None
+        flat = iter(positions.ravel().tolist())
+        for px, py, r in zip(flat, flat, radii_list, strict=True):
+            dx = px - x
+            dy = py - y
+            d = sqrt(dx * dx + dy * dy) - r
+            if nearest is None or d < nearest:
+                nearest = d
         best = min(best, nearest - robot_radius)
-    elif n:
-        rx, ry = obstacle_positions[:, 0] - x, obstacle_positions[:, 1] - y
-        d = np.sqrt(rx * rx + ry * ry) - obstacle_radii
+    elif radii.size:
+        rx, ry = positions[:, 0] - x, positions[:, 1] - y
+        d = np.sqrt(rx * rx + ry * ry) - radii
         best = min(best, float(d.min()) - robot_radius)
-    if static_circles.size:
-        d = np.hypot(static_circles[:, 0] - x, static_circles[:, 1] - y) - static_circles[:, 2]
+    if circles.size:
+        d = np.hypot(circles[:, 0] - x, circles[:, 1] - y) - circles[:, 2]
         best = min(best, float(d.min()) - robot_radius)
     return float(best)

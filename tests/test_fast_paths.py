@@ -82,6 +82,28 @@ def test_clearance_over_floats_equals_the_numpy_form(n, seed, x, y) -> None:
         assert got == _clearance_numpy(x, y, 0.4, bounds, positions, radii, c)  # exact
 
 
+def _clearance_min(x, y, robot_radius, bounds, positions, radii, circles) -> float:
+    """clearance() as it was before its float loop was written out: ``min()`` over the
+    list of the obstacles' distances (the plain form Sensor.clearance replaced)."""
+    (x0, y0), (x1, y1) = bounds
+    best = min(x - x0, x1 - x, y - y0, y1 - y) - robot_radius
+    if radii.size and radii.size <= _FLOAT_LOOP_MAX:
+        nearest = min(
+            [
+                math.sqrt((px - x) * (px - x) + (py - y) * (py - y)) - r
+                for (px, py), r in zip(positions.tolist(), radii.tolist(), strict=True)
+            ]
+        )
+        best = min(best, nearest - robot_radius)
+    elif radii.size:
+        rx, ry = positions[:, 0] - x, positions[:, 1] - y
+        best = min(best, float((np.sqrt(rx * rx + ry * ry) - radii).min()) - robot_radius)
+    if circles.size:
+        d = np.hypot(circles[:, 0] - x, circles[:, 1] - y) - circles[:, 2]
+        best = min(best, float(d.min()) - robot_radius)
+    return float(best)
+
+
 @settings(max_examples=200, deadline=None)
 @given(
     st.integers(0, 2 * _FLOAT_LOOP_MAX),
@@ -95,8 +117,9 @@ def test_clearance_over_floats_equals_the_numpy_form(n, seed, x, y) -> None:
 def test_sensor_clearance_equals_the_function(
     n, seed, x, y, n_static, robot_radius, nan_at
 ) -> None:
-    """Sensor.clearance (the episode's constants read once, the minimum written out)
-    against clearance(), NaN distances included (min keeps a leading NaN only)."""
+    """Sensor.clearance (the episode's constants read once, the minimum written out) and
+    clearance() against the min() form, NaN distances included (min keeps a leading NaN
+    only)."""
     rng = np.random.default_rng(seed)
     positions = rng.uniform(-5.0, 25.0, (n, 2))
     positions[:2] = np.reshape(((x + 0.5, y), (x, y - 0.3))[:n], (-1, 2))  # touching the robot
@@ -110,7 +133,8 @@ def test_sensor_clearance_equals_the_function(
     )
     sensor = Sensor(config, radii, rng, bounds, circles, bound=1.0e4)
     got = sensor.clearance(x, y, positions)
-    want = clearance(x, y, robot_radius, bounds, positions, radii, circles)
+    want = _clearance_min(x, y, robot_radius, bounds, positions, radii, circles)
+    assert clearance(x, y, robot_radius, bounds, positions, radii, circles).hex() == want.hex()
     assert type(got) is float and got.hex() == want.hex()
     assert sensor.clearance(x, y, np.asfortranarray(positions)).hex() == want.hex()
 
