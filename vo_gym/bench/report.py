@@ -9,7 +9,6 @@ the reference with their intervals.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import logging
 import math
@@ -338,18 +337,7 @@ def write_report(out_dir: str | os.PathLike[str], figure: bool = True) -> Path:
             "suite": run.manifest["name"],
             "sha256": run.manifest["sha256"],
             "cells": {k: json_safe(v.to_dict()) for k, v in stats.items()},
-            "groups": {
-                k: json_safe(
-                    {
-                        g: {
-                            n: dataclasses.asdict(x) if isinstance(x, Spread) else x
-                            for n, x in d.items()
-                        }
-                        for g, d in group_spreads(run.manifest["planners"], v).items()
-                    }
-                )
-                for k, v in stats.items()
-            },
+            "groups": {k: group_spreads(run.manifest["planners"], v) for k, v in stats.items()},
         },
     )
     return write_atomic(out / "report.md", text)

@@ -8,6 +8,7 @@ target, is flushed to disk, then renamed over it. Files get the ordinary mode
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import math
@@ -54,8 +55,11 @@ def json_safe(value: Any) -> Any:
     """Strict-JSON form of ``value``, recursively.
 
     NaN and inf become None, numpy scalars and arrays become Python numbers and
-    lists, paths become strings; mappings get string keys.
+    lists, paths become strings, dataclass instances dicts of their fields; mappings
+    get string keys.
     """
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return json_safe(dataclasses.asdict(value))
     if isinstance(value, Mapping):
         return {str(k): json_safe(v) for k, v in value.items()}
     if isinstance(value, list | tuple):

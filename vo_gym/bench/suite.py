@@ -21,7 +21,7 @@ A suite file (the shipped ones are ``vo_gym/benchmarks/<name>.toml``) reads::
     [[planners]]                     # one training seed of an RL agent
     label = "ppo-s1"
     planner = "ppo"
-    options = { path = "runs/ppo_mlp_SCurve-v1/seed_1/best_model.zip" }
+    options = { path = "shipped:runs/ppo_mlp_SCurve-v1/seed_1/best_model.zip" }
     cells = ["scurve-dense"]         # optional: the cells it runs on (default: all)
     group = "ppo"                    # optional: the report gives a group's mean ± std
 
@@ -466,7 +466,7 @@ def parse_suite(text: str, source: str = "<string>") -> Suite:
     for i, p in enumerate(planners):
         if unknown := [c for c in p.cells or () if c not in names]:
             raise SuiteError(f"{source} planners[{i}].cells: no cell(s) {unknown}; cells: {names}")
-    if planners[[p.label for p in planners].index(reference)].cells is not None:
+    if next(p for p in planners if p.label == reference).cells is not None:
         raise SuiteError(
             f"{source}: the reference planner {reference!r} must run on every cell (no cells key)"
         )
