@@ -17,10 +17,14 @@ Usage::
     python tests/benchmarks/bench_training.py --quick   # PPO 2048, SAC 600
     python tests/benchmarks/bench_training.py --ppo1 --repeat 3   # PPO 1 env and the floor,
                                                                   # in turn, 3 times
+    python tests/benchmarks/bench_training.py --inside  # the env's step inside PPO's loop
 
 With ``--repeat R`` the PPO 1-env cell and the floor run in turn R times (so that each
 pair sees the same load) and the medians of the two rates and of the per-pair ratio
 are printed.
+
+``--inside`` prints instead the env's median step time inside SB3's PPO loop beside the
+same actions replayed with nothing between the steps (:func:`env_inside_loop`).
 """
 
 from __future__ import annotations
@@ -103,6 +107,68 @@ def run_floor(steps: int, obs_dim: int = 86, n_steps: int = 1024) -> float:
     return steps / (time.perf_counter() - t0)
 
 
+def env_inside_loop(steps: int, n_steps: int = 1024) -> tuple[float, float, float]:
+    """(median µs of the env's step inside SB3's PPO loop, the same actions replayed
+    alone, the share of all env steps of its resets) on ``ENV_ID``.
+
+    PPO as :func:`run_floor` sets it up, on the training env of :func:`vo_gym.rl.train`;
+    a wrapper times each step and records its action. The replay steps a fresh env of
+    the same seed through the recorded actions (resetting where training reset) with
+    nothing between the steps: the difference is what SB3's work between two steps
+    (policy, rollout buffer, normalisation) costs the env in colder caches.
+    """
+    import gymnasium as gym
+    import numpy as np
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from vo_gym.rl.environments import make_training_env
+    from vo_gym.rl.hyperparameters import default_hyperparameters
+
+    record: list[np.ndarray | None] = []  # None: a reset
+    inside: list[float] = []
+
+    class Timed(gym.Wrapper):
+        def reset(self, **kwargs):
+            record.append(None)
+            return self.env.reset(**kwargs)
+
+        def step(self, action):
+            record.append(np.array(action))
+            t = time.perf_counter()
+            out = self.env.step(action)
+            inside.append(time.perf_counter() - t)
+            return out
+
+    torch.set_num_threads(1)
+    hp = {**default_hyperparameters("ppo"), "n_steps": n_steps}
+    venv = VecNormalize(
+        DummyVecEnv([lambda: Timed(make_training_env(ENV_ID))]),
+        norm_obs=True,
+        norm_reward=True,
+        gamma=hp["gamma"],
+    )
+    venv.seed(0)
+    PPO("MlpPolicy", venv, seed=0, verbose=0, device="cpu", **hp).learn(steps)
+    env = make_training_env(ENV_ID)
+    replayed: list[float] = []
+    resets = 0
+    for i, action in enumerate(record):
+        if action is None:
+            env.reset(seed=0) if i == 0 else env.reset()
+            resets += 1
+            continue
+        t = time.perf_counter()
+        env.step(action)
+        replayed.append(time.perf_counter() - t)
+    return (
+        1e6 * statistics.median(inside),
+        1e6 * statistics.median(replayed),
+        resets / max(len(inside), 1),
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter runs")
@@ -110,7 +176,21 @@ def main() -> None:
     parser.add_argument(
         "--repeat", type=int, default=1, help="pairs of PPO 1 env and floor runs (medians)"
     )
+    parser.add_argument(
+        "--inside",
+        action="store_true",
+        help="only the env's step time inside SB3's PPO loop against the same actions replayed",
+    )
     args = parser.parse_args()
+    if args.inside:
+        logging.basicConfig(level=logging.WARNING)
+        inside, alone, reset_share = env_inside_loop(2048 if args.quick else 8192)
+        print(
+            f"{ENV_ID} step, median: inside SB3's PPO loop {inside:.1f} us, the same actions "
+            f"replayed alone {alone:.1f} us, inside / alone = {inside / alone:.2f} "
+            f"(resets: {100 * reset_share:.2f}% of steps)"
+        )
+        return
     if args.repeat < 1:
         parser.error(f"--repeat must be >= 1, got {args.repeat}")
     logging.basicConfig(level=logging.WARNING)
