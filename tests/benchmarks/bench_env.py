@@ -233,23 +233,7 @@ def skeleton_loop(n_bodies: int, crossing_space: gym.spaces.Dict) -> Callable[[i
     if SKELETON_ID not in gym.registry:
         outcome = gym.spec("vo_gym/Crossing-v1").additional_wrappers
         gym.register(SKELETON_ID, SkeletonEnv, additional_wrappers=outcome)
-    env = gym.make(
-        SKELETON_ID,
-        max_episode_steps=10**9,
-        n_bodies=n_bodies,
-        observation_space=crossing_space,
-        dt=0.1,
-    )
-    env.reset(seed=0)
-    action = np.zeros(2, dtype=np.float32)
-    for _ in range(200):
-        env.step(action)
-
-    def run(n: int) -> None:
-        for _ in range(n):
-            env.step(action)
-
-    return run
+    return env_loop(SKELETON_ID, False, n_bodies=n_bodies, observation_space=crossing_space, dt=0.1)
 
 
 def pieces(steps: int, rounds: int, clock: Clock) -> None:
