@@ -34,6 +34,7 @@ __all__ = [
 
 _REPO_ROOT = Path(__file__).resolve().parents[2]
 _CLI = Path(__file__).resolve().with_name("cli.py")
+_MAIN_CLI = Path(__file__).resolve().parents[1] / "cli.py"  # vo_gym/cli.py, ``vo-gym``
 _JSON_LEAVES = (str, int, float, bool, type(None), np.generic, np.ndarray, os.PathLike)
 
 
@@ -88,10 +89,13 @@ def git_commit() -> str | None:
 
 def command_line() -> str:
     """This process's command line, as typed: ``python -m vo_gym.rl.cli ...``,
-    ``python script.py ...`` or ``vo-gym train ...``."""
+    ``python script.py ...`` or ``vo-gym train ...`` (also for ``python -m vo_gym.cli``,
+    which is the same program; not the path of the file it ran from)."""
     argv0 = sys.argv[0] if sys.argv else ""
     if Path(argv0).resolve() == _CLI:
         return shlex.join(["python", "-m", "vo_gym.rl.cli", *sys.argv[1:]])
+    if Path(argv0).resolve() == _MAIN_CLI:  # python -m vo_gym.cli: the vo-gym command
+        return shlex.join(["vo-gym", *sys.argv[1:]])
     if argv0.endswith(".py") or argv0 in ("", "-c"):
         return shlex.join(["python", *sys.argv])
     return shlex.join([Path(argv0).name, *sys.argv[1:]])
