@@ -111,21 +111,36 @@ def env_loop(env_id: str, unwrapped: bool, **options: object) -> Callable[[int],
     return run
 
 
-def pymunk_loop(n_bodies: int) -> Callable[[int], None]:
-    """The floor: a robot and ``n_bodies`` kinematic discs in a bare pymunk space, their
-    velocities set and one space.step per control step."""
+FLOOR_RADIUS = 0.4
+"""The floor's robot and discs' radius [m]."""
+
+
+def floor_bodies(n_bodies: int) -> tuple[pymunk.Space, pymunk.Body, list[pymunk.Body]]:
+    """The floor's bare pymunk space: a robot (a sensor disc) and ``n_bodies`` kinematic
+    discs of radius :data:`FLOOR_RADIUS` in a row; returns (space, robot, discs)."""
     space = pymunk.Space()
     robot = pymunk.Body(1.0, float("inf"))
-    shape = pymunk.Circle(robot, 0.4)
+    shape = pymunk.Circle(robot, FLOOR_RADIUS)
     shape.sensor = True
     space.add(robot, shape)
     bodies = []
     for i in range(n_bodies):
         b = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
         b.position = (i * 2.0, 5.0)
-        space.add(b, pymunk.Circle(b, 0.4))
+        space.add(b, pymunk.Circle(b, FLOOR_RADIUS))
         bodies.append(b)
-    vel = [(0.1, -0.1)] * n_bodies
+    return space, robot, bodies
+
+
+FLOOR_VELOCITY = (0.1, -0.1)
+"""Every floor disc's velocity [m/s]."""
+
+
+def pymunk_loop(n_bodies: int) -> Callable[[int], None]:
+    """The floor: :func:`floor_bodies`, their velocities set and one space.step per
+    control step."""
+    space, robot, bodies = floor_bodies(n_bodies)
+    vel = [FLOOR_VELOCITY] * n_bodies
 
     def run(n: int) -> None:
         for _ in range(n):
@@ -157,18 +172,8 @@ class SkeletonEnv(gym.Env):
         self.observation_space = observation_space
         self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.dt = dt
-        self.space = pymunk.Space()
-        self.robot = pymunk.Body(1.0, float("inf"))
-        shape = pymunk.Circle(self.robot, 0.4)
-        shape.sensor = True
-        self.space.add(self.robot, shape)
-        self.bodies = []
-        for i in range(n_bodies):
-            b = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
-            b.position = (i * 2.0, 5.0)
-            self.space.add(b, pymunk.Circle(b, 0.4))
-            self.bodies.append(b)
-        self.vel = [(0.1, -0.1)] * n_bodies
+        self.space, self.robot, self.bodies = floor_bodies(n_bodies)
+        self.vel = [FLOOR_VELOCITY] * n_bodies
         # one work buffer per dtype, every key a slice of it (as vo-gym's sensor keeps
         # them); a step hands out one copy per dtype, so each observation is new data
         self.groups: list[tuple[np.ndarray, list[tuple[str, slice]]]] = []
@@ -185,9 +190,9 @@ class SkeletonEnv(gym.Env):
         self.work["obstacle_mask"][:n_bodies] = 1
         # rows (x, y, vx, vy, radius) of the obstacle table, a view of the work buffer
         self.table = self.work["obstacles"][: 5 * n_bodies].reshape(n_bodies, 5)
-        self.table[:, 2:] = (0.1, -0.1, 0.4)
-        self.positions = np.array([(i * 2.0, 5.0) for i in range(n_bodies)]).reshape(-1, 2)
-        self.displacement = np.array((0.1, -0.1)) * dt
+        self.table[:, 2:] = (*FLOOR_VELOCITY, FLOOR_RADIUS)
+        self.positions = np.array([tuple(b.position) for b in self.bodies]).reshape(-1, 2)
+        self.displacement = np.array(FLOOR_VELOCITY) * dt
         self.t = 0.0
 
     def _observation(self) -> dict[str, np.ndarray]:

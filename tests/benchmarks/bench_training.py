@@ -71,15 +71,29 @@ def run_cell(algo: str, n_envs: int, steps: int, quick: bool) -> tuple[float, fl
     return float(meta["env_steps_per_s"]), total
 
 
-def run_floor(steps: int, obs_dim: int = 86, n_steps: int = 1024) -> float:
-    """Env steps/s of SB3 PPO (vo-gym's PPO hyperparameters, 1 env) on an env that costs nothing."""
-    import gymnasium as gym
-    import numpy as np
+def sb3_ppo_seconds(make_env, steps: int, n_steps: int) -> float:
+    """Seconds of ``PPO.learn(steps)`` in stable-baselines3's own loop: vo-gym's PPO
+    hyperparameters (``n_steps`` per rollout), 1 env from ``make_env`` under
+    VecNormalize, one torch thread, seed 0."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     from vo_gym.rl.hyperparameters import default_hyperparameters
+
+    torch.set_num_threads(1)
+    hp = {**default_hyperparameters("ppo"), "n_steps": n_steps}
+    venv = VecNormalize(DummyVecEnv([make_env]), norm_obs=True, norm_reward=True, gamma=hp["gamma"])
+    model = PPO("MlpPolicy", venv, seed=0, verbose=0, device="cpu", **hp)
+    t0 = time.perf_counter()
+    model.learn(steps)
+    return time.perf_counter() - t0
+
+
+def run_floor(steps: int, obs_dim: int = 86, n_steps: int = 1024) -> float:
+    """Env steps/s of SB3 PPO (vo-gym's PPO hyperparameters, 1 env) on an env that costs nothing."""
+    import gymnasium as gym
+    import numpy as np
 
     class NullEnv(gym.Env):
         observation_space = gym.spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32)
@@ -98,20 +112,14 @@ def run_floor(steps: int, obs_dim: int = 86, n_steps: int = 1024) -> float:
             self._t += 1
             return self._obs.copy(), 0.0, False, self._t >= 200, {}
 
-    torch.set_num_threads(1)
-    hp = {**default_hyperparameters("ppo"), "n_steps": n_steps}
-    venv = VecNormalize(DummyVecEnv([NullEnv]), norm_obs=True, norm_reward=True, gamma=hp["gamma"])
-    model = PPO("MlpPolicy", venv, seed=0, verbose=0, device="cpu", **hp)
-    t0 = time.perf_counter()
-    model.learn(steps)
-    return steps / (time.perf_counter() - t0)
+    return steps / sb3_ppo_seconds(NullEnv, steps, n_steps)
 
 
 def env_inside_loop(steps: int, n_steps: int = 1024) -> tuple[float, float, float]:
     """(median µs of the env's step inside SB3's PPO loop, the same actions replayed
     alone, the share of all env steps of its resets) on ``ENV_ID``.
 
-    PPO as :func:`run_floor` sets it up, on the training env of :func:`vo_gym.rl.train`;
+    PPO as :func:`sb3_ppo_seconds` sets it up, on the training env of :func:`vo_gym.rl.train`;
     a wrapper times each step and records its action. The replay steps a fresh env of
     the same seed through the recorded actions (resetting where training reset) with
     nothing between the steps: the difference is what SB3's work between two steps
@@ -119,12 +127,8 @@ def env_inside_loop(steps: int, n_steps: int = 1024) -> tuple[float, float, floa
     """
     import gymnasium as gym
     import numpy as np
-    import torch
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     from vo_gym.rl.environments import make_training_env
-    from vo_gym.rl.hyperparameters import default_hyperparameters
 
     record: list[np.ndarray | None] = []  # None: a reset
     inside: list[float] = []
@@ -141,16 +145,7 @@ def env_inside_loop(steps: int, n_steps: int = 1024) -> tuple[float, float, floa
             inside.append(time.perf_counter() - t)
             return out
 
-    torch.set_num_threads(1)
-    hp = {**default_hyperparameters("ppo"), "n_steps": n_steps}
-    venv = VecNormalize(
-        DummyVecEnv([lambda: Timed(make_training_env(ENV_ID))]),
-        norm_obs=True,
-        norm_reward=True,
-        gamma=hp["gamma"],
-    )
-    venv.seed(0)
-    PPO("MlpPolicy", venv, seed=0, verbose=0, device="cpu", **hp).learn(steps)
+    sb3_ppo_seconds(lambda: Timed(make_training_env(ENV_ID)), steps, n_steps)
     env = make_training_env(ENV_ID)
     replayed: list[float] = []
     resets = 0
