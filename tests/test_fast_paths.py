@@ -85,23 +85,17 @@ def test_clearance_over_floats_equals_the_numpy_form(n, seed, x, y) -> None:
 def _clearance_min(x, y, robot_radius, bounds, positions, radii, circles) -> float:
     """clearance() as it was before its float loop was written out: ``min()`` over the
     list of the obstacles' distances (the plain form Sensor.clearance replaced)."""
-    (x0, y0), (x1, y1) = bounds
-    best = min(x - x0, x1 - x, y - y0, y1 - y) - robot_radius
-    if radii.size and radii.size <= _FLOAT_LOOP_MAX:
-        nearest = min(
-            [
-                math.sqrt((px - x) * (px - x) + (py - y) * (py - y)) - r
-                for (px, py), r in zip(positions.tolist(), radii.tolist(), strict=True)
-            ]
-        )
-        best = min(best, nearest - robot_radius)
-    elif radii.size:
-        rx, ry = positions[:, 0] - x, positions[:, 1] - y
-        best = min(best, float((np.sqrt(rx * rx + ry * ry) - radii).min()) - robot_radius)
-    if circles.size:
-        d = np.hypot(circles[:, 0] - x, circles[:, 1] - y) - circles[:, 2]
-        best = min(best, float(d.min()) - robot_radius)
-    return float(best)
+    if not radii.size or radii.size > _FLOAT_LOOP_MAX:
+        return float(_clearance_numpy(x, y, robot_radius, bounds, positions, radii, circles))
+    # walls and static circles as the numpy form has them (no obstacles), then the list
+    best = _clearance_numpy(x, y, robot_radius, bounds, positions[:0], radii[:0], circles)
+    nearest = min(
+        [
+            math.sqrt((px - x) * (px - x) + (py - y) * (py - y)) - r
+            for (px, py), r in zip(positions.tolist(), radii.tolist(), strict=True)
+        ]
+    )
+    return float(min(best, nearest - robot_radius))
 
 
 @settings(max_examples=200, deadline=None)

@@ -92,9 +92,10 @@ def command_line() -> str:
     ``python script.py ...`` or ``vo-gym train ...`` (also for ``python -m vo_gym.cli``,
     which is the same program; not the path of the file it ran from)."""
     argv0 = sys.argv[0] if sys.argv else ""
-    if Path(argv0).resolve() == _CLI:
+    program = Path(argv0).resolve()
+    if program == _CLI:
         return shlex.join(["python", "-m", "vo_gym.rl.cli", *sys.argv[1:]])
-    if Path(argv0).resolve() == _MAIN_CLI:  # python -m vo_gym.cli: the vo-gym command
+    if program == _MAIN_CLI:  # python -m vo_gym.cli: the vo-gym command
         return shlex.join(["vo-gym", *sys.argv[1:]])
     if argv0.endswith(".py") or argv0 in ("", "-c"):
         return shlex.join(["python", *sys.argv])
