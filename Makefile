@@ -36,13 +36,13 @@ format: $(STAMP)
 	$(VENV)/bin/ruff check --fix .
 
 bench: $(STAMP)
-	$(PY) tests/benchmarks/bench_env.py
-	$(PY) tests/benchmarks/bench_planners.py
-	$(PY) tests/benchmarks/bench_training.py --quick
+	$(PY) tests/speed/bench_env.py
+	$(PY) tests/speed/bench_planners.py
+	$(PY) tests/speed/bench_training.py --quick
 
 ## Mutation testing of the core (slow, not in CI): score per module and the survivors.
 mutation: $(STAMP)
-	$(PY) tests/benchmarks/mutation.py
+	$(PY) tests/studies/mutation.py
 
 ## The documentation site (MkDocs + Material + mkdocstrings), strict, into site/.
 docs: $(STAMP)

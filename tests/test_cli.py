@@ -18,7 +18,9 @@ from PIL import Image
 
 import vo_gym
 from vo_gym import cli
-from vo_gym.bench import EpisodeTrace, experiments, highway
+from vo_gym.evaluation import EpisodeTrace
+from vo_gym.experiments import common, highway
+from vo_gym.experiments import seed as experiments
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:
@@ -108,20 +110,30 @@ def test_render_figure_and_gif(capsys, tmp_path) -> None:
         assert gif.n_frames > 1
 
 
-def test_bench_table_csv_and_plot(capsys, tmp_path) -> None:
+def test_compare_table_csv_and_plot(capsys, tmp_path) -> None:
     code, out, _ = run(
-        capsys, "bench", "--planners", "vo", "--envs", "vo_gym/SCurve-v1", "vo_gym/Crossing-v1",
+        capsys, "compare", "--planners", "vo", "--envs", "vo_gym/SCurve-v1", "vo_gym/Crossing-v1",
         "-n", "1", "-q", "--out", str(tmp_path),
     )  # fmt: skip
     assert code == 0
     assert out.splitlines()[0].startswith("planner")
-    with (tmp_path / "bench.csv").open() as fh:
+    with (tmp_path / "compare.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     assert [(r["planner"], r["env"]) for r in rows] == [
         ("vo", "vo_gym/SCurve-v1"),
         ("vo", "vo_gym/Crossing-v1"),
     ]
-    assert (tmp_path / "bench.png").stat().st_size > 10_000
+    assert (tmp_path / "compare.png").stat().st_size > 10_000
+
+
+def test_bench_is_the_old_name_of_compare(capsys, tmp_path) -> None:
+    code, _, err = run(
+        capsys, "bench", "--planners", "straight", "--envs", "vo_gym/SCurve-v1",
+        "-n", "1", "-q", "--out", str(tmp_path),
+    )  # fmt: skip
+    assert code == 0
+    assert "vo-gym bench is now vo-gym compare" in err
+    assert (tmp_path / "compare.csv").is_file()
 
 
 class _FakeSeedExperiment:
@@ -150,7 +162,7 @@ def test_experiment_exit_code_follows_the_claims(capsys, monkeypatch, holds, cod
 
 
 def test_format_table_aligns_columns() -> None:
-    text = experiments.format_table([{"a": "1", "bb": "x"}, {"a": "333", "bb": "yy"}])
+    text = common.format_table([{"a": "1", "bb": "x"}, {"a": "333", "bb": "yy"}])
     assert text.splitlines() == ["a    bb", "---  --", "1    x ", "333  yy"]
 
 
@@ -181,10 +193,10 @@ def _crossing_trace() -> EpisodeTrace:
 
 def test_passing_strategy_front_then_rear() -> None:
     trace = _crossing_trace()
-    assert experiments.passing_strategy(trace) == "S_fr"
+    assert common.passing_strategy(trace) == "S_fr"
     # Only vehicles approached within max_clearance count: vehicle 0's gap is ~0.107 m,
     # vehicle 1's is negative (its closest approach overlaps).
-    assert experiments.passing_strategy(trace, max_clearance=0.0) == "S_r"
+    assert common.passing_strategy(trace, max_clearance=0.0) == "S_r"
 
 
 def test_paper_reference_numbers() -> None:
@@ -242,7 +254,7 @@ def test_experiment_highway_canonical_only(capsys, tmp_path) -> None:
 def test_every_subcommand_has_a_description() -> None:
     parser = cli.build_parser()
     (sub,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
-    assert set(sub.choices) >= {"list", "eval", "bench", "render", "experiment", "train"}
+    assert set(sub.choices) >= {"list", "eval", "compare", "render", "experiment", "train"}
     for name, command in sub.choices.items():
         assert command.description, name
 

@@ -24,7 +24,17 @@ HIGHWAY = ["eval", "--planner", "vo", "--env", "vo_gym/HighwayRamp-v1", "-n", "1
 BAD_DIRS = ["{file}/sub", "{file}", PROC_OUT]
 DIR_COMMANDS = {
     "eval": [*EVAL, "--out"],
-    "bench": ["bench", "--planners", "vo", "--envs", "vo_gym/SCurve-v1", "-n", "1", "-q", "--out"],
+    "compare": [
+        "compare",
+        "--planners",
+        "vo",
+        "--envs",
+        "vo_gym/SCurve-v1",
+        "-n",
+        "1",
+        "-q",
+        "--out",
+    ],
     "experiment-seed": ["experiment", "seed", "-n", "1", "-q", "--out"],
     "experiment-highway": ["experiment", "highway", "-n", "1", "-q", "--out"],
     "experiment-crowdnav": ["experiment", "crowdnav", "-n", "1", "--planners", "straight", "--out"],
@@ -129,7 +139,7 @@ def test_env_option_errors_name_what_was_built(capsys) -> None:
 
 
 def test_render_checks_its_output_before_running_the_episode(capsys, monkeypatch) -> None:
-    from vo_gym.bench import rollout
+    from vo_gym.evaluation import rollout
 
     def must_not_run(*args, **kwargs):
         raise AssertionError("the episode ran before --out was checked")

@@ -1,4 +1,4 @@
-"""vo_gym/Crowd-v0, the reactive people of envs.motion.crowd and vo_gym.bench.crowdnav."""
+"""vo_gym/Crowd-v0, the reactive people of envs.motion.crowd and vo_gym.experiments.crowdnav."""
 
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ from envs.scenarios.crowd import (
     norms,
     segment_gaps,
 )
-from vo_gym.bench.crowdnav import (
+from vo_gym.experiments.crowdnav import (
     CaseResult,
     crowdnav_env,
     crowdnav_metrics,
@@ -311,7 +311,7 @@ def test_metrics_as_crowdnavs_explorer() -> None:
 
 def test_run_crowdnav_gives_the_same_rows_on_two_workers(monkeypatch: pytest.MonkeyPatch) -> None:
     """Cases split into chunks over worker processes give the serial run's rows exactly."""
-    import vo_gym.bench.crowdnav as crowdnav_module
+    import vo_gym.experiments.crowdnav as crowdnav_module
 
     monkeypatch.setattr(crowdnav_module, "_CHUNK", 4)  # 6 cases: chunks of 4 and 2
     kwargs = {"planners": ["orca", "vo"], "scenes": ["circle_crossing"], "cases": 6}

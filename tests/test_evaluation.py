@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from scipy import stats
 
 import planners
-from vo_gym.bench import (
+from vo_gym.evaluation import (
     TIMING_FIELDS,
     EpisodeRecord,
     EpisodeTrace,
@@ -37,7 +37,7 @@ from vo_gym.bench import (
     velocity_change_sum,
     wilson_interval,
 )
-from vo_gym.bench.stats import Interval, Rate
+from vo_gym.evaluation.stats import Interval, Rate
 from vo_gym.gbm import GBMSpec
 from vo_gym.interface import ControlSpec, action_to_velocity, velocity_to_action
 
@@ -645,8 +645,8 @@ def test_recording_vo_mpc_with_nothing_in_sight() -> None:
 
 
 def test_claim_1_takes_the_wilson_lower_bound_not_the_point_estimate() -> None:
-    from vo_gym.bench.experiments import SUCCESS_TARGET, claim1_holds
-    from vo_gym.bench.stats import Rate
+    from vo_gym.evaluation.stats import Rate
+    from vo_gym.experiments.seed import SUCCESS_TARGET, claim1_holds
 
     assert SUCCESS_TARGET == 0.98
     assert not claim1_holds(Rate.of(50, 50), True)  # 100% but the bound is 92.9%
@@ -656,7 +656,7 @@ def test_claim_1_takes_the_wilson_lower_bound_not_the_point_estimate() -> None:
 
 
 # --------------------------------------------------------------------------- stats edges
-# (pinned by mutation testing: tests/benchmarks/mutation.py vo_gym/bench/stats.py)
+# (pinned by mutation testing: tests/studies/mutation.py vo_gym/evaluation/stats.py)
 
 
 def test_interval_format_digits_and_undefined_cases() -> None:

@@ -487,7 +487,7 @@ def test_kinematics_reject_bad_shapes():
 
 
 # ---------------------------------------------------------------------------
-# Edges pinned by mutation testing (tests/benchmarks/mutation.py)
+# Edges pinned by mutation testing (tests/studies/mutation.py)
 # ---------------------------------------------------------------------------
 
 

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from vo_gym.bench.highway import SAME_TIME, ordering_holds
+from vo_gym.experiments.highway import SAME_TIME, ordering_holds
 
 
 def test_the_paper_s_own_numbers_satisfy_its_ordering() -> None:

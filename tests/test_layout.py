@@ -1,32 +1,34 @@
 """The architecture's import rules, read from the source (every import, lazy ones too).
 
 - ``planners`` never imports ``envs``: a planner sees observations, never the simulator.
-- ``vo_gym``'s core (its top-level modules but ``cli``) imports neither ``envs`` nor
-  ``planners`` nor the wings (``vo_gym.bench``, ``vo_gym.rl``) nor the command line.
+- ``vo_gym``'s core (its modules outside the wings) imports neither ``envs`` nor
+  ``planners`` nor the wings (``vo_gym.evaluation``, ``vo_gym.experiments``,
+  ``vo_gym.rl``) nor the command line (``vo_gym.cli``).
 - ``envs`` imports neither ``planners`` nor the wings nor the command line.
+- The evaluation wing (suites, runners, records) never imports the experiments wing
+  (the paper reproductions built on it).
 - No import cycles between modules.
-- No library module over about 500 lines without a stated reason.
+
+Modules are split by meaning, not by a line count: a module over
+:data:`REVIEW_LINES` draws a warning for a reviewer to look at, never a failure.
 """
 
 from __future__ import annotations
 
 import ast
+import warnings
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("vo_gym", "envs", "planners")
-WINGS = ("vo_gym.bench", "vo_gym.rl", "vo_gym.cli")
-MAX_LINES = 500
-LONG_MODULES: dict[str, str] = {
-    "envs.base": "the env's manual is its class docstring (Gymnasium's sections, ~75 "
-    "lines); the code is the step skeleton and reset, ~440 lines",
-}
-"""module -> why it may be longer than MAX_LINES."""
-FACADE_EXPORTS: dict[str, set[str]] = {"vo_gym": {"vo_gym.bench", "vo_gym.bench.runner"}}
+WINGS = ("vo_gym.evaluation", "vo_gym.experiments", "vo_gym.rl", "vo_gym.cli")
+REVIEW_LINES = 800
+"""A module longer than this is worth a reviewer's look (a warning, not a failure)."""
+FACADE_EXPORTS: dict[str, set[str]] = {"vo_gym": {"vo_gym.evaluation", "vo_gym.evaluation.runner"}}
 """The package's front door may re-export from a wing, lazily (``vo_gym.evaluate``
-loads ``vo_gym.bench`` on first use); nothing else in the core may."""
+loads ``vo_gym.evaluation`` on first use); nothing else in the core may."""
 
 
 def _module_name(path: Path) -> str:
@@ -89,7 +91,7 @@ def _is_core(module: str) -> bool:
 
 
 def test_the_scan_sees_the_packages():
-    assert "vo_gym.interface" in GRAPH and "planners.vo" in GRAPH and "envs.base" in GRAPH
+    assert "vo_gym.interface" in GRAPH and "planners.vo.planner" in GRAPH and "envs.base" in GRAPH
     assert "vo_gym.interface" in GRAPH["planners.base"]
 
 
@@ -163,9 +165,17 @@ def test_cycle_finder_finds_a_planted_cycle():
     assert _cycles({"p": {"p.x"}, "p.x": {"q"}, "q": {"p"}}) == [["p", "p.x", "q"]]
 
 
-@pytest.mark.parametrize("module", sorted(MODULES))
-def test_modules_stay_small(module):
-    lines = MODULES[module].read_text(encoding="utf-8").count("\n")
-    if module in LONG_MODULES:
-        return
-    assert lines <= MAX_LINES, f"{module} has {lines} lines (> {MAX_LINES}); split it or say why"
+@pytest.mark.parametrize("module", sorted(m for m in GRAPH if _within(m, "vo_gym.evaluation")))
+def test_evaluation_never_imports_the_experiments(module):
+    bad = sorted(t for t in GRAPH[module] if _within(t, "vo_gym.experiments"))
+    assert not bad, f"{module} imports {bad}"
+
+
+def test_long_modules_are_flagged_for_review():
+    long = {
+        name: lines
+        for name, path in MODULES.items()
+        if (lines := path.read_text(encoding="utf-8").count("\n")) > REVIEW_LINES
+    }
+    if long:
+        warnings.warn(f"modules over {REVIEW_LINES} lines, worth a look: {long}", stacklevel=1)

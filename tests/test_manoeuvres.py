@@ -12,8 +12,8 @@ from hypothesis.extra.numpy import arrays
 
 import planners
 import vo_gym  # noqa: F401  (registers the ids)
-from vo_gym.bench.manoeuvres import closest_approaches, manoeuvre, manoeuvre_of_trace
-from vo_gym.bench.rollout import run_episode
+from vo_gym.evaluation.rollout import run_episode
+from vo_gym.experiments.manoeuvres import closest_approaches, manoeuvre, manoeuvre_of_trace
 
 coord = st.floats(-20.0, 20.0, allow_nan=False, width=32)
 

@@ -132,7 +132,7 @@ def test_plan_always_within_speed_and_acceleration_limits(
 
 def test_crowdnav_square_cases_succeed_with_converged_solves() -> None:
     pytest.importorskip("pyrvo")
-    from vo_gym.bench.crowdnav import crowdnav_env, run_case
+    from vo_gym.experiments.crowdnav import crowdnav_env, run_case
 
     env = crowdnav_env("square_crossing")
     policy = planners.make("mpc", env)

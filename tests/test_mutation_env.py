@@ -1,5 +1,5 @@
 """The env's step, termination and reward, pinned where the mutation run
-(``tests/benchmarks/mutation.py``) found them loose: time, clearance, the action's scaling,
+(``tests/studies/mutation.py``) found them loose: time, clearance, the action's scaling,
 the waypoint reach and the episode's end. Units: metres, seconds, radians."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Velocity-obstacle geometry the mutation run (``tests/benchmarks/mutation.py``) found
+"""Velocity-obstacle geometry the mutation run (``tests/studies/mutation.py``) found
 unpinned: the cone's boundary rays, coincident centres, field names in errors, the
 CasADi branch's shapes and the drawing polygon. Units: metres, seconds."""
 

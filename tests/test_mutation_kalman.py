@@ -1,5 +1,5 @@
 """The constant-acceleration Kalman model (``vo_gym/kalman.py``) where the mutation run
-(``tests/benchmarks/mutation.py``) needs exact numbers: the model matrices written out by
+(``tests/studies/mutation.py``) needs exact numbers: the model matrices written out by
 hand, the validation of each argument at both ends of its range, the cached propagators
 against filterpy's own ``predict()``, and the batched predict/update against filterpy's
 own ``predict()``/``update(z)`` bit for bit."""

@@ -1,5 +1,5 @@
 """The planners' limit and fallback code, pinned where the mutation run
-(``tests/benchmarks/mutation.py``) found it loose: VO-MPC's plan limits, shifted and
+(``tests/studies/mutation.py``) found it loose: VO-MPC's plan limits, shifted and
 braking plans, and classic VO's reachable velocities. Units: m/s, seconds."""
 
 from __future__ import annotations

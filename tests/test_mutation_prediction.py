@@ -1,4 +1,4 @@
-"""The tracker's public contract where the mutation run (``tests/benchmarks/mutation.py``)
+"""The tracker's public contract where the mutation run (``tests/studies/mutation.py``)
 found it loose: field names in its errors, zero radii, a Forecast's default calibration.
 Written against the public API only (the tracker's internals are being rewritten)."""
 

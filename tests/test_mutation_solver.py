@@ -1,5 +1,5 @@
 """VO-MPC's CasADi solver wrapper (``planners/vo_mpc/solver.py``: ``CasadiSolver.solve``
-and its slack warm start) pinned for the mutation run (``tests/benchmarks/mutation.py``):
+and its slack warm start) pinned for the mutation run (``tests/studies/mutation.py``):
 a real problem, a recording stand-in for the ``nlpsol`` so each argument the wrapper
 passes and each field it returns is checked exactly. Units: m/s, m."""
 

@@ -10,8 +10,8 @@ import pytest
 
 import planners
 import vo_gym  # noqa: F401  (registers the ids)
-from vo_gym.bench.oracle import OraclePolicy, failed_seeds, oracle_verdict, true_future
-from vo_gym.bench.rollout import run_episode
+from vo_gym.evaluation.rollout import run_episode
+from vo_gym.experiments.oracle import OraclePolicy, failed_seeds, oracle_verdict, true_future
 
 
 def _closing_ring() -> dict:

@@ -80,7 +80,7 @@ def test_wheel_holds_the_three_typed_packages_and_the_license(wheel):
     assert not any(n.startswith("tests/") for n in names)
     assert any(n.startswith("planners/models/") and n.endswith(".zip") for n in names)
     # the rl-baselines suite's models (every training seed's) are in the wheel too
-    import vo_gym.bench.suite as suites
+    import vo_gym.evaluation.suite as suites
 
     models = [
         f"planners/models/{p.options['path'].removeprefix('shipped:')}"

@@ -303,7 +303,7 @@ def test_predict_works_with_evaluate_policy(ppo_run: Path) -> None:
     from stable_baselines3.common.evaluation import evaluate_policy
 
     import planners
-    from vo_gym.bench import run_episode
+    from vo_gym.evaluation import run_episode
 
     venv = make_vec_env(SCURVE, n_envs=1, seed=0)
     policy = planners.make("ppo", venv.envs[0], path=ppo_run)
@@ -425,7 +425,7 @@ def test_pretrained_reproduces_reported_outcomes(model_path: Path) -> None:
     default episodes unchanged, or the model must be retrained)."""
     pytest.importorskip("stable_baselines3")
     import planners
-    from vo_gym.bench import run_episode
+    from vo_gym.evaluation import run_episode
 
     meta = json.loads(model_path.with_suffix(".json").read_text())
     report = meta["heldout_eval"]

@@ -370,7 +370,7 @@ def test_crowd_attention_model_runs_heldout_and_crowdnav_cases(
     pytest.importorskip("stable_baselines3")
     pytest.importorskip("pyrvo")
     import planners
-    from vo_gym.bench.crowdnav import crowdnav_env, run_case
+    from vo_gym.experiments.crowdnav import crowdnav_env, run_case
     from vo_gym.rl import evaluate_heldout, train
 
     kwargs = {**CROWD_KWARGS, "robot_model": robot_model}

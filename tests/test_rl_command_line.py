@@ -17,13 +17,19 @@ PACKAGE = Path(vo_gym.__file__).resolve().parent
     ("argv", "expected"),
     [
         (["/opt/venv/bin/vo-gym", "train", "--seeds", "0"], "vo-gym train --seeds 0"),
-        ([str(PACKAGE / "cli.py"), "train", "--out", "a b"], "vo-gym train --out 'a b'"),
+        (
+            [str(PACKAGE / "cli" / "__main__.py"), "train", "--out", "a b"],
+            "vo-gym train --out 'a b'",
+        ),
         ([str(PACKAGE / "rl" / "cli.py"), "ppo", "x"], "python -m vo_gym.rl.cli ppo x"),
         (
-            ["tests/benchmarks/bench_training.py", "--quick"],
-            "python tests/benchmarks/bench_training.py --quick",
+            ["tests/speed/bench_training.py", "--quick"],
+            "python tests/speed/bench_training.py --quick",
         ),
-        (["/elsewhere/vo_gym/cli.py", "train"], "python /elsewhere/vo_gym/cli.py train"),
+        (
+            ["/elsewhere/vo_gym/cli/__init__.py", "train"],
+            "python /elsewhere/vo_gym/cli/__init__.py train",
+        ),
     ],
 )
 def test_command_line_as_typed(

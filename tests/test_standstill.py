@@ -15,9 +15,9 @@ from hypothesis import strategies as st
 
 import planners
 import vo_gym
-from vo_gym.bench.compare import compare_cell
-from vo_gym.bench.records import EpisodeRecord, summarize
-from vo_gym.bench.rollout import CLOSING_HORIZON, STANDSTILL_SPEED, closing_in, run_episode
+from vo_gym.evaluation.compare import compare_cell
+from vo_gym.evaluation.records import EpisodeRecord, summarize
+from vo_gym.evaluation.rollout import CLOSING_HORIZON, STANDSTILL_SPEED, closing_in, run_episode
 from vo_gym.interface import velocity_to_action
 
 gym.register_envs(vo_gym)

@@ -18,12 +18,13 @@ import planners
 import vo_gym  # noqa: F401  (registers the ids)
 from planners.rl import MODELS_DIR, SHIPPED, model_file
 from vo_gym.artifacts import read_metadata
-from vo_gym.bench import EpisodeRecord, load_results, run_episode
-from vo_gym.bench.backends import LocalBackend, RayBackend, make_backend
-from vo_gym.bench.compare import compare_cell, mcnemar_exact, parse_fallback_kinds
-from vo_gym.bench.metrics import time_optimal_bound
-from vo_gym.bench.report import load_suite_run, suite_statistics, write_report
-from vo_gym.bench.suite import (
+from vo_gym.cli import main
+from vo_gym.evaluation import EpisodeRecord, load_results, run_episode
+from vo_gym.evaluation.backends import LocalBackend, RayBackend, make_backend
+from vo_gym.evaluation.compare import compare_cell, mcnemar_exact, parse_fallback_kinds
+from vo_gym.evaluation.metrics import time_optimal_bound
+from vo_gym.evaluation.report import load_suite_run, suite_statistics, write_report
+from vo_gym.evaluation.suite import (
     STATISTICS,
     SuiteError,
     available_suites,
@@ -31,8 +32,7 @@ from vo_gym.bench.suite import (
     parse_suite,
     suite_path,
 )
-from vo_gym.bench.suite_runs import run_dir, run_suite
-from vo_gym.cli import main
+from vo_gym.evaluation.suite_runs import run_dir, run_suite
 
 # --------------------------------------------------------------------------- suites
 

@@ -15,8 +15,8 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Ellipse, Polygon
 from PIL import Image
 
-from vo_gym.bench import EpisodeRecord, EpisodeTrace, Summary, summarize, viz
-from vo_gym.bench.viz import animation
+from vo_gym.evaluation import EpisodeRecord, EpisodeTrace, Summary, summarize, viz
+from vo_gym.evaluation.viz import animation
 from vo_gym.geometry import velocity_obstacle
 
 
@@ -232,7 +232,7 @@ def test_animate_episode_rejects_bad_paths(tmp_path, monkeypatch) -> None:
 
 def test_importing_vo_gym_does_not_import_matplotlib() -> None:
     code = (
-        "import sys, vo_gym, vo_gym.bench, vo_gym.bench.viz, vo_gym.bench.experiments; "
+        "import sys, vo_gym, vo_gym.evaluation, vo_gym.evaluation.viz, vo_gym.experiments.seed; "
         "print('matplotlib' in sys.modules)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -1,4 +1,4 @@
-"""Tests of the classic VO planner (planners/vo.py) on hand-built scenes."""
+"""Tests of the classic VO planner (planners/vo/planner.py) on hand-built scenes."""
 
 from __future__ import annotations
 
@@ -571,7 +571,7 @@ def test_debug_velocity_obstacles_are_built_on_first_read_only(monkeypatch):
     reading builds them once, from the step's own inputs."""
     import gymnasium as gym
 
-    import planners.vo as vo_module
+    import planners.vo.planner as vo_module
     import vo_gym
     from planners.base import PlanDebug
 

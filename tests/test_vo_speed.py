@@ -15,8 +15,8 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from planners.base import _check_finite, ideal_velocity
-from planners.vo import VOConfig, _any_wall, reachable_velocities, select_velocity
-from planners.vo_heuristics import SPEED_EPS, norm
+from planners.vo.heuristics import SPEED_EPS, norm
+from planners.vo.planner import VOConfig, _any_wall, reachable_velocities, select_velocity
 from vo_gym.geometry import _obstacle_arrays, in_vo, time_to_collision
 from vo_gym.interface import _UNBOUNDED, Observation, pack_observation, parse_observation
 from vo_gym.walls import arena_walls, in_wall_vo, wall_vo_value
@@ -80,7 +80,7 @@ def _plain_closest_reachable(x, v0, reach, v_max):
 
 
 def _plain_reachable_velocities(velocity, ideal, reach, max_speed, rings, angles):
-    from planners.vo import _polar_grid
+    from planners.vo.planner import _polar_grid
 
     v0 = _plain_limit_speed(np.asarray(velocity, dtype=np.float64).reshape(2), max_speed)
     speed0 = math.hypot(v0[0], v0[1])

@@ -14,8 +14,8 @@ import planners
 import vo_gym  # noqa: F401  (registers the ids)
 from envs.scenarios.highway_paper import straight_line_time
 from planners.vo_tree import ObstacleFuture, VOTreeConfig, VOTreePlanner
-from planners.vo_tree_search import TreeProblem, child_velocities, search_tree
-from vo_gym.bench.rollout import run_episode
+from planners.vo_tree.search import TreeProblem, child_velocities, search_tree
+from vo_gym.evaluation.rollout import run_episode
 
 finite = st.floats(-3.0, 3.0, allow_nan=False)
 

@@ -91,7 +91,7 @@ __all__ = ["ENV_IDS", "__version__", "check_sibling_packages", "evaluate"]
 def __getattr__(name: str) -> Any:
     # heavy parts load on first use
     if name == "evaluate":
-        from vo_gym.bench.runner import evaluate
+        from vo_gym.evaluation.runner import evaluate
 
         return evaluate
     raise AttributeError(f"module 'vo_gym' has no attribute {name!r}")

@@ -342,15 +342,23 @@ def in_vo(
         shape, c = (p.shape[0], *vx.shape), c.reshape(column)
     else:
         vx, vy, shape = vx[..., None], vy[..., None], (*vx.shape, p.shape[0])
-    return _within((vx, vy, px, py, bx, by), c, tau, shape)
+    return _within(vx, vy, px, py, bx, by, c, tau, shape)
 
 
 def _within(
-    arrays: tuple[np.ndarray, ...], c: np.ndarray, tau: float, shape: tuple[int, ...]
+    vx: np.ndarray,
+    vy: np.ndarray,
+    px: np.ndarray,
+    py: np.ndarray,
+    bx: np.ndarray,
+    by: np.ndarray,
+    c: np.ndarray,
+    tau: float,
+    shape: tuple[int, ...],
 ) -> np.ndarray:
-    """:func:`in_vo`'s test with a finite ``tau`` [s] on ``arrays`` = (vx, vy, px, py, bx,
-    by), broadcast to ``shape`` with c = |p|^2 - r^2 [m^2]: the velocity [m/s], the
-    relative position [m] and the obstacle velocity [m/s].
+    """:func:`in_vo`'s test with a finite ``tau`` [s] on arrays broadcast to ``shape``: the
+    velocity (vx, vy) [m/s], the relative position (px, py) [m], the obstacle velocity
+    (bx, by) [m/s] and c = |p|^2 - r^2 [m^2].
 
     ttc <= tau, with time_to_collision's arithmetic but without building ttc: inside when
     already overlapping (c <= 0), or when closing in (s > 0) with the smaller root
@@ -358,7 +366,6 @@ def _within(
     root, and NaN <= tau is False, so it needs no mask of its own; the root of the other
     cases is the same quotient, bit for bit. The float steps write into four buffers.
     """
-    vx, vy, px, py, bx, by = arrays
     wx = np.subtract(vx, bx, out=np.empty(shape))  # w = v - v_b
     wy = np.subtract(vy, by, out=np.empty(shape))
     s = np.multiply(px, wx, out=np.empty(shape))

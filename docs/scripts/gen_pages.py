@@ -3,10 +3,10 @@
 * ``envs/<Name>.md`` per id of :data:`vo_gym.ENV_IDS`: the class docstring, the config
   table (units from the docstrings, defaults from the dataclass, ranges from the
   validator), the spaces as ``gymnasium.make(id)`` reports them, the id's lines of
-  CHANGELOG.md and a GIF of one seeded episode drawn with :mod:`vo_gym.bench.viz`;
+  CHANGELOG.md and a GIF of one seeded episode drawn with :mod:`vo_gym.evaluation.viz`;
 * ``planners/<name>.md`` per name of :func:`planners.available`: the method (module
   docstring), the class docstring, the options table and the committed latency rows of
-  ``docs/latency.json`` (written by ``tests/benchmarks/bench_planners.py --out``);
+  ``docs/latency.json`` (written by ``tests/speed/bench_planners.py --out``);
 * ``cli.md``: every subcommand's ``--help`` from the argparse parser;
 * ``api/...``: one mkdocstrings page per public module;
 * ``notebooks/*.ipynb``: the committed notebooks, rendered by mkdocs-jupyter unexecuted.
@@ -68,7 +68,7 @@ ANIMATION_FRAMES = 24
 ANIMATION_SECONDS = 4.0
 ANIMATION_DPI = 60
 API_PACKAGES = ("vo_gym", "envs", "planners")
-MODULE_SKIP = re.compile(r"(^|\.)_|\.cli$|\.cli_checks$|\.suite_cli$")
+MODULE_SKIP = re.compile(r"(^|\.)_|\.cli(\.|$)")
 
 
 def env_name(env_id: str) -> str:
@@ -109,8 +109,8 @@ def changelog_lines(name: str) -> list[tuple[str, str]]:
 
 def animation(env_id: str) -> tuple[bytes, str]:
     """A GIF of one seeded episode of :data:`ANIMATION_PLANNER` and its one-line result."""
-    from vo_gym.bench import viz
-    from vo_gym.bench.rollout import run_episode
+    from vo_gym.evaluation import viz
+    from vo_gym.evaluation.rollout import run_episode
 
     env = gym.make(env_id)
     try:
@@ -152,7 +152,7 @@ def env_page(env_id: str) -> str:
         f"![{ANIMATION_PLANNER} on {name}, seed {ANIMATION_SEED}]({name}.gif)",
         "",
         f'*`planners.make("{ANIMATION_PLANNER}", env)` on `env.reset(seed={ANIMATION_SEED})`:'
-        f" {result}. Drawn at build time by `vo_gym.bench.viz.animate_episode`.*",
+        f" {result}. Drawn at build time by `vo_gym.evaluation.viz.animate_episode`.*",
         "",
         f"Entry point `{vo_gym.ENV_IDS[env_id][0]}`, config"
         f" `{config.__module__}.{config.__name__}`, `max_episode_steps={spaces[2]}`.",

@@ -1,6 +1,7 @@
 """The registered vo-gym scenarios, one per module."""
 
 from envs.scenarios.crossing import CrossingConfig, CrossingEnv
+from envs.scenarios.crowd import CrowdConfig, CrowdEnv
 from envs.scenarios.highway import HighwayRampConfig, HighwayRampEnv
 from envs.scenarios.highway_paper import HighwayPaperConfig, HighwayPaperEnv
 from envs.scenarios.irregular import IrregularConfig, IrregularEnv
@@ -11,6 +12,8 @@ from envs.scenarios.sharp_turn import SharpTurnConfig, SharpTurnEnv
 __all__ = [
     "CrossingConfig",
     "CrossingEnv",
+    "CrowdConfig",
+    "CrowdEnv",
     "HighwayPaperConfig",
     "HighwayPaperEnv",
     "HighwayRampConfig",

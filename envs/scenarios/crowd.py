@@ -31,7 +31,7 @@ limits but top speed), as CrowdNav's holonomic robot; the GBM stays the default.
 
 Besides the common step ``info``, every step reports ``danger`` (bool) and ``min_gap``
 (the smallest robot–person surface gap this step [m], by the rules' measure), which
-:mod:`vo_gym.bench.crowdnav` turns into CrowdNav's discomfort frequency.
+:mod:`vo_gym.experiments.crowdnav` turns into CrowdNav's discomfort frequency.
 """
 
 from __future__ import annotations

@@ -86,7 +86,7 @@ stops at the iteration limit with a feasible iterate is accepted. With
 :attr:`VOMPCConfig.jit` the NLP functions are generated as C, compiled once with gcc and
 cached in :attr:`VOMPCConfig.cache_dir` under the hash of the generated source. Each
 step warm-starts from the previous plan shifted by one step (primal, and duals re-mapped
-to the slots' obstacle ids). ``tests/benchmarks/bench_planners.py --solvers`` compares the
+to the slots' obstacle ids). ``tests/speed/bench_planners.py --solvers`` compares the
 options in closed loop.
 
 Two guards keep the problem well posed. A warm start that heads exactly at an obstacle

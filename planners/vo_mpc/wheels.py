@@ -3,7 +3,8 @@ step, and the wheel state propagated through the horizon.
 
 One control step moves the GBM's velocity within the annular sector of
 :mod:`vo_gym.reachable`: its direction turns by at most Δ = max_steer_rate·Δt about the
-wheel axis, its signed speed along the axis changes by at most dv = max_wheel_accel·Δt.
+wheel axis, its signed speed along the axis changes by at most dv = max_accel·Δt (the wheel
+acceleration, :attr:`vo_gym.gbm.GBMSpec.max_accel`).
 Step k of the plan gets a *frame* e_k, the unit travel direction of the wheels at the
 start of the step (world frame), and four rows, each ≤ 0 [m/s]:
 
@@ -80,7 +81,7 @@ def gbm_rows(v: ca.SX, v0: ca.SX, frames: ca.SX, spec: GBMSpec, step_dt: float) 
     eps = SPEED_SMOOTHING
     speed = ca.sqrt(ca.sum1(v**2) + eps**2) - eps
     speed_prev = ca.sqrt(ca.sum1(previous**2) + eps**2) - eps
-    dv = spec.max_wheel_accel * step_dt
+    dv = spec.max_accel * step_dt
     slope = math.tan(_half_angle(spec, step_dt))
     rows = [
         speed - along_prev - dv,
@@ -113,7 +114,7 @@ def horizon_frames(
     hints = plan.copy()
     slow_hint = np.hypot(hints[:, 0], hints[:, 1]) <= FRAME_HINT_SPEED
     hints[slow_hint] = np.asarray(ideal, dtype=np.float64).reshape(2)
-    dv = spec.max_wheel_accel * step_dt
+    dv = spec.max_accel * step_dt
     sign = np.where(np.sum(axes * hints, axis=1) >= 0.0, 1.0, -1.0)
     sign = np.where(speeds > dv, 1.0, np.where(speeds < -dv, -1.0, sign))
     return axes * sign[:, None]

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from vo_gym.artifacts import ALGOS, read_metadata
-from vo_gym.bench.outputs import check_output_dir
+from vo_gym.evaluation.outputs import check_output_dir
 from vo_gym.rl.environments import VEC_ENVS
 from vo_gym.rl.hyperparameters import POLICIES
 
@@ -230,7 +230,7 @@ def _run_seeds(
     report: Report,
 ) -> int:
     """``--seeds``: one model per seed through the benchmark engine's backends."""
-    from vo_gym.bench.backends import make_backend
+    from vo_gym.evaluation.backends import make_backend
     from vo_gym.rl.seeds import train_seeds
 
     jobs = len(args.seeds) if args.jobs is None and args.backend == "local" else args.jobs or 1
@@ -300,7 +300,7 @@ def run_curves_command(args: argparse.Namespace, report: Report | None = None) -
     Raises:
         ValueError: no evaluation log under the folder, or ``--out`` cannot be written.
     """
-    from vo_gym.bench.outputs import check_output_file
+    from vo_gym.evaluation.outputs import check_output_file
     from vo_gym.rl.curves import learning_curves, mean_curve, plot_learning_curves
 
     report = report or _write_line

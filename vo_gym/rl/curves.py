@@ -141,7 +141,7 @@ def plot_learning_curves(
         FileNotFoundError: no evaluation log under ``run_dir``.
         ImportError: matplotlib is not installed (the ``[viz]`` extra).
     """
-    from vo_gym.bench.viz.common import pyplot, save_figure
+    from vo_gym.evaluation.viz.common import pyplot, save_figure
 
     if isinstance(run_dir, str | os.PathLike):
         curves = learning_curves(run_dir)

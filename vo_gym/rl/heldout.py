@@ -28,7 +28,7 @@ def evaluate_heldout(
 ) -> dict[str, Any]:
     """Score a trained model on held-out seeds ``seed .. seed + episodes - 1``.
 
-    Runs :func:`vo_gym.bench.evaluate` with the model as a deterministic policy on
+    Runs :func:`vo_gym.evaluation.evaluate` with the model as a deterministic policy on
     the env (and env kwargs) recorded in its metadata. With ``write``, the figures are
     stored under ``"heldout_eval"`` in the model's metadata JSON.
 
@@ -40,7 +40,7 @@ def evaluate_heldout(
     Raises:
         FileNotFoundError: no metadata JSON beside the model.
     """
-    from vo_gym.bench.runner import evaluate
+    from vo_gym.evaluation.runner import evaluate
 
     path = Path(model_path)
     meta = read_metadata(path)

@@ -20,7 +20,7 @@ import gymnasium as gym
 import numpy as np
 
 from vo_gym.artifacts import metadata_path
-from vo_gym.bench.store import write_json
+from vo_gym.evaluation.store import write_json
 from vo_gym.rl.environments import make_training_env
 
 __all__ = [
@@ -34,7 +34,7 @@ __all__ = [
 
 _REPO_ROOT = Path(__file__).resolve().parents[2]
 _CLI = Path(__file__).resolve().with_name("cli.py")
-_MAIN_CLI = Path(__file__).resolve().parents[1] / "cli.py"  # vo_gym/cli.py, ``vo-gym``
+_MAIN_CLI = Path(__file__).resolve().parents[1] / "cli" / "__main__.py"  # ``vo-gym``
 _JSON_LEAVES = (str, int, float, bool, type(None), np.generic, np.ndarray, os.PathLike)
 
 

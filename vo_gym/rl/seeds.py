@@ -1,8 +1,8 @@
 """One model per seed, trained in parallel through the benchmark engine's backends.
 
 :func:`train_seeds` runs :func:`vo_gym.rl.train` once per seed, into
-``out_dir/seed_<seed>/``, as tasks of a :class:`~vo_gym.bench.backends.LocalBackend`
-(worker processes) or a :class:`~vo_gym.bench.backends.RayBackend` (one Ray task per
+``out_dir/seed_<seed>/``, as tasks of a :class:`~vo_gym.evaluation.backends.LocalBackend`
+(worker processes) or a :class:`~vo_gym.evaluation.backends.RayBackend` (one Ray task per
 seed), and summarizes the seeds' last evaluations: mean ± sample standard deviation and
 the range over seeds. Each run is an ordinary training run (stable-baselines3, its own
 metadata, checkpoints and ``resume``).
@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from vo_gym.artifacts import BEST_MODEL, FINAL_MODEL, read_metadata
-from vo_gym.bench.stats import Spread
+from vo_gym.evaluation.stats import Spread
 from vo_gym.rl.environments import TEST_SEED_BASE
 from vo_gym.validation import check_choice, check_int
 
@@ -179,8 +179,8 @@ def train_seeds(
     Args:
         seeds: distinct seeds (each a :func:`vo_gym.rl.train` ``seed``).
         out_dir: seed ``s`` trains into ``out_dir/seed_<s>/``.
-        backend: a :class:`~vo_gym.bench.backends.LocalBackend` or
-            :class:`~vo_gym.bench.backends.RayBackend` (default: one seed after the other
+        backend: a :class:`~vo_gym.evaluation.backends.LocalBackend` or
+            :class:`~vo_gym.evaluation.backends.RayBackend` (default: one seed after the other
             in this process). On a multi-machine Ray cluster ``out_dir`` must be on a
             file system every node shares.
         train_kwargs: the other arguments of :func:`vo_gym.rl.train` (``progress`` is
@@ -189,7 +189,7 @@ def train_seeds(
     Raises:
         ValueError: no seeds, repeated seeds, or ``seed``/``out_dir`` in ``train_kwargs``.
     """
-    from vo_gym.bench.backends import LocalBackend
+    from vo_gym.evaluation.backends import LocalBackend
 
     seeds = [int(s) for s in seeds]
     if not seeds:

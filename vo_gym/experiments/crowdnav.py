@@ -1,0 +1,308 @@
+"""CrowdNav's benchmark (Chen et al., ICRA 2019) on ``vo_gym/Crowd-v0``, scored as
+CrowdNav's explorer scores it, beside the published rows.
+
+Per planner and scene, the 500 test cases (``reset(options={"case": i})``) are run
+with the holonomic robot, CrowdNav's episode rules and (by default) invisible ORCA
+people. The metrics are CrowdNav's explorer's:
+
+* success, collision and timeout rates over the cases;
+* navigation time: the mean episode time over the successes [s] (the time limit when
+  there are none);
+* discomfort frequency: the danger steps (``info["danger"]``) over all steps, where
+  an episode counts its time over ``dt`` steps and a timeout counts
+  time_limit / dt steps.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from vo_gym.validation import check_int
+
+__all__ = [
+    "PUBLISHED",
+    "CaseResult",
+    "CrowdNavRow",
+    "crowdnav_env",
+    "crowdnav_metrics",
+    "format_crowdnav_table",
+    "run_case",
+    "run_crowdnav",
+]
+
+logger = logging.getLogger(__name__)
+
+CASES = 500  # CrowdNav's test_size
+PLANNERS = ("vo", "vo-mpc", "orca", "apf", "dwa", "mpc", "straight")
+SCENES = ("circle_crossing", "square_crossing")
+
+PUBLISHED: dict[tuple[str, str], tuple[float, float | None, float | None, float | None]] = {
+    # (scene, planner): success, collision, timeout, nav time [s], measured with CrowdNav
+    # (holonomic robot, invisible ORCA people, 5 people, its 500 test cases)
+    ("circle_crossing", "orca"): (0.426, 0.568, 0.006, 10.86),
+    ("square_crossing", "orca"): (0.738, 0.258, 0.004, 9.12),
+    ("circle_crossing", "straight"): (0.026, None, None, 7.75),
+    ("square_crossing", "straight"): (0.206, None, None, None),
+    ("circle_crossing", "sarl"): (0.99, None, None, 10.55),  # the paper's table
+}
+"""CrowdNav's own figures, None where not reported."""
+
+
+@dataclass(frozen=True)
+class CaseResult:
+    """One test case: ``outcome`` ("success", "collision", "timeout"), ``time`` at the
+    end [s], ``steps`` and ``danger_steps``."""
+
+    case: int
+    outcome: str
+    time: float
+    steps: int
+    danger_steps: int
+
+
+@dataclass(frozen=True)
+class CrowdNavRow:
+    """CrowdNav's metrics of one planner on one scene.
+
+    Attributes:
+        scene, planner: what was run. cases: number of test cases.
+        success, collision, timeout: rates in [0, 1].
+        nav_time: mean time of the successes [s] (time_limit without any).
+        discomfort: danger steps over all steps (timeouts at time_limit / dt steps).
+    """
+
+    scene: str
+    planner: str
+    cases: int
+    success: float
+    collision: float
+    timeout: float
+    nav_time: float
+    discomfort: float
+
+
+def crowdnav_env(
+    scene: str,
+    n_people: int = 5,
+    people: str = "orca",
+    robot_visible: bool = False,
+    **overrides: Any,
+) -> Any:
+    """``vo_gym/Crowd-v0`` set up as CrowdNav's test: holonomic robot, CrowdNav's rules."""
+    import gymnasium as gym
+
+    import vo_gym  # noqa: F401  (registers the ids)
+
+    return gym.make(
+        "vo_gym/Crowd-v0",
+        scene=scene,
+        n_people=n_people,
+        people=people,
+        robot_visible=robot_visible,
+        rules="crowdnav",
+        robot_model="holonomic",
+        max_obstacles=max(n_people, 1),
+        **overrides,
+    )
+
+
+def run_case(env: Any, policy: Any, case: int) -> CaseResult:
+    """Run CrowdNav's test case ``case`` of ``env`` with ``policy`` to its end."""
+    obs, info = env.reset(options={"case": case})
+    policy.reset(seed=case)
+    danger = steps = 0
+    terminated = truncated = False
+    while not (terminated or truncated):
+        obs, _, terminated, truncated, info = env.step(policy.act(obs))
+        steps += 1
+        danger += bool(info.get("danger", False))
+    return CaseResult(case, str(info["outcome"]), float(info["time"]), steps, danger)
+
+
+def crowdnav_metrics(
+    results: Sequence[CaseResult], time_limit: float, dt: float, scene: str = "", planner: str = ""
+) -> CrowdNavRow:
+    """CrowdNav's explorer's metrics of ``results`` (time limit and dt in [s])."""
+    n = len(results)
+    if n == 0:
+        raise ValueError("crowdnav_metrics needs at least one case")
+    count = {k: sum(r.outcome == k for r in results) for k in ("success", "collision", "timeout")}
+    times = [r.time for r in results if r.outcome == "success"]
+    nav_time = sum(times) / len(times) if times else time_limit
+    total = sum(time_limit if r.outcome == "timeout" else r.time for r in results) / dt
+    danger = sum(r.danger_steps for r in results)
+    return CrowdNavRow(
+        scene=scene,
+        planner=planner,
+        cases=n,
+        success=count["success"] / n,
+        collision=count["collision"] / n,
+        timeout=count["timeout"] / n,
+        nav_time=nav_time,
+        discomfort=danger / total if total > 0 else math.nan,
+    )
+
+
+_CHUNK = 50
+"""Test cases per worker task."""
+
+
+_WORKER_CACHE: dict[tuple[Any, ...], tuple[Any, Any]] = {}
+
+
+def _run_chunk(
+    scene: str,
+    name: str,
+    cases: tuple[int, ...],
+    n_people: int,
+    people: str,
+    robot_visible: bool,
+) -> list[CaseResult]:
+    """One worker task: ``cases`` of ``scene`` with planner ``name`` (env and planner
+    built once per worker and kept for its next tasks)."""
+    key = (scene, name, n_people, people, robot_visible)
+    if key not in _WORKER_CACHE:
+        import planners as planner_registry
+
+        env = crowdnav_env(scene, n_people, people, robot_visible)
+        _WORKER_CACHE[key] = (env, planner_registry.make(name, env))
+    env, policy = _WORKER_CACHE[key]
+    return [run_case(env, policy, i) for i in cases]
+
+
+def run_crowdnav(
+    planners: Iterable[str] = PLANNERS,
+    scenes: Iterable[str] = SCENES,
+    cases: int = CASES,
+    n_people: int = 5,
+    people: str = "orca",
+    robot_visible: bool = False,
+    make_policy: Callable[[str, Any], Any] | None = None,
+    progress: Callable[[CrowdNavRow], None] | None = None,
+    n_jobs: int = 1,
+) -> list[CrowdNavRow]:
+    """Run every planner on cases 0 … ``cases`` − 1 of every scene.
+
+    Every case resets the env with its own case number and the policy with
+    ``seed=case``, so the rows do not depend on ``n_jobs`` or on the order of the work.
+
+    Args:
+        make_policy: ``(name, env) -> policy`` (default :func:`planners.make`); only with
+            ``n_jobs=1`` (the workers build their planners with :func:`planners.make`).
+        progress: called with each row as it is done.
+        n_jobs: worker processes; the cases are cut into chunks of 50 per task.
+    """
+    planners = list(planners)
+    scenes = list(scenes)
+    n_jobs = check_int("n_jobs", n_jobs, 1)
+    if n_jobs > 1 and make_policy is not None:
+        raise ValueError("make_policy needs n_jobs=1: workers build planners by name")
+    if n_jobs > 1:
+        return _run_parallel(
+            planners, scenes, cases, n_people, people, robot_visible, progress, n_jobs
+        )
+    if make_policy is None:
+        import planners as planner_registry
+
+        make_policy = planner_registry.make
+    rows = []
+    for scene in scenes:
+        env = crowdnav_env(scene, n_people, people, robot_visible)
+        cfg = env.unwrapped.config
+        for name in planners:
+            policy = make_policy(name, env)
+            results = [run_case(env, policy, i) for i in range(cases)]
+            rows.append(_row(results, cfg, scene, name, progress))
+        env.close()
+    return rows
+
+
+def _row(
+    results: Sequence[CaseResult],
+    cfg: Any,
+    scene: str,
+    name: str,
+    progress: Callable[[CrowdNavRow], None] | None,
+) -> CrowdNavRow:
+    row = crowdnav_metrics(results, cfg.time_limit, cfg.dt, scene, name)
+    logger.info("%s %s: %s", scene, name, row)
+    if progress is not None:
+        progress(row)
+    return row
+
+
+def _run_parallel(
+    planners: Sequence[str],
+    scenes: Sequence[str],
+    cases: int,
+    n_people: int,
+    people: str,
+    robot_visible: bool,
+    progress: Callable[[CrowdNavRow], None] | None,
+    n_jobs: int,
+) -> list[CrowdNavRow]:
+    from concurrent.futures import ProcessPoolExecutor
+
+    from vo_gym.evaluation.backends import mp_context
+
+    chunks = [tuple(range(a, min(a + _CHUNK, cases))) for a in range(0, cases, _CHUNK)]
+    jobs = [(scene, name) for scene in scenes for name in planners]
+    with ProcessPoolExecutor(n_jobs, mp_context=mp_context()) as pool:
+        futures = {
+            job: [
+                pool.submit(_run_chunk, *job, chunk, n_people, people, robot_visible)
+                for chunk in chunks
+            ]
+            for job in jobs
+        }
+        configs = {
+            s: crowdnav_env(s, n_people, people, robot_visible).unwrapped.config for s in scenes
+        }
+        rows = []
+        for scene, name in jobs:
+            results = [r for f in futures[(scene, name)] for r in f.result()]
+            rows.append(_row(results, configs[scene], scene, name, progress))
+    return rows
+
+
+def _fmt(x: float | None, spec: str) -> str:
+    return "—" if x is None else format(x, spec)
+
+
+def format_crowdnav_table(rows: Sequence[CrowdNavRow], published: bool = True) -> str:
+    """CrowdNav's table (success, collision, timeout, nav time, discomfort) per scene,
+    each measured row followed by CrowdNav's published one where there is one.
+
+    Args:
+        published: show CrowdNav's own rows; they were measured in its default test
+            (5 invisible ORCA people), so pass False for any other setting.
+    """
+    head = (
+        f"{'scene':<16} {'planner':<18} {'cases':>5} {'success':>8} {'collision':>9} "
+        f"{'timeout':>8} {'nav time':>8} {'discomfort':>10}"
+    )
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        lines.append(
+            f"{r.scene:<16} {r.planner:<18} {r.cases:>5} {r.success:>8.3f} {r.collision:>9.3f} "
+            f"{r.timeout:>8.3f} {r.nav_time:>8.2f} {r.discomfort:>10.3f}"
+        )
+        pub = PUBLISHED.get((r.scene, r.planner)) if published else None
+        if pub is not None:
+            s, c, t, nav = pub
+            lines.append(
+                f"{'':<16} {r.planner + ' (CrowdNav)':<18} {'':>5} {_fmt(s, '8.3f')} "
+                f"{_fmt(c, '9.3f'):>9} {_fmt(t, '8.3f'):>8} {_fmt(nav, '8.2f'):>8} {'—':>10}"
+            )
+    scenes = {r.scene for r in rows}
+    for (scene, planner), (s, _, _, nav) in PUBLISHED.items() if published else ():
+        if planner == "sarl" and scene in scenes:
+            lines.append(
+                f"{scene:<16} {'sarl (paper)':<18} {'':>5} {s:>8.3f} {'—':>9} {'—':>8} "
+                f"{_fmt(nav, '8.2f')} {'—':>10}"
+            )
+    return "\n".join(lines)
