@@ -31,10 +31,13 @@ import numpy as np
 from vo_gym.validation import check_finite_array, check_real
 
 __all__ = [
+    "BatchWheelController",
     "GBMSpec",
     "GBMState",
     "WheelController",
     "WheelTargets",
+    "batch_world_twist",
+    "batch_wrap_angle",
     "body_to_world",
     "forward_kinematics",
     "forward_twist",
@@ -498,3 +501,186 @@ def _check_dt(dt: float) -> None:
     """Raise ValueError unless dt is a finite time step in (0, inf) [s]."""
     if not (dt > 0.0 and math.isfinite(dt)):
         raise ValueError(f"dt must be in (0, inf), got {dt!r}")
+
+
+# ---------------------------------------------------------------------------
+# The control path on a batch of robots (the native vector env)
+# ---------------------------------------------------------------------------
+
+
+def _each(fn: object, *arrays: np.ndarray) -> np.ndarray:
+    """``fn`` (a ``math`` function) applied entry by entry to float arrays of one shape.
+
+    The batch path calls the very ``math`` functions of the plain-float path, so its
+    results are the same bits (numpy's own transcendental functions may round
+    differently); the loop runs in C (``map`` over lists).
+    """
+    return np.array(list(map(fn, *(a.tolist() for a in arrays))), dtype=np.float64)
+
+
+def batch_wrap_angle(angle: np.ndarray) -> np.ndarray:
+    """:func:`wrap_angle` of every entry of a 1-d float array [rad] (a new array)."""
+    out = np.array(angle, dtype=np.float64)
+    bad = np.flatnonzero(~((out > -math.pi) & (out <= math.pi)))
+    if bad.size:
+        out[bad] = [wrap_angle(a) for a in out[bad].tolist()]
+    return out
+
+
+def batch_world_twist(
+    spec: GBMSpec,
+    cos_heading: np.ndarray,
+    sin_heading: np.ndarray,
+    steer_front: np.ndarray,
+    speed_front: np.ndarray,
+    steer_rear: np.ndarray,
+    speed_rear: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:meth:`GBMState.world_twist` of a batch of robots.
+
+    Args:
+        spec: the robots' geometry and limits (one spec for the batch).
+        cos_heading, sin_heading: (B,) cos and sin of each heading (``math.cos``).
+        steer_front, steer_rear: (B,) steering angles [rad, body frame].
+        speed_front, speed_rear: (B,) signed wheel speeds [m/s].
+
+    Returns:
+        (vx, vy, ω): (B,) world-frame velocity [m/s] and yaw rate [rad/s], the same
+        floats as the plain-float path gives robot by robot.
+    """
+    a, b = spec.front_offset, spec.rear_offset
+    wheelbase = a + b
+    across_f = speed_front * _each(math.sin, steer_front)
+    across_r = speed_rear * _each(math.sin, steer_rear)
+    vx = 0.5 * (
+        speed_front * _each(math.cos, steer_front) + speed_rear * _each(math.cos, steer_rear)
+    )
+    vy = (b * across_f + a * across_r) / wheelbase
+    w = (across_f - across_r) / wheelbase
+    top = spec.max_wheel_speed
+    over = np.flatnonzero(vx * vx + vy * vy > top * top * _SPEED_SQ_SLACK)
+    if over.size:
+        shrink = top / _each(math.hypot, vx[over], vy[over])
+        vx[over] *= shrink
+        vy[over] *= shrink
+    return (
+        cos_heading * vx - sin_heading * vy,
+        sin_heading * vx + cos_heading * vy,
+        w,
+    )
+
+
+class BatchWheelController:
+    """:class:`WheelController` for a batch of B robots of one spec, state in arrays.
+
+    Every step gives the same floats, robot by robot, as :class:`WheelController` does
+    on a :class:`GBMState`: the same IEEE operations in the same order, the branches as
+    masks, and the transcendental functions from ``math`` (see :func:`_each`).
+
+    Args:
+        spec: the robots' geometry and limits.
+        stop_speed: wheel speed commands at or below this count as "stop" [m/s].
+    """
+
+    def __init__(self, spec: GBMSpec, stop_speed: float = 1e-6) -> None:
+        self.spec = spec
+        self.stop_speed = check_real("stop_speed", stop_speed, 0.0, math.inf, high_open=True)
+
+    def step_world(
+        self,
+        cos_heading: np.ndarray,
+        sin_heading: np.ndarray,
+        wheels: np.ndarray,
+        velocity_world: tuple[np.ndarray, np.ndarray],
+        yaw_rate: np.ndarray,
+        dt: float,
+    ) -> None:
+        """:meth:`WheelController.step_world` for every robot, in place.
+
+        Args:
+            cos_heading, sin_heading: (B,) cos and sin of the headings (``math``).
+            wheels: (4, B) rows steer front [rad], speed front [m/s], steer rear [rad],
+                speed rear [m/s]; updated in place.
+            velocity_world: (vx, vy), each (B,), the world-frame command [m/s].
+            yaw_rate: (B,) commanded yaw rate [rad/s].
+            dt: time step [s], > 0.
+        """
+        _check_dt(dt)
+        vwx, vwy = velocity_world
+        vx = cos_heading * vwx + sin_heading * vwy
+        vy = cos_heading * vwy - sin_heading * vwx
+        spec = self.spec
+        front_y = vy + yaw_rate * spec.front_offset
+        rear_y = vy - yaw_rate * spec.rear_offset
+        sf = _each(math.hypot, vx, front_y)
+        sr = _each(math.hypot, vx, rear_y)
+        peak = np.where(sf > sr, sf, sr)
+        big = np.flatnonzero(peak > spec.max_wheel_speed)
+        if big.size:
+            shrink = spec.max_wheel_speed / peak[big]
+            sf[big] *= shrink
+            sr[big] *= shrink
+        df = np.where(sf > 0.0, _each(math.atan2, front_y, vx), wheels[0])
+        dr = np.where(sr > 0.0, _each(math.atan2, rear_y, vx), wheels[2])
+        self._advance(wheels, df, sf, dr, sr, dt)
+
+    def step_wheels(self, wheels: np.ndarray, targets: np.ndarray, dt: float) -> None:
+        """:meth:`WheelController.step_wheels` for every robot, in place.
+
+        Args:
+            wheels: (4, B) as in :meth:`step_world`; updated in place.
+            targets: (4, B) rows steer front, steer rear [rad], speed front, speed rear
+                [m/s] (finite).
+            dt: time step [s], > 0.
+        """
+        _check_dt(dt)
+        vmax = self.spec.max_wheel_speed
+        sf = np.minimum(np.maximum(targets[2], -vmax), vmax)
+        sr = np.minimum(np.maximum(targets[3], -vmax), vmax)
+        self._advance(wheels, targets[0], sf, targets[1], sr, dt)
+
+    def _advance(
+        self,
+        wheels: np.ndarray,
+        df: np.ndarray,
+        sf: np.ndarray,
+        dr: np.ndarray,
+        sr: np.ndarray,
+        dt: float,
+    ) -> None:
+        wheels[0], wheels[1] = self._advance_wheel(wheels[0], wheels[1], df, sf, dt)
+        wheels[2], wheels[3] = self._advance_wheel(wheels[2], wheels[3], dr, sr, dt)
+
+    def _advance_wheel(
+        self,
+        steer: np.ndarray,
+        speed: np.ndarray,
+        target_steer: np.ndarray,
+        target_speed: np.ndarray,
+        dt: float,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`WheelController._advance_wheel` on arrays: new (angle [rad], speed [m/s])."""
+        spec = self.spec
+        # steps 2-3 (WheelController._choose_target)
+        stop = np.abs(target_speed) <= self.stop_speed
+        error = batch_wrap_angle(target_steer - steer)
+        flip = np.abs(error) > _HALF_PI + ANGLE_TIE_EPS
+        tie = (np.abs(error) >= _HALF_PI - ANGLE_TIE_EPS) & ~flip
+        flip |= tie & (target_speed * speed < 0.0)
+        error = np.where(flip, np.where(error > 0.0, error - math.pi, error + math.pi), error)
+        goal_speed = np.where(flip, -target_speed, target_speed)
+        goal_steer = np.where(stop, steer, steer + error)
+        goal_speed = np.where(stop, 0.0, goal_speed)
+        # steps 4-5
+        error = goal_steer - steer
+        limit = spec.max_steer_rate * dt
+        turn = np.where(error < -limit, -limit, np.where(error > limit, limit, error))
+        alignment = _each(math.cos, error - turn)
+        goal_speed = np.where(alignment > 0.0, goal_speed * alignment, 0.0)
+        change = goal_speed - speed
+        limit = spec.max_wheel_accel * dt
+        change = np.where(change < -limit, -limit, np.where(change > limit, limit, change))
+        vmax = spec.max_wheel_speed
+        speed = speed + change
+        speed = np.where(speed < -vmax, -vmax, np.where(speed > vmax, vmax, speed))
+        return batch_wrap_angle(steer + turn), speed

@@ -1,0 +1,769 @@
+"""The native vector env: N copies of a vo-gym scenario stepped as one batch.
+
+:class:`VoGymVectorEnv` is a :class:`gymnasium.vector.VectorEnv` whose copies are the
+episodes of N single envs of one scenario (each drawn by that env's own ``reset``, so
+the layouts, motions, worlds and sensors are the single env's objects). Its step does
+the per-copy Python work of :meth:`envs.base.VoGymEnv.step` once for the whole batch,
+in numpy: action decoding, the wheel controller (:class:`vo_gym.gbm.BatchWheelController`),
+the robot's twist, the closed-form obstacle motions (constant velocity, S-curves),
+observation packing, rewards, termination, truncation and the info. What needs contacts
+is pymunk's: each copy keeps its own :class:`envs.world.World` (one space per copy).
+
+**The same episodes.** With the same seeds and actions, every copy's observations,
+rewards, terminations, truncations and infos are those of ``gymnasium.make(id)`` (with
+its ``TimeLimit`` and the ``EpisodeOutcome`` naming of timeouts), bit for bit: the batch
+repeats the single env's IEEE operations in its order, takes the transcendental
+functions from ``math`` as it does, and hands the physics the same floats.
+
+Made with ``gymnasium.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")``
+for the ids listed in :data:`VECTOR_IDS`, or directly::
+
+    from envs.vector import VoGymVectorEnv
+    from envs.scenarios.crossing import CrossingEnv
+
+    envs = VoGymVectorEnv(CrossingEnv, num_envs=64, max_episode_steps=400)
+
+Autoreset: ``autoreset_mode`` is ``"next-step"`` (the default, as in
+:class:`gymnasium.vector.SyncVectorEnv`), ``"same-step"`` (``info["final_obs"]`` and
+``info["final_info"]``) or ``"disabled"`` (reset ended copies with
+``reset(options={"reset_mask": mask})``). Units are the single env's (metres, seconds,
+radians).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from envs.base import _OBS_BOUND, VoGymEnv
+from envs.motion.kinematic import ConstantVelocity
+from envs.motion.scurve import SCurve
+from vo_gym.gbm import BatchWheelController, _each, batch_world_twist
+from vo_gym.interface import ACTION_SIZES
+
+__all__ = ["VECTOR_IDS", "VoGymVectorEnv"]
+
+logger = logging.getLogger(__name__)
+
+VECTOR_IDS: dict[str, str] = {
+    "vo_gym/SCurve-v1": "envs.scenarios.scurve:SCurveEnv",
+    "vo_gym/Crossing-v1": "envs.scenarios.crossing:CrossingEnv",
+    "vo_gym/Irregular-v1": "envs.scenarios.irregular:IrregularEnv",
+    "vo_gym/HighwayRamp-v1": "envs.scenarios.highway:HighwayRampEnv",
+}
+"""The ids with a native vector env, and their single env's class."""
+
+_AUTORESET_MODES = {
+    **{mode.value: mode for mode in AutoresetMode},
+    "next-step": AutoresetMode.NEXT_STEP,
+    "same-step": AutoresetMode.SAME_STEP,
+    "disabled": AutoresetMode.DISABLED,
+}
+_TERMS = ("progress", "goal", "collision", "time", "smoothness")
+_F32_HIGH = np.float32(_OBS_BOUND)
+_F32_LOW = np.float32(-_OBS_BOUND)
+
+
+def _has_base_step(cls: type[VoGymEnv]) -> bool:
+    """Whether ``cls`` runs :class:`VoGymEnv`'s own step pieces (what the batch repeats)."""
+    pieces = (
+        "step",
+        "_apply_action",
+        "_move",
+        "_update_route",
+        "_observe",
+        "_reward_terms",
+        "_is_terminated",
+        "_info",
+        "_clearance",
+    )
+    return all(getattr(cls, name) is getattr(VoGymEnv, name) for name in pieces)
+
+
+class VoGymVectorEnv(VectorEnv):
+    """``num_envs`` copies of a vo-gym scenario, stepped as one batch.
+
+    Args:
+        env_class: the single env's class, a :class:`envs.base.VoGymEnv` subclass that
+            keeps the base class's step (SCurve, Crossing, Irregular, HighwayRamp).
+        num_envs: number of copies N, in [1, 100000].
+        max_episode_steps: steps after which a copy's episode is truncated (the
+            registered ``TimeLimit``); None for no limit.
+        autoreset_mode: "next-step", "same-step" or "disabled" (or an
+            :class:`gymnasium.vector.AutoresetMode`).
+        render_mode: only None (the vector env does not render; render a single env).
+        **overrides: fields of the scenario's config, as ``gymnasium.make`` takes them.
+
+    Raises:
+        ValueError: a bad argument, named in the message.
+    """
+
+    metadata: dict[str, Any] = {  # noqa: RUF012  (gymnasium reads env.metadata)
+        "render_modes": [],
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+
+    def __init__(
+        self,
+        env_class: type[VoGymEnv],
+        num_envs: int,
+        max_episode_steps: int | None = None,
+        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+        render_mode: str | None = None,
+        **overrides: Any,
+    ) -> None:
+        if not (isinstance(env_class, type) and issubclass(env_class, VoGymEnv)):
+            raise ValueError(f"env_class must be a VoGymEnv subclass, got {env_class!r}")
+        if not _has_base_step(env_class):
+            raise ValueError(
+                f"{env_class.__name__} changes VoGymEnv's step; the native vector env "
+                "repeats the base step only (use gymnasium.vector.SyncVectorEnv)"
+            )
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
+            raise ValueError(f"num_envs must be an int in [1, 100000], got {num_envs!r}")
+        if not 1 <= int(num_envs) <= 100_000:
+            raise ValueError(f"num_envs must be in [1, 100000], got {num_envs}")
+        if max_episode_steps is not None and (
+            isinstance(max_episode_steps, bool)
+            or not isinstance(max_episode_steps, (int, np.integer))
+            or max_episode_steps < 1
+        ):
+            raise ValueError(
+                f"max_episode_steps must be None or an int >= 1, got {max_episode_steps!r}"
+            )
+        if isinstance(autoreset_mode, str):
+            if autoreset_mode not in _AUTORESET_MODES:
+                raise ValueError(
+                    f"autoreset_mode must be one of {sorted(_AUTORESET_MODES)}, "
+                    f"got {autoreset_mode!r}"
+                )
+            autoreset_mode = _AUTORESET_MODES[autoreset_mode]
+        elif not isinstance(autoreset_mode, AutoresetMode):
+            raise ValueError(
+                f"autoreset_mode must be one of {sorted(_AUTORESET_MODES)}, got {autoreset_mode!r}"
+            )
+        if render_mode is not None:
+            raise ValueError(
+                f"render_mode must be None for the native vector env, got {render_mode!r}; "
+                "render a single env (gymnasium.make) instead"
+            )
+        n = int(num_envs)
+        self.num_envs = n
+        self.render_mode = None
+        self.autoreset_mode = autoreset_mode
+        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
+        self.envs: list[VoGymEnv] = [env_class(**overrides) for _ in range(n)]
+        first = self.envs[0]
+        self.config = first.config
+        self.metadata = {
+            **type(self).metadata,
+            "autoreset_mode": autoreset_mode,
+            "render_fps": first.metadata["render_fps"],
+        }
+        self.single_observation_space = first.observation_space
+        self.single_action_space = first.action_space
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self.action_space = batch_space(self.single_action_space, n)
+        cfg = first.config
+        self._dt = cfg.dt
+        self._robot = cfg.robot
+        self._mode = cfg.action_mode
+        self._n_act = ACTION_SIZES[cfg.action_mode]
+        self._max_speed = first.control_spec.max_speed
+        self._max_yaw_rate = cfg.max_yaw_rate
+        self._controller = BatchWheelController(cfg.robot)
+        self._k = cfg.max_obstacles
+        self._obs_keys = tuple(self.single_observation_space.spaces)
+        self._obs = {
+            key: np.zeros((n, *space.shape), dtype=space.dtype)
+            for key, space in self.single_observation_space.spaces.items()
+        }
+        # per copy: the episode's state, in arrays
+        self._x = np.zeros(n)
+        self._y = np.zeros(n)
+        self._heading = np.zeros(n)
+        self._wheels = np.zeros((4, n))  # steer front, speed front, steer rear, speed rear
+        self._velocity = np.zeros((2, n))
+        self._yaw_rate = np.zeros(n)
+        self._last_cmd = np.zeros((2, n))
+        self._prev_distance = np.zeros(n)
+        self._time = np.zeros(n)
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._waypoint = np.zeros((2, n))
+        self._waypoints: list[np.ndarray] = [np.zeros((1, 2))] * n
+        self._waypoint_index = np.zeros(n, dtype=np.int64)
+        self._final = np.ones(n, dtype=bool)  # the current waypoint is the goal
+        self._tolerance = np.zeros(n)
+        self._weights = np.zeros((len(_TERMS), n))
+        self._walls = np.zeros((4, n))  # x0, x1, y0, y1 [m]
+        self._circles = np.zeros((0, 3, n))  # static circles, padded with far ones
+        self._h = np.zeros(n, dtype=np.int64)  # obstacles per copy
+        self._cap = 0  # obstacle rows held per copy (the largest h so far)
+        self._pos = np.zeros((n, 0, 2))
+        self._vel = np.zeros((n, 0, 2))
+        self._radii = np.zeros((n, 0))
+        self._kind = np.zeros(n, dtype=np.int8)  # 0 other motion, 1 constant v, 2 s-curve
+        self._motion_time = np.zeros(n)
+        self._start4 = np.zeros((n, 0, 4))  # closed-form motion tables, per kind
+        self._drift4 = np.zeros((n, 0, 4))
+        self._omega4 = np.zeros((n, 0, 4))
+        self._shift4 = np.zeros((n, 0, 4))
+        self._gain4 = np.zeros((n, 0, 4))
+        self._all_seen = np.zeros(n, dtype=bool)  # the sensor packs every obstacle in order
+        self._noise = np.zeros(n, dtype=bool)
+        self._terminations = np.zeros(n, dtype=bool)
+        self._truncations = np.zeros(n, dtype=bool)
+        self._autoreset_envs = np.zeros(n, dtype=bool)
+        self._started = False
+
+    # ------------------------------------------------------------------ gymnasium API
+
+    def reset(
+        self,
+        *,
+        seed: int | Sequence[int | None] | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Reset every copy (or those of ``options["reset_mask"]``).
+
+        ``seed``: None, an int (copy i gets ``seed + i``) or one seed per copy. The
+        other ``options`` go to every reset copy's single-env ``reset``.
+        """
+        n = self.num_envs
+        if seed is None:
+            seeds: list[int | None] = [None] * n
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(f"seed as a list must hold num_envs = {n} seeds, got {len(seeds)}")
+        options = dict(options) if options is not None else None
+        mask = np.ones(n, dtype=bool)
+        if options is not None and "reset_mask" in options:
+            mask = options.pop("reset_mask")
+            if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (n,):
+                raise ValueError(
+                    f"options['reset_mask'] must be a bool numpy array of shape ({n},), "
+                    f"got {mask!r:.80}"
+                )
+            if not mask.any():
+                raise ValueError("options['reset_mask'] must hold at least one True value")
+        self._terminations[mask] = False
+        self._truncations[mask] = False
+        self._autoreset_envs[mask] = False
+        infos: dict[str, Any] = {}
+        for i in np.flatnonzero(mask).tolist():
+            info = self._reset_copy(i, seeds[i], options)
+            self._add_info(infos, info, i)
+        self._started = True
+        return self._observation(), infos
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Step every copy by one control period ``dt`` (see the module docstring)."""
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        n = self.num_envs
+        mode = self.autoreset_mode
+        resetting = self._autoreset_envs.copy() if mode == AutoresetMode.NEXT_STEP else None
+        if mode == AutoresetMode.DISABLED and self._autoreset_envs.any():
+            i = int(np.flatnonzero(self._autoreset_envs)[0])
+            raise RuntimeError(
+                f"copy {i} has ended; with autoreset_mode 'disabled' reset it with "
+                "reset(options={'reset_mask': mask}) before stepping"
+            )
+        active = np.flatnonzero(~resetting) if resetting is not None else np.arange(n)
+        a = self._actions(actions, active)
+        rewards = np.zeros(n)
+        terminated = np.zeros(n, dtype=bool)
+        truncated = np.zeros(n, dtype=bool)
+        infos: dict[str, Any] = {}
+        if active.size:
+            self._step_active(active, a, rewards, terminated, truncated, infos)
+        if resetting is not None and resetting.any():
+            for i in np.flatnonzero(resetting).tolist():
+                self._add_info(infos, self._reset_copy(i, None, None), i)
+        obs = self._observation()
+        if mode == AutoresetMode.SAME_STEP:
+            ended = np.flatnonzero(terminated | truncated)
+            if ended.size:
+                final_obs = np.full(n, None, dtype=object)
+                for i in ended.tolist():
+                    final_obs[i] = {key: value[i] for key, value in obs.items()}
+                final_info = _take(infos, ended, n)
+                for i in ended.tolist():
+                    self._add_info(infos, self._reset_copy(i, None, None), i)
+                for key in ("outcome", "collision_with"):  # only the ended copies had them
+                    infos.pop(key, None)
+                    infos.pop(f"_{key}", None)
+                infos["final_obs"] = final_obs
+                infos["_final_obs"] = np.isin(np.arange(n), ended)
+                infos["final_info"] = final_info
+                infos["_final_info"] = infos["_final_obs"].copy()
+                obs = self._observation()
+        self._terminations = terminated
+        self._truncations = truncated
+        self._autoreset_envs = terminated | truncated
+        return obs, rewards, terminated.copy(), truncated.copy(), infos
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Close the single envs."""
+        for env in self.envs:
+            env.close()
+
+    # ------------------------------------------------------------------ reset of one copy
+
+    def _reset_copy(
+        self, i: int, seed: int | None, options: dict[str, Any] | None
+    ) -> dict[str, Any]:
+        """Reset copy ``i`` with its single env's ``reset``; load the episode's state."""
+        env = self.envs[i]
+        obs, info = env.reset(seed=seed, options=None if options is None else dict(options))
+        ep = env._episode
+        cfg = env.config
+        for key in self._obs_keys:
+            self._obs[key][i] = obs[key]
+        robot = ep.robot
+        self._x[i], self._y[i], self._heading[i] = robot.x, robot.y, robot.heading
+        self._wheels[:, i] = (
+            robot.steer_front,
+            robot.speed_front,
+            robot.steer_rear,
+            robot.speed_rear,
+        )
+        self._velocity[:, i] = ep.robot_velocity
+        self._yaw_rate[i] = ep.yaw_rate
+        self._last_cmd[:, i] = ep.last_velocity_cmd
+        self._prev_distance[i] = ep.prev_goal_distance
+        self._time[i] = ep.time
+        self._steps[i] = 0
+        self._waypoints[i] = ep.waypoints
+        self._waypoint_index[i] = ep.waypoint_index
+        self._waypoint[:, i] = ep.waypoint
+        self._final[i] = ep.at_final_waypoint()
+        self._tolerance[i] = cfg.goal_tolerance
+        self._weights[:, i] = [getattr(cfg.reward_weights, name) for name in _TERMS]
+        (x0, y0), (x1, y1) = ep.layout.bounds
+        self._walls[:, i] = (x0, x1, y0, y1)
+        circles = ep.layout.static_circles
+        if circles.shape[0] > self._circles.shape[0]:
+            grown = np.zeros((circles.shape[0], 3, self.num_envs))
+            grown[:, 0, :] = math.inf  # a padded circle is infinitely far
+            grown[: self._circles.shape[0]] = self._circles
+            self._circles = grown
+        self._circles[:, :, i] = 0.0
+        self._circles[:, 0, i] = math.inf
+        self._circles[: circles.shape[0], :, i] = circles
+        h = ep.radii.size
+        if h > self._cap:
+            self._grow(h)
+        self._h[i] = h
+        self._radii[i] = 0.0
+        self._radii[i, :h] = ep.radii
+        self._pos[i] = 0.0
+        self._vel[i] = 0.0
+        self._pos[i, :h] = ep.obstacle_positions
+        self._vel[i, :h] = ep.motion.velocities
+        self._load_motion(i, ep.motion, h)
+        sensor = ep.sensor
+        self._all_seen[i] = sensor._all_seen
+        self._noise[i] = sensor._noise
+        return info
+
+    def _grow(self, h: int) -> None:
+        """Hold ``h`` obstacle rows per copy (padded rows are zeros, radius 0)."""
+        n, old = self.num_envs, self._cap
+
+        def grown(arr: np.ndarray) -> np.ndarray:
+            out = np.zeros((n, h, *arr.shape[2:]), dtype=arr.dtype)
+            out[:, :old] = arr
+            return out
+
+        self._pos, self._vel, self._radii = grown(self._pos), grown(self._vel), grown(self._radii)
+        self._start4, self._drift4 = grown(self._start4), grown(self._drift4)
+        self._omega4, self._shift4 = grown(self._omega4), grown(self._shift4)
+        self._gain4 = grown(self._gain4)
+        self._cap = h
+
+    def _load_motion(self, i: int, motion: object, h: int) -> None:
+        """Copy ``i``'s closed-form motion tables into the batch (else step its model)."""
+        self._motion_time[i] = 0.0
+        for table in (self._start4, self._drift4, self._omega4, self._shift4, self._gain4):
+            table[i] = 0.0
+        if type(motion) is ConstantVelocity:
+            self._kind[i] = 1
+            self._start4[i, :h, :2] = motion._start
+            self._drift4[i, :h, :2] = motion._v
+        elif type(motion) is SCurve:
+            self._kind[i] = 2
+            self._start4[i, :h] = motion._base4
+            self._drift4[i, :h] = motion._drift4
+            self._omega4[i, :h] = motion._omega4
+            self._shift4[i, :h] = motion._shift4
+            self._gain4[i, :h] = motion._gain4
+        else:
+            self._kind[i] = 0
+
+    # ------------------------------------------------------------------ the batched step
+
+    def _actions(self, actions: Any, active: np.ndarray) -> np.ndarray:
+        """The actions as a (N, A) float64 array, finite in the active rows.
+
+        Raises:
+            ValueError: another shape, non-numeric entries, or NaN/inf in an active row.
+        """
+        n = self.num_envs
+        try:
+            raw = np.asarray(actions)
+        except ValueError:  # a ragged nesting
+            raw = np.asarray(None)
+        if raw.dtype.kind not in "iuf":
+            raise ValueError(
+                "actions must be an array of real numbers (not strings, bools, or numbers "
+                f"beyond the float range), got {raw.dtype}"
+            )
+        if raw.shape != (n, self._n_act):
+            raise ValueError(f"actions must have shape ({n}, {self._n_act}), got {raw.shape}")
+        a = raw.astype(np.float64)  # exact: every float32 is a float64
+        bad = ~np.isfinite(a[active]).all(axis=1)
+        if bad.any():
+            i = int(active[np.flatnonzero(bad)[0]])
+            raise ValueError(f"actions[{i}] must be finite (no NaN or inf), got {a[i].tolist()}")
+        return a
+
+    def _step_active(
+        self,
+        idx: np.ndarray,
+        a: np.ndarray,
+        rewards: np.ndarray,
+        terminated: np.ndarray,
+        truncated: np.ndarray,
+        infos: dict[str, Any],
+    ) -> None:
+        """One step of the copies ``idx`` (VoGymEnv.step's pieces, batched)."""
+        n = self.num_envs
+        dt = self._dt
+        a = a[idx].T
+        a = np.where(a < -1.0, -1.0, np.where(a > 1.0, 1.0, a))
+        heading = self._heading[idx]
+        cos_h, sin_h = _each(math.cos, heading), _each(math.sin, heading)
+        wheels = self._wheels[:, idx]
+        # --- apply action (VoGymEnv._apply_action)
+        if self._mode == "wheels":
+            half_pi = 0.5 * math.pi
+            vmax = self._robot.max_wheel_speed
+            targets = np.stack((a[0] * half_pi, a[1] * half_pi, a[2] * vmax, a[3] * vmax))
+            self._controller.step_wheels(wheels, targets, dt)
+        else:
+            ms = self._max_speed
+            vx, vy = a[0] * ms, a[1] * ms
+            speed = _each(math.hypot, vx, vy)
+            over = np.flatnonzero(speed > ms)
+            if over.size:
+                vx[over] = vx[over] * ms / speed[over]
+                vy[over] = vy[over] * ms / speed[over]
+            yaw = a[2] * self._max_yaw_rate if self._mode == "twist" else np.zeros(idx.size)
+            self._controller.step_world(cos_h, sin_h, wheels, (vx, vy), yaw, dt)
+        self._wheels[:, idx] = wheels
+        # --- move (VoGymEnv._move)
+        wx, wy, w = batch_world_twist(self._robot, cos_h, sin_h, *wheels)
+        if self._mode == "wheels":
+            vx, vy = wx, wy  # the command is the velocity the wheels give
+        before = self._pos[idx]
+        after, velocities = self._move_obstacles(idx, dt)
+        contacts = self._physics(idx, dt, wx, wy, w, before, after)
+        self._velocity[:, idx] = (wx, wy)
+        self._yaw_rate[idx] = w
+        self._time[idx] = self._time[idx] + dt
+        self._steps[idx] += 1
+        x, y = self._x[idx], self._y[idx]
+        # --- route (VoGymEnv._update_route)
+        switched = np.zeros(idx.size, dtype=bool)
+        final = self._final[idx]
+        if not final.all():
+            for j in np.flatnonzero(~final).tolist():
+                switched[j] = self._advance_waypoint(int(idx[j]))
+        wpx, wpy = self._waypoint[0, idx], self._waypoint[1, idx]
+        distance = _each(math.hypot, x - wpx, y - wpy)
+        reached = final & (distance <= self._tolerance[idx])
+        # --- observe (VoGymEnv._observe)
+        self._write_observation(idx, velocities)
+        # --- reward terms (VoGymEnv._reward_terms)
+        progress = np.where(switched, 0.0, self._prev_distance[idx] - distance)
+        self._prev_distance[idx] = distance
+        last = self._last_cmd[:, idx]
+        smoothness = _each(math.hypot, vx - last[0], vy - last[1])
+        self._last_cmd[:, idx] = (vx, vy)
+        collided = np.array([bool(c) for c in contacts], dtype=bool)
+        goal = (reached & ~collided).astype(np.float64)
+        collision = collided.astype(np.float64)
+        weights = self._weights[:, idx]
+        terms = (progress, goal, collision, np.full(idx.size, dt), smoothness)
+        reward = np.zeros(idx.size)
+        for weight, term in zip(weights, terms, strict=True):
+            reward = reward + weight * term
+        rewards[idx] = reward
+        done = collided | reached
+        terminated[idx] = done
+        if self.max_episode_steps is not None:
+            truncated[idx] = self._steps[idx] >= self.max_episode_steps
+        # --- info (VoGymEnv._info, and EpisodeOutcome after TimeLimit)
+        mask = np.zeros(n, dtype=bool)
+        mask[idx] = True
+        rewards_info: dict[str, Any] = {}
+        for name, term in zip(_TERMS, terms, strict=True):
+            rewards_info[name] = np.zeros(n)
+            rewards_info[name][idx] = term
+            rewards_info[f"_{name}"] = mask.copy()
+        infos["rewards"], infos["_rewards"] = rewards_info, mask.copy()
+        success = np.zeros(n, dtype=bool)
+        success[idx] = reached & ~collided
+        infos["is_success"], infos["_is_success"] = success, mask.copy()
+        clearance = np.zeros(n)
+        clearance[idx] = self._clearance(idx)
+        infos["clearance"], infos["_clearance"] = clearance, mask.copy()
+        times = np.zeros(n)
+        times[idx] = self._time[idx]
+        infos["time"], infos["_time"] = times, mask.copy()
+        ended = np.flatnonzero(done | truncated[idx])
+        if ended.size:
+            outcome = np.full(n, None, dtype=object)
+            hit = np.full(n, None, dtype=object)
+            for j in ended.tolist():
+                i = int(idx[j])
+                if done[j]:
+                    outcome[i] = "collision" if collided[j] else "success"
+                    hit[i] = contacts[j][0] if collided[j] else ""
+                else:
+                    outcome[i], hit[i] = "timeout", ""
+            ended_mask = np.zeros(n, dtype=bool)
+            ended_mask[idx[ended]] = True
+            infos["outcome"], infos["_outcome"] = outcome, ended_mask
+            infos["collision_with"], infos["_collision_with"] = hit, ended_mask.copy()
+
+    def _move_obstacles(self, idx: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Advance the obstacles of copies ``idx`` by ``dt``; return their new positions
+        and velocities (len(idx), cap, 2) [m, m/s], also stored."""
+        kind = self._kind[idx]
+        if self._cap == 0:
+            empty = np.zeros((idx.size, 0, 2))
+            return empty, empty
+        steps = self._steps[idx] + 1  # the step being taken (MotionModel._advance_clock)
+        t = (steps * dt).astype(np.float64)  # 0.0 + k * dt is k * dt
+        pos = self._pos[idx]
+        vel = self._vel[idx]
+        cv = np.flatnonzero(kind == 1)
+        if cv.size:
+            rows = idx[cv]
+            p = self._drift4[rows, :, :2] * t[cv, None, None]
+            p += self._start4[rows, :, :2]
+            pos[cv] = p
+            vel[cv] = self._drift4[rows, :, :2]
+        sc = np.flatnonzero(kind == 2)
+        if sc.size:
+            rows = idx[sc]
+            tt = t[sc, None, None]
+            state = self._drift4[rows] * tt
+            state += self._start4[rows]
+            sway = self._omega4[rows] * tt
+            sway += self._shift4[rows]
+            np.sin(sway, out=sway)
+            sway *= self._gain4[rows]
+            state += sway
+            pos[sc] = state[:, :, :2]
+            vel[sc] = state[:, :, 2:]
+        for j in np.flatnonzero(kind == 0).tolist():
+            i = int(idx[j])
+            h = int(self._h[i])
+            if h:
+                motion = self.envs[i]._episode.motion
+                motion.step(dt)
+                pos[j, :h] = motion.positions
+                vel[j, :h] = motion.velocities
+        self._pos[idx] = pos
+        self._vel[idx] = vel
+        return pos, vel
+
+    def _physics(
+        self,
+        idx: np.ndarray,
+        dt: float,
+        vx: np.ndarray,
+        vy: np.ndarray,
+        w: np.ndarray,
+        before: np.ndarray,
+        after: np.ndarray,
+    ) -> list[list[str]]:
+        """Step each copy's pymunk world (one space per copy); return the contacts."""
+        contacts = []
+        xs, ys, hs = self._x, self._y, self._heading
+        for j, i, vxj, vyj, wj in zip(
+            range(idx.size), idx.tolist(), vx.tolist(), vy.tolist(), w.tolist(), strict=True
+        ):
+            ep = self.envs[i]._episode
+            h = int(self._h[i])
+            hit = ep.world.step(dt, ep.substeps, (vxj, vyj), wj, before[j, :h], after[j, :h])
+            contacts.append(hit)
+            xs[i], ys[i], hs[i] = ep.world.robot_pose
+        return contacts
+
+    def _advance_waypoint(self, i: int) -> bool:
+        """Move copy ``i`` past its waypoints (but the goal) within reach; whether it did
+        (EpisodeState.advance_waypoint, with the reach of VoGymEnv._update_route)."""
+        cfg = self.envs[i].config
+        reach = max(cfg.goal_tolerance, cfg.robot.radius)
+        points = self._waypoints[i]
+        last = len(points) - 1
+        k = int(self._waypoint_index[i])
+        x, y = float(self._x[i]), float(self._y[i])
+        wx, wy = (float(v) for v in self._waypoint[:, i])
+        switched = False
+        while k != last and math.hypot(x - wx, y - wy) <= reach:
+            k += 1
+            wx, wy = points[k].tolist()
+            switched = True
+        self._waypoint_index[i] = k
+        self._waypoint[:, i] = (wx, wy)
+        self._final[i] = k == last
+        return switched
+
+    def _write_observation(self, idx: np.ndarray, velocities: np.ndarray) -> None:
+        """Write the observations of copies ``idx`` into the batch (Sensor.observe)."""
+        obs = self._obs
+        robot = np.stack(
+            (
+                self._x[idx],
+                self._y[idx],
+                self._velocity[0, idx],
+                self._velocity[1, idx],
+                _each(math.remainder, self._heading[idx], np.full(idx.size, math.tau)),
+                self._yaw_rate[idx],
+                self._wheels[0, idx],
+                self._wheels[2, idx],
+                self._wheels[1, idx],
+                self._wheels[3, idx],
+            ),
+            axis=1,
+        ).astype(np.float32)
+        np.minimum(robot, _F32_HIGH, out=robot)
+        np.maximum(robot, _F32_LOW, out=robot)
+        obs["robot"][idx] = robot
+        obs["goal"][idx] = self._waypoint[:, idx].T
+        seen = self._all_seen[idx] & ~self._noise[idx]
+        k = self._k
+        fast = idx[seen]
+        if fast.size and self._cap:
+            m = min(self._cap, k)
+            table = obs["obstacles"].reshape(self.num_envs, k, 5)
+            rows = table[fast, :m]
+            rows[:, :, 0:2] = self._pos[fast, :m]
+            rows[:, :, 2:4] = velocities[seen, :m]
+            np.minimum(rows, _F32_HIGH, out=rows)
+            np.maximum(rows, _F32_LOW, out=rows)
+            table[fast, :m] = rows
+        for j in np.flatnonzero(~seen).tolist():
+            i = int(idx[j])
+            ep = self.envs[i]._episode
+            h = int(self._h[i])
+            row = tuple(float(v) for v in self._robot_row(i))
+            single = ep.sensor.observe(
+                row, tuple(self._waypoint[:, i].tolist()), self._pos[i, :h], velocities[j, :h]
+            )
+            for key in self._obs_keys:
+                obs[key][i] = single[key]
+
+    def _robot_row(self, i: int) -> tuple[float, ...]:
+        """Copy ``i``'s ``obs["robot"]`` entries as floats (envs.sensing.robot_row)."""
+        return (
+            float(self._x[i]),
+            float(self._y[i]),
+            float(self._velocity[0, i]),
+            float(self._velocity[1, i]),
+            math.remainder(float(self._heading[i]), math.tau),
+            float(self._yaw_rate[i]),
+            float(self._wheels[0, i]),
+            float(self._wheels[2, i]),
+            float(self._wheels[1, i]),
+            float(self._wheels[3, i]),
+        )
+
+    def _clearance(self, idx: np.ndarray) -> np.ndarray:
+        """envs.sensing.clearance of copies ``idx`` [m] (the same floats)."""
+        x, y = self._x[idx], self._y[idx]
+        x0, x1, y0, y1 = self._walls[:, idx]
+        radius = self._robot.radius
+        walls = np.minimum(np.minimum(x - x0, x1 - x), np.minimum(y - y0, y1 - y))
+        # min() of four floats keeps the first least; with no NaN the value is the same
+        best = walls - radius
+        if self._cap:
+            pos = self._pos[idx]
+            dx = pos[:, :, 0] - x[:, None]
+            dy = pos[:, :, 1] - y[:, None]
+            d = np.sqrt(dx * dx + dy * dy) - self._radii[idx]
+            h = self._h[idx]
+            d[np.arange(self._cap)[None, :] >= h[:, None]] = math.inf
+            near = d.min(axis=1) - radius
+            has = h > 0
+            best = np.where(has & (near < best), near, best)
+        if self._circles.shape[0]:
+            c = self._circles[:, :, idx]
+            d = np.hypot(c[:, 0] - x, c[:, 1] - y) - c[:, 2]
+            near = d.min(axis=0) - radius
+            best = np.where(near < best, near, best)
+        return best
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        """A copy of the batched observation."""
+        return {key: self._obs[key].copy() for key in self._obs_keys}
+
+
+def _take(infos: dict[str, Any], rows: np.ndarray, n: int) -> dict[str, Any]:
+    """The batched info of the copies ``rows`` only (the others masked out)."""
+    keep = np.isin(np.arange(n), rows)
+    out: dict[str, Any] = {}
+    for key, value in infos.items():
+        if key.startswith("_"):
+            continue
+        mask = infos[f"_{key}"] & keep
+        if not mask.any():
+            continue
+        if isinstance(value, dict):
+            out[key] = _take(value, rows, n)
+        else:
+            part = np.zeros_like(value) if value.dtype != object else np.full(n, None, object)
+            part[mask] = value[mask]
+            out[key] = part
+        out[f"_{key}"] = mask
+    return out
+
+
+def make_vector_env(
+    env_id: str, num_envs: int, max_episode_steps: int | None = None, **kwargs: Any
+) -> VoGymVectorEnv:
+    """The native vector env of ``env_id`` (one of :data:`VECTOR_IDS`); ``kwargs`` as
+    :class:`VoGymVectorEnv` takes them.
+
+    Raises:
+        ValueError: ``env_id`` has no native vector env.
+    """
+    if env_id not in VECTOR_IDS:
+        raise ValueError(
+            f"{env_id!r} has no native vector env; ids with one: {sorted(VECTOR_IDS)} "
+            "(use gymnasium.vector.SyncVectorEnv for the others)"
+        )
+    from gymnasium.envs.registration import load_env_creator
+
+    if max_episode_steps is None:
+        import vo_gym
+
+        max_episode_steps = vo_gym.ENV_IDS[env_id][1]
+    env_class = load_env_creator(VECTOR_IDS[env_id])
+    return VoGymVectorEnv(env_class, num_envs, max_episode_steps, **kwargs)
