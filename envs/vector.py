@@ -53,7 +53,7 @@ from envs.world import (
     _cp_get_position,
     _cp_set_angular_velocity,
 )
-from vo_gym.gbm import BatchWheelController, _each, batch_world_twist
+from vo_gym.gbm import BatchWheelController, batch_world_twist, math_each
 from vo_gym.interface import ACTION_SIZES
 
 __all__ = ["VECTOR_IDS", "VoGymVectorEnv"]
@@ -516,7 +516,7 @@ class VoGymVectorEnv(VectorEnv):
         a = a[idx].T
         a = np.where(a < -1.0, -1.0, np.where(a > 1.0, 1.0, a))
         heading = self._heading[idx]
-        cos_h, sin_h = _each(math.cos, heading), _each(math.sin, heading)
+        cos_h, sin_h = math_each(math.cos, heading), math_each(math.sin, heading)
         wheels = self._wheels[:, idx]
         # --- apply action (VoGymEnv._apply_action)
         if self._mode == "wheels":
@@ -527,7 +527,7 @@ class VoGymVectorEnv(VectorEnv):
         else:
             ms = self._max_speed
             vx, vy = a[0] * ms, a[1] * ms
-            speed = _each(math.hypot, vx, vy)
+            speed = math_each(math.hypot, vx, vy)
             over = np.flatnonzero(speed > ms)
             if over.size:
                 vx[over] = vx[over] * ms / speed[over]
@@ -554,7 +554,7 @@ class VoGymVectorEnv(VectorEnv):
             for j in np.flatnonzero(~final).tolist():
                 switched[j] = self._advance_waypoint(int(idx[j]))
         wpx, wpy = self._waypoint[0, idx], self._waypoint[1, idx]
-        distance = _each(math.hypot, x - wpx, y - wpy)
+        distance = math_each(math.hypot, x - wpx, y - wpy)
         reached = final & (distance <= self._tolerance[idx])
         # --- observe (VoGymEnv._observe)
         self._write_observation(idx, velocities)
@@ -562,7 +562,7 @@ class VoGymVectorEnv(VectorEnv):
         progress = np.where(switched, 0.0, self._prev_distance[idx] - distance)
         self._prev_distance[idx] = distance
         last = self._last_cmd[:, idx]
-        smoothness = _each(math.hypot, vx - last[0], vy - last[1])
+        smoothness = math_each(math.hypot, vx - last[0], vy - last[1])
         self._last_cmd[:, idx] = (vx, vy)
         collided = np.array([bool(c) for c in contacts], dtype=bool)
         goal = (reached & ~collided).astype(np.float64)
@@ -754,7 +754,7 @@ class VoGymVectorEnv(VectorEnv):
                 self._y[idx],
                 self._velocity[0, idx],
                 self._velocity[1, idx],
-                _each(math.remainder, self._heading[idx], np.full(idx.size, math.tau)),
+                math_each(math.remainder, self._heading[idx], np.full(idx.size, math.tau)),
                 self._yaw_rate[idx],
                 self._wheels[0, idx],
                 self._wheels[2, idx],

@@ -49,6 +49,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from vo_gym.gbm import math_each
 from vo_gym.interface import OBSTACLE_FIELDS, ROBOT_FIELDS, ControlSpec
 from vo_gym.validation import check_choice, check_int, check_real
 
@@ -249,9 +250,84 @@ class ObservationEncoder:
         return out.astype(np.float32)
 
     def encode_batch(self, obs: dict[str, Any]) -> np.ndarray:
-        """Encode a batch (every key with a leading axis B); returns (B, N) float32."""
-        n = np.asarray(obs["robot"]).shape[0]
-        return np.stack([self.encode({key: v[i] for key, v in obs.items()}) for i in range(n)])
+        """Encode a batch (every key with a leading axis B); returns (B, N) float32.
+
+        Row b is :meth:`encode` of observation b, the same bits: the batch repeats its
+        IEEE operations in its order, with the transcendental functions from ``math``.
+
+        Raises:
+            ValueError: a key's shape does not match this encoder's K.
+        """
+        k = self.config.max_obstacles
+        robot = np.asarray(obs["robot"], dtype=np.float64)
+        goal = np.asarray(obs["goal"], dtype=np.float64)
+        table = np.asarray(obs["obstacles"], dtype=np.float64)
+        mask = np.asarray(obs["obstacle_mask"])
+        if robot.ndim != 2 or robot.shape[1:] != (len(ROBOT_FIELDS),):
+            raise ValueError(
+                f"obs['robot'] must have shape (B, {len(ROBOT_FIELDS)}), got {robot.shape}"
+            )
+        b = robot.shape[0]
+        if goal.shape != (b, 2):
+            raise ValueError(f"obs['goal'] must have shape ({b}, 2), got {goal.shape}")
+        if table.shape != (b, _N_OBS_FIELDS * k) or mask.shape != (b, k):
+            raise ValueError(
+                f"this encoder expects K={k} obstacle slots: obs['obstacles'] of shape "
+                f"({b}, {_N_OBS_FIELDS * k}) and obs['obstacle_mask'] of shape ({b}, {k}), got "
+                f"{table.shape} and {mask.shape}"
+            )
+        x, y, vx, vy, heading, yaw_rate, steer_f, steer_r, speed_f, speed_r = robot.T
+        gx, gy = goal[:, 0] - x, goal[:, 1] - y
+        dist = math_each(math.hypot, gx, gy)
+        far = dist > 1e-9
+        safe = np.where(far, dist, 1.0)
+        ux = np.where(far, gx / safe, 0.0)
+        uy = np.where(far, gy / safe, 0.0)
+        inv_pos, inv_speed, inv_wheel = self._inv_pos, self._inv_speed, self._inv_wheel
+        out = np.zeros((b, self.size), dtype=np.float64)
+        head = out[:, :ROBOT_FEATURES]
+        head[:, 0] = vx * inv_speed
+        head[:, 1] = vy * inv_speed
+        head[:, 2] = math_each(math.sin, heading)
+        head[:, 3] = math_each(math.cos, heading)
+        head[:, 4] = yaw_rate * self._inv_yaw
+        head[:, 5] = math_each(math.sin, steer_f)
+        head[:, 6] = math_each(math.cos, steer_f)
+        head[:, 7] = math_each(math.sin, steer_r)
+        head[:, 8] = math_each(math.cos, steer_r)
+        head[:, 9] = speed_f * inv_wheel
+        head[:, 10] = speed_r * inv_wheel
+        head[:, 11] = gx * inv_pos
+        head[:, 12] = gy * inv_pos
+        head[:, 13] = dist * inv_pos
+        head[:, 14] = ux
+        head[:, 15] = uy
+        # --- obstacles: every slot's features (encode's operations), empty ones zeroed
+        rows = table.reshape(b, k, _N_OBS_FIELDS)
+        filled = mask.astype(bool)
+        feats = np.empty((b, k, OBSTACLE_FEATURES))
+        rel = feats[:, :, 0:4]
+        np.subtract(rows[:, :, 0:4], robot[:, None, 0:4], out=rel)
+        centre = np.hypot(rel[:, :, 0], rel[:, :, 1])
+        rel *= self._rel_scale
+        radius = rows[:, :, 4]
+        np.multiply(radius, self._inv_radius, out=feats[:, :, 4])
+        surface = feats[:, :, 5]
+        np.subtract(centre, radius, out=surface)
+        surface -= self._robot_radius
+        surface *= inv_pos
+        feats[:, :, 6] = 1.0
+        feats[~filled] = 0.0
+        block = out[:, ROBOT_FEATURES:].reshape(b, k, OBSTACLE_FEATURES)
+        if self._order_by_distance:
+            # nearest first (ties in slot order), the empty slots last
+            order = np.where(filled, centre, np.inf).argsort(axis=1, kind="stable")
+            block[...] = np.take_along_axis(feats, order[:, :, None], axis=1)
+        else:
+            block[...] = feats
+        clip = self.config.clip
+        np.minimum(np.maximum(out, -clip, out=out), clip, out=out)
+        return out.astype(np.float32)
 
     @classmethod
     def for_spec(cls, spec: ControlSpec, **settings: Any) -> ObservationEncoder:

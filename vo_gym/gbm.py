@@ -22,7 +22,7 @@ Two layers:
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
 from typing import NamedTuple
 
@@ -43,6 +43,7 @@ __all__ = [
     "forward_twist",
     "integrate_pose",
     "inverse_kinematics",
+    "math_each",
     "wheel_velocities",
     "world_to_body",
     "wrap_angle",
@@ -508,7 +509,7 @@ def _check_dt(dt: float) -> None:
 # ---------------------------------------------------------------------------
 
 
-def _each(fn: object, *arrays: np.ndarray) -> np.ndarray:
+def math_each(fn: Callable[..., float], *arrays: np.ndarray) -> np.ndarray:
     """``fn`` (a ``math`` function) applied entry by entry to float arrays of one shape.
 
     The batch path calls the very ``math`` functions of the plain-float path, so its
@@ -550,17 +551,16 @@ def batch_world_twist(
     """
     a, b = spec.front_offset, spec.rear_offset
     wheelbase = a + b
-    across_f = speed_front * _each(math.sin, steer_front)
-    across_r = speed_rear * _each(math.sin, steer_rear)
-    vx = 0.5 * (
-        speed_front * _each(math.cos, steer_front) + speed_rear * _each(math.cos, steer_rear)
-    )
+    across_f = speed_front * math_each(math.sin, steer_front)
+    across_r = speed_rear * math_each(math.sin, steer_rear)
+    along_f = speed_front * math_each(math.cos, steer_front)
+    vx = 0.5 * (along_f + speed_rear * math_each(math.cos, steer_rear))
     vy = (b * across_f + a * across_r) / wheelbase
     w = (across_f - across_r) / wheelbase
     top = spec.max_wheel_speed
     over = np.flatnonzero(vx * vx + vy * vy > top * top * _SPEED_SQ_SLACK)
     if over.size:
-        shrink = top / _each(math.hypot, vx[over], vy[over])
+        shrink = top / math_each(math.hypot, vx[over], vy[over])
         vx[over] *= shrink
         vy[over] *= shrink
     return (
@@ -612,16 +612,16 @@ class BatchWheelController:
         spec = self.spec
         front_y = vy + yaw_rate * spec.front_offset
         rear_y = vy - yaw_rate * spec.rear_offset
-        sf = _each(math.hypot, vx, front_y)
-        sr = _each(math.hypot, vx, rear_y)
+        sf = math_each(math.hypot, vx, front_y)
+        sr = math_each(math.hypot, vx, rear_y)
         peak = np.where(sf > sr, sf, sr)
         big = np.flatnonzero(peak > spec.max_wheel_speed)
         if big.size:
             shrink = spec.max_wheel_speed / peak[big]
             sf[big] *= shrink
             sr[big] *= shrink
-        df = np.where(sf > 0.0, _each(math.atan2, front_y, vx), wheels[0])
-        dr = np.where(sr > 0.0, _each(math.atan2, rear_y, vx), wheels[2])
+        df = np.where(sf > 0.0, math_each(math.atan2, front_y, vx), wheels[0])
+        dr = np.where(sr > 0.0, math_each(math.atan2, rear_y, vx), wheels[2])
         self._advance(wheels, df, sf, dr, sr, dt)
 
     def step_wheels(self, wheels: np.ndarray, targets: np.ndarray, dt: float) -> None:
@@ -675,7 +675,7 @@ class BatchWheelController:
         error = goal_steer - steer
         limit = spec.max_steer_rate * dt
         turn = np.where(error < -limit, -limit, np.where(error > limit, limit, error))
-        alignment = _each(math.cos, error - turn)
+        alignment = math_each(math.cos, error - turn)
         goal_speed = np.where(alignment > 0.0, goal_speed * alignment, 0.0)
         change = goal_speed - speed
         limit = spec.max_wheel_accel * dt
