@@ -123,7 +123,8 @@ def add_train_parser(subparsers: Any, report: Report | None = None) -> argparse.
     )
     p.add_argument(
         "--vec-env", choices=VEC_ENVS, default="auto",
-        help="auto: one process for one env, subprocesses for more",
+        help="auto: one process for one env, subprocesses for more; native: the copies "
+        "stepped as one numpy batch (SCurve, Crossing, Irregular, HighwayRamp)",
     )  # fmt: skip
     p.add_argument(
         "--time-limit", type=float, default=None, help="stop after this many wall seconds"

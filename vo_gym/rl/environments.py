@@ -44,8 +44,10 @@ EVAL_SEED_BASE = 1_000_000
 TEST_SEED_BASE = 10_000
 """Held-out seeds for reporting start here; training and its evaluations never use them."""
 
-VEC_ENVS: tuple[str, ...] = ("auto", "dummy", "subproc")
-"""Accepted kinds of vector env: Dummy for one env and Subproc for more, or either."""
+VEC_ENVS: tuple[str, ...] = ("auto", "dummy", "subproc", "native")
+"""Accepted kinds of vector env: Dummy for one env and Subproc for more, either, or the
+native batch (:class:`vo_gym.rl.native.NativeVecEnv`, for the ids of
+:data:`envs.vector.VECTOR_IDS`)."""
 
 
 def training_seed(seed: int, segment: int) -> int:
@@ -132,8 +134,20 @@ class EnvFactory:
 
 
 def make_vec_env(fns: list[Callable[[], gym.Env]], kind: str) -> Any:
-    """A stable-baselines3 vector env of ``fns``: ``kind`` is one of :data:`VEC_ENVS`."""
+    """A stable-baselines3 vector env of ``fns``: ``kind`` is "auto", "dummy" or "subproc"
+    (the native batch is built from an id, not from env factories: see
+    :class:`vo_gym.rl.native.NativeVecEnv`).
+
+    Raises:
+        ValueError: ``kind`` is "native" or unknown.
+    """
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    if kind not in ("auto", "dummy", "subproc"):
+        raise ValueError(
+            f"make_vec_env builds 'auto', 'dummy' or 'subproc' vector envs, got {kind!r}; "
+            "the native one is vo_gym.rl.native.NativeVecEnv(env_id, n_envs, ...)"
+        )
 
     if kind == "subproc" or (kind == "auto" and len(fns) > 1):
         return SubprocVecEnv(fns)

@@ -111,7 +111,9 @@ def train(
         hyperparameters: overrides of :func:`default_hyperparameters` (constructor
             arguments; ``action_noise_std`` for TD3's Gaussian exploration noise).
         encoder_kwargs: settings of the observation encoding (order, scales, clip).
-        vec_env: "auto" (Dummy for one env, Subproc for more), "dummy" or "subproc".
+        vec_env: "auto" (Dummy for one env, Subproc for more), "dummy", "subproc" or
+            "native" (:class:`vo_gym.rl.native.NativeVecEnv`: the copies stepped as one
+            numpy batch, the same episodes as "dummy"; ids of :data:`envs.vector.VECTOR_IDS`).
         torch_threads: torch intra-op threads (1 suits small MLPs on shared cores).
         device: torch device.
         command: the command line recorded in the metadata (default ``sys.argv``).
@@ -217,10 +219,16 @@ def _build_envs(run: RunSettings, eval_seeds: list[int]) -> tuple[Any, Any]:
     """(training vector env, evaluation vector env), both under ``VecMonitor``."""
     from stable_baselines3.common.vec_env import VecMonitor
 
-    train_fns = [
-        EnvFactory(run.env_id, run.env_kwargs, run.encoder_kwargs) for _ in range(run.n_envs)
-    ]
-    venv = VecMonitor(make_vec_env(train_fns, run.vec_env), info_keywords=("is_success",))
+    if run.vec_env == "native":
+        from vo_gym.rl.native import NativeVecEnv
+
+        batch = NativeVecEnv(run.env_id, run.n_envs, run.env_kwargs, run.encoder_kwargs)
+        venv = VecMonitor(batch, info_keywords=("is_success",))
+    else:
+        train_fns = [
+            EnvFactory(run.env_id, run.env_kwargs, run.encoder_kwargs) for _ in range(run.n_envs)
+        ]
+        venv = VecMonitor(make_vec_env(train_fns, run.vec_env), info_keywords=("is_success",))
     eval_fn = EnvFactory(run.env_id, run.env_kwargs, run.encoder_kwargs, eval_seeds)
     eval_venv = VecMonitor(make_vec_env([eval_fn], "dummy"), info_keywords=("is_success",))
     return venv, eval_venv

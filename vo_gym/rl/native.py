@@ -1,0 +1,189 @@
+"""The native vector env as a stable-baselines3 ``VecEnv``, with the RL encoding.
+
+:class:`NativeVecEnv` steps :class:`envs.vector.VoGymVectorEnv` (same-step autoreset)
+and encodes the observations with :meth:`vo_gym.encoding.ObservationEncoder.encode_batch`.
+It is a drop-in for ``DummyVecEnv([make_training_env(...)] * n)``: the same seeds give
+the same observations, rewards, dones and infos (``TimeLimit.truncated``,
+``terminal_observation`` and the env's own keys), so the same training run gives the
+same model. ``VecMonitor``, ``VecNormalize`` and ``EvalCallback`` work on it as on any
+``VecEnv``::
+
+    from stable_baselines3 import PPO
+    from vo_gym.rl.native import NativeVecEnv
+
+    venv = NativeVecEnv("vo_gym/Crossing-v1", n_envs=16)
+    model = PPO("MlpPolicy", venv, seed=0).learn(20_000)
+
+``vo-gym train --vec-env native`` trains on it. Needs the ``rl`` extra.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
+
+from envs.vector import VECTOR_IDS, make_vector_env
+from vo_gym.encoding import ObservationEncoder
+
+__all__ = ["NativeVecEnv"]
+
+
+def _row(infos: dict[str, Any], i: int) -> dict[str, Any]:
+    """Copy ``i``'s info dict out of a batched gymnasium info (the ``_key`` masks)."""
+    out: dict[str, Any] = {}
+    for key, value in infos.items():
+        if key.startswith("_") or not infos[f"_{key}"][i]:
+            continue
+        if isinstance(value, dict):
+            out[key] = _row(value, i)
+        else:
+            item = value[i]
+            out[key] = item.item() if isinstance(item, np.generic) else item
+    return out
+
+
+class NativeVecEnv(VecEnv):
+    """``n_envs`` copies of a vo-gym id with a native vector env, as an SB3 ``VecEnv``.
+
+    Args:
+        env_id: an id of :data:`envs.vector.VECTOR_IDS`, e.g. "vo_gym/Crossing-v1".
+        n_envs: number of copies, ≥ 1.
+        env_kwargs: ``gymnasium.make`` overrides of the env config (``max_episode_steps``
+            too: the registered one by default).
+        encoder_kwargs: settings of the encoding (order, position_scale [m],
+            radius_scale [m], clip), as :class:`envs.RobotCentricObservation` takes them.
+
+    Raises:
+        ValueError: an id without a native vector env, or a bad setting.
+    """
+
+    def __init__(
+        self,
+        env_id: str,
+        n_envs: int,
+        env_kwargs: dict[str, Any] | None = None,
+        encoder_kwargs: dict[str, Any] | None = None,
+    ) -> None:
+        if env_id not in VECTOR_IDS:
+            raise ValueError(
+                f"env_id {env_id!r} has no native vector env; ids with one: "
+                f"{sorted(VECTOR_IDS)} (use --vec-env dummy or subproc)"
+            )
+        self.env_id = env_id
+        self.venv = make_vector_env(
+            env_id, n_envs, autoreset_mode="same-step", **dict(env_kwargs or {})
+        )
+        self.encoder = ObservationEncoder.for_env(self.venv.envs[0], **dict(encoder_kwargs or {}))
+        super().__init__(n_envs, self.encoder.observation_space, self.venv.single_action_space)
+        self._actions: np.ndarray | None = None
+
+    # ------------------------------------------------------------------ VecEnv API
+
+    def reset(self) -> np.ndarray:
+        """Reset every copy with its pending seed and options (DummyVecEnv.reset)."""
+        n = self.num_envs
+        groups: dict[str, list[int]] = {}
+        for i, options in enumerate(self._options):
+            groups.setdefault(repr(sorted((options or {}).items())), []).append(i)
+        obs: dict[str, np.ndarray] | None = None
+        for members in groups.values():
+            options = self._options[members[0]] or None
+            mask = np.zeros(n, dtype=bool)
+            mask[members] = True
+            reset_options = {**(options or {}), "reset_mask": mask}
+            obs, infos = self.venv.reset(seed=list(self._seeds), options=reset_options)
+            for i in members:
+                self.reset_infos[i] = _row(infos, i)
+        self._reset_seeds()
+        self._reset_options()
+        assert obs is not None
+        return self.encoder.encode_batch(obs)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        """Remember the actions of the next :meth:`step_wait`."""
+        self._actions = actions
+
+    def step_wait(self) -> VecEnvStepReturn:
+        """Step every copy; an ended copy is reset and its last observation is in
+        ``info["terminal_observation"]`` (DummyVecEnv.step_wait)."""
+        obs, rewards, terminated, truncated, infos = self.venv.step(self._actions)
+        dones = terminated | truncated
+        ended = np.flatnonzero(dones)
+        final_info = infos.get("final_info", {})
+        final_obs = None
+        if ended.size:
+            stacked = {
+                key: np.stack([infos["final_obs"][i][key] for i in ended.tolist()]) for key in obs
+            }
+            final_obs = self.encoder.encode_batch(stacked)
+        out: list[dict[str, Any]] = []
+        for i in range(self.num_envs):
+            info = _row(final_info, i) if dones[i] else _row(infos, i)
+            if not dones[i]:
+                info.pop("final_obs", None)
+                info.pop("final_info", None)
+            info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+            out.append(info)
+        if final_obs is not None:
+            for j, i in enumerate(ended.tolist()):
+                out[i]["terminal_observation"] = final_obs[j]
+                self.reset_infos[i] = {
+                    key: value for key, value in _row(infos, i).items() if key != "final_info"
+                }
+                self.reset_infos[i].pop("final_obs", None)
+        return (
+            self.encoder.encode_batch(obs),
+            rewards.astype(np.float32),
+            dones,
+            out,
+        )
+
+    def close(self) -> None:
+        """Close the vector env."""
+        self.venv.close()
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        """The attribute of each copy's single env (``encoder`` is the shared encoder)."""
+        if attr_name == "encoder":
+            return [self.encoder for _ in self._get_indices(indices)]
+        if attr_name == "render_mode":
+            return [None for _ in self._get_indices(indices)]
+        return [getattr(self.venv.envs[i], attr_name) for i in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        """Set the attribute on each copy's single env."""
+        for i in self._get_indices(indices):
+            setattr(self.venv.envs[i], attr_name, value)
+
+    def env_method(
+        self,
+        method_name: str,
+        *method_args: Any,
+        indices: VecEnvIndices = None,
+        **method_kwargs: Any,
+    ) -> list[Any]:
+        """Call a method of each copy's single env (not its step or reset: the batch
+        holds the episode)."""
+        if method_name in ("step", "reset"):
+            raise ValueError(
+                f"env_method({method_name!r}) would bypass the batch; use the VecEnv's "
+                "own step/reset"
+            )
+        return [
+            getattr(self.venv.envs[i], method_name)(*method_args, **method_kwargs)
+            for i in self._get_indices(indices)
+        ]
+
+    def env_is_wrapped(
+        self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None
+    ) -> list[bool]:
+        """No copy is wrapped (the batch has no per-copy gymnasium wrappers)."""
+        return [False for _ in self._get_indices(indices)]
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """Seeds of the next reset: ``seed + i`` for copy i (VecEnv.seed)."""
+        return super().seed(seed)
