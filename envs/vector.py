@@ -43,6 +43,7 @@ import pymunk.batch
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+import vo_gym
 from envs.base import _OBS_BOUND, VoGymEnv
 from envs.motion.kinematic import ConstantVelocity
 from envs.motion.scurve import SCurve
@@ -60,13 +61,8 @@ __all__ = ["VECTOR_IDS", "VoGymVectorEnv"]
 
 logger = logging.getLogger(__name__)
 
-VECTOR_IDS: dict[str, str] = {
-    "vo_gym/SCurve-v1": "envs.scenarios.scurve:SCurveEnv",
-    "vo_gym/Crossing-v1": "envs.scenarios.crossing:CrossingEnv",
-    "vo_gym/Irregular-v1": "envs.scenarios.irregular:IrregularEnv",
-    "vo_gym/HighwayRamp-v1": "envs.scenarios.highway:HighwayRampEnv",
-}
-"""The ids with a native vector env, and their single env's class."""
+VECTOR_IDS: dict[str, str] = {env_id: vo_gym.ENV_IDS[env_id][0] for env_id in vo_gym.VECTOR_IDS}
+"""The ids with a native vector env, and their single env's class (its entry point)."""
 
 _AUTORESET_MODES = {
     **{mode.value: mode for mode in AutoresetMode},
@@ -856,24 +852,25 @@ def _take(infos: dict[str, Any], rows: np.ndarray, n: int) -> dict[str, Any]:
 
 
 def make_vector_env(
-    env_id: str, num_envs: int, max_episode_steps: int | None = None, **kwargs: Any
+    env_id: str, num_envs: int = 1, max_episode_steps: int | None = None, **kwargs: Any
 ) -> VoGymVectorEnv:
-    """The native vector env of ``env_id`` (one of :data:`VECTOR_IDS`); ``kwargs`` as
-    :class:`VoGymVectorEnv` takes them.
+    """The native vector env of ``env_id`` (one of :data:`VECTOR_IDS`): ``num_envs``
+    copies, truncated after ``max_episode_steps`` (None: the id's registered limit);
+    ``kwargs`` are :class:`VoGymVectorEnv`'s (``autoreset_mode``) and the config
+    overrides. It is also the ids' vector entry point (see :func:`vo_gym.vector_spec`).
 
     Raises:
-        ValueError: ``env_id`` has no native vector env.
+        ValueError: ``env_id`` has no native vector env (the message names the ids that
+            have one).
     """
     if env_id not in VECTOR_IDS:
         raise ValueError(
-            f"{env_id!r} has no native vector env; ids with one: {sorted(VECTOR_IDS)} "
-            "(use gymnasium.vector.SyncVectorEnv for the others)"
+            f"{env_id!r} has no native vector env; the ids with one are "
+            f"{sorted(VECTOR_IDS)} (use vectorization_mode='sync' for the others)"
         )
     from gymnasium.envs.registration import load_env_creator
 
     if max_episode_steps is None:
-        import vo_gym
-
         max_episode_steps = vo_gym.ENV_IDS[env_id][1]
     env_class = load_env_creator(VECTOR_IDS[env_id])
     return VoGymVectorEnv(env_class, num_envs, max_episode_steps, **kwargs)
