@@ -1,0 +1,252 @@
+"""The native vector env: the same episodes as gymnasium.make, bit for bit, and its API."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import vo_gym
+from envs.scenarios.crossing import CrossingEnv
+from envs.scenarios.crowd import CrowdEnv
+from envs.vector import VECTOR_IDS, VoGymVectorEnv, make_vector_env
+from vo_gym.encoding import ObservationEncoder
+
+MODES = {"next-step": "NextStep", "same-step": "SameStep"}
+
+
+def assert_same(a: Any, b: Any, path: str = "") -> None:
+    """Equal structure, dtypes and values (exact; object arrays entry by entry)."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and set(a) == set(b), (path, sorted(a), sorted(b))
+        for key in a:
+            assert_same(a[key], b[key], f"{path}/{key}")
+        return
+    a, b = np.asarray(a), np.asarray(b)
+    assert a.shape == b.shape and a.dtype == b.dtype, (path, a.shape, b.shape, a.dtype, b.dtype)
+    if a.dtype == object:
+        for x, y in zip(a.tolist(), b.tolist(), strict=True):
+            if isinstance(x, dict):
+                assert_same(x, y, f"{path}[]")
+            else:
+                assert x == y, (path, x, y)
+        return
+    assert np.array_equal(a, b), (path, a, b)
+
+
+def chase(obs: dict[str, np.ndarray], rng: np.random.Generator, n_act: int) -> np.ndarray:
+    """Actions that drive each robot at its nearest seen obstacle (contacts), else at
+    random (walls, goals), as float32 rows."""
+    n = obs["robot"].shape[0]
+    k = obs["obstacle_mask"].shape[1]
+    table = obs["obstacles"].reshape(n, k, 5)
+    rel = table[:, :, :2] - obs["robot"][:, None, :2]
+    d = np.where(obs["obstacle_mask"] > 0, np.hypot(rel[:, :, 0], rel[:, :, 1]), np.inf)
+    j = d.argmin(axis=1)
+    aim = rel[np.arange(n), j]
+    norm = np.maximum(np.hypot(aim[:, 0], aim[:, 1]), 1e-6)[:, None]
+    toward = np.where(np.isfinite(d.min(axis=1))[:, None], aim / norm, 0.0)
+    a = rng.uniform(-1.3, 1.3, (n, n_act))
+    use = rng.random(n) < 0.7
+    a[use, :2] = 1.2 * toward[use]
+    return a.astype(np.float32)
+
+
+def run_both(
+    env_id: str,
+    n: int,
+    mode: str,
+    seed: int,
+    steps: int,
+    limit: int,
+    action_seed: int,
+    **overrides: Any,
+) -> dict[str, int]:
+    """Step the native env and a SyncVectorEnv of gymnasium.make envs side by side,
+    asserting every output equal; return the outcomes seen."""
+    native = make_vector_env(env_id, n, limit, autoreset_mode=mode, **overrides)
+    reference = gym.vector.SyncVectorEnv(
+        [lambda: gym.make(env_id, max_episode_steps=limit, **overrides)] * n,
+        autoreset_mode=MODES[mode],
+    )
+    outcomes: dict[str, int] = {}
+    try:
+        first = native.reset(seed=seed)
+        assert_same(first, reference.reset(seed=seed))
+        obs = first[0]
+        rng = np.random.default_rng(action_seed)
+        for t in range(steps):
+            actions = chase(obs, rng, native.single_action_space.shape[0])
+            got = native.step(actions)
+            want = reference.step(actions)
+            for name, x, y in zip(("obs", "reward", "term", "trunc", "info"), got, want, strict=True):
+                assert_same(x, y, f"step {t} {name}")
+            obs = got[0]
+            info = got[4].get("final_info", got[4])
+            for outcome in info.get("outcome", np.array([])).tolist():
+                if outcome is not None:
+                    outcomes[outcome] = outcomes.get(outcome, 0) + 1
+    finally:
+        native.close()
+        reference.close()
+    return outcomes
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    env_id=st.sampled_from(sorted(VECTOR_IDS)),
+    n=st.integers(1, 4),
+    mode=st.sampled_from(sorted(MODES)),
+    seed=st.integers(0, 2**31 - 1),
+    action_seed=st.integers(0, 2**31 - 1),
+    limit=st.integers(5, 40),
+    variant=st.sampled_from(["plain", "noisy", "short-range", "twist", "wheels"]),
+)
+def test_same_episodes_as_gymnasium_make(
+    env_id: str, n: int, mode: str, seed: int, action_seed: int, limit: int, variant: str
+) -> None:
+    overrides: dict[str, Any] = {
+        "plain": {},
+        "noisy": {"position_noise": 0.05, "velocity_noise": 0.05},
+        "short-range": {"sensor_range": 4.0, "max_obstacles": 3},
+        "twist": {"action_mode": "twist"},
+        "wheels": {"action_mode": "wheels"},
+    }[variant]
+    run_both(env_id, n, mode, seed, 50, limit, action_seed, **overrides)
+
+
+@pytest.mark.parametrize("env_id", ["vo_gym/Crossing-v1", "vo_gym/SCurve-v1"])
+def test_same_episodes_through_collisions_successes_and_timeouts(env_id: str) -> None:
+    # the chasing robots hit obstacles and walls; the long limit lets some reach goals
+    outcomes = run_both(env_id, 6, "next-step", 11, 300, 60, 3)
+    assert outcomes.get("collision", 0) >= 5, outcomes
+    assert outcomes.get("timeout", 0) >= 1, outcomes
+
+
+def test_goal_reaching_episodes_are_the_same() -> None:
+    # goals reached: no obstacles (the worlds without obstacle bodies too), driving
+    # straight at the goal
+    native = make_vector_env("vo_gym/Crossing-v1", 3, 200, n_obstacles_range=(0, 0))
+    reference = gym.vector.SyncVectorEnv(
+        [lambda: gym.make("vo_gym/Crossing-v1", n_obstacles_range=(0, 0))] * 3
+    )
+    obs, _ = native.reset(seed=4)
+    reference.reset(seed=4)
+    successes = 0
+    for t in range(200):
+        aim = obs["goal"] - obs["robot"][:, :2]
+        actions = (aim / np.linalg.norm(aim, axis=1, keepdims=True)).astype(np.float32)
+        got, want = native.step(actions), reference.step(actions)
+        for name, x, y in zip(("obs", "reward", "term", "trunc", "info"), got, want, strict=True):
+            assert_same(x, y, f"step {t} {name}")
+        obs = got[0]
+        successes += int(np.sum(got[4].get("outcome", np.array([])) == "success"))
+    assert successes >= 3
+
+
+def test_make_vec_with_the_vector_spec_returns_the_native_env() -> None:
+    envs = gym.make_vec(
+        vo_gym.vector_spec("vo_gym/Crossing-v1"),
+        num_envs=3,
+        vectorization_mode="vector_entry_point",
+        autoreset_mode="same-step",
+        max_speed=1.0,
+    )
+    try:
+        assert isinstance(envs, VoGymVectorEnv)
+        assert envs.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
+        assert envs.max_episode_steps == 400
+        assert envs.envs[0].config.robot.max_wheel_speed == 1.0
+        obs, info = envs.reset(seed=0)
+        assert obs["robot"].shape == (3, 10) and info["_clearance"].all()
+    finally:
+        envs.close()
+
+
+@pytest.mark.parametrize(
+    "env_id", ["vo_gym/Replay-v1", "vo_gym/HighwayPaper-v0", "vo_gym/SharpTurn-v0"]
+)
+def test_ids_without_a_vector_env_say_so(env_id: str) -> None:
+    with pytest.raises(ValueError, match="has no native vector env"):
+        vo_gym.vector_spec(env_id)
+    with pytest.raises(ValueError, match="has no native vector env"):
+        make_vector_env(env_id, 2)
+
+
+def test_vector_ids_agree() -> None:
+    assert sorted(VECTOR_IDS) == sorted(vo_gym.VECTOR_IDS)
+    assert all(vo_gym.ENV_IDS[i][0] == VECTOR_IDS[i] for i in VECTOR_IDS)
+
+
+def test_a_scenario_with_its_own_step_is_refused() -> None:
+    with pytest.raises(ValueError, match="CrowdEnv changes VoGymEnv's step"):
+        VoGymVectorEnv(CrowdEnv, 2)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"num_envs": 0}, r"num_envs must be in \[1, 100000\], got 0"),
+        ({"num_envs": True}, "num_envs must be an int"),
+        ({"num_envs": 2, "autoreset_mode": "sometimes"}, "autoreset_mode must be one of"),
+        ({"num_envs": 2, "max_episode_steps": 0}, "max_episode_steps must be None or an int"),
+        ({"num_envs": 2, "render_mode": "rgb_array"}, "render_mode must be None"),
+        ({"num_envs": 2, "dt": -1.0}, "dt"),
+    ],
+)
+def test_bad_arguments_name_the_field(kwargs: dict[str, Any], match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        VoGymVectorEnv(CrossingEnv, **kwargs)
+
+
+def test_bad_actions_are_refused_naming_the_copy() -> None:
+    envs = make_vector_env("vo_gym/Crossing-v1", 3)
+    envs.reset(seed=0)
+    with pytest.raises(ValueError, match=r"actions must have shape \(3, 2\)"):
+        envs.step(np.zeros((2, 2)))
+    bad = np.zeros((3, 2))
+    bad[1, 0] = math.nan
+    with pytest.raises(ValueError, match=r"actions\[1\] must be finite"):
+        envs.step(bad)
+    with pytest.raises(ValueError, match="real numbers"):
+        envs.step(np.full((3, 2), "a"))
+    with pytest.raises(RuntimeError, match="reset"):
+        make_vector_env("vo_gym/Crossing-v1", 2).step(np.zeros((2, 2)))
+
+
+def test_disabled_autoreset_and_reset_mask() -> None:
+    kwargs = {"max_episode_steps": 3, "autoreset_mode": "disabled"}
+    envs = make_vector_env("vo_gym/SCurve-v1", 2, **kwargs)
+    single = gym.make("vo_gym/SCurve-v1", max_episode_steps=3)
+    obs, _ = envs.reset(seed=[5, 9])
+    zero = np.zeros((2, 2), np.float32)
+    for _ in range(3):
+        obs, _, term, trunc, info = envs.step(zero)
+    assert trunc.all() and not term.any() and list(info["outcome"]) == ["timeout"] * 2
+    with pytest.raises(RuntimeError, match="reset it with reset"):
+        envs.step(zero)
+    with pytest.raises(ValueError, match="reset_mask"):
+        envs.reset(options={"reset_mask": np.zeros(2, dtype=bool)})
+    obs, info = envs.reset(seed=[None, 9], options={"reset_mask": np.array([False, True])})
+    want, want_info = single.reset(seed=9)
+    assert_same({k: v[1] for k, v in obs.items()}, want)
+    assert info["_clearance"].tolist() == [False, True]
+    assert info["clearance"][1] == want_info["clearance"]
+
+
+def test_encode_batch_is_encode_row_by_row() -> None:
+    envs = make_vector_env("vo_gym/Crossing-v1", 5, 30, autoreset_mode="same-step")
+    rng = np.random.default_rng(1)
+    obs, _ = envs.reset(seed=2)
+    for order in ("distance", "slot"):
+        encoder = ObservationEncoder.for_env(envs.envs[0], order=order)
+        for _ in range(40):
+            batch = encoder.encode_batch(obs)
+            rows = np.stack([encoder.encode({k: v[i] for k, v in obs.items()}) for i in range(5)])
+            assert batch.dtype == np.float32 and np.array_equal(batch, rows)
+            obs = envs.step(chase(obs, rng, 2))[0]
