@@ -18,6 +18,7 @@ from envs.vector import VECTOR_IDS, VoGymVectorEnv, make_vector_env
 from vo_gym.encoding import ObservationEncoder
 
 MODES = {"next-step": "NextStep", "same-step": "SameStep"}
+NAMES = ("obs", "reward", "term", "trunc", "info")
 
 
 def assert_same(a: Any, b: Any, path: str = "") -> None:
@@ -84,7 +85,7 @@ def run_both(
             actions = chase(obs, rng, native.single_action_space.shape[0])
             got = native.step(actions)
             want = reference.step(actions)
-            for name, x, y in zip(("obs", "reward", "term", "trunc", "info"), got, want, strict=True):
+            for name, x, y in zip(NAMES, got, want, strict=True):
                 assert_same(x, y, f"step {t} {name}")
             obs = got[0]
             info = got[4].get("final_info", got[4])
@@ -142,7 +143,7 @@ def test_goal_reaching_episodes_are_the_same() -> None:
         aim = obs["goal"] - obs["robot"][:, :2]
         actions = (aim / np.linalg.norm(aim, axis=1, keepdims=True)).astype(np.float32)
         got, want = native.step(actions), reference.step(actions)
-        for name, x, y in zip(("obs", "reward", "term", "trunc", "info"), got, want, strict=True):
+        for name, x, y in zip(NAMES, got, want, strict=True):
             assert_same(x, y, f"step {t} {name}")
         obs = got[0]
         successes += int(np.sum(got[4].get("outcome", np.array([])) == "success"))
