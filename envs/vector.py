@@ -220,12 +220,17 @@ class VoGymVectorEnv(VectorEnv):
         self._omega4 = np.zeros((n, 0, 4))
         self._shift4 = np.zeros((n, 0, 4))
         self._gain4 = np.zeros((n, 0, 4))
-        self._all_seen = np.zeros(n, dtype=bool)  # the sensor packs every obstacle in order
-        self._noise = np.zeros(n, dtype=bool)
+        # the sensor packs every obstacle in order
+
         self._terminations = np.zeros(n, dtype=bool)
         self._truncations = np.zeros(n, dtype=bool)
         self._autoreset_envs = np.zeros(n, dtype=bool)
         self._started = False
+        self._zeros = np.zeros(n)
+        self._tau = np.full(n, math.tau)
+        self._dt_column = np.full(n, cfg.dt)
+        self._fast = np.zeros(n, dtype=bool)  # the sensor packs every obstacle, noise-free
+        self._padding = np.zeros((n, 0))  # +inf on the obstacle rows past a copy's own
         self._inv_dt = np.array(1.0 / cfg.dt)  # World.step's factor
         self._vel_rows = np.zeros((n, 2, 2))  # per copy: its space's velocity rows
         self._pos_rows = np.zeros((n, 2, 2))  # and position rows (robot, obstacles, static)
@@ -383,9 +388,10 @@ class VoGymVectorEnv(VectorEnv):
         self._vel[i, :h] = ep.motion.velocities
         self._load_motion(i, ep.motion, h)
         sensor = ep.sensor
-        self._all_seen[i] = sensor._all_seen
+        self._fast[i] = sensor._all_seen and not sensor._noise
+        self._padding[i] = math.inf
+        self._padding[i, :h] = 0.0
         self._bind_world(i, ep.world, h, ep.substeps)
-        self._noise[i] = sensor._noise
         return info
 
     def _bind_world(self, i: int, world: World, h: int, substeps: int) -> None:
@@ -446,6 +452,9 @@ class VoGymVectorEnv(VectorEnv):
             return out
 
         self._pos, self._vel, self._radii = grown(self._pos), grown(self._vel), grown(self._radii)
+        padding = np.full((n, h), math.inf)
+        padding[:, :old] = self._padding
+        self._padding = padding
         self._start4, self._drift4 = grown(self._start4), grown(self._drift4)
         self._omega4, self._shift4 = grown(self._omega4), grown(self._shift4)
         self._gain4 = grown(self._gain4)
@@ -506,14 +515,25 @@ class VoGymVectorEnv(VectorEnv):
         truncated: np.ndarray,
         infos: dict[str, Any],
     ) -> None:
-        """One step of the copies ``idx`` (VoGymEnv.step's pieces, batched)."""
+        """One step of the copies ``idx`` (VoGymEnv.step's pieces, batched).
+
+        The arithmetic runs on every copy's row (fewer numpy calls than picking rows);
+        the rows of the other copies (about to be reset) are overwritten by their reset,
+        and only the copies ``idx`` touch their physics, motion models and sensors.
+        """
         n = self.num_envs
         dt = self._dt
-        a = a[idx].T
+        every = idx.size == n
+        active = np.zeros(n, dtype=bool)
+        active[idx] = True
+        if not every:
+            a = a.copy()
+            a[~active] = 0.0  # the rows of the copies being reset (their actions are ignored)
+        a = a.T
         a = np.where(a < -1.0, -1.0, np.where(a > 1.0, 1.0, a))
-        heading = self._heading[idx]
+        heading = self._heading
         cos_h, sin_h = math_each(math.cos, heading), math_each(math.sin, heading)
-        wheels = self._wheels[:, idx]
+        wheels = self._wheels
         # --- apply action (VoGymEnv._apply_action)
         if self._mode == "wheels":
             half_pi = 0.5 * math.pi
@@ -528,126 +548,121 @@ class VoGymVectorEnv(VectorEnv):
             if over.size:
                 vx[over] = vx[over] * ms / speed[over]
                 vy[over] = vy[over] * ms / speed[over]
-            yaw = a[2] * self._max_yaw_rate if self._mode == "twist" else np.zeros(idx.size)
+            yaw = a[2] * self._max_yaw_rate if self._mode == "twist" else self._zeros
             self._controller.step_world(cos_h, sin_h, wheels, (vx, vy), yaw, dt)
-        self._wheels[:, idx] = wheels
         # --- move (VoGymEnv._move)
         wx, wy, w = batch_world_twist(self._robot, cos_h, sin_h, *wheels)
         if self._mode == "wheels":
             vx, vy = wx, wy  # the command is the velocity the wheels give
-        before = self._pos[idx]
+        before = self._pos.copy()
         after, velocities = self._move_obstacles(idx, dt)
         contacts = self._physics(idx, dt, wx, wy, w, before, after)
-        self._velocity[:, idx] = (wx, wy)
-        self._yaw_rate[idx] = w
-        self._time[idx] = self._time[idx] + dt
-        self._steps[idx] += 1
-        x, y = self._x[idx], self._y[idx]
+        self._velocity[0] = wx
+        self._velocity[1] = wy
+        self._yaw_rate[...] = w
+        self._time += dt
+        self._steps += 1
+        x, y = self._x, self._y
         # --- route (VoGymEnv._update_route)
-        switched = np.zeros(idx.size, dtype=bool)
-        final = self._final[idx]
+        final = self._final.copy()
+        switched = None
         if not final.all():
-            for j in np.flatnonzero(~final).tolist():
-                switched[j] = self._advance_waypoint(int(idx[j]))
-        wpx, wpy = self._waypoint[0, idx], self._waypoint[1, idx]
-        distance = math_each(math.hypot, x - wpx, y - wpy)
-        reached = final & (distance <= self._tolerance[idx])
+            switched = np.zeros(n, dtype=bool)
+            for i in np.flatnonzero(~final & active).tolist():
+                switched[i] = self._advance_waypoint(i)
+        distance = math_each(math.hypot, x - self._waypoint[0], y - self._waypoint[1])
+        reached = final & (distance <= self._tolerance)
         # --- observe (VoGymEnv._observe)
-        self._write_observation(idx, velocities)
+        self._write_observation(idx, active, velocities)
         # --- reward terms (VoGymEnv._reward_terms)
-        progress = np.where(switched, 0.0, self._prev_distance[idx] - distance)
-        self._prev_distance[idx] = distance
-        last = self._last_cmd[:, idx]
+        progress = self._prev_distance - distance
+        if switched is not None:
+            progress = np.where(switched, 0.0, progress)
+        self._prev_distance = distance
+        last = self._last_cmd
         smoothness = math_each(math.hypot, vx - last[0], vy - last[1])
-        self._last_cmd[:, idx] = (vx, vy)
-        collided = np.array([bool(c) for c in contacts], dtype=bool)
+        last[0] = vx
+        last[1] = vy
+        collided = np.zeros(n, dtype=bool)
+        for i, _ in contacts:
+            collided[i] = True
+        reached &= active
         goal = (reached & ~collided).astype(np.float64)
         collision = collided.astype(np.float64)
-        weights = self._weights[:, idx]
-        terms = (progress, goal, collision, np.full(idx.size, dt), smoothness)
-        reward = np.zeros(idx.size)
-        for weight, term in zip(weights, terms, strict=True):
+        terms = (progress, goal, collision, self._dt_column, smoothness)
+        reward = self._zeros
+        for weight, term in zip(self._weights, terms, strict=True):
             reward = reward + weight * term
-        rewards[idx] = reward
         done = collided | reached
-        terminated[idx] = done
+        if every:
+            rewards[...] = reward
+            terminated[...] = done
+        else:
+            rewards[idx] = reward[idx]
+            terminated[idx] = done[idx]
         if self.max_episode_steps is not None:
-            truncated[idx] = self._steps[idx] >= self.max_episode_steps
+            truncated[...] = active & (self._steps >= self.max_episode_steps)
         # --- info (VoGymEnv._info, and EpisodeOutcome after TimeLimit)
-        mask = np.zeros(n, dtype=bool)
-        mask[idx] = True
         rewards_info: dict[str, Any] = {}
         for name, term in zip(_TERMS, terms, strict=True):
-            rewards_info[name] = np.zeros(n)
-            rewards_info[name][idx] = term
-            rewards_info[f"_{name}"] = mask.copy()
-        infos["rewards"], infos["_rewards"] = rewards_info, mask.copy()
-        success = np.zeros(n, dtype=bool)
-        success[idx] = reached & ~collided
-        infos["is_success"], infos["_is_success"] = success, mask.copy()
-        clearance = np.zeros(n)
-        clearance[idx] = self._clearance(idx)
-        infos["clearance"], infos["_clearance"] = clearance, mask.copy()
-        times = np.zeros(n)
-        times[idx] = self._time[idx]
-        infos["time"], infos["_time"] = times, mask.copy()
-        ended = np.flatnonzero(done | truncated[idx])
+            rewards_info[name] = term.copy()
+            rewards_info[f"_{name}"] = active.copy()
+        infos["rewards"], infos["_rewards"] = rewards_info, active.copy()
+        infos["is_success"], infos["_is_success"] = reached & ~collided, active.copy()
+        infos["clearance"], infos["_clearance"] = self._clearance(), active.copy()
+        infos["time"], infos["_time"] = self._time.copy(), active.copy()
+        ended_mask = terminated | truncated
+        ended = np.flatnonzero(ended_mask)
         if ended.size:
             outcome = np.full(n, None, dtype=object)
             hit = np.full(n, None, dtype=object)
-            for j in ended.tolist():
-                i = int(idx[j])
-                if done[j]:
-                    outcome[i] = "collision" if collided[j] else "success"
-                    hit[i] = contacts[j][0] if collided[j] else ""
+            first = dict(contacts)
+            for i in ended.tolist():
+                if terminated[i]:
+                    outcome[i] = "collision" if collided[i] else "success"
+                    hit[i] = first[i][0] if collided[i] else ""
                 else:
                     outcome[i], hit[i] = "timeout", ""
-            ended_mask = np.zeros(n, dtype=bool)
-            ended_mask[idx[ended]] = True
             infos["outcome"], infos["_outcome"] = outcome, ended_mask
             infos["collision_with"], infos["_collision_with"] = hit, ended_mask.copy()
 
     def _move_obstacles(self, idx: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        """Advance the obstacles of copies ``idx`` by ``dt``; return their new positions
-        and velocities (len(idx), cap, 2) [m, m/s], also stored."""
-        kind = self._kind[idx]
+        """Advance the obstacles of every copy by ``dt`` (the closed forms on all rows, the
+        other motion models of the copies ``idx`` only); return the new positions and
+        velocities (N, cap, 2) [m, m/s], the stored arrays."""
+        pos, vel = self._pos, self._vel
         if self._cap == 0:
-            empty = np.zeros((idx.size, 0, 2))
-            return empty, empty
-        steps = self._steps[idx] + 1  # the step being taken (MotionModel._advance_clock)
-        t = (steps * dt).astype(np.float64)  # 0.0 + k * dt is k * dt
-        pos = self._pos[idx]
-        vel = self._vel[idx]
-        cv = np.flatnonzero(kind == 1)
-        if cv.size:
-            rows = idx[cv]
-            p = self._drift4[rows, :, :2] * t[cv, None, None]
-            p += self._start4[rows, :, :2]
-            pos[cv] = p
-            vel[cv] = self._drift4[rows, :, :2]
-        sc = np.flatnonzero(kind == 2)
-        if sc.size:
-            rows = idx[sc]
-            tt = t[sc, None, None]
-            state = self._drift4[rows] * tt
-            state += self._start4[rows]
-            sway = self._omega4[rows] * tt
-            sway += self._shift4[rows]
+            return pos, vel
+        kind = self._kind
+        # the time after the step being taken (MotionModel._advance_clock: 0.0 + k * dt)
+        t = (self._steps + 1) * dt
+        cv = kind == 1
+        if cv.any():
+            p = self._drift4[:, :, :2] * t[:, None, None]
+            p += self._start4[:, :, :2]
+            pos[cv] = p[cv]
+            vel[cv] = self._drift4[cv, :, :2]
+        sc = kind == 2
+        if sc.any():
+            tt = t[:, None, None]
+            state = self._drift4 * tt
+            state += self._start4
+            sway = self._omega4 * tt
+            sway += self._shift4
             np.sin(sway, out=sway)
-            sway *= self._gain4[rows]
+            sway *= self._gain4
             state += sway
-            pos[sc] = state[:, :, :2]
-            vel[sc] = state[:, :, 2:]
-        for j in np.flatnonzero(kind == 0).tolist():
-            i = int(idx[j])
-            h = int(self._h[i])
-            if h:
-                motion = self.envs[i]._episode.motion
-                motion.step(dt)
-                pos[j, :h] = motion.positions
-                vel[j, :h] = motion.velocities
-        self._pos[idx] = pos
-        self._vel[idx] = vel
+            pos[sc] = state[sc, :, :2]
+            vel[sc] = state[sc, :, 2:]
+        others = kind == 0
+        if others.any():
+            for i in np.intersect1d(np.flatnonzero(others), idx).tolist():
+                h = int(self._h[i])
+                if h:
+                    motion = self.envs[i]._episode.motion
+                    motion.step(dt)
+                    pos[i, :h] = motion.positions
+                    vel[i, :h] = motion.velocities
         return pos, vel
 
     def _physics(
@@ -659,8 +674,9 @@ class VoGymVectorEnv(VectorEnv):
         w: np.ndarray,
         before: np.ndarray,
         after: np.ndarray,
-    ) -> list[list[str]]:
-        """Step each copy's pymunk world (one space per copy); return the contacts.
+    ) -> list[tuple[int, list[str]]]:
+        """Step the pymunk world of each copy of ``idx`` (one space per copy); return
+        (copy, what its robot touched) for the copies with contacts.
 
         :meth:`envs.world.World.step` for every copy: the velocity rows of all copies
         (robot, then obstacles: (after - before) / dt) and the obstacles' position rows
@@ -672,22 +688,24 @@ class VoGymVectorEnv(VectorEnv):
         if cap:
             rows = np.subtract(after, before)
             rows *= self._inv_dt
-            self._vel_rows[idx, 1 : cap + 1] = rows
-            self._pos_rows[idx, 1 : cap + 1] = after
-        self._vel_rows[idx, 0, 0] = vx
-        self._vel_rows[idx, 0, 1] = vy
+            self._vel_rows[:, 1 : cap + 1] = rows
+            self._pos_rows[:, 1 : cap + 1] = after
+        self._vel_rows[:, 0, 0] = vx
+        self._vel_rows[:, 0, 1] = vy
         pos_rows = self._pos_rows
-        contacts = []
+        contacts: list[tuple[int, list[str]]] = []
         xs, ys, hs = self._x, self._y, self._heading
-        for j, i, wj in zip(range(idx.size), idx.tolist(), w.tolist(), strict=True):
+        w_list = w.tolist()
+        for i in idx.tolist():
             world, bound = self._worlds[i]
+            wj = w_list[i]
             if bound is None:
                 h = int(self._h[i])
                 ep = self.envs[i]._episode
-                hit = world.step(
-                    dt, ep.substeps, (float(vx[j]), float(vy[j])), wj, before[j, :h], after[j, :h]
-                )
-                contacts.append(list(hit))
+                velocity = (float(vx[i]), float(vy[i]))
+                hit = world.step(dt, ep.substeps, velocity, wj, before[i, :h], after[i, :h])
+                if hit:
+                    contacts.append((i, list(hit)))
                 xs[i], ys[i], hs[i] = world.robot_pose
                 continue
             v_arr, p_arr, each_body, handle, setter, v_data, p_data, robot, space, cp_step = bound[
@@ -715,10 +733,8 @@ class VoGymVectorEnv(VectorEnv):
             each_body(handle, setter, p_data)
             xs[i], ys[i], hs[i] = x, y, _cp_get_angle(robot)
             if world.contacts:
-                contacts.append(world.contacts)
+                contacts.append((i, world.contacts))
                 world.contacts = []
-            else:
-                contacts.append(())
         return contacts
 
     def _advance_waypoint(self, i: int) -> bool:
@@ -741,47 +757,51 @@ class VoGymVectorEnv(VectorEnv):
         self._final[i] = k == last
         return switched
 
-    def _write_observation(self, idx: np.ndarray, velocities: np.ndarray) -> None:
-        """Write the observations of copies ``idx`` into the batch (Sensor.observe)."""
+    def _write_observation(
+        self, idx: np.ndarray, active: np.ndarray, velocities: np.ndarray
+    ) -> None:
+        """Write the copies' observations into the batch (Sensor.observe): every row at
+        once where the sensor packs every obstacle in its slot, noise-free; the others
+        (of the copies ``idx``) through their own sensors."""
         obs = self._obs
         robot = np.stack(
             (
-                self._x[idx],
-                self._y[idx],
-                self._velocity[0, idx],
-                self._velocity[1, idx],
-                math_each(math.remainder, self._heading[idx], np.full(idx.size, math.tau)),
-                self._yaw_rate[idx],
-                self._wheels[0, idx],
-                self._wheels[2, idx],
-                self._wheels[1, idx],
-                self._wheels[3, idx],
+                self._x,
+                self._y,
+                self._velocity[0],
+                self._velocity[1],
+                math_each(math.remainder, self._heading, self._tau),
+                self._yaw_rate,
+                self._wheels[0],
+                self._wheels[2],
+                self._wheels[1],
+                self._wheels[3],
             ),
             axis=1,
         ).astype(np.float32)
         np.minimum(robot, _F32_HIGH, out=robot)
         np.maximum(robot, _F32_LOW, out=robot)
-        obs["robot"][idx] = robot
-        obs["goal"][idx] = self._waypoint[:, idx].T
-        seen = self._all_seen[idx] & ~self._noise[idx]
-        k = self._k
-        fast = idx[seen]
-        if fast.size and self._cap:
-            m = min(self._cap, k)
+        obs["robot"][...] = robot
+        obs["goal"][...] = self._waypoint.T
+        cap, k = self._cap, self._k
+        if cap:
+            m = min(cap, k)
             table = obs["obstacles"].reshape(self.num_envs, k, 5)
-            rows = table[fast, :m]
-            rows[:, :, 0:2] = self._pos[fast, :m]
-            rows[:, :, 2:4] = velocities[seen, :m]
+            rows = table[:, :m].copy()
+            rows[:, :, 0:2] = self._pos[:, :m]
+            rows[:, :, 2:4] = velocities[:, :m]
             np.minimum(rows, _F32_HIGH, out=rows)
             np.maximum(rows, _F32_LOW, out=rows)
-            table[fast, :m] = rows
-        for j in np.flatnonzero(~seen).tolist():
-            i = int(idx[j])
+            fast = self._fast
+            table[fast, :m] = rows[fast]
+        for i in np.flatnonzero(~self._fast & active).tolist():
             ep = self.envs[i]._episode
             h = int(self._h[i])
-            row = tuple(float(v) for v in self._robot_row(i))
             single = ep.sensor.observe(
-                row, tuple(self._waypoint[:, i].tolist()), self._pos[i, :h], velocities[j, :h]
+                self._robot_row(i),
+                tuple(self._waypoint[:, i].tolist()),
+                self._pos[i, :h],
+                velocities[i, :h],
             )
             for key in self._obs_keys:
                 obs[key][i] = single[key]
@@ -801,26 +821,23 @@ class VoGymVectorEnv(VectorEnv):
             float(self._wheels[3, i]),
         )
 
-    def _clearance(self, idx: np.ndarray) -> np.ndarray:
-        """envs.sensing.clearance of copies ``idx`` [m] (the same floats)."""
-        x, y = self._x[idx], self._y[idx]
-        x0, x1, y0, y1 = self._walls[:, idx]
+    def _clearance(self) -> np.ndarray:
+        """envs.sensing.clearance of every copy [m] (the same floats)."""
+        x, y = self._x, self._y
+        x0, x1, y0, y1 = self._walls
         radius = self._robot.radius
-        walls = np.minimum(np.minimum(x - x0, x1 - x), np.minimum(y - y0, y1 - y))
-        # min() of four floats keeps the first least; with no NaN the value is the same
-        best = walls - radius
+        # min() of the four wall gaps keeps the first least; with no NaN, the same value
+        best = np.minimum(np.minimum(x - x0, x1 - x), np.minimum(y - y0, y1 - y)) - radius
         if self._cap:
-            pos = self._pos[idx]
+            pos = self._pos
             dx = pos[:, :, 0] - x[:, None]
             dy = pos[:, :, 1] - y[:, None]
-            d = np.sqrt(dx * dx + dy * dy) - self._radii[idx]
-            h = self._h[idx]
-            d[np.arange(self._cap)[None, :] >= h[:, None]] = math.inf
+            d = np.sqrt(dx * dx + dy * dy) - self._radii
+            d += self._padding  # +inf on the rows past a copy's obstacles, else +0.0
             near = d.min(axis=1) - radius
-            has = h > 0
-            best = np.where(has & (near < best), near, best)
+            best = np.where(near < best, near, best)
         if self._circles.shape[0]:
-            c = self._circles[:, :, idx]
+            c = self._circles
             d = np.hypot(c[:, 0] - x, c[:, 1] - y) - c[:, 2]
             near = d.min(axis=0) - radius
             best = np.where(near < best, near, best)

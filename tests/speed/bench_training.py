@@ -71,10 +71,18 @@ def run_cell(algo: str, n_envs: int, steps: int, quick: bool) -> tuple[float, fl
     return float(meta["env_steps_per_s"]), total
 
 
-def sb3_ppo_seconds(make_env, steps: int, n_steps: int) -> float:
-    """Seconds of ``PPO.learn(steps)`` in stable-baselines3's own loop: vo-gym's PPO
-    hyperparameters (``n_steps`` per rollout), 1 env from ``make_env`` under
-    VecNormalize, one torch thread, seed 0."""
+def sb3_ppo_seconds(
+    make_env,
+    steps: int,
+    n_steps: int,
+    n_envs: int = 1,
+    venv=None,
+    timer=time.perf_counter,
+) -> float:
+    """Seconds (of ``timer``) of ``PPO.learn(steps)`` in stable-baselines3's own loop:
+    vo-gym's PPO hyperparameters (``n_steps`` per env per rollout), ``n_envs`` envs from
+    ``make_env`` in a DummyVecEnv (or the VecEnv ``venv``) under VecNormalize, one torch
+    thread, seed 0."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
@@ -82,16 +90,19 @@ def sb3_ppo_seconds(make_env, steps: int, n_steps: int) -> float:
     from vo_gym.rl.hyperparameters import default_hyperparameters
 
     torch.set_num_threads(1)
-    hp = {**default_hyperparameters("ppo"), "n_steps": n_steps}
-    venv = VecNormalize(DummyVecEnv([make_env]), norm_obs=True, norm_reward=True, gamma=hp["gamma"])
+    hp = {**default_hyperparameters("ppo", n_envs), "n_steps": n_steps}
+    if venv is None:
+        venv = DummyVecEnv([make_env] * n_envs)
+    venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=hp["gamma"])
     model = PPO("MlpPolicy", venv, seed=0, verbose=0, device="cpu", **hp)
-    t0 = time.perf_counter()
+    t0 = timer()
     model.learn(steps)
-    return time.perf_counter() - t0
+    return timer() - t0
 
 
-def run_floor(steps: int, obs_dim: int = 86, n_steps: int = 1024) -> float:
-    """Env steps/s of SB3 PPO (vo-gym's PPO hyperparameters, 1 env) on an env that costs nothing."""
+def null_env_class(obs_dim: int = 86):
+    """An env class of vo-gym's RL spaces ((obs_dim,) float32 observations, (2,) actions)
+    whose step costs nothing: zeros out, 200-step episodes."""
     import gymnasium as gym
     import numpy as np
 
@@ -112,7 +123,12 @@ def run_floor(steps: int, obs_dim: int = 86, n_steps: int = 1024) -> float:
             self._t += 1
             return self._obs.copy(), 0.0, False, self._t >= 200, {}
 
-    return steps / sb3_ppo_seconds(NullEnv, steps, n_steps)
+    return NullEnv
+
+
+def run_floor(steps: int, obs_dim: int = 86, n_steps: int = 1024) -> float:
+    """Env steps/s of SB3 PPO (vo-gym's PPO hyperparameters, 1 env) on an env that costs nothing."""
+    return steps / sb3_ppo_seconds(null_env_class(obs_dim), steps, n_steps)
 
 
 def env_inside_loop(steps: int, n_steps: int = 1024) -> tuple[float, float, float]:

@@ -1,0 +1,157 @@
+"""The native vector env's throughput beside SyncVectorEnv and the single env, and PPO on it.
+
+Run: python tests/speed/bench_vector.py [--steps S] [--rounds R] [--quick]
+     [--no-training] [--ppo-steps P]
+
+Throughput: ``vo_gym/Crossing-v1`` with 10 constant-velocity obstacles
+(``n_obstacles_range=(10, 10)``), the robots standing still so that no episode ends:
+env steps per second (copies x steps) of the native vector env
+(:class:`envs.vector.VoGymVectorEnv`) for N = 1, 4, 16, 64 and 256, of
+``gymnasium.vector.SyncVectorEnv`` over N ``gymnasium.make`` envs of the same N, and of
+one ``gymnasium.make`` env (all wrappers). Each round runs every loop in turn (so that
+the loops of a round see the same load, as ``bench_env.py`` does) and the medians over
+``--rounds`` rounds are printed, with native / single and native / sync.
+
+Training: stable-baselines3's PPO (``MlpPolicy``, vo-gym's PPO hyperparameters with
+``n_steps`` 256 per env, 10 epochs, VecNormalize, one torch thread, seed 0) with 16 envs
+for ``--ppo-steps`` steps, updates included, on (a) an env of the same spaces whose step
+costs nothing (the free env of ``bench_training.py``) in a DummyVecEnv, (b) the training
+env of ``vo_gym/Crossing-v1`` (the default scene) in a DummyVecEnv and (c) the same on the
+native env (:class:`vo_gym.rl.native.NativeVecEnv`); the ratios to (a) are printed.
+
+Rates are per CPU second of this thread (``time.thread_time``, which waiting for the CPU
+does not inflate); ``--wall`` uses wall-clock time instead. The machine may be shared:
+print ``uptime`` beside the figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import statistics
+from collections.abc import Callable
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import gymnasium as gym
+import numpy as np
+from bench_env import Clock, env_loop
+
+import vo_gym  # noqa: F401
+from envs.vector import make_vector_env
+
+ENV_ID = "vo_gym/Crossing-v1"
+SCENE = {"n_obstacles_range": (10, 10)}
+SIZES = (1, 4, 16, 64, 256)
+NEVER = 10**9  # max_episode_steps: no truncation within a benchmark
+
+
+def native_loop(n: int) -> Callable[[int], None]:
+    """A function stepping the native vector env of ``n`` copies (robots still) k times."""
+    envs = make_vector_env(ENV_ID, n, NEVER, **SCENE)
+    envs.reset(seed=0)
+    actions = np.zeros((n, 2), dtype=np.float32)
+    for _ in range(20):
+        envs.step(actions)
+
+    def run(k: int) -> None:
+        for _ in range(k):
+            envs.step(actions)
+
+    return run
+
+
+def sync_loop(n: int) -> Callable[[int], None]:
+    """The same for ``gymnasium.vector.SyncVectorEnv`` of ``n`` ``gymnasium.make`` envs."""
+    envs = gym.vector.SyncVectorEnv(
+        [lambda: gym.make(ENV_ID, max_episode_steps=NEVER, **SCENE)] * n
+    )
+    envs.reset(seed=0)
+    actions = np.zeros((n, 2), dtype=np.float32)
+    for _ in range(20):
+        envs.step(actions)
+
+    def run(k: int) -> None:
+        for _ in range(k):
+            envs.step(actions)
+
+    return run
+
+
+def rate(run: Callable[[int], None], copies: int, steps: int, clock: Clock) -> float:
+    """Env steps per second of ``run`` stepping ``copies`` copies about ``steps`` env steps."""
+    k = max(5, steps // copies)
+    t = clock.now()
+    run(k)
+    return copies * k / (clock.now() - t)
+
+
+def throughput(steps: int, rounds: int, clock: Clock) -> None:
+    """Print the throughput table (see the module docstring)."""
+    single = env_loop(ENV_ID, False, **SCENE)
+    natives = {n: native_loop(n) for n in SIZES}
+    syncs = {n: sync_loop(n) for n in SIZES}
+    rates: dict[str, list[float]] = {}
+    for _ in range(rounds):
+        rates.setdefault("single", []).append(rate(single, 1, steps, clock))
+        for n in SIZES:
+            rates.setdefault(f"native {n}", []).append(rate(natives[n], n, steps, clock))
+            rates.setdefault(f"sync {n}", []).append(rate(syncs[n], n, steps, clock))
+    med = {key: statistics.median(values) for key, values in rates.items()}
+    one = med["single"]
+    print(f"{ENV_ID}, 10 obstacles, robots still: env steps/s, medians of {rounds} rounds")
+    print(f"single gymnasium.make env: {one:,.0f}")
+    print(f"{'N':>4} {'native':>10} {'sync':>10} {'native/single':>14} {'native/sync':>12}")
+    for n in SIZES:
+        nat, syn = med[f"native {n}"], med[f"sync {n}"]
+        print(f"{n:>4} {nat:>10,.0f} {syn:>10,.0f} {nat / one:>14.2f} {nat / syn:>12.2f}")
+
+
+def training(ppo_steps: int, clock: Clock) -> None:
+    """Print PPO's 16-env training rates on the free env, Dummy and native Crossing."""
+    from bench_training import null_env_class, sb3_ppo_seconds
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from vo_gym.rl.environments import make_training_env
+    from vo_gym.rl.native import NativeVecEnv
+
+    n, n_steps = 16, 256
+    size = NativeVecEnv(ENV_ID, 1).observation_space.shape[0]
+    free = ppo_steps / sb3_ppo_seconds(null_env_class(size), ppo_steps, n_steps, n, timer=clock.now)
+    dummy_venv = DummyVecEnv([lambda: make_training_env(ENV_ID)] * n)
+    dummy = ppo_steps / sb3_ppo_seconds(None, ppo_steps, n_steps, n, dummy_venv, clock.now)
+    native_venv = NativeVecEnv(ENV_ID, n)
+    native = ppo_steps / sb3_ppo_seconds(None, ppo_steps, n_steps, n, native_venv, clock.now)
+    print(
+        f"PPO MlpPolicy, {n} envs, {ppo_steps} steps (n_steps {n_steps}, 10 epochs, "
+        "updates included), env steps/s:"
+    )
+    print(f"  free env (SB3's loop, a step costing nothing): {free:,.0f}")
+    print(f"  {ENV_ID} DummyVecEnv: {dummy:,.0f}  ratio to free {dummy / free:.2f}")
+    print(f"  {ENV_ID} native:      {native:,.0f}  ratio to free {native / free:.2f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=4096, help="env steps per loop per round")
+    parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--quick", action="store_true", help="1024 steps, 3 rounds, PPO 4096")
+    parser.add_argument("--wall", action="store_true", help="wall-clock time, not CPU time")
+    parser.add_argument("--no-training", action="store_true", help="throughput only")
+    parser.add_argument("--ppo-steps", type=int, default=16384)
+    args = parser.parse_args()
+    logging.basicConfig(level=logging.WARNING)
+    if args.quick:
+        args.steps, args.rounds, args.ppo_steps = 1024, 3, 4096
+    clock = Clock(args.wall)
+    print(f"load before: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
+    throughput(args.steps, args.rounds, clock)
+    if not args.no_training:
+        training(args.ppo_steps, clock)
+    print(f"load after: {os.getloadavg()[0]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
