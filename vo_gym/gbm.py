@@ -514,17 +514,21 @@ def math_each(fn: Callable[..., float], *arrays: np.ndarray) -> np.ndarray:
 
     The batch path calls the very ``math`` functions of the plain-float path, so its
     results are the same bits (numpy's own transcendental functions may round
-    differently); the loop runs in C (``map`` over lists).
+    differently); the loop runs in C (``map`` over lists). Returns an array of the
+    arrays' shape.
     """
-    return np.array(list(map(fn, *(a.tolist() for a in arrays))), dtype=np.float64)
+    shape = np.shape(arrays[0])
+    flat = (np.ravel(a).tolist() for a in arrays)
+    return np.array(list(map(fn, *flat)), dtype=np.float64).reshape(shape)
 
 
 def batch_wrap_angle(angle: np.ndarray) -> np.ndarray:
-    """:func:`wrap_angle` of every entry of a 1-d float array [rad] (a new array)."""
+    """:func:`wrap_angle` of every entry of a float array [rad] (a new array)."""
     out = np.array(angle, dtype=np.float64)
-    bad = np.flatnonzero(~((out > -math.pi) & (out <= math.pi)))
+    flat = out.reshape(-1)
+    bad = np.flatnonzero(~((flat > -math.pi) & (flat <= math.pi)))
     if bad.size:
-        out[bad] = [wrap_angle(a) for a in out[bad].tolist()]
+        flat[bad] = [wrap_angle(a) for a in flat[bad].tolist()]
     return out
 
 
@@ -551,10 +555,11 @@ def batch_world_twist(
     """
     a, b = spec.front_offset, spec.rear_offset
     wheelbase = a + b
-    across_f = speed_front * math_each(math.sin, steer_front)
-    across_r = speed_rear * math_each(math.sin, steer_rear)
-    along_f = speed_front * math_each(math.cos, steer_front)
-    vx = 0.5 * (along_f + speed_rear * math_each(math.cos, steer_rear))
+    steer = np.stack((steer_front, steer_rear))
+    sin, cos = math_each(math.sin, steer), math_each(math.cos, steer)
+    across_f = speed_front * sin[0]
+    across_r = speed_rear * sin[1]
+    vx = 0.5 * (speed_front * cos[0] + speed_rear * cos[1])
     vy = (b * across_f + a * across_r) / wheelbase
     w = (across_f - across_r) / wheelbase
     top = spec.max_wheel_speed
@@ -612,17 +617,16 @@ class BatchWheelController:
         spec = self.spec
         front_y = vy + yaw_rate * spec.front_offset
         rear_y = vy - yaw_rate * spec.rear_offset
-        sf = math_each(math.hypot, vx, front_y)
-        sr = math_each(math.hypot, vx, rear_y)
+        across = np.stack((front_y, rear_y))
+        along = np.stack((vx, vx))
+        speed = math_each(math.hypot, along, across)  # rows front, rear
+        sf, sr = speed
         peak = np.where(sf > sr, sf, sr)
         big = np.flatnonzero(peak > spec.max_wheel_speed)
         if big.size:
-            shrink = spec.max_wheel_speed / peak[big]
-            sf[big] *= shrink
-            sr[big] *= shrink
-        df = np.where(sf > 0.0, math_each(math.atan2, front_y, vx), wheels[0])
-        dr = np.where(sr > 0.0, math_each(math.atan2, rear_y, vx), wheels[2])
-        self._advance(wheels, df, sf, dr, sr, dt)
+            speed[:, big] *= spec.max_wheel_speed / peak[big]
+        steer = np.where(speed > 0.0, math_each(math.atan2, across, along), wheels[0::2])
+        self._advance(wheels, steer, speed, dt)
 
     def step_wheels(self, wheels: np.ndarray, targets: np.ndarray, dt: float) -> None:
         """:meth:`WheelController.step_wheels` for every robot, in place.
@@ -635,21 +639,15 @@ class BatchWheelController:
         """
         _check_dt(dt)
         vmax = self.spec.max_wheel_speed
-        sf = np.minimum(np.maximum(targets[2], -vmax), vmax)
-        sr = np.minimum(np.maximum(targets[3], -vmax), vmax)
-        self._advance(wheels, targets[0], sf, targets[1], sr, dt)
+        speed = np.minimum(np.maximum(targets[2:4], -vmax), vmax)
+        self._advance(wheels, targets[0:2], speed, dt)
 
-    def _advance(
-        self,
-        wheels: np.ndarray,
-        df: np.ndarray,
-        sf: np.ndarray,
-        dr: np.ndarray,
-        sr: np.ndarray,
-        dt: float,
-    ) -> None:
-        wheels[0], wheels[1] = self._advance_wheel(wheels[0], wheels[1], df, sf, dt)
-        wheels[2], wheels[3] = self._advance_wheel(wheels[2], wheels[3], dr, sr, dt)
+    def _advance(self, wheels: np.ndarray, steer: np.ndarray, speed: np.ndarray, dt: float) -> None:
+        """Steps 2-5 for both wheels of every robot at once: ``steer`` and ``speed`` are
+        the (2, B) targets, rows front and rear."""
+        wheels[0::2], wheels[1::2] = self._advance_wheel(
+            wheels[0::2], wheels[1::2], steer, speed, dt
+        )
 
     def _advance_wheel(
         self,
