@@ -32,17 +32,21 @@ from vo_gym.encoding import ObservationEncoder
 __all__ = ["NativeVecEnv"]
 
 
-def _row(infos: dict[str, Any], i: int) -> dict[str, Any]:
-    """Copy ``i``'s info dict out of a batched gymnasium info (the ``_key`` masks)."""
-    out: dict[str, Any] = {}
+def _rows(infos: dict[str, Any], n: int) -> list[dict[str, Any]]:
+    """The ``n`` copies' info dicts out of a batched gymnasium info (its ``_key`` masks
+    say which copies hold a key), values as Python objects (``tolist``)."""
+    out: list[dict[str, Any]] = [{} for _ in range(n)]
     for key, value in infos.items():
-        if key.startswith("_") or not infos[f"_{key}"][i]:
+        if key.startswith("_") or key in ("final_obs", "final_info"):
             continue
-        if isinstance(value, dict):
-            out[key] = _row(value, i)
+        mask = infos[f"_{key}"]
+        values = _rows(value, n) if isinstance(value, dict) else value.tolist()
+        if mask.all():
+            for row, item in zip(out, values, strict=True):
+                row[key] = item
         else:
-            item = value[i]
-            out[key] = item.item() if isinstance(item, np.generic) else item
+            for i in np.flatnonzero(mask).tolist():
+                out[i][key] = values[i]
     return out
 
 
@@ -96,8 +100,9 @@ class NativeVecEnv(VecEnv):
             mask[members] = True
             reset_options = {**(options or {}), "reset_mask": mask}
             obs, infos = self.venv.reset(seed=list(self._seeds), options=reset_options)
+            rows = _rows(infos, n)
             for i in members:
-                self.reset_infos[i] = _row(infos, i)
+                self.reset_infos[i] = rows[i]
         self._reset_seeds()
         self._reset_options()
         assert obs is not None
@@ -111,36 +116,22 @@ class NativeVecEnv(VecEnv):
         """Step every copy; an ended copy is reset and its last observation is in
         ``info["terminal_observation"]`` (DummyVecEnv.step_wait)."""
         obs, rewards, terminated, truncated, infos = self.venv.step(self._actions)
+        n = self.num_envs
         dones = terminated | truncated
-        ended = np.flatnonzero(dones)
-        final_info = infos.get("final_info", {})
-        final_obs = None
-        if ended.size:
-            stacked = {
-                key: np.stack([infos["final_obs"][i][key] for i in ended.tolist()]) for key in obs
-            }
+        out = _rows(infos, n)
+        ended = np.flatnonzero(dones).tolist()
+        if ended:
+            final = _rows(infos["final_info"], n)
+            stacked = {key: np.stack([infos["final_obs"][i][key] for i in ended]) for key in obs}
             final_obs = self.encoder.encode_batch(stacked)
-        out: list[dict[str, Any]] = []
-        for i in range(self.num_envs):
-            info = _row(final_info, i) if dones[i] else _row(infos, i)
-            if not dones[i]:
-                info.pop("final_obs", None)
-                info.pop("final_info", None)
-            info["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
-            out.append(info)
-        if final_obs is not None:
-            for j, i in enumerate(ended.tolist()):
+            for j, i in enumerate(ended):
+                self.reset_infos[i] = out[i]  # the reset's info
+                out[i] = final[i]
                 out[i]["terminal_observation"] = final_obs[j]
-                self.reset_infos[i] = {
-                    key: value for key, value in _row(infos, i).items() if key != "final_info"
-                }
-                self.reset_infos[i].pop("final_obs", None)
-        return (
-            self.encoder.encode_batch(obs),
-            rewards.astype(np.float32),
-            dones,
-            out,
-        )
+        cut = (truncated & ~terminated).tolist()
+        for row, flag in zip(out, cut, strict=True):
+            row["TimeLimit.truncated"] = flag
+        return self.encoder.encode_batch(obs), rewards.astype(np.float32), dones, out
 
     def close(self) -> None:
         """Close the vector env."""
