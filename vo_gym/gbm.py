@@ -517,9 +517,12 @@ def math_each(fn: Callable[..., float], *arrays: np.ndarray) -> np.ndarray:
     differently); the loop runs in C (``map`` over lists). Returns an array of the
     arrays' shape.
     """
-    shape = np.shape(arrays[0])
-    flat = (np.ravel(a).tolist() for a in arrays)
-    return np.array(list(map(fn, *flat)), dtype=np.float64).reshape(shape)
+    first = arrays[0]
+    if first.ndim == 1:
+        lists = [a.tolist() for a in arrays]
+        return np.fromiter(map(fn, *lists), np.float64, first.size)
+    lists = [a.reshape(-1).tolist() for a in arrays]
+    return np.fromiter(map(fn, *lists), np.float64, first.size).reshape(first.shape)
 
 
 def batch_wrap_angle(angle: np.ndarray) -> np.ndarray:
