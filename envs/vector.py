@@ -488,22 +488,29 @@ class VoGymVectorEnv(VectorEnv):
             ValueError: another shape, non-numeric entries, or NaN/inf in an active row.
         """
         n = self.num_envs
-        try:
-            raw = np.asarray(actions)
-        except ValueError:  # a ragged nesting
-            raw = np.asarray(None)
-        if raw.dtype.kind not in "iuf":
-            raise ValueError(
-                "actions must be an array of real numbers (not strings, bools, or numbers "
-                f"beyond the float range), got {raw.dtype}"
-            )
+        if type(actions) is np.ndarray and actions.dtype.kind == "f":
+            raw = actions
+        else:
+            try:
+                raw = np.asarray(actions)
+            except ValueError:  # a ragged nesting
+                raw = np.asarray(None)
+            if raw.dtype.kind not in "iuf":
+                raise ValueError(
+                    "actions must be an array of real numbers (not strings, bools, or numbers "
+                    f"beyond the float range), got {raw.dtype}"
+                )
         if raw.shape != (n, self._n_act):
             raise ValueError(f"actions must have shape ({n}, {self._n_act}), got {raw.shape}")
         a = raw.astype(np.float64)  # exact: every float32 is a float64
-        bad = ~np.isfinite(a[active]).all(axis=1)
-        if bad.any():
-            i = int(active[np.flatnonzero(bad)[0]])
-            raise ValueError(f"actions[{i}] must be finite (no NaN or inf), got {a[i].tolist()}")
+        finite = np.isfinite(a)
+        if not finite.all():
+            bad = ~finite[active].all(axis=1)
+            if bad.any():
+                i = int(active[np.flatnonzero(bad)[0]])
+                raise ValueError(
+                    f"actions[{i}] must be finite (no NaN or inf), got {a[i].tolist()}"
+                )
         return a
 
     def _step_active(
@@ -530,7 +537,7 @@ class VoGymVectorEnv(VectorEnv):
             a = a.copy()
             a[~active] = 0.0  # the rows of the copies being reset (their actions are ignored)
         a = a.T
-        a = np.where(a < -1.0, -1.0, np.where(a > 1.0, 1.0, a))
+        a = np.minimum(np.maximum(a, -1.0), 1.0)  # unit_to_velocity's clip (finite actions)
         heading = self._heading
         cos_h, sin_h = math_each(math.cos, heading), math_each(math.sin, heading)
         wheels = self._wheels

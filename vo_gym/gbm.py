@@ -675,13 +675,15 @@ class BatchWheelController:
         # steps 4-5
         error = goal_steer - steer
         limit = spec.max_steer_rate * dt
-        turn = np.where(error < -limit, -limit, np.where(error > limit, limit, error))
+        # each clamp: the plain path's "-l if x < -l else (l if x > l else x)", the same
+        # floats for l > 0 (the limits are positive)
+        turn = np.minimum(np.maximum(error, -limit), limit)
         alignment = math_each(math.cos, error - turn)
         goal_speed = np.where(alignment > 0.0, goal_speed * alignment, 0.0)
         change = goal_speed - speed
         limit = spec.max_wheel_accel * dt
-        change = np.where(change < -limit, -limit, np.where(change > limit, limit, change))
+        change = np.minimum(np.maximum(change, -limit), limit)
         vmax = spec.max_wheel_speed
         speed = speed + change
-        speed = np.where(speed < -vmax, -vmax, np.where(speed > vmax, vmax, speed))
+        speed = np.minimum(np.maximum(speed, -vmax), vmax)
         return batch_wrap_angle(steer + turn), speed
