@@ -251,3 +251,19 @@ def test_encode_batch_is_encode_row_by_row() -> None:
             rows = np.stack([encoder.encode({k: v[i] for k, v in obs.items()}) for i in range(5)])
             assert batch.dtype == np.float32 and np.array_equal(batch, rows)
             obs = envs.step(chase(obs, rng, 2))[0]
+
+
+def test_reset_options_apply_to_that_episode_only() -> None:
+    # a per-episode override (goal tolerance, reward weights) and a scenario option
+    options = {"goal_tolerance": 2.5, "reward_weights": {"time": -1.0}, "canonical": True}
+    native = make_vector_env("vo_gym/SCurve-v1", 2, 30)
+    reference = gym.vector.SyncVectorEnv(
+        [lambda: gym.make("vo_gym/SCurve-v1", max_episode_steps=30)] * 2
+    )
+    assert_same(native.reset(seed=3, options=options), reference.reset(seed=3, options=options))
+    rng = np.random.default_rng(2)
+    for t in range(80):  # past the first autoreset, which returns to the make config
+        actions = rng.uniform(-1, 1, (2, 2)).astype(np.float32)
+        got, want = native.step(actions), reference.step(actions)
+        for name, x, y in zip(NAMES, got, want, strict=True):
+            assert_same(x, y, f"step {t} {name}")

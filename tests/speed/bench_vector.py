@@ -19,6 +19,12 @@ costs nothing (the free env of ``bench_training.py``) in a DummyVecEnv, (b) the 
 env of ``vo_gym/Crossing-v1`` (the default scene) in a DummyVecEnv and (c) the same on the
 native env (:class:`vo_gym.rl.native.NativeVecEnv`); the ratios to (a) are printed.
 
+``--spaces``: the choice of one pymunk space per copy, measured: the floor's bodies of
+``bench_env.py`` (a sensor robot and 10 kinematic discs) for 64 copies, stepped as 64
+spaces (one ``Space.step`` each) or as 2 shared spaces of 32 copies told apart by
+collision filtering (one category bit per copy), every copy at the same coordinates (a
+copy cannot be shifted: its floats would change).
+
 Rates are per CPU second of this thread (``time.thread_time``, which waiting for the CPU
 does not inflate); ``--wall`` uses wall-clock time instead. The machine may be shared:
 print ``uptime`` beside the figures.
@@ -37,7 +43,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import gymnasium as gym
 import numpy as np
-from bench_env import Clock, env_loop
+import pymunk
+from bench_env import FLOOR_RADIUS, FLOOR_VELOCITY, Clock, env_loop, floor_bodies
 
 import vo_gym  # noqa: F401
 from envs.vector import make_vector_env
@@ -133,6 +140,49 @@ def training(ppo_steps: int, clock: Clock) -> None:
     print(f"  {ENV_ID} native:      {native:,.0f}  ratio to free {native / free:.2f}")
 
 
+def shared_floor(copies: int, n_bodies: int) -> pymunk.Space:
+    """One space holding ``copies`` copies of the floor's bodies (as
+    :func:`bench_env.floor_bodies` places them), copy j filtered to category bit j."""
+    space = pymunk.Space()
+    for j in range(copies):
+        group = pymunk.ShapeFilter(categories=1 << j, mask=1 << j)
+        robot = pymunk.Body(1.0, float("inf"))
+        shape = pymunk.Circle(robot, FLOOR_RADIUS)
+        shape.sensor = True
+        shape.filter = group
+        space.add(robot, shape)
+        for i in range(n_bodies):
+            body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+            body.position = (i * 2.0, 5.0)
+            body.velocity = FLOOR_VELOCITY
+            disc = pymunk.Circle(body, FLOOR_RADIUS)
+            disc.filter = group
+            space.add(body, disc)
+    return space
+
+
+def spaces_choice(rounds: int, clock: Clock, copies: int = 64, n_bodies: int = 10) -> None:
+    """Print the physics step of ``copies`` copies: one space each against shared spaces
+    of 32 copies with collision filtering (see the module docstring)."""
+    separate = [floor_bodies(n_bodies)[0] for _ in range(copies)]
+    for space in separate:
+        for body in space.bodies:
+            if body.body_type == pymunk.Body.KINEMATIC:
+                body.velocity = FLOOR_VELOCITY
+    shared = [shared_floor(32, n_bodies) for _ in range(copies // 32)]
+    times: dict[str, list[float]] = {"one space per copy": [], "shared, filtered": []}
+    for _ in range(rounds):
+        for name, group in (("one space per copy", separate), ("shared, filtered", shared)):
+            t = clock.now()
+            for _ in range(200):
+                for space in group:
+                    space.step(0.1)
+            times[name].append((clock.now() - t) / 200)
+    print(f"physics of {copies} copies ({n_bodies} discs each), one step, medians of {rounds}:")
+    for name, values in times.items():
+        print(f"  {name:<20} {1e6 * statistics.median(values):8.1f} us")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=4096, help="env steps per loop per round")
@@ -141,12 +191,17 @@ def main() -> None:
     parser.add_argument("--wall", action="store_true", help="wall-clock time, not CPU time")
     parser.add_argument("--no-training", action="store_true", help="throughput only")
     parser.add_argument("--ppo-steps", type=int, default=16384)
+    parser.add_argument("--spaces", action="store_true", help="only the pymunk spaces choice")
     args = parser.parse_args()
     logging.basicConfig(level=logging.WARNING)
     if args.quick:
         args.steps, args.rounds, args.ppo_steps = 1024, 3, 4096
     clock = Clock(args.wall)
     print(f"load before: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
+    if args.spaces:
+        spaces_choice(args.rounds, clock)
+        print(f"load after: {os.getloadavg()[0]:.2f}")
+        return
     throughput(args.steps, args.rounds, clock)
     if not args.no_training:
         training(args.ppo_steps, clock)
