@@ -14,7 +14,8 @@ the loops of a round see the same load, as ``bench_env.py`` does) and the median
 
 Training: stable-baselines3's PPO (``MlpPolicy``, vo-gym's PPO hyperparameters with
 ``n_steps`` 256 per env, 10 epochs, VecNormalize, one torch thread, seed 0) with 16 envs
-for ``--ppo-steps`` steps, updates included, on (a) an env of the same spaces whose step
+for ``--ppo-steps`` steps, updates included, ``--repeat`` rounds of the three in turn
+(medians of the rates and of the per-round ratios), on (a) an env of the same spaces whose step
 costs nothing (the free env of ``bench_training.py``) in a DummyVecEnv, (b) the training
 env of ``vo_gym/Crossing-v1`` (the default scene) in a DummyVecEnv and (c) the same on the
 native env (:class:`vo_gym.rl.native.NativeVecEnv`); the ratios to (a) are printed.
@@ -116,8 +117,9 @@ def throughput(steps: int, rounds: int, clock: Clock) -> None:
         print(f"{n:>4} {nat:>10,.0f} {syn:>10,.0f} {nat / one:>14.2f} {nat / syn:>12.2f}")
 
 
-def training(ppo_steps: int, clock: Clock) -> None:
-    """Print PPO's 16-env training rates on the free env, Dummy and native Crossing."""
+def training(ppo_steps: int, repeat: int, clock: Clock) -> None:
+    """Print PPO's 16-env training rates on the free env, Dummy and native Crossing: the
+    three runs in turn ``repeat`` times, medians of the rates and of the per-round ratios."""
     from bench_training import null_env_class, sb3_ppo_seconds
     from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -126,18 +128,30 @@ def training(ppo_steps: int, clock: Clock) -> None:
 
     n, n_steps = 16, 256
     size = NativeVecEnv(ENV_ID, 1).observation_space.shape[0]
-    free = ppo_steps / sb3_ppo_seconds(null_env_class(size), ppo_steps, n_steps, n, timer=clock.now)
-    dummy_venv = DummyVecEnv([lambda: make_training_env(ENV_ID)] * n)
-    dummy = ppo_steps / sb3_ppo_seconds(None, ppo_steps, n_steps, n, dummy_venv, clock.now)
-    native_venv = NativeVecEnv(ENV_ID, n)
-    native = ppo_steps / sb3_ppo_seconds(None, ppo_steps, n_steps, n, native_venv, clock.now)
+    rates: dict[str, list[float]] = {"free": [], "dummy": [], "native": []}
+    for _ in range(repeat):
+        free = sb3_ppo_seconds(null_env_class(size), ppo_steps, n_steps, n, timer=clock.now)
+        rates["free"].append(ppo_steps / free)
+        dummy_venv = DummyVecEnv([lambda: make_training_env(ENV_ID)] * n)
+        dummy = sb3_ppo_seconds(None, ppo_steps, n_steps, n, dummy_venv, clock.now)
+        rates["dummy"].append(ppo_steps / dummy)
+        native = sb3_ppo_seconds(None, ppo_steps, n_steps, n, NativeVecEnv(ENV_ID, n), clock.now)
+        rates["native"].append(ppo_steps / native)
+    med = {key: statistics.median(values) for key, values in rates.items()}
+    ratio = {
+        key: statistics.median([r / f for r, f in zip(rates[key], rates["free"], strict=True)])
+        for key in ("dummy", "native")
+    }
     print(
         f"PPO MlpPolicy, {n} envs, {ppo_steps} steps (n_steps {n_steps}, 10 epochs, "
-        "updates included), env steps/s:"
+        f"updates included), env steps/s, medians of {repeat} rounds:"
     )
-    print(f"  free env (SB3's loop, a step costing nothing): {free:,.0f}")
-    print(f"  {ENV_ID} DummyVecEnv: {dummy:,.0f}  ratio to free {dummy / free:.2f}")
-    print(f"  {ENV_ID} native:      {native:,.0f}  ratio to free {native / free:.2f}")
+    print(f"  free env (SB3's loop, a step costing nothing): {med['free']:,.0f}")
+    print(f"  {ENV_ID} DummyVecEnv: {med['dummy']:,.0f}  ratio to free {ratio['dummy']:.2f}")
+    print(f"  {ENV_ID} native:      {med['native']:,.0f}  ratio to free {ratio['native']:.2f}")
+    print("  per round (free, dummy, native):")
+    for f, d, nat in zip(rates["free"], rates["dummy"], rates["native"], strict=True):
+        print(f"    {f:,.0f}  {d:,.0f}  {nat:,.0f}")
 
 
 def shared_floor(copies: int, n_bodies: int) -> pymunk.Space:
@@ -191,11 +205,12 @@ def main() -> None:
     parser.add_argument("--wall", action="store_true", help="wall-clock time, not CPU time")
     parser.add_argument("--no-training", action="store_true", help="throughput only")
     parser.add_argument("--ppo-steps", type=int, default=16384)
+    parser.add_argument("--repeat", type=int, default=3, help="rounds of the PPO runs")
     parser.add_argument("--spaces", action="store_true", help="only the pymunk spaces choice")
     args = parser.parse_args()
     logging.basicConfig(level=logging.WARNING)
     if args.quick:
-        args.steps, args.rounds, args.ppo_steps = 1024, 3, 4096
+        args.steps, args.rounds, args.ppo_steps, args.repeat = 1024, 3, 4096, 1
     clock = Clock(args.wall)
     print(f"load before: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
     if args.spaces:
@@ -204,7 +219,7 @@ def main() -> None:
         return
     throughput(args.steps, args.rounds, clock)
     if not args.no_training:
-        training(args.ppo_steps, clock)
+        training(args.ppo_steps, args.repeat, clock)
     print(f"load after: {os.getloadavg()[0]:.2f}")
 
 
