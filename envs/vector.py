@@ -38,8 +38,6 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-import pymunk
-import pymunk.batch
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
@@ -47,13 +45,7 @@ import vo_gym
 from envs.base import _OBS_BOUND, VoGymEnv
 from envs.motion.kinematic import ConstantVelocity
 from envs.motion.scurve import SCurve
-from envs.world import (
-    World,
-    _BodySetter,
-    _cp_get_angle,
-    _cp_get_position,
-    _cp_set_angular_velocity,
-)
+from envs.world import WorldBatch
 from vo_gym.gbm import BatchWheelController, batch_world_twist, math_each
 from vo_gym.interface import ACTION_SIZES
 
@@ -231,10 +223,7 @@ class VoGymVectorEnv(VectorEnv):
         self._dt_column = np.full(n, cfg.dt)
         self._fast = np.zeros(n, dtype=bool)  # the sensor packs every obstacle, noise-free
         self._padding = np.zeros((n, 0))  # +inf on the obstacle rows past a copy's own
-        self._inv_dt = np.array(1.0 / cfg.dt)  # World.step's factor
-        self._vel_rows = np.zeros((n, 2, 2))  # per copy: its space's velocity rows
-        self._pos_rows = np.zeros((n, 2, 2))  # and position rows (robot, obstacles, static)
-        self._worlds: list[tuple[World, tuple[Any, ...] | None]] = [None] * n  # type: ignore[list-item]
+        self._worlds = WorldBatch(n)  # the copies' pymunk worlds, one space each
 
     # ------------------------------------------------------------------ gymnasium API
 
@@ -391,56 +380,8 @@ class VoGymVectorEnv(VectorEnv):
         self._fast[i] = sensor._all_seen and not sensor._noise
         self._padding[i] = math.inf
         self._padding[i, :h] = 0.0
-        self._bind_world(i, ep.world, h, ep.substeps)
+        self._worlds.bind(i, ep.world, ep.substeps)
         return info
-
-    def _bind_world(self, i: int, world: World, h: int, substeps: int) -> None:
-        """Point copy ``i``'s pymunk velocity and position setters at its rows of the
-        batch's arrays, so one numpy write sets the rows of every copy (World.step's
-        setters, over other memory)."""
-        own = world._batch
-        if own is None:  # no obstacles (or another pymunk): World.step steps it
-            self._worlds[i] = (world, None)
-            return
-        rows = own[0].rows.shape[0]
-        if rows > self._vel_rows.shape[1]:
-            grown_v = np.zeros((self.num_envs, rows, 2))
-            grown_p = np.zeros((self.num_envs, rows, 2))
-            old = self._vel_rows.shape[1]
-            grown_v[:, :old] = self._vel_rows
-            grown_p[:, :old] = self._pos_rows
-            self._vel_rows, self._pos_rows = grown_v, grown_p
-            for j, held in enumerate(self._worlds):
-                if held is not None and held[1] is not None and j != i:
-                    self._bind_world(j, held[0], int(self._h[j]), held[1][10])
-        self._vel_rows[i] = 0.0
-        self._pos_rows[i] = 0.0
-        self._vel_rows[i, :rows] = own[0].rows
-        self._pos_rows[i, :rows] = own[1].rows
-        fields = pymunk.batch.BodyFields
-        velocity = _BodySetter(world.space, fields.VELOCITY, self._vel_rows[i, :rows], h)
-        position = _BodySetter(world.space, fields.POSITION, self._pos_rows[i, :rows], h)
-        if velocity._call is None or position._call is None or world._cp_step is None:
-            self._worlds[i] = (world, None)  # pragma: no cover (another pymunk)
-            return
-        vc, pc = velocity._call, position._call
-        self._worlds[i] = (
-            world,
-            (
-                velocity._array,
-                position._array,
-                vc[0],
-                vc[1],
-                vc[2],
-                vc[3],
-                pc[3],
-                world._robot_handle,
-                world.space,
-                world._cp_step,
-                substeps,
-                (velocity, position),  # holds the setters' exported buffers
-            ),
-        )
 
     def _grow(self, h: int) -> None:
         """Hold ``h`` obstacle rows per copy (padded rows are zeros, radius 0)."""
@@ -563,7 +504,8 @@ class VoGymVectorEnv(VectorEnv):
             vx, vy = wx, wy  # the command is the velocity the wheels give
         before = self._pos.copy()
         after, velocities = self._move_obstacles(idx, dt)
-        contacts = self._physics(idx, dt, wx, wy, w, before, after)
+        pose = (self._x, self._y, self._heading)
+        contacts = self._worlds.step(idx.tolist(), dt, (wx, wy), w, before, after, pose)
         self._velocity[0] = wx
         self._velocity[1] = wy
         self._yaw_rate[...] = w
@@ -671,78 +613,6 @@ class VoGymVectorEnv(VectorEnv):
                     pos[i, :h] = motion.positions
                     vel[i, :h] = motion.velocities
         return pos, vel
-
-    def _physics(
-        self,
-        idx: np.ndarray,
-        dt: float,
-        vx: np.ndarray,
-        vy: np.ndarray,
-        w: np.ndarray,
-        before: np.ndarray,
-        after: np.ndarray,
-    ) -> list[tuple[int, list[str]]]:
-        """Step the pymunk world of each copy of ``idx`` (one space per copy); return
-        (copy, what its robot touched) for the copies with contacts.
-
-        :meth:`envs.world.World.step` for every copy: the velocity rows of all copies
-        (robot, then obstacles: (after - before) / dt) and the obstacles' position rows
-        are written in numpy at once; then, per copy, the same Chipmunk calls in the
-        same order (yaw rate, velocities, the substeps, the robot's position row set to
-        itself with the obstacles snapped onto ``after``).
-        """
-        cap = self._cap
-        if cap:
-            rows = np.subtract(after, before)
-            rows *= self._inv_dt
-            self._vel_rows[:, 1 : cap + 1] = rows
-            self._pos_rows[:, 1 : cap + 1] = after
-        self._vel_rows[:, 0, 0] = vx
-        self._vel_rows[:, 0, 1] = vy
-        pos_rows = self._pos_rows
-        contacts: list[tuple[int, list[str]]] = []
-        xs, ys, hs = self._x, self._y, self._heading
-        w_list = w.tolist()
-        for i in idx.tolist():
-            world, bound = self._worlds[i]
-            wj = w_list[i]
-            if bound is None:
-                h = int(self._h[i])
-                ep = self.envs[i]._episode
-                velocity = (float(vx[i]), float(vy[i]))
-                hit = world.step(dt, ep.substeps, velocity, wj, before[i, :h], after[i, :h])
-                if hit:
-                    contacts.append((i, list(hit)))
-                xs[i], ys[i], hs[i] = world.robot_pose
-                continue
-            v_arr, p_arr, each_body, handle, setter, v_data, p_data, robot, space, cp_step = bound[
-                :10
-            ]
-            substeps = bound[10]
-            _cp_set_angular_velocity(robot, wj)
-            v_arr.num = 0  # _BodySetter.apply: the iterator reads the rows from the start
-            each_body(handle, setter, v_data)
-            if space._bodies_to_check:  # the first step after reset: pymunk's own step
-                world._advance(dt / substeps, substeps)
-            else:
-                h_sub = dt / substeps
-                space._locked = True
-                try:
-                    for _ in range(substeps):
-                        cp_step(handle, h_sub)
-                finally:
-                    space._locked = False
-            p = _cp_get_position(robot)
-            x, y = p.x, p.y
-            pos_rows[i, 0, 0] = x
-            pos_rows[i, 0, 1] = y
-            p_arr.num = 0
-            each_body(handle, setter, p_data)
-            xs[i], ys[i], hs[i] = x, y, _cp_get_angle(robot)
-            if world.contacts:
-                contacts.append((i, world.contacts))
-                world.contacts = []
-        return contacts
 
     def _advance_waypoint(self, i: int) -> bool:
         """Move copy ``i`` past its waypoints (but the goal) within reach; whether it did

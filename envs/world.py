@@ -18,7 +18,7 @@ import numpy as np
 import pymunk
 import pymunk.batch
 
-__all__ = ["MAX_SUBSTEPS", "World", "substeps_for", "wall_substeps"]
+__all__ = ["MAX_SUBSTEPS", "World", "WorldBatch", "substeps_for", "wall_substeps"]
 
 ROBOT_TYPE = 1
 OBSTACLE_TYPE = 2
@@ -351,3 +351,136 @@ class World:
         (x0, y0), (x1, y1) = self.bounds
         c = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
         return list(zip(c, c[1:] + c[:1], strict=True))
+
+
+class WorldBatch:
+    """The worlds of N copies of an env, stepped as :meth:`World.step` steps each one.
+
+    One pymunk space per copy (shared spaces would need the copies apart, which changes
+    their floats, or overlapping and filtered, which costs more: ``bench_vector.py
+    --spaces``). What is per body is batched: the velocity and position rows of every
+    copy's setters (robot, obstacles, then the static body, as :class:`_BodySetter`
+    reads them) live in two (N, rows, 2) arrays, written in numpy for all copies at
+    once; per copy remain the Chipmunk calls of :meth:`World.step`, in its order.
+
+    Args:
+        n: the number of copies.
+    """
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        self._vel_rows = np.zeros((n, 2, 2))  # [m/s]
+        self._pos_rows = np.zeros((n, 2, 2))  # [m]
+        self._held: list[tuple[World, int, tuple[object, ...] | None] | None] = [None] * n
+
+    def bind(self, i: int, world: World, substeps: int) -> None:
+        """Make ``world`` copy ``i``'s, stepped in ``substeps`` substeps per step."""
+        own = world._batch
+        if own is None or world._cp_step is None:  # no obstacles: World.step steps it
+            self._held[i] = (world, substeps, None)
+            return
+        rows = own[0].rows.shape[0]
+        if rows > self._vel_rows.shape[1]:
+            old = self._vel_rows.shape[1]
+            grown_v = np.zeros((self.n, rows, 2))
+            grown_p = np.zeros((self.n, rows, 2))
+            grown_v[:, :old] = self._vel_rows
+            grown_p[:, :old] = self._pos_rows
+            self._vel_rows, self._pos_rows = grown_v, grown_p
+            for j, held in enumerate(self._held):  # their setters export the old arrays
+                if held is not None and held[2] is not None and j != i:
+                    self.bind(j, held[0], held[1])
+        self._vel_rows[i] = 0.0
+        self._pos_rows[i] = 0.0
+        self._vel_rows[i, :rows] = own[0].rows
+        self._pos_rows[i, :rows] = own[1].rows
+        fields = pymunk.batch.BodyFields
+        h = len(world.obstacles)
+        velocity = _BodySetter(world.space, fields.VELOCITY, self._vel_rows[i, :rows], h)
+        position = _BodySetter(world.space, fields.POSITION, self._pos_rows[i, :rows], h)
+        if velocity._call is None or position._call is None:  # pragma: no cover
+            self._held[i] = (world, substeps, None)
+            return
+        each_body, handle, setter, v_data = velocity._call
+        calls = (velocity._array, position._array, each_body, handle, setter, v_data)
+        self._held[i] = (
+            world,
+            substeps,
+            (*calls, position._call[3], world._robot_handle, (velocity, position)),
+        )
+
+    def step(
+        self,
+        idx: list[int],
+        dt: float,
+        robot_velocity: tuple[np.ndarray, np.ndarray],
+        robot_yaw_rate: np.ndarray,
+        obstacles_now: np.ndarray,
+        obstacles_next: np.ndarray,
+        pose: tuple[np.ndarray, np.ndarray, np.ndarray],
+    ) -> list[tuple[int, list[str]]]:
+        """:meth:`World.step` of the copies ``idx``; the others' worlds do not move.
+
+        Args:
+            idx: the copies to step.
+            dt: the control period [s].
+            robot_velocity: (vx, vy), each (N,), every copy's robot velocity [m/s].
+            robot_yaw_rate: (N,) [rad/s].
+            obstacles_now, obstacles_next: (N, cap, 2) obstacle positions [m] before and
+                after the step; a copy's rows past its own obstacles are zeros.
+            pose: (x [m], y [m], heading [rad]) arrays (N,), set for the copies ``idx``.
+
+        Returns:
+            (copy, what its robot touched, in order) for the copies with contacts.
+        """
+        cap = obstacles_now.shape[1]
+        vel_rows, pos_rows = self._vel_rows, self._pos_rows
+        if cap:
+            rows = np.subtract(obstacles_next, obstacles_now)
+            rows *= np.array(1.0 / dt)  # World.step's factor
+            vel_rows[:, 1 : cap + 1] = rows
+            pos_rows[:, 1 : cap + 1] = obstacles_next
+        vx, vy = robot_velocity
+        vel_rows[:, 0, 0] = vx
+        vel_rows[:, 0, 1] = vy
+        xs, ys, hs = pose
+        yaw = robot_yaw_rate.tolist()
+        contacts: list[tuple[int, list[str]]] = []
+        for i in idx:
+            world, substeps, calls = self._held[i]
+            if calls is None:
+                h = len(world.obstacles)
+                velocity = (float(vx[i]), float(vy[i]))
+                now, after = obstacles_now[i, :h], obstacles_next[i, :h]
+                hit = world.step(dt, substeps, velocity, yaw[i], now, after)
+                if hit:
+                    contacts.append((i, list(hit)))
+                xs[i], ys[i], hs[i] = world.robot_pose
+                continue
+            v_arr, p_arr, each_body, handle, setter, v_data, p_data, robot = calls[:8]
+            _cp_set_angular_velocity(robot, yaw[i])
+            v_arr.num = 0  # _BodySetter.apply: the iterator reads the rows from the start
+            each_body(handle, setter, v_data)
+            space = world.space
+            if space._bodies_to_check:  # the first step after a reset: pymunk's own step
+                world._advance(dt / substeps, substeps)
+            else:  # World._advance's direct path
+                h_sub = dt / substeps
+                cp_step = world._cp_step
+                space._locked = True
+                try:
+                    for _ in range(substeps):
+                        cp_step(handle, h_sub)
+                finally:
+                    space._locked = False
+            p = _cp_get_position(robot)
+            x, y = p.x, p.y
+            pos_rows[i, 0, 0] = x  # the robot's row: where it is (set to itself)
+            pos_rows[i, 0, 1] = y
+            p_arr.num = 0
+            each_body(handle, setter, p_data)
+            xs[i], ys[i], hs[i] = x, y, _cp_get_angle(robot)
+            if world.contacts:
+                contacts.append((i, world.contacts))
+                world.contacts = []
+        return contacts
