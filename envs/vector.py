@@ -206,14 +206,11 @@ class VoGymVectorEnv(VectorEnv):
         self._vel = np.zeros((n, 0, 2))
         self._radii = np.zeros((n, 0))
         self._kind = np.zeros(n, dtype=np.int8)  # 0 other motion, 1 constant v, 2 s-curve
-        self._motion_time = np.zeros(n)
         self._start4 = np.zeros((n, 0, 4))  # closed-form motion tables, per kind
         self._drift4 = np.zeros((n, 0, 4))
         self._omega4 = np.zeros((n, 0, 4))
         self._shift4 = np.zeros((n, 0, 4))
         self._gain4 = np.zeros((n, 0, 4))
-        # the sensor packs every obstacle in order
-
         self._terminations = np.zeros(n, dtype=bool)
         self._truncations = np.zeros(n, dtype=bool)
         self._autoreset_envs = np.zeros(n, dtype=bool)
@@ -403,7 +400,6 @@ class VoGymVectorEnv(VectorEnv):
 
     def _load_motion(self, i: int, motion: object, h: int) -> None:
         """Copy ``i``'s closed-form motion tables into the batch (else step its model)."""
-        self._motion_time[i] = 0.0
         for table in (self._start4, self._drift4, self._omega4, self._shift4, self._gain4):
             table[i] = 0.0
         if type(motion) is ConstantVelocity:
