@@ -106,7 +106,7 @@ def run_both(
     seed=st.integers(0, 2**31 - 1),
     action_seed=st.integers(0, 2**31 - 1),
     limit=st.integers(5, 40),
-    variant=st.sampled_from(["plain", "noisy", "short-range", "twist", "wheels"]),
+    variant=st.sampled_from(["plain", "noisy", "short-range", "twist", "wheels", "substeps"]),
 )
 def test_same_episodes_as_gymnasium_make(
     env_id: str, n: int, mode: str, seed: int, action_seed: int, limit: int, variant: str
@@ -117,6 +117,7 @@ def test_same_episodes_as_gymnasium_make(
         "short-range": {"sensor_range": 4.0, "max_obstacles": 3},
         "twist": {"action_mode": "twist"},
         "wheels": {"action_mode": "wheels"},
+        "substeps": {"physics_substeps": 3},
     }[variant]
     run_both(env_id, n, mode, seed, 50, limit, action_seed, **overrides)
 
