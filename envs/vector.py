@@ -15,8 +15,10 @@ its ``TimeLimit`` and the ``EpisodeOutcome`` naming of timeouts), bit for bit: t
 repeats the single env's IEEE operations in its order, takes the transcendental
 functions from ``math`` as it does, and hands the physics the same floats.
 
-Made with ``gymnasium.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")``
-for the ids listed in :data:`VECTOR_IDS`, or directly::
+Made with ``gymnasium.make_vec(vo_gym.vector_spec(id), num_envs=N,
+vectorization_mode="vector_entry_point")`` for the ids of :data:`VECTOR_IDS` (gymnasium
+refuses that mode for the registered spec itself, which carries the ``EpisodeOutcome``
+wrapper: see :func:`vo_gym.vector_spec`), with :func:`make_vector_env`, or directly::
 
     from envs.vector import VoGymVectorEnv
     from envs.scenarios.crossing import CrossingEnv
@@ -32,7 +34,6 @@ radians).
 
 from __future__ import annotations
 
-import logging
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -49,9 +50,8 @@ from envs.world import WorldBatch
 from vo_gym.gbm import BatchWheelController, batch_world_twist, math_each
 from vo_gym.interface import ACTION_SIZES
 
-__all__ = ["VECTOR_IDS", "VoGymVectorEnv"]
+__all__ = ["VECTOR_IDS", "VoGymVectorEnv", "make_vector_env"]
 
-logger = logging.getLogger(__name__)
 
 VECTOR_IDS: dict[str, str] = {env_id: vo_gym.ENV_IDS[env_id][0] for env_id in vo_gym.VECTOR_IDS}
 """The ids with a native vector env, and their single env's class (its entry point)."""
