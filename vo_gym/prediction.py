@@ -14,51 +14,14 @@ precomputed powers F^k and accumulated noise sum_j F^j Q F^jT (the same numbers 
 filterpy's ``predict()`` k times), and inflates each obstacle's radius by its positional
 uncertainty, so the danger region widens the farther the plan looks ahead.
 
-Adaptive inflation (``TrackerConfig(adaptive=True)``)
------------------------------------------------------
-A linear Kalman filter's covariance does not depend on the measurements, so the filter's
-sigma is the same for a steady obstacle and an erratic one. With ``adaptive`` on, each
-track also learns how good its own forecasts are:
+The forecast's means are a choice (``TrackerConfig.forecast``): the filter's own constant
+acceleration (the default), constant velocity, or an ORCA or social-force rollout of the
+tracked people among themselves, each pursuing a preferred velocity estimated from its
+own track (:mod:`vo_gym.forecasters`). Whatever the means, the covariance and the
+inflation around them are the filter's.
 
-- after every update the track issues its forecast for the next A =
-  ``calibration_steps`` instants (mean position and position covariance 1..A steps ahead
-  at the tracker's ``dt``, from filterpy's F, Q and the filter's x, P) and keeps the
-  forecasts it issued over the last A updates;
-- at each update, before the filter's own update, the measured position z is scored
-  against every stored forecast for that instant: e^2 = d^T S^-1 d with d = z - mean and
-  S = forecast covariance + the position block of the filter's R. That is the normalised
-  squared error, chi-square with 2 degrees of freedom and mean 2 when the filter's model
-  and R are right;
-- for each horizon j = 1..A separately, e^2 / 2 feeds an exponential moving average with
-  time constant ``calibration_time`` [s]: the track's calibration ratio alpha_j, bounded
-  in [``alpha_min``, ``alpha_max``], 1 for a new track. alpha = 1: the forecasts miss as
-  much as the filter says; < 1: they hit better than claimed; > 1: worse. One ratio per
-  horizon because the filter's error is not off by the same factor near and far (with
-  one pooled ratio, the short horizons dominated and the 1 s inflation came out 40% too
-  small on noise-free S-curve motion);
-- :meth:`ObstacleTracker.forecast` interpolates alpha_j linearly in time to its instants
-  (constant before ``dt`` and beyond A * ``dt``) and inflates by
-  min(inflation_k * sqrt(alpha) * sigma, max_inflation): sqrt because alpha scales a
-  variance. ``Forecast.sigma`` and ``position_cov`` stay the filter's own;
-  ``Forecast.calibration`` holds the alpha applied (ones when not adaptive). The filter's
-  estimates are untouched: adaptive and fixed trackers forecast the same means and
-  covariances.
-
-Measured with the default TrackerConfig (q = 1 m^2/s^5, R = 0.05 m / 0.1 m/s) at the
-env's dt = 0.1 s, A = 10, ``calibration_time`` 1 s, on the obstacles of ``SCurve-v1``
-seeds 5000-5019 while VO drives the robot, against the env's true obstacle positions,
-forecasts issued after the first 3 s of each episode (1781 one-second forecasts
-noise-free, 1436 noisy):
-
-- noise-free sensing: the real 1 s forecast error is RMS 0.24 sigma (median 0.16 sigma),
-  about a fifth as the issue says. The learnt alpha at 1 s has median 0.037 (p10 0.010,
-  p90 0.11), so sqrt(alpha) sigma is about 0.19 sigma: the error over sqrt(alpha) sigma
-  has RMS 1.19 (sqrt 2 = 1.41 is a calibrated 2-D error);
-- sensor noise 0.15 m / 0.3 m/s (the filter still assuming 0.05 m / 0.1 m/s): the 1 sigma
-  disc one step ahead covers the true position 6.3% of the time with the fixed schedule
-  and 42% with sqrt(alpha) sigma (a calibrated isotropic 2-D Gaussian: 1 - e^-1/2 = 39%);
-  at 1 s the error over sigma has RMS 2.18 before and 1.42 after adaptation (alpha at 1 s:
-  median 2.4).
+With ``TrackerConfig(adaptive=True)`` each track also learns how good its own forecasts
+are, and the inflation follows (:mod:`vo_gym.calibration`).
 """
 
 from __future__ import annotations
@@ -73,6 +36,16 @@ from typing import Any
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
+from vo_gym.calibration import ForecastCalibration
+from vo_gym.forecasters import (
+    FORECASTS,
+    PREFERENCES,
+    Forecast,
+    PreferenceEstimator,
+    RobotPlan,
+    constant_velocity,
+    rollout,
+)
 from vo_gym.interface import Observation
 from vo_gym.kalman import (
     DIM_X,
@@ -82,7 +55,7 @@ from vo_gym.kalman import (
     make_ca_filter,
     propagators,
 )
-from vo_gym.validation import check_int, check_measurements, check_real
+from vo_gym.validation import check_choice, check_int, check_measurements, check_real
 
 __all__ = ["Forecast", "ObstacleTracker", "TrackerConfig"]
 
@@ -93,7 +66,15 @@ logger = logging.getLogger(__name__)
 # ---------------------------------------------------------------------------------------
 
 
-_NON_REAL_FIELDS = ("adaptive", "calibration_steps", "alpha_min", "alpha_max")
+_NON_REAL_FIELDS = (
+    "adaptive",
+    "calibration_steps",
+    "alpha_min",
+    "alpha_max",
+    "forecast",
+    "preference",
+    "people_see_robot",
+)
 """TrackerConfig fields checked on their own (not as positive reals)."""
 
 
@@ -121,6 +102,19 @@ class TrackerConfig:
         calibration_time: time constant of alpha's exponential moving average [s].
         alpha_min: lower bound of alpha [-], in (0, 1].
         alpha_max: upper bound of alpha [-], in [1, inf).
+        forecast: the model of the forecast means (:data:`vo_gym.forecasters.FORECASTS`):
+            "ca" (default) the Kalman filter's constant acceleration; "cv" constant
+            velocity from the filtered state; "orca" and "social-force" rollouts of the
+            tracked people among themselves (:mod:`vo_gym.forecasters`). The covariance
+            and the inflation are the Kalman filter's whatever the means; with
+            ``adaptive``, alpha scores the chosen model's forecasts.
+        preference: how a rollout estimates each person's preferred velocity from its
+            track (:data:`vo_gym.forecasters.PREFERENCES`): "current", "smoothed"
+            (default) or "heading". Unused by "ca" and "cv".
+        preference_time: time constant of the smoothed velocity of "smoothed" [s].
+        people_see_robot: the rollouts put the robot, on the plan the caller passes to
+            :meth:`ObstacleTracker.forecast`, among the people as an agent they avoid.
+            False (default): the people are forecast as if they ignored the robot.
     """
 
     dt: float | None = None
@@ -135,8 +129,19 @@ class TrackerConfig:
     calibration_time: float = 1.0
     alpha_min: float = 0.01
     alpha_max: float = 25.0
+    forecast: str = "ca"
+    preference: str = "smoothed"
+    preference_time: float = 1.0
+    people_see_robot: bool = False
 
     def __post_init__(self) -> None:
+        check_choice("TrackerConfig.forecast", self.forecast, FORECASTS)
+        check_choice("TrackerConfig.preference", self.preference, PREFERENCES)
+        if not isinstance(self.people_see_robot, (bool, np.bool_)):
+            raise ValueError(
+                f"TrackerConfig.people_see_robot must be a bool, got {self.people_see_robot!r}"
+            )
+        object.__setattr__(self, "people_see_robot", bool(self.people_see_robot))
         if not isinstance(self.adaptive, (bool, np.bool_)):
             raise ValueError(f"TrackerConfig.adaptive must be a bool, got {self.adaptive!r}")
         object.__setattr__(self, "adaptive", bool(self.adaptive))
@@ -156,46 +161,6 @@ class TrackerConfig:
                 low_open=f.name not in ("inflation_k", "max_inflation"),
                 high_open=f.name != "max_inflation",
             )
-
-
-@dataclass(frozen=True)
-class Forecast:
-    """Predicted obstacle states over a horizon; H tracks, N steps (index 0 = now).
-
-    Attributes:
-        ids: (H,) obstacle identities, in the slot order of the last update.
-        radii: (H,) last measured radii [m].
-        positions: (H, N+1, 2) predicted positions [m]; index k is k*dt ahead.
-        velocities: (H, N+1, 2) predicted velocities [m/s].
-        position_cov: (H, N+1, 2, 2) position covariance [m^2].
-        sigma: (H, N+1) sqrt of the largest eigenvalue of ``position_cov`` [m]: the
-            position std along the most uncertain direction.
-        inflated_radii: (H, N+1) radii + min(inflation_k * sqrt(calibration) * sigma,
-            max_inflation) [m].
-        dt: step length [s].
-        calibration: (H, N+1) the calibration ratio alpha [-] applied at each step (see
-            the module docstring); ones when the tracker is not adaptive (and when not
-            given).
-    """
-
-    ids: np.ndarray
-    radii: np.ndarray
-    positions: np.ndarray
-    velocities: np.ndarray
-    position_cov: np.ndarray
-    sigma: np.ndarray
-    inflated_radii: np.ndarray
-    dt: float
-    calibration: np.ndarray | None = None
-
-    def __post_init__(self) -> None:
-        if self.calibration is None:
-            object.__setattr__(self, "calibration", np.ones(self.sigma.shape))
-
-    @property
-    def n_steps(self) -> int:
-        """N, the number of steps ahead (the arrays hold N+1 instants)."""
-        return self.positions.shape[1] - 1
 
 
 def _parsed_measurements(
@@ -235,11 +200,10 @@ class ObstacleTracker:
     P, the gain and every forecast covariance are looked up by age in a
     :class:`~vo_gym.kalman.CovarianceSchedule`, the same numbers bit for bit.
 
-    With adaptive inflation the tracker also keeps, per track: ``alpha`` (A,), the
-    calibration ratio at 1..A steps ahead; the means of the forecasts issued over the last
-    A updates, kept in a ring (the latest at slot ``head``), its column i the forecast i+1
-    steps ahead of its issue (A, A, 2) [m] (their covariances, by age, in the schedule);
-    and how many of those are valid.
+    With adaptive inflation a :class:`~vo_gym.calibration.ForecastCalibration` keeps each
+    track's calibration ratios and the forecasts it issued (their covariances, by age, in
+    the schedule). With a crowd rollout a
+    :class:`~vo_gym.forecasters.PreferenceEstimator` keeps each track's preferred velocity.
     """
 
     def __init__(self, config: TrackerConfig) -> None:
@@ -253,7 +217,6 @@ class ObstacleTracker:
             c.dt, c.process_noise, c.position_noise, c.velocity_noise, c.initial_accel_std
         )
         a = c.calibration_steps
-        self._weight = -math.expm1(-c.dt / c.calibration_time)  # alpha's EMA step weight
         self._ids: list[int] = []
         self._slot: dict[int, int] = {}  # id -> row of the stacked arrays
         self._x = np.empty((0, DIM_X, 1))  # states (H, 6, 1)
@@ -263,17 +226,27 @@ class ObstacleTracker:
             self._model, c.dt, c.process_noise, a, self._measured_cov
         )  # the covariances, gains and forecast covariances by age
         self._radii = np.empty(0)  # last measured radii [m]
-        self._alpha = np.ones((0, a))  # calibration ratios (adaptive)
-        self._means = np.zeros((0, a, a, 2))  # issued forecast means [m] (adaptive)
-        self._issued = np.zeros(0, dtype=np.int64)  # valid rows of means (adaptive)
-        self._head = 0  # ring slot of the latest issued forecasts in means (adaptive)
-        self._columns = np.arange(a)  # j: the forecasts issued j+1 updates ago
-        self._rings = (np.arange(a)[:, None] - self._columns) % a  # head -> their ring slots
+        self._calibration = ForecastCalibration(
+            a, c.dt, c.calibration_time, c.alpha_min, c.alpha_max
+        )  # (adaptive)
+        self._robot: tuple[np.ndarray, np.ndarray, np.ndarray | None, float] | None = None
+        self._preference: PreferenceEstimator | None = None  # the rollouts' (not ca, cv)
+        if c.forecast in ("orca", "social-force"):
+            if c.forecast == "orca":
+                try:
+                    import pyrvo  # noqa: F401  (the [crowd] extra)
+                except ImportError as error:
+                    raise ImportError(
+                        "TrackerConfig.forecast='orca' needs pyrvo, the [crowd] extra: "
+                        "pip install 'vo-gym[crowd]'"
+                    ) from error
+            self._preference = PreferenceEstimator(c.preference, c.dt, c.preference_time)
 
     def reset(self) -> None:
         """Drop every track (call at an episode's start)."""
         self._select(np.zeros(0, dtype=np.int64), [])
         self._radii = np.empty(0)
+        self._robot = None
 
     def __len__(self) -> int:
         return len(self._ids)
@@ -301,12 +274,22 @@ class ObstacleTracker:
         h = self._slot[int(ident)]
         return self._x[h, :, 0].copy(), self._schedule.post(self._age[h])
 
-    def observe(self, obs: Observation) -> None:
+    def observe(
+        self, obs: Observation, plan: np.ndarray | None = None, radius: float | None = None
+    ) -> None:
         """:meth:`update` from a parsed observation (its obstacles are all valid).
 
         Arrays as :func:`~vo_gym.interface.parse_observation` makes them (int64 ids,
         float64 rows, all finite, radii >= 0, ids unique) skip :meth:`update`'s
-        conversions; anything else goes through them (and their errors)."""
+        conversions; anything else goes through them (and their errors).
+
+        A planner may also pass its last plan ``plan`` (N, 2) [m/s], made one step ago in
+        steps of the ``dt`` it will ask :meth:`forecast` for, and the robot's ``radius``
+        [m]: the next forecast's crowd rollout then puts the robot, at the observed
+        position, on the rest of that plan (:meth:`RobotPlan.from_last_plan
+        <vo_gym.forecasters.RobotPlan.from_last_plan>`), when the config's
+        ``people_see_robot`` says the people see it."""
+        self._robot = None if radius is None else (obs.position, obs.velocity, plan, radius)
         ids, positions = obs.obstacle_ids, obs.obstacle_positions
         velocities, radii = obs.obstacle_velocities, obs.obstacle_radii
         if _parsed_measurements(ids, positions, velocities, radii):
@@ -363,7 +346,7 @@ class ObstacleTracker:
                 ages = schedule.advance(self._age)
                 x = model.F @ self._x
                 if self.config.adaptive:
-                    self._calibrate(None, positions)
+                    self._calibration.score(None, positions, schedule.calibration_terms(self._age))
                 self._x = x + schedule.gains(ages) @ (z - model.H @ x)
                 self._age = ages
         else:
@@ -371,68 +354,33 @@ class ObstacleTracker:
                 ages = schedule.advance(self._age[kept])
                 x = model.F @ self._x[kept]
                 if self.config.adaptive:
-                    self._calibrate(kept, positions[kept])
+                    terms = schedule.calibration_terms(self._age[kept])
+                    self._calibration.score(kept, positions[kept], terms)
                 self._x[kept] = x + schedule.gains(ages) @ (z[kept] - model.H @ x)
                 self._age[kept] = ages
             new = ~kept
             self._x[new, :DIM_Z] = z[new]
             self._x[new, DIM_Z:] = 0.0
             self._age[new] = 0
+        if self._preference is not None:
+            self._preference.update(self._x[:, :2, 0], self._x[:, 2:4, 0])
         if self.config.adaptive:
             self._issue_forecasts()
 
     def _select(self, old: np.ndarray, ids: list[int]) -> None:
         """Re-stack the per-track arrays: row i from the old row ``old[i]``, a fresh track
         (state to be filled in, alpha 1, nothing issued) where ``old[i]`` < 0."""
-        new = old < 0
-        src = np.where(new, 0, old)
-        a = self.config.calibration_steps
+        src = np.where(old < 0, 0, old)
         self._ids = ids
         self._slot = {ident: h for h, ident in enumerate(ids)}
+        if self._preference is not None:
+            self._preference.select(old)
         if len(self._x):
             self._x, self._age = self._x[src], self._age[src]
         else:
             self._x, self._age = np.zeros((len(ids), DIM_X, 1)), np.zeros(len(ids), np.int64)
-        if not self.config.adaptive:
-            return
-        if len(self._alpha):
-            self._alpha, self._issued = self._alpha[src], self._issued[src]
-            self._means = self._means[src]
-        else:
-            self._alpha, self._issued = np.ones((len(ids), a)), np.zeros(len(ids), np.int64)
-            self._means = np.zeros((len(ids), a, a, 2))
-        self._alpha[new], self._issued[new] = 1.0, 0
-        self._means[new] = 0.0
-
-    def _calibrate(self, rows: np.ndarray | None, measured: np.ndarray) -> None:
-        """Score the measured positions (R, 2) [m] of the tracks ``rows`` (a mask; None:
-        all) against their stored forecasts for this instant and move each horizon's alpha
-        toward its normalised squared error / 2 (horizons not yet issued are left alone).
-
-        The forecasts are kept in a ring over the last A updates (:meth:`_issue_forecasts`):
-        the one issued j+1 updates ago is at ring slot (head - j) mod A, and its column j
-        is its forecast for now."""
-        a, j = self.config.calibration_steps, self._columns
-        means = self._means if rows is None else self._means[rows]
-        # (R, A, 2): issued j+1 updates ago, j+1 steps ahead; ring slot (head - j) mod A
-        means = means[:, self._rings[self._head], j]
-        ages = self._age if rows is None else self._age[rows]  # S (+ R) by age, (R, A, 4):
-        terms = self._schedule.calibration_terms(ages)  # S00, 2 S01, S11, det S
-        d = measured[:, None, :] - means
-        a_, b2, c, det = terms[..., 0], terms[..., 1], terms[..., 2], terms[..., 3]
-        d0, d1 = d[..., 0], d[..., 1]
-        e2 = (c * d0**2 - b2 * d0 * d1 + a_ * d1**2) / det  # b2 * d0 * d1 = 2.0 * b * d0 * d1
-        cfg, weight = self.config, self._weight
-        alpha = self._alpha if rows is None else self._alpha[rows]
-        issued = self._issued if rows is None else self._issued[rows]
-        moved = (1.0 - weight) * alpha + (weight * 0.5) * e2  # = (1-w) alpha + w * 0.5 * e2
-        moved = np.minimum(np.maximum(moved, cfg.alpha_min), cfg.alpha_max)  # np.clip's
-        if len(issued) and issued.min() < a:
-            moved = np.where(j[None, :] < issued[:, None], moved, alpha)
-        if rows is None:
-            self._alpha = moved
-        else:
-            self._alpha[rows] = moved
+        if self.config.adaptive:
+            self._calibration.select(old)
 
     def _issue_forecasts(self) -> None:
         """Store every track's forecast 1..A steps ahead (A = calibration_steps) in the
@@ -441,12 +389,13 @@ class ObstacleTracker:
             return
         cfg = self.config
         a = cfg.calibration_steps
-        powers = propagators(float(cfg.dt), cfg.process_noise, a)[0]
-        x = np.ascontiguousarray(self._x[:, :, 0])
-        g = powers[1:, :2]  # (A, 2, 6): rows of F^k giving position, k = 1..A
-        self._head = (self._head + 1) % a
-        self._means[:, self._head] = np.einsum("kij,hj->hki", g, x)  # (H, A, 2)
-        self._issued = np.minimum(self._issued + 1, a)
+        if cfg.forecast == "ca":
+            powers = propagators(float(cfg.dt), cfg.process_noise, a)[0]
+            x = np.ascontiguousarray(self._x[:, :, 0])
+            g = powers[1:, :2]  # (A, 2, 6): rows of F^k giving position, k = 1..A
+            self._calibration.issue(np.einsum("kij,hj->hki", g, x))  # (H, A, 2)
+        else:  # the chosen model's forecast (without the robot: no plan is known here)
+            self._calibration.issue(self._means_ahead(a, float(cfg.dt), None)[0][:, 1:])
 
     @property
     def calibration(self) -> np.ndarray:
@@ -455,34 +404,79 @@ class ObstacleTracker:
         update; ones when the tracker is not adaptive."""
         if not self.config.adaptive:
             return np.ones((len(self._ids), self.config.calibration_steps))
-        return self._alpha.copy()
+        return self._calibration.alpha.copy()
 
-    def forecast(self, n_steps: int, dt: float | None = None) -> Forecast:
+    def _means_ahead(
+        self, n_steps: int, step: float, robot: RobotPlan | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The forecast means of the config's ``forecast`` other than "ca": positions and
+        velocities (H, N+1, 2) [m, m/s] at k*``step`` [s] ahead, from the filtered
+        states (the robot, on its plan, among the people of a rollout when it is given
+        and the config says they see it)."""
+        positions = np.ascontiguousarray(self._x[:, :2, 0])
+        velocities = np.ascontiguousarray(self._x[:, 2:4, 0])
+        if self._preference is None:
+            return constant_velocity(positions, velocities, n_steps, step)
+        estimator = self._preference
+        return rollout(
+            self.config.forecast,
+            positions,
+            velocities,
+            self._radii,
+            estimator.preferred(),
+            estimator.speeds,
+            n_steps,
+            step,
+            robot if self.config.people_see_robot else None,
+        )
+
+    @property
+    def preferred_velocities(self) -> np.ndarray:
+        """(H, 2) each live track's estimated preferred velocity [m/s] (the rollouts'
+        ``preference``), in the slot order of the last update; the filtered velocities
+        when the forecast is not a rollout."""
+        if self._preference is None:
+            return self._x[:, 2:4, 0].copy()
+        return self._preference.preferred()
+
+    def forecast(
+        self, n_steps: int, dt: float | None = None, robot: RobotPlan | None = None
+    ) -> Forecast:
         """Predicted states and inflated radii of every track for k = 0..n_steps.
 
         Args:
             n_steps: N >= 0, the number of steps ahead.
             dt: step length [s]; defaults to the config's control period.
+            robot: the robot's plan, which enters the crowd rollouts as an agent the
+                people avoid when the config's ``people_see_robot`` is set (ignored
+                otherwise, and by "ca" and "cv"); None: the one :meth:`observe` was given.
 
-        Vectorized over tracks and steps; equal to k filterpy ``predict()`` calls with the
-        transition and process noise of ``dt``.
+        Vectorized over tracks and steps. The covariances are k filterpy ``predict()``
+        calls' with the transition and process noise of ``dt``, and so are the means
+        with ``forecast="ca"``; other models' means come from :mod:`vo_gym.forecasters`.
         """
         if type(n_steps) is not int or n_steps < 0:  # (else check_int's own value)
             n_steps = check_int("n_steps", n_steps, 0)
         step = self.config.dt if dt is None else dt
         if dt is not None and (type(dt) is not float or not 0.0 < dt < math.inf):
             step = check_real("dt", dt, 0.0, math.inf, low_open=True)
-        powers = propagators(float(step), self.config.process_noise, n_steps)[0]
         h = len(self._ids)
-        x = np.ascontiguousarray(self._x[:, :, 0])
-        states = np.einsum("kij,hj->hki", powers[:, :4], x)  # (H, N+1, 4): position, velocity
+        if self.config.forecast == "ca":
+            powers = propagators(float(step), self.config.process_noise, n_steps)[0]
+            x = np.ascontiguousarray(self._x[:, :, 0])
+            states = np.einsum("kij,hj->hki", powers[:, :4], x)  # (H, N+1, 4): p, v
+            means = states[..., :2], states[..., 2:4]
+        else:
+            if robot is None and self._robot is not None and self.config.people_see_robot:
+                robot = RobotPlan.from_last_plan(*self._robot, step)
+            means = self._means_ahead(n_steps, float(step), robot)
         covs, sigmas = self._schedule.forecast(step, n_steps)  # by age
         cov, sigma = covs[self._age], sigmas[self._age]
         radii = self._radii.copy()
         c = self.config
         if c.adaptive:
             weights = horizon_weights(float(step), n_steps, float(c.dt), c.calibration_steps)
-            alpha = self._alpha @ weights.T  # (H, N+1)
+            alpha = self._calibration.alpha @ weights.T  # (H, N+1)
             inflation = np.minimum(c.inflation_k * np.sqrt(alpha) * sigma, c.max_inflation)
         else:
             alpha = np.ones((h, n_steps + 1))
@@ -490,8 +484,8 @@ class ObstacleTracker:
         return Forecast(
             ids=self.ids,
             radii=radii,
-            positions=states[..., :2],
-            velocities=states[..., 2:4],
+            positions=means[0],
+            velocities=means[1],
             position_cov=cov,
             sigma=sigma,
             inflated_radii=radii[:, None] + inflation,

@@ -223,7 +223,7 @@ class VOMPCPlanner(Planner):
         start = time.perf_counter()
         cfg, problem = self.config, self.problem
         self.debug = PlanDebug()
-        self.tracker.observe(obs)
+        self.tracker.observe(obs, self._plan_prev, self.spec.radius)  # (the plan: rollouts')
         forecast = with_static_circles(
             self.tracker.forecast(problem.n_steps, dt=problem.step_dt), obs.static_circles
         )
