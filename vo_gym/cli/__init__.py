@@ -252,6 +252,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
 def _cmd_experiment(args: argparse.Namespace) -> int:
     from vo_gym.experiments import seed as experiments
 
+    if args.name == "forecast":
+        return _cmd_forecast(args)
     if args.name == "crowdnav":
         from vo_gym.experiments import crowdnav
 
@@ -304,6 +306,22 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         progress=not args.quiet,
     )
     _report(highway.report())
+    return EXIT_OK
+
+
+def _cmd_forecast(args: argparse.Namespace) -> int:
+    from vo_gym.experiments import forecast
+
+    out = check_output_dir(args.out or "results/forecast")
+    rows = forecast.run_forecast_benchmark(
+        cases=forecast.QUICK_CASES if args.quick else args.episodes or forecast.CASES,
+        crowd=forecast.quick_variants() if args.quick else None,
+        n_jobs=args.jobs,
+        progress=not args.quiet,
+    )
+    _report(forecast.format_forecast_table(rows))
+    paths = forecast.write_results(out, rows, ["vo-gym", *args.argv])
+    _report("wrote " + ", ".join(str(p) for p in paths))
     return EXIT_OK
 
 
@@ -397,24 +415,33 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "experiment",
-        help="run the seed, highway or crowdnav experiment",
+        help="run the seed, highway, crowdnav or forecast experiment",
         description="seed: VO against VO-MPC on SCurve, table + figure + GIF, and whether "
         "its two claims hold (exit 1 if not). highway: the 1998 paper's highway "
         "example (HighwayPaper-v0): the global search (vo-tree), the VO heuristics and "
         "VO-MPC beside the paper's rows, its qualitative result checked, on the paper's "
         "scene and randomised variants. crowdnav: every planner on CrowdNav's "
-        "500 test cases of both scenes, CrowdNav's table beside its published rows.",
+        "500 test cases of both scenes, CrowdNav's table beside its published rows. "
+        "forecast: ADE and FDE at 1, 2 and 3 s of every obstacle forecaster on Crowd's "
+        "test cases (ORCA and social-force people, seen and unseen, 5 and 10 people).",
     )
-    p.add_argument("name", choices=["seed", "highway", "crowdnav"], help="which experiment")
+    p.add_argument(
+        "name", choices=["seed", "highway", "crowdnav", "forecast"], help="which experiment"
+    )
     p.add_argument(
         "--out",
         help="output directory (default results/<name>; crowdnav: none, with --out it "
-        "writes crowdnav.csv and crowdnav.txt)",
+        "writes crowdnav.csv and crowdnav.txt; forecast: forecast.json, .csv, .txt, .png)",
     )
     p.add_argument(
-        "--episodes", "-n", type=_non_negative_int, default=None,
+        "--episodes", "-n", "--cases", type=_non_negative_int, default=None,
         help=f"randomized seeds (default: seed {SEED_EPISODES}, highway {HIGHWAY_VARIANTS} "
-        f"variants; highway accepts 0); crowdnav: test cases (default {CASES})",
+        f"variants; highway accepts 0); crowdnav, forecast: test cases per scene (default "
+        f"{CASES})",
+    )  # fmt: skip
+    p.add_argument(
+        "--quick", action="store_true",
+        help="forecast: 2 cases of the circle's 5-person variants, to check that it runs",
     )  # fmt: skip
     _add_run_options(p, jobs_default=2)
     p.add_argument("--resume", action="store_true", help="seed: keep finished episodes in --out")
@@ -460,6 +487,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help (0) or a usage error (2)
         return int(exc.code) if isinstance(exc.code, int) else EXIT_USAGE
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # what a result file records
     logging.basicConfig(
         level=logging.INFO if args.verbose else logging.WARNING,
         format="%(levelname)s %(name)s: %(message)s",

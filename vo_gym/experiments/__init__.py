@@ -7,6 +7,8 @@
   manoeuvre an episode's path makes;
 - :mod:`vo_gym.experiments.crowdnav`: CrowdNav's benchmark, rule for rule
   (``vo-gym experiment crowdnav``);
+- :mod:`vo_gym.experiments.forecast`: how well each obstacle forecaster predicts
+  CrowdNav's people, ADE and FDE at 1, 2 and 3 s (``vo-gym experiment forecast``);
 - :mod:`vo_gym.experiments.oracle`: the global search given the obstacles' true
   future, which tells avoidable failures from unavoidable ones (analysis only);
 - :mod:`vo_gym.experiments.common`: what they share.
