@@ -8,6 +8,7 @@ strict: true
 exclude_docs: |
   scripts/
   latency.json
+  forecast.json
 
 validation:
   nav:
@@ -82,6 +83,7 @@ nav:
       - Add a planner: tutorials/add-planner.md
   - Benchmark suites and Ray: benchmarks.md
   - Performance: performance.md
+  - Forecast accuracy: forecast.md
   - Notebooks: notebooks/
   - Command line: cli.md
   - API reference: api/

@@ -360,3 +360,14 @@ def test_front_page_renders_in_headless_chromium(
     keep = os.environ.get("VO_GYM_SCREENSHOT")  # a path to keep the screenshot at, to look at
     if keep:
         shutil.copy(png, keep)
+
+
+def test_site_has_the_forecast_accuracy_page(site: Path) -> None:
+    doc = json.loads((DOCS / "forecast.json").read_text(encoding="utf-8"))
+    page = (site / "forecast" / "index.html").read_text(encoding="utf-8")
+    assert doc["command"] in page.replace("&quot;", '"')
+    assert doc["date"] in page and str(doc["git_commit"]) in page
+    assert (site / "forecast.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for row in doc["rows"]:
+        assert f"{row['fde_3']:.3f}" in page
+        assert f"<code>{row['forecaster']}</code>" in page

@@ -8,6 +8,8 @@
   docstring), the class docstring, the options table and the committed latency rows of
   ``docs/latency.json`` (written by ``tests/speed/bench_planners.py --out``);
 * ``cli.md``: every subcommand's ``--help`` from the argparse parser;
+* ``forecast.md``: the forecast-accuracy tables and figure, from the committed result file
+  ``docs/forecast.json`` (written by ``vo-gym experiment forecast``);
 * ``api/...``: one mkdocstrings page per public module;
 * ``notebooks/*.ipynb``: the committed notebooks, rendered by mkdocs-jupyter unexecuted.
 
@@ -413,6 +415,61 @@ def reproduce_page() -> str:
     return "\n".join(parts)
 
 
+def forecast_page(doc: dict[str, Any]) -> tuple[str, bytes]:
+    """The forecast-accuracy page and its figure (PNG) from ``docs/forecast.json``: one
+    table per crowd, the best forecaster of each column (the references that know the
+    true goals aside) in bold."""
+    from vo_gym.experiments import forecast
+
+    fig = forecast.forecast_figure(doc["rows"])
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110)
+    columns = [(f"{m}_{int(t)}", f"{m.upper()} {t:g} s") for t in doc["horizons_s"]
+               for m in ("ade", "fde")]  # fmt: skip
+    rows = doc["rows"]
+    lines = [
+        "# Forecast accuracy",
+        "",
+        summary(forecast.__doc__) + ". " + "How far off, in metres, each forecaster of the "
+        "obstacle tracker (`TrackerConfig(forecast=..., preference=...)`, "
+        "[`vo_gym.forecasters`](api/vo_gym/forecasters.md)) is from where CrowdNav's people "
+        "really are 1, 2 and 3 s later: ADE averages the displacement error over the "
+        "forecast's instants up to that time, FDE is the error at it. The method is "
+        "[`vo_gym.experiments.forecast`](api/vo_gym/experiments/forecast.md)'s.",
+        "",
+        f"Measured by `{doc['command']}` on {doc['date']} (commit `{doc['git_commit']}`), "
+        f"{rows[0]['cases']} test cases per scene, a forecast every "
+        f"{doc['issue_every_steps']} steps; the robot is driven by `{doc['driver']}`. "
+        "The rows `orca/true-goals` and `social-force/true-goals` know each person's true "
+        "goal: references for analysis only, never a planner's input.",
+        "",
+        "![FDE at 3 s of every forecaster](forecast.png)",
+        "",
+    ]
+    keys = list(dict.fromkeys((r["scene"], r["people"], r["visible"], r["n_people"]) for r in rows))
+    for key in keys:
+        block = [r for r in rows if (r["scene"], r["people"], r["visible"], r["n_people"]) == key]
+        label = forecast.Variant(*key).label
+        lines += [
+            f"## {label}",
+            "",
+            f"{block[0]['samples']} forecasts (issue step, person) over {block[0]['cases']} cases.",
+            "",
+            "| forecaster | " + " | ".join(title for _, title in columns) + " |",
+            "|---|" + "---:|" * len(columns),
+        ]
+        fair = [r for r in block if r["forecaster"] not in forecast.ORACLES]
+        best = {c: min(r[c] for r in fair) for c, _ in columns}
+        for r in block:
+            cells = [
+                f"**{r[c]:.3f}**" if r in fair and r[c] == best[c] else f"{r[c]:.3f}"
+                for c, _ in columns
+            ]
+            lines.append(f"| `{r['forecaster']}` | " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines), buffer.getvalue()
+
+
 def write(path: str, text: str) -> None:
     with mkdocs_gen_files.open(path, "w") as fh:
         fh.write(text)
@@ -481,6 +538,13 @@ def main() -> None:
 
     with mkdocs_gen_files.open("cli.md", "w") as fh:
         fh.write(cli_page())
+
+    page, figure = forecast_page(
+        json.loads((ROOT / "docs" / "forecast.json").read_text(encoding="utf-8"))
+    )
+    write("forecast.md", page)
+    with mkdocs_gen_files.open("forecast.png", "wb") as fh:
+        fh.write(figure)
 
     nav = mkdocs_gen_files.Nav()
     nav["Overview"] = "index.md"
