@@ -109,8 +109,11 @@ class TrackerConfig:
             and the inflation are the Kalman filter's whatever the means; with
             ``adaptive``, alpha scores the chosen model's forecasts.
         preference: how a rollout estimates each person's preferred velocity from its
-            track (:data:`vo_gym.forecasters.PREFERENCES`): "current", "smoothed"
-            (default) or "heading". Unused by "ca" and "cv".
+            track (:data:`vo_gym.forecasters.PREFERENCES`): "current" (default: in the
+            forecast-accuracy benchmark, docs/forecast.json, the most accurate of the
+            three in every crowd and column, except social-force rollouts of the
+            circle's social-force people, where "heading" is, by up to 0.05 m at 3 s),
+            "smoothed" or "heading". Unused by "ca" and "cv".
         preference_time: time constant of the smoothed velocity of "smoothed" [s].
         people_see_robot: the rollouts put the robot, on the plan the caller passes to
             :meth:`ObstacleTracker.forecast`, among the people as an agent they avoid.
@@ -130,7 +133,7 @@ class TrackerConfig:
     alpha_min: float = 0.01
     alpha_max: float = 25.0
     forecast: str = "ca"
-    preference: str = "smoothed"
+    preference: str = "current"
     preference_time: float = 1.0
     people_see_robot: bool = False
 
