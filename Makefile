@@ -15,12 +15,13 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PIP) install -c constraints.txt -e ".[dev,viz,video,rl,notebooks,crowd,ray,docs]"
 	touch $(STAMP)
 
-## Run the whole test suite (what CI runs); the docs' browser test needs Chromium.
-test: $(STAMP) browser
+## Run the whole test suite (what CI runs). Never asks for root: the docs' browser test
+## skips without Chromium (`make browser` installs it; .ci/run does so in CI).
+test: $(STAMP)
 	$(PY) -m pytest -n 2 --dist loadgroup
 
 ## Fast tests only.
-test-fast: $(STAMP) browser
+test-fast: $(STAMP)
 	$(PY) -m pytest -n 2 -m "not slow"
 
 ## The main job: the seed experiment, VO-MPC against VO on the S-curve scenario.
@@ -48,7 +49,8 @@ mutation: $(STAMP)
 docs: $(STAMP)
 	DISABLE_MKDOCS_2_WARNING=true NO_MKDOCS_2_WARNING=1 $(PY) -m mkdocs build --strict --site-dir site
 
-## Headless Chromium from Debian's packages, for the docs' browser test (needs root or sudo).
+## Headless Chromium from Debian's packages, for the docs' browser test (needs root or
+## sudo; run it yourself, no test target calls it).
 browser:
 	@command -v chromium >/dev/null || { \
 	  SUDO=$$([ "$$(id -u)" = 0 ] || echo sudo); \

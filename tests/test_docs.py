@@ -312,7 +312,10 @@ def served_site(site: Path) -> Iterator[tuple[str, list[tuple[str, int]]]]:
 def chromium() -> str:
     path = shutil.which("chromium") or shutil.which("chromium-browser")
     if path is None:
-        message = "chromium is not installed (make browser installs Debian's package)"
+        message = (
+            "chromium is not installed; to run this test, `make browser` installs Debian's "
+            "package (needs root or sudo)"
+        )
         if in_ci():
             pytest.fail(f"a required program is missing in CI (CI is set): {message}")
         pytest.skip(message)
