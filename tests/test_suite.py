@@ -4,8 +4,10 @@ and identical records on every backend (local n_jobs=1, n_jobs=2, Ray)."""
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -383,6 +385,11 @@ def _records(out: Path, suite: Any) -> dict[tuple[str, str], list[dict[str, Any]
     }
 
 
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:  # tqdm draws its bar on a terminal only
+        return True
+
+
 @pytest.mark.ray
 def test_smoke_gives_identical_records_on_every_backend_and_resumes_across_them(
     tmp_path: Path,
@@ -402,8 +409,12 @@ def test_smoke_gives_identical_records_on_every_backend_and_resumes_across_them(
     assert _records(tmp_path / "l2", suite) == expected
     # half the suite locally, the rest on Ray from the same store
     run_suite(suite.select(cells=["scurve"]), tmp_path / "ray", LocalBackend(1))
-    stats = run_suite(suite, tmp_path / "ray", RayBackend(num_cpus=2))
+    terminal = _Terminal()
+    with pytest.MonkeyPatch.context() as patch:  # the progress bar, on a terminal
+        patch.setattr(sys, "stderr", terminal)
+        stats = run_suite(suite, tmp_path / "ray", RayBackend(num_cpus=2))
     assert (stats.episodes_run, stats.episodes_resumed) == (6, 6)
+    assert "suite smoke" in terminal.getvalue() and " 6/6 [" in terminal.getvalue()
     assert _records(tmp_path / "ray", suite) == expected
     # and a finished store resumes with nothing to do, on any backend
     assert run_suite(suite, tmp_path / "ray", LocalBackend(1)).episodes_run == 0

@@ -267,6 +267,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
             people=args.people_model,
             robot_visible=args.visible,
             n_jobs=args.jobs,
+            progress=not args.quiet,
         )
         default_test = args.people == 5 and args.people_model == "orca" and not args.visible
         table = crowdnav.format_crowdnav_table(rows, published=default_test)

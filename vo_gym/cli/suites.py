@@ -42,12 +42,16 @@ def _positive_int(text: str) -> int:
 
 def add_benchmark_parser(subparsers: Any, report: Report | None = None) -> argparse.ArgumentParser:
     """Add the ``benchmark`` subcommand to an ``argparse`` subparsers object; its ``func``
-    default runs :func:`run_benchmark_command` with ``report`` (default: stdout)."""
+    default runs :func:`run_benchmark_command` with ``report`` (default: stdout). The
+    help lists the shipped suites as :func:`~vo_gym.evaluation.suite.available_suites`
+    finds them."""
+    from vo_gym.evaluation.suite import available_suites
+
     p = subparsers.add_parser(
         "benchmark",
         help="run a pre-registered benchmark suite, or report on one",
-        description="run: run a suite (a shipped name: smoke, robustness, ablation, "
-        "horizon; or a TOML file) into --out, resuming what is there, then write its "
+        description=f"run: run a suite (a shipped name: {', '.join(available_suites())}; "
+        "or a TOML file) into --out, resuming what is there, then write its "
         "report. report: write report.md, report.json and forest.png from a run's --out.",
     )
     p.add_argument("action", choices=["run", "report"], help="run a suite, or report on a run")
@@ -70,6 +74,7 @@ def add_benchmark_parser(subparsers: Any, report: Report | None = None) -> argpa
     )  # fmt: skip
     p.add_argument("--cells", nargs="+", help="run only these cells")
     p.add_argument("--planners", nargs="+", help="run only these planners (and the reference)")
+    p.add_argument("--quiet", "-q", action="store_true", help="run: no progress bar")
     p.set_defaults(func=functools.partial(run_benchmark_command, report=report))
     return p
 
@@ -95,7 +100,7 @@ def run_benchmark_command(args: argparse.Namespace, report: Report | None = None
     from vo_gym.evaluation.suite_runs import run_suite
 
     backend = make_backend(args.backend, n_jobs=args.jobs, address=args.address)
-    stats = run_suite(suite, out, backend)
+    stats = run_suite(suite, out, backend, progress=not args.quiet)
     report(
         f"suite {suite.name} (sha256 {suite.sha256[:12]}…): {stats.episodes_run} episodes run "
         f"on {backend.name} with {stats.workers} worker(s) in {stats.wall_time_s:.1f} s"

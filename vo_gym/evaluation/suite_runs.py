@@ -31,6 +31,7 @@ from vo_gym.evaluation.records import EpisodeRecord, EvaluationResult, summarize
 from vo_gym.evaluation.results import EpisodeLog
 from vo_gym.evaluation.store import json_safe, write_json
 from vo_gym.evaluation.suite import Cell, Suite, SuiteError, parse_suite
+from vo_gym.progress import progress_bar
 
 __all__ = ["SUITE_FILE", "CellLimits", "RunStats", "cell_limits", "run_dir", "run_suite"]
 
@@ -162,6 +163,7 @@ def run_suite(
     out_dir: str | os.PathLike[str],
     backend: LocalBackend | RayBackend | None = None,
     batch_size: int | None = None,
+    progress: bool = True,
 ) -> RunStats:
     """Run every (cell, planner, seed) of ``suite`` missing in ``out_dir``.
 
@@ -173,6 +175,9 @@ def run_suite(
         backend: where episodes run (default: this process).
         batch_size: seeds per batch (default: a job's missing seeds spread over four
             batches per worker, at most 25).
+        progress: a progress bar on stderr over the episodes to run (counts, ETA),
+            advanced as each batch's records come back, on any backend (drawn only when
+            stderr is a terminal; :func:`vo_gym.progress.progress_bar`).
 
     Raises:
         SuiteError: another suite's results in ``out_dir``, or a planner's bad options.
@@ -211,6 +216,7 @@ def run_suite(
                 for chunk in _chunks(todo, size)
             )
     ran = 0
+    bar = progress_bar(sum(len(b.seeds) for b in batches), f"suite {suite.name}", progress)
 
     def sink(batch: Batch, records: list[EpisodeRecord]) -> None:
         nonlocal ran
@@ -219,6 +225,7 @@ def run_suite(
             log.add(record, None)
             log.done[record.seed] = record
         ran += len(records)
+        bar.update(len(records))
 
     if resumed:
         logger.info("resume: %d episodes already finished in %s", resumed, out)
@@ -227,6 +234,7 @@ def run_suite(
         if batches:
             backend.run(batches, sink)
     finally:
+        bar.close()
         for log, _config, _seeds in logs.values():
             log.close()
     wall = time.perf_counter() - start

@@ -17,10 +17,12 @@ from __future__ import annotations
 
 import logging
 import math
+import warnings
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from vo_gym.progress import progress_bar
 from vo_gym.validation import check_int
 
 __all__ = [
@@ -182,8 +184,9 @@ def run_crowdnav(
     people: str = "orca",
     robot_visible: bool = False,
     make_policy: Callable[[str, Any], Any] | None = None,
-    progress: Callable[[CrowdNavRow], None] | None = None,
+    progress: bool | Callable[[CrowdNavRow], None] = True,
     n_jobs: int = 1,
+    on_row: Callable[[CrowdNavRow], None] | None = None,
 ) -> list[CrowdNavRow]:
     """Run every planner on cases 0 … ``cases`` − 1 of every scene.
 
@@ -193,32 +196,50 @@ def run_crowdnav(
     Args:
         make_policy: ``(name, env) -> policy`` (default :func:`planners.make`); only with
             ``n_jobs=1`` (the workers build their planners with :func:`planners.make`).
-        progress: called with each row as it is done.
+        progress: a progress bar on stderr over the scenes × planners × cases test cases
+            (counts, ETA; drawn only when stderr is a terminal). A callable is taken as
+            ``on_row`` (its meaning before 0.2; deprecated).
         n_jobs: worker processes; the cases are cut into chunks of 50 per task.
+        on_row: called with each row as it is done, in the order of the returned rows.
     """
+    if callable(progress):
+        warnings.warn(
+            "run_crowdnav(progress=<callable>) is deprecated: pass the row callback as "
+            "on_row=...; progress is now the progress bar's flag",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        on_row, progress = progress, True
     planners = list(planners)
     scenes = list(scenes)
+    cases = check_int("cases", cases, 1)
     n_jobs = check_int("n_jobs", n_jobs, 1)
     if n_jobs > 1 and make_policy is not None:
         raise ValueError("make_policy needs n_jobs=1: workers build planners by name")
-    if n_jobs > 1:
-        return _run_parallel(
-            planners, scenes, cases, n_people, people, robot_visible, progress, n_jobs
-        )
-    if make_policy is None:
-        import planners as planner_registry
+    bar = progress_bar(len(scenes) * len(planners) * cases, "crowdnav", bool(progress), "case")
+    with bar:
+        if n_jobs > 1:
+            return _run_parallel(
+                planners, scenes, cases, n_people, people, robot_visible, on_row, n_jobs, bar
+            )
+        if make_policy is None:
+            import planners as planner_registry
 
-        make_policy = planner_registry.make
-    rows = []
-    for scene in scenes:
-        env = crowdnav_env(scene, n_people, people, robot_visible)
-        cfg = env.unwrapped.config
-        for name in planners:
-            policy = make_policy(name, env)
-            results = [run_case(env, policy, i) for i in range(cases)]
-            rows.append(_row(results, cfg, scene, name, progress))
-        env.close()
-    return rows
+            make_policy = planner_registry.make
+        rows = []
+        for scene in scenes:
+            env = crowdnav_env(scene, n_people, people, robot_visible)
+            cfg = env.unwrapped.config
+            for name in planners:
+                bar.set_description(f"crowdnav {scene} {name}")
+                policy = make_policy(name, env)
+                results = []
+                for i in range(cases):
+                    results.append(run_case(env, policy, i))
+                    bar.update(1)
+                rows.append(_row(results, cfg, scene, name, on_row))
+            env.close()
+        return rows
 
 
 def _row(
@@ -226,12 +247,12 @@ def _row(
     cfg: Any,
     scene: str,
     name: str,
-    progress: Callable[[CrowdNavRow], None] | None,
+    on_row: Callable[[CrowdNavRow], None] | None,
 ) -> CrowdNavRow:
     row = crowdnav_metrics(results, cfg.time_limit, cfg.dt, scene, name)
     logger.info("%s %s: %s", scene, name, row)
-    if progress is not None:
-        progress(row)
+    if on_row is not None:
+        on_row(row)
     return row
 
 
@@ -242,30 +263,47 @@ def _run_parallel(
     n_people: int,
     people: str,
     robot_visible: bool,
-    progress: Callable[[CrowdNavRow], None] | None,
+    on_row: Callable[[CrowdNavRow], None] | None,
     n_jobs: int,
+    bar: Any,
 ) -> list[CrowdNavRow]:
-    from concurrent.futures import ProcessPoolExecutor
+    """The chunks of every (scene, planner) job on ``n_jobs`` processes; ``bar`` advances
+    as each chunk finishes, and each job's row is made (and handed to ``on_row``) as soon
+    as it and every job before it are done."""
+    from concurrent.futures import ProcessPoolExecutor, as_completed
 
     from vo_gym.evaluation.backends import mp_context
 
     chunks = [tuple(range(a, min(a + _CHUNK, cases))) for a in range(0, cases, _CHUNK)]
     jobs = [(scene, name) for scene in scenes for name in planners]
+    results: dict[tuple[str, str], list[list[CaseResult] | None]] = {
+        job: [None] * len(chunks) for job in jobs
+    }
     with ProcessPoolExecutor(n_jobs, mp_context=mp_context()) as pool:
         futures = {
-            job: [
-                pool.submit(_run_chunk, *job, chunk, n_people, people, robot_visible)
-                for chunk in chunks
-            ]
+            pool.submit(_run_chunk, *job, chunk, n_people, people, robot_visible): (job, k)
             for job in jobs
+            for k, chunk in enumerate(chunks)
         }
         configs = {
             s: crowdnav_env(s, n_people, people, robot_visible).unwrapped.config for s in scenes
         }
-        rows = []
-        for scene, name in jobs:
-            results = [r for f in futures[(scene, name)] for r in f.result()]
-            rows.append(_row(results, configs[scene], scene, name, progress))
+        rows: list[CrowdNavRow] = []
+        try:
+            for future in as_completed(futures):
+                job, k = futures[future]
+                results[job][k] = future.result()
+                bar.update(len(chunks[k]))
+                while len(rows) < len(jobs) and all(
+                    part is not None for part in results[jobs[len(rows)]]
+                ):
+                    scene, name = jobs[len(rows)]
+                    done = [r for part in results[(scene, name)] for r in part or ()]
+                    rows.append(_row(done, configs[scene], scene, name, on_row))
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
     return rows
 
 
