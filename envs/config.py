@@ -195,7 +195,10 @@ class EnvConfig:
         if isinstance(robot, dict):
             robot = _replace_checked(self.robot, robot, "robot")
         if robot_updates:
-            robot = _replace_checked(robot, robot_updates, "robot")
+            try:
+                robot = _replace_checked(robot, robot_updates, "robot")
+            except ValueError as exc:  # name the flat keyword the user gave
+                raise ValueError(_alias_message(str(exc), overrides)) from None
         plain["robot"] = robot
         weights = plain.get("reward_weights")
         if isinstance(weights, dict):
@@ -203,6 +206,16 @@ class EnvConfig:
                 self.reward_weights, weights, "reward_weights"
             )
         return dataclasses.replace(self, **plain)
+
+
+def _alias_message(message: str, overrides: dict[str, Any]) -> str:
+    """``message`` of a :class:`GBMSpec` field with the :data:`ROBOT_ALIASES` keyword
+    that set it first: "max_speed (GBMSpec.max_wheel_speed) must be in ..."."""
+    for key in overrides:
+        field_name = ROBOT_ALIASES.get(key)
+        if field_name is not None and message.startswith(f"GBMSpec.{field_name} "):
+            return f"{key} (GBMSpec.{field_name}){message[len('GBMSpec.' + field_name) :]}"
+    return message
 
 
 def _setter(obj: Any) -> Any:

@@ -238,6 +238,16 @@ class RLPolicy:
                 f"{model_path} could not be loaded as a {algo.upper()} model ({exc}); was it "
                 "saved by another algorithm?"
             ) from exc
+        keys = getattr(model.observation_space, "spaces", None)
+        if keys is not None:  # a Dict space: MultiInputPolicy on the raw observation
+            raise ValueError(
+                f"{model_path} was trained on a Dict observation (keys {sorted(keys)}, "
+                f"{type(model.policy).__name__}), e.g. the raw vo_gym observation; RLPolicy "
+                "feeds a model the flat encoding of vo_gym.encoding "
+                f"({encoder.observation_space.shape[0]} floats here). Train with vo-gym train "
+                "/ vo_gym.rl.train (which encodes the observation), or drive this model "
+                "yourself: model.predict(obs) on the env it was trained on"
+            )
         obs_shape = tuple(model.observation_space.shape or ())
         if obs_shape != encoder.observation_space.shape:
             trained = ""

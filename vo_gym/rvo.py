@@ -6,11 +6,30 @@ the ``pyrvo`` package (the ``[crowd]`` extra), imported by its users.
 
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass
+from typing import Any
 
 from vo_gym.validation import check_int, check_real
 
-__all__ = ["RVOParams"]
+__all__ = ["RVOParams", "import_pyrvo"]
+
+PYRVO_HINT = "pip install 'vo-gym[crowd]'"
+"""How to get ``pyrvo``: the ``[crowd]`` extra."""
+
+
+def import_pyrvo(who: str) -> Any:
+    """The ``pyrvo`` module (the reference RVO2), for ``who`` (named in the message).
+
+    Raises:
+        ModuleNotFoundError: pyrvo is not installed; the message says how to install it.
+    """
+    try:
+        return importlib.import_module("pyrvo")
+    except ImportError as exc:
+        raise ModuleNotFoundError(
+            f"{who} needs pyrvo (the reference RVO2): {PYRVO_HINT}", name="pyrvo"
+        ) from exc
 
 
 @dataclass(frozen=True)

@@ -36,8 +36,11 @@ from typing import Any
 import numpy as np
 
 from envs.motion.base import MotionModel, _check_dt, _per_obstacle, _points, _readonly
-from vo_gym.rvo import RVOParams
+from vo_gym.rvo import RVOParams, import_pyrvo
 from vo_gym.validation import check_real
+
+_ORCA_PEOPLE = "Crowd's ORCA people (people='orca', the default; 'social_force' needs none)"
+"""Who needs pyrvo, in its install hint."""
 
 __all__ = ["CrowdMotion", "OrcaCrowd", "SocialForceCrowd", "preferred_velocities"]
 
@@ -164,9 +167,7 @@ class OrcaCrowd(CrowdMotion):
         radius_margin: float = 0.01,
         other_max_speed: float = 1.0,
     ) -> None:
-        import pyrvo  # the [crowd] extra
-
-        self._rvo = pyrvo
+        self._rvo = import_pyrvo(_ORCA_PEOPLE)
         self.one_sim_per_person = bool(one_sim_per_person)
         self.rvo = RVOParams(
             neighbor_dist, max_neighbors, time_horizon, time_horizon_obst, radius_margin,
@@ -253,10 +254,8 @@ class OrcaCrowd(CrowdMotion):
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        import pyrvo
-
         self.__dict__.update(state)
-        self._rvo = pyrvo
+        self._rvo = import_pyrvo(_ORCA_PEOPLE)
 
 
 class SocialForceCrowd(CrowdMotion):

@@ -18,7 +18,7 @@ import numpy as np
 
 from planners.base import Planner
 from vo_gym.interface import ControlSpec, Observation
-from vo_gym.rvo import RVOParams
+from vo_gym.rvo import RVOParams, import_pyrvo
 from vo_gym.validation import check_real
 
 __all__ = ["ORCAPlanner"]
@@ -51,9 +51,7 @@ class ORCAPlanner(Planner):
         pref_speed_cap: float = 1.0,
     ) -> None:
         super().__init__(spec)
-        import pyrvo  # the [crowd] extra
-
-        self._rvo = pyrvo
+        self._rvo = import_pyrvo("the orca planner")
         self.safety_space = check_real("safety_space", safety_space, 0.0)
         self.rvo = RVOParams(
             neighbor_dist, max_neighbors, time_horizon, time_horizon_obst, radius_margin,
@@ -107,7 +105,5 @@ class ORCAPlanner(Planner):
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        import pyrvo
-
         self.__dict__.update(state)
-        self._rvo = pyrvo
+        self._rvo = import_pyrvo("the orca planner")

@@ -14,7 +14,8 @@
 
 Exit codes: 0 success; 1 ``experiment``: a claim of the experiment failed; 2 usage
 error (bad option or option value, unknown env or planner, missing model or recording,
-an ``--out`` that cannot be written), reported as one line on stderr before any work.
+an ``--out`` that cannot be written), reported as one line on stderr before any work,
+or a missing extra (the line says what to ``pip install``).
 """
 
 from __future__ import annotations
@@ -471,5 +472,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except ValueError as exc:  # UsageError is one
+        _report(f"vo-gym {args.command}: error: {exc}", stream=sys.stderr)
+        return EXIT_USAGE
+    except ImportError as exc:  # a missing extra; our messages say what to install
+        if "pip install" not in str(exc):
+            raise
         _report(f"vo-gym {args.command}: error: {exc}", stream=sys.stderr)
         return EXIT_USAGE

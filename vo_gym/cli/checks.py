@@ -7,6 +7,7 @@ command line's own terms, which ``vo-gym`` prints as one line before exiting wit
 
 from __future__ import annotations
 
+import difflib
 from typing import Any
 
 __all__ = [
@@ -17,6 +18,7 @@ __all__ = [
     "check_model",
     "check_planner",
     "crowdnav_check",
+    "did_you_mean",
     "env_ids",
     "listed_planners",
     "planner_names",
@@ -67,19 +69,34 @@ def listed_planners() -> list[str]:
     return [name for name in planner_names() if shipped.get(name, [True])]
 
 
+def did_you_mean(name: str, known: list[str], prefix: str = "") -> str:
+    """ " (did you mean 'x'?)" for the entry of ``known`` closest to ``name`` (difflib, as
+    ``gymnasium.make`` suggests ids), also trying ``name`` with ``prefix``; "" if none is
+    close."""
+    for candidate in (name, prefix + name) if prefix and not name.startswith(prefix) else (name,):
+        close = difflib.get_close_matches(candidate, known, n=1, cutoff=0.6)
+        if close:
+            return f" (did you mean {close[0]!r}?)"
+    return ""
+
+
 def check_env(env_id: str) -> str:
-    """``env_id`` if it is a registered vo_gym id, else a :class:`UsageError` listing them."""
+    """``env_id`` if it is a registered vo_gym id, else a :class:`UsageError` with the
+    closest id and the list."""
     known = env_ids()
     if env_id not in known:
-        raise UsageError(f"unknown env {env_id!r}; known envs: {', '.join(known)}")
+        hint = did_you_mean(env_id, known, ENV_PREFIX)
+        raise UsageError(f"unknown env {env_id!r}{hint}; known envs: {', '.join(known)}")
     return env_id
 
 
 def check_planner(name: str) -> str:
-    """``name`` if :func:`planners.make` knows it, else a :class:`UsageError` listing them."""
+    """``name`` if :func:`planners.make` knows it, else a :class:`UsageError` with the
+    closest name and the list."""
     known = planner_names()
     if name not in known:
-        raise UsageError(f"unknown planner {name!r}; known planners: {', '.join(known)}")
+        hint = did_you_mean(name, known)
+        raise UsageError(f"unknown planner {name!r}{hint}; known planners: {', '.join(known)}")
     return name
 
 

@@ -185,6 +185,9 @@ def run_train_command(args: argparse.Namespace, report: Report | None = None) ->
     ):
         raise ValueError("--backend, --address and --jobs go with --seeds")
     check_output_dir(out)  # before torch is imported and any step is taken
+    from vo_gym.rl.hyperparameters import check_hyperparameters
+
+    check_hyperparameters(args.algo, hyperparameters, "--hyperparameters")  # before any worker
     if args.seeds is not None:
         return _run_seeds(args, out, env_kwargs, hyperparameters, report)
     from vo_gym.rl.train import train

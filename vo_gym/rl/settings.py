@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 import math
 import os
 from dataclasses import dataclass
@@ -77,7 +78,12 @@ def check_settings(
     """
     algo = check_choice("algo", algo, ALGOS)
     if env_id not in gym.registry:
-        raise ValueError(f"env_id must be a registered id, e.g. {sorted(vo_gym.ENV_IDS)}")
+        close = difflib.get_close_matches(str(env_id), sorted(vo_gym.ENV_IDS), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ValueError(
+            f"env_id must be a registered id, got {env_id!r}{hint}; the vo_gym ids: "
+            f"{sorted(vo_gym.ENV_IDS)}"
+        )
     if time_limit_s is not None:
         time_limit_s = check_real("time_limit_s", time_limit_s, 0.0, math.inf, low_open=True)
     return RunSettings(

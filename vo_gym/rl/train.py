@@ -37,7 +37,7 @@ from vo_gym.rl.environments import (
     make_vec_env,
     training_seed,
 )
-from vo_gym.rl.hyperparameters import default_hyperparameters
+from vo_gym.rl.hyperparameters import check_hyperparameters, default_hyperparameters
 from vo_gym.rl.metadata import (
     command_line,
     encoder_settings,
@@ -157,6 +157,7 @@ def train(
         command=command,
         time_limit_s=time_limit_s,
     )
+    check_hyperparameters(run.algo, run.hyperparameters)  # before any env is built
     run.out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(run.torch_threads)
 
