@@ -108,6 +108,20 @@ def model_file(path: str | os.PathLike[str]) -> Path:
     return given
 
 
+RUNS = "runs/"
+"""The training seeds' models under :data:`MODELS_DIR`: in the repository, not in the
+wheel (``shipped:runs/<cell>/seed_<s>/best_model.zip``)."""
+
+
+def _is_repository_run(path: str | os.PathLike[str] | None) -> bool:
+    """``path`` names a training seed's model (``shipped:runs/...``) and this install has
+    none of them (a wheel: only the models ``planners.make`` loads are packaged)."""
+    if path is None:
+        return False
+    text = os.fspath(path)
+    return text.startswith(SHIPPED + RUNS) and not (MODELS_DIR / RUNS).is_dir()
+
+
 def _env_id_of(env: Any) -> str | None:
     spec = getattr(env, "spec", None)
     return getattr(spec, "id", None)
@@ -202,6 +216,14 @@ class RLPolicy:
             model_path = default_model_path(algo, env_id, policy)
         else:
             model_path = model_file(path)
+        if not model_path.is_file() and _is_repository_run(path):
+            raise FileNotFoundError(
+                f"{path} is a training seed's model (the rl-baselines suite's), kept in the "
+                f"vo-gym repository and not in the installed package ({MODELS_DIR} has no "
+                "runs/): run it from a checkout (git clone "
+                "https://github.com/vo-gym/vo-gym && pip install -e ./vo-gym), or pass "
+                "the path of a copy of the file"
+            )
         if not model_path.is_file():
             shipped = sorted(p.name for p in MODELS_DIR.glob("*.zip"))
             option = "" if policy == "mlp" else f" --policy {policy}"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
@@ -78,17 +79,75 @@ def test_wheel_holds_the_three_typed_packages_and_the_license(wheel):
         n.endswith(".dist-info/licenses/LICENSE") or n.endswith(".dist-info/LICENSE") for n in names
     ), sorted(n for n in names if "dist-info" in n)
     assert not any(n.startswith("tests/") for n in names)
-    assert any(n.startswith("planners/models/") and n.endswith(".zip") for n in names)
-    # the rl-baselines suite's models (every training seed's) are in the wheel too
-    import vo_gym.evaluation.suite as suites
 
-    models = [
-        f"planners/models/{p.options['path'].removeprefix('shipped:')}"
-        for p in suites.load_suite("rl-baselines").planners
-        if "path" in p.options
-    ]
-    assert models and all(m in names for m in models), sorted(set(models) - names)
-    assert all(m.replace(".zip", "_vecnormalize.pkl") in names for m in models)
+
+WHEEL_LIMIT = 6_000_000  # bytes (issue 27: it was 14.9 MB, 7.2 MB of it training seeds)
+
+
+def _loaded_models() -> set[str]:
+    """Every file ``planners.make`` reads for a shipped model of a registered id (the
+    model, its metadata and its VecNormalize statistics), as wheel paths."""
+    import gymnasium as gym
+
+    import vo_gym  # noqa: F401  (registers the ids)
+    from planners.rl import ALGOS, MODELS_DIR, POLICIES, default_model_path
+
+    found = set()
+    for env_id in (k for k in gym.registry if k.startswith("vo_gym/")):
+        for algo in ALGOS:
+            for policy in POLICIES:
+                model = default_model_path(algo, env_id, policy)
+                for path in (
+                    model,
+                    model.with_suffix(".json"),
+                    model.with_name(f"{model.stem}_vecnormalize.pkl"),
+                ):
+                    if path.is_file():
+                        found.add(f"planners/models/{path.relative_to(MODELS_DIR)}")
+    return found
+
+
+def test_wheel_is_small_and_ships_only_the_models_planners_make_loads(wheel):
+    size = Path(wheel.filename).stat().st_size
+    assert size <= WHEEL_LIMIT, f"the wheel is {size / 1e6:.2f} MB (limit {WHEEL_LIMIT / 1e6} MB)"
+    models = {n for n in wheel.namelist() if n.startswith("planners/models/")}
+    loaded = _loaded_models()
+    assert any(m.endswith(".zip") for m in loaded)
+    assert models == loaded | {"planners/models/README.md"}, sorted(models ^ loaded)
+
+
+def test_the_training_seeds_stay_in_the_repository_and_load_from_a_checkout(wheel):
+    import planners
+    from planners.rl import MODELS_DIR, model_file
+    from vo_gym.evaluation.suite import load_suite
+
+    paths = [p.options["path"] for p in load_suite("rl-baselines").planners if "path" in p.options]
+    assert paths and all(p.startswith("shipped:runs/") for p in paths)
+    assert all(model_file(p).is_file() for p in paths)  # the checkout has them
+    assert not any(n.startswith("planners/models/runs/") for n in wheel.namelist())
+    assert MODELS_DIR.is_relative_to(ROOT)  # this test runs on a checkout
+    env = __import__("gymnasium").make("vo_gym/SCurve-v1")
+    planners.make("ppo", env, path=paths[0])  # loads in a checkout
+    env.close()
+
+
+def test_the_rl_baselines_suite_from_a_wheel_install_fails_with_one_clear_line(
+    wheel, tmp_path: Path
+):
+    site = tmp_path / "site"
+    wheel.extractall(site)
+    out = tmp_path / "out"
+    done = subprocess.run(
+        [sys.executable, "-m", "vo_gym.cli", "benchmark", "run", "rl-baselines", "-n", "1",
+         "--out", str(out)],
+        capture_output=True, text=True, cwd=tmp_path, timeout=300,
+        env={**os.environ, "PYTHONPATH": str(site)},
+    )  # fmt: skip
+    assert done.returncode == 2, done.stderr
+    assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    assert f"{site / 'planners' / 'models'} has no runs/" in done.stderr  # the wheel's copy
+    assert "kept in the vo-gym repository" in done.stderr and "pip install -e" in done.stderr
+    assert not out.exists()
 
 
 def test_wheel_metadata_declares_license_urls_and_extras(wheel):

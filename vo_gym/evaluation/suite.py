@@ -264,7 +264,8 @@ class Suite:
 
         Raises:
             SuiteError: a planner rejects its options (or cannot be built on its cell's
-                env, e.g. a trained model for another observation shape); the message
+                env, e.g. a trained model for another observation shape, or a model file
+                that is missing, like the training seeds in a wheel install); the message
                 names the planner, the options, the cell and the planner's own message.
         """
         first: dict[str, list[PlannerEntry]] = {}
@@ -278,7 +279,7 @@ class Suite:
                 for p in entries:
                     try:
                         p.factory()(env)
-                    except (TypeError, ValueError) as exc:
+                    except (TypeError, ValueError, FileNotFoundError) as exc:
                         raise SuiteError(
                             f"suite {self.name!r}: planner {p.label!r} ({p.planner} with "
                             f"options {p.options}) cannot be built on cell {name!r}: {exc}"
