@@ -446,7 +446,7 @@ class VoGymEnv(gym.Env):
             "rewards": terms,
             "is_success": reached and not collided,
             "clearance": self._clearance(),
-            "time": self._episode.time,
+            "time": self._episode.clock(self.config.dt),
         }
         if terminated:  # a timeout is named by the EpisodeOutcome wrapper, after TimeLimit
             info["outcome"] = "collision" if collided else "success"
@@ -465,7 +465,7 @@ class VoGymEnv(gym.Env):
         ep = self._require_episode("world_state")
         st = ep.robot
         return {
-            "time": ep.time,
+            "time": ep.clock(self.config.dt),
             "robot_position": np.array((st.x, st.y)),
             "robot_velocity": np.array(ep.robot_velocity),
             "robot_heading": float(math.remainder(st.heading, math.tau)),

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
+from decimal import Decimal
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -17,7 +19,21 @@ from vo_gym.interface import ControlSpec
 if TYPE_CHECKING:
     from envs.layout import Layout
 
-__all__ = ["EpisodeState"]
+__all__ = ["EpisodeState", "step_time"]
+
+
+@functools.lru_cache(maxsize=32)
+def _decimal(dt: float) -> Decimal:
+    return Decimal(repr(dt))
+
+
+def step_time(steps: int, dt: float) -> float:
+    """The time after ``steps`` control periods of ``dt`` [s], as reported in
+    ``info["time"]``: steps × dt with dt as written (its shortest repr, "0.1"), multiplied
+    exactly in decimal and rounded once to the nearest float, so 96 steps of 0.1 s read
+    9.6 (adding dt 96 times gives 9.599999999999982, and 96 * 0.1 gives 9.600000000000001).
+    """
+    return float(_decimal(dt) * steps)
 
 
 @dataclass
@@ -40,7 +56,9 @@ class EpisodeState:
         waypoint_index: index of the current waypoint in ``waypoints``.
         waypoint: the current waypoint (x, y) [m].
         waypoint_switched: the current waypoint changed during the last step.
-        time: simulated time since reset [s].
+        time: simulated time since reset, dt added once per step [s]; the time limits
+            of the crowd's rules compare this clock (``info["time"]`` reports
+            :func:`step_time` instead, the same up to rounding).
         steps: control steps since reset.
         robot_velocity: world-frame robot velocity as of the last step (vx, vy) [m/s].
         yaw_rate: robot yaw rate as of the last step [rad/s].
@@ -76,6 +94,10 @@ class EpisodeState:
         self.waypoint = tuple(self.waypoints[self.waypoint_index].tolist())
         self.prev_goal_distance = self.goal_distance()
         self.trail = [(self.robot.x, self.robot.y)]
+
+    def clock(self, dt: float) -> float:
+        """The episode's time as reported [s]: :func:`step_time` of its steps."""
+        return step_time(self.steps, dt)
 
     def goal_distance(self) -> float:
         """Distance from the robot to the current waypoint [m]."""

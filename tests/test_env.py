@@ -893,3 +893,25 @@ def test_human_render_mode_opens_a_window(monkeypatch: pytest.MonkeyPatch) -> No
     assert renderer.window.get_size() == (120, 120)
     env.close()
     assert env.unwrapped._renderer is None
+
+
+def test_info_time_is_steps_times_dt_as_written() -> None:
+    # issue 27: adding dt 96 times read 9.599999999999982
+    for env_id, kwargs in (("vo_gym/SCurve-v1", {}), ("vo_gym/Crowd-v0", {"dt": 0.1})):
+        env = gym.make(env_id, **kwargs)
+        env.reset(seed=0)
+        for k in range(1, 97):
+            _, _, terminated, truncated, info = env.step(np.zeros(env.action_space.shape))
+            assert info["time"] == float(f"{k * 0.1:.1f}") == env.unwrapped.world_state()["time"]
+            if terminated or truncated:
+                break
+        assert info["time"] == 9.6 and repr(info["time"]) == "9.6"
+        env.close()
+
+
+def test_step_time_is_exact_in_decimal() -> None:
+    from envs.episode import step_time
+
+    assert step_time(0, 0.1) == 0.0 and step_time(3, 0.1) == 0.3 and step_time(96, 0.1) == 9.6
+    assert all(step_time(k, 0.25) == k * 0.25 for k in range(200))  # exact in binary too
+    assert step_time(7, 1 / 3) == float(7 * __import__("fractions").Fraction(repr(1 / 3)))

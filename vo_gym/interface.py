@@ -34,7 +34,7 @@ Step ``info`` (every vo_gym env)::
     is_success      bool              goal reached (stable-baselines3's convention)
     clearance       float             true distance between the robot's and the nearest
                                       obstacle's (or wall's) surfaces [m]
-    time            float             simulated time since reset [s]
+    time            float             simulated time since reset, steps × dt [s]
     outcome         str               only at an episode's last step: "success",
                                       "collision" or "timeout"
     collision_with  str               at the last step: "" or what was hit, e.g.
