@@ -14,6 +14,13 @@ Conventions (units: metres, seconds):
   The truncated VO^tau only counts contacts within ``t in [0, tau]``; ``tau=None`` means
   an infinite horizon. Two discs already overlapping (``|p| <= r``) are in contact at
   t = 0, so every velocity is then in their VO (truncated or not).
+- a graze is contact. A relative ray tangent to the disc of radius r (closest distance
+  exactly r) meets it at the tangent time: :func:`time_to_collision` returns that time
+  (``time_to_collision(v=(1, 0), p_a=(0, 0), p_b=(5, 1), v_b=(0, 0), r=1)`` is 5 s),
+  :func:`in_vo` holds the velocity (the VO is a closed set, also when the tangent time
+  equals ``tau``), :func:`vo_value` is 0 there; discs exactly touching now (``|p| = r``)
+  are in contact at 0. The walls follow the same rule (:mod:`vo_gym.walls`).
+  ``tests/test_graze.py`` pins it with exact-arithmetic cases.
 
 :func:`vo_value` also accepts CasADi ``SX``/``MX`` expressions, for use as a constraint
 inside an optimal-control problem.
