@@ -17,13 +17,17 @@ from vo_gym.gbm import GBMSpec
 from vo_gym.interface import ACTION_MODES
 from vo_gym.validation import check_choice, check_int, check_real
 
-__all__ = ["ROBOT_ALIASES", "EnvConfig", "RewardWeights"]
+__all__ = ["MAX_REWARD_WEIGHT", "ROBOT_ALIASES", "EnvConfig", "RewardWeights"]
 
 
 C = TypeVar("C", bound="EnvConfig")
 
 MAX_NOISE = 1.0e4
 """Largest measurement-noise std [m, m/s]: the observation's coordinate bound."""
+
+MAX_REWARD_WEIGHT = 1.0e6
+"""Largest |weight| of a reward term: every term is bounded by the arena (≤ 1e4 m, m/s),
+so a weight up to this keeps every reward finite (1e308 made them inf and NaN)."""
 
 ROBOT_ALIASES: dict[str, str] = {
     "robot_radius": "radius",
@@ -42,7 +46,8 @@ class RewardWeights:
 
     Terms (``info["rewards"]``): progress [m] toward the goal this step, goal (1 on
     arrival), collision (1 on contact), time [s] elapsed, smoothness [m/s] change of
-    the commanded velocity.
+    the commanded velocity. Each weight lies in [-MAX_REWARD_WEIGHT, MAX_REWARD_WEIGHT]
+    (1e6).
     """
 
     progress: float = 1.0
@@ -55,7 +60,10 @@ class RewardWeights:
         put = _setter(self)
         for f in fields(self):
             name = f"reward_weights.{f.name}"
-            put(f.name, check_real(name, getattr(self, f.name), low_open=True, high_open=True))
+            put(
+                f.name,
+                check_real(name, getattr(self, f.name), -MAX_REWARD_WEIGHT, MAX_REWARD_WEIGHT),
+            )
 
 
 @dataclass(frozen=True)

@@ -187,10 +187,12 @@ def actions(size: int) -> st.SearchStrategy:
 
 
 def names_a_field(err: Exception, env: Any, given: dict[str, Any]) -> bool:
+    """The message names a field the user gave (a flat robot alias, or its GBMSpec field),
+    not just any field of the env (issue 27: a denormal max_speed was refused with an
+    error about ``start``, which the user never set)."""
     text = str(err)
-    known = set(given) | set(ROBOT_ALIASES.values()) | {"replay", "canonical", "action"}
-    if env is not None:
-        known |= set(env.field_names())
+    known = set(given) | {ROBOT_ALIASES[k] for k in given if k in ROBOT_ALIASES}
+    known |= {"replay", "canonical", "action"}
     return any(name in text for name in known)
 
 
@@ -271,3 +273,70 @@ def fuzz(env_id: str, data: Any) -> None:
 @given(data=st.data())
 def test_fuzz_configs_options_and_actions(env_id: str, data: Any) -> None:
     fuzz(env_id, data)
+
+
+# ------------------------------------------------------------------ edges (issue 27)
+
+TINY = st.floats(0.0, 1e-6, exclude_min=True, exclude_max=True)  # denormals included
+
+
+@pytest.mark.parametrize("env_id", IDS)
+@settings(max_examples=15, deadline=None)
+@given(key=st.sampled_from(["max_speed", "max_accel", "max_steer_rate"]), value=TINY)
+def test_a_tiny_or_denormal_robot_limit_is_refused_naming_it(env_id, key, value) -> None:
+    with pytest.raises(ValueError) as err:
+        gym.make(env_id, disable_env_checker=True, **{key: value})
+    assert str(err.value).startswith(f"{key} (GBMSpec.{ROBOT_ALIASES[key]}) must be in ")
+    assert "[1e-06, inf)" in str(err.value)
+
+
+@settings(max_examples=20, deadline=None)
+@given(key=st.sampled_from(["max_speed", "max_accel"]), value=st.floats(1e-6, 0.05))
+def test_a_slow_robot_on_the_paper_highway_runs_or_is_refused_naming_it(key, value) -> None:
+    try:
+        env = gym.make("vo_gym/HighwayPaper-v0", disable_env_checker=True, **{key: value})
+    except ValueError as err:
+        assert str(err).startswith("max_speed = ") and "raise max_speed or max_accel" in str(err)
+        return
+    env.reset(seed=0)  # the vehicles start inside the arena
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", ["vo_gym/HighwayRamp-v1", "vo_gym/HighwayPaper-v0"])
+@settings(max_examples=20, deadline=None)
+@given(width=st.floats(0.0, 0.8, exclude_min=True, exclude_max=True))
+def test_a_lane_too_narrow_for_its_vehicles_names_lane_width(env_id, width) -> None:
+    with pytest.raises(ValueError) as err:
+        gym.make(env_id, disable_env_checker=True, lane_width=width)
+    assert str(err.value).startswith(f"lane_width = {width:g} m and vehicle_radius = 0.4 m")
+    assert "2 × vehicle_radius = 0.8 m" in str(err.value)
+
+
+WEIGHT_NAMES = ("progress", "goal", "collision", "time", "smoothness")
+HUGE = st.floats(1e6, 1.8e308, exclude_min=True) | st.floats(-1.8e308, -1e6, exclude_max=True)
+
+
+@settings(max_examples=30, deadline=None)
+@given(name=st.sampled_from(WEIGHT_NAMES), value=HUGE)
+def test_a_huge_finite_reward_weight_is_refused_naming_it(name, value) -> None:
+    with pytest.raises(ValueError, match=rf"reward_weights\.{name} must be in \[-1e\+06, 1e\+06\]"):
+        gym.make("vo_gym/SCurve-v1", disable_env_checker=True, reward_weights={name: value})
+
+
+@pytest.mark.parametrize("env_id", ["vo_gym/SCurve-v1", "vo_gym/Crowd-v0"])
+@settings(max_examples=10, deadline=None)
+@given(
+    weights=st.fixed_dictionaries({n: st.sampled_from([-1e6, 1e6]) for n in WEIGHT_NAMES}),
+    data=st.data(),
+)
+def test_the_largest_reward_weights_keep_every_reward_finite(env_id, weights, data) -> None:
+    env = gym.make(env_id, disable_env_checker=True, reward_weights=weights)
+    env.reset(seed=data.draw(st.integers(0, 1000)))
+    for _ in range(20):
+        size = env.action_space.shape[0]
+        action = np.asarray(data.draw(st.lists(st.floats(-1.5, 1.5), min_size=size, max_size=size)))
+        _, reward, terminated, truncated, _ = env.step(action)
+        assert math.isfinite(reward)
+        if terminated or truncated:
+            break
+    env.close()

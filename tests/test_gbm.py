@@ -451,8 +451,17 @@ def test_a_90_degree_change_of_direction_takes_the_steering_time(spec, dt, headi
 @pytest.mark.parametrize("field", [f.name for f in dataclasses.fields(GBMSpec)])
 @pytest.mark.parametrize("value", [-0.4, 0.0, math.nan, math.inf])
 def test_spec_rejects_non_positive_or_non_finite_values(field, value):
-    with pytest.raises(ValueError, match=rf"GBMSpec\.{field} must be in \(0, inf\)"):
+    span = r"\[1e-06, inf\)" if field.startswith("max_") else r"\(0, inf\)"
+    with pytest.raises(ValueError, match=rf"GBMSpec\.{field} must be in {span}"):
         GBMSpec(**{field: value})
+
+
+@pytest.mark.parametrize("field", ["max_wheel_speed", "max_wheel_accel", "max_steer_rate"])
+def test_spec_limits_are_at_least_a_micro_unit(field):
+    assert getattr(GBMSpec(**{field: 1e-6}), field) == 1e-6
+    for value in (1e-320, 5e-324, 9.99e-7):  # denormals included
+        with pytest.raises(ValueError, match=rf"GBMSpec\.{field} must be in \[1e-06, inf\)"):
+            GBMSpec(**{field: value})
 
 
 def test_spec_negative_radius_message_names_field_and_range():

@@ -53,6 +53,11 @@ SMALL_TURN = 1e-4  # rad; below this |ω·dt| the arc is integrated by its Taylo
 # whose centre speed is within top speed up to rounding, are never rescaled
 SPEED_RTOL = 1e-12
 _SPEED_SQ_SLACK = (1.0 + SPEED_RTOL) ** 2
+MIN_LIMIT = 1e-6
+"""Smallest accepted wheel speed [m/s], acceleration [m/s^2] and steering rate [rad/s]
+limit of a :class:`GBMSpec`: below it the robot hardly moves, and a scenario's timing
+(a distance over the top speed) overflows for a denormal one."""
+_LIMITS = ("max_wheel_speed", "max_wheel_accel", "max_steer_rate")
 
 
 @dataclass(frozen=True)
@@ -66,6 +71,8 @@ class GBMSpec:
         max_wheel_speed: limit on each wheel's drive speed |s_i| [m/s].
         max_wheel_accel: limit on each wheel's drive acceleration |ds_i/dt| [m/s^2].
         max_steer_rate: limit on each wheel's steering rate |dδ_i/dt| [rad/s].
+
+    Lengths are in (0, inf), the three limits in [:data:`MIN_LIMIT`, inf).
     """
 
     front_offset: float = 0.3
@@ -77,12 +84,13 @@ class GBMSpec:
 
     def __post_init__(self) -> None:
         for f in fields(self):
+            limit = f.name in _LIMITS
             value = check_real(
                 f"GBMSpec.{f.name}",
                 getattr(self, f.name),
-                0.0,
+                MIN_LIMIT if limit else 0.0,
                 math.inf,
-                low_open=True,
+                low_open=not limit,
                 high_open=True,
             )
             object.__setattr__(self, f.name, value)

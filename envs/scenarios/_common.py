@@ -7,11 +7,12 @@ from typing import Any
 
 import numpy as np
 
-from vo_gym.validation import check_span
+from vo_gym.validation import check_real, check_span
 
 __all__ = [
     "MAX_GENERATED_OBSTACLES",
     "check_count_span",
+    "check_fits_lane",
     "check_robot_room",
     "clear_of",
     "put",
@@ -72,3 +73,23 @@ def check_robot_room(cfg: Any, room: float, scenario: str) -> None:
             f"robot_radius = {cfg.robot.radius:g} m is too large for {scenario}: its start "
             f"and goal are {room:g} m from a wall; robot_radius must be below {room:g} m"
         )
+
+
+def check_fits_lane(vehicle_radius: Any, lane_width: float, strict: bool = False) -> float:
+    """``vehicle_radius`` [m] as a float, in (0, inf) and at most (``strict``: below) half
+    the (checked) ``lane_width`` [m]; the relation's message names both fields, since
+    either may be the one set.
+
+    Raises:
+        ValueError: naming the field and its range.
+    """
+    radius = check_real("vehicle_radius", vehicle_radius, 0.0, math.inf, low_open=True)
+    half = 0.5 * lane_width
+    if radius > half or (strict and radius == half):
+        above, below = (">", "<") if strict else ("≥", "≤")
+        raise ValueError(
+            f"lane_width = {lane_width:g} m and vehicle_radius = {radius:g} m: a vehicle must "
+            f"fit its lane, lane_width {above} 2 × vehicle_radius = {2 * radius:g} m (or "
+            f"vehicle_radius {below} lane_width / 2 = {half:g} m)"
+        )
+    return radius

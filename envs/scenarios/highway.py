@@ -26,7 +26,7 @@ import numpy as np
 from envs.base import Layout, VoGymEnv
 from envs.config import EnvConfig
 from envs.motion import ConstantVelocity
-from envs.scenarios._common import clear_of, put
+from envs.scenarios._common import check_fits_lane, clear_of, put
 from vo_gym.validation import check_finite_array, check_real, check_span
 
 __all__ = ["HighwayRampConfig", "HighwayRampEnv"]
@@ -78,13 +78,7 @@ class HighwayRampConfig(EnvConfig):
             "lane_speeds",
             tuple(check_real(f"lane_speeds[{i}]", s, 0.0, 100.0) for i, s in enumerate(speeds)),
         )
-        put(
-            self,
-            "vehicle_radius",
-            check_real(
-                "vehicle_radius", self.vehicle_radius, 0.0, self.lane_width / 2, low_open=True
-            ),
-        )
+        put(self, "vehicle_radius", check_fits_lane(self.vehicle_radius, self.lane_width))
         put(
             self,
             "gap_range",
@@ -106,9 +100,11 @@ class HighwayRampConfig(EnvConfig):
             if not off_road:
                 raise ValueError(
                     f"{name} = ({x:g}, {y:g}) with robot_radius = {r:g} m touches the "
-                    "lanes' vehicles (y from "
+                    f"lanes' vehicles ({len(self.lane_speeds)} lanes of lane_width = "
+                    f"{self.lane_width:g} m, vehicle_radius = {self.vehicle_radius:g} m: y from "
                     f"{band[0]:g} to {band[1] + self.vehicle_radius:g} m); the robot "
-                    f"starts and exits off the road: move {name} or lower robot_radius"
+                    f"starts and exits off the road: move {name}, or lower robot_radius, "
+                    "lane_width or vehicle_radius"
                 )
             put(self, name, (x, y))
         bottom = min(self.start[1], 0.0) - WALL_MARGIN

@@ -64,7 +64,7 @@ import numpy as np
 from envs.base import Layout, VoGymEnv
 from envs.config import EnvConfig
 from envs.motion import ConstantVelocity
-from envs.scenarios._common import put
+from envs.scenarios._common import check_fits_lane, put
 from vo_gym.validation import check_finite_array, check_real
 
 __all__ = ["HighwayPaperConfig", "HighwayPaperEnv", "straight_line_time"]
@@ -121,18 +121,7 @@ class HighwayPaperConfig(EnvConfig):
             "vehicle_speeds",
             tuple(check_real(f"vehicle_speeds[{i}]", s, 0.0, 20.0) for i, s in enumerate(speeds)),
         )
-        put(
-            self,
-            "vehicle_radius",
-            check_real(
-                "vehicle_radius",
-                self.vehicle_radius,
-                0.0,
-                0.5 * self.lane_width,
-                low_open=True,
-                high_open=True,
-            ),
-        )
+        put(self, "vehicle_radius", check_fits_lane(self.vehicle_radius, self.lane_width, True))
         put(self, "lag", check_real("lag", self.lag, -10.0, 10.0))
         put(self, "jitter", check_real("jitter", self.jitter, 0.0, 0.9))
         r = self.robot.radius
@@ -149,10 +138,35 @@ class HighwayPaperConfig(EnvConfig):
                 edge = road_low if below else road_high
                 raise ValueError(
                     f"{name} = ({x:g}, {y:g}) with robot_radius = {r:g} m must lie {side} the "
-                    f"vehicles' band (the robot's disc clear of y = {edge:g} m): move {name} "
-                    "or lower robot_radius"
+                    f"vehicles' band ({N_LANES} lanes of lane_width = {self.lane_width:g} m, "
+                    f"vehicle_radius = {self.vehicle_radius:g} m: the robot's disc clear of "
+                    f"y = {edge:g} m): move {name}, or lower robot_radius, lane_width or "
+                    "vehicle_radius"
                 )
             put(self, name, (x, y))
+        self._check_vehicle_starts()
+
+    def _check_vehicle_starts(self) -> None:
+        """Refuse a robot so slow that a vehicle would start beyond the arena's limit: each
+        starts upstream of where the robot's straight line crosses its lane, by its speed
+        times the robot's time to get there (plus ``lag``), jitter at its largest."""
+        start, goal = np.array(self.start, float), np.array(self.exit, float)
+        line = goal - start
+        spec = self.robot
+        grow = (1.0 + self.jitter) ** 2
+        for lane, speed in enumerate(self.vehicle_speeds):
+            frac = ((lane + 0.5) * self.lane_width - start[1]) / line[1]
+            t_robot = straight_line_time(
+                frac * float(np.hypot(*line)), spec.max_speed, spec.max_accel
+            )
+            offset = speed * (t_robot + self.lag) * grow
+            if not offset <= _COORD_LIMIT:
+                raise ValueError(
+                    f"max_speed = {spec.max_speed:g} m/s and max_accel = {spec.max_accel:g} "
+                    f"m/s² take the robot {t_robot:.3g} s to reach lane {lane}, so its vehicle "
+                    f"would start {offset:.3g} m upstream (at most {_COORD_LIMIT:g} m): raise "
+                    "max_speed or max_accel, or lower vehicle_speeds or lag"
+                )
 
 
 class HighwayPaperEnv(VoGymEnv):
