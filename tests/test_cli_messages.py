@@ -112,3 +112,24 @@ def test_benchmark_help_lists_every_shipped_suite(capsys) -> None:
     assert len(available_suites()) == 6
     for name in available_suites():
         assert name in text.replace("- ", "-"), name
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        ([*EVAL, "-e", "max_speed=1e-320"], "max_speed (GBMSpec.max_wheel_speed) must be in [1e-"),
+        ([*EVAL, "-e", "max_accel=1e-320"], "max_accel (GBMSpec.max_wheel_accel) must be in [1e-"),
+        (
+            ["eval", "--planner", "vo", "--env", "vo_gym/HighwayRamp-v1", "-n", "1", "-q",
+             "-e", "lane_width=1e-320"],
+            "lane_width = 9.99989e-321 m and vehicle_radius = 0.4 m",
+        ),
+        (
+            [*EVAL, "-e", "reward_weights={'smoothness': 1e308}"],
+            "reward_weights.smoothness must be in [-1e+06, 1e+06], got 1e+308",
+        ),
+    ],
+    ids=["denormal-max_speed", "denormal-max_accel", "denormal-lane_width", "huge-weight"],
+)  # fmt: skip
+def test_fuzz_edges_name_the_field_set_from_the_cli(capsys, argv, expected) -> None:
+    assert expected in _error(capsys, argv)
