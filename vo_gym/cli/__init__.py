@@ -14,7 +14,8 @@
 
 Exit codes: 0 success; 1 ``experiment``: a claim of the experiment failed; 2 usage
 error (bad option or option value, unknown env or planner, missing model or recording,
-an ``--out`` that cannot be written), reported as one line on stderr before any work.
+an ``--out`` that cannot be written), reported as one line on stderr before any work,
+or a missing extra (the line says what to ``pip install``).
 """
 
 from __future__ import annotations
@@ -269,6 +270,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
             people=args.people_model,
             robot_visible=args.visible,
             n_jobs=args.jobs,
+            progress=not args.quiet,
         )
         default_test = args.people == 5 and args.people_model == "orca" and not args.visible
         table = crowdnav.format_crowdnav_table(rows, published=default_test)
@@ -498,5 +500,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except ValueError as exc:  # UsageError is one
+        _report(f"vo-gym {args.command}: error: {exc}", stream=sys.stderr)
+        return EXIT_USAGE
+    except ImportError as exc:  # a missing extra; our messages say what to install
+        if "pip install" not in str(exc):
+            raise
         _report(f"vo-gym {args.command}: error: {exc}", stream=sys.stderr)
         return EXIT_USAGE
