@@ -44,6 +44,7 @@ from gymnasium.vector.utils import batch_space
 
 import vo_gym
 from envs.base import _OBS_BOUND, VoGymEnv
+from envs.episode import step_time
 from envs.motion.kinematic import ConstantVelocity
 from envs.motion.scurve import SCurve
 from envs.world import WorldBatch
@@ -190,8 +191,8 @@ class VoGymVectorEnv(VectorEnv):
         self._yaw_rate = np.zeros(n)
         self._last_cmd = np.zeros((2, n))
         self._prev_distance = np.zeros(n)
-        self._time = np.zeros(n)
         self._steps = np.zeros(n, dtype=np.int64)
+        self._clock = np.zeros(1)  # step_time(k, dt) for k = 0, 1, ... (grown on demand)
         self._waypoint = np.zeros((2, n))
         self._waypoints: list[np.ndarray] = [np.zeros((1, 2))] * n
         self._waypoint_index = np.zeros(n, dtype=np.int64)
@@ -343,7 +344,6 @@ class VoGymVectorEnv(VectorEnv):
         self._yaw_rate[i] = ep.yaw_rate
         self._last_cmd[:, i] = ep.last_velocity_cmd
         self._prev_distance[i] = ep.prev_goal_distance
-        self._time[i] = ep.time
         self._steps[i] = 0
         self._waypoints[i] = ep.waypoints
         self._waypoint_index[i] = ep.waypoint_index
@@ -505,7 +505,6 @@ class VoGymVectorEnv(VectorEnv):
         self._velocity[0] = wx
         self._velocity[1] = wy
         self._yaw_rate[...] = w
-        self._time += dt
         self._steps += 1
         x, y = self._x, self._y
         # --- route (VoGymEnv._update_route)
@@ -555,7 +554,7 @@ class VoGymVectorEnv(VectorEnv):
         infos["rewards"], infos["_rewards"] = rewards_info, active.copy()
         infos["is_success"], infos["_is_success"] = reached & ~collided, active.copy()
         infos["clearance"], infos["_clearance"] = self._clearance(), active.copy()
-        infos["time"], infos["_time"] = self._time.copy(), active.copy()
+        infos["time"], infos["_time"] = self._reported_time(), active.copy()
         ended_mask = terminated | truncated
         ended = np.flatnonzero(ended_mask)
         if ended.size:
@@ -693,6 +692,15 @@ class VoGymVectorEnv(VectorEnv):
             float(self._wheels[1, i]),
             float(self._wheels[3, i]),
         )
+
+    def _reported_time(self) -> np.ndarray:
+        """Each copy's ``info["time"]`` [s]: :func:`envs.episode.step_time` of its steps,
+        as the single env reports it, read from a table grown as episodes lengthen."""
+        longest = int(self._steps.max(initial=0))
+        if longest >= self._clock.size:
+            size = max(2 * self._clock.size, longest + 1)
+            self._clock = np.array([step_time(k, self._dt) for k in range(size)])
+        return self._clock[self._steps]
 
     def _clearance(self) -> np.ndarray:
         """envs.sensing.clearance of every copy [m] (the same floats)."""
