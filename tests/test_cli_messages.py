@@ -52,14 +52,15 @@ def test_check_hyperparameters_accepts_every_shipped_default() -> None:
 
 
 @pytest.mark.parametrize(
-    ("option", "field"),
-    [("max_speed=-1", "max_wheel_speed"), ("max_accel=0", "max_wheel_accel"),
-     ("robot_radius=-0.1", "radius")],
+    ("option", "field", "span"),
+    [("max_speed=-1", "max_wheel_speed", "[1e-06, inf)"),
+     ("max_accel=0", "max_wheel_accel", "[1e-06, inf)"),
+     ("robot_radius=-0.1", "radius", "(0, inf)")],
 )  # fmt: skip
-def test_a_bad_robot_alias_names_the_option_typed(capsys, option: str, field: str) -> None:
+def test_a_bad_robot_alias_names_the_option_typed(capsys, option, field, span) -> None:
     err = _error(capsys, [*EVAL, "-e", option])
     typed = option.split("=")[0]
-    assert f"{typed} (GBMSpec.{field}) must be in (0, inf)" in err
+    assert f"{typed} (GBMSpec.{field}) must be in {span}" in err
 
 
 @pytest.mark.parametrize(
