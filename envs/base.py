@@ -167,8 +167,8 @@ class VoGymEnv(gym.Env):
 
     @property
     def control_spec(self) -> ControlSpec:
-        """What a policy may know: robot model and limits, control period, action mode, K
-        and the declared sensor noise."""
+        """What a policy may know: robot model, kinematics and limits, control period,
+        action mode, K and the declared sensor noise."""
         cfg = self.config
         return ControlSpec(
             cfg.robot,
@@ -178,7 +178,13 @@ class VoGymEnv(gym.Env):
             obstacle_slots=cfg.max_obstacles,
             position_noise=cfg.position_noise,
             velocity_noise=cfg.velocity_noise,
+            kinematics=self._kinematics(),
         )
+
+    def _kinematics(self) -> str:
+        """How the robot realises a command (:data:`vo_gym.interface.KINEMATICS`): the
+        GBM's wheels; a scenario with another robot model overrides this."""
+        return "gbm"
 
     @property
     def physics_substeps(self) -> int:

@@ -68,7 +68,7 @@ CASES = {
         *["-o", "horizon='a'", "--out", "{out}"],
     ],
     "ppo-no-shipped-model": [
-        *["eval", "--planner", "ppo", "--env", "vo_gym/Crowd-v0", "-n", "1", "-q"],
+        *["eval", "--planner", "ppo", "--env", "vo_gym/Crowd-v1", "-n", "1", "-q"],
         *["--out", "{out}"],
     ],
     "ppo-missing-path": [
@@ -116,17 +116,18 @@ def test_bad_command_lines_exit_2_with_one_line_and_write_nothing(
 
 
 def test_sac_without_a_model_gives_the_cli_hint(capsys) -> None:
-    code = cli.main(["eval", "--planner", "sac", "--env", "vo_gym/Crowd-v0", "-n", "1"])
+    code = cli.main(["eval", "--planner", "sac", "--env", "vo_gym/Crowd-v1", "-n", "1"])
     err = capsys.readouterr().err
     assert code == 2
-    assert "-o path=DIR/model.zip" in err and "vo-gym train sac vo_gym/Crowd-v0" in err
+    assert "-o path=DIR/model.zip" in err and "vo-gym train sac vo_gym/Crowd-v1" in err
     assert "path='" not in err and "vo_gym.rl.train(" not in err  # not Python syntax
 
 
 def test_a_model_on_an_env_of_other_slots_says_what_it_was_trained_with(capsys) -> None:
     pytest.importorskip("stable_baselines3")
-    # the shipped crowd model is CrowdNav's setting (5 slots); plain Crowd-v0 has 20
-    code = cli.main(["eval", "--planner", "ppo", "--env", "vo_gym/Crowd-v0", "-n", "1"])
+    # the shipped crowd model (trained on Crowd-v0, used for Crowd-v1) is CrowdNav's
+    # setting (5 slots); plain Crowd-v1 has 20
+    code = cli.main(["eval", "--planner", "ppo", "--env", "vo_gym/Crowd-v1", "-n", "1"])
     err = capsys.readouterr().err
     assert code == 2 and "incompatible observation space" in err
     assert "trained on vo_gym/Crowd-v0 with" in err and "'max_obstacles': 5" in err

@@ -1,4 +1,4 @@
-"""vo_gym/Crowd-v0, the reactive people of envs.motion.crowd and vo_gym.experiments.crowdnav."""
+"""vo_gym/Crowd-v1, the reactive people of envs.motion.crowd and vo_gym.experiments.crowdnav."""
 
 from __future__ import annotations
 
@@ -63,7 +63,7 @@ def test_norms_are_numpys_linalg_norm_bit_for_bit() -> None:
 
 
 def test_case_reset_leaves_global_state_alone() -> None:
-    env = gym.make("vo_gym/Crowd-v0")
+    env = gym.make("vo_gym/Crowd-v1")
     np.random.seed(7)  # noqa: NPY002 - the legacy global stream is the subject
     before = np.random.random()  # noqa: NPY002 - the legacy global stream is the subject
     np.random.seed(7)  # noqa: NPY002 - the legacy global stream is the subject
@@ -90,7 +90,7 @@ def test_square_case_sides() -> None:
 
 
 def test_seeded_reset_is_reproducible_and_differs_from_cases() -> None:
-    env = gym.make("vo_gym/Crowd-v0")
+    env = gym.make("vo_gym/Crowd-v1")
     a = env.unwrapped.world_state() if env.reset(seed=4) else None
     b = env.unwrapped.world_state() if env.reset(seed=4) else None
     np.testing.assert_array_equal(a["obstacle_positions"], b["obstacle_positions"])
@@ -277,7 +277,7 @@ def test_social_force_people_cross_without_overlap() -> None:
 def test_env_checkers(overrides: dict) -> None:
     from gymnasium.utils.env_checker import check_env
 
-    env = gym.make("vo_gym/Crowd-v0", **overrides)
+    env = gym.make("vo_gym/Crowd-v1", **overrides)
     check_env(env.unwrapped, skip_render_check=True)
     _, info = env.reset(seed=0)
     assert info["danger"] is False
@@ -291,9 +291,9 @@ def test_env_checkers(overrides: dict) -> None:
 
 def test_bad_config_names_the_field() -> None:
     with pytest.raises(ValueError, match="n_people"):
-        gym.make("vo_gym/Crowd-v0", n_people=30)
+        gym.make("vo_gym/Crowd-v1", n_people=30)
     with pytest.raises(ValueError, match="rules"):
-        gym.make("vo_gym/Crowd-v0", rules="cadrl")
+        gym.make("vo_gym/Crowd-v1", rules="cadrl")
 
 
 def test_metrics_as_crowdnavs_explorer() -> None:

@@ -56,7 +56,7 @@ def test_a_known_avoidable_collision_is_avoided() -> None:
 
 
 def test_a_reactive_crowd_is_refused() -> None:
-    env = gym.make("vo_gym/Crowd-v0")
+    env = gym.make("vo_gym/Crowd-v1")
     env.reset(seed=0)
     with pytest.raises(ValueError, match="ignore the robot"):
         true_future(env)

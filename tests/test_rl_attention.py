@@ -74,7 +74,7 @@ def test_hyperparameters_file_documents_the_reward_weights(algo: str) -> None:
     data = read_hyperparameters(algo)
     assert set(data) == {"algorithm", "policy", "reward_weights"}
     assert set(data["policy"]) == set(POLICIES)
-    for env_id in (CROSSING, "vo_gym/SCurve-v1", "vo_gym/Crowd-v0"):
+    for env_id in (CROSSING, "vo_gym/SCurve-v1", "vo_gym/Crowd-v1"):
         env = gym.make(env_id)
         assert asdict(env.unwrapped.config.reward_weights) == reward_weights_used(algo)
         env.close()
@@ -364,7 +364,7 @@ def test_cli_policy_option(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
 def test_crowd_attention_model_runs_heldout_and_crowdnav_cases(
     tmp_path: Path, robot_model: str
 ) -> None:
-    """Crowd-v0 with CrowdNav's test set-up (its rules, invisible people, K = 5 slots;
+    """Crowd-v1 with CrowdNav's test set-up (its rules, invisible people, K = 5 slots;
     the holonomic robot, and the GBM): training, the held-out evaluation, and (for the
     holonomic robot, CrowdNav's own) CrowdNav's test cases."""
     pytest.importorskip("stable_baselines3")
@@ -375,7 +375,7 @@ def test_crowd_attention_model_runs_heldout_and_crowdnav_cases(
 
     kwargs = {**CROWD_KWARGS, "robot_model": robot_model}
     path = train(
-        "ppo", "vo_gym/Crowd-v0", 128, seed=0, out_dir=tmp_path, progress=False,
+        "ppo", "vo_gym/Crowd-v1", 128, seed=0, out_dir=tmp_path, progress=False,
         eval_freq=0, checkpoint_freq=0, hyperparameters=TINY_PPO, policy="attention",
         env_kwargs=kwargs,
     )  # fmt: skip
@@ -401,18 +401,18 @@ def test_shipped_attention_models_have_their_own_names(tmp_path: Path, monkeypat
 
     assert "ppo-attention" in planners.available() and "sac-attention" in planners.available()
     monkeypatch.setattr(rl, "MODELS_DIR", tmp_path)
-    assert rl.default_model_path("ppo", "vo_gym/Crowd-v0", "attention") == (
-        tmp_path / "ppo-attention_Crowd-v0.zip"
+    assert rl.default_model_path("ppo", "vo_gym/Crowd-v1", "attention") == (
+        tmp_path / "ppo-attention_Crowd-v1.zip"
     )
-    assert rl.default_model_path("ppo", "vo_gym/Crowd-v0") == tmp_path / "ppo_Crowd-v0.zip"
+    assert rl.default_model_path("ppo", "vo_gym/Crowd-v1") == tmp_path / "ppo_Crowd-v1.zip"
     (tmp_path / "ppo-attention_Crossing-v0.zip").write_bytes(b"")  # an older version only
     assert rl.default_model_path("ppo", "vo_gym/Crossing-v1", "attention").name == (
         "ppo-attention_Crossing-v0.zip"
     )
     assert rl.default_model_path("ppo", "vo_gym/Crossing-v1").name == "ppo_Crossing-v1.zip"
     with pytest.raises(ValueError, match="policy must be one of"):
-        rl.default_model_path("ppo", "vo_gym/Crowd-v0", "transformer")
-    env = gym.make("vo_gym/Crowd-v0")
-    with pytest.raises(FileNotFoundError, match=r"ppo-attention_Crowd-v0\.zip.*--policy attention"):
+        rl.default_model_path("ppo", "vo_gym/Crowd-v1", "transformer")
+    env = gym.make("vo_gym/Crowd-v1")
+    with pytest.raises(FileNotFoundError, match=r"ppo-attention_Crowd-v1\.zip.*--policy attention"):
         planners.make("ppo-attention", env)
     env.close()

@@ -62,7 +62,7 @@ ENV_IDS: dict[str, tuple[str, int]] = {
     "vo_gym/HighwayPaper-v0": ("envs.scenarios.highway_paper:HighwayPaperEnv", 200),
     "vo_gym/Irregular-v1": ("envs.scenarios.irregular:IrregularEnv", 400),
     "vo_gym/Replay-v1": ("envs.scenarios.replay:ReplayEnv", 400),
-    "vo_gym/Crowd-v0": ("envs.scenarios.crowd:CrowdEnv", 100),  # 25 s at dt 0.25 s
+    "vo_gym/Crowd-v1": ("envs.scenarios.crowd:CrowdEnv", 100),  # 25 s at dt 0.25 s
     "vo_gym/SharpTurn-v0": ("envs.scenarios.sharp_turn:SharpTurnEnv", 400),
 }
 

@@ -60,6 +60,7 @@ from vo_gym.gbm import GBMSpec
 __all__ = [
     "ACTION_MODES",
     "ACTION_SIZES",
+    "KINEMATICS",
     "OBSTACLE_FIELDS",
     "ROBOT_FIELDS",
     "STATIC_FIELDS",
@@ -99,6 +100,12 @@ wheels: (steer_front, steer_rear, speed_front, speed_rear) targets."""
 ACTION_SIZES: dict[str, int] = {"velocity": 2, "twist": 3, "wheels": 4}
 """Length of the action vector in each of :data:`ACTION_MODES`."""
 
+KINEMATICS: tuple[str, ...] = ("gbm", "holonomic")
+"""How the driven robot realises a velocity command: ``gbm``, through the GBM's steered
+and driven wheels (:class:`vo_gym.gbm.WheelController`, limited steering rate and wheel
+acceleration); ``holonomic``, at once, any velocity in the speed disc each step (as
+CrowdNav's holonomic robot)."""
+
 
 @dataclass(frozen=True)
 class ControlSpec:
@@ -116,6 +123,9 @@ class ControlSpec:
             positions [m] (0 when exact).
         velocity_noise: declared std of the Gaussian noise on measured obstacle
             velocities [m/s] (0 when exact).
+        kinematics: how the robot realises a command, one of :data:`KINEMATICS`. With
+            ``"holonomic"`` only ``robot``'s radius and top speed describe the robot (its
+            wheel limits do not apply), and the action mode is ``"velocity"``.
     """
 
     robot: GBMSpec
@@ -125,6 +135,23 @@ class ControlSpec:
     obstacle_slots: int | None = None
     position_noise: float = 0.0
     velocity_noise: float = 0.0
+    kinematics: str = "gbm"
+
+    def __post_init__(self) -> None:
+        if self.kinematics not in KINEMATICS:
+            raise ValueError(
+                f"ControlSpec.kinematics must be one of {list(KINEMATICS)}, got {self.kinematics!r}"
+            )
+        if self.kinematics == "holonomic" and self.action_mode != "velocity":
+            raise ValueError(
+                "ControlSpec.action_mode must be 'velocity' with kinematics='holonomic', got "
+                f"{self.action_mode!r}"
+            )
+
+    @property
+    def holonomic(self) -> bool:
+        """True when any velocity of the speed disc is reached in one step."""
+        return self.kinematics == "holonomic"
 
     @property
     def action_size(self) -> int:
@@ -138,8 +165,25 @@ class ControlSpec:
 
     @property
     def max_accel(self) -> float:
-        """Top body acceleration [m/s^2]."""
+        """Top body acceleration [m/s^2], as the point model reads it: a velocity changes by
+        at most ``max_accel * dt`` [m/s] in one control step.
+
+        GBM: the wheels' acceleration limit (the point model is an approximation of the
+        GBM's reachable set, :mod:`vo_gym.reachable`). Holonomic: ``2 * max_speed / dt``,
+        the speed disc's diameter per step, so that the point model's disc around any
+        velocity of the speed disc holds the whole speed disc, which is exactly what the
+        robot can reach (:class:`vo_gym.reachable.HolonomicReach`).
+        """
+        if self.kinematics == "holonomic":
+            return 2.0 * self.robot.max_speed / self.dt
         return self.robot.max_accel
+
+    @property
+    def max_velocity_change(self) -> float:
+        """The largest velocity change of one control step [m/s]: ``max_accel * dt``."""
+        if self.kinematics == "holonomic":
+            return 2.0 * self.robot.max_speed
+        return self.robot.max_accel * self.dt
 
     @property
     def radius(self) -> float:

@@ -32,6 +32,11 @@ wheel's state stands for both: an approximation, stated here and in
 :func:`realise` runs the controller along a sequence of velocity commands and returns the
 velocities reached and the wheel state after each step: the horizon propagation of
 VO-MPC's ``robot_model="gbm"``.
+
+The holonomic robot (:attr:`ControlSpec.kinematics` ``"holonomic"``, e.g. Crowd's
+``robot_model="holonomic"``) applies its command at once: from any velocity, one step
+reaches exactly the speed disc |v| ≤ max_speed (:class:`HolonomicReach`).
+:func:`one_step_reach` gives the set the spec states, for either robot.
 """
 
 from __future__ import annotations
@@ -48,8 +53,10 @@ from vo_gym.validation import check_real
 __all__ = [
     "ANGLE_MARGIN",
     "PLANNING_MODELS",
+    "HolonomicReach",
     "TranslationReach",
     "observed_reach",
+    "one_step_reach",
     "realise",
     "translation_reach",
 ]
@@ -152,6 +159,66 @@ class TranslationReach:
         return self.distance(velocity) <= tol
 
 
+@dataclass(frozen=True)
+class HolonomicReach:
+    """World-frame velocities a holonomic robot reaches in one step: the speed disc.
+
+    D = {v : |v| ≤ max_speed}, from any current velocity (the command is applied at once).
+    The same methods as :class:`TranslationReach`, so VO samples either the same way.
+
+    Attributes:
+        max_speed: top speed, the disc's radius [m/s].
+        velocity: the current velocity (2,) [m/s] (row 0 of :meth:`candidates`).
+    """
+
+    max_speed: float
+    velocity: tuple[float, float] = (0.0, 0.0)
+
+    def current(self) -> np.ndarray:
+        """The current velocity, pulled onto the speed circle if beyond it (2,) [m/s]."""
+        return self.closest(np.array(self.velocity, dtype=np.float64))
+
+    def braking(self) -> np.ndarray:
+        """The reachable velocity closest to zero: zero itself (2,) [m/s]."""
+        return np.zeros(2)
+
+    def closest(self, target: np.ndarray) -> np.ndarray:
+        """The point of D closest to ``target`` (2,) [m/s]: itself, or its radial
+        projection onto the speed circle."""
+        x = np.array(target, dtype=np.float64).reshape(2)
+        speed = math.hypot(x[0], x[1])
+        if speed > self.max_speed:
+            x *= self.max_speed / speed
+        return x
+
+    def grid(self, speeds: int, angles: int) -> np.ndarray:
+        """``speeds``·``angles`` points (M, 2) [m/s] of D on a polar grid about the
+        origin: ``speeds`` rings at radii k/speeds·max_speed (k = 1..speeds) of
+        ``angles`` directions each, odd rings turned by half an angular step."""
+        if speeds < 1 or angles < 1:
+            raise ValueError(f"speeds and angles must be >= 1, got {speeds}, {angles}")
+        radius = self.max_speed * np.arange(1, speeds + 1, dtype=np.float64) / speeds
+        phase = 0.5 * (np.arange(speeds) % 2)
+        theta = (np.arange(angles)[None, :] + phase[:, None]) * (_TWO_PI / angles)
+        grid = radius[:, None, None] * np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+        return grid.reshape(-1, 2)
+
+    def candidates(self, ideal: np.ndarray, speeds: int, angles: int) -> np.ndarray:
+        """VO's reachable velocities (3 + speeds·angles, 2) [m/s]: rows 0, 1, 2 the current,
+        braking and closest-to-``ideal`` velocities, then :meth:`grid`."""
+        head = np.stack([self.current(), self.braking(), self.closest(ideal)])
+        return np.concatenate([head, self.grid(speeds, angles)], axis=0)
+
+    def distance(self, velocity: np.ndarray) -> np.ndarray:
+        """Distance of each of ``velocity`` (..., 2) [m/s] to D [m/s]; 0 inside."""
+        v = np.asarray(velocity, dtype=np.float64)
+        return np.maximum(np.hypot(v[..., 0], v[..., 1]) - self.max_speed, 0.0)
+
+    def contains(self, velocity: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+        """Whether each of ``velocity`` (..., 2) [m/s] is within ``tol`` [m/s] of D."""
+        return self.distance(velocity) <= tol
+
+
 def translation_reach(
     spec: GBMSpec, heading: float, steer: float, speed: float, dt: float
 ) -> TranslationReach:
@@ -186,6 +253,15 @@ def observed_reach(obs: Observation, spec: ControlSpec) -> TranslationReach:
     vmax = spec.robot.max_wheel_speed
     speed = min(max(speed, -vmax), vmax)  # float32 rounding may exceed the limit by 1 ulp
     return translation_reach(spec.robot, obs.heading, float(obs.steer[0]), speed, spec.dt)
+
+
+def one_step_reach(obs: Observation, spec: ControlSpec) -> TranslationReach | HolonomicReach:
+    """The velocities the spec's robot reaches in one control step from ``obs``: the
+    speed disc for ``kinematics="holonomic"``, else the GBM's :func:`observed_reach`."""
+    if spec.kinematics == "holonomic":
+        vx, vy = (float(c) for c in obs.velocity)
+        return HolonomicReach(spec.max_speed, (vx, vy))
+    return observed_reach(obs, spec)
 
 
 def realise(

@@ -1,4 +1,4 @@
-"""``vo_gym/Crowd-v0``: CrowdNav's crowd scenes (Chen et al., "Crowd-Robot Interaction",
+"""``vo_gym/Crowd-v1``: CrowdNav's crowd scenes (Chen et al., "Crowd-Robot Interaction",
 ICRA 2019), rule for rule.
 
 The robot drives from (0, −4) to (0, 4) among ``n_people`` people who cross the
@@ -315,6 +315,10 @@ class CrowdEnv(VoGymEnv):
     def _time_limit(self) -> float:
         # the last step's clock may read k·dt a hair below time_limit
         return self.config.time_limit - 1e-9 * self.config.dt
+
+    def _kinematics(self) -> str:
+        """``"holonomic"`` with ``robot_model="holonomic"``, else the GBM's ``"gbm"``."""
+        return "holonomic" if self.config.robot_model == "holonomic" else "gbm"
 
     # ------------------------------------------------------------------ step pieces
 

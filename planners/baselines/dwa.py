@@ -2,7 +2,9 @@
 reachable velocities.
 
 The GBM translates in any direction, so its dynamic window is the disc of velocities
-within ``max_accel``·dt of the current one, inside the top-speed disc. It is sampled
+within the spec's ``max_velocity_change`` (``max_accel``·dt; for a holonomic robot the
+speed disc's diameter, so the whole speed disc) of the current one, inside the top-speed
+disc. It is sampled
 on a polar grid; each sample is held for ``horizon`` seconds against obstacles moving
 at their measured velocity, and scored by progress toward the goal, the smallest
 clearance and the speed (the weights of the original paper's heading, distance and
@@ -81,7 +83,7 @@ class DWAPlanner(Planner):
     def _plan(self, obs: Observation) -> np.ndarray:
         spec = self.spec
         samples = dynamic_window(
-            obs.velocity, spec.max_speed, spec.max_accel * spec.dt, self.rings, self.spokes
+            obs.velocity, spec.max_speed, spec.max_velocity_change, self.rings, self.spokes
         )
         ideal = ideal_velocity(obs, spec)
         self.debug.ideal_velocity = ideal

@@ -149,7 +149,9 @@ class MPCPlanner(Planner):
         self._solver = ca.nlpsol("mpc", "ipopt", nlp, opts)
         # the distance violations (K·N,) [m²] of velocities v (2N,) for the slack guess
         self._violation = ca.Function("violation", [ca.vec(v), p], [ca.vertcat(*violations)])
-        vmax, dvmax = self.spec.max_speed, self.spec.max_accel * dt
+        # the spec's velocity change per control step (the whole speed disc's diameter for
+        # a holonomic robot)
+        vmax, dvmax = self.spec.max_speed, self.spec.max_velocity_change
         self._vmax, self._dvmax = vmax, dvmax
         self._ubg = np.concatenate((np.full(n, vmax**2), np.full(n, dvmax**2), np.zeros(k * n)))
         self._lbg = np.concatenate((np.zeros(2 * n), np.full(k * n, -np.inf)))

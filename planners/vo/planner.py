@@ -11,6 +11,9 @@ One step of the method, as in the paper:
    velocity closest to zero) and the reachable velocity closest to the ideal velocity.
    With ``robot_model="gbm"`` RV is instead the GBM's exact one-step reachable set from
    the observed wheel state (:mod:`vo_gym.reachable`), with the same three rows first.
+   For a holonomic robot (``spec.kinematics == "holonomic"``) RV is the whole speed disc
+   (:class:`vo_gym.reachable.HolonomicReach`), sampled on the same polar grid about the
+   origin; ``robot_model="gbm"`` is refused there (the robot has no wheels to model).
 2. **Reachable avoidance velocities RAV** = RV minus the union of the truncated velocity
    obstacles VO^tau of all observed obstacles, with combined radius robot radius +
    obstacle radius + ``safety_margin``, and of the static geometry the observation
@@ -63,7 +66,12 @@ from vo_gym.geometry import (
     vo_value,
 )
 from vo_gym.interface import ControlSpec, Observation
-from vo_gym.reachable import PLANNING_MODELS, TranslationReach, observed_reach
+from vo_gym.reachable import (
+    PLANNING_MODELS,
+    HolonomicReach,
+    TranslationReach,
+    observed_reach,
+)
 from vo_gym.validation import check_choice, check_int, check_real, replace_fields
 from vo_gym.walls import arena_walls, in_wall_vo, wall_vo_value
 
@@ -76,6 +84,7 @@ __all__ = [
     "VOConfig",
     "VOPlanner",
     "VOSelection",
+    "check_robot_model",
     "reachable_velocities",
     "select_velocity",
 ]
@@ -191,6 +200,21 @@ class VOSelection:
 # ---------------------------------------------------------------------------------------
 # Reachable velocities
 # ---------------------------------------------------------------------------------------
+
+
+def check_robot_model(spec: ControlSpec, robot_model: str, owner: str) -> None:
+    """Refuse a planning model the spec's robot does not have: ``robot_model="gbm"`` on a
+    holonomic robot would plan for wheel limits that the driven robot does not obey.
+
+    Raises:
+        ValueError: naming ``owner``'s ``robot_model`` and the accepted value.
+    """
+    if spec.kinematics == "holonomic" and robot_model == "gbm":
+        raise ValueError(
+            f"{owner}.robot_model='gbm' plans for the GBM's wheels, but the spec's robot is "
+            "holonomic (spec.kinematics='holonomic': any velocity of the speed disc each "
+            "step); use robot_model='point', which reads that from the spec"
+        )
 
 
 @functools.lru_cache(maxsize=16)
@@ -370,7 +394,8 @@ def select_velocity(
         static_circles: (S, 3) x, y, radius [m] of static round obstacles, world frame,
             or None: obstacles at rest (after the moving ones in the VO arrays).
         reach: the GBM's reachable set (:func:`vo_gym.reachable.observed_reach`); needed
-            with ``config.robot_model == "gbm"``, which samples RV from it.
+            with ``config.robot_model == "gbm"``, which samples RV from it. For a
+            holonomic spec RV is the speed disc (``reach`` is not needed).
 
     Returns:
         The chosen velocity with the candidates and the rule that picked it.
@@ -399,7 +424,12 @@ def select_velocity(
             vel = np.concatenate([vel, np.zeros((circles.shape[0], 2))])
             radii = np.concatenate([radii, circles[:, 2]])
     obstacles = Obstacles(rel, vel, radii + (spec.radius + cfg.safety_margin))
-    if cfg.robot_model == "gbm":
+    if spec.kinematics == "holonomic":
+        check_robot_model(spec, cfg.robot_model, "VOConfig")
+        vx, vy = np.asarray(velocity, dtype=np.float64).reshape(2).tolist()
+        disc = HolonomicReach(spec.max_speed, (vx, vy))
+        candidates = disc.candidates(ideal, cfg.grid_rings, cfg.grid_angles)
+    elif cfg.robot_model == "gbm":
         if reach is None:
             raise ValueError("robot_model='gbm' needs reach, the GBM's reachable set")
         candidates = reach.candidates(ideal, cfg.grid_rings, cfg.grid_angles)
@@ -459,6 +489,7 @@ class VOPlanner(Planner):
         if config is not None and not isinstance(config, VOConfig):
             raise ValueError(f"config must be a VOConfig or None, got {type(config).__name__}")
         self.config = VOConfig.from_options(config, **options)
+        check_robot_model(spec, self.config.robot_model, "VOConfig")
         self.last_selection: VOSelection | None = None
 
     def _reset(self, seed: int | None) -> None:
@@ -480,7 +511,9 @@ class VOPlanner(Planner):
             position=obs.position,
             bounds=obs.bounds,
             static_circles=obs.static_circles,
-            reach=observed_reach(obs, self.spec) if self.config.robot_model == "gbm" else None,
+            reach=observed_reach(obs, self.spec)
+            if self.config.robot_model == "gbm" and not self.spec.holonomic
+            else None,
         )
         if selection.fallback:
             self._count_fallback(selection.fallback)

@@ -12,7 +12,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from planners.base import PlanDebug, Planner, ideal_velocity
-from planners.vo import VOConfig, select_velocity
+from planners.vo import VOConfig, check_robot_model, select_velocity
 from planners.vo_mpc.config import FEASIBILITY_TOL, VOMPCConfig
 from planners.vo_mpc.plans import (
     RADIUS_CAP_SLACK,
@@ -29,6 +29,7 @@ from planners.vo_mpc.problem import (
     declared_noise,
     relevant_tracks,
     trusted_steps,
+    velocity_change_limit,
     with_static_circles,
 )
 from planners.vo_mpc.solver import PlanSolver, SolverError, casadi_solvers
@@ -154,6 +155,7 @@ class VOMPCPlanner(Planner):
             raise ValueError(f"config must be a VOMPCConfig or None, got {type(config).__name__}")
         self.config = VOMPCConfig.from_options(config, **options)
         cfg = self.config
+        check_robot_model(spec, cfg.robot_model, "VOMPCConfig")
         self.tracker = ObstacleTracker(declared_noise(cfg.tracker_config(spec.dt), spec))
         self._vo_fallback = VOConfig(
             tau=cfg.tau, safety_margin=cfg.safety_margin, robot_model=cfg.robot_model
@@ -370,7 +372,8 @@ class VOMPCPlanner(Planner):
         step_dt = self.problem.step_dt
         if self.config.robot_model == "gbm":
             return realised_plan(self.spec.robot, obs, step_dt, plan)
-        return within_limits(plan, obs.velocity, self.spec.max_speed, self.spec.max_accel * step_dt)
+        dv_max = velocity_change_limit(self.spec, step_dt)
+        return within_limits(plan, obs.velocity, self.spec.max_speed, dv_max)
 
     def _warm_start(self, velocity: np.ndarray) -> np.ndarray:
         """The previous plan shifted by one step, else the measured v_0 held (2N,) [m/s]."""
@@ -457,7 +460,8 @@ class VOMPCPlanner(Planner):
         least 0) over all N steps; penetrations within :data:`FEASIBILITY_TOL` of the
         least tie, and ties go to the lower cost, then :data:`FALLBACK_ORDER`.
         """
-        n, dv_max = self.problem.n_steps, self.spec.max_accel * self.problem.step_dt
+        n = self.problem.n_steps
+        dv_max = velocity_change_limit(self.spec, self.problem.step_dt)
         candidates: list[tuple[str, np.ndarray]] = []
         # A solved plan may be shifted N-1 times; beyond, only its last velocity is left.
         if self._plan_prev is not None and self._shifts is not None and self._shifts < n - 1:

@@ -34,6 +34,7 @@ __all__ = [
     "relevant_tracks",
     "step_taus",
     "trusted_steps",
+    "velocity_change_limit",
     "with_static_circles",
 ]
 
@@ -111,6 +112,16 @@ def trusted_steps(
     ok = inflation <= trust_inflation
     lead = np.where(ok.all(axis=1), n, np.argmin(ok, axis=1)) if ok.size else np.zeros(0)
     return np.clip(lead, min(min_steps, n), n).astype(np.int64)
+
+
+def velocity_change_limit(spec: ControlSpec, step_dt: float) -> float:
+    """The point model's largest velocity change over one planned step of ``step_dt`` [s]
+    [m/s]: ``max_accel * step_dt`` for the GBM; for a holonomic robot, which reaches any
+    velocity of the speed disc in one step, the disc's diameter ``2 * max_speed`` (a row
+    that never binds within the speed limit)."""
+    if spec.kinematics == "holonomic":
+        return spec.max_velocity_change
+    return spec.max_accel * step_dt
 
 
 def declared_noise(tracker: TrackerConfig, spec: ControlSpec) -> TrackerConfig:
@@ -418,7 +429,7 @@ def _symbolic_problem(cfg: VOMPCConfig, spec: ControlSpec, step_dt: float) -> di
             np.zeros(n * k_slots),
             np.zeros(4 * n),
             np.full(n, spec.max_speed**2),
-            np.zeros(4 * n) if gbm else np.full(n, (spec.max_accel * step_dt) ** 2),
+            np.zeros(4 * n) if gbm else np.full(n, velocity_change_limit(spec, step_dt) ** 2),
         ]
     )
     plan = ca.vec(v)

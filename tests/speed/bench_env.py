@@ -8,7 +8,7 @@ bare pymunk loop holding the same bodies (one space.step per control step, veloc
 set, no sensing, no rewards), and the ratio env / floor; beside them the skeleton, an
 env with Crossing-v1's spaces and step contract that does only the floor's pymunk work
 and what the contract asks (observation and info built, see :class:`SkeletonEnv`):
-skeleton / floor is the share of the ratio the API alone takes. Then ``vo_gym/Crowd-v0`` with
+skeleton / floor is the share of the ratio the API alone takes. Then ``vo_gym/Crowd-v1`` with
 10 and 20 ORCA people (through ``gymnasium.make``, the robot standing still), beside
 the peers measured on this machine with 10 moving agents: IR-SIM (installed with the
 ``crowd`` extra) in the same run, in a subprocess of this interpreter (``--irsim
@@ -387,14 +387,14 @@ def main() -> None:
             f"{med['floor']:>9,.0f}"
         )
         print(f"{n:>9} {rates} {ratio:>10.2f}x {skeleton:>14.2f}x")
-    print("\nvo_gym/Crowd-v0, ORCA people (gymnasium.make), beside peers with 10 agents")
+    print("\nvo_gym/Crowd-v1, ORCA people (gymnasium.make), beside peers with 10 agents")
     crowd = {}
     for n in (10, 20):
         options = {"n_people": n, "max_obstacles": max(n, 10)}
         crowd[n] = interleaved(
-            {"crowd": env_loop("vo_gym/Crowd-v0", False, **options)}, steps, rounds, clock
+            {"crowd": env_loop("vo_gym/Crowd-v1", False, **options)}, steps, rounds, clock
         )["crowd"]
-        print(f"  Crowd-v0, {n} ORCA people: {float(np.median(crowd[n])):,.0f} steps/s")
+        print(f"  Crowd-v1, {n} ORCA people: {float(np.median(crowd[n])):,.0f} steps/s")
     ten = float(np.median(crowd[10]))
     irsim = None
     if args.irsim != "none":
@@ -402,11 +402,11 @@ def main() -> None:
     peers = dict(PEERS_EARLIER)
     if irsim is not None:
         print(f"  IR-SIM, 10 RVO agents, this run: {irsim:,.0f} steps/s")
-        print(f"  Crowd-v0 (10) / IR-SIM, this run: {ten / irsim:.1f}x")
+        print(f"  Crowd-v1 (10) / IR-SIM, this run: {ten / irsim:.1f}x")
         del peers["IR-SIM"]
     for name, rate in peers.items():
         note = textwrap.shorten(f"{name} (earlier measurement, 10 agents, not this run)", 60)
-        print(f"  {note}: {rate:,.0f} steps/s; Crowd-v0 (10) / it: {ten / rate:.1f}x")
+        print(f"  {note}: {rate:,.0f} steps/s; Crowd-v1 (10) / it: {ten / rate:.1f}x")
 
 
 if __name__ == "__main__":

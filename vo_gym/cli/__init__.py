@@ -259,6 +259,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         scenes = [scene.strip() for scene in args.scenes.split(",")]
         checks.crowdnav_check(names, args.people, args.people_model, args.visible, scenes)
         out = None if args.out is None else check_output_dir(args.out)
+        per_case: list[dict[str, object]] = []
         rows = crowdnav.run_crowdnav(
             planners=names,
             scenes=scenes,
@@ -267,6 +268,9 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
             people=args.people_model,
             robot_visible=args.visible,
             n_jobs=args.jobs,
+            on_cases=lambda scene, name, results: per_case.extend(
+                crowdnav.case_rows(scene, name, results)
+            ),
         )
         default_test = args.people == 5 and args.people_model == "orca" and not args.visible
         table = crowdnav.format_crowdnav_table(rows, published=default_test)
@@ -278,7 +282,12 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
 
             write_atomic(out / "crowdnav.csv", csv_text([asdict(row) for row in rows]))
             write_atomic(out / "crowdnav.txt", f"{table}\n")
-            _report(f"wrote {out / 'crowdnav.csv'} and {out / 'crowdnav.txt'}")
+            columns = list(dict.fromkeys(k for row in per_case for k in row))
+            write_atomic(out / "crowdnav_cases.csv", csv_text(per_case, columns))
+            _report(
+                f"wrote {out / 'crowdnav.csv'}, {out / 'crowdnav.txt'} and "
+                f"{out / 'crowdnav_cases.csv'}"
+            )
         return EXIT_OK
     out = args.out or f"results/{args.name}"
     check_output_dir(out)
@@ -409,7 +418,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--out",
         help="output directory (default results/<name>; crowdnav: none, with --out it "
-        "writes crowdnav.csv and crowdnav.txt)",
+        "writes crowdnav.csv, crowdnav.txt and the per-case crowdnav_cases.csv)",
     )
     p.add_argument(
         "--episodes", "-n", type=_non_negative_int, default=None,

@@ -151,7 +151,7 @@ def crowdnav_check(
             ) from None
         try:
             for name in names:
-                check_model(name, {}, "vo_gym/Crowd-v0", hint="crowdnav runs shipped models only")
+                check_model(name, {}, "vo_gym/Crowd-v1", hint="crowdnav runs shipped models only")
                 try:
                     registry.make(name, env)
                 except (TypeError, ValueError, FileNotFoundError) as exc:

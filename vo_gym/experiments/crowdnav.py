@@ -1,4 +1,4 @@
-"""CrowdNav's benchmark (Chen et al., ICRA 2019) on ``vo_gym/Crowd-v0``, scored as
+"""CrowdNav's benchmark (Chen et al., ICRA 2019) on ``vo_gym/Crowd-v1``, scored as
 CrowdNav's explorer scores it, beside the published rows.
 
 Per planner and scene, the 500 test cases (``reset(options={"case": i})``) are run
@@ -27,6 +27,7 @@ __all__ = [
     "PUBLISHED",
     "CaseResult",
     "CrowdNavRow",
+    "case_rows",
     "crowdnav_env",
     "crowdnav_metrics",
     "format_crowdnav_table",
@@ -55,13 +56,16 @@ PUBLISHED: dict[tuple[str, str], tuple[float, float | None, float | None, float 
 @dataclass(frozen=True)
 class CaseResult:
     """One test case: ``outcome`` ("success", "collision", "timeout"), ``time`` at the
-    end [s], ``steps`` and ``danger_steps``."""
+    end [s], ``steps``, ``danger_steps`` and the policy's episode ``counters`` (its
+    ``counters`` property at the end, e.g. VO-MPC's fallbacks and shielded steps; empty
+    for a policy without one)."""
 
     case: int
     outcome: str
     time: float
     steps: int
     danger_steps: int
+    counters: tuple[tuple[str, int], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -92,13 +96,13 @@ def crowdnav_env(
     robot_visible: bool = False,
     **overrides: Any,
 ) -> Any:
-    """``vo_gym/Crowd-v0`` set up as CrowdNav's test: holonomic robot, CrowdNav's rules."""
+    """``vo_gym/Crowd-v1`` set up as CrowdNav's test: holonomic robot, CrowdNav's rules."""
     import gymnasium as gym
 
     import vo_gym  # noqa: F401  (registers the ids)
 
     return gym.make(
-        "vo_gym/Crowd-v0",
+        "vo_gym/Crowd-v1",
         scene=scene,
         n_people=n_people,
         people=people,
@@ -120,7 +124,8 @@ def run_case(env: Any, policy: Any, case: int) -> CaseResult:
         obs, _, terminated, truncated, info = env.step(policy.act(obs))
         steps += 1
         danger += bool(info.get("danger", False))
-    return CaseResult(case, str(info["outcome"]), float(info["time"]), steps, danger)
+    counters = tuple(sorted(dict(getattr(policy, "counters", {}) or {}).items()))
+    return CaseResult(case, str(info["outcome"]), float(info["time"]), steps, danger, counters)
 
 
 def crowdnav_metrics(
@@ -184,6 +189,7 @@ def run_crowdnav(
     make_policy: Callable[[str, Any], Any] | None = None,
     progress: Callable[[CrowdNavRow], None] | None = None,
     n_jobs: int = 1,
+    on_cases: Callable[[str, str, Sequence[CaseResult]], None] | None = None,
 ) -> list[CrowdNavRow]:
     """Run every planner on cases 0 … ``cases`` − 1 of every scene.
 
@@ -195,6 +201,8 @@ def run_crowdnav(
             ``n_jobs=1`` (the workers build their planners with :func:`planners.make`).
         progress: called with each row as it is done.
         n_jobs: worker processes; the cases are cut into chunks of 50 per task.
+        on_cases: called with (scene, planner, the row's case results in case order)
+            as each row is done (e.g. to write them per case).
     """
     planners = list(planners)
     scenes = list(scenes)
@@ -203,7 +211,7 @@ def run_crowdnav(
         raise ValueError("make_policy needs n_jobs=1: workers build planners by name")
     if n_jobs > 1:
         return _run_parallel(
-            planners, scenes, cases, n_people, people, robot_visible, progress, n_jobs
+            planners, scenes, cases, n_people, people, robot_visible, progress, n_jobs, on_cases
         )
     if make_policy is None:
         import planners as planner_registry
@@ -216,7 +224,7 @@ def run_crowdnav(
         for name in planners:
             policy = make_policy(name, env)
             results = [run_case(env, policy, i) for i in range(cases)]
-            rows.append(_row(results, cfg, scene, name, progress))
+            rows.append(_row(results, cfg, scene, name, progress, on_cases))
         env.close()
     return rows
 
@@ -227,9 +235,12 @@ def _row(
     scene: str,
     name: str,
     progress: Callable[[CrowdNavRow], None] | None,
+    on_cases: Callable[[str, str, Sequence[CaseResult]], None] | None = None,
 ) -> CrowdNavRow:
     row = crowdnav_metrics(results, cfg.time_limit, cfg.dt, scene, name)
     logger.info("%s %s: %s", scene, name, row)
+    if on_cases is not None:
+        on_cases(scene, name, results)
     if progress is not None:
         progress(row)
     return row
@@ -244,6 +255,7 @@ def _run_parallel(
     robot_visible: bool,
     progress: Callable[[CrowdNavRow], None] | None,
     n_jobs: int,
+    on_cases: Callable[[str, str, Sequence[CaseResult]], None] | None = None,
 ) -> list[CrowdNavRow]:
     from concurrent.futures import ProcessPoolExecutor
 
@@ -265,8 +277,29 @@ def _run_parallel(
         rows = []
         for scene, name in jobs:
             results = [r for f in futures[(scene, name)] for r in f.result()]
-            rows.append(_row(results, configs[scene], scene, name, progress))
+            rows.append(_row(results, configs[scene], scene, name, progress, on_cases))
     return rows
+
+
+def case_rows(scene: str, planner: str, results: Sequence[CaseResult]) -> list[dict[str, Any]]:
+    """One flat dict per case (scene, planner, case, outcome, time [s], steps,
+    danger_steps, then each counter as ``counter:<name>``), for a per-case CSV."""
+    names = sorted({k for r in results for k, _ in r.counters})
+    out = []
+    for r in results:
+        counts = dict(r.counters)
+        row: dict[str, Any] = {
+            "scene": scene,
+            "planner": planner,
+            "case": r.case,
+            "outcome": r.outcome,
+            "time": r.time,
+            "steps": r.steps,
+            "danger_steps": r.danger_steps,
+        }
+        row.update({f"counter:{k}": counts.get(k, 0) for k in names})
+        out.append(row)
+    return out
 
 
 def _fmt(x: float | None, spec: str) -> str:
