@@ -89,6 +89,8 @@ class PlanDebug:
             its largest slack with soft constraints (0: the plan satisfies every VO
             constraint).
         solve_time: time spent planning at this step [s].
+        shielded: VO-MPC: the first planned velocity was inside the current uninflated VO
+            and was replaced by a velocity outside it (:attr:`VOMPCConfig.shield`).
     """
 
     chosen_velocity: np.ndarray = field(default_factory=lambda: np.zeros(2))
@@ -100,6 +102,7 @@ class PlanDebug:
     fallback: str = ""
     slack: float = 0.0
     solve_time: float = 0.0
+    shielded: bool = False
 
     def defer(self, name: str, build: Callable[..., Any], *args: Any) -> None:
         """Set the deferred field ``name`` (``"velocity_obstacles"``) to ``build(*args)``,

@@ -85,6 +85,7 @@ __all__ = [
     "VOPlanner",
     "VOSelection",
     "check_robot_model",
+    "in_any_vo",
     "reachable_velocities",
     "select_velocity",
 ]
@@ -360,6 +361,74 @@ def reachable_velocities(
 # ---------------------------------------------------------------------------------------
 
 
+def _obstacle_set(
+    spec: ControlSpec,
+    rel_positions: np.ndarray,
+    obstacle_velocities: np.ndarray,
+    obstacle_radii: np.ndarray,
+    cfg: VOConfig,
+    position: np.ndarray | None,
+    bounds: np.ndarray | None,
+    static_circles: np.ndarray | None,
+) -> tuple[Obstacles, Any, np.ndarray | None]:
+    """The obstacles of one VO step (moving ones, then static circles at rest, combined
+    radii with ``spec.radius + cfg.safety_margin``), the arena's walls (or None) and the
+    robot position (2,) [m] (None when neither walls nor static circles are given)."""
+    rel = np.asarray(rel_positions, dtype=np.float64).reshape(-1, 2)
+    vel = np.asarray(obstacle_velocities, dtype=np.float64).reshape(-1, 2)
+    radii = np.asarray(obstacle_radii, dtype=np.float64).reshape(-1)
+    if not rel.shape[0] == vel.shape[0] == radii.shape[0]:
+        raise ValueError(
+            "rel_positions (H, 2), obstacle_velocities (H, 2) and obstacle_radii (H,) must "
+            f"agree on H, got {rel.shape}, {vel.shape}, {radii.shape}"
+        )
+    if bounds is not None or static_circles is not None:
+        if position is None:
+            raise ValueError("position (2,) [m] is needed with bounds or static_circles")
+        position = np.asarray(position, dtype=np.float64).reshape(2)
+    walls = arena_walls(bounds) if bounds is not None else None
+    if walls is not None and walls[1].size == 0:
+        walls = None
+    if static_circles is not None:
+        circles = np.asarray(static_circles, dtype=np.float64).reshape(-1, 3)
+        if circles.shape[0]:  # static circles: obstacles at rest, after the moving ones
+            rel = np.concatenate([rel, circles[:, :2] - position])
+            vel = np.concatenate([vel, np.zeros((circles.shape[0], 2))])
+            radii = np.concatenate([radii, circles[:, 2]])
+    return Obstacles(rel, vel, radii + (spec.radius + cfg.safety_margin)), walls, position
+
+
+def in_any_vo(
+    spec: ControlSpec,
+    velocities: np.ndarray,
+    rel_positions: np.ndarray,
+    obstacle_velocities: np.ndarray,
+    obstacle_radii: np.ndarray,
+    config: VOConfig | None = None,
+    *,
+    position: np.ndarray | None = None,
+    bounds: np.ndarray | None = None,
+    static_circles: np.ndarray | None = None,
+) -> np.ndarray:
+    """Whether each of ``velocities`` (M, 2) [m/s] lies in the union of the VO^tau that
+    :func:`select_velocity` removes from RV with the same arguments (obstacles, static
+    circles and walls; radius + ``safety_margin``, horizon ``config.tau``): bool (M,)."""
+    cfg = config if config is not None else VOConfig()
+    obstacles, walls, position = _obstacle_set(
+        spec, rel_positions, obstacle_velocities, obstacle_radii, cfg, position, bounds,
+        static_circles,
+    )  # fmt: skip
+    v = np.asarray(velocities, dtype=np.float64).reshape(-1, 2)
+    inside = np.zeros(v.shape[0], dtype=bool)
+    if obstacles.rel_positions.shape[0]:
+        hit = in_vo(v, _ORIGIN, *obstacles, cfg.horizon, obstacles_first=True)
+        inside |= _any_column(hit)
+    if walls is not None:
+        wall_args = (position, *walls, spec.radius + cfg.safety_margin, cfg.horizon)
+        inside |= _any_wall(in_wall_vo(v, *wall_args))
+    return inside
+
+
 def select_velocity(
     spec: ControlSpec,
     velocity: np.ndarray,
@@ -402,28 +471,11 @@ def select_velocity(
     """
     cfg = config if config is not None else VOConfig()
     ideal = np.asarray(ideal, dtype=np.float64).reshape(2)
-    rel = np.asarray(rel_positions, dtype=np.float64).reshape(-1, 2)
-    vel = np.asarray(obstacle_velocities, dtype=np.float64).reshape(-1, 2)
-    radii = np.asarray(obstacle_radii, dtype=np.float64).reshape(-1)
-    if not rel.shape[0] == vel.shape[0] == radii.shape[0]:
-        raise ValueError(
-            "rel_positions (H, 2), obstacle_velocities (H, 2) and obstacle_radii (H,) must "
-            f"agree on H, got {rel.shape}, {vel.shape}, {radii.shape}"
-        )
-    if bounds is not None or static_circles is not None:
-        if position is None:
-            raise ValueError("position (2,) [m] is needed with bounds or static_circles")
-        position = np.asarray(position, dtype=np.float64).reshape(2)
-    walls = arena_walls(bounds) if bounds is not None else None
-    if walls is not None and walls[1].size == 0:
-        walls = None
-    if static_circles is not None:
-        circles = np.asarray(static_circles, dtype=np.float64).reshape(-1, 3)
-        if circles.shape[0]:  # static circles: obstacles at rest, after the moving ones
-            rel = np.concatenate([rel, circles[:, :2] - position])
-            vel = np.concatenate([vel, np.zeros((circles.shape[0], 2))])
-            radii = np.concatenate([radii, circles[:, 2]])
-    obstacles = Obstacles(rel, vel, radii + (spec.radius + cfg.safety_margin))
+    obstacles, walls, position = _obstacle_set(
+        spec, rel_positions, obstacle_velocities, obstacle_radii, cfg, position, bounds,
+        static_circles,
+    )  # fmt: skip
+    rel = obstacles.rel_positions
     if spec.kinematics == "holonomic":
         check_robot_model(spec, cfg.robot_model, "VOConfig")
         vx, vy = np.asarray(velocity, dtype=np.float64).reshape(2).tolist()

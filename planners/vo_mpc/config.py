@@ -22,7 +22,14 @@ from vo_gym.validation import (
     replace_fields,
 )
 
-__all__ = ["FEASIBILITY_TOL", "HESSIANS", "QP_SOLVERS", "SOLVERS", "VOMPCConfig"]
+__all__ = [
+    "FEASIBILITY_TOL",
+    "HESSIANS",
+    "QP_SOLVERS",
+    "SHIELD_TARGETS",
+    "SOLVERS",
+    "VOMPCConfig",
+]
 
 SOLVERS: tuple[str, ...] = ("sqp", "ipopt")
 """Names accepted by :attr:`VOMPCConfig.solver`."""
@@ -32,6 +39,9 @@ QP_SOLVERS: tuple[str, ...] = ("daqp", "qpoases", "osqp", "qrqp")
 
 HESSIANS: tuple[str, ...] = ("convex", "exact", "limited-memory")
 """Names accepted by :attr:`VOMPCConfig.hessian`."""
+
+SHIELD_TARGETS: tuple[str, ...] = ("nearest", "vo")
+"""Names accepted by :attr:`VOMPCConfig.shield_target`."""
 
 FEASIBILITY_TOL = 1e-4
 """[m] on VO values, [m²/s²] on the squared speed and velocity-change constraints, [m/s] on
@@ -129,7 +139,24 @@ class VOMPCConfig:
             :data:`vo_gym.reachable.PLANNING_MODELS`: ``"point"``, ‖v_k − v_{k−1}‖ ≤
             a_max·Δt; ``"gbm"``, the GBM's one-step reachable set per step, with the wheel
             state propagated through the horizon (:mod:`planners.vo_mpc.wheels`; needs
-            ``step_dt`` None or the control period).
+            ``step_dt`` None or the control period). Refused for a holonomic spec.
+        hard_steps: with ``soft_constraints``, the VO rows of the first ``hard_steps``
+            steps carry no slack (hard near the robot, soft beyond) [-]; a plan that
+            violates them is rejected like a hard problem's, and the fallbacks take over.
+        slack_per_step: with ``soft_constraints``, one slack per VO row (slot and step)
+            instead of one per slot: a slot's slack at a far step, where the inflated
+            forecast makes the hard problem infeasible, then no longer lets the near steps
+            enter that slot's VO for free (each row's violation is paid for).
+        shield: never execute a first velocity inside the current uninflated VO when
+            classic VO finds one outside: the first planned velocity is checked against
+            the VO^tau of the obstacles as measured now (no forecast, no inflation; radius
+            + ``safety_margin``, horizon ``tau``, walls and static circles as classic VO
+            has them), and if it is inside while classic VO's RAV (same robot model) is
+            not empty, it is replaced (:attr:`shield_target`). Each such step is counted
+            (``counters["shielded_steps"]``, ``debug.shielded``).
+        shield_target: what replaces a shielded first velocity, one of
+            :data:`SHIELD_TARGETS`: ``"nearest"``, the RAV velocity nearest to it;
+            ``"vo"``, classic VO's own choice.
     """
 
     horizon: int = 10
@@ -161,6 +188,10 @@ class VOMPCConfig:
     trust_inflation: float = 0.5
     min_trusted_steps: int = 3
     robot_model: str = "point"
+    hard_steps: int = 0
+    slack_per_step: bool = False
+    shield: bool = False
+    shield_target: str = "nearest"
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
@@ -187,6 +218,7 @@ class VOMPCConfig:
             check_int("VOMPCConfig.constraint_slots", self.constraint_slots, 0, 200),
         )
         put("max_iter", check_int("VOMPCConfig.max_iter", self.max_iter, 1, 10_000))
+        put("hard_steps", check_int("VOMPCConfig.hard_steps", self.hard_steps, 0, 200))
         put(
             "min_trusted_steps",
             check_int("VOMPCConfig.min_trusted_steps", self.min_trusted_steps, 1, 200),
@@ -199,6 +231,7 @@ class VOMPCConfig:
         check_choice("VOMPCConfig.qp_solver", self.qp_solver, QP_SOLVERS)
         check_choice("VOMPCConfig.hessian", self.hessian, HESSIANS)
         check_choice("VOMPCConfig.robot_model", self.robot_model, PLANNING_MODELS)
+        check_choice("VOMPCConfig.shield_target", self.shield_target, SHIELD_TARGETS)
         for name in (
             "retry_exact",
             "jit",
@@ -206,6 +239,8 @@ class VOMPCConfig:
             "shrink_tau",
             "soft_constraints",
             "adaptive_horizon",
+            "shield",
+            "slack_per_step",
         ):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(

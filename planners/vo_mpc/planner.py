@@ -12,7 +12,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from planners.base import PlanDebug, Planner, ideal_velocity
-from planners.vo import VOConfig, check_robot_model, select_velocity
+from planners.vo import VOConfig, VOSelection, check_robot_model, in_any_vo, select_velocity
 from planners.vo_mpc.config import FEASIBILITY_TOL, VOMPCConfig
 from planners.vo_mpc.plans import (
     RADIUS_CAP_SLACK,
@@ -91,6 +91,27 @@ NEAR_ACTIVE = 0.05
 
 SYMMETRY_NUDGE = 0.1
 """[-] Lateral warm-start nudge off an exact collision course, as a fraction of v_max."""
+
+SHIELD_RINGS = 12
+"""Rings of the shield's local search about a shielded first velocity: radii
+:data:`SHIELD_FIRST_RADIUS`·1.5^i [m/s], i = 0..SHIELD_RINGS−1, up to the speed disc's
+diameter."""
+
+SHIELD_FIRST_RADIUS = 0.01
+"""[m/s] The innermost ring of the shield's local search."""
+
+SHIELD_ANGLES = 32
+"""Directions per ring of the shield's local search."""
+
+
+def _shield_offsets(max_change: float) -> np.ndarray:
+    """Offsets (M, 2) [m/s] of the shield's local search: rings of geometrically growing
+    radius (at most ``max_change``) of :data:`SHIELD_ANGLES` directions each."""
+    radii = SHIELD_FIRST_RADIUS * 1.5 ** np.arange(SHIELD_RINGS)
+    radii = np.unique(np.minimum(radii, max_change))
+    theta = np.arange(SHIELD_ANGLES) * (2.0 * math.pi / SHIELD_ANGLES)
+    ring = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+    return (radii[:, None, None] * ring[None]).reshape(-1, 2)
 
 
 def _first_vos(
@@ -203,15 +224,19 @@ class VOMPCPlanner(Planner):
         self.retries = 0  # re-solves by a later solver in this episode
         self.repairs = 0  # solver plans pulled inside the limits, then accepted
         self.soft_steps = 0  # steps whose accepted plan has non-zero slack in this episode
+        self.shielded_steps = 0  # steps whose first velocity the shield replaced
+        self._selection: VOSelection | None = None  # classic VO's step, once per act()
 
     @property
     def counters(self) -> dict[str, int]:
         """This episode's counts: ``steps``, ``soft_steps`` (accepted plans with non-zero
-        slack), ``retries``, ``repairs`` (plans pulled inside the limits and accepted),
-        ``fallbacks`` (all kinds) and one ``fallback:<kind>`` each."""
+        slack), ``shielded_steps`` (first velocities the shield replaced), ``retries``,
+        ``repairs`` (plans pulled inside the limits and accepted), ``fallbacks`` (all
+        kinds) and one ``fallback:<kind>`` each."""
         counts = {
             "steps": self.steps,
             "soft_steps": self.soft_steps,
+            "shielded_steps": self.shielded_steps,
             "retries": self.retries,
             "repairs": self.repairs,
             "fallbacks": self.total_fallbacks,
@@ -225,6 +250,7 @@ class VOMPCPlanner(Planner):
         start = time.perf_counter()
         cfg, problem = self.config, self.problem
         self.debug = PlanDebug()
+        self._selection = None
         self.tracker.observe(obs)
         forecast = with_static_circles(
             self.tracker.forecast(problem.n_steps, dt=problem.step_dt), obs.static_circles
@@ -278,6 +304,8 @@ class VOMPCPlanner(Planner):
             if solution.slack > FEASIBILITY_TOL:
                 self.soft_steps += 1
         plan = self._within_limits(plan, obs)
+        if cfg.shield:
+            plan = self._shield(plan, obs, ideal)
         self._plan_prev = plan
 
         self.debug.ideal_velocity = ideal
@@ -294,6 +322,81 @@ class VOMPCPlanner(Planner):
         self.debug.planned_positions = positions
         self.debug.solve_time = time.perf_counter() - start
         return plan[0].copy()
+
+    def _vo_selection(self, obs: Observation, ideal: np.ndarray) -> VOSelection:
+        """Classic VO's step on ``obs`` (the measured obstacles, VO-MPC's tau and margin,
+        its robot model), computed once per :meth:`act` for the shield and the fallback."""
+        if self._selection is None:
+            gbm = self.config.robot_model == "gbm"
+            self._selection = select_velocity(
+                self.spec,
+                obs.velocity,
+                ideal,
+                obs.obstacle_positions - obs.position,
+                obs.obstacle_velocities,
+                obs.obstacle_radii,
+                self._vo_fallback,
+                position=obs.position,
+                bounds=obs.bounds,
+                static_circles=obs.static_circles,
+                reach=observed_reach(obs, self.spec) if gbm else None,
+            )
+        return self._selection
+
+    def _shield(self, plan: np.ndarray, obs: Observation, ideal: np.ndarray) -> np.ndarray:
+        """``plan`` (N, 2) [m/s] with its first velocity out of the current uninflated VO.
+
+        The first velocity is tested against classic VO's VO^tau of the obstacles as
+        measured now (radius + ``safety_margin``, horizon ``tau``, walls and static
+        circles). Inside, and classic VO's RAV not empty: it becomes the free reachable
+        velocity nearest to it (``shield_target="nearest"``: among classic VO's RAV
+        samples and a local search of rings about it, :func:`_shield_offsets`) or
+        classic VO's choice (``"vo"``), and the rest of the plan is pulled inside the
+        limits from there. Otherwise the plan is returned as it is (when RAV is empty
+        nothing is safer by this test)."""
+        vo_args = (
+            obs.obstacle_positions - obs.position,
+            obs.obstacle_velocities,
+            obs.obstacle_radii,
+            self._vo_fallback,
+        )
+        where = {"position": obs.position, "bounds": obs.bounds}
+        where["static_circles"] = obs.static_circles
+        if not in_any_vo(self.spec, plan[:1], *vo_args, **where)[0]:
+            return plan
+        selection = self._vo_selection(obs, ideal)
+        if selection.rav_empty:
+            return plan
+        if self.config.shield_target == "vo":
+            safe = selection.velocity
+        else:
+            free = selection.candidates[selection.free]
+            local = plan[0] + _shield_offsets(self.spec.max_velocity_change)
+            local = local[self._reachable(local, obs)]
+            local = local[~in_any_vo(self.spec, local, *vo_args, **where)]
+            free = np.concatenate([free, local])
+            gap = np.hypot(free[:, 0] - plan[0, 0], free[:, 1] - plan[0, 1])
+            safe = free[int(np.argmin(gap))]
+        shielded = plan.copy()
+        shielded[0] = safe
+        self.shielded_steps += 1
+        self.debug.shielded = True
+        logger.debug(
+            "VO-MPC shield at step %d: %s -> %s", self.steps, plan[0].round(3), safe.round(3)
+        )
+        return self._within_limits(shielded, obs)
+
+    def _reachable(self, velocities: np.ndarray, obs: Observation) -> np.ndarray:
+        """Whether each of ``velocities`` (M, 2) [m/s] is in one control step's reach of the
+        planner's robot model: the GBM's set (``robot_model="gbm"``), else the speed disc
+        and (the point model) the disc of ``max_velocity_change`` about the measured
+        velocity: bool (M,)."""
+        if self.config.robot_model == "gbm":
+            return np.asarray(observed_reach(obs, self.spec).contains(velocities, 1e-9))
+        v = velocities
+        fast = np.hypot(v[:, 0], v[:, 1]) <= self.spec.max_speed
+        dv = np.hypot(v[:, 0] - obs.velocity[0], v[:, 1] - obs.velocity[1])
+        return fast & (dv <= self.spec.max_velocity_change)
 
     def _waypoint(self, position: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """p_w: the first configured waypoint not yet reached, then the goal [m]."""
@@ -466,19 +569,7 @@ class VOMPCPlanner(Planner):
         # A solved plan may be shifted N-1 times; beyond, only its last velocity is left.
         if self._plan_prev is not None and self._shifts is not None and self._shifts < n - 1:
             candidates.append((FALLBACK_SHIFTED, shifted_plan(self._plan_prev)))
-        selection = select_velocity(
-            self.spec,
-            obs.velocity,
-            ideal,
-            obs.obstacle_positions - obs.position,
-            obs.obstacle_velocities,
-            obs.obstacle_radii,
-            self._vo_fallback,
-            position=obs.position,
-            bounds=obs.bounds,
-            static_circles=obs.static_circles,
-            reach=observed_reach(obs, self.spec) if self.config.robot_model == "gbm" else None,
-        )
+        selection = self._vo_selection(obs, ideal)
         kind = FALLBACK_VO_LEAST if selection.fallback else FALLBACK_VO
         candidates.append((kind, np.tile(selection.velocity, (n, 1))))
         if math.hypot(obs.velocity[0], obs.velocity[1]) > HOLD_MIN_SPEED:

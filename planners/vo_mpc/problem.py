@@ -196,6 +196,10 @@ class Problem:
         robot_model: :attr:`VOMPCConfig.robot_model`; with ``"gbm"`` the velocity-change
             rows are the 4N rows of :func:`planners.vo_mpc.wheels.gbm_rows` (blocks (A),
             (B), (C+), (C−) of N) [m/s], and the parameters end with the frames e_1..e_N.
+        hard_steps: with soft constraints, the leading steps whose VO rows carry no
+            slack (:attr:`VOMPCConfig.hard_steps`); their rows are checked like the limits.
+        slack_per_step: with soft constraints, one slack per VO row (N·K, step-major like
+            the rows) instead of one per slot (:attr:`VOMPCConfig.slack_per_step`).
     """
 
     nlp: dict[str, Any]
@@ -212,15 +216,24 @@ class Problem:
     soft: bool
     slack_weight: float
     robot_model: str = "point"
+    hard_steps: int = 0
+    slack_per_step: bool = False
     _numeric: dict[str, NumericFunction] = dataclasses.field(
         default_factory=dict, repr=False, compare=False
     )
     """:attr:`constraints` and :attr:`cost` as :class:`NumericFunction`, built on first use."""
 
     @property
+    def n_slacks(self) -> int:
+        """Slacks in the decision vector: K (or N·K per step) + 1 with soft constraints."""
+        if not self.soft:
+            return 0
+        return (self.n_vo_rows if self.slack_per_step else self.n_slots) + 1
+
+    @property
     def n_x(self) -> int:
-        """Length of the decision vector: 2N, plus K + 1 slacks with soft constraints."""
-        return 2 * self.n_steps + (self.n_slots + 1 if self.soft else 0)
+        """Length of the decision vector: 2N, plus :attr:`n_slacks`."""
+        return 2 * self.n_steps + self.n_slacks
 
     @property
     def n_vo_rows(self) -> int:
@@ -323,14 +336,20 @@ class Problem:
         return np.concatenate([x, self.slack_weight * self.slacks(plan, params)])
 
     def slacks(self, plan: np.ndarray, params: np.ndarray) -> np.ndarray:
-        """Per slot, the largest VO value of ``plan`` over the steps, then the largest wall
-        row's, each at least 0: (K + 1,) [m]."""
+        """Per slot, the largest VO value of ``plan`` over the steps (per row with
+        :attr:`slack_per_step`; 0 on the leading :attr:`hard_steps`), then the largest
+        wall row's, each at least 0: (:attr:`n_slacks`,) [m] ((K + 1,) for the hard
+        problem: what its slacks would be)."""
         g = self.hard_rows(plan, params)
-        k = self.n_slots
-        out = np.zeros(k + 1)
-        if k:
-            out[:k] = g[: self.n_vo_rows].reshape(self.n_steps, k).max(axis=0)
-        out[k] = g[self.n_vo_rows : self.n_position_rows].max()
+        k, hard = self.n_slots, self.hard_steps * self.n_slots
+        out = np.zeros(self.n_slacks if self.soft else k + 1)
+        rows = g[: self.n_vo_rows].copy()
+        rows[:hard] = 0.0
+        if self.slack_per_step:
+            out[: self.n_vo_rows] = rows
+        elif k:
+            out[:k] = rows.reshape(self.n_steps, k).max(axis=0)
+        out[-1] = g[self.n_vo_rows : self.n_position_rows].max()
         return np.maximum(out, 0.0, out=out)
 
     def violation(self, plan: np.ndarray, params: np.ndarray, steps: int | None = None) -> float:
@@ -349,6 +368,14 @@ class Problem:
         rest = excess[self.n_position_rows :]
         return float(np.max(rest)) if rest.size else -math.inf
 
+    def hard_step_violation(self, plan: np.ndarray, params: np.ndarray) -> float:
+        """Largest VO value [m] over the rows of the leading :attr:`hard_steps` steps (with
+        soft constraints); −inf when there are none."""
+        hard = min(self.hard_steps, self.n_steps) * self.n_slots if self.soft else 0
+        if not hard:
+            return -math.inf
+        return float(self.hard_rows(plan, params)[:hard].max())
+
     def assess(self, plan: np.ndarray, params: Any) -> tuple[float, float]:
         """(violation, penetration) of ``plan`` (N, 2) [m/s] from one evaluation of the
         hard rows: the violation the planner accepts a solve by (with soft constraints
@@ -357,6 +384,9 @@ class Problem:
         start = self.n_position_rows if self.soft else 0
         checked = g[start:] - self.ubg[start:]
         violation = float(checked.max()) if checked.size else -math.inf
+        hard = min(self.hard_steps, self.n_steps) * self.n_slots if self.soft else 0
+        if hard:  # the leading steps' VO rows are hard (their bound is 0)
+            violation = max(violation, float(g[:hard].max()))
         position = g[: self.n_position_rows]
         penetration = max(float(position.max()), 0.0) if position.size else 0.0
         return violation, penetration
@@ -379,7 +409,8 @@ def _symbolic_problem(cfg: VOMPCConfig, spec: ControlSpec, step_dt: float) -> di
     # them is 1 and their bounds' multipliers are at most 1: unscaled, those multipliers
     # (= slack_weight) would set sqpmethod's merit penalty and make its line search reject
     # the steps of ordinary solves.
-    slack = ca.SX.sym("sigma", k_slots) if soft else ca.SX(0, 1)
+    per_step = cfg.slack_per_step
+    slack = ca.SX.sym("sigma", k_slots * n if per_step else k_slots) if soft else ca.SX(0, 1)
     wall_slack = ca.SX.sym("sigma_wall") if cfg.soft_constraints else ca.SX(0, 1)
     # --- parameters ---
     p0, v0, waypoint = ca.SX.sym("p0", 2), ca.SX.sym("v0", 2), ca.SX.sym("waypoint", 2)
@@ -411,8 +442,10 @@ def _symbolic_problem(cfg: VOMPCConfig, spec: ControlSpec, step_dt: float) -> di
         value = vo_value(v[:, k - 1], rel, obs_vel[:, cols], radius[:, k - 1], tau_k, cfg.vo_eps)
         on = active[:, k - 1]
         vo_rows.append(on * value + (on - 1.0) * OFF_VALUE)
-        if soft:
-            soft_rows.append(vo_rows[-1] - slack / cfg.slack_weight)
+        if soft:  # the first hard_steps steps stay hard
+            own = slack[(k - 1) * k_slots : k * k_slots] if per_step else slack
+            hard = k <= cfg.hard_steps
+            soft_rows.append(vo_rows[-1] if hard else vo_rows[-1] - own / cfg.slack_weight)
     # walls: linear position limits on p_1..p_N, rows grouped by limit (4 blocks of N)
     pk = positions[:, 1:]
     excess = [walls[0] - pk[0, :], walls[1] - pk[1, :], pk[0, :] - walls[2], pk[1, :] - walls[3]]
@@ -502,4 +535,6 @@ def build_problem(cfg: VOMPCConfig, spec: ControlSpec, step_dt: float) -> Proble
         sym["soft"],
         cfg.slack_weight if sym["soft"] else 0.0,
         cfg.robot_model,
+        cfg.hard_steps if sym["soft"] else 0,
+        bool(cfg.slack_per_step and sym["soft"]),
     )

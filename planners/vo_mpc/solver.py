@@ -193,8 +193,14 @@ class CasadiSolver:
             slacks[...] = 0.0
         else:
             lam0 = np.asarray(lam0)
-            slacks[:k] = lam0[: n * k].reshape(n, k).sum(axis=0)
-            slacks[k] = lam0[problem.n_vo_rows : problem.n_position_rows].sum()
+            hard = problem.hard_steps * k  # the leading hard rows have no slack
+            if problem.slack_per_step:  # one slack per VO row: its own multiplier
+                slacks[: n * k] = lam0[: n * k]
+                slacks[:hard] = 0.0
+                slacks[n * k] = lam0[problem.n_vo_rows : problem.n_position_rows].sum()
+            else:
+                slacks[:k] = lam0[hard : n * k].reshape(-1, k).sum(axis=0)
+                slacks[k] = lam0[problem.n_vo_rows : problem.n_position_rows].sum()
         np.divide(slacks, problem.slack_weight, out=slacks)
         np.subtract(slacks, 1.0, out=slacks)
         np.minimum(slacks, 0.0, out=slacks)

@@ -1,0 +1,212 @@
+"""VO-MPC among people (issue 26): the holonomic spec, hard leading steps, one slack per
+row, and the shield that never executes a first velocity inside the current uninflated VO
+while classic VO finds one outside."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from _scenes import Obstacle, Scene, default_spec, make_observation
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import planners
+from planners.vo import VOConfig, in_any_vo, select_velocity
+from planners.vo_mpc import SolverResult, VOMPCConfig, VOMPCPlanner
+from vo_gym.interface import parse_observation
+
+SPEC = default_spec()  # dt 0.1 s, 1.5 m/s, 1.5 m/s^2, radius 0.4 m
+HOLONOMIC = dataclasses.replace(default_spec(dt=0.25, max_speed=1.0), kinematics="holonomic")
+
+
+class FixedPlan:
+    """A :class:`PlanSolver` returning one fixed plan (N, 2) [m/s] (slacks 0)."""
+
+    def __init__(self, plan: np.ndarray, n_x: int) -> None:
+        self.x = np.zeros(n_x)
+        self.x[: plan.size] = plan.ravel()
+        self.calls = 0
+
+    def solve(self, params: np.ndarray, x0: np.ndarray, lam0: np.ndarray | None) -> SolverResult:
+        self.calls += 1
+        return SolverResult(self.x.copy(), None, "Solve_Succeeded", True)
+
+
+def head_on_obs(spec=HOLONOMIC, gap: float = 3.0) -> dict[str, np.ndarray]:
+    """The robot at rest at the origin, goal 10 m ahead; a person ``gap`` m ahead walking
+    at it at 1 m/s."""
+    scene = Scene(spec, (0.0, 0.0), (10.0, 0.0), [Obstacle((gap, 0.0), (-1.0, 0.0), 0.3)])
+    pos, vel, rad = scene.obstacle_arrays()
+    return make_observation(scene, np.zeros(2), np.zeros(2), pos, vel, rad)
+
+
+def straight_planner(shield: bool, target: str = "nearest", spec=HOLONOMIC) -> VOMPCPlanner:
+    """A soft VO-MPC whose solver always plans 'straight at the goal at 0.15 m/s'."""
+    policy = VOMPCPlanner(spec, horizon=5, shield=shield, shield_target=target)
+    plan = np.tile([0.15, 0.0], (5, 1))
+    policy.solvers = (FixedPlan(plan, policy.problem.n_x),)
+    return policy
+
+
+# --------------------------------------------------------------------------- the spec
+
+
+def test_holonomic_spec_plans_over_the_whole_speed_disc() -> None:
+    policy = VOMPCPlanner(HOLONOMIC, horizon=4)
+    n = policy.problem.n_steps
+    change_rows = policy.problem.ubg[-n:]
+    np.testing.assert_allclose(change_rows, (2.0 * HOLONOMIC.max_speed) ** 2)
+    # classic VO's RV is the speed disc: the reverse of the current velocity is sampled
+    sel = select_velocity(
+        HOLONOMIC, np.array([1.0, 0.0]), np.array([1.0, 0.0]), np.zeros((0, 2)),
+        np.zeros((0, 2)), np.zeros(0),
+    )  # fmt: skip
+    assert np.hypot(*sel.candidates.T).max() == pytest.approx(1.0)
+    assert (sel.candidates[:, 0] < -0.9).any()
+    gbm = VOMPCPlanner(default_spec(dt=0.25, max_speed=1.0), horizon=4)
+    np.testing.assert_allclose(gbm.problem.ubg[-n:], (1.5 * 0.25) ** 2)
+
+
+# --------------------------------------------------------------------------- the shield
+
+
+def test_shield_replaces_a_first_velocity_inside_the_current_vo() -> None:
+    obs = head_on_obs()
+    parsed = parse_observation(obs)
+    vo = VOConfig(tau=3.0, safety_margin=0.1)
+    args = (parsed.obstacle_positions, parsed.obstacle_velocities, parsed.obstacle_radii, vo)
+    plain = straight_planner(shield=False)
+    plain.act(obs)
+    assert in_any_vo(HOLONOMIC, plain.debug.planned_velocities[:1], *args)[0]
+    assert plain.counters["shielded_steps"] == 0 and not plain.debug.shielded
+    for target in ("nearest", "vo"):
+        policy = straight_planner(shield=True, target=target)
+        policy.act(obs)
+        first = policy.debug.planned_velocities[0]
+        assert not in_any_vo(HOLONOMIC, first[None], *args)[0]
+        assert policy.counters["shielded_steps"] == 1 and policy.debug.shielded
+        assert np.hypot(*first) <= HOLONOMIC.max_speed + 1e-9
+        if target == "vo":
+            np.testing.assert_allclose(first, select_velocity(
+                HOLONOMIC, np.zeros(2), policy.debug.ideal_velocity, *args[:3], vo
+            ).velocity)  # fmt: skip
+    # "nearest" moves the plan's first velocity no farther than classic VO's choice does
+    nearest, classic = straight_planner(True, "nearest"), straight_planner(True, "vo")
+    nearest.act(obs)
+    classic.act(obs)
+    gap = [np.hypot(*(p.debug.planned_velocities[0] - [0.15, 0.0])) for p in (nearest, classic)]
+    assert gap[0] <= gap[1] + 1e-12
+
+
+def test_shield_leaves_a_safe_first_velocity_alone() -> None:
+    obs = head_on_obs(gap=30.0)  # the person is beyond reach within tau
+    policy = straight_planner(shield=True)
+    policy.act(obs)
+    np.testing.assert_allclose(policy.debug.planned_velocities[0], [0.15, 0.0])
+    assert policy.counters["shielded_steps"] == 0
+
+
+def test_shield_does_nothing_when_classic_vo_has_no_free_velocity() -> None:
+    # the GBM spec's robot at rest reaches 0.15 m/s in a step: too little to leave the VO
+    # of a person 3 m ahead walking at it, so classic VO's RAV is empty
+    obs = head_on_obs(SPEC)
+    parsed = parse_observation(obs)
+    sel = select_velocity(
+        SPEC, np.zeros(2), np.array([1.5, 0.0]), parsed.obstacle_positions,
+        parsed.obstacle_velocities, parsed.obstacle_radii, VOConfig(),
+    )  # fmt: skip
+    assert sel.rav_empty
+    policy = straight_planner(shield=True, spec=SPEC)
+    policy.act(obs)
+    assert policy.counters["shielded_steps"] == 0
+    np.testing.assert_allclose(policy.debug.planned_velocities[0], [0.15, 0.0])
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    rel=st.lists(st.tuples(st.floats(-5, 5), st.floats(-5, 5)), min_size=1, max_size=4),
+    vel=st.tuples(st.floats(-1, 1), st.floats(-1, 1)),
+    v0=st.tuples(st.floats(-1, 1), st.floats(-1, 1)),
+)
+def test_in_any_vo_is_the_complement_of_classic_vos_free_mask(rel, vel, v0) -> None:
+    rel_p = np.array(rel)
+    vels = np.tile(vel, (len(rel), 1))
+    radii = np.full(len(rel), 0.3)
+    bounds = np.array([-6.0, -6.0, 6.0, 6.0])
+    sel = select_velocity(
+        SPEC, np.array(v0), np.array([1.0, 0.5]), rel_p, vels, radii, VOConfig(),
+        position=np.zeros(2), bounds=bounds,
+    )  # fmt: skip
+    inside = in_any_vo(
+        SPEC, sel.candidates, rel_p, vels, radii, VOConfig(), position=np.zeros(2), bounds=bounds
+    )
+    np.testing.assert_array_equal(inside, ~sel.free)
+
+
+# --------------------------------------------------------------------------- the slacks
+
+
+@pytest.mark.parametrize("per_step", [False, True])
+@pytest.mark.parametrize("hard_steps", [0, 2])
+def test_slacks_and_hard_leading_steps(per_step: bool, hard_steps: int) -> None:
+    policy = VOMPCPlanner(SPEC, horizon=5, slack_per_step=per_step, hard_steps=hard_steps)
+    problem = policy.problem
+    k, n = problem.n_slots, problem.n_steps
+    assert problem.n_x == 2 * n + (n * k if per_step else k) + 1
+    obs = head_on_obs(SPEC)
+    policy.act(obs)  # fills the tracker; rebuild the parameters of a step
+    parsed = parse_observation(obs)
+    fc = policy.tracker.forecast(n, dt=problem.step_dt)
+    radii = np.tile(fc.inflated_radii[:, 1 : n + 1] + SPEC.radius + 0.1, 1)
+    params = problem.pack(
+        parsed.position, parsed.velocity, parsed.goal, fc.positions[:, :n],
+        fc.velocities[:, :n], radii,
+    )  # fmt: skip
+    # runs into the person, speeding up within the limits
+    straight = np.column_stack([0.15 * np.arange(1, n + 1), np.zeros(n)])
+    rows = problem.hard_rows(straight, params)[: n * k].reshape(n, k)
+    assert rows[0, 0] > 0.0  # inside its VO from the first step on
+    slacks = problem.slacks(straight, params)
+    if per_step:
+        expected = np.maximum(rows.ravel(), 0.0)
+        expected[: hard_steps * k] = 0.0
+        np.testing.assert_allclose(slacks[:-1], expected)
+    else:
+        np.testing.assert_allclose(slacks[0], max(rows[hard_steps:, 0].max(), 0.0))
+    violation, _ = problem.assess(straight, params)
+    if hard_steps:  # the leading steps are checked like a hard problem's
+        assert violation == pytest.approx(rows[:hard_steps].max())
+    else:
+        assert violation <= 0.0
+
+
+def test_per_step_slack_no_longer_buys_the_first_steps_inside_a_vo() -> None:
+    """CrowdNav's square case 243 (holonomic robot): the inflated forecasts make the far
+    steps infeasible; with one slack per slot that slack lets the first steps enter the
+    nearest person's VO at no cost (0.79 m of slack at step 1) and the robot collides at
+    t = 0.75 s; with one slack per row it passes."""
+    pytest.importorskip("pyrvo")
+    from vo_gym.bench.crowdnav import crowdnav_env, run_case
+
+    env = crowdnav_env("square_crossing")
+    outcomes = {}
+    for per_step in (False, True):
+        policy = planners.make("vo-mpc", env, slack_per_step=per_step, shield=False)
+        result = run_case(env, policy, 243)
+        outcomes[per_step] = (result.outcome, result.steps)
+    env.close()
+    assert outcomes[False] == ("collision", 3)
+    assert outcomes[True][0] == "success"
+
+
+def test_config_validates_the_new_fields() -> None:
+    with pytest.raises(ValueError, match=r"VOMPCConfig\.hard_steps"):
+        VOMPCConfig(hard_steps=-1)
+    with pytest.raises(ValueError, match=r"VOMPCConfig\.shield_target"):
+        VOMPCConfig(shield_target="closest")
+    with pytest.raises(ValueError, match=r"VOMPCConfig\.shield must be True or False"):
+        VOMPCConfig(shield="yes")
+    with pytest.raises(ValueError, match=r"VOMPCConfig\.slack_per_step must be True or False"):
+        VOMPCConfig(slack_per_step=1)
