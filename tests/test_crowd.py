@@ -326,3 +326,35 @@ def test_run_crowdnav_table() -> None:
     assert "straight (CrowdNav)" in table and "square_crossing" in table
     other = format_crowdnav_table(rows, published=False)  # e.g. visible people
     assert "CrowdNav" not in other and "sarl" not in other and "square_crossing" in other
+
+
+def test_variants_run_under_their_labels_with_their_options(tmp_path) -> None:
+    from vo_gym.bench.crowdnav import case_rows, load_variants
+
+    path = tmp_path / "variants.toml"
+    path.write_text(
+        '[[variants]]\nlabel = "vo"\nplanner = "vo"\n\n'
+        '[[variants]]\nlabel = "vo-tau1"\nplanner = "vo"\noptions = { tau = 1.0 }\n'
+    )
+    variants = load_variants(str(path))
+    assert [v.label for v in variants] == ["vo", "vo-tau1"]
+    assert dict(variants[1].options) == {"tau": 1.0}
+    seen: list[tuple[str, str, int]] = []
+    rows = run_crowdnav(
+        planners=variants, scenes=["circle_crossing"], cases=2,
+        on_cases=lambda s, p, rs: seen.append((s, p, len(rs))),
+    )  # fmt: skip
+    assert [r.planner for r in rows] == ["vo", "vo-tau1"]
+    assert seen == [("circle_crossing", "vo", 2), ("circle_crossing", "vo-tau1", 2)]
+    env = crowdnav_env("circle_crossing")
+    assert variants[1].make(env).config.tau == 1.0
+    env.close()
+    flat = case_rows("circle_crossing", "x", [CaseResult(0, "success", 9.0, 36, 1, (("a", 2),))])
+    assert flat == [
+        {"scene": "circle_crossing", "planner": "x", "case": 0, "outcome": "success",
+         "time": 9.0, "steps": 36, "danger_steps": 1, "counter:a": 2}
+    ]  # fmt: skip
+    path.write_text('[[variants]]\nlabel = "a"\nplanner = "vo"\n\n[[variants]]\nlabel = "a"\n'
+                    'planner = "vo-mpc"\n')  # fmt: skip
+    with pytest.raises(ValueError, match="distinct labels"):
+        load_variants(str(path))

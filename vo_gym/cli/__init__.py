@@ -255,9 +255,20 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     if args.name == "crowdnav":
         from vo_gym.experiments import crowdnav
 
-        names = [checks.check_planner(name.strip()) for name in args.planners.split(",")]
         scenes = [scene.strip() for scene in args.scenes.split(",")]
-        checks.crowdnav_check(names, args.people, args.people_model, args.visible, scenes)
+        if args.variants is not None:
+            try:
+                names = crowdnav.load_variants(args.variants)
+            except (OSError, ValueError) as exc:
+                raise checks.UsageError(f"--variants: {exc}") from None
+            for v in names:
+                checks.check_planner(v.planner)
+            checks.crowdnav_check(
+                [v.planner for v in names], args.people, args.people_model, args.visible, scenes
+            )
+        else:
+            names = [checks.check_planner(name.strip()) for name in args.planners.split(",")]
+            checks.crowdnav_check(names, args.people, args.people_model, args.visible, scenes)
         out = None if args.out is None else check_output_dir(args.out)
         per_case: list[dict[str, object]] = []
         rows = crowdnav.run_crowdnav(
@@ -442,6 +453,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="crowdnav: how the people move",
     )  # fmt: skip
     p.add_argument("--visible", action="store_true", help="crowdnav: the people see the robot")
+    p.add_argument(
+        "--variants", default=None, metavar="TOML",
+        help="crowdnav: run the [[variants]] (label, planner, options) of this file "
+        "instead of --planners, e.g. a pre-registered comparison of option sets",
+    )  # fmt: skip
     p.set_defaults(func=_cmd_experiment)
 
     from vo_gym.cli.suites import add_benchmark_parser

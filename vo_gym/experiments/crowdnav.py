@@ -54,6 +54,69 @@ PUBLISHED: dict[tuple[str, str], tuple[float, float | None, float | None, float 
 
 
 @dataclass(frozen=True)
+class PlannerVariant:
+    """A planner under a label: ``planners.make(planner, env, **options)``, reported as
+    ``label`` (e.g. a VO-MPC option set in a pre-registered comparison)."""
+
+    label: str
+    planner: str
+    options: tuple[tuple[str, Any], ...] = ()
+
+    def make(self, env: Any) -> Any:
+        """The policy for ``env``."""
+        import planners as planner_registry
+
+        return planner_registry.make(self.planner, env, **_thaw(dict(self.options)))
+
+
+def _freeze(value: Any) -> Any:
+    """Mappings as sorted item tuples, lists as tuples (hashable, picklable options)."""
+    if isinstance(value, dict):
+        return ("__dict__", tuple(sorted((k, _freeze(v)) for k, v in value.items())))
+    if isinstance(value, list):
+        return tuple(_freeze(v) for v in value)
+    return value
+
+
+def _thaw(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _thaw(v) for k, v in value.items()}
+    if isinstance(value, tuple) and len(value) == 2 and value[0] == "__dict__":
+        return {k: _thaw(v) for k, v in value[1]}
+    return value
+
+
+def load_variants(path: str) -> list[PlannerVariant]:
+    """The ``[[variants]]`` of a TOML file: ``label``, ``planner`` and an optional
+    ``options`` table each.
+
+    Raises:
+        ValueError: a variant without a label or planner, or a label given twice.
+    """
+    import tomllib
+
+    with open(path, "rb") as f:
+        data = tomllib.load(f)
+    out: list[PlannerVariant] = []
+    for i, item in enumerate(data.get("variants", [])):
+        if not isinstance(item.get("label"), str) or not isinstance(item.get("planner"), str):
+            raise ValueError(f"{path}: variants[{i}] needs a string label and planner")
+        options = item.get("options", {})
+        if not isinstance(options, dict):
+            raise ValueError(f"{path}: variants[{i}].options must be a table")
+        frozen = tuple(sorted((k, _freeze(v)) for k, v in options.items()))
+        out.append(PlannerVariant(item["label"], item["planner"], frozen))
+    labels = [v.label for v in out]
+    if len(set(labels)) != len(labels) or not out:
+        raise ValueError(f"{path}: variants need distinct labels (got {labels})")
+    return out
+
+
+def _variant(entry: str | PlannerVariant) -> PlannerVariant:
+    return entry if isinstance(entry, PlannerVariant) else PlannerVariant(entry, entry)
+
+
+@dataclass(frozen=True)
 class CaseResult:
     """One test case: ``outcome`` ("success", "collision", "timeout"), ``time`` at the
     end [s], ``steps``, ``danger_steps`` and the policy's episode ``counters`` (its
@@ -161,26 +224,24 @@ _WORKER_CACHE: dict[tuple[Any, ...], tuple[Any, Any]] = {}
 
 def _run_chunk(
     scene: str,
-    name: str,
+    variant: PlannerVariant,
     cases: tuple[int, ...],
     n_people: int,
     people: str,
     robot_visible: bool,
 ) -> list[CaseResult]:
-    """One worker task: ``cases`` of ``scene`` with planner ``name`` (env and planner
-    built once per worker and kept for its next tasks)."""
-    key = (scene, name, n_people, people, robot_visible)
+    """One worker task: ``cases`` of ``scene`` with the planner ``variant`` (env and
+    planner built once per worker and kept for its next tasks)."""
+    key = (scene, variant, n_people, people, robot_visible)
     if key not in _WORKER_CACHE:
-        import planners as planner_registry
-
         env = crowdnav_env(scene, n_people, people, robot_visible)
-        _WORKER_CACHE[key] = (env, planner_registry.make(name, env))
+        _WORKER_CACHE[key] = (env, variant.make(env))
     env, policy = _WORKER_CACHE[key]
     return [run_case(env, policy, i) for i in cases]
 
 
 def run_crowdnav(
-    planners: Iterable[str] = PLANNERS,
+    planners: Iterable[str | PlannerVariant] = PLANNERS,
     scenes: Iterable[str] = SCENES,
     cases: int = CASES,
     n_people: int = 5,
@@ -197,6 +258,8 @@ def run_crowdnav(
     ``seed=case``, so the rows do not depend on ``n_jobs`` or on the order of the work.
 
     Args:
+        planners: planner names, or :class:`PlannerVariant` (a planner with options under
+            a label; the row's ``planner`` is the label).
         make_policy: ``(name, env) -> policy`` (default :func:`planners.make`); only with
             ``n_jobs=1`` (the workers build their planners with :func:`planners.make`).
         progress: called with each row as it is done.
@@ -204,27 +267,26 @@ def run_crowdnav(
         on_cases: called with (scene, planner, the row's case results in case order)
             as each row is done (e.g. to write them per case).
     """
-    planners = list(planners)
+    variants = [_variant(p) for p in planners]
     scenes = list(scenes)
     n_jobs = check_int("n_jobs", n_jobs, 1)
     if n_jobs > 1 and make_policy is not None:
         raise ValueError("make_policy needs n_jobs=1: workers build planners by name")
     if n_jobs > 1:
         return _run_parallel(
-            planners, scenes, cases, n_people, people, robot_visible, progress, n_jobs, on_cases
+            variants, scenes, cases, n_people, people, robot_visible, progress, n_jobs, on_cases
         )
-    if make_policy is None:
-        import planners as planner_registry
-
-        make_policy = planner_registry.make
     rows = []
     for scene in scenes:
         env = crowdnav_env(scene, n_people, people, robot_visible)
         cfg = env.unwrapped.config
-        for name in planners:
-            policy = make_policy(name, env)
+        for variant in variants:
+            if make_policy is None:
+                policy = variant.make(env)
+            else:
+                policy = make_policy(variant.planner, env)
             results = [run_case(env, policy, i) for i in range(cases)]
-            rows.append(_row(results, cfg, scene, name, progress, on_cases))
+            rows.append(_row(results, cfg, scene, variant.label, progress, on_cases))
         env.close()
     return rows
 
@@ -247,7 +309,7 @@ def _row(
 
 
 def _run_parallel(
-    planners: Sequence[str],
+    planners: Sequence[PlannerVariant],
     scenes: Sequence[str],
     cases: int,
     n_people: int,
@@ -262,7 +324,7 @@ def _run_parallel(
     from vo_gym.evaluation.backends import mp_context
 
     chunks = [tuple(range(a, min(a + _CHUNK, cases))) for a in range(0, cases, _CHUNK)]
-    jobs = [(scene, name) for scene in scenes for name in planners]
+    jobs = [(scene, variant) for scene in scenes for variant in planners]
     with ProcessPoolExecutor(n_jobs, mp_context=mp_context()) as pool:
         futures = {
             job: [
@@ -275,9 +337,9 @@ def _run_parallel(
             s: crowdnav_env(s, n_people, people, robot_visible).unwrapped.config for s in scenes
         }
         rows = []
-        for scene, name in jobs:
-            results = [r for f in futures[(scene, name)] for r in f.result()]
-            rows.append(_row(results, configs[scene], scene, name, progress, on_cases))
+        for scene, variant in jobs:
+            results = [r for f in futures[(scene, variant)] for r in f.result()]
+            rows.append(_row(results, configs[scene], scene, variant.label, progress, on_cases))
     return rows
 
 
