@@ -60,6 +60,7 @@ seeds = { count = 1 }
 def test_shipped_suites_load_and_hash_their_file() -> None:
     assert available_suites() == [
         "ablation",
+        "crowd-vo-mpc",
         "horizon",
         "rl-baselines",
         "robot-model",

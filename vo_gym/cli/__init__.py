@@ -279,6 +279,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
             people=args.people_model,
             robot_visible=args.visible,
             n_jobs=args.jobs,
+            first_case=args.seed,
             on_cases=lambda scene, name, results: per_case.extend(
                 crowdnav.case_rows(scene, name, results)
             ),
@@ -434,7 +435,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--episodes", "-n", type=_non_negative_int, default=None,
         help=f"randomized seeds (default: seed {SEED_EPISODES}, highway {HIGHWAY_VARIANTS} "
-        f"variants; highway accepts 0); crowdnav: test cases (default {CASES})",
+        f"variants; highway accepts 0); crowdnav: test cases (default {CASES}, from case "
+        "--seed on)",
     )  # fmt: skip
     _add_run_options(p, jobs_default=2)
     p.add_argument("--resume", action="store_true", help="seed: keep finished episodes in --out")

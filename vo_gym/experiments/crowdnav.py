@@ -251,8 +251,10 @@ def run_crowdnav(
     progress: Callable[[CrowdNavRow], None] | None = None,
     n_jobs: int = 1,
     on_cases: Callable[[str, str, Sequence[CaseResult]], None] | None = None,
+    first_case: int = 0,
 ) -> list[CrowdNavRow]:
-    """Run every planner on cases 0 … ``cases`` − 1 of every scene.
+    """Run every planner on cases ``first_case`` … ``first_case + cases`` − 1 of every
+    scene (default 0 … ``cases`` − 1).
 
     Every case resets the env with its own case number and the policy with
     ``seed=case``, so the rows do not depend on ``n_jobs`` or on the order of the work.
@@ -266,16 +268,20 @@ def run_crowdnav(
         n_jobs: worker processes; the cases are cut into chunks of 50 per task.
         on_cases: called with (scene, planner, the row's case results in case order)
             as each row is done (e.g. to write them per case).
+        first_case: the first test case.
     """
     variants = [_variant(p) for p in planners]
     scenes = list(scenes)
     n_jobs = check_int("n_jobs", n_jobs, 1)
+    first_case = check_int("first_case", first_case, 0)
+    case_ids = range(first_case, first_case + cases)
     if n_jobs > 1 and make_policy is not None:
         raise ValueError("make_policy needs n_jobs=1: workers build planners by name")
     if n_jobs > 1:
         return _run_parallel(
-            variants, scenes, cases, n_people, people, robot_visible, progress, n_jobs, on_cases
-        )
+            variants, scenes, case_ids, n_people, people, robot_visible, progress, n_jobs,
+            on_cases,
+        )  # fmt: skip
     rows = []
     for scene in scenes:
         env = crowdnav_env(scene, n_people, people, robot_visible)
@@ -285,7 +291,7 @@ def run_crowdnav(
                 policy = variant.make(env)
             else:
                 policy = make_policy(variant.planner, env)
-            results = [run_case(env, policy, i) for i in range(cases)]
+            results = [run_case(env, policy, i) for i in case_ids]
             rows.append(_row(results, cfg, scene, variant.label, progress, on_cases))
         env.close()
     return rows
@@ -311,7 +317,7 @@ def _row(
 def _run_parallel(
     planners: Sequence[PlannerVariant],
     scenes: Sequence[str],
-    cases: int,
+    cases: range,
     n_people: int,
     people: str,
     robot_visible: bool,
@@ -323,7 +329,7 @@ def _run_parallel(
 
     from vo_gym.evaluation.backends import mp_context
 
-    chunks = [tuple(range(a, min(a + _CHUNK, cases))) for a in range(0, cases, _CHUNK)]
+    chunks = [tuple(cases[a : a + _CHUNK]) for a in range(0, len(cases), _CHUNK)]
     jobs = [(scene, variant) for scene in scenes for variant in planners]
     with ProcessPoolExecutor(n_jobs, mp_context=mp_context()) as pool:
         futures = {
