@@ -245,7 +245,12 @@ def test_rl_baselines_suite_names_every_shipped_training_seed() -> None:
             model = model_file(p.options["path"])
             assert model.is_file() and MODELS_DIR in model.parents, model
             meta = read_metadata(model)  # trained on this cell's env, options and seed
-            assert meta["env_id"] == cell.env and meta["env_kwargs"] == dict(cell.overrides)
+            # ... or on an earlier version of its env whose dynamics, spaces and rewards
+            # the cell's keeps (CHANGELOG: Crowd-v0's models are used for Crowd-v1)
+            base, _, version = cell.env.rpartition("-v")
+            trained_base, _, trained_version = meta["env_id"].rpartition("-v")
+            assert trained_base == base and int(trained_version) <= int(version)
+            assert meta["env_kwargs"] == dict(cell.overrides)
             assert meta["policy"] == ("attention" if p.group == "ppo-attention" else "mlp")
             assert f"seed_{meta['seed']}" in p.options["path"]
             held = meta["heldout_eval"]  # scored by `vo-gym rl-heldout` on the suite's seeds
