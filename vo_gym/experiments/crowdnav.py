@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -368,6 +368,87 @@ def case_rows(scene: str, planner: str, results: Sequence[CaseResult]) -> list[d
         row.update({f"counter:{k}": counts.get(k, 0) for k in names})
         out.append(row)
     return out
+
+
+def read_case_rows(path: str) -> list[dict[str, Any]]:
+    """The rows of a ``crowdnav_cases.csv`` (:func:`case_rows`), numbers parsed (an empty
+    counter cell, a planner without that counter, reads as 0)."""
+    import csv
+
+    out = []
+    with open(path, newline="") as f:
+        for raw in csv.DictReader(f):
+            row: dict[str, Any] = {"scene": raw["scene"], "planner": raw["planner"]}
+            row["case"], row["outcome"] = int(raw["case"]), raw["outcome"]
+            row["time"], row["steps"] = float(raw["time"]), int(raw["steps"])
+            row["danger_steps"] = int(raw["danger_steps"])
+            for key, value in raw.items():
+                if key.startswith("counter:"):
+                    row[key] = int(value) if value else 0
+            out.append(row)
+    return out
+
+
+def markdown_tables(
+    cases: Sequence[Mapping[str, Any]],
+    reference: str = "vo",
+    time_limit: float = 25.0,
+    dt: float = 0.25,
+) -> str:
+    """Markdown tables of per-case results (:func:`read_case_rows`): CrowdNav's metrics
+    per scene and planner (:func:`crowdnav_metrics`), then each other planner against
+    ``reference`` on the cases both reach (mean nav-time difference [s] with its 95%
+    t-interval, the cases where each is faster) and its share of shielded and fallback
+    steps."""
+    from vo_gym.evaluation.stats import paired_difference
+
+    scenes = list(dict.fromkeys(r["scene"] for r in cases))
+    names = list(dict.fromkeys(r["planner"] for r in cases))
+    by = {(s, p): sorted((r for r in cases if r["scene"] == s and r["planner"] == p),
+                         key=lambda r: r["case"]) for s in scenes for p in names}  # fmt: skip
+    lines = [
+        "| scene | planner | cases | success | collision | timeout | nav time [s] | discomfort |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for s in scenes:
+        for p in names:
+            rs = by[(s, p)]
+            if not rs:
+                continue
+            results = [
+                CaseResult(r["case"], r["outcome"], r["time"], r["steps"], r["danger_steps"])
+                for r in rs
+            ]
+            m = crowdnav_metrics(results, time_limit, dt, s, p)
+            lines.append(
+                f"| {s.removesuffix('_crossing')} | {p} | {m.cases} | {m.success:.3f} | "
+                f"{m.collision:.3f} | {m.timeout:.3f} | {m.nav_time:.2f} | {m.discomfort:.3f} |"
+            )
+    lines += [
+        "",
+        f"| scene | planner | common successes | nav time − {reference}'s [s] | "
+        "faster / slower cases | shielded steps | fallback steps |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for s in scenes:
+        ref = {r["case"]: r for r in by[(s, reference)] if r["outcome"] == "success"}
+        for p in names:
+            if p == reference or not by[(s, p)]:
+                continue
+            rs = by[(s, p)]
+            pairs = [(r["time"], ref[r["case"]]["time"]) for r in rs
+                     if r["outcome"] == "success" and r["case"] in ref]  # fmt: skip
+            diff = paired_difference([a for a, _ in pairs], [b for _, b in pairs])
+            faster = sum(a < b for a, b in pairs)
+            slower = sum(a > b for a, b in pairs)
+            steps = sum(r["steps"] for r in rs)
+            shielded = sum(r.get("counter:shielded_steps", 0) for r in rs) / max(steps, 1)
+            fallbacks = sum(r.get("counter:fallbacks", 0) for r in rs) / max(steps, 1)
+            lines.append(
+                f"| {s.removesuffix('_crossing')} | {p} | {len(pairs)} | "
+                f"{diff.format(2)} | {faster} / {slower} | {shielded:.4f} | {fallbacks:.4f} |"
+            )
+    return "\n".join(lines)
 
 
 def _fmt(x: float | None, spec: str) -> str:
