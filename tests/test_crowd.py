@@ -329,7 +329,7 @@ def test_run_crowdnav_table() -> None:
 
 
 def test_variants_run_under_their_labels_with_their_options(tmp_path) -> None:
-    from vo_gym.bench.crowdnav import case_rows, load_variants
+    from vo_gym.experiments.crowdnav import case_rows, load_variants
 
     path = tmp_path / "variants.toml"
     path.write_text(

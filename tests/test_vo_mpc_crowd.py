@@ -188,7 +188,7 @@ def test_per_step_slack_no_longer_buys_the_first_steps_inside_a_vo() -> None:
     nearest person's VO at no cost (0.79 m of slack at step 1) and the robot collides at
     t = 0.75 s; with one slack per row it passes."""
     pytest.importorskip("pyrvo")
-    from vo_gym.bench.crowdnav import crowdnav_env, run_case
+    from vo_gym.experiments.crowdnav import crowdnav_env, run_case
 
     env = crowdnav_env("square_crossing")
     outcomes = {}
