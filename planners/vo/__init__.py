@@ -13,6 +13,8 @@ from planners.vo.planner import (
     VOConfig,
     VOPlanner,
     VOSelection,
+    check_robot_model,
+    in_any_vo,
     reachable_velocities,
     select_velocity,
 )
@@ -26,6 +28,8 @@ __all__ = [
     "VOConfig",
     "VOPlanner",
     "VOSelection",
+    "check_robot_model",
+    "in_any_vo",
     "reachable_velocities",
     "select_velocity",
 ]
