@@ -26,6 +26,7 @@ from vo_gym.experiments.crowdnav import (
     crowdnav_env,
     crowdnav_metrics,
     format_crowdnav_table,
+    read_case_rows,
     run_case,
     run_crowdnav,
 )
@@ -358,3 +359,30 @@ def test_variants_run_under_their_labels_with_their_options(tmp_path) -> None:
                     'planner = "vo-mpc"\n')  # fmt: skip
     with pytest.raises(ValueError, match="distinct labels"):
         load_variants(str(path))
+
+
+def test_readme_crowdnav_block_is_rendered_from_the_shipped_results() -> None:
+    """README.md's CrowdNav block is exactly what docs/scripts/crowd_tables.py renders
+    from docs/results/crowdnav/ (nobody types a measured number twice)."""
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location(
+        "crowd_tables", root / "docs/scripts/crowd_tables.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    readme = (root / "README.md").read_text()
+    for name in module.BLOCKS:
+        assert module.readme_block(readme, name) == module.render(name)
+    # the rows are the per-case file's: its success counts give the table's rates
+    rows = read_case_rows(str(root / "docs/results/crowdnav/crowdnav_cases.csv"))
+    assert {r["planner"] for r in rows} >= {"vo", "vo-mpc"}
+    for scene in ("circle_crossing", "square_crossing"):
+        mine = [r for r in rows if r["scene"] == scene and r["planner"] == "vo-mpc"]
+        assert len(mine) == 500
+        share = sum(r["outcome"] == "success" for r in mine) / 500
+        assert (
+            f"| {scene.removesuffix('_crossing')} | vo-mpc | 500 | {share:.3f} |" in module.render()
+        )
