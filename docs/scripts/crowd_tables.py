@@ -24,7 +24,7 @@ from vo_gym.experiments.crowdnav import markdown_tables, read_case_rows
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "docs" / "results"
 README = ROOT / "README.md"
-BLOCKS = ("crowdnav", "crowdnav-variants")
+BLOCKS = ("crowdnav",)
 """The result directories under ``docs/results/`` that README.md shows, one block each."""
 
 
