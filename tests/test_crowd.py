@@ -1,4 +1,4 @@
-"""vo_gym/Crowd-v0, the reactive people of envs.motion.crowd and vo_gym.experiments.crowdnav."""
+"""vo_gym/Crowd-v1, the reactive people of envs.motion.crowd and vo_gym.experiments.crowdnav."""
 
 from __future__ import annotations
 
@@ -26,6 +26,7 @@ from vo_gym.experiments.crowdnav import (
     crowdnav_env,
     crowdnav_metrics,
     format_crowdnav_table,
+    read_case_rows,
     run_case,
     run_crowdnav,
 )
@@ -63,7 +64,7 @@ def test_norms_are_numpys_linalg_norm_bit_for_bit() -> None:
 
 
 def test_case_reset_leaves_global_state_alone() -> None:
-    env = gym.make("vo_gym/Crowd-v0")
+    env = gym.make("vo_gym/Crowd-v1")
     np.random.seed(7)  # noqa: NPY002 - the legacy global stream is the subject
     before = np.random.random()  # noqa: NPY002 - the legacy global stream is the subject
     np.random.seed(7)  # noqa: NPY002 - the legacy global stream is the subject
@@ -90,7 +91,7 @@ def test_square_case_sides() -> None:
 
 
 def test_seeded_reset_is_reproducible_and_differs_from_cases() -> None:
-    env = gym.make("vo_gym/Crowd-v0")
+    env = gym.make("vo_gym/Crowd-v1")
     a = env.unwrapped.world_state() if env.reset(seed=4) else None
     b = env.unwrapped.world_state() if env.reset(seed=4) else None
     np.testing.assert_array_equal(a["obstacle_positions"], b["obstacle_positions"])
@@ -277,7 +278,7 @@ def test_social_force_people_cross_without_overlap() -> None:
 def test_env_checkers(overrides: dict) -> None:
     from gymnasium.utils.env_checker import check_env
 
-    env = gym.make("vo_gym/Crowd-v0", **overrides)
+    env = gym.make("vo_gym/Crowd-v1", **overrides)
     check_env(env.unwrapped, skip_render_check=True)
     _, info = env.reset(seed=0)
     assert info["danger"] is False
@@ -291,9 +292,9 @@ def test_env_checkers(overrides: dict) -> None:
 
 def test_bad_config_names_the_field() -> None:
     with pytest.raises(ValueError, match="n_people"):
-        gym.make("vo_gym/Crowd-v0", n_people=30)
+        gym.make("vo_gym/Crowd-v1", n_people=30)
     with pytest.raises(ValueError, match="rules"):
-        gym.make("vo_gym/Crowd-v0", rules="cadrl")
+        gym.make("vo_gym/Crowd-v1", rules="cadrl")
 
 
 def test_metrics_as_crowdnavs_explorer() -> None:
@@ -326,3 +327,62 @@ def test_run_crowdnav_table() -> None:
     assert "straight (CrowdNav)" in table and "square_crossing" in table
     other = format_crowdnav_table(rows, published=False)  # e.g. visible people
     assert "CrowdNav" not in other and "sarl" not in other and "square_crossing" in other
+
+
+def test_variants_run_under_their_labels_with_their_options(tmp_path) -> None:
+    from vo_gym.experiments.crowdnav import case_rows, load_variants
+
+    path = tmp_path / "variants.toml"
+    path.write_text(
+        '[[variants]]\nlabel = "vo"\nplanner = "vo"\n\n'
+        '[[variants]]\nlabel = "vo-tau1"\nplanner = "vo"\noptions = { tau = 1.0 }\n'
+    )
+    variants = load_variants(str(path))
+    assert [v.label for v in variants] == ["vo", "vo-tau1"]
+    assert dict(variants[1].options) == {"tau": 1.0}
+    seen: list[tuple[str, str, int]] = []
+    rows = run_crowdnav(
+        planners=variants, scenes=["circle_crossing"], cases=2,
+        on_cases=lambda s, p, rs: seen.append((s, p, len(rs))),
+    )  # fmt: skip
+    assert [r.planner for r in rows] == ["vo", "vo-tau1"]
+    assert seen == [("circle_crossing", "vo", 2), ("circle_crossing", "vo-tau1", 2)]
+    env = crowdnav_env("circle_crossing")
+    assert variants[1].make(env).config.tau == 1.0
+    env.close()
+    flat = case_rows("circle_crossing", "x", [CaseResult(0, "success", 9.0, 36, 1, (("a", 2),))])
+    assert flat == [
+        {"scene": "circle_crossing", "planner": "x", "case": 0, "outcome": "success",
+         "time": 9.0, "steps": 36, "danger_steps": 1, "counter:a": 2}
+    ]  # fmt: skip
+    path.write_text('[[variants]]\nlabel = "a"\nplanner = "vo"\n\n[[variants]]\nlabel = "a"\n'
+                    'planner = "vo-mpc"\n')  # fmt: skip
+    with pytest.raises(ValueError, match="distinct labels"):
+        load_variants(str(path))
+
+
+def test_readme_crowdnav_block_is_rendered_from_the_shipped_results() -> None:
+    """README.md's CrowdNav block is exactly what docs/scripts/crowd_tables.py renders
+    from docs/results/crowdnav/ (nobody types a measured number twice)."""
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location(
+        "crowd_tables", root / "docs/scripts/crowd_tables.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    readme = (root / "README.md").read_text()
+    for name in module.BLOCKS:
+        assert module.readme_block(readme, name) == module.render(name)
+    # the rows are the per-case file's: its success counts give the table's rates
+    rows = read_case_rows(str(root / "docs/results/crowdnav/crowdnav_cases.csv"))
+    assert {r["planner"] for r in rows} >= {"vo", "vo-mpc"}
+    for scene in ("circle_crossing", "square_crossing"):
+        mine = [r for r in rows if r["scene"] == scene and r["planner"] == "vo-mpc"]
+        assert len(mine) == 500
+        share = sum(r["outcome"] == "success" for r in mine) / 500
+        assert (
+            f"| {scene.removesuffix('_crossing')} | vo-mpc | 500 | {share:.3f} |" in module.render()
+        )

@@ -258,10 +258,22 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     if args.name == "crowdnav":
         from vo_gym.experiments import crowdnav
 
-        names = [checks.check_planner(name.strip()) for name in args.planners.split(",")]
         scenes = [scene.strip() for scene in args.scenes.split(",")]
-        checks.crowdnav_check(names, args.people, args.people_model, args.visible, scenes)
+        if args.variants is not None:
+            try:
+                names = crowdnav.load_variants(args.variants)
+            except (OSError, ValueError) as exc:
+                raise checks.UsageError(f"--variants: {exc}") from None
+            for v in names:
+                checks.check_planner(v.planner)
+            checks.crowdnav_check(
+                [v.planner for v in names], args.people, args.people_model, args.visible, scenes
+            )
+        else:
+            names = [checks.check_planner(name.strip()) for name in args.planners.split(",")]
+            checks.crowdnav_check(names, args.people, args.people_model, args.visible, scenes)
         out = None if args.out is None else check_output_dir(args.out)
+        per_case: list[dict[str, object]] = []
         rows = crowdnav.run_crowdnav(
             planners=names,
             scenes=scenes,
@@ -271,6 +283,10 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
             robot_visible=args.visible,
             n_jobs=args.jobs,
             progress=not args.quiet,
+            first_case=args.seed,
+            on_cases=lambda scene, name, results: per_case.extend(
+                crowdnav.case_rows(scene, name, results)
+            ),
         )
         default_test = args.people == 5 and args.people_model == "orca" and not args.visible
         table = crowdnav.format_crowdnav_table(rows, published=default_test)
@@ -282,7 +298,12 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
 
             write_atomic(out / "crowdnav.csv", csv_text([asdict(row) for row in rows]))
             write_atomic(out / "crowdnav.txt", f"{table}\n")
-            _report(f"wrote {out / 'crowdnav.csv'} and {out / 'crowdnav.txt'}")
+            columns = list(dict.fromkeys(k for row in per_case for k in row))
+            write_atomic(out / "crowdnav_cases.csv", csv_text(per_case, columns))
+            _report(
+                f"wrote {out / 'crowdnav.csv'}, {out / 'crowdnav.txt'} and "
+                f"{out / 'crowdnav_cases.csv'}"
+            )
         return EXIT_OK
     out = args.out or f"results/{args.name}"
     check_output_dir(out)
@@ -433,13 +454,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--out",
         help="output directory (default results/<name>; crowdnav: none, with --out it "
-        "writes crowdnav.csv and crowdnav.txt; forecast: forecast.json, .csv, .txt, .png)",
+        "writes crowdnav.csv, crowdnav.txt and the per-case crowdnav_cases.csv; forecast: "
+        "forecast.json, .csv, .txt, .png)",
     )
     p.add_argument(
         "--episodes", "-n", "--cases", type=_non_negative_int, default=None,
         help=f"randomized seeds (default: seed {SEED_EPISODES}, highway {HIGHWAY_VARIANTS} "
         f"variants; highway accepts 0); crowdnav, forecast: test cases per scene (default "
-        f"{CASES})",
+        f"{CASES}; crowdnav: from case --seed on)",
     )  # fmt: skip
     p.add_argument(
         "--quick", action="store_true",
@@ -462,6 +484,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="crowdnav: how the people move",
     )  # fmt: skip
     p.add_argument("--visible", action="store_true", help="crowdnav: the people see the robot")
+    p.add_argument(
+        "--variants", default=None, metavar="TOML",
+        help="crowdnav: run the [[variants]] (label, planner, options) of this file "
+        "instead of --planners, e.g. a pre-registered comparison of option sets",
+    )  # fmt: skip
     p.set_defaults(func=_cmd_experiment)
 
     from vo_gym.cli.suites import add_benchmark_parser

@@ -1,4 +1,4 @@
-"""CrowdNav's benchmark (Chen et al., ICRA 2019) on ``vo_gym/Crowd-v0``, scored as
+"""CrowdNav's benchmark (Chen et al., ICRA 2019) on ``vo_gym/Crowd-v1``, scored as
 CrowdNav's explorer scores it, beside the published rows.
 
 Per planner and scene, the 500 test cases (``reset(options={"case": i})``) are run
@@ -18,7 +18,7 @@ from __future__ import annotations
 import logging
 import math
 import warnings
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,6 +29,7 @@ __all__ = [
     "PUBLISHED",
     "CaseResult",
     "CrowdNavRow",
+    "case_rows",
     "crowdnav_env",
     "crowdnav_metrics",
     "format_crowdnav_table",
@@ -55,15 +56,81 @@ PUBLISHED: dict[tuple[str, str], tuple[float, float | None, float | None, float 
 
 
 @dataclass(frozen=True)
+class PlannerVariant:
+    """A planner under a label: ``planners.make(planner, env, **options)``, reported as
+    ``label`` (e.g. a VO-MPC option set in a pre-registered comparison)."""
+
+    label: str
+    planner: str
+    options: tuple[tuple[str, Any], ...] = ()
+
+    def make(self, env: Any) -> Any:
+        """The policy for ``env``."""
+        import planners as planner_registry
+
+        return planner_registry.make(self.planner, env, **_thaw(dict(self.options)))
+
+
+def _freeze(value: Any) -> Any:
+    """Mappings as sorted item tuples, lists as tuples (hashable, picklable options)."""
+    if isinstance(value, dict):
+        return ("__dict__", tuple(sorted((k, _freeze(v)) for k, v in value.items())))
+    if isinstance(value, list):
+        return tuple(_freeze(v) for v in value)
+    return value
+
+
+def _thaw(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _thaw(v) for k, v in value.items()}
+    if isinstance(value, tuple) and len(value) == 2 and value[0] == "__dict__":
+        return {k: _thaw(v) for k, v in value[1]}
+    return value
+
+
+def load_variants(path: str) -> list[PlannerVariant]:
+    """The ``[[variants]]`` of a TOML file: ``label``, ``planner`` and an optional
+    ``options`` table each.
+
+    Raises:
+        ValueError: a variant without a label or planner, or a label given twice.
+    """
+    import tomllib
+
+    with open(path, "rb") as f:
+        data = tomllib.load(f)
+    out: list[PlannerVariant] = []
+    for i, item in enumerate(data.get("variants", [])):
+        if not isinstance(item.get("label"), str) or not isinstance(item.get("planner"), str):
+            raise ValueError(f"{path}: variants[{i}] needs a string label and planner")
+        options = item.get("options", {})
+        if not isinstance(options, dict):
+            raise ValueError(f"{path}: variants[{i}].options must be a table")
+        frozen = tuple(sorted((k, _freeze(v)) for k, v in options.items()))
+        out.append(PlannerVariant(item["label"], item["planner"], frozen))
+    labels = [v.label for v in out]
+    if len(set(labels)) != len(labels) or not out:
+        raise ValueError(f"{path}: variants need distinct labels (got {labels})")
+    return out
+
+
+def _variant(entry: str | PlannerVariant) -> PlannerVariant:
+    return entry if isinstance(entry, PlannerVariant) else PlannerVariant(entry, entry)
+
+
+@dataclass(frozen=True)
 class CaseResult:
     """One test case: ``outcome`` ("success", "collision", "timeout"), ``time`` at the
-    end [s], ``steps`` and ``danger_steps``."""
+    end [s], ``steps``, ``danger_steps`` and the policy's episode ``counters`` (its
+    ``counters`` property at the end, e.g. VO-MPC's fallbacks and shielded steps; empty
+    for a policy without one)."""
 
     case: int
     outcome: str
     time: float
     steps: int
     danger_steps: int
+    counters: tuple[tuple[str, int], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -94,13 +161,13 @@ def crowdnav_env(
     robot_visible: bool = False,
     **overrides: Any,
 ) -> Any:
-    """``vo_gym/Crowd-v0`` set up as CrowdNav's test: holonomic robot, CrowdNav's rules."""
+    """``vo_gym/Crowd-v1`` set up as CrowdNav's test: holonomic robot, CrowdNav's rules."""
     import gymnasium as gym
 
     import vo_gym  # noqa: F401  (registers the ids)
 
     return gym.make(
-        "vo_gym/Crowd-v0",
+        "vo_gym/Crowd-v1",
         scene=scene,
         n_people=n_people,
         people=people,
@@ -122,7 +189,8 @@ def run_case(env: Any, policy: Any, case: int) -> CaseResult:
         obs, _, terminated, truncated, info = env.step(policy.act(obs))
         steps += 1
         danger += bool(info.get("danger", False))
-    return CaseResult(case, str(info["outcome"]), float(info["time"]), steps, danger)
+    counters = tuple(sorted(dict(getattr(policy, "counters", {}) or {}).items()))
+    return CaseResult(case, str(info["outcome"]), float(info["time"]), steps, danger, counters)
 
 
 def crowdnav_metrics(
@@ -158,26 +226,24 @@ _WORKER_CACHE: dict[tuple[Any, ...], tuple[Any, Any]] = {}
 
 def _run_chunk(
     scene: str,
-    name: str,
+    variant: PlannerVariant,
     cases: tuple[int, ...],
     n_people: int,
     people: str,
     robot_visible: bool,
 ) -> list[CaseResult]:
-    """One worker task: ``cases`` of ``scene`` with planner ``name`` (env and planner
-    built once per worker and kept for its next tasks)."""
-    key = (scene, name, n_people, people, robot_visible)
+    """One worker task: ``cases`` of ``scene`` with the planner ``variant`` (env and
+    planner built once per worker and kept for its next tasks)."""
+    key = (scene, variant, n_people, people, robot_visible)
     if key not in _WORKER_CACHE:
-        import planners as planner_registry
-
         env = crowdnav_env(scene, n_people, people, robot_visible)
-        _WORKER_CACHE[key] = (env, planner_registry.make(name, env))
+        _WORKER_CACHE[key] = (env, variant.make(env))
     env, policy = _WORKER_CACHE[key]
     return [run_case(env, policy, i) for i in cases]
 
 
 def run_crowdnav(
-    planners: Iterable[str] = PLANNERS,
+    planners: Iterable[str | PlannerVariant] = PLANNERS,
     scenes: Iterable[str] = SCENES,
     cases: int = CASES,
     n_people: int = 5,
@@ -187,13 +253,18 @@ def run_crowdnav(
     progress: bool | Callable[[CrowdNavRow], None] = True,
     n_jobs: int = 1,
     on_row: Callable[[CrowdNavRow], None] | None = None,
+    on_cases: Callable[[str, str, Sequence[CaseResult]], None] | None = None,
+    first_case: int = 0,
 ) -> list[CrowdNavRow]:
-    """Run every planner on cases 0 … ``cases`` − 1 of every scene.
+    """Run every planner on cases ``first_case`` … ``first_case + cases`` − 1 of every
+    scene (default 0 … ``cases`` − 1).
 
     Every case resets the env with its own case number and the policy with
     ``seed=case``, so the rows do not depend on ``n_jobs`` or on the order of the work.
 
     Args:
+        planners: planner names, or :class:`PlannerVariant` (a planner with options under
+            a label; the row's ``planner`` is the label).
         make_policy: ``(name, env) -> policy`` (default :func:`planners.make`); only with
             ``n_jobs=1`` (the workers build their planners with :func:`planners.make`).
         progress: a progress bar on stderr over the scenes × planners × cases test cases
@@ -201,6 +272,9 @@ def run_crowdnav(
             ``on_row`` (its meaning before 0.2; deprecated).
         n_jobs: worker processes; the cases are cut into chunks of 50 per task.
         on_row: called with each row as it is done, in the order of the returned rows.
+        on_cases: called with (scene, planner, the row's case results in case order)
+            as each row is done (e.g. to write them per case).
+        first_case: the first test case.
     """
     if callable(progress):
         warnings.warn(
@@ -210,34 +284,36 @@ def run_crowdnav(
             stacklevel=2,
         )
         on_row, progress = progress, True
-    planners = list(planners)
+    variants = [_variant(p) for p in planners]
     scenes = list(scenes)
     cases = check_int("cases", cases, 1)
     n_jobs = check_int("n_jobs", n_jobs, 1)
+    first_case = check_int("first_case", first_case, 0)
+    case_ids = range(first_case, first_case + cases)
     if n_jobs > 1 and make_policy is not None:
         raise ValueError("make_policy needs n_jobs=1: workers build planners by name")
-    bar = progress_bar(len(scenes) * len(planners) * cases, "crowdnav", bool(progress), "case")
+    bar = progress_bar(len(scenes) * len(variants) * cases, "crowdnav", bool(progress), "case")
     with bar:
         if n_jobs > 1:
             return _run_parallel(
-                planners, scenes, cases, n_people, people, robot_visible, on_row, n_jobs, bar
-            )
-        if make_policy is None:
-            import planners as planner_registry
-
-            make_policy = planner_registry.make
+                variants, scenes, case_ids, n_people, people, robot_visible, n_jobs, bar,
+                on_row, on_cases,
+            )  # fmt: skip
         rows = []
         for scene in scenes:
             env = crowdnav_env(scene, n_people, people, robot_visible)
             cfg = env.unwrapped.config
-            for name in planners:
-                bar.set_description(f"crowdnav {scene} {name}")
-                policy = make_policy(name, env)
+            for variant in variants:
+                bar.set_description(f"crowdnav {scene} {variant.label}")
+                if make_policy is None:
+                    policy = variant.make(env)
+                else:
+                    policy = make_policy(variant.planner, env)
                 results = []
-                for i in range(cases):
+                for i in case_ids:
                     results.append(run_case(env, policy, i))
                     bar.update(1)
-                rows.append(_row(results, cfg, scene, name, on_row))
+                rows.append(_row(results, cfg, scene, variant.label, on_row, on_cases))
             env.close()
         return rows
 
@@ -248,35 +324,39 @@ def _row(
     scene: str,
     name: str,
     on_row: Callable[[CrowdNavRow], None] | None,
+    on_cases: Callable[[str, str, Sequence[CaseResult]], None] | None = None,
 ) -> CrowdNavRow:
     row = crowdnav_metrics(results, cfg.time_limit, cfg.dt, scene, name)
     logger.info("%s %s: %s", scene, name, row)
+    if on_cases is not None:
+        on_cases(scene, name, results)
     if on_row is not None:
         on_row(row)
     return row
 
 
 def _run_parallel(
-    planners: Sequence[str],
+    planners: Sequence[PlannerVariant],
     scenes: Sequence[str],
-    cases: int,
+    cases: range,
     n_people: int,
     people: str,
     robot_visible: bool,
-    on_row: Callable[[CrowdNavRow], None] | None,
     n_jobs: int,
     bar: Any,
+    on_row: Callable[[CrowdNavRow], None] | None,
+    on_cases: Callable[[str, str, Sequence[CaseResult]], None] | None = None,
 ) -> list[CrowdNavRow]:
     """The chunks of every (scene, planner) job on ``n_jobs`` processes; ``bar`` advances
-    as each chunk finishes, and each job's row is made (and handed to ``on_row``) as soon
-    as it and every job before it are done."""
+    as each chunk finishes, and each job's row is made (and handed to ``on_row`` and
+    ``on_cases``) as soon as it and every job before it are done."""
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     from vo_gym.evaluation.backends import mp_context
 
-    chunks = [tuple(range(a, min(a + _CHUNK, cases))) for a in range(0, cases, _CHUNK)]
-    jobs = [(scene, name) for scene in scenes for name in planners]
-    results: dict[tuple[str, str], list[list[CaseResult] | None]] = {
+    chunks = [tuple(cases[a : a + _CHUNK]) for a in range(0, len(cases), _CHUNK)]
+    jobs = [(scene, variant) for scene in scenes for variant in planners]
+    results: dict[tuple[str, PlannerVariant], list[list[CaseResult] | None]] = {
         job: [None] * len(chunks) for job in jobs
     }
     with ProcessPoolExecutor(n_jobs, mp_context=mp_context()) as pool:
@@ -297,14 +377,116 @@ def _run_parallel(
                 while len(rows) < len(jobs) and all(
                     part is not None for part in results[jobs[len(rows)]]
                 ):
-                    scene, name = jobs[len(rows)]
-                    done = [r for part in results[(scene, name)] for r in part or ()]
-                    rows.append(_row(done, configs[scene], scene, name, on_row))
+                    scene, variant = jobs[len(rows)]
+                    done = [r for part in results[(scene, variant)] for r in part or ()]
+                    rows.append(_row(done, configs[scene], scene, variant.label, on_row, on_cases))
         except BaseException:
             for f in futures:
                 f.cancel()
             raise
     return rows
+
+
+def case_rows(scene: str, planner: str, results: Sequence[CaseResult]) -> list[dict[str, Any]]:
+    """One flat dict per case (scene, planner, case, outcome, time [s], steps,
+    danger_steps, then each counter as ``counter:<name>``), for a per-case CSV."""
+    names = sorted({k for r in results for k, _ in r.counters})
+    out = []
+    for r in results:
+        counts = dict(r.counters)
+        row: dict[str, Any] = {
+            "scene": scene,
+            "planner": planner,
+            "case": r.case,
+            "outcome": r.outcome,
+            "time": r.time,
+            "steps": r.steps,
+            "danger_steps": r.danger_steps,
+        }
+        row.update({f"counter:{k}": counts.get(k, 0) for k in names})
+        out.append(row)
+    return out
+
+
+def read_case_rows(path: str) -> list[dict[str, Any]]:
+    """The rows of a ``crowdnav_cases.csv`` (:func:`case_rows`), numbers parsed (an empty
+    counter cell, a planner without that counter, reads as 0)."""
+    import csv
+
+    out = []
+    with open(path, newline="") as f:
+        for raw in csv.DictReader(f):
+            row: dict[str, Any] = {"scene": raw["scene"], "planner": raw["planner"]}
+            row["case"], row["outcome"] = int(raw["case"]), raw["outcome"]
+            row["time"], row["steps"] = float(raw["time"]), int(raw["steps"])
+            row["danger_steps"] = int(raw["danger_steps"])
+            for key, value in raw.items():
+                if key.startswith("counter:"):
+                    row[key] = int(value) if value else 0
+            out.append(row)
+    return out
+
+
+def markdown_tables(
+    cases: Sequence[Mapping[str, Any]],
+    reference: str = "vo",
+    time_limit: float = 25.0,
+    dt: float = 0.25,
+) -> str:
+    """Markdown tables of per-case results (:func:`read_case_rows`): CrowdNav's metrics
+    per scene and planner (:func:`crowdnav_metrics`), then each other planner against
+    ``reference`` on the cases both reach (mean nav-time difference [s] with its 95%
+    t-interval, the cases where each is faster) and its share of shielded and fallback
+    steps."""
+    from vo_gym.evaluation.stats import paired_difference
+
+    scenes = list(dict.fromkeys(r["scene"] for r in cases))
+    names = list(dict.fromkeys(r["planner"] for r in cases))
+    by = {(s, p): sorted((r for r in cases if r["scene"] == s and r["planner"] == p),
+                         key=lambda r: r["case"]) for s in scenes for p in names}  # fmt: skip
+    lines = [
+        "| scene | planner | cases | success | collision | timeout | nav time [s] | discomfort |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for s in scenes:
+        for p in names:
+            rs = by[(s, p)]
+            if not rs:
+                continue
+            results = [
+                CaseResult(r["case"], r["outcome"], r["time"], r["steps"], r["danger_steps"])
+                for r in rs
+            ]
+            m = crowdnav_metrics(results, time_limit, dt, s, p)
+            lines.append(
+                f"| {s.removesuffix('_crossing')} | {p} | {m.cases} | {m.success:.3f} | "
+                f"{m.collision:.3f} | {m.timeout:.3f} | {m.nav_time:.2f} | {m.discomfort:.3f} |"
+            )
+    lines += [
+        "",
+        f"| scene | planner | common successes | nav time − {reference}'s [s] | "
+        "faster / slower cases | shielded steps | fallback steps |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for s in scenes:
+        ref = {r["case"]: r for r in by[(s, reference)] if r["outcome"] == "success"}
+        for p in names:
+            if p == reference or not by[(s, p)]:
+                continue
+            rs = by[(s, p)]
+            pairs = [(r["time"], ref[r["case"]]["time"]) for r in rs
+                     if r["outcome"] == "success" and r["case"] in ref]  # fmt: skip
+            diff = paired_difference([a for a, _ in pairs], [b for _, b in pairs])
+            faster = sum(a < b for a, b in pairs)
+            slower = sum(a > b for a, b in pairs)
+            steps = sum(r["steps"] for r in rs)
+            shielded = sum(r.get("counter:shielded_steps", 0) for r in rs) / max(steps, 1)
+            fallbacks = sum(r.get("counter:fallbacks", 0) for r in rs) / max(steps, 1)
+            lines.append(
+                f"| {s.removesuffix('_crossing')} | {p} | {len(pairs)} | "
+                f"{diff.format(2)} | {faster} / {slower} | {shielded:.4f} | {fallbacks:.4f} |"
+            )
+    return "\n".join(lines)
 
 
 def _fmt(x: float | None, spec: str) -> str:
