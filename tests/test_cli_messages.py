@@ -83,7 +83,7 @@ def test_an_unknown_name_gets_a_did_you_mean(
 
 def test_crowd_without_pyrvo_says_what_to_install(capsys, monkeypatch) -> None:
     monkeypatch.setitem(sys.modules, "pyrvo", None)  # import pyrvo raises ImportError
-    crowd = ["eval", "--env", "vo_gym/Crowd-v0", "-n", "1", "-q"]
+    crowd = ["eval", "--env", "vo_gym/Crowd-v1", "-n", "1", "-q"]
     err = _error(capsys, [*crowd, "--planner", "straight"])
     assert "ORCA people" in err and "pip install 'vo-gym[crowd]'" in err
     err = _error(capsys, [*crowd, "--planner", "orca", "-e", "people='social_force'"])

@@ -897,7 +897,7 @@ def test_human_render_mode_opens_a_window(monkeypatch: pytest.MonkeyPatch) -> No
 
 def test_info_time_is_steps_times_dt_as_written() -> None:
     # issue 27: adding dt 96 times read 9.599999999999982
-    for env_id, kwargs in (("vo_gym/SCurve-v1", {}), ("vo_gym/Crowd-v0", {"dt": 0.1})):
+    for env_id, kwargs in (("vo_gym/SCurve-v1", {}), ("vo_gym/Crowd-v1", {"dt": 0.1})):
         env = gym.make(env_id, **kwargs)
         env.reset(seed=0)
         for k in range(1, 97):

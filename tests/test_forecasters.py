@@ -420,7 +420,7 @@ def test_vo_mpc_forecasts_with_the_tracker_config_it_is_given(model):
     import planners
     import vo_gym  # noqa: F401
 
-    env = gym.make("vo_gym/Crowd-v0", robot_model="holonomic", robot_visible=True)
+    env = gym.make("vo_gym/Crowd-v1", robot_model="holonomic", robot_visible=True)
     policy = planners.make(
         "vo-mpc", env, tracker={"forecast": model, "people_see_robot": True, "adaptive": False}
     )

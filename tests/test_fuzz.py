@@ -323,7 +323,7 @@ def test_a_huge_finite_reward_weight_is_refused_naming_it(name, value) -> None:
         gym.make("vo_gym/SCurve-v1", disable_env_checker=True, reward_weights={name: value})
 
 
-@pytest.mark.parametrize("env_id", ["vo_gym/SCurve-v1", "vo_gym/Crowd-v0"])
+@pytest.mark.parametrize("env_id", ["vo_gym/SCurve-v1", "vo_gym/Crowd-v1"])
 @settings(max_examples=10, deadline=None)
 @given(
     weights=st.fixed_dictionaries({n: st.sampled_from([-1e6, 1e6]) for n in WEIGHT_NAMES}),
