@@ -115,10 +115,10 @@ def trusted_steps(
 
 
 def velocity_change_limit(spec: ControlSpec, step_dt: float) -> float:
-    """The point model's largest velocity change over one planned step of ``step_dt`` [s]
-    [m/s]: ``max_accel * step_dt`` for the GBM; for a holonomic robot, which reaches any
-    velocity of the speed disc in one step, the disc's diameter ``2 * max_speed`` (a row
-    that never binds within the speed limit)."""
+    """The point model's largest velocity change over one planned step of ``step_dt``
+    seconds, in m/s: ``max_accel * step_dt`` for the GBM; for a holonomic robot, which
+    reaches any velocity of the speed disc in one step, the disc's diameter
+    ``2 * max_speed`` (a row that never binds within the speed limit)."""
     if spec.kinematics == "holonomic":
         return spec.max_velocity_change
     return spec.max_accel * step_dt
