@@ -199,7 +199,8 @@ class CasadiSolver:
                 slacks[:hard] = 0.0
                 slacks[n * k] = lam0[problem.n_vo_rows : problem.n_position_rows].sum()
             else:
-                slacks[:k] = lam0[hard : n * k].reshape(-1, k).sum(axis=0)
+                if k:  # (no obstacle slot: only the walls' slack)
+                    slacks[:k] = lam0[hard : n * k].reshape(-1, k).sum(axis=0)
                 slacks[k] = lam0[problem.n_vo_rows : problem.n_position_rows].sum()
         np.divide(slacks, problem.slack_weight, out=slacks)
         np.subtract(slacks, 1.0, out=slacks)
