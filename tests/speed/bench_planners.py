@@ -59,6 +59,7 @@ import numpy as np
 
 import planners
 import vo_gym
+from vo_gym.evaluation.provenance import provenance
 
 gym.register_envs(vo_gym)
 
@@ -176,6 +177,7 @@ def write_results(path: Path, calls: int, load_average: float) -> None:
             f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}"
         ),
         "rows": [row_record(table, row) for table, row in RECORDED],
+        "provenance": {"steps": [provenance(shlex.join(argv))]},
     }
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")

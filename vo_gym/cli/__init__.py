@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import ast
 import logging
+import shlex
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -274,10 +275,12 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         if out is not None:
             from dataclasses import asdict
 
+            from vo_gym.evaluation.provenance import write_provenance
             from vo_gym.evaluation.store import csv_text, write_atomic
 
             write_atomic(out / "crowdnav.csv", csv_text([asdict(row) for row in rows]))
             write_atomic(out / "crowdnav.txt", f"{table}\n")
+            write_provenance(out, cases=args.episodes or crowdnav.CASES)
             _report(f"wrote {out / 'crowdnav.csv'} and {out / 'crowdnav.txt'}")
         return EXIT_OK
     out = args.out or f"results/{args.name}"
@@ -467,8 +470,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if getattr(args, "name", None) == "seed" and args.episodes == 0:
         _report("vo-gym experiment: error: seed needs --episodes ≥ 1", stream=sys.stderr)
         return EXIT_USAGE
+    from vo_gym.evaluation.provenance import recorded_command
+
     try:
-        return int(args.func(args))
+        with recorded_command(shlex.join(["vo-gym", *argv])):
+            return int(args.func(args))
     except ValueError as exc:  # UsageError is one
         _report(f"vo-gym {args.command}: error: {exc}", stream=sys.stderr)
         return EXIT_USAGE

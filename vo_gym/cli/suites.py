@@ -83,7 +83,11 @@ def run_benchmark_command(args: argparse.Namespace, report: Report | None = None
     """
     report = report or _write_line
     if args.action == "report":
-        return _report_on(Path(args.target), report)
+        status = _report_on(Path(args.target), report)
+        from vo_gym.evaluation.provenance import write_provenance
+
+        write_provenance(Path(args.target))
+        return status
     from vo_gym.evaluation.suite import load_suite
 
     suite = load_suite(args.target)

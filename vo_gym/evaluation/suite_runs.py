@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from vo_gym.evaluation.backends import Batch, LocalBackend, RayBackend
+from vo_gym.evaluation.provenance import write_provenance
 from vo_gym.evaluation.records import EpisodeRecord, EvaluationResult, summarize
 from vo_gym.evaluation.results import EpisodeLog
 from vo_gym.evaluation.store import json_safe, write_json
@@ -233,4 +234,15 @@ def run_suite(
     for log, config, seeds in logs.values():
         records = [log.done[s] for s in seeds]
         EvaluationResult(records, summarize(records), {}, json_safe(config)).save(log.out)
+    write_provenance(
+        out,
+        suite=suite.name,
+        suite_sha256=suite.sha256,
+        cells=[c.name for c in suite.cells],
+        episodes_run=ran,
+        episodes_resumed=resumed,
+        backend=backend.name,
+        workers=backend.workers,
+        wall_time_s=round(wall, 1),
+    )
     return RunStats(ran, resumed, backend.workers, wall)

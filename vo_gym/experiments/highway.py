@@ -45,6 +45,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from vo_gym.evaluation.provenance import write_provenance
 from vo_gym.evaluation.records import EpisodeRecord, EpisodeTrace
 from vo_gym.evaluation.rollout import run_episode
 from vo_gym.evaluation.runner import PlannerFactory, evaluate
@@ -400,6 +401,7 @@ def run_highway_experiment(
     }
     files["report"] = out / "report.json"
     write_json(files["report"], report)
+    write_provenance(out, variants=episodes, seed=seed)
     return experiment
 
 

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from vo_gym.evaluation.provenance import write_provenance
 from vo_gym.evaluation.records import EpisodeTrace, EvaluationResult
 from vo_gym.evaluation.runner import PlannerFactory, evaluate
 from vo_gym.evaluation.stats import Interval, Rate, paired_difference
@@ -234,4 +235,5 @@ def run_seed_experiment(
     }
     files["report"] = out / "report.json"
     write_json(files["report"], report)
+    write_provenance(out, episodes=episodes, seed=seed)
     return experiment

@@ -8,9 +8,6 @@ from __future__ import annotations
 
 import os
 import platform
-import shlex
-import subprocess
-import sys
 from collections.abc import Mapping
 from dataclasses import asdict
 from pathlib import Path
@@ -20,6 +17,7 @@ import gymnasium as gym
 import numpy as np
 
 from vo_gym.artifacts import metadata_path
+from vo_gym.evaluation.provenance import command_line, git_commit
 from vo_gym.evaluation.store import write_json
 from vo_gym.rl.environments import make_training_env
 
@@ -32,9 +30,6 @@ __all__ = [
     "write_metadata",
 ]
 
-_REPO_ROOT = Path(__file__).resolve().parents[2]
-_CLI = Path(__file__).resolve().with_name("cli.py")
-_MAIN_CLI = Path(__file__).resolve().parents[1] / "cli" / "__main__.py"  # ``vo-gym``
 _JSON_LEAVES = (str, int, float, bool, type(None), np.generic, np.ndarray, os.PathLike)
 
 
@@ -69,37 +64,6 @@ def library_versions() -> dict[str, str]:
         "stable_baselines3": stable_baselines3.__version__,
         "torch": torch.__version__,
     }
-
-
-def git_commit() -> str | None:
-    """The source checkout's HEAD commit (plus "+dirty" if it has changes), or None."""
-
-    def git(*args: str) -> str:
-        return subprocess.run(
-            ["git", *args], cwd=_REPO_ROOT, capture_output=True, text=True, timeout=10, check=True
-        ).stdout.strip()
-
-    try:
-        head = git("rev-parse", "--short", "HEAD")
-        dirty = git("status", "--porcelain", "--untracked-files=no")
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return head + ("+dirty" if dirty else "") if head else None
-
-
-def command_line() -> str:
-    """This process's command line, as typed: ``python -m vo_gym.rl.cli ...``,
-    ``python script.py ...`` or ``vo-gym train ...`` (also for ``python -m vo_gym.cli``,
-    which is the same program; not the path of the file it ran from)."""
-    argv0 = sys.argv[0] if sys.argv else ""
-    program = Path(argv0).resolve()
-    if program == _CLI:
-        return shlex.join(["python", "-m", "vo_gym.rl.cli", *sys.argv[1:]])
-    if program == _MAIN_CLI:  # python -m vo_gym.cli: the vo-gym command
-        return shlex.join(["vo-gym", *sys.argv[1:]])
-    if argv0.endswith(".py") or argv0 in ("", "-c"):
-        return shlex.join(["python", *sys.argv])
-    return shlex.join([Path(argv0).name, *sys.argv[1:]])
 
 
 def reward_weights(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, float]:
