@@ -287,3 +287,61 @@ def test_obstacle_paths_carry_direction_arrows() -> None:
     np.testing.assert_allclose(directions[3:], [[0.0, -1.0]] * 3, atol=1e-12)
     ax = viz.plot_episode(make_trace(), show_obstacles=False)
     assert not [c for c in ax.collections if isinstance(c, Quiver)]
+
+
+def _label_clear_of_bodies(ax, trace, compare_with=()) -> float:
+    """The smallest gap [m] between a time label's centre and any disc (the robot's at its
+    marks, the obstacles' at the label's time), and the other traces' paths."""
+    gaps = []
+    for text in ax.texts:
+        seconds = float(text.get_text().split()[0])
+        k = int(np.argmin(np.abs(trace.time - seconds)))
+        at = np.asarray(text.get_position())
+        gaps.append(np.hypot(*(trace.robot_position[k] - at)) - trace.robot_radius)
+        q = trace.obstacle_positions[k]
+        gaps.extend(np.hypot(*(q - at).T) - trace.obstacle_radii)
+        for other in compare_with:
+            gaps.append(np.min(np.hypot(*(other.robot_position - at).T)))
+    return float(np.min(gaps))
+
+
+def test_time_labels_sit_clear_of_the_discs_and_the_other_paths() -> None:
+    trace = make_trace()
+    ax = viz.plot_episode(trace, time_marks=1.0)
+    assert len(ax.texts) == 3
+    assert _label_clear_of_bodies(ax, trace) > 0.1  # [m]: beside the discs, not on them
+    other = make_trace(shift=0.5)  # a second path just above the first
+    ax = viz.compare_trajectories({"vo": trace, "vo-mpc": other})
+    assert _label_clear_of_bodies(ax, trace, [other]) > 0.1
+    plt.close("all")
+
+
+def test_time_labels_do_not_crowd_a_slow_start() -> None:
+    trace = make_trace(steps=30)
+    slow = trace.robot_position.copy()
+    slow[:, 0] *= 0.3  # 0.3 m/s: the 1 s marks are 0.3 m apart
+    trace.robot_position[:] = slow
+    ax = viz.plot_episode(trace, time_marks=1.0)
+    # the first label, then none within TIME_LABEL_SPACING (1 m) of path: 2 s and 3 s
+    # are 0.3 and 0.6 m further on
+    assert [t.get_text() for t in ax.texts] == ["1 s"]
+    plt.close("all")
+
+
+def test_animation_frames_are_large_with_the_legend_outside(tmp_path, monkeypatch) -> None:
+    captured = {}
+    real = animation._write_gif
+
+    def keep(frames, path, fps):
+        captured["frames"] = frames
+        real(frames, path, fps)
+
+    monkeypatch.setattr(animation, "_write_gif", keep)
+    path = viz.animate_episode(make_trace(), tmp_path / "ep.gif", max_frames=4)
+    with Image.open(path) as gif:
+        assert gif.size == (900, 600)
+    # The legend is drawn right of the arena: the frame's right quarter has the legend's
+    # text (dark pixels) while the axes' own box ends before it.
+    frame = np.asarray(captured["frames"][0])[..., :3].astype(float)
+    right = frame[:, int(0.8 * frame.shape[1]) :]
+    assert (right.sum(axis=2) < 300).sum() > 200, "no legend right of the axes"

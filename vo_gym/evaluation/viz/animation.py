@@ -25,8 +25,9 @@ if TYPE_CHECKING:
 __all__ = ["animate_episode", "ffmpeg_path"]
 
 # Line widths and marker and font sizes in points, the frame in inches, alphas in [0, 1].
-FRAME_SIZE = (6.4, 4.8)  # [in]
-FRAME_DPI = 80  # [dots/in] default resolution
+FRAME_SIZE = (9.0, 6.0)  # [in] the arena on the left, the legend and the clock right of it
+FRAME_DPI = 100  # [dots/in] default resolution: 900 × 600 pixels
+GIF_COLOURS = 128  # palette size of a GIF frame (fewer bytes; the figures use few colours)
 GHOST_PATH_WIDTH = 0.6  # [pt] the whole paths, faint, under the moving artists
 GHOST_PATH_ALPHA = 0.3
 TRAIL_WIDTH = 2.0  # [pt] the robot's path so far
@@ -40,8 +41,9 @@ FORECAST_RING_WIDTH = 0.6  # [pt]
 FORECAST_RING_ALPHA = 0.6
 FORECAST_DOT_SIZE = 2.0  # [pt]
 FORECAST_SIGMA = 1.0  # the rings are the 1σ contours
-CLOCK_POSITION = (0.02, 0.97)  # axes fraction, top left
-CLOCK_FONT_SIZE = 9.0  # [pt]
+CLOCK_POSITION = (1.03, 0.02)  # axes fraction: right of the axes, at the bottom
+CLOCK_FONT_SIZE = 12.0  # [pt]
+TITLE_FONT_SIZE = 13.0  # [pt]
 VIEW_MARGIN = 0.5  # [m] around the walls (or everything that moved)
 
 
@@ -72,11 +74,12 @@ def ffmpeg_path() -> str | None:
 def _write_gif(frames: list[np.ndarray], path: Path, fps: float) -> None:
     from PIL import Image
 
-    images = [Image.fromarray(f).convert("RGB") for f in frames]
+    images = [Image.fromarray(f).convert("RGB").quantize(GIF_COLOURS) for f in frames]
     images[0].save(
         path,
         save_all=True,
         append_images=images[1:],
+        optimize=True,
         duration=max(1, round(1000.0 / fps)),
         loop=0,
     )
@@ -122,7 +125,7 @@ def animate_episode(
         path: output file, ``.gif`` or ``.mp4``.
         fps: frames per second (default: real time, 1 / (dt · frame stride)).
         max_frames: at most this many frames (about; ≥ 2).
-        dpi: resolution [dots/in] of the :data:`FRAME_SIZE` (6.4 × 4.8 in) frame.
+        dpi: resolution [dots/in] of the :data:`FRAME_SIZE` (9 × 6 in) frame.
         show_plan: draw ``trace.planned_positions``.
         show_forecast: draw ``trace.forecast_positions`` with 1σ ellipses.
         title: axes title.
@@ -215,12 +218,12 @@ def animate_episode(
         animated=True,
     )  # fmt: skip
     clock = ax.text(
-        *CLOCK_POSITION, "", transform=ax.transAxes, va="top", fontsize=CLOCK_FONT_SIZE,
-        animated=True,
+        *CLOCK_POSITION, "", transform=ax.transAxes, ha="left", va="bottom",
+        fontsize=CLOCK_FONT_SIZE, family="monospace", animated=True,
     )  # fmt: skip
     if title:
-        ax.set_title(title)
-    finish_xy(ax)
+        ax.set_title(title, fontsize=TITLE_FONT_SIZE)
+    finish_xy(ax, outside=True)  # the legend right of the arena, never over it
     ax.set_aspect("equal", adjustable="box")
     # The view: the arena's walls, else everything that moved.
     extent = (

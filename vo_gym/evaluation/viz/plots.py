@@ -49,8 +49,10 @@ ROBOT_MARK_SIZE = 4.0  # [pt]
 ROBOT_RING_ALPHA = 0.35  # outlines of the robot's disc at the marks
 ROBOT_RING_WIDTH = 0.8  # [pt]
 ROBOT_FINAL_ALPHA = 0.6  # the robot's disc at its last position
-TIME_LABEL_OFFSET = (4.0, 4.0)  # [pt] from the mark
+TIME_LABEL_GAP = 0.3  # [m] between the robot's disc and its time label's centre
 TIME_LABEL_SIZE = 7.0  # [pt]
+TIME_LABEL_SPACING = 1.0  # [m] of path at least between two labelled marks (no overlap)
+TIME_LABEL_BOX_ALPHA = 0.75  # white box behind a label, so lines under it do not hide it
 BENCH_GROUP_WIDTH = 0.8  # fraction of a scenario's slot that its bars fill
 BENCH_WIDTH_PER_BAR = 0.8  # [in] of figure width per bar
 BENCH_MIN_WIDTH = 5.0  # [in]
@@ -140,6 +142,59 @@ def _draw_obstacles(ax: Axes, trace: EpisodeTrace, marks: np.ndarray) -> None:
         )  # fmt: skip
 
 
+def _obstacles_at(trace: EpisodeTrace, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """(centres (m, 2) [m], radii (m,) [m]) of the obstacles present at sample ``k``."""
+    q = trace.obstacle_positions[k] if trace.obstacle_positions.size else np.zeros((0, 2))
+    here = np.all(np.isfinite(q), axis=1)
+    return q[here], np.asarray(trace.obstacle_radii, dtype=np.float64)[here]
+
+
+def _label_position(
+    trace: EpisodeTrace,
+    k: int,
+    radius: float,
+    avoid: np.ndarray,
+    obstacles: EpisodeTrace,
+    placed: Sequence[np.ndarray] = (),
+) -> np.ndarray:
+    """Where the time label of mark ``k`` goes [m]: beside the robot's disc, across its
+    path (left or right, or along it), on the side with the most room from the obstacles'
+    discs at that time (of ``obstacles``' trace), the ``avoid`` points (other paths), the
+    robot's own path and the labels already ``placed``."""
+    p = trace.robot_position
+    lo, hi = max(k - 1, 0), min(k + 1, p.shape[0] - 1)
+    heading = p[hi] - p[lo]
+    norm = float(np.hypot(*heading))
+    heading = heading / norm if norm > 0 else np.array([1.0, 0.0])
+    normal = np.array([-heading[1], heading[0]])
+    reach = radius + TIME_LABEL_GAP
+    back = -heading
+    sides = [
+        normal,
+        -normal,
+        heading,
+        back,
+        (normal + back) / np.sqrt(2),
+        (back - normal) / np.sqrt(2),
+    ]
+    candidates = p[k] + reach * np.array(sides)
+    centres, radii = _obstacles_at(obstacles, min(k, obstacles.time.size - 1))
+    own = p[np.all(np.isfinite(p), axis=1)]
+    others = avoid[np.all(np.isfinite(avoid), axis=1)] if avoid.size else np.zeros((0, 2))
+
+    def room(c: np.ndarray) -> float:
+        gaps = [np.inf]
+        if centres.size:
+            gaps.append(float(np.min(np.hypot(*(centres - c).T) - radii)))
+        labels = np.asarray(placed, dtype=np.float64).reshape(-1, 2)
+        for points in (own, others, labels):
+            if points.size:
+                gaps.append(float(np.min(np.hypot(*(points - c).T))))
+        return min(gaps)
+
+    return candidates[int(np.argmax([room(c) for c in candidates]))]
+
+
 def _draw_robot(
     ax: Axes,
     trace: EpisodeTrace,
@@ -147,8 +202,15 @@ def _draw_robot(
     color: str,
     label: str,
     annotate: bool,
+    avoid: np.ndarray | None = None,
+    obstacles: EpisodeTrace | None = None,
 ) -> None:
-    """Robot path, dots and discs at the marks, time labels, the final disc."""
+    """Robot path, dots and discs at the marks, time labels, the final disc.
+
+    A time label sits beside its disc on the side with the most room
+    (:func:`_label_position`): away from the obstacles at that time (``obstacles``' trace,
+    default ``trace``), the ``avoid`` points (the other robots' paths) and the path itself.
+    """
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Circle
 
@@ -177,15 +239,22 @@ def _draw_robot(
         )
     if annotate and marks.size > 1:
         step = max(1, math.ceil((marks.size - 1) / MAX_TIME_LABELS))
+        others = np.zeros((0, 2)) if avoid is None else np.asarray(avoid, dtype=np.float64)
+        placed: list[np.ndarray] = []
+        travelled = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+        last = -np.inf
         for k in marks[1::step]:
-            ax.annotate(
-                f"{trace.time[k]:.0f} s",
-                tuple(p[k]),
-                xytext=TIME_LABEL_OFFSET,
-                textcoords="offset points",
-                fontsize=TIME_LABEL_SIZE,
-                color=color,
-            )
+            if travelled[k] - last < TIME_LABEL_SPACING:
+                continue  # too close to the previous label to be read
+            last = travelled[k]
+            at = _label_position(trace, int(k), radius, others, obstacles or trace, placed)
+            placed.append(at)
+            ax.text(
+                float(at[0]), float(at[1]), f"{trace.time[k]:.0f} s", fontsize=TIME_LABEL_SIZE,
+                color=color, ha="center", va="center", zorder=6,
+                bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none",
+                      "alpha": TIME_LABEL_BOX_ALPHA},
+            )  # fmt: skip
 
 
 def plot_episode(
@@ -228,7 +297,7 @@ def plot_episode(
     _draw_robot(ax, trace, marks, color, label or f"robot ({trace.outcome})", annotate)
     if title:
         ax.set_title(title)
-    finish_xy(ax)
+    finish_xy(ax, outside=True)
     _focus(ax, [trace], focus)
     return ax
 
@@ -260,7 +329,12 @@ def compare_trajectories(
     for i, (name, trace) in enumerate(items):
         color = planner_color(name)
         label = f"{name}: {trace.outcome}, {trace.time[-1]:.1f} s"
-        _draw_robot(ax, trace, _mark_indices(trace.time, time_marks), color, label, annotate=i == 0)
+        others = [t.robot_position for j, (_, t) in enumerate(items) if j != i]
+        avoid = np.concatenate(others) if others else None
+        _draw_robot(
+            ax, trace, _mark_indices(trace.time, time_marks), color, label, annotate=i == 0,
+            avoid=avoid, obstacles=first,
+        )  # fmt: skip
     if title:
         ax.set_title(title)
     finish_xy(ax, outside=True)
