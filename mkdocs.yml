@@ -7,7 +7,7 @@ site_dir: site
 strict: true
 exclude_docs: |
   scripts/
-  latency.json
+  results/*/*.md
 
 validation:
   nav:
@@ -75,13 +75,24 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - Environments: envs/
+  - Guide:
+      - The environment: guide/environment.md
+      - The planners: guide/planners.md
+      - Evaluation and the command line: guide/evaluation.md
+      - Crowds: guide/crowds.md
+      - Training RL agents: guide/rl.md
+      - Benchmark suites and Ray: benchmarks.md
+  - Environments: envs/
   - Planners: planners/
-  - Reproduce the research: reproduce.md
+  - Results: results/
+  - Research log: research-log.md
   - Tutorials:
       - Add a scenario: tutorials/add-scenario.md
       - Add a planner: tutorials/add-planner.md
-  - Benchmark suites and Ray: benchmarks.md
-  - Performance: performance.md
+  - Performance record: performance.md
   - Notebooks: notebooks/
   - Command line: cli.md
+  - Development:
+      - Development: development.md
+      - Layout: layout.md
   - API reference: api/

@@ -34,6 +34,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 TUTORIALS = ("tutorials/add-scenario.md", "tutorials/add-planner.md")
+EXECUTED_NOTEBOOK = "02_seed_experiment"
+"""The notebook the tests' build executes (quick mode)."""
 CHROMIUM_FLAGS = (
     "--headless",
     "--no-sandbox",
@@ -101,16 +103,21 @@ def test_a_failing_tutorial_block_fails(tmp_path: Path) -> None:
 # ---------------------------------------------------------------- page metadata
 
 
-def _docmeta() -> ModuleType:
-    """``docs/scripts/docmeta.py``, loaded from its file (the folder is not a package)."""
-    spec = importlib.util.spec_from_file_location(
-        "vo_gym_docs_docmeta", DOCS / "scripts" / "docmeta.py"
-    )
+def _script(name: str) -> ModuleType:
+    """``docs/scripts/<name>.py``, loaded from its file (the folder is not a package)."""
+    key = f"vo_gym_docs_{name}"
+    if key in sys.modules:
+        return sys.modules[key]
+    spec = importlib.util.spec_from_file_location(key, DOCS / "scripts" / f"{name}.py")
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # dataclasses look their module up there
     spec.loader.exec_module(module)
     return module
+
+
+def _docmeta() -> ModuleType:
+    return _script("docmeta")
 
 
 def test_units_and_sections_are_read_from_docstrings() -> None:
@@ -170,6 +177,9 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
     env = {
         **os.environ,
         "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
+        # one notebook executed at build time (make docs runs all five; test_notebooks
+        # runs every one anyway), so the build's execution path is tested cheaply
+        "VO_GYM_DOCS_EXECUTE": EXECUTED_NOTEBOOK,
     }
     result = subprocess.run(
         [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(out)],
@@ -250,7 +260,7 @@ def test_site_has_a_generated_page_per_env(site: Path) -> None:
 def test_site_has_a_generated_page_per_planner(site: Path) -> None:
     import planners
 
-    bench = json.loads((DOCS / "latency.json").read_text(encoding="utf-8"))
+    bench = json.loads((DOCS / "results" / "latency" / "latency.json").read_text(encoding="utf-8"))
     measured = {row["planner"] for row in bench["rows"]}
     for name in planners.available():
         page = (site / "planners" / name / "index.html").read_text(encoding="utf-8")
@@ -259,6 +269,31 @@ def test_site_has_a_generated_page_per_planner(site: Path) -> None:
         if name in measured:
             assert bench["command"] in page.replace("&quot;", '"')
             assert bench["date"] in page
+
+
+def test_site_has_a_results_page_per_result_folder(site: Path) -> None:
+    """Each results page shows the command, date and commit of its folder's provenance,
+    and numbers read from its files (a changed file changes the page: see test_readme)."""
+    results = _script("results")
+    for stem, entry in results.PAGES.items():
+        page = (site / "results" / stem / "index.html").read_text(encoding="utf-8")
+        page = page.replace("&quot;", '"').replace("&amp;", "&")
+        if not (results.RESULTS / entry.folder).is_dir():
+            assert "No result is committed yet" in page
+            continue
+        for step in results.provenance(entry.folder):
+            assert step["command"] in page and step["date"] in page, stem
+            assert str(step["commit"]) in page, stem
+    seed = json.loads((results.RESULTS / "seed" / "report.json").read_text(encoding="utf-8"))
+    page = (site / "results" / "seed" / "index.html").read_text(encoding="utf-8")
+    assert all(row["time to goal [s]"] in page for row in seed["rows"])
+    crowds = (site / "results" / "crowds" / "index.html").read_text(encoding="utf-8")
+    assert 'src="../crowds.png"' in crowds or "crowds.png" in crowds
+    png = site / "results" / "crowds.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    layout = (site / "layout" / "index.html").read_text(encoding="utf-8")
+    for module in ("vo_gym/walls.py", "vo_gym/kalman.py", "vo_gym/rvo.py", "planners/vo_tree/"):
+        assert module in layout, module
 
 
 def test_site_has_the_cli_reference(site: Path) -> None:
@@ -275,6 +310,12 @@ def test_site_renders_the_notebooks_and_the_api(site: Path) -> None:
     assert notebooks
     for stem in notebooks:
         assert (site / "notebooks" / stem / "index.html").is_file()
+    # executed at build time (quick mode): the pages hold the figures the cells drew
+    page = site / "notebooks" / EXECUTED_NOTEBOOK / "index.html"
+    assert "data:image/png;base64," in page.read_text(encoding="utf-8"), "no figure shown"
+    cleared = (site / "notebooks" / "05_custom_scenario" / "index.html").read_text("utf-8")
+    assert "data:image/png;base64," not in cleared  # not executed in this build
+    assert "quick mode" in (site / "notebooks" / "index.html").read_text(encoding="utf-8")
     geometry = (site / "api" / "vo_gym" / "geometry" / "index.html").read_text(encoding="utf-8")
     assert "vo_value" in geometry
 

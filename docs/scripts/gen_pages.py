@@ -6,10 +6,13 @@
   CHANGELOG.md and a GIF of one seeded episode drawn with :mod:`vo_gym.evaluation.viz`;
 * ``planners/<name>.md`` per name of :func:`planners.available`: the method (module
   docstring), the class docstring, the options table and the committed latency rows of
-  ``docs/latency.json`` (written by ``tests/speed/bench_planners.py --out``);
+  ``docs/results/latency/latency.json`` (written by ``tests/speed/bench_planners.py --out``);
 * ``cli.md``: every subcommand's ``--help`` from the argparse parser;
 * ``api/...``: one mkdocstrings page per public module;
-* ``notebooks/*.ipynb``: the committed notebooks, rendered by mkdocs-jupyter unexecuted.
+* ``notebooks/*.ipynb``: the committed notebooks, executed in quick mode (``VO_GYM_QUICK=1``)
+  and rendered by mkdocs-jupyter (``VO_GYM_DOCS_EXECUTE=0``: as committed, unexecuted);
+* ``results/*.md``: one page per result family, from ``docs/results/`` (:mod:`results`);
+* ``layout.md``: every module with its docstring's first line.
 
 A name without a page (a planner whose class cannot be found) fails the build.
 """
@@ -43,10 +46,10 @@ import vo_gym
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _load_docmeta() -> ModuleType:
-    """``docmeta.py`` beside this script (``docs/scripts`` is not a package)."""
+def _load_script(name: str) -> ModuleType:
+    """``<name>.py`` beside this script (``docs/scripts`` is not a package)."""
     spec = importlib.util.spec_from_file_location(
-        "vo_gym_docs_docmeta", Path(__file__).with_name("docmeta.py")
+        f"vo_gym_docs_{name}", Path(__file__).with_name(f"{name}.py")
     )
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
@@ -55,7 +58,8 @@ def _load_docmeta() -> ModuleType:
     return module
 
 
-docmeta = _load_docmeta()
+docmeta = _load_script("docmeta")
+results = _load_script("results")
 
 log = logging.getLogger("mkdocs.plugins.gen_pages")
 gym.register_envs(vo_gym)
@@ -237,14 +241,14 @@ def latency_section(name: str, bench: dict[str, Any]) -> list[str]:
     if not rows:
         return [
             *head,
-            f"The committed benchmark (`docs/latency.json`, {bench['date']}) has no row for"
-            f" `{name}`.",
+            f"The committed benchmark (`docs/results/latency/latency.json`, {bench['date']}) has"
+            f" no row for `{name}`.",
             "",
         ]
     lines = [
         *head,
-        f"act() latency from the committed benchmark file `docs/latency.json`, measured on"
-        f" {bench['date']} with `{bench['command']}` ({bench['calls']} calls a row,"
+        "act() latency from the committed benchmark file `docs/results/latency/latency.json`,"
+        f" measured on {bench['date']} with `{bench['command']}` ({bench['calls']} calls a row,"
         f" load average {bench['load_average']:.1f} at the start; {bench['machine']}).",
         "Not re-measured at build time.",
         "",
@@ -381,35 +385,72 @@ def summary(text: str | None) -> str:
     return docmeta.markdown_inline((text or "").strip().splitlines()[0] if text else "")
 
 
-REPRODUCED = (
-    "## The seed experiment",
-    "## Robustness",
-    "## Highway example",
-    "## Crowds",
-    "## RL baselines",
-)
-"""The README sections the "Reproduce the research" page is made of, in this order."""
-
-
-def reproduce_page() -> str:
-    """The README's measured sections (:data:`REPRODUCED`), copied at build time so the
-    page always shows the README's figures with their commands."""
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    sections = re.split(r"(?m)^(?=## )", readme)
-    parts = [
-        "# Reproduce the research",
+def results_pages() -> None:
+    """The results section: one page per family of :data:`results.PAGES`, each read from
+    its committed folder under ``docs/results/`` (a missing folder gives a page that says
+    which command fills it)."""
+    nav = mkdocs_gen_files.Nav()
+    nav["Overview"] = "index.md"
+    index = [
+        "# Results",
         "",
-        "Each experiment is one command. The sections below are the README's, copied when",
-        "the site is built: the measurements with the command that produced them and the",
-        "machine's conditions as recorded (a shared 2-core development machine); rerun the",
-        "command to measure your own.",
+        "Every number on these pages is read, when the site is built, from the result files"
+        " committed under `docs/results/`: the files the experiments and suites write, each"
+        " folder with the `provenance.json` (command, UTC date, commit) of the run that made it."
+        " Re-run a command and commit its output there, and the page follows.",
+        "",
+        "| page | from |",
+        "|---|---|",
+    ]
+    for stem, entry in results.PAGES.items():
+        text, found = results.page(stem)
+        if not found:
+            log.info("results page %s: no folder docs/results/%s", stem, entry.folder)
+        write(f"results/{stem}.md", text)
+        nav[entry.title] = f"{stem}.md"
+        index.append(f"| [{entry.title}]({stem}.md) | `docs/results/{entry.folder}/` |")
+    write("results/index.md", "\n".join(index) + "\n")
+    with mkdocs_gen_files.open("results/crowds.png", "wb") as fh:
+        fh.write(results.crowd_figure(results.crowd_rows()))
+    with mkdocs_gen_files.open("results/SUMMARY.md", "w") as fh:
+        fh.writelines(nav.build_literate_nav())
+
+
+LAYOUT_ROOTS = ("vo_gym", "envs", "planners", "tests/speed", "tests/studies")
+"""The folders the layout page walks (every ``.py`` file below them)."""
+
+
+def first_line(path: Path) -> str:
+    """The first line of a Python file's module docstring, read without importing it."""
+    import ast
+
+    doc = ast.get_docstring(ast.parse(path.read_text(encoding="utf-8")))
+    return doc.strip().splitlines()[0] if doc else ""
+
+
+def layout_page() -> str:
+    """The repository's layout: every package and module under :data:`LAYOUT_ROOTS` with the
+    first line of its docstring (so a new module appears, and a missing docstring shows)."""
+    parts = [
+        "# Layout",
+        "",
+        "Every package and module of the repository, with the first line of its docstring,"
+        " read from the files when the site is built. The import direction between them is"
+        " in [Development](development.md#import-direction).",
         "",
     ]
-    for head in REPRODUCED:
-        found = [sec for sec in sections if sec.startswith(head)]
-        if len(found) != 1:
-            raise RuntimeError(f"README.md has {len(found)} sections starting {head!r}")
-        parts.append(found[0].rstrip() + "\n")
+    for root in LAYOUT_ROOTS:
+        base = ROOT / root
+        parts += [f"## `{root}/`", "", "| file | what it is |", "|---|---|"]
+        for path in sorted(base.rglob("*.py")):
+            rel = path.relative_to(ROOT)
+            if "__pycache__" in rel.parts or path.name == "__main__.py":
+                continue
+            name = rel.parent.as_posix() + "/" if path.name == "__init__.py" else rel.as_posix()
+            line = docmeta.markdown_inline(first_line(path) or "*(no docstring)*")
+            cell = line.replace("|", "\\|")
+            parts.append(f"| `{name}` | {cell} |")
+        parts.append("")
     return "\n".join(parts)
 
 
@@ -419,9 +460,70 @@ def write(path: str, text: str) -> None:
 
 
 _NOTEBOOK_NOTE = """
-The pages of this section show each notebook as committed (cleared: the outputs are kept
-out of git), without executing it; run them with Jupyter to see the figures.
+The notebooks are committed without outputs; the pages of this section show each one
+**executed when the site was built, in quick mode** (`VO_GYM_QUICK=1`: a few seeds and
+episodes per run, as the test suite runs them), so the figures and tables are there but
+their numbers come from small samples. Run a notebook with Jupyter (without
+`VO_GYM_QUICK`) for the full figures; the measured results are on the
+[Results](../results/index.md) pages.
 """
+
+_NOTEBOOK_NOTE_CLEARED = """
+This build shows each notebook as committed (cleared), without executing it
+(`VO_GYM_DOCS_EXECUTE=0`); run them with Jupyter to see the figures.
+"""
+
+NOTEBOOK_CELL_TIMEOUT = 600  # [s] per cell, far above what a quick-mode cell takes
+_EXECUTE = os.environ.get("VO_GYM_DOCS_EXECUTE", "all").strip()
+
+
+def execute_notebook(stem: str) -> bool:
+    """Whether the build executes notebook ``stem``: ``VO_GYM_DOCS_EXECUTE`` is ``all``
+    (the default), ``0`` / ``none`` (show them cleared), or a comma-separated list of stems
+    (the test suite's build executes one, so as not to run them all twice)."""
+    if _EXECUTE.lower() in ("all", "1", ""):
+        return True
+    if _EXECUTE.lower() in ("0", "none"):
+        return False
+    return stem in {s.strip() for s in _EXECUTE.split(",")}
+
+
+EXECUTE_NOTEBOOKS = _EXECUTE.lower() not in ("0", "none")
+
+
+def executed_notebook(path: Path) -> bytes:
+    """The notebook at ``path`` executed top to bottom in quick mode, from the notebooks
+    folder, in a kernel running this interpreter; a cell that raises fails the build."""
+    import nbclient
+    import nbformat
+
+    nb = nbformat.read(path, as_version=4)
+    saved = {k: os.environ.get(k) for k in ("VO_GYM_QUICK", "JUPYTER_PATH", "MPLBACKEND")}
+    with tempfile.TemporaryDirectory() as tmp:
+        spec_dir = Path(tmp) / "kernels" / "vo-gym-docs"
+        spec_dir.mkdir(parents=True)
+        spec = {
+            "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
+            "display_name": "vo-gym docs",
+            "language": "python",
+        }
+        (spec_dir / "kernel.json").write_text(json.dumps(spec), encoding="utf-8")
+        os.environ.update(VO_GYM_QUICK="1", JUPYTER_PATH=tmp)
+        os.environ.pop("MPLBACKEND", None)  # the notebooks choose %matplotlib inline
+        try:
+            nbclient.NotebookClient(
+                nb,
+                timeout=NOTEBOOK_CELL_TIMEOUT,
+                kernel_name="vo-gym-docs",
+                resources={"metadata": {"path": str(path.parent)}},
+            ).execute()
+        finally:
+            for key, value in saved.items():
+                if value is None:
+                    os.environ.pop(key, None)
+                else:
+                    os.environ[key] = value
+    return nbformat.writes(nb).encode("utf-8")
 
 
 def main() -> None:
@@ -443,11 +545,12 @@ def main() -> None:
         scene = summary(module.__doc__).split(": ", 1)[-1]
         index.append(f"| [`{env_id}`]({name}.md) | {scene} |")
     write("envs/index.md", "\n".join(index) + "\n")
-    write("reproduce.md", reproduce_page())
+    results_pages()
+    write("layout.md", layout_page())
     with mkdocs_gen_files.open("envs/SUMMARY.md", "w") as fh:
         fh.writelines(nav.build_literate_nav())
 
-    bench = json.loads((ROOT / "docs" / "latency.json").read_text(encoding="utf-8"))
+    bench = results.latency()
     classes = planner_classes()
     env = gym.make("vo_gym/Crossing-v1")
     spec = planners.control_spec_of(env)
@@ -500,10 +603,13 @@ def main() -> None:
     nav = mkdocs_gen_files.Nav()
     nav["Overview"] = "index.md"
     readme = (ROOT / "notebooks" / "README.md").read_text(encoding="utf-8")
-    write("notebooks/index.md", readme + _NOTEBOOK_NOTE)
+    note = _NOTEBOOK_NOTE if EXECUTE_NOTEBOOKS else _NOTEBOOK_NOTE_CLEARED
+    write("notebooks/index.md", readme + note)
     for notebook in sorted((ROOT / "notebooks").glob("*.ipynb")):
+        run = execute_notebook(notebook.stem)
+        data = executed_notebook(notebook) if run else notebook.read_bytes()
         with mkdocs_gen_files.open(f"notebooks/{notebook.name}", "wb") as fh:
-            fh.write(notebook.read_bytes())
+            fh.write(data)
         nav[notebook.stem] = notebook.name
     with mkdocs_gen_files.open("notebooks/SUMMARY.md", "w") as fh:
         fh.writelines(nav.build_literate_nav())

@@ -27,7 +27,7 @@ seeds) and pools the calls: on a loaded machine the figures of one run swing fro
 to row.
 
 With ``--out FILE.json`` the rows are also written there, with the date, the command, the
-load average and the machine: ``docs/latency.json`` is that file, committed, and the
+load average and the machine: ``docs/results/latency/latency.json`` is that file, committed, and the
 documentation's planner pages show its rows (the site never re-measures).
 
 One process, one thread for the BLAS and OpenMP pools (set below, before numpy loads).
