@@ -1,6 +1,7 @@
 """VO-MPC: model-predictive control with velocity-obstacle constraints on Kalman forecasts.
 
-The method (see ``DESIGN.md``, "VO-MPC"), as built here:
+The method as built here (this docstring is its design record: the docs' page of the
+``vo-mpc`` planner renders it, and ``docs/guide/planners.md`` summarizes it):
 
 - **Decision variables**: velocities v_1 … v_N (2 each, world frame [m/s]) over N steps of
   length Δt = :attr:`VOMPCConfig.step_dt` (default: the control period).
