@@ -282,15 +282,15 @@ def robustness_page() -> str:
             "# Robustness: VO-MPC against VO where the world is hard",
             "",
             f"The `robustness` suite (`vo_gym/evaluation/suites/robustness.toml`): {ref} and"
-            f" {planner} on the same paired seeds of {len(report['cells'])} cells, denser,"
-            " faster, noisier and irregular scenes, the highway ramp, crossings and the crowd.",
+            f" {planner} on the same paired seeds of the {len(report['cells'])} cells of this"
+            " report (the suite's cells are listed in its file).",
             "",
             *provenance_lines("robustness"),
             table(suite_rows(report, envs)),
             "",
             f"Pooled over the cells: on the {pool.pairs:,} pairs both planners finish,"
             f" {planner} takes {pool.time:.2f} s against {ref}'s {pool.reference_time:.2f} s"
-            f" ({faster:+.1f}% faster); it collides {pool.collisions} times in"
+            f" ({faster:.1f}% faster); it collides {pool.collisions} times in"
             f" {pool.episodes:,} episodes against {ref}'s {pool.reference_collisions}.",
             "",
             f"The paired time differences ({planner} − {ref} on common successes, 95%"
