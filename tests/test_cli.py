@@ -6,7 +6,6 @@ import argparse
 import csv
 import json
 import os
-import re
 import stat
 import subprocess
 import sys
@@ -200,18 +199,18 @@ def test_passing_strategy_front_then_rear() -> None:
 
 
 def test_paper_reference_numbers() -> None:
-    # the 1998 paper's numbers in the README's highway table are the experiment's reference
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    readme = readme.split("\n## Highway example\n", 1)[1].split("\n## ", 1)[0]
+    # the 1998 paper's numbers in the committed highway result (the docs' highway page is
+    # generated from it) are the experiment's reference
+    report = Path(__file__).resolve().parents[1] / "docs" / "results" / "highway" / "report.json"
+    rows = {r["method"]: r for r in json.loads(report.read_text())["rows"]}
     paper = {m: (t, s) for m, t, s in highway.PAPER_HIGHWAY}
     assert list(paper) == ["global search", "TG", "MV", "MV+TG"]
     for label, paper_row, *_ in highway.HIGHWAY_METHODS:
-        (row,) = re.findall(rf"^\| {re.escape(label)} \|(.*)$", readme, re.M)
-        cells = [c.strip() for c in row.split("|")]
+        row = rows[label]
         if paper_row:
-            assert (float(cells[2]), cells[3]) == paper[paper_row], label
+            assert (float(row["paper [s]"]), row["paper manoeuvre"]) == paper[paper_row], label
         else:
-            assert cells[2:4] == ["", ""], label
+            assert (row["paper [s]"], row["paper manoeuvre"]) == ("", ""), label
 
 
 def test_experiment_seed_tiny_run(capsys, tmp_path) -> None:

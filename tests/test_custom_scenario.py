@@ -1,4 +1,4 @@
-"""The README's "new scenario in a few lines" works as written."""
+"""The guide's "new scenario in a few lines" (docs/guide/environment.md) works as written."""
 
 from __future__ import annotations
 
@@ -10,12 +10,12 @@ import numpy as np
 
 
 def test_readme_custom_scenario_snippet_runs() -> None:
-    readme = (Path(__file__).parents[1] / "README.md").read_text()
-    block = re.search(r"### A new scenario in a few lines\s+```python\n(.*?)```", readme, re.S)
+    guide = (Path(__file__).parents[1] / "docs" / "guide" / "environment.md").read_text()
+    block = re.search(r"## A new scenario in a few lines\s+```python\n(.*?)```", guide, re.S)
     assert block is not None
     code = block.group(1).replace("my/TwoWalkers-v0", "test/TwoWalkers-v0")
     namespace: dict = {}
-    exec(compile(code, "README", "exec"), namespace)
+    exec(compile(code, "environment.md", "exec"), namespace)
     try:
         env = gym.make("test/TwoWalkers-v0")
         obs, _ = env.reset(seed=0)

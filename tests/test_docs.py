@@ -311,10 +311,13 @@ def test_site_renders_the_notebooks_and_the_api(site: Path) -> None:
     for stem in notebooks:
         assert (site / "notebooks" / stem / "index.html").is_file()
     # executed at build time (quick mode): the pages hold the figures the cells drew
-    page = site / "notebooks" / EXECUTED_NOTEBOOK / "index.html"
-    assert "data:image/png;base64," in page.read_text(encoding="utf-8"), "no figure shown"
+    # (mkdocs-jupyter's stylesheet embeds PNG icons as url(data:...) on every page; a
+    # figure a cell drew is an <img> with a data URL)
+    figure = re.compile(r'<img[^>]*src="data:image/png;base64,')
+    page = (site / "notebooks" / EXECUTED_NOTEBOOK / "index.html").read_text(encoding="utf-8")
+    assert figure.search(page), "the executed notebook's page shows no figure"
     cleared = (site / "notebooks" / "05_custom_scenario" / "index.html").read_text("utf-8")
-    assert "data:image/png;base64," not in cleared  # not executed in this build
+    assert not figure.search(cleared)  # not executed in this build
     assert "quick mode" in (site / "notebooks" / "index.html").read_text(encoding="utf-8")
     geometry = (site / "api" / "vo_gym" / "geometry" / "index.html").read_text(encoding="utf-8")
     assert "vo_value" in geometry

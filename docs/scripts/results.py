@@ -27,6 +27,7 @@ import csv
 import io
 import json
 import logging
+import re
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -277,6 +278,7 @@ def robustness_page() -> str:
     md = (folder("robustness") / "report.md").read_text(encoding="utf-8")
     md = md.split("\n", 1)[1] if md.startswith("# ") else md  # its own title
     md = md.replace("\n## ", "\n### ")
+    md = re.sub(r"\]\((?!https?:|/)([^)]+)\)", r"](robustness/\1)", md)  # its files, from here
     return "\n".join(
         [
             "# Robustness: VO-MPC against VO where the world is hard",
