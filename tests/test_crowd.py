@@ -361,8 +361,8 @@ def test_variants_run_under_their_labels_with_their_options(tmp_path) -> None:
         load_variants(str(path))
 
 
-def test_readme_crowdnav_block_is_rendered_from_the_shipped_results() -> None:
-    """README.md's CrowdNav block is exactly what docs/scripts/crowd_tables.py renders
+def test_crowds_guide_block_is_rendered_from_the_shipped_results() -> None:
+    """docs/guide/crowds.md's CrowdNav block is exactly what docs/scripts/crowd_tables.py renders
     from docs/results/crowdnav/ (nobody types a measured number twice)."""
     import importlib.util
     from pathlib import Path
@@ -373,7 +373,7 @@ def test_readme_crowdnav_block_is_rendered_from_the_shipped_results() -> None:
     )
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    readme = (root / "README.md").read_text()
+    readme = (root / "docs/guide/crowds.md").read_text()
     for name in module.BLOCKS:
         assert module.readme_block(readme, name) == module.render(name)
     # the rows are the per-case file's: its success counts give the table's rates

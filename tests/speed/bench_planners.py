@@ -27,7 +27,7 @@ seeds) and pools the calls: on a loaded machine the figures of one run swing fro
 to row.
 
 With ``--out FILE.json`` the rows are also written there, with the date, the command, the
-load average and the machine: ``docs/latency.json`` is that file, committed, and the
+load average and the machine: ``docs/results/latency/latency.json`` is that file, committed, and the
 documentation's planner pages show its rows (the site never re-measures).
 
 One process, one thread for the BLAS and OpenMP pools (set below, before numpy loads).
@@ -59,6 +59,7 @@ import numpy as np
 
 import planners
 import vo_gym
+from vo_gym.evaluation.provenance import provenance
 
 gym.register_envs(vo_gym)
 
@@ -176,6 +177,7 @@ def write_results(path: Path, calls: int, load_average: float) -> None:
             f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}"
         ),
         "rows": [row_record(table, row) for table, row in RECORDED],
+        "provenance": {"steps": [provenance(shlex.join(argv))]},
     }
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
