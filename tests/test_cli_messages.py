@@ -110,7 +110,9 @@ def test_a_model_trained_on_the_raw_dict_observation_says_what_to_do(
 def test_benchmark_help_lists_every_shipped_suite(capsys) -> None:
     assert cli.main(["benchmark", "--help"]) == 0
     text = " ".join(capsys.readouterr().out.split())  # argparse wraps the description
-    assert len(available_suites()) == 6
+    assert {"smoke", "robustness", "ablation", "horizon", "robot-model", "rl-baselines"} <= set(
+        available_suites()
+    )
     for name in available_suites():
         assert name in text.replace("- ", "-"), name
 

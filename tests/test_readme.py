@@ -134,6 +134,9 @@ def test_no_hand_written_page_types_a_result_number(generator: ModuleType) -> No
         if page.name in ("research-log.md", "performance.md"):
             continue
         text = page.read_text(encoding="utf-8")
+        # a block between <!-- name:begin --> and <!-- name:end --> is generated from its
+        # result file (docs/scripts/crowd_tables.py; tests/test_crowd.py checks it)
+        text = re.sub(r"<!-- (\S+):begin -->.*?<!-- \1:end -->", "", text, flags=re.S)
         typed = {n for n in numbers if re.search(rf"(?<![\d.]){re.escape(n)}(?!\d)", text)}
         assert not typed, f"{page.relative_to(ROOT)} types {sorted(typed)}"
 
