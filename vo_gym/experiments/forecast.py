@@ -32,7 +32,6 @@ import datetime
 import logging
 import math
 import shlex
-import subprocess
 import sys
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
@@ -41,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from vo_gym.evaluation.provenance import git_commit
 from vo_gym.forecasters import RobotPlan, orca_rollout, social_force_rollout
 from vo_gym.interface import parse_observation
 from vo_gym.prediction import ObstacleTracker, TrackerConfig
@@ -340,30 +340,13 @@ def run_forecast_benchmark(
 # ---------------------------------------------------------------------------------------
 
 
-def _git_commit() -> str | None:
-    """The checkout's HEAD commit (short, "+dirty" with uncommitted changes), or None."""
-    root = Path(__file__).resolve().parents[2]
-
-    def git(*args: str) -> str:
-        return subprocess.run(
-            ["git", *args], cwd=root, capture_output=True, text=True, timeout=10, check=True
-        ).stdout.strip()
-
-    try:
-        head = git("rev-parse", "--short", "HEAD")
-        dirty = git("status", "--porcelain", "--untracked-files=no")
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return head + ("+dirty" if dirty else "") if head else None
-
-
 def result_document(rows: Sequence[ForecastRow], command: Sequence[str]) -> dict[str, Any]:
     """The result file's content: the rows with the command, the UTC date and the git
     commit that made them, and what was measured."""
     return {
         "command": shlex.join(command),
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        "git_commit": _git_commit(),
+        "git_commit": git_commit(),
         "horizons_s": list(HORIZONS),
         "issue_every_steps": ISSUE_EVERY,
         "driver": "vo",
