@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import planners
-from planners.vo import VOConfig, in_any_vo, select_velocity
+from planners.vo import PENETRATION_TOL, VOConfig, in_any_vo, select_velocity, vo_penetration
 from planners.vo_mpc import SolverResult, VOMPCConfig, VOMPCPlanner
 from vo_gym.interface import parse_observation
 
@@ -42,9 +42,13 @@ def head_on_obs(spec=HOLONOMIC, gap: float = 3.0) -> dict[str, np.ndarray]:
     return make_observation(scene, np.zeros(2), np.zeros(2), pos, vel, rad)
 
 
-def straight_planner(shield: bool, target: str = "nearest", spec=HOLONOMIC) -> VOMPCPlanner:
+def straight_planner(
+    shield: bool, target: str = "nearest", spec=HOLONOMIC, empty_rav: bool = False
+) -> VOMPCPlanner:
     """A soft VO-MPC whose solver always plans 'straight at the goal at 0.15 m/s'."""
-    policy = VOMPCPlanner(spec, horizon=5, shield=shield, shield_target=target)
+    policy = VOMPCPlanner(
+        spec, horizon=5, shield=shield, shield_target=target, shield_empty_rav=empty_rav
+    )
     plan = np.tile([0.15, 0.0], (5, 1))
     policy.solvers = (FixedPlan(plan, policy.problem.n_x),)
     return policy
@@ -122,6 +126,65 @@ def test_shield_does_nothing_when_classic_vo_has_no_free_velocity() -> None:
     policy.act(obs)
     assert policy.counters["shielded_steps"] == 0
     np.testing.assert_allclose(policy.debug.planned_velocities[0], [0.15, 0.0])
+
+
+def test_shield_takes_classic_vos_least_bad_velocity_when_its_rav_is_empty() -> None:
+    # the same scene: RAV empty, and the plan's 0.15 m/s straight at the person penetrates
+    # deeper than classic VO's empty-RAV choice, which shield_empty_rav executes instead
+    obs = head_on_obs(SPEC)
+    parsed = parse_observation(obs)
+    args = (parsed.obstacle_positions, parsed.obstacle_velocities, parsed.obstacle_radii)
+    policy = straight_planner(shield=True, spec=SPEC, empty_rav=True)
+    policy.act(obs)
+    sel = select_velocity(SPEC, np.zeros(2), policy.debug.ideal_velocity, *args, VOConfig())
+    assert sel.rav_empty and sel.fallback
+    first = policy.debug.planned_velocities[0]
+    np.testing.assert_allclose(first, sel.velocity)
+    assert policy.counters["shielded_steps"] == 1 and policy.debug.shielded
+    deeper, chosen = vo_penetration(SPEC, np.array([[0.15, 0.0], first]), *args, VOConfig())
+    assert chosen == pytest.approx(sel.penetration)
+    assert deeper > chosen + PENETRATION_TOL
+
+
+def test_shield_keeps_a_plan_no_deeper_than_classic_vos_choice_when_rav_is_empty() -> None:
+    obs = head_on_obs(SPEC)
+    parsed = parse_observation(obs)
+    args = (parsed.obstacle_positions, parsed.obstacle_velocities, parsed.obstacle_radii)
+    probe = straight_planner(shield=True, spec=SPEC, empty_rav=True)
+    probe.act(obs)
+    least_bad = probe.debug.planned_velocities[0].copy()  # classic VO's empty-RAV choice
+    policy = VOMPCPlanner(SPEC, horizon=5, shield=True, shield_empty_rav=True)
+    policy.solvers = (FixedPlan(np.tile(least_bad, (5, 1)), policy.problem.n_x),)
+    policy.act(obs)
+    assert policy.counters["shielded_steps"] == 0
+    np.testing.assert_allclose(policy.debug.planned_velocities[0], least_bad)
+    assert vo_penetration(SPEC, least_bad[None], *args, VOConfig())[0] > 0.0
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    rel=st.lists(st.tuples(st.floats(-4, 4), st.floats(-4, 4)), min_size=1, max_size=3),
+    vel=st.lists(st.tuples(st.floats(-1, 1), st.floats(-1, 1)), min_size=3, max_size=3),
+    v=st.tuples(st.floats(-1, 1), st.floats(-1, 1)),
+)
+def test_vo_penetration_is_positive_exactly_inside_a_vo_and_matches_a_brute_force(
+    rel, vel, v
+) -> None:
+    rel_p = np.array(rel)
+    vels = np.array(vel[: len(rel)])
+    radii = np.full(len(rel), 0.3)
+    cfg = VOConfig(tau=3.0, safety_margin=0.1)
+    query = np.array([v])
+    worst = vo_penetration(SPEC, query, rel_p, vels, radii, cfg)[0]
+    inside = in_any_vo(SPEC, query, rel_p, vels, radii, cfg)[0]
+    # brute force: the closest approach of the robot disc within tau at constant velocity
+    t = np.linspace(0.0, cfg.tau, 30001)[:, None, None]
+    gap = np.hypot(*(rel_p[None] + (vels[None] - query[0]) * t).transpose(2, 0, 1))
+    combined = radii + SPEC.radius + cfg.safety_margin
+    clearance = (gap.min(axis=0) - combined).min()
+    if abs(clearance) > 1e-3:
+        assert inside == (clearance < 0.0)
+        assert (worst > 0.0) == inside
 
 
 @settings(max_examples=40, deadline=None)
@@ -210,3 +273,5 @@ def test_config_validates_the_new_fields() -> None:
         VOMPCConfig(shield="yes")
     with pytest.raises(ValueError, match=r"VOMPCConfig\.slack_per_step must be True or False"):
         VOMPCConfig(slack_per_step=1)
+    with pytest.raises(ValueError, match=r"VOMPCConfig\.shield_empty_rav must be True or False"):
+        VOMPCConfig(shield_empty_rav="no")

@@ -17,6 +17,7 @@ from planners.vo.planner import (
     in_any_vo,
     reachable_velocities,
     select_velocity,
+    vo_penetration,
 )
 
 __all__ = [
@@ -32,4 +33,5 @@ __all__ = [
     "in_any_vo",
     "reachable_velocities",
     "select_velocity",
+    "vo_penetration",
 ]

@@ -88,6 +88,7 @@ __all__ = [
     "in_any_vo",
     "reachable_velocities",
     "select_velocity",
+    "vo_penetration",
 ]
 
 FALLBACK_EMPTY_RAV = "empty_rav"
@@ -427,6 +428,38 @@ def in_any_vo(
         wall_args = (position, *walls, spec.radius + cfg.safety_margin, cfg.horizon)
         inside |= _any_wall(in_wall_vo(v, *wall_args))
     return inside
+
+
+def vo_penetration(
+    spec: ControlSpec,
+    velocities: np.ndarray,
+    rel_positions: np.ndarray,
+    obstacle_velocities: np.ndarray,
+    obstacle_radii: np.ndarray,
+    config: VOConfig | None = None,
+    *,
+    position: np.ndarray | None = None,
+    bounds: np.ndarray | None = None,
+    static_circles: np.ndarray | None = None,
+) -> np.ndarray:
+    """The worst VO value of each of ``velocities`` (M, 2) [m/s] over the obstacles,
+    static circles and walls that :func:`select_velocity` sees with the same arguments:
+    the number its empty-RAV rule minimises (:func:`vo_gym.geometry.vo_value`, about the
+    combined radius minus the closest approach within tau; positive inside a VO) [m],
+    (M,). With nothing to avoid it is −inf."""
+    cfg = config if config is not None else VOConfig()
+    obstacles, walls, position = _obstacle_set(
+        spec, rel_positions, obstacle_velocities, obstacle_radii, cfg, position, bounds,
+        static_circles,
+    )  # fmt: skip
+    v = np.asarray(velocities, dtype=np.float64).reshape(-1, 2)
+    columns = [np.full((v.shape[0], 1), -np.inf)]
+    if obstacles.rel_positions.shape[0]:
+        columns.append(vo_value(v, *obstacles, cfg.horizon))
+    if walls is not None:
+        wall_args = (position, *walls, spec.radius + cfg.safety_margin, cfg.horizon)
+        columns.append(wall_vo_value(v, *wall_args))
+    return np.concatenate(columns, axis=1).max(axis=1)
 
 
 def select_velocity(

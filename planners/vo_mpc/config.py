@@ -157,6 +157,14 @@ class VOMPCConfig:
         shield_target: what replaces a shielded first velocity, one of
             :data:`SHIELD_TARGETS`: ``"nearest"``, the RAV velocity nearest to it;
             ``"vo"``, classic VO's own choice.
+        shield_empty_rav: with ``shield``, also when classic VO's RAV is empty (every
+            reachable velocity is inside some VO^tau, e.g. the robot already within the
+            safety margin of a person who slows down ahead of it): the first velocity is
+            replaced by classic VO's empty-RAV choice (the least penetrating velocity, or
+            braking) whenever it penetrates the VOs deeper than that choice by more than
+            :data:`planners.vo.PENETRATION_TOL` (worst :func:`planners.vo.vo_penetration`
+            over obstacles and walls). Counted as a shielded step. False: the plan is kept
+            when RAV is empty.
     """
 
     horizon: int = 10
@@ -192,6 +200,7 @@ class VOMPCConfig:
     slack_per_step: bool = False
     shield: bool = False
     shield_target: str = "nearest"
+    shield_empty_rav: bool = False
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
@@ -240,6 +249,7 @@ class VOMPCConfig:
             "soft_constraints",
             "adaptive_horizon",
             "shield",
+            "shield_empty_rav",
             "slack_per_step",
         ):
             if not isinstance(getattr(self, name), bool):

@@ -12,7 +12,15 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from planners.base import PlanDebug, Planner, ideal_velocity
-from planners.vo import VOConfig, VOSelection, check_robot_model, in_any_vo, select_velocity
+from planners.vo import (
+    PENETRATION_TOL,
+    VOConfig,
+    VOSelection,
+    check_robot_model,
+    in_any_vo,
+    select_velocity,
+    vo_penetration,
+)
 from planners.vo_mpc.config import FEASIBILITY_TOL, VOMPCConfig
 from planners.vo_mpc.plans import (
     RADIUS_CAP_SLACK,
@@ -352,8 +360,9 @@ class VOMPCPlanner(Planner):
         velocity nearest to it (``shield_target="nearest"``: among classic VO's RAV
         samples and a local search of rings about it, :func:`_shield_offsets`) or
         classic VO's choice (``"vo"``), and the rest of the plan is pulled inside the
-        limits from there. Otherwise the plan is returned as it is (when RAV is empty
-        nothing is safer by this test)."""
+        limits from there. When RAV is empty, with ``shield_empty_rav`` the first
+        velocity becomes classic VO's empty-RAV choice (least penetrating, or braking) if
+        it penetrates deeper than that choice; otherwise the plan is returned as it is."""
         vo_args = (
             obs.obstacle_positions - obs.position,
             obs.obstacle_velocities,
@@ -366,8 +375,13 @@ class VOMPCPlanner(Planner):
             return plan
         selection = self._vo_selection(obs, ideal)
         if selection.rav_empty:
-            return plan
-        if self.config.shield_target == "vo":
+            if not self.config.shield_empty_rav:
+                return plan
+            worst = vo_penetration(self.spec, plan[:1], *vo_args, **where)[0]
+            if worst <= selection.penetration + PENETRATION_TOL:
+                return plan
+            safe = selection.velocity
+        elif self.config.shield_target == "vo":
             safe = selection.velocity
         else:
             free = selection.candidates[selection.free]
