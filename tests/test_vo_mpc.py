@@ -747,13 +747,15 @@ def test_constant_tau_rows_without_shrinking() -> None:
 
 def test_highway_ramp_seed_1_reaches_the_exit() -> None:
     """HighwayRamp seed 1: with one tau at every step the robot was carried along with the
-    traffic into the end wall at x = 12 m; with tau_k it cuts across to the exit."""
+    traffic into the end wall at x = 12 m; with tau_k it cuts across to the exit. (The
+    options of the time, before issue 26 made the first step hard and the shield a
+    default: with those the robot still succeeds here, its plan reaching x = 9.1 m.)"""
     import gymnasium as gym
 
     import vo_gym  # noqa: F401  (registers the envs)
 
     env = gym.make("vo_gym/HighwayRamp-v1")
-    policy = planners.make("vo-mpc", env)
+    policy = planners.make("vo-mpc", env, hard_steps=0, shield=False)
     obs, info = env.reset(seed=1)
     policy.reset(seed=1)
     xs = []
@@ -791,13 +793,17 @@ def test_scurve_dense_seed_5020_reaches_the_goal() -> None:
 
 def test_soft_constraints_plan_through_an_infeasible_scene() -> None:
     """Overlapping an obstacle's inflated disc: the hard problem has no plan (fallback);
-    the soft one returns the plan of least violation, counted in soft_steps."""
+    the soft one (soft at every step: ``hard_steps=0``) returns the plan of least
+    violation, counted in soft_steps; with the default first step hard it falls back too."""
     scene = Scene(SPEC, (0.0, 0.0), (10.0, 0.0), [Obstacle((0.5, 0.0), (-0.5, 0.0))])
     obs = one_obstacle_obs(scene, (0.0, 0.0), (1.0, 0.0))
     hard = VOMPCPlanner(SPEC, soft_constraints=False)
     hard.act(obs)
     assert hard.total_fallbacks == 1 and hard.soft_steps == 0
-    soft = VOMPCPlanner(SPEC)
+    first_hard = VOMPCPlanner(SPEC)
+    first_hard.act(obs)
+    assert first_hard.total_fallbacks == 1
+    soft = VOMPCPlanner(SPEC, hard_steps=0)
     soft.act(obs)
     assert soft.total_fallbacks == 0 and soft.soft_steps == 1 and soft.debug.slack > 0.0
     assert soft.counters["soft_steps"] == 1 and soft.counters["steps"] == 1

@@ -47,8 +47,9 @@ def straight_planner(
 ) -> VOMPCPlanner:
     """A soft VO-MPC whose solver always plans 'straight at the goal at 0.15 m/s'."""
     policy = VOMPCPlanner(
-        spec, horizon=5, shield=shield, shield_target=target, shield_empty_rav=empty_rav
-    )
+        spec, horizon=5, hard_steps=0, shield=shield, shield_target=target,
+        shield_empty_rav=empty_rav,
+    )  # fmt: skip
     plan = np.tile([0.15, 0.0], (5, 1))
     policy.solvers = (FixedPlan(plan, policy.problem.n_x),)
     return policy
@@ -153,7 +154,7 @@ def test_shield_keeps_a_plan_no_deeper_than_classic_vos_choice_when_rav_is_empty
     probe = straight_planner(shield=True, spec=SPEC, empty_rav=True)
     probe.act(obs)
     least_bad = probe.debug.planned_velocities[0].copy()  # classic VO's empty-RAV choice
-    policy = VOMPCPlanner(SPEC, horizon=5, shield=True, shield_empty_rav=True)
+    policy = VOMPCPlanner(SPEC, horizon=5, hard_steps=0, shield=True, shield_empty_rav=True)
     policy.solvers = (FixedPlan(np.tile(least_bad, (5, 1)), policy.problem.n_x),)
     policy.act(obs)
     assert policy.counters["shielded_steps"] == 0
@@ -249,19 +250,26 @@ def test_per_step_slack_no_longer_buys_the_first_steps_inside_a_vo() -> None:
     """CrowdNav's square case 243 (holonomic robot): the inflated forecasts make the far
     steps infeasible; with one slack per slot that slack lets the first steps enter the
     nearest person's VO at no cost (0.79 m of slack at step 1) and the robot collides at
-    t = 0.75 s; with one slack per row it passes."""
+    t = 0.75 s; with one slack per row it passes. (Both with the options of the time:
+    soft at every step, no shield, the inflation of ``inflation_k`` = 1; today's defaults
+    pass too.)"""
     pytest.importorskip("pyrvo")
     from vo_gym.experiments.crowdnav import crowdnav_env, run_case
 
     env = crowdnav_env("square_crossing")
     outcomes = {}
     for per_step in (False, True):
-        policy = planners.make("vo-mpc", env, slack_per_step=per_step, shield=False)
+        policy = planners.make(
+            "vo-mpc", env, slack_per_step=per_step, shield=False, hard_steps=0,
+            shield_empty_rav=False, tracker={"inflation_k": 1.0},
+        )  # fmt: skip
         result = run_case(env, policy, 243)
         outcomes[per_step] = (result.outcome, result.steps)
+    defaults = run_case(env, planners.make("vo-mpc", env), 243)
     env.close()
     assert outcomes[False] == ("collision", 3)
     assert outcomes[True][0] == "success"
+    assert defaults.outcome == "success"
 
 
 def test_config_validates_the_new_fields() -> None:

@@ -21,7 +21,10 @@ from planners.vo_mpc.problem import build_problem
 SPEC = default_spec()
 
 PROBLEMS = {
-    "soft": build_problem(VOMPCConfig(horizon=5, constraint_slots=3), SPEC, SPEC.dt),
+    "soft": build_problem(VOMPCConfig(horizon=5, constraint_slots=3, hard_steps=0), SPEC, SPEC.dt),
+    "soft, first step hard": build_problem(
+        VOMPCConfig(horizon=5, constraint_slots=3, hard_steps=1), SPEC, SPEC.dt
+    ),
     "hard": build_problem(
         VOMPCConfig(horizon=4, constraint_slots=2, soft_constraints=False), SPEC, SPEC.dt
     ),
@@ -82,7 +85,9 @@ def test_pack_slacks_and_assess_equal_their_plain_forms(name, seed, data):
     plan = rng.uniform(-1.6, 1.6, (problem.n_steps, 2))
     g = problem.hard_rows(plan, params)
     # slacks: per slot the worst VO value, then the walls', at least 0
-    vo = g[: problem.n_vo_rows].reshape(problem.n_steps, problem.n_slots)
+    vo = g[: problem.n_vo_rows].reshape(problem.n_steps, problem.n_slots).copy()
+    hard = min(problem.hard_steps, problem.n_steps) if problem.soft else 0
+    vo[:hard] = 0.0  # the leading hard steps' rows carry no slack
     per_slot = vo.max(axis=0) if vo.size else np.zeros(problem.n_slots)
     wall = g[problem.n_vo_rows : problem.n_position_rows].max()
     slacks = np.maximum(np.append(per_slot, wall), 0.0)
@@ -91,6 +96,8 @@ def test_pack_slacks_and_assess_equal_their_plain_forms(name, seed, data):
     excess = g - problem.ubg
     checked = excess[problem.n_position_rows :] if problem.soft else excess
     violation = float(np.max(checked)) if checked.size else -math.inf
+    if hard and problem.n_slots:  # the hard steps' VO rows are checked with bound 0
+        violation = max(violation, float(np.max(g[: hard * problem.n_slots])))
     position = g[: problem.n_position_rows]
     penetration = max(float(np.max(position)), 0.0) if position.size else 0.0
     assert problem.assess(plan, params) == (violation, penetration)

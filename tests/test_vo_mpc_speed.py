@@ -167,7 +167,8 @@ def test_the_in_place_solve_equals_the_keyword_dm_call(soft, seed, with_duals):
         kwargs["lam_g0"] = lam0
     if soft:  # the warm start of the bound multipliers, written out independently
         n, k = problem.n_steps, problem.n_slots
-        vo = np.zeros(k) if lam0 is None else lam0[: n * k].reshape(n, k).sum(axis=0)
+        hard = problem.hard_steps  # the leading hard steps' rows have no slack
+        vo = np.zeros(k) if lam0 is None else lam0[: n * k].reshape(n, k)[hard:].sum(axis=0)
         walls = 0.0 if lam0 is None else float(np.sum(lam0[n * k : n * k + 4 * n]))
         lam_x0 = np.zeros(problem.n_x)
         lam_x0[2 * n :] = np.minimum(np.append(vo, walls) / problem.slack_weight - 1.0, 0.0)

@@ -135,10 +135,12 @@ from __future__ import annotations
 from planners.vo_mpc.config import (
     FEASIBILITY_TOL,
     HESSIANS,
+    HOLONOMIC_DEFAULTS,
     QP_SOLVERS,
     SOLVERS,
     VO_MPC_TRACKER,
     VOMPCConfig,
+    default_config,
 )
 from planners.vo_mpc.planner import (
     FALLBACK_BRAKE,
@@ -170,6 +172,7 @@ __all__ = [
     "FALLBACK_VO_LEAST",
     "FEASIBILITY_TOL",
     "HESSIANS",
+    "HOLONOMIC_DEFAULTS",
     "LIMIT_REPAIR_TOL",
     "QP_SOLVERS",
     "SOLVERS",
@@ -182,6 +185,7 @@ __all__ = [
     "VOMPCConfig",
     "VOMPCPlanner",
     "declared_noise",
+    "default_config",
     "relevant_tracks",
     "step_taus",
     "trusted_steps",

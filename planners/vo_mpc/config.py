@@ -7,6 +7,7 @@ import math
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -56,6 +57,33 @@ measurements: on HighwayRamp-v1 seeds 1, 7 and 9, where the fixed schedule's inf
 discs made the robot ride along with a lane of traffic into the end wall or time out,
 the adaptive tracker reaches the exit); ``dt`` is left unset and becomes the planner's
 control period."""
+
+HOLONOMIC_DEFAULTS: Mapping[str, Any] = MappingProxyType(
+    {"shield_empty_rav": True, "tracker": MappingProxyType({"inflation_k": 0.0})}
+)
+"""What VO-MPC's defaults change for a holonomic robot (``ControlSpec.kinematics ==
+"holonomic"``, e.g. Crowd's robot as CrowdNav drives it): the shield also acts when
+classic VO's RAV is empty, and the forecasts are not inflated. Such a robot reaches the
+whole speed disc every step, so the current uninflated VO is an exact one-step test and
+classic VO's least-bad velocity is always in reach; the GBM reaches a small set and keeps
+the inflation's margins and the plan. Chosen by issue 26's pre-registered comparison,
+round 3 (``docs/preregistered/issue26-round3.toml``: CrowdNav's cases 500-699 of both
+scenes and the crowd-gbm cell's seeds 5200-5399; the results are in
+``docs/results/crowdnav-round3/`` and ``docs/results/crowd-vo-mpc-r3/``).
+:func:`default_config` applies it; a :class:`VOMPCConfig` given explicitly is used as
+it is."""
+
+
+def default_config(kinematics: str = "gbm") -> VOMPCConfig:
+    """VO-MPC's defaults for a robot of ``kinematics`` (:attr:`ControlSpec.kinematics
+    <vo_gym.interface.ControlSpec.kinematics>`): :class:`VOMPCConfig()` for the GBM,
+    with :data:`HOLONOMIC_DEFAULTS` for a holonomic robot."""
+    if kinematics == "holonomic":
+        options = dict(HOLONOMIC_DEFAULTS)
+        options["tracker"] = dict(options["tracker"])
+        return VOMPCConfig.from_options(None, **options)
+    return VOMPCConfig()
+
 
 _REAL_RANGES: dict[str, tuple[bool, bool]] = {
     "w_goal": (True, True),
@@ -143,6 +171,8 @@ class VOMPCConfig:
         hard_steps: with ``soft_constraints``, the VO rows of the first ``hard_steps``
             steps carry no slack (hard near the robot, soft beyond) [-]; a plan that
             violates them is rejected like a hard problem's, and the fallbacks take over.
+            Default 1, and :attr:`shield` on: issue 26's pre-registered comparison
+            (``docs/preregistered/issue26-crowd-vo-mpc.toml`` and its rounds 2 and 3).
         slack_per_step: with ``soft_constraints``, one slack per VO row (slot and step)
             instead of one per slot: a slot's slack at a far step, where the inflated
             forecast makes the hard problem infeasible, then no longer lets the near steps
@@ -196,9 +226,9 @@ class VOMPCConfig:
     trust_inflation: float = 0.5
     min_trusted_steps: int = 3
     robot_model: str = "point"
-    hard_steps: int = 0
+    hard_steps: int = 1
     slack_per_step: bool = False
-    shield: bool = False
+    shield: bool = True
     shield_target: str = "nearest"
     shield_empty_rav: bool = False
 

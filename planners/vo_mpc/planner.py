@@ -21,7 +21,7 @@ from planners.vo import (
     select_velocity,
     vo_penetration,
 )
-from planners.vo_mpc.config import FEASIBILITY_TOL, VOMPCConfig
+from planners.vo_mpc.config import FEASIBILITY_TOL, VOMPCConfig, default_config
 from planners.vo_mpc.plans import (
     RADIUS_CAP_SLACK,
     braking_plan,
@@ -182,7 +182,8 @@ class VOMPCPlanner(Planner):
         super().__init__(spec)
         if config is not None and not isinstance(config, VOMPCConfig):
             raise ValueError(f"config must be a VOMPCConfig or None, got {type(config).__name__}")
-        self.config = VOMPCConfig.from_options(config, **options)
+        base = config if config is not None else default_config(spec.kinematics)
+        self.config = VOMPCConfig.from_options(base, **options)
         cfg = self.config
         check_robot_model(spec, cfg.robot_model, "VOMPCConfig")
         self.tracker = ObstacleTracker(declared_noise(cfg.tracker_config(spec.dt), spec))
