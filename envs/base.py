@@ -454,7 +454,7 @@ class VoGymEnv(gym.Env):
             "clearance": self._clearance(),
             "time": self._episode.clock(self.config.dt),
         }
-        if terminated:  # a timeout is named by the EpisodeOutcome wrapper, after TimeLimit
+        if terminated:  # a timeout (TimeLimit's truncation) names no outcome: EpisodeOutcome
             info["outcome"] = "collision" if collided else "success"
             info["collision_with"] = contacts[0] if collided else ""
         return info

@@ -11,14 +11,20 @@ is pymunk's: each copy keeps its own :class:`envs.world.World` (one space per co
 
 **The same episodes.** With the same seeds and actions, every copy's observations,
 rewards, terminations, truncations and infos are those of ``gymnasium.make(id)`` (with
-its ``TimeLimit`` and the ``EpisodeOutcome`` naming of timeouts), bit for bit: the batch
-repeats the single env's IEEE operations in its order, takes the transcendental
-functions from ``math`` as it does, and hands the physics the same floats.
+its ``TimeLimit``), bit for bit: the batch repeats the single env's IEEE operations in its
+order, takes the transcendental functions from ``math`` as it does, and hands the physics
+the same floats.
 
-Made with ``gymnasium.make_vec(vo_gym.vector_spec(id), num_envs=N,
-vectorization_mode="vector_entry_point")`` for the ids of :data:`VECTOR_IDS` (gymnasium
-refuses that mode for the registered spec itself, which carries the ``EpisodeOutcome``
-wrapper: see :func:`vo_gym.vector_spec`), with :func:`make_vector_env`, or directly::
+It is the registered vector entry point of the ids of :data:`VECTOR_IDS`::
+
+    import gymnasium as gym
+    import vo_gym
+
+    envs = gym.make_vec("vo_gym/Crossing-v1", num_envs=64,
+                        vectorization_mode="vector_entry_point")
+
+(the other ids have none, and gymnasium says so for them). :func:`make_vector_env`
+builds it by id, and :class:`VoGymVectorEnv` from a scenario class::
 
     from envs.vector import VoGymVectorEnv
     from envs.scenarios.crossing import CrossingEnv
@@ -36,7 +42,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -51,7 +57,15 @@ from envs.world import WorldBatch
 from vo_gym.gbm import BatchWheelController, batch_world_twist, math_each
 from vo_gym.interface import ACTION_SIZES
 
-__all__ = ["VECTOR_IDS", "VoGymVectorEnv", "make_vector_env"]
+__all__ = [
+    "VECTOR_IDS",
+    "CrossingVectorEnv",
+    "HighwayRampVectorEnv",
+    "IrregularVectorEnv",
+    "SCurveVectorEnv",
+    "VoGymVectorEnv",
+    "make_vector_env",
+]
 
 
 VECTOR_IDS: dict[str, str] = {env_id: vo_gym.ENV_IDS[env_id][0] for env_id in vo_gym.VECTOR_IDS}
@@ -546,7 +560,7 @@ class VoGymVectorEnv(VectorEnv):
             terminated[idx] = done[idx]
         if self.max_episode_steps is not None:
             truncated[...] = active & (self._steps >= self.max_episode_steps)
-        # --- info (VoGymEnv._info, and EpisodeOutcome after TimeLimit)
+        # --- info (VoGymEnv._info; a truncation names no outcome, as with gymnasium.make)
         rewards_info: dict[str, Any] = {}
         for name, term in zip(_TERMS, terms, strict=True):
             rewards_info[name] = term.copy()
@@ -555,20 +569,16 @@ class VoGymVectorEnv(VectorEnv):
         infos["is_success"], infos["_is_success"] = reached & ~collided, active.copy()
         infos["clearance"], infos["_clearance"] = self._clearance(), active.copy()
         infos["time"], infos["_time"] = self._reported_time(), active.copy()
-        ended_mask = terminated | truncated
-        ended = np.flatnonzero(ended_mask)
+        ended = np.flatnonzero(terminated)
         if ended.size:
             outcome = np.full(n, None, dtype=object)
             hit = np.full(n, None, dtype=object)
             first = dict(contacts)
             for i in ended.tolist():
-                if terminated[i]:
-                    outcome[i] = "collision" if collided[i] else "success"
-                    hit[i] = first[i][0] if collided[i] else ""
-                else:
-                    outcome[i], hit[i] = "timeout", ""
-            infos["outcome"], infos["_outcome"] = outcome, ended_mask
-            infos["collision_with"], infos["_collision_with"] = hit, ended_mask.copy()
+                outcome[i] = "collision" if collided[i] else "success"
+                hit[i] = first[i][0] if collided[i] else ""
+            infos["outcome"], infos["_outcome"] = outcome, terminated.copy()
+            infos["collision_with"], infos["_collision_with"] = hit, terminated.copy()
 
     def _move_obstacles(self, idx: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Advance the obstacles of every copy by ``dt`` (the closed forms on all rows, the
@@ -755,7 +765,8 @@ def make_vector_env(
     """The native vector env of ``env_id`` (one of :data:`VECTOR_IDS`): ``num_envs``
     copies, truncated after ``max_episode_steps`` (None: the id's registered limit);
     ``kwargs`` are :class:`VoGymVectorEnv`'s (``autoreset_mode``) and the config
-    overrides. It is also the ids' vector entry point (see :func:`vo_gym.vector_spec`).
+    overrides. The same as ``gymnasium.make_vec(env_id, num_envs,
+    vectorization_mode="vector_entry_point", **kwargs)``.
 
     Raises:
         ValueError: ``env_id`` has no native vector env (the message names the ids that
@@ -766,9 +777,58 @@ def make_vector_env(
             f"{env_id!r} has no native vector env; the ids with one are "
             f"{sorted(VECTOR_IDS)} (use vectorization_mode='sync' for the others)"
         )
-    from gymnasium.envs.registration import load_env_creator
+    entry = _ENTRY_POINTS[env_id]
+    return entry(num_envs=num_envs, max_episode_steps=max_episode_steps, **kwargs)
 
-    if max_episode_steps is None:
-        max_episode_steps = vo_gym.ENV_IDS[env_id][1]
-    env_class = load_env_creator(VECTOR_IDS[env_id])
-    return VoGymVectorEnv(env_class, num_envs, max_episode_steps, **kwargs)
+
+class _RegisteredVectorEnv(VoGymVectorEnv):
+    """The native vector env of one registered id, as ``gymnasium.make_vec`` calls it.
+
+    Args:
+        num_envs: number of copies N.
+        max_episode_steps: steps after which a copy is truncated (None: the id's
+            registered limit, which ``make_vec`` passes).
+        **kwargs: :class:`VoGymVectorEnv`'s (``autoreset_mode``) and config overrides.
+    """
+
+    env_id: ClassVar[str]
+
+    def __init__(
+        self, num_envs: int = 1, max_episode_steps: int | None = None, **kwargs: Any
+    ) -> None:
+        from gymnasium.envs.registration import load_env_creator
+
+        if max_episode_steps is None:
+            max_episode_steps = vo_gym.ENV_IDS[self.env_id][1]
+        env_class = load_env_creator(VECTOR_IDS[self.env_id])
+        super().__init__(env_class, num_envs, max_episode_steps, **kwargs)
+
+
+class SCurveVectorEnv(_RegisteredVectorEnv):
+    """``vo_gym/SCurve-v1``'s native vector env (its vector entry point)."""
+
+    env_id = "vo_gym/SCurve-v1"
+
+
+class CrossingVectorEnv(_RegisteredVectorEnv):
+    """``vo_gym/Crossing-v1``'s native vector env (its vector entry point)."""
+
+    env_id = "vo_gym/Crossing-v1"
+
+
+class IrregularVectorEnv(_RegisteredVectorEnv):
+    """``vo_gym/Irregular-v1``'s native vector env (its vector entry point)."""
+
+    env_id = "vo_gym/Irregular-v1"
+
+
+class HighwayRampVectorEnv(_RegisteredVectorEnv):
+    """``vo_gym/HighwayRamp-v1``'s native vector env (its vector entry point)."""
+
+    env_id = "vo_gym/HighwayRamp-v1"
+
+
+_ENTRY_POINTS: dict[str, type[_RegisteredVectorEnv]] = {
+    cls.env_id: cls
+    for cls in (SCurveVectorEnv, CrossingVectorEnv, IrregularVectorEnv, HighwayRampVectorEnv)
+}

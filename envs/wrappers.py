@@ -14,9 +14,16 @@ class EpisodeOutcome(gym.Wrapper, RecordConstructorArgs):
     """Names the outcome of an episode cut by the time limit.
 
     The unwrapped env sets ``info["outcome"]`` on termination ("success",
-    "collision"); truncation happens outside it, in ``TimeLimit``. Registered ids
-    apply this wrapper after ``TimeLimit``, so a truncated episode's last ``info``
-    says ``outcome="timeout"`` and ``collision_with=""``.
+    "collision"); truncation happens outside it, in ``TimeLimit``, and its step names
+    no outcome. Applied after ``TimeLimit``, this wrapper makes a truncated episode's
+    last ``info`` say ``outcome="timeout"`` and ``collision_with=""``::
+
+        env = EpisodeOutcome(gym.make("vo_gym/Crossing-v1"))
+        envs = gym.make_vec("vo_gym/Replay-v1", 4, vectorization_mode="sync",
+                            wrappers=[EpisodeOutcome])
+
+    The registered ids do not apply it (gymnasium refuses a vector entry point beside
+    additional wrappers); vo-gym's rollouts read a truncation as a timeout without it.
     """
 
     def __init__(self, env: gym.Env) -> None:

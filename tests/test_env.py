@@ -18,6 +18,7 @@ from hypothesis import given, settings
 import vo_gym
 from envs import Layout, VoGymEnv
 from envs.motion import ConstantVelocity
+from envs.wrappers import EpisodeOutcome
 from vo_gym.interface import (
     action_to_velocity,
     pack_observation,
@@ -614,7 +615,12 @@ def test_timeout_outcome_at_max_episode_steps() -> None:
         _, _, term, trunc, info = env.step(np.zeros(2, dtype=np.float32))
         assert term is False
         assert trunc == (k == 19)
-    assert info["outcome"] == "timeout" and info["is_success"] is False
+    assert "outcome" not in info and info["is_success"] is False
+    named = EpisodeOutcome(gym.make("vo_gym/SCurve-v1", max_episode_steps=20))
+    named.reset(seed=0)
+    for _ in range(20):
+        _, _, term, trunc, info = named.step(np.zeros(2, dtype=np.float32))
+    assert trunc and not term and (info["outcome"], info["collision_with"]) == ("timeout", "")
 
 
 def test_reward_is_weighted_sum_of_terms_computed_independently() -> None:

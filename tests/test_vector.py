@@ -92,6 +92,8 @@ def run_both(
             for outcome in info.get("outcome", np.array([])).tolist():
                 if outcome is not None:
                     outcomes[outcome] = outcomes.get(outcome, 0) + 1
+            timeouts = int(np.sum(got[3] & ~got[2]))
+            outcomes["timeout"] = outcomes.get("timeout", 0) + timeouts
     finally:
         native.close()
         reference.close()
@@ -151,38 +153,73 @@ def test_goal_reaching_episodes_are_the_same() -> None:
     assert successes >= 3
 
 
-def test_make_vec_with_the_vector_spec_returns_the_native_env() -> None:
+@pytest.mark.parametrize("env_id", sorted(VECTOR_IDS))
+def test_plain_make_vec_returns_the_native_env(env_id: str) -> None:
     envs = gym.make_vec(
-        vo_gym.vector_spec("vo_gym/Crossing-v1"),
+        env_id,
         num_envs=3,
         vectorization_mode="vector_entry_point",
         autoreset_mode="same-step",
         max_speed=1.0,
     )
     try:
-        assert isinstance(envs, VoGymVectorEnv)
+        assert isinstance(envs, VoGymVectorEnv) and envs.spec.id == env_id
         assert envs.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
-        assert envs.max_episode_steps == 400
+        assert envs.max_episode_steps == vo_gym.ENV_IDS[env_id][1]
         assert envs.envs[0].config.robot.max_wheel_speed == 1.0
         obs, info = envs.reset(seed=0)
         assert obs["robot"].shape == (3, 10) and info["_clearance"].all()
     finally:
         envs.close()
+    # the default mode is the vector entry point, as for CartPole; "sync" stays sync
+    default = gym.make_vec(env_id, num_envs=2, max_episode_steps=7)
+    sync = gym.make_vec(env_id, num_envs=2, vectorization_mode="sync")
+    try:
+        assert isinstance(default, VoGymVectorEnv) and default.max_episode_steps == 7
+        assert isinstance(sync, gym.vector.SyncVectorEnv)
+    finally:
+        default.close()
+        sync.close()
 
 
-@pytest.mark.parametrize(
-    "env_id", ["vo_gym/Replay-v1", "vo_gym/HighwayPaper-v0", "vo_gym/SharpTurn-v0"]
+def test_make_vec_and_make_vector_env_are_the_same_episodes() -> None:
+    a = gym.make_vec("vo_gym/Irregular-v1", 2, vectorization_mode="vector_entry_point")
+    b = make_vector_env("vo_gym/Irregular-v1", 2)
+    for x, y in zip(a.reset(seed=8), b.reset(seed=8), strict=True):
+        assert_same(x, y)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        actions = rng.uniform(-1, 1, (2, 2)).astype(np.float32)
+        for x, y in zip(a.step(actions), b.step(actions), strict=True):
+            assert_same(x, y)
+
+
+NO_VECTOR_ENV = (
+    "vo_gym/Replay-v1",
+    "vo_gym/HighwayPaper-v0",
+    "vo_gym/SharpTurn-v0",
+    "vo_gym/Crowd-v1",
 )
+
+
+@pytest.mark.parametrize("env_id", NO_VECTOR_ENV)
 def test_ids_without_a_vector_env_say_so(env_id: str) -> None:
-    with pytest.raises(ValueError, match="has no native vector env"):
-        vo_gym.vector_spec(env_id)
-    with pytest.raises(ValueError, match="has no native vector env"):
+    with pytest.raises(gym.error.Error, match=f"{env_id} because it doesn't have a vector entry"):
+        gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
+    with pytest.raises(ValueError, match=f"'{env_id}' has no native vector env; the ids with one"):
         make_vector_env(env_id, 2)
+    # without a mode, make_vec falls back to SyncVectorEnv for them
+    envs = gym.make_vec(env_id, num_envs=2)
+    assert isinstance(envs, gym.vector.SyncVectorEnv)
+    envs.close()
 
 
 def test_vector_ids_agree() -> None:
     assert sorted(VECTOR_IDS) == sorted(vo_gym.VECTOR_IDS)
     assert all(vo_gym.ENV_IDS[i][0] == VECTOR_IDS[i] for i in VECTOR_IDS)
+    for env_id in vo_gym.ENV_IDS:
+        assert gym.spec(env_id).vector_entry_point == vo_gym.VECTOR_ENTRY_POINTS.get(env_id)
+        assert gym.spec(env_id).additional_wrappers == ()
 
 
 def test_a_scenario_with_its_own_step_is_refused() -> None:
@@ -229,7 +266,7 @@ def test_disabled_autoreset_and_reset_mask() -> None:
     zero = np.zeros((2, 2), np.float32)
     for _ in range(3):
         obs, _, term, trunc, info = envs.step(zero)
-    assert trunc.all() and not term.any() and list(info["outcome"]) == ["timeout"] * 2
+    assert trunc.all() and not term.any() and "outcome" not in info  # as gymnasium.make
     with pytest.raises(RuntimeError, match="reset it with reset"):
         envs.step(zero)
     with pytest.raises(ValueError, match="reset_mask"):

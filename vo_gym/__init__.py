@@ -67,72 +67,41 @@ ENV_IDS: dict[str, tuple[str, int]] = {
 }
 
 
-# ids with a native vector env (envs.vector); its entry point takes the id as ``env_id``
-VECTOR_IDS: tuple[str, ...] = (
-    "vo_gym/SCurve-v1",
-    "vo_gym/Crossing-v1",
-    "vo_gym/Irregular-v1",
-    "vo_gym/HighwayRamp-v1",
-)
-
-_OUTCOME = gym.envs.registration.WrapperSpec(
-    name="EpisodeOutcome", entry_point="envs.wrappers:EpisodeOutcome", kwargs={}
-)
+# ids with a native vector env (envs.vector), and its vector entry point
+VECTOR_ENTRY_POINTS: dict[str, str] = {
+    "vo_gym/SCurve-v1": "envs.vector:SCurveVectorEnv",
+    "vo_gym/Crossing-v1": "envs.vector:CrossingVectorEnv",
+    "vo_gym/Irregular-v1": "envs.vector:IrregularVectorEnv",
+    "vo_gym/HighwayRamp-v1": "envs.vector:HighwayRampVectorEnv",
+}
+VECTOR_IDS: tuple[str, ...] = tuple(VECTOR_ENTRY_POINTS)
 
 
 def _register() -> None:
+    # No additional wrappers: gymnasium refuses vectorization_mode="vector_entry_point"
+    # for a spec with any, so a truncated step's info names no outcome (truncated and not
+    # terminated is the timeout; envs.wrappers.EpisodeOutcome names it for those who
+    # want the key).
     for env_id, (entry_point, steps) in ENV_IDS.items():
         if env_id not in gym.registry:
             gym.register(
                 id=env_id,
                 entry_point=entry_point,
                 max_episode_steps=steps,
-                additional_wrappers=(_OUTCOME,),  # names timeouts, after TimeLimit
+                vector_entry_point=VECTOR_ENTRY_POINTS.get(env_id),
             )
 
 
 _register()
 
 
-def vector_spec(env_id: str) -> gym.envs.registration.EnvSpec:
-    """The spec of ``env_id``'s native vector env, for ``gymnasium.make_vec``::
-
-        envs = gym.make_vec(
-            vo_gym.vector_spec("vo_gym/Crossing-v1"), num_envs=64,
-            vectorization_mode="vector_entry_point",
-        )
-
-    It is the registered spec with ``vector_entry_point`` set and no additional
-    wrappers: gymnasium refuses ``vector_entry_point`` for a spec with additional
-    wrappers, and the registered ids carry ``EpisodeOutcome`` (which names timeouts
-    after ``TimeLimit``; the vector env names them itself). Use it for
-    ``vector_entry_point`` only: ``"sync"`` and ``"async"`` belong to the id itself.
-
-    Raises:
-        ValueError: ``env_id`` has no native vector env (the message names those that do).
-    """
-    if env_id not in VECTOR_IDS:
-        raise ValueError(
-            f"{env_id!r} has no native vector env (vector entry point); the ids with one "
-            f"are {list(VECTOR_IDS)}. Use gym.make_vec({env_id!r}, "
-            "vectorization_mode='sync') for it"
-        )
-    import copy
-
-    spec = copy.deepcopy(gym.spec(env_id))
-    spec.additional_wrappers = ()
-    spec.vector_entry_point = "envs.vector:make_vector_env"
-    spec.kwargs = {**spec.kwargs, "env_id": env_id}
-    return spec
-
-
 __all__ = [
     "ENV_IDS",
+    "VECTOR_ENTRY_POINTS",
     "VECTOR_IDS",
     "__version__",
     "check_sibling_packages",
     "evaluate",
-    "vector_spec",
 ]
 
 

@@ -35,8 +35,10 @@ Step ``info`` (every vo_gym env)::
     clearance       float             true distance between the robot's and the nearest
                                       obstacle's (or wall's) surfaces [m]
     time            float             simulated time since reset, steps × dt [s]
-    outcome         str               only at an episode's last step: "success",
-                                      "collision" or "timeout"
+    outcome         str               only at a terminal step: "success" or "collision"
+                                      (a truncation is the timeout: TimeLimit's, named
+                                      "timeout" by envs.wrappers.EpisodeOutcome; Crowd
+                                      names its own)
     collision_with  str               at the last step: "" or what was hit, e.g.
                                       "obstacle:3", "static:0", "wall"
 
