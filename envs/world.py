@@ -358,56 +358,73 @@ class WorldBatch:
 
     One pymunk space per copy (shared spaces would need the copies apart, which changes
     their floats, or overlapping and filtered, which costs more: ``bench_vector.py
-    --spaces``). What is per body is batched: the velocity and position rows of every
-    copy's setters (robot, obstacles, then the static body, as :class:`_BodySetter`
-    reads them) live in two (N, rows, 2) arrays, written in numpy for all copies at
-    once; per copy remain the Chipmunk calls of :meth:`World.step`, in its order.
+    --spaces``). What is per body is batched: the position, velocity and angular
+    velocity rows of every copy's bodies (robot, obstacles, then the static body, in the
+    space's body order) live in one (N, rows, 5) array, written in numpy for all copies
+    at once and handed to each space in one Chipmunk call; per copy remain that call and
+    the physics steps.
+
+    Two facts make it :meth:`World.step`'s physics, bit for bit:
+
+    - World.step snaps the obstacles onto their next positions after its physics steps;
+      here they are set to the same positions before the next step, in the same call
+      as the velocities (nothing reads the space in between, and a position set does
+      not depend on the velocity).
+    - The robot is a sensor disc that no impulse moves, of infinite moment, in a space
+      without gravity or damping: each Chipmunk step (``cpBodyUpdatePosition`` before
+      ``cpBodyUpdateVelocity``, which adds ``0.0``) moves it to ``p + (v + 0.0) * h``
+      and turns it to ``a + (w + 0.0) * h``. Its pose is computed so for all copies in
+      numpy, not read back copy by copy (and set back as the robot's own position,
+      which World.step does too).
 
     Args:
         n: the number of copies.
     """
 
+    _FIELDS = (
+        pymunk.batch.BodyFields.POSITION
+        | pymunk.batch.BodyFields.VELOCITY
+        | pymunk.batch.BodyFields.ANGULAR_VELOCITY
+    )
+
     def __init__(self, n: int) -> None:
         self.n = n
-        self._vel_rows = np.zeros((n, 2, 2))  # [m/s]
-        self._pos_rows = np.zeros((n, 2, 2))  # [m]
-        self._held: list[tuple[World, int, tuple[object, ...] | None] | None] = [None] * n
+        layout = pymunk.batch.get_body_layout(self._FIELDS)
+        fields = pymunk.batch.BodyFields
+        self._stride = layout.float_stride
+        self._p = layout[fields.POSITION][0]  # column of x (y follows) [m]
+        self._v = layout[fields.VELOCITY][0]  # column of vx (vy follows) [m/s]
+        self._w = layout[fields.ANGULAR_VELOCITY][0]  # column of ω [rad/s]
+        self._rows = np.zeros((n, 2, self._stride))
+        self._substeps = np.ones(n, dtype=np.int64)
+        self._held: list[tuple[object, ...] | None] = [None] * n
 
     def bind(self, i: int, world: World, substeps: int) -> None:
         """Make ``world`` copy ``i``'s, stepped in ``substeps`` substeps per step."""
-        own = world._batch
-        if own is None or world._cp_step is None:  # no obstacles: World.step steps it
+        self._substeps[i] = substeps
+        if world._batch is None or world._cp_step is None:  # no obstacles: World.step steps it
             self._held[i] = (world, substeps, None)
             return
-        rows = own[0].rows.shape[0]
-        if rows > self._vel_rows.shape[1]:
-            old = self._vel_rows.shape[1]
-            grown_v = np.zeros((self.n, rows, 2))
-            grown_p = np.zeros((self.n, rows, 2))
-            grown_v[:, :old] = self._vel_rows
-            grown_p[:, :old] = self._pos_rows
-            self._vel_rows, self._pos_rows = grown_v, grown_p
-            for j, held in enumerate(self._held):  # their setters export the old arrays
+        found = pymunk.batch.Buffer()
+        pymunk.batch.get_space_bodies(world.space, self._FIELDS, found)
+        records = np.frombuffer(found.float_buf(), dtype=np.float64).reshape(-1, self._stride)
+        rows = records.shape[0]
+        if rows > self._rows.shape[1]:
+            grown = np.zeros((self.n, rows, self._stride))
+            grown[:, : self._rows.shape[1]] = self._rows
+            self._rows = grown
+            for j, held in enumerate(self._held):  # their setters export the old array
                 if held is not None and held[2] is not None and j != i:
                     self.bind(j, held[0], held[1])
-        self._vel_rows[i] = 0.0
-        self._pos_rows[i] = 0.0
-        self._vel_rows[i, :rows] = own[0].rows
-        self._pos_rows[i, :rows] = own[1].rows
-        fields = pymunk.batch.BodyFields
-        h = len(world.obstacles)
-        velocity = _BodySetter(world.space, fields.VELOCITY, self._vel_rows[i, :rows], h)
-        position = _BodySetter(world.space, fields.POSITION, self._pos_rows[i, :rows], h)
-        if velocity._call is None or position._call is None:  # pragma: no cover
+        self._rows[i] = 0.0
+        self._rows[i, :rows] = records
+        setter = _BodySetter(world.space, self._FIELDS, self._rows[i, :rows], len(world.obstacles))
+        if setter._call is None:  # pragma: no cover (another pymunk)
             self._held[i] = (world, substeps, None)
             return
-        each_body, handle, setter, v_data = velocity._call
-        calls = (velocity._array, position._array, each_body, handle, setter, v_data)
-        self._held[i] = (
-            world,
-            substeps,
-            (*calls, position._call[3], world._robot_handle, (velocity, position)),
-        )
+        each_body, handle, iterator, data = setter._call
+        call = (setter._array, each_body, handle, iterator, data, world._cp_step, world.space)
+        self._held[i] = (world, substeps, (*call, world, substeps, setter))
 
     def step(
         self,
@@ -428,59 +445,93 @@ class WorldBatch:
             robot_yaw_rate: (N,) [rad/s].
             obstacles_now, obstacles_next: (N, cap, 2) obstacle positions [m] before and
                 after the step; a copy's rows past its own obstacles are zeros.
-            pose: (x [m], y [m], heading [rad]) arrays (N,), set for the copies ``idx``.
+            pose: (x [m], y [m], heading [rad]) arrays (N,), the robots' poses before
+                the step, moved in place to after it (every copy's row: the rows of the
+                copies not in ``idx`` are left to their caller).
 
         Returns:
             (copy, what its robot touched, in order) for the copies with contacts.
         """
         cap = obstacles_now.shape[1]
-        vel_rows, pos_rows = self._vel_rows, self._pos_rows
-        if cap:
-            rows = np.subtract(obstacles_next, obstacles_now)
-            rows *= np.array(1.0 / dt)  # World.step's factor
-            vel_rows[:, 1 : cap + 1] = rows
-            pos_rows[:, 1 : cap + 1] = obstacles_next
-        vx, vy = robot_velocity
-        vel_rows[:, 0, 0] = vx
-        vel_rows[:, 0, 1] = vy
+        rows = self._rows
+        p, v, w = self._p, self._v, self._w
         xs, ys, hs = pose
-        yaw = robot_yaw_rate.tolist()
+        vx, vy = robot_velocity
+        if cap:  # the obstacles: World.step's velocities, and its snap of the last step
+            vel = np.subtract(obstacles_next, obstacles_now)
+            vel *= np.array(1.0 / dt)  # World.step's factor
+            rows[:, 1 : cap + 1, v : v + 2] = vel
+            rows[:, 1 : cap + 1, p : p + 2] = obstacles_now
+        rows[:, 0, p] = xs  # the robot: its own position, its velocity and yaw rate
+        rows[:, 0, p + 1] = ys
+        rows[:, 0, v] = vx
+        rows[:, 0, v + 1] = vy
+        rows[:, 0, w] = robot_yaw_rate
         contacts: list[tuple[int, list[str]]] = []
+        held = self._held
+        plain: list[int] = []
         for i in idx:
-            world, substeps, calls = self._held[i]
-            if calls is None:
-                h = len(world.obstacles)
-                velocity = (float(vx[i]), float(vy[i]))
-                now, after = obstacles_now[i, :h], obstacles_next[i, :h]
-                hit = world.step(dt, substeps, velocity, yaw[i], now, after)
-                if hit:
-                    contacts.append((i, list(hit)))
-                xs[i], ys[i], hs[i] = world.robot_pose
+            call = held[i][2]
+            if call is None:
+                plain.append(i)
                 continue
-            v_arr, p_arr, each_body, handle, setter, v_data, p_data, robot = calls[:8]
-            _cp_set_angular_velocity(robot, yaw[i])
-            v_arr.num = 0  # _BodySetter.apply: the iterator reads the rows from the start
-            each_body(handle, setter, v_data)
-            space = world.space
+            array, each_body, handle, iterator, data, cp_step, space, world, substeps, _ = call
+            array.num = 0  # _BodySetter.apply: the iterator reads the rows from the start
+            each_body(handle, iterator, data)
             if space._bodies_to_check:  # the first step after a reset: pymunk's own step
                 world._advance(dt / substeps, substeps)
-            else:  # World._advance's direct path
-                h_sub = dt / substeps
-                cp_step = world._cp_step
+            elif substeps == 1:  # World._advance's direct path
+                space._locked = True
+                cp_step(handle, dt)  # dt / 1 is dt
+                space._locked = False
+            else:
+                h = dt / substeps
                 space._locked = True
                 try:
                     for _ in range(substeps):
-                        cp_step(handle, h_sub)
+                        cp_step(handle, h)
                 finally:
                     space._locked = False
-            p = _cp_get_position(robot)
-            x, y = p.x, p.y
-            pos_rows[i, 0, 0] = x  # the robot's row: where it is (set to itself)
-            pos_rows[i, 0, 1] = y
-            p_arr.num = 0
-            each_body(handle, setter, p_data)
-            xs[i], ys[i], hs[i] = x, y, _cp_get_angle(robot)
             if world.contacts:
                 contacts.append((i, world.contacts))
                 world.contacts = []
+        self._move_robots(dt, pose, vx, vy, robot_yaw_rate)
+        for i in plain:  # World.step of a world without obstacles
+            world, substeps, _ = held[i]
+            velocity = (float(vx[i]), float(vy[i]))
+            none = obstacles_now[i, :0]
+            hit = world.step(dt, substeps, velocity, float(robot_yaw_rate[i]), none, none)
+            if hit:
+                contacts.append((i, list(hit)))
+            xs[i], ys[i], hs[i] = world.robot_pose
+        if plain and contacts:
+            contacts.sort(key=lambda c: c[0])
         return contacts
+
+    def _move_robots(
+        self,
+        dt: float,
+        pose: tuple[np.ndarray, np.ndarray, np.ndarray],
+        vx: np.ndarray,
+        vy: np.ndarray,
+        yaw_rate: np.ndarray,
+    ) -> None:
+        """Every robot's pose after its substeps, as Chipmunk integrates it (see the
+        class docstring), in place."""
+        xs, ys, hs = pose
+        ux, uy, uw = vx + 0.0, vy + 0.0, yaw_rate + 0.0  # cpBodyUpdateVelocity's "+ 0"
+        substeps = self._substeps
+        most = int(substeps.max())
+        if most == int(substeps.min()):
+            h = dt / most
+            for _ in range(most):
+                xs += ux * h
+                ys += uy * h
+                hs += uw * h
+            return
+        h = dt / substeps
+        for k in range(most):
+            on = substeps > k
+            np.add(xs, ux * h, out=xs, where=on)
+            np.add(ys, uy * h, out=ys, where=on)
+            np.add(hs, uw * h, out=hs, where=on)
