@@ -236,6 +236,7 @@ class VoGymVectorEnv(VectorEnv):
         self._fast = np.zeros(n, dtype=bool)  # the sensor packs every obstacle, noise-free
         self._padding = np.zeros((n, 0))  # +inf on the obstacle rows past a copy's own
         self._worlds = WorldBatch(n)  # the copies' pymunk worlds, one space each
+        self._robot_columns = np.zeros((10, n))  # obs["robot"] before its float32 rounding
 
     # ------------------------------------------------------------------ gymnasium API
 
@@ -591,6 +592,11 @@ class VoGymVectorEnv(VectorEnv):
         # the time after the step being taken (MotionModel._advance_clock: 0.0 + k * dt)
         t = (self._steps + 1) * dt
         cv = kind == 1
+        if cv.all():  # every copy's obstacles at constant velocity: no row picking
+            np.multiply(self._drift4[:, :, :2], t[:, None, None], out=pos)
+            pos += self._start4[:, :, :2]
+            vel[...] = self._drift4[:, :, :2]
+            return pos, vel
         if cv.any():
             p = self._drift4[:, :, :2] * t[:, None, None]
             p += self._start4[:, :, :2]
@@ -646,36 +652,36 @@ class VoGymVectorEnv(VectorEnv):
         once where the sensor packs every obstacle in its slot, noise-free; the others
         (of the copies ``idx``) through their own sensors."""
         obs = self._obs
-        robot = np.stack(
-            (
-                self._x,
-                self._y,
-                self._velocity[0],
-                self._velocity[1],
-                math_each(math.remainder, self._heading, self._tau),
-                self._yaw_rate,
-                self._wheels[0],
-                self._wheels[2],
-                self._wheels[1],
-                self._wheels[3],
-            ),
-            axis=1,
-        ).astype(np.float32)
+        columns = self._robot_columns  # (10, N): the rows of envs.sensing.robot_row
+        columns[0], columns[1] = self._x, self._y
+        columns[2:4] = self._velocity
+        columns[4] = math_each(math.remainder, self._heading, self._tau)
+        columns[5] = self._yaw_rate
+        columns[6:8] = self._wheels[0::2]
+        columns[8:10] = self._wheels[1::2]
+        robot = obs["robot"]
+        robot[...] = columns.T  # float32, rounded as astype rounds
         np.minimum(robot, _F32_HIGH, out=robot)
         np.maximum(robot, _F32_LOW, out=robot)
-        obs["robot"][...] = robot
         obs["goal"][...] = self._waypoint.T
         cap, k = self._cap, self._k
         if cap:
             m = min(cap, k)
             table = obs["obstacles"].reshape(self.num_envs, k, 5)
-            rows = table[:, :m].copy()
-            rows[:, :, 0:2] = self._pos[:, :m]
-            rows[:, :, 2:4] = velocities[:, :m]
-            np.minimum(rows, _F32_HIGH, out=rows)
-            np.maximum(rows, _F32_LOW, out=rows)
             fast = self._fast
-            table[fast, :m] = rows[fast]
+            if fast.all():  # every row in place (a float32 already in range clips to itself)
+                rows = table[:, :m, 0:4]
+                rows[:, :, 0:2] = self._pos[:, :m]
+                rows[:, :, 2:4] = velocities[:, :m]
+                np.minimum(rows, _F32_HIGH, out=rows)
+                np.maximum(rows, _F32_LOW, out=rows)
+            else:
+                rows = table[:, :m].copy()
+                rows[:, :, 0:2] = self._pos[:, :m]
+                rows[:, :, 2:4] = velocities[:, :m]
+                np.minimum(rows, _F32_HIGH, out=rows)
+                np.maximum(rows, _F32_LOW, out=rows)
+                table[fast, :m] = rows[fast]
         for i in np.flatnonzero(~self._fast & active).tolist():
             ep = self.envs[i]._episode
             h = int(self._h[i])
