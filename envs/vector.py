@@ -491,7 +491,9 @@ class VoGymVectorEnv(VectorEnv):
         a = a.T
         a = np.minimum(np.maximum(a, -1.0), 1.0)  # unit_to_velocity's clip (finite actions)
         heading = self._heading
-        cos_h, sin_h = math_each(math.cos, heading), math_each(math.sin, heading)
+        headings = heading.tolist()
+        cos_h = np.fromiter(map(math.cos, headings), np.float64, n)
+        sin_h = np.fromiter(map(math.sin, headings), np.float64, n)
         wheels = self._wheels
         # --- apply action (VoGymEnv._apply_action)
         if self._mode == "wheels":

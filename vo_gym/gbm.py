@@ -566,8 +566,10 @@ def batch_world_twist(
     """
     a, b = spec.front_offset, spec.rear_offset
     wheelbase = a + b
-    steer = np.stack((steer_front, steer_rear))
-    sin, cos = math_each(math.sin, steer), math_each(math.cos, steer)
+    n = steer_front.size
+    steer = steer_front.tolist() + steer_rear.tolist()
+    sin = np.fromiter(map(math.sin, steer), np.float64, 2 * n).reshape(2, n)
+    cos = np.fromiter(map(math.cos, steer), np.float64, 2 * n).reshape(2, n)
     across_f = speed_front * sin[0]
     across_r = speed_rear * sin[1]
     vx = 0.5 * (speed_front * cos[0] + speed_rear * cos[1])
@@ -628,15 +630,17 @@ class BatchWheelController:
         spec = self.spec
         front_y = vy + yaw_rate * spec.front_offset
         rear_y = vy - yaw_rate * spec.rear_offset
-        across = np.stack((front_y, rear_y))
-        along = np.stack((vx, vx))
-        speed = math_each(math.hypot, along, across)  # rows front, rear
+        n = vx.size
+        along = vx.tolist() * 2  # rows front, rear, as flat lists (math_each's inputs)
+        across = front_y.tolist() + rear_y.tolist()
+        speed = np.fromiter(map(math.hypot, along, across), np.float64, 2 * n).reshape(2, n)
         sf, sr = speed
         peak = np.where(sf > sr, sf, sr)
         big = np.flatnonzero(peak > spec.max_wheel_speed)
         if big.size:
             speed[:, big] *= spec.max_wheel_speed / peak[big]
-        steer = np.where(speed > 0.0, math_each(math.atan2, across, along), wheels[0::2])
+        heading = np.fromiter(map(math.atan2, across, along), np.float64, 2 * n).reshape(2, n)
+        steer = np.where(speed > 0.0, heading, wheels[0::2])
         self._advance(wheels, steer, speed, dt)
 
     def step_wheels(self, wheels: np.ndarray, targets: np.ndarray, dt: float) -> None:
