@@ -237,6 +237,7 @@ class VoGymVectorEnv(VectorEnv):
         self._padding = np.zeros((n, 0))  # +inf on the obstacle rows past a copy's own
         self._worlds = WorldBatch(n)  # the copies' pymunk worlds, one space each
         self._robot_columns = np.zeros((10, n))  # obs["robot"] before its float32 rounding
+        self._every = np.arange(n)
 
     # ------------------------------------------------------------------ gymnasium API
 
@@ -296,7 +297,10 @@ class VoGymVectorEnv(VectorEnv):
                 f"copy {i} has ended; with autoreset_mode 'disabled' reset it with "
                 "reset(options={'reset_mask': mask}) before stepping"
             )
-        active = np.flatnonzero(~resetting) if resetting is not None else np.arange(n)
+        if resetting is None or not resetting.any():
+            active = self._every  # np.arange(n)
+        else:
+            active = np.flatnonzero(~resetting)
         a = self._actions(actions, active)
         rewards = np.zeros(n)
         terminated = np.zeros(n, dtype=bool)

@@ -536,6 +536,8 @@ def math_each(fn: Callable[..., float], *arrays: np.ndarray) -> np.ndarray:
 def batch_wrap_angle(angle: np.ndarray) -> np.ndarray:
     """:func:`wrap_angle` of every entry of a float array [rad] (a new array)."""
     out = np.array(angle, dtype=np.float64)
+    if np.abs(out).max(initial=0.0) < math.pi:  # all in (-pi, pi): wrap_angle keeps them
+        return out
     flat = out.reshape(-1)
     bad = np.flatnonzero(~((flat > -math.pi) & (flat <= math.pi)))
     if bad.size:

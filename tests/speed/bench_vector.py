@@ -1,7 +1,7 @@
 """The native vector env's throughput beside SyncVectorEnv and the single env, and PPO on it.
 
 Run: python tests/speed/bench_vector.py [--steps S] [--rounds R] [--quick]
-     [--no-training] [--ppo-steps P]
+     [--no-training] [--ppo-steps P] [--out DIR]
 
 Throughput: ``vo_gym/Crossing-v1`` with 10 constant-velocity obstacles
 (``n_obstacles_range=(10, 10)``), the robots standing still so that no episode ends:
@@ -10,7 +10,11 @@ env steps per second (copies x steps) of the native vector env
 ``gymnasium.vector.SyncVectorEnv`` over N ``gymnasium.make`` envs of the same N, and of
 one ``gymnasium.make`` env (all wrappers). Each round runs every loop in turn (so that
 the loops of a round see the same load, as ``bench_env.py`` does) and the medians over
-``--rounds`` rounds are printed, with native / single and native / sync.
+``--rounds`` rounds are printed, with native / single and native / sync. Beside them, the
+floor at N = 64: the copies' Chipmunk calls alone (each copy's one batched body set and
+its physics steps, as :class:`envs.world.WorldBatch` makes them), as a share of the
+native step and in single-env steps/s (what N = 64 could reach if nothing but pymunk
+remained).
 
 Training: stable-baselines3's PPO (``MlpPolicy``, vo-gym's PPO hyperparameters with
 ``n_steps`` 256 per env, 10 epochs, VecNormalize, one torch thread, seed 0) with 16 envs
@@ -28,16 +32,24 @@ copy cannot be shifted: its floats would change).
 
 Rates are per CPU second of this thread (``time.thread_time``, which waiting for the CPU
 does not inflate); ``--wall`` uses wall-clock time instead. The machine may be shared:
-print ``uptime`` beside the figures.
+the load average before and after is printed (and recorded).
+
+``--out DIR`` also writes the figures to ``DIR/vector.json`` and appends the run's
+command, date and commit to ``DIR/provenance.json`` (the committed run is
+``docs/results/vector/``).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import os
+import platform
 import statistics
 from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -68,6 +80,28 @@ def native_loop(n: int) -> Callable[[int], None]:
         for _ in range(k):
             envs.step(actions)
 
+    run.envs = envs  # type: ignore[attr-defined]  (floor_loop reads its worlds)
+    return run
+
+
+def floor_loop(native: Callable[[int], None]) -> Callable[[int], None]:
+    """A function making k times only the Chipmunk calls of one step of ``native``'s
+    copies: each copy's batched body set and its ``cpSpaceStep`` substeps."""
+    envs = native.envs  # type: ignore[attr-defined]
+    dt = envs.config.dt
+    calls = []
+    for _world, substeps, call in envs._worlds._held:
+        array, each_body, handle, iterator, data, cp_step = call[:6]
+        calls.append((array, each_body, handle, iterator, data, cp_step, substeps, dt / substeps))
+
+    def run(k: int) -> None:
+        for _ in range(k):
+            for array, each_body, handle, iterator, data, cp_step, substeps, h in calls:
+                array.num = 0
+                each_body(handle, iterator, data)
+                for _ in range(substeps):
+                    cp_step(handle, h)
+
     return run
 
 
@@ -96,28 +130,50 @@ def rate(run: Callable[[int], None], copies: int, steps: int, clock: Clock) -> f
     return copies * k / (clock.now() - t)
 
 
-def throughput(steps: int, rounds: int, clock: Clock) -> None:
-    """Print the throughput table (see the module docstring)."""
+def throughput(steps: int, rounds: int, clock: Clock) -> dict[str, Any]:
+    """Print the throughput table (see the module docstring); return its figures."""
     single = env_loop(ENV_ID, False, **SCENE)
     natives = {n: native_loop(n) for n in SIZES}
     syncs = {n: sync_loop(n) for n in SIZES}
+    floor = floor_loop(natives[64])
     rates: dict[str, list[float]] = {}
     for _ in range(rounds):
         rates.setdefault("single", []).append(rate(single, 1, steps, clock))
         for n in SIZES:
             rates.setdefault(f"native {n}", []).append(rate(natives[n], n, steps, clock))
             rates.setdefault(f"sync {n}", []).append(rate(syncs[n], n, steps, clock))
+        rates.setdefault("floor 64", []).append(rate(floor, 64, steps, clock))
     med = {key: statistics.median(values) for key, values in rates.items()}
     one = med["single"]
     print(f"{ENV_ID}, 10 obstacles, robots still: env steps/s, medians of {rounds} rounds")
     print(f"single gymnasium.make env: {one:,.0f}")
     print(f"{'N':>4} {'native':>10} {'sync':>10} {'native/single':>14} {'native/sync':>12}")
+    rows = []
     for n in SIZES:
         nat, syn = med[f"native {n}"], med[f"sync {n}"]
         print(f"{n:>4} {nat:>10,.0f} {syn:>10,.0f} {nat / one:>14.2f} {nat / syn:>12.2f}")
+        rows.append(
+            {"n": n, "native": nat, "sync": syn, "native_per_single": nat / one,
+             "native_per_sync": nat / syn}
+        )  # fmt: skip
+    floor_rate = med["floor 64"]
+    share = med["native 64"] / floor_rate
+    print(
+        f"floor at N=64 (the copies' Chipmunk calls alone): {floor_rate:,.0f} env steps/s "
+        f"= {floor_rate / one:.2f} x single; {100 * share:.0f}% of the native step"
+    )
+    return {
+        "env_id": ENV_ID,
+        "scene": {"n_obstacles_range": list(SCENE["n_obstacles_range"])},
+        "rounds": rounds,
+        "steps_per_loop": steps,
+        "single": one,
+        "rows": rows,
+        "floor_64": {"chipmunk": floor_rate, "per_single": floor_rate / one, "share": share},
+    }
 
 
-def training(ppo_steps: int, repeat: int, clock: Clock) -> None:
+def training(ppo_steps: int, repeat: int, clock: Clock) -> dict[str, Any]:
     """Print PPO's 16-env training rates on the free env, Dummy and native Crossing: the
     three runs in turn ``repeat`` times, medians of the rates and of the per-round ratios."""
     from bench_training import null_env_class, sb3_ppo_seconds
@@ -152,6 +208,15 @@ def training(ppo_steps: int, repeat: int, clock: Clock) -> None:
     print("  per round (free, dummy, native):")
     for f, d, nat in zip(rates["free"], rates["dummy"], rates["native"], strict=True):
         print(f"    {f:,.0f}  {d:,.0f}  {nat:,.0f}")
+    return {
+        "n_envs": n,
+        "ppo_steps": ppo_steps,
+        "n_steps": n_steps,
+        "repeat": repeat,
+        "rates": rates,
+        "median": med,
+        "ratio_to_free": ratio,
+    }
 
 
 def shared_floor(copies: int, n_bodies: int) -> pymunk.Space:
@@ -207,6 +272,7 @@ def main() -> None:
     parser.add_argument("--ppo-steps", type=int, default=16384)
     parser.add_argument("--repeat", type=int, default=3, help="rounds of the PPO runs")
     parser.add_argument("--spaces", action="store_true", help="only the pymunk spaces choice")
+    parser.add_argument("--out", type=Path, help="write DIR/vector.json and DIR/provenance.json")
     args = parser.parse_args()
     logging.basicConfig(level=logging.WARNING)
     if args.quick:
@@ -217,10 +283,35 @@ def main() -> None:
         spaces_choice(args.rounds, clock)
         print(f"load after: {os.getloadavg()[0]:.2f}")
         return
-    throughput(args.steps, args.rounds, clock)
+    load_before = os.getloadavg()[0]
+    result: dict[str, Any] = {"throughput": throughput(args.steps, args.rounds, clock)}
     if not args.no_training:
-        training(args.ppo_steps, args.repeat, clock)
-    print(f"load after: {os.getloadavg()[0]:.2f}")
+        result["training"] = training(args.ppo_steps, args.repeat, clock)
+    load_after = os.getloadavg()[0]
+    print(f"load after: {load_after:.2f}")
+    if args.out is not None:
+        write_result(args.out, result, load_before, load_after, args.wall)
+
+
+def write_result(
+    out: Path, result: dict[str, Any], load_before: float, load_after: float, wall: bool
+) -> None:
+    """Write ``out/vector.json`` (the figures, the machine and its load) and append the
+    run to ``out/provenance.json``."""
+    from vo_gym.evaluation.provenance import provenance, write_provenance
+
+    out.mkdir(parents=True, exist_ok=True)
+    record = {
+        **provenance(),
+        "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python "
+        f"{platform.python_version()}",
+        "load_average": {"before": load_before, "after": load_after},
+        "clock": "wall" if wall else "thread CPU time",
+        **result,
+    }
+    (out / "vector.json").write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")
+    write_provenance(out, record["command"], load_average=record["load_average"])
+    print(f"wrote {out / 'vector.json'}")
 
 
 if __name__ == "__main__":
