@@ -59,6 +59,7 @@ from vo_gym.interface import ACTION_SIZES
 
 __all__ = [
     "VECTOR_IDS",
+    "CopyView",
     "CrossingVectorEnv",
     "HighwayRampVectorEnv",
     "IrregularVectorEnv",
@@ -333,6 +334,39 @@ class VoGymVectorEnv(VectorEnv):
         self._truncations = truncated
         self._autoreset_envs = terminated | truncated
         return obs, rewards, terminated.copy(), truncated.copy(), infos
+
+    def world_state(self, i: int) -> dict[str, Any]:
+        """Copy ``i``'s ground truth, :meth:`envs.base.VoGymEnv.world_state`'s dict and
+        floats (for logging and evaluation, never for policies), in SI units."""
+        if not self._started:
+            raise RuntimeError("call reset() before world_state()")
+        i = int(i)
+        ep = self.envs[i]._episode
+        h = int(self._h[i])
+        return {
+            "time": step_time(int(self._steps[i]), self._dt),
+            "robot_position": np.array((self._x[i], self._y[i])),
+            "robot_velocity": self._velocity[:, i].copy(),
+            "robot_heading": float(math.remainder(float(self._heading[i]), math.tau)),
+            "robot_radius": self.config.robot.radius,
+            "steer": self._wheels[0::2, i].copy(),
+            "wheel_speed": self._wheels[1::2, i].copy(),
+            "obstacle_positions": self._pos[i, :h].copy(),
+            "obstacle_velocities": self._vel[i, :h].copy(),
+            "obstacle_radii": ep.radii.copy(),
+            "obstacle_ids": np.arange(ep.radii.size),
+            "static_circles": ep.layout.static_circles.copy(),
+            "goal": np.asarray(ep.layout.goal, float).copy(),
+            "waypoint": self._waypoints[i][int(self._waypoint_index[i])].copy(),
+            "start": np.asarray(ep.layout.start, float).copy(),
+            "walls": ep.world.walls(),
+            "bounds": ep.layout.bounds,
+        }
+
+    def copy_view(self, i: int) -> CopyView:
+        """Copy ``i`` as the single env that evaluation code reads (``world_state``,
+        ``dt``, ``control_spec``, ``spec``); it neither steps nor resets."""
+        return CopyView(self, int(i))
 
     def close_extras(self, **kwargs: Any) -> None:
         """Close the single envs."""
@@ -749,6 +783,46 @@ class VoGymVectorEnv(VectorEnv):
     def _observation(self) -> dict[str, np.ndarray]:
         """A copy of the batched observation."""
         return {key: self._obs[key].copy() for key in self._obs_keys}
+
+
+class CopyView:
+    """One copy of a :class:`VoGymVectorEnv`, read as its single env: what
+    :func:`vo_gym.evaluation.rollout.run_batch` and planner factories read of an env.
+
+    Args:
+        venv: the vector env.
+        index: the copy, in [0, venv.num_envs).
+    """
+
+    def __init__(self, venv: VoGymVectorEnv, index: int) -> None:
+        if not 0 <= index < venv.num_envs:
+            raise ValueError(f"index must be in [0, {venv.num_envs}), got {index}")
+        self.venv = venv
+        self.index = index
+        single = venv.envs[index]
+        self.spec = getattr(venv, "spec", None) or single.spec
+        self.observation_space = single.observation_space
+        self.action_space = single.action_space
+        self.config = single.config
+
+    @property
+    def unwrapped(self) -> CopyView:
+        """Itself (there is no wrapper)."""
+        return self
+
+    @property
+    def dt(self) -> float:
+        """Control period [s]."""
+        return self.venv.envs[self.index].dt
+
+    @property
+    def control_spec(self) -> Any:
+        """The copy's :class:`vo_gym.interface.ControlSpec` (its single env's)."""
+        return self.venv.envs[self.index].control_spec
+
+    def world_state(self) -> dict[str, Any]:
+        """:meth:`VoGymVectorEnv.world_state` of this copy."""
+        return self.venv.world_state(self.index)
 
 
 def _take(infos: dict[str, Any], rows: np.ndarray, n: int) -> dict[str, Any]:

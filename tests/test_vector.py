@@ -305,3 +305,75 @@ def test_reset_options_apply_to_that_episode_only() -> None:
         got, want = native.step(actions), reference.step(actions)
         for name, x, y in zip(NAMES, got, want, strict=True):
             assert_same(x, y, f"step {t} {name}")
+
+
+# ---------------------------------------------------------------- planners on a batch
+
+
+def _without_timing(record: Any) -> dict[str, Any]:
+    import dataclasses
+
+    from vo_gym.evaluation.records import TIMING_FIELDS
+
+    return {k: v for k, v in dataclasses.asdict(record).items() if k not in TIMING_FIELDS}
+
+
+def _same_record(a: Any, b: Any) -> bool:
+    da, db = _without_timing(a), _without_timing(b)
+    return da.keys() == db.keys() and all(
+        x == y or (isinstance(x, float) and math.isnan(x) and math.isnan(y))
+        for x, y in zip(da.values(), db.values(), strict=True)
+    )
+
+
+@pytest.mark.parametrize("name", ["vo", "straight"])
+def test_planners_on_a_batch_give_the_serial_records(name: str) -> None:
+    import planners
+    from vo_gym.evaluation.rollout import run_batch, run_episode
+
+    # 3 copies for 5 seeds: copies take the next seed when theirs ends, two idle at the end
+    venv = make_vector_env("vo_gym/Crossing-v1", 3, autoreset_mode="disabled")
+    policies = [planners.make(name, venv.copy_view(j)) for j in range(3)]
+    seeds = [4, 0, 7, 1, 2]
+    got = run_batch(venv, policies, seeds, max_steps=90, record=True)
+    env = gym.make("vo_gym/Crossing-v1")
+    policy = planners.make(name, env)
+    want = [run_episode(env, policy, s, max_steps=90, record=True) for s in seeds]
+    assert [r.seed for r, _ in got] == seeds
+    outcomes = set()
+    for (rec, trace), (rec_1, trace_1) in zip(got, want, strict=True):
+        assert _same_record(rec, rec_1), (_without_timing(rec), _without_timing(rec_1))
+        assert np.array_equal(trace.robot_position, trace_1.robot_position)
+        assert np.array_equal(trace.obstacle_velocities, trace_1.obstacle_velocities)
+        assert np.array_equal(trace.actions, trace_1.actions)
+        assert np.array_equal(trace.rewards, trace_1.rewards)
+        assert trace.steer.tolist() == trace_1.steer.tolist()
+        outcomes.add(rec.outcome)
+    assert len(outcomes) >= 1
+
+
+def test_evaluate_on_the_native_vector_env_gives_the_serial_records() -> None:
+    from vo_gym.evaluation.runner import evaluate
+
+    kwargs = {"episodes": 4, "seed": 3, "progress": False, "max_steps": 60}
+    batch = evaluate("vo", "vo_gym/SCurve-v1", vector_envs=3, **kwargs)
+    serial = evaluate("vo", "vo_gym/SCurve-v1", **kwargs)
+    assert [r.seed for r in batch.records] == [3, 4, 5, 6]
+    assert all(_same_record(a, b) for a, b in zip(batch.records, serial.records, strict=True))
+    with pytest.raises(ValueError, match="vector_envs needs an env id"):
+        evaluate("vo", "vo_gym/SCurve-v1", vector_envs=2, n_jobs=2, **kwargs)
+    with pytest.raises(gym.error.Error, match="doesn't have a vector entry point"):
+        evaluate("vo", "vo_gym/Replay-v1", vector_envs=2, **kwargs)
+
+
+def test_run_batch_needs_disabled_autoreset_and_a_policy_per_copy() -> None:
+    from planners.baselines.straight import StraightPlanner
+    from vo_gym.evaluation.rollout import run_batch
+
+    venv = make_vector_env("vo_gym/SCurve-v1", 2)
+    policies = [StraightPlanner(venv.envs[0].control_spec) for _ in range(2)]
+    with pytest.raises(ValueError, match="autoreset_mode='disabled'"):
+        run_batch(venv, policies, [0])
+    venv = make_vector_env("vo_gym/SCurve-v1", 2, autoreset_mode="disabled")
+    with pytest.raises(ValueError, match="policies must hold num_envs = 2 policies, got 1"):
+        run_batch(venv, policies[:1], [0])

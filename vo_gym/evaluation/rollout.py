@@ -10,7 +10,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -26,7 +26,14 @@ from vo_gym.evaluation.records import OUTCOMES, EpisodeRecord, EpisodeTrace, Rep
 from vo_gym.geometry import time_to_collision
 from vo_gym.validation import check_int, check_real
 
-__all__ = ["CLOSING_HORIZON", "STANDSTILL_SPEED", "closing_in", "replay", "run_episode"]
+__all__ = [
+    "CLOSING_HORIZON",
+    "STANDSTILL_SPEED",
+    "closing_in",
+    "replay",
+    "run_batch",
+    "run_episode",
+]
 
 STANDSTILL_SPEED = 0.05
 """Below this robot speed [m/s] a brake has brought the robot to a standstill."""
@@ -339,67 +346,241 @@ def run_episode(
         max_steps = check_int("max_steps", max_steps, 1)
     options = dict(reset_options or {})
     obs, info = env.reset(seed=seed, options=options or None)
-    policy.reset(seed=seed)
-    recorder = _Recorder(env, full=record)
-    recorder.observe(float(info.get("time", 0.0)))
-    dt = float(_unwrapped(env).dt)
-    clearances = [float(info["clearance"])] if "clearance" in info else []
-    latencies: list[float] = []
-    steps = standstill_brakes = 0
-    brakes = _brakes(policy)
-    terminated = truncated = False
-    while not (terminated or truncated):
-        t0 = time.perf_counter()
-        action = policy.act(obs)
-        latencies.append(time.perf_counter() - t0)
+    run = _EpisodeRun(env, policy, seed, options, record, max_steps, info)
+    while not run.ended:
+        action = run.act(obs)
         obs, reward, terminated, truncated, info = env.step(action)
-        steps += 1
+        run.stepped(action, reward, terminated, truncated, info)
+    return run.finish()
+
+
+def run_batch(
+    venv: Any,
+    policies: Sequence[Any],
+    seeds: Sequence[int],
+    reset_options: dict[str, Any] | None = None,
+    record: bool = False,
+    max_steps: int | None = None,
+) -> list[tuple[EpisodeRecord, EpisodeTrace | None]]:
+    """Run the episodes of ``seeds`` on the copies of a native vector env, one policy per
+    copy: what :func:`run_episode` gives for each seed, bit for bit (the wall-clock
+    latency fields aside, :data:`~vo_gym.evaluation.records.TIMING_FIELDS`).
+
+    Copy j runs ``policies[j]``; a copy takes the next seed when its episode ends, so
+    the copies step together in one batched step. Copies left without a seed are reset
+    (to their last seed) and stepped idle.
+
+    Args:
+        venv: an :class:`envs.vector.VoGymVectorEnv` made with ``autoreset_mode=
+            "disabled"`` (this function resets the copies itself), with ``copy_view``.
+        policies: ``venv.num_envs`` policies (``reset(seed)`` and ``act(obs)``), e.g.
+            ``[planners.make("vo", venv.copy_view(j)) for j in range(n)]``.
+        seeds: the episodes' seeds (≥ 0), each its env's and its policy's.
+        reset_options: ``options`` of every episode's reset.
+        record: keep each episode's :class:`EpisodeTrace`.
+        max_steps: stop an episode after this many steps as a timeout.
+
+    Returns:
+        (record, trace or None) per seed, in the order of ``seeds``.
+
+    Raises:
+        ValueError: a bad argument (named in the message).
+    """
+    n = int(venv.num_envs)
+    if len(policies) != n:
+        raise ValueError(f"policies must hold num_envs = {n} policies, got {len(policies)}")
+    mode = getattr(venv.autoreset_mode, "value", venv.autoreset_mode)
+    if mode != "Disabled":
+        raise ValueError(
+            f"run_batch resets the copies itself: make the vector env with "
+            f"autoreset_mode='disabled', got {mode!r}"
+        )
+    seeds = [check_int("seed", s, 0) for s in seeds]
+    if max_steps is not None:
+        max_steps = check_int("max_steps", max_steps, 1)
+    options = dict(reset_options or {})
+    views = [venv.copy_view(j) for j in range(n)]
+    results: list[tuple[EpisodeRecord, EpisodeTrace | None] | None] = [None] * len(seeds)
+    runs: list[_EpisodeRun | None] = [None] * n
+    order: list[int] = [-1] * n  # the position in seeds of each copy's episode
+    last: list[int] = [0] * n
+    queue = list(range(len(seeds)))
+    pending = list(range(n))  # copies to reset before the next step
+    obs: dict[str, np.ndarray] = {}
+    act_shape = venv.single_action_space.shape
+    while True:
+        if pending:
+            mask = np.zeros(n, dtype=bool)
+            mask[pending] = True
+            batch_seeds: list[int | None] = [None] * n
+            for j in pending:
+                if queue:
+                    order[j] = queue.pop(0)
+                    last[j] = seeds[order[j]]
+                else:
+                    order[j] = -1  # idle: its last seed again, never measured
+                batch_seeds[j] = last[j]
+            obs, infos = venv.reset(seed=batch_seeds, options={**options, "reset_mask": mask})
+            for j in pending:
+                if order[j] >= 0:
+                    info = _info_row(infos, j)
+                    s = seeds[order[j]]
+                    runs[j] = _EpisodeRun(
+                        views[j], policies[j], s, options, record, max_steps, info
+                    )
+                else:
+                    runs[j] = None
+            pending = []
+        if all(run is None for run in runs):
+            break
+        actions = np.zeros((n, *act_shape), dtype=venv.single_action_space.dtype)
+        for j, run in enumerate(runs):
+            if run is not None:
+                actions[j] = run.act({key: value[j] for key, value in obs.items()})
+        obs, rewards, terminated, truncated, infos = venv.step(actions)
+        for j, run in enumerate(runs):
+            ended = bool(terminated[j] or truncated[j])
+            if run is None:
+                if ended:
+                    pending.append(j)
+                continue
+            info = _info_row(infos, j)
+            run.stepped(
+                actions[j], float(rewards[j]), bool(terminated[j]), bool(truncated[j]), info
+            )
+            if run.ended:
+                results[order[j]] = run.finish()
+                runs[j] = None
+                pending.append(j)
+            elif ended:  # pragma: no cover (the env ended what the run did not)
+                raise RuntimeError(f"copy {j} ended but its episode did not")
+        if not queue and all(run is None for run in runs):
+            break
+    return [r for r in results if r is not None]
+
+
+def _info_row(infos: Mapping[str, Any], j: int) -> dict[str, Any]:
+    """Copy ``j``'s info from a batched info (the keys its ``_`` mask holds), as the
+    single env's: numpy scalars for numbers, nested dicts for nested infos."""
+    out: dict[str, Any] = {}
+    for key, value in infos.items():
+        if key.startswith("_"):
+            continue
+        if not infos[f"_{key}"][j]:
+            continue
+        out[key] = _info_row(value, j) if isinstance(value, Mapping) else value[j]
+    return out
+
+
+class _EpisodeRun:
+    """One episode being measured, a step at a time (:func:`run_episode`'s loop body).
+
+    Built right after the env's reset (``info`` its info): resets the policy and starts
+    the record.
+    """
+
+    def __init__(
+        self,
+        env: Any,
+        policy: Any,
+        seed: int,
+        options: dict[str, Any],
+        record: bool,
+        max_steps: int | None,
+        info: Mapping[str, Any],
+    ) -> None:
+        self.env, self.policy, self.seed = env, policy, seed
+        self.options, self.record, self.max_steps = options, record, max_steps
+        policy.reset(seed=seed)
+        self.recorder = _Recorder(env, full=record)
+        self.recorder.observe(float(info.get("time", 0.0)))
+        self.dt = float(_unwrapped(env).dt)
+        self.clearances = [float(info["clearance"])] if "clearance" in info else []
+        self.latencies: list[float] = []
+        self.steps = self.standstill_brakes = 0
+        self.brakes = _brakes(policy)
+        self.terminated = self.truncated = False
+        self.info: Mapping[str, Any] = info
+
+    @property
+    def ended(self) -> bool:
+        """Whether the episode is over."""
+        return self.terminated or self.truncated
+
+    def act(self, obs: Any) -> Any:
+        """The policy's action for ``obs``, timed."""
+        t0 = time.perf_counter()
+        action = self.policy.act(obs)
+        self.latencies.append(time.perf_counter() - t0)
+        return action
+
+    def stepped(
+        self,
+        action: Any,
+        reward: float,
+        terminated: bool,
+        truncated: bool,
+        info: Mapping[str, Any],
+    ) -> None:
+        """Take in what the env's step of ``action`` returned."""
+        policy, env = self.policy, self.env
+        self.steps += 1
         now = _brakes(policy)
-        if now > brakes and _standstill(env):
-            standstill_brakes += 1
-        brakes = now
-        recorder.observe(float(info.get("time", steps * dt)))
-        recorder.act(action, float(reward), info, policy)
+        if now > self.brakes and _standstill(env):
+            self.standstill_brakes += 1
+        self.brakes = now
+        self.recorder.observe(float(info.get("time", self.steps * self.dt)))
+        self.recorder.act(action, float(reward), info, policy)
         if "clearance" in info:
-            clearances.append(float(info["clearance"]))
-        if max_steps is not None and steps >= max_steps and not (terminated or truncated):
+            self.clearances.append(float(info["clearance"]))
+        max_steps = self.max_steps
+        if max_steps is not None and self.steps >= max_steps and not (terminated or truncated):
             truncated = True
             info = {**info, "outcome": "timeout", "collision_with": ""}
-    if standstill_brakes:
-        logger.warning(
-            "seed %d: %d brakes left the robot standing while an obstacle closed in",
-            seed,
-            standstill_brakes,
+        self.terminated, self.truncated, self.info = terminated, truncated, info
+
+    def finish(self) -> tuple[EpisodeRecord, EpisodeTrace | None]:
+        """The episode's record (and trace)."""
+        seed, policy, recorder = self.seed, self.policy, self.recorder
+        if self.standstill_brakes:
+            logger.warning(
+                "seed %d: %d brakes left the robot standing while an obstacle closed in",
+                seed,
+                self.standstill_brakes,
+            )
+        info = self.info
+        outcome = _outcome_of(info, self.terminated, self.truncated)
+        hit = str(info.get("collision_with", "")) if outcome == "collision" else ""
+        positions = np.asarray(recorder.position)
+        velocities = np.asarray(recorder.velocity)
+        duration = recorder.time[-1]
+        clearances = self.clearances
+        lat_mean, lat_p95, lat_max = latency_stats(self.latencies)
+        record_ = EpisodeRecord(
+            seed=seed,
+            outcome=outcome,
+            collision_with=hit,
+            steps=self.steps,
+            duration=duration,
+            time_to_goal=duration if outcome == "success" else math.nan,
+            path_length=path_length(positions),
+            path_ratio=path_ratio(positions, recorder.start, recorder.goal),
+            min_clearance=float(np.min(clearances)) if clearances else math.nan,
+            velocity_change=velocity_change_sum(velocities),
+            jerk_rms=jerk_rms(velocities, self.dt),
+            latency_mean_ms=lat_mean,
+            latency_p95_ms=lat_p95,
+            latency_max_ms=lat_max,
+            fallbacks=int(getattr(policy, "total_fallbacks", 0) or 0),
+            episode_return=float(np.sum(recorder.rewards)),
+            fallback_kinds=_fallback_kinds(policy),
+            soft_steps=int(getattr(policy, "soft_steps", 0) or 0),
+            standstill_brakes=self.standstill_brakes,
         )
-    outcome = _outcome_of(info, terminated, truncated)
-    hit = str(info.get("collision_with", "")) if outcome == "collision" else ""
-    positions = np.asarray(recorder.position)
-    velocities = np.asarray(recorder.velocity)
-    duration = recorder.time[-1]
-    lat_mean, lat_p95, lat_max = latency_stats(latencies)
-    record_ = EpisodeRecord(
-        seed=seed,
-        outcome=outcome,
-        collision_with=hit,
-        steps=steps,
-        duration=duration,
-        time_to_goal=duration if outcome == "success" else math.nan,
-        path_length=path_length(positions),
-        path_ratio=path_ratio(positions, recorder.start, recorder.goal),
-        min_clearance=float(np.min(clearances)) if clearances else math.nan,
-        velocity_change=velocity_change_sum(velocities),
-        jerk_rms=jerk_rms(velocities, dt),
-        latency_mean_ms=lat_mean,
-        latency_p95_ms=lat_p95,
-        latency_max_ms=lat_max,
-        fallbacks=int(getattr(policy, "total_fallbacks", 0) or 0),
-        episode_return=float(np.sum(recorder.rewards)),
-        fallback_kinds=_fallback_kinds(policy),
-        soft_steps=int(getattr(policy, "soft_steps", 0) or 0),
-        standstill_brakes=standstill_brakes,
-    )
-    trace = recorder.trace(seed, _env_id_of(env), options, outcome, hit) if record else None
-    return record_, trace
+        trace = None
+        if self.record:
+            trace = recorder.trace(seed, _env_id_of(self.env), self.options, outcome, hit)
+        return record_, trace
 
 
 def replay(trace: EpisodeTrace, env: Any, check: bool = True, atol: float = 1e-9) -> EpisodeTrace:

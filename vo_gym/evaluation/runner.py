@@ -35,7 +35,7 @@ from typing import Any
 
 from vo_gym.evaluation.records import EpisodeRecord, EpisodeTrace, EvaluationResult, summarize
 from vo_gym.evaluation.results import EpisodeLog
-from vo_gym.evaluation.rollout import run_episode
+from vo_gym.evaluation.rollout import run_batch, run_episode
 from vo_gym.evaluation.store import json_safe
 from vo_gym.validation import check_int
 
@@ -203,6 +203,7 @@ def evaluate(
     resume: bool = False,
     progress: bool = True,
     max_steps: int | None = None,
+    vector_envs: int | None = None,
 ) -> EvaluationResult:
     """Evaluate a policy on ``episodes`` seeded episodes of an env.
 
@@ -229,6 +230,11 @@ def evaluate(
         progress: show a tqdm progress bar on stderr (only when stderr is a terminal).
         max_steps: stop an episode after this many steps as a timeout (None: only the
             env's own truncation ends it).
+        vector_envs: run the episodes on the id's native vector env of this many copies
+            (``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``), one
+            policy per copy from the factory (:func:`~vo_gym.evaluation.rollout.run_batch`):
+            the same records as the serial run. Needs an env id with a native vector env,
+            a policy name or factory, and ``n_jobs=1``. None: one env.
 
     Returns:
         The :class:`EvaluationResult`, records in seed order.
@@ -255,6 +261,13 @@ def evaluate(
             f"n_jobs > 1 runs episodes in other processes and needs a picklable {what} "
             f"recipe (a name/id or a factory), got a {what} instance; use n_jobs=1"
         )
+    if vector_envs is not None:
+        vector_envs = check_int("vector_envs", vector_envs, 1)
+        if n_jobs != 1 or not isinstance(env_id_or_env, str) or policy_factory is None:
+            raise ValueError(
+                "vector_envs needs an env id (a str), a policy name or factory (one policy "
+                "per copy) and n_jobs=1"
+            )
     options = dict(reset_options or {})
     seeds = [seed + i for i in range(episodes)]
     config = {
@@ -290,7 +303,26 @@ def evaluate(
         unit="ep",
     )
     try:
-        if todo and n_jobs == 1:
+        if todo and vector_envs is not None:
+            import gymnasium as gym
+
+            assert policy_factory is not None  # checked above
+            venv = gym.make_vec(
+                env_id_or_env,
+                num_envs=min(vector_envs, len(todo)),
+                vectorization_mode="vector_entry_point",
+                autoreset_mode="disabled",
+                **dict(env_kwargs or {}),
+            )
+            try:
+                views = [venv.copy_view(j) for j in range(venv.num_envs)]
+                policies = [policy_factory(view) for view in views]
+                for rec, trace in run_batch(venv, policies, todo, options, record, max_steps):
+                    finished(rec, trace)
+                    bar.update(1)
+            finally:
+                venv.close()
+        elif todo and n_jobs == 1:
             own_env = env is None
             env = env_factory() if own_env else env
             try:
