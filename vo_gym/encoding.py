@@ -288,8 +288,9 @@ class ObservationEncoder:
         head = out[:, :ROBOT_FEATURES]
         head[:, 0] = vx * inv_speed
         head[:, 1] = vy * inv_speed
-        angles = np.stack((heading, steer_f, steer_r))
-        sin, cos = math_each(math.sin, angles), math_each(math.cos, angles)
+        angles = heading.tolist() + steer_f.tolist() + steer_r.tolist()  # rows of math_each
+        sin = np.fromiter(map(math.sin, angles), np.float64, 3 * b).reshape(3, b)
+        cos = np.fromiter(map(math.cos, angles), np.float64, 3 * b).reshape(3, b)
         head[:, 2] = sin[0]
         head[:, 3] = cos[0]
         head[:, 4] = yaw_rate * self._inv_yaw

@@ -679,13 +679,18 @@ class BatchWheelController:
         # steps 2-3 (WheelController._choose_target)
         stop = np.abs(target_speed) <= self.stop_speed
         error = batch_wrap_angle(target_steer - steer)
-        flip = np.abs(error) > _HALF_PI + ANGLE_TIE_EPS
-        tie = (np.abs(error) >= _HALF_PI - ANGLE_TIE_EPS) & ~flip
+        size = np.abs(error)
+        flip = size > _HALF_PI + ANGLE_TIE_EPS
+        tie = (size >= _HALF_PI - ANGLE_TIE_EPS) & ~flip
         flip |= tie & (target_speed * speed < 0.0)
-        error = np.where(flip, np.where(error > 0.0, error - math.pi, error + math.pi), error)
-        goal_speed = np.where(flip, -target_speed, target_speed)
-        goal_steer = np.where(stop, steer, steer + error)
-        goal_speed = np.where(stop, 0.0, goal_speed)
+        goal_speed = target_speed  # never written in place
+        if flip.any():  # (the masked choices below pick the other side where all False)
+            error = np.where(flip, np.where(error > 0.0, error - math.pi, error + math.pi), error)
+            goal_speed = np.where(flip, -target_speed, target_speed)
+        goal_steer = steer + error
+        if stop.any():
+            goal_steer = np.where(stop, steer, goal_steer)
+            goal_speed = np.where(stop, 0.0, goal_speed)
         # steps 4-5
         error = goal_steer - steer
         limit = spec.max_steer_rate * dt

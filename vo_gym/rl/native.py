@@ -34,19 +34,31 @@ __all__ = ["NativeVecEnv"]
 
 def _rows(infos: dict[str, Any], n: int) -> list[dict[str, Any]]:
     """The ``n`` copies' info dicts out of a batched gymnasium info (its ``_key`` masks
-    say which copies hold a key), values as Python objects (``tolist``)."""
-    out: list[dict[str, Any]] = [{} for _ in range(n)]
+    say which copies hold a key), values as Python objects (``tolist``).
+
+    The keys every copy holds go in first, in the batch's order (one ``dict(zip)`` per
+    row), then the others (a step's batch lists those last: outcome, collision_with).
+    """
+    keys: list[str] = []
+    columns: list[list[Any]] = []
+    partial: list[tuple[str, np.ndarray, list[Any]]] = []
     for key, value in infos.items():
         if key.startswith("_") or key in ("final_obs", "final_info"):
             continue
         mask = infos[f"_{key}"]
         values = _rows(value, n) if isinstance(value, dict) else value.tolist()
         if mask.all():
-            for row, item in zip(out, values, strict=True):
-                row[key] = item
+            keys.append(key)
+            columns.append(values)
         else:
-            for i in np.flatnonzero(mask).tolist():
-                out[i][key] = values[i]
+            partial.append((key, mask, values))
+    if columns:
+        out = [dict(zip(keys, row, strict=True)) for row in zip(*columns, strict=True)]
+    else:
+        out = [{} for _ in range(n)]
+    for key, mask, values in partial:
+        for i in np.flatnonzero(mask).tolist():
+            out[i][key] = values[i]
     return out
 
 
