@@ -14,6 +14,7 @@ folder                        made by
 ``crowdnav/``                 ``vo-gym experiment crowdnav --out DIR``
 ``rl-baselines/``             ``vo-gym benchmark run rl-baselines``
 ``latency/``                  ``python tests/speed/bench_planners.py --out FILE``
+``vector/``                   ``python tests/speed/bench_vector.py --out DIR``
 ============================  =====================================================
 
 Nothing here types a number: every figure a page or the README's headline table shows
@@ -646,6 +647,69 @@ def performance_page() -> str:
     )
 
 
+def vector_page() -> str:
+    """The native vector env's throughput curve, its floor and PPO on it."""
+    bench = read_json("vector", "vector.json")
+    run = bench["throughput"]
+    rows = [
+        {
+            "N": r["n"],
+            "native [steps/s]": f"{r['native']:,.0f}",
+            "SyncVectorEnv [steps/s]": f"{r['sync']:,.0f}",
+            "native / single env": f"{r['native_per_single']:.2f}",
+            "native / SyncVectorEnv": f"{r['native_per_sync']:.2f}",
+        }
+        for r in run["rows"]
+    ]
+    floor = run["floor_64"]
+    load = bench["load_average"]
+    lines = [
+        "# Native vector env",
+        "",
+        f"`{run['env_id']}` with 10 constant-velocity obstacles, the robots standing still"
+        f" (no episode ends): env steps per second of CPU time, medians of {run['rounds']}"
+        " rounds that run every loop in turn; load average"
+        f" {load['before']:.1f} before and {load['after']:.1f} after ({bench['machine']},"
+        " shared). The single `gymnasium.make` env (all wrappers) stepped"
+        f" {run['single']:,.0f} steps/s in the same run.",
+        "",
+        *provenance_lines("vector"),
+        table(rows),
+        "",
+        f"The floor at N = 64: the copies' Chipmunk calls alone (each copy's batched body"
+        f" set and its physics steps) run at {floor['chipmunk']:,.0f} env steps/s, which is"
+        f" {floor['per_single']:.1f} times the single env; they are"
+        f" {100 * floor['share']:.0f}% of the native step. The rest is numpy's cost per"
+        " call, paid once per step whatever N, and the per-copy `math` functions that keep"
+        " the single env's bits (see the guide's section on the native vector env).",
+        "",
+    ]
+    training = bench.get("training")
+    if training:
+        med, ratio = training["median"], training["ratio_to_free"]
+        ppo = [
+            ("free (SB3's loop, a step costing nothing)", med["free"], 1.0),
+            ("Crossing-v1, DummyVecEnv", med["dummy"], ratio["dummy"]),
+            ("Crossing-v1, native (NativeVecEnv)", med["native"], ratio["native"]),
+        ]
+        lines += [
+            "## PPO on it",
+            "",
+            f"stable-baselines3's PPO (`MlpPolicy`, {training['n_envs']} envs,"
+            f" {training['ppo_steps']} steps, `n_steps` {training['n_steps']}, updates"
+            f" included), medians of {training['repeat']} rounds of the three runs in turn:",
+            "",
+            table(
+                [
+                    {"env": env, "steps/s": f"{rate:,.0f}", "ratio to free": f"{r:.2f}"}
+                    for env, rate, r in ppo
+                ]
+            ),
+            "",
+        ]
+    return "\n".join(lines)
+
+
 @dataclass(frozen=True)
 class Page:
     title: str
@@ -677,6 +741,12 @@ PAGES: dict[str, Page] = {
         "latency",
         "python tests/speed/bench_planners.py --out docs/results/latency/latency.json",
         performance_page,
+    ),
+    "vector": Page(
+        "Native vector env",
+        "vector",
+        "python tests/speed/bench_vector.py --rounds 7 --out docs/results/vector",
+        vector_page,
     ),
 }
 """page stem -> its title, result folder, the command that fills it, and its builder."""
