@@ -40,6 +40,7 @@ radians).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from typing import Any, ClassVar
@@ -54,7 +55,7 @@ from envs.episode import step_time
 from envs.motion.kinematic import ConstantVelocity
 from envs.motion.scurve import SCurve
 from envs.world import WorldBatch
-from vo_gym.gbm import BatchWheelController, batch_world_twist, math_each
+from vo_gym.gbm import BatchWheelController, CachedMath, batch_world_twist, math_each
 from vo_gym.interface import ACTION_SIZES
 
 __all__ = [
@@ -81,6 +82,11 @@ _AUTORESET_MODES = {
 _TERMS = ("progress", "goal", "collision", "time", "smoothness")
 _F32_HIGH = np.float32(_OBS_BOUND)
 _F32_LOW = np.float32(-_OBS_BOUND)
+
+
+def _remainder(x: float, divisor: float) -> float:
+    """``math.remainder(x, divisor)``."""
+    return math.remainder(x, divisor)
 
 
 def _has_base_step(cls: type[VoGymEnv]) -> bool:
@@ -232,13 +238,17 @@ class VoGymVectorEnv(VectorEnv):
         self._autoreset_envs = np.zeros(n, dtype=bool)
         self._started = False
         self._zeros = np.zeros(n)
-        self._tau = np.full(n, math.tau)
         self._dt_column = np.full(n, cfg.dt)
         self._fast = np.zeros(n, dtype=bool)  # the sensor packs every obstacle, noise-free
         self._padding = np.zeros((n, 0))  # +inf on the obstacle rows past a copy's own
         self._worlds = WorldBatch(n)  # the copies' pymunk worlds, one space each
         self._robot_columns = np.zeros((10, n))  # obs["robot"] before its float32 rounding
         self._every = np.arange(n)
+        # math functions of what changes seldom (the heading, the steering angles),
+        # recomputed where it changed
+        self._cos, self._sin = CachedMath(math.cos), CachedMath(math.sin)
+        self._cos_steer, self._sin_steer = CachedMath(math.cos), CachedMath(math.sin)
+        self._wrapped = CachedMath(functools.partial(_remainder, divisor=math.tau))
 
     # ------------------------------------------------------------------ gymnasium API
 
@@ -529,9 +539,7 @@ class VoGymVectorEnv(VectorEnv):
         a = a.T
         a = np.minimum(np.maximum(a, -1.0), 1.0)  # unit_to_velocity's clip (finite actions)
         heading = self._heading
-        headings = heading.tolist()
-        cos_h = np.fromiter(map(math.cos, headings), np.float64, n)
-        sin_h = np.fromiter(map(math.sin, headings), np.float64, n)
+        cos_h, sin_h = self._cos(heading), self._sin(heading)  # math's, where it changed
         wheels = self._wheels
         # --- apply action (VoGymEnv._apply_action)
         if self._mode == "wheels":
@@ -550,7 +558,9 @@ class VoGymVectorEnv(VectorEnv):
             yaw = a[2] * self._max_yaw_rate if self._mode == "twist" else self._zeros
             self._controller.step_world(cos_h, sin_h, wheels, (vx, vy), yaw, dt)
         # --- move (VoGymEnv._move)
-        wx, wy, w = batch_world_twist(self._robot, cos_h, sin_h, *wheels)
+        steer = wheels[0::2]
+        trig = (self._sin_steer(steer), self._cos_steer(steer))
+        wx, wy, w = batch_world_twist(self._robot, cos_h, sin_h, *wheels, steer_sin_cos=trig)
         if self._mode == "wheels":
             vx, vy = wx, wy  # the command is the velocity the wheels give
         before = self._pos.copy()
@@ -695,7 +705,7 @@ class VoGymVectorEnv(VectorEnv):
         columns = self._robot_columns  # (10, N): the rows of envs.sensing.robot_row
         columns[0], columns[1] = self._x, self._y
         columns[2:4] = self._velocity
-        columns[4] = math_each(math.remainder, self._heading, self._tau)
+        columns[4] = self._wrapped(self._heading)  # math.remainder(heading, tau)
         columns[5] = self._yaw_rate
         columns[6:8] = self._wheels[0::2]
         columns[8:10] = self._wheels[1::2]

@@ -32,6 +32,7 @@ from vo_gym.validation import check_finite_array, check_real
 
 __all__ = [
     "BatchWheelController",
+    "CachedMath",
     "GBMSpec",
     "GBMState",
     "WheelController",
@@ -533,6 +534,36 @@ def math_each(fn: Callable[..., float], *arrays: np.ndarray) -> np.ndarray:
     return np.fromiter(map(fn, *lists), np.float64, first.size).reshape(first.shape)
 
 
+class CachedMath:
+    """A ``math`` function of each entry of a float array, recomputed only for the
+    entries whose bits changed since the last call (the same floats as
+    :func:`math_each`: the function is deterministic, and a key of the raw bits tells
+    -0.0 from 0.0).
+
+    Args:
+        fn: a one-argument ``math`` function, e.g. ``math.cos``.
+    """
+
+    def __init__(self, fn: Callable[[float], float]) -> None:
+        self.fn = fn
+        self._keys = np.empty(0, dtype=np.int64)
+        self._values = np.empty(0)
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """``fn`` of every entry of ``x`` (float64), a new array of its shape."""
+        flat = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
+        keys = flat.view(np.int64)
+        if keys.shape != self._keys.shape:
+            self._keys = keys.copy()
+            self._values = np.fromiter(map(self.fn, flat.tolist()), np.float64, flat.size)
+        else:
+            changed = np.flatnonzero(keys != self._keys)
+            if changed.size:
+                self._values[changed] = list(map(self.fn, flat[changed].tolist()))
+                self._keys[changed] = keys[changed]
+        return self._values.reshape(np.shape(x)).copy()
+
+
 def batch_wrap_angle(angle: np.ndarray) -> np.ndarray:
     """:func:`wrap_angle` of every entry of a float array [rad] (a new array)."""
     out = np.array(angle, dtype=np.float64)
@@ -553,6 +584,7 @@ def batch_world_twist(
     speed_front: np.ndarray,
     steer_rear: np.ndarray,
     speed_rear: np.ndarray,
+    steer_sin_cos: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:meth:`GBMState.world_twist` of a batch of robots.
 
@@ -561,6 +593,8 @@ def batch_world_twist(
         cos_heading, sin_heading: (B,) cos and sin of each heading (``math.cos``).
         steer_front, steer_rear: (B,) steering angles [rad, body frame].
         speed_front, speed_rear: (B,) signed wheel speeds [m/s].
+        steer_sin_cos: ``math.sin`` and ``math.cos`` of the (2, B) rows steer front,
+            steer rear, when the caller has them (e.g. from :class:`CachedMath`).
 
     Returns:
         (vx, vy, ω): (B,) world-frame velocity [m/s] and yaw rate [rad/s], the same
@@ -568,10 +602,13 @@ def batch_world_twist(
     """
     a, b = spec.front_offset, spec.rear_offset
     wheelbase = a + b
-    n = steer_front.size
-    steer = steer_front.tolist() + steer_rear.tolist()
-    sin = np.fromiter(map(math.sin, steer), np.float64, 2 * n).reshape(2, n)
-    cos = np.fromiter(map(math.cos, steer), np.float64, 2 * n).reshape(2, n)
+    if steer_sin_cos is not None:
+        sin, cos = steer_sin_cos
+    else:
+        n = steer_front.size
+        steer = steer_front.tolist() + steer_rear.tolist()
+        sin = np.fromiter(map(math.sin, steer), np.float64, 2 * n).reshape(2, n)
+        cos = np.fromiter(map(math.cos, steer), np.float64, 2 * n).reshape(2, n)
     across_f = speed_front * sin[0]
     across_r = speed_rear * sin[1]
     vx = 0.5 * (speed_front * cos[0] + speed_rear * cos[1])
@@ -697,7 +734,13 @@ class BatchWheelController:
         # each clamp: the plain path's "-l if x < -l else (l if x > l else x)", the same
         # floats for l > 0 (the limits are positive)
         turn = np.minimum(np.maximum(error, -limit), limit)
-        alignment = math_each(math.cos, error - turn)
+        # cos(±0.0) is 1.0 exactly: math.cos only where the wheel is left misaligned
+        left = error - turn
+        alignment = np.ones_like(left)
+        flat = left.reshape(-1)
+        tilted = np.flatnonzero(flat)
+        if tilted.size:
+            alignment.reshape(-1)[tilted] = list(map(math.cos, flat[tilted].tolist()))
         goal_speed = np.where(alignment > 0.0, goal_speed * alignment, 0.0)
         change = goal_speed - speed
         limit = spec.max_wheel_accel * dt
