@@ -14,7 +14,9 @@ the loops of a round see the same load, as ``bench_env.py`` does) and the median
 floor at N = 64: the copies' Chipmunk calls alone (each copy's one batched body set and
 its physics steps, as :class:`envs.world.WorldBatch` makes them), as a share of the
 native step and in single-env steps/s (what N = 64 could reach if nothing but pymunk
-remained).
+remained). And the same at N = 64 with seeded random actions, so that episodes end and
+reset as in training (the wheels then turn at most steps; the still
+robots above let the batch skip the math functions of unchanged angles).
 
 Training: stable-baselines3's PPO (``MlpPolicy``, vo-gym's PPO hyperparameters with
 ``n_steps`` 256 per env, 10 epochs, VecNormalize, one torch thread, seed 0) with 16 envs
@@ -122,6 +124,39 @@ def sync_loop(n: int) -> Callable[[int], None]:
     return run
 
 
+def driving_loops(n: int) -> dict[str, Callable[[int], None]]:
+    """Loops of ``n`` copies driven by the same seeded random actions in [-1, 1] (so that
+    episodes end and reset, as in training): the native env, SyncVectorEnv, and one
+    ``gymnasium.make`` env taking copy 0's actions."""
+    native = make_vector_env(ENV_ID, n, **SCENE)
+    sync = gym.vector.SyncVectorEnv([lambda: gym.make(ENV_ID, **SCENE)] * n)
+    single = gym.make(ENV_ID, **SCENE)
+    actions = np.random.default_rng(0).uniform(-1, 1, (4096, n, 2)).astype(np.float32)
+    native.reset(seed=0)
+    sync.reset(seed=0)
+    single.reset(seed=0)
+    clock = {"native": 0, "sync": 0, "single": 0}
+
+    def vector(envs: gym.vector.VectorEnv, name: str) -> Callable[[int], None]:
+        def run(k: int) -> None:
+            t = clock[name]
+            for j in range(t, t + k):
+                envs.step(actions[j % len(actions)])
+            clock[name] = t + k
+
+        return run
+
+    def one(k: int) -> None:
+        t = clock["single"]
+        for j in range(t, t + k):
+            _, _, term, trunc, _ = single.step(actions[j % len(actions), 0])
+            if term or trunc:
+                single.reset()
+        clock["single"] = t + k
+
+    return {"native": vector(native, "native"), "sync": vector(sync, "sync"), "single": one}
+
+
 def rate(run: Callable[[int], None], copies: int, steps: int, clock: Clock) -> float:
     """Env steps per second of ``run`` stepping ``copies`` copies about ``steps`` env steps."""
     k = max(5, steps // copies)
@@ -136,6 +171,7 @@ def throughput(steps: int, rounds: int, clock: Clock) -> dict[str, Any]:
     natives = {n: native_loop(n) for n in SIZES}
     syncs = {n: sync_loop(n) for n in SIZES}
     floor = floor_loop(natives[64])
+    driving = driving_loops(64)
     rates: dict[str, list[float]] = {}
     for _ in range(rounds):
         rates.setdefault("single", []).append(rate(single, 1, steps, clock))
@@ -143,6 +179,9 @@ def throughput(steps: int, rounds: int, clock: Clock) -> dict[str, Any]:
             rates.setdefault(f"native {n}", []).append(rate(natives[n], n, steps, clock))
             rates.setdefault(f"sync {n}", []).append(rate(syncs[n], n, steps, clock))
         rates.setdefault("floor 64", []).append(rate(floor, 64, steps, clock))
+        for name, loop in driving.items():
+            copies = 1 if name == "single" else 64
+            rates.setdefault(f"driving {name}", []).append(rate(loop, copies, steps, clock))
     med = {key: statistics.median(values) for key, values in rates.items()}
     one = med["single"]
     print(f"{ENV_ID}, 10 obstacles, robots still: env steps/s, medians of {rounds} rounds")
@@ -162,7 +201,19 @@ def throughput(steps: int, rounds: int, clock: Clock) -> dict[str, Any]:
         f"floor at N=64 (the copies' Chipmunk calls alone): {floor_rate:,.0f} env steps/s "
         f"= {floor_rate / one:.2f} x single; {100 * share:.0f}% of the native step"
     )
+    drive = {name: med[f"driving {name}"] for name in driving}
+    print(
+        f"random actions (episodes end and reset), N=64: native {drive['native']:,.0f}, "
+        f"sync {drive['sync']:,.0f}, single env {drive['single']:,.0f}; native/single "
+        f"{drive['native'] / drive['single']:.2f}, native/sync "
+        f"{drive['native'] / drive['sync']:.2f}"
+    )
     return {
+        "driving_64": {
+            **drive,
+            "native_per_single": drive["native"] / drive["single"],
+            "native_per_sync": drive["native"] / drive["sync"],
+        },
         "env_id": ENV_ID,
         "scene": {"n_obstacles_range": list(SCENE["n_obstacles_range"])},
         "rounds": rounds,
