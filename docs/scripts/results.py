@@ -684,6 +684,17 @@ def vector_page() -> str:
         " the single env's bits (see the guide's section on the native vector env).",
         "",
     ]
+    drive = run.get("driving_64")
+    if drive:
+        lines += [
+            "Under seeded random actions in [-1, 1] at N = 64 (episodes end and reset, the"
+            " wheels turn), in the same rounds: native"
+            f" {drive['native']:,.0f} env steps/s, SyncVectorEnv {drive['sync']:,.0f}, the"
+            f" single env {drive['single']:,.0f}: native / single"
+            f" {drive['native_per_single']:.2f}, native / SyncVectorEnv"
+            f" {drive['native_per_sync']:.2f}.",
+            "",
+        ]
     training = bench.get("training")
     if training:
         med, ratio = training["median"], training["ratio_to_free"]
