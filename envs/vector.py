@@ -11,14 +11,20 @@ is pymunk's: each copy keeps its own :class:`envs.world.World` (one space per co
 
 **The same episodes.** With the same seeds and actions, every copy's observations,
 rewards, terminations, truncations and infos are those of ``gymnasium.make(id)`` (with
-its ``TimeLimit`` and the ``EpisodeOutcome`` naming of timeouts), bit for bit: the batch
-repeats the single env's IEEE operations in its order, takes the transcendental
-functions from ``math`` as it does, and hands the physics the same floats.
+its ``TimeLimit``), bit for bit: the batch repeats the single env's IEEE operations in its
+order, takes the transcendental functions from ``math`` as it does, and hands the physics
+the same floats.
 
-Made with ``gymnasium.make_vec(vo_gym.vector_spec(id), num_envs=N,
-vectorization_mode="vector_entry_point")`` for the ids of :data:`VECTOR_IDS` (gymnasium
-refuses that mode for the registered spec itself, which carries the ``EpisodeOutcome``
-wrapper: see :func:`vo_gym.vector_spec`), with :func:`make_vector_env`, or directly::
+It is the registered vector entry point of the ids of :data:`VECTOR_IDS`::
+
+    import gymnasium as gym
+    import vo_gym
+
+    envs = gym.make_vec("vo_gym/Crossing-v1", num_envs=64,
+                        vectorization_mode="vector_entry_point")
+
+(the other ids have none, and gymnasium says so for them). :func:`make_vector_env`
+builds it by id, and :class:`VoGymVectorEnv` from a scenario class::
 
     from envs.vector import VoGymVectorEnv
     from envs.scenarios.crossing import CrossingEnv
@@ -34,9 +40,10 @@ radians).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -48,10 +55,19 @@ from envs.episode import step_time
 from envs.motion.kinematic import ConstantVelocity
 from envs.motion.scurve import SCurve
 from envs.world import WorldBatch
-from vo_gym.gbm import BatchWheelController, batch_world_twist, math_each
+from vo_gym.gbm import BatchWheelController, CachedMath, batch_world_twist, math_each
 from vo_gym.interface import ACTION_SIZES
 
-__all__ = ["VECTOR_IDS", "VoGymVectorEnv", "make_vector_env"]
+__all__ = [
+    "VECTOR_IDS",
+    "CopyView",
+    "CrossingVectorEnv",
+    "HighwayRampVectorEnv",
+    "IrregularVectorEnv",
+    "SCurveVectorEnv",
+    "VoGymVectorEnv",
+    "make_vector_env",
+]
 
 
 VECTOR_IDS: dict[str, str] = {env_id: vo_gym.ENV_IDS[env_id][0] for env_id in vo_gym.VECTOR_IDS}
@@ -66,6 +82,11 @@ _AUTORESET_MODES = {
 _TERMS = ("progress", "goal", "collision", "time", "smoothness")
 _F32_HIGH = np.float32(_OBS_BOUND)
 _F32_LOW = np.float32(-_OBS_BOUND)
+
+
+def _remainder(x: float, divisor: float) -> float:
+    """``math.remainder(x, divisor)``."""
+    return math.remainder(x, divisor)
 
 
 def _has_base_step(cls: type[VoGymEnv]) -> bool:
@@ -217,11 +238,17 @@ class VoGymVectorEnv(VectorEnv):
         self._autoreset_envs = np.zeros(n, dtype=bool)
         self._started = False
         self._zeros = np.zeros(n)
-        self._tau = np.full(n, math.tau)
         self._dt_column = np.full(n, cfg.dt)
         self._fast = np.zeros(n, dtype=bool)  # the sensor packs every obstacle, noise-free
         self._padding = np.zeros((n, 0))  # +inf on the obstacle rows past a copy's own
         self._worlds = WorldBatch(n)  # the copies' pymunk worlds, one space each
+        self._robot_columns = np.zeros((10, n))  # obs["robot"] before its float32 rounding
+        self._every = np.arange(n)
+        # math functions of what changes seldom (the heading, the steering angles),
+        # recomputed where it changed
+        self._cos, self._sin = CachedMath(math.cos), CachedMath(math.sin)
+        self._cos_steer, self._sin_steer = CachedMath(math.cos), CachedMath(math.sin)
+        self._wrapped = CachedMath(functools.partial(_remainder, divisor=math.tau))
 
     # ------------------------------------------------------------------ gymnasium API
 
@@ -281,7 +308,10 @@ class VoGymVectorEnv(VectorEnv):
                 f"copy {i} has ended; with autoreset_mode 'disabled' reset it with "
                 "reset(options={'reset_mask': mask}) before stepping"
             )
-        active = np.flatnonzero(~resetting) if resetting is not None else np.arange(n)
+        if resetting is None or not resetting.any():
+            active = self._every  # np.arange(n)
+        else:
+            active = np.flatnonzero(~resetting)
         a = self._actions(actions, active)
         rewards = np.zeros(n)
         terminated = np.zeros(n, dtype=bool)
@@ -314,6 +344,39 @@ class VoGymVectorEnv(VectorEnv):
         self._truncations = truncated
         self._autoreset_envs = terminated | truncated
         return obs, rewards, terminated.copy(), truncated.copy(), infos
+
+    def world_state(self, i: int) -> dict[str, Any]:
+        """Copy ``i``'s ground truth, :meth:`envs.base.VoGymEnv.world_state`'s dict and
+        floats (for logging and evaluation, never for policies), in SI units."""
+        if not self._started:
+            raise RuntimeError("call reset() before world_state()")
+        i = int(i)
+        ep = self.envs[i]._episode
+        h = int(self._h[i])
+        return {
+            "time": step_time(int(self._steps[i]), self._dt),
+            "robot_position": np.array((self._x[i], self._y[i])),
+            "robot_velocity": self._velocity[:, i].copy(),
+            "robot_heading": float(math.remainder(float(self._heading[i]), math.tau)),
+            "robot_radius": self.config.robot.radius,
+            "steer": self._wheels[0::2, i].copy(),
+            "wheel_speed": self._wheels[1::2, i].copy(),
+            "obstacle_positions": self._pos[i, :h].copy(),
+            "obstacle_velocities": self._vel[i, :h].copy(),
+            "obstacle_radii": ep.radii.copy(),
+            "obstacle_ids": np.arange(ep.radii.size),
+            "static_circles": ep.layout.static_circles.copy(),
+            "goal": np.asarray(ep.layout.goal, float).copy(),
+            "waypoint": self._waypoints[i][int(self._waypoint_index[i])].copy(),
+            "start": np.asarray(ep.layout.start, float).copy(),
+            "walls": ep.world.walls(),
+            "bounds": ep.layout.bounds,
+        }
+
+    def copy_view(self, i: int) -> CopyView:
+        """Copy ``i`` as the single env that evaluation code reads (``world_state``,
+        ``dt``, ``control_spec``, ``spec``); it neither steps nor resets."""
+        return CopyView(self, int(i))
 
     def close_extras(self, **kwargs: Any) -> None:
         """Close the single envs."""
@@ -476,7 +539,7 @@ class VoGymVectorEnv(VectorEnv):
         a = a.T
         a = np.minimum(np.maximum(a, -1.0), 1.0)  # unit_to_velocity's clip (finite actions)
         heading = self._heading
-        cos_h, sin_h = math_each(math.cos, heading), math_each(math.sin, heading)
+        cos_h, sin_h = self._cos(heading), self._sin(heading)  # math's, where it changed
         wheels = self._wheels
         # --- apply action (VoGymEnv._apply_action)
         if self._mode == "wheels":
@@ -495,7 +558,9 @@ class VoGymVectorEnv(VectorEnv):
             yaw = a[2] * self._max_yaw_rate if self._mode == "twist" else self._zeros
             self._controller.step_world(cos_h, sin_h, wheels, (vx, vy), yaw, dt)
         # --- move (VoGymEnv._move)
-        wx, wy, w = batch_world_twist(self._robot, cos_h, sin_h, *wheels)
+        steer = wheels[0::2]
+        trig = (self._sin_steer(steer), self._cos_steer(steer))
+        wx, wy, w = batch_world_twist(self._robot, cos_h, sin_h, *wheels, steer_sin_cos=trig)
         if self._mode == "wheels":
             vx, vy = wx, wy  # the command is the velocity the wheels give
         before = self._pos.copy()
@@ -546,7 +611,7 @@ class VoGymVectorEnv(VectorEnv):
             terminated[idx] = done[idx]
         if self.max_episode_steps is not None:
             truncated[...] = active & (self._steps >= self.max_episode_steps)
-        # --- info (VoGymEnv._info, and EpisodeOutcome after TimeLimit)
+        # --- info (VoGymEnv._info; a truncation names no outcome, as with gymnasium.make)
         rewards_info: dict[str, Any] = {}
         for name, term in zip(_TERMS, terms, strict=True):
             rewards_info[name] = term.copy()
@@ -555,20 +620,16 @@ class VoGymVectorEnv(VectorEnv):
         infos["is_success"], infos["_is_success"] = reached & ~collided, active.copy()
         infos["clearance"], infos["_clearance"] = self._clearance(), active.copy()
         infos["time"], infos["_time"] = self._reported_time(), active.copy()
-        ended_mask = terminated | truncated
-        ended = np.flatnonzero(ended_mask)
+        ended = np.flatnonzero(terminated)
         if ended.size:
             outcome = np.full(n, None, dtype=object)
             hit = np.full(n, None, dtype=object)
             first = dict(contacts)
             for i in ended.tolist():
-                if terminated[i]:
-                    outcome[i] = "collision" if collided[i] else "success"
-                    hit[i] = first[i][0] if collided[i] else ""
-                else:
-                    outcome[i], hit[i] = "timeout", ""
-            infos["outcome"], infos["_outcome"] = outcome, ended_mask
-            infos["collision_with"], infos["_collision_with"] = hit, ended_mask.copy()
+                outcome[i] = "collision" if collided[i] else "success"
+                hit[i] = first[i][0] if collided[i] else ""
+            infos["outcome"], infos["_outcome"] = outcome, terminated.copy()
+            infos["collision_with"], infos["_collision_with"] = hit, terminated.copy()
 
     def _move_obstacles(self, idx: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Advance the obstacles of every copy by ``dt`` (the closed forms on all rows, the
@@ -581,6 +642,11 @@ class VoGymVectorEnv(VectorEnv):
         # the time after the step being taken (MotionModel._advance_clock: 0.0 + k * dt)
         t = (self._steps + 1) * dt
         cv = kind == 1
+        if cv.all():  # every copy's obstacles at constant velocity: no row picking
+            np.multiply(self._drift4[:, :, :2], t[:, None, None], out=pos)
+            pos += self._start4[:, :, :2]
+            vel[...] = self._drift4[:, :, :2]
+            return pos, vel
         if cv.any():
             p = self._drift4[:, :, :2] * t[:, None, None]
             p += self._start4[:, :, :2]
@@ -636,36 +702,36 @@ class VoGymVectorEnv(VectorEnv):
         once where the sensor packs every obstacle in its slot, noise-free; the others
         (of the copies ``idx``) through their own sensors."""
         obs = self._obs
-        robot = np.stack(
-            (
-                self._x,
-                self._y,
-                self._velocity[0],
-                self._velocity[1],
-                math_each(math.remainder, self._heading, self._tau),
-                self._yaw_rate,
-                self._wheels[0],
-                self._wheels[2],
-                self._wheels[1],
-                self._wheels[3],
-            ),
-            axis=1,
-        ).astype(np.float32)
+        columns = self._robot_columns  # (10, N): the rows of envs.sensing.robot_row
+        columns[0], columns[1] = self._x, self._y
+        columns[2:4] = self._velocity
+        columns[4] = self._wrapped(self._heading)  # math.remainder(heading, tau)
+        columns[5] = self._yaw_rate
+        columns[6:8] = self._wheels[0::2]
+        columns[8:10] = self._wheels[1::2]
+        robot = obs["robot"]
+        robot[...] = columns.T  # float32, rounded as astype rounds
         np.minimum(robot, _F32_HIGH, out=robot)
         np.maximum(robot, _F32_LOW, out=robot)
-        obs["robot"][...] = robot
         obs["goal"][...] = self._waypoint.T
         cap, k = self._cap, self._k
         if cap:
             m = min(cap, k)
             table = obs["obstacles"].reshape(self.num_envs, k, 5)
-            rows = table[:, :m].copy()
-            rows[:, :, 0:2] = self._pos[:, :m]
-            rows[:, :, 2:4] = velocities[:, :m]
-            np.minimum(rows, _F32_HIGH, out=rows)
-            np.maximum(rows, _F32_LOW, out=rows)
             fast = self._fast
-            table[fast, :m] = rows[fast]
+            if fast.all():  # every row in place (a float32 already in range clips to itself)
+                rows = table[:, :m, 0:4]
+                rows[:, :, 0:2] = self._pos[:, :m]
+                rows[:, :, 2:4] = velocities[:, :m]
+                np.minimum(rows, _F32_HIGH, out=rows)
+                np.maximum(rows, _F32_LOW, out=rows)
+            else:
+                rows = table[:, :m].copy()
+                rows[:, :, 0:2] = self._pos[:, :m]
+                rows[:, :, 2:4] = velocities[:, :m]
+                np.minimum(rows, _F32_HIGH, out=rows)
+                np.maximum(rows, _F32_LOW, out=rows)
+                table[fast, :m] = rows[fast]
         for i in np.flatnonzero(~self._fast & active).tolist():
             ep = self.envs[i]._episode
             h = int(self._h[i])
@@ -729,6 +795,46 @@ class VoGymVectorEnv(VectorEnv):
         return {key: self._obs[key].copy() for key in self._obs_keys}
 
 
+class CopyView:
+    """One copy of a :class:`VoGymVectorEnv`, read as its single env: what
+    :func:`vo_gym.evaluation.rollout.run_batch` and planner factories read of an env.
+
+    Args:
+        venv: the vector env.
+        index: the copy, in [0, venv.num_envs).
+    """
+
+    def __init__(self, venv: VoGymVectorEnv, index: int) -> None:
+        if not 0 <= index < venv.num_envs:
+            raise ValueError(f"index must be in [0, {venv.num_envs}), got {index}")
+        self.venv = venv
+        self.index = index
+        single = venv.envs[index]
+        self.spec = getattr(venv, "spec", None) or single.spec
+        self.observation_space = single.observation_space
+        self.action_space = single.action_space
+        self.config = single.config
+
+    @property
+    def unwrapped(self) -> CopyView:
+        """Itself (there is no wrapper)."""
+        return self
+
+    @property
+    def dt(self) -> float:
+        """Control period [s]."""
+        return self.venv.envs[self.index].dt
+
+    @property
+    def control_spec(self) -> Any:
+        """The copy's :class:`vo_gym.interface.ControlSpec` (its single env's)."""
+        return self.venv.envs[self.index].control_spec
+
+    def world_state(self) -> dict[str, Any]:
+        """:meth:`VoGymVectorEnv.world_state` of this copy."""
+        return self.venv.world_state(self.index)
+
+
 def _take(infos: dict[str, Any], rows: np.ndarray, n: int) -> dict[str, Any]:
     """The batched info of the copies ``rows`` only (the others masked out)."""
     keep = np.isin(np.arange(n), rows)
@@ -755,7 +861,8 @@ def make_vector_env(
     """The native vector env of ``env_id`` (one of :data:`VECTOR_IDS`): ``num_envs``
     copies, truncated after ``max_episode_steps`` (None: the id's registered limit);
     ``kwargs`` are :class:`VoGymVectorEnv`'s (``autoreset_mode``) and the config
-    overrides. It is also the ids' vector entry point (see :func:`vo_gym.vector_spec`).
+    overrides. The same as ``gymnasium.make_vec(env_id, num_envs,
+    vectorization_mode="vector_entry_point", **kwargs)``.
 
     Raises:
         ValueError: ``env_id`` has no native vector env (the message names the ids that
@@ -766,9 +873,58 @@ def make_vector_env(
             f"{env_id!r} has no native vector env; the ids with one are "
             f"{sorted(VECTOR_IDS)} (use vectorization_mode='sync' for the others)"
         )
-    from gymnasium.envs.registration import load_env_creator
+    entry = _ENTRY_POINTS[env_id]
+    return entry(num_envs=num_envs, max_episode_steps=max_episode_steps, **kwargs)
 
-    if max_episode_steps is None:
-        max_episode_steps = vo_gym.ENV_IDS[env_id][1]
-    env_class = load_env_creator(VECTOR_IDS[env_id])
-    return VoGymVectorEnv(env_class, num_envs, max_episode_steps, **kwargs)
+
+class _RegisteredVectorEnv(VoGymVectorEnv):
+    """The native vector env of one registered id, as ``gymnasium.make_vec`` calls it.
+
+    Args:
+        num_envs: number of copies N.
+        max_episode_steps: steps after which a copy is truncated (None: the id's
+            registered limit, which ``make_vec`` passes).
+        **kwargs: :class:`VoGymVectorEnv`'s (``autoreset_mode``) and config overrides.
+    """
+
+    env_id: ClassVar[str]
+
+    def __init__(
+        self, num_envs: int = 1, max_episode_steps: int | None = None, **kwargs: Any
+    ) -> None:
+        from gymnasium.envs.registration import load_env_creator
+
+        if max_episode_steps is None:
+            max_episode_steps = vo_gym.ENV_IDS[self.env_id][1]
+        env_class = load_env_creator(VECTOR_IDS[self.env_id])
+        super().__init__(env_class, num_envs, max_episode_steps, **kwargs)
+
+
+class SCurveVectorEnv(_RegisteredVectorEnv):
+    """``vo_gym/SCurve-v1``'s native vector env (its vector entry point)."""
+
+    env_id = "vo_gym/SCurve-v1"
+
+
+class CrossingVectorEnv(_RegisteredVectorEnv):
+    """``vo_gym/Crossing-v1``'s native vector env (its vector entry point)."""
+
+    env_id = "vo_gym/Crossing-v1"
+
+
+class IrregularVectorEnv(_RegisteredVectorEnv):
+    """``vo_gym/Irregular-v1``'s native vector env (its vector entry point)."""
+
+    env_id = "vo_gym/Irregular-v1"
+
+
+class HighwayRampVectorEnv(_RegisteredVectorEnv):
+    """``vo_gym/HighwayRamp-v1``'s native vector env (its vector entry point)."""
+
+    env_id = "vo_gym/HighwayRamp-v1"
+
+
+_ENTRY_POINTS: dict[str, type[_RegisteredVectorEnv]] = {
+    cls.env_id: cls
+    for cls in (SCurveVectorEnv, CrossingVectorEnv, IrregularVectorEnv, HighwayRampVectorEnv)
+}

@@ -32,6 +32,7 @@ from vo_gym.validation import check_finite_array, check_real
 
 __all__ = [
     "BatchWheelController",
+    "CachedMath",
     "GBMSpec",
     "GBMState",
     "WheelController",
@@ -533,9 +534,41 @@ def math_each(fn: Callable[..., float], *arrays: np.ndarray) -> np.ndarray:
     return np.fromiter(map(fn, *lists), np.float64, first.size).reshape(first.shape)
 
 
+class CachedMath:
+    """A ``math`` function of each entry of a float array, recomputed only for the
+    entries whose bits changed since the last call (the same floats as
+    :func:`math_each`: the function is deterministic, and a key of the raw bits tells
+    -0.0 from 0.0).
+
+    Args:
+        fn: a one-argument ``math`` function, e.g. ``math.cos``.
+    """
+
+    def __init__(self, fn: Callable[[float], float]) -> None:
+        self.fn = fn
+        self._keys = np.empty(0, dtype=np.int64)
+        self._values = np.empty(0)
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """``fn`` of every entry of ``x`` (float64), a new array of its shape."""
+        flat = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
+        keys = flat.view(np.int64)
+        if keys.shape != self._keys.shape:
+            self._keys = keys.copy()
+            self._values = np.fromiter(map(self.fn, flat.tolist()), np.float64, flat.size)
+        else:
+            changed = np.flatnonzero(keys != self._keys)
+            if changed.size:
+                self._values[changed] = list(map(self.fn, flat[changed].tolist()))
+                self._keys[changed] = keys[changed]
+        return self._values.reshape(np.shape(x)).copy()
+
+
 def batch_wrap_angle(angle: np.ndarray) -> np.ndarray:
     """:func:`wrap_angle` of every entry of a float array [rad] (a new array)."""
     out = np.array(angle, dtype=np.float64)
+    if np.abs(out).max(initial=0.0) < math.pi:  # all in (-pi, pi): wrap_angle keeps them
+        return out
     flat = out.reshape(-1)
     bad = np.flatnonzero(~((flat > -math.pi) & (flat <= math.pi)))
     if bad.size:
@@ -551,6 +584,7 @@ def batch_world_twist(
     speed_front: np.ndarray,
     steer_rear: np.ndarray,
     speed_rear: np.ndarray,
+    steer_sin_cos: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:meth:`GBMState.world_twist` of a batch of robots.
 
@@ -559,6 +593,8 @@ def batch_world_twist(
         cos_heading, sin_heading: (B,) cos and sin of each heading (``math.cos``).
         steer_front, steer_rear: (B,) steering angles [rad, body frame].
         speed_front, speed_rear: (B,) signed wheel speeds [m/s].
+        steer_sin_cos: ``math.sin`` and ``math.cos`` of the (2, B) rows steer front,
+            steer rear, when the caller has them (e.g. from :class:`CachedMath`).
 
     Returns:
         (vx, vy, ω): (B,) world-frame velocity [m/s] and yaw rate [rad/s], the same
@@ -566,8 +602,13 @@ def batch_world_twist(
     """
     a, b = spec.front_offset, spec.rear_offset
     wheelbase = a + b
-    steer = np.stack((steer_front, steer_rear))
-    sin, cos = math_each(math.sin, steer), math_each(math.cos, steer)
+    if steer_sin_cos is not None:
+        sin, cos = steer_sin_cos
+    else:
+        n = steer_front.size
+        steer = steer_front.tolist() + steer_rear.tolist()
+        sin = np.fromiter(map(math.sin, steer), np.float64, 2 * n).reshape(2, n)
+        cos = np.fromiter(map(math.cos, steer), np.float64, 2 * n).reshape(2, n)
     across_f = speed_front * sin[0]
     across_r = speed_rear * sin[1]
     vx = 0.5 * (speed_front * cos[0] + speed_rear * cos[1])
@@ -628,15 +669,17 @@ class BatchWheelController:
         spec = self.spec
         front_y = vy + yaw_rate * spec.front_offset
         rear_y = vy - yaw_rate * spec.rear_offset
-        across = np.stack((front_y, rear_y))
-        along = np.stack((vx, vx))
-        speed = math_each(math.hypot, along, across)  # rows front, rear
+        n = vx.size
+        along = vx.tolist() * 2  # rows front, rear, as flat lists (math_each's inputs)
+        across = front_y.tolist() + rear_y.tolist()
+        speed = np.fromiter(map(math.hypot, along, across), np.float64, 2 * n).reshape(2, n)
         sf, sr = speed
         peak = np.where(sf > sr, sf, sr)
         big = np.flatnonzero(peak > spec.max_wheel_speed)
         if big.size:
             speed[:, big] *= spec.max_wheel_speed / peak[big]
-        steer = np.where(speed > 0.0, math_each(math.atan2, across, along), wheels[0::2])
+        heading = np.fromiter(map(math.atan2, across, along), np.float64, 2 * n).reshape(2, n)
+        steer = np.where(speed > 0.0, heading, wheels[0::2])
         self._advance(wheels, steer, speed, dt)
 
     def step_wheels(self, wheels: np.ndarray, targets: np.ndarray, dt: float) -> None:
@@ -673,20 +716,31 @@ class BatchWheelController:
         # steps 2-3 (WheelController._choose_target)
         stop = np.abs(target_speed) <= self.stop_speed
         error = batch_wrap_angle(target_steer - steer)
-        flip = np.abs(error) > _HALF_PI + ANGLE_TIE_EPS
-        tie = (np.abs(error) >= _HALF_PI - ANGLE_TIE_EPS) & ~flip
+        size = np.abs(error)
+        flip = size > _HALF_PI + ANGLE_TIE_EPS
+        tie = (size >= _HALF_PI - ANGLE_TIE_EPS) & ~flip
         flip |= tie & (target_speed * speed < 0.0)
-        error = np.where(flip, np.where(error > 0.0, error - math.pi, error + math.pi), error)
-        goal_speed = np.where(flip, -target_speed, target_speed)
-        goal_steer = np.where(stop, steer, steer + error)
-        goal_speed = np.where(stop, 0.0, goal_speed)
+        goal_speed = target_speed  # never written in place
+        if flip.any():  # (the masked choices below pick the other side where all False)
+            error = np.where(flip, np.where(error > 0.0, error - math.pi, error + math.pi), error)
+            goal_speed = np.where(flip, -target_speed, target_speed)
+        goal_steer = steer + error
+        if stop.any():
+            goal_steer = np.where(stop, steer, goal_steer)
+            goal_speed = np.where(stop, 0.0, goal_speed)
         # steps 4-5
         error = goal_steer - steer
         limit = spec.max_steer_rate * dt
         # each clamp: the plain path's "-l if x < -l else (l if x > l else x)", the same
         # floats for l > 0 (the limits are positive)
         turn = np.minimum(np.maximum(error, -limit), limit)
-        alignment = math_each(math.cos, error - turn)
+        # cos(±0.0) is 1.0 exactly: math.cos only where the wheel is left misaligned
+        left = error - turn
+        alignment = np.ones_like(left)
+        flat = left.reshape(-1)
+        tilted = np.flatnonzero(flat)
+        if tilted.size:
+            alignment.reshape(-1)[tilted] = list(map(math.cos, flat[tilted].tolist()))
         goal_speed = np.where(alignment > 0.0, goal_speed * alignment, 0.0)
         change = goal_speed - speed
         limit = spec.max_wheel_accel * dt
