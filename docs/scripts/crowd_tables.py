@@ -24,7 +24,13 @@ from vo_gym.experiments.crowdnav import markdown_tables, read_case_rows
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "docs" / "results"
 PAGE = ROOT / "docs" / "guide" / "crowds.md"
-BLOCKS = ("crowdnav",)
+BLOCKS = (
+    "crowdnav",
+    "crowdnav-variants",
+    "crowdnav-round2",
+    "crowdnav-round3",
+    "latency-crowd",
+)
 """The result directories under ``docs/results/`` that the crowds guide shows, one block each."""
 
 
@@ -32,10 +38,48 @@ def _markers(name: str) -> tuple[str, str]:
     return f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
 
 
+def _run(folder: Path) -> dict[str, str]:
+    """The command, commit and date of the run in ``folder``: its ``run.json``, else the
+    last step of the ``provenance.json`` that ``--out`` writes."""
+    if (folder / "run.json").exists():
+        return json.loads((folder / "run.json").read_text())
+    step = json.loads((folder / "provenance.json").read_text())["steps"][-1]
+    command = step["command"].replace(step["command"].split("--out ")[-1].split()[0], "DIR")
+    return {"command": command, "commit": step["commit"], "date": step["date"][:10]}
+
+
+def render_latency(name: str = "latency-crowd") -> str:
+    """The block of VO-MPC's act() latency on CrowdNav's cases, from
+    ``docs/results/<name>/latency.json`` (``tests/speed/bench_vo_mpc_crowd.py --out``)."""
+    begin, end = _markers(name)
+    run = json.loads((RESULTS / name / "latency.json").read_text())
+    lines = [
+        "| scene | planner | calls | median [ms] | p95 [ms] | max [ms] | CPU median [ms] "
+        "| CPU p95 [ms] | p95 / control period |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in run["rows"]:
+        lines.append(
+            f"| {r['scene'].removesuffix('_crossing')} | {r['planner']} | {r['calls']} | "
+            f"{r['median']:.2f} | {r['p95']:.2f} | {r['max']:.1f} | {r['cpu_median']:.2f} | "
+            f"{r['cpu_p95']:.2f} | {100 * r['p95_share']:.1f}% |"
+        )
+    low, high = run["load_average"]
+    source = (
+        f"`{run['command']}` at commit {run['commit']} on {run['date'][:10]}, "
+        f"{run['cases_per_scene']} cases per scene, load average {low:.1f} before and "
+        f"{high:.1f} after (`docs/results/{name}/latency.json`)"
+    )
+    table = "\n".join(lines)
+    return f"{begin}\n{table}\n\nMeasured with {source}.\n{end}"
+
+
 def render(name: str = "crowdnav") -> str:
     """The block ``name`` (markers included) from ``docs/results/<name>/``."""
+    if (RESULTS / name / "latency.json").exists():
+        return render_latency(name)
     begin, end = _markers(name)
-    run = json.loads((RESULTS / name / "run.json").read_text())
+    run = _run(RESULTS / name)
     tables = markdown_tables(read_case_rows(str(RESULTS / name / "crowdnav_cases.csv")))
     source = (
         f"`{run['command']}` at commit {run['commit']} on {run['date']} "

@@ -437,7 +437,7 @@ def markdown_tables(
     per scene and planner (:func:`crowdnav_metrics`), then each other planner against
     ``reference`` on the cases both reach (mean nav-time difference [s] with its 95%
     t-interval, the cases where each is faster) and its share of shielded and fallback
-    steps."""
+    steps; the second table only if ``reference`` is in ``cases``."""
     from vo_gym.evaluation.stats import paired_difference
 
     scenes = list(dict.fromkeys(r["scene"] for r in cases))
@@ -462,6 +462,8 @@ def markdown_tables(
                 f"| {s.removesuffix('_crossing')} | {p} | {m.cases} | {m.success:.3f} | "
                 f"{m.collision:.3f} | {m.timeout:.3f} | {m.nav_time:.2f} | {m.discomfort:.3f} |"
             )
+    if not any(by.get((s, reference)) for s in scenes):
+        return "\n".join(lines)  # no reference in the file: no paired table
     lines += [
         "",
         f"| scene | planner | common successes | nav time − {reference}'s [s] | "
