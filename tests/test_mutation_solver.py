@@ -34,9 +34,12 @@ class _Recording:
 
 
 def _problem(soft: bool, horizon: int = 3, slots: int = 2, weight: float = 4.0):
+    """Soft at every step (``hard_steps=0``: the hand-computed warm starts below sum every
+    step's VO duals; the leading hard steps are tested in test_vo_mpc_speed)."""
     cfg = VOMPCConfig(
-        horizon=horizon, constraint_slots=slots, soft_constraints=soft, slack_weight=weight
-    )
+        horizon=horizon, constraint_slots=slots, soft_constraints=soft, slack_weight=weight,
+        hard_steps=0,
+    )  # fmt: skip
     return build_problem(cfg, SPEC, SPEC.dt)
 
 

@@ -63,6 +63,8 @@ def test_shipped_suites_load_and_hash_their_file() -> None:
     assert available_suites() == [
         "ablation",
         "crowd-vo-mpc",
+        "crowd-vo-mpc-r2",
+        "crowd-vo-mpc-r3",
         "horizon",
         "rl-baselines",
         "robot-model",
