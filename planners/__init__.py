@@ -91,6 +91,15 @@ register("straight", _baseline("StraightPlanner"))
 register("apf", _baseline("APFPlanner"))
 register("dwa", _baseline("DWAPlanner"))
 register("mpc", _baseline("MPCPlanner"))
+
+
+def _sarl(env: Any, **options: Any) -> Policy:
+    from planners.sarl import load
+
+    return load(env, **options)
+
+
+register("sarl", _sarl)
 for _algo in ALGOS:
     for _policy in POLICIES:
         register(planner_name(_algo, _policy), _rl(_algo, _policy))

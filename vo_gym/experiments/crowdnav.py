@@ -159,9 +159,11 @@ def crowdnav_env(
     n_people: int = 5,
     people: str = "orca",
     robot_visible: bool = False,
+    robot_model: str = "holonomic",
     **overrides: Any,
 ) -> Any:
-    """``vo_gym/Crowd-v1`` set up as CrowdNav's test: holonomic robot, CrowdNav's rules."""
+    """``vo_gym/Crowd-v1`` set up as CrowdNav's test: CrowdNav's rules, the holonomic
+    robot by default (``robot_model="gbm"``: the GBM among the same people)."""
     import gymnasium as gym
 
     import vo_gym  # noqa: F401  (registers the ids)
@@ -173,7 +175,7 @@ def crowdnav_env(
         people=people,
         robot_visible=robot_visible,
         rules="crowdnav",
-        robot_model="holonomic",
+        robot_model=robot_model,
         max_obstacles=max(n_people, 1),
         **overrides,
     )

@@ -39,6 +39,9 @@ __all__ = [
     "run_train_command",
 ]
 
+TRAIN_ALGOS: tuple[str, ...] = (*ALGOS, "sarl")
+"""What ``train`` trains: the stable-baselines3 algorithms and SARL."""
+
 Report = Callable[[str], None]
 """Writes one line of the command's output."""
 
@@ -83,9 +86,17 @@ def add_train_parser(subparsers: Any, report: Report | None = None) -> argparse.
         description=DESCRIPTION,
         formatter_class=_DefaultsFormatter,
     )
-    p.add_argument("algo", nargs="?", choices=ALGOS, help="algorithm (or --algo)")
+    p.add_argument("algo", nargs="?", choices=TRAIN_ALGOS, help="algorithm (or --algo)")
     p.add_argument("env_id", nargs="?", help="registered id, e.g. vo_gym/SCurve-v1 (or --env)")
-    p.add_argument("--algo", dest="algo_option", choices=ALGOS, help="algorithm")
+    p.add_argument(
+        "--algo", dest="algo_option", choices=TRAIN_ALGOS,
+        help="algorithm; sarl: CrowdNav's SARL (ORCA imitation, then value RL; "
+        "vo_gym.rl.sarl), budget in episodes via --hyperparameters",
+    )  # fmt: skip
+    p.add_argument(
+        "--robot-model", choices=["holonomic", "gbm"], default=None,
+        help="sarl: the robot (default holonomic, CrowdNav's)",
+    )  # fmt: skip
     p.add_argument("--env", dest="env_option", metavar="ENV_ID", help="registered env id")
     p.add_argument(
         "--policy", choices=POLICIES, default="mlp",
@@ -179,6 +190,12 @@ def run_train_command(args: argparse.Namespace, report: Report | None = None) ->
         setattr(args, positional, given.pop())
     env_kwargs = _json_object(args, "env_kwargs")
     hyperparameters = _json_object(args, "hyperparameters")
+    if args.algo == "sarl":
+        from vo_gym.rl.sarl.cli import run_sarl_command
+
+        return run_sarl_command(args, hyperparameters, env_kwargs, report)
+    if getattr(args, "robot_model", None) is not None:
+        raise ValueError("--robot-model goes with --algo sarl (else use --env-kwargs)")
     kind = "" if args.policy == "mlp" else f"_{args.policy}"
     out = args.out or f"runs/{args.algo}{kind}_{args.env_id.split('/')[-1]}"
     if args.seeds is None and (
