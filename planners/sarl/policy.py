@@ -16,10 +16,11 @@ and reaches the commanded velocity at once. The GBM robot cannot: in one step it
 only the annular sector R of :func:`vo_gym.reachable.observed_reach`. Its candidates are
 the points of R closest to the 81 velocities of the action set (duplicates dropped), the
 commanded velocity is the chosen point itself (commanding a point of R realises it: the
-controller's fixed point), and the lookahead moves the robot at the mean of its current
-and commanded velocities during the step (the wheels ramp from one to the other) and
-gives it the commanded velocity at the end. That mean is an approximation of the
-wheels' within-step ramp, stated here and tested against the env.
+controller's fixed point), and the lookahead moves the robot at that velocity over the
+step. Under ``rules="crowdnav"`` this is exact: the env updates the wheels, then moves
+the robot kinematically at the velocity they reach (tests/test_sarl_torch.py checks the
+predicted end position against the env's). Under ``rules="vo_gym"`` (pymunk) the wheels
+ramp during the step and the prediction is an approximation.
 """
 
 from __future__ import annotations
@@ -179,8 +180,7 @@ class SARLPolicy:
         reach = observed_reach(obs, self.spec)
         commanded = np.array([reach.closest(v) for v in self.actions])
         commanded = np.unique(np.round(commanded, 9), axis=0)
-        moving = 0.5 * (commanded + reach.current())
-        return moving, commanded
+        return commanded, commanded
 
     def values(self, obs: Observation) -> tuple[np.ndarray, np.ndarray]:
         """``(scores, commanded)``: r_k + γ^(Δt·v_pref)·V(next_k) of every candidate (K,)
