@@ -84,7 +84,7 @@ class SARLPolicy:
             a step is discounted by γ^(Δt·v_pref).
         epsilon: the probability of a random candidate, in [0, 1] (0 when testing).
         seed: seeds the ε-greedy draws.
-        reward: CrowdNav's reward settings.
+        reward: CrowdNav's reward settings (default :class:`RewardConfig`).
     """
 
     name = "sarl"
@@ -96,7 +96,7 @@ class SARLPolicy:
         gamma: float = 0.9,
         epsilon: float = 0.0,
         seed: int | None = None,
-        reward: RewardConfig = RewardConfig(),
+        reward: RewardConfig | None = None,
     ) -> None:
         if spec.action_mode != "velocity":
             raise ValueError(
@@ -110,7 +110,7 @@ class SARLPolicy:
         self.model = model
         self.gamma = check_real("gamma", gamma, 0.0, 1.0, low_open=True)
         self.epsilon = check_real("epsilon", epsilon, 0.0, 1.0)
-        self.reward = reward
+        self.reward = RewardConfig() if reward is None else reward
         self.actions = action_set(spec.max_speed)
         self.discount = self.gamma ** (spec.dt * spec.max_speed)
         self._rng = np.random.default_rng(seed)

@@ -126,8 +126,7 @@ class SARLTrainConfig:
         check_real("epsilon_end", self.epsilon_end, 0.0, 1.0)
         if self.scene not in ("circle_crossing", "square_crossing"):
             raise ValueError(
-                "scene must be one of ['circle_crossing', 'square_crossing'], got "
-                f"{self.scene!r}"
+                f"scene must be one of ['circle_crossing', 'square_crossing'], got {self.scene!r}"
             )
 
     @classmethod
@@ -271,8 +270,8 @@ def train_sarl(
     """
     import torch
 
-    from planners.baselines import ORCAPlanner
     from planners.base import control_spec_of
+    from planners.baselines import ORCAPlanner
     from planners.sarl.network import NetworkConfig, ValueNetwork
     from planners.sarl.policy import SARLPolicy
     from vo_gym.progress import progress_bar
