@@ -268,11 +268,14 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
             for v in names:
                 checks.check_planner(v.planner)
             checks.crowdnav_check(
-                [v.planner for v in names], args.people, args.people_model, args.visible, scenes
-            )
+                list(names), args.people, args.people_model, args.visible, scenes,
+                args.robot_model,
+            )  # fmt: skip
         else:
             names = [checks.check_planner(name.strip()) for name in args.planners.split(",")]
-            checks.crowdnav_check(names, args.people, args.people_model, args.visible, scenes)
+            checks.crowdnav_check(
+                names, args.people, args.people_model, args.visible, scenes, args.robot_model
+            )
         out = None if args.out is None else check_output_dir(args.out)
         per_case: list[dict[str, object]] = []
         rows = crowdnav.run_crowdnav(
@@ -282,6 +285,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
             n_people=args.people,
             people=args.people_model,
             robot_visible=args.visible,
+            robot_model=args.robot_model,
             n_jobs=args.jobs,
             progress=not args.quiet,
             first_case=args.seed,
@@ -289,7 +293,12 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
                 crowdnav.case_rows(scene, name, results)
             ),
         )
-        default_test = args.people == 5 and args.people_model == "orca" and not args.visible
+        default_test = (
+            args.people == 5
+            and args.people_model == "orca"
+            and not args.visible
+            and args.robot_model == "holonomic"
+        )
         table = crowdnav.format_crowdnav_table(rows, published=default_test)
         _report(table)
         if out is not None:
@@ -487,6 +496,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="crowdnav: how the people move",
     )  # fmt: skip
     p.add_argument("--visible", action="store_true", help="crowdnav: the people see the robot")
+    p.add_argument(
+        "--robot-model", choices=["holonomic", "gbm"], default="holonomic",
+        help="crowdnav: the robot (holonomic: CrowdNav's; gbm: the GBM among the same people)",
+    )  # fmt: skip
     p.add_argument(
         "--variants", default=None, metavar="TOML",
         help="crowdnav: run the [[variants]] (label, planner, options) of this file "

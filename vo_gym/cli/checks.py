@@ -144,34 +144,39 @@ def build_check(
 
 
 def crowdnav_check(
-    names: list[str],
+    names: list[Any],
     n_people: int,
     people: str,
     robot_visible: bool,
     scenes: list[str] | None = None,
+    robot_model: str = "holonomic",
 ) -> None:
     """Build and reset each crowdnav scene (:func:`vo_gym.experiments.crowdnav.crowdnav_env`'s
-    arguments; default both) and build each planner on it once, so bad settings fail
-    fast."""
-    import planners as registry
+    arguments; default both) and build each planner (a name, or a variant with its
+    options) on it once, so bad settings fail fast."""
     from vo_gym.experiments import crowdnav
 
     for scene in crowdnav.SCENES if scenes is None else scenes:
         if scene not in crowdnav.SCENES:
             raise UsageError(f"--scenes: unknown scene {scene!r}; one of {list(crowdnav.SCENES)}")
         try:
-            env = crowdnav.crowdnav_env(scene, n_people, people, robot_visible)
+            env = crowdnav.crowdnav_env(scene, n_people, people, robot_visible, robot_model)
             env.reset(options={"case": 0})
         except (TypeError, ValueError) as exc:
             raise UsageError(
                 f"bad crowdnav setting (--people {n_people}) for {scene}: {exc}"
             ) from None
         try:
-            for name in names:
-                check_model(name, {}, "vo_gym/Crowd-v1", hint="crowdnav runs shipped models only")
+            for entry in names:
+                variant = crowdnav._variant(entry)
+                options = dict(variant.options)
+                check_model(variant.planner, options, "vo_gym/Crowd-v1",
+                            hint="crowdnav runs shipped models only")  # fmt: skip
                 try:
-                    registry.make(name, env)
+                    variant.make(env)
                 except (TypeError, ValueError, FileNotFoundError) as exc:
-                    raise UsageError(f"planner {name!r} on crowdnav's {scene}: {exc}") from None
+                    raise UsageError(
+                        f"planner {variant.label!r} on crowdnav's {scene}: {exc}"
+                    ) from None
         finally:
             env.close()

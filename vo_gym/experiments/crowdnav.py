@@ -233,12 +233,13 @@ def _run_chunk(
     n_people: int,
     people: str,
     robot_visible: bool,
+    robot_model: str = "holonomic",
 ) -> list[CaseResult]:
     """One worker task: ``cases`` of ``scene`` with the planner ``variant`` (env and
     planner built once per worker and kept for its next tasks)."""
-    key = (scene, variant, n_people, people, robot_visible)
+    key = (scene, variant, n_people, people, robot_visible, robot_model)
     if key not in _WORKER_CACHE:
-        env = crowdnav_env(scene, n_people, people, robot_visible)
+        env = crowdnav_env(scene, n_people, people, robot_visible, robot_model)
         _WORKER_CACHE[key] = (env, variant.make(env))
     env, policy = _WORKER_CACHE[key]
     return [run_case(env, policy, i) for i in cases]
@@ -257,6 +258,7 @@ def run_crowdnav(
     on_row: Callable[[CrowdNavRow], None] | None = None,
     on_cases: Callable[[str, str, Sequence[CaseResult]], None] | None = None,
     first_case: int = 0,
+    robot_model: str = "holonomic",
 ) -> list[CrowdNavRow]:
     """Run every planner on cases ``first_case`` … ``first_case + cases`` − 1 of every
     scene (default 0 … ``cases`` − 1).
@@ -277,6 +279,7 @@ def run_crowdnav(
         on_cases: called with (scene, planner, the row's case results in case order)
             as each row is done (e.g. to write them per case).
         first_case: the first test case.
+        robot_model: "holonomic" (CrowdNav's robot) or "gbm".
     """
     if callable(progress):
         warnings.warn(
@@ -299,11 +302,11 @@ def run_crowdnav(
         if n_jobs > 1:
             return _run_parallel(
                 variants, scenes, case_ids, n_people, people, robot_visible, n_jobs, bar,
-                on_row, on_cases,
+                on_row, on_cases, robot_model,
             )  # fmt: skip
         rows = []
         for scene in scenes:
-            env = crowdnav_env(scene, n_people, people, robot_visible)
+            env = crowdnav_env(scene, n_people, people, robot_visible, robot_model)
             cfg = env.unwrapped.config
             for variant in variants:
                 bar.set_description(f"crowdnav {scene} {variant.label}")
@@ -348,6 +351,7 @@ def _run_parallel(
     bar: Any,
     on_row: Callable[[CrowdNavRow], None] | None,
     on_cases: Callable[[str, str, Sequence[CaseResult]], None] | None = None,
+    robot_model: str = "holonomic",
 ) -> list[CrowdNavRow]:
     """The chunks of every (scene, planner) job on ``n_jobs`` processes; ``bar`` advances
     as each chunk finishes, and each job's row is made (and handed to ``on_row`` and
@@ -361,9 +365,10 @@ def _run_parallel(
     results: dict[tuple[str, PlannerVariant], list[list[CaseResult] | None]] = {
         job: [None] * len(chunks) for job in jobs
     }
+    setting = (n_people, people, robot_visible, robot_model)
     with ProcessPoolExecutor(n_jobs, mp_context=mp_context()) as pool:
         futures = {
-            pool.submit(_run_chunk, *job, chunk, n_people, people, robot_visible): (job, k)
+            pool.submit(_run_chunk, *job, chunk, *setting): (job, k)
             for job in jobs
             for k, chunk in enumerate(chunks)
         }
