@@ -81,6 +81,7 @@ nav:
       - The planners: guide/planners.md
       - Evaluation and the command line: guide/evaluation.md
       - Crowds: guide/crowds.md
+      - "SARL, trained here": guide/sarl.md
       - Training RL agents: guide/rl.md
       - Benchmark suites and Ray: benchmarks.md
   - Environments: envs/

@@ -1,0 +1,153 @@
+"""The SARL guide's generated blocks, rendered from the shipped result and model files.
+
+* ``sarl-results``: CrowdNav's metrics per robot model, scene and SARL seed, and the
+  mean ± standard deviation over seeds, from ``docs/results/sarl/<robot>/
+  crowdnav_cases.csv`` (what ``vo-gym experiment crowdnav --variants ... --out DIR``
+  wrote) and each directory's ``run.json`` (command, commit, date).
+* ``sarl-training``: each shipped seed's budget and cost, from its metadata
+  ``planners/models/runs/sarl_Crowd-v1*/seed_<s>/model.json``, beside CrowdNav's.
+
+::
+
+    python docs/scripts/sarl_tables.py           # print the blocks
+    python docs/scripts/sarl_tables.py --write   # put them into docs/guide/sarl.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+from pathlib import Path
+
+from vo_gym.experiments.crowdnav import CaseResult, crowdnav_metrics, read_case_rows
+
+ROOT = Path(__file__).resolve().parents[2]
+RESULTS = ROOT / "docs" / "results" / "sarl"
+MODELS = ROOT / "planners" / "models" / "runs"
+PAGE = ROOT / "docs" / "guide" / "sarl.md"
+ROBOTS = ("holonomic", "gbm")
+
+
+def _markers(name: str) -> tuple[str, str]:
+    return f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
+
+
+def _rows(robot: str) -> list[str]:
+    folder = RESULTS / robot
+    cases = read_case_rows(str(folder / "crowdnav_cases.csv"))
+    run = json.loads((folder / "run.json").read_text())
+    scenes = list(dict.fromkeys(r["scene"] for r in cases))
+    labels = list(dict.fromkeys(r["planner"] for r in cases))
+    lines = []
+    for scene in scenes:
+        metrics = []
+        for label in labels:
+            rs = [r for r in cases if r["scene"] == scene and r["planner"] == label]
+            res = [CaseResult(r["case"], r["outcome"], r["time"], r["steps"], r["danger_steps"])
+                   for r in rs]  # fmt: skip
+            m = crowdnav_metrics(res, 25.0, 0.25, scene, label)
+            metrics.append(m)
+            lines.append(
+                f"| {robot} | {scene.removesuffix('_crossing')} | {label} | {m.cases} | "
+                f"{m.success:.3f} | {m.collision:.3f} | {m.timeout:.3f} | {m.nav_time:.2f} | "
+                f"{m.discomfort:.3f} |"
+            )
+        if len(metrics) > 1:
+
+            def ms(values: list[float], spec: str) -> str:
+                return f"{statistics.mean(values):{spec}} ± {statistics.stdev(values):{spec}}"
+
+            lines.append(
+                f"| {robot} | {scene.removesuffix('_crossing')} | **mean of {len(metrics)} "
+                f"seeds** | {metrics[0].cases} | {ms([m.success for m in metrics], '.3f')} | "
+                f"{ms([m.collision for m in metrics], '.3f')} | "
+                f"{ms([m.timeout for m in metrics], '.3f')} | "
+                f"{ms([m.nav_time for m in metrics], '.2f')} | "
+                f"{ms([m.discomfort for m in metrics], '.3f')} |"
+            )
+    lines.append(f"<!-- {robot}: `{run['command']}`, commit {run['commit']}, {run['date']} -->")
+    return lines
+
+
+def render_results() -> str:
+    """The ``sarl-results`` block (markers included)."""
+    begin, end = _markers("sarl-results")
+    head = [
+        "| robot | scene | model | cases | success | collision | timeout | nav time [s] | "
+        "discomfort |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    body: list[str] = []
+    sources = []
+    for robot in ROBOTS:
+        if (RESULTS / robot / "crowdnav_cases.csv").is_file():
+            rows = _rows(robot)
+            body += rows[:-1]
+            run = json.loads((RESULTS / robot / "run.json").read_text())
+            sources.append(f"{robot}: `{run['command']}` at commit {run['commit']} on "
+                           f"{run['date']}")  # fmt: skip
+    text = "\n".join(head + body)
+    src = "; ".join(sources)
+    return (
+        f"{begin}\n{text}\n\nMeasured with {src} (`docs/results/sarl/`; rendered by "
+        f"`python docs/scripts/sarl_tables.py --write`).\n{end}"
+    )
+
+
+def render_training() -> str:
+    """The ``sarl-training`` block (markers included)."""
+    begin, end = _markers("sarl-training")
+    lines = [
+        "| model | IL episodes | IL epochs | RL episodes | ε decay [episodes] | env steps "
+        "(IL + RL + eval) | train batches (IL + RL) | wall time [s] | s / IL episode | "
+        "s / RL episode | s / train batch |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    crowdnav = None
+    for meta_path in sorted(MODELS.glob("sarl_Crowd-v1*/seed_*/model.json")):
+        meta = json.loads(meta_path.read_text())
+        cfg, runs, t = meta["config"], meta["episodes_run"], meta["timing"]
+        steps, batches = meta["env_steps"], meta["train_batches"]
+        crowdnav = meta["crowdnav_budget"]
+        name = f"{meta['robot_model']} seed {meta['seed']}"
+        lines.append(
+            f"| {name} | {runs['il']} | {cfg['il_epochs']} | {runs['rl']} | "
+            f"{cfg['epsilon_decay']} | {steps['il']} + {steps['rl']} + {steps['eval']} | "
+            f"{batches['il']} + {batches['rl']} | {meta['wall_time_total_s']:.0f} | "
+            f"{t['s_per_il_episode']:.3f} | {t['s_per_rl_episode']:.3f} | "
+            f"{t['s_per_train_batch'] * 1000:.2f} ms |"
+        )
+    if crowdnav is not None:
+        lines.append(
+            f"| CrowdNav's `train.config` | {crowdnav['il_episodes']} | "
+            f"{crowdnav['il_epochs']} | {crowdnav['rl_episodes']} | "
+            f"{crowdnav['epsilon_decay']} | — | — | — | — | — | — |"
+        )
+    meta0 = next(iter(sorted(MODELS.glob("sarl_Crowd-v1/seed_*/model.json"))), None)
+    command = json.loads(meta0.read_text())["command"] if meta0 else "—"
+    return f"{begin}\n" + "\n".join(lines) + f"\n\nTrained with `{command}`.\n{end}"
+
+
+def _replace(text: str, block: str, name: str) -> str:
+    begin, end = _markers(name)
+    start, stop = text.index(begin), text.index(end) + len(end)
+    return text[:start] + block + text[stop:]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--write", action="store_true", help="write into docs/guide/sarl.md")
+    args = parser.parse_args()
+    blocks = {"sarl-results": render_results(), "sarl-training": render_training()}
+    if not args.write:
+        print("\n\n".join(blocks.values()))  # noqa: T201 - a script's output
+        return
+    text = PAGE.read_text()
+    for name, block in blocks.items():
+        text = _replace(text, block, name)
+    PAGE.write_text(text)
+
+
+if __name__ == "__main__":
+    main()
