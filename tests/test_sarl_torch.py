@@ -202,3 +202,13 @@ def test_resume_continues_where_the_run_stopped(tmp_path) -> None:
     assert [ln.split(",")[:2] for ln in lines[1:]] == [
         ["il", "0"], ["il", "1"], ["il", "2"], ["rl", "0"], ["rl", "1"], ["rl", "2"], ["rl", "3"]
     ]  # fmt: skip
+
+
+@pytest.mark.parametrize("robot_model", ["holonomic", "gbm"])
+def test_crowdnav_experiment_runs_a_sarl_variant(tmp_path, robot_model: str) -> None:
+    from vo_gym.experiments.crowdnav import PlannerVariant, run_crowdnav
+
+    variant = PlannerVariant("sarl-x", "sarl", (("path", _write_model(tmp_path, robot_model)),))
+    rows = run_crowdnav([variant], ["circle_crossing"], cases=2, robot_model=robot_model,
+                        progress=False)  # fmt: skip
+    assert [(r.planner, r.cases) for r in rows] == [("sarl-x", 2)]
