@@ -170,3 +170,19 @@ def test_core_imports_without_torch() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert "(81, 2)" in out.stdout
+
+
+def test_guide_holds_the_rendered_blocks() -> None:
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location(
+        "sarl_tables", root / "docs/scripts/sarl_tables.py"
+    )
+    assert spec is not None and spec.loader is not None
+    tables = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tables)
+    page = (root / "docs/guide/sarl.md").read_text()
+    assert tables.render_results() in page
+    assert tables.render_training() in page

@@ -105,6 +105,7 @@ def render_training() -> str:
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     crowdnav = None
+    estimates = []
     for meta_path in sorted(MODELS.glob("sarl_Crowd-v1*/seed_*/model.json")):
         meta = json.loads(meta_path.read_text())
         cfg, runs, t = meta["config"], meta["episodes_run"], meta["timing"]
@@ -118,6 +119,7 @@ def render_training() -> str:
             f"{t['s_per_il_episode']:.3f} | {t['s_per_rl_episode']:.3f} | "
             f"{t['s_per_train_batch'] * 1000:.2f} ms |"
         )
+        estimates.append((name, _full_budget_s(meta)))
     if crowdnav is not None:
         lines.append(
             f"| CrowdNav's `train.config` | {crowdnav['il_episodes']} | "
@@ -126,7 +128,26 @@ def render_training() -> str:
         )
     meta0 = next(iter(sorted(MODELS.glob("sarl_Crowd-v1/seed_*/model.json"))), None)
     command = json.loads(meta0.read_text())["command"] if meta0 else "—"
-    return f"{begin}\n" + "\n".join(lines) + f"\n\nTrained with `{command}`.\n{end}"
+    extrapolated = ", ".join(f"{name}: {sec / 3600:.1f} h" for name, sec in estimates)
+    return (
+        f"{begin}\n" + "\n".join(lines) + f"\n\nTrained with `{command}` (one run per "
+        "seed, one after another, on one core of a shared two-core machine). CrowdNav's "
+        "full budget at each seed's measured costs (3000 imitation episodes, 50 epochs over "
+        "a full memory, 10000 RL episodes of 100 batches each; evaluations not counted): "
+        f"{extrapolated}.\n{end}"
+    )
+
+
+def _full_budget_s(meta: dict) -> float:
+    """CrowdNav's budget [s] at a run's measured costs per episode and batch."""
+    c, t = meta["crowdnav_budget"], meta["timing"]
+    il_batches = c["il_epochs"] * -(-c["capacity"] // c["batch_size"])
+    rl_episode = t["s_per_rl_episode_without_batches"] + c["train_batches"] * t["s_per_train_batch"]
+    return (
+        c["il_episodes"] * t["s_per_il_episode"]
+        + il_batches * t["s_per_il_batch"]
+        + c["rl_episodes"] * rl_episode
+    )
 
 
 def _replace(text: str, block: str, name: str) -> str:
