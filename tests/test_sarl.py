@@ -186,3 +186,4 @@ def test_guide_holds_the_rendered_blocks() -> None:
     page = (root / "docs/guide/sarl.md").read_text()
     assert tables.render_results() in page
     assert tables.render_training() in page
+    assert tables.render_curves() in page

@@ -150,6 +150,45 @@ def _full_budget_s(meta: dict) -> float:
     )
 
 
+def render_curves() -> str:
+    """The ``sarl-curves`` block (markers included): each seed's evaluations (success on
+    its evaluation cases after imitation, RL episode 0, and along RL) and the outcomes of
+    its training episodes, from the shipped ``evaluations.npz`` and ``episodes.csv``."""
+    import csv
+
+    import numpy as np
+
+    begin, end = _markers("sarl-curves")
+    lines = [
+        "| model | evaluation success by RL episode (cases) | ORCA demonstrations: success / "
+        "collision / timeout | RL episodes (ε-greedy), success by block of 100 |",
+        "|---|---|---|---|",
+    ]
+    for folder in sorted(MODELS.glob("sarl_Crowd-v1*/seed_*")):
+        meta = json.loads((folder / "model.json").read_text())
+        with np.load(folder / "evaluations.npz") as d:
+            evals = ", ".join(
+                f"{int(e)}: {float(np.mean(s)):.2f}"
+                for e, s in zip(d["episodes"], d["successes"], strict=True)
+            )
+            n_cases = d["successes"].shape[1]
+        with open(folder / "episodes.csv", newline="") as f:
+            eps = list(csv.DictReader(f))
+        il = [e["outcome"] for e in eps if e["phase"] == "il"]
+        rl = [e["outcome"] for e in eps if e["phase"] == "rl"]
+        share = " / ".join(f"{il.count(k) / max(len(il), 1):.2f}"
+                           for k in ("success", "collision", "timeout"))  # fmt: skip
+        blocks = ", ".join(
+            f"{sum(o == 'success' for o in rl[a : a + 100]) / len(rl[a : a + 100]):.2f}"
+            for a in range(0, len(rl), 100)
+        )
+        lines.append(
+            f"| {meta['robot_model']} seed {meta['seed']} | {evals} ({n_cases}) | {share} "
+            f"({len(il)}) | {blocks} |"
+        )
+    return f"{begin}\n" + "\n".join(lines) + f"\n{end}"
+
+
 def _replace(text: str, block: str, name: str) -> str:
     begin, end = _markers(name)
     start, stop = text.index(begin), text.index(end) + len(end)
@@ -160,7 +199,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--write", action="store_true", help="write into docs/guide/sarl.md")
     args = parser.parse_args()
-    blocks = {"sarl-results": render_results(), "sarl-training": render_training()}
+    blocks = {
+        "sarl-results": render_results(),
+        "sarl-training": render_training(),
+        "sarl-curves": render_curves(),
+    }
     if not args.write:
         print("\n\n".join(blocks.values()))  # noqa: T201 - a script's output
         return
