@@ -267,6 +267,38 @@ def latency_section(name: str, bench: dict[str, Any]) -> list[str]:
 
 def planner_page(name: str, cls: type | None, spec: Any, bench: dict[str, Any]) -> str:
     parts = [f"# `{name}`", ""]
+    if cls is None and name == "sarl":  # a trained value network: SARLPolicy.load
+        from planners.sarl.policy import SARLPolicy
+
+        module = importlib.import_module(SARLPolicy.__module__)
+        parts += [
+            '`planners.make("sarl", env, **options)` loads a SARL value network through'
+            f" `{SARLPolicy.__module__}.SARLPolicy.load`: without `path`, the shipped model"
+            " for the env's robot model, `planners/models/sarl_Crowd-v1.pt` (holonomic) or"
+            " `sarl_Crowd-v1-gbm.pt` (GBM). Training and scores: the guide's SARL page.",
+            "",
+            "## Method",
+            "",
+            docmeta.markdown_docstring(module.__doc__, 3),
+            "",
+            "## Options",
+            "",
+            docmeta.markdown_table(
+                [
+                    *docmeta.parameter_rows(
+                        SARLPolicy.load, SARLPolicy.load.__doc__, ("cls", "env"), None
+                    ),
+                    *docmeta.parameter_rows(
+                        SARLPolicy.__init__,
+                        SARLPolicy.__doc__,
+                        ("self", "spec", "model", "reward"),
+                        None,
+                    ),
+                ]
+            ),
+            "",
+        ]
+        return "\n".join(parts + latency_section(name, bench))
     if cls is None:  # an RL algorithm: RLPolicy.load
         from planners.rl import RLPolicy
         from vo_gym.artifacts import ALGOS

@@ -127,6 +127,13 @@ class SARLPolicy:
         robot kinematics, :func:`default_model_path`; ``"shipped:<p>"`` is
         ``planners/models/<p>``).
 
+        Args:
+            env: the env (or its control spec) the policy drives.
+            path: the model's ``.pt`` (its ``.json`` beside it), or None for the shipped
+                model of the env's robot model.
+            options: :class:`SARLPolicy`'s keywords (gamma, epsilon, seed); gamma
+                defaults to the one the model was trained with.
+
         Raises:
             FileNotFoundError: no model file there.
             ValueError: a bad option (named in the message).
