@@ -104,6 +104,12 @@ def _loaded_models() -> set[str]:
                 ):
                     if path.is_file():
                         found.add(f"planners/models/{path.relative_to(MODELS_DIR)}")
+    from planners.sarl.policy import default_model_path as sarl_model
+
+    for kinematics in ("holonomic", "gbm"):  # planners.make("sarl", env), by robot model
+        for path in (sarl_model(kinematics), sarl_model(kinematics).with_suffix(".json")):
+            if path.is_file():
+                found.add(f"planners/models/{path.relative_to(MODELS_DIR)}")
     return found
 
 
