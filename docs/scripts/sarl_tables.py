@@ -19,6 +19,7 @@ import argparse
 import json
 import statistics
 from pathlib import Path
+from typing import Any
 
 from vo_gym.experiments.crowdnav import CaseResult, crowdnav_metrics, read_case_rows
 
@@ -33,65 +34,67 @@ def _markers(name: str) -> tuple[str, str]:
     return f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
 
 
-def _rows(robot: str) -> list[str]:
-    folder = RESULTS / robot
+def _metrics(folder: Path) -> list[Any]:
+    """CrowdNav's metrics per scene and label of one result folder."""
     cases = read_case_rows(str(folder / "crowdnav_cases.csv"))
-    run = json.loads((folder / "run.json").read_text())
-    scenes = list(dict.fromkeys(r["scene"] for r in cases))
-    labels = list(dict.fromkeys(r["planner"] for r in cases))
-    lines = []
-    for scene in scenes:
-        metrics = []
-        for label in labels:
+    out = []
+    for scene in dict.fromkeys(r["scene"] for r in cases):
+        for label in dict.fromkeys(r["planner"] for r in cases):
             rs = [r for r in cases if r["scene"] == scene and r["planner"] == label]
             res = [CaseResult(r["case"], r["outcome"], r["time"], r["steps"], r["danger_steps"])
                    for r in rs]  # fmt: skip
-            m = crowdnav_metrics(res, 25.0, 0.25, scene, label)
-            metrics.append(m)
-            lines.append(
-                f"| {robot} | {scene.removesuffix('_crossing')} | {label} | {m.cases} | "
-                f"{m.success:.3f} | {m.collision:.3f} | {m.timeout:.3f} | {m.nav_time:.2f} | "
-                f"{m.discomfort:.3f} |"
-            )
-        if len(metrics) > 1:
+            if res:
+                out.append(crowdnav_metrics(res, 25.0, 0.25, scene, label))
+    return out
 
-            def ms(values: list[float], spec: str) -> str:
-                return f"{statistics.mean(values):{spec}} ± {statistics.stdev(values):{spec}}"
 
-            lines.append(
-                f"| {robot} | {scene.removesuffix('_crossing')} | **mean of {len(metrics)} "
-                f"seeds** | {metrics[0].cases} | {ms([m.success for m in metrics], '.3f')} | "
-                f"{ms([m.collision for m in metrics], '.3f')} | "
-                f"{ms([m.timeout for m in metrics], '.3f')} | "
-                f"{ms([m.nav_time for m in metrics], '.2f')} | "
-                f"{ms([m.discomfort for m in metrics], '.3f')} |"
-            )
-    lines.append(f"<!-- {robot}: `{run['command']}`, commit {run['commit']}, {run['date']} -->")
-    return lines
+def _line(robot: str, m: Any) -> str:
+    return (
+        f"| {robot} | {m.scene.removesuffix('_crossing')} | {m.planner} | {m.cases} | "
+        f"{m.success:.3f} | {m.collision:.3f} | {m.timeout:.3f} | {m.nav_time:.2f} | "
+        f"{m.discomfort:.3f} |"
+    )
+
+
+def _mean_std(values: list[float], spec: str) -> str:
+    return f"{statistics.mean(values):{spec}} ± {statistics.stdev(values):{spec}}"
 
 
 def render_results() -> str:
-    """The ``sarl-results`` block (markers included)."""
+    """The ``sarl-results`` block (markers included): one row per robot, scene and seed
+    (each seed's folder ``docs/results/sarl/<robot>-seed<s>/``), then the mean ± standard
+    deviation over a robot's seeds."""
     begin, end = _markers("sarl-results")
-    head = [
+    lines = [
         "| robot | scene | model | cases | success | collision | timeout | nav time [s] | "
         "discomfort |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    body: list[str] = []
     sources = []
     for robot in ROBOTS:
-        if (RESULTS / robot / "crowdnav_cases.csv").is_file():
-            rows = _rows(robot)
-            body += rows[:-1]
-            run = json.loads((RESULTS / robot / "run.json").read_text())
-            sources.append(f"{robot}: `{run['command']}` at commit {run['commit']} on "
-                           f"{run['date']}")  # fmt: skip
-    text = "\n".join(head + body)
-    src = "; ".join(sources)
+        folders = sorted(RESULTS.glob(f"{robot}-seed*/crowdnav_cases.csv"))
+        per_seed = [_metrics(f.parent) for f in folders]
+        for f in folders:
+            run = json.loads((f.parent / "run.json").read_text())
+            sources.append(f"`{run['command']}` at commit {run['commit']} on {run['date']}")
+        scenes = list(dict.fromkeys(m.scene for ms in per_seed for m in ms))
+        for scene in scenes:
+            rows = [m for ms in per_seed for m in ms if m.scene == scene]
+            lines += [_line(robot, m) for m in rows]
+            if len(rows) > 1:
+                lines.append(
+                    f"| {robot} | {scene.removesuffix('_crossing')} | **mean of {len(rows)} "
+                    f"seeds** | {'/'.join(str(m.cases) for m in rows)} | "
+                    f"{_mean_std([m.success for m in rows], '.3f')} | "
+                    f"{_mean_std([m.collision for m in rows], '.3f')} | "
+                    f"{_mean_std([m.timeout for m in rows], '.3f')} | "
+                    f"{_mean_std([m.nav_time for m in rows], '.2f')} | "
+                    f"{_mean_std([m.discomfort for m in rows], '.3f')} |"
+                )
+    src = "; ".join(sources) or "—"
     return (
-        f"{begin}\n{text}\n\nMeasured with {src} (`docs/results/sarl/`; rendered by "
-        f"`python docs/scripts/sarl_tables.py --write`).\n{end}"
+        f"{begin}\n" + "\n".join(lines) + f"\n\nMeasured with {src} (`docs/results/sarl/`; "
+        f"rendered by `python docs/scripts/sarl_tables.py --write`).\n{end}"
     )
 
 
