@@ -109,6 +109,7 @@ def render_training() -> str:
     ]
     crowdnav = None
     estimates = []
+    commands_of: list[tuple[str, str]] = []
     for meta_path in sorted(MODELS.glob("sarl_Crowd-v1*/seed_*/model.json")):
         meta = json.loads(meta_path.read_text())
         cfg, runs, t = meta["config"], meta["episodes_run"], meta["timing"]
@@ -123,21 +124,21 @@ def render_training() -> str:
             f"{t['s_per_train_batch'] * 1000:.2f} ms |"
         )
         estimates.append((name, _full_budget_s(meta)))
+        commands_of.append((name, meta["command"]))
     if crowdnav is not None:
         lines.append(
             f"| CrowdNav's `train.config` | {crowdnav['il_episodes']} | "
             f"{crowdnav['il_epochs']} | {crowdnav['rl_episodes']} | "
             f"{crowdnav['epsilon_decay']} | — | — | — | — | — | — |"
         )
-    meta0 = next(iter(sorted(MODELS.glob("sarl_Crowd-v1/seed_*/model.json"))), None)
-    command = json.loads(meta0.read_text())["command"] if meta0 else "—"
+    commands = "\n".join(f"- {name}: `{cmd}`" for name, cmd in commands_of)
     extrapolated = ", ".join(f"{name}: {sec / 3600:.1f} h" for name, sec in estimates)
     return (
-        f"{begin}\n" + "\n".join(lines) + f"\n\nTrained with `{command}` (one run per "
-        "seed, one after another, on one core of a shared two-core machine). CrowdNav's "
-        "full budget at each seed's measured costs (3000 imitation episodes, 50 epochs over "
-        "a full memory, 10000 RL episodes of 100 batches each; evaluations not counted): "
-        f"{extrapolated}.\n{end}"
+        f"{begin}\n" + "\n".join(lines) + "\n\nCrowdNav's full budget at each run's measured "
+        "costs (3000 imitation episodes, 50 epochs over a full memory, 10000 RL episodes of "
+        f"100 batches each; evaluations not counted): {extrapolated}. The wall times count "
+        "the episodes kept (a run stopped and resumed from a checkpoint redoes the episodes "
+        f"after it). The commands (each `model.json` has its own):\n\n{commands}\n{end}"
     )
 
 
