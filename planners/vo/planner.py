@@ -399,6 +399,37 @@ def _obstacle_set(
     return Obstacles(rel, vel, radii + (spec.radius + cfg.safety_margin)), walls, position
 
 
+def _queries(
+    spec: ControlSpec,
+    velocities: np.ndarray,
+    rel_positions: np.ndarray,
+    obstacle_velocities: np.ndarray,
+    obstacle_radii: np.ndarray,
+    config: VOConfig | None,
+    position: np.ndarray | None,
+    bounds: np.ndarray | None,
+    static_circles: np.ndarray | None,
+) -> tuple[VOConfig, Obstacles, tuple[Any, ...] | None, np.ndarray]:
+    """What :func:`in_any_vo` and :func:`vo_penetration` test ``velocities`` against: the
+    config, the obstacle set, the walls' arguments of :func:`vo_gym.walls.in_wall_vo`
+    (or None) and the velocities as (M, 2) float64."""
+    cfg = config if config is not None else VOConfig()
+    obstacles, walls, position = _obstacle_set(
+        spec,
+        rel_positions,
+        obstacle_velocities,
+        obstacle_radii,
+        cfg,
+        position,
+        bounds,
+        static_circles,
+    )
+    wall_args = None
+    if walls is not None:
+        wall_args = (position, *walls, spec.radius + cfg.safety_margin, cfg.horizon)
+    return cfg, obstacles, wall_args, np.asarray(velocities, dtype=np.float64).reshape(-1, 2)
+
+
 def in_any_vo(
     spec: ControlSpec,
     velocities: np.ndarray,
@@ -414,18 +445,15 @@ def in_any_vo(
     """Whether each of ``velocities`` (M, 2) [m/s] lies in the union of the VO^tau that
     :func:`select_velocity` removes from RV with the same arguments (obstacles, static
     circles and walls; radius + ``safety_margin``, horizon ``config.tau``): bool (M,)."""
-    cfg = config if config is not None else VOConfig()
-    obstacles, walls, position = _obstacle_set(
-        spec, rel_positions, obstacle_velocities, obstacle_radii, cfg, position, bounds,
-        static_circles,
+    cfg, obstacles, wall_args, v = _queries(
+        spec, velocities, rel_positions, obstacle_velocities, obstacle_radii, config,
+        position, bounds, static_circles,
     )  # fmt: skip
-    v = np.asarray(velocities, dtype=np.float64).reshape(-1, 2)
     inside = np.zeros(v.shape[0], dtype=bool)
     if obstacles.rel_positions.shape[0]:
         hit = in_vo(v, _ORIGIN, *obstacles, cfg.horizon, obstacles_first=True)
         inside |= _any_column(hit)
-    if walls is not None:
-        wall_args = (position, *walls, spec.radius + cfg.safety_margin, cfg.horizon)
+    if wall_args is not None:
         inside |= _any_wall(in_wall_vo(v, *wall_args))
     return inside
 
@@ -447,17 +475,14 @@ def vo_penetration(
     the number its empty-RAV rule minimises (:func:`vo_gym.geometry.vo_value`, about the
     combined radius minus the closest approach within tau; positive inside a VO) [m],
     (M,). With nothing to avoid it is −inf."""
-    cfg = config if config is not None else VOConfig()
-    obstacles, walls, position = _obstacle_set(
-        spec, rel_positions, obstacle_velocities, obstacle_radii, cfg, position, bounds,
-        static_circles,
+    cfg, obstacles, wall_args, v = _queries(
+        spec, velocities, rel_positions, obstacle_velocities, obstacle_radii, config,
+        position, bounds, static_circles,
     )  # fmt: skip
-    v = np.asarray(velocities, dtype=np.float64).reshape(-1, 2)
     columns = [np.full((v.shape[0], 1), -np.inf)]
     if obstacles.rel_positions.shape[0]:
         columns.append(vo_value(v, *obstacles, cfg.horizon))
-    if walls is not None:
-        wall_args = (position, *walls, spec.radius + cfg.safety_margin, cfg.horizon)
+    if wall_args is not None:
         columns.append(wall_vo_value(v, *wall_args))
     return np.concatenate(columns, axis=1).max(axis=1)
 
