@@ -80,6 +80,9 @@ def planners_block() -> str:
         name = cls.__dict__.get("name")
         if isinstance(name, str):
             classes[name] = cls
+    from planners.sarl.policy import SARLPolicy  # a learned policy of its own, not a Planner
+
+    classes[SARLPolicy.name] = SARLPolicy
     rows = ["| name | what it is |", "|---|---|"]
     learned = [n for n in planners.available() if n not in classes]
     for name in planners.available():
