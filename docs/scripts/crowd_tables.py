@@ -30,6 +30,7 @@ BLOCKS = (
     "crowdnav-round2",
     "crowdnav-round3",
     "latency-crowd",
+    "crowdnav-visible",
 )
 """The result directories under ``docs/results/`` that the crowds guide shows, one block each."""
 
