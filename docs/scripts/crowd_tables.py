@@ -31,6 +31,7 @@ BLOCKS = (
     "crowdnav-round3",
     "latency-crowd",
     "crowdnav-visible",
+    "crowdnav-people10",
 )
 """The result directories under ``docs/results/`` that the crowds guide shows, one block each."""
 
