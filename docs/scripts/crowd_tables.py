@@ -32,6 +32,7 @@ BLOCKS = (
     "latency-crowd",
     "crowdnav-visible",
     "crowdnav-people10",
+    "crowdnav-social-force",
 )
 """The result directories under ``docs/results/`` that the crowds guide shows, one block each."""
 
