@@ -70,9 +70,9 @@ SIZES = (1, 4, 16, 64, 256)
 NEVER = 10**9  # max_episode_steps: no truncation within a benchmark
 
 
-def native_loop(n: int) -> Callable[[int], None]:
-    """A function stepping the native vector env of ``n`` copies (robots still) k times."""
-    envs = make_vector_env(ENV_ID, n, NEVER, **SCENE)
+def _stepping(envs: Any, n: int) -> Callable[[int], None]:
+    """A function stepping vector env ``envs`` of ``n`` copies k times with the robots
+    still, after a reset (seed 0) and 20 warm-up steps."""
     envs.reset(seed=0)
     actions = np.zeros((n, 2), dtype=np.float32)
     for _ in range(20):
@@ -82,6 +82,13 @@ def native_loop(n: int) -> Callable[[int], None]:
         for _ in range(k):
             envs.step(actions)
 
+    return run
+
+
+def native_loop(n: int) -> Callable[[int], None]:
+    """A function stepping the native vector env of ``n`` copies (robots still) k times."""
+    envs = make_vector_env(ENV_ID, n, NEVER, **SCENE)
+    run = _stepping(envs, n)
     run.envs = envs  # type: ignore[attr-defined]  (floor_loop reads its worlds)
     return run
 
@@ -112,16 +119,7 @@ def sync_loop(n: int) -> Callable[[int], None]:
     envs = gym.vector.SyncVectorEnv(
         [lambda: gym.make(ENV_ID, max_episode_steps=NEVER, **SCENE)] * n
     )
-    envs.reset(seed=0)
-    actions = np.zeros((n, 2), dtype=np.float32)
-    for _ in range(20):
-        envs.step(actions)
-
-    def run(k: int) -> None:
-        for _ in range(k):
-            envs.step(actions)
-
-    return run
+    return _stepping(envs, n)
 
 
 def driving_loops(n: int) -> dict[str, Callable[[int], None]]:
