@@ -33,6 +33,7 @@ BLOCKS = (
     "crowdnav-visible",
     "crowdnav-people10",
     "crowdnav-social-force",
+    "crowdnav-gbm",
 )
 """The result directories under ``docs/results/`` that the crowds guide shows, one block each."""
 
