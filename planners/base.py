@@ -91,6 +91,8 @@ class PlanDebug:
         solve_time: time spent planning at this step [s].
         shielded: VO-MPC: the first planned velocity was inside the current uninflated VO
             and was replaced by a velocity outside it (:attr:`VOMPCConfig.shield`).
+        relaxed: VO-MPC: the hard leading rows had no solution and the plan came from the
+            all-soft problem (:attr:`VOMPCConfig.relax_hard_steps`).
     """
 
     chosen_velocity: np.ndarray = field(default_factory=lambda: np.zeros(2))
@@ -103,6 +105,7 @@ class PlanDebug:
     slack: float = 0.0
     solve_time: float = 0.0
     shielded: bool = False
+    relaxed: bool = False
 
     def defer(self, name: str, build: Callable[..., Any], *args: Any) -> None:
         """Set the deferred field ``name`` (``"velocity_obstacles"``) to ``build(*args)``,

@@ -70,6 +70,7 @@ def test_shipped_suites_load_and_hash_their_file() -> None:
         "robot-model",
         "robustness",
         "smoke",
+        "vo-mpc-r4",
     ]
     for name in available_suites():
         suite = load_suite(name)

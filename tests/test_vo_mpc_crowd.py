@@ -283,3 +283,35 @@ def test_config_validates_the_new_fields() -> None:
         VOMPCConfig(slack_per_step=1)
     with pytest.raises(ValueError, match=r"VOMPCConfig\.shield_empty_rav must be True or False"):
         VOMPCConfig(shield_empty_rav="no")
+
+
+@pytest.mark.parametrize("relax", [False, True])
+def test_an_all_soft_plan_replaces_the_fallback_when_the_hard_first_step_is_infeasible(
+    relax: bool,
+) -> None:
+    # the GBM spec's robot at rest reaches 0.15 m/s in a step: every first velocity is
+    # inside the VO of the person walking at it, so no plan keeps the hard first-step rows
+    obs = head_on_obs(SPEC)
+    policy = VOMPCPlanner(SPEC, horizon=5, hard_steps=1, relax_hard_steps=relax)
+    builds = policy.builds
+    for _ in range(2):
+        velocity = policy.act(obs)
+    counters = policy.counters
+    assert counters["relaxed_steps"] == (2 if relax else 0)
+    assert counters["fallbacks"] == (0 if relax else 2)
+    assert policy.debug.relaxed is relax
+    assert policy.builds == builds + relax  # the all-soft problem is built once, on need
+    # the executed velocity keeps the robot's limits either way
+    assert np.hypot(*velocity) <= SPEC.max_velocity_change + 1e-9
+    if relax:  # a solved plan: its first rows pay slack instead of braking blind
+        assert policy.debug.fallback == "" and policy.debug.slack > 0.0
+
+
+def test_relax_hard_steps_is_validated_and_off_by_default_without_hard_rows() -> None:
+    with pytest.raises(ValueError, match=r"VOMPCConfig\.relax_hard_steps must be True or False"):
+        VOMPCConfig(relax_hard_steps="yes")
+    # with hard_steps=0 there is nothing to relax: the fallback chain acts as before
+    policy = VOMPCPlanner(SPEC, horizon=5, hard_steps=0, relax_hard_steps=True)
+    policy.solvers = ()
+    policy.act(head_on_obs(SPEC))
+    assert policy.counters["relaxed_steps"] == 0 and policy.counters["fallbacks"] == 1

@@ -195,6 +195,13 @@ class VOMPCConfig:
             :data:`planners.vo.PENETRATION_TOL` (worst :func:`planners.vo.vo_penetration`
             over obstacles and walls). Counted as a shielded step. False: the plan is kept
             when RAV is empty.
+        relax_hard_steps: with ``soft_constraints`` and ``hard_steps`` > 0, when no solver
+            returns a plan that keeps the hard rows (e.g. the robot already within the
+            inflated margin of a wall or a person, so no first velocity is outside), solve
+            once more with every VO row soft (``hard_steps=0``, the same problem otherwise)
+            before the fallbacks, and accept that plan if it passes its own check; the
+            shield then checks its first velocity against the uninflated VO. Counted in
+            ``counters["relaxed_steps"]``. False: the fallback chain takes over at once.
     """
 
     horizon: int = 10
@@ -231,6 +238,7 @@ class VOMPCConfig:
     shield: bool = True
     shield_target: str = "nearest"
     shield_empty_rav: bool = False
+    relax_hard_steps: bool = False
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
@@ -280,6 +288,7 @@ class VOMPCConfig:
             "adaptive_horizon",
             "shield",
             "shield_empty_rav",
+            "relax_hard_steps",
             "slack_per_step",
         ):
             if not isinstance(getattr(self, name), bool):

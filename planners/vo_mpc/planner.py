@@ -204,6 +204,7 @@ class VOMPCPlanner(Planner):
             solvers = casadi_solvers(cfg, self.problem, spec.max_speed)
         self.solvers: tuple[PlanSolver, ...] = tuple(solvers)
         """Tried in order at each step until one's plan passes the check (may be replaced)."""
+        self._relaxed: tuple[Problem, tuple[PlanSolver, ...]] | None = None  # all-soft
         self._reset(None)
 
     # --- construction -------------------------------------------------------------------
@@ -234,6 +235,7 @@ class VOMPCPlanner(Planner):
         self.repairs = 0  # solver plans pulled inside the limits, then accepted
         self.soft_steps = 0  # steps whose accepted plan has non-zero slack in this episode
         self.shielded_steps = 0  # steps whose first velocity the shield replaced
+        self.relaxed_steps = 0  # steps solved by the all-soft problem (relax_hard_steps)
         self._selection: VOSelection | None = None  # classic VO's step, once per act()
 
     @property
@@ -246,6 +248,7 @@ class VOMPCPlanner(Planner):
             "steps": self.steps,
             "soft_steps": self.soft_steps,
             "shielded_steps": self.shielded_steps,
+            "relaxed_steps": self.relaxed_steps,
             "retries": self.retries,
             "repairs": self.repairs,
             "fallbacks": self.total_fallbacks,
@@ -304,6 +307,8 @@ class VOMPCPlanner(Planner):
 
         x0 = self._break_symmetry(x0, params, obs.position, positions, velocities)
         solution = self._solve(params, problem.decision(x0, params), lam0, obs)
+        if solution is None and cfg.relax_hard_steps and problem.soft and problem.hard_steps:
+            solution = self._solve_relaxed(params, x0, lam0, obs)
         if solution is None:
             self._lam_prev = None
             plan, self.debug.slack = self._fallback(obs, ideal, params)
@@ -512,6 +517,29 @@ class VOMPCPlanner(Planner):
                 return solution
         return None
 
+    def _solve_relaxed(
+        self, params: np.ndarray, x0: np.ndarray, lam0: np.ndarray | None, obs: Observation
+    ) -> _Solution | None:
+        """The plan of the all-soft problem (``hard_steps=0``, built at the first need and
+        kept) from the velocities ``x0`` (2N,) [m/s] and the multipliers ``lam0`` (its
+        constraints are the same rows), if one of its solvers returns a plan
+        that passes its check, else None; counted in :attr:`relaxed_steps`."""
+        if self._relaxed is None:
+            relaxed = dataclasses.replace(self.config, hard_steps=0)
+            problem = build_problem(relaxed, self.spec, self.problem.step_dt)
+            self.builds += 1
+            self._relaxed = (problem, casadi_solvers(relaxed, problem, self.spec.max_speed))
+        problem, solvers = self._relaxed
+        for solver in solvers:
+            solution = self._attempt(solver, params, problem.decision(x0, params), lam0, obs,
+                                     problem)  # fmt: skip
+            if solution is not None:
+                self.relaxed_steps += 1
+                self.debug.relaxed = True
+                logger.debug("VO-MPC: all-soft plan accepted at step %d", self.steps)
+                return solution
+        return None
+
     def _attempt(
         self,
         solver: PlanSolver,
@@ -519,6 +547,7 @@ class VOMPCPlanner(Planner):
         x0: np.ndarray,
         lam0: np.ndarray | None,
         obs: Observation,
+        problem: Problem | None = None,
     ) -> _Solution | None:
         """One solve; its solution if the plan is finite and feasible, else None (never raises).
 
@@ -526,8 +555,10 @@ class VOMPCPlanner(Planner):
         velocity-change limits (an SQP stopped by its iteration limit) is pulled inside
         them (:meth:`_within_limits`, as every executed plan is) and checked again: any
         plan within the limits is feasible with its least slacks. Counted in
-        :attr:`repairs`."""
-        n = self.problem.n_steps
+        :attr:`repairs`. ``problem``: the problem the solver solves (default
+        :attr:`problem`)."""
+        problem = self.problem if problem is None else problem
+        n = problem.n_steps
         try:
             result = solver.solve(params, x0, lam0)
         except SolverError as exc:
@@ -540,16 +571,16 @@ class VOMPCPlanner(Planner):
             return None
         self.last_status = result.status
         x = np.asarray(result.x, dtype=np.float64).ravel()
-        if x.shape != (self.problem.n_x,) or not np.isfinite(x).all():
+        if x.shape != (problem.n_x,) or not np.isfinite(x).all():
             logger.debug("VO-MPC solver returned a non-finite plan (%s)", self.last_status)
             return None
         plan = x[: 2 * n].reshape(n, 2)
         # Soft constraints: any plan within the limits is feasible with its least slacks
         # (recomputed from the plan, whatever the solver's); hard: every row is checked.
-        violation, penetration = self.problem.assess(plan, params)
-        if self.problem.soft and FEASIBILITY_TOL < violation <= LIMIT_REPAIR_TOL:
+        violation, penetration = problem.assess(plan, params)
+        if problem.soft and FEASIBILITY_TOL < violation <= LIMIT_REPAIR_TOL:
             plan = self._within_limits(plan, obs)
-            violation, penetration = self.problem.assess(plan, params)
+            violation, penetration = problem.assess(plan, params)
             self.repairs += violation <= FEASIBILITY_TOL
         if not violation <= FEASIBILITY_TOL:
             logger.debug(
@@ -559,9 +590,7 @@ class VOMPCPlanner(Planner):
         if not result.success:
             logger.debug("VO-MPC: feasible iterate accepted after %s", self.last_status)
         lam = None if result.lam is None else np.asarray(result.lam, dtype=np.float64).ravel()
-        finite = (
-            lam is not None and lam.shape == self.problem.ubg.shape and bool(np.isfinite(lam).all())
-        )
+        finite = lam is not None and lam.shape == problem.ubg.shape and bool(np.isfinite(lam).all())
         return _Solution(plan, lam if finite else None, penetration)
 
     def _fallback(
