@@ -315,3 +315,74 @@ def test_relax_hard_steps_is_validated_and_off_by_default_without_hard_rows() ->
     policy.solvers = ()
     policy.act(head_on_obs(SPEC))
     assert policy.counters["relaxed_steps"] == 0 and policy.counters["fallbacks"] == 1
+
+
+class WarmStartEcho:
+    """A :class:`PlanSolver` whose 'solution' is its warm start (or a fixed plan once it
+    is started from anything but the first call's start): records every start."""
+
+    def __init__(self, second: np.ndarray | None = None) -> None:
+        self.starts: list[np.ndarray] = []
+        self.second = second
+
+    def solve(self, params: np.ndarray, x0: np.ndarray, lam0: np.ndarray | None) -> SolverResult:
+        self.starts.append(np.array(x0))
+        x = np.array(x0)
+        if self.second is not None and len(self.starts) > 1:
+            x[: self.second.size] = self.second.ravel()
+        return SolverResult(x, None, "Solve_Succeeded", True)
+
+
+def echo_planner(second: np.ndarray | None = None, **options) -> VOMPCPlanner:
+    policy = VOMPCPlanner(HOLONOMIC, horizon=5, hard_steps=0, shield=False, **options)
+    policy.solvers = (WarmStartEcho(second),)
+    return policy
+
+
+def test_vo_warm_start_keeps_classic_vos_homotopy_when_its_objective_is_lower() -> None:
+    # at rest, the first start holds v = 0 (no progress); classic VO's velocity makes
+    # progress round the person, so its plan has the lower objective and is executed
+    obs = head_on_obs(HOLONOMIC, gap=3.0)
+    policy = echo_planner(vo_warm_start=True)
+    velocity = policy.act(obs)
+    parsed = parse_observation(obs)
+    sel = select_velocity(
+        HOLONOMIC, np.zeros(2), policy.debug.ideal_velocity, parsed.obstacle_positions,
+        parsed.obstacle_velocities, parsed.obstacle_radii, policy._vo_fallback,
+        position=parsed.position, bounds=parsed.bounds,
+    )  # fmt: skip
+    assert not sel.rav_empty and np.hypot(*sel.velocity) > 0.5
+    assert policy.counters["second_starts"] == 1 and policy.counters["second_wins"] == 1
+    np.testing.assert_allclose(velocity, sel.velocity, atol=1e-12)
+    starts = policy.solvers[0].starts
+    np.testing.assert_allclose(starts[1][:10], np.tile(sel.velocity, 5), atol=1e-12)
+    # without the option: one solve, and its start (v = 0 held, nudged off the line of
+    # sight) is executed
+    plain = echo_planner()
+    executed = plain.act(obs)
+    assert plain.counters["second_starts"] == 0 and len(plain.solvers[0].starts) == 1
+    np.testing.assert_allclose(executed, plain.solvers[0].starts[0][:2], atol=1e-6)
+    assert np.hypot(*executed) < 0.2
+
+
+def test_vo_warm_start_keeps_the_first_plan_when_the_second_objective_is_higher() -> None:
+    obs = head_on_obs(HOLONOMIC, gap=3.0)
+    away = np.tile([-1.0, 0.0], (5, 1))  # the second solve 'returns' a plan fleeing the goal
+    policy = echo_planner(second=away, vo_warm_start=True)
+    policy._plan_prev = np.tile([0.3, 0.95], (5, 1))  # clear of the person, on to the goal
+    policy._shifts = 0
+    velocity = policy.act(obs)
+    assert policy.counters["second_starts"] == 1 and policy.counters["second_wins"] == 0
+    np.testing.assert_allclose(velocity, [0.3, 0.95], atol=1e-12)
+
+
+def test_vo_warm_start_skips_the_second_solve_when_vo_agrees_with_the_plan() -> None:
+    # nobody near: classic VO's velocity is the ideal one, which the held start matches
+    scene = Scene(HOLONOMIC, (0.0, 0.0), (10.0, 0.0), [Obstacle((0.0, 8.0), (0.0, 0.0), 0.3)])
+    pos, vel, rad = scene.obstacle_arrays()
+    obs = make_observation(scene, np.array([1.0, 0.0]), np.array([1.0, 0.0]), pos, vel, rad)
+    policy = echo_planner(vo_warm_start=True)
+    policy.act(obs)
+    assert policy.counters["second_starts"] == 0
+    with pytest.raises(ValueError, match=r"VOMPCConfig\.vo_warm_start must be True or False"):
+        VOMPCConfig(vo_warm_start=1)

@@ -202,6 +202,14 @@ class VOMPCConfig:
             before the fallbacks, and accept that plan if it passes its own check; the
             shield then checks its first velocity against the uninflated VO. Counted in
             ``counters["relaxed_steps"]``. False: the fallback chain takes over at once.
+        vo_warm_start: also solve from classic VO's velocity held over the horizon
+            (same robot model, measured obstacles, RAV not empty) whenever it differs
+            from the solved plan's first velocity by more than
+            :data:`planners.vo_mpc.planner.SECOND_START_GAP` · max speed, and keep the
+            plan of lower objective (cost plus the slacks' penalty). The shifted
+            previous plan holds the robot to the side of a person it chose earlier; VO's
+            velocity is the other homotopy it would take. Counted in
+            ``counters["second_starts"]`` (solves) and ``counters["second_wins"]``.
     """
 
     horizon: int = 10
@@ -239,6 +247,7 @@ class VOMPCConfig:
     shield_target: str = "nearest"
     shield_empty_rav: bool = False
     relax_hard_steps: bool = False
+    vo_warm_start: bool = False
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
@@ -289,6 +298,7 @@ class VOMPCConfig:
             "shield",
             "shield_empty_rav",
             "relax_hard_steps",
+            "vo_warm_start",
             "slack_per_step",
         ):
             if not isinstance(getattr(self, name), bool):

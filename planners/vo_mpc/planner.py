@@ -98,6 +98,9 @@ NEAR_ACTIVE = 0.05
 """[m] A VO constraint counts as (nearly) active when its value exceeds −NEAR_ACTIVE."""
 
 SYMMETRY_NUDGE = 0.1
+SECOND_START_GAP = 0.25
+"""With ``vo_warm_start``: the gap between classic VO's velocity and the solved plan's
+first one, as a fraction of the max speed, beyond which the second start is solved."""
 """[-] Lateral warm-start nudge off an exact collision course, as a fraction of v_max."""
 
 SHIELD_RINGS = 12
@@ -236,6 +239,8 @@ class VOMPCPlanner(Planner):
         self.soft_steps = 0  # steps whose accepted plan has non-zero slack in this episode
         self.shielded_steps = 0  # steps whose first velocity the shield replaced
         self.relaxed_steps = 0  # steps solved by the all-soft problem (relax_hard_steps)
+        self.second_starts = 0  # solves from classic VO's velocity (vo_warm_start)
+        self.second_wins = 0  # ... whose plan was kept
         self._selection: VOSelection | None = None  # classic VO's step, once per act()
 
     @property
@@ -249,6 +254,8 @@ class VOMPCPlanner(Planner):
             "soft_steps": self.soft_steps,
             "shielded_steps": self.shielded_steps,
             "relaxed_steps": self.relaxed_steps,
+            "second_starts": self.second_starts,
+            "second_wins": self.second_wins,
             "retries": self.retries,
             "repairs": self.repairs,
             "fallbacks": self.total_fallbacks,
@@ -309,6 +316,8 @@ class VOMPCPlanner(Planner):
         solution = self._solve(params, problem.decision(x0, params), lam0, obs)
         if solution is None and cfg.relax_hard_steps and problem.soft and problem.hard_steps:
             solution = self._solve_relaxed(params, x0, lam0, obs)
+        if solution is not None and cfg.vo_warm_start:
+            solution = self._second_start(solution, params, obs, ideal)
         if solution is None:
             self._lam_prev = None
             plan, self.debug.slack = self._fallback(obs, ideal, params)
@@ -516,6 +525,34 @@ class VOMPCPlanner(Planner):
             if solution is not None:
                 return solution
         return None
+
+    def _second_start(
+        self, solution: _Solution, params: np.ndarray, obs: Observation, ideal: np.ndarray
+    ) -> _Solution:
+        """``solution``, or the plan solved from classic VO's velocity held over the
+        horizon if that one's objective (cost + slack penalty) is lower
+        (:attr:`VOMPCConfig.vo_warm_start`). Solved only when classic VO's RAV is not
+        empty and its velocity is more than :data:`SECOND_START_GAP` · v_max from the
+        plan's first velocity [m/s]."""
+        selection = self._vo_selection(obs, ideal)
+        gap = math.dist(selection.velocity, solution.plan[0])
+        if selection.rav_empty or gap <= SECOND_START_GAP * self.spec.max_speed:
+            return solution
+        problem = self.problem
+        start = np.tile(selection.velocity, problem.n_steps)
+        self.second_starts += 1
+        other = self._solve(params, problem.decision(start, params), None, obs)
+        if other is None or self._merit(other.plan, params) >= self._merit(solution.plan, params):
+            return solution
+        self.second_wins += 1
+        logger.debug("VO-MPC: the plan from classic VO's velocity wins at step %d", self.steps)
+        return other
+
+    def _merit(self, plan: np.ndarray, params: np.ndarray) -> float:
+        """The problem's objective at ``plan`` (N, 2) [m/s] with its least slacks: the
+        cost plus the slacks' exact penalty."""
+        x = self.problem.decision(plan, params)
+        return self.problem.plan_cost(plan, params) + float(x[2 * self.problem.n_steps :].sum())
 
     def _solve_relaxed(
         self, params: np.ndarray, x0: np.ndarray, lam0: np.ndarray | None, obs: Observation
