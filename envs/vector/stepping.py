@@ -1,0 +1,346 @@
+"""The native vector env's batched step: :meth:`envs.base.VoGymEnv.step`'s pieces on
+every copy's row at once, in numpy.
+
+:class:`BatchStep` is the part of :class:`envs.vector.VoGymVectorEnv` that steps: the
+action check and decoding, the wheel controller, the robot's twist, the closed-form
+obstacle motions, the route, the observation, rewards, termination, truncation and the
+info, each repeating the single env's IEEE operations in its order (see
+:mod:`envs.vector`). It reads and writes the per-copy state arrays that
+:class:`envs.vector.VoGymVectorEnv` sets up and each copy's reset loads.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from envs.base import _OBS_BOUND
+from envs.episode import step_time
+from vo_gym.gbm import batch_world_twist, math_each
+
+__all__ = ["BatchStep"]
+
+_TERMS = ("progress", "goal", "collision", "time", "smoothness")
+"""The reward terms, in the order the single env sums them (the keys of ``info["rewards"]``)."""
+_F32_HIGH = np.float32(_OBS_BOUND)
+_F32_LOW = np.float32(-_OBS_BOUND)
+
+
+class BatchStep:
+    """The batched step of :class:`envs.vector.VoGymVectorEnv` (a base class of it,
+    never used alone): it works on the env's per-copy state arrays."""
+
+    def _actions(self, actions: Any, active: np.ndarray) -> np.ndarray:
+        """The actions as a (N, A) float64 array, finite in the active rows.
+
+        Raises:
+            ValueError: another shape, non-numeric entries, or NaN/inf in an active row.
+        """
+        n = self.num_envs
+        if type(actions) is np.ndarray and actions.dtype.kind == "f":
+            raw = actions
+        else:
+            try:
+                raw = np.asarray(actions)
+            except ValueError:  # a ragged nesting
+                raw = np.asarray(None)
+            if raw.dtype.kind not in "iuf":
+                raise ValueError(
+                    "actions must be an array of real numbers (not strings, bools, or numbers "
+                    f"beyond the float range), got {raw.dtype}"
+                )
+        if raw.shape != (n, self._n_act):
+            raise ValueError(f"actions must have shape ({n}, {self._n_act}), got {raw.shape}")
+        a = raw.astype(np.float64)  # exact: every float32 is a float64
+        finite = np.isfinite(a)
+        if not finite.all():
+            bad = ~finite[active].all(axis=1)
+            if bad.any():
+                i = int(active[np.flatnonzero(bad)[0]])
+                raise ValueError(
+                    f"actions[{i}] must be finite (no NaN or inf), got {a[i].tolist()}"
+                )
+        return a
+
+    def _step_active(
+        self,
+        idx: np.ndarray,
+        a: np.ndarray,
+        rewards: np.ndarray,
+        terminated: np.ndarray,
+        truncated: np.ndarray,
+        infos: dict[str, Any],
+    ) -> None:
+        """One step of the copies ``idx`` (VoGymEnv.step's pieces, batched).
+
+        The arithmetic runs on every copy's row (fewer numpy calls than picking rows);
+        the rows of the other copies (about to be reset) are overwritten by their reset,
+        and only the copies ``idx`` touch their physics, motion models and sensors.
+        """
+        n = self.num_envs
+        dt = self._dt
+        every = idx.size == n
+        active = np.zeros(n, dtype=bool)
+        active[idx] = True
+        if not every:
+            a = a.copy()
+            a[~active] = 0.0  # the rows of the copies being reset (their actions are ignored)
+        a = a.T
+        a = np.minimum(np.maximum(a, -1.0), 1.0)  # unit_to_velocity's clip (finite actions)
+        heading = self._heading
+        cos_h, sin_h = self._cos(heading), self._sin(heading)  # math's, where it changed
+        wheels = self._wheels
+        # --- apply action (VoGymEnv._apply_action)
+        if self._mode == "wheels":
+            half_pi = 0.5 * math.pi
+            vmax = self._robot.max_wheel_speed
+            targets = np.stack((a[0] * half_pi, a[1] * half_pi, a[2] * vmax, a[3] * vmax))
+            self._controller.step_wheels(wheels, targets, dt)
+        else:
+            ms = self._max_speed
+            vx, vy = a[0] * ms, a[1] * ms
+            speed = math_each(math.hypot, vx, vy)
+            over = np.flatnonzero(speed > ms)
+            if over.size:
+                vx[over] = vx[over] * ms / speed[over]
+                vy[over] = vy[over] * ms / speed[over]
+            yaw = a[2] * self._max_yaw_rate if self._mode == "twist" else self._zeros
+            self._controller.step_world(cos_h, sin_h, wheels, (vx, vy), yaw, dt)
+        # --- move (VoGymEnv._move)
+        steer = wheels[0::2]
+        trig = (self._sin_steer(steer), self._cos_steer(steer))
+        wx, wy, w = batch_world_twist(self._robot, cos_h, sin_h, *wheels, steer_sin_cos=trig)
+        if self._mode == "wheels":
+            vx, vy = wx, wy  # the command is the velocity the wheels give
+        before = self._pos.copy()
+        after, velocities = self._move_obstacles(idx, dt)
+        pose = (self._x, self._y, self._heading)
+        contacts = self._worlds.step(idx.tolist(), dt, (wx, wy), w, before, after, pose)
+        self._velocity[0] = wx
+        self._velocity[1] = wy
+        self._yaw_rate[...] = w
+        self._steps += 1
+        x, y = self._x, self._y
+        # --- route (VoGymEnv._update_route)
+        final = self._final.copy()
+        switched = None
+        if not final.all():
+            switched = np.zeros(n, dtype=bool)
+            for i in np.flatnonzero(~final & active).tolist():
+                switched[i] = self._advance_waypoint(i)
+        distance = math_each(math.hypot, x - self._waypoint[0], y - self._waypoint[1])
+        reached = final & (distance <= self._tolerance)
+        # --- observe (VoGymEnv._observe)
+        self._write_observation(idx, active, velocities)
+        # --- reward terms (VoGymEnv._reward_terms)
+        progress = self._prev_distance - distance
+        if switched is not None:
+            progress = np.where(switched, 0.0, progress)
+        self._prev_distance = distance
+        last = self._last_cmd
+        smoothness = math_each(math.hypot, vx - last[0], vy - last[1])
+        last[0] = vx
+        last[1] = vy
+        collided = np.zeros(n, dtype=bool)
+        for i, _ in contacts:
+            collided[i] = True
+        reached &= active
+        goal = (reached & ~collided).astype(np.float64)
+        collision = collided.astype(np.float64)
+        terms = (progress, goal, collision, self._dt_column, smoothness)
+        reward = self._zeros
+        for weight, term in zip(self._weights, terms, strict=True):
+            reward = reward + weight * term
+        done = collided | reached
+        if every:
+            rewards[...] = reward
+            terminated[...] = done
+        else:
+            rewards[idx] = reward[idx]
+            terminated[idx] = done[idx]
+        if self.max_episode_steps is not None:
+            truncated[...] = active & (self._steps >= self.max_episode_steps)
+        # --- info (VoGymEnv._info; a truncation names no outcome, as with gymnasium.make)
+        rewards_info: dict[str, Any] = {}
+        for name, term in zip(_TERMS, terms, strict=True):
+            rewards_info[name] = term.copy()
+            rewards_info[f"_{name}"] = active.copy()
+        infos["rewards"], infos["_rewards"] = rewards_info, active.copy()
+        infos["is_success"], infos["_is_success"] = reached & ~collided, active.copy()
+        infos["clearance"], infos["_clearance"] = self._clearance(), active.copy()
+        infos["time"], infos["_time"] = self._reported_time(), active.copy()
+        ended = np.flatnonzero(terminated)
+        if ended.size:
+            outcome = np.full(n, None, dtype=object)
+            hit = np.full(n, None, dtype=object)
+            first = dict(contacts)
+            for i in ended.tolist():
+                outcome[i] = "collision" if collided[i] else "success"
+                hit[i] = first[i][0] if collided[i] else ""
+            infos["outcome"], infos["_outcome"] = outcome, terminated.copy()
+            infos["collision_with"], infos["_collision_with"] = hit, terminated.copy()
+
+    def _move_obstacles(self, idx: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Advance the obstacles of every copy by ``dt`` (the closed forms on all rows, the
+        other motion models of the copies ``idx`` only); return the new positions and
+        velocities (N, cap, 2) [m, m/s], the stored arrays."""
+        pos, vel = self._pos, self._vel
+        if self._cap == 0:
+            return pos, vel
+        kind = self._kind
+        # the time after the step being taken (MotionModel._advance_clock: 0.0 + k * dt)
+        t = (self._steps + 1) * dt
+        cv = kind == 1
+        if cv.all():  # every copy's obstacles at constant velocity: no row picking
+            np.multiply(self._drift4[:, :, :2], t[:, None, None], out=pos)
+            pos += self._start4[:, :, :2]
+            vel[...] = self._drift4[:, :, :2]
+            return pos, vel
+        if cv.any():
+            p = self._drift4[:, :, :2] * t[:, None, None]
+            p += self._start4[:, :, :2]
+            pos[cv] = p[cv]
+            vel[cv] = self._drift4[cv, :, :2]
+        sc = kind == 2
+        if sc.any():
+            tt = t[:, None, None]
+            state = self._drift4 * tt
+            state += self._start4
+            sway = self._omega4 * tt
+            sway += self._shift4
+            np.sin(sway, out=sway)
+            sway *= self._gain4
+            state += sway
+            pos[sc] = state[sc, :, :2]
+            vel[sc] = state[sc, :, 2:]
+        others = kind == 0
+        if others.any():
+            for i in np.intersect1d(np.flatnonzero(others), idx).tolist():
+                h = int(self._h[i])
+                if h:
+                    motion = self.envs[i]._episode.motion
+                    motion.step(dt)
+                    pos[i, :h] = motion.positions
+                    vel[i, :h] = motion.velocities
+        return pos, vel
+
+    def _advance_waypoint(self, i: int) -> bool:
+        """Move copy ``i`` past its waypoints (but the goal) within reach; whether it did
+        (EpisodeState.advance_waypoint, with the reach of VoGymEnv._update_route)."""
+        cfg = self.envs[i].config
+        reach = max(cfg.goal_tolerance, cfg.robot.radius)
+        points = self._waypoints[i]
+        last = len(points) - 1
+        k = int(self._waypoint_index[i])
+        x, y = float(self._x[i]), float(self._y[i])
+        wx, wy = (float(v) for v in self._waypoint[:, i])
+        switched = False
+        while k != last and math.hypot(x - wx, y - wy) <= reach:
+            k += 1
+            wx, wy = points[k].tolist()
+            switched = True
+        self._waypoint_index[i] = k
+        self._waypoint[:, i] = (wx, wy)
+        self._final[i] = k == last
+        return switched
+
+    def _write_observation(
+        self, idx: np.ndarray, active: np.ndarray, velocities: np.ndarray
+    ) -> None:
+        """Write the copies' observations into the batch (Sensor.observe): every row at
+        once where the sensor packs every obstacle in its slot, noise-free; the others
+        (of the copies ``idx``) through their own sensors."""
+        obs = self._obs
+        columns = self._robot_columns  # (10, N): the rows of envs.sensing.robot_row
+        columns[0], columns[1] = self._x, self._y
+        columns[2:4] = self._velocity
+        columns[4] = self._wrapped(self._heading)  # math.remainder(heading, tau)
+        columns[5] = self._yaw_rate
+        columns[6:8] = self._wheels[0::2]
+        columns[8:10] = self._wheels[1::2]
+        robot = obs["robot"]
+        robot[...] = columns.T  # float32, rounded as astype rounds
+        np.minimum(robot, _F32_HIGH, out=robot)
+        np.maximum(robot, _F32_LOW, out=robot)
+        obs["goal"][...] = self._waypoint.T
+        cap, k = self._cap, self._k
+        if cap:
+            m = min(cap, k)
+            table = obs["obstacles"].reshape(self.num_envs, k, 5)
+            fast = self._fast
+            if fast.all():  # every row in place (a float32 already in range clips to itself)
+                rows = table[:, :m, 0:4]
+                rows[:, :, 0:2] = self._pos[:, :m]
+                rows[:, :, 2:4] = velocities[:, :m]
+                np.minimum(rows, _F32_HIGH, out=rows)
+                np.maximum(rows, _F32_LOW, out=rows)
+            else:
+                rows = table[:, :m].copy()
+                rows[:, :, 0:2] = self._pos[:, :m]
+                rows[:, :, 2:4] = velocities[:, :m]
+                np.minimum(rows, _F32_HIGH, out=rows)
+                np.maximum(rows, _F32_LOW, out=rows)
+                table[fast, :m] = rows[fast]
+        for i in np.flatnonzero(~self._fast & active).tolist():
+            ep = self.envs[i]._episode
+            h = int(self._h[i])
+            single = ep.sensor.observe(
+                self._robot_row(i),
+                tuple(self._waypoint[:, i].tolist()),
+                self._pos[i, :h],
+                velocities[i, :h],
+            )
+            for key in self._obs_keys:
+                obs[key][i] = single[key]
+
+    def _robot_row(self, i: int) -> tuple[float, ...]:
+        """Copy ``i``'s ``obs["robot"]`` entries as floats (envs.sensing.robot_row)."""
+        return (
+            float(self._x[i]),
+            float(self._y[i]),
+            float(self._velocity[0, i]),
+            float(self._velocity[1, i]),
+            math.remainder(float(self._heading[i]), math.tau),
+            float(self._yaw_rate[i]),
+            float(self._wheels[0, i]),
+            float(self._wheels[2, i]),
+            float(self._wheels[1, i]),
+            float(self._wheels[3, i]),
+        )
+
+    def _reported_time(self) -> np.ndarray:
+        """Each copy's ``info["time"]`` [s]: :func:`envs.episode.step_time` of its steps,
+        as the single env reports it, read from a table grown as episodes lengthen."""
+        longest = int(self._steps.max(initial=0))
+        if longest >= self._clock.size:
+            size = max(2 * self._clock.size, longest + 1)
+            self._clock = np.array([step_time(k, self._dt) for k in range(size)])
+        return self._clock[self._steps]
+
+    def _clearance(self) -> np.ndarray:
+        """envs.sensing.clearance of every copy [m] (the same floats)."""
+        x, y = self._x, self._y
+        x0, x1, y0, y1 = self._walls
+        radius = self._robot.radius
+        # min() of the four wall gaps keeps the first least; with no NaN, the same value
+        best = np.minimum(np.minimum(x - x0, x1 - x), np.minimum(y - y0, y1 - y)) - radius
+        if self._cap:
+            pos = self._pos
+            dx = pos[:, :, 0] - x[:, None]
+            dy = pos[:, :, 1] - y[:, None]
+            d = np.sqrt(dx * dx + dy * dy) - self._radii
+            d += self._padding  # +inf on the rows past a copy's obstacles, else +0.0
+            near = d.min(axis=1) - radius
+            best = np.where(near < best, near, best)
+        if self._circles.shape[0]:
+            c = self._circles
+            d = np.hypot(c[:, 0] - x, c[:, 1] - y) - c[:, 2]
+            near = d.min(axis=0) - radius
+            best = np.where(near < best, near, best)
+        return best
+
+    def _observation(self) -> dict[str, np.ndarray]:
+        """A copy of the batched observation."""
+        return {key: self._obs[key].copy() for key in self._obs_keys}
