@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -206,8 +207,11 @@ NO_VECTOR_ENV = (
 def test_ids_without_a_vector_env_say_so(env_id: str) -> None:
     with pytest.raises(gym.error.Error, match=f"{env_id} because it doesn't have a vector entry"):
         gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
-    with pytest.raises(ValueError, match=f"'{env_id}' has no native vector env; the ids with one"):
+    with pytest.raises(
+        ValueError, match=f"'{env_id}' has no native vector env; the ids with one"
+    ) as err:
         make_vector_env(env_id, 2)
+    assert all(repr(native) in str(err.value) for native in vo_gym.VECTOR_IDS)
     # without a mode, make_vec falls back to SyncVectorEnv for them
     envs = gym.make_vec(env_id, num_envs=2)
     assert isinstance(envs, gym.vector.SyncVectorEnv)
@@ -362,8 +366,19 @@ def test_evaluate_on_the_native_vector_env_gives_the_serial_records() -> None:
     assert all(_same_record(a, b) for a, b in zip(batch.records, serial.records, strict=True))
     with pytest.raises(ValueError, match="vector_envs needs an env id"):
         evaluate("vo", "vo_gym/SCurve-v1", vector_envs=2, n_jobs=2, **kwargs)
-    with pytest.raises(gym.error.Error, match="doesn't have a vector entry point"):
-        evaluate("vo", "vo_gym/Replay-v1", vector_envs=2, **kwargs)
+
+
+@pytest.mark.parametrize("env_id", NO_VECTOR_ENV)
+def test_evaluate_names_the_ids_with_a_vector_env(env_id: str, tmp_path: Path) -> None:
+    # gymnasium's refusal names the id only; evaluate names the ids that have a native env,
+    # before it writes anything
+    from vo_gym.evaluation.runner import evaluate
+
+    out = tmp_path / "run"
+    with pytest.raises(ValueError, match=f"'{env_id}' has no native vector env") as err:
+        evaluate("vo", env_id, episodes=2, vector_envs=2, progress=False, out_dir=out)
+    assert all(repr(native) in str(err.value) for native in vo_gym.VECTOR_IDS)
+    assert not out.exists()
 
 
 def test_run_batch_needs_disabled_autoreset_and_a_policy_per_copy() -> None:

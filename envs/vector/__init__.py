@@ -23,8 +23,10 @@ It is the registered vector entry point of the ids of :data:`VECTOR_IDS`::
     envs = gym.make_vec("vo_gym/Crossing-v1", num_envs=64,
                         vectorization_mode="vector_entry_point")
 
-(the other ids have none, and gymnasium says so for them). :func:`make_vector_env`
-builds it by id, and :class:`VoGymVectorEnv` from a scenario class::
+(the other ids have none, and gymnasium says so for them, naming the id but not the
+ids of :data:`VECTOR_IDS`; :func:`make_vector_env`'s refusal lists them).
+:func:`make_vector_env` builds it by id, and :class:`VoGymVectorEnv` from a scenario
+class::
 
     from envs.vector import VoGymVectorEnv
     from envs.scenarios.crossing import CrossingEnv

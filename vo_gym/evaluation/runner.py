@@ -233,8 +233,9 @@ def evaluate(
         vector_envs: run the episodes on the id's native vector env of this many copies
             (``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``), one
             policy per copy from the factory (:func:`~vo_gym.evaluation.rollout.run_batch`):
-            the same records as the serial run. Needs an env id with a native vector env,
-            a policy name or factory, and ``n_jobs=1``. None: one env.
+            the same records as the serial run. Needs an env id with a native vector env
+            (``vo_gym.VECTOR_IDS``; another id is a ValueError that names them), a policy
+            name or factory, and ``n_jobs=1``. None: one env.
 
     Returns:
         The :class:`EvaluationResult`, records in seed order.
@@ -267,6 +268,17 @@ def evaluate(
             raise ValueError(
                 "vector_envs needs an env id (a str), a policy name or factory (one policy "
                 "per copy) and n_jobs=1"
+            )
+        import gymnasium as gym
+
+        import vo_gym
+
+        # gymnasium's own refusal names the id only; this one names the ids that have one
+        if gym.spec(env_id_or_env).vector_entry_point is None:
+            raise ValueError(
+                f"{env_id_or_env!r} has no native vector env, so vector_envs cannot run on "
+                f"it; the ids with one are {sorted(vo_gym.VECTOR_IDS)} (or leave "
+                "vector_envs=None)"
             )
     options = dict(reset_options or {})
     seeds = [seed + i for i in range(episodes)]
