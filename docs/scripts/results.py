@@ -616,9 +616,9 @@ def latency() -> dict[str, Any]:
     return read_json("latency", "latency.json")
 
 
-def performance_page() -> str:
-    bench = latency()
-    rows = [
+def latency_rows(bench: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """The rows of a ``bench_planners.py --out`` file, as the tables show them."""
+    return [
         {
             "planner": f"`{r['planner']}`",
             "row": r["label"],
@@ -631,6 +631,11 @@ def performance_page() -> str:
         }
         for r in bench["rows"]
     ]
+
+
+def performance_page() -> str:
+    bench = latency()
+    rows = latency_rows(bench)
     return "\n".join(
         [
             "# Performance: planner latency",
@@ -650,6 +655,15 @@ def performance_page() -> str:
 def vector_page() -> str:
     """The native vector env's throughput curve, its floor and PPO on it."""
     bench = read_json("vector", "vector.json")
+    return "\n".join(["# Native vector env", "", *vector_lines(bench, provenance_lines("vector"))])
+
+
+def vector_lines(
+    bench: Mapping[str, Any], source: Sequence[str] = (), ppo_heading: str = "## PPO on it"
+) -> list[str]:
+    """Markdown lines of a ``bench_vector.py --out`` file: the run, ``source`` (where it
+    comes from), the throughput table, the floor, random actions and PPO on it (under
+    ``ppo_heading``)."""
     run = bench["throughput"]
     rows = [
         {
@@ -664,8 +678,6 @@ def vector_page() -> str:
     floor = run["floor_64"]
     load = bench["load_average"]
     lines = [
-        "# Native vector env",
-        "",
         f"`{run['env_id']}` with 10 constant-velocity obstacles, the robots standing still"
         f" (no episode ends): env steps per second of CPU time, medians of {run['rounds']}"
         " rounds that run every loop in turn; load average"
@@ -673,7 +685,7 @@ def vector_page() -> str:
         " shared). The single `gymnasium.make` env (all wrappers) stepped"
         f" {run['single']:,.0f} steps/s in the same run.",
         "",
-        *provenance_lines("vector"),
+        *source,
         table(rows),
         "",
         f"The floor at N = 64: the copies' Chipmunk calls alone (each copy's batched body"
@@ -704,7 +716,7 @@ def vector_page() -> str:
             ("Crossing-v1, native (NativeVecEnv)", med["native"], ratio["native"]),
         ]
         lines += [
-            "## PPO on it",
+            ppo_heading,
             "",
             f"stable-baselines3's PPO (`MlpPolicy`, {training['n_envs']} envs,"
             f" {training['ppo_steps']} steps, `n_steps` {training['n_steps']}, updates"
@@ -718,7 +730,7 @@ def vector_page() -> str:
             ),
             "",
         ]
-    return "\n".join(lines)
+    return lines
 
 
 @dataclass(frozen=True)
