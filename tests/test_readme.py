@@ -131,7 +131,7 @@ def test_no_hand_written_page_types_a_result_number(generator: ModuleType) -> No
         ROOT / "notebooks" / "README.md",
     ]
     for page in pages:
-        if page.name in ("research-log.md", "performance.md"):
+        if page.name == "research-log.md":
             continue
         text = page.read_text(encoding="utf-8")
         # a block between <!-- name:begin --> and <!-- name:end --> is generated from its
@@ -139,6 +139,49 @@ def test_no_hand_written_page_types_a_result_number(generator: ModuleType) -> No
         text = re.sub(r"<!-- (\S+):begin -->.*?<!-- \1:end -->", "", text, flags=re.S)
         typed = {n for n in numbers if re.search(rf"(?<![\d.]){re.escape(n)}(?!\d)", text)}
         assert not typed, f"{page.relative_to(ROOT)} types {sorted(typed)}"
+
+
+PERFORMANCE = ROOT / "docs" / "performance.md"
+MEASURED = re.compile(r"\d[\d,.]*\s*(?:steps/s|ms|µs|MiB|×|%)")
+"""A figure with a unit of what the benchmarks measure (35,232 steps/s, 0.12 ms, 3.9×)."""
+
+
+def test_performance_blocks_match_the_result_files() -> None:
+    """docs/performance.md's blocks are what docs/scripts/performance_tables.py renders from
+    the committed result files."""
+    tables = _script("performance_tables")
+    text = PERFORMANCE.read_text(encoding="utf-8")
+    for name in tables.BLOCKS:
+        assert tables.block(text, name) == tables.render(name), (
+            f"docs/performance.md's {name} block drifted: run"
+            " python docs/scripts/performance_tables.py --write"
+        )
+
+
+def test_a_changed_result_file_changes_a_performance_block(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    tables = _script("performance_tables")
+    copy = tmp_path / "results"
+    shutil.copytree(tables.results.RESULTS, copy)
+    path = copy / "vector" / "vector.json"
+    bench = json.loads(path.read_text(encoding="utf-8"))
+    bench["throughput"]["rows"][-1]["native"] = 123456.0
+    path.write_text(json.dumps(bench), encoding="utf-8")
+    before = tables.render("vector")
+    monkeypatch.setattr(tables.results, "RESULTS", copy)
+    after = tables.render("vector")
+    assert after != before
+    assert "| 123,456 |" in after
+
+
+def test_performance_page_types_no_measured_figure() -> None:
+    """Outside its generated blocks (and the targets of issue #15, which are requirements)
+    docs/performance.md names commands, not figures."""
+    text = PERFORMANCE.read_text(encoding="utf-8")
+    text = re.sub(r"<!-- (\S+):begin -->.*?<!-- \1:end -->", "", text, flags=re.S)
+    text = text.split("## The targets of issue #15")[0]
+    assert not MEASURED.findall(text)
 
 
 def test_citation_file_is_cff_1_2_0_and_matches_the_package() -> None:
@@ -167,6 +210,7 @@ def test_contributing_names_the_commands_it_asks_for() -> None:
         "tests/studies/fingerprints.py --check",
         "vo-gym benchmark run",
         "python docs/scripts/readme_results.py",
+        "python docs/scripts/performance_tables.py --write",
     ):
         assert command in text, command
     for tutorial in ("docs/tutorials/add-scenario.md", "docs/tutorials/add-planner.md"):

@@ -642,8 +642,10 @@ def performance_page() -> str:
             "",
             f"act() over closed-loop episodes, {bench['calls']} calls a row, wall clock and"
             f" CPU; load average {bench['load_average']:.1f} at the start ({bench['machine']})."
-            " The speed work's history, the env's steps per second and the profiles are in"
-            " [the performance record](../performance.md).",
+            " What each benchmark measures and the commands for the rest (the env's steps"
+            " per second, training, memory) are in [the performance record](../performance.md);"
+            " the speed work's history is in the"
+            " [research log](../research-log.md#speed-work-issues-15-and-28).",
             "",
             *provenance_lines("latency"),
             table(rows),
