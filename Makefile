@@ -5,7 +5,8 @@ PY     := $(VENV)/bin/python
 PIP    := $(PY) -m pip
 STAMP  := $(VENV)/.installed
 
-.PHONY: install test test-fast demo lint format bench mutation docs browser clean
+.PHONY: install test test-fast demo lint format bench mutation docs browser clean \
+	rllib-install rllib-smoke
 
 install: $(STAMP)
 
@@ -14,6 +15,25 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PIP) install --upgrade pip
 	$(PIP) install -c constraints.txt -e ".[dev,viz,video,rl,notebooks,crowd,ray,docs]"
 	touch $(STAMP)
+
+## RLlib's own venv: ray[rllib] pins gymnasium==1.2.2, the main venv runs 1.4
+## (constraints-rllib.txt). Only the RLlib example and its smoke test run there.
+RLLIB_VENV  ?= .venv-rllib
+RLLIB_PY    := $(RLLIB_VENV)/bin/python
+RLLIB_STAMP := $(RLLIB_VENV)/.installed
+
+rllib-install: $(RLLIB_STAMP)
+
+$(RLLIB_STAMP): pyproject.toml constraints-rllib.txt
+	$(PYTHON) -m venv $(RLLIB_VENV)
+	$(RLLIB_PY) -m pip install --upgrade pip
+	$(RLLIB_PY) -m pip install -c constraints-rllib.txt -e ".[rllib]" "pytest>=8"
+	touch $(RLLIB_STAMP)
+
+## The RLlib PPO example on vo_gym/Crossing-v1 (2 env runners, the native vector env):
+## a few thousand steps and a checkpoint, in the RLlib venv.
+rllib-smoke: $(RLLIB_STAMP)
+	$(RLLIB_PY) -m pytest -p no:cacheprovider tests/test_rllib.py tests/test_gymnasium_compat.py
 
 ## Run the whole test suite (what CI runs). Never asks for root: the docs' browser test
 ## skips without Chromium (`make browser` installs it; .ci/run does so in CI).
@@ -58,4 +78,4 @@ browser:
 	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y --no-install-recommends chromium; }
 
 clean:
-	rm -rf $(VENV) results site .pytest_cache .hypothesis
+	rm -rf $(VENV) $(RLLIB_VENV) results site .pytest_cache .hypothesis
