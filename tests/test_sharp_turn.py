@@ -157,22 +157,15 @@ def test_more_slots_allow_thinner_walls() -> None:
     assert np.all(r == 0.1) and r.size == wall_count(length, 0.1) > 10
 
 
-HARD_FIRST_STEP_REGRESSION = (
-    "issue 26's defaults (hard_steps=1, shield) make VO-MPC brake at the corner when the "
-    "hard first step is infeasible, and the advancing wall then catches it: seeds "
-    "5000-5005 all collide (soft at every step, hard_steps=0, all six succeed)"
-)
-
-
 @pytest.mark.parametrize(
     ("name", "model", "options"),
     [
         ("vo", "gbm", {}),
         ("vo-mpc", "point", {"hard_steps": 0}),
-        pytest.param(
-            "vo-mpc", "point", {},
-            marks=pytest.mark.xfail(strict=True, reason=HARD_FIRST_STEP_REGRESSION),
-        ),
+        # issue 26's round-3 defaults (hard_steps=1) braked at the corner when no first
+        # velocity kept the hard rows, and the wall caught the robot (seeds 5000-5005 all
+        # collided); relax_hard_steps (round 4's default) re-solves all soft instead
+        ("vo-mpc", "point", {}),
     ],
 )  # fmt: skip
 def test_a_planner_gets_round_the_wall(name: str, model: str, options: dict) -> None:

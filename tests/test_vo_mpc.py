@@ -160,7 +160,8 @@ def test_built_once_while_slots_switch_on_and_off() -> None:
     rollout = run_closed_loop(policy, scene, max_steps=300, on_step=rec)
     assert rollout.reached and rollout.min_clearance >= 0.0
     assert 0 in rec.n_vos and max(rec.n_vos) >= 2  # slots went on and off
-    assert policy.builds == 1 and len(rec.solvers) == 1
+    # the all-soft problem of relax_hard_steps is built once, at its first need
+    assert policy.builds == 1 + (policy.relaxed_steps > 0) and len(rec.solvers) == 1
     check_plans(rec, SPEC, SPEC.dt)
 
 
@@ -794,15 +795,20 @@ def test_scurve_dense_seed_5020_reaches_the_goal() -> None:
 def test_soft_constraints_plan_through_an_infeasible_scene() -> None:
     """Overlapping an obstacle's inflated disc: the hard problem has no plan (fallback);
     the soft one (soft at every step: ``hard_steps=0``) returns the plan of least
-    violation, counted in soft_steps; with the default first step hard it falls back too."""
+    violation, counted in soft_steps; with the default first step hard it re-solves all
+    soft (``relax_hard_steps``, the default), and without that it falls back too."""
     scene = Scene(SPEC, (0.0, 0.0), (10.0, 0.0), [Obstacle((0.5, 0.0), (-0.5, 0.0))])
     obs = one_obstacle_obs(scene, (0.0, 0.0), (1.0, 0.0))
     hard = VOMPCPlanner(SPEC, soft_constraints=False)
     hard.act(obs)
     assert hard.total_fallbacks == 1 and hard.soft_steps == 0
-    first_hard = VOMPCPlanner(SPEC)
+    first_hard = VOMPCPlanner(SPEC, relax_hard_steps=False)
     first_hard.act(obs)
-    assert first_hard.total_fallbacks == 1
+    assert first_hard.total_fallbacks == 1 and first_hard.relaxed_steps == 0
+    relaxed = VOMPCPlanner(SPEC)
+    relaxed.act(obs)
+    assert relaxed.total_fallbacks == 0 and relaxed.relaxed_steps == 1
+    assert relaxed.soft_steps == 1 and relaxed.debug.relaxed and relaxed.builds == 2
     soft = VOMPCPlanner(SPEC, hard_steps=0)
     soft.act(obs)
     assert soft.total_fallbacks == 0 and soft.soft_steps == 1 and soft.debug.slack > 0.0

@@ -307,7 +307,7 @@ def test_an_all_soft_plan_replaces_the_fallback_when_the_hard_first_step_is_infe
         assert policy.debug.fallback == "" and policy.debug.slack > 0.0
 
 
-def test_relax_hard_steps_is_validated_and_off_by_default_without_hard_rows() -> None:
+def test_relax_hard_steps_is_validated_and_idle_without_hard_rows() -> None:
     with pytest.raises(ValueError, match=r"VOMPCConfig\.relax_hard_steps must be True or False"):
         VOMPCConfig(relax_hard_steps="yes")
     # with hard_steps=0 there is nothing to relax: the fallback chain acts as before

@@ -59,7 +59,7 @@ the adaptive tracker reaches the exit); ``dt`` is left unset and becomes the pla
 control period."""
 
 HOLONOMIC_DEFAULTS: Mapping[str, Any] = MappingProxyType(
-    {"shield_empty_rav": True, "tracker": MappingProxyType({"inflation_k": 0.0})}
+    {"shield_empty_rav": True, "w_smooth": 0.1, "tracker": MappingProxyType({"inflation_k": 0.0})}
 )
 """What VO-MPC's defaults change for a holonomic robot (``ControlSpec.kinematics ==
 "holonomic"``, e.g. Crowd's robot as CrowdNav drives it): the shield also acts when
@@ -69,7 +69,9 @@ classic VO's least-bad velocity is always in reach; the GBM reaches a small set 
 the inflation's margins and the plan. Chosen by issue 26's pre-registered comparison,
 round 3 (``docs/preregistered/issue26-round3.toml``: CrowdNav's cases 500-699 of both
 scenes and the crowd-gbm cell's seeds 5200-5399; the results are in
-``docs/results/crowdnav-round3/`` and ``docs/results/crowd-vo-mpc-r3/``).
+``docs/results/crowdnav-round3/`` and ``docs/results/crowd-vo-mpc-r3/``); round 4
+(``issue26-round4.toml``, cases 700-899, ``docs/results/crowdnav-round4/``) added the
+lighter smoothing weight ``w_smooth`` 0.1 (a tie on success, 0.008 s lower mean nav time).
 :func:`default_config` applies it; a :class:`VOMPCConfig` given explicitly is used as
 it is."""
 
@@ -200,8 +202,12 @@ class VOMPCConfig:
             inflated margin of a wall or a person, so no first velocity is outside), solve
             once more with every VO row soft (``hard_steps=0``, the same problem otherwise)
             before the fallbacks, and accept that plan if it passes its own check; the
-            shield then checks its first velocity against the uninflated VO. Counted in
+            shield then checks its first velocity against the uninflated VO. Only with the
+            planner's own CasADi solvers (injected or reassigned ``solvers`` are the
+            whole solve, then the fallbacks). Counted in
             ``counters["relaxed_steps"]``. False: the fallback chain takes over at once.
+            Default True: issue 26's round 4 (``docs/preregistered/issue26-round4.toml``;
+            ``docs/results/vo-mpc-r4/``: SharpTurn 0.040 -> 0.580 success, no cell worse).
         vo_warm_start: also solve from classic VO's velocity held over the horizon
             (same robot model, measured obstacles, RAV not empty) whenever it differs
             from the solved plan's first velocity by more than
@@ -246,7 +252,7 @@ class VOMPCConfig:
     shield: bool = True
     shield_target: str = "nearest"
     shield_empty_rav: bool = False
-    relax_hard_steps: bool = False
+    relax_hard_steps: bool = True
     vo_warm_start: bool = False
 
     def __post_init__(self) -> None:

@@ -203,10 +203,14 @@ class VOMPCPlanner(Planner):
         self.builds = 0
         self.problem: Problem = self._build(spec.dt if cfg.step_dt is None else cfg.step_dt)
         """The parametric NLP: sizes, parameter packing and the constraint function."""
+        own = solvers is None
         if solvers is None:
             solvers = casadi_solvers(cfg, self.problem, spec.max_speed)
         self.solvers: tuple[PlanSolver, ...] = tuple(solvers)
         """Tried in order at each step until one's plan passes the check (may be replaced)."""
+        # relax_hard_steps re-solves with the planner's own CasADi solvers only: injected
+        # (or reassigned) solvers are the whole solve, then the fallbacks
+        self._own_solvers = self.solvers if own else None
         self._relaxed: tuple[Problem, tuple[PlanSolver, ...]] | None = None  # all-soft
         self._reset(None)
 
@@ -314,7 +318,8 @@ class VOMPCPlanner(Planner):
 
         x0 = self._break_symmetry(x0, params, obs.position, positions, velocities)
         solution = self._solve(params, problem.decision(x0, params), lam0, obs)
-        if solution is None and cfg.relax_hard_steps and problem.soft and problem.hard_steps:
+        relax = cfg.relax_hard_steps and problem.soft and problem.hard_steps
+        if solution is None and relax and self.solvers is self._own_solvers:
             solution = self._solve_relaxed(params, x0, lam0, obs)
         if solution is not None and cfg.vo_warm_start:
             solution = self._second_start(solution, params, obs, ideal)
