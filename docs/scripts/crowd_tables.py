@@ -29,6 +29,7 @@ BLOCKS = (
     "crowdnav-variants",
     "crowdnav-round2",
     "crowdnav-round3",
+    "crowdnav-round4",
     "latency-crowd",
     "crowdnav-visible",
     "crowdnav-people10",
