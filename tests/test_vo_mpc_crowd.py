@@ -358,7 +358,7 @@ def test_vo_warm_start_keeps_classic_vos_homotopy_when_its_objective_is_lower() 
     np.testing.assert_allclose(starts[1][:10], np.tile(sel.velocity, 5), atol=1e-12)
     # without the option: one solve, and its start (v = 0 held, nudged off the line of
     # sight) is executed
-    plain = echo_planner()
+    plain = echo_planner(vo_warm_start=False)
     executed = plain.act(obs)
     assert plain.counters["second_starts"] == 0 and len(plain.solvers[0].starts) == 1
     np.testing.assert_allclose(executed, plain.solvers[0].starts[0][:2], atol=1e-6)

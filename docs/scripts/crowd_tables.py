@@ -30,6 +30,7 @@ BLOCKS = (
     "crowdnav-round2",
     "crowdnav-round3",
     "crowdnav-round4",
+    "crowdnav-round5",
     "latency-crowd",
     "crowdnav-visible",
     "crowdnav-people10",

@@ -216,6 +216,10 @@ class VOMPCConfig:
             previous plan holds the robot to the side of a person it chose earlier; VO's
             velocity is the other homotopy it would take. Counted in
             ``counters["second_starts"]`` (solves) and ``counters["second_wins"]``.
+            Default True: issue 26's round 5 (``docs/preregistered/issue26-round5.toml``;
+            ``docs/results/crowdnav-round5/``, ``docs/results/vo-mpc-r5/``). With a small
+            reach per step (the point model at 0.1 s) the gap never exceeds the threshold
+            and the option is idle.
     """
 
     horizon: int = 10
@@ -253,7 +257,7 @@ class VOMPCConfig:
     shield_target: str = "nearest"
     shield_empty_rav: bool = False
     relax_hard_steps: bool = True
-    vo_warm_start: bool = False
+    vo_warm_start: bool = True
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
