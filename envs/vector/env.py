@@ -41,20 +41,23 @@ def _remainder(x: float, divisor: float) -> float:
     return math.remainder(x, divisor)
 
 
+STEP_PIECES = (
+    "step",
+    "_apply_action",
+    "_move",
+    "_update_route",
+    "_observe",
+    "_reward_terms",
+    "_is_terminated",
+    "_info",
+    "_clearance",
+)
+"""The methods of :class:`VoGymEnv`'s step that the batch repeats."""
+
+
 def _has_base_step(cls: type[VoGymEnv]) -> bool:
     """Whether ``cls`` runs :class:`VoGymEnv`'s own step pieces (what the batch repeats)."""
-    pieces = (
-        "step",
-        "_apply_action",
-        "_move",
-        "_update_route",
-        "_observe",
-        "_reward_terms",
-        "_is_terminated",
-        "_info",
-        "_clearance",
-    )
-    return all(getattr(cls, name) is getattr(VoGymEnv, name) for name in pieces)
+    return all(getattr(cls, name) is getattr(VoGymEnv, name) for name in STEP_PIECES)
 
 
 class VoGymVectorEnv(BatchStep, VectorEnv):
@@ -91,11 +94,9 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
     ) -> None:
         if not (isinstance(env_class, type) and issubclass(env_class, VoGymEnv)):
             raise ValueError(f"env_class must be a VoGymEnv subclass, got {env_class!r}")
-        if not _has_base_step(env_class):
-            raise ValueError(
-                f"{env_class.__name__} changes VoGymEnv's step; the native vector env "
-                "repeats the base step only (use gymnasium.vector.SyncVectorEnv)"
-            )
+        refusal = self._refusal(env_class)
+        if refusal:
+            raise ValueError(refusal)
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
             raise ValueError(f"num_envs must be an int in [1, 100000], got {num_envs!r}")
         if not 1 <= int(num_envs) <= 100_000:
@@ -201,6 +202,17 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._cos, self._sin = CachedMath(math.cos), CachedMath(math.sin)
         self._cos_steer, self._sin_steer = CachedMath(math.cos), CachedMath(math.sin)
         self._wrapped = CachedMath(functools.partial(_remainder, divisor=math.tau))
+
+    @classmethod
+    def _refusal(cls, env_class: type[VoGymEnv]) -> str:
+        """Why this vector env cannot repeat ``env_class``'s step ("" if it can): it
+        repeats :class:`VoGymEnv`'s own step pieces only."""
+        if _has_base_step(env_class):
+            return ""
+        return (
+            f"{env_class.__name__} changes VoGymEnv's step; the native vector env "
+            "repeats the base step only (use gymnasium.vector.SyncVectorEnv)"
+        )
 
     # ------------------------------------------------------------------ gymnasium API
 

@@ -25,6 +25,12 @@ __all__ = ["BatchStep"]
 _TERMS = ("progress", "goal", "collision", "time", "smoothness")
 """The reward terms, in the order the single env sums them (the keys of ``info["rewards"]``)."""
 _F32_HIGH = np.float32(_OBS_BOUND)
+Twist = tuple[np.ndarray, np.ndarray, np.ndarray]
+"""Every copy's robot world velocity vx, vy [m/s] and yaw rate [rad/s], each (N,)."""
+Moves = tuple[np.ndarray, np.ndarray]
+"""Every copy's obstacle positions before and after the step, each (N, cap, 2) [m]."""
+Contacts = list[tuple[int, list[str]]]
+"""(copy, what its robot touched, in order) for the copies with contacts."""
 _F32_LOW = np.float32(-_OBS_BOUND)
 
 
@@ -91,33 +97,15 @@ class BatchStep:
         a = np.minimum(np.maximum(a, -1.0), 1.0)  # unit_to_velocity's clip (finite actions)
         heading = self._heading
         cos_h, sin_h = self._cos(heading), self._sin(heading)  # math's, where it changed
-        wheels = self._wheels
         # --- apply action (VoGymEnv._apply_action)
-        if self._mode == "wheels":
-            half_pi = 0.5 * math.pi
-            vmax = self._robot.max_wheel_speed
-            targets = np.stack((a[0] * half_pi, a[1] * half_pi, a[2] * vmax, a[3] * vmax))
-            self._controller.step_wheels(wheels, targets, dt)
-        else:
-            ms = self._max_speed
-            vx, vy = a[0] * ms, a[1] * ms
-            speed = math_each(math.hypot, vx, vy)
-            over = np.flatnonzero(speed > ms)
-            if over.size:
-                vx[over] = vx[over] * ms / speed[over]
-                vy[over] = vy[over] * ms / speed[over]
-            yaw = a[2] * self._max_yaw_rate if self._mode == "twist" else self._zeros
-            self._controller.step_world(cos_h, sin_h, wheels, (vx, vy), yaw, dt)
+        command = self._drive(a, cos_h, sin_h, dt)
         # --- move (VoGymEnv._move)
-        steer = wheels[0::2]
-        trig = (self._sin_steer(steer), self._cos_steer(steer))
-        wx, wy, w = batch_world_twist(self._robot, cos_h, sin_h, *wheels, steer_sin_cos=trig)
-        if self._mode == "wheels":
-            vx, vy = wx, wy  # the command is the velocity the wheels give
+        wx, wy, w = self._twist(cos_h, sin_h)
+        vx, vy = (wx, wy) if command is None else command  # wheels: the wheels' velocity
         before = self._pos.copy()
+        self._before_move(idx, (wx, wy), dt)
         after, velocities = self._move_obstacles(idx, dt)
-        pose = (self._x, self._y, self._heading)
-        contacts = self._worlds.step(idx.tolist(), dt, (wx, wy), w, before, after, pose)
+        contacts = self._physics(idx, dt, (wx, wy, w), (before, after))
         self._velocity[0] = wx
         self._velocity[1] = wy
         self._yaw_rate[...] = w
@@ -131,7 +119,7 @@ class BatchStep:
             for i in np.flatnonzero(~final & active).tolist():
                 switched[i] = self._advance_waypoint(i)
         distance = math_each(math.hypot, x - self._waypoint[0], y - self._waypoint[1])
-        reached = final & (distance <= self._tolerance)
+        reached = self._reached(final & (distance <= self._tolerance))
         # --- observe (VoGymEnv._observe)
         self._write_observation(idx, active, velocities)
         # --- reward terms (VoGymEnv._reward_terms)
@@ -162,6 +150,9 @@ class BatchStep:
             terminated[idx] = done[idx]
         if self.max_episode_steps is not None:
             truncated[...] = active & (self._steps >= self.max_episode_steps)
+        timeouts = self._timeouts(active, terminated)
+        if timeouts is not None:
+            truncated |= timeouts
         # --- info (VoGymEnv._info; a truncation names no outcome, as with gymnasium.make)
         rewards_info: dict[str, Any] = {}
         for name, term in zip(_TERMS, terms, strict=True):
@@ -171,16 +162,94 @@ class BatchStep:
         infos["is_success"], infos["_is_success"] = reached & ~collided, active.copy()
         infos["clearance"], infos["_clearance"] = self._clearance(), active.copy()
         infos["time"], infos["_time"] = self._reported_time(), active.copy()
-        ended = np.flatnonzero(terminated)
+        self._more_info(infos, active, reached, collided)
+        named = terminated if timeouts is None else terminated | timeouts
+        ended = np.flatnonzero(named)
         if ended.size:
             outcome = np.full(n, None, dtype=object)
             hit = np.full(n, None, dtype=object)
             first = dict(contacts)
             for i in ended.tolist():
+                if not terminated[i]:
+                    outcome[i], hit[i] = "timeout", ""  # a scenario's own time limit
+                    continue
                 outcome[i] = "collision" if collided[i] else "success"
                 hit[i] = first[i][0] if collided[i] else ""
-            infos["outcome"], infos["_outcome"] = outcome, terminated.copy()
-            infos["collision_with"], infos["_collision_with"] = hit, terminated.copy()
+            infos["outcome"], infos["_outcome"] = outcome, named.copy()
+            infos["collision_with"], infos["_collision_with"] = hit, named.copy()
+
+    # ------------------------------------------------------------------ step pieces
+    # (a scenario's vector env overrides these where its single env overrides the
+    # matching piece of VoGymEnv's step: envs.vector.crowd)
+
+    def _drive(
+        self, a: np.ndarray, cos_h: np.ndarray, sin_h: np.ndarray, dt: float
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """Drive the wheel controller with the clipped actions ``a`` (A, N) for ``dt`` [s]
+        (VoGymEnv._apply_action); return the world velocity command (vx, vy) [m/s], or
+        None in ``wheels`` mode (the command is then the wheels' own velocity)."""
+        wheels = self._wheels
+        if self._mode == "wheels":
+            half_pi = 0.5 * math.pi
+            vmax = self._robot.max_wheel_speed
+            targets = np.stack((a[0] * half_pi, a[1] * half_pi, a[2] * vmax, a[3] * vmax))
+            self._controller.step_wheels(wheels, targets, dt)
+            return None
+        vx, vy = self._velocity_command(a)
+        yaw = a[2] * self._max_yaw_rate if self._mode == "twist" else self._zeros
+        self._controller.step_world(cos_h, sin_h, wheels, (vx, vy), yaw, dt)
+        return vx, vy
+
+    def _velocity_command(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The world velocity command (vx, vy) [m/s] of the clipped actions ``a`` (A, N):
+        :func:`vo_gym.interface.unit_to_velocity` of rows 0 and 1."""
+        ms = self._max_speed
+        vx, vy = a[0] * ms, a[1] * ms
+        speed = math_each(math.hypot, vx, vy)
+        over = np.flatnonzero(speed > ms)
+        if over.size:
+            vx[over] = vx[over] * ms / speed[over]
+            vy[over] = vy[over] * ms / speed[over]
+        return vx, vy
+
+    def _twist(
+        self, cos_h: np.ndarray, sin_h: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The robots' world velocity [m/s] and yaw rate [rad/s] during this step, from
+        their wheels and the cos and sin of their headings."""
+        wheels = self._wheels
+        steer = wheels[0::2]
+        trig = (self._sin_steer(steer), self._cos_steer(steer))
+        return batch_world_twist(self._robot, cos_h, sin_h, *wheels, steer_sin_cos=trig)
+
+    def _before_move(
+        self, idx: np.ndarray, velocity: tuple[np.ndarray, np.ndarray], dt: float
+    ) -> None:
+        """Hook before the obstacles of the copies ``idx`` move, given the robots' world
+        velocity (vx, vy) [m/s] this step: nothing here."""
+
+    def _physics(self, idx: np.ndarray, dt: float, twist: Twist, moves: Moves) -> Contacts:
+        """Step the worlds of the copies ``idx`` by ``dt`` [s] (World.step), the robots
+        at ``twist`` and the obstacles from ``moves[0]`` to ``moves[1]``: move the robots
+        (their pose arrays, in place) and return their contacts."""
+        pose = (self._x, self._y, self._heading)
+        wx, wy, w = twist
+        return self._worlds.step(idx.tolist(), dt, (wx, wy), w, *moves, pose)
+
+    def _reached(self, reached: np.ndarray) -> np.ndarray:
+        """Which copies reached their goal this step (VoGymEnv._update_route's answer),
+        given the goal test within ``goal_tolerance``: that test here."""
+        return reached
+
+    def _timeouts(self, active: np.ndarray, terminated: np.ndarray) -> np.ndarray | None:
+        """The copies that a time limit of the scenario's own truncates this step (their
+        outcome is "timeout"); None: no such limit."""
+        return None
+
+    def _more_info(
+        self, infos: dict[str, Any], active: np.ndarray, reached: np.ndarray, collided: np.ndarray
+    ) -> None:
+        """Add a scenario's own step info keys (with their ``_`` masks): none here."""
 
     def _move_obstacles(self, idx: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Advance the obstacles of every copy by ``dt`` (the closed forms on all rows, the
