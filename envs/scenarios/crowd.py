@@ -60,6 +60,7 @@ __all__ = [
     "crowdnav_case",
     "draw_people",
     "norms",
+    "reaches_goal",
     "segment_gaps",
 ]
 
@@ -242,6 +243,12 @@ def segment_gaps(
     return np.sqrt(cx * cx + cy * cy) - radii - robot_radius
 
 
+def reaches_goal(end: tuple[float, float], goal: Any, robot_radius: float) -> bool:
+    """CrowdNav's success test: the robot's position after the step ``end`` (x, y) [m]
+    lies within ``robot_radius`` [m] of ``goal`` (x, y) [m], by ``np.linalg.norm``."""
+    return bool(np.linalg.norm(np.array(end) - np.asarray(goal)) < robot_radius)
+
+
 class CrowdEnv(VoGymEnv):
     __doc__ = (__doc__ or "") + "\n\n" + (VoGymEnv.__doc__ or "")
     config_class: ClassVar[type[EnvConfig]] = CrowdConfig
@@ -382,8 +389,8 @@ class CrowdEnv(VoGymEnv):
         gaps = segment_gaps(rel, rel_v, cfg.dt, ep.radii, cfg.robot.radius)
         hit = np.flatnonzero(gaps < 0.0)
         self._min_gap = float(gaps.min()) if gaps.size else math.inf
-        end = np.array((ep.robot.x + vx * cfg.dt, ep.robot.y + vy * cfg.dt))
-        reaching = np.linalg.norm(end - np.asarray(ep.layout.goal)) < cfg.robot.radius
+        end = (ep.robot.x + vx * cfg.dt, ep.robot.y + vy * cfg.dt)
+        reaching = reaches_goal(end, ep.layout.goal, cfg.robot.radius)
         if ep.time >= cfg.time_limit - 1:
             self._event = "timeout"
         elif hit.size:
