@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 import vo_gym
 from envs.scenarios.crossing import CrossingEnv
 from envs.scenarios.crowd import CrowdEnv
-from envs.vector import VECTOR_IDS, VoGymVectorEnv, make_vector_env
+from envs.vector import VECTOR_IDS, CrowdBatchEnv, VoGymVectorEnv, make_vector_env
 from vo_gym.encoding import ObservationEncoder
 
 MODES = {"next-step": "NextStep", "same-step": "SameStep"}
@@ -59,6 +59,18 @@ def chase(obs: dict[str, np.ndarray], rng: np.random.Generator, n_act: int) -> n
     return a.astype(np.float32)
 
 
+def goal_or_chase(obs: dict[str, np.ndarray], rng: np.random.Generator, n_act: int) -> np.ndarray:
+    """Copies 0, 3, ... drive straight at their goal (so that some reach it), copies 1,
+    4, ... take :func:`chase`'s actions, and copies 2, 5, ... stand still (so that some
+    time out)."""
+    a = chase(obs, rng, n_act)
+    aim = obs["goal"] - obs["robot"][:, :2]
+    norm = np.maximum(np.hypot(aim[:, 0], aim[:, 1]), 1e-6)[:, None]
+    a[0::3, :2] = (aim / norm)[0::3]
+    a[2::3] = 0.0
+    return a.astype(np.float32)
+
+
 def run_both(
     env_id: str,
     n: int,
@@ -67,10 +79,13 @@ def run_both(
     steps: int,
     limit: int,
     action_seed: int,
+    policy: Any = chase,
+    options: dict[str, Any] | None = None,
     **overrides: Any,
 ) -> dict[str, int]:
-    """Step the native env and a SyncVectorEnv of gymnasium.make envs side by side,
-    asserting every output equal; return the outcomes seen."""
+    """Step the native env and a SyncVectorEnv of gymnasium.make envs side by side
+    (``policy(obs, rng, n_act)`` choosing the actions, ``options`` those of the first
+    reset), asserting every output equal; return the outcomes seen."""
     native = make_vector_env(env_id, n, limit, autoreset_mode=mode, **overrides)
     reference = gym.vector.SyncVectorEnv(
         [lambda: gym.make(env_id, max_episode_steps=limit, **overrides)] * n,
@@ -78,12 +93,12 @@ def run_both(
     )
     outcomes: dict[str, int] = {}
     try:
-        first = native.reset(seed=seed)
-        assert_same(first, reference.reset(seed=seed))
+        first = native.reset(seed=seed, options=options)
+        assert_same(first, reference.reset(seed=seed, options=options))
         obs = first[0]
         rng = np.random.default_rng(action_seed)
         for t in range(steps):
-            actions = chase(obs, rng, native.single_action_space.shape[0])
+            actions = policy(obs, rng, native.single_action_space.shape[0])
             got = native.step(actions)
             want = reference.step(actions)
             for name, x, y in zip(NAMES, got, want, strict=True):
@@ -101,7 +116,33 @@ def run_both(
     return outcomes
 
 
-@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+CROWD = "vo_gym/Crowd-v1"
+
+CROWD_SETTINGS = st.fixed_dictionaries(
+    {
+        "robot_model": st.sampled_from(["gbm", "holonomic"]),
+        "rules": st.sampled_from(["vo_gym", "crowdnav"]),
+        "people": st.sampled_from(["orca", "social_force"]),
+        "robot_visible": st.booleans(),
+        "scene": st.sampled_from(["circle_crossing", "square_crossing"]),
+        "time_limit": st.sampled_from([3.0, 25.0]),  # 3 s: timeouts within the run
+    }
+)
+"""Crowd-v1's own settings, drawn for its examples (both robot models, both rules)."""
+
+
+def crowd_overrides(variant: dict[str, Any], crowd: dict[str, Any]) -> dict[str, Any]:
+    """The overrides of a Crowd-v1 example: the variant's and the crowd's settings (a
+    holonomic robot takes velocity actions only; 3 obstacle slots hold 3 people)."""
+    overrides = {**variant, **crowd}
+    if crowd["robot_model"] == "holonomic":
+        overrides.pop("action_mode", None)
+    if overrides.get("max_obstacles") == 3:
+        overrides["n_people"] = 3
+    return overrides
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     env_id=st.sampled_from(sorted(VECTOR_IDS)),
     n=st.integers(1, 4),
@@ -110,9 +151,17 @@ def run_both(
     action_seed=st.integers(0, 2**31 - 1),
     limit=st.integers(5, 40),
     variant=st.sampled_from(["plain", "noisy", "short-range", "twist", "wheels", "substeps"]),
+    crowd=CROWD_SETTINGS,
 )
 def test_same_episodes_as_gymnasium_make(
-    env_id: str, n: int, mode: str, seed: int, action_seed: int, limit: int, variant: str
+    env_id: str,
+    n: int,
+    mode: str,
+    seed: int,
+    action_seed: int,
+    limit: int,
+    variant: str,
+    crowd: dict[str, Any],
 ) -> None:
     overrides: dict[str, Any] = {
         "plain": {},
@@ -122,6 +171,8 @@ def test_same_episodes_as_gymnasium_make(
         "wheels": {"action_mode": "wheels"},
         "substeps": {"physics_substeps": 3},
     }[variant]
+    if env_id == CROWD:
+        overrides = crowd_overrides(overrides, crowd)
     run_both(env_id, n, mode, seed, 50, limit, action_seed, **overrides)
 
 
@@ -131,6 +182,43 @@ def test_same_episodes_through_collisions_successes_and_timeouts(env_id: str) ->
     outcomes = run_both(env_id, 6, "next-step", 11, 300, 60, 3)
     assert outcomes.get("collision", 0) >= 5, outcomes
     assert outcomes.get("timeout", 0) >= 1, outcomes
+
+
+@pytest.mark.parametrize("rules", ["vo_gym", "crowdnav"])
+@pytest.mark.parametrize("robot_model", ["gbm", "holonomic"])
+def test_crowd_episodes_through_collisions_successes_and_timeouts(
+    robot_model: str, rules: str
+) -> None:
+    # robots heading home, chasing people or standing still among people who see
+    # them: contacts with people (pymunk's or CrowdNav's segment test), goals reached,
+    # and the crowd's own 9 s time limit
+    kwargs = {"robot_model": robot_model, "rules": rules, "time_limit": 9.0, "robot_visible": True}
+    outcomes = run_both(CROWD, 6, "same-step", 2, 250, 100, 5, goal_or_chase, **kwargs)
+    assert outcomes.get("collision", 0) >= 3, outcomes
+    assert outcomes.get("success", 0) >= 1, outcomes
+    assert outcomes.get("timeout", 0) >= 1, outcomes
+
+
+@pytest.mark.parametrize("mode", sorted(MODES))
+def test_crowd_test_cases_and_per_episode_rules_are_the_same(mode: str) -> None:
+    # CrowdNav's test case 3 for every copy, and the rules and robot model as reset
+    # options for that first episode only (the autoresets return to the make config)
+    options = {"case": 3, "rules": "crowdnav", "robot_model": "holonomic"}
+    run_both(CROWD, 3, mode, 0, 60, 30, 7, goal_or_chase, options, robot_visible=True)
+
+
+def test_crowd_vector_env_reports_min_gap_and_danger() -> None:
+    # still robots that the people do not see, passed by within 0.5 m
+    envs = make_vector_env(CROWD, 4, discomfort_dist=0.5)
+    _, info = envs.reset(seed=1)
+    assert info["_min_gap"].all() and not info["danger"].any()
+    dangers = 0
+    for _ in range(60):
+        *_, info = envs.step(np.zeros((4, 2), np.float32))
+        assert info["_danger"].all() and info["min_gap"].dtype == np.float64
+        dangers += int(info["danger"].sum())
+    assert dangers >= 1
+    envs.close()
 
 
 def test_goal_reaching_episodes_are_the_same() -> None:
@@ -199,7 +287,6 @@ NO_VECTOR_ENV = (
     "vo_gym/Replay-v1",
     "vo_gym/HighwayPaper-v0",
     "vo_gym/SharpTurn-v0",
-    "vo_gym/Crowd-v1",
 )
 
 
@@ -229,6 +316,33 @@ def test_vector_ids_agree() -> None:
 def test_a_scenario_with_its_own_step_is_refused() -> None:
     with pytest.raises(ValueError, match="CrowdEnv changes VoGymEnv's step"):
         VoGymVectorEnv(CrowdEnv, 2)
+    with pytest.raises(ValueError, match=r"env_class must be CrowdEnv .* got CrossingEnv"):
+        CrowdBatchEnv(CrossingEnv, 2)
+
+    class OwnGap(CrowdEnv):
+        def _people_gap(self) -> float:
+            return 0.0
+
+    with pytest.raises(ValueError, match=r"OwnGap changes CrowdEnv's step \(_people_gap\)"):
+        CrowdBatchEnv(OwnGap, 2)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"robot_model": "wheeled"}, "robot_model"),
+        ({"people": "boids"}, "people"),
+        ({"robot_model": "holonomic", "action_mode": "twist"}, "action_mode must be 'velocity'"),
+        ({"n_people": 30}, r"n_people \(30\) must not exceed max_obstacles"),
+    ],
+)
+def test_crowd_vector_env_refuses_what_the_single_env_refuses(
+    kwargs: dict[str, Any], match: str
+) -> None:
+    with pytest.raises(ValueError, match=match):
+        gym.make(CROWD, **kwargs)
+    with pytest.raises(ValueError, match=match):
+        gym.make_vec(CROWD, 2, vectorization_mode="vector_entry_point", **kwargs)
 
 
 @pytest.mark.parametrize(

@@ -73,6 +73,7 @@ VECTOR_ENTRY_POINTS: dict[str, str] = {
     "vo_gym/Crossing-v1": "envs.vector:CrossingVectorEnv",
     "vo_gym/Irregular-v1": "envs.vector:IrregularVectorEnv",
     "vo_gym/HighwayRamp-v1": "envs.vector:HighwayRampVectorEnv",
+    "vo_gym/Crowd-v1": "envs.vector:CrowdVectorEnv",
 }
 VECTOR_IDS: tuple[str, ...] = tuple(VECTOR_ENTRY_POINTS)
 

@@ -47,10 +47,12 @@ copy's row at once) and :mod:`envs.vector.registered` (:data:`VECTOR_IDS`,
 ``envs.vector``.
 """
 
+from envs.vector.crowd import CrowdBatchEnv
 from envs.vector.env import CopyView, VoGymVectorEnv
 from envs.vector.registered import (
     VECTOR_IDS,
     CrossingVectorEnv,
+    CrowdVectorEnv,
     HighwayRampVectorEnv,
     IrregularVectorEnv,
     SCurveVectorEnv,
@@ -61,6 +63,8 @@ __all__ = [
     "VECTOR_IDS",
     "CopyView",
     "CrossingVectorEnv",
+    "CrowdBatchEnv",
+    "CrowdVectorEnv",
     "HighwayRampVectorEnv",
     "IrregularVectorEnv",
     "SCurveVectorEnv",

@@ -1,6 +1,7 @@
 """The registered ids' native vector envs: :data:`VECTOR_IDS`, :func:`make_vector_env`
 and one :class:`envs.vector.VoGymVectorEnv` subclass per id, the vector entry points
-that :mod:`vo_gym` registers (``envs.vector:SCurveVectorEnv`` and the others).
+that :mod:`vo_gym` registers (``envs.vector:SCurveVectorEnv`` and the others;
+``envs.vector:CrowdVectorEnv`` is a :class:`envs.vector.crowd.CrowdBatchEnv`).
 """
 
 from __future__ import annotations
@@ -8,11 +9,13 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import vo_gym
+from envs.vector.crowd import CrowdBatchEnv
 from envs.vector.env import VoGymVectorEnv
 
 __all__ = [
     "VECTOR_IDS",
     "CrossingVectorEnv",
+    "CrowdVectorEnv",
     "HighwayRampVectorEnv",
     "IrregularVectorEnv",
     "SCurveVectorEnv",
@@ -93,7 +96,20 @@ class HighwayRampVectorEnv(_RegisteredVectorEnv):
     env_id = "vo_gym/HighwayRamp-v1"
 
 
+class CrowdVectorEnv(_RegisteredVectorEnv, CrowdBatchEnv):
+    """``vo_gym/Crowd-v1``'s native vector env (its vector entry point): the robots
+    batched, each copy's people its single env's (:class:`envs.vector.crowd.CrowdBatchEnv`)."""
+
+    env_id = "vo_gym/Crowd-v1"
+
+
 _ENTRY_POINTS: dict[str, type[_RegisteredVectorEnv]] = {
     cls.env_id: cls
-    for cls in (SCurveVectorEnv, CrossingVectorEnv, IrregularVectorEnv, HighwayRampVectorEnv)
+    for cls in (
+        SCurveVectorEnv,
+        CrossingVectorEnv,
+        IrregularVectorEnv,
+        HighwayRampVectorEnv,
+        CrowdVectorEnv,
+    )
 }
