@@ -71,10 +71,18 @@ def test_make_vec_gives_the_native_env_with_syncs_episodes(env_id: str) -> None:
     builds) and steps the same episodes as gymnasium's SyncVectorEnv, through its
     next-step autoreset (a 30-step limit, so every copy truncates and restarts)."""
     n, limit = 3, 30
+    # Crowd-v1's default ORCA people need pyrvo (the [crowd] extra, not in the RLlib venv)
+    kwargs = {"people": "social_force"} if env_id == "vo_gym/Crowd-v1" else {}
     native = gym.make_vec(
-        env_id, num_envs=n, vectorization_mode="vector_entry_point", max_episode_steps=limit
+        env_id,
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        max_episode_steps=limit,
+        **kwargs,
     )
-    sync = gym.make_vec(env_id, num_envs=n, vectorization_mode="sync", max_episode_steps=limit)
+    sync = gym.make_vec(
+        env_id, num_envs=n, vectorization_mode="sync", max_episode_steps=limit, **kwargs
+    )
     assert isinstance(native.unwrapped, VoGymVectorEnv)
     rng = np.random.default_rng(3)
     try:

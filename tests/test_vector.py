@@ -470,16 +470,17 @@ def test_planners_on_a_batch_give_the_serial_records(name: str) -> None:
     assert len(outcomes) >= 1
 
 
-def test_evaluate_on_the_native_vector_env_gives_the_serial_records() -> None:
+@pytest.mark.parametrize("env_id", ["vo_gym/SCurve-v1", CROWD])
+def test_evaluate_on_the_native_vector_env_gives_the_serial_records(env_id: str) -> None:
     from vo_gym.evaluation.runner import evaluate
 
     kwargs = {"episodes": 4, "seed": 3, "progress": False, "max_steps": 60}
-    batch = evaluate("vo", "vo_gym/SCurve-v1", vector_envs=3, **kwargs)
-    serial = evaluate("vo", "vo_gym/SCurve-v1", **kwargs)
+    batch = evaluate("vo", env_id, vector_envs=3, **kwargs)
+    serial = evaluate("vo", env_id, **kwargs)
     assert [r.seed for r in batch.records] == [3, 4, 5, 6]
     assert all(_same_record(a, b) for a, b in zip(batch.records, serial.records, strict=True))
     with pytest.raises(ValueError, match="vector_envs needs an env id"):
-        evaluate("vo", "vo_gym/SCurve-v1", vector_envs=2, n_jobs=2, **kwargs)
+        evaluate("vo", env_id, vector_envs=2, n_jobs=2, **kwargs)
 
 
 @pytest.mark.parametrize("env_id", NO_VECTOR_ENV)
