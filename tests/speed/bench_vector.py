@@ -1,7 +1,7 @@
 """The native vector env's throughput beside SyncVectorEnv and the single env, and PPO on it.
 
 Run: python tests/speed/bench_vector.py [--steps S] [--rounds R] [--quick]
-     [--no-training] [--ppo-steps P] [--out DIR]
+     [--no-training] [--ppo-steps P] [--crowd] [--out DIR]
 
 Throughput: ``vo_gym/Crossing-v1`` with 10 constant-velocity obstacles
 (``n_obstacles_range=(10, 10)``), the robots standing still so that no episode ends:
@@ -26,6 +26,15 @@ costs nothing (the free env of ``bench_training.py``) in a DummyVecEnv, (b) the 
 env of ``vo_gym/Crossing-v1`` (the default scene) in a DummyVecEnv and (c) the same on the
 native env (:class:`vo_gym.rl.native.NativeVecEnv`); the ratios to (a) are printed.
 
+``--crowd``: only ``vo_gym/Crowd-v1``'s throughput (:class:`envs.vector.CrowdVectorEnv`):
+5 ORCA people who see the robots (``robot_visible=True``, so that the still robots are
+not walked into and no episode ends; ``time_limit`` 10^6 s), env steps/s of the native
+env and of SyncVectorEnv for N = 1, 16 and 64 and of one ``gymnasium.make`` env, the
+people's floor at N = 64 (each copy's own people model stepped alone: ``see_robot`` and
+``step``, its RVO2 simulator's calls included) as a share of the native step, and the
+default scene (people who do not see the robot) at N = 64 with seeded random actions, so
+that episodes end and reset.
+
 ``--spaces``: the choice of one pymunk space per copy, measured: the floor's bodies of
 ``bench_env.py`` (a sensor robot and 10 kinematic discs) for 64 copies, stepped as 64
 spaces (one ``Space.step`` each) or as 2 shared spaces of 32 copies told apart by
@@ -36,9 +45,9 @@ Rates are per CPU second of this thread (``time.thread_time``, which waiting for
 does not inflate); ``--wall`` uses wall-clock time instead. The machine may be shared:
 the load average before and after is printed (and recorded).
 
-``--out DIR`` also writes the figures to ``DIR/vector.json`` and appends the run's
-command, date and commit to ``DIR/provenance.json`` (the committed run is
-``docs/results/vector/``).
+``--out DIR`` also writes the figures to ``DIR/vector.json`` (``DIR/vector_crowd.json``
+with ``--crowd``) and appends the run's command, date and commit to
+``DIR/provenance.json`` (the committed run is ``docs/results/vector/``).
 """
 
 from __future__ import annotations
@@ -70,6 +79,11 @@ SIZES = (1, 4, 16, 64, 256)
 NEVER = 10**9  # max_episode_steps: no truncation within a benchmark
 
 
+CROWD_ID = "vo_gym/Crowd-v1"
+CROWD_SCENE = {"robot_visible": True, "time_limit": 1.0e6}
+CROWD_SIZES = (1, 16, 64)
+
+
 def _stepping(envs: Any, n: int) -> Callable[[int], None]:
     """A function stepping vector env ``envs`` of ``n`` copies k times with the robots
     still, after a reset (seed 0) and 20 warm-up steps."""
@@ -85,9 +99,11 @@ def _stepping(envs: Any, n: int) -> Callable[[int], None]:
     return run
 
 
-def native_loop(n: int) -> Callable[[int], None]:
+def native_loop(
+    n: int, env_id: str = ENV_ID, scene: dict[str, Any] = SCENE
+) -> Callable[[int], None]:
     """A function stepping the native vector env of ``n`` copies (robots still) k times."""
-    envs = make_vector_env(ENV_ID, n, NEVER, **SCENE)
+    envs = make_vector_env(env_id, n, NEVER, **scene)
     run = _stepping(envs, n)
     run.envs = envs  # type: ignore[attr-defined]  (floor_loop reads its worlds)
     return run
@@ -114,21 +130,23 @@ def floor_loop(native: Callable[[int], None]) -> Callable[[int], None]:
     return run
 
 
-def sync_loop(n: int) -> Callable[[int], None]:
+def sync_loop(n: int, env_id: str = ENV_ID, scene: dict[str, Any] = SCENE) -> Callable[[int], None]:
     """The same for ``gymnasium.vector.SyncVectorEnv`` of ``n`` ``gymnasium.make`` envs."""
     envs = gym.vector.SyncVectorEnv(
-        [lambda: gym.make(ENV_ID, max_episode_steps=NEVER, **SCENE)] * n
+        [lambda: gym.make(env_id, max_episode_steps=NEVER, **scene)] * n
     )
     return _stepping(envs, n)
 
 
-def driving_loops(n: int) -> dict[str, Callable[[int], None]]:
+def driving_loops(
+    n: int, env_id: str = ENV_ID, scene: dict[str, Any] = SCENE
+) -> dict[str, Callable[[int], None]]:
     """Loops of ``n`` copies driven by the same seeded random actions in [-1, 1] (so that
     episodes end and reset, as in training): the native env, SyncVectorEnv, and one
     ``gymnasium.make`` env taking copy 0's actions."""
-    native = make_vector_env(ENV_ID, n, **SCENE)
-    sync = gym.vector.SyncVectorEnv([lambda: gym.make(ENV_ID, **SCENE)] * n)
-    single = gym.make(ENV_ID, **SCENE)
+    native = make_vector_env(env_id, n, **scene)
+    sync = gym.vector.SyncVectorEnv([lambda: gym.make(env_id, **scene)] * n)
+    single = gym.make(env_id, **scene)
     actions = np.random.default_rng(0).uniform(-1, 1, (4096, n, 2)).astype(np.float32)
     native.reset(seed=0)
     sync.reset(seed=0)
@@ -163,55 +181,88 @@ def rate(run: Callable[[int], None], copies: int, steps: int, clock: Clock) -> f
     return copies * k / (clock.now() - t)
 
 
-def throughput(steps: int, rounds: int, clock: Clock) -> dict[str, Any]:
-    """Print the throughput table (see the module docstring); return its figures."""
-    single = env_loop(ENV_ID, False, **SCENE)
-    natives = {n: native_loop(n) for n in SIZES}
-    syncs = {n: sync_loop(n) for n in SIZES}
-    floor = floor_loop(natives[64])
-    driving = driving_loops(64)
-    rates: dict[str, list[float]] = {}
+def _medians(
+    loops: dict[str, tuple[Callable[[int], None], int]], rounds: int, steps: int, clock: Clock
+) -> dict[str, float]:
+    """The median env steps/s of each named (loop, copies) over ``rounds`` rounds, each
+    round running every loop in turn."""
+    rates: dict[str, list[float]] = {name: [] for name in loops}
     for _ in range(rounds):
-        rates.setdefault("single", []).append(rate(single, 1, steps, clock))
-        for n in SIZES:
-            rates.setdefault(f"native {n}", []).append(rate(natives[n], n, steps, clock))
-            rates.setdefault(f"sync {n}", []).append(rate(syncs[n], n, steps, clock))
-        rates.setdefault("floor 64", []).append(rate(floor, 64, steps, clock))
-        for name, loop in driving.items():
-            copies = 1 if name == "single" else 64
-            rates.setdefault(f"driving {name}", []).append(rate(loop, copies, steps, clock))
-    med = {key: statistics.median(values) for key, values in rates.items()}
+        for name, (loop, copies) in loops.items():
+            rates[name].append(rate(loop, copies, steps, clock))
+    return {key: statistics.median(values) for key, values in rates.items()}
+
+
+def _curve(med: dict[str, float], sizes: tuple[int, ...]) -> list[dict[str, float]]:
+    """Print the single env's rate and the native and sync rates per N; return the rows."""
     one = med["single"]
-    print(f"{ENV_ID}, 10 obstacles, robots still: env steps/s, medians of {rounds} rounds")
     print(f"single gymnasium.make env: {one:,.0f}")
     print(f"{'N':>4} {'native':>10} {'sync':>10} {'native/single':>14} {'native/sync':>12}")
     rows = []
-    for n in SIZES:
+    for n in sizes:
         nat, syn = med[f"native {n}"], med[f"sync {n}"]
         print(f"{n:>4} {nat:>10,.0f} {syn:>10,.0f} {nat / one:>14.2f} {nat / syn:>12.2f}")
         rows.append(
             {"n": n, "native": nat, "sync": syn, "native_per_single": nat / one,
              "native_per_sync": nat / syn}
         )  # fmt: skip
-    floor_rate = med["floor 64"]
+    return rows
+
+
+def _floor(med: dict[str, float], key: str, what: str) -> tuple[float, float]:
+    """Print the rate of the floor loop ``key`` at N = 64, against the single env and as
+    a share of the native step; return (rate, share)."""
+    floor_rate = med[key]
     share = med["native 64"] / floor_rate
     print(
-        f"floor at N=64 (the copies' Chipmunk calls alone): {floor_rate:,.0f} env steps/s "
-        f"= {floor_rate / one:.2f} x single; {100 * share:.0f}% of the native step"
+        f"{what}: {floor_rate:,.0f} env steps/s = {floor_rate / med['single']:.2f} x single; "
+        f"{100 * share:.0f}% of the native step"
     )
-    drive = {name: med[f"driving {name}"] for name in driving}
+    return floor_rate, share
+
+
+def _driving(med: dict[str, float], label: str) -> dict[str, float]:
+    """Print the random-action rates at N = 64 (``driving`` loops); return them."""
+    drive = {name: med[f"driving {name}"] for name in ("native", "sync", "single")}
     print(
-        f"random actions (episodes end and reset), N=64: native {drive['native']:,.0f}, "
-        f"sync {drive['sync']:,.0f}, single env {drive['single']:,.0f}; native/single "
-        f"{drive['native'] / drive['single']:.2f}, native/sync "
-        f"{drive['native'] / drive['sync']:.2f}"
+        f"{label}random actions (episodes end and reset), N=64: native "
+        f"{drive['native']:,.0f}, sync {drive['sync']:,.0f}, single env "
+        f"{drive['single']:,.0f}; native/single {drive['native'] / drive['single']:.2f}, "
+        f"native/sync {drive['native'] / drive['sync']:.2f}"
     )
     return {
-        "driving_64": {
-            **drive,
-            "native_per_single": drive["native"] / drive["single"],
-            "native_per_sync": drive["native"] / drive["sync"],
-        },
+        **drive,
+        "native_per_single": drive["native"] / drive["single"],
+        "native_per_sync": drive["native"] / drive["sync"],
+    }
+
+
+def _loops(
+    env_id: str, scene: dict[str, Any], sizes: tuple[int, ...], driving_scene: dict[str, Any]
+) -> dict[str, tuple[Callable[[int], None], int]]:
+    """The single env's, native and sync loops per N and the driving loops at N = 64."""
+    loops: dict[str, tuple[Callable[[int], None], int]] = {
+        "single": (env_loop(env_id, False, **scene), 1)
+    }
+    for n in sizes:
+        loops[f"native {n}"] = (native_loop(n, env_id, scene), n)
+        loops[f"sync {n}"] = (sync_loop(n, env_id, scene), n)
+    for name, loop in driving_loops(64, env_id, driving_scene).items():
+        loops[f"driving {name}"] = (loop, 1 if name == "single" else 64)
+    return loops
+
+
+def throughput(steps: int, rounds: int, clock: Clock) -> dict[str, Any]:
+    """Print the throughput table (see the module docstring); return its figures."""
+    loops = _loops(ENV_ID, SCENE, SIZES, SCENE)
+    loops["floor 64"] = (floor_loop(loops["native 64"][0]), 64)
+    med = _medians(loops, rounds, steps, clock)
+    one = med["single"]
+    print(f"{ENV_ID}, 10 obstacles, robots still: env steps/s, medians of {rounds} rounds")
+    rows = _curve(med, SIZES)
+    floor_rate, share = _floor(med, "floor 64", "floor at N=64 (the copies' Chipmunk calls alone)")
+    return {
+        "driving_64": _driving(med, ""),
         "env_id": ENV_ID,
         "scene": {"n_obstacles_range": list(SCENE["n_obstacles_range"])},
         "rounds": rounds,
@@ -219,6 +270,51 @@ def throughput(steps: int, rounds: int, clock: Clock) -> dict[str, Any]:
         "single": one,
         "rows": rows,
         "floor_64": {"chipmunk": floor_rate, "per_single": floor_rate / one, "share": share},
+    }
+
+
+def people_loop(n: int) -> Callable[[int], None]:
+    """A function making k times only the people's part of one step of a native
+    Crowd-v1 env of ``n`` copies: each copy's ``see_robot`` and people ``step`` (the
+    single env's motion model and its own RVO2 simulator)."""
+    envs = make_vector_env(CROWD_ID, n, NEVER, **CROWD_SCENE)
+    envs.reset(seed=0)
+    dt = envs.config.dt
+    radius = envs.config.robot.radius
+    people = [env._episode.motion for env in envs.envs]
+
+    def run(k: int) -> None:
+        for _ in range(k):
+            for motion in people:
+                motion.see_robot((0.0, -4.0), (0.0, 0.0), radius)
+                motion.step(dt)
+
+    return run
+
+
+def crowd_throughput(steps: int, rounds: int, clock: Clock) -> dict[str, Any]:
+    """Print Crowd-v1's throughput table (``--crowd``, see the module docstring); return
+    its figures."""
+    loops = _loops(CROWD_ID, CROWD_SCENE, CROWD_SIZES, {})
+    loops["people 64"] = (people_loop(64), 64)
+    med = _medians(loops, rounds, steps, clock)
+    one = med["single"]
+    print(
+        f"{CROWD_ID}, 5 ORCA people who see the robots, robots still: env steps/s, "
+        f"medians of {rounds} rounds"
+    )
+    rows = _curve(med, CROWD_SIZES)
+    what = "people's floor at N=64 (each copy's people model alone, RVO2 included)"
+    people_rate, share = _floor(med, "people 64", what)
+    return {
+        "env_id": CROWD_ID,
+        "scene": dict(CROWD_SCENE),
+        "rounds": rounds,
+        "steps_per_loop": steps,
+        "single": one,
+        "rows": rows,
+        "people_64": {"people": people_rate, "per_single": people_rate / one, "share": share},
+        "driving_64": _driving(med, "default scene (people who do not see the robot), "),
     }
 
 
@@ -321,6 +417,7 @@ def main() -> None:
     parser.add_argument("--ppo-steps", type=int, default=16384)
     parser.add_argument("--repeat", type=int, default=3, help="rounds of the PPO runs")
     parser.add_argument("--spaces", action="store_true", help="only the pymunk spaces choice")
+    parser.add_argument("--crowd", action="store_true", help="only Crowd-v1's throughput")
     parser.add_argument("--out", type=Path, help="write DIR/vector.json and DIR/provenance.json")
     args = parser.parse_args()
     logging.basicConfig(level=logging.WARNING)
@@ -333,20 +430,29 @@ def main() -> None:
         print(f"load after: {os.getloadavg()[0]:.2f}")
         return
     load_before = os.getloadavg()[0]
-    result: dict[str, Any] = {"throughput": throughput(args.steps, args.rounds, clock)}
-    if not args.no_training:
-        result["training"] = training(args.ppo_steps, args.repeat, clock)
+    name = "vector_crowd.json" if args.crowd else "vector.json"
+    if args.crowd:
+        result: dict[str, Any] = {"crowd": crowd_throughput(args.steps, args.rounds, clock)}
+    else:
+        result = {"throughput": throughput(args.steps, args.rounds, clock)}
+        if not args.no_training:
+            result["training"] = training(args.ppo_steps, args.repeat, clock)
     load_after = os.getloadavg()[0]
     print(f"load after: {load_after:.2f}")
     if args.out is not None:
-        write_result(args.out, result, load_before, load_after, args.wall)
+        write_result(args.out, result, load_before, load_after, args.wall, name)
 
 
 def write_result(
-    out: Path, result: dict[str, Any], load_before: float, load_after: float, wall: bool
+    out: Path,
+    result: dict[str, Any],
+    load_before: float,
+    load_after: float,
+    wall: bool,
+    name: str = "vector.json",
 ) -> None:
-    """Write ``out/vector.json`` (the figures, the machine and its load) and append the
-    run to ``out/provenance.json``."""
+    """Write ``out/name`` (the figures, the machine and its load) and append the run to
+    ``out/provenance.json``."""
     from vo_gym.evaluation.provenance import provenance, write_provenance
 
     out.mkdir(parents=True, exist_ok=True)
@@ -358,9 +464,9 @@ def write_result(
         "clock": "wall" if wall else "thread CPU time",
         **result,
     }
-    (out / "vector.json").write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")
+    (out / name).write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")
     write_provenance(out, record["command"], load_average=record["load_average"])
-    print(f"wrote {out / 'vector.json'}")
+    print(f"wrote {out / name}")
 
 
 if __name__ == "__main__":
