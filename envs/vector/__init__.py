@@ -42,7 +42,9 @@ radians).
 The package's modules: :mod:`envs.vector.env` (the :class:`VoGymVectorEnv` class, its
 gymnasium API, autoreset and reset of one copy, :class:`CopyView`),
 :mod:`envs.vector.stepping` (the batched step: the single env's step pieces on every
-copy's row at once) and :mod:`envs.vector.registered` (:data:`VECTOR_IDS`,
+copy's row at once), :mod:`envs.vector.crowd` (:class:`CrowdBatchEnv`, Crowd-v1's: the
+pieces its single env overrides, with each copy's people stepped by its single env's
+own model) and :mod:`envs.vector.registered` (:data:`VECTOR_IDS`,
 :func:`make_vector_env` and the registered ids' vector entry points). Import from
 ``envs.vector``.
 """
