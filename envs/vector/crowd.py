@@ -23,6 +23,7 @@ import math
 from typing import Any
 
 import numpy as np
+from gymnasium.vector import AutoresetMode
 
 from envs.base import VoGymEnv
 from envs.motion.crowd import CrowdMotion
@@ -69,9 +70,13 @@ class CrowdBatchEnv(VoGymVectorEnv):
         env_class: type[VoGymEnv] = CrowdEnv,
         num_envs: int = 1,
         max_episode_steps: int | None = None,
-        **kwargs: Any,
+        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+        render_mode: str | None = None,
+        **overrides: Any,
     ) -> None:
-        super().__init__(env_class, num_envs, max_episode_steps, **kwargs)
+        super().__init__(
+            env_class, num_envs, max_episode_steps, autoreset_mode, render_mode, **overrides
+        )
         self._crowd_state(self.num_envs)
 
     def _crowd_state(self, n: int) -> None:
