@@ -42,15 +42,19 @@ radians).
 The package's modules: :mod:`envs.vector.env` (the :class:`VoGymVectorEnv` class, its
 gymnasium API, autoreset and reset of one copy, :class:`CopyView`),
 :mod:`envs.vector.stepping` (the batched step: the single env's step pieces on every
-copy's row at once) and :mod:`envs.vector.registered` (:data:`VECTOR_IDS`,
+copy's row at once), :mod:`envs.vector.crowd` (:class:`CrowdBatchEnv`, Crowd-v1's: the
+pieces its single env overrides, with each copy's people stepped by its single env's
+own model) and :mod:`envs.vector.registered` (:data:`VECTOR_IDS`,
 :func:`make_vector_env` and the registered ids' vector entry points). Import from
 ``envs.vector``.
 """
 
+from envs.vector.crowd import CrowdBatchEnv
 from envs.vector.env import CopyView, VoGymVectorEnv
 from envs.vector.registered import (
     VECTOR_IDS,
     CrossingVectorEnv,
+    CrowdVectorEnv,
     HighwayRampVectorEnv,
     IrregularVectorEnv,
     SCurveVectorEnv,
@@ -61,6 +65,8 @@ __all__ = [
     "VECTOR_IDS",
     "CopyView",
     "CrossingVectorEnv",
+    "CrowdBatchEnv",
+    "CrowdVectorEnv",
     "HighwayRampVectorEnv",
     "IrregularVectorEnv",
     "SCurveVectorEnv",
