@@ -30,9 +30,24 @@ from envs.world import World
 from vo_gym.gbm import GBMState, WheelController
 from vo_gym.interface import ACTION_SIZES, ROBOT_FIELDS, ControlSpec, unit_to_velocity
 
-__all__ = ["Layout", "VoGymEnv"]
+__all__ = ["STEP_PIECES", "Layout", "VoGymEnv"]
 
 logger = logging.getLogger(__name__)
+
+STEP_PIECES = (
+    "step",
+    "_apply_action",
+    "_move",
+    "_update_route",
+    "_observe",
+    "_reward_terms",
+    "_is_terminated",
+    "_info",
+    "_clearance",
+)
+"""The methods of :class:`VoGymEnv`'s step: what the native vector env repeats in batch
+(a subclass that overrides one has no native vector env) and what the mutation study
+mutates in this module."""
 
 # Bound on every coordinate in the observation space [m, m/s, rad, rad/s]. A layout
 # (arena, start, goal, waypoints, static shapes) must lie within it; what moves (the

@@ -25,10 +25,10 @@ from typing import Any
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
-from envs.base import VoGymEnv
+from envs.base import STEP_PIECES, VoGymEnv
 from envs.motion.crowd import CrowdMotion
 from envs.scenarios.crowd import CrowdEnv, reaches_goal, segment_gaps
-from envs.vector.env import STEP_PIECES, VoGymVectorEnv
+from envs.vector.env import VoGymVectorEnv
 from envs.vector.stepping import Contacts, Moves, Twist
 
 __all__ = ["CrowdBatchEnv"]

@@ -16,7 +16,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from envs.base import VoGymEnv
+from envs.base import STEP_PIECES, VoGymEnv
 from envs.episode import step_time
 from envs.motion.kinematic import ConstantVelocity
 from envs.motion.scurve import SCurve
@@ -39,20 +39,6 @@ _AUTORESET_MODES = {
 def _remainder(x: float, divisor: float) -> float:
     """``math.remainder(x, divisor)``."""
     return math.remainder(x, divisor)
-
-
-STEP_PIECES = (
-    "step",
-    "_apply_action",
-    "_move",
-    "_update_route",
-    "_observe",
-    "_reward_terms",
-    "_is_terminated",
-    "_info",
-    "_clearance",
-)
-"""The methods of :class:`VoGymEnv`'s step that the batch repeats."""
 
 
 def _has_base_step(cls: type[VoGymEnv]) -> bool:

@@ -30,6 +30,8 @@ from dataclasses import dataclass
 from fnmatch import fnmatch
 from pathlib import Path
 
+from envs.base import STEP_PIECES  # the step methods, as the vector env names them
+
 ROOT = Path(__file__).resolve().parents[2]
 COPIED = ("vo_gym", "envs", "planners", "tests", "pyproject.toml")
 
@@ -93,17 +95,7 @@ MODULES: dict[str, tuple[str, ...]] = {
 # mutated whole. The rest of these modules (space and config building, solver options,
 # rendering) is not the behaviour the mutation table is about.
 FUNCTIONS: dict[str, tuple[str, ...]] = {
-    "envs/base.py": (
-        "step",
-        "_apply_action",
-        "_move",
-        "_update_route",
-        "_observe",
-        "_reward_terms",
-        "_is_terminated",
-        "_info",
-        "_clearance",
-    ),
+    "envs/base.py": STEP_PIECES,
     "planners/vo/planner.py": ("_limit_speed", "_closest_reachable", "reachable_velocities"),
     "planners/vo_mpc/planner.py": ("_fallback", "_solve", "_attempt"),
     "planners/vo_mpc/solver.py": ("solve", "_slack_bound_duals"),
