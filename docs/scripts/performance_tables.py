@@ -13,31 +13,19 @@ from the result file of :data:`BLOCKS` (written by the benchmark's ``--out``)::
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import sys
 from pathlib import Path
-from types import ModuleType
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 PAGE = ROOT / "docs" / "performance.md"
 
 
-def _load(name: str) -> ModuleType:
-    """``<name>.py`` beside this script (``docs/scripts`` is not a package)."""
-    key = f"vo_gym_docs_{name}"
-    if key in sys.modules:
-        return sys.modules[key]
-    spec = importlib.util.spec_from_file_location(key, HERE / f"{name}.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[key] = module
-    spec.loader.exec_module(module)
-    return module
+sys.path.insert(0, str(HERE))  # docs/scripts is not a package
+from readme_results import load_sibling  # noqa: E402
 
-
-results = _load("results")
-crowd_tables = _load("crowd_tables")
+results = load_sibling("results")
+crowd_tables = load_sibling("crowd_tables")
 
 BLOCKS: dict[str, str] = {
     "latency": "latency",

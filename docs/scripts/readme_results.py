@@ -34,7 +34,7 @@ README = ROOT / "README.md"
 log = logging.getLogger("readme_results")
 
 
-def _load(name: str) -> ModuleType:
+def load_sibling(name: str) -> ModuleType:
     """``<name>.py`` beside this script (``docs/scripts`` is not a package)."""
     key = f"vo_gym_docs_{name}"
     if key in sys.modules:
@@ -47,7 +47,7 @@ def _load(name: str) -> ModuleType:
     return module
 
 
-results = _load("results")
+results = load_sibling("results")
 
 
 def first_sentence(doc: str | None) -> str:
