@@ -9,11 +9,10 @@ nothing beyond the core and pytest.
 
 from __future__ import annotations
 
-from typing import Any
-
 import gymnasium as gym
 import numpy as np
 import pytest
+from _same import assert_same
 from gymnasium.utils.env_checker import check_env
 
 import planners
@@ -29,29 +28,6 @@ MODES = {
 
 def _version(text: str) -> tuple[int, ...]:
     return tuple(int(part) for part in text.split(".")[:2])
-
-
-def _same(a: Any, b: Any, path: str = "") -> None:
-    """Equal structure and values, exactly (dicts key by key, object arrays row by row)."""
-    if isinstance(a, dict):
-        assert isinstance(b, dict) and set(a) == set(b), (path, sorted(a), sorted(b))
-        for key in a:
-            _same(a[key], b[key], f"{path}/{key}")
-        return
-    a, b = np.asarray(a), np.asarray(b)
-    assert a.shape == b.shape and a.dtype == b.dtype, (path, a.shape, b.shape, a.dtype, b.dtype)
-    if a.dtype == object:
-        for x, y in zip(a.tolist(), b.tolist(), strict=True):
-            _same(x, y, f"{path}[]") if isinstance(x, dict) else _same_value(x, y, path)
-        return
-    assert np.array_equal(a, b), path
-
-
-def _same_value(x: Any, y: Any, path: str) -> None:
-    if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
-        assert np.array_equal(x, y), path
-    else:
-        assert x == y, (path, x, y)
 
 
 def test_the_installed_gymnasium_is_one_the_core_declares() -> None:
@@ -87,13 +63,13 @@ def test_make_vec_gives_the_native_env_with_syncs_episodes(env_id: str) -> None:
     rng = np.random.default_rng(3)
     try:
         ours, theirs = native.reset(seed=7), sync.reset(seed=7)
-        _same(ours[0], theirs[0])
+        assert_same(ours[0], theirs[0])
         restarts = 0
         for _ in range(2 * limit + 5):
             action = rng.uniform(-1, 1, native.action_space.shape).astype(np.float32)
             ours, theirs = native.step(action), sync.step(action)
             for a, b in zip(ours[:4], theirs[:4], strict=True):
-                _same(a, b)
+                assert_same(a, b)
             restarts += int(np.sum(ours[2] | ours[3]))
         assert restarts >= n
     finally:
@@ -125,17 +101,17 @@ def test_the_vector_encoding_is_the_single_envs(mode: str) -> None:
     finals = 0
     try:
         a, b = native.reset(seed=11), single.reset(seed=11)
-        _same(a[0], b[0])
+        assert_same(a[0], b[0])
         for _ in range(2 * limit + 2):
             action = rng.uniform(-1, 1, native.action_space.shape).astype(np.float32)
             a, b = native.step(action), single.step(action)
             for x, y in zip(a[:4], b[:4], strict=True):
-                _same(x, y)
+                assert_same(x, y)
             if "final_obs" in b[4]:
                 mask = b[4]["_final_obs"]
-                _same(a[4]["_final_obs"], mask)
+                assert_same(a[4]["_final_obs"], mask)
                 for i in np.flatnonzero(mask):
-                    _same(a[4]["final_obs"][i], b[4]["final_obs"][i])
+                    assert_same(a[4]["final_obs"][i], b[4]["final_obs"][i])
                     finals += 1
         assert finals >= n if mode == "same-step" else finals == 0
     finally:

@@ -9,6 +9,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
+from _same import assert_same
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -20,25 +21,6 @@ from vo_gym.encoding import ObservationEncoder
 
 MODES = {"next-step": "NextStep", "same-step": "SameStep"}
 NAMES = ("obs", "reward", "term", "trunc", "info")
-
-
-def assert_same(a: Any, b: Any, path: str = "") -> None:
-    """Equal structure, dtypes and values (exact; object arrays entry by entry)."""
-    if isinstance(a, dict):
-        assert isinstance(b, dict) and set(a) == set(b), (path, sorted(a), sorted(b))
-        for key in a:
-            assert_same(a[key], b[key], f"{path}/{key}")
-        return
-    a, b = np.asarray(a), np.asarray(b)
-    assert a.shape == b.shape and a.dtype == b.dtype, (path, a.shape, b.shape, a.dtype, b.dtype)
-    if a.dtype == object:
-        for x, y in zip(a.tolist(), b.tolist(), strict=True):
-            if isinstance(x, dict):
-                assert_same(x, y, f"{path}[]")
-            else:
-                assert x == y, (path, x, y)
-        return
-    assert np.array_equal(a, b), (path, a, b)
 
 
 def chase(obs: dict[str, np.ndarray], rng: np.random.Generator, n_act: int) -> np.ndarray:
