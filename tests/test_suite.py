@@ -72,6 +72,7 @@ def test_shipped_suites_load_and_hash_their_file() -> None:
         "smoke",
         "vo-mpc-r4",
         "vo-mpc-r5",
+        "vo-mpc-r6",
     ]
     for name in available_suites():
         suite = load_suite(name)
