@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import gymnasium as gym
 import numpy as np
@@ -23,6 +24,7 @@ from envs.scenarios.crowd import (
 )
 from vo_gym.experiments.crowdnav import (
     CaseResult,
+    PlannerVariant,
     crowdnav_env,
     crowdnav_metrics,
     format_crowdnav_table,
@@ -327,6 +329,14 @@ def test_run_crowdnav_table() -> None:
     assert "straight (CrowdNav)" in table and "square_crossing" in table
     other = format_crowdnav_table(rows, published=False)  # e.g. visible people
     assert "CrowdNav" not in other and "sarl" not in other and "square_crossing" in other
+    # under variants, a row is compared with CrowdNav's only if it is that planner unchanged
+    rows = [replace(rows[0], planner="straight"), replace(rows[0], planner="orca")]
+    variants = [
+        PlannerVariant("straight", "straight"),
+        PlannerVariant("orca", "vo-mpc", (("tracker", {"forecast": "orca"}),)),
+    ]
+    table = format_crowdnav_table(rows, variants=variants)
+    assert "straight (CrowdNav)" in table and "orca (CrowdNav)" not in table
 
 
 def test_variants_run_under_their_labels_with_their_options(tmp_path) -> None:

@@ -299,7 +299,11 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
             and not args.visible
             and args.robot_model == "holonomic"
         )
-        table = crowdnav.format_crowdnav_table(rows, published=default_test)
+        table = crowdnav.format_crowdnav_table(
+            rows,
+            published=default_test,
+            variants=names if args.variants is not None else None,
+        )
         _report(table)
         if out is not None:
             from dataclasses import asdict

@@ -502,14 +502,23 @@ def _fmt(x: float | None, spec: str) -> str:
     return "—" if x is None else format(x, spec)
 
 
-def format_crowdnav_table(rows: Sequence[CrowdNavRow], published: bool = True) -> str:
+def format_crowdnav_table(
+    rows: Sequence[CrowdNavRow],
+    published: bool = True,
+    variants: Sequence[PlannerVariant] | None = None,
+) -> str:
     """CrowdNav's table (success, collision, timeout, nav time, discomfort) per scene,
     each measured row followed by CrowdNav's published one where there is one.
 
     Args:
         published: show CrowdNav's own rows; they were measured in its default test
             (5 invisible ORCA people), so pass False for any other setting.
+        variants: the variants the rows were run under (rows are then labelled by
+            variant). A row gets CrowdNav's published row only when its variant is that
+            planner with no options: a variant labelled "orca" that is VO-MPC with an
+            ORCA forecaster is not CrowdNav's ORCA.
     """
+    same = None if variants is None else {v.label: v.planner for v in variants if not v.options}
     head = (
         f"{'scene':<16} {'planner':<18} {'cases':>5} {'success':>8} {'collision':>9} "
         f"{'timeout':>8} {'nav time':>8} {'discomfort':>10}"
@@ -520,7 +529,8 @@ def format_crowdnav_table(rows: Sequence[CrowdNavRow], published: bool = True) -
             f"{r.scene:<16} {r.planner:<18} {r.cases:>5} {r.success:>8.3f} {r.collision:>9.3f} "
             f"{r.timeout:>8.3f} {r.nav_time:>8.2f} {r.discomfort:>10.3f}"
         )
-        pub = PUBLISHED.get((r.scene, r.planner)) if published else None
+        planner = r.planner if same is None else same.get(r.planner)
+        pub = PUBLISHED.get((r.scene, planner)) if published and planner else None
         if pub is not None:
             s, c, t, nav = pub
             lines.append(
