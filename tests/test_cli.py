@@ -312,3 +312,13 @@ def test_results_are_written_with_normal_file_modes(capsys, tmp_path) -> None:
     for name in ("episodes.csv", "summary.json", "run.json", "episodes.jsonl"):
         mode = stat.S_IMODE((tmp_path / name).stat().st_mode)
         assert mode == 0o644, (name, oct(mode))  # 0666 less the umask, not mkstemp's 0600
+
+
+def test_commands_run_torch_on_one_thread_unless_told_otherwise(monkeypatch, capsys) -> None:
+    for name in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        monkeypatch.delenv(name, raising=False)
+    assert cli.main(["list"]) == 0
+    assert os.environ["OMP_NUM_THREADS"] == os.environ["MKL_NUM_THREADS"] == "1"
+    monkeypatch.setenv("OMP_NUM_THREADS", "2")  # the user's own choice is kept
+    assert cli.main(["list"]) == 0
+    assert os.environ["OMP_NUM_THREADS"] == "2"

@@ -337,6 +337,9 @@ def test_run_crowdnav_table() -> None:
     ]
     table = format_crowdnav_table(rows, variants=variants)
     assert "straight (CrowdNav)" in table and "orca (CrowdNav)" not in table
+    # a SARL row is followed by the paper's row once, not also by a "(CrowdNav)" copy
+    table = format_crowdnav_table([replace(rows[0], scene="circle_crossing", planner="sarl")])
+    assert "sarl (CrowdNav)" not in table and table.count("sarl (paper)") == 1
 
 
 def test_variants_run_under_their_labels_with_their_options(tmp_path) -> None:

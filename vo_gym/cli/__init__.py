@@ -16,6 +16,13 @@ Exit codes: 0 success; 1 ``experiment``: a claim of the experiment failed; 2 usa
 error (bad option or option value, unknown env or planner, missing model or recording,
 an ``--out`` that cannot be written), reported as one line on stderr before any work,
 or a missing extra (the line says what to ``pip install``).
+
+Torch threads. Every command but ``train`` (which has its own ``torch_threads``) runs
+torch, where a planner uses it (SARL, the stable-baselines3 agents), on one thread per
+process: ``OMP_NUM_THREADS`` and ``MKL_NUM_THREADS`` default to 1 unless already set. The
+networks are small and the episodes run in parallel processes, so more threads only
+oversubscribe the cores (SARL on 20 CrowdNav cases, this 2-core machine under load:
+61 s wall with torch's default threads, 12 s with one).
 """
 
 from __future__ import annotations
@@ -23,6 +30,7 @@ from __future__ import annotations
 import argparse
 import ast
 import logging
+import os
 import shlex
 import sys
 from collections.abc import Sequence
@@ -37,6 +45,7 @@ __all__ = ["main"]
 EXIT_OK = 0
 EXIT_CLAIMS_FAILED = 1
 EXIT_USAGE = 2
+_TORCH_THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS")  # one thread (module docstring)
 ENV_PREFIX = checks.ENV_PREFIX
 
 
@@ -537,6 +546,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # --help (0) or a usage error (2)
         return int(exc.code) if isinstance(exc.code, int) else EXIT_USAGE
     args.argv = list(sys.argv[1:] if argv is None else argv)  # what a result file records
+    if args.command != "train":  # before torch is imported; the workers inherit it
+        for name in _TORCH_THREAD_VARS:
+            os.environ.setdefault(name, "1")
     logging.basicConfig(
         level=logging.INFO if args.verbose else logging.WARNING,
         format="%(levelname)s %(name)s: %(message)s",

@@ -530,7 +530,8 @@ def format_crowdnav_table(
             f"{r.timeout:>8.3f} {r.nav_time:>8.2f} {r.discomfort:>10.3f}"
         )
         planner = r.planner if same is None else same.get(r.planner)
-        pub = PUBLISHED.get((r.scene, planner)) if published and planner else None
+        measured = published and planner and planner != "sarl"  # sarl: the paper's, below
+        pub = PUBLISHED.get((r.scene, planner)) if measured else None
         if pub is not None:
             s, c, t, nav = pub
             lines.append(
