@@ -215,3 +215,21 @@ def test_contributing_names_the_commands_it_asks_for() -> None:
         assert command in text, command
     for tutorial in ("docs/tutorials/add-scenario.md", "docs/tutorials/add-planner.md"):
         assert tutorial in text and (ROOT / tutorial).is_file()
+
+
+def test_a_learned_planners_seed_rows_become_one_mean_row(generator: ModuleType) -> None:
+    results = generator.results
+    row = results.CrowdRow
+    rows = [
+        row("circle_crossing", "vo", 500, 1.0, 0.0, 0.0, 9.0, 0.3),
+        row("circle_crossing", "sarl-seed0", 500, 0.9, 0.1, 0.0, 10.0, 0.1),
+        row("circle_crossing", "sarl-seed2", 400, 0.8, 0.1, 0.1, 12.0, 0.2),
+        row("square_crossing", "sarl-seed0", 500, 0.5, 0.5, 0.0, 8.0, 0.0),
+    ]
+    out = {(r.scene, r.planner): r for r in results._seed_means(rows)}
+    assert out[("circle_crossing", "vo")] == rows[0]
+    mean = out[("circle_crossing", "sarl (2 seeds)")]
+    assert (mean.cases, mean.nav_time) == (400, 11.0) and abs(mean.success - 0.85) < 1e-12
+    assert abs(mean.success_std - 0.0707107) < 1e-6
+    alone = out[("square_crossing", "sarl (1 seeds)")]
+    assert alone.success == 0.5 and alone.success_std is None

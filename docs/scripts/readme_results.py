@@ -26,6 +26,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
+from typing import Any
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
@@ -101,44 +102,54 @@ def _pct(d: dict) -> str:
     return f"{100 * d['rate']:.1f}%"
 
 
+def _success(row: Any) -> str:
+    """A crowd row's success, ± the spread over its training seeds where it has seeds."""
+    if row is None:
+        return ""
+    spread = "" if row.success_std is None else f" ± {row.success_std:.3f}"
+    return f"{row.success:.3f}{spread}"
+
+
 def results_block() -> str:
-    """The headline table: one row per result, VO / VO-MPC / the attention PPO."""
-    rows = ["| result | VO | VO-MPC | PPO, attention | from |", "|---|---|---|---|---|"]
+    """The headline table: one row per result, VO / VO-MPC / the attention PPO / SARL."""
+    rows = [
+        "| result | VO | VO-MPC | PPO, attention | SARL | from |",
+        "|---|---|---|---|---|---|",
+    ]
     seed = results.seed_headline()
     report = results.read_json("seed", "report.json")
     n = report["seeds"][1] - report["seeds"][0] + 1
     rows.append(
         f"| SCurve-v1, {n} seeds: success | {seed['VO']['success']} |"
-        f" {seed['VO-MPC']['success']} | | [seed experiment](docs/results/seed/) |"
+        f" {seed['VO-MPC']['success']} | | | [seed experiment](docs/results/seed/) |"
     )
     rows.append(
         f"| SCurve-v1, {n} seeds: time to goal [s] | {seed['VO']['time to goal [s]']} |"
-        f" {seed['VO-MPC']['time to goal [s]']} | | [seed experiment](docs/results/seed/) |"
+        f" {seed['VO-MPC']['time to goal [s]']} | | | [seed experiment](docs/results/seed/) |"
     )
     if (results.RESULTS / "robustness" / "report.json").is_file():
         pool = results.robustness_headline()
         cells = len(results.read_json("robustness", "report.json")["cells"])
         rows.append(
             f"| robustness, {cells} cells, {pool.episodes:,} episodes a planner: collisions |"
-            f" {pool.reference_collisions} | {pool.collisions} | |"
+            f" {pool.reference_collisions} | {pool.collisions} | | |"
             " [robustness](docs/results/robustness/) |"
         )
         rows.append(
             f"| robustness: mean time on the {pool.pairs:,} common successes [s] |"
-            f" {pool.reference_time:.2f} | {pool.time:.2f} | |"
+            f" {pool.reference_time:.2f} | {pool.time:.2f} | | |"
             " [robustness](docs/results/robustness/) |"
         )
     crowd = results.crowd_headline()
     for scene, by in crowd.items():
-        vo, mpc, agent = by.get("vo"), by.get("vo-mpc"), by.get("ppo-attention")
+        vo, mpc = by.get("vo"), by.get("vo-mpc")
         if vo is None or mpc is None:
             continue
-        cell = "" if agent is None else f"{agent.success:.3f}"
-        if agent is not None and agent.success_std is not None:
-            cell += f" ± {agent.success_std:.3f}"
+        agent, sarl = _success(by.get("ppo-attention")), _success(by.get("sarl"))
         rows.append(
             f"| CrowdNav {scene.replace('_', ' ')}, {vo.cases} cases: success |"
-            f" {vo.success:.3f} | {mpc.success:.3f} | {cell} | [crowds](docs/results/crowdnav/) |"
+            f" {vo.success:.3f} | {mpc.success:.3f} | {agent} | {sarl} |"
+            " [crowds](docs/results/crowdnav/) |"
         )
     rl = results.rl_headline().get("crossing")
     if rl is not None:
@@ -146,7 +157,7 @@ def results_block() -> str:
         cell = "" if agent is None else f"{agent['mean']:.3f} ± {agent['std']:.3f}"
         rows.append(
             f"| Crossing-v1, {rl['vo']['n']} held-out seeds: success | {rl['vo']['rate']:.3f} |"
-            f" {rl['vo-mpc']['rate']:.3f} | {cell} | [RL baselines](docs/results/rl-baselines/) |"
+            f" {rl['vo-mpc']['rate']:.3f} | {cell} | | [RL baselines](docs/results/rl-baselines/) |"
         )
     return "\n".join(rows)
 

@@ -463,22 +463,55 @@ class CrowdRow:
     success_std: float | None = None
 
 
-def crowd_rows() -> list[CrowdRow]:
-    """The planners' rows of ``docs/results/crowdnav/crowdnav.csv``, then the crowd agent's
-    mean over its training seeds (from its ``crowdnav500.json``) where it exists."""
+SEED_LABEL = re.compile(r"^(?P<name>.+)-seed(?P<seed>\d+)$")
+"""A row of one training seed of a learned planner, e.g. ``sarl-seed0``."""
+
+
+def _seed_means(rows: Sequence[CrowdRow]) -> list[CrowdRow]:
+    """Rows labelled ``<name>-seed<k>`` replaced, per scene, by one row ``<name> (n
+    seeds)``: the seeds' mean of each metric, ± the sample standard deviation of the
+    success; other rows as they are."""
     import numpy as np
 
-    rows = [
-        CrowdRow(
-            r["scene"],
-            r["planner"],
-            int(r["cases"]),
-            *(float(r[k]) for k in ("success", "collision", "timeout", "nav_time", "discomfort")),
-        )
-        for r in read_csv("crowdnav", "crowdnav.csv")
-    ]
+    out: list[CrowdRow] = []
+    groups: dict[tuple[str, str], list[CrowdRow]] = {}
+    for r in rows:
+        m = SEED_LABEL.match(r.planner)
+        if m is None:
+            out.append(r)
+        else:
+            groups.setdefault((r.scene, m["name"]), []).append(r)
+    metrics = ("success", "collision", "timeout", "nav_time", "discomfort")
+    for (scene, name), per in groups.items():
+        mean = {k: float(np.mean([getattr(r, k) for r in per])) for k in metrics}
+        std = float(np.std([r.success for r in per], ddof=1)) if len(per) > 1 else None
+        cases = min(r.cases for r in per)
+        out.append(CrowdRow(scene, f"{name} ({len(per)} seeds)", cases, **mean, success_std=std))
+    return out
+
+
+def crowd_rows() -> list[CrowdRow]:
+    """The planners' rows of ``docs/results/crowdnav/crowdnav.csv`` (a learned planner's
+    seeds, ``<name>-seed<k>``, as their mean), then the crowd agent's mean over its
+    training seeds (from its ``crowdnav500.json``) where the run has no rows of it."""
+    import numpy as np
+
+    rows = _seed_means(
+        [
+            CrowdRow(
+                r["scene"],
+                r["planner"],
+                int(r["cases"]),
+                *(
+                    float(r[k])
+                    for k in ("success", "collision", "timeout", "nav_time", "discomfort")
+                ),
+            )
+            for r in read_csv("crowdnav", "crowdnav.csv")
+        ]
+    )
     agent = CROWD_AGENT / "crowdnav500.json"
-    if agent.is_file():
+    if agent.is_file() and not any(r.planner.startswith("ppo-attention") for r in rows):
         seeds = json.loads(agent.read_text(encoding="utf-8"))
         scenes = sorted({r["scene"] for rs in seeds.values() for r in rs})
         for scene in scenes:
