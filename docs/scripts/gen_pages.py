@@ -540,7 +540,50 @@ def forecast_page(doc: dict[str, Any]) -> tuple[str, bytes]:
             ]
             lines.append(f"| `{r['forecaster']}` | " + " | ".join(cells) + " |")
         lines.append("")
+    lines += headroom_section(ROOT / "docs" / "results" / "forecast-headroom" / "headroom.json")
     return "\n".join(lines), buffer.getvalue()
+
+
+def headroom_section(path: Path) -> list[str]:
+    """What a perfect forecast would give VO-MPC (``docs/diagnostics/forecast_headroom.py``'s
+    ``headroom.json``), or nothing where the file is absent."""
+    if not path.is_file():
+        return []
+    doc = json.loads(path.read_text(encoding="utf-8"))
+    run = json.loads((path.parent / "provenance.json").read_text(encoding="utf-8"))["steps"][-1]
+    names = {
+        "own": "its own forecast (as shipped)",
+        "true-means": "the true future means, its own uncertainty",
+        "true": "the true future means, no uncertainty",
+    }
+    first, last = doc["seeds"]
+    kwargs = ", ".join(f"{k}={v!r}" for k, v in doc["env_kwargs"].items())
+    lines = [
+        "## What a perfect forecast would give the planner",
+        "",
+        "People who do not see the robot move the same whatever it does, so their whole"
+        " futures can be recorded at reset. VO-MPC (its defaults) then plans on them in"
+        " place of its forecast's means: an upper bound on what any forecaster could give"
+        " it, for analysis only (the true futures are the people's intentions, which no"
+        f" planner may know). `{doc['env_id']}` with `{kwargs}`, seeds"
+        f" {first}–{last}, measured by `{run['command']}` on {run['date'][:10]} (commit"
+        f" `{run['commit']}`).",
+        "",
+        "| VO-MPC's forecast | success | against its own: wins / losses, McNemar p |"
+        " time on common successes [s] |",
+        "|---|---:|---|---|",
+    ]
+    for mode, s in doc["summary"].items():
+        if mode == "own":
+            lines.append(f"| {names[mode]} | {s['success']:.3f} | reference | reference |")
+        else:
+            lines.append(
+                f"| {names[mode]} | {s['success']:.3f} | {s['wins']} / {s['losses']},"
+                f" {s['mcnemar_p']:.2g} | {s['time_diff']:+.2f} ± {s['time_diff_half']:.2f}"
+                f" ({s['pairs']} pairs) |"
+            )
+    lines.append("")
+    return lines
 
 
 def write(path: str, text: str) -> None:
