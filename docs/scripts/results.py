@@ -598,7 +598,7 @@ def crowds_page() -> str:
         "",
         "Every planner of `docs/results/crowdnav/crowdnav.csv` on CrowdNav's test cases"
         " (Chen et al., ICRA 2019) in CrowdNav's setting: holonomic robot, CrowdNav's episode"
-        " rules, 5 ORCA people who do not see the robot (`vo_gym/Crowd-v0`; the scene and its"
+        " rules, 5 ORCA people who do not see the robot (`vo_gym/Crowd-v1`; the scene and its"
         " options are in [the crowd guide](../guide/crowds.md)).",
         "",
         *provenance_lines("crowdnav"),
