@@ -73,6 +73,7 @@ def test_shipped_suites_load_and_hash_their_file() -> None:
         "vo-mpc-r4",
         "vo-mpc-r5",
         "vo-mpc-r6",
+        "vo-mpc-r7",
     ]
     for name in available_suites():
         suite = load_suite(name)
