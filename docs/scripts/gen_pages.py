@@ -21,6 +21,7 @@ A name without a page (a planner whose class cannot be found) fails the build.
 
 from __future__ import annotations
 
+import csv
 import importlib
 import importlib.util
 import inspect
@@ -540,8 +541,61 @@ def forecast_page(doc: dict[str, Any]) -> tuple[str, bytes]:
             ]
             lines.append(f"| `{r['forecaster']}` | " + " | ".join(cells) + " |")
         lines.append("")
+    lines += planner_forecast_section(ROOT / "docs" / "results")
     lines += headroom_section(ROOT / "docs" / "results" / "forecast-headroom" / "headroom.json")
     return "\n".join(lines), buffer.getvalue()
+
+
+FORECAST_ROUNDS = (6, 7)
+"""Issue 26's pre-registered forecaster rounds: ``docs/preregistered/issue26-round<k>.toml``,
+run into ``docs/results/crowdnav-round<k>/{orca,social-force}/`` (holonomic robot) and
+``docs/results/vo-mpc-r<k>/`` (GBM robot)."""
+
+
+def planner_forecast_section(results: Path) -> list[str]:
+    """Does a better forecast help VO-MPC? Each forecaster round's success per run (a
+    CrowdNav scene with ORCA or social-force people, a GBM suite cell), from its files."""
+    lines: list[str] = []
+    for k in FORECAST_ROUNDS:
+        columns: dict[str, dict[str, str]] = {}  # run -> label -> success
+        for people in ("orca", "social-force"):
+            path = results / f"crowdnav-round{k}" / people / "crowdnav.csv"
+            if path.is_file():
+                with path.open(encoding="utf-8") as fh:
+                    for r in csv.DictReader(fh):
+                        run = f"holonomic, {r['scene'].removesuffix('_crossing')}, {people}"
+                        columns.setdefault(run, {})[r["planner"]] = f"{float(r['success']):.3f}"
+        report = results / f"vo-mpc-r{k}" / "report.json"
+        if report.is_file():
+            doc = json.loads(report.read_text(encoding="utf-8"))
+            for cell, stats in doc["cells"].items():
+                for label, s in stats["planners"].items():
+                    columns.setdefault(f"GBM, {cell}", {})[label] = f"{s['success']['rate']:.3f}"
+        if not columns:
+            continue
+        labels = list(dict.fromkeys(x for by in columns.values() for x in by))
+        if not lines:
+            lines += [
+                "## Does a better forecast help the planner?",
+                "",
+                "Accuracy is not the planner's success. Each round below was pre-registered"
+                " (its file under `docs/preregistered/`, committed before its runs, with the"
+                " decision rule) and run on fresh cases: VO-MPC's success with each"
+                " forecaster, holonomic robot in CrowdNav's setting (`vo-gym experiment"
+                " crowdnav --variants ...`, 200 cases a scene) and GBM robot in the suite's"
+                " crowd cells (`vo-gym benchmark run vo-mpc-r<k>`, 200 seeds a cell).",
+                "",
+            ]
+        lines += [
+            f"### Round {k} (`docs/preregistered/issue26-round{k}.toml`)",
+            "",
+            "| run | " + " | ".join(f"`{x}`" for x in labels) + " |",
+            "|---|" + "---:|" * len(labels),
+        ]
+        for run, by in columns.items():
+            lines.append(f"| {run} | " + " | ".join(by.get(x, "–") for x in labels) + " |")
+        lines.append("")
+    return lines
 
 
 def headroom_section(path: Path) -> list[str]:
