@@ -20,9 +20,9 @@ from envs.base import STEP_PIECES, VoGymEnv
 from envs.episode import step_time
 from envs.motion.kinematic import ConstantVelocity
 from envs.motion.scurve import SCurve
+from envs.vector.control import MathCache, WheelControl
 from envs.vector.stepping import _TERMS, BatchStep
 from envs.world import WorldBatch
-from vo_gym.gbm import BatchWheelController, CachedMath
 from vo_gym.interface import ACTION_SIZES
 
 __all__ = ["CopyView", "VoGymVectorEnv"]
@@ -135,7 +135,7 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._n_act = ACTION_SIZES[cfg.action_mode]
         self._max_speed = first.control_spec.max_speed
         self._max_yaw_rate = cfg.max_yaw_rate
-        self._controller = BatchWheelController(cfg.robot)
+        self._controller = WheelControl(cfg.robot)
         self._k = cfg.max_obstacles
         self._obs_keys = tuple(self.single_observation_space.spaces)
         self._obs = {
@@ -185,9 +185,9 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._every = np.arange(n)
         # math functions of what changes seldom (the heading, the steering angles),
         # recomputed where it changed
-        self._cos, self._sin = CachedMath(math.cos), CachedMath(math.sin)
-        self._cos_steer, self._sin_steer = CachedMath(math.cos), CachedMath(math.sin)
-        self._wrapped = CachedMath(functools.partial(_remainder, divisor=math.tau))
+        self._heading_trig = MathCache(math.cos, math.sin)
+        self._steer_trig = MathCache(math.sin, math.cos)
+        self._wrapped = MathCache(functools.partial(_remainder, divisor=math.tau))
 
     @classmethod
     def _refusal(cls, env_class: type[VoGymEnv]) -> str:

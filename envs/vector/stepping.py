@@ -96,7 +96,7 @@ class BatchStep:
         a = a.T
         a = np.minimum(np.maximum(a, -1.0), 1.0)  # unit_to_velocity's clip (finite actions)
         heading = self._heading
-        cos_h, sin_h = self._cos(heading), self._sin(heading)  # math's, where it changed
+        cos_h, sin_h = self._heading_trig(heading)  # math's, where it changed
         # --- apply action (VoGymEnv._apply_action)
         command = self._drive(a, cos_h, sin_h, dt)
         # --- move (VoGymEnv._move)
@@ -196,7 +196,7 @@ class BatchStep:
             self._controller.step_wheels(wheels, targets, dt)
             return None
         vx, vy = self._velocity_command(a)
-        yaw = a[2] * self._max_yaw_rate if self._mode == "twist" else self._zeros
+        yaw = a[2] * self._max_yaw_rate if self._mode == "twist" else None  # None: 0.0
         self._controller.step_world(cos_h, sin_h, wheels, (vx, vy), yaw, dt)
         return vx, vy
 
@@ -205,8 +205,10 @@ class BatchStep:
         :func:`vo_gym.interface.unit_to_velocity` of rows 0 and 1."""
         ms = self._max_speed
         vx, vy = a[0] * ms, a[1] * ms
+        if not a[0:2].any():  # every command 0.0 (math.hypot(±0.0, ±0.0) = 0.0 <= ms)
+            return vx, vy
         speed = math_each(math.hypot, vx, vy)
-        over = np.flatnonzero(speed > ms)
+        over = (speed > ms).nonzero()[0]
         if over.size:
             vx[over] = vx[over] * ms / speed[over]
             vy[over] = vy[over] * ms / speed[over]
@@ -218,8 +220,7 @@ class BatchStep:
         """The robots' world velocity [m/s] and yaw rate [rad/s] during this step, from
         their wheels and the cos and sin of their headings."""
         wheels = self._wheels
-        steer = wheels[0::2]
-        trig = (self._sin_steer(steer), self._cos_steer(steer))
+        trig = self._steer_trig(np.ascontiguousarray(wheels[0::2]))  # sin, cos
         return batch_world_twist(self._robot, cos_h, sin_h, *wheels, steer_sin_cos=trig)
 
     def _before_move(
@@ -325,7 +326,7 @@ class BatchStep:
         columns = self._robot_columns  # (10, N): the rows of envs.sensing.robot_row
         columns[0], columns[1] = self._x, self._y
         columns[2:4] = self._velocity
-        columns[4] = self._wrapped(self._heading)  # math.remainder(heading, tau)
+        columns[4] = self._wrapped(self._heading)[0]  # math.remainder(heading, tau)
         columns[5] = self._yaw_rate
         columns[6:8] = self._wheels[0::2]
         columns[8:10] = self._wheels[1::2]
