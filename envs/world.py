@@ -353,6 +353,13 @@ class World:
         return list(zip(c, c[1:] + c[:1], strict=True))
 
 
+def _pairs(xy: np.ndarray) -> np.ndarray:
+    """The (..., 2) float64 array ``xy``, its last axis contiguous, as a (...) complex128
+    view of its pairs: a copy between two such views copies the pairs' bits (one
+    element per pair, where numpy copies a 2-long inner axis slowly)."""
+    return xy.view(np.complex128)[..., 0]
+
+
 class WorldBatch:
     """The worlds of N copies of an env, stepped as :meth:`World.step` steps each one.
 
@@ -460,8 +467,11 @@ class WorldBatch:
         if cap:  # the obstacles: World.step's velocities, and its snap of the last step
             vel = np.subtract(obstacles_next, obstacles_now)
             vel *= np.array(1.0 / dt)  # World.step's factor
-            rows[:, 1 : cap + 1, v : v + 2] = vel
-            rows[:, 1 : cap + 1, p : p + 2] = obstacles_now
+            # each (x, y) pair copied as one complex number (the same bits, fewer steps)
+            _pairs(rows[:, 1 : cap + 1, v : v + 2])[...] = _pairs(vel)
+            _pairs(rows[:, 1 : cap + 1, p : p + 2])[...] = _pairs(
+                np.ascontiguousarray(obstacles_now)
+            )
         rows[:, 0, p] = xs  # the robot: its own position, its velocity and yaw rate
         rows[:, 0, p + 1] = ys
         rows[:, 0, v] = vx

@@ -167,7 +167,9 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._vel = np.zeros((n, 0, 2))
         self._radii = np.zeros((n, 0))
         self._kind = np.zeros(n, dtype=np.int8)  # 0 other motion, 1 constant v, 2 s-curve
-        self._start4 = np.zeros((n, 0, 4))  # closed-form motion tables, per kind
+        self._start2 = np.zeros((n, 0, 2))  # constant velocity: start [m], velocity [m/s]
+        self._drift2 = np.zeros((n, 0, 2))
+        self._start4 = np.zeros((n, 0, 4))  # s-curves: the closed form's tables
         self._drift4 = np.zeros((n, 0, 4))
         self._omega4 = np.zeros((n, 0, 4))
         self._shift4 = np.zeros((n, 0, 4))
@@ -179,6 +181,7 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._zeros = np.zeros(n)
         self._dt_column = np.full(n, cfg.dt)
         self._fast = np.zeros(n, dtype=bool)  # the sensor packs every obstacle, noise-free
+        self._constant_velocities = False  # every copy's obstacles: constant velocities
         self._padding = np.zeros((n, 0))  # +inf on the obstacle rows past a copy's own
         self._worlds = WorldBatch(n)  # the copies' pymunk worlds, one space each
         self._robot_columns = np.zeros((10, n))  # obs["robot"] before its float32 rounding
@@ -406,6 +409,7 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         padding = np.full((n, h), math.inf)
         padding[:, :old] = self._padding
         self._padding = padding
+        self._start2, self._drift2 = grown(self._start2), grown(self._drift2)
         self._start4, self._drift4 = grown(self._start4), grown(self._drift4)
         self._omega4, self._shift4 = grown(self._omega4), grown(self._shift4)
         self._gain4 = grown(self._gain4)
@@ -413,12 +417,14 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
 
     def _load_motion(self, i: int, motion: object, h: int) -> None:
         """Copy ``i``'s closed-form motion tables into the batch (else step its model)."""
-        for table in (self._start4, self._drift4, self._omega4, self._shift4, self._gain4):
+        tables = (self._start2, self._drift2, self._start4, self._drift4)
+        for table in (*tables, self._omega4, self._shift4, self._gain4):
             table[i] = 0.0
         if type(motion) is ConstantVelocity:
+            # its velocities (self._vel[i], loaded by the reset) stay motion._v
             self._kind[i] = 1
-            self._start4[i, :h, :2] = motion._start
-            self._drift4[i, :h, :2] = motion._v
+            self._start2[i, :h] = motion._start
+            self._drift2[i, :h] = motion._v
         elif type(motion) is SCurve:
             self._kind[i] = 2
             self._start4[i, :h] = motion._base4

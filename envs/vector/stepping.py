@@ -25,6 +25,7 @@ __all__ = ["BatchStep"]
 _TERMS = ("progress", "goal", "collision", "time", "smoothness")
 """The reward terms, in the order the single env sums them (the keys of ``info["rewards"]``)."""
 _F32_HIGH = np.float32(_OBS_BOUND)
+_HIGH = float(_F32_HIGH)  # the bound as a float64, a float32 number
 Twist = tuple[np.ndarray, np.ndarray, np.ndarray]
 """Every copy's robot world velocity vx, vy [m/s] and yaw rate [rad/s], each (N,)."""
 Moves = tuple[np.ndarray, np.ndarray]
@@ -32,6 +33,7 @@ Moves = tuple[np.ndarray, np.ndarray]
 Contacts = list[tuple[int, list[str]]]
 """(copy, what its robot touched, in order) for the copies with contacts."""
 _F32_LOW = np.float32(-_OBS_BOUND)
+_LOW = float(_F32_LOW)
 
 
 class BatchStep:
@@ -258,21 +260,24 @@ class BatchStep:
         velocities (N, cap, 2) [m, m/s], the stored arrays."""
         pos, vel = self._pos, self._vel
         if self._cap == 0:
+            self._constant_velocities = False
             return pos, vel
         kind = self._kind
         # the time after the step being taken (MotionModel._advance_clock: 0.0 + k * dt)
         t = (self._steps + 1) * dt
         cv = kind == 1
         if cv.all():  # every copy's obstacles at constant velocity: no row picking
-            np.multiply(self._drift4[:, :, :2], t[:, None, None], out=pos)
-            pos += self._start4[:, :, :2]
-            vel[...] = self._drift4[:, :, :2]
+            np.multiply(self._drift2, t[:, None, None], out=pos)
+            pos += self._start2
+            # the velocities are every copy's motion._v since its reset: left as they are
+            self._constant_velocities = True
             return pos, vel
+        self._constant_velocities = False
         if cv.any():
-            p = self._drift4[:, :, :2] * t[:, None, None]
-            p += self._start4[:, :, :2]
+            p = self._drift2 * t[:, None, None]
+            p += self._start2
             pos[cv] = p[cv]
-            vel[cv] = self._drift4[cv, :, :2]
+            vel[cv] = self._drift2[cv]
         sc = kind == 2
         if sc.any():
             tt = t[:, None, None]
@@ -340,12 +345,18 @@ class BatchStep:
             m = min(cap, k)
             table = obs["obstacles"].reshape(self.num_envs, k, 5)
             fast = self._fast
-            if fast.all():  # every row in place (a float32 already in range clips to itself)
-                rows = table[:, :m, 0:4]
-                rows[:, :, 0:2] = self._pos[:, :m]
-                rows[:, :, 2:4] = velocities[:, :m]
-                np.minimum(rows, _F32_HIGH, out=rows)
-                np.maximum(rows, _F32_LOW, out=rows)
+            if fast.all():  # every row in place
+                # clipped in float64 before the rounding: the same floats, as the bounds
+                # are float32 numbers (the rounding is monotonic); each (x, y) pair
+                # copied as one complex number, a cast of each part
+                pairs = table[:, :m, 0:4].view(np.complex64)  # (N, m, 2): position, velocity
+                clipped = np.minimum(self._pos[:, :m], _HIGH)
+                np.maximum(clipped, _LOW, out=clipped)
+                pairs[:, :, 0] = clipped.view(np.complex128)[:, :, 0]
+                if not self._constant_velocities:  # else as they were: each motion._v
+                    clipped = np.minimum(velocities[:, :m], _HIGH)
+                    np.maximum(clipped, _LOW, out=clipped)
+                    pairs[:, :, 1] = clipped.view(np.complex128)[:, :, 0]
             else:
                 rows = table[:, :m].copy()
                 rows[:, :, 0:2] = self._pos[:, :m]
