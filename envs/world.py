@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 import pymunk
@@ -404,13 +405,20 @@ class WorldBatch:
         self._w = layout[fields.ANGULAR_VELOCITY][0]  # column of ω [rad/s]
         self._rows = np.zeros((n, 2, self._stride))
         self._substeps = np.ones(n, dtype=np.int64)
+        self._uniform: int | None = 1  # every copy's substeps, when they are all alike
         self._held: list[tuple[object, ...] | None] = [None] * n
+        # per copy, what step() calls: the body setter's float array, cpSpaceEachBody and
+        # its arguments, cpSpaceStep, the space, the world and its substeps (None: a
+        # world that World.step steps)
+        self._calls: list[tuple[Any, ...] | None] = [None] * n
 
     def bind(self, i: int, world: World, substeps: int) -> None:
         """Make ``world`` copy ``i``'s, stepped in ``substeps`` substeps per step."""
         self._substeps[i] = substeps
+        self._uniform = None  # found again at the next step
         if world._batch is None or world._cp_step is None:  # no obstacles: World.step steps it
             self._held[i] = (world, substeps, None)
+            self._calls[i] = None
             return
         found = pymunk.batch.Buffer()
         pymunk.batch.get_space_bodies(world.space, self._FIELDS, found)
@@ -428,10 +436,12 @@ class WorldBatch:
         setter = _BodySetter(world.space, self._FIELDS, self._rows[i, :rows], len(world.obstacles))
         if setter._call is None:  # pragma: no cover (another pymunk)
             self._held[i] = (world, substeps, None)
+            self._calls[i] = None
             return
         each_body, handle, iterator, data = setter._call
         call = (setter._array, each_body, handle, iterator, data, world._cp_step, world.space)
         self._held[i] = (world, substeps, (*call, world, substeps, setter))
+        self._calls[i] = (*call, world, substeps)
 
     def step(
         self,
@@ -479,13 +489,14 @@ class WorldBatch:
         rows[:, 0, w] = robot_yaw_rate
         contacts: list[tuple[int, list[str]]] = []
         held = self._held
+        calls = self._calls
         plain: list[int] = []
         for i in idx:
-            call = held[i][2]
+            call = calls[i]
             if call is None:
                 plain.append(i)
                 continue
-            array, each_body, handle, iterator, data, cp_step, space, world, substeps, _ = call
+            array, each_body, handle, iterator, data, cp_step, space, world, substeps = call
             array.num = 0  # _BodySetter.apply: the iterator reads the rows from the start
             each_body(handle, iterator, data)
             if space._bodies_to_check:  # the first step after a reset: pymunk's own step
@@ -531,14 +542,18 @@ class WorldBatch:
         xs, ys, hs = pose
         ux, uy, uw = vx + 0.0, vy + 0.0, yaw_rate + 0.0  # cpBodyUpdateVelocity's "+ 0"
         substeps = self._substeps
-        most = int(substeps.max())
-        if most == int(substeps.min()):
+        if self._uniform is None:
+            most = int(substeps.max())
+            self._uniform = most if most == int(substeps.min()) else 0
+        if self._uniform:
+            most = self._uniform
             h = dt / most
             for _ in range(most):
                 xs += ux * h
                 ys += uy * h
                 hs += uw * h
             return
+        most = int(substeps.max())
         h = dt / substeps
         for k in range(most):
             on = substeps > k

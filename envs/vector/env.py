@@ -179,7 +179,12 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._autoreset_envs = np.zeros(n, dtype=bool)
         self._started = False
         self._zeros = np.zeros(n)
-        self._dt_column = np.full(n, cfg.dt)
+        self._all_active = np.ones(n, dtype=bool)  # the step's mask when no copy resets
+        self._all_active.flags.writeable = False
+        # the reward terms' rows (envs.vector.stepping._TERMS), rewritten every step but
+        # row 3, the time term: dt [s]
+        self._terms = np.zeros((len(_TERMS), n))
+        self._terms[_TERMS.index("time")] = cfg.dt
         self._fast = np.zeros(n, dtype=bool)  # the sensor packs every obstacle, noise-free
         self._constant_velocities = False  # every copy's obstacles: constant velocities
         self._padding = np.zeros((n, 0))  # +inf on the obstacle rows past a copy's own

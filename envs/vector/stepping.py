@@ -90,9 +90,11 @@ class BatchStep:
         n = self.num_envs
         dt = self._dt
         every = idx.size == n
-        active = np.zeros(n, dtype=bool)
-        active[idx] = True
-        if not every:
+        if every:
+            active = self._all_active  # read-only, all True
+        else:
+            active = np.zeros(n, dtype=bool)
+            active[idx] = True
             a = a.copy()
             a[~active] = 0.0  # the rows of the copies being reset (their actions are ignored)
         a = a.T
@@ -114,35 +116,41 @@ class BatchStep:
         self._steps += 1
         x, y = self._x, self._y
         # --- route (VoGymEnv._update_route)
-        final = self._final.copy()
+        final = self._final
         switched = None
         if not final.all():
+            final = final.copy()  # before the waypoints advance
             switched = np.zeros(n, dtype=bool)
-            for i in np.flatnonzero(~final & active).tolist():
+            for i in (~final & active).nonzero()[0].tolist():
                 switched[i] = self._advance_waypoint(i)
         distance = math_each(math.hypot, x - self._waypoint[0], y - self._waypoint[1])
         reached = self._reached(final & (distance <= self._tolerance))
         # --- observe (VoGymEnv._observe)
         self._write_observation(idx, active, velocities)
-        # --- reward terms (VoGymEnv._reward_terms)
-        progress = self._prev_distance - distance
+        # --- reward terms (VoGymEnv._reward_terms), the rows of one (5, N) table
+        terms = self._terms
+        progress, goal, collision, _, smoothness = terms  # row 3: dt, set once
+        np.subtract(self._prev_distance, distance, out=progress)
         if switched is not None:
-            progress = np.where(switched, 0.0, progress)
+            progress[switched] = 0.0
         self._prev_distance = distance
         last = self._last_cmd
-        smoothness = math_each(math.hypot, vx - last[0], vy - last[1])
+        smoothness[...] = math_each(math.hypot, vx - last[0], vy - last[1])
         last[0] = vx
         last[1] = vy
         collided = np.zeros(n, dtype=bool)
         for i, _ in contacts:
             collided[i] = True
-        reached &= active
-        goal = (reached & ~collided).astype(np.float64)
-        collision = collided.astype(np.float64)
-        terms = (progress, goal, collision, self._dt_column, smoothness)
-        reward = self._zeros
-        for weight, term in zip(self._weights, terms, strict=True):
-            reward = reward + weight * term
+        if not every:
+            reached &= active
+        success = reached & ~collided
+        goal[...] = success
+        collision[...] = collided
+        # the single env's sum: ((((0.0 + w0 t0) + w1 t1) + w2 t2) + w3 t3) + w4 t4
+        weighted = self._weights * terms
+        reward = self._zeros + weighted[0]
+        for row in weighted[1:]:
+            reward += row
         done = collided | reached
         if every:
             rewards[...] = reward
@@ -151,22 +159,29 @@ class BatchStep:
             rewards[idx] = reward[idx]
             terminated[idx] = done[idx]
         if self.max_episode_steps is not None:
-            truncated[...] = active & (self._steps >= self.max_episode_steps)
+            np.greater_equal(self._steps, self.max_episode_steps, out=truncated)
+            if not every:
+                truncated &= active
         timeouts = self._timeouts(active, terminated)
         if timeouts is not None:
             truncated |= timeouts
         # --- info (VoGymEnv._info; a truncation names no outcome, as with gymnasium.make)
+        # every key's "_" mask: `active`, a row each of one table
+        masks = np.empty((len(_TERMS) + 4, n), dtype=bool)
+        masks[...] = active
+        values = terms.copy()
         rewards_info: dict[str, Any] = {}
-        for name, term in zip(_TERMS, terms, strict=True):
-            rewards_info[name] = term.copy()
-            rewards_info[f"_{name}"] = active.copy()
-        infos["rewards"], infos["_rewards"] = rewards_info, active.copy()
-        infos["is_success"], infos["_is_success"] = reached & ~collided, active.copy()
-        infos["clearance"], infos["_clearance"] = self._clearance(), active.copy()
-        infos["time"], infos["_time"] = self._reported_time(), active.copy()
+        for k, name in enumerate(_TERMS):
+            rewards_info[name] = values[k]
+            rewards_info[f"_{name}"] = masks[k]
+        k = len(_TERMS)
+        infos["rewards"], infos["_rewards"] = rewards_info, masks[k]
+        infos["is_success"], infos["_is_success"] = success, masks[k + 1]
+        infos["clearance"], infos["_clearance"] = self._clearance(), masks[k + 2]
+        infos["time"], infos["_time"] = self._reported_time(), masks[k + 3]
         self._more_info(infos, active, reached, collided)
         named = terminated if timeouts is None else terminated | timeouts
-        ended = np.flatnonzero(named)
+        ended = named.nonzero()[0]
         if ended.size:
             outcome = np.full(n, None, dtype=object)
             hit = np.full(n, None, dtype=object)
