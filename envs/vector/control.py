@@ -122,7 +122,7 @@ class WheelControl(BatchWheelController):
         else:
             np.add(vy, yaw_rate * spec.front_offset, out=across[0])
             np.subtract(vy, yaw_rate * spec.rear_offset, out=across[1])
-        if not (vx.any() or across.any()):  # math.hypot(±0.0, ±0.0) is 0.0: no wheel moves
+        if not (np.count_nonzero(vx) or np.count_nonzero(across)):  # math.hypot(±0.0, ±0.0) is 0.0: no wheel moves
             speed = np.zeros((2, n))
             self._advance(wheels, wheels[0::2].copy(), speed, dt)
             return
@@ -136,7 +136,7 @@ class WheelControl(BatchWheelController):
             big = (peak > vmax).nonzero()[0]
             speed[:, big] *= vmax / peak[big]
         moving = speed > 0.0  # elsewhere the wheel keeps its angle
-        if moving.all():
+        if np.count_nonzero(moving) == moving.size:
             steer = np.fromiter(map(math.atan2, across_flat, along), np.float64, 2 * n)
             steer = steer.reshape(2, n)
         else:
@@ -156,7 +156,7 @@ class WheelControl(BatchWheelController):
         vmax = spec.max_wheel_speed
         accel = spec.max_wheel_accel * dt
         stop = np.abs(speed) <= self.stop_speed
-        if stop.all():
+        if np.count_nonzero(stop) == stop.size:
             # goal steer = steer, goal speed 0.0: no turn (steer - steer is +0.0 for a
             # finite angle, and clamps to +0.0), an alignment of 1.0
             change = np.subtract(0.0, now)
@@ -171,15 +171,15 @@ class WheelControl(BatchWheelController):
         goal_speed = speed
         size = np.abs(error)
         wide = size >= _WIDE
-        if wide.any():  # a flip needs a wide error (the original's flip | tie & reverse)
+        if np.count_nonzero(wide):  # a flip needs a wide error (the original's flip | tie & reverse)
             flip = size > _FLIP
             flip |= wide & (speed * now < 0.0)
-            if flip.any():
+            if np.count_nonzero(flip):
                 turned = np.where(error > 0.0, error - math.pi, error + math.pi)
                 error = np.where(flip, turned, error)
                 goal_speed = np.where(flip, -speed, speed)
         goal_steer = angle + error
-        if stop.any():
+        if np.count_nonzero(stop):
             goal_steer = np.where(stop, angle, goal_steer)
             goal_speed = np.where(stop, 0.0, goal_speed)
         # steps 4-5

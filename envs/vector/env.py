@@ -260,16 +260,17 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         n = self.num_envs
         mode = self.autoreset_mode
         resetting = self._autoreset_envs.copy() if mode == AutoresetMode.NEXT_STEP else None
-        if mode == AutoresetMode.DISABLED and self._autoreset_envs.any():
+        if mode == AutoresetMode.DISABLED and np.count_nonzero(self._autoreset_envs):
             i = int(np.flatnonzero(self._autoreset_envs)[0])
             raise RuntimeError(
                 f"copy {i} has ended; with autoreset_mode 'disabled' reset it with "
                 "reset(options={'reset_mask': mask}) before stepping"
             )
-        if resetting is None or not resetting.any():
-            active = self._every  # np.arange(n)
+        some = resetting is not None and np.count_nonzero(resetting) > 0  # copies to reset
+        if some and resetting is not None:
+            active = (~resetting).nonzero()[0]
         else:
-            active = np.flatnonzero(~resetting)
+            active = self._every  # np.arange(n)
         a = self._actions(actions, active)
         rewards = np.zeros(n)
         terminated = np.zeros(n, dtype=bool)
@@ -277,12 +278,12 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         infos: dict[str, Any] = {}
         if active.size:
             self._step_active(active, a, rewards, terminated, truncated, infos)
-        if resetting is not None and resetting.any():
-            for i in np.flatnonzero(resetting).tolist():
+        if some and resetting is not None:
+            for i in resetting.nonzero()[0].tolist():
                 self._add_info(infos, self._reset_copy(i, None, None), i)
         obs = self._observation()
         if mode == AutoresetMode.SAME_STEP:
-            ended = np.flatnonzero(terminated | truncated)
+            ended = (terminated | truncated).nonzero()[0]
             if ended.size:
                 final_obs = np.full(n, None, dtype=object)
                 for i in ended.tolist():

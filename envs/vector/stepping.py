@@ -63,7 +63,7 @@ class BatchStep:
             raise ValueError(f"actions must have shape ({n}, {self._n_act}), got {raw.shape}")
         a = raw.astype(np.float64)  # exact: every float32 is a float64
         finite = np.isfinite(a)
-        if not finite.all():
+        if np.count_nonzero(finite) != finite.size:  # (count_nonzero: the cheapest test)
             bad = ~finite[active].all(axis=1)
             if bad.any():
                 i = int(active[np.flatnonzero(bad)[0]])
@@ -118,7 +118,7 @@ class BatchStep:
         # --- route (VoGymEnv._update_route)
         final = self._final
         switched = None
-        if not final.all():
+        if np.count_nonzero(final) != n:
             final = final.copy()  # before the waypoints advance
             switched = np.zeros(n, dtype=bool)
             for i in (~final & active).nonzero()[0].tolist():
@@ -222,7 +222,7 @@ class BatchStep:
         :func:`vo_gym.interface.unit_to_velocity` of rows 0 and 1."""
         ms = self._max_speed
         vx, vy = a[0] * ms, a[1] * ms
-        if not a[0:2].any():  # every command 0.0 (math.hypot(±0.0, ±0.0) = 0.0 <= ms)
+        if not np.count_nonzero(a[0:2]):  # every command 0.0 (math.hypot(±0.0, ±0.0) = 0.0 <= ms)
             return vx, vy
         speed = math_each(math.hypot, vx, vy)
         over = (speed > ms).nonzero()[0]
@@ -281,20 +281,20 @@ class BatchStep:
         # the time after the step being taken (MotionModel._advance_clock: 0.0 + k * dt)
         t = (self._steps + 1) * dt
         cv = kind == 1
-        if cv.all():  # every copy's obstacles at constant velocity: no row picking
+        if np.count_nonzero(cv) == cv.size:  # every copy's obstacles at constant velocity: no row picking
             np.multiply(self._drift2, t[:, None, None], out=pos)
             pos += self._start2
             # the velocities are every copy's motion._v since its reset: left as they are
             self._constant_velocities = True
             return pos, vel
         self._constant_velocities = False
-        if cv.any():
+        if np.count_nonzero(cv):
             p = self._drift2 * t[:, None, None]
             p += self._start2
             pos[cv] = p[cv]
             vel[cv] = self._drift2[cv]
         sc = kind == 2
-        if sc.any():
+        if np.count_nonzero(sc):
             tt = t[:, None, None]
             state = self._drift4 * tt
             state += self._start4
@@ -306,7 +306,7 @@ class BatchStep:
             pos[sc] = state[sc, :, :2]
             vel[sc] = state[sc, :, 2:]
         others = kind == 0
-        if others.any():
+        if np.count_nonzero(others):
             for i in np.intersect1d(np.flatnonzero(others), idx).tolist():
                 h = int(self._h[i])
                 if h:
@@ -360,7 +360,7 @@ class BatchStep:
             m = min(cap, k)
             table = obs["obstacles"].reshape(self.num_envs, k, 5)
             fast = self._fast
-            if fast.all():  # every row in place
+            if np.count_nonzero(fast) == fast.size:  # every row in place
                 # clipped in float64 before the rounding: the same floats, as the bounds
                 # are float32 numbers (the rounding is monotonic); each (x, y) pair
                 # copied as one complex number, a cast of each part
@@ -379,7 +379,7 @@ class BatchStep:
                 np.minimum(rows, _F32_HIGH, out=rows)
                 np.maximum(rows, _F32_LOW, out=rows)
                 table[fast, :m] = rows[fast]
-        for i in np.flatnonzero(~self._fast & active).tolist():
+        for i in (~self._fast & active).nonzero()[0].tolist():
             ep = self.envs[i]._episode
             h = int(self._h[i])
             single = ep.sensor.observe(
