@@ -122,7 +122,8 @@ class WheelControl(BatchWheelController):
         else:
             np.add(vy, yaw_rate * spec.front_offset, out=across[0])
             np.subtract(vy, yaw_rate * spec.rear_offset, out=across[1])
-        if not (np.count_nonzero(vx) or np.count_nonzero(across)):  # math.hypot(±0.0, ±0.0) is 0.0: no wheel moves
+        if not (np.count_nonzero(vx) or np.count_nonzero(across)):
+            # math.hypot(±0.0, ±0.0) is 0.0: no wheel moves
             speed = np.zeros((2, n))
             self._advance(wheels, wheels[0::2].copy(), speed, dt)
             return
@@ -171,7 +172,7 @@ class WheelControl(BatchWheelController):
         goal_speed = speed
         size = np.abs(error)
         wide = size >= _WIDE
-        if np.count_nonzero(wide):  # a flip needs a wide error (the original's flip | tie & reverse)
+        if np.count_nonzero(wide):  # a flip needs a wide error (the flip | tie & reverse)
             flip = size > _FLIP
             flip |= wide & (speed * now < 0.0)
             if np.count_nonzero(flip):

@@ -281,7 +281,7 @@ class BatchStep:
         # the time after the step being taken (MotionModel._advance_clock: 0.0 + k * dt)
         t = (self._steps + 1) * dt
         cv = kind == 1
-        if np.count_nonzero(cv) == cv.size:  # every copy's obstacles at constant velocity: no row picking
+        if np.count_nonzero(cv) == cv.size:  # every copy's at constant velocity: no row picking
             np.multiply(self._drift2, t[:, None, None], out=pos)
             pos += self._start2
             # the velocities are every copy's motion._v since its reset: left as they are
