@@ -30,24 +30,31 @@ _NEAR = 2.5 * math.pi  # within it, wrap_angle's remainder subtracts one turn at
 
 
 def _wrapped(angle: np.ndarray) -> np.ndarray:
-    """:func:`vo_gym.gbm.batch_wrap_angle` of a new float array [rad] (``angle`` itself
-    when every entry is in (-pi, pi)).
+    """:func:`vo_gym.gbm.batch_wrap_angle` of a new float array [rad], in place.
 
     :func:`vo_gym.gbm.wrap_angle` keeps the entries in (-pi, pi] and gives
     ``math.remainder(x, 2 pi)`` of the others (plus 2 pi if that is <= -pi). For
     pi < |x| < 2.5 pi the remainder's quotient is ±1 (x = -pi, a tie, gives x, then
     x + 2 pi), and a remainder is exact: it is x - 2 pi for x > pi and x + 2 pi for
     x <= -pi, which subtraction and addition round to themselves; neither is <= -pi.
-    Farther angles take :func:`vo_gym.gbm.batch_wrap_angle`.
+    Arrays with farther angles take :func:`vo_gym.gbm.batch_wrap_angle`.
     """
-    size = np.abs(angle)
-    far = size.max(initial=0.0)
-    if far < math.pi:
+    high = angle > math.pi
+    low = angle <= -math.pi
+    n_high, n_low = np.count_nonzero(high), np.count_nonzero(low)
+    if not (n_high or n_low):
         return angle
-    if far >= _NEAR:
+    above = angle[high] if n_high else None
+    below = angle[low] if n_low else None
+    if (above is not None and above.max() >= _NEAR) or (
+        below is not None and below.min() <= -_NEAR
+    ):
         return batch_wrap_angle(angle)
-    below = np.where(angle <= -math.pi, angle + _TWO_PI, angle)
-    return np.where(angle > math.pi, angle - _TWO_PI, below)
+    if above is not None:
+        angle[high] = above - _TWO_PI
+    if below is not None:
+        angle[low] = below + _TWO_PI
+    return angle
 
 
 class MathCache:
