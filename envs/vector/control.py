@@ -58,40 +58,45 @@ def _wrapped(angle: np.ndarray) -> np.ndarray:
 
 
 class MathCache:
-    """``math`` functions of every entry of a contiguous float64 array, recomputed only
+    """``math`` functions of the entries of contiguous float64 arrays, recomputed only
     for the entries whose bits changed since the last call (the same floats as calling
     them entry by entry: each function is deterministic, and a key of the raw bits tells
     -0.0 from 0.0).
 
     Args:
-        *fns: one-argument functions of a float, e.g. ``math.cos``, ``math.sin``.
+        *fns: functions of as many floats as the calls pass arrays, e.g. ``math.cos``
+            and ``math.sin`` (of one array) or ``math.hypot`` (of two).
     """
 
-    def __init__(self, *fns: Callable[[float], float]) -> None:
+    def __init__(self, *fns: Callable[..., float]) -> None:
         self.fns = fns
-        self._keys = np.empty(0, dtype=np.int64)
+        self._keys: list[np.ndarray] = []
         self._values: tuple[np.ndarray, ...] = ()
 
-    def __call__(self, x: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Each function of every entry of ``x`` (C-contiguous float64), one array of
-        ``x``'s shape per function: the cache's own arrays, valid until the next call
-        (which may change them in place); do not write to them."""
-        flat = x.reshape(-1)
-        keys = flat.view(np.int64)
-        if keys.shape != self._keys.shape:
-            self._keys = keys.copy()
-            entries = flat.tolist()
+    def __call__(self, *xs: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Each function of the entries of ``xs`` (C-contiguous float64 arrays of one
+        shape), one array of that shape per function: the cache's own arrays, valid
+        until the next call (which may change them in place); do not write to them."""
+        flats = [x.reshape(-1) for x in xs]
+        keys = [flat.view(np.int64) for flat in flats]
+        if not self._keys or keys[0].shape != self._keys[0].shape:
+            self._keys = [key.copy() for key in keys]
+            entries = [flat.tolist() for flat in flats]
+            size, shape = flats[0].size, xs[0].shape
             self._values = tuple(
-                np.fromiter(map(fn, entries), np.float64, flat.size).reshape(x.shape)
-                for fn in self.fns
+                np.fromiter(map(fn, *entries), np.float64, size).reshape(shape) for fn in self.fns
             )
             return self._values
-        changed = (keys != self._keys).nonzero()[0]
-        if changed.size:
-            entries = flat[changed].tolist()
+        changed = keys[0] != self._keys[0]
+        for key, old in zip(keys[1:], self._keys[1:], strict=True):
+            changed |= key != old
+        where = changed.nonzero()[0]
+        if where.size:
+            entries = [flat[where].tolist() for flat in flats]
             for fn, values in zip(self.fns, self._values, strict=True):
-                values.reshape(-1)[changed] = list(map(fn, entries))
-            self._keys[changed] = keys[changed]
+                values.reshape(-1)[where] = list(map(fn, *entries))
+            for key, old in zip(keys, self._keys, strict=True):
+                old[where] = key[where]
         return self._values
 
 
@@ -120,6 +125,14 @@ class WheelControl(BatchWheelController):
         vwx, vwy = velocity_world
         spec = self.spec
         n = vwx.size
+        if not (
+            np.count_nonzero(vwx)
+            or np.count_nonzero(vwy)
+            or (yaw_rate is not None and np.count_nonzero(yaw_rate))
+        ):  # a zero command: every wheel's along and across speeds are ±0.0 (finite cos
+            # and sin), math.hypot of which is 0.0
+            self._advance(wheels, wheels[0::2].copy(), np.zeros((2, n)), dt)
+            return
         vx = cos_heading * vwx + sin_heading * vwy
         vy = cos_heading * vwy - sin_heading * vwx
         across = np.empty((2, n))
@@ -167,12 +180,14 @@ class WheelControl(BatchWheelController):
         if np.count_nonzero(stop) == stop.size:
             # goal steer = steer, goal speed 0.0: no turn (steer - steer is +0.0 for a
             # finite angle, and clamps to +0.0), an alignment of 1.0
+            wheels[0::2] = _wrapped(angle + 0.0)
+            if not np.count_nonzero(now):  # 0.0 - (±0.0) + (±0.0) is 0.0: wheels at rest
+                wheels[1::2] = 0.0
+                return
             change = np.subtract(0.0, now)
             np.minimum(np.maximum(change, -accel, out=change), accel, out=change)
             change += now
-            new_speed = np.minimum(np.maximum(change, -vmax, out=change), vmax, out=change)
-            wheels[0::2] = _wrapped(angle + 0.0)
-            wheels[1::2] = new_speed
+            wheels[1::2] = np.minimum(np.maximum(change, -vmax, out=change), vmax, out=change)
             return
         # steps 2-3 (WheelController._choose_target)
         error = _wrapped(steer - angle)

@@ -194,6 +194,8 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         # math functions of what changes seldom (the heading, the steering angles),
         # recomputed where it changed
         self._heading_trig = MathCache(math.cos, math.sin)
+        self._goal_distance = MathCache(math.hypot)  # of the robot's offsets from its waypoint
+        self._offsets = np.array([[cfg.robot.rear_offset], [cfg.robot.front_offset]])
         self._steer_trig = MathCache(math.sin, math.cos)
         self._wrapped = MathCache(functools.partial(_remainder, divisor=math.tau))
 

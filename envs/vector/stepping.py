@@ -18,7 +18,7 @@ import numpy as np
 
 from envs.base import _OBS_BOUND
 from envs.episode import step_time
-from vo_gym.gbm import batch_world_twist, math_each
+from vo_gym.gbm import SPEED_RTOL, math_each
 
 __all__ = ["BatchStep"]
 
@@ -34,6 +34,7 @@ Contacts = list[tuple[int, list[str]]]
 """(copy, what its robot touched, in order) for the copies with contacts."""
 _F32_LOW = np.float32(-_OBS_BOUND)
 _LOW = float(_F32_LOW)
+_SPEED_SQ_SLACK = (1.0 + SPEED_RTOL) ** 2  # vo_gym.gbm's slack on the squared top speed
 
 
 class BatchStep:
@@ -123,7 +124,7 @@ class BatchStep:
             switched = np.zeros(n, dtype=bool)
             for i in (~final & active).nonzero()[0].tolist():
                 switched[i] = self._advance_waypoint(i)
-        distance = math_each(math.hypot, x - self._waypoint[0], y - self._waypoint[1])
+        distance = self._goal_distance(x - self._waypoint[0], y - self._waypoint[1])[0].copy()
         reached = self._reached(final & (distance <= self._tolerance))
         # --- observe (VoGymEnv._observe)
         self._write_observation(idx, active, velocities)
@@ -135,7 +136,11 @@ class BatchStep:
             progress[switched] = 0.0
         self._prev_distance = distance
         last = self._last_cmd
-        smoothness[...] = math_each(math.hypot, vx - last[0], vy - last[1])
+        change_x, change_y = vx - last[0], vy - last[1]
+        if np.count_nonzero(change_x) or np.count_nonzero(change_y):
+            smoothness[...] = math_each(math.hypot, change_x, change_y)
+        else:  # math.hypot(±0.0, ±0.0) is 0.0
+            smoothness[...] = 0.0
         last[0] = vx
         last[1] = vy
         collided = np.zeros(n, dtype=bool)
@@ -236,9 +241,29 @@ class BatchStep:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The robots' world velocity [m/s] and yaw rate [rad/s] during this step, from
         their wheels and the cos and sin of their headings."""
+        # vo_gym.gbm.batch_world_twist's operations, front and rear as the rows of one array
         wheels = self._wheels
-        trig = self._steer_trig(np.ascontiguousarray(wheels[0::2]))  # sin, cos
-        return batch_world_twist(self._robot, cos_h, sin_h, *wheels, steer_sin_cos=trig)
+        sin, cos = self._steer_trig(np.ascontiguousarray(wheels[0::2]))
+        speeds = wheels[1::2]
+        across = speeds * sin  # speed * sin(steer), rows front, rear
+        along = speeds * cos
+        spec = self._robot
+        a, b = spec.front_offset, spec.rear_offset
+        wheelbase = a + b
+        vx = along[0] + along[1]
+        vx *= 0.5  # 0.5 * (sf cos(df) + sr cos(dr))
+        lever = across * self._offsets  # b * across front, a * across rear
+        vy = lever[0] + lever[1]
+        vy /= wheelbase
+        w = across[0] - across[1]
+        w /= wheelbase
+        top = spec.max_wheel_speed
+        over = (vx * vx + vy * vy > top * top * _SPEED_SQ_SLACK).nonzero()[0]
+        if over.size:
+            shrink = top / math_each(math.hypot, vx[over], vy[over])
+            vx[over] *= shrink
+            vy[over] *= shrink
+        return cos_h * vx - sin_h * vy, sin_h * vx + cos_h * vy, w
 
     def _before_move(
         self, idx: np.ndarray, velocity: tuple[np.ndarray, np.ndarray], dt: float
@@ -409,11 +434,13 @@ class BatchStep:
     def _reported_time(self) -> np.ndarray:
         """Each copy's ``info["time"]`` [s]: :func:`envs.episode.step_time` of its steps,
         as the single env reports it, read from a table grown as episodes lengthen."""
-        longest = int(self._steps.max(initial=0))
-        if longest >= self._clock.size:
+        try:
+            return self._clock[self._steps]
+        except IndexError:  # a step count past the table: grow it
+            longest = int(self._steps.max(initial=0))
             size = max(2 * self._clock.size, longest + 1)
             self._clock = np.array([step_time(k, self._dt) for k in range(size)])
-        return self._clock[self._steps]
+            return self._clock[self._steps]
 
     def _clearance(self) -> np.ndarray:
         """envs.sensing.clearance of every copy [m] (the same floats)."""
