@@ -404,6 +404,7 @@ class WorldBatch:
         self._v = layout[fields.VELOCITY][0]  # column of vx (vy follows) [m/s]
         self._w = layout[fields.ANGULAR_VELOCITY][0]  # column of ω [rad/s]
         self._rows = np.zeros((n, 2, self._stride))
+        self._twist = np.zeros((3, n))  # a step's robot velocities and yaw rates
         self._substeps = np.ones(n, dtype=np.int64)
         self._uniform: int | None = 1  # every copy's substeps, when they are all alike
         self._held: list[tuple[object, ...] | None] = [None] * n
@@ -462,9 +463,10 @@ class WorldBatch:
             robot_yaw_rate: (N,) [rad/s].
             obstacles_now, obstacles_next: (N, cap, 2) obstacle positions [m] before and
                 after the step; a copy's rows past its own obstacles are zeros.
-            pose: (x [m], y [m], heading [rad]) arrays (N,), the robots' poses before
-                the step, moved in place to after it (every copy's row: the rows of the
-                copies not in ``idx`` are left to their caller).
+            pose: (x [m], y [m], heading [rad]) arrays (N,), or those rows of one
+                (3, N) array, the robots' poses before the step, moved in place to after
+                it (every copy's row: the rows of the copies not in ``idx`` are left to
+                their caller).
 
         Returns:
             (copy, what its robot touched, in order) for the copies with contacts.
@@ -482,11 +484,20 @@ class WorldBatch:
             _pairs(rows[:, 1 : cap + 1, p : p + 2])[...] = _pairs(
                 np.ascontiguousarray(obstacles_now)
             )
-        rows[:, 0, p] = xs  # the robot: its own position, its velocity and yaw rate
-        rows[:, 0, p + 1] = ys
-        rows[:, 0, v] = vx
-        rows[:, 0, v + 1] = vy
-        rows[:, 0, w] = robot_yaw_rate
+        twist = self._twist  # the robots' (vx, vy, w) rows
+        twist[0] = vx
+        twist[1] = vy
+        twist[2] = robot_yaw_rate
+        # the robot: its own position, its velocity and yaw rate
+        if (p, v, w) == (0, 2, 4) and isinstance(pose, np.ndarray):  # columns x y vx vy w
+            rows[:, 0, 0:2] = pose[0:2].T
+            rows[:, 0, 2:5] = twist.T
+        else:
+            rows[:, 0, p] = xs
+            rows[:, 0, p + 1] = ys
+            rows[:, 0, v] = vx
+            rows[:, 0, v + 1] = vy
+            rows[:, 0, w] = robot_yaw_rate
         contacts: list[tuple[int, list[str]]] = []
         held = self._held
         calls = self._calls
@@ -516,7 +527,7 @@ class WorldBatch:
             if world.contacts:
                 contacts.append((i, world.contacts))
                 world.contacts = []
-        self._move_robots(dt, pose, vx, vy, robot_yaw_rate)
+        self._move_robots(dt, pose, twist)
         for i in plain:  # World.step of a world without obstacles
             world, substeps, _ = held[i]
             velocity = (float(vx[i]), float(vy[i]))
@@ -532,15 +543,16 @@ class WorldBatch:
     def _move_robots(
         self,
         dt: float,
-        pose: tuple[np.ndarray, np.ndarray, np.ndarray],
-        vx: np.ndarray,
-        vy: np.ndarray,
-        yaw_rate: np.ndarray,
+        pose: tuple[np.ndarray, np.ndarray, np.ndarray] | np.ndarray,
+        twist: np.ndarray,
     ) -> None:
-        """Every robot's pose after its substeps, as Chipmunk integrates it (see the
-        class docstring), in place."""
+        """Every robot's pose (x [m], y [m], heading [rad], as :meth:`step` takes it)
+        after its substeps at ``twist``, the (3, N) rows vx, vy [m/s] and yaw rate
+        [rad/s] (added 0.0 to, in place), as Chipmunk integrates it (see the class
+        docstring), in place."""
         xs, ys, hs = pose
-        ux, uy, uw = vx + 0.0, vy + 0.0, yaw_rate + 0.0  # cpBodyUpdateVelocity's "+ 0"
+        twist += 0.0  # cpBodyUpdateVelocity's "+ 0"
+        ux, uy, uw = twist
         substeps = self._substeps
         if self._uniform is None:
             most = int(substeps.max())
@@ -548,6 +560,10 @@ class WorldBatch:
         if self._uniform:
             most = self._uniform
             h = dt / most
+            if isinstance(pose, np.ndarray):  # the three rows at once
+                for _ in range(most):
+                    pose += twist * h
+                return
             for _ in range(most):
                 xs += ux * h
                 ys += uy * h

@@ -143,9 +143,8 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
             for key, space in self.single_observation_space.spaces.items()
         }
         # per copy: the episode's state, in arrays
-        self._x = np.zeros(n)
-        self._y = np.zeros(n)
-        self._heading = np.zeros(n)
+        self._pose = np.zeros((3, n))  # the robots' x, y [m] and heading [rad], as rows
+        self._x, self._y, self._heading = self._pose  # views, written in place
         self._wheels = np.zeros((4, n))  # steer front, speed front, steer rear, speed rear
         self._velocity = np.zeros((2, n))
         self._yaw_rate = np.zeros(n)

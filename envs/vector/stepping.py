@@ -275,9 +275,8 @@ class BatchStep:
         """Step the worlds of the copies ``idx`` by ``dt`` [s] (World.step), the robots
         at ``twist`` and the obstacles from ``moves[0]`` to ``moves[1]``: move the robots
         (their pose arrays, in place) and return their contacts."""
-        pose = (self._x, self._y, self._heading)
         wx, wy, w = twist
-        return self._worlds.step(idx.tolist(), dt, (wx, wy), w, *moves, pose)
+        return self._worlds.step(idx.tolist(), dt, (wx, wy), w, *moves, self._pose)
 
     def _reached(self, reached: np.ndarray) -> np.ndarray:
         """Which copies reached their goal this step (VoGymEnv._update_route's answer),
