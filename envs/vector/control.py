@@ -72,11 +72,16 @@ class MathCache:
         self.fns = fns
         self._keys: list[np.ndarray] = []
         self._values: tuple[np.ndarray, ...] = ()
+        self._raw = b""  # the arguments' bytes at the last call
 
     def __call__(self, *xs: np.ndarray) -> tuple[np.ndarray, ...]:
         """Each function of the entries of ``xs`` (C-contiguous float64 arrays of one
         shape), one array of that shape per function: the cache's own arrays, valid
         until the next call (which may change them in place); do not write to them."""
+        raw = xs[0].tobytes() if len(xs) == 1 else b"".join([x.tobytes() for x in xs])
+        if raw == self._raw and xs[0].shape == self._values[0].shape:
+            return self._values  # the same bits as at the last call (one memcmp)
+        self._raw = raw
         flats = [x.reshape(-1) for x in xs]
         keys = [flat.view(np.int64) for flat in flats]
         if not self._keys or keys[0].shape != self._keys[0].shape:
