@@ -224,6 +224,64 @@ def test_goal_reaching_episodes_are_the_same() -> None:
     assert successes >= 3
 
 
+def assert_bits(a: Any, b: Any, path: str = "") -> None:
+    """:func:`assert_same`, and every float array equal bit for bit (-0.0 is not 0.0)."""
+    assert_same(a, b, path)
+    if isinstance(a, dict):
+        for key in a:
+            assert_bits(a[key], b[key], f"{path}/{key}")
+        return
+    a, b = np.asarray(a), np.asarray(b)
+    if a.dtype == object:
+        for x, y in zip(a.tolist(), b.tolist(), strict=True):
+            if isinstance(x, (dict, np.ndarray)):
+                assert_bits(x, y, f"{path}[]")
+        return
+    if a.dtype.kind == "f":
+        assert a.tobytes() == b.tobytes(), (path, a, b)
+
+
+def still_or_chase(obs: dict[str, np.ndarray], rng: np.random.Generator, n_act: int) -> np.ndarray:
+    """:func:`chase`'s actions, but whole steps of zeros (every robot still), rows of
+    0.0 or -0.0 (some robots still), zero entries and tiny ones."""
+    n = obs["robot"].shape[0]
+    if rng.random() < 0.3:
+        return np.zeros((n, n_act), dtype=np.float32)
+    a = chase(obs, rng, n_act)
+    a[rng.random(n) < 0.3] = 0.0
+    a[rng.random(n) < 0.2] = -0.0
+    a[rng.random((n, n_act)) < 0.1] = 0.0
+    return np.where(rng.random((n, n_act)) < 0.05, np.float32(1e-7), a)
+
+
+@pytest.mark.parametrize(
+    "variant",
+    [{}, {"action_mode": "twist"}, {"action_mode": "wheels"}, {"physics_substeps": 3}],
+)
+@pytest.mark.parametrize("env_id", ["vo_gym/Crossing-v1", "vo_gym/SCurve-v1"])
+def test_the_same_bits_with_robots_still_and_zero_commands(
+    env_id: str, variant: dict[str, Any]
+) -> None:
+    # the batch skips work for zero commands, wheels at rest and unchanged angles: the
+    # outputs stay the single env's to the bit, signed zeros included
+    n, limit = 5, 40
+    native = make_vector_env(env_id, n, limit, **variant)
+    reference = gym.vector.SyncVectorEnv(
+        [lambda: gym.make(env_id, max_episode_steps=limit, **variant)] * n
+    )
+    obs, info = native.reset(seed=21)
+    assert_bits((obs, info), reference.reset(seed=21))
+    rng = np.random.default_rng(8)
+    for t in range(150):
+        actions = still_or_chase(obs, rng, native.single_action_space.shape[0])
+        got, want = native.step(actions), reference.step(actions)
+        for name, x, y in zip(NAMES, got, want, strict=True):
+            assert_bits(x, y, f"step {t} {name}")
+        obs = got[0]
+    native.close()
+    reference.close()
+
+
 @pytest.mark.parametrize("env_id", sorted(VECTOR_IDS))
 def test_plain_make_vec_returns_the_native_env(env_id: str) -> None:
     envs = gym.make_vec(
