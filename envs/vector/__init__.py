@@ -4,9 +4,10 @@
 episodes of N single envs of one scenario (each drawn by that env's own ``reset``, so
 the layouts, motions, worlds and sensors are the single env's objects). Its step does
 the per-copy Python work of :meth:`envs.base.VoGymEnv.step` once for the whole batch,
-in numpy: action decoding, the wheel controller (:class:`vo_gym.gbm.BatchWheelController`),
-the robot's twist, the closed-form obstacle motions (constant velocity, S-curves),
-observation packing, rewards, termination, truncation and the info. What needs contacts
+in numpy: action decoding, the wheel controller (:class:`envs.vector.control.WheelControl`,
+:class:`vo_gym.gbm.BatchWheelController`'s floats), the robot's twist, the closed-form
+obstacle motions (constant velocity, S-curves), observation packing, rewards,
+termination, truncation and the info. What needs contacts
 is pymunk's: each copy keeps its own :class:`envs.world.World` (one space per copy).
 
 **The same episodes.** With the same seeds and actions, every copy's observations,
@@ -42,7 +43,8 @@ radians).
 The package's modules: :mod:`envs.vector.env` (the :class:`VoGymVectorEnv` class, its
 gymnasium API, autoreset and reset of one copy, :class:`CopyView`),
 :mod:`envs.vector.stepping` (the batched step: the single env's step pieces on every
-copy's row at once), :mod:`envs.vector.crowd` (:class:`CrowdBatchEnv`, Crowd-v1's: the
+copy's row at once), :mod:`envs.vector.control` (its wheel controller and cached
+``math`` functions), :mod:`envs.vector.crowd` (:class:`CrowdBatchEnv`, Crowd-v1's: the
 pieces its single env overrides, with each copy's people stepped by its single env's
 own model) and :mod:`envs.vector.registered` (:data:`VECTOR_IDS`,
 :func:`make_vector_env` and the registered ids' vector entry points). Import from
