@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 import pymunk
@@ -353,6 +354,13 @@ class World:
         return list(zip(c, c[1:] + c[:1], strict=True))
 
 
+def _pairs(xy: np.ndarray) -> np.ndarray:
+    """The (..., 2) float64 array ``xy``, its last axis contiguous, as a (...) complex128
+    view of its pairs: a copy between two such views copies the pairs' bits (one
+    element per pair, where numpy copies a 2-long inner axis slowly)."""
+    return xy.view(np.complex128)[..., 0]
+
+
 class WorldBatch:
     """The worlds of N copies of an env, stepped as :meth:`World.step` steps each one.
 
@@ -396,14 +404,22 @@ class WorldBatch:
         self._v = layout[fields.VELOCITY][0]  # column of vx (vy follows) [m/s]
         self._w = layout[fields.ANGULAR_VELOCITY][0]  # column of ω [rad/s]
         self._rows = np.zeros((n, 2, self._stride))
+        self._twist = np.zeros((3, n))  # a step's robot velocities and yaw rates
         self._substeps = np.ones(n, dtype=np.int64)
+        self._uniform: int | None = 1  # every copy's substeps, when they are all alike
         self._held: list[tuple[object, ...] | None] = [None] * n
+        # per copy, what step() calls: the body setter's float array, cpSpaceEachBody and
+        # its arguments, cpSpaceStep, the space, the world and its substeps (None: a
+        # world that World.step steps)
+        self._calls: list[tuple[Any, ...] | None] = [None] * n
 
     def bind(self, i: int, world: World, substeps: int) -> None:
         """Make ``world`` copy ``i``'s, stepped in ``substeps`` substeps per step."""
         self._substeps[i] = substeps
+        self._uniform = None  # found again at the next step
         if world._batch is None or world._cp_step is None:  # no obstacles: World.step steps it
             self._held[i] = (world, substeps, None)
+            self._calls[i] = None
             return
         found = pymunk.batch.Buffer()
         pymunk.batch.get_space_bodies(world.space, self._FIELDS, found)
@@ -421,10 +437,12 @@ class WorldBatch:
         setter = _BodySetter(world.space, self._FIELDS, self._rows[i, :rows], len(world.obstacles))
         if setter._call is None:  # pragma: no cover (another pymunk)
             self._held[i] = (world, substeps, None)
+            self._calls[i] = None
             return
         each_body, handle, iterator, data = setter._call
         call = (setter._array, each_body, handle, iterator, data, world._cp_step, world.space)
         self._held[i] = (world, substeps, (*call, world, substeps, setter))
+        self._calls[i] = (*call, world, substeps)
 
     def step(
         self,
@@ -445,9 +463,10 @@ class WorldBatch:
             robot_yaw_rate: (N,) [rad/s].
             obstacles_now, obstacles_next: (N, cap, 2) obstacle positions [m] before and
                 after the step; a copy's rows past its own obstacles are zeros.
-            pose: (x [m], y [m], heading [rad]) arrays (N,), the robots' poses before
-                the step, moved in place to after it (every copy's row: the rows of the
-                copies not in ``idx`` are left to their caller).
+            pose: (x [m], y [m], heading [rad]) arrays (N,), or those rows of one
+                (3, N) array, the robots' poses before the step, moved in place to after
+                it (every copy's row: the rows of the copies not in ``idx`` are left to
+                their caller).
 
         Returns:
             (copy, what its robot touched, in order) for the copies with contacts.
@@ -460,22 +479,35 @@ class WorldBatch:
         if cap:  # the obstacles: World.step's velocities, and its snap of the last step
             vel = np.subtract(obstacles_next, obstacles_now)
             vel *= np.array(1.0 / dt)  # World.step's factor
-            rows[:, 1 : cap + 1, v : v + 2] = vel
-            rows[:, 1 : cap + 1, p : p + 2] = obstacles_now
-        rows[:, 0, p] = xs  # the robot: its own position, its velocity and yaw rate
-        rows[:, 0, p + 1] = ys
-        rows[:, 0, v] = vx
-        rows[:, 0, v + 1] = vy
-        rows[:, 0, w] = robot_yaw_rate
+            # each (x, y) pair copied as one complex number (the same bits, fewer steps)
+            _pairs(rows[:, 1 : cap + 1, v : v + 2])[...] = _pairs(vel)
+            _pairs(rows[:, 1 : cap + 1, p : p + 2])[...] = _pairs(
+                np.ascontiguousarray(obstacles_now)
+            )
+        twist = self._twist  # the robots' (vx, vy, w) rows
+        twist[0] = vx
+        twist[1] = vy
+        twist[2] = robot_yaw_rate
+        # the robot: its own position, its velocity and yaw rate
+        if (p, v, w) == (0, 2, 4) and isinstance(pose, np.ndarray):  # columns x y vx vy w
+            rows[:, 0, 0:2] = pose[0:2].T
+            rows[:, 0, 2:5] = twist.T
+        else:
+            rows[:, 0, p] = xs
+            rows[:, 0, p + 1] = ys
+            rows[:, 0, v] = vx
+            rows[:, 0, v + 1] = vy
+            rows[:, 0, w] = robot_yaw_rate
         contacts: list[tuple[int, list[str]]] = []
         held = self._held
+        calls = self._calls
         plain: list[int] = []
         for i in idx:
-            call = held[i][2]
+            call = calls[i]
             if call is None:
                 plain.append(i)
                 continue
-            array, each_body, handle, iterator, data, cp_step, space, world, substeps, _ = call
+            array, each_body, handle, iterator, data, cp_step, space, world, substeps = call
             array.num = 0  # _BodySetter.apply: the iterator reads the rows from the start
             each_body(handle, iterator, data)
             if space._bodies_to_check:  # the first step after a reset: pymunk's own step
@@ -495,7 +527,7 @@ class WorldBatch:
             if world.contacts:
                 contacts.append((i, world.contacts))
                 world.contacts = []
-        self._move_robots(dt, pose, vx, vy, robot_yaw_rate)
+        self._move_robots(dt, pose, twist)
         for i in plain:  # World.step of a world without obstacles
             world, substeps, _ = held[i]
             velocity = (float(vx[i]), float(vy[i]))
@@ -511,24 +543,33 @@ class WorldBatch:
     def _move_robots(
         self,
         dt: float,
-        pose: tuple[np.ndarray, np.ndarray, np.ndarray],
-        vx: np.ndarray,
-        vy: np.ndarray,
-        yaw_rate: np.ndarray,
+        pose: tuple[np.ndarray, np.ndarray, np.ndarray] | np.ndarray,
+        twist: np.ndarray,
     ) -> None:
-        """Every robot's pose after its substeps, as Chipmunk integrates it (see the
-        class docstring), in place."""
+        """Every robot's pose (x [m], y [m], heading [rad], as :meth:`step` takes it)
+        after its substeps at ``twist``, the (3, N) rows vx, vy [m/s] and yaw rate
+        [rad/s] (added 0.0 to, in place), as Chipmunk integrates it (see the class
+        docstring), in place."""
         xs, ys, hs = pose
-        ux, uy, uw = vx + 0.0, vy + 0.0, yaw_rate + 0.0  # cpBodyUpdateVelocity's "+ 0"
+        twist += 0.0  # cpBodyUpdateVelocity's "+ 0"
+        ux, uy, uw = twist
         substeps = self._substeps
-        most = int(substeps.max())
-        if most == int(substeps.min()):
+        if self._uniform is None:
+            most = int(substeps.max())
+            self._uniform = most if most == int(substeps.min()) else 0
+        if self._uniform:
+            most = self._uniform
             h = dt / most
+            if isinstance(pose, np.ndarray):  # the three rows at once
+                for _ in range(most):
+                    pose += twist * h
+                return
             for _ in range(most):
                 xs += ux * h
                 ys += uy * h
                 hs += uw * h
             return
+        most = int(substeps.max())
         h = dt / substeps
         for k in range(most):
             on = substeps > k

@@ -20,9 +20,9 @@ from envs.base import STEP_PIECES, VoGymEnv
 from envs.episode import step_time
 from envs.motion.kinematic import ConstantVelocity
 from envs.motion.scurve import SCurve
+from envs.vector.control import MathCache, WheelControl
 from envs.vector.stepping import _TERMS, BatchStep
 from envs.world import WorldBatch
-from vo_gym.gbm import BatchWheelController, CachedMath
 from vo_gym.interface import ACTION_SIZES
 
 __all__ = ["CopyView", "VoGymVectorEnv"]
@@ -135,7 +135,7 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._n_act = ACTION_SIZES[cfg.action_mode]
         self._max_speed = first.control_spec.max_speed
         self._max_yaw_rate = cfg.max_yaw_rate
-        self._controller = BatchWheelController(cfg.robot)
+        self._controller = WheelControl(cfg.robot)
         self._k = cfg.max_obstacles
         self._obs_keys = tuple(self.single_observation_space.spaces)
         self._obs = {
@@ -143,9 +143,8 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
             for key, space in self.single_observation_space.spaces.items()
         }
         # per copy: the episode's state, in arrays
-        self._x = np.zeros(n)
-        self._y = np.zeros(n)
-        self._heading = np.zeros(n)
+        self._pose = np.zeros((3, n))  # the robots' x, y [m] and heading [rad], as rows
+        self._x, self._y, self._heading = self._pose  # views, written in place
         self._wheels = np.zeros((4, n))  # steer front, speed front, steer rear, speed rear
         self._velocity = np.zeros((2, n))
         self._yaw_rate = np.zeros(n)
@@ -167,7 +166,9 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._vel = np.zeros((n, 0, 2))
         self._radii = np.zeros((n, 0))
         self._kind = np.zeros(n, dtype=np.int8)  # 0 other motion, 1 constant v, 2 s-curve
-        self._start4 = np.zeros((n, 0, 4))  # closed-form motion tables, per kind
+        self._start2 = np.zeros((n, 0, 2))  # constant velocity: start [m], velocity [m/s]
+        self._drift2 = np.zeros((n, 0, 2))
+        self._start4 = np.zeros((n, 0, 4))  # s-curves: the closed form's tables
         self._drift4 = np.zeros((n, 0, 4))
         self._omega4 = np.zeros((n, 0, 4))
         self._shift4 = np.zeros((n, 0, 4))
@@ -177,17 +178,25 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._autoreset_envs = np.zeros(n, dtype=bool)
         self._started = False
         self._zeros = np.zeros(n)
-        self._dt_column = np.full(n, cfg.dt)
+        self._all_active = np.ones(n, dtype=bool)  # the step's mask when no copy resets
+        self._all_active.flags.writeable = False
+        # the reward terms' rows (envs.vector.stepping._TERMS), rewritten every step but
+        # row 3, the time term: dt [s]
+        self._terms = np.zeros((len(_TERMS), n))
+        self._terms[_TERMS.index("time")] = cfg.dt
         self._fast = np.zeros(n, dtype=bool)  # the sensor packs every obstacle, noise-free
+        self._constant_velocities = False  # every copy's obstacles: constant velocities
         self._padding = np.zeros((n, 0))  # +inf on the obstacle rows past a copy's own
         self._worlds = WorldBatch(n)  # the copies' pymunk worlds, one space each
         self._robot_columns = np.zeros((10, n))  # obs["robot"] before its float32 rounding
         self._every = np.arange(n)
         # math functions of what changes seldom (the heading, the steering angles),
         # recomputed where it changed
-        self._cos, self._sin = CachedMath(math.cos), CachedMath(math.sin)
-        self._cos_steer, self._sin_steer = CachedMath(math.cos), CachedMath(math.sin)
-        self._wrapped = CachedMath(functools.partial(_remainder, divisor=math.tau))
+        self._heading_trig = MathCache(math.cos, math.sin)
+        self._goal_distance = MathCache(math.hypot)  # of the robot's offsets from its waypoint
+        self._offsets = np.array([[cfg.robot.rear_offset], [cfg.robot.front_offset]])
+        self._steer_trig = MathCache(math.sin, math.cos)
+        self._wrapped = MathCache(functools.partial(_remainder, divisor=math.tau))
 
     @classmethod
     def _refusal(cls, env_class: type[VoGymEnv]) -> str:
@@ -252,16 +261,17 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         n = self.num_envs
         mode = self.autoreset_mode
         resetting = self._autoreset_envs.copy() if mode == AutoresetMode.NEXT_STEP else None
-        if mode == AutoresetMode.DISABLED and self._autoreset_envs.any():
+        if mode == AutoresetMode.DISABLED and np.count_nonzero(self._autoreset_envs):
             i = int(np.flatnonzero(self._autoreset_envs)[0])
             raise RuntimeError(
                 f"copy {i} has ended; with autoreset_mode 'disabled' reset it with "
                 "reset(options={'reset_mask': mask}) before stepping"
             )
-        if resetting is None or not resetting.any():
-            active = self._every  # np.arange(n)
+        some = resetting is not None and np.count_nonzero(resetting) > 0  # copies to reset
+        if some and resetting is not None:
+            active = (~resetting).nonzero()[0]
         else:
-            active = np.flatnonzero(~resetting)
+            active = self._every  # np.arange(n)
         a = self._actions(actions, active)
         rewards = np.zeros(n)
         terminated = np.zeros(n, dtype=bool)
@@ -269,12 +279,12 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         infos: dict[str, Any] = {}
         if active.size:
             self._step_active(active, a, rewards, terminated, truncated, infos)
-        if resetting is not None and resetting.any():
-            for i in np.flatnonzero(resetting).tolist():
+        if some and resetting is not None:
+            for i in resetting.nonzero()[0].tolist():
                 self._add_info(infos, self._reset_copy(i, None, None), i)
         obs = self._observation()
         if mode == AutoresetMode.SAME_STEP:
-            ended = np.flatnonzero(terminated | truncated)
+            ended = (terminated | truncated).nonzero()[0]
             if ended.size:
                 final_obs = np.full(n, None, dtype=object)
                 for i in ended.tolist():
@@ -406,6 +416,7 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         padding = np.full((n, h), math.inf)
         padding[:, :old] = self._padding
         self._padding = padding
+        self._start2, self._drift2 = grown(self._start2), grown(self._drift2)
         self._start4, self._drift4 = grown(self._start4), grown(self._drift4)
         self._omega4, self._shift4 = grown(self._omega4), grown(self._shift4)
         self._gain4 = grown(self._gain4)
@@ -413,12 +424,14 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
 
     def _load_motion(self, i: int, motion: object, h: int) -> None:
         """Copy ``i``'s closed-form motion tables into the batch (else step its model)."""
-        for table in (self._start4, self._drift4, self._omega4, self._shift4, self._gain4):
+        tables = (self._start2, self._drift2, self._start4, self._drift4)
+        for table in (*tables, self._omega4, self._shift4, self._gain4):
             table[i] = 0.0
         if type(motion) is ConstantVelocity:
+            # its velocities (self._vel[i], loaded by the reset) stay motion._v
             self._kind[i] = 1
-            self._start4[i, :h, :2] = motion._start
-            self._drift4[i, :h, :2] = motion._v
+            self._start2[i, :h] = motion._start
+            self._drift2[i, :h] = motion._v
         elif type(motion) is SCurve:
             self._kind[i] = 2
             self._start4[i, :h] = motion._base4

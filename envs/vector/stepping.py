@@ -18,13 +18,14 @@ import numpy as np
 
 from envs.base import _OBS_BOUND
 from envs.episode import step_time
-from vo_gym.gbm import batch_world_twist, math_each
+from vo_gym.gbm import SPEED_RTOL, math_each
 
 __all__ = ["BatchStep"]
 
 _TERMS = ("progress", "goal", "collision", "time", "smoothness")
 """The reward terms, in the order the single env sums them (the keys of ``info["rewards"]``)."""
 _F32_HIGH = np.float32(_OBS_BOUND)
+_HIGH = float(_F32_HIGH)  # the bound as a float64, a float32 number
 Twist = tuple[np.ndarray, np.ndarray, np.ndarray]
 """Every copy's robot world velocity vx, vy [m/s] and yaw rate [rad/s], each (N,)."""
 Moves = tuple[np.ndarray, np.ndarray]
@@ -32,6 +33,8 @@ Moves = tuple[np.ndarray, np.ndarray]
 Contacts = list[tuple[int, list[str]]]
 """(copy, what its robot touched, in order) for the copies with contacts."""
 _F32_LOW = np.float32(-_OBS_BOUND)
+_LOW = float(_F32_LOW)
+_SPEED_SQ_SLACK = (1.0 + SPEED_RTOL) ** 2  # vo_gym.gbm's slack on the squared top speed
 
 
 class BatchStep:
@@ -61,7 +64,7 @@ class BatchStep:
             raise ValueError(f"actions must have shape ({n}, {self._n_act}), got {raw.shape}")
         a = raw.astype(np.float64)  # exact: every float32 is a float64
         finite = np.isfinite(a)
-        if not finite.all():
+        if np.count_nonzero(finite) != finite.size:  # (count_nonzero: the cheapest test)
             bad = ~finite[active].all(axis=1)
             if bad.any():
                 i = int(active[np.flatnonzero(bad)[0]])
@@ -88,15 +91,17 @@ class BatchStep:
         n = self.num_envs
         dt = self._dt
         every = idx.size == n
-        active = np.zeros(n, dtype=bool)
-        active[idx] = True
-        if not every:
+        if every:
+            active = self._all_active  # read-only, all True
+        else:
+            active = np.zeros(n, dtype=bool)
+            active[idx] = True
             a = a.copy()
             a[~active] = 0.0  # the rows of the copies being reset (their actions are ignored)
         a = a.T
         a = np.minimum(np.maximum(a, -1.0), 1.0)  # unit_to_velocity's clip (finite actions)
         heading = self._heading
-        cos_h, sin_h = self._cos(heading), self._sin(heading)  # math's, where it changed
+        cos_h, sin_h = self._heading_trig(heading)  # math's, where it changed
         # --- apply action (VoGymEnv._apply_action)
         command = self._drive(a, cos_h, sin_h, dt)
         # --- move (VoGymEnv._move)
@@ -112,35 +117,45 @@ class BatchStep:
         self._steps += 1
         x, y = self._x, self._y
         # --- route (VoGymEnv._update_route)
-        final = self._final.copy()
+        final = self._final
         switched = None
-        if not final.all():
+        if np.count_nonzero(final) != n:
+            final = final.copy()  # before the waypoints advance
             switched = np.zeros(n, dtype=bool)
-            for i in np.flatnonzero(~final & active).tolist():
+            for i in (~final & active).nonzero()[0].tolist():
                 switched[i] = self._advance_waypoint(i)
-        distance = math_each(math.hypot, x - self._waypoint[0], y - self._waypoint[1])
+        distance = self._goal_distance(x - self._waypoint[0], y - self._waypoint[1])[0].copy()
         reached = self._reached(final & (distance <= self._tolerance))
         # --- observe (VoGymEnv._observe)
         self._write_observation(idx, active, velocities)
-        # --- reward terms (VoGymEnv._reward_terms)
-        progress = self._prev_distance - distance
+        # --- reward terms (VoGymEnv._reward_terms), the rows of one (5, N) table
+        terms = self._terms
+        progress, goal, collision, _, smoothness = terms  # row 3: dt, set once
+        np.subtract(self._prev_distance, distance, out=progress)
         if switched is not None:
-            progress = np.where(switched, 0.0, progress)
+            progress[switched] = 0.0
         self._prev_distance = distance
         last = self._last_cmd
-        smoothness = math_each(math.hypot, vx - last[0], vy - last[1])
+        change_x, change_y = vx - last[0], vy - last[1]
+        if np.count_nonzero(change_x) or np.count_nonzero(change_y):
+            smoothness[...] = math_each(math.hypot, change_x, change_y)
+        else:  # math.hypot(±0.0, ±0.0) is 0.0
+            smoothness[...] = 0.0
         last[0] = vx
         last[1] = vy
         collided = np.zeros(n, dtype=bool)
         for i, _ in contacts:
             collided[i] = True
-        reached &= active
-        goal = (reached & ~collided).astype(np.float64)
-        collision = collided.astype(np.float64)
-        terms = (progress, goal, collision, self._dt_column, smoothness)
-        reward = self._zeros
-        for weight, term in zip(self._weights, terms, strict=True):
-            reward = reward + weight * term
+        if not every:
+            reached &= active
+        success = reached & ~collided
+        goal[...] = success
+        collision[...] = collided
+        # the single env's sum: ((((0.0 + w0 t0) + w1 t1) + w2 t2) + w3 t3) + w4 t4
+        weighted = self._weights * terms
+        reward = self._zeros + weighted[0]
+        for row in weighted[1:]:
+            reward += row
         done = collided | reached
         if every:
             rewards[...] = reward
@@ -149,22 +164,29 @@ class BatchStep:
             rewards[idx] = reward[idx]
             terminated[idx] = done[idx]
         if self.max_episode_steps is not None:
-            truncated[...] = active & (self._steps >= self.max_episode_steps)
+            np.greater_equal(self._steps, self.max_episode_steps, out=truncated)
+            if not every:
+                truncated &= active
         timeouts = self._timeouts(active, terminated)
         if timeouts is not None:
             truncated |= timeouts
         # --- info (VoGymEnv._info; a truncation names no outcome, as with gymnasium.make)
+        # every key's "_" mask: `active`, a row each of one table
+        masks = np.empty((len(_TERMS) + 4, n), dtype=bool)
+        masks[...] = active
+        values = terms.copy()
         rewards_info: dict[str, Any] = {}
-        for name, term in zip(_TERMS, terms, strict=True):
-            rewards_info[name] = term.copy()
-            rewards_info[f"_{name}"] = active.copy()
-        infos["rewards"], infos["_rewards"] = rewards_info, active.copy()
-        infos["is_success"], infos["_is_success"] = reached & ~collided, active.copy()
-        infos["clearance"], infos["_clearance"] = self._clearance(), active.copy()
-        infos["time"], infos["_time"] = self._reported_time(), active.copy()
+        for k, name in enumerate(_TERMS):
+            rewards_info[name] = values[k]
+            rewards_info[f"_{name}"] = masks[k]
+        k = len(_TERMS)
+        infos["rewards"], infos["_rewards"] = rewards_info, masks[k]
+        infos["is_success"], infos["_is_success"] = success, masks[k + 1]
+        infos["clearance"], infos["_clearance"] = self._clearance(), masks[k + 2]
+        infos["time"], infos["_time"] = self._reported_time(), masks[k + 3]
         self._more_info(infos, active, reached, collided)
         named = terminated if timeouts is None else terminated | timeouts
-        ended = np.flatnonzero(named)
+        ended = named.nonzero()[0]
         if ended.size:
             outcome = np.full(n, None, dtype=object)
             hit = np.full(n, None, dtype=object)
@@ -196,7 +218,7 @@ class BatchStep:
             self._controller.step_wheels(wheels, targets, dt)
             return None
         vx, vy = self._velocity_command(a)
-        yaw = a[2] * self._max_yaw_rate if self._mode == "twist" else self._zeros
+        yaw = a[2] * self._max_yaw_rate if self._mode == "twist" else None  # None: 0.0
         self._controller.step_world(cos_h, sin_h, wheels, (vx, vy), yaw, dt)
         return vx, vy
 
@@ -205,8 +227,10 @@ class BatchStep:
         :func:`vo_gym.interface.unit_to_velocity` of rows 0 and 1."""
         ms = self._max_speed
         vx, vy = a[0] * ms, a[1] * ms
+        if not np.count_nonzero(a[0:2]):  # every command 0.0 (math.hypot(±0.0, ±0.0) = 0.0 <= ms)
+            return vx, vy
         speed = math_each(math.hypot, vx, vy)
-        over = np.flatnonzero(speed > ms)
+        over = (speed > ms).nonzero()[0]
         if over.size:
             vx[over] = vx[over] * ms / speed[over]
             vy[over] = vy[over] * ms / speed[over]
@@ -217,10 +241,29 @@ class BatchStep:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The robots' world velocity [m/s] and yaw rate [rad/s] during this step, from
         their wheels and the cos and sin of their headings."""
+        # vo_gym.gbm.batch_world_twist's operations, front and rear as the rows of one array
         wheels = self._wheels
-        steer = wheels[0::2]
-        trig = (self._sin_steer(steer), self._cos_steer(steer))
-        return batch_world_twist(self._robot, cos_h, sin_h, *wheels, steer_sin_cos=trig)
+        sin, cos = self._steer_trig(np.ascontiguousarray(wheels[0::2]))
+        speeds = wheels[1::2]
+        across = speeds * sin  # speed * sin(steer), rows front, rear
+        along = speeds * cos
+        spec = self._robot
+        a, b = spec.front_offset, spec.rear_offset
+        wheelbase = a + b
+        vx = along[0] + along[1]
+        vx *= 0.5  # 0.5 * (sf cos(df) + sr cos(dr))
+        lever = across * self._offsets  # b * across front, a * across rear
+        vy = lever[0] + lever[1]
+        vy /= wheelbase
+        w = across[0] - across[1]
+        w /= wheelbase
+        top = spec.max_wheel_speed
+        over = (vx * vx + vy * vy > top * top * _SPEED_SQ_SLACK).nonzero()[0]
+        if over.size:
+            shrink = top / math_each(math.hypot, vx[over], vy[over])
+            vx[over] *= shrink
+            vy[over] *= shrink
+        return cos_h * vx - sin_h * vy, sin_h * vx + cos_h * vy, w
 
     def _before_move(
         self, idx: np.ndarray, velocity: tuple[np.ndarray, np.ndarray], dt: float
@@ -232,9 +275,8 @@ class BatchStep:
         """Step the worlds of the copies ``idx`` by ``dt`` [s] (World.step), the robots
         at ``twist`` and the obstacles from ``moves[0]`` to ``moves[1]``: move the robots
         (their pose arrays, in place) and return their contacts."""
-        pose = (self._x, self._y, self._heading)
         wx, wy, w = twist
-        return self._worlds.step(idx.tolist(), dt, (wx, wy), w, *moves, pose)
+        return self._worlds.step(idx.tolist(), dt, (wx, wy), w, *moves, self._pose)
 
     def _reached(self, reached: np.ndarray) -> np.ndarray:
         """Which copies reached their goal this step (VoGymEnv._update_route's answer),
@@ -257,23 +299,26 @@ class BatchStep:
         velocities (N, cap, 2) [m, m/s], the stored arrays."""
         pos, vel = self._pos, self._vel
         if self._cap == 0:
+            self._constant_velocities = False
             return pos, vel
         kind = self._kind
         # the time after the step being taken (MotionModel._advance_clock: 0.0 + k * dt)
         t = (self._steps + 1) * dt
         cv = kind == 1
-        if cv.all():  # every copy's obstacles at constant velocity: no row picking
-            np.multiply(self._drift4[:, :, :2], t[:, None, None], out=pos)
-            pos += self._start4[:, :, :2]
-            vel[...] = self._drift4[:, :, :2]
+        if np.count_nonzero(cv) == cv.size:  # every copy's at constant velocity: no row picking
+            np.multiply(self._drift2, t[:, None, None], out=pos)
+            pos += self._start2
+            # the velocities are every copy's motion._v since its reset: left as they are
+            self._constant_velocities = True
             return pos, vel
-        if cv.any():
-            p = self._drift4[:, :, :2] * t[:, None, None]
-            p += self._start4[:, :, :2]
+        self._constant_velocities = False
+        if np.count_nonzero(cv):
+            p = self._drift2 * t[:, None, None]
+            p += self._start2
             pos[cv] = p[cv]
-            vel[cv] = self._drift4[cv, :, :2]
+            vel[cv] = self._drift2[cv]
         sc = kind == 2
-        if sc.any():
+        if np.count_nonzero(sc):
             tt = t[:, None, None]
             state = self._drift4 * tt
             state += self._start4
@@ -285,7 +330,7 @@ class BatchStep:
             pos[sc] = state[sc, :, :2]
             vel[sc] = state[sc, :, 2:]
         others = kind == 0
-        if others.any():
+        if np.count_nonzero(others):
             for i in np.intersect1d(np.flatnonzero(others), idx).tolist():
                 h = int(self._h[i])
                 if h:
@@ -325,7 +370,7 @@ class BatchStep:
         columns = self._robot_columns  # (10, N): the rows of envs.sensing.robot_row
         columns[0], columns[1] = self._x, self._y
         columns[2:4] = self._velocity
-        columns[4] = self._wrapped(self._heading)  # math.remainder(heading, tau)
+        columns[4] = self._wrapped(self._heading)[0]  # math.remainder(heading, tau)
         columns[5] = self._yaw_rate
         columns[6:8] = self._wheels[0::2]
         columns[8:10] = self._wheels[1::2]
@@ -339,12 +384,18 @@ class BatchStep:
             m = min(cap, k)
             table = obs["obstacles"].reshape(self.num_envs, k, 5)
             fast = self._fast
-            if fast.all():  # every row in place (a float32 already in range clips to itself)
-                rows = table[:, :m, 0:4]
-                rows[:, :, 0:2] = self._pos[:, :m]
-                rows[:, :, 2:4] = velocities[:, :m]
-                np.minimum(rows, _F32_HIGH, out=rows)
-                np.maximum(rows, _F32_LOW, out=rows)
+            if np.count_nonzero(fast) == fast.size:  # every row in place
+                # clipped in float64 before the rounding: the same floats, as the bounds
+                # are float32 numbers (the rounding is monotonic); each (x, y) pair
+                # copied as one complex number, a cast of each part
+                pairs = table[:, :m, 0:4].view(np.complex64)  # (N, m, 2): position, velocity
+                clipped = np.minimum(self._pos[:, :m], _HIGH)
+                np.maximum(clipped, _LOW, out=clipped)
+                pairs[:, :, 0] = clipped.view(np.complex128)[:, :, 0]
+                if not self._constant_velocities:  # else as they were: each motion._v
+                    clipped = np.minimum(velocities[:, :m], _HIGH)
+                    np.maximum(clipped, _LOW, out=clipped)
+                    pairs[:, :, 1] = clipped.view(np.complex128)[:, :, 0]
             else:
                 rows = table[:, :m].copy()
                 rows[:, :, 0:2] = self._pos[:, :m]
@@ -352,7 +403,7 @@ class BatchStep:
                 np.minimum(rows, _F32_HIGH, out=rows)
                 np.maximum(rows, _F32_LOW, out=rows)
                 table[fast, :m] = rows[fast]
-        for i in np.flatnonzero(~self._fast & active).tolist():
+        for i in (~self._fast & active).nonzero()[0].tolist():
             ep = self.envs[i]._episode
             h = int(self._h[i])
             single = ep.sensor.observe(
@@ -382,11 +433,13 @@ class BatchStep:
     def _reported_time(self) -> np.ndarray:
         """Each copy's ``info["time"]`` [s]: :func:`envs.episode.step_time` of its steps,
         as the single env reports it, read from a table grown as episodes lengthen."""
-        longest = int(self._steps.max(initial=0))
-        if longest >= self._clock.size:
+        try:
+            return self._clock[self._steps]
+        except IndexError:  # a step count past the table: grow it
+            longest = int(self._steps.max(initial=0))
             size = max(2 * self._clock.size, longest + 1)
             self._clock = np.array([step_time(k, self._dt) for k in range(size)])
-        return self._clock[self._steps]
+            return self._clock[self._steps]
 
     def _clearance(self) -> np.ndarray:
         """envs.sensing.clearance of every copy [m] (the same floats)."""
