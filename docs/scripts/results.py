@@ -491,9 +491,10 @@ def _seed_means(rows: Sequence[CrowdRow]) -> list[CrowdRow]:
 
 
 def crowd_rows() -> list[CrowdRow]:
-    """The planners' rows of ``docs/results/crowdnav/crowdnav.csv`` (a learned planner's
-    seeds, ``<name>-seed<k>``, as their mean), then the crowd agent's mean over its
-    training seeds (from its ``crowdnav500.json``) where the run has no rows of it."""
+    """The planners' rows of ``docs/results/crowdnav/crowdnav.csv`` and the learned
+    planners' of ``docs/results/crowdnav-learned/crowdnav.csv`` (a learned planner's seeds,
+    ``<name>-seed<k>``, as their mean), then the crowd agent's mean over its training
+    seeds (from its ``crowdnav500.json``) where those files have no rows of it."""
     import numpy as np
 
     rows = _seed_means(
@@ -507,7 +508,9 @@ def crowd_rows() -> list[CrowdRow]:
                     for k in ("success", "collision", "timeout", "nav_time", "discomfort")
                 ),
             )
-            for r in read_csv("crowdnav", "crowdnav.csv")
+            for folder in ("crowdnav", "crowdnav-learned")
+            if (RESULTS / folder / "crowdnav.csv").is_file()
+            for r in read_csv(folder, "crowdnav.csv")
         ]
     )
     agent = CROWD_AGENT / "crowdnav500.json"
@@ -607,7 +610,16 @@ def crowds_page() -> str:
         table(lines),
         "",
     ]
-    if agent.is_file():
+    if (RESULTS / "crowdnav-learned" / "crowdnav.csv").is_file():
+        parts += [
+            "The learned planners (each row `<name> (n seeds)`: the mean over its training"
+            " seeds, ± the sample standard deviation of the success) were scored in one run"
+            " of their own on the same cases, `docs/results/crowdnav-learned/` (its"
+            " `variants.toml` names each seed's model):",
+            "",
+            *provenance_lines("crowdnav-learned"),
+        ]
+    elif agent.is_file():
         parts += [
             "The `ppo-attention` rows are the mean over the crowd agent's training seeds of"
             f" `{agent.relative_to(ROOT)}` (± the sample standard deviation of the success),"

@@ -1,9 +1,11 @@
 """The SARL guide's generated blocks, rendered from the shipped result and model files.
 
 * ``sarl-results``: CrowdNav's metrics per robot model, scene and SARL seed, and the
-  mean ± standard deviation over seeds, from ``docs/results/sarl/<robot>/
-  crowdnav_cases.csv`` (what ``vo-gym experiment crowdnav --variants ... --out DIR``
-  wrote) and each directory's ``run.json`` (command, commit, date).
+  mean ± standard deviation over seeds, from ``docs/results/crowdnav-learned/
+  crowdnav_cases.csv`` (the holonomic seeds, scored in one run) and
+  ``docs/results/sarl/<robot>-seed<k>/crowdnav_cases.csv`` (what ``vo-gym experiment
+  crowdnav --variants ... --out DIR`` wrote) with each directory's ``provenance.json`` or
+  ``run.json`` (command, commit, date).
 * ``sarl-training``: each shipped seed's budget and cost, from its metadata
   ``planners/models/runs/sarl_Crowd-v1*/seed_<s>/model.json``, beside CrowdNav's.
 
@@ -25,6 +27,9 @@ from vo_gym.experiments.crowdnav import CaseResult, crowdnav_metrics, read_case_
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = ROOT / "docs" / "results" / "sarl"
+LEARNED = ROOT / "docs" / "results" / "crowdnav-learned"
+"""The learned planners' one run on CrowdNav's test (its ``sarl-seed<k>`` rows: the
+holonomic SARL seeds); the GBM seeds' rows are ``RESULTS/gbm-seed<k>/``."""
 MODELS = ROOT / "planners" / "models" / "runs"
 PAGE = ROOT / "docs" / "guide" / "sarl.md"
 ROBOTS = ("holonomic", "gbm")
@@ -72,11 +77,17 @@ def render_results() -> str:
     ]
     sources = []
     for robot in ROBOTS:
-        folders = sorted(RESULTS.glob(f"{robot}-seed*/crowdnav_cases.csv"))
-        per_seed = [_metrics(f.parent) for f in folders]
-        for f in folders:
-            run = json.loads((f.parent / "run.json").read_text())
-            sources.append(f"`{run['command']}` at commit {run['commit']} on {run['date']}")
+        learned = LEARNED / "crowdnav_cases.csv"
+        if robot == "holonomic" and learned.is_file():  # every seed in the one learned run
+            per_seed = [[m for m in _metrics(LEARNED) if m.planner.startswith("sarl-seed")]]
+            run = json.loads((LEARNED / "provenance.json").read_text())["steps"][-1]
+            sources.append(f"`{run['command']}` at commit {run['commit']} on {run['date'][:10]}")
+        else:
+            folders = sorted(RESULTS.glob(f"{robot}-seed*/crowdnav_cases.csv"))
+            per_seed = [_metrics(f.parent) for f in folders]
+            for f in folders:
+                run = json.loads((f.parent / "run.json").read_text())
+                sources.append(f"`{run['command']}` at commit {run['commit']} on {run['date']}")
         scenes = list(dict.fromkeys(m.scene for ms in per_seed for m in ms))
         for scene in scenes:
             rows = [m for ms in per_seed for m in ms if m.scene == scene]
