@@ -149,7 +149,7 @@ def results_block() -> str:
         rows.append(
             f"| CrowdNav {scene.replace('_', ' ')}, {vo.cases} cases: success |"
             f" {vo.success:.3f} | {mpc.success:.3f} | {agent} | {sarl} |"
-            " [crowds](docs/results/crowdnav/) |"
+            " [crowds](docs/results/crowdnav/), [learned](docs/results/crowdnav-learned/) |"
         )
     rl = results.rl_headline().get("crossing")
     if rl is not None:
