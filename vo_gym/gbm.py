@@ -627,6 +627,39 @@ def batch_world_twist(
     )
 
 
+_WIDE = _HALF_PI - ANGLE_TIE_EPS  # a steering error from here on may flip the wheel [rad]
+_FLIP = _HALF_PI + ANGLE_TIE_EPS  # a steering error beyond this flips it [rad]
+_NEAR = 2.5 * math.pi  # within it, wrap_angle's remainder subtracts one turn at most [rad]
+
+
+def _wrapped(angle: np.ndarray) -> np.ndarray:
+    """:func:`batch_wrap_angle` of a new float array [rad], in place.
+
+    :func:`wrap_angle` keeps the entries in (-pi, pi] and gives
+    ``math.remainder(x, 2 pi)`` of the others (plus 2 pi if that is <= -pi). For
+    pi < |x| < 2.5 pi the remainder's quotient is ±1 (x = -pi, a tie, gives x, then
+    x + 2 pi), and a remainder is exact: it is x - 2 pi for x > pi and x + 2 pi for
+    x <= -pi, which subtraction and addition round to themselves; neither is <= -pi.
+    Arrays with farther angles take :func:`batch_wrap_angle`.
+    """
+    high = angle > math.pi
+    low = angle <= -math.pi
+    n_high, n_low = np.count_nonzero(high), np.count_nonzero(low)
+    if not (n_high or n_low):
+        return angle
+    above = angle[high] if n_high else None
+    below = angle[low] if n_low else None
+    if (above is not None and above.max() >= _NEAR) or (
+        below is not None and below.min() <= -_NEAR
+    ):
+        return batch_wrap_angle(angle)
+    if above is not None:
+        angle[high] = above - _TWO_PI
+    if below is not None:
+        angle[low] = below + _TWO_PI
+    return angle
+
+
 class BatchWheelController:
     """:class:`WheelController` for a batch of B robots of one spec, state in arrays.
 
@@ -649,37 +682,68 @@ class BatchWheelController:
         sin_heading: np.ndarray,
         wheels: np.ndarray,
         velocity_world: tuple[np.ndarray, np.ndarray],
-        yaw_rate: np.ndarray,
+        yaw_rate: np.ndarray | None,
         dt: float,
     ) -> None:
         """:meth:`WheelController.step_world` for every robot, in place.
+
+        The work that changes no float is left out: the ``math.atan2`` of wheels that do
+        not move, the branches no robot takes, a product by an alignment of exactly 1.0,
+        and all but the speed ramp when every robot is told to stop.
 
         Args:
             cos_heading, sin_heading: (B,) cos and sin of the headings (``math``).
             wheels: (4, B) rows steer front [rad], speed front [m/s], steer rear [rad],
                 speed rear [m/s]; updated in place.
             velocity_world: (vx, vy), each (B,), the world-frame command [m/s].
-            yaw_rate: (B,) commanded yaw rate [rad/s].
+            yaw_rate: (B,) commanded yaw rate [rad/s]; None is 0.0 for every robot.
             dt: time step [s], > 0.
         """
         _check_dt(dt)
         vwx, vwy = velocity_world
+        spec = self.spec
+        n = vwx.size
+        if not (
+            np.count_nonzero(vwx)
+            or np.count_nonzero(vwy)
+            or (yaw_rate is not None and np.count_nonzero(yaw_rate))
+        ):  # a zero command: every wheel's along and across speeds are ±0.0 (finite cos
+            # and sin), math.hypot of which is 0.0
+            self._advance(wheels, wheels[0::2].copy(), np.zeros((2, n)), dt)
+            return
         vx = cos_heading * vwx + sin_heading * vwy
         vy = cos_heading * vwy - sin_heading * vwx
-        spec = self.spec
-        front_y = vy + yaw_rate * spec.front_offset
-        rear_y = vy - yaw_rate * spec.rear_offset
-        n = vx.size
-        along = vx.tolist() * 2  # rows front, rear, as flat lists (math_each's inputs)
-        across = front_y.tolist() + rear_y.tolist()
-        speed = np.fromiter(map(math.hypot, along, across), np.float64, 2 * n).reshape(2, n)
-        sf, sr = speed
-        peak = np.where(sf > sr, sf, sr)
-        big = np.flatnonzero(peak > spec.max_wheel_speed)
-        if big.size:
-            speed[:, big] *= spec.max_wheel_speed / peak[big]
-        heading = np.fromiter(map(math.atan2, across, along), np.float64, 2 * n).reshape(2, n)
-        steer = np.where(speed > 0.0, heading, wheels[0::2])
+        across = np.empty((2, n))
+        if yaw_rate is None:  # vy + 0.0 * a, vy - 0.0 * b for the offsets a, b > 0
+            np.add(vy, 0.0, out=across[0])
+            across[1] = vy
+        else:
+            np.add(vy, yaw_rate * spec.front_offset, out=across[0])
+            np.subtract(vy, yaw_rate * spec.rear_offset, out=across[1])
+        if not (np.count_nonzero(vx) or np.count_nonzero(across)):
+            # math.hypot(±0.0, ±0.0) is 0.0: no wheel moves
+            speed = np.zeros((2, n))
+            self._advance(wheels, wheels[0::2].copy(), speed, dt)
+            return
+        along = vx.tolist() * 2  # rows front, rear, as flat lists
+        across_flat = across.reshape(-1).tolist()
+        speed = np.fromiter(map(math.hypot, along, across_flat), np.float64, 2 * n)
+        speed = speed.reshape(2, n)
+        vmax = spec.max_wheel_speed
+        if speed.max() > vmax:
+            peak = np.maximum(speed[0], speed[1])  # speeds are >= +0.0: the larger one
+            big = (peak > vmax).nonzero()[0]
+            speed[:, big] *= vmax / peak[big]
+        moving = speed > 0.0  # elsewhere the wheel keeps its angle
+        if np.count_nonzero(moving) == moving.size:
+            steer = np.fromiter(map(math.atan2, across_flat, along), np.float64, 2 * n)
+            steer = steer.reshape(2, n)
+        else:
+            steer = wheels[0::2].copy()
+            turning = moving.reshape(-1).nonzero()[0].tolist()
+            if turning:
+                angles = [math.atan2(across_flat[k], along[k]) for k in turning]
+                steer.reshape(-1)[turning] = angles
         self._advance(wheels, steer, speed, dt)
 
     def step_wheels(self, wheels: np.ndarray, targets: np.ndarray, dt: float) -> None:
@@ -697,55 +761,55 @@ class BatchWheelController:
         self._advance(wheels, targets[0:2], speed, dt)
 
     def _advance(self, wheels: np.ndarray, steer: np.ndarray, speed: np.ndarray, dt: float) -> None:
-        """Steps 2-5 for both wheels of every robot at once: ``steer`` and ``speed`` are
-        the (2, B) targets, rows front and rear."""
-        wheels[0::2], wheels[1::2] = self._advance_wheel(
-            wheels[0::2], wheels[1::2], steer, speed, dt
-        )
-
-    def _advance_wheel(
-        self,
-        steer: np.ndarray,
-        speed: np.ndarray,
-        target_steer: np.ndarray,
-        target_speed: np.ndarray,
-        dt: float,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`WheelController._advance_wheel` on arrays: new (angle [rad], speed [m/s])."""
+        """Steps 2-5 (:meth:`WheelController._advance_wheel`) of both wheels of every
+        robot, in place: ``steer`` and ``speed`` are the (2, B) targets [rad, m/s], rows
+        front and rear."""
         spec = self.spec
+        angle, now = wheels[0::2], wheels[1::2]  # views: read before the writes below
+        vmax = spec.max_wheel_speed
+        accel = spec.max_wheel_accel * dt
+        stop = np.abs(speed) <= self.stop_speed
+        if np.count_nonzero(stop) == stop.size:
+            # goal steer = steer, goal speed 0.0: no turn (steer - steer is +0.0 for a
+            # finite angle, and clamps to +0.0), an alignment of 1.0
+            wheels[0::2] = _wrapped(angle + 0.0)
+            if not np.count_nonzero(now):  # 0.0 - (±0.0) + (±0.0) is 0.0: wheels at rest
+                wheels[1::2] = 0.0
+                return
+            change = np.subtract(0.0, now)
+            np.minimum(np.maximum(change, -accel, out=change), accel, out=change)
+            change += now
+            wheels[1::2] = np.minimum(np.maximum(change, -vmax, out=change), vmax, out=change)
+            return
         # steps 2-3 (WheelController._choose_target)
-        stop = np.abs(target_speed) <= self.stop_speed
-        error = batch_wrap_angle(target_steer - steer)
+        error = _wrapped(steer - angle)
+        goal_speed = speed
         size = np.abs(error)
-        flip = size > _HALF_PI + ANGLE_TIE_EPS
-        tie = (size >= _HALF_PI - ANGLE_TIE_EPS) & ~flip
-        flip |= tie & (target_speed * speed < 0.0)
-        goal_speed = target_speed  # never written in place
-        if flip.any():  # (the masked choices below pick the other side where all False)
-            error = np.where(flip, np.where(error > 0.0, error - math.pi, error + math.pi), error)
-            goal_speed = np.where(flip, -target_speed, target_speed)
-        goal_steer = steer + error
-        if stop.any():
-            goal_steer = np.where(stop, steer, goal_steer)
+        wide = size >= _WIDE
+        if np.count_nonzero(wide):  # a flip needs a wide error (the flip | tie & reverse)
+            flip = size > _FLIP
+            flip |= wide & (speed * now < 0.0)
+            if np.count_nonzero(flip):
+                turned = np.where(error > 0.0, error - math.pi, error + math.pi)
+                error = np.where(flip, turned, error)
+                goal_speed = np.where(flip, -speed, speed)
+        goal_steer = angle + error
+        if np.count_nonzero(stop):
+            goal_steer = np.where(stop, angle, goal_steer)
             goal_speed = np.where(stop, 0.0, goal_speed)
         # steps 4-5
-        error = goal_steer - steer
+        error = goal_steer - angle
         limit = spec.max_steer_rate * dt
-        # each clamp: the plain path's "-l if x < -l else (l if x > l else x)", the same
-        # floats for l > 0 (the limits are positive)
         turn = np.minimum(np.maximum(error, -limit), limit)
-        # cos(±0.0) is 1.0 exactly: math.cos only where the wheel is left misaligned
         left = error - turn
-        alignment = np.ones_like(left)
-        flat = left.reshape(-1)
-        tilted = np.flatnonzero(flat)
-        if tilted.size:
-            alignment.reshape(-1)[tilted] = list(map(math.cos, flat[tilted].tolist()))
-        goal_speed = np.where(alignment > 0.0, goal_speed * alignment, 0.0)
-        change = goal_speed - speed
-        limit = spec.max_wheel_accel * dt
-        change = np.minimum(np.maximum(change, -limit), limit)
-        vmax = spec.max_wheel_speed
-        speed = speed + change
-        speed = np.minimum(np.maximum(speed, -vmax), vmax)
-        return batch_wrap_angle(steer + turn), speed
+        tilted = left.reshape(-1).nonzero()[0]
+        if tilted.size:  # cos(±0.0) is 1.0 and x * 1.0 is x: only misaligned wheels change
+            alignment = np.ones_like(left)
+            alignment.reshape(-1)[tilted] = list(map(math.cos, left.reshape(-1)[tilted].tolist()))
+            goal_speed = np.where(alignment > 0.0, goal_speed * alignment, 0.0)
+        change = goal_speed - now
+        np.minimum(np.maximum(change, -accel, out=change), accel, out=change)
+        change += now
+        new_speed = np.minimum(np.maximum(change, -vmax, out=change), vmax, out=change)
+        wheels[0::2] = _wrapped(angle + turn)
+        wheels[1::2] = new_speed

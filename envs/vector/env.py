@@ -20,9 +20,10 @@ from envs.base import STEP_PIECES, VoGymEnv
 from envs.episode import step_time
 from envs.motion.kinematic import ConstantVelocity
 from envs.motion.scurve import SCurve
-from envs.vector.control import MathCache, WheelControl
+from envs.vector.control import MathCache
 from envs.vector.stepping import _TERMS, BatchStep
 from envs.world import WorldBatch
+from vo_gym.gbm import BatchWheelController
 from vo_gym.interface import ACTION_SIZES
 
 __all__ = ["CopyView", "VoGymVectorEnv"]
@@ -135,7 +136,7 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._n_act = ACTION_SIZES[cfg.action_mode]
         self._max_speed = first.control_spec.max_speed
         self._max_yaw_rate = cfg.max_yaw_rate
-        self._controller = WheelControl(cfg.robot)
+        self._controller = BatchWheelController(cfg.robot)
         self._k = cfg.max_obstacles
         self._obs_keys = tuple(self.single_observation_space.spaces)
         self._obs = {
