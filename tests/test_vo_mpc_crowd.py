@@ -74,6 +74,36 @@ def test_holonomic_spec_plans_over_the_whole_speed_disc() -> None:
     np.testing.assert_allclose(gbm.problem.ubg[-n:], (1.5 * 0.25) ** 2)
 
 
+def test_the_forecast_defaults_follow_the_robot_kinematics() -> None:
+    """Issue 26, round 8: the holonomic robot's defaults forecast the tracked people by a
+    social-force rollout; the GBM's keep the constant-acceleration Kalman filter (rounds 6
+    and 7); an explicit tracker option replaces one field and keeps the rest."""
+    holo = VOMPCPlanner(HOLONOMIC, horizon=4)
+    assert (holo.config.tracker.forecast, holo.config.tracker.inflation_k) == ("social-force", 0.0)
+    assert holo.tracker.config.forecast == "social-force"
+    gbm = VOMPCPlanner(default_spec(dt=0.25, max_speed=1.0), horizon=4)
+    assert gbm.config.tracker.forecast == "ca"
+    assert gbm.config.tracker.inflation_k == VOMPCConfig().tracker.inflation_k
+    kept = VOMPCPlanner(HOLONOMIC, horizon=4, tracker={"forecast": "ca"})
+    assert (kept.config.tracker.forecast, kept.config.tracker.inflation_k) == ("ca", 0.0)
+    # the rollout moves the forecast: two people walking at each other, 0.2 m apart
+    # sideways, bend away from each other; constant acceleration keeps them on their lines
+    scene = Scene(
+        HOLONOMIC, (0.0, -3.0), (10.0, -3.0),
+        [Obstacle((3.0, 0.0), (-1.0, 0.0), 0.3), Obstacle((1.0, 0.2), (1.0, 0.0), 0.3)],
+    )  # fmt: skip
+    pos, vel, rad = scene.obstacle_arrays()
+    obs = make_observation(scene, np.zeros(2), np.zeros(2), pos, vel, rad)
+    means = {}
+    for name, policy in (("social-force", holo), ("ca", kept)):
+        policy.reset()
+        policy.act(obs)
+        means[name] = policy.tracker.forecast(8).positions
+    np.testing.assert_allclose(means["ca"][:, :, 1], [[0.0], [0.2]] * np.ones(9), atol=1e-9)
+    lateral = means["social-force"][:, -1, 1] - np.array([0.0, 0.2])
+    assert lateral[0] < -1e-3 and lateral[1] > 1e-3  # each steps away from the other
+
+
 # --------------------------------------------------------------------------- the shield
 
 
@@ -251,8 +281,8 @@ def test_per_step_slack_no_longer_buys_the_first_steps_inside_a_vo() -> None:
     steps infeasible; with one slack per slot that slack lets the first steps enter the
     nearest person's VO at no cost (0.79 m of slack at step 1) and the robot collides at
     t = 0.75 s; with one slack per row it passes. (Both with the options of the time:
-    soft at every step, no shield, the inflation of ``inflation_k`` = 1; today's defaults
-    pass too.)"""
+    soft at every step, no shield, the inflation of ``inflation_k`` = 1, the Kalman
+    filter's means; today's defaults pass too.)"""
     pytest.importorskip("pyrvo")
     from vo_gym.experiments.crowdnav import crowdnav_env, run_case
 
@@ -261,7 +291,7 @@ def test_per_step_slack_no_longer_buys_the_first_steps_inside_a_vo() -> None:
     for per_step in (False, True):
         policy = planners.make(
             "vo-mpc", env, slack_per_step=per_step, shield=False, hard_steps=0,
-            shield_empty_rav=False, tracker={"inflation_k": 1.0},
+            shield_empty_rav=False, tracker={"inflation_k": 1.0, "forecast": "ca"},
         )  # fmt: skip
         result = run_case(env, policy, 243)
         outcomes[per_step] = (result.outcome, result.steps)

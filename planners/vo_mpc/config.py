@@ -59,7 +59,11 @@ the adaptive tracker reaches the exit); ``dt`` is left unset and becomes the pla
 control period."""
 
 HOLONOMIC_DEFAULTS: Mapping[str, Any] = MappingProxyType(
-    {"shield_empty_rav": True, "w_smooth": 0.1, "tracker": MappingProxyType({"inflation_k": 0.0})}
+    {
+        "shield_empty_rav": True,
+        "w_smooth": 0.1,
+        "tracker": MappingProxyType({"inflation_k": 0.0, "forecast": "social-force"}),
+    }
 )
 """What VO-MPC's defaults change for a holonomic robot (``ControlSpec.kinematics ==
 "holonomic"``, e.g. Crowd's robot as CrowdNav drives it): the shield also acts when
@@ -71,9 +75,16 @@ round 3 (``docs/preregistered/issue26-round3.toml``: CrowdNav's cases 500-699 of
 scenes and the crowd-gbm cell's seeds 5200-5399; the results are in
 ``docs/results/crowdnav-round3/`` and ``docs/results/crowd-vo-mpc-r3/``); round 4
 (``issue26-round4.toml``, cases 700-899, ``docs/results/crowdnav-round4/``) added the
-lighter smoothing weight ``w_smooth`` 0.1 (a tie on success, 0.008 s lower mean nav time).
-:func:`default_config` applies it; a :class:`VOMPCConfig` given explicitly is used as
-it is."""
+lighter smoothing weight ``w_smooth`` 0.1 (a tie on success, 0.008 s lower mean nav time);
+round 8 (``issue26-round8.toml``, cases 1500-1699 with ORCA, social-force, visible and 10
+people, ``docs/results/crowdnav-round8/``) made the social-force rollout of the tracked
+people (``TrackerConfig.forecast="social-force"``) the forecast's means: 35 cases won, 10
+lost over the 1600 paired cases (McNemar p < 0.001), most of the wins among social-force
+people, the mean nav time on the common successes +0.05 s [-0.01, +0.10]. The GBM keeps
+the constant-acceleration Kalman filter: rounds 6 and 7 found every rollout significantly
+worse for it. Only Crowd's robot is holonomic, so the rollout models people wherever these
+defaults apply. :func:`default_config` applies it; a :class:`VOMPCConfig` given
+explicitly is used as it is."""
 
 
 def default_config(kinematics: str = "gbm") -> VOMPCConfig:
