@@ -86,8 +86,13 @@ def render_results() -> str:
             folders = sorted(RESULTS.glob(f"{robot}-seed*/crowdnav_cases.csv"))
             per_seed = [_metrics(f.parent) for f in folders]
             for f in folders:
-                run = json.loads((f.parent / "run.json").read_text())
-                sources.append(f"`{run['command']}` at commit {run['commit']} on {run['date']}")
+                if (f.parent / "run.json").is_file():
+                    run = json.loads((f.parent / "run.json").read_text())
+                else:
+                    run = json.loads((f.parent / "provenance.json").read_text())["steps"][-1]
+                sources.append(
+                    f"`{run['command']}` at commit {run['commit']} on {run['date'][:10]}"
+                )
         scenes = list(dict.fromkeys(m.scene for ms in per_seed for m in ms))
         for scene in scenes:
             rows = [m for ms in per_seed for m in ms if m.scene == scene]
