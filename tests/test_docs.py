@@ -418,3 +418,11 @@ def test_site_has_the_forecast_accuracy_page(site: Path) -> None:
     for row in doc["rows"]:
         assert f"{row['fde_3']:.3f}" in page
         assert f"<code>{row['forecaster']}</code>" in page
+    # every pre-registered forecaster round's CrowdNav runs, each crowd a row of its table
+    rounds = sorted((DOCS / "results").glob("crowdnav-round*/*/crowdnav.csv"))
+    assert {f.parent.name for f in rounds} >= {"orca", "social-force", "visible", "people10"}
+    for f in rounds:
+        k = f.parent.parent.name.removeprefix("crowdnav-round")
+        if int(k) >= 6:
+            assert f"Round {k}" in page
+            assert f"holonomic, circle, {f.parent.name}" in page

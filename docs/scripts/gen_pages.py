@@ -546,10 +546,14 @@ def forecast_page(doc: dict[str, Any]) -> tuple[str, bytes]:
     return "\n".join(lines), buffer.getvalue()
 
 
-FORECAST_ROUNDS = (6, 7)
+FORECAST_ROUNDS = (6, 7, 8)
 """Issue 26's pre-registered forecaster rounds: ``docs/preregistered/issue26-round<k>.toml``,
-run into ``docs/results/crowdnav-round<k>/{orca,social-force}/`` (holonomic robot) and
-``docs/results/vo-mpc-r<k>/`` (GBM robot)."""
+run into ``docs/results/crowdnav-round<k>/<crowd>/`` (holonomic robot; the crowds of
+:data:`ROUND_CROWDS`) and ``docs/results/vo-mpc-r<k>/`` (GBM robot)."""
+
+ROUND_CROWDS = ("orca", "social-force", "visible", "people10")
+"""The crowds of a round's CrowdNav runs, as its result folders name them: ORCA people
+(CrowdNav's setting), social-force people, people who see the robot, 10 people."""
 
 
 def planner_forecast_section(results: Path) -> list[str]:
@@ -558,7 +562,7 @@ def planner_forecast_section(results: Path) -> list[str]:
     lines: list[str] = []
     for k in FORECAST_ROUNDS:
         columns: dict[str, dict[str, str]] = {}  # run -> label -> success
-        for people in ("orca", "social-force"):
+        for people in ROUND_CROWDS:
             path = results / f"crowdnav-round{k}" / people / "crowdnav.csv"
             if path.is_file():
                 with path.open(encoding="utf-8") as fh:

@@ -19,7 +19,9 @@ The method as built here (this docstring is its design record: the docs' page of
 
   where p_Bj[i], v_Bj[i] and r̃_j[i] are the Kalman forecast's position, velocity and
   uncertainty-inflated radius of obstacle j at forecast index i (i·Δt ahead, index 0 =
-  now; :meth:`vo_gym.prediction.ObstacleTracker.forecast`). Step k starts at p_{k−1}, so
+  now; :meth:`vo_gym.prediction.ObstacleTracker.forecast`; the means by the filter's
+  constant acceleration, or for a holonomic robot by default a social-force rollout of
+  the tracked people, :data:`HOLONOMIC_DEFAULTS`). Step k starts at p_{k−1}, so
   the obstacle is taken at the same instant, index k−1, and moves on at v_Bj[k−1] inside
   the truncated VO's horizon tau_k; the radius is the one at the step's end, index k, the
   larger and so the conservative one. Also ‖v_k‖² ≤ v_max² and
