@@ -7,22 +7,26 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import vo_gym
 from vo_gym.gbm import GBMSpec, GBMState, WheelController, wrap_angle
 from vo_gym.interface import ControlSpec, parse_observation
-from vo_gym.reachable import observed_reach, realise, translation_reach
+from vo_gym.reachable import ANGLE_MARGIN, observed_reach, realise, translation_reach
 
 gym.register_envs(vo_gym)
 
-OUTER_TOL = 1e-6  # [m/s] ANGLE_MARGIN (1e-6 rad) times top speed, plus rounding
+TOP_SPEED = 2.5  # [m/s] the largest max_wheel_speed drawn below
+OUTER_TOL = ANGLE_MARGIN * TOP_SPEED + 1e-9
+"""[m/s] How far outside R a reached velocity may end: the sector stops ANGLE_MARGIN short
+of 90° from the current direction, and a command inside that band is still reached (at
+up to TOP_SPEED, an arc of ANGLE_MARGIN · TOP_SPEED), plus rounding."""
 INNER_TOL = 2e-6  # [m/s] a commanded speed below stop_speed (1e-6 m/s) reaches 0
 
 specs = st.builds(
     GBMSpec,
-    max_wheel_speed=st.floats(0.5, 2.5),
+    max_wheel_speed=st.floats(0.5, TOP_SPEED),
     max_wheel_accel=st.floats(0.3, 4.0),
     max_steer_rate=st.floats(0.3, 25.0),
 )
@@ -84,6 +88,13 @@ def test_inner_commanding_a_point_of_the_set_reaches_it(spec, heading, steer, sp
 
 @settings(max_examples=60, deadline=None)
 @given(spec=specs, steer=angles, speed_frac=st.floats(-1.0, 1.0), dt=st.floats(0.02, 0.3))
+# found by hypothesis: one of the 4000 commands lies 2.5e-8 rad short of 90° from the
+# current direction, inside the ANGLE_MARGIN band, and is reached at 1.75 m/s: 1.75e-6 m/s
+# outside R, more than the 1e-6 m/s this test allowed before
+@example(
+    spec=GBMSpec(max_wheel_speed=2.0, max_wheel_accel=1.0, max_steer_rate=7.0),
+    steer=0.95, speed_frac=1.0, dt=0.25,
+)  # fmt: skip
 def test_grid_and_candidates_are_reached_and_brute_force_spans_the_set(spec, steer, speed_frac, dt):
     heading = 0.3
     start = _state(spec, heading, steer, speed_frac)

@@ -67,7 +67,9 @@ max_accel·Δt per step, in any direction) or ``gbm`` (this module's reachable s
 
 ANGLE_MARGIN = 1e-6
 """[rad] The sector's half-angle stays this far below 90°: at exactly ±90° the controller
-breaks a tie by the drive direction, so a command there may reverse the wheel instead."""
+breaks a tie by the drive direction, so a command there may reverse the wheel instead.
+A command inside the band is still reached, so R misses velocities at most
+ANGLE_MARGIN·|v| [m/s] outside it (tests/test_reachable.py allows for that)."""
 
 _TWO_PI = 2.0 * math.pi
 
