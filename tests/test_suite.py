@@ -74,6 +74,7 @@ def test_shipped_suites_load_and_hash_their_file() -> None:
         "vo-mpc-r5",
         "vo-mpc-r6",
         "vo-mpc-r7",
+        "vo-mpc-r9",
     ]
     for name in available_suites():
         suite = load_suite(name)
