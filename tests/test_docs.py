@@ -422,7 +422,5 @@ def test_site_has_the_forecast_accuracy_page(site: Path) -> None:
     rounds = sorted((DOCS / "results").glob("crowdnav-round*/*/crowdnav.csv"))
     assert {f.parent.name for f in rounds} >= {"orca", "social-force", "visible", "people10"}
     for f in rounds:
-        k = f.parent.parent.name.removeprefix("crowdnav-round")
-        if int(k) >= 6:
-            assert f"Round {k}" in page
-            assert f"holonomic, circle, {f.parent.name}" in page
+        assert f"Round {f.parent.parent.name.removeprefix('crowdnav-round')}" in page
+        assert f"holonomic, circle, {f.parent.name}" in page

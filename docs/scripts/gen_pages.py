@@ -547,9 +547,9 @@ def forecast_page(doc: dict[str, Any]) -> tuple[str, bytes]:
 
 
 FORECAST_ROUNDS = (6, 7, 8, 9)
-"""Issue 26's pre-registered forecaster rounds (round 9: the GBM's forecast margin):
-``docs/preregistered/issue26-round<k>.toml``,
-run into ``docs/results/crowdnav-round<k>/<crowd>/`` (holonomic robot; the crowds of
+"""Issue 26's pre-registered forecaster rounds (round 9: the GBM's forecast margin),
+``docs/preregistered/issue26-round<k>.toml``, run into
+``docs/results/crowdnav-round<k>/<crowd>/`` (holonomic robot; the crowds of
 :data:`ROUND_CROWDS`) and ``docs/results/vo-mpc-r<k>/`` (GBM robot)."""
 
 ROUND_CROWDS = ("orca", "social-force", "visible", "people10")

@@ -4,8 +4,8 @@
   mean ± standard deviation over seeds, from ``docs/results/crowdnav-learned/
   crowdnav_cases.csv`` (the holonomic seeds, scored in one run) and
   ``docs/results/sarl/<robot>-seed<k>/crowdnav_cases.csv`` (what ``vo-gym experiment
-  crowdnav --variants ... --out DIR`` wrote) with each directory's ``provenance.json`` or
-  ``run.json`` (command, commit, date).
+  crowdnav --variants ... --out DIR`` wrote) with each directory's ``provenance.json``
+  (command, commit, date).
 * ``sarl-training``: each shipped seed's budget and cost, from its metadata
   ``planners/models/runs/sarl_Crowd-v1*/seed_<s>/model.json``, beside CrowdNav's.
 
@@ -65,6 +65,13 @@ def _mean_std(values: list[float], spec: str) -> str:
     return f"{statistics.mean(values):{spec}} ± {statistics.stdev(values):{spec}}"
 
 
+def _source(folder: Path) -> str:
+    """The command, commit and date of the run that wrote ``folder`` (the last step of the
+    ``provenance.json`` that ``vo-gym experiment crowdnav --out`` writes)."""
+    run = json.loads((folder / "provenance.json").read_text())["steps"][-1]
+    return f"`{run['command']}` at commit {run['commit']} on {run['date'][:10]}"
+
+
 def render_results() -> str:
     """The ``sarl-results`` block (markers included): one row per robot, scene and seed
     (each seed's folder ``docs/results/sarl/<robot>-seed<s>/``), then the mean ± standard
@@ -80,19 +87,11 @@ def render_results() -> str:
         learned = LEARNED / "crowdnav_cases.csv"
         if robot == "holonomic" and learned.is_file():  # every seed in the one learned run
             per_seed = [[m for m in _metrics(LEARNED) if m.planner.startswith("sarl-seed")]]
-            run = json.loads((LEARNED / "provenance.json").read_text())["steps"][-1]
-            sources.append(f"`{run['command']}` at commit {run['commit']} on {run['date'][:10]}")
+            sources.append(_source(LEARNED))
         else:
             folders = sorted(RESULTS.glob(f"{robot}-seed*/crowdnav_cases.csv"))
             per_seed = [_metrics(f.parent) for f in folders]
-            for f in folders:
-                if (f.parent / "run.json").is_file():
-                    run = json.loads((f.parent / "run.json").read_text())
-                else:
-                    run = json.loads((f.parent / "provenance.json").read_text())["steps"][-1]
-                sources.append(
-                    f"`{run['command']}` at commit {run['commit']} on {run['date'][:10]}"
-                )
+            sources += [_source(f.parent) for f in folders]
         scenes = list(dict.fromkeys(m.scene for ms in per_seed for m in ms))
         for scene in scenes:
             rows = [m for ms in per_seed for m in ms if m.scene == scene]
