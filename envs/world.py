@@ -361,6 +361,24 @@ def _pairs(xy: np.ndarray) -> np.ndarray:
     return xy.view(np.complex128)[..., 0]
 
 
+class _Contacts(list):
+    """A bound world's contact labels (:attr:`World.contacts`), which also log the copy's
+    index in the batch's shared list at each contact, so that a batch step finds the
+    copies with contacts without looking at every world."""
+
+    __slots__ = ("_copy", "_log")
+
+    def __init__(self, log: list[int], copy: int) -> None:
+        super().__init__()
+        self._log = log
+        self._copy = copy
+
+    def append(self, label: str) -> None:
+        """Add ``label`` and log the copy."""
+        super().append(label)
+        self._log.append(self._copy)
+
+
 class WorldBatch:
     """The worlds of N copies of an env, stepped as :meth:`World.step` steps each one.
 
@@ -412,11 +430,20 @@ class WorldBatch:
         # its arguments, cpSpaceStep, the space, the world and its substeps (None: a
         # world that World.step steps)
         self._calls: list[tuple[Any, ...] | None] = [None] * n
+        # per copy with one substep, the same calls without the world and its substeps
+        # (the direct path: no body to check, one cpSpaceStep); None elsewhere
+        self._direct: list[tuple[Any, ...] | None] = [None] * n
+        self._fresh: set[int] = set()  # copies whose space has bodies to check (pymunk's step)
+        self._every: list[tuple[Any, ...]] | None = None  # _direct of every copy, when all have one
+        self._touched: list[int] = []  # the copies whose robot touched something this step
 
     def bind(self, i: int, world: World, substeps: int) -> None:
         """Make ``world`` copy ``i``'s, stepped in ``substeps`` substeps per step."""
         self._substeps[i] = substeps
         self._uniform = None  # found again at the next step
+        self._every = None
+        self._direct[i] = None
+        self._fresh.discard(i)
         if world._batch is None or world._cp_step is None:  # no obstacles: World.step steps it
             self._held[i] = (world, substeps, None)
             self._calls[i] = None
@@ -443,6 +470,11 @@ class WorldBatch:
         call = (setter._array, each_body, handle, iterator, data, world._cp_step, world.space)
         self._held[i] = (world, substeps, (*call, world, substeps, setter))
         self._calls[i] = (*call, world, substeps)
+        world.contacts = _Contacts(self._touched, i)
+        if substeps == 1:
+            self._direct[i] = call
+        if world.space._bodies_to_check:
+            self._fresh.add(i)
 
     def step(
         self,
@@ -498,36 +530,18 @@ class WorldBatch:
             rows[:, 0, v] = vx
             rows[:, 0, v + 1] = vy
             rows[:, 0, w] = robot_yaw_rate
+        touched = self._touched  # the worlds' contact lists log their copy here
+        touched.clear()
+        plain = self._steps(idx, dt)
         contacts: list[tuple[int, list[str]]] = []
-        held = self._held
-        calls = self._calls
-        plain: list[int] = []
-        for i in idx:
-            call = calls[i]
-            if call is None:
-                plain.append(i)
-                continue
-            array, each_body, handle, iterator, data, cp_step, space, world, substeps = call
-            array.num = 0  # _BodySetter.apply: the iterator reads the rows from the start
-            each_body(handle, iterator, data)
-            if space._bodies_to_check:  # the first step after a reset: pymunk's own step
-                world._advance(dt / substeps, substeps)
-            elif substeps == 1:  # World._advance's direct path
-                space._locked = True
-                cp_step(handle, dt)  # dt / 1 is dt
-                space._locked = False
-            else:
-                h = dt / substeps
-                space._locked = True
-                try:
-                    for _ in range(substeps):
-                        cp_step(handle, h)
-                finally:
-                    space._locked = False
-            if world.contacts:
-                contacts.append((i, world.contacts))
-                world.contacts = []
+        if touched:
+            held = self._held
+            for i in sorted(set(touched)):
+                world = held[i][0]
+                contacts.append((i, list(world.contacts)))
+                world.contacts = _Contacts(touched, i)
         self._move_robots(dt, pose, twist)
+        held = self._held
         for i in plain:  # World.step of a world without obstacles
             world, substeps, _ = held[i]
             velocity = (float(vx[i]), float(vy[i]))
@@ -539,6 +553,54 @@ class WorldBatch:
         if plain and contacts:
             contacts.sort(key=lambda c: c[0])
         return contacts
+
+    def _steps(self, idx: list[int], dt: float) -> list[int]:
+        """The physics of the copies ``idx`` whose worlds have obstacles (their rows
+        handed over in one call each, then their Chipmunk steps, as World.step makes
+        them); return the other copies of ``idx``, which World.step steps."""
+        direct = self._direct
+        fresh = self._fresh
+        if len(idx) == self.n and not fresh:
+            every = self._every
+            if every is None and None not in direct:
+                every = self._every = list(direct)  # type: ignore[arg-type]
+        else:
+            every = None
+        if every is not None:  # every copy on the direct path (World._advance's)
+            for array, each_body, handle, iterator, data, cp_step, space in every:
+                array.num = 0  # _BodySetter.apply: the iterator reads the rows from the start
+                each_body(handle, iterator, data)
+                space._locked = True
+                cp_step(handle, dt)  # dt / 1 is dt
+                space._locked = False
+            return []
+        calls = self._calls
+        plain: list[int] = []
+        for i in idx:
+            call = calls[i]
+            if call is None:
+                plain.append(i)
+                continue
+            array, each_body, handle, iterator, data, cp_step, space, world, substeps = call
+            array.num = 0
+            each_body(handle, iterator, data)
+            if i in fresh:  # the first step after a reset: pymunk's own step
+                world._advance(dt / substeps, substeps)
+                if not space._bodies_to_check:
+                    fresh.discard(i)
+            elif substeps == 1:
+                space._locked = True
+                cp_step(handle, dt)
+                space._locked = False
+            else:
+                h = dt / substeps
+                space._locked = True
+                try:
+                    for _ in range(substeps):
+                        cp_step(handle, h)
+                finally:
+                    space._locked = False
+        return plain
 
     def _move_robots(
         self,

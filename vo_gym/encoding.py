@@ -169,6 +169,13 @@ class ObservationEncoder:
         self._rel_scale = np.array((self._inv_pos, self._inv_pos, self._inv_speed, self._inv_speed))
         self._robot_radius = spec.radius
         self._order_by_distance = cfg.order == "distance"
+        self._rows_index = np.zeros((0, 1), dtype=np.intp)  # (B, 1) row numbers 0..B-1
+
+    def _batch_rows(self, b: int) -> np.ndarray:
+        """The (b, 1) row numbers of a batch of ``b`` (kept between calls)."""
+        if self._rows_index.shape[0] != b:
+            self._rows_index = np.arange(b, dtype=np.intp)[:, None]
+        return self._rows_index
 
     def __call__(self, obs: dict[str, Any]) -> np.ndarray:
         """Encode one observation; returns a (N,) float32 array."""
@@ -325,7 +332,7 @@ class ObservationEncoder:
         if self._order_by_distance:
             # nearest first (ties in slot order), the empty slots last
             order = np.where(filled, centre, np.inf).argsort(axis=1, kind="stable")
-            block[...] = np.take_along_axis(feats, order[:, :, None], axis=1)
+            block[...] = feats[self._batch_rows(b), order]  # take_along_axis, without its wrapper
         else:
             block[...] = feats
         clip = self.config.clip

@@ -719,6 +719,14 @@ def vector_lines(
             "SyncVectorEnv [steps/s]": f"{r['sync']:,.0f}",
             "native / single env": f"{r['native_per_single']:.2f}",
             "native / SyncVectorEnv": f"{r['native_per_sync']:.2f}",
+            **(
+                {
+                    "single env, same episodes [steps/s]": f"{r['single_same_episodes']:,.0f}",
+                    "native / it": f"{r['native_per_single_same_episodes']:.2f}",
+                }
+                if "single_same_episodes" in r
+                else {}
+            ),
         }
         for r in run["rows"]
     ]
@@ -729,8 +737,15 @@ def vector_lines(
         f" (no episode ends): env steps per second of CPU time, medians of {run['rounds']}"
         " rounds that run every loop in turn; load average"
         f" {load['before']:.1f} before and {load['after']:.1f} after ({bench['machine']},"
-        " shared). The single `gymnasium.make` env (all wrappers) stepped"
-        f" {run['single']:,.0f} steps/s in the same run.",
+        " shared). The single `gymnasium.make` env (all wrappers; seed 0, after 200"
+        f" steps) stepped {run['single']:,.0f} steps/s in the same run."
+        + (
+            " *Single env, same episodes*: N such envs, seeded and warmed up as the"
+            " native copies are, each stepped alone through the same episode steps as"
+            " the copies in the same round (the single env's rate on the same states)."
+            if "single_same_episodes" in run["rows"][0]
+            else ""
+        ),
         "",
         *source,
         table(rows),

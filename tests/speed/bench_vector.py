@@ -130,6 +130,31 @@ def floor_loop(native: Callable[[int], None]) -> Callable[[int], None]:
     return run
 
 
+def same_episodes_loop(
+    n: int, env_id: str = ENV_ID, scene: dict[str, Any] = SCENE
+) -> Callable[[int], None]:
+    """The single env on the native loop's episodes: ``n`` ``gymnasium.make`` envs
+    seeded as :func:`native_loop`'s copies (0, 1, ..., n-1) and warmed up as they are
+    (20 steps, robots still); ``run(k)`` steps each env k times in a row, alone, so that
+    the envs pass through the same episode steps as the native copies do in their k
+    steps. Its rate is the single env's on the same states (the physics is dearer early
+    in an episode, while the obstacles still cross the robot's region)."""
+    singles = [gym.make(env_id, max_episode_steps=NEVER, **scene) for _ in range(n)]
+    action = np.zeros(2, dtype=np.float32)
+    steps = [env.step for env in singles]
+    for i, env in enumerate(singles):
+        env.reset(seed=i)
+        for _ in range(20):
+            env.step(action)
+
+    def run(k: int) -> None:
+        for step in steps:
+            for _ in range(k):
+                step(action)
+
+    return run
+
+
 def sync_loop(n: int, env_id: str = ENV_ID, scene: dict[str, Any] = SCENE) -> Callable[[int], None]:
     """The same for ``gymnasium.vector.SyncVectorEnv`` of ``n`` ``gymnasium.make`` envs."""
     envs = gym.vector.SyncVectorEnv(
@@ -194,17 +219,25 @@ def _medians(
 
 
 def _curve(med: dict[str, float], sizes: tuple[int, ...]) -> list[dict[str, float]]:
-    """Print the single env's rate and the native and sync rates per N; return the rows."""
+    """Print the single env's rate and the native and sync rates per N, and the single
+    env's on the native copies' episodes (``same``); return the rows."""
     one = med["single"]
-    print(f"single gymnasium.make env: {one:,.0f}")
-    print(f"{'N':>4} {'native':>10} {'sync':>10} {'native/single':>14} {'native/sync':>12}")
+    print(f"single gymnasium.make env (seed 0, after 200 steps): {one:,.0f}")
+    print(
+        f"{'N':>4} {'native':>10} {'sync':>10} {'native/single':>14} {'native/sync':>12} "
+        f"{'single, same episodes':>22} {'native/it':>10}"
+    )
     rows = []
     for n in sizes:
-        nat, syn = med[f"native {n}"], med[f"sync {n}"]
-        print(f"{n:>4} {nat:>10,.0f} {syn:>10,.0f} {nat / one:>14.2f} {nat / syn:>12.2f}")
+        nat, syn, same = med[f"native {n}"], med[f"sync {n}"], med[f"same {n}"]
+        print(
+            f"{n:>4} {nat:>10,.0f} {syn:>10,.0f} {nat / one:>14.2f} {nat / syn:>12.2f} "
+            f"{same:>22,.0f} {nat / same:>10.2f}"
+        )
         rows.append(
             {"n": n, "native": nat, "sync": syn, "native_per_single": nat / one,
-             "native_per_sync": nat / syn}
+             "native_per_sync": nat / syn, "single_same_episodes": same,
+             "native_per_single_same_episodes": nat / same}
         )  # fmt: skip
     return rows
 
@@ -247,6 +280,7 @@ def _loops(
     for n in sizes:
         loops[f"native {n}"] = (native_loop(n, env_id, scene), n)
         loops[f"sync {n}"] = (sync_loop(n, env_id, scene), n)
+        loops[f"same {n}"] = (same_episodes_loop(n, env_id, scene), n)
     for name, loop in driving_loops(64, env_id, driving_scene).items():
         loops[f"driving {name}"] = (loop, 1 if name == "single" else 64)
     return loops

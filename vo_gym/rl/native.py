@@ -47,7 +47,7 @@ def _rows(infos: dict[str, Any], n: int) -> list[dict[str, Any]]:
             continue
         mask = infos[f"_{key}"]
         values = _rows(value, n) if isinstance(value, dict) else value.tolist()
-        if mask.all():
+        if np.count_nonzero(mask) == n:  # (cheaper than mask.all())
             keys.append(key)
             columns.append(values)
         else:
