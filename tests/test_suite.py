@@ -70,6 +70,7 @@ def test_shipped_suites_load_and_hash_their_file() -> None:
         "robot-model",
         "robustness",
         "smoke",
+        "vo-mpc-r10",
         "vo-mpc-r4",
         "vo-mpc-r5",
         "vo-mpc-r6",
