@@ -466,7 +466,7 @@ def test_the_vo_candidate_is_classic_vo_on_the_whole_observation(circle, caplog)
     obs["bounds"] = np.float32([0.0, 1.3, 10.0, 6.0])
     obs["static_circles"] = np.float32(circle)
     obs["static_mask"] = np.int8([1])
-    policy = VOMPCPlanner(spec, horizon=5, tau=2.0, safety_margin=0.15)
+    policy = VOMPCPlanner(spec, horizon=5, tau=2.0, safety_margin=0.15, robot_model="point")
     spy = _Spy()
     policy.solvers = (spy,)
     with caplog.at_level("DEBUG", logger="planners.vo_mpc.planner"):

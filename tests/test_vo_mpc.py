@@ -51,7 +51,7 @@ SCENES = standard_scenes(SPEC)
 @pytest.fixture(scope="module")
 def planner() -> VOMPCPlanner:
     """One planner for the closed-loop scenes: reset() between runs, the problem reused."""
-    return VOMPCPlanner(SPEC)
+    return VOMPCPlanner(SPEC, robot_model="point")
 
 
 class Recorder:
@@ -125,7 +125,7 @@ def test_head_on_passes_on_the_right(planner: VOMPCPlanner) -> None:
 
 
 def test_longer_planning_step_and_short_horizon() -> None:
-    policy = VOMPCPlanner(SPEC, horizon=6, step_dt=0.2)
+    policy = VOMPCPlanner(SPEC, robot_model="point", horizon=6, step_dt=0.2)
     rec = Recorder(policy)
     rollout = run_closed_loop(policy, SCENES["crossing_90"], max_steps=250, on_step=rec)
     assert rollout.reached and rollout.min_clearance >= 0.0
@@ -134,7 +134,7 @@ def test_longer_planning_step_and_short_horizon() -> None:
 
 def test_without_obstacle_slots() -> None:
     """K = 0: obstacles are not constrained, the robot drives straight to the goal."""
-    policy = VOMPCPlanner(SPEC, constraint_slots=0)
+    policy = VOMPCPlanner(SPEC, robot_model="point", constraint_slots=0)
     scene = Scene(SPEC, (0.0, 0.0), (6.0, 2.0), [Obstacle((60.0, 60.0))])
     rec = Recorder(policy)
     rollout = run_closed_loop(policy, scene, max_steps=150, on_step=rec)
@@ -155,7 +155,7 @@ def test_built_once_while_slots_switch_on_and_off() -> None:
     scene = Scene(
         SPEC, (0.0, 0.0), (16.0, 0.0), obstacles, slots=6, slot_of=[4, 0, 2, 5], sensor_range=5.0
     )
-    policy = VOMPCPlanner(SPEC, constraint_slots=3)
+    policy = VOMPCPlanner(SPEC, robot_model="point", constraint_slots=3)
     rec = Recorder(policy)
     rollout = run_closed_loop(policy, scene, max_steps=300, on_step=rec)
     assert rollout.reached and rollout.min_clearance >= 0.0
@@ -167,7 +167,7 @@ def test_built_once_while_slots_switch_on_and_off() -> None:
 
 def test_waypoints_are_followed_in_order() -> None:
     waypoints = ((3.0, 3.0), (6.0, -3.0))
-    policy = VOMPCPlanner(SPEC, waypoints=waypoints, waypoint_tolerance=0.4)
+    policy = VOMPCPlanner(SPEC, robot_model="point", waypoints=waypoints, waypoint_tolerance=0.4)
     # (_scenes.run_closed_loop needs at least one obstacle: one far away, never relevant)
     scene = Scene(SPEC, (0.0, 0.0), (9.0, 0.0), [Obstacle((60.0, 60.0))])
     rollout = run_closed_loop(policy, scene, max_steps=300)
@@ -296,7 +296,7 @@ N_STEPS = VOMPCConfig().horizon
     ids=["raises", "nan", "infeasible"],
 )
 def test_failed_first_solve_falls_back_to_vo(x: np.ndarray | None) -> None:
-    policy = VOMPCPlanner(SPEC)
+    policy = VOMPCPlanner(SPEC, robot_model="point")
     fake = FakeSolver(x)
     break_solver(policy, fake)
     obs = one_obstacle_obs(SCENES["crossing_90"], (0.0, 0.0), (1.0, 0.0))
@@ -308,7 +308,7 @@ def test_failed_first_solve_falls_back_to_vo(x: np.ndarray | None) -> None:
 
 
 def test_failed_solve_reuses_the_shifted_plan() -> None:
-    policy = VOMPCPlanner(SPEC)
+    policy = VOMPCPlanner(SPEC, robot_model="point")
     scene = SCENES["crossing_90"]
     policy.act(one_obstacle_obs(scene, (0.0, 0.0), (0.0, 0.0)))
     plan = policy.debug.planned_velocities.copy()
@@ -326,7 +326,7 @@ def test_no_safe_motion_takes_the_least_bad() -> None:
     (This test used to pin braking; braking is not the least bad here.) The fallback takes
     classic VO's least-penetrating velocity, which penetrates the planner's VO constraints
     less than braking would."""
-    policy = VOMPCPlanner(SPEC)
+    policy = VOMPCPlanner(SPEC, robot_model="point")
     seen: dict[str, np.ndarray] = {}
     break_solver(policy, SpySolver(FakeSolver(), seen))
     scene = Scene(SPEC, (0.0, 0.0), (10.0, 0.0), [Obstacle((0.5, 0.0), (-0.5, 0.0))])
@@ -376,7 +376,7 @@ def test_never_brakes_when_an_obstacle_comes_at_the_robot_at_rest(start, velocit
     """Robot at rest, an obstacle coming at it from behind or the side, no solver: standing
     still is the worst choice; the fallback never brakes while it closes in, and the robot
     gets away."""
-    policy = VOMPCPlanner(SPEC, solvers=[FakeSolver()])
+    policy = VOMPCPlanner(SPEC, robot_model="point", solvers=[FakeSolver()])
     scene = Scene(SPEC, (0.0, 0.0), (10.0, 0.0), [Obstacle(start, velocity)])
     rollout, kinds, bad = brakes_while_closing(policy, scene, max_steps=40)
     assert kinds[0] != FALLBACK_BRAKE and not bad, kinds
@@ -387,14 +387,14 @@ def test_never_brakes_when_an_obstacle_comes_at_the_robot_at_rest(start, velocit
 def test_no_scene_brakes_to_a_stop_while_an_obstacle_closes_in(name: str) -> None:
     """Every closed-loop scene, solved and with a solver that always fails."""
     for solvers in (None, [FakeSolver()]):
-        policy = VOMPCPlanner(SPEC, solvers=solvers)
+        policy = VOMPCPlanner(SPEC, robot_model="point", solvers=solvers)
         rollout, kinds, bad = brakes_while_closing(policy, SCENES[name], max_steps=250)
         assert not bad, (name, solvers, kinds)
         assert rollout.min_clearance >= 0.0, (name, solvers)
 
 
 def test_closed_loop_survives_a_solver_that_always_fails() -> None:
-    policy = VOMPCPlanner(SPEC, horizon=5)
+    policy = VOMPCPlanner(SPEC, robot_model="point", horizon=5)
     break_solver(policy, FakeSolver())
     policy.reset()
     rollout = run_closed_loop(policy, SCENES["crossing_90"], max_steps=200)
@@ -443,7 +443,7 @@ def test_failing_solver_gives_the_documented_fallback_sequence(solved: int) -> N
     is one counted fallback, and braking never brings the robot to a stop on the way.
     The tracker's fixed inflation schedule keeps the sequence about the fallback alone."""
     n = 5
-    policy = VOMPCPlanner(SPEC, horizon=n, tracker={"adaptive": False})
+    policy = VOMPCPlanner(SPEC, robot_model="point", horizon=n, tracker={"adaptive": False})
     fake = FakeSolver(inner=policy.solvers[0], succeed_first=solved)
     policy.solvers = (fake,)
     seq = fallback_sequence(policy, SCENES["crossing_90"])
@@ -465,7 +465,7 @@ def test_no_shifted_plan_is_accepted_without_its_constraint_check(shift: int) ->
     steps fail the check (shifts 1-4), and after N-1 shifts no solved step is left to check
     (shift 5), so it must not be taken either: VO or braking, never the shifted plan."""
     n = 5
-    policy = VOMPCPlanner(SPEC, horizon=n)
+    policy = VOMPCPlanner(SPEC, robot_model="point", horizon=n)
     scene = Scene(SPEC, (0.0, 0.0), (20.0, 0.0), [Obstacle((60.0, 60.0)), Obstacle((0.0, 0.0))])
     far, blocker = scene.obstacle_arrays()[0][:1], np.zeros((1, 2))
     position, velocity = np.zeros(2), np.array([1.0, 0.0])
@@ -490,7 +490,10 @@ def test_no_shifted_plan_is_accepted_without_its_constraint_check(shift: int) ->
 
 def test_solvers_can_be_injected_at_construction() -> None:
     """The seam: any PlanSolver; the default ones are CasADi solvers implementing it."""
-    assert all(isinstance(s, PlanSolver) for s in VOMPCPlanner(SPEC, horizon=3).solvers)
+    assert all(
+        isinstance(s, PlanSolver)
+        for s in VOMPCPlanner(SPEC, robot_model="point", horizon=3).solvers
+    )
     fake = FakeSolver(np.full(2 * N_STEPS, 50.0))
     policy = planners.make("vo-mpc", SPEC, solvers=[fake])
     policy.act(one_obstacle_obs(SCENES["crossing_90"], (0.0, 0.0), (1.0, 0.0)))
@@ -500,7 +503,7 @@ def test_solvers_can_be_injected_at_construction() -> None:
 
 def test_margin_already_entered_is_not_infeasible() -> None:
     """Inside the safety margin of a static obstacle: a plan, not a fallback, moving out."""
-    policy = VOMPCPlanner(SPEC)
+    policy = VOMPCPlanner(SPEC, robot_model="point")
     scene = Scene(SPEC, (0.0, 0.0), (-6.0, 0.0), [Obstacle((0.85, 0.0))])  # gap 0.05 < 0.1
     rec = Recorder(policy)
     rollout = run_closed_loop(policy, scene, max_steps=150, on_step=rec)
@@ -523,7 +526,7 @@ SOLVER_OPTIONS = [
 
 @pytest.mark.parametrize("options", SOLVER_OPTIONS, ids=lambda o: "-".join(o.values()))
 def test_every_solver_option_plans_a_feasible_first_step(options: dict[str, str]) -> None:
-    policy = VOMPCPlanner(SPEC, horizon=8, **options)
+    policy = VOMPCPlanner(SPEC, robot_model="point", horizon=8, **options)
     scene = SCENES["two_crossing"]
     for k in range(3):
         position = np.array([0.1 * k, 0.0])
@@ -536,13 +539,13 @@ def test_jit_compiles_once_and_matches(tmp_path) -> None:
     """The compiled problem is cached by hash, reused, and solves like the interpreted one."""
     small = {"horizon": 3, "constraint_slots": 1, "retry_exact": False}
     obs = one_obstacle_obs(SCENES["crossing_90"], (0.0, 0.0), (1.0, 0.0))
-    plain = VOMPCPlanner(SPEC, **small)
-    compiled = VOMPCPlanner(SPEC, jit=True, cache_dir=str(tmp_path), **small)
+    plain = VOMPCPlanner(SPEC, robot_model="point", **small)
+    compiled = VOMPCPlanner(SPEC, robot_model="point", jit=True, cache_dir=str(tmp_path), **small)
     (solver,) = compiled.solvers
     library = solver.library
     assert library.parent == tmp_path and library.exists()
     stamp = os.stat(library).st_mtime_ns
-    again = VOMPCPlanner(SPEC, jit=True, cache_dir=str(tmp_path), **small)
+    again = VOMPCPlanner(SPEC, robot_model="point", jit=True, cache_dir=str(tmp_path), **small)
     assert [s.library for s in again.solvers] == [library]
     assert os.stat(library).st_mtime_ns == stamp
     for policy in (plain, compiled):
@@ -585,7 +588,7 @@ def test_options_and_registry() -> None:
     base = VOMPCConfig(horizon=7)
     assert VOMPCPlanner(SPEC, base, w_smooth=1.0).config == dataclasses.replace(base, w_smooth=1.0)
     with pytest.raises(ValueError, match="horizn"):
-        VOMPCPlanner(SPEC, horizn=5)
+        VOMPCPlanner(SPEC, robot_model="point", horizn=5)
     with pytest.raises(ValueError, match="velocity"):
         VOMPCPlanner(dataclasses.replace(SPEC, action_mode="wheels"))
 
@@ -596,16 +599,21 @@ def test_tracker_config_is_nested_with_vo_mpcs_defaults() -> None:
     period; overridable as a TrackerConfig or a mapping."""
     assert VOMPCConfig().tracker == VO_MPC_TRACKER == TrackerConfig(inflation_k=1.0, adaptive=True)
     assert TrackerConfig().inflation_k == 2.0 and not TrackerConfig().adaptive
-    policy = VOMPCPlanner(SPEC, horizon=3)
+    policy = VOMPCPlanner(SPEC, robot_model="point", horizon=3)
     assert policy.tracker.config == TrackerConfig(dt=SPEC.dt, inflation_k=1.0, adaptive=True)
-    mapped = VOMPCPlanner(SPEC, horizon=3, tracker={"inflation_k": 2.0, "max_inflation": 0.5})
+    mapped = VOMPCPlanner(
+        SPEC, robot_model="point", horizon=3, tracker={"inflation_k": 2.0, "max_inflation": 0.5}
+    )
     assert mapped.tracker.config == TrackerConfig(
         dt=SPEC.dt, inflation_k=2.0, max_inflation=0.5, adaptive=True
     )
     given_cfg = TrackerConfig(dt=SPEC.dt, position_noise=0.2)
-    assert VOMPCPlanner(SPEC, horizon=3, tracker=given_cfg).tracker.config == given_cfg
+    assert (
+        VOMPCPlanner(SPEC, robot_model="point", horizon=3, tracker=given_cfg).tracker.config
+        == given_cfg
+    )
     with pytest.raises(ValueError, match=r"tracker\.dt"):
-        VOMPCPlanner(SPEC, tracker=TrackerConfig(dt=2 * SPEC.dt))
+        VOMPCPlanner(SPEC, robot_model="point", tracker=TrackerConfig(dt=2 * SPEC.dt))
     with pytest.raises(ValueError, match="tracker"):
         VOMPCConfig.from_options(tracker={"inflation": 2.0})
     with pytest.raises(ValueError, match=r"VOMPCConfig\.tracker"):
@@ -613,7 +621,7 @@ def test_tracker_config_is_nested_with_vo_mpcs_defaults() -> None:
     with pytest.raises(ValueError, match=r"TrackerConfig\.inflation_k"):
         VOMPCConfig(tracker=TrackerConfig(inflation_k=-1.0))
     with pytest.raises(ValueError, match="max_obstacles"):  # renamed: constraint_slots
-        VOMPCPlanner(SPEC, max_obstacles=3)
+        VOMPCPlanner(SPEC, robot_model="point", max_obstacles=3)
 
 
 # ---------------------------------------------------------------------------------------
@@ -705,7 +713,7 @@ def test_within_limits_meets_both_limits(values, speed0, angle0) -> None:
 
 
 def test_nearest_obstacles_fill_the_slots() -> None:
-    policy = VOMPCPlanner(SPEC, constraint_slots=2)
+    policy = VOMPCPlanner(SPEC, robot_model="point", constraint_slots=2)
     distances = [6.0, 3.0, 9.0, 4.0, 12.0]
     obstacles = [Obstacle((d, 2.0)) for d in distances]
     scene = Scene(SPEC, (0.0, 0.0), (20.0, 0.0), obstacles)
@@ -727,8 +735,8 @@ def test_step_taus_end_every_step_at_the_same_instant() -> None:
 def test_constant_tau_rows_without_shrinking() -> None:
     """shrink_tau=False: every step's VO row is truncated at tau (checked on a plan that
     would hit the obstacle after 2 s from step 10's start: inside only with tau there)."""
-    const = VOMPCPlanner(SPEC, shrink_tau=False, horizon=10)
-    shrink = VOMPCPlanner(SPEC, horizon=10)
+    const = VOMPCPlanner(SPEC, robot_model="point", shrink_tau=False, horizon=10)
+    shrink = VOMPCPlanner(SPEC, robot_model="point", horizon=10)
     scene = SCENES["head_on_static"]
     obs = make_observation(scene, np.zeros(2), np.zeros(2), *scene.obstacle_arrays())
     rows = {}
@@ -799,17 +807,17 @@ def test_soft_constraints_plan_through_an_infeasible_scene() -> None:
     soft (``relax_hard_steps``, the default), and without that it falls back too."""
     scene = Scene(SPEC, (0.0, 0.0), (10.0, 0.0), [Obstacle((0.5, 0.0), (-0.5, 0.0))])
     obs = one_obstacle_obs(scene, (0.0, 0.0), (1.0, 0.0))
-    hard = VOMPCPlanner(SPEC, soft_constraints=False)
+    hard = VOMPCPlanner(SPEC, robot_model="point", soft_constraints=False)
     hard.act(obs)
     assert hard.total_fallbacks == 1 and hard.soft_steps == 0
-    first_hard = VOMPCPlanner(SPEC, relax_hard_steps=False)
+    first_hard = VOMPCPlanner(SPEC, robot_model="point", relax_hard_steps=False)
     first_hard.act(obs)
     assert first_hard.total_fallbacks == 1 and first_hard.relaxed_steps == 0
-    relaxed = VOMPCPlanner(SPEC)
+    relaxed = VOMPCPlanner(SPEC, robot_model="point")
     relaxed.act(obs)
     assert relaxed.total_fallbacks == 0 and relaxed.relaxed_steps == 1
     assert relaxed.soft_steps == 1 and relaxed.debug.relaxed and relaxed.builds == 2
-    soft = VOMPCPlanner(SPEC, hard_steps=0)
+    soft = VOMPCPlanner(SPEC, robot_model="point", hard_steps=0)
     soft.act(obs)
     assert soft.total_fallbacks == 0 and soft.soft_steps == 1 and soft.debug.slack > 0.0
     assert soft.counters["soft_steps"] == 1 and soft.counters["steps"] == 1
@@ -818,7 +826,10 @@ def test_soft_constraints_plan_through_an_infeasible_scene() -> None:
 
 def test_soft_and_hard_agree_where_the_hard_problem_is_feasible() -> None:
     """The exact penalty: on a feasible scene, soft and hard plan the same (to tolerance)."""
-    soft, hard = VOMPCPlanner(SPEC), VOMPCPlanner(SPEC, soft_constraints=False)
+    soft, hard = (
+        VOMPCPlanner(SPEC, robot_model="point"),
+        VOMPCPlanner(SPEC, robot_model="point", soft_constraints=False),
+    )
     obs = one_obstacle_obs(SCENES["crossing_90"], (0.0, 0.0), (1.0, 0.0))
     soft.act(obs)
     hard.act(obs)
@@ -856,7 +867,9 @@ def test_adaptive_horizon_shortens_for_a_poor_forecast_only() -> None:
     steps = trusted_steps(_forecast_with_inflation(np.vstack([good, poor])), n, 0.5, 3)
     assert steps.tolist() == [n, 3]
     # In the planner: the activity parameters follow (slot 0 on at every step).
-    policy = VOMPCPlanner(SPEC, adaptive_horizon=True, trust_inflation=1e-9, min_trusted_steps=2)
+    policy = VOMPCPlanner(
+        SPEC, robot_model="point", adaptive_horizon=True, trust_inflation=1e-9, min_trusted_steps=2
+    )
     seen: dict[str, np.ndarray] = {}
     policy.solvers = (SpySolver(policy.solvers[0], seen),)
     policy.act(one_obstacle_obs(SCENES["crossing_90"], (0.0, 0.0), (1.0, 0.0)))
@@ -886,7 +899,7 @@ def with_map(obs: dict[str, np.ndarray], bounds=None, circles=()) -> dict[str, n
 def test_walls_bound_every_planned_position(soft: bool) -> None:
     """A wall at y = 1 m, the goal beyond it: every planned position stays inside the arena
     shrunk by robot radius + margin (the plan slides along the wall)."""
-    policy = VOMPCPlanner(SPEC, soft_constraints=soft, constraint_slots=2)
+    policy = VOMPCPlanner(SPEC, robot_model="point", soft_constraints=soft, constraint_slots=2)
     scene = Scene(SPEC, (0.0, 0.0), (5.0, 5.0), [Obstacle((60.0, 60.0))])
     bounds = (-10.0, -10.0, 10.0, 1.0)
     limit = 1.0 - SPEC.radius - policy.config.safety_margin
@@ -903,7 +916,7 @@ def test_walls_bound_every_planned_position(soft: bool) -> None:
 def test_static_circles_fill_slots_as_still_uninflated_obstacles() -> None:
     """A static circle on the straight line to the goal is avoided, held in a slot with a
     negative id, zero velocity and its bare radius (no inflation)."""
-    policy = VOMPCPlanner(SPEC)
+    policy = VOMPCPlanner(SPEC, robot_model="point")
     scene = Scene(SPEC, (0.0, 0.0), (6.0, 0.0), [Obstacle((60.0, 60.0))])
     position, velocity = np.zeros(2), np.zeros(2)
     closest = np.inf
@@ -928,7 +941,7 @@ def test_tracker_takes_the_declared_sensor_noise() -> None:
     noisy = dataclasses.replace(SPEC, position_noise=0.15, velocity_noise=0.3)
     tracker = VOMPCPlanner(noisy, horizon=3).tracker.config
     assert (tracker.position_noise, tracker.velocity_noise) == (0.15, 0.3)
-    own = VOMPCPlanner(SPEC, horizon=3).tracker.config
+    own = VOMPCPlanner(SPEC, robot_model="point", horizon=3).tracker.config
     assert own.position_noise == VO_MPC_TRACKER.position_noise
     assert own.velocity_noise == VO_MPC_TRACKER.velocity_noise
 
@@ -943,12 +956,12 @@ def test_a_plan_just_outside_the_limits_is_pulled_inside_not_rejected(
     v0 = np.array([1.0, 0.0])
     dv_max = SPEC.max_accel * SPEC.dt
     step = np.array([dv_max + over, 0.0])  # the first change exceeds the limit by `over`
-    probe = VOMPCPlanner(SPEC)
+    probe = VOMPCPlanner(SPEC, robot_model="point")
     x = np.zeros(probe.problem.n_x)
     x[: 2 * N_STEPS] = np.tile(v0 + step, N_STEPS)
     excess = (dv_max + over) ** 2 - dv_max**2  # [m²/s²], the squared row's violation
     assert (excess <= LIMIT_REPAIR_TOL) == repaired
-    policy = VOMPCPlanner(SPEC, solvers=[FakeSolver(x)])
+    policy = VOMPCPlanner(SPEC, robot_model="point", solvers=[FakeSolver(x)])
     policy.act(one_obstacle_obs(SCENES["crossing_90"], (0.0, 0.0), v0))
     if repaired:
         assert policy.debug.fallback == "" and policy.total_fallbacks == 0

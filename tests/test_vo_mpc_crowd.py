@@ -48,7 +48,7 @@ def straight_planner(
     """A soft VO-MPC whose solver always plans 'straight at the goal at 0.15 m/s'."""
     policy = VOMPCPlanner(
         spec, horizon=5, hard_steps=0, shield=shield, shield_target=target,
-        shield_empty_rav=empty_rav,
+        shield_empty_rav=empty_rav, robot_model="point",
     )  # fmt: skip
     plan = np.tile([0.15, 0.0], (5, 1))
     policy.solvers = (FixedPlan(plan, policy.problem.n_x),)
@@ -70,7 +70,8 @@ def test_holonomic_spec_plans_over_the_whole_speed_disc() -> None:
     )  # fmt: skip
     assert np.hypot(*sel.candidates.T).max() == pytest.approx(1.0)
     assert (sel.candidates[:, 0] < -0.9).any()
-    gbm = VOMPCPlanner(default_spec(dt=0.25, max_speed=1.0), horizon=4)
+    # the point model's rows for the GBM spec: its acceleration disc
+    gbm = VOMPCPlanner(default_spec(dt=0.25, max_speed=1.0), horizon=4, robot_model="point")
     np.testing.assert_allclose(gbm.problem.ubg[-n:], (1.5 * 0.25) ** 2)
 
 
@@ -83,6 +84,9 @@ def test_the_forecast_defaults_follow_the_robot_kinematics() -> None:
     assert holo.tracker.config.forecast == "social-force"
     gbm = VOMPCPlanner(default_spec(dt=0.25, max_speed=1.0), horizon=4)
     assert gbm.config.tracker.forecast == "ca"
+    # round 10: the GBM plans on its own reachable set; the holonomic robot on its disc
+    assert (gbm.config.robot_model, holo.config.robot_model) == ("gbm", "point")
+    assert VOMPCConfig().robot_model == "point"  # an explicit config is used as it is
     assert gbm.config.tracker.inflation_k == VOMPCConfig().tracker.inflation_k
     kept = VOMPCPlanner(HOLONOMIC, horizon=4, tracker={"forecast": "ca"})
     assert (kept.config.tracker.forecast, kept.config.tracker.inflation_k) == ("ca", 0.0)
@@ -184,7 +188,9 @@ def test_shield_keeps_a_plan_no_deeper_than_classic_vos_choice_when_rav_is_empty
     probe = straight_planner(shield=True, spec=SPEC, empty_rav=True)
     probe.act(obs)
     least_bad = probe.debug.planned_velocities[0].copy()  # classic VO's empty-RAV choice
-    policy = VOMPCPlanner(SPEC, horizon=5, hard_steps=0, shield=True, shield_empty_rav=True)
+    policy = VOMPCPlanner(
+        SPEC, horizon=5, hard_steps=0, shield=True, shield_empty_rav=True, robot_model="point"
+    )
     policy.solvers = (FixedPlan(np.tile(least_bad, (5, 1)), policy.problem.n_x),)
     policy.act(obs)
     assert policy.counters["shielded_steps"] == 0
@@ -245,7 +251,9 @@ def test_in_any_vo_is_the_complement_of_classic_vos_free_mask(rel, vel, v0) -> N
 @pytest.mark.parametrize("per_step", [False, True])
 @pytest.mark.parametrize("hard_steps", [0, 2])
 def test_slacks_and_hard_leading_steps(per_step: bool, hard_steps: int) -> None:
-    policy = VOMPCPlanner(SPEC, horizon=5, slack_per_step=per_step, hard_steps=hard_steps)
+    policy = VOMPCPlanner(
+        SPEC, horizon=5, slack_per_step=per_step, hard_steps=hard_steps, robot_model="point"
+    )
     problem = policy.problem
     k, n = problem.n_slots, problem.n_steps
     assert problem.n_x == 2 * n + (n * k if per_step else k) + 1

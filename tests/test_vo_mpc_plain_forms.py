@@ -164,7 +164,7 @@ def _plain_break_symmetry(planner, x0, params, position, obstacle_positions, obs
 
 @pytest.fixture(scope="module")
 def planner():
-    return VOMPCPlanner(SPEC, horizon=5, constraint_slots=3)
+    return VOMPCPlanner(SPEC, horizon=5, constraint_slots=3, robot_model="point")
 
 
 @settings(max_examples=60, deadline=None)

@@ -66,12 +66,14 @@ def check_count_span(cfg: Any) -> None:
     put(cfg, "n_obstacles_range", (lo, hi))
 
 
-def check_robot_room(cfg: Any, room: float, scenario: str) -> None:
-    """Refuse a robot too large to start ``room`` [m] from the nearest wall."""
+def check_robot_room(cfg: Any, room: float, scenario: str, set_by: str = "") -> None:
+    """Refuse a robot too large to start ``room`` [m] from the nearest wall; ``set_by``
+    names the fields that set the room, if any (the message then names them too)."""
     if cfg.robot.radius >= room:
+        why = f" ({set_by})" if set_by else ""
         raise ValueError(
             f"robot_radius = {cfg.robot.radius:g} m is too large for {scenario}: its start "
-            f"and goal are {room:g} m from a wall; robot_radius must be below {room:g} m"
+            f"and goal are {room:g} m from a wall{why}; robot_radius must be below {room:g} m"
         )
 
 

@@ -116,7 +116,9 @@ class SharpTurnConfig(EnvConfig):
                 f"must start above {self.radius_range[1] + self.robot.radius:g} m"
             )
         room = min(self.side_room_range[0], self.open_width, 3.0)
-        check_robot_room(self, room, "SharpTurn")
+        check_robot_room(
+            self, room, "SharpTurn", "the least of side_room_range's start, open_width and 3 m"
+        )
         most = wall_count(self.side_room_range[1] + self.overhang_range[1], self.radius_range[0])
         if most > self.max_obstacles:
             raise ValueError(

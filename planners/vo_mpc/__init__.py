@@ -137,6 +137,7 @@ from __future__ import annotations
 from planners.vo_mpc.config import (
     FEASIBILITY_TOL,
     HESSIANS,
+    GBM_DEFAULTS,
     HOLONOMIC_DEFAULTS,
     QP_SOLVERS,
     SOLVERS,
@@ -174,6 +175,7 @@ __all__ = [
     "FALLBACK_VO_LEAST",
     "FEASIBILITY_TOL",
     "HESSIANS",
+    "GBM_DEFAULTS",
     "HOLONOMIC_DEFAULTS",
     "LIMIT_REPAIR_TOL",
     "QP_SOLVERS",

@@ -87,15 +87,29 @@ defaults apply. :func:`default_config` applies it; a :class:`VOMPCConfig` given
 explicitly is used as it is."""
 
 
+GBM_DEFAULTS: Mapping[str, Any] = MappingProxyType({"robot_model": "gbm"})
+"""What VO-MPC's defaults change for the GBM robot (``ControlSpec.kinematics == "gbm"``):
+it plans on the GBM's own one-step reachable set, the wheel state propagated through the
+horizon (``robot_model="gbm"``), instead of the point model's acceleration disc; its
+shield and fallbacks use the same set. Chosen by issue 26's pre-registered round 10
+(``docs/preregistered/issue26-round10.toml``, suite ``vo-mpc-r10``, seeds 7000-7199 of
+the robustness suite's GBM cells, SharpTurn and two more crowds;
+``docs/results/vo-mpc-r10/``): 63 seeds won and 32 lost pooled (McNemar p = 0.002), no
+cell significantly worse, and the lead in time over classic VO kept wherever the point
+model had it; it costs act() time (e.g. 1.46 -> 2.28 ms mean on SCurve). Planning steps
+coarser than the control period (``step_dt``) need ``robot_model="point"``."""
+
+
 def default_config(kinematics: str = "gbm") -> VOMPCConfig:
     """VO-MPC's defaults for a robot of ``kinematics`` (:attr:`ControlSpec.kinematics
-    <vo_gym.interface.ControlSpec.kinematics>`): :class:`VOMPCConfig()` for the GBM,
-    with :data:`HOLONOMIC_DEFAULTS` for a holonomic robot."""
+    <vo_gym.interface.ControlSpec.kinematics>`): :class:`VOMPCConfig()` with
+    :data:`GBM_DEFAULTS` for the GBM, with :data:`HOLONOMIC_DEFAULTS` for a holonomic
+    robot."""
     if kinematics == "holonomic":
         options = dict(HOLONOMIC_DEFAULTS)
         options["tracker"] = dict(options["tracker"])
         return VOMPCConfig.from_options(None, **options)
-    return VOMPCConfig()
+    return VOMPCConfig.from_options(None, **GBM_DEFAULTS)
 
 
 _REAL_RANGES: dict[str, tuple[bool, bool]] = {

@@ -196,7 +196,8 @@ class VOMPCPlanner(Planner):
         if cfg.robot_model == "gbm" and cfg.step_dt not in (None, spec.dt):
             raise ValueError(
                 f"VOMPCConfig.step_dt must be None or the control period {spec.dt!r} s with "
-                f"robot_model='gbm' (the wheel state is propagated per control step), got "
+                f"robot_model='gbm' (the wheel state is propagated per control step; the "
+                f"GBM's default: pass robot_model='point' for coarser steps), got "
                 f"{cfg.step_dt!r}"
             )
         self._waypoints = np.asarray(cfg.waypoints, dtype=np.float64).reshape(-1, 2)
