@@ -93,6 +93,9 @@ class PlanDebug:
             and was replaced by a velocity outside it (:attr:`VOMPCConfig.shield`).
         relaxed: VO-MPC: the hard leading rows had no solution and the plan came from the
             all-soft problem (:attr:`VOMPCConfig.relax_hard_steps`).
+        escaped: VO-MPC: the first planned velocity left the robot no escape and was
+            replaced by the nearest reachable velocity that does
+            (:attr:`VOMPCConfig.escape_check`).
     """
 
     chosen_velocity: np.ndarray = field(default_factory=lambda: np.zeros(2))
@@ -106,6 +109,7 @@ class PlanDebug:
     solve_time: float = 0.0
     shielded: bool = False
     relaxed: bool = False
+    escaped: bool = False
 
     def defer(self, name: str, build: Callable[..., Any], *args: Any) -> None:
         """Set the deferred field ``name`` (``"velocity_obstacles"``) to ``build(*args)``,

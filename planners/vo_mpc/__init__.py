@@ -136,8 +136,8 @@ from __future__ import annotations
 
 from planners.vo_mpc.config import (
     FEASIBILITY_TOL,
-    HESSIANS,
     GBM_DEFAULTS,
+    HESSIANS,
     HOLONOMIC_DEFAULTS,
     QP_SOLVERS,
     SOLVERS,
@@ -174,8 +174,8 @@ __all__ = [
     "FALLBACK_VO",
     "FALLBACK_VO_LEAST",
     "FEASIBILITY_TOL",
-    "HESSIANS",
     "GBM_DEFAULTS",
+    "HESSIANS",
     "HOLONOMIC_DEFAULTS",
     "LIMIT_REPAIR_TOL",
     "QP_SOLVERS",

@@ -124,6 +124,8 @@ _REAL_RANGES: dict[str, tuple[bool, bool]] = {
     "waypoint_tolerance": (True, True),
     "slack_weight": (True, True),
     "trust_inflation": (False, True),
+    "escape_horizon": (True, True),
+    "escape_margin": (False, True),
 }
 """Real-valued fields of :class:`VOMPCConfig`, all >= 0: (0 excluded, inf excluded)."""
 
@@ -245,6 +247,16 @@ class VOMPCConfig:
             ``docs/results/crowdnav-round5/``, ``docs/results/vo-mpc-r5/``). With a small
             reach per step (the point model at 0.1 s) the gap never exceeds the threshold
             and the option is idle.
+        escape_check: never execute a first velocity that leaves the robot no escape
+            when a reachable one leaves it one (:func:`planners.vo_mpc.escape.has_escape`:
+            from where the first velocity takes the robot, some evasive manoeuvre keeps
+            it clear of every measured obstacle, moving on at its measured velocity, of
+            the static circles and inside the walls, for ``escape_horizon``). Checked
+            after the shield; the replacement is the nearest to the plan's first
+            velocity among classic VO's reachable samples, braking and holding. Counted
+            in ``counters["escape_steps"]`` (``debug.escaped``). Default False.
+        escape_horizon: how long an escape must stay clear [s], > 0.
+        escape_margin: the clearance an escape must keep from every obstacle [m], >= 0.
     """
 
     horizon: int = 10
@@ -283,6 +295,9 @@ class VOMPCConfig:
     shield_empty_rav: bool = False
     relax_hard_steps: bool = True
     vo_warm_start: bool = True
+    escape_check: bool = False
+    escape_horizon: float = 2.0
+    escape_margin: float = 0.1
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
@@ -335,6 +350,7 @@ class VOMPCConfig:
             "relax_hard_steps",
             "vo_warm_start",
             "slack_per_step",
+            "escape_check",
         ):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(

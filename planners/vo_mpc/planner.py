@@ -22,6 +22,7 @@ from planners.vo import (
     vo_penetration,
 )
 from planners.vo_mpc.config import FEASIBILITY_TOL, VOMPCConfig, default_config
+from planners.vo_mpc.escape import has_escape
 from planners.vo_mpc.plans import (
     RADIUS_CAP_SLACK,
     braking_plan,
@@ -98,10 +99,11 @@ NEAR_ACTIVE = 0.05
 """[m] A VO constraint counts as (nearly) active when its value exceeds −NEAR_ACTIVE."""
 
 SYMMETRY_NUDGE = 0.1
+"""[-] Lateral warm-start nudge off an exact collision course, as a fraction of v_max."""
+
 SECOND_START_GAP = 0.25
 """With ``vo_warm_start``: the gap between classic VO's velocity and the solved plan's
 first one, as a fraction of the max speed, beyond which the second start is solved."""
-"""[-] Lateral warm-start nudge off an exact collision course, as a fraction of v_max."""
 
 SHIELD_RINGS = 12
 """Rings of the shield's local search about a shielded first velocity: radii
@@ -244,6 +246,7 @@ class VOMPCPlanner(Planner):
         self.soft_steps = 0  # steps whose accepted plan has non-zero slack in this episode
         self.shielded_steps = 0  # steps whose first velocity the shield replaced
         self.relaxed_steps = 0  # steps solved by the all-soft problem (relax_hard_steps)
+        self.escape_steps = 0  # first velocities replaced for one with an escape
         self.second_starts = 0  # solves from classic VO's velocity (vo_warm_start)
         self.second_wins = 0  # ... whose plan was kept
         self._selection: VOSelection | None = None  # classic VO's step, once per act()
@@ -259,6 +262,7 @@ class VOMPCPlanner(Planner):
             "soft_steps": self.soft_steps,
             "shielded_steps": self.shielded_steps,
             "relaxed_steps": self.relaxed_steps,
+            "escape_steps": self.escape_steps,
             "second_starts": self.second_starts,
             "second_wins": self.second_wins,
             "retries": self.retries,
@@ -335,6 +339,8 @@ class VOMPCPlanner(Planner):
         plan = self._within_limits(plan, obs)
         if cfg.shield:
             plan = self._shield(plan, obs, ideal)
+        if cfg.escape_check:
+            plan = self._escape(plan, obs, ideal)
         self._plan_prev = plan
 
         self.debug.ideal_velocity = ideal
@@ -420,6 +426,48 @@ class VOMPCPlanner(Planner):
             "VO-MPC shield at step %d: %s -> %s", self.steps, plan[0].round(3), safe.round(3)
         )
         return self._within_limits(shielded, obs)
+
+    def _escape(self, plan: np.ndarray, obs: Observation, ideal: np.ndarray) -> np.ndarray:
+        """``plan`` (N, 2) [m/s] with a first velocity that has an escape
+        (:attr:`VOMPCConfig.escape_check`): the plan as it is if its own has one, or if
+        no candidate does; else its first velocity replaced by the nearest candidate
+        with one (classic VO's reachable samples, braking and holding) and the rest
+        pulled inside the limits."""
+        spec = self.spec
+        r = spec.radius
+        circles = obs.static_circles.reshape(-1, 3)
+        positions = np.concatenate([obs.obstacle_positions.reshape(-1, 2), circles[:, :2]])
+        velocities = np.concatenate(
+            [obs.obstacle_velocities.reshape(-1, 2), np.zeros((circles.shape[0], 2))]
+        )
+        radii = np.concatenate([obs.obstacle_radii.reshape(-1), circles[:, 2]])
+        radii = radii + (r + self.config.escape_margin)
+        x0, y0, x1, y1 = (float(b) for b in obs.bounds)
+        box = np.array([x0 + r, y0 + r, x1 - r, y1 - r])
+        args = (obs.position, spec.dt, spec.max_speed, spec.max_velocity_change)
+        where = (self.config.escape_horizon, positions, velocities, radii, box)
+        if has_escape(plan[:1], *args, *where)[0]:
+            return plan
+        speed = math.hypot(*obs.velocity)
+        slower = max(speed - spec.max_velocity_change, 0.0)
+        brake = obs.velocity * (slower / speed) if speed > 0.0 else np.zeros(2)
+        selection = self._vo_selection(obs, ideal)
+        candidates = np.concatenate([selection.candidates, brake[None], obs.velocity[None]])
+        candidates = candidates[self._reachable(candidates, obs)]
+        ok = has_escape(candidates, *args, *where)
+        if not ok.any():
+            return plan
+        candidates = candidates[ok]
+        gap = np.hypot(candidates[:, 0] - plan[0, 0], candidates[:, 1] - plan[0, 1])
+        safe = candidates[int(np.argmin(gap))]
+        escaped = plan.copy()
+        escaped[0] = safe
+        self.escape_steps += 1
+        self.debug.escaped = True
+        logger.debug(
+            "VO-MPC escape at step %d: %s -> %s", self.steps, plan[0].round(3), safe.round(3)
+        )
+        return self._within_limits(escaped, obs)
 
     def _reachable(self, velocities: np.ndarray, obs: Observation) -> np.ndarray:
         """Whether each of ``velocities`` (M, 2) [m/s] is in one control step's reach of the
