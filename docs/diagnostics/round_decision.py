@@ -1,0 +1,98 @@
+"""Issue 26's decision rule for a pre-registered suite round (rounds 9 to 11), applied to
+a run's per-seed episodes.
+
+For a candidate against the reference (VO-MPC's defaults) and classic VO, per cell:
+McNemar's exact test of the paired successes (candidate against reference), and the
+paired 95% t-intervals of the time on the common successes (reference − VO, candidate −
+VO, candidate − reference). Then the rule: (1) out if some cell's success is
+significantly lower; (2) out if, in a cell where the reference is faster than VO
+(interval below 0), the candidate is not; (3) it helps if, pooled, it wins more seeds
+than it loses with p < 0.05.
+
+Run: python docs/diagnostics/round_decision.py RUN_DIR [--candidate gbm-model]
+     [--reference defaults] [--vo vo]
+where RUN_DIR is a ``vo-gym benchmark run ... --out RUN_DIR`` directory (its
+``CELL/PLANNER/episodes.jsonl``). Units: seconds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+log = logging.getLogger("round_decision")
+
+
+def load(run: Path, cell: str, planner: str) -> dict[int, dict[str, Any]]:
+    """The episodes of ``planner`` in ``cell``, by seed."""
+    lines = (run / cell / planner / "episodes.jsonl").read_text(encoding="utf-8").splitlines()
+    return {row["seed"]: row for row in map(json.loads, lines)}
+
+
+def mcnemar(a: dict[int, Any], b: dict[int, Any]) -> tuple[int, int, float]:
+    """Seeds ``a`` succeeds on and ``b`` fails (wins), the reverse (losses), and the exact
+    two-sided p-value."""
+    ok = {s: a[s]["outcome"] == "success" for s in a}
+    ref = {s: b[s]["outcome"] == "success" for s in b}
+    wins = sum(ok[s] and not ref[s] for s in ok)
+    losses = sum(ref[s] and not ok[s] for s in ok)
+    p = stats.binomtest(wins, wins + losses, 0.5).pvalue if wins + losses else 1.0
+    return wins, losses, float(p)
+
+
+def time_difference(a: dict[int, Any], b: dict[int, Any]) -> tuple[float, float, float, int]:
+    """Mean of a − b over the common successes [s], its 95% t-interval, and the count."""
+    common = [s for s in a if a[s]["outcome"] == "success" and b[s]["outcome"] == "success"]
+    d = np.array([a[s]["time_to_goal"] - b[s]["time_to_goal"] for s in common])
+    if d.size < 2:
+        return float("nan"), float("nan"), float("nan"), int(d.size)
+    half = stats.t.ppf(0.975, d.size - 1) * d.std(ddof=1) / np.sqrt(d.size)
+    return float(d.mean()), float(d.mean() - half), float(d.mean() + half), int(d.size)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run", type=Path)
+    parser.add_argument("--candidate", default="gbm-model")
+    parser.add_argument("--reference", default="defaults")
+    parser.add_argument("--vo", default="vo")
+    args = parser.parse_args()
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    cells = sorted(p.name for p in args.run.iterdir() if p.is_dir())
+    wins = losses = 0
+    worse: list[str] = []
+    lost_lead: list[str] = []
+    head = f"{'cell':24} {'vo':>6} {'ref':>6} {'cand':>6}  w/l   p"
+    log.info(head + "      ref−vo [s]      cand−vo [s]     cand−ref [s]")
+    for cell in cells:
+        vo = load(args.run, cell, args.vo)
+        ref = load(args.run, cell, args.reference)
+        cand = load(args.run, cell, args.candidate)
+        w, lost, p = mcnemar(cand, ref)
+        wins, losses = wins + w, losses + lost
+        if lost > w and p < 0.05:
+            worse.append(cell)
+        rv, cv, cr = time_difference(ref, vo), time_difference(cand, vo), time_difference(cand, ref)
+        if rv[2] < 0.0 and not cv[2] < 0.0:
+            lost_lead.append(cell)
+        rate = [np.mean([r["outcome"] == "success" for r in x.values()]) for x in (vo, ref, cand)]
+        log.info(
+            f"{cell:24} {rate[0]:6.3f} {rate[1]:6.3f} {rate[2]:6.3f}  {w:>2}/{lost:<2} {p:.3f}"
+            + "".join(f"  {m:+.2f} [{lo:+.2f},{hi:+.2f}]" for m, lo, hi, _ in (rv, cv, cr))
+        )
+    pooled = stats.binomtest(wins, wins + losses, 0.5).pvalue if wins + losses else 1.0
+    log.info(f"pooled: {wins} won, {losses} lost, p = {pooled:.4g}")
+    log.info(f"rule 1, significantly worse in: {', '.join(worse) or 'no cell'}")
+    log.info(f"rule 2, loses the lead over VO in: {', '.join(lost_lead) or 'no cell'}")
+    helps = wins > losses and pooled < 0.05 and not worse and not lost_lead
+    log.info(f"rule 3, helps pooled: {wins > losses and pooled < 0.05}; adopted: {helps}")
+
+
+if __name__ == "__main__":
+    main()
