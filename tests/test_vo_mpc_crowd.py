@@ -84,8 +84,10 @@ def test_the_forecast_defaults_follow_the_robot_kinematics() -> None:
     assert holo.tracker.config.forecast == "social-force"
     gbm = VOMPCPlanner(default_spec(dt=0.25, max_speed=1.0), horizon=4)
     assert gbm.config.tracker.forecast == "ca"
-    # round 10: the GBM plans on its own reachable set; the holonomic robot on its disc
+    # round 10: the GBM plans on its own reachable set; the holonomic robot on its disc;
+    # round 11: the GBM's first velocity keeps an escape
     assert (gbm.config.robot_model, holo.config.robot_model) == ("gbm", "point")
+    assert (gbm.config.escape_check, holo.config.escape_check) == (True, False)
     assert VOMPCConfig().robot_model == "point"  # an explicit config is used as it is
     assert gbm.config.tracker.inflation_k == VOMPCConfig().tracker.inflation_k
     kept = VOMPCPlanner(HOLONOMIC, horizon=4, tracker={"forecast": "ca"})

@@ -87,17 +87,23 @@ defaults apply. :func:`default_config` applies it; a :class:`VOMPCConfig` given
 explicitly is used as it is."""
 
 
-GBM_DEFAULTS: Mapping[str, Any] = MappingProxyType({"robot_model": "gbm"})
+GBM_DEFAULTS: Mapping[str, Any] = MappingProxyType({"robot_model": "gbm", "escape_check": True})
 """What VO-MPC's defaults change for the GBM robot (``ControlSpec.kinematics == "gbm"``):
-it plans on the GBM's own one-step reachable set, the wheel state propagated through the
-horizon (``robot_model="gbm"``), instead of the point model's acceleration disc; its
-shield and fallbacks use the same set. Chosen by issue 26's pre-registered round 10
-(``docs/preregistered/issue26-round10.toml``, suite ``vo-mpc-r10``, seeds 7000-7199 of
-the robustness suite's GBM cells, SharpTurn and two more crowds;
-``docs/results/vo-mpc-r10/``): 63 seeds won and 32 lost pooled (McNemar p = 0.002), no
-cell significantly worse, and the lead in time over classic VO kept wherever the point
-model had it; it costs act() time (e.g. 1.46 -> 2.28 ms mean on SCurve). Planning steps
-coarser than the control period (``step_dt``) need ``robot_model="point"``."""
+
+- it plans on the GBM's own one-step reachable set, the wheel state propagated through
+  the horizon (``robot_model="gbm"``), instead of the point model's acceleration disc;
+  its shield and fallbacks use the same set. Issue 26's pre-registered round 10
+  (``docs/preregistered/issue26-round10.toml``, suite ``vo-mpc-r10``, seeds 7000-7199 of
+  the robustness suite's GBM cells, SharpTurn and two more crowds;
+  ``docs/results/vo-mpc-r10/``): 63 seeds won and 32 lost pooled (McNemar p = 0.002), no
+  cell significantly worse, the lead in time over classic VO kept wherever the point
+  model had it; it costs act() time (e.g. 1.46 -> 2.28 ms mean on SCurve). Planning
+  steps coarser than the control period (``step_dt``) need ``robot_model="point"``;
+- it executes no first velocity that leaves the robot no escape when a reachable one
+  leaves it one (``escape_check``, margin 0.1 m, horizon 2 s). Round 11
+  (``issue26-round11.toml``, suite ``vo-mpc-r11``, seeds 7200-7399;
+  ``docs/results/vo-mpc-r11/``): 29 won and 6 lost pooled (p < 0.001), no cell
+  significantly worse, the time on the common successes within 0.1 s of round 10's."""
 
 
 def default_config(kinematics: str = "gbm") -> VOMPCConfig:
@@ -254,7 +260,8 @@ class VOMPCConfig:
             the static circles and inside the walls, for ``escape_horizon``). Checked
             after the shield; the replacement is the nearest to the plan's first
             velocity among classic VO's reachable samples, braking and holding. Counted
-            in ``counters["escape_steps"]`` (``debug.escaped``). Default False.
+            in ``counters["escape_steps"]`` (``debug.escaped``). False here; True in
+            VO-MPC's defaults for the GBM robot (:data:`GBM_DEFAULTS`, round 11).
         escape_horizon: how long an escape must stay clear [s], > 0.
         escape_margin: the clearance an escape must keep from every obstacle [m], >= 0.
     """
