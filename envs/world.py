@@ -430,11 +430,11 @@ class WorldBatch:
         # its arguments, cpSpaceStep, the space, the world and its substeps (None: a
         # world that World.step steps)
         self._calls: list[tuple[Any, ...] | None] = [None] * n
-        # per copy with one substep, the same calls without the world and its substeps
-        # (the direct path: no body to check, one cpSpaceStep); None elsewhere
-        self._direct: list[tuple[Any, ...] | None] = [None] * n
         self._fresh: set[int] = set()  # copies whose space has bodies to check (pymunk's step)
-        self._every: list[tuple[Any, ...]] | None = None  # _direct of every copy, when all have one
+        # every copy's calls without its world and substeps, when every copy has obstacles
+        # and one substep (the direct path: no body to check, one cpSpaceStep); None
+        # until a step finds so, and after a bind
+        self._every: list[tuple[Any, ...]] | None = None
         self._touched: list[int] = []  # the copies whose robot touched something this step
 
     def bind(self, i: int, world: World, substeps: int) -> None:
@@ -442,7 +442,6 @@ class WorldBatch:
         self._substeps[i] = substeps
         self._uniform = None  # found again at the next step
         self._every = None
-        self._direct[i] = None
         self._fresh.discard(i)
         if world._batch is None or world._cp_step is None:  # no obstacles: World.step steps it
             self._held[i] = (world, substeps, None)
@@ -471,8 +470,6 @@ class WorldBatch:
         self._held[i] = (world, substeps, (*call, world, substeps, setter))
         self._calls[i] = (*call, world, substeps)
         world.contacts = _Contacts(self._touched, i)
-        if substeps == 1:
-            self._direct[i] = call
         if world.space._bodies_to_check:
             self._fresh.add(i)
 
@@ -558,14 +555,13 @@ class WorldBatch:
         """The physics of the copies ``idx`` whose worlds have obstacles (their rows
         handed over in one call each, then their Chipmunk steps, as World.step makes
         them); return the other copies of ``idx``, which World.step steps."""
-        direct = self._direct
+        calls = self._calls
         fresh = self._fresh
+        every = None
         if len(idx) == self.n and not fresh:
             every = self._every
-            if every is None and None not in direct:
-                every = self._every = list(direct)  # type: ignore[arg-type]
-        else:
-            every = None
+            if every is None and all(c is not None and c[8] == 1 for c in calls):
+                every = self._every = [c[:7] for c in calls]  # type: ignore[index]
         if every is not None:  # every copy on the direct path (World._advance's)
             for array, each_body, handle, iterator, data, cp_step, space in every:
                 array.num = 0  # _BodySetter.apply: the iterator reads the rows from the start
@@ -574,7 +570,6 @@ class WorldBatch:
                 cp_step(handle, dt)  # dt / 1 is dt
                 space._locked = False
             return []
-        calls = self._calls
         plain: list[int] = []
         for i in idx:
             call = calls[i]

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from test_vo_mpc_crowd import FixedPlan
 
 from planners.vo_mpc import VOMPCConfig, VOMPCPlanner
-from planners.vo_mpc.escape import escape_gaps, escape_targets, has_escape
+from planners.vo_mpc.escape import EscapeScene, escape_gaps, escape_targets, has_escape
 
 DT, VMAX, DV = 0.25, 1.0, 0.375  # Crowd's GBM: 0.25 s steps, 1 m/s, 1.5 m/s² wheels
 
@@ -62,14 +62,14 @@ def test_escape_gaps_match_a_brute_force_simulation(first, obstacles, horizon) -
     radii = np.full(len(obstacles), 0.6)
     bounds = np.array([-4.0, -4.0, 4.0, 4.0])
     args = (np.zeros(2), DT, VMAX, DV, horizon, pos, vel, radii, bounds)
-    gaps = escape_gaps(np.array([first]), *args)[0]
+    gaps = escape_gaps(np.array([first]), EscapeScene(*args))[0]
     brute = brute_gaps(np.array(first), np.zeros(2), horizon, pos, vel, radii, bounds)
     finite = np.isfinite(brute)
     np.testing.assert_array_equal(np.isfinite(gaps), finite)
     # the segments' closest approach is exact; sampling 200 points a step is within 3 mm
     np.testing.assert_allclose(gaps[finite], brute[finite], atol=3e-3)
     assert np.all(gaps[finite] <= brute[finite] + 1e-9)  # never more optimistic
-    assert has_escape(np.array([first]), *args)[0] == bool((gaps > 0.0).any())
+    assert has_escape(np.array([first]), EscapeScene(*args))[0] == bool((gaps > 0.0).any())
 
 
 def test_a_wall_of_people_closing_in_leaves_no_escape_and_open_space_does() -> None:
@@ -77,14 +77,14 @@ def test_a_wall_of_people_closing_in_leaves_no_escape_and_open_space_does() -> N
     closing = 1.5 * ring, -1.0 * ring  # twelve people 1.5 m away, walking at the robot
     radii = np.full(12, 0.6)
     args = (np.zeros(2), DT, VMAX, DV, 2.0)
-    assert not has_escape(np.zeros((1, 2)), *args, *closing, radii)[0]
+    assert not has_escape(np.zeros((1, 2)), EscapeScene(*args, *closing, radii))[0]
     far = 10.0 * ring, np.zeros((12, 2))
-    assert has_escape(np.zeros((1, 2)), *args, *far, radii)[0]
+    assert has_escape(np.zeros((1, 2)), EscapeScene(*args, *far, radii))[0]
     # a wall 0.4 m ahead at full speed: braking needs 0.47 m (0.25 + 0.16 + 0.06)
     box = np.array([-5.0, -5.0, 0.4, 5.0])
     none = np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0)
-    assert not has_escape(np.array([[1.0, 0.0]]), *args, *none, box)[0]
-    assert has_escape(np.array([[0.0, 0.0]]), *args, *none, box)[0]
+    assert not has_escape(np.array([[1.0, 0.0]]), EscapeScene(*args, *none, box))[0]
+    assert has_escape(np.array([[0.0, 0.0]]), EscapeScene(*args, *none, box))[0]
 
 
 def _fast_at_a_person(escape_check: bool) -> VOMPCPlanner:
@@ -114,8 +114,8 @@ def test_the_planner_swaps_a_first_velocity_without_escape_for_the_nearest_with_
     assert not np.allclose(first, [1.0, 0.0])
     radii = rad + spec.radius + 0.1  # escape_margin
     args = (np.zeros(2), DT, VMAX, spec.max_velocity_change, 2.0, pos, vel, radii)
-    assert not has_escape(np.array([[1.0, 0.0]]), *args)[0]
-    assert has_escape(first[None], *args)[0]
+    assert not has_escape(np.array([[1.0, 0.0]]), EscapeScene(*args))[0]
+    assert has_escape(first[None], EscapeScene(*args))[0]
     # and with nobody near, the plan is left alone
     clear = make_observation(scene, np.zeros(2), np.array([1.0, 0.0]), pos + 20.0, vel, rad)
     alone = _fast_at_a_person(True)

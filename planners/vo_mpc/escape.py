@@ -19,12 +19,14 @@ sideways faster from rest. Units: metres, seconds, m/s.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 __all__ = [
     "ESCAPE_DIRECTIONS",
     "ESCAPE_SPEED_FRACTIONS",
+    "EscapeScene",
     "escape_gaps",
     "escape_targets",
     "has_escape",
@@ -63,69 +65,11 @@ def _manoeuvres(
     return out
 
 
-def escape_gaps(
-    first: np.ndarray,
-    position: np.ndarray,
-    dt: float,
-    max_speed: float,
-    max_change: float,
-    horizon: float,
-    obstacle_positions: np.ndarray,
-    obstacle_velocities: np.ndarray,
-    combined_radii: np.ndarray,
-    inner_bounds: np.ndarray | None = None,
-) -> np.ndarray:
-    """Each manoeuvre's smallest gap to the obstacles after each candidate first velocity
-    (see :func:`has_escape` for the arguments): (C, U) [m], the surface gap at the
-    closest approach over the horizon (+inf with no obstacle), -inf for a manoeuvre that
-    leaves ``inner_bounds``."""
-    first = np.asarray(first, dtype=np.float64).reshape(-1, 2)
-    steps = max(1, math.ceil(horizon / dt - 1e-9))
-    targets = escape_targets(max_speed)
-    vel = _manoeuvres(first, targets, max_change, steps)  # (C, U, S, 2)
-    ends = position + dt * np.cumsum(vel, axis=2)  # robot at the end of each step
-    starts = np.concatenate(
-        [np.broadcast_to(position, (*ends.shape[:2], 1, 2)), ends[:, :, :-1]], axis=2
-    )
-    gaps = np.full(ends.shape[:2], np.inf)  # (C, U)
-    pos = np.asarray(obstacle_positions, dtype=np.float64).reshape(-1, 2)
-    if pos.shape[0]:
-        w = np.asarray(obstacle_velocities, dtype=np.float64).reshape(-1, 2)
-        radii = np.asarray(combined_radii, dtype=np.float64).reshape(-1)
-        k = np.arange(steps + 1)[:, None, None] * dt  # (S+1, 1, 1)
-        obstacles = pos[None] + w[None] * k  # (S+1, P, 2) at the step boundaries
-        a = starts[:, :, :, None, :] - obstacles[None, None, :-1]  # (C, U, S, P, 2)
-        b = ends[:, :, :, None, :] - obstacles[None, None, 1:]
-        d = b - a  # the relative motion over the step, a straight segment
-        dd = np.einsum("...i,...i->...", d, d)
-        t = np.clip(-np.einsum("...i,...i->...", a, d) / np.maximum(dd, 1e-18), 0.0, 1.0)
-        closest = a + t[..., None] * d
-        gap = np.hypot(closest[..., 0], closest[..., 1]) - radii
-        gaps = gap.min(axis=(2, 3))
-    if inner_bounds is not None:
-        x0, y0, x1, y1 = inner_bounds
-        inside = (ends[..., 0] >= x0) & (ends[..., 0] <= x1)
-        inside &= (ends[..., 1] >= y0) & (ends[..., 1] <= y1)
-        gaps = np.where(inside.all(axis=2), gaps, -np.inf)  # a box is convex: ends suffice
-    return gaps
+@dataclass(frozen=True)
+class EscapeScene:
+    """How the robot may move and what an escape must keep clear of.
 
-
-def has_escape(
-    first: np.ndarray,
-    position: np.ndarray,
-    dt: float,
-    max_speed: float,
-    max_change: float,
-    horizon: float,
-    obstacle_positions: np.ndarray,
-    obstacle_velocities: np.ndarray,
-    combined_radii: np.ndarray,
-    inner_bounds: np.ndarray | None = None,
-) -> np.ndarray:
-    """Whether each candidate first velocity has an escape (see the module docstring).
-
-    Args:
-        first: (C, 2) candidate first velocities [m/s].
+    Attributes:
         position: (2,) the robot's position now [m].
         dt: the control period [s], > 0.
         max_speed: the top speed [m/s] (the targets' rings).
@@ -136,12 +80,57 @@ def has_escape(
         combined_radii: (P,) each obstacle's radius plus the robot's (and any margin) [m].
         inner_bounds: (xmin, ymin, xmax, ymax) the box the robot's centre must stay in
             (the walls less its radius) [m], or None.
-
-    Returns:
-        (C,) bool.
     """
-    gaps = escape_gaps(
-        first, position, dt, max_speed, max_change, horizon,
-        obstacle_positions, obstacle_velocities, combined_radii, inner_bounds,
-    )  # fmt: skip
-    return (gaps > 0.0).any(axis=1)
+
+    position: np.ndarray
+    dt: float
+    max_speed: float
+    max_change: float
+    horizon: float
+    obstacle_positions: np.ndarray
+    obstacle_velocities: np.ndarray
+    combined_radii: np.ndarray
+    inner_bounds: np.ndarray | None = None
+
+
+def escape_gaps(first: np.ndarray, scene: EscapeScene) -> np.ndarray:
+    """Each manoeuvre's smallest gap to the obstacles after each candidate first velocity
+    ``first`` (C, 2) [m/s] in ``scene``: (C, U) [m], the surface gap at the closest
+    approach over the horizon (+inf with no obstacle), -inf for a manoeuvre that leaves
+    ``scene.inner_bounds``."""
+    first = np.asarray(first, dtype=np.float64).reshape(-1, 2)
+    dt, position = scene.dt, scene.position
+    steps = max(1, math.ceil(scene.horizon / dt - 1e-9))
+    targets = escape_targets(scene.max_speed)
+    vel = _manoeuvres(first, targets, scene.max_change, steps)  # (C, U, S, 2)
+    ends = position + dt * np.cumsum(vel, axis=2)  # robot at the end of each step
+    starts = np.concatenate(
+        [np.broadcast_to(position, (*ends.shape[:2], 1, 2)), ends[:, :, :-1]], axis=2
+    )
+    gaps = np.full(ends.shape[:2], np.inf)  # (C, U)
+    pos = np.asarray(scene.obstacle_positions, dtype=np.float64).reshape(-1, 2)
+    if pos.shape[0]:
+        w = np.asarray(scene.obstacle_velocities, dtype=np.float64).reshape(-1, 2)
+        radii = np.asarray(scene.combined_radii, dtype=np.float64).reshape(-1)
+        k = np.arange(steps + 1)[:, None, None] * dt  # (S+1, 1, 1)
+        obstacles = pos[None] + w[None] * k  # (S+1, P, 2) at the step boundaries
+        a = starts[:, :, :, None, :] - obstacles[None, None, :-1]  # (C, U, S, P, 2)
+        b = ends[:, :, :, None, :] - obstacles[None, None, 1:]
+        d = b - a  # the relative motion over the step, a straight segment
+        dd = np.einsum("...i,...i->...", d, d)
+        t = np.clip(-np.einsum("...i,...i->...", a, d) / np.maximum(dd, 1e-18), 0.0, 1.0)
+        closest = a + t[..., None] * d
+        gap = np.hypot(closest[..., 0], closest[..., 1]) - radii
+        gaps = gap.min(axis=(2, 3))
+    if scene.inner_bounds is not None:
+        x0, y0, x1, y1 = scene.inner_bounds
+        inside = (ends[..., 0] >= x0) & (ends[..., 0] <= x1)
+        inside &= (ends[..., 1] >= y0) & (ends[..., 1] <= y1)
+        gaps = np.where(inside.all(axis=2), gaps, -np.inf)  # a box is convex: ends suffice
+    return gaps
+
+
+def has_escape(first: np.ndarray, scene: EscapeScene) -> np.ndarray:
+    """Whether each candidate first velocity ``first`` (C, 2) [m/s] has an escape in
+    ``scene`` (see the module docstring): (C,) bool."""
+    return (escape_gaps(first, scene) > 0.0).any(axis=1)

@@ -22,7 +22,7 @@ from planners.vo import (
     vo_penetration,
 )
 from planners.vo_mpc.config import FEASIBILITY_TOL, VOMPCConfig, default_config
-from planners.vo_mpc.escape import has_escape
+from planners.vo_mpc.escape import EscapeScene, has_escape
 from planners.vo_mpc.plans import (
     RADIUS_CAP_SLACK,
     braking_plan,
@@ -115,6 +115,12 @@ SHIELD_FIRST_RADIUS = 0.01
 
 SHIELD_ANGLES = 32
 """Directions per ring of the shield's local search."""
+
+
+def _nearest(points: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The row of ``points`` (M >= 1, 2) nearest to ``v`` (2,) [m/s]; the first on a tie."""
+    gap = np.hypot(points[:, 0] - v[0], points[:, 1] - v[1])
+    return points[int(np.argmin(gap))]
 
 
 def _shield_offsets(max_change: float) -> np.ndarray:
@@ -415,17 +421,10 @@ class VOMPCPlanner(Planner):
             local = plan[0] + _shield_offsets(self.spec.max_velocity_change)
             local = local[self._reachable(local, obs)]
             local = local[~in_any_vo(self.spec, local, *vo_args, **where)]
-            free = np.concatenate([free, local])
-            gap = np.hypot(free[:, 0] - plan[0, 0], free[:, 1] - plan[0, 1])
-            safe = free[int(np.argmin(gap))]
-        shielded = plan.copy()
-        shielded[0] = safe
+            safe = _nearest(np.concatenate([free, local]), plan[0])
         self.shielded_steps += 1
         self.debug.shielded = True
-        logger.debug(
-            "VO-MPC shield at step %d: %s -> %s", self.steps, plan[0].round(3), safe.round(3)
-        )
-        return self._within_limits(shielded, obs)
+        return self._with_first(plan, safe, obs, "shield")
 
     def _escape(self, plan: np.ndarray, obs: Observation, ideal: np.ndarray) -> np.ndarray:
         """``plan`` (N, 2) [m/s] with a first velocity that has an escape
@@ -436,38 +435,47 @@ class VOMPCPlanner(Planner):
         spec = self.spec
         r = spec.radius
         circles = obs.static_circles.reshape(-1, 3)
-        positions = np.concatenate([obs.obstacle_positions.reshape(-1, 2), circles[:, :2]])
-        velocities = np.concatenate(
-            [obs.obstacle_velocities.reshape(-1, 2), np.zeros((circles.shape[0], 2))]
-        )
-        radii = np.concatenate([obs.obstacle_radii.reshape(-1), circles[:, 2]])
-        radii = radii + (r + self.config.escape_margin)
         x0, y0, x1, y1 = (float(b) for b in obs.bounds)
-        box = np.array([x0 + r, y0 + r, x1 - r, y1 - r])
-        args = (obs.position, spec.dt, spec.max_speed, spec.max_velocity_change)
-        where = (self.config.escape_horizon, positions, velocities, radii, box)
-        if has_escape(plan[:1], *args, *where)[0]:
+        scene = EscapeScene(
+            position=obs.position,
+            dt=spec.dt,
+            max_speed=spec.max_speed,
+            max_change=spec.max_velocity_change,
+            horizon=self.config.escape_horizon,
+            obstacle_positions=np.concatenate(
+                [obs.obstacle_positions.reshape(-1, 2), circles[:, :2]]
+            ),
+            obstacle_velocities=np.concatenate(
+                [obs.obstacle_velocities.reshape(-1, 2), np.zeros((circles.shape[0], 2))]
+            ),
+            combined_radii=np.concatenate([obs.obstacle_radii.reshape(-1), circles[:, 2]])
+            + (r + self.config.escape_margin),
+            inner_bounds=np.array([x0 + r, y0 + r, x1 - r, y1 - r]),
+        )
+        if has_escape(plan[:1], scene)[0]:
             return plan
-        speed = math.hypot(*obs.velocity)
-        slower = max(speed - spec.max_velocity_change, 0.0)
-        brake = obs.velocity * (slower / speed) if speed > 0.0 else np.zeros(2)
+        brake = braking_plan(obs.velocity, spec.max_velocity_change, 1)[0]
         selection = self._vo_selection(obs, ideal)
         candidates = np.concatenate([selection.candidates, brake[None], obs.velocity[None]])
         candidates = candidates[self._reachable(candidates, obs)]
-        ok = has_escape(candidates, *args, *where)
+        ok = has_escape(candidates, scene)
         if not ok.any():
             return plan
-        candidates = candidates[ok]
-        gap = np.hypot(candidates[:, 0] - plan[0, 0], candidates[:, 1] - plan[0, 1])
-        safe = candidates[int(np.argmin(gap))]
-        escaped = plan.copy()
-        escaped[0] = safe
         self.escape_steps += 1
         self.debug.escaped = True
+        return self._with_first(plan, _nearest(candidates[ok], plan[0]), obs, "escape")
+
+    def _with_first(
+        self, plan: np.ndarray, first: np.ndarray, obs: Observation, what: str
+    ) -> np.ndarray:
+        """``plan`` (N, 2) [m/s] with its first velocity replaced by ``first`` and the
+        rest pulled inside the limits from there; logged as ``what`` replaced it."""
         logger.debug(
-            "VO-MPC escape at step %d: %s -> %s", self.steps, plan[0].round(3), safe.round(3)
+            "VO-MPC %s at step %d: %s -> %s", what, self.steps, plan[0].round(3), first.round(3)
         )
-        return self._within_limits(escaped, obs)
+        out = plan.copy()
+        out[0] = first
+        return self._within_limits(out, obs)
 
     def _reachable(self, velocities: np.ndarray, obs: Observation) -> np.ndarray:
         """Whether each of ``velocities`` (M, 2) [m/s] is in one control step's reach of the
