@@ -20,11 +20,14 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import stats
+
+from vo_gym.evaluation.compare import mcnemar_exact
+from vo_gym.evaluation.stats import paired_difference
 
 log = logging.getLogger("round_decision")
 
@@ -37,23 +40,23 @@ def load(run: Path, cell: str, planner: str) -> dict[int, dict[str, Any]]:
 
 def mcnemar(a: dict[int, Any], b: dict[int, Any]) -> tuple[int, int, float]:
     """Seeds ``a`` succeeds on and ``b`` fails (wins), the reverse (losses), and the exact
-    two-sided p-value."""
+    two-sided p-value (:func:`vo_gym.evaluation.compare.mcnemar_exact`)."""
     ok = {s: a[s]["outcome"] == "success" for s in a}
     ref = {s: b[s]["outcome"] == "success" for s in b}
     wins = sum(ok[s] and not ref[s] for s in ok)
     losses = sum(ref[s] and not ok[s] for s in ok)
-    p = stats.binomtest(wins, wins + losses, 0.5).pvalue if wins + losses else 1.0
-    return wins, losses, float(p)
+    return wins, losses, mcnemar_exact(wins, losses)[0]
 
 
 def time_difference(a: dict[int, Any], b: dict[int, Any]) -> tuple[float, float, float, int]:
-    """Mean of a − b over the common successes [s], its 95% t-interval, and the count."""
-    common = [s for s in a if a[s]["outcome"] == "success" and b[s]["outcome"] == "success"]
-    d = np.array([a[s]["time_to_goal"] - b[s]["time_to_goal"] for s in common])
-    if d.size < 2:
-        return float("nan"), float("nan"), float("nan"), int(d.size)
-    half = stats.t.ppf(0.975, d.size - 1) * d.std(ddof=1) / np.sqrt(d.size)
-    return float(d.mean()), float(d.mean() - half), float(d.mean() + half), int(d.size)
+    """Mean of a − b over the common successes [s], its 95% t-interval, and the count
+    (:func:`vo_gym.evaluation.stats.paired_difference`; a failure's time is NaN)."""
+
+    def times(x: dict[int, Any]) -> list[float]:
+        return [x[s]["time_to_goal"] if x[s]["outcome"] == "success" else math.nan for s in a]
+
+    d = paired_difference(times(a), times(b))
+    return d.mean, d.low, d.high, d.n
 
 
 def main() -> None:
@@ -86,7 +89,7 @@ def main() -> None:
             f"{cell:24} {rate[0]:6.3f} {rate[1]:6.3f} {rate[2]:6.3f}  {w:>2}/{lost:<2} {p:.3f}"
             + "".join(f"  {m:+.2f} [{lo:+.2f},{hi:+.2f}]" for m, lo, hi, _ in (rv, cv, cr))
         )
-    pooled = stats.binomtest(wins, wins + losses, 0.5).pvalue if wins + losses else 1.0
+    pooled = mcnemar_exact(wins, losses)[0]
     log.info(f"pooled: {wins} won, {losses} lost, p = {pooled:.4g}")
     log.info(f"rule 1, significantly worse in: {', '.join(worse) or 'no cell'}")
     log.info(f"rule 2, loses the lead over VO in: {', '.join(lost_lead) or 'no cell'}")
