@@ -149,6 +149,30 @@ def test_shield_leaves_a_safe_first_velocity_alone() -> None:
     assert policy.counters["shielded_steps"] == 0
 
 
+@pytest.mark.parametrize(
+    ("tau", "shield_tau", "fires"),
+    [(2.0, None, False), (2.0, 3.0, True), (3.0, None, True), (3.0, 2.0, False)],
+)
+def test_shield_tau_sets_the_horizon_of_the_shields_test(tau, shield_tau, fires) -> None:
+    # a plan at 0.15 m/s meets the person 3.6 m ahead after (3.6 - 0.8) / 1.15 = 2.43 s
+    # (radii 0.4 + 0.3, margin 0.1): inside VO^3 s, outside VO^2 s
+    obs = head_on_obs(gap=3.6)
+    policy = VOMPCPlanner(
+        HOLONOMIC, horizon=5, hard_steps=0, robot_model="point", tau=tau, shield_tau=shield_tau
+    )
+    policy.solvers = (FixedPlan(np.tile([0.15, 0.0], (5, 1)), policy.problem.n_x),)
+    policy.act(obs)
+    assert policy.counters["shielded_steps"] == int(fires)
+    moved = not np.allclose(policy.debug.planned_velocities[0], [0.15, 0.0])
+    assert moved == fires
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("inf"), float("nan"), "3"])
+def test_shield_tau_refuses_a_value_outside_its_range(bad) -> None:
+    with pytest.raises(ValueError, match="VOMPCConfig.shield_tau"):
+        VOMPCConfig(shield_tau=bad)
+
+
 def test_shield_does_nothing_when_classic_vo_has_no_free_velocity() -> None:
     # the GBM spec's robot at rest reaches 0.15 m/s in a step: too little to leave the VO
     # of a person 3 m ahead walking at it, so classic VO's RAV is empty

@@ -264,6 +264,11 @@ class VOMPCConfig:
             VO-MPC's defaults for the GBM robot (:data:`GBM_DEFAULTS`, round 11).
         escape_horizon: how long an escape must stay clear [s], > 0.
         escape_margin: the clearance an escape must keep from every obstacle [m], >= 0.
+        shield_tau: the truncation horizon of classic VO's velocity obstacles inside
+            VO-MPC [s], > 0: the shield's test, its replacement, the fallbacks and the
+            second start (:attr:`vo_warm_start`) use VO^shield_tau of the obstacles as
+            measured now; None: :attr:`tau`. Lets the plan's own VO rows look less far
+            ahead than the safety test of the executed velocity.
     """
 
     horizon: int = 10
@@ -305,6 +310,7 @@ class VOMPCConfig:
     escape_check: bool = False
     escape_horizon: float = 2.0
     escape_margin: float = 0.1
+    shield_tau: float | None = None
 
     def __post_init__(self) -> None:
         def put(name: str, value: Any) -> None:
@@ -325,6 +331,12 @@ class VOMPCConfig:
                 "step_dt",
                 check_real("VOMPCConfig.step_dt", self.step_dt, 0.0, math.inf, low_open=True),
             )
+        if self.shield_tau is not None:
+            put(
+                "shield_tau",
+                check_real("VOMPCConfig.shield_tau", self.shield_tau, 0.0, math.inf,
+                           low_open=True, high_open=True),
+            )  # fmt: skip
         put("horizon", check_int("VOMPCConfig.horizon", self.horizon, 1, 200))
         put(
             "constraint_slots",

@@ -199,7 +199,9 @@ class VOMPCPlanner(Planner):
         check_robot_model(spec, cfg.robot_model, "VOMPCConfig")
         self.tracker = ObstacleTracker(declared_noise(cfg.tracker_config(spec.dt), spec))
         self._vo_fallback = VOConfig(
-            tau=cfg.tau, safety_margin=cfg.safety_margin, robot_model=cfg.robot_model
+            tau=cfg.tau if cfg.shield_tau is None else cfg.shield_tau,
+            safety_margin=cfg.safety_margin,
+            robot_model=cfg.robot_model,
         )
         if cfg.robot_model == "gbm" and cfg.step_dt not in (None, spec.dt):
             raise ValueError(
