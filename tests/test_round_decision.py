@@ -56,3 +56,26 @@ def test_the_rule_reads_a_run_directory(rule, tmp_path, caplog) -> None:
         rule.main()
     text = caplog.text
     assert "pooled: 3 won, 0 lost, p = 0.25" in text and "adopted: False" in text
+
+
+def test_the_time_rule_pools_the_common_successes(rule, tmp_path, caplog) -> None:
+    runs = {
+        "a": {"vo": ("ssss", [9.0] * 4), "defaults": ("sssf", [10.0, 10.0, 12.0, 10.0])},
+        "b": {"vo": ("ss", [9.0] * 2), "defaults": ("ss", [11.0, 11.0])},
+    }
+    runs["a"]["cand"] = ("ssss", [9.0, 9.5, 11.0, 3.0])  # common pairs: -1, -0.5, -1
+    runs["b"]["cand"] = ("ss", [10.0, 10.5])  # -1, -0.5
+    for cell, planners in runs.items():
+        for planner, (outcomes, times) in planners.items():
+            folder = tmp_path / cell / planner
+            folder.mkdir(parents=True)
+            rows = _episodes(outcomes, times).values()
+            (folder / "episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    sys.argv = ["round_decision.py", str(tmp_path), "--candidate", "cand", "--time"]
+    with caplog.at_level("INFO"):
+        rule.main()
+    text = caplog.text
+    # 5 pairs, mean -0.8 s, sd 0.2739: t(0.975, 4) * sd / sqrt(5) = 0.340 s
+    assert "pooled: 1 won, 0 lost" in text
+    assert "on 5 common successes: -0.800 s [-1.140, -0.460]" in text
+    assert "time ratio 0.9259" in text and "adopted: True" in text  # 50 s / 54 s

@@ -1,4 +1,4 @@
-"""Issue 26's decision rule for a pre-registered suite round (rounds 9 to 11), applied to
+"""Issue 26's decision rules for a pre-registered suite round (rounds 9 to 12), applied to
 a run's per-seed episodes.
 
 For a candidate against the reference (VO-MPC's defaults) and classic VO, per cell:
@@ -9,8 +9,13 @@ significantly lower; (2) out if, in a cell where the reference is faster than VO
 (interval below 0), the candidate is not; (3) it helps if, pooled, it wins more seeds
 than it loses with p < 0.05.
 
+With ``--time`` (round 12's rule, for a candidate meant to save time): (1) as above;
+(2) out if, pooled, it loses more seeds than it wins with p < 0.05; (3) it helps if the
+pooled paired 95% t-interval of candidate − reference on the common successes lies
+below 0.
+
 Run: python docs/diagnostics/round_decision.py RUN_DIR [--candidate gbm-model]
-     [--reference defaults] [--vo vo]
+     [--reference defaults] [--vo vo] [--time]
 where RUN_DIR is a ``vo-gym benchmark run ... --out RUN_DIR`` directory (its
 ``CELL/PLANNER/episodes.jsonl``). Units: seconds.
 """
@@ -48,6 +53,11 @@ def mcnemar(a: dict[int, Any], b: dict[int, Any]) -> tuple[int, int, float]:
     return wins, losses, mcnemar_exact(wins, losses)[0]
 
 
+def common(a: dict[int, Any], b: dict[int, Any]) -> list[int]:
+    """The seeds both ``a`` and ``b`` succeed on, in order."""
+    return [s for s in sorted(a) if a[s]["outcome"] == b[s]["outcome"] == "success"]
+
+
 def time_difference(a: dict[int, Any], b: dict[int, Any]) -> tuple[float, float, float, int]:
     """Mean of a − b over the common successes [s], its 95% t-interval, and the count
     (:func:`vo_gym.evaluation.stats.paired_difference`; a failure's time is NaN)."""
@@ -65,10 +75,12 @@ def main() -> None:
     parser.add_argument("--candidate", default="gbm-model")
     parser.add_argument("--reference", default="defaults")
     parser.add_argument("--vo", default="vo")
+    parser.add_argument("--time", action="store_true", help="round 12's rule: time saved")
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     cells = sorted(p.name for p in args.run.iterdir() if p.is_dir())
     wins = losses = 0
+    pairs: list[tuple[float, float]] = []
     worse: list[str] = []
     lost_lead: list[str] = []
     head = f"{'cell':24} {'vo':>6} {'ref':>6} {'cand':>6}  w/l   p"
@@ -79,6 +91,7 @@ def main() -> None:
         cand = load(args.run, cell, args.candidate)
         w, lost, p = mcnemar(cand, ref)
         wins, losses = wins + w, losses + lost
+        pairs += [(cand[s]["time_to_goal"], ref[s]["time_to_goal"]) for s in common(cand, ref)]
         if lost > w and p < 0.05:
             worse.append(cell)
         rv, cv, cr = time_difference(ref, vo), time_difference(cand, vo), time_difference(cand, ref)
@@ -92,6 +105,18 @@ def main() -> None:
     pooled = mcnemar_exact(wins, losses)[0]
     log.info(f"pooled: {wins} won, {losses} lost, p = {pooled:.4g}")
     log.info(f"rule 1, significantly worse in: {', '.join(worse) or 'no cell'}")
+    if args.time:
+        d = paired_difference([a for a, _ in pairs], [b for _, b in pairs])
+        ratio = sum(a for a, _ in pairs) / sum(b for _, b in pairs)
+        worse_pooled = losses > wins and pooled < 0.05
+        log.info(f"rule 2, significantly worse pooled: {worse_pooled}")
+        faster = d.high < 0.0
+        log.info(
+            f"rule 3, candidate − reference on {d.n} common successes: {d.mean:+.3f} s "
+            f"[{d.low:+.3f}, {d.high:+.3f}] (time ratio {ratio:.4f}); faster: {faster}; "
+            f"adopted: {faster and not worse and not worse_pooled}"
+        )
+        return
     log.info(f"rule 2, loses the lead over VO in: {', '.join(lost_lead) or 'no cell'}")
     helps = wins > losses and pooled < 0.05 and not worse and not lost_lead
     log.info(f"rule 3, helps pooled: {wins > losses and pooled < 0.05}; adopted: {helps}")
