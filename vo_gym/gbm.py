@@ -630,6 +630,7 @@ def batch_world_twist(
 _WIDE = _HALF_PI - ANGLE_TIE_EPS  # a steering error from here on may flip the wheel [rad]
 _FLIP = _HALF_PI + ANGLE_TIE_EPS  # a steering error beyond this flips it [rad]
 _NEAR = 2.5 * math.pi  # within it, wrap_angle's remainder subtracts one turn at most [rad]
+_largest = np.maximum.reduce  # an array's largest entry (ndarray.max without its wrapper)
 
 
 def _wrapped(angle: np.ndarray) -> np.ndarray:
@@ -640,23 +641,17 @@ def _wrapped(angle: np.ndarray) -> np.ndarray:
     pi < |x| < 2.5 pi the remainder's quotient is ±1 (x = -pi, a tie, gives x, then
     x + 2 pi), and a remainder is exact: it is x - 2 pi for x > pi and x + 2 pi for
     x <= -pi, which subtraction and addition round to themselves; neither is <= -pi.
-    Arrays with farther angles take :func:`batch_wrap_angle`.
+    Arrays with farther angles take :func:`batch_wrap_angle`. (The largest magnitude
+    tells the three cases apart: below pi nothing changes, and from 2.5 pi on some
+    entry is far.)
     """
-    high = angle > math.pi
-    low = angle <= -math.pi
-    n_high, n_low = np.count_nonzero(high), np.count_nonzero(low)
-    if not (n_high or n_low):
+    size = _largest(np.abs(angle), axis=None)
+    if size < math.pi:  # (NaN is not: it stays NaN below, as in wrap_angle)
         return angle
-    above = angle[high] if n_high else None
-    below = angle[low] if n_low else None
-    if (above is not None and above.max() >= _NEAR) or (
-        below is not None and below.min() <= -_NEAR
-    ):
+    if size >= _NEAR:
         return batch_wrap_angle(angle)
-    if above is not None:
-        angle[high] = above - _TWO_PI
-    if below is not None:
-        angle[low] = below + _TWO_PI
+    np.subtract(angle, _TWO_PI, out=angle, where=angle > math.pi)
+    np.add(angle, _TWO_PI, out=angle, where=angle <= -math.pi)
     return angle
 
 
@@ -730,10 +725,11 @@ class BatchWheelController:
         speed = np.fromiter(map(math.hypot, along, across_flat), np.float64, 2 * n)
         speed = speed.reshape(2, n)
         vmax = spec.max_wheel_speed
-        if speed.max() > vmax:
+        if _largest(speed, axis=None) > vmax:
             peak = np.maximum(speed[0], speed[1])  # speeds are >= +0.0: the larger one
-            big = (peak > vmax).nonzero()[0]
-            speed[:, big] *= vmax / peak[big]
+            # vmax / peak where the peak is over vmax, 1.0 elsewhere (x * 1.0 is x)
+            shrink = np.divide(vmax, peak, out=np.ones(n), where=peak > vmax)
+            speed *= shrink
         moving = speed > 0.0  # elsewhere the wheel keeps its angle
         if np.count_nonzero(moving) == moving.size:
             steer = np.fromiter(map(math.atan2, across_flat, along), np.float64, 2 * n)
@@ -802,10 +798,14 @@ class BatchWheelController:
         limit = spec.max_steer_rate * dt
         turn = np.minimum(np.maximum(error, -limit), limit)
         left = error - turn
-        tilted = left.reshape(-1).nonzero()[0]
-        if tilted.size:  # cos(±0.0) is 1.0 and x * 1.0 is x: only misaligned wheels change
+        tilted = np.count_nonzero(left)
+        if tilted == left.size:
+            alignment = math_each(math.cos, left)
+            goal_speed = np.where(alignment > 0.0, goal_speed * alignment, 0.0)
+        elif tilted:  # cos(±0.0) is 1.0 and x * 1.0 is x: only misaligned wheels change
+            where = left.reshape(-1).nonzero()[0]
             alignment = np.ones_like(left)
-            alignment.reshape(-1)[tilted] = list(map(math.cos, left.reshape(-1)[tilted].tolist()))
+            alignment.reshape(-1)[where] = list(map(math.cos, left.reshape(-1)[where].tolist()))
             goal_speed = np.where(alignment > 0.0, goal_speed * alignment, 0.0)
         change = goal_speed - now
         np.minimum(np.maximum(change, -accel, out=change), accel, out=change)
