@@ -20,6 +20,7 @@ same model. ``VecMonitor``, ``VecNormalize`` and ``EvalCallback`` work on it as 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from itertools import repeat
 from typing import Any
 
 import gymnasium as gym
@@ -31,29 +32,33 @@ from vo_gym.encoding import ObservationEncoder
 
 __all__ = ["NativeVecEnv"]
 
+_NOT_ROWS = frozenset(("final_obs", "final_info"))
+"""The batched info keys that are no copy's row (same-step autoreset's)."""
+
 
 def _rows(infos: dict[str, Any], n: int) -> list[dict[str, Any]]:
     """The ``n`` copies' info dicts out of a batched gymnasium info (its ``_key`` masks
     say which copies hold a key), values as Python objects (``tolist``).
 
-    The keys every copy holds go in first, in the batch's order (one ``dict(zip)`` per
-    row), then the others (a step's batch lists those last: outcome, collision_with).
+    The keys every copy holds go in first, in the batch's order (the rows built by
+    ``dict(zip(keys, row))`` mapped in C over the columns), then the others (a step's
+    batch lists those last: outcome, collision_with).
     """
     keys: list[str] = []
     columns: list[list[Any]] = []
     partial: list[tuple[str, np.ndarray, list[Any]]] = []
     for key, value in infos.items():
-        if key.startswith("_") or key in ("final_obs", "final_info"):
+        if key[:1] == "_" or key in _NOT_ROWS:
             continue
-        mask = infos[f"_{key}"]
+        mask = infos["_" + key]
         values = _rows(value, n) if isinstance(value, dict) else value.tolist()
         if np.count_nonzero(mask) == n:  # (cheaper than mask.all())
             keys.append(key)
             columns.append(values)
         else:
             partial.append((key, mask, values))
-    if columns:
-        out = [dict(zip(keys, row, strict=True)) for row in zip(*columns, strict=True)]
+    if columns:  # every column holds n values
+        out = list(map(dict, map(zip, repeat(keys, n), zip(*columns, strict=True))))
     else:
         out = [{} for _ in range(n)]
     for key, mask, values in partial:
