@@ -76,6 +76,9 @@ OBSTACLE_FEATURES = 7
 """Entries per obstacle row."""
 
 _N_OBS_FIELDS = len(OBSTACLE_FIELDS)
+_ANGLES = np.array([ROBOT_FIELDS.index(f) for f in ("heading", "steer_front", "steer_rear")])
+_SINES = np.array((2, 5, 7))  # the encoding's columns of their sines
+_COSINES = np.array((3, 6, 8))  # and of their cosines
 
 
 def encoded_size(max_obstacles: int) -> int:
@@ -283,38 +286,32 @@ class ObservationEncoder:
                 f"({b}, {_N_OBS_FIELDS * k}) and obs['obstacle_mask'] of shape ({b}, {k}), got "
                 f"{table.shape} and {mask.shape}"
             )
-        x, y, vx, vy, heading, yaw_rate, steer_f, steer_r, speed_f, speed_r = robot.T
-        gx, gy = goal[:, 0] - x, goal[:, 1] - y
-        dist = math_each(math.hypot, gx, gy)
-        far = dist > 1e-9
-        safe = np.where(far, dist, 1.0)
-        ux = np.where(far, gx / safe, 0.0)
-        uy = np.where(far, gy / safe, 0.0)
-        inv_pos, inv_speed, inv_wheel = self._inv_pos, self._inv_speed, self._inv_wheel
-        out = np.zeros((b, self.size), dtype=np.float64)
+        # --- robot and goal: every column written, pairs of columns by one operation
+        inv_pos = self._inv_pos
+        out = np.empty((b, self.size), dtype=np.float64)
         head = out[:, :ROBOT_FEATURES]
-        head[:, 0] = vx * inv_speed
-        head[:, 1] = vy * inv_speed
-        angles = heading.tolist() + steer_f.tolist() + steer_r.tolist()  # rows of math_each
-        sin = np.fromiter(map(math.sin, angles), np.float64, 3 * b).reshape(3, b)
-        cos = np.fromiter(map(math.cos, angles), np.float64, 3 * b).reshape(3, b)
-        head[:, 2] = sin[0]
-        head[:, 3] = cos[0]
-        head[:, 4] = yaw_rate * self._inv_yaw
-        head[:, 5] = sin[1]
-        head[:, 6] = cos[1]
-        head[:, 7] = sin[2]
-        head[:, 8] = cos[2]
-        head[:, 9] = speed_f * inv_wheel
-        head[:, 10] = speed_r * inv_wheel
-        head[:, 11] = gx * inv_pos
-        head[:, 12] = gy * inv_pos
-        head[:, 13] = dist * inv_pos
-        head[:, 14] = ux
-        head[:, 15] = uy
+        offset = np.subtract(goal, robot[:, 0:2])  # the rows' (gx, gy)
+        gx, gy = offset.T
+        dist = math_each(math.hypot, gx, gy)
+        np.multiply(robot[:, 2:4], self._inv_speed, out=head[:, 0:2])  # vx, vy
+        angles = robot[:, _ANGLES].reshape(-1).tolist()  # heading, steer front, steer rear
+        head[:, _SINES] = np.fromiter(map(math.sin, angles), np.float64, 3 * b).reshape(b, 3)
+        head[:, _COSINES] = np.fromiter(map(math.cos, angles), np.float64, 3 * b).reshape(b, 3)
+        np.multiply(robot[:, 5], self._inv_yaw, out=head[:, 4])  # yaw rate
+        np.multiply(robot[:, 8:10], self._inv_wheel, out=head[:, 9:11])  # wheel speeds
+        np.multiply(offset, inv_pos, out=head[:, 11:13])
+        np.multiply(dist, inv_pos, out=head[:, 13])
+        unit = head[:, 14:16]  # (gx, gy) / dist, (0, 0) at the goal
+        far = dist > 1e-9
+        if np.count_nonzero(far) == b:
+            np.divide(offset, dist[:, None], out=unit)
+        else:
+            safe = np.where(far, dist, 1.0)
+            unit[:, 0] = np.where(far, gx / safe, 0.0)
+            unit[:, 1] = np.where(far, gy / safe, 0.0)
         # --- obstacles: every slot's features (encode's operations), empty ones zeroed
         rows = table.reshape(b, k, _N_OBS_FIELDS)
-        filled = mask.astype(bool)
+        empty = mask == 0
         feats = np.empty((b, k, OBSTACLE_FEATURES))
         rel = feats[:, :, 0:4]
         np.subtract(rows[:, :, 0:4], robot[:, None, 0:4], out=rel)
@@ -327,11 +324,12 @@ class ObservationEncoder:
         surface -= self._robot_radius
         surface *= inv_pos
         feats[:, :, 6] = 1.0
-        feats[~filled] = 0.0
+        np.copyto(feats, 0.0, where=empty[:, :, None])
         block = out[:, ROBOT_FEATURES:].reshape(b, k, OBSTACLE_FEATURES)
         if self._order_by_distance:
             # nearest first (ties in slot order), the empty slots last
-            order = np.where(filled, centre, np.inf).argsort(axis=1, kind="stable")
+            np.copyto(centre, np.inf, where=empty)
+            order = centre.argsort(axis=1, kind="stable")
             block[...] = feats[self._batch_rows(b), order]  # take_along_axis, without its wrapper
         else:
             block[...] = feats
