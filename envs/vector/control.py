@@ -28,36 +28,37 @@ class MathCache:
 
     def __init__(self, *fns: Callable[..., float]) -> None:
         self.fns = fns
-        self._keys: list[np.ndarray] = []
         self._values: tuple[np.ndarray, ...] = ()
         self._raw = b""  # the arguments' bytes at the last call
+        self._shape: tuple[int, ...] | None = None  # their shape
 
     def __call__(self, *xs: np.ndarray) -> tuple[np.ndarray, ...]:
         """Each function of the entries of ``xs`` (C-contiguous float64 arrays of one
         shape), one array of that shape per function: the cache's own arrays, valid
-        until the next call (which may change them in place); do not write to them."""
+        until the next call (which may change them in place or replace them); do not
+        write to them."""
         raw = xs[0].tobytes() if len(xs) == 1 else b"".join([x.tobytes() for x in xs])
-        if raw == self._raw and xs[0].shape == self._values[0].shape:
+        shape = xs[0].shape
+        if raw == self._raw and shape == self._shape:
             return self._values  # the same bits as at the last call (one memcmp)
-        self._raw = raw
-        flats = [x.reshape(-1) for x in xs]
-        keys = [flat.view(np.int64) for flat in flats]
-        if not self._keys or keys[0].shape != self._keys[0].shape:
-            self._keys = [key.copy() for key in keys]
-            entries = [flat.tolist() for flat in flats]
-            size, shape = flats[0].size, xs[0].shape
+        last, self._raw = self._raw, raw
+        size = xs[0].size
+        where = None  # the entries to recompute; None: all
+        if shape == self._shape:
+            # the entries whose bits changed in some argument (the bytes as int64 keys)
+            changed = np.frombuffer(raw, np.int64) != np.frombuffer(last, np.int64)
+            if len(xs) > 1:
+                changed = np.logical_or.reduce(changed.reshape(len(xs), size))
+            if np.count_nonzero(changed) != size:
+                where = changed.nonzero()[0]
+        self._shape = shape
+        if where is None:
+            entries = [x.reshape(-1).tolist() for x in xs]
             self._values = tuple(
                 np.fromiter(map(fn, *entries), np.float64, size).reshape(shape) for fn in self.fns
             )
             return self._values
-        changed = keys[0] != self._keys[0]
-        for key, old in zip(keys[1:], self._keys[1:], strict=True):
-            changed |= key != old
-        where = changed.nonzero()[0]
-        if where.size:
-            entries = [flat[where].tolist() for flat in flats]
-            for fn, values in zip(self.fns, self._values, strict=True):
-                values.reshape(-1)[where] = list(map(fn, *entries))
-            for key, old in zip(keys, self._keys, strict=True):
-                old[where] = key[where]
+        entries = [x.reshape(-1)[where].tolist() for x in xs]
+        for fn, values in zip(self.fns, self._values, strict=True):
+            values.reshape(-1)[where] = list(map(fn, *entries))
         return self._values

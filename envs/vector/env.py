@@ -192,12 +192,14 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._robot_columns = np.zeros((10, n))  # obs["robot"] before its float32 rounding
         self._every = np.arange(n)
         # math functions of what changes seldom (the heading, the steering angles),
-        # recomputed where it changed
-        self._heading_trig = MathCache(math.cos, math.sin)
+        # recomputed where it changed; the heading's cos and sin at a step's start are
+        # those of the last step's end, where its remainder is taken (one cache for all three)
+        self._heading_math = MathCache(
+            math.cos, math.sin, functools.partial(_remainder, divisor=math.tau)
+        )
         self._goal_distance = MathCache(math.hypot)  # of the robot's offsets from its waypoint
         self._offsets = np.array([[cfg.robot.rear_offset], [cfg.robot.front_offset]])
         self._steer_trig = MathCache(math.sin, math.cos)
-        self._wrapped = MathCache(functools.partial(_remainder, divisor=math.tau))
 
     @classmethod
     def _refusal(cls, env_class: type[VoGymEnv]) -> str:

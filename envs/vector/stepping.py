@@ -101,7 +101,7 @@ class BatchStep:
         a = a.T
         a = np.minimum(np.maximum(a, -1.0), 1.0)  # unit_to_velocity's clip (finite actions)
         heading = self._heading
-        cos_h, sin_h = self._heading_trig(heading)  # math's, where it changed
+        cos_h, sin_h, _ = self._heading_math(heading)  # math's, where it changed
         # --- apply action (VoGymEnv._apply_action)
         command = self._drive(a, cos_h, sin_h, dt)
         # --- move (VoGymEnv._move)
@@ -370,7 +370,7 @@ class BatchStep:
         columns = self._robot_columns  # (10, N): the rows of envs.sensing.robot_row
         columns[0], columns[1] = self._x, self._y
         columns[2:4] = self._velocity
-        columns[4] = self._wrapped(self._heading)[0]  # math.remainder(heading, tau)
+        columns[4] = self._heading_math(self._heading)[2]  # math.remainder(heading, tau)
         columns[5] = self._yaw_rate
         columns[6:8] = self._wheels[0::2]
         columns[8:10] = self._wheels[1::2]
