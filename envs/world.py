@@ -12,7 +12,9 @@ Units: metres, seconds, radians.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable, Sequence
+from itertools import repeat
 from typing import Any
 
 import numpy as np
@@ -354,6 +356,23 @@ class World:
         return list(zip(c, c[1:] + c[:1], strict=True))
 
 
+def _float_records(n: int) -> tuple[Any, np.ndarray | None]:
+    """``n`` Chipmunk float-array records (pymunk's ``pmFloatArray``) in one C array,
+    and a numpy view of their read indices (``num``), or (None, None) for a pymunk
+    without those internals (then every copy steps on its own)."""
+    try:
+        from pymunk._chipmunk import ffi
+
+        records = ffi.new("pmFloatArray[]", n)
+        size, at = ffi.sizeof("pmFloatArray"), ffi.offsetof("pmFloatArray", "num")
+        if ffi.sizeof("int") != 4 or size % 4 or at % 4:  # pragma: no cover (another ABI)
+            return None, None
+        words = np.frombuffer(ffi.buffer(records), dtype=np.int32).reshape(n, size // 4)
+        return records, words[:, at // 4]
+    except (ImportError, AttributeError, TypeError):  # pragma: no cover (another pymunk)
+        return None, None
+
+
 def _pairs(xy: np.ndarray) -> np.ndarray:
     """The (..., 2) float64 array ``xy``, its last axis contiguous, as a (...) complex128
     view of its pairs: a copy between two such views copies the pairs' bits (one
@@ -431,11 +450,17 @@ class WorldBatch:
         # world that World.step steps)
         self._calls: list[tuple[Any, ...] | None] = [None] * n
         self._fresh: set[int] = set()  # copies whose space has bodies to check (pymunk's step)
-        # every copy's calls without its world and substeps, when every copy has obstacles
-        # and one substep (the direct path: no body to check, one cpSpaceStep); None
+        # the direct path's calls, when every copy has obstacles and one substep (no body
+        # to check, one cpSpaceStep): cpSpaceEachBody, the body setter's iterator and
+        # cpSpaceStep, each copy's space handle, batched-data record and space; None
         # until a step finds so, and after a bind
-        self._every: list[tuple[Any, ...]] | None = None
+        self._every: tuple[Any, ...] | None = None
         self._touched: list[int] = []  # the copies whose robot touched something this step
+        # each copy's float-array record for the direct path (Chipmunk's pmFloatArray: a
+        # read index, a size and the copy's rows), all in one C array, so that a step
+        # rewinds every copy's read index by one numpy write (_BodySetter.apply rewinds one)
+        self._records, self._reads = _float_records(n)
+        self._data: list[Any] = [None] * n  # each copy's pmBatchedData over its record
 
     def bind(self, i: int, world: World, substeps: int) -> None:
         """Make ``world`` copy ``i``'s, stepped in ``substeps`` substeps per step."""
@@ -467,6 +492,15 @@ class WorldBatch:
             return
         each_body, handle, iterator, data = setter._call
         call = (setter._array, each_body, handle, iterator, data, world._cp_step, world.space)
+        if self._records is not None:  # the direct path's record: the same rows
+            from pymunk._chipmunk import ffi
+
+            record = self._records[i]
+            record.arr, record.max, record.num = setter._array.arr, setter._array.max, 0
+            own = ffi.new("pmBatchedData *")
+            own.fields, own.intArray = data.fields, data.intArray
+            own.floatArray = ffi.addressof(self._records, i)
+            self._data[i] = own
         self._held[i] = (world, substeps, (*call, world, substeps, setter))
         self._calls[i] = (*call, world, substeps)
         world.contacts = _Contacts(self._touched, i)
@@ -558,16 +592,22 @@ class WorldBatch:
         calls = self._calls
         fresh = self._fresh
         every = None
-        if len(idx) == self.n and not fresh:
+        if len(idx) == self.n and not fresh and self._records is not None:
             every = self._every
             if every is None and all(c is not None and c[8] == 1 for c in calls):
-                every = self._every = [c[:7] for c in calls]  # type: ignore[index]
+                every = self._every = self._direct_calls()
         if every is not None:  # every copy on the direct path (World._advance's)
-            for array, each_body, handle, iterator, data, cp_step, space in every:
-                array.num = 0  # _BodySetter.apply: the iterator reads the rows from the start
-                each_body(handle, iterator, data)
+            each_body, iterator, cp_step, handles, data, spaces = every
+            n = self.n
+            # each copy's bodies set from its rows (_BodySetter.apply, the read index
+            # rewound), then each copy's physics step in its locked space; the copies'
+            # spaces are apart, so setting all before stepping any is the same physics
+            self._reads[...] = 0
+            deque(map(each_body, handles, repeat(iterator, n), data), maxlen=0)
+            for space in spaces:
                 space._locked = True
-                cp_step(handle, dt)  # dt / 1 is dt
+            deque(map(cp_step, handles, repeat(dt, n)), maxlen=0)  # dt / 1 is dt
+            for space in spaces:
                 space._locked = False
             return []
         plain: list[int] = []
@@ -596,6 +636,16 @@ class WorldBatch:
                 finally:
                     space._locked = False
         return plain
+
+    def _direct_calls(self) -> tuple[Any, ...]:
+        """The direct path's calls (see ``_every`` in ``__init__``), from the copies'
+        calls: every copy's cpSpaceEachBody, iterator and cpSpaceStep are the same C
+        functions."""
+        calls = [c for c in self._calls if c is not None]  # all of them, on this path
+        each_body, iterator, cp_step = calls[0][1], calls[0][3], calls[0][5]
+        handles = [c[2] for c in calls]
+        spaces = [c[6] for c in calls]
+        return (each_body, iterator, cp_step, handles, list(self._data), spaces)
 
     def _move_robots(
         self,
