@@ -178,7 +178,6 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._truncations = np.zeros(n, dtype=bool)
         self._autoreset_envs = np.zeros(n, dtype=bool)
         self._started = False
-        self._zeros = np.zeros(n)
         self._all_active = np.ones(n, dtype=bool)  # the step's mask when no copy resets
         self._all_active.flags.writeable = False
         # the reward terms' rows (envs.vector.stepping._TERMS), rewritten every step but

@@ -151,11 +151,12 @@ class BatchStep:
         success = reached & ~collided
         goal[...] = success
         collision[...] = collided
-        # the single env's sum: ((((0.0 + w0 t0) + w1 t1) + w2 t2) + w3 t3) + w4 t4
+        # the single env's sum: ((((0.0 + w0 t0) + w1 t1) + w2 t2) + w3 t3) + w4 t4, which
+        # numpy's reduction of five rows adds in that order (its pairwise summation takes
+        # blocks of 8 or more; the partial sums are never -0.0, so its own 0.0 start, if
+        # any, changes nothing)
         weighted = self._weights * terms
-        reward = self._zeros + weighted[0]
-        for row in weighted[1:]:
-            reward += row
+        reward = np.add.reduce(weighted, axis=0, initial=0.0)
         done = collided | reached
         if every:
             rewards[...] = reward
