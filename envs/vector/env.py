@@ -244,8 +244,8 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
                 )
             if not mask.any():
                 raise ValueError("options['reset_mask'] must hold at least one True value")
-        self._terminations[mask] = False
-        self._truncations[mask] = False
+        self._terminations = self._terminations & ~mask  # new arrays: the step's were handed out
+        self._truncations = self._truncations & ~mask
         self._autoreset_envs[mask] = False
         infos: dict[str, Any] = {}
         for i in np.flatnonzero(mask).tolist():
@@ -262,7 +262,8 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
             raise RuntimeError("call reset() before step()")
         n = self.num_envs
         mode = self.autoreset_mode
-        resetting = self._autoreset_envs.copy() if mode == AutoresetMode.NEXT_STEP else None
+        # (a step replaces the flags' array rather than writing to it: no copy needed)
+        resetting = self._autoreset_envs if mode == AutoresetMode.NEXT_STEP else None
         if mode == AutoresetMode.DISABLED and np.count_nonzero(self._autoreset_envs):
             i = int(np.flatnonzero(self._autoreset_envs)[0])
             raise RuntimeError(
@@ -302,10 +303,10 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
                 infos["final_info"] = final_info
                 infos["_final_info"] = infos["_final_obs"].copy()
                 obs = self._observation()
-        self._terminations = terminated
+        self._terminations = terminated  # the step's own arrays, handed out (never read here)
         self._truncations = truncated
         self._autoreset_envs = terminated | truncated
-        return obs, rewards, terminated.copy(), truncated.copy(), infos
+        return obs, rewards, terminated, truncated, infos
 
     def world_state(self, i: int) -> dict[str, Any]:
         """Copy ``i``'s ground truth, :meth:`envs.base.VoGymEnv.world_state`'s dict and
