@@ -197,7 +197,14 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
             math.cos, math.sin, functools.partial(_remainder, divisor=math.tau)
         )
         self._goal_distance = MathCache(math.hypot)  # of the robot's offsets from its waypoint
-        self._offsets = np.array([[cfg.robot.rear_offset], [cfg.robot.front_offset]])
+        # the twist's scratch rows and factors (envs.vector.stepping.BatchStep._twist)
+        self._twist_parts = np.zeros((3, 2, n))
+        robot = cfg.robot
+        self._twist_factors = np.array(
+            [[[robot.rear_offset], [robot.front_offset]], [[1.0], [-1.0]]]
+        )  # b * across front, a * across rear; across front, -across rear
+        wheelbase = robot.front_offset + robot.rear_offset
+        self._twist_divisors = np.array([[2.0], [wheelbase], [wheelbase]])
         self._steer_trig = MathCache(math.sin, math.cos)
 
     @classmethod
