@@ -370,12 +370,12 @@ class BatchStep:
         (of the copies ``idx``) through their own sensors."""
         obs = self._obs
         columns = self._robot_columns  # (10, N): the rows of envs.sensing.robot_row
-        columns[0], columns[1] = self._x, self._y
+        columns[0:2] = self._pose[0:2]  # x, y
         columns[2:4] = self._velocity
         columns[4] = self._heading_math(self._heading)[2]  # math.remainder(heading, tau)
         columns[5] = self._yaw_rate
-        columns[6:8] = self._wheels[0::2]
-        columns[8:10] = self._wheels[1::2]
+        # the steering angles (wheels rows 0, 2), then the speeds (rows 1, 3)
+        columns[6:10].reshape(2, 2, -1)[...] = self._wheels.reshape(2, 2, -1).transpose(1, 0, 2)
         robot = obs["robot"]
         robot[...] = columns.T  # float32, rounded as astype rounds
         np.minimum(robot, _F32_HIGH, out=robot)
