@@ -186,6 +186,7 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._terms[_TERMS.index("time")] = cfg.dt
         self._fast = np.zeros(n, dtype=bool)  # the sensor packs every obstacle, noise-free
         self._constant_velocities = False  # every copy's obstacles: constant velocities
+        self._uniform: tuple[bool, bool] | None = None  # BatchStep._uniform_copies (None: find)
         self._padding = np.zeros((n, 0))  # +inf on the obstacle rows past a copy's own
         self._worlds = WorldBatch(n)  # the copies' pymunk worlds, one space each
         self._robot_columns = np.zeros((10, n))  # obs["robot"] before its float32 rounding
@@ -411,6 +412,7 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._padding[i] = math.inf
         self._padding[i, :h] = 0.0
         self._worlds.bind(i, ep.world, ep.substeps)
+        self._uniform = None  # the copies' motions and sensors: found again
         return info
 
     def _grow(self, h: int) -> None:

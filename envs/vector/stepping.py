@@ -295,6 +295,18 @@ class BatchStep:
     ) -> None:
         """Add a scenario's own step info keys (with their ``_`` masks): none here."""
 
+    def _uniform_copies(self) -> tuple[bool, bool]:
+        """(every copy's obstacles move at constant velocity, every copy's sensor packs
+        every obstacle noise-free): facts of the episodes, found again after a reset."""
+        facts = self._uniform
+        if facts is None:
+            n = self.num_envs
+            facts = self._uniform = (
+                np.count_nonzero(self._kind == 1) == n,
+                np.count_nonzero(self._fast) == n,
+            )
+        return facts
+
     def _move_obstacles(self, idx: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Advance the obstacles of every copy by ``dt`` (the closed forms on all rows, the
         other motion models of the copies ``idx`` only); return the new positions and
@@ -306,14 +318,14 @@ class BatchStep:
         kind = self._kind
         # the time after the step being taken (MotionModel._advance_clock: 0.0 + k * dt)
         t = (self._steps + 1) * dt
-        cv = kind == 1
-        if np.count_nonzero(cv) == cv.size:  # every copy's at constant velocity: no row picking
+        if self._uniform_copies()[0]:  # every copy's at constant velocity: no row picking
             np.multiply(self._drift2, t[:, None, None], out=pos)
             pos += self._start2
             # the velocities are every copy's motion._v since its reset: left as they are
             self._constant_velocities = True
             return pos, vel
         self._constant_velocities = False
+        cv = kind == 1
         if np.count_nonzero(cv):
             p = self._drift2 * t[:, None, None]
             p += self._start2
@@ -369,6 +381,7 @@ class BatchStep:
         once where the sensor packs every obstacle in its slot, noise-free; the others
         (of the copies ``idx``) through their own sensors."""
         obs = self._obs
+        every_fast = self._uniform_copies()[1]
         columns = self._robot_columns  # (10, N): the rows of envs.sensing.robot_row
         columns[0:2] = self._pose[0:2]  # x, y
         columns[2:4] = self._velocity
@@ -386,7 +399,7 @@ class BatchStep:
             m = min(cap, k)
             table = obs["obstacles"].reshape(self.num_envs, k, 5)
             fast = self._fast
-            if np.count_nonzero(fast) == fast.size:  # every row in place
+            if every_fast:  # every row in place
                 # clipped in float64 before the rounding: the same floats, as the bounds
                 # are float32 numbers (the rounding is monotonic); each (x, y) pair
                 # copied as one complex number, a cast of each part
@@ -405,6 +418,8 @@ class BatchStep:
                 np.minimum(rows, _F32_HIGH, out=rows)
                 np.maximum(rows, _F32_LOW, out=rows)
                 table[fast, :m] = rows[fast]
+        if every_fast:
+            return
         for i in (~self._fast & active).nonzero()[0].tolist():
             ep = self.envs[i]._episode
             h = int(self._h[i])
