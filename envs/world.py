@@ -461,6 +461,9 @@ class WorldBatch:
         # rewinds every copy's read index by one numpy write (_BodySetter.apply rewinds one)
         self._records, self._reads = _float_records(n)
         self._data: list[Any] = [None] * n  # each copy's pmBatchedData over its record
+        # (obstacle rows, dt, 1 / dt as a 0-d array, the rows' velocity and position
+        # pairs): step()'s views, made again when the rows grow
+        self._obstacle_views: tuple[Any, ...] | None = None
 
     def bind(self, i: int, world: World, substeps: int) -> None:
         """Make ``world`` copy ``i``'s, stepped in ``substeps`` substeps per step."""
@@ -480,6 +483,7 @@ class WorldBatch:
             grown = np.zeros((self.n, rows, self._stride))
             grown[:, : self._rows.shape[1]] = self._rows
             self._rows = grown
+            self._obstacle_views = None
             for j, held in enumerate(self._held):  # their setters export the old array
                 if held is not None and held[2] is not None and j != i:
                     self.bind(j, held[0], held[1])
@@ -540,13 +544,23 @@ class WorldBatch:
         xs, ys, hs = pose
         vx, vy = robot_velocity
         if cap:  # the obstacles: World.step's velocities, and its snap of the last step
+            views = self._obstacle_views
+            if views is None or views[0] != cap or views[1] != dt:
+                # World.step's factor 1 / dt, and the obstacle rows' velocity and
+                # position columns, each (x, y) pair one complex number (the same bits
+                # copied in fewer steps)
+                views = self._obstacle_views = (
+                    cap,
+                    dt,
+                    np.array(1.0 / dt),
+                    _pairs(rows[:, 1 : cap + 1, v : v + 2]),
+                    _pairs(rows[:, 1 : cap + 1, p : p + 2]),
+                )
+            inv_dt, velocities, positions = views[2:]
             vel = np.subtract(obstacles_next, obstacles_now)
-            vel *= np.array(1.0 / dt)  # World.step's factor
-            # each (x, y) pair copied as one complex number (the same bits, fewer steps)
-            _pairs(rows[:, 1 : cap + 1, v : v + 2])[...] = _pairs(vel)
-            _pairs(rows[:, 1 : cap + 1, p : p + 2])[...] = _pairs(
-                np.ascontiguousarray(obstacles_now)
-            )
+            vel *= inv_dt
+            velocities[...] = _pairs(vel)
+            positions[...] = _pairs(np.ascontiguousarray(obstacles_now))
         twist = self._twist  # the robots' (vx, vy, w) rows
         twist[0] = vx
         twist[1] = vy
