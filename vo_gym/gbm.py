@@ -676,7 +676,7 @@ class BatchWheelController:
         cos_heading: np.ndarray,
         sin_heading: np.ndarray,
         wheels: np.ndarray,
-        velocity_world: tuple[np.ndarray, np.ndarray],
+        velocity_world: tuple[np.ndarray, np.ndarray] | np.ndarray,
         yaw_rate: np.ndarray | None,
         dt: float,
     ) -> None:
@@ -690,7 +690,8 @@ class BatchWheelController:
             cos_heading, sin_heading: (B,) cos and sin of the headings (``math``).
             wheels: (4, B) rows steer front [rad], speed front [m/s], steer rear [rad],
                 speed rear [m/s]; updated in place.
-            velocity_world: (vx, vy), each (B,), the world-frame command [m/s].
+            velocity_world: (vx, vy), each (B,), or the rows of one (2, B) array: the
+                world-frame command [m/s].
             yaw_rate: (B,) commanded yaw rate [rad/s]; None is 0.0 for every robot.
             dt: time step [s], > 0.
         """
@@ -706,8 +707,12 @@ class BatchWheelController:
             # and sin), math.hypot of which is 0.0
             self._advance(wheels, wheels[0::2].copy(), np.zeros((2, n)), dt)
             return
-        vx = cos_heading * vwx + sin_heading * vwy
-        vy = cos_heading * vwy - sin_heading * vwx
+        # the body frame: cos vwx + sin vwy, cos vwy - sin vwx, from both rows' products
+        rows = velocity_world if isinstance(velocity_world, np.ndarray) else np.stack((vwx, vwy))
+        by_cos = cos_heading * rows
+        by_sin = sin_heading * rows
+        vx = by_cos[0] + by_sin[1]
+        vy = by_cos[1] - by_sin[0]
         across = np.empty((2, n))
         if yaw_rate is None:  # vy + 0.0 * a, vy - 0.0 * b for the offsets a, b > 0
             np.add(vy, 0.0, out=across[0])

@@ -158,7 +158,8 @@ class CrowdBatchEnv(VoGymVectorEnv):
                 command = (wx, wy)
             return command
         if holonomic.all():
-            command = self._velocity_command(a)
+            vx, vy = self._velocity_command(a)
+            command = (vx, vy)
         else:
             wheels = self._wheels[:, holonomic]
             command = super()._drive(a, cos_h, sin_h, dt)

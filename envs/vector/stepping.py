@@ -115,7 +115,6 @@ class BatchStep:
         self._velocity[1] = wy
         self._yaw_rate[...] = w
         self._steps += 1
-        x, y = self._x, self._y
         # --- route (VoGymEnv._update_route)
         final = self._final
         switched = None
@@ -124,7 +123,8 @@ class BatchStep:
             switched = np.zeros(n, dtype=bool)
             for i in (~final & active).nonzero()[0].tolist():
                 switched[i] = self._advance_waypoint(i)
-        distance = self._goal_distance(x - self._waypoint[0], y - self._waypoint[1])[0].copy()
+        offset = np.subtract(self._pose[0:2], self._waypoint)  # the rows x - wx, y - wy
+        distance = self._goal_distance(offset[0], offset[1])[0].copy()
         reached = self._reached(final & (distance <= self._tolerance))
         # --- observe (VoGymEnv._observe)
         self._write_observation(idx, active, velocities)
@@ -218,24 +218,23 @@ class BatchStep:
             targets = np.stack((a[0] * half_pi, a[1] * half_pi, a[2] * vmax, a[3] * vmax))
             self._controller.step_wheels(wheels, targets, dt)
             return None
-        vx, vy = self._velocity_command(a)
+        command = self._velocity_command(a)
         yaw = a[2] * self._max_yaw_rate if self._mode == "twist" else None  # None: 0.0
-        self._controller.step_world(cos_h, sin_h, wheels, (vx, vy), yaw, dt)
-        return vx, vy
+        self._controller.step_world(cos_h, sin_h, wheels, command, yaw, dt)
+        return command[0], command[1]
 
-    def _velocity_command(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The world velocity command (vx, vy) [m/s] of the clipped actions ``a`` (A, N):
-        :func:`vo_gym.interface.unit_to_velocity` of rows 0 and 1."""
+    def _velocity_command(self, a: np.ndarray) -> np.ndarray:
+        """The world velocity command [m/s] of the clipped actions ``a`` (A, N), a (2, N)
+        array of rows vx, vy: :func:`vo_gym.interface.unit_to_velocity` of rows 0 and 1."""
         ms = self._max_speed
-        vx, vy = a[0] * ms, a[1] * ms
+        command = a[0:2] * ms
         if not np.count_nonzero(a[0:2]):  # every command 0.0 (math.hypot(±0.0, ±0.0) = 0.0 <= ms)
-            return vx, vy
-        speed = math_each(math.hypot, vx, vy)
-        over = (speed > ms).nonzero()[0]
-        if over.size:
-            vx[over] = vx[over] * ms / speed[over]
-            vy[over] = vy[over] * ms / speed[over]
-        return vx, vy
+            return command
+        speed = math_each(math.hypot, command[0], command[1])
+        over = speed > ms
+        if np.count_nonzero(over):  # scaled back to ms: (v * ms) / speed, as unit_to_velocity
+            np.divide(command * ms, speed, out=command, where=over)
+        return command
 
     def _twist(
         self, cos_h: np.ndarray, sin_h: np.ndarray
