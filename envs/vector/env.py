@@ -21,7 +21,7 @@ from envs.episode import step_time
 from envs.motion.kinematic import ConstantVelocity
 from envs.motion.scurve import SCurve
 from envs.vector.control import MathCache
-from envs.vector.stepping import _TERMS, BatchStep
+from envs.vector.stepping import _SPEED_SQ_SLACK, _TERMS, BatchStep
 from envs.world import WorldBatch
 from vo_gym.gbm import BatchWheelController
 from vo_gym.interface import ACTION_SIZES
@@ -198,14 +198,15 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
             math.cos, math.sin, functools.partial(_remainder, divisor=math.tau)
         )
         self._goal_distance = MathCache(math.hypot)  # of the robot's offsets from its waypoint
-        # the twist's scratch rows and factors (envs.vector.stepping.BatchStep._twist)
-        self._twist_parts = np.zeros((3, 2, n))
         robot = cfg.robot
-        self._twist_factors = np.array(
-            [[[robot.rear_offset], [robot.front_offset]], [[1.0], [-1.0]]]
-        )  # b * across front, a * across rear; across front, -across rear
-        wheelbase = robot.front_offset + robot.rear_offset
-        self._twist_divisors = np.array([[2.0], [wheelbase], [wheelbase]])
+        self._offsets = np.array([[robot.rear_offset], [robot.front_offset]])
+        # BatchStep._twist's constants as 0-d arrays: 0.5, the wheelbase a + b [m] and
+        # the squared top speed with vo_gym.gbm's slack [m^2/s^2]
+        top = robot.max_wheel_speed
+        self._twist_constants = tuple(
+            np.array(c)
+            for c in (0.5, robot.front_offset + robot.rear_offset, top * top * _SPEED_SQ_SLACK)
+        )
         self._steer_trig = MathCache(math.sin, math.cos)
 
     @classmethod

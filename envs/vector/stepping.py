@@ -241,30 +241,27 @@ class BatchStep:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The robots' world velocity [m/s] and yaw rate [rad/s] during this step, from
         their wheels and the cos and sin of their headings."""
-        # vo_gym.gbm.batch_world_twist's operations: front and rear as the rows of one
-        # array, and the three sums (front + rear) as the rows of another
+        # vo_gym.gbm.batch_world_twist's operations, front and rear as the rows of one
+        # array (1-d rows, and 0-d constants: numpy's cheapest operands)
         wheels = self._wheels
         sin, cos = self._steer_trig(np.ascontiguousarray(wheels[0::2]))
         speeds = wheels[1::2]
         across = speeds * sin  # speed * sin(steer), rows front, rear
-        parts = self._twist_parts  # (3, 2, N): along, lever, signed across; front, rear
-        np.multiply(speeds, cos, out=parts[0])  # speed * cos(steer)
-        np.multiply(across, self._twist_factors, out=parts[1:3])  # (b, a), then (1, -1)
-        twist = parts[:, 0] + parts[:, 1]  # the sums; f - r is f + (-r), the same float
-        twist /= self._twist_divisors  # 0.5 * x is x / 2 exactly; / (a + b) twice
-        vx, vy, w = twist
-        spec = self._robot
-        top = spec.max_wheel_speed
-        square = twist[0:2] * twist[0:2]
-        over = (square[0] + square[1] > top * top * _SPEED_SQ_SLACK).nonzero()[0]
+        along = speeds * cos
+        half, wheelbase, top_sq = self._twist_constants
+        vx = along[0] + along[1]
+        vx *= half  # 0.5 * (sf cos(df) + sr cos(dr))
+        lever = across * self._offsets  # b * across front, a * across rear
+        vy = lever[0] + lever[1]
+        vy /= wheelbase
+        w = across[0] - across[1]
+        w /= wheelbase
+        over = (vx * vx + vy * vy > top_sq).nonzero()[0]
         if over.size:
-            shrink = top / math_each(math.hypot, vx[over], vy[over])
+            shrink = self._robot.max_wheel_speed / math_each(math.hypot, vx[over], vy[over])
             vx[over] *= shrink
             vy[over] *= shrink
-        # the world frame: cos_h vx - sin_h vy, sin_h vx + cos_h vy, products of both rows
-        by_cos = cos_h * twist[0:2]
-        by_sin = sin_h * twist[0:2]
-        return by_cos[0] - by_sin[1], by_sin[0] + by_cos[1], w
+        return cos_h * vx - sin_h * vy, sin_h * vx + cos_h * vy, w
 
     def _before_move(
         self, idx: np.ndarray, velocity: tuple[np.ndarray, np.ndarray], dt: float
