@@ -707,12 +707,8 @@ class BatchWheelController:
             # and sin), math.hypot of which is 0.0
             self._advance(wheels, wheels[0::2].copy(), np.zeros((2, n)), dt)
             return
-        # the body frame: cos vwx + sin vwy, cos vwy - sin vwx, from both rows' products
-        rows = velocity_world if isinstance(velocity_world, np.ndarray) else np.stack((vwx, vwy))
-        by_cos = cos_heading * rows
-        by_sin = sin_heading * rows
-        vx = by_cos[0] + by_sin[1]
-        vy = by_cos[1] - by_sin[0]
+        vx = cos_heading * vwx + sin_heading * vwy
+        vy = cos_heading * vwy - sin_heading * vwx
         across = np.empty((2, n))
         if yaw_rate is None:  # vy + 0.0 * a, vy - 0.0 * b for the offsets a, b > 0
             np.add(vy, 0.0, out=across[0])
