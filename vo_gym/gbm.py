@@ -633,6 +633,18 @@ _NEAR = 2.5 * math.pi  # within it, wrap_angle's remainder subtracts one turn at
 _largest = np.maximum.reduce  # an array's largest entry (ndarray.max without its wrapper)
 
 
+def _constant(x: float) -> np.ndarray:
+    """``x`` as a read-only 0-d float64 array: numpy takes it as an operand faster than a
+    Python float, and computes the same floats with it (float64 arrays only)."""
+    out = np.array(float(x))
+    out.flags.writeable = False
+    return out
+
+
+_ZERO, _PI, _MINUS_PI, _TWO_PI_0 = (_constant(x) for x in (0.0, math.pi, -math.pi, _TWO_PI))
+_WIDE_0, _FLIP_0 = _constant(_WIDE), _constant(_FLIP)
+
+
 def _wrapped(angle: np.ndarray) -> np.ndarray:
     """:func:`batch_wrap_angle` of a new float array [rad], in place.
 
@@ -650,8 +662,8 @@ def _wrapped(angle: np.ndarray) -> np.ndarray:
         return angle
     if size >= _NEAR:
         return batch_wrap_angle(angle)
-    np.subtract(angle, _TWO_PI, out=angle, where=angle > math.pi)
-    np.add(angle, _TWO_PI, out=angle, where=angle <= -math.pi)
+    np.subtract(angle, _TWO_PI_0, out=angle, where=angle > _PI)
+    np.add(angle, _TWO_PI_0, out=angle, where=angle <= _MINUS_PI)
     return angle
 
 
@@ -670,6 +682,21 @@ class BatchWheelController:
     def __init__(self, spec: GBMSpec, stop_speed: float = 1e-6) -> None:
         self.spec = spec
         self.stop_speed = check_real("stop_speed", stop_speed, 0.0, math.inf, high_open=True)
+        # the limits as 0-d operands: the stop speed, -vmax and vmax [m/s]
+        vmax = spec.max_wheel_speed
+        self._limits = (_constant(self.stop_speed), _constant(-vmax), _constant(vmax))
+        self._per_dt: tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def _step_limits(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """-accel, accel [m/s] and -limit, limit [rad], 0-d: the largest wheel speed change
+        and steering turn in a time step ``dt`` [s] (kept for the last dt)."""
+        per_dt = self._per_dt
+        if per_dt is None or per_dt[0] != dt:
+            accel = self.spec.max_wheel_accel * dt
+            limit = self.spec.max_steer_rate * dt
+            bounds = (_constant(x) for x in (-accel, accel, -limit, limit))
+            per_dt = self._per_dt = (dt, *bounds)
+        return per_dt[1], per_dt[2], per_dt[3], per_dt[4]
 
     def step_world(
         self,
@@ -711,7 +738,7 @@ class BatchWheelController:
         vy = cos_heading * vwy - sin_heading * vwx
         across = np.empty((2, n))
         if yaw_rate is None:  # vy + 0.0 * a, vy - 0.0 * b for the offsets a, b > 0
-            np.add(vy, 0.0, out=across[0])
+            np.add(vy, _ZERO, out=across[0])
             across[1] = vy
         else:
             np.add(vy, yaw_rate * spec.front_offset, out=across[0])
@@ -731,7 +758,7 @@ class BatchWheelController:
             # vmax / peak where the peak is over vmax, 1.0 elsewhere (x * 1.0 is x)
             shrink = np.divide(vmax, peak, out=np.ones(n), where=peak > vmax)
             speed *= shrink
-        moving = speed > 0.0  # elsewhere the wheel keeps its angle
+        moving = speed > _ZERO  # elsewhere the wheel keeps its angle
         if np.count_nonzero(moving) == moving.size:
             steer = np.fromiter(map(math.atan2, across_flat, along), np.float64, 2 * n)
             steer = steer.reshape(2, n)
@@ -761,33 +788,32 @@ class BatchWheelController:
         """Steps 2-5 (:meth:`WheelController._advance_wheel`) of both wheels of every
         robot, in place: ``steer`` and ``speed`` are the (2, B) targets [rad, m/s], rows
         front and rear."""
-        spec = self.spec
         angle, now = wheels[0::2], wheels[1::2]  # views: read before the writes below
-        vmax = spec.max_wheel_speed
-        accel = spec.max_wheel_accel * dt
-        stop = np.abs(speed) <= self.stop_speed
+        stop_speed, low, vmax = self._limits
+        slowest, accel, least, limit = self._step_limits(dt)
+        stop = np.abs(speed) <= stop_speed
         if np.count_nonzero(stop) == stop.size:
             # goal steer = steer, goal speed 0.0: no turn (steer - steer is +0.0 for a
             # finite angle, and clamps to +0.0), an alignment of 1.0
-            wheels[0::2] = _wrapped(angle + 0.0)
+            wheels[0::2] = _wrapped(angle + _ZERO)
             if not np.count_nonzero(now):  # 0.0 - (±0.0) + (±0.0) is 0.0: wheels at rest
                 wheels[1::2] = 0.0
                 return
-            change = np.subtract(0.0, now)
-            np.minimum(np.maximum(change, -accel, out=change), accel, out=change)
+            change = np.subtract(_ZERO, now)
+            np.minimum(np.maximum(change, slowest, out=change), accel, out=change)
             change += now
-            wheels[1::2] = np.minimum(np.maximum(change, -vmax, out=change), vmax, out=change)
+            wheels[1::2] = np.minimum(np.maximum(change, low, out=change), vmax, out=change)
             return
         # steps 2-3 (WheelController._choose_target)
         error = _wrapped(steer - angle)
         goal_speed = speed
         size = np.abs(error)
-        wide = size >= _WIDE
+        wide = size >= _WIDE_0
         if np.count_nonzero(wide):  # a flip needs a wide error (the flip | tie & reverse)
-            flip = size > _FLIP
-            flip |= wide & (speed * now < 0.0)
+            flip = size > _FLIP_0
+            flip |= wide & (speed * now < _ZERO)
             if np.count_nonzero(flip):
-                turned = np.where(error > 0.0, error - math.pi, error + math.pi)
+                turned = np.where(error > _ZERO, error - _PI, error + _PI)
                 error = np.where(flip, turned, error)
                 goal_speed = np.where(flip, -speed, speed)
         goal_steer = angle + error
@@ -796,21 +822,20 @@ class BatchWheelController:
             goal_speed = np.where(stop, 0.0, goal_speed)
         # steps 4-5
         error = goal_steer - angle
-        limit = spec.max_steer_rate * dt
-        turn = np.minimum(np.maximum(error, -limit), limit)
+        turn = np.minimum(np.maximum(error, least), limit)
         left = error - turn
         tilted = np.count_nonzero(left)
         if tilted == left.size:
             alignment = math_each(math.cos, left)
-            goal_speed = np.where(alignment > 0.0, goal_speed * alignment, 0.0)
+            goal_speed = np.where(alignment > _ZERO, goal_speed * alignment, _ZERO)
         elif tilted:  # cos(±0.0) is 1.0 and x * 1.0 is x: only misaligned wheels change
             where = left.reshape(-1).nonzero()[0]
             alignment = np.ones_like(left)
             alignment.reshape(-1)[where] = list(map(math.cos, left.reshape(-1)[where].tolist()))
-            goal_speed = np.where(alignment > 0.0, goal_speed * alignment, 0.0)
+            goal_speed = np.where(alignment > _ZERO, goal_speed * alignment, _ZERO)
         change = goal_speed - now
-        np.minimum(np.maximum(change, -accel, out=change), accel, out=change)
+        np.minimum(np.maximum(change, slowest, out=change), accel, out=change)
         change += now
-        new_speed = np.minimum(np.maximum(change, -vmax, out=change), vmax, out=change)
+        new_speed = np.minimum(np.maximum(change, low, out=change), vmax, out=change)
         wheels[0::2] = _wrapped(angle + turn)
         wheels[1::2] = new_speed
