@@ -136,6 +136,11 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._n_act = ACTION_SIZES[cfg.action_mode]
         self._max_speed = first.control_spec.max_speed
         self._max_yaw_rate = cfg.max_yaw_rate
+        # 0-d operands (numpy takes them faster than Python floats): the top speed
+        # [m/s], the control period [s] and the robot's radius [m]
+        self._max_speed_0 = np.array(self._max_speed)
+        self._dt_0 = np.array(cfg.dt)
+        self._radius_0 = np.array(cfg.robot.radius)
         self._controller = BatchWheelController(cfg.robot)
         self._k = cfg.max_obstacles
         self._obs_keys = tuple(self.single_observation_space.spaces)

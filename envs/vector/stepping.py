@@ -37,6 +37,19 @@ _LOW = float(_F32_LOW)
 _SPEED_SQ_SLACK = (1.0 + SPEED_RTOL) ** 2  # vo_gym.gbm's slack on the squared top speed
 
 
+def _operand(x: float, dtype: type = np.float64) -> np.ndarray:
+    """``x`` as a read-only 0-d array of ``dtype``: numpy takes it as an operand faster
+    than a Python scalar, and computes the same numbers with it (arrays of that dtype)."""
+    out = np.array(x, dtype=dtype)
+    out.flags.writeable = False
+    return out
+
+
+_ONE, _MINUS_ONE = _operand(1.0), _operand(-1.0)
+_HIGH_0, _LOW_0 = _operand(_HIGH), _operand(_LOW)  # the bounds, float64 (float32 numbers)
+_F32_HIGH_0, _F32_LOW_0 = _operand(_F32_HIGH, np.float32), _operand(_F32_LOW, np.float32)
+
+
 class BatchStep:
     """The batched step of :class:`envs.vector.VoGymVectorEnv` (a base class of it,
     never used alone): it works on the env's per-copy state arrays."""
@@ -99,7 +112,7 @@ class BatchStep:
             a = a.copy()
             a[~active] = 0.0  # the rows of the copies being reset (their actions are ignored)
         a = a.T
-        a = np.minimum(np.maximum(a, -1.0), 1.0)  # unit_to_velocity's clip (finite actions)
+        a = np.minimum(np.maximum(a, _MINUS_ONE), _ONE)  # unit_to_velocity's clip (finite actions)
         heading = self._heading
         cos_h, sin_h, _ = self._heading_math(heading)  # math's, where it changed
         # --- apply action (VoGymEnv._apply_action)
@@ -226,7 +239,7 @@ class BatchStep:
     def _velocity_command(self, a: np.ndarray) -> np.ndarray:
         """The world velocity command [m/s] of the clipped actions ``a`` (A, N), a (2, N)
         array of rows vx, vy: :func:`vo_gym.interface.unit_to_velocity` of rows 0 and 1."""
-        ms = self._max_speed
+        ms = self._max_speed_0  # (0-d)
         command = a[0:2] * ms
         if not np.count_nonzero(a[0:2]):  # every command 0.0 (math.hypot(±0.0, ±0.0) = 0.0 <= ms)
             return command
@@ -313,7 +326,7 @@ class BatchStep:
             return pos, vel
         kind = self._kind
         # the time after the step being taken (MotionModel._advance_clock: 0.0 + k * dt)
-        t = (self._steps + 1) * dt
+        t = (self._steps + 1) * (self._dt_0 if dt == self._dt else dt)  # (0-d: the faster)
         if self._uniform_copies()[0]:  # every copy's at constant velocity: no row picking
             np.multiply(self._drift2, t[:, None, None], out=pos)
             pos += self._start2
@@ -387,8 +400,8 @@ class BatchStep:
         columns[6:10].reshape(2, 2, -1)[...] = self._wheels.reshape(2, 2, -1).transpose(1, 0, 2)
         robot = obs["robot"]
         robot[...] = columns.T  # float32, rounded as astype rounds
-        np.minimum(robot, _F32_HIGH, out=robot)
-        np.maximum(robot, _F32_LOW, out=robot)
+        np.minimum(robot, _F32_HIGH_0, out=robot)
+        np.maximum(robot, _F32_LOW_0, out=robot)
         obs["goal"][...] = self._waypoint.T
         cap, k = self._cap, self._k
         if cap:
@@ -400,12 +413,12 @@ class BatchStep:
                 # are float32 numbers (the rounding is monotonic); each (x, y) pair
                 # copied as one complex number, a cast of each part
                 pairs = table[:, :m, 0:4].view(np.complex64)  # (N, m, 2): position, velocity
-                clipped = np.minimum(self._pos[:, :m], _HIGH)
-                np.maximum(clipped, _LOW, out=clipped)
+                clipped = np.minimum(self._pos[:, :m], _HIGH_0)
+                np.maximum(clipped, _LOW_0, out=clipped)
                 pairs[:, :, 0] = clipped.view(np.complex128)[:, :, 0]
                 if not self._constant_velocities:  # else as they were: each motion._v
-                    clipped = np.minimum(velocities[:, :m], _HIGH)
-                    np.maximum(clipped, _LOW, out=clipped)
+                    clipped = np.minimum(velocities[:, :m], _HIGH_0)
+                    np.maximum(clipped, _LOW_0, out=clipped)
                     pairs[:, :, 1] = clipped.view(np.complex128)[:, :, 0]
             else:
                 rows = table[:, :m].copy()
@@ -458,7 +471,7 @@ class BatchStep:
         """envs.sensing.clearance of every copy [m] (the same floats)."""
         x, y = self._x, self._y
         x0, x1, y0, y1 = self._walls
-        radius = self._robot.radius
+        radius = self._radius_0  # (0-d)
         # min() of the four wall gaps keeps the first least; with no NaN, the same value
         best = np.minimum(np.minimum(x - x0, x1 - x), np.minimum(y - y0, y1 - y)) - radius
         if self._cap:
