@@ -356,6 +356,10 @@ class World:
         return list(zip(c, c[1:] + c[:1], strict=True))
 
 
+_ZERO = np.array(0.0)  # a 0-d operand: numpy takes it faster than a Python float
+_ZERO.flags.writeable = False
+
+
 def _float_records(n: int) -> tuple[Any, np.ndarray | None]:
     """``n`` Chipmunk float-array records (pymunk's ``pmFloatArray``) in one C array,
     and a numpy view of their read indices (``num``), or (None, None) for a pymunk
@@ -672,7 +676,7 @@ class WorldBatch:
         [rad/s] (added 0.0 to, in place), as Chipmunk integrates it (see the class
         docstring), in place."""
         xs, ys, hs = pose
-        twist += 0.0  # cpBodyUpdateVelocity's "+ 0"
+        twist += _ZERO  # cpBodyUpdateVelocity's "+ 0"
         ux, uy, uw = twist
         substeps = self._substeps
         if self._uniform is None:
@@ -682,8 +686,9 @@ class WorldBatch:
             most = self._uniform
             h = dt / most
             if isinstance(pose, np.ndarray):  # the three rows at once
+                h_0 = np.array(h)  # (0-d: numpy's faster operand, the same floats)
                 for _ in range(most):
-                    pose += twist * h
+                    pose += twist * h_0
                 return
             for _ in range(most):
                 xs += ux * h
