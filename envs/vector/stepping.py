@@ -396,8 +396,8 @@ class BatchStep:
         columns[2:4] = self._velocity
         columns[4] = self._heading_math(self._heading)[2]  # math.remainder(heading, tau)
         columns[5] = self._yaw_rate
-        # the steering angles (wheels rows 0, 2), then the speeds (rows 1, 3)
-        columns[6:10].reshape(2, 2, -1)[...] = self._wheels.reshape(2, 2, -1).transpose(1, 0, 2)
+        columns[6:8] = self._wheels[0::2]  # the steering angles (two row copies: faster
+        columns[8:10] = self._wheels[1::2]  # than one transposed copy), then the speeds
         robot = obs["robot"]
         robot[...] = columns.T  # float32, rounded as astype rounds
         np.minimum(robot, _F32_HIGH_0, out=robot)
