@@ -171,6 +171,23 @@ class ObservationEncoder:
         self._inv_radius = 1.0 / cfg.radius_scale
         self._rel_scale = np.array((self._inv_pos, self._inv_pos, self._inv_speed, self._inv_speed))
         self._robot_radius = spec.radius
+        # encode_batch's scalars as 0-d arrays, numpy's faster operands (the same floats):
+        # 1/position_scale, 1/max_speed, 1/max_yaw_rate, 1/max_wheel_speed,
+        # 1/radius_scale, the robot radius [m], -clip, clip and the goal's 1e-9 [m]
+        self._operands = tuple(
+            np.array(x)
+            for x in (
+                self._inv_pos,
+                self._inv_speed,
+                self._inv_yaw,
+                self._inv_wheel,
+                self._inv_radius,
+                self._robot_radius,
+                -cfg.clip,
+                cfg.clip,
+                1e-9,
+            )
+        )
         self._order_by_distance = cfg.order == "distance"
         self._rows_index = np.zeros((0, 1), dtype=np.intp)  # (B, 1) row numbers 0..B-1
 
@@ -287,22 +304,24 @@ class ObservationEncoder:
                 f"{table.shape} and {mask.shape}"
             )
         # --- robot and goal: every column written, pairs of columns by one operation
-        inv_pos = self._inv_pos
+        inv_pos, inv_speed, inv_yaw, inv_wheel, inv_radius, robot_radius, low, high, near = (
+            self._operands
+        )
         out = np.empty((b, self.size), dtype=np.float64)
         head = out[:, :ROBOT_FEATURES]
         offset = np.subtract(goal, robot[:, 0:2])  # the rows' (gx, gy)
         gx, gy = offset.T
         dist = math_each(math.hypot, gx, gy)
-        np.multiply(robot[:, 2:4], self._inv_speed, out=head[:, 0:2])  # vx, vy
+        np.multiply(robot[:, 2:4], inv_speed, out=head[:, 0:2])  # vx, vy
         angles = robot[:, _ANGLES].reshape(-1).tolist()  # heading, steer front, steer rear
         head[:, _SINES] = np.fromiter(map(math.sin, angles), np.float64, 3 * b).reshape(b, 3)
         head[:, _COSINES] = np.fromiter(map(math.cos, angles), np.float64, 3 * b).reshape(b, 3)
-        np.multiply(robot[:, 5], self._inv_yaw, out=head[:, 4])  # yaw rate
-        np.multiply(robot[:, 8:10], self._inv_wheel, out=head[:, 9:11])  # wheel speeds
+        np.multiply(robot[:, 5], inv_yaw, out=head[:, 4])  # yaw rate
+        np.multiply(robot[:, 8:10], inv_wheel, out=head[:, 9:11])  # wheel speeds
         np.multiply(offset, inv_pos, out=head[:, 11:13])
         np.multiply(dist, inv_pos, out=head[:, 13])
         unit = head[:, 14:16]  # (gx, gy) / dist, (0, 0) at the goal
-        far = dist > 1e-9
+        far = dist > near
         if np.count_nonzero(far) == b:
             np.divide(offset, dist[:, None], out=unit)
         else:
@@ -318,10 +337,10 @@ class ObservationEncoder:
         centre = np.hypot(rel[:, :, 0], rel[:, :, 1])
         rel *= self._rel_scale
         radius = rows[:, :, 4]
-        np.multiply(radius, self._inv_radius, out=feats[:, :, 4])
+        np.multiply(radius, inv_radius, out=feats[:, :, 4])
         surface = feats[:, :, 5]
         np.subtract(centre, radius, out=surface)
-        surface -= self._robot_radius
+        surface -= robot_radius
         surface *= inv_pos
         feats[:, :, 6] = 1.0
         np.copyto(feats, 0.0, where=empty[:, :, None])
@@ -333,8 +352,7 @@ class ObservationEncoder:
             block[...] = feats[self._batch_rows(b), order]  # take_along_axis, without its wrapper
         else:
             block[...] = feats
-        clip = self.config.clip
-        np.minimum(np.maximum(out, -clip, out=out), clip, out=out)
+        np.minimum(np.maximum(out, low, out=out), high, out=out)
         return out.astype(np.float32)
 
     @classmethod
