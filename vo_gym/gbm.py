@@ -752,12 +752,13 @@ class BatchWheelController:
         across_flat = across.reshape(-1).tolist()
         speed = np.fromiter(map(math.hypot, along, across_flat), np.float64, 2 * n)
         speed = speed.reshape(2, n)
-        vmax = spec.max_wheel_speed
+        vmax = self._limits[2]  # (0-d)
         if _largest(speed, axis=None) > vmax:
             peak = np.maximum(speed[0], speed[1])  # speeds are >= +0.0: the larger one
-            # vmax / peak where the peak is over vmax, 1.0 elsewhere (x * 1.0 is x)
-            shrink = np.divide(vmax, peak, out=np.ones(n), where=peak > vmax)
-            speed *= shrink
+            # vmax / peak where the peak is over vmax, vmax / vmax = 1.0 elsewhere (and
+            # x * 1.0 is x)
+            np.maximum(peak, vmax, out=peak)
+            speed *= np.divide(vmax, peak, out=peak)
         moving = speed > _ZERO  # elsewhere the wheel keeps its angle
         if np.count_nonzero(moving) == moving.size:
             steer = np.fromiter(map(math.atan2, across_flat, along), np.float64, 2 * n)
@@ -824,14 +825,9 @@ class BatchWheelController:
         error = goal_steer - angle
         turn = np.minimum(np.maximum(error, least), limit)
         left = error - turn
-        tilted = np.count_nonzero(left)
-        if tilted == left.size:
+        if np.count_nonzero(left):  # cos(±0.0) is 1.0 and x * 1.0 is x: only misaligned
+            # wheels change (the aligned ones' cos is taken too: one call for all)
             alignment = math_each(math.cos, left)
-            goal_speed = np.where(alignment > _ZERO, goal_speed * alignment, _ZERO)
-        elif tilted:  # cos(±0.0) is 1.0 and x * 1.0 is x: only misaligned wheels change
-            where = left.reshape(-1).nonzero()[0]
-            alignment = np.ones_like(left)
-            alignment.reshape(-1)[where] = list(map(math.cos, left.reshape(-1)[where].tolist()))
             goal_speed = np.where(alignment > _ZERO, goal_speed * alignment, _ZERO)
         change = goal_speed - now
         np.minimum(np.maximum(change, slowest, out=change), accel, out=change)
