@@ -8,7 +8,9 @@ single env.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from itertools import repeat
+from typing import Any
 
 import numpy as np
 
@@ -23,11 +25,15 @@ class MathCache:
 
     Args:
         *fns: functions of as many floats as the calls pass arrays, e.g. ``math.cos``
-            and ``math.sin`` (of one array) or ``math.hypot`` (of two).
+            and ``math.sin`` (of one array) or ``math.hypot`` (of two); or (function,
+            constant, ...) tuples, whose function also takes the constants after those
+            floats, e.g. ``(math.remainder, math.tau)`` (mapped in C, where a Python
+            wrapper would cost a call per entry).
     """
 
-    def __init__(self, *fns: Callable[..., float]) -> None:
+    def __init__(self, *fns: Callable[..., float] | tuple[Any, ...]) -> None:
         self.fns = fns
+        self._calls = [fn if isinstance(fn, tuple) else (fn,) for fn in fns]
         self._values: tuple[np.ndarray, ...] = ()
         self._raw = b""  # the arguments' bytes at the last call
         self._shape: tuple[int, ...] | None = None  # their shape
@@ -55,10 +61,19 @@ class MathCache:
         if where is None:
             entries = [x.reshape(-1).tolist() for x in xs]
             self._values = tuple(
-                np.fromiter(map(fn, *entries), np.float64, size).reshape(shape) for fn in self.fns
+                np.fromiter(_mapped(call, entries), np.float64, size).reshape(shape)
+                for call in self._calls
             )
             return self._values
         entries = [x.reshape(-1)[where].tolist() for x in xs]
-        for fn, values in zip(self.fns, self._values, strict=True):
-            values.reshape(-1)[where] = list(map(fn, *entries))
+        for call, values in zip(self._calls, self._values, strict=True):
+            values.reshape(-1)[where] = list(_mapped(call, entries))
         return self._values
+
+
+def _mapped(call: tuple[Any, ...], entries: list[list[float]]) -> Iterator[float]:
+    """``call[0]`` of each entry (one float from each list of ``entries``) and the
+    constants ``call[1:]``, mapped in C."""
+    fn, *constants = call
+    size = len(entries[0])
+    return map(fn, *entries, *(repeat(c, size) for c in constants))

@@ -7,7 +7,6 @@ The batched step itself is :class:`envs.vector.stepping.BatchStep`'s; see
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -35,11 +34,6 @@ _AUTORESET_MODES = {
     "same-step": AutoresetMode.SAME_STEP,
     "disabled": AutoresetMode.DISABLED,
 }
-
-
-def _remainder(x: float, divisor: float) -> float:
-    """``math.remainder(x, divisor)``."""
-    return math.remainder(x, divisor)
 
 
 def _has_base_step(cls: type[VoGymEnv]) -> bool:
@@ -199,9 +193,7 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         # math functions of what changes seldom (the heading, the steering angles),
         # recomputed where it changed; the heading's cos and sin at a step's start are
         # those of the last step's end, where its remainder is taken (one cache for all three)
-        self._heading_math = MathCache(
-            math.cos, math.sin, functools.partial(_remainder, divisor=math.tau)
-        )
+        self._heading_math = MathCache(math.cos, math.sin, (math.remainder, math.tau))
         self._goal_distance = MathCache(math.hypot)  # of the robot's offsets from its waypoint
         robot = cfg.robot
         self._offsets = np.array([[robot.rear_offset], [robot.front_offset]])
