@@ -480,12 +480,12 @@ class BatchStep:
             dy = pos[:, :, 1] - y[:, None]
             d = np.sqrt(dx * dx + dy * dy) - self._radii
             d += self._padding  # +inf on the rows past a copy's obstacles, else +0.0
-            near = d.min(axis=1) - radius
+            near = np.minimum.reduce(d, axis=1) - radius  # (d.min without its wrapper)
             best = np.where(near < best, near, best)
         if self._circles.shape[0]:
             c = self._circles
             d = np.hypot(c[:, 0] - x, c[:, 1] - y) - c[:, 2]
-            near = d.min(axis=0) - radius
+            near = np.minimum.reduce(d, axis=0) - radius
             best = np.where(near < best, near, best)
         return best
 
