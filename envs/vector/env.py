@@ -187,6 +187,7 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._constant_velocities = False  # every copy's obstacles: constant velocities
         self._uniform: tuple[bool, bool] | None = None  # BatchStep._uniform_copies (None: find)
         self._padding = np.zeros((n, 0))  # +inf on the obstacle rows past a copy's own
+        self._clearance_rows = np.zeros((2, 0, n))  # BatchStep._clearance's scratch rows
         self._worlds = WorldBatch(n)  # the copies' pymunk worlds, one space each
         self._robot_columns = np.zeros((10, n))  # obs["robot"] before its float32 rounding
         self._every = np.arange(n)

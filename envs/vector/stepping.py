@@ -475,12 +475,21 @@ class BatchStep:
         # min() of the four wall gaps keeps the first least; with no NaN, the same value
         best = np.minimum(np.minimum(x - x0, x1 - x), np.minimum(y - y0, y1 - y)) - radius
         if self._cap:
-            pos = self._pos
-            dx = pos[:, :, 0] - x[:, None]
-            dy = pos[:, :, 1] - y[:, None]
-            d = np.sqrt(dx * dx + dy * dy) - self._radii
-            d += self._padding  # +inf on the rows past a copy's obstacles, else +0.0
-            near = np.minimum.reduce(d, axis=1) - radius  # (d.min without its wrapper)
+            # the (cap, N) rows of every copy's obstacles, so that the least is a
+            # reduction over rows (numpy reduces the inner axis of (N, cap) slowly)
+            rows = self._clearance_rows
+            if rows.shape[1] != self._cap:
+                rows = self._clearance_rows = np.empty((2, self._cap, self.num_envs))
+            along = self._pos.transpose(2, 1, 0)  # (2, cap, N): x, y
+            dx = np.subtract(along[0], x, out=rows[0])
+            dy = np.subtract(along[1], y, out=rows[1])
+            dx *= dx
+            dy *= dy
+            dx += dy
+            d = np.sqrt(dx, out=dx)
+            d -= self._radii.T
+            d += self._padding.T  # +inf on the rows past a copy's obstacles, else +0.0
+            near = np.minimum.reduce(d, axis=0) - radius
             best = np.where(near < best, near, best)
         if self._circles.shape[0]:
             c = self._circles
