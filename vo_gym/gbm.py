@@ -731,8 +731,8 @@ class BatchWheelController:
             or np.count_nonzero(vwy)
             or (yaw_rate is not None and np.count_nonzero(yaw_rate))
         ):  # a zero command: every wheel's along and across speeds are ±0.0 (finite cos
-            # and sin), math.hypot of which is 0.0
-            self._advance(wheels, wheels[0::2].copy(), np.zeros((2, n)), dt)
+            # and sin), math.hypot of which is 0.0: every wheel told to stop
+            self._stop(wheels, dt)
             return
         vx = cos_heading * vwx + sin_heading * vwy
         vy = cos_heading * vwy - sin_heading * vwx
@@ -744,9 +744,8 @@ class BatchWheelController:
             np.add(vy, yaw_rate * spec.front_offset, out=across[0])
             np.subtract(vy, yaw_rate * spec.rear_offset, out=across[1])
         if not (np.count_nonzero(vx) or np.count_nonzero(across)):
-            # math.hypot(±0.0, ±0.0) is 0.0: no wheel moves
-            speed = np.zeros((2, n))
-            self._advance(wheels, wheels[0::2].copy(), speed, dt)
+            # math.hypot(±0.0, ±0.0) is 0.0: no wheel moves, every wheel told to stop
+            self._stop(wheels, dt)
             return
         along = vx.tolist() * 2  # rows front, rear, as flat lists
         across_flat = across.reshape(-1).tolist()
@@ -785,6 +784,23 @@ class BatchWheelController:
         speed = np.minimum(np.maximum(targets[2:4], -vmax), vmax)
         self._advance(wheels, targets[0:2], speed, dt)
 
+    def _stop(self, wheels: np.ndarray, dt: float) -> None:
+        """Steps 2-5 of :meth:`_advance` for wheels all told to stop (speed targets at
+        most the stop speed), in place: goal steer = the wheel's angle, goal speed 0.0,
+        so no turn (angle - angle is +0.0 for a finite angle, and clamps to +0.0) and
+        an alignment of 1.0."""
+        angle, now = wheels[0::2], wheels[1::2]  # views: read before the writes below
+        _, low, vmax = self._limits
+        slowest, accel, _, _ = self._step_limits(dt)
+        wheels[0::2] = _wrapped(angle + _ZERO)
+        if not np.count_nonzero(now):  # 0.0 - (±0.0) + (±0.0) is 0.0: wheels at rest
+            wheels[1::2] = 0.0
+            return
+        change = np.subtract(_ZERO, now)
+        np.minimum(np.maximum(change, slowest, out=change), accel, out=change)
+        change += now
+        wheels[1::2] = np.minimum(np.maximum(change, low, out=change), vmax, out=change)
+
     def _advance(self, wheels: np.ndarray, steer: np.ndarray, speed: np.ndarray, dt: float) -> None:
         """Steps 2-5 (:meth:`WheelController._advance_wheel`) of both wheels of every
         robot, in place: ``steer`` and ``speed`` are the (2, B) targets [rad, m/s], rows
@@ -794,16 +810,7 @@ class BatchWheelController:
         slowest, accel, least, limit = self._step_limits(dt)
         stop = np.abs(speed) <= stop_speed
         if np.count_nonzero(stop) == stop.size:
-            # goal steer = steer, goal speed 0.0: no turn (steer - steer is +0.0 for a
-            # finite angle, and clamps to +0.0), an alignment of 1.0
-            wheels[0::2] = _wrapped(angle + _ZERO)
-            if not np.count_nonzero(now):  # 0.0 - (±0.0) + (±0.0) is 0.0: wheels at rest
-                wheels[1::2] = 0.0
-                return
-            change = np.subtract(_ZERO, now)
-            np.minimum(np.maximum(change, slowest, out=change), accel, out=change)
-            change += now
-            wheels[1::2] = np.minimum(np.maximum(change, low, out=change), vmax, out=change)
+            self._stop(wheels, dt)
             return
         # steps 2-3 (WheelController._choose_target)
         error = _wrapped(steer - angle)
