@@ -675,21 +675,21 @@ class WorldBatch:
         after its substeps at ``twist``, the (3, N) rows vx, vy [m/s] and yaw rate
         [rad/s] (added 0.0 to, in place), as Chipmunk integrates it (see the class
         docstring), in place."""
-        xs, ys, hs = pose
         twist += _ZERO  # cpBodyUpdateVelocity's "+ 0"
-        ux, uy, uw = twist
         substeps = self._substeps
         if self._uniform is None:
             most = int(substeps.max())
             self._uniform = most if most == int(substeps.min()) else 0
-        if self._uniform:
-            most = self._uniform
+        most = self._uniform  # every copy's substeps, or 0
+        if most and isinstance(pose, np.ndarray):  # the three rows at once
+            h_0 = np.array(dt / most)  # (0-d: numpy's faster operand, the same floats)
+            for _ in range(most):
+                pose += twist * h_0
+            return
+        xs, ys, hs = pose
+        ux, uy, uw = twist
+        if most:
             h = dt / most
-            if isinstance(pose, np.ndarray):  # the three rows at once
-                h_0 = np.array(h)  # (0-d: numpy's faster operand, the same floats)
-                for _ in range(most):
-                    pose += twist * h_0
-                return
             for _ in range(most):
                 xs += ux * h
                 ys += uy * h
