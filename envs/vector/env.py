@@ -306,7 +306,7 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
                     infos.pop(key, None)
                     infos.pop(f"_{key}", None)
                 infos["final_obs"] = final_obs
-                infos["_final_obs"] = np.isin(np.arange(n), ended)
+                infos["_final_obs"] = _mask(ended, n)
                 infos["final_info"] = final_info
                 infos["_final_info"] = infos["_final_obs"].copy()
                 obs = self._observation()
@@ -494,9 +494,17 @@ class CopyView:
         return self.venv.world_state(self.index)
 
 
+def _mask(rows: np.ndarray, n: int) -> np.ndarray:
+    """The (n,) bool mask of the copies ``rows`` (np.isin(np.arange(n), rows), without
+    its sorting: some 20 us at n = 16)."""
+    mask = np.zeros(n, dtype=bool)
+    mask[rows] = True
+    return mask
+
+
 def _take(infos: dict[str, Any], rows: np.ndarray, n: int) -> dict[str, Any]:
     """The batched info of the copies ``rows`` only (the others masked out)."""
-    keep = np.isin(np.arange(n), rows)
+    keep = _mask(rows, n)
     out: dict[str, Any] = {}
     for key, value in infos.items():
         if key.startswith("_"):
