@@ -12,7 +12,9 @@ Units: metres, seconds, radians.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable, Sequence
+from itertools import repeat
 from typing import Any
 
 import numpy as np
@@ -354,6 +356,27 @@ class World:
         return list(zip(c, c[1:] + c[:1], strict=True))
 
 
+_ZERO = np.array(0.0)  # a 0-d operand: numpy takes it faster than a Python float
+_ZERO.flags.writeable = False
+
+
+def _float_records(n: int) -> tuple[Any, np.ndarray | None]:
+    """``n`` Chipmunk float-array records (pymunk's ``pmFloatArray``) in one C array,
+    and a numpy view of their read indices (``num``), or (None, None) for a pymunk
+    without those internals (then every copy steps on its own)."""
+    try:
+        from pymunk._chipmunk import ffi
+
+        records = ffi.new("pmFloatArray[]", n)
+        size, at = ffi.sizeof("pmFloatArray"), ffi.offsetof("pmFloatArray", "num")
+        if ffi.sizeof("int") != 4 or size % 4 or at % 4:  # pragma: no cover (another ABI)
+            return None, None
+        words = np.frombuffer(ffi.buffer(records), dtype=np.int32).reshape(n, size // 4)
+        return records, words[:, at // 4]
+    except (ImportError, AttributeError, TypeError):  # pragma: no cover (another pymunk)
+        return None, None
+
+
 def _pairs(xy: np.ndarray) -> np.ndarray:
     """The (..., 2) float64 array ``xy``, its last axis contiguous, as a (...) complex128
     view of its pairs: a copy between two such views copies the pairs' bits (one
@@ -431,11 +454,20 @@ class WorldBatch:
         # world that World.step steps)
         self._calls: list[tuple[Any, ...] | None] = [None] * n
         self._fresh: set[int] = set()  # copies whose space has bodies to check (pymunk's step)
-        # every copy's calls without its world and substeps, when every copy has obstacles
-        # and one substep (the direct path: no body to check, one cpSpaceStep); None
+        # the direct path's calls, when every copy has obstacles and one substep (no body
+        # to check, one cpSpaceStep): cpSpaceEachBody, the body setter's iterator and
+        # cpSpaceStep, each copy's space handle, batched-data record and space; None
         # until a step finds so, and after a bind
-        self._every: list[tuple[Any, ...]] | None = None
+        self._every: tuple[Any, ...] | None = None
         self._touched: list[int] = []  # the copies whose robot touched something this step
+        # each copy's float-array record for the direct path (Chipmunk's pmFloatArray: a
+        # read index, a size and the copy's rows), all in one C array, so that a step
+        # rewinds every copy's read index by one numpy write (_BodySetter.apply rewinds one)
+        self._records, self._reads = _float_records(n)
+        self._data: list[Any] = [None] * n  # each copy's pmBatchedData over its record
+        # (obstacle rows, dt, 1 / dt as a 0-d array, the rows' velocity and position
+        # pairs): step()'s views, made again when the rows grow
+        self._obstacle_views: tuple[Any, ...] | None = None
 
     def bind(self, i: int, world: World, substeps: int) -> None:
         """Make ``world`` copy ``i``'s, stepped in ``substeps`` substeps per step."""
@@ -455,6 +487,7 @@ class WorldBatch:
             grown = np.zeros((self.n, rows, self._stride))
             grown[:, : self._rows.shape[1]] = self._rows
             self._rows = grown
+            self._obstacle_views = None
             for j, held in enumerate(self._held):  # their setters export the old array
                 if held is not None and held[2] is not None and j != i:
                     self.bind(j, held[0], held[1])
@@ -467,6 +500,15 @@ class WorldBatch:
             return
         each_body, handle, iterator, data = setter._call
         call = (setter._array, each_body, handle, iterator, data, world._cp_step, world.space)
+        if self._records is not None:  # the direct path's record: the same rows
+            from pymunk._chipmunk import ffi
+
+            record = self._records[i]
+            record.arr, record.max, record.num = setter._array.arr, setter._array.max, 0
+            own = ffi.new("pmBatchedData *")
+            own.fields, own.intArray = data.fields, data.intArray
+            own.floatArray = ffi.addressof(self._records, i)
+            self._data[i] = own
         self._held[i] = (world, substeps, (*call, world, substeps, setter))
         self._calls[i] = (*call, world, substeps)
         world.contacts = _Contacts(self._touched, i)
@@ -506,13 +548,23 @@ class WorldBatch:
         xs, ys, hs = pose
         vx, vy = robot_velocity
         if cap:  # the obstacles: World.step's velocities, and its snap of the last step
+            views = self._obstacle_views
+            if views is None or views[0] != cap or views[1] != dt:
+                # World.step's factor 1 / dt, and the obstacle rows' velocity and
+                # position columns, each (x, y) pair one complex number (the same bits
+                # copied in fewer steps)
+                views = self._obstacle_views = (
+                    cap,
+                    dt,
+                    np.array(1.0 / dt),
+                    _pairs(rows[:, 1 : cap + 1, v : v + 2]),
+                    _pairs(rows[:, 1 : cap + 1, p : p + 2]),
+                )
+            inv_dt, velocities, positions = views[2:]
             vel = np.subtract(obstacles_next, obstacles_now)
-            vel *= np.array(1.0 / dt)  # World.step's factor
-            # each (x, y) pair copied as one complex number (the same bits, fewer steps)
-            _pairs(rows[:, 1 : cap + 1, v : v + 2])[...] = _pairs(vel)
-            _pairs(rows[:, 1 : cap + 1, p : p + 2])[...] = _pairs(
-                np.ascontiguousarray(obstacles_now)
-            )
+            vel *= inv_dt
+            velocities[...] = _pairs(vel)
+            positions[...] = _pairs(np.ascontiguousarray(obstacles_now))
         twist = self._twist  # the robots' (vx, vy, w) rows
         twist[0] = vx
         twist[1] = vy
@@ -558,16 +610,22 @@ class WorldBatch:
         calls = self._calls
         fresh = self._fresh
         every = None
-        if len(idx) == self.n and not fresh:
+        if len(idx) == self.n and not fresh and self._records is not None:
             every = self._every
             if every is None and all(c is not None and c[8] == 1 for c in calls):
-                every = self._every = [c[:7] for c in calls]  # type: ignore[index]
+                every = self._every = self._direct_calls()
         if every is not None:  # every copy on the direct path (World._advance's)
-            for array, each_body, handle, iterator, data, cp_step, space in every:
-                array.num = 0  # _BodySetter.apply: the iterator reads the rows from the start
-                each_body(handle, iterator, data)
+            each_body, iterator, cp_step, handles, data, spaces = every
+            n = self.n
+            # each copy's bodies set from its rows (_BodySetter.apply, the read index
+            # rewound), then each copy's physics step in its locked space; the copies'
+            # spaces are apart, so setting all before stepping any is the same physics
+            self._reads[...] = 0
+            deque(map(each_body, handles, repeat(iterator, n), data), maxlen=0)
+            for space in spaces:
                 space._locked = True
-                cp_step(handle, dt)  # dt / 1 is dt
+            deque(map(cp_step, handles, repeat(dt, n)), maxlen=0)  # dt / 1 is dt
+            for space in spaces:
                 space._locked = False
             return []
         plain: list[int] = []
@@ -597,6 +655,16 @@ class WorldBatch:
                     space._locked = False
         return plain
 
+    def _direct_calls(self) -> tuple[Any, ...]:
+        """The direct path's calls (see ``_every`` in ``__init__``), from the copies'
+        calls: every copy's cpSpaceEachBody, iterator and cpSpaceStep are the same C
+        functions."""
+        calls = [c for c in self._calls if c is not None]  # all of them, on this path
+        each_body, iterator, cp_step = calls[0][1], calls[0][3], calls[0][5]
+        handles = [c[2] for c in calls]
+        spaces = [c[6] for c in calls]
+        return (each_body, iterator, cp_step, handles, list(self._data), spaces)
+
     def _move_robots(
         self,
         dt: float,
@@ -607,20 +675,21 @@ class WorldBatch:
         after its substeps at ``twist``, the (3, N) rows vx, vy [m/s] and yaw rate
         [rad/s] (added 0.0 to, in place), as Chipmunk integrates it (see the class
         docstring), in place."""
-        xs, ys, hs = pose
-        twist += 0.0  # cpBodyUpdateVelocity's "+ 0"
-        ux, uy, uw = twist
+        twist += _ZERO  # cpBodyUpdateVelocity's "+ 0"
         substeps = self._substeps
         if self._uniform is None:
             most = int(substeps.max())
             self._uniform = most if most == int(substeps.min()) else 0
-        if self._uniform:
-            most = self._uniform
+        most = self._uniform  # every copy's substeps, or 0
+        if most and isinstance(pose, np.ndarray):  # the three rows at once
+            h_0 = np.array(dt / most)  # (0-d: numpy's faster operand, the same floats)
+            for _ in range(most):
+                pose += twist * h_0
+            return
+        xs, ys, hs = pose
+        ux, uy, uw = twist
+        if most:
             h = dt / most
-            if isinstance(pose, np.ndarray):  # the three rows at once
-                for _ in range(most):
-                    pose += twist * h
-                return
             for _ in range(most):
                 xs += ux * h
                 ys += uy * h

@@ -630,6 +630,19 @@ def batch_world_twist(
 _WIDE = _HALF_PI - ANGLE_TIE_EPS  # a steering error from here on may flip the wheel [rad]
 _FLIP = _HALF_PI + ANGLE_TIE_EPS  # a steering error beyond this flips it [rad]
 _NEAR = 2.5 * math.pi  # within it, wrap_angle's remainder subtracts one turn at most [rad]
+_largest = np.maximum.reduce  # an array's largest entry (ndarray.max without its wrapper)
+
+
+def _constant(x: float) -> np.ndarray:
+    """``x`` as a read-only 0-d float64 array: numpy takes it as an operand faster than a
+    Python float, and computes the same floats with it (float64 arrays only)."""
+    out = np.array(float(x))
+    out.flags.writeable = False
+    return out
+
+
+_ZERO, _PI, _MINUS_PI, _TWO_PI_0 = (_constant(x) for x in (0.0, math.pi, -math.pi, _TWO_PI))
+_WIDE_0, _FLIP_0 = _constant(_WIDE), _constant(_FLIP)
 
 
 def _wrapped(angle: np.ndarray) -> np.ndarray:
@@ -640,23 +653,17 @@ def _wrapped(angle: np.ndarray) -> np.ndarray:
     pi < |x| < 2.5 pi the remainder's quotient is ±1 (x = -pi, a tie, gives x, then
     x + 2 pi), and a remainder is exact: it is x - 2 pi for x > pi and x + 2 pi for
     x <= -pi, which subtraction and addition round to themselves; neither is <= -pi.
-    Arrays with farther angles take :func:`batch_wrap_angle`.
+    Arrays with farther angles take :func:`batch_wrap_angle`. (The largest magnitude
+    tells the three cases apart: below pi nothing changes, and from 2.5 pi on some
+    entry is far.)
     """
-    high = angle > math.pi
-    low = angle <= -math.pi
-    n_high, n_low = np.count_nonzero(high), np.count_nonzero(low)
-    if not (n_high or n_low):
+    size = _largest(np.abs(angle), axis=None)
+    if size < math.pi:  # (NaN is not: it stays NaN below, as in wrap_angle)
         return angle
-    above = angle[high] if n_high else None
-    below = angle[low] if n_low else None
-    if (above is not None and above.max() >= _NEAR) or (
-        below is not None and below.min() <= -_NEAR
-    ):
+    if size >= _NEAR:
         return batch_wrap_angle(angle)
-    if above is not None:
-        angle[high] = above - _TWO_PI
-    if below is not None:
-        angle[low] = below + _TWO_PI
+    np.subtract(angle, _TWO_PI_0, out=angle, where=angle > _PI)
+    np.add(angle, _TWO_PI_0, out=angle, where=angle <= _MINUS_PI)
     return angle
 
 
@@ -675,13 +682,28 @@ class BatchWheelController:
     def __init__(self, spec: GBMSpec, stop_speed: float = 1e-6) -> None:
         self.spec = spec
         self.stop_speed = check_real("stop_speed", stop_speed, 0.0, math.inf, high_open=True)
+        # the limits as 0-d operands: the stop speed, -vmax and vmax [m/s]
+        vmax = spec.max_wheel_speed
+        self._limits = (_constant(self.stop_speed), _constant(-vmax), _constant(vmax))
+        self._per_dt: tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def _step_limits(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """-accel, accel [m/s] and -limit, limit [rad], 0-d: the largest wheel speed change
+        and steering turn in a time step ``dt`` [s] (kept for the last dt)."""
+        per_dt = self._per_dt
+        if per_dt is None or per_dt[0] != dt:
+            accel = self.spec.max_wheel_accel * dt
+            limit = self.spec.max_steer_rate * dt
+            bounds = (_constant(x) for x in (-accel, accel, -limit, limit))
+            per_dt = self._per_dt = (dt, *bounds)
+        return per_dt[1], per_dt[2], per_dt[3], per_dt[4]
 
     def step_world(
         self,
         cos_heading: np.ndarray,
         sin_heading: np.ndarray,
         wheels: np.ndarray,
-        velocity_world: tuple[np.ndarray, np.ndarray],
+        velocity_world: tuple[np.ndarray, np.ndarray] | np.ndarray,
         yaw_rate: np.ndarray | None,
         dt: float,
     ) -> None:
@@ -695,7 +717,8 @@ class BatchWheelController:
             cos_heading, sin_heading: (B,) cos and sin of the headings (``math``).
             wheels: (4, B) rows steer front [rad], speed front [m/s], steer rear [rad],
                 speed rear [m/s]; updated in place.
-            velocity_world: (vx, vy), each (B,), the world-frame command [m/s].
+            velocity_world: (vx, vy), each (B,), or the rows of one (2, B) array: the
+                world-frame command [m/s].
             yaw_rate: (B,) commanded yaw rate [rad/s]; None is 0.0 for every robot.
             dt: time step [s], > 0.
         """
@@ -708,33 +731,34 @@ class BatchWheelController:
             or np.count_nonzero(vwy)
             or (yaw_rate is not None and np.count_nonzero(yaw_rate))
         ):  # a zero command: every wheel's along and across speeds are ±0.0 (finite cos
-            # and sin), math.hypot of which is 0.0
-            self._advance(wheels, wheels[0::2].copy(), np.zeros((2, n)), dt)
+            # and sin), math.hypot of which is 0.0: every wheel told to stop
+            self._stop(wheels, dt)
             return
         vx = cos_heading * vwx + sin_heading * vwy
         vy = cos_heading * vwy - sin_heading * vwx
         across = np.empty((2, n))
         if yaw_rate is None:  # vy + 0.0 * a, vy - 0.0 * b for the offsets a, b > 0
-            np.add(vy, 0.0, out=across[0])
+            np.add(vy, _ZERO, out=across[0])
             across[1] = vy
         else:
             np.add(vy, yaw_rate * spec.front_offset, out=across[0])
             np.subtract(vy, yaw_rate * spec.rear_offset, out=across[1])
         if not (np.count_nonzero(vx) or np.count_nonzero(across)):
-            # math.hypot(±0.0, ±0.0) is 0.0: no wheel moves
-            speed = np.zeros((2, n))
-            self._advance(wheels, wheels[0::2].copy(), speed, dt)
+            # math.hypot(±0.0, ±0.0) is 0.0: no wheel moves, every wheel told to stop
+            self._stop(wheels, dt)
             return
         along = vx.tolist() * 2  # rows front, rear, as flat lists
         across_flat = across.reshape(-1).tolist()
         speed = np.fromiter(map(math.hypot, along, across_flat), np.float64, 2 * n)
         speed = speed.reshape(2, n)
-        vmax = spec.max_wheel_speed
-        if speed.max() > vmax:
+        vmax = self._limits[2]  # (0-d)
+        if _largest(speed, axis=None) > vmax:
             peak = np.maximum(speed[0], speed[1])  # speeds are >= +0.0: the larger one
-            big = (peak > vmax).nonzero()[0]
-            speed[:, big] *= vmax / peak[big]
-        moving = speed > 0.0  # elsewhere the wheel keeps its angle
+            # vmax / peak where the peak is over vmax, vmax / vmax = 1.0 elsewhere (and
+            # x * 1.0 is x)
+            np.maximum(peak, vmax, out=peak)
+            speed *= np.divide(vmax, peak, out=peak)
+        moving = speed > _ZERO  # elsewhere the wheel keeps its angle
         if np.count_nonzero(moving) == moving.size:
             steer = np.fromiter(map(math.atan2, across_flat, along), np.float64, 2 * n)
             steer = steer.reshape(2, n)
@@ -760,37 +784,44 @@ class BatchWheelController:
         speed = np.minimum(np.maximum(targets[2:4], -vmax), vmax)
         self._advance(wheels, targets[0:2], speed, dt)
 
+    def _stop(self, wheels: np.ndarray, dt: float) -> None:
+        """Steps 2-5 of :meth:`_advance` for wheels all told to stop (speed targets at
+        most the stop speed), in place: goal steer = the wheel's angle, goal speed 0.0,
+        so no turn (angle - angle is +0.0 for a finite angle, and clamps to +0.0) and
+        an alignment of 1.0."""
+        angle, now = wheels[0::2], wheels[1::2]  # views: read before the writes below
+        _, low, vmax = self._limits
+        slowest, accel, _, _ = self._step_limits(dt)
+        wheels[0::2] = _wrapped(angle + _ZERO)
+        if not np.count_nonzero(now):  # 0.0 - (±0.0) + (±0.0) is 0.0: wheels at rest
+            wheels[1::2] = 0.0
+            return
+        change = np.subtract(_ZERO, now)
+        np.minimum(np.maximum(change, slowest, out=change), accel, out=change)
+        change += now
+        wheels[1::2] = np.minimum(np.maximum(change, low, out=change), vmax, out=change)
+
     def _advance(self, wheels: np.ndarray, steer: np.ndarray, speed: np.ndarray, dt: float) -> None:
         """Steps 2-5 (:meth:`WheelController._advance_wheel`) of both wheels of every
         robot, in place: ``steer`` and ``speed`` are the (2, B) targets [rad, m/s], rows
         front and rear."""
-        spec = self.spec
         angle, now = wheels[0::2], wheels[1::2]  # views: read before the writes below
-        vmax = spec.max_wheel_speed
-        accel = spec.max_wheel_accel * dt
-        stop = np.abs(speed) <= self.stop_speed
+        stop_speed, low, vmax = self._limits
+        slowest, accel, least, limit = self._step_limits(dt)
+        stop = np.abs(speed) <= stop_speed
         if np.count_nonzero(stop) == stop.size:
-            # goal steer = steer, goal speed 0.0: no turn (steer - steer is +0.0 for a
-            # finite angle, and clamps to +0.0), an alignment of 1.0
-            wheels[0::2] = _wrapped(angle + 0.0)
-            if not np.count_nonzero(now):  # 0.0 - (±0.0) + (±0.0) is 0.0: wheels at rest
-                wheels[1::2] = 0.0
-                return
-            change = np.subtract(0.0, now)
-            np.minimum(np.maximum(change, -accel, out=change), accel, out=change)
-            change += now
-            wheels[1::2] = np.minimum(np.maximum(change, -vmax, out=change), vmax, out=change)
+            self._stop(wheels, dt)
             return
         # steps 2-3 (WheelController._choose_target)
         error = _wrapped(steer - angle)
         goal_speed = speed
         size = np.abs(error)
-        wide = size >= _WIDE
+        wide = size >= _WIDE_0
         if np.count_nonzero(wide):  # a flip needs a wide error (the flip | tie & reverse)
-            flip = size > _FLIP
-            flip |= wide & (speed * now < 0.0)
+            flip = size > _FLIP_0
+            flip |= wide & (speed * now < _ZERO)
             if np.count_nonzero(flip):
-                turned = np.where(error > 0.0, error - math.pi, error + math.pi)
+                turned = np.where(error > _ZERO, error - _PI, error + _PI)
                 error = np.where(flip, turned, error)
                 goal_speed = np.where(flip, -speed, speed)
         goal_steer = angle + error
@@ -799,17 +830,15 @@ class BatchWheelController:
             goal_speed = np.where(stop, 0.0, goal_speed)
         # steps 4-5
         error = goal_steer - angle
-        limit = spec.max_steer_rate * dt
-        turn = np.minimum(np.maximum(error, -limit), limit)
+        turn = np.minimum(np.maximum(error, least), limit)
         left = error - turn
-        tilted = left.reshape(-1).nonzero()[0]
-        if tilted.size:  # cos(±0.0) is 1.0 and x * 1.0 is x: only misaligned wheels change
-            alignment = np.ones_like(left)
-            alignment.reshape(-1)[tilted] = list(map(math.cos, left.reshape(-1)[tilted].tolist()))
-            goal_speed = np.where(alignment > 0.0, goal_speed * alignment, 0.0)
+        if np.count_nonzero(left):  # cos(±0.0) is 1.0 and x * 1.0 is x: only misaligned
+            # wheels change (the aligned ones' cos is taken too: one call for all)
+            alignment = math_each(math.cos, left)
+            goal_speed = np.where(alignment > _ZERO, goal_speed * alignment, _ZERO)
         change = goal_speed - now
-        np.minimum(np.maximum(change, -accel, out=change), accel, out=change)
+        np.minimum(np.maximum(change, slowest, out=change), accel, out=change)
         change += now
-        new_speed = np.minimum(np.maximum(change, -vmax, out=change), vmax, out=change)
+        new_speed = np.minimum(np.maximum(change, low, out=change), vmax, out=change)
         wheels[0::2] = _wrapped(angle + turn)
         wheels[1::2] = new_speed

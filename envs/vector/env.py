@@ -7,7 +7,6 @@ The batched step itself is :class:`envs.vector.stepping.BatchStep`'s; see
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -21,7 +20,7 @@ from envs.episode import step_time
 from envs.motion.kinematic import ConstantVelocity
 from envs.motion.scurve import SCurve
 from envs.vector.control import MathCache
-from envs.vector.stepping import _TERMS, BatchStep
+from envs.vector.stepping import _SPEED_SQ_SLACK, _TERMS, BatchStep
 from envs.world import WorldBatch
 from vo_gym.gbm import BatchWheelController
 from vo_gym.interface import ACTION_SIZES
@@ -35,11 +34,6 @@ _AUTORESET_MODES = {
     "same-step": AutoresetMode.SAME_STEP,
     "disabled": AutoresetMode.DISABLED,
 }
-
-
-def _remainder(x: float, divisor: float) -> float:
-    """``math.remainder(x, divisor)``."""
-    return math.remainder(x, divisor)
 
 
 def _has_base_step(cls: type[VoGymEnv]) -> bool:
@@ -136,6 +130,11 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._n_act = ACTION_SIZES[cfg.action_mode]
         self._max_speed = first.control_spec.max_speed
         self._max_yaw_rate = cfg.max_yaw_rate
+        # 0-d operands (numpy takes them faster than Python floats): the top speed
+        # [m/s], the control period [s] and the robot's radius [m]
+        self._max_speed_0 = np.array(self._max_speed)
+        self._dt_0 = np.array(cfg.dt)
+        self._radius_0 = np.array(cfg.robot.radius)
         self._controller = BatchWheelController(cfg.robot)
         self._k = cfg.max_obstacles
         self._obs_keys = tuple(self.single_observation_space.spaces)
@@ -178,7 +177,6 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._truncations = np.zeros(n, dtype=bool)
         self._autoreset_envs = np.zeros(n, dtype=bool)
         self._started = False
-        self._zeros = np.zeros(n)
         self._all_active = np.ones(n, dtype=bool)  # the step's mask when no copy resets
         self._all_active.flags.writeable = False
         # the reward terms' rows (envs.vector.stepping._TERMS), rewritten every step but
@@ -187,17 +185,27 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._terms[_TERMS.index("time")] = cfg.dt
         self._fast = np.zeros(n, dtype=bool)  # the sensor packs every obstacle, noise-free
         self._constant_velocities = False  # every copy's obstacles: constant velocities
+        self._uniform: tuple[bool, bool] | None = None  # BatchStep._uniform_copies (None: find)
         self._padding = np.zeros((n, 0))  # +inf on the obstacle rows past a copy's own
+        self._clearance_rows = np.zeros((2, 0, n))  # BatchStep._clearance's scratch rows
         self._worlds = WorldBatch(n)  # the copies' pymunk worlds, one space each
         self._robot_columns = np.zeros((10, n))  # obs["robot"] before its float32 rounding
         self._every = np.arange(n)
         # math functions of what changes seldom (the heading, the steering angles),
-        # recomputed where it changed
-        self._heading_trig = MathCache(math.cos, math.sin)
+        # recomputed where it changed; the heading's cos and sin at a step's start are
+        # those of the last step's end, where its remainder is taken (one cache for all three)
+        self._heading_math = MathCache(math.cos, math.sin, (math.remainder, math.tau))
         self._goal_distance = MathCache(math.hypot)  # of the robot's offsets from its waypoint
-        self._offsets = np.array([[cfg.robot.rear_offset], [cfg.robot.front_offset]])
+        robot = cfg.robot
+        self._offsets = np.array([[robot.rear_offset], [robot.front_offset]])
+        # BatchStep._twist's constants as 0-d arrays: 0.5, the wheelbase a + b [m] and
+        # the squared top speed with vo_gym.gbm's slack [m^2/s^2]
+        top = robot.max_wheel_speed
+        self._twist_constants = tuple(
+            np.array(c)
+            for c in (0.5, robot.front_offset + robot.rear_offset, top * top * _SPEED_SQ_SLACK)
+        )
         self._steer_trig = MathCache(math.sin, math.cos)
-        self._wrapped = MathCache(functools.partial(_remainder, divisor=math.tau))
 
     @classmethod
     def _refusal(cls, env_class: type[VoGymEnv]) -> str:
@@ -243,8 +251,8 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
                 )
             if not mask.any():
                 raise ValueError("options['reset_mask'] must hold at least one True value")
-        self._terminations[mask] = False
-        self._truncations[mask] = False
+        self._terminations = self._terminations & ~mask  # new arrays: the step's were handed out
+        self._truncations = self._truncations & ~mask
         self._autoreset_envs[mask] = False
         infos: dict[str, Any] = {}
         for i in np.flatnonzero(mask).tolist():
@@ -261,7 +269,8 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
             raise RuntimeError("call reset() before step()")
         n = self.num_envs
         mode = self.autoreset_mode
-        resetting = self._autoreset_envs.copy() if mode == AutoresetMode.NEXT_STEP else None
+        # (a step replaces the flags' array rather than writing to it: no copy needed)
+        resetting = self._autoreset_envs if mode == AutoresetMode.NEXT_STEP else None
         if mode == AutoresetMode.DISABLED and np.count_nonzero(self._autoreset_envs):
             i = int(np.flatnonzero(self._autoreset_envs)[0])
             raise RuntimeError(
@@ -297,14 +306,14 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
                     infos.pop(key, None)
                     infos.pop(f"_{key}", None)
                 infos["final_obs"] = final_obs
-                infos["_final_obs"] = np.isin(np.arange(n), ended)
+                infos["_final_obs"] = _mask(ended, n)
                 infos["final_info"] = final_info
                 infos["_final_info"] = infos["_final_obs"].copy()
                 obs = self._observation()
-        self._terminations = terminated
+        self._terminations = terminated  # the step's own arrays, handed out (never read here)
         self._truncations = truncated
         self._autoreset_envs = terminated | truncated
-        return obs, rewards, terminated.copy(), truncated.copy(), infos
+        return obs, rewards, terminated, truncated, infos
 
     def world_state(self, i: int) -> dict[str, Any]:
         """Copy ``i``'s ground truth, :meth:`envs.base.VoGymEnv.world_state`'s dict and
@@ -402,6 +411,7 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._padding[i] = math.inf
         self._padding[i, :h] = 0.0
         self._worlds.bind(i, ep.world, ep.substeps)
+        self._uniform = None  # the copies' motions and sensors: found again
         return info
 
     def _grow(self, h: int) -> None:
@@ -484,9 +494,17 @@ class CopyView:
         return self.venv.world_state(self.index)
 
 
+def _mask(rows: np.ndarray, n: int) -> np.ndarray:
+    """The (n,) bool mask of the copies ``rows`` (np.isin(np.arange(n), rows), without
+    its sorting: some 20 us at n = 16)."""
+    mask = np.zeros(n, dtype=bool)
+    mask[rows] = True
+    return mask
+
+
 def _take(infos: dict[str, Any], rows: np.ndarray, n: int) -> dict[str, Any]:
     """The batched info of the copies ``rows`` only (the others masked out)."""
-    keep = np.isin(np.arange(n), rows)
+    keep = _mask(rows, n)
     out: dict[str, Any] = {}
     for key, value in infos.items():
         if key.startswith("_"):

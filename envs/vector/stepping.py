@@ -37,6 +37,19 @@ _LOW = float(_F32_LOW)
 _SPEED_SQ_SLACK = (1.0 + SPEED_RTOL) ** 2  # vo_gym.gbm's slack on the squared top speed
 
 
+def _operand(x: float, dtype: type = np.float64) -> np.ndarray:
+    """``x`` as a read-only 0-d array of ``dtype``: numpy takes it as an operand faster
+    than a Python scalar, and computes the same numbers with it (arrays of that dtype)."""
+    out = np.array(x, dtype=dtype)
+    out.flags.writeable = False
+    return out
+
+
+_ONE, _MINUS_ONE = _operand(1.0), _operand(-1.0)
+_HIGH_0, _LOW_0 = _operand(_HIGH), _operand(_LOW)  # the bounds, float64 (float32 numbers)
+_F32_HIGH_0, _F32_LOW_0 = _operand(_F32_HIGH, np.float32), _operand(_F32_LOW, np.float32)
+
+
 class BatchStep:
     """The batched step of :class:`envs.vector.VoGymVectorEnv` (a base class of it,
     never used alone): it works on the env's per-copy state arrays."""
@@ -99,9 +112,9 @@ class BatchStep:
             a = a.copy()
             a[~active] = 0.0  # the rows of the copies being reset (their actions are ignored)
         a = a.T
-        a = np.minimum(np.maximum(a, -1.0), 1.0)  # unit_to_velocity's clip (finite actions)
+        a = np.minimum(np.maximum(a, _MINUS_ONE), _ONE)  # unit_to_velocity's clip (finite actions)
         heading = self._heading
-        cos_h, sin_h = self._heading_trig(heading)  # math's, where it changed
+        cos_h, sin_h, _ = self._heading_math(heading)  # math's, where it changed
         # --- apply action (VoGymEnv._apply_action)
         command = self._drive(a, cos_h, sin_h, dt)
         # --- move (VoGymEnv._move)
@@ -115,7 +128,6 @@ class BatchStep:
         self._velocity[1] = wy
         self._yaw_rate[...] = w
         self._steps += 1
-        x, y = self._x, self._y
         # --- route (VoGymEnv._update_route)
         final = self._final
         switched = None
@@ -124,7 +136,8 @@ class BatchStep:
             switched = np.zeros(n, dtype=bool)
             for i in (~final & active).nonzero()[0].tolist():
                 switched[i] = self._advance_waypoint(i)
-        distance = self._goal_distance(x - self._waypoint[0], y - self._waypoint[1])[0].copy()
+        offset = np.subtract(self._pose[0:2], self._waypoint)  # the rows x - wx, y - wy
+        distance = self._goal_distance(offset[0], offset[1])[0].copy()
         reached = self._reached(final & (distance <= self._tolerance))
         # --- observe (VoGymEnv._observe)
         self._write_observation(idx, active, velocities)
@@ -151,11 +164,12 @@ class BatchStep:
         success = reached & ~collided
         goal[...] = success
         collision[...] = collided
-        # the single env's sum: ((((0.0 + w0 t0) + w1 t1) + w2 t2) + w3 t3) + w4 t4
+        # the single env's sum: ((((0.0 + w0 t0) + w1 t1) + w2 t2) + w3 t3) + w4 t4, which
+        # numpy's reduction of five rows adds in that order (its pairwise summation takes
+        # blocks of 8 or more; the partial sums are never -0.0, so its own 0.0 start, if
+        # any, changes nothing)
         weighted = self._weights * terms
-        reward = self._zeros + weighted[0]
-        for row in weighted[1:]:
-            reward += row
+        reward = np.add.reduce(weighted, axis=0, initial=0.0)
         done = collided | reached
         if every:
             rewards[...] = reward
@@ -217,50 +231,47 @@ class BatchStep:
             targets = np.stack((a[0] * half_pi, a[1] * half_pi, a[2] * vmax, a[3] * vmax))
             self._controller.step_wheels(wheels, targets, dt)
             return None
-        vx, vy = self._velocity_command(a)
+        command = self._velocity_command(a)
         yaw = a[2] * self._max_yaw_rate if self._mode == "twist" else None  # None: 0.0
-        self._controller.step_world(cos_h, sin_h, wheels, (vx, vy), yaw, dt)
-        return vx, vy
+        self._controller.step_world(cos_h, sin_h, wheels, command, yaw, dt)
+        return command[0], command[1]
 
-    def _velocity_command(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The world velocity command (vx, vy) [m/s] of the clipped actions ``a`` (A, N):
-        :func:`vo_gym.interface.unit_to_velocity` of rows 0 and 1."""
-        ms = self._max_speed
-        vx, vy = a[0] * ms, a[1] * ms
+    def _velocity_command(self, a: np.ndarray) -> np.ndarray:
+        """The world velocity command [m/s] of the clipped actions ``a`` (A, N), a (2, N)
+        array of rows vx, vy: :func:`vo_gym.interface.unit_to_velocity` of rows 0 and 1."""
+        ms = self._max_speed_0  # (0-d)
+        command = a[0:2] * ms
         if not np.count_nonzero(a[0:2]):  # every command 0.0 (math.hypot(±0.0, ±0.0) = 0.0 <= ms)
-            return vx, vy
-        speed = math_each(math.hypot, vx, vy)
-        over = (speed > ms).nonzero()[0]
-        if over.size:
-            vx[over] = vx[over] * ms / speed[over]
-            vy[over] = vy[over] * ms / speed[over]
-        return vx, vy
+            return command
+        speed = math_each(math.hypot, command[0], command[1])
+        over = speed > ms
+        if np.count_nonzero(over):  # scaled back to ms: (v * ms) / speed, as unit_to_velocity
+            np.divide(command * ms, speed, out=command, where=over)
+        return command
 
     def _twist(
         self, cos_h: np.ndarray, sin_h: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The robots' world velocity [m/s] and yaw rate [rad/s] during this step, from
         their wheels and the cos and sin of their headings."""
-        # vo_gym.gbm.batch_world_twist's operations, front and rear as the rows of one array
+        # vo_gym.gbm.batch_world_twist's operations, front and rear as the rows of one
+        # array (1-d rows, and 0-d constants: numpy's cheapest operands)
         wheels = self._wheels
         sin, cos = self._steer_trig(np.ascontiguousarray(wheels[0::2]))
         speeds = wheels[1::2]
         across = speeds * sin  # speed * sin(steer), rows front, rear
         along = speeds * cos
-        spec = self._robot
-        a, b = spec.front_offset, spec.rear_offset
-        wheelbase = a + b
+        half, wheelbase, top_sq = self._twist_constants
         vx = along[0] + along[1]
-        vx *= 0.5  # 0.5 * (sf cos(df) + sr cos(dr))
+        vx *= half  # 0.5 * (sf cos(df) + sr cos(dr))
         lever = across * self._offsets  # b * across front, a * across rear
         vy = lever[0] + lever[1]
         vy /= wheelbase
         w = across[0] - across[1]
         w /= wheelbase
-        top = spec.max_wheel_speed
-        over = (vx * vx + vy * vy > top * top * _SPEED_SQ_SLACK).nonzero()[0]
+        over = (vx * vx + vy * vy > top_sq).nonzero()[0]
         if over.size:
-            shrink = top / math_each(math.hypot, vx[over], vy[over])
+            shrink = self._robot.max_wheel_speed / math_each(math.hypot, vx[over], vy[over])
             vx[over] *= shrink
             vy[over] *= shrink
         return cos_h * vx - sin_h * vy, sin_h * vx + cos_h * vy, w
@@ -293,6 +304,18 @@ class BatchStep:
     ) -> None:
         """Add a scenario's own step info keys (with their ``_`` masks): none here."""
 
+    def _uniform_copies(self) -> tuple[bool, bool]:
+        """(every copy's obstacles move at constant velocity, every copy's sensor packs
+        every obstacle noise-free): facts of the episodes, found again after a reset."""
+        facts = self._uniform
+        if facts is None:
+            n = self.num_envs
+            facts = self._uniform = (
+                np.count_nonzero(self._kind == 1) == n,
+                np.count_nonzero(self._fast) == n,
+            )
+        return facts
+
     def _move_obstacles(self, idx: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Advance the obstacles of every copy by ``dt`` (the closed forms on all rows, the
         other motion models of the copies ``idx`` only); return the new positions and
@@ -303,15 +326,15 @@ class BatchStep:
             return pos, vel
         kind = self._kind
         # the time after the step being taken (MotionModel._advance_clock: 0.0 + k * dt)
-        t = (self._steps + 1) * dt
-        cv = kind == 1
-        if np.count_nonzero(cv) == cv.size:  # every copy's at constant velocity: no row picking
+        t = (self._steps + 1) * (self._dt_0 if dt == self._dt else dt)  # (0-d: the faster)
+        if self._uniform_copies()[0]:  # every copy's at constant velocity: no row picking
             np.multiply(self._drift2, t[:, None, None], out=pos)
             pos += self._start2
             # the velocities are every copy's motion._v since its reset: left as they are
             self._constant_velocities = True
             return pos, vel
         self._constant_velocities = False
+        cv = kind == 1
         if np.count_nonzero(cv):
             p = self._drift2 * t[:, None, None]
             p += self._start2
@@ -367,34 +390,35 @@ class BatchStep:
         once where the sensor packs every obstacle in its slot, noise-free; the others
         (of the copies ``idx``) through their own sensors."""
         obs = self._obs
+        every_fast = self._uniform_copies()[1]
         columns = self._robot_columns  # (10, N): the rows of envs.sensing.robot_row
-        columns[0], columns[1] = self._x, self._y
+        columns[0:2] = self._pose[0:2]  # x, y
         columns[2:4] = self._velocity
-        columns[4] = self._wrapped(self._heading)[0]  # math.remainder(heading, tau)
+        columns[4] = self._heading_math(self._heading)[2]  # math.remainder(heading, tau)
         columns[5] = self._yaw_rate
-        columns[6:8] = self._wheels[0::2]
-        columns[8:10] = self._wheels[1::2]
+        columns[6:8] = self._wheels[0::2]  # the steering angles (two row copies: faster
+        columns[8:10] = self._wheels[1::2]  # than one transposed copy), then the speeds
         robot = obs["robot"]
         robot[...] = columns.T  # float32, rounded as astype rounds
-        np.minimum(robot, _F32_HIGH, out=robot)
-        np.maximum(robot, _F32_LOW, out=robot)
+        np.minimum(robot, _F32_HIGH_0, out=robot)
+        np.maximum(robot, _F32_LOW_0, out=robot)
         obs["goal"][...] = self._waypoint.T
         cap, k = self._cap, self._k
         if cap:
             m = min(cap, k)
             table = obs["obstacles"].reshape(self.num_envs, k, 5)
             fast = self._fast
-            if np.count_nonzero(fast) == fast.size:  # every row in place
+            if every_fast:  # every row in place
                 # clipped in float64 before the rounding: the same floats, as the bounds
                 # are float32 numbers (the rounding is monotonic); each (x, y) pair
                 # copied as one complex number, a cast of each part
                 pairs = table[:, :m, 0:4].view(np.complex64)  # (N, m, 2): position, velocity
-                clipped = np.minimum(self._pos[:, :m], _HIGH)
-                np.maximum(clipped, _LOW, out=clipped)
+                clipped = np.minimum(self._pos[:, :m], _HIGH_0)
+                np.maximum(clipped, _LOW_0, out=clipped)
                 pairs[:, :, 0] = clipped.view(np.complex128)[:, :, 0]
                 if not self._constant_velocities:  # else as they were: each motion._v
-                    clipped = np.minimum(velocities[:, :m], _HIGH)
-                    np.maximum(clipped, _LOW, out=clipped)
+                    clipped = np.minimum(velocities[:, :m], _HIGH_0)
+                    np.maximum(clipped, _LOW_0, out=clipped)
                     pairs[:, :, 1] = clipped.view(np.complex128)[:, :, 0]
             else:
                 rows = table[:, :m].copy()
@@ -403,6 +427,8 @@ class BatchStep:
                 np.minimum(rows, _F32_HIGH, out=rows)
                 np.maximum(rows, _F32_LOW, out=rows)
                 table[fast, :m] = rows[fast]
+        if every_fast:
+            return
         for i in (~self._fast & active).nonzero()[0].tolist():
             ep = self.envs[i]._episode
             h = int(self._h[i])
@@ -445,21 +471,30 @@ class BatchStep:
         """envs.sensing.clearance of every copy [m] (the same floats)."""
         x, y = self._x, self._y
         x0, x1, y0, y1 = self._walls
-        radius = self._robot.radius
+        radius = self._radius_0  # (0-d)
         # min() of the four wall gaps keeps the first least; with no NaN, the same value
         best = np.minimum(np.minimum(x - x0, x1 - x), np.minimum(y - y0, y1 - y)) - radius
         if self._cap:
-            pos = self._pos
-            dx = pos[:, :, 0] - x[:, None]
-            dy = pos[:, :, 1] - y[:, None]
-            d = np.sqrt(dx * dx + dy * dy) - self._radii
-            d += self._padding  # +inf on the rows past a copy's obstacles, else +0.0
-            near = d.min(axis=1) - radius
+            # the (cap, N) rows of every copy's obstacles, so that the least is a
+            # reduction over rows (numpy reduces the inner axis of (N, cap) slowly)
+            rows = self._clearance_rows
+            if rows.shape[1] != self._cap:
+                rows = self._clearance_rows = np.empty((2, self._cap, self.num_envs))
+            along = self._pos.transpose(2, 1, 0)  # (2, cap, N): x, y
+            dx = np.subtract(along[0], x, out=rows[0])
+            dy = np.subtract(along[1], y, out=rows[1])
+            dx *= dx
+            dy *= dy
+            dx += dy
+            d = np.sqrt(dx, out=dx)
+            d -= self._radii.T
+            d += self._padding.T  # +inf on the rows past a copy's obstacles, else +0.0
+            near = np.minimum.reduce(d, axis=0) - radius
             best = np.where(near < best, near, best)
         if self._circles.shape[0]:
             c = self._circles
             d = np.hypot(c[:, 0] - x, c[:, 1] - y) - c[:, 2]
-            near = d.min(axis=0) - radius
+            near = np.minimum.reduce(d, axis=0) - radius
             best = np.where(near < best, near, best)
         return best
 
