@@ -169,7 +169,7 @@ def test_shield_tau_sets_the_horizon_of_the_shields_test(tau, shield_tau, fires)
 
 @pytest.mark.parametrize("bad", [0.0, -1.0, float("inf"), float("nan"), "3"])
 def test_shield_tau_refuses_a_value_outside_its_range(bad) -> None:
-    with pytest.raises(ValueError, match="VOMPCConfig.shield_tau"):
+    with pytest.raises(ValueError, match=r"VOMPCConfig\.shield_tau"):
         VOMPCConfig(shield_tau=bad)
 
 

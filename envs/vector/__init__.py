@@ -5,7 +5,7 @@ episodes of N single envs of one scenario (each drawn by that env's own ``reset`
 the layouts, motions, worlds and sensors are the single env's objects). Its step does
 the per-copy Python work of :meth:`envs.base.VoGymEnv.step` once for the whole batch,
 in numpy: action decoding, the wheel controller
-(:class:`vo_gym.gbm.BatchWheelController`), the robot's twist, the closed-form
+(:class:`vo_gym.gbm_batch.BatchWheelController`), the robot's twist, the closed-form
 obstacle motions (constant velocity, S-curves), observation packing, rewards,
 termination, truncation and the info. What needs contacts
 is pymunk's: each copy keeps its own :class:`envs.world.World` (one space per copy).

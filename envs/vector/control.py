@@ -1,8 +1,8 @@
 """The batch's cached ``math`` functions (:class:`MathCache`).
 
-:class:`MathCache` is :class:`vo_gym.gbm.CachedMath` for several functions of one array
+:class:`MathCache` is :class:`vo_gym.gbm_batch.CachedMath` for several functions of one array
 at once, compared once per call. The bit-equality tests of ``tests/test_vector.py`` hold
-it, and the batch wheel controller (:class:`vo_gym.gbm.BatchWheelController`), to the
+it, and the batch wheel controller (:class:`vo_gym.gbm_batch.BatchWheelController`), to the
 single env.
 """
 

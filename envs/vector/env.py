@@ -22,7 +22,7 @@ from envs.motion.scurve import SCurve
 from envs.vector.control import MathCache
 from envs.vector.stepping import _SPEED_SQ_SLACK, _TERMS, BatchStep
 from envs.world import WorldBatch
-from vo_gym.gbm import BatchWheelController
+from vo_gym.gbm_batch import BatchWheelController
 from vo_gym.interface import ACTION_SIZES
 
 __all__ = ["CopyView", "VoGymVectorEnv"]

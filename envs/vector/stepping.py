@@ -18,7 +18,8 @@ import numpy as np
 
 from envs.base import _OBS_BOUND
 from envs.episode import step_time
-from vo_gym.gbm import SPEED_RTOL, math_each
+from vo_gym.gbm import SPEED_RTOL
+from vo_gym.gbm_batch import math_each
 
 __all__ = ["BatchStep"]
 
@@ -254,7 +255,7 @@ class BatchStep:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The robots' world velocity [m/s] and yaw rate [rad/s] during this step, from
         their wheels and the cos and sin of their headings."""
-        # vo_gym.gbm.batch_world_twist's operations, front and rear as the rows of one
+        # vo_gym.gbm_batch.batch_world_twist's operations, front and rear as the rows of one
         # array (1-d rows, and 0-d constants: numpy's cheapest operands)
         wheels = self._wheels
         sin, cos = self._steer_trig(np.ascontiguousarray(wheels[0::2]))
