@@ -45,10 +45,11 @@ def head_on_obs(spec=HOLONOMIC, gap: float = 3.0) -> dict[str, np.ndarray]:
 def straight_planner(
     shield: bool, target: str = "nearest", spec=HOLONOMIC, empty_rav: bool = False
 ) -> VOMPCPlanner:
-    """A soft VO-MPC whose solver always plans 'straight at the goal at 0.15 m/s'."""
+    """A soft VO-MPC whose solver always plans 'straight at the goal at 0.15 m/s', its
+    shield testing VO^tau (3 s) as classic VO's defaults do."""
     policy = VOMPCPlanner(
         spec, horizon=5, hard_steps=0, shield=shield, shield_target=target,
-        shield_empty_rav=empty_rav, robot_model="point",
+        shield_empty_rav=empty_rav, robot_model="point", shield_tau=None,
     )  # fmt: skip
     plan = np.tile([0.15, 0.0], (5, 1))
     policy.solvers = (FixedPlan(plan, policy.problem.n_x),)
@@ -88,6 +89,9 @@ def test_the_forecast_defaults_follow_the_robot_kinematics() -> None:
     # round 11: the GBM's first velocity keeps an escape
     assert (gbm.config.robot_model, holo.config.robot_model) == ("gbm", "point")
     assert (gbm.config.escape_check, holo.config.escape_check) == (True, False)
+    # round 12: the GBM's shield looks 2 s ahead, the plan's rows keep tau 3 s
+    assert (gbm.config.shield_tau, gbm.config.tau, holo.config.shield_tau) == (2.0, 3.0, None)
+    assert gbm._vo_fallback.tau == 2.0 and holo._vo_fallback.tau == 3.0
     assert VOMPCConfig().robot_model == "point"  # an explicit config is used as it is
     assert gbm.config.tracker.inflation_k == VOMPCConfig().tracker.inflation_k
     kept = VOMPCPlanner(HOLONOMIC, horizon=4, tracker={"forecast": "ca"})
@@ -215,8 +219,9 @@ def test_shield_keeps_a_plan_no_deeper_than_classic_vos_choice_when_rav_is_empty
     probe.act(obs)
     least_bad = probe.debug.planned_velocities[0].copy()  # classic VO's empty-RAV choice
     policy = VOMPCPlanner(
-        SPEC, horizon=5, hard_steps=0, shield=True, shield_empty_rav=True, robot_model="point"
-    )
+        SPEC, horizon=5, hard_steps=0, shield=True, shield_empty_rav=True, robot_model="point",
+        shield_tau=None,
+    )  # fmt: skip
     policy.solvers = (FixedPlan(np.tile(least_bad, (5, 1)), policy.problem.n_x),)
     policy.act(obs)
     assert policy.counters["shielded_steps"] == 0

@@ -87,7 +87,9 @@ defaults apply. :func:`default_config` applies it; a :class:`VOMPCConfig` given
 explicitly is used as it is."""
 
 
-GBM_DEFAULTS: Mapping[str, Any] = MappingProxyType({"robot_model": "gbm", "escape_check": True})
+GBM_DEFAULTS: Mapping[str, Any] = MappingProxyType(
+    {"robot_model": "gbm", "escape_check": True, "shield_tau": 2.0}
+)
 """What VO-MPC's defaults change for the GBM robot (``ControlSpec.kinematics == "gbm"``):
 
 - it plans on the GBM's own one-step reachable set, the wheel state propagated through
@@ -103,7 +105,13 @@ GBM_DEFAULTS: Mapping[str, Any] = MappingProxyType({"robot_model": "gbm", "escap
   leaves it one (``escape_check``, margin 0.1 m, horizon 2 s). Round 11
   (``issue26-round11.toml``, suite ``vo-mpc-r11``, seeds 7200-7399;
   ``docs/results/vo-mpc-r11/``): 29 won and 6 lost pooled (p < 0.001), no cell
-  significantly worse, the time on the common successes within 0.1 s of round 10's."""
+  significantly worse, the time on the common successes within 0.1 s of round 10's;
+- its shield, fallbacks and second start test against the VOs of the next 2 s instead of
+  3 s (``shield_tau`` 2.0; the plan's own VO rows keep ``tau`` 3 s). Round 12
+  (``issue26-round12.toml``, suite ``vo-mpc-r12``, seeds 7400-7599;
+  ``docs/results/vo-mpc-r12/``), a rule for saving time: no cell significantly worse,
+  16 seeds won and 14 lost pooled, 0.30 s [0.26, 0.34] faster on the 2454 common
+  successes (0.971 of the time), HighwayRamp 1.74 s and the S-curves 0.14-0.27 s."""
 
 
 def default_config(kinematics: str = "gbm") -> VOMPCConfig:
@@ -268,7 +276,8 @@ class VOMPCConfig:
             VO-MPC [s], > 0: the shield's test, its replacement, the fallbacks and the
             second start (:attr:`vo_warm_start`) use VO^shield_tau of the obstacles as
             measured now; None: :attr:`tau`. Lets the plan's own VO rows look less far
-            ahead than the safety test of the executed velocity.
+            ahead than the safety test of the executed velocity. None here; 2.0 in
+            VO-MPC's defaults for the GBM robot (:data:`GBM_DEFAULTS`, round 12).
     """
 
     horizon: int = 10
