@@ -89,7 +89,7 @@ def test_shipped_suites_load_and_hash_their_file() -> None:
     smoke = load_suite("smoke")
     assert (len(smoke.cells), len(smoke.planners), smoke.cells[0].seeds.count) == (2, 2, 3)
     robustness = load_suite("robustness")
-    assert [p.label for p in robustness.planners] == ["vo", "vo-mpc"]
+    assert [p.label for p in robustness.planners] == ["vo", "vo-mpc", "vo-tau2"]
     counts = {c.name: (c.seeds.start, c.seeds.count) for c in robustness.cells}
     assert all(v == (5000, 200) for v in counts.values())
     assert "crossing" in counts
