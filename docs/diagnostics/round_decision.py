@@ -53,19 +53,15 @@ def mcnemar(a: dict[int, Any], b: dict[int, Any]) -> tuple[int, int, float]:
     return wins, losses, mcnemar_exact(wins, losses)[0]
 
 
-def common(a: dict[int, Any], b: dict[int, Any]) -> list[int]:
-    """The seeds both ``a`` and ``b`` succeed on, in order."""
-    return [s for s in sorted(a) if a[s]["outcome"] == b[s]["outcome"] == "success"]
+def times(x: dict[int, Any], seeds: list[int]) -> list[float]:
+    """The time to goal of each of ``seeds`` in ``x`` [s], NaN where it failed."""
+    return [x[s]["time_to_goal"] if x[s]["outcome"] == "success" else math.nan for s in seeds]
 
 
 def time_difference(a: dict[int, Any], b: dict[int, Any]) -> tuple[float, float, float, int]:
     """Mean of a − b over the common successes [s], its 95% t-interval, and the count
     (:func:`vo_gym.evaluation.stats.paired_difference`; a failure's time is NaN)."""
-
-    def times(x: dict[int, Any]) -> list[float]:
-        return [x[s]["time_to_goal"] if x[s]["outcome"] == "success" else math.nan for s in a]
-
-    d = paired_difference(times(a), times(b))
+    d = paired_difference(times(a, list(a)), times(b, list(a)))
     return d.mean, d.low, d.high, d.n
 
 
@@ -80,7 +76,8 @@ def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     cells = sorted(p.name for p in args.run.iterdir() if p.is_dir())
     wins = losses = 0
-    pairs: list[tuple[float, float]] = []
+    pooled_cand: list[float] = []  # every cell's times [s], NaN where it failed
+    pooled_ref: list[float] = []
     worse: list[str] = []
     lost_lead: list[str] = []
     head = f"{'cell':24} {'vo':>6} {'ref':>6} {'cand':>6}  w/l   p"
@@ -91,7 +88,8 @@ def main() -> None:
         cand = load(args.run, cell, args.candidate)
         w, lost, p = mcnemar(cand, ref)
         wins, losses = wins + w, losses + lost
-        pairs += [(cand[s]["time_to_goal"], ref[s]["time_to_goal"]) for s in common(cand, ref)]
+        pooled_cand += times(cand, list(cand))
+        pooled_ref += times(ref, list(cand))
         if lost > w and p < 0.05:
             worse.append(cell)
         rv, cv, cr = time_difference(ref, vo), time_difference(cand, vo), time_difference(cand, ref)
@@ -106,8 +104,9 @@ def main() -> None:
     log.info(f"pooled: {wins} won, {losses} lost, p = {pooled:.4g}")
     log.info(f"rule 1, significantly worse in: {', '.join(worse) or 'no cell'}")
     if args.time:
-        d = paired_difference([a for a, _ in pairs], [b for _, b in pairs])
-        ratio = sum(a for a, _ in pairs) / sum(b for _, b in pairs)
+        d = paired_difference(pooled_cand, pooled_ref)
+        both = ~(np.isnan(pooled_cand) | np.isnan(pooled_ref))
+        ratio = np.sum(np.asarray(pooled_cand)[both]) / np.sum(np.asarray(pooled_ref)[both])
         worse_pooled = losses > wins and pooled < 0.05
         log.info(f"rule 2, significantly worse pooled: {worse_pooled}")
         faster = d.high < 0.0

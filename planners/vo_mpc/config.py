@@ -223,9 +223,10 @@ class VOMPCConfig:
         shield: never execute a first velocity inside the current uninflated VO when
             classic VO finds one outside: the first planned velocity is checked against
             the VO^tau of the obstacles as measured now (no forecast, no inflation; radius
-            + ``safety_margin``, horizon ``tau``, walls and static circles as classic VO
-            has them), and if it is inside while classic VO's RAV (same robot model) is
-            not empty, it is replaced (:attr:`shield_target`). Each such step is counted
+            + ``safety_margin``, horizon ``shield_tau``, by default ``tau``; walls and
+            static circles as classic VO has them), and if it is inside while classic
+            VO's RAV (same robot model) is not empty, it is replaced
+            (:attr:`shield_target`). Each such step is counted
             (``counters["shielded_steps"]``, ``debug.shielded``).
         shield_target: what replaces a shielded first velocity, one of
             :data:`SHIELD_TARGETS`: ``"nearest"``, the RAV velocity nearest to it;

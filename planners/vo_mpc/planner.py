@@ -367,7 +367,7 @@ class VOMPCPlanner(Planner):
         return plan[0].copy()
 
     def _vo_selection(self, obs: Observation, ideal: np.ndarray) -> VOSelection:
-        """Classic VO's step on ``obs`` (the measured obstacles, VO-MPC's tau and margin,
+        """Classic VO's step on ``obs`` (the measured obstacles, VO-MPC's shield_tau and margin,
         its robot model), computed once per :meth:`act` for the shield and the fallback."""
         if self._selection is None:
             gbm = self.config.robot_model == "gbm"
@@ -390,7 +390,7 @@ class VOMPCPlanner(Planner):
         """``plan`` (N, 2) [m/s] with its first velocity out of the current uninflated VO.
 
         The first velocity is tested against classic VO's VO^tau of the obstacles as
-        measured now (radius + ``safety_margin``, horizon ``tau``, walls and static
+        measured now (radius + ``safety_margin``, horizon ``shield_tau``, walls and static
         circles). Inside, and classic VO's RAV not empty: it becomes the free reachable
         velocity nearest to it (``shield_target="nearest"``: among classic VO's RAV
         samples and a local search of rings about it, :func:`_shield_offsets`) or
