@@ -19,7 +19,7 @@ same model. ``VecMonitor``, ``VecNormalize`` and ``EvalCallback`` work on it as 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from itertools import repeat
 from typing import Any
 
@@ -36,13 +36,32 @@ _NOT_ROWS = frozenset(("final_obs", "final_info"))
 """The batched info keys that are no copy's row (same-step autoreset's)."""
 
 
+def _row_maker(keys: tuple[str, ...]) -> Callable[..., dict[str, Any]]:
+    """A function of ``len(keys)`` values returning ``{keys[0]: v0, keys[1]: v1, ...}``
+    (a dict display compiled once per key tuple: mapped over the columns it builds the
+    rows about twice as fast as ``dict(zip(keys, row))``)."""
+    maker = _MAKERS.get(keys)
+    if maker is None:
+        if len(_MAKERS) >= _MAX_MAKERS:
+            _MAKERS.clear()
+        names = [f"v{j}" for j in range(len(keys))]
+        pairs = ", ".join(f"{key!r}: {name}" for key, name in zip(keys, names, strict=True))
+        maker = _MAKERS[keys] = eval(f"lambda {', '.join(names)}: {{{pairs}}}")
+    return maker
+
+
+_MAKERS: dict[tuple[str, ...], Callable[..., dict[str, Any]]] = {}
+""":func:`_row_maker`'s functions, by key tuple."""
+_MAX_MAKERS = 64  # (a bound, should an env's info keys keep changing)
+
+
 def _rows(infos: dict[str, Any], n: int) -> list[dict[str, Any]]:
     """The ``n`` copies' info dicts out of a batched gymnasium info (its ``_key`` masks
     say which copies hold a key), values as Python objects (``tolist``).
 
-    The keys every copy holds go in first, in the batch's order (the rows built by
-    ``dict(zip(keys, row))`` mapped in C over the columns), then the others (a step's
-    batch lists those last: outcome, collision_with).
+    The keys every copy holds go in first, in the batch's order (each row built by one
+    call of :func:`_row_maker`'s function, mapped in C over the columns), then the
+    others (a step's batch lists those last: outcome, collision_with).
     """
     keys: list[str] = []
     columns: list[list[Any]] = []
@@ -57,10 +76,12 @@ def _rows(infos: dict[str, Any], n: int) -> list[dict[str, Any]]:
             columns.append(values)
         else:
             partial.append((key, mask, values))
-    if columns:  # every column holds n values
+    if not columns:
+        out: list[dict[str, Any]] = [{} for _ in range(n)]
+    elif all(type(key) is str for key in keys):  # every column holds n values
+        out = list(map(_row_maker(tuple(keys)), *columns))
+    else:  # pragma: no cover (gymnasium's info keys are strings)
         out = list(map(dict, map(zip, repeat(keys, n), zip(*columns, strict=True))))
-    else:
-        out = [{} for _ in range(n)]
     for key, mask, values in partial:
         for i in np.flatnonzero(mask).tolist():
             out[i][key] = values[i]
