@@ -36,6 +36,7 @@ class MathCache:
         self._calls = [fn if isinstance(fn, tuple) else (fn,) for fn in fns]
         self._values: tuple[np.ndarray, ...] = ()
         self._raw = b""  # the arguments' bytes at the last call
+        self._keys = np.empty(0, dtype=np.int64)  # the same bytes, as int64 keys
         self._shape: tuple[int, ...] | None = None  # their shape
 
     def __call__(self, *xs: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -47,16 +48,18 @@ class MathCache:
         shape = xs[0].shape
         if raw == self._raw and shape == self._shape:
             return self._values  # the same bits as at the last call (one memcmp)
-        last, self._raw = self._raw, raw
+        keys = np.frombuffer(raw, np.int64)
+        last, self._raw, self._keys = self._keys, raw, keys
         size = xs[0].size
         where = None  # the entries to recompute; None: all
         if shape == self._shape:
-            # the entries whose bits changed in some argument (the bytes as int64 keys)
-            changed = np.frombuffer(raw, np.int64) != np.frombuffer(last, np.int64)
-            if len(xs) > 1:
-                changed = np.logical_or.reduce(changed.reshape(len(xs), size))
-            if np.count_nonzero(changed) != size:
-                where = changed.nonzero()[0]
+            # the entries whose bits changed in some argument
+            changed = keys != last
+            for k in range(1, len(xs)):  # (an "or" of the arguments' slices: cheaper
+                # than logical_or.reduce of so few)
+                changed[:size] |= changed[k * size : (k + 1) * size]
+            if np.count_nonzero(changed[:size]) != size:
+                where = changed[:size].nonzero()[0]
         self._shape = shape
         if where is None:
             entries = [x.reshape(-1).tolist() for x in xs]
