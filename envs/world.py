@@ -47,6 +47,8 @@ _cp_set_angular_velocity = pymunk.body.lib.cpBodySetAngularVelocity
 _cp_get_position = pymunk.body.lib.cpBodyGetPosition
 _cp_get_angle = pymunk.body.lib.cpBodyGetAngle
 
+_UNBUILT = object()  # World._setters before the first step that needs them
+
 
 class _BodySetter:
     """Sets one field (velocity or position) of every body of a space in one C call.
@@ -208,23 +210,44 @@ class World:
 
         for other in (OBSTACLE_TYPE, STATIC_TYPE, WALL_TYPE):
             self.space.on_collision(ROBOT_TYPE, other, begin=self._on_contact)
-        self._batch = self._batch_setters()
+        self._setters: tuple[_BodySetter, _BodySetter] | object | None = _UNBUILT
         self._shape = (len(self.obstacles), 2)
         self._dt, self._inv_dt = math.nan, np.array(math.nan)  # 1 / dt, set at a step
         self._cp_step = _direct_step(self.space)
 
+    @property
+    def _batch(self) -> tuple[_BodySetter, _BodySetter] | None:
+        """The velocity and position setters of all bodies at once, or None (then
+        :meth:`step` sets the bodies one by one): :meth:`_batch_setters`, made at the
+        first step that needs them (a world that :class:`WorldBatch` steps never does)."""
+        setters = self._setters
+        if setters is _UNBUILT:
+            setters = self._setters = self._batch_setters()
+        return setters  # type: ignore[return-value]
+
+    @_batch.setter
+    def _batch(self, setters: tuple[_BodySetter, _BodySetter] | None) -> None:
+        self._setters = setters
+
+    def in_body_order(self, ids: list[int]) -> bool:
+        """Whether the space's bodies, of ids ``ids`` in its own order, list the robot
+        first and the obstacles next, in order (what the batched setters assume), and
+        there are obstacles."""
+        expected = [self.robot.id] + [body.id for body in self.obstacles]
+        return bool(self.obstacles) and ids[: len(expected)] == expected
+
     def _batch_setters(self) -> tuple[_BodySetter, _BodySetter] | None:
         """The velocity and position setters of all bodies at once, or None when the
         space does not list the robot first and the obstacles next, in order (then
-        :meth:`step` sets the bodies one by one)."""
+        :meth:`step` sets the bodies one by one). The rows of the bodies past them (the
+        static body, which never moves) keep the values read here."""
         fields = pymunk.batch.BodyFields
         found = pymunk.batch.Buffer()
         flags = fields.BODY_ID | fields.POSITION | fields.VELOCITY
         pymunk.batch.get_space_bodies(self.space, flags, found)
         ids = list(memoryview(found.int_buf()).cast("P"))
-        expected = [self.robot.id] + [body.id for body in self.obstacles]
-        if not self.obstacles or ids[: len(expected)] != expected:
-            return None  # pragma: no cover (another pymunk's body order)
+        if not self.in_body_order(ids):
+            return None  # no obstacles, or (pragma: no cover) another pymunk's body order
         layout = pymunk.batch.get_body_layout(flags)
         records = np.frombuffer(found.float_buf(), dtype=np.float64)
         records = records.reshape(len(ids), layout.float_stride)
@@ -475,12 +498,16 @@ class WorldBatch:
         self._uniform = None  # found again at the next step
         self._every = None
         self._fresh.discard(i)
-        if world._batch is None or world._cp_step is None:  # no obstacles: World.step steps it
+        found = pymunk.batch.Buffer()
+        batched = bool(world.obstacles) and world._cp_step is not None
+        if batched:  # the bodies' records, and their ids (BODY_ID fills the int buffer only)
+            fields = self._FIELDS | pymunk.batch.BodyFields.BODY_ID
+            pymunk.batch.get_space_bodies(world.space, fields, found)
+            batched = world.in_body_order(list(memoryview(found.int_buf()).cast("P")))
+        if not batched:  # no obstacles (or another pymunk's body order): World.step steps it
             self._held[i] = (world, substeps, None)
             self._calls[i] = None
             return
-        found = pymunk.batch.Buffer()
-        pymunk.batch.get_space_bodies(world.space, self._FIELDS, found)
         records = np.frombuffer(found.float_buf(), dtype=np.float64).reshape(-1, self._stride)
         rows = records.shape[0]
         if rows > self._rows.shape[1]:
