@@ -49,6 +49,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from vo_gym._fast_numpy import count_nonzero
 from vo_gym.gbm_batch import math_each
 from vo_gym.interface import OBSTACLE_FIELDS, ROBOT_FIELDS, ControlSpec
 from vo_gym.validation import check_choice, check_int, check_real
@@ -322,7 +323,7 @@ class ObservationEncoder:
         np.multiply(dist, inv_pos, out=head[:, 13])
         unit = head[:, 14:16]  # (gx, gy) / dist, (0, 0) at the goal
         far = dist > near
-        if np.count_nonzero(far) == b:
+        if count_nonzero(far) == b:
             np.divide(offset, dist[:, None], out=unit)
         else:
             safe = np.where(far, dist, 1.0)

@@ -17,6 +17,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from vo_gym._fast_numpy import count_nonzero
 from vo_gym.gbm import (
     _HALF_PI,
     _SPEED_SQ_SLACK,
@@ -246,9 +247,9 @@ class BatchWheelController:
         spec = self.spec
         n = vwx.size
         if not (
-            np.count_nonzero(vwx)
-            or np.count_nonzero(vwy)
-            or (yaw_rate is not None and np.count_nonzero(yaw_rate))
+            count_nonzero(vwx)
+            or count_nonzero(vwy)
+            or (yaw_rate is not None and count_nonzero(yaw_rate))
         ):  # a zero command: every wheel's along and across speeds are ±0.0 (finite cos
             # and sin), math.hypot of which is 0.0: every wheel told to stop
             self._stop(wheels, dt)
@@ -262,7 +263,7 @@ class BatchWheelController:
         else:
             np.add(vy, yaw_rate * spec.front_offset, out=across[0])
             np.subtract(vy, yaw_rate * spec.rear_offset, out=across[1])
-        if not (np.count_nonzero(vx) or np.count_nonzero(across)):
+        if not (count_nonzero(vx) or count_nonzero(across)):
             # math.hypot(±0.0, ±0.0) is 0.0: no wheel moves, every wheel told to stop
             self._stop(wheels, dt)
             return
@@ -278,7 +279,7 @@ class BatchWheelController:
             np.maximum(peak, vmax, out=peak)
             speed *= np.divide(vmax, peak, out=peak)
         moving = speed > _ZERO  # elsewhere the wheel keeps its angle
-        if np.count_nonzero(moving) == moving.size:
+        if count_nonzero(moving) == moving.size:
             steer = np.fromiter(map(math.atan2, across_flat, along), np.float64, 2 * n)
             steer = steer.reshape(2, n)
         else:
@@ -312,7 +313,7 @@ class BatchWheelController:
         _, low, vmax = self._limits
         slowest, accel, _, _ = self._step_limits(dt)
         wheels[0::2] = _wrapped(angle + _ZERO)
-        if not np.count_nonzero(now):  # 0.0 - (±0.0) + (±0.0) is 0.0: wheels at rest
+        if not count_nonzero(now):  # 0.0 - (±0.0) + (±0.0) is 0.0: wheels at rest
             wheels[1::2] = 0.0
             return
         change = np.subtract(_ZERO, now)
@@ -328,7 +329,7 @@ class BatchWheelController:
         stop_speed, low, vmax = self._limits
         slowest, accel, least, limit = self._step_limits(dt)
         stop = np.abs(speed) <= stop_speed
-        if np.count_nonzero(stop) == stop.size:
+        if count_nonzero(stop) == stop.size:
             self._stop(wheels, dt)
             return
         # steps 2-3 (WheelController._choose_target)
@@ -336,22 +337,22 @@ class BatchWheelController:
         goal_speed = speed
         size = np.abs(error)
         wide = size >= _WIDE_0
-        if np.count_nonzero(wide):  # a flip needs a wide error (the flip | tie & reverse)
+        if count_nonzero(wide):  # a flip needs a wide error (the flip | tie & reverse)
             flip = size > _FLIP_0
             flip |= wide & (speed * now < _ZERO)
-            if np.count_nonzero(flip):
+            if count_nonzero(flip):
                 turned = np.where(error > _ZERO, error - _PI, error + _PI)
                 error = np.where(flip, turned, error)
                 goal_speed = np.where(flip, -speed, speed)
         goal_steer = angle + error
-        if np.count_nonzero(stop):
+        if count_nonzero(stop):
             goal_steer = np.where(stop, angle, goal_steer)
             goal_speed = np.where(stop, 0.0, goal_speed)
         # steps 4-5
         error = goal_steer - angle
         turn = np.minimum(np.maximum(error, least), limit)
         left = error - turn
-        if np.count_nonzero(left):  # cos(±0.0) is 1.0 and x * 1.0 is x: only misaligned
+        if count_nonzero(left):  # cos(±0.0) is 1.0 and x * 1.0 is x: only misaligned
             # wheels change (the aligned ones' cos is taken too: one call for all)
             alignment = math_each(math.cos, left)
             goal_speed = np.where(alignment > _ZERO, goal_speed * alignment, _ZERO)

@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from vo_gym._fast_numpy import count_nonzero
+
 __all__ = ["MathCache"]
 
 
@@ -58,7 +60,7 @@ class MathCache:
             for k in range(1, len(xs)):  # (an "or" of the arguments' slices: cheaper
                 # than logical_or.reduce of so few)
                 changed[:size] |= changed[k * size : (k + 1) * size]
-            if np.count_nonzero(changed[:size]) != size:
+            if count_nonzero(changed[:size]) != size:
                 where = changed[:size].nonzero()[0]
         self._shape = shape
         if where is None:

@@ -22,6 +22,7 @@ from envs.motion.scurve import SCurve
 from envs.vector.control import MathCache
 from envs.vector.stepping import _SPEED_SQ_SLACK, _TERMS, BatchStep
 from envs.world import WorldBatch
+from vo_gym._fast_numpy import count_nonzero
 from vo_gym.gbm_batch import BatchWheelController
 from vo_gym.interface import ACTION_SIZES
 
@@ -271,13 +272,13 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         mode = self.autoreset_mode
         # (a step replaces the flags' array rather than writing to it: no copy needed)
         resetting = self._autoreset_envs if mode == AutoresetMode.NEXT_STEP else None
-        if mode == AutoresetMode.DISABLED and np.count_nonzero(self._autoreset_envs):
+        if mode == AutoresetMode.DISABLED and count_nonzero(self._autoreset_envs):
             i = int(np.flatnonzero(self._autoreset_envs)[0])
             raise RuntimeError(
                 f"copy {i} has ended; with autoreset_mode 'disabled' reset it with "
                 "reset(options={'reset_mask': mask}) before stepping"
             )
-        some = resetting is not None and np.count_nonzero(resetting) > 0  # copies to reset
+        some = resetting is not None and count_nonzero(resetting) > 0  # copies to reset
         if some and resetting is not None:
             active = (~resetting).nonzero()[0]
         else:

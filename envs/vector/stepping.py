@@ -18,6 +18,7 @@ import numpy as np
 
 from envs.base import _OBS_BOUND
 from envs.episode import step_time
+from vo_gym._fast_numpy import count_nonzero
 from vo_gym.gbm import SPEED_RTOL
 from vo_gym.gbm_batch import math_each
 
@@ -78,7 +79,7 @@ class BatchStep:
             raise ValueError(f"actions must have shape ({n}, {self._n_act}), got {raw.shape}")
         a = raw.astype(np.float64)  # exact: every float32 is a float64
         finite = np.isfinite(a)
-        if np.count_nonzero(finite) != finite.size:  # (count_nonzero: the cheapest test)
+        if count_nonzero(finite) != finite.size:  # (count_nonzero: the cheapest test)
             bad = ~finite[active].all(axis=1)
             if bad.any():
                 i = int(active[np.flatnonzero(bad)[0]])
@@ -132,7 +133,7 @@ class BatchStep:
         # --- route (VoGymEnv._update_route)
         final = self._final
         switched = None
-        if np.count_nonzero(final) != n:
+        if count_nonzero(final) != n:
             final = final.copy()  # before the waypoints advance
             switched = np.zeros(n, dtype=bool)
             for i in (~final & active).nonzero()[0].tolist():
@@ -151,7 +152,7 @@ class BatchStep:
         self._prev_distance = distance
         last = self._last_cmd
         change_x, change_y = vx - last[0], vy - last[1]
-        if np.count_nonzero(change_x) or np.count_nonzero(change_y):
+        if count_nonzero(change_x) or count_nonzero(change_y):
             smoothness[...] = math_each(math.hypot, change_x, change_y)
         else:  # math.hypot(±0.0, ±0.0) is 0.0
             smoothness[...] = 0.0
@@ -242,11 +243,11 @@ class BatchStep:
         array of rows vx, vy: :func:`vo_gym.interface.unit_to_velocity` of rows 0 and 1."""
         ms = self._max_speed_0  # (0-d)
         command = a[0:2] * ms
-        if not np.count_nonzero(a[0:2]):  # every command 0.0 (math.hypot(±0.0, ±0.0) = 0.0 <= ms)
+        if not count_nonzero(a[0:2]):  # every command 0.0 (math.hypot(±0.0, ±0.0) = 0.0 <= ms)
             return command
         speed = math_each(math.hypot, command[0], command[1])
         over = speed > ms
-        if np.count_nonzero(over):  # scaled back to ms: (v * ms) / speed, as unit_to_velocity
+        if count_nonzero(over):  # scaled back to ms: (v * ms) / speed, as unit_to_velocity
             np.divide(command * ms, speed, out=command, where=over)
         return command
 
@@ -312,8 +313,8 @@ class BatchStep:
         if facts is None:
             n = self.num_envs
             facts = self._uniform = (
-                np.count_nonzero(self._kind == 1) == n,
-                np.count_nonzero(self._fast) == n,
+                count_nonzero(self._kind == 1) == n,
+                count_nonzero(self._fast) == n,
             )
         return facts
 
@@ -336,13 +337,13 @@ class BatchStep:
             return pos, vel
         self._constant_velocities = False
         cv = kind == 1
-        if np.count_nonzero(cv):
+        if count_nonzero(cv):
             p = self._drift2 * t[:, None, None]
             p += self._start2
             pos[cv] = p[cv]
             vel[cv] = self._drift2[cv]
         sc = kind == 2
-        if np.count_nonzero(sc):
+        if count_nonzero(sc):
             tt = t[:, None, None]
             state = self._drift4 * tt
             state += self._start4
@@ -354,7 +355,7 @@ class BatchStep:
             pos[sc] = state[sc, :, :2]
             vel[sc] = state[sc, :, 2:]
         others = kind == 0
-        if np.count_nonzero(others):
+        if count_nonzero(others):
             for i in np.intersect1d(np.flatnonzero(others), idx).tolist():
                 h = int(self._h[i])
                 if h:
