@@ -28,6 +28,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from envs.vector import VECTOR_IDS, make_vector_env
+from vo_gym._fast_numpy import count_nonzero
 from vo_gym.encoding import ObservationEncoder
 
 __all__ = ["NativeVecEnv"]
@@ -55,13 +56,16 @@ _MAKERS: dict[tuple[str, ...], Callable[..., dict[str, Any]]] = {}
 _MAX_MAKERS = 64  # (a bound, should an env's info keys keep changing)
 
 
-def _rows(infos: dict[str, Any], n: int) -> list[dict[str, Any]]:
+def _rows(
+    infos: dict[str, Any], n: int, last: tuple[str, list[Any]] | None = None
+) -> list[dict[str, Any]]:
     """The ``n`` copies' info dicts out of a batched gymnasium info (its ``_key`` masks
     say which copies hold a key), values as Python objects (``tolist``).
 
     The keys every copy holds go in first, in the batch's order (each row built by one
     call of :func:`_row_maker`'s function, mapped in C over the columns), then the
-    others (a step's batch lists those last: outcome, collision_with).
+    others (a step's batch lists those last: outcome, collision_with), then ``last``
+    (a key and its n values), if given.
     """
     keys: list[str] = []
     columns: list[list[Any]] = []
@@ -71,11 +75,15 @@ def _rows(infos: dict[str, Any], n: int) -> list[dict[str, Any]]:
             continue
         mask = infos["_" + key]
         values = _rows(value, n) if isinstance(value, dict) else value.tolist()
-        if np.count_nonzero(mask) == n:  # (cheaper than mask.all())
+        if count_nonzero(mask) == n:  # (cheaper than mask.all())
             keys.append(key)
             columns.append(values)
         else:
             partial.append((key, mask, values))
+    if last is not None and not partial:  # one more column, the last
+        keys.append(last[0])
+        columns.append(last[1])
+        last = None
     if not columns:
         out: list[dict[str, Any]] = [{} for _ in range(n)]
     elif all(type(key) is str for key in keys):  # every column holds n values
@@ -85,6 +93,10 @@ def _rows(infos: dict[str, Any], n: int) -> list[dict[str, Any]]:
     for key, mask, values in partial:
         for i in np.flatnonzero(mask).tolist():
             out[i][key] = values[i]
+    if last is not None:
+        key, values = last
+        for row, value in zip(out, values, strict=True):
+            row[key] = value
     return out
 
 
@@ -156,9 +168,12 @@ class NativeVecEnv(VecEnv):
         obs, rewards, terminated, truncated, infos = self.venv.step(self._actions)
         n = self.num_envs
         dones = terminated | truncated
-        out = _rows(infos, n)
-        ended = np.flatnonzero(dones).tolist()
-        if ended:
+        ended = dones.nonzero()[0].tolist()
+        cut = (truncated & ~terminated).tolist()
+        if not ended:  # every row gets its flag last, with the others
+            out = _rows(infos, n, ("TimeLimit.truncated", cut))
+        else:
+            out = _rows(infos, n)
             final = _rows(infos["final_info"], n)
             stacked = {key: np.stack([infos["final_obs"][i][key] for i in ended]) for key in obs}
             final_obs = self.encoder.encode_batch(stacked)
@@ -166,9 +181,8 @@ class NativeVecEnv(VecEnv):
                 self.reset_infos[i] = out[i]  # the reset's info
                 out[i] = final[i]
                 out[i]["terminal_observation"] = final_obs[j]
-        cut = (truncated & ~terminated).tolist()
-        for row, flag in zip(out, cut, strict=True):
-            row["TimeLimit.truncated"] = flag
+            for row, flag in zip(out, cut, strict=True):
+                row["TimeLimit.truncated"] = flag
         return self.encoder.encode_batch(obs), rewards.astype(np.float32), dones, out
 
     def close(self) -> None:
