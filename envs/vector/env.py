@@ -180,6 +180,8 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._started = False
         self._all_active = np.ones(n, dtype=bool)  # the step's mask when no copy resets
         self._all_active.flags.writeable = False
+        self._no_contacts = np.zeros(n, dtype=bool)  # a step's collided when none touched
+        self._no_contacts.flags.writeable = False
         # the reward terms' rows (envs.vector.stepping._TERMS), rewritten every step but
         # row 3, the time term: dt [s]
         self._terms = np.zeros((len(_TERMS), n))

@@ -158,12 +158,18 @@ class BatchStep:
             smoothness[...] = 0.0
         last[0] = vx
         last[1] = vy
-        collided = np.zeros(n, dtype=bool)
-        for i, _ in contacts:
-            collided[i] = True
         if not every:
             reached &= active
-        success = reached & ~collided
+        if contacts:
+            collided = np.zeros(n, dtype=bool)
+            for i, _ in contacts:
+                collided[i] = True
+            success = reached & ~collided
+            done = collided | reached
+        else:  # (the common step: no copy touched anything)
+            collided = self._no_contacts  # read-only, all False
+            success = reached.copy()  # (handed out in the info)
+            done = reached
         goal[...] = success
         collision[...] = collided
         # the single env's sum: ((((0.0 + w0 t0) + w1 t1) + w2 t2) + w3 t3) + w4 t4, which
@@ -172,7 +178,6 @@ class BatchStep:
         # any, changes nothing)
         weighted = self._weights * terms
         reward = np.add.reduce(weighted, axis=0, initial=0.0)
-        done = collided | reached
         if every:
             rewards[...] = reward
             terminated[...] = done
