@@ -341,7 +341,10 @@ class BatchWheelController:
             flip = size > _FLIP_0
             flip |= wide & (speed * now < _ZERO)
             if count_nonzero(flip):
-                turned = np.where(error > _ZERO, error - _PI, error + _PI)
+                # error - pi where error > 0, else error + pi (x - (-pi) is x + pi, bit
+                # for bit); they part at error = +0.0 only, which no flip has (|error|
+                # is at least _WIDE there)
+                turned = error - np.copysign(_PI, error)
                 error = np.where(flip, turned, error)
                 goal_speed = np.where(flip, -speed, speed)
         goal_steer = angle + error
