@@ -50,7 +50,6 @@ import numpy as np
 from gymnasium import spaces
 
 from vo_gym._fast_numpy import count_nonzero
-from vo_gym.gbm_batch import math_each
 from vo_gym.interface import OBSTACLE_FIELDS, ROBOT_FIELDS, ControlSpec
 from vo_gym.validation import check_choice, check_int, check_real
 
@@ -311,8 +310,7 @@ class ObservationEncoder:
         out = np.empty((b, self.size), dtype=np.float64)
         head = out[:, :ROBOT_FEATURES]
         offset = np.subtract(goal, robot[:, 0:2])  # the rows' (gx, gy)
-        gx, gy = offset.T
-        dist = math_each(math.hypot, gx, gy)
+        dist = np.fromiter(map(math.hypot, *offset.T.tolist()), np.float64, b)
         np.multiply(robot[:, 2:4], inv_speed, out=head[:, 0:2])  # vx, vy
         angles = robot[:, _ANGLES].reshape(-1).tolist()  # heading, steer front, steer rear
         head[:, _SINES] = np.fromiter(map(math.sin, angles), np.float64, 3 * b).reshape(b, 3)
@@ -327,8 +325,8 @@ class ObservationEncoder:
             np.divide(offset, dist[:, None], out=unit)
         else:
             safe = np.where(far, dist, 1.0)
-            unit[:, 0] = np.where(far, gx / safe, 0.0)
-            unit[:, 1] = np.where(far, gy / safe, 0.0)
+            unit[:, 0] = np.where(far, offset[:, 0] / safe, 0.0)
+            unit[:, 1] = np.where(far, offset[:, 1] / safe, 0.0)
         # --- obstacles: every slot's features (encode's operations), empty ones zeroed
         rows = table.reshape(b, k, _N_OBS_FIELDS)
         empty = mask == 0
