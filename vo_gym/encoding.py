@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from itertools import chain
 from typing import Any
 
 import gymnasium as gym
@@ -77,8 +78,7 @@ OBSTACLE_FEATURES = 7
 
 _N_OBS_FIELDS = len(OBSTACLE_FIELDS)
 _ANGLES = np.array([ROBOT_FIELDS.index(f) for f in ("heading", "steer_front", "steer_rear")])
-_SINES = np.array((2, 5, 7))  # the encoding's columns of their sines
-_COSINES = np.array((3, 6, 8))  # and of their cosines
+_TRIG = np.array((2, 5, 7, 3, 6, 8))  # the encoding's columns of their sines, then cosines
 
 
 def encoded_size(max_obstacles: int) -> int:
@@ -312,9 +312,11 @@ class ObservationEncoder:
         offset = np.subtract(goal, robot[:, 0:2])  # the rows' (gx, gy)
         dist = np.fromiter(map(math.hypot, *offset.T.tolist()), np.float64, b)
         np.multiply(robot[:, 2:4], inv_speed, out=head[:, 0:2])  # vx, vy
-        angles = robot[:, _ANGLES].reshape(-1).tolist()  # heading, steer front, steer rear
-        head[:, _SINES] = np.fromiter(map(math.sin, angles), np.float64, 3 * b).reshape(b, 3)
-        head[:, _COSINES] = np.fromiter(map(math.cos, angles), np.float64, 3 * b).reshape(b, 3)
+        # the rows' headings, then their front, then their rear steering angles; their
+        # sines, then their cosines, in one array placed by one assignment
+        angles = robot[:, _ANGLES].T.reshape(-1).tolist()
+        trig = np.fromiter(chain(map(math.sin, angles), map(math.cos, angles)), np.float64, 6 * b)
+        head[:, _TRIG] = trig.reshape(6, b).T
         np.multiply(robot[:, 5], inv_yaw, out=head[:, 4])  # yaw rate
         np.multiply(robot[:, 8:10], inv_wheel, out=head[:, 9:11])  # wheel speeds
         np.multiply(offset, inv_pos, out=head[:, 11:13])
