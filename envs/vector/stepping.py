@@ -48,6 +48,9 @@ def _operand(x: float, dtype: type = np.float64) -> np.ndarray:
 
 
 _ONE, _MINUS_ONE = _operand(1.0), _operand(-1.0)
+_WALL_ROWS = np.array((0, 0, 1, 1))  # BatchStep._clearance: the pose rows x, x, y, y
+_WALL_SIGNS = np.array(((1.0,), (-1.0,), (1.0,), (-1.0,)))  # and the gaps' signs
+_WALL_SIGNS.flags.writeable = False
 _HIGH_0, _LOW_0 = _operand(_HIGH), _operand(_LOW)  # the bounds, float64 (float32 numbers)
 _F32_HIGH_0, _F32_LOW_0 = _operand(_F32_HIGH, np.float32), _operand(_F32_LOW, np.float32)
 
@@ -477,10 +480,14 @@ class BatchStep:
     def _clearance(self) -> np.ndarray:
         """envs.sensing.clearance of every copy [m] (the same floats)."""
         x, y = self._x, self._y
-        x0, x1, y0, y1 = self._walls
         radius = self._radius_0  # (0-d)
-        # min() of the four wall gaps keeps the first least; with no NaN, the same value
-        best = np.minimum(np.minimum(x - x0, x1 - x), np.minimum(y - y0, y1 - y)) - radius
+        # the four wall gaps x - x0, x1 - x, y - y0, y1 - y as the rows of (x, x, y, y) -
+        # (x0, x1, y0, y1), the second and fourth negated: x1 - x is -(x - x1) (rounding
+        # is symmetric) but for the sign of a zero gap, which subtracting the radius
+        # (> 0) drops. min() of them keeps the first least; with no NaN, the same value
+        gaps = np.subtract(self._pose[_WALL_ROWS], self._walls)
+        gaps *= _WALL_SIGNS
+        best = np.minimum.reduce(gaps, axis=0) - radius
         if self._cap:
             # the (cap, N) rows of every copy's obstacles, so that the least is a
             # reduction over rows (numpy reduces the inner axis of (N, cap) slowly)
@@ -488,11 +495,10 @@ class BatchStep:
             if rows.shape[1] != self._cap:
                 rows = self._clearance_rows = np.empty((2, self._cap, self.num_envs))
             along = self._pos.transpose(2, 1, 0)  # (2, cap, N): x, y
-            dx = np.subtract(along[0], x, out=rows[0])
-            dy = np.subtract(along[1], y, out=rows[1])
-            dx *= dx
-            dy *= dy
-            dx += dy
+            np.subtract(along, self._pose[0:2, None, :], out=rows)  # dx, dy
+            rows *= rows
+            dx = rows[0]
+            dx += rows[1]
             d = np.sqrt(dx, out=dx)
             d -= self._radii.T
             d += self._padding.T  # +inf on the rows past a copy's obstacles, else +0.0
