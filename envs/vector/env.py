@@ -268,6 +268,14 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self, actions: np.ndarray
     ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """Step every copy by one control period ``dt`` (see the module docstring)."""
+        return self._step(actions, copy_obs=True)
+
+    def _step(
+        self, actions: np.ndarray, copy_obs: bool
+    ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """:meth:`step`; with ``copy_obs`` False the observation handed back is the
+        batch's own arrays (valid until the next step or reset; do not write to them),
+        not a copy (:class:`vo_gym.rl.native.NativeVecEnv` encodes them at once)."""
         if not self._started:
             raise RuntimeError("call reset() before step()")
         n = self.num_envs
@@ -295,10 +303,13 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         if some and resetting is not None:
             for i in resetting.nonzero()[0].tolist():
                 self._add_info(infos, self._reset_copy(i, None, None), i)
-        obs = self._observation()
+        done = terminated | truncated
+        obs = self._observation() if copy_obs else self._obs
         if mode == AutoresetMode.SAME_STEP:
-            ended = (terminated | truncated).nonzero()[0]
+            ended = done.nonzero()[0]
             if ended.size:
+                if not copy_obs:  # the final observations: copies, made before the resets
+                    obs = self._observation()
                 final_obs = np.full(n, None, dtype=object)
                 for i in ended.tolist():
                     final_obs[i] = {key: value[i] for key, value in obs.items()}
@@ -312,10 +323,10 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
                 infos["_final_obs"] = _mask(ended, n)
                 infos["final_info"] = final_info
                 infos["_final_info"] = infos["_final_obs"].copy()
-                obs = self._observation()
+                obs = self._observation() if copy_obs else self._obs
         self._terminations = terminated  # the step's own arrays, handed out (never read here)
         self._truncations = truncated
-        self._autoreset_envs = terminated | truncated
+        self._autoreset_envs = done
         return obs, rewards, terminated, truncated, infos
 
     def world_state(self, i: int) -> dict[str, Any]:

@@ -165,7 +165,8 @@ class NativeVecEnv(VecEnv):
     def step_wait(self) -> VecEnvStepReturn:
         """Step every copy; an ended copy is reset and its last observation is in
         ``info["terminal_observation"]`` (DummyVecEnv.step_wait)."""
-        obs, rewards, terminated, truncated, infos = self.venv.step(self._actions)
+        # (the batch's own observation arrays, not copies: encoded at once)
+        obs, rewards, terminated, truncated, infos = self.venv._step(self._actions, copy_obs=False)
         n = self.num_envs
         dones = terminated | truncated
         ended = dones.nonzero()[0].tolist()
