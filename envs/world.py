@@ -21,6 +21,11 @@ import numpy as np
 import pymunk
 import pymunk.batch
 
+try:  # pymunk's cffi module: its ffi and lib, which the batched paths call directly
+    from pymunk import _chipmunk
+except ImportError:  # pragma: no cover (another pymunk)
+    _chipmunk = None
+
 __all__ = ["MAX_SUBSTEPS", "World", "WorldBatch", "substeps_for", "wall_substeps"]
 
 ROBOT_TYPE = 1
@@ -70,8 +75,7 @@ class _BodySetter:
         buffer = pymunk.batch.Buffer()
         buffer.set_float_buf(rows.reshape(-1))
         try:
-            from pymunk._chipmunk import ffi, lib
-
+            ffi, lib = _chipmunk.ffi, _chipmunk.lib  # (imported once: not at every reset)
             data = ffi.new("pmBatchedData *")
             data.fields = field.value
             data.floatArray = buffer._float_arr
@@ -103,8 +107,7 @@ def _direct_step(space: pymunk.Space) -> Callable[[object, float], None] | None:
     internals :meth:`World._advance` reads around it; None otherwise (then the world
     steps through ``Space.step``)."""
     try:
-        from pymunk._chipmunk import lib
-
+        lib = _chipmunk.lib
         internals = (space._space, space._bodies_to_check, space._locked)
     except (ImportError, AttributeError):  # pragma: no cover (another pymunk)
         return None
@@ -388,8 +391,7 @@ def _float_records(n: int) -> tuple[Any, np.ndarray | None]:
     and a numpy view of their read indices (``num``), or (None, None) for a pymunk
     without those internals (then every copy steps on its own)."""
     try:
-        from pymunk._chipmunk import ffi
-
+        ffi = _chipmunk.ffi
         records = ffi.new("pmFloatArray[]", n)
         size, at = ffi.sizeof("pmFloatArray"), ffi.offsetof("pmFloatArray", "num")
         if ffi.sizeof("int") != 4 or size % 4 or at % 4:  # pragma: no cover (another ABI)
@@ -528,8 +530,7 @@ class WorldBatch:
         each_body, handle, iterator, data = setter._call
         call = (setter._array, each_body, handle, iterator, data, world._cp_step, world.space)
         if self._records is not None:  # the direct path's record: the same rows
-            from pymunk._chipmunk import ffi
-
+            ffi = _chipmunk.ffi
             record = self._records[i]
             record.arr, record.max, record.num = setter._array.arr, setter._array.max, 0
             own = ffi.new("pmBatchedData *")
