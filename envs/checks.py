@@ -181,7 +181,7 @@ def check_layout(layout: Layout, bound: float) -> None:
             f"layout radii must have shape ({layout.n_obstacles},) (one per obstacle), "
             f"got {radii.shape}"
         )
-    if radii.size and not np.all((radii > 0.0) & np.isfinite(radii)):
+    if radii.size and not ((radii > 0.0) & np.isfinite(radii)).all():
         raise ValueError(f"obstacle radii must be in (0, inf), got {radii.tolist()}")
     statics = check_finite_array("layout.static_circles", layout.static_circles)
     statics = statics.reshape(-1, 3) if statics.size == 0 else statics
@@ -189,11 +189,11 @@ def check_layout(layout: Layout, bound: float) -> None:
         raise ValueError(
             f"layout.static_circles must have shape (S, 3) (x, y, radius), got {statics.shape}"
         )
-    if not np.all(statics[:, 2] > 0.0):
+    if not (statics[:, 2] > 0.0).all():
         raise ValueError(
             f"layout.static_circles radii must be in (0, inf), got {statics[:, 2].tolist()}"
         )
-    if np.any(np.abs(statics[:, :2]) > bound):
+    if (np.abs(statics[:, :2]) > bound).any():
         raise ValueError(f"layout.static_circles must lie within ±{bound:g} m")
     layout.static_circles = statics
     if layout.waypoints is not None:
@@ -202,14 +202,14 @@ def check_layout(layout: Layout, bound: float) -> None:
             raise ValueError(
                 f"layout.waypoints must have shape (W, 2) with W >= 1, got {wps.shape}"
             )
-        if np.any(np.abs(wps) > bound):
+        if (np.abs(wps) > bound).any():
             raise ValueError(f"layout.waypoints must lie within ±{bound:g} m")
 
 
 def _check_point(name: str, value: Any, bound: float) -> np.ndarray:
     """A finite (2,) point within ±``bound`` [m], or ``ValueError`` naming it."""
     point = check_finite_array(name, value, (2,))
-    if np.any(np.abs(point) > bound):
+    if (np.abs(point) > bound).any():
         raise ValueError(f"{name} must lie within ±{bound:g} m, got {point.tolist()}")
     return point
 
@@ -223,6 +223,6 @@ def _check_bounds(bounds: Any, bound: float) -> tuple[tuple[float, float], tuple
     (x0, y0), (x1, y1) = arr.tolist()
     if not (x0 < x1 and y0 < y1):
         raise ValueError(f"layout.bounds must have xmin < xmax and ymin < ymax, got {bounds}")
-    if np.any(np.abs(arr) > bound):
+    if (np.abs(arr) > bound).any():
         raise ValueError(f"layout.bounds must lie within ±{bound:g} m, got {bounds}")
     return (x0, y0), (x1, y1)

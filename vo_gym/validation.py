@@ -125,7 +125,7 @@ def check_finite_array(
             dims = ["*" if s is None else str(s) for s in shape]
             want = "(" + ", ".join(dims) + ("," if len(dims) == 1 else "") + ")"
             raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():  # (the method: without np.all's wrapper)
         raise ValueError(f"{name} must be finite, got non-finite values (NaN or inf)")
     return arr
 
