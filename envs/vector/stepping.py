@@ -26,6 +26,7 @@ __all__ = ["BatchStep"]
 
 _TERMS = ("progress", "goal", "collision", "time", "smoothness")
 """The reward terms, in the order the single env sums them (the keys of ``info["rewards"]``)."""
+_TERM_KEYS = tuple((name, f"_{name}") for name in _TERMS)  # and their masks' keys
 _F32_HIGH = np.float32(_OBS_BOUND)
 _HIGH = float(_F32_HIGH)  # the bound as a float64, a float32 number
 Twist = tuple[np.ndarray, np.ndarray, np.ndarray]
@@ -154,13 +155,22 @@ class BatchStep:
             progress[switched] = 0.0
         self._prev_distance = distance
         last = self._last_cmd
-        change_x, change_y = vx - last[0], vy - last[1]
-        if count_nonzero(change_x) or count_nonzero(change_y):
-            smoothness[...] = math_each(math.hypot, change_x, change_y)
+        rows = type(command) is np.ndarray
+        if rows:  # the command's (2, N) rows vx, vy: both at once
+            change = command - last
+            moved = count_nonzero(change)
+        else:
+            change = (vx - last[0], vy - last[1])
+            moved = count_nonzero(change[0]) or count_nonzero(change[1])
+        if moved:
+            smoothness[...] = math_each(math.hypot, change[0], change[1])
         else:  # math.hypot(±0.0, ±0.0) is 0.0
             smoothness[...] = 0.0
-        last[0] = vx
-        last[1] = vy
+        if rows:
+            last[...] = command
+        else:
+            last[0] = vx
+            last[1] = vy
         if not every:
             reached &= active
         if contacts:
@@ -200,9 +210,9 @@ class BatchStep:
         masks[...] = active
         values = terms.copy()
         rewards_info: dict[str, Any] = {}
-        for k, name in enumerate(_TERMS):
+        for k, (name, mask_name) in enumerate(_TERM_KEYS):
             rewards_info[name] = values[k]
-            rewards_info[f"_{name}"] = masks[k]
+            rewards_info[mask_name] = masks[k]
         k = len(_TERMS)
         infos["rewards"], infos["_rewards"] = rewards_info, masks[k]
         infos["is_success"], infos["_is_success"] = success, masks[k + 1]
@@ -230,10 +240,11 @@ class BatchStep:
 
     def _drive(
         self, a: np.ndarray, cos_h: np.ndarray, sin_h: np.ndarray, dt: float
-    ) -> tuple[np.ndarray, np.ndarray] | None:
+    ) -> tuple[np.ndarray, np.ndarray] | np.ndarray | None:
         """Drive the wheel controller with the clipped actions ``a`` (A, N) for ``dt`` [s]
-        (VoGymEnv._apply_action); return the world velocity command (vx, vy) [m/s], or
-        None in ``wheels`` mode (the command is then the wheels' own velocity)."""
+        (VoGymEnv._apply_action); return the world velocity command (vx, vy) [m/s] (here
+        the rows of one (2, N) array), or None in ``wheels`` mode (the command is then
+        the wheels' own velocity)."""
         wheels = self._wheels
         if self._mode == "wheels":
             half_pi = 0.5 * math.pi
@@ -244,7 +255,7 @@ class BatchStep:
         command = self._velocity_command(a)
         yaw = a[2] * self._max_yaw_rate if self._mode == "twist" else None  # None: 0.0
         self._controller.step_world(cos_h, sin_h, wheels, command, yaw, dt)
-        return command[0], command[1]
+        return command
 
     def _velocity_command(self, a: np.ndarray) -> np.ndarray:
         """The world velocity command [m/s] of the clipped actions ``a`` (A, N), a (2, N)
