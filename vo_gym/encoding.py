@@ -333,10 +333,11 @@ class ObservationEncoder:
         rows = table.reshape(b, k, _N_OBS_FIELDS)
         empty = mask == 0
         feats = np.empty((b, k, OBSTACLE_FEATURES))
-        rel = feats[:, :, 0:4]
-        np.subtract(rows[:, :, 0:4], robot[:, None, 0:4], out=rel)
+        # position and velocity relative to the robot's, in a contiguous array of their
+        # own (faster than within feats), scaled into feats
+        rel = np.subtract(rows[:, :, 0:4], robot[:, None, 0:4])
         centre = np.hypot(rel[:, :, 0], rel[:, :, 1])
-        rel *= self._rel_scale
+        np.multiply(rel, self._rel_scale, out=feats[:, :, 0:4])
         radius = rows[:, :, 4]
         np.multiply(radius, inv_radius, out=feats[:, :, 4])
         surface = feats[:, :, 5]
