@@ -20,7 +20,6 @@ same model. ``VecMonitor``, ``VecNormalize`` and ``EvalCallback`` work on it as 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from itertools import repeat
 from typing import Any
 
 import gymnasium as gym
@@ -45,9 +44,16 @@ def _row_maker(keys: tuple[str, ...]) -> Callable[..., dict[str, Any]]:
     if maker is None:
         if len(_MAKERS) >= _MAX_MAKERS:
             _MAKERS.clear()
-        names = [f"v{j}" for j in range(len(keys))]
-        pairs = ", ".join(f"{key!r}: {name}" for key, name in zip(keys, names, strict=True))
-        maker = _MAKERS[keys] = eval(f"lambda {', '.join(names)}: {{{pairs}}}")
+        if all(type(key) is str for key in keys):
+            names = [f"v{j}" for j in range(len(keys))]
+            pairs = ", ".join(f"{key!r}: {name}" for key, name in zip(keys, names, strict=True))
+            maker = eval(f"lambda {', '.join(names)}: {{{pairs}}}")
+        else:  # pragma: no cover (gymnasium's info keys are strings)
+
+            def maker(*values: Any) -> dict[Any, Any]:
+                return dict(zip(keys, values, strict=True))
+
+        _MAKERS[keys] = maker
     return maker
 
 
@@ -84,12 +90,10 @@ def _rows(
         keys.append(last[0])
         columns.append(last[1])
         last = None
-    if not columns:
-        out: list[dict[str, Any]] = [{} for _ in range(n)]
-    elif all(type(key) is str for key in keys):  # every column holds n values
+    if columns:  # every column holds n values
         out = list(map(_row_maker(tuple(keys)), *columns))
-    else:  # pragma: no cover (gymnasium's info keys are strings)
-        out = list(map(dict, map(zip, repeat(keys, n), zip(*columns, strict=True))))
+    else:
+        out = [{} for _ in range(n)]
     for key, mask, values in partial:
         for i in np.flatnonzero(mask).tolist():
             out[i][key] = values[i]
