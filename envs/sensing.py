@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import math
 import operator
-from collections.abc import Callable
-from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -34,63 +32,6 @@ _FLOAT_LOOP_MAX = 24
 def _whole(buffer: np.ndarray) -> tuple[np.ndarray]:
     """The one view of a buffer that holds a single key's values: the buffer itself."""
     return (buffer,)
-
-
-class _Layout(NamedTuple):
-    """How :meth:`Sensor._pack_templates` lays an observation out in one buffer per
-    dtype: the groups (the keys of each buffer, in order, and the function cutting a
-    buffer into their views), the float32 buffer first; the keys; the function putting
-    the views, grouped by dtype, in the key order; and where the goal ends in the float32
-    buffer."""
-
-    groups: tuple[tuple[tuple[str, ...], Callable[[np.ndarray], tuple[np.ndarray, ...]]], ...]
-    keys: tuple[str, ...]
-    in_key_order: Callable[[tuple[np.ndarray, ...]], Any]
-    goal_end: int
-
-
-_LAYOUTS: dict[tuple[tuple[str, str, int], ...], _Layout] = {}
-""":func:`_buffer_layout`'s layouts, by the keys, dtypes and sizes of an observation."""
-_MAX_LAYOUTS = 64  # (a bound: a layout per config's slot counts)
-
-
-def _buffer_layout(packed: dict[str, np.ndarray]) -> _Layout:
-    """The buffer layout of observations with ``packed``'s keys, dtypes and sizes (in
-    :func:`~vo_gym.interface.pack_observation`'s key order within each buffer), made once
-    per such signature.
-
-    Raises:
-        RuntimeError: the float32 keys do not start robot, goal, obstacles.
-    """
-    signature = tuple((key, value.dtype.str, value.size) for key, value in packed.items())
-    layout = _LAYOUTS.get(signature)
-    if layout is not None:
-        return layout
-    dtypes = list(dict.fromkeys(v.dtype for v in packed.values()))
-    groups = []
-    for dt in dtypes:
-        keys = tuple(key for key, value in packed.items() if value.dtype == dt)
-        ends = np.cumsum([packed[key].size for key in keys]).tolist()
-        parts = [slice(start, end) for start, end in zip([0, *ends], ends, strict=False)]
-        views = operator.itemgetter(*parts) if len(parts) > 1 else _whole
-        groups.append((keys, views))
-    # robot, goal and obstacles lead the float32 buffer, in that order: the work buffer
-    floats = dtypes.index(np.dtype(np.float32))
-    groups.insert(0, groups.pop(floats))
-    if groups[0][0][:3] != ("robot", "goal", "obstacles"):  # pragma: no cover
-        raise RuntimeError("pack_observation's float32 keys must start robot, goal, obstacles")
-    # the views come grouped by dtype; this puts them in the key order
-    by_dtype = [key for keys, _ in groups for key in keys]
-    layout = _Layout(
-        groups=tuple(groups),
-        keys=tuple(packed),
-        in_key_order=operator.itemgetter(*[by_dtype.index(key) for key in packed]),
-        goal_end=packed["robot"].size + packed["goal"].size,
-    )
-    if len(_LAYOUTS) >= _MAX_LAYOUTS:
-        _LAYOUTS.clear()
-    _LAYOUTS[signature] = layout
-    return layout
 
 
 def robot_row(state: GBMState, velocity: tuple[float, float], yaw_rate: float) -> tuple[float, ...]:
@@ -253,14 +194,26 @@ class Sensor:
         per key, in ``packed``'s key order."""
         h = self._radii.size
         packed["obstacles"].reshape(self.slots, len(OBSTACLE_FIELDS))[:h, 4] = self._radii
-        layout = _buffer_layout(packed)
-        self._groups = [
-            (np.concatenate([packed[key] for key in keys]), views) for keys, views in layout.groups
-        ]
-        self._keys = layout.keys
-        self._in_key_order = layout.in_key_order
-        work = self._groups[0][0]
-        goal_end = layout.goal_end
+        dtypes = list(dict.fromkeys(v.dtype for v in packed.values()))
+        groups = []
+        for dt in dtypes:
+            keys = tuple(key for key, value in packed.items() if value.dtype == dt)
+            ends = np.cumsum([packed[key].size for key in keys]).tolist()
+            parts = [slice(start, end) for start, end in zip([0, *ends], ends, strict=False)]
+            views = operator.itemgetter(*parts) if len(parts) > 1 else _whole
+            groups.append((np.concatenate([packed[key] for key in keys]), keys, views))
+        # robot, goal and obstacles lead the float32 buffer, in that order: the work buffer
+        floats = dtypes.index(np.dtype(np.float32))
+        groups.insert(0, groups.pop(floats))
+        self._groups = [(buffer, views) for buffer, _, views in groups]
+        self._keys = tuple(packed)
+        # the views come grouped by dtype; this puts them in the key order
+        by_dtype = [key for _, keys, _ in groups for key in keys]
+        self._in_key_order = operator.itemgetter(*[by_dtype.index(key) for key in packed])
+        work = groups[0][0]
+        if groups[0][1][:3] != ("robot", "goal", "obstacles"):  # pragma: no cover
+            raise RuntimeError("pack_observation's float32 keys must start robot, goal, obstacles")
+        goal_end = packed["robot"].size + packed["goal"].size
         self._head = work[:goal_end]
         self._moving = work[: goal_end + packed["obstacles"].size]
         table = work[goal_end : goal_end + h * len(OBSTACLE_FIELDS)].reshape(
