@@ -52,7 +52,7 @@ _cp_set_angular_velocity = pymunk.body.lib.cpBodySetAngularVelocity
 _cp_get_position = pymunk.body.lib.cpBodyGetPosition
 _cp_get_angle = pymunk.body.lib.cpBodyGetAngle
 
-_UNBUILT = object()  # World._setters before the first step that needs them
+_UNBUILT = object()
 
 
 class _BodySetter:
@@ -75,7 +75,7 @@ class _BodySetter:
         buffer = pymunk.batch.Buffer()
         buffer.set_float_buf(rows.reshape(-1))
         try:
-            ffi, lib = _chipmunk.ffi, _chipmunk.lib  # (imported once: not at every reset)
+            ffi, lib = _chipmunk.ffi, _chipmunk.lib
             data = ffi.new("pmBatchedData *")
             data.fields = field.value
             data.floatArray = buffer._float_arr
@@ -213,44 +213,28 @@ class World:
 
         for other in (OBSTACLE_TYPE, STATIC_TYPE, WALL_TYPE):
             self.space.on_collision(ROBOT_TYPE, other, begin=self._on_contact)
-        self._setters: tuple[_BodySetter, _BodySetter] | object | None = _UNBUILT
+        self._batch: Any = _UNBUILT  # _batch_setters(), made at the first step needing it
         self._shape = (len(self.obstacles), 2)
         self._dt, self._inv_dt = math.nan, np.array(math.nan)  # 1 / dt, set at a step
         self._cp_step = _direct_step(self.space)
 
-    @property
-    def _batch(self) -> tuple[_BodySetter, _BodySetter] | None:
-        """The velocity and position setters of all bodies at once, or None (then
-        :meth:`step` sets the bodies one by one): :meth:`_batch_setters`, made at the
-        first step that needs them (a world that :class:`WorldBatch` steps never does)."""
-        setters = self._setters
-        if setters is _UNBUILT:
-            setters = self._setters = self._batch_setters()
-        return setters  # type: ignore[return-value]
-
-    @_batch.setter
-    def _batch(self, setters: tuple[_BodySetter, _BodySetter] | None) -> None:
-        self._setters = setters
-
     def in_body_order(self, ids: list[int]) -> bool:
-        """Whether the space's bodies, of ids ``ids`` in its own order, list the robot
-        first and the obstacles next, in order (what the batched setters assume), and
-        there are obstacles."""
+        """Whether there are obstacles and the body ids ``ids`` (the space's order)
+        list the robot, then the obstacles in order."""
         expected = [self.robot.id] + [body.id for body in self.obstacles]
         return bool(self.obstacles) and ids[: len(expected)] == expected
 
     def _batch_setters(self) -> tuple[_BodySetter, _BodySetter] | None:
         """The velocity and position setters of all bodies at once, or None when the
         space does not list the robot first and the obstacles next, in order (then
-        :meth:`step` sets the bodies one by one). The rows of the bodies past them (the
-        static body, which never moves) keep the values read here."""
+        :meth:`step` sets the bodies one by one)."""
         fields = pymunk.batch.BodyFields
         found = pymunk.batch.Buffer()
         flags = fields.BODY_ID | fields.POSITION | fields.VELOCITY
         pymunk.batch.get_space_bodies(self.space, flags, found)
         ids = list(memoryview(found.int_buf()).cast("P"))
         if not self.in_body_order(ids):
-            return None  # no obstacles, or (pragma: no cover) another pymunk's body order
+            return None
         layout = pymunk.batch.get_body_layout(flags)
         records = np.frombuffer(found.float_buf(), dtype=np.float64)
         records = records.reshape(len(ids), layout.float_stride)
@@ -302,6 +286,8 @@ class World:
         robot = self._robot_handle
         _cp_set_angular_velocity(robot, robot_yaw_rate)
         batch = self._batch
+        if batch is _UNBUILT:
+            batch = self._batch = self._batch_setters()
         shape = self._shape
         n = shape[0]
         if n and (obstacles_now.shape != shape or obstacles_next.shape != shape):
@@ -502,11 +488,11 @@ class WorldBatch:
         self._fresh.discard(i)
         found = pymunk.batch.Buffer()
         batched = bool(world.obstacles) and world._cp_step is not None
-        if batched:  # the bodies' records, and their ids (BODY_ID fills the int buffer only)
+        if batched:  # (BODY_ID fills the int buffer only)
             fields = self._FIELDS | pymunk.batch.BodyFields.BODY_ID
             pymunk.batch.get_space_bodies(world.space, fields, found)
             batched = world.in_body_order(list(memoryview(found.int_buf()).cast("P")))
-        if not batched:  # no obstacles (or another pymunk's body order): World.step steps it
+        if not batched:  # World.step steps it
             self._held[i] = (world, substeps, None)
             self._calls[i] = None
             return

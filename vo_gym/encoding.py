@@ -50,7 +50,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from vo_gym._fast_numpy import count_nonzero
+from vo_gym.gbm_batch import count_nonzero
 from vo_gym.interface import OBSTACLE_FIELDS, ROBOT_FIELDS, ControlSpec
 from vo_gym.validation import check_choice, check_int, check_real
 

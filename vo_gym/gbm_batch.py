@@ -17,7 +17,6 @@ from collections.abc import Callable
 
 import numpy as np
 
-from vo_gym._fast_numpy import count_nonzero
 from vo_gym.gbm import (
     _HALF_PI,
     _SPEED_SQ_SLACK,
@@ -29,11 +28,17 @@ from vo_gym.gbm import (
 )
 from vo_gym.validation import check_real
 
+try:  # np.count_nonzero's C function, without its Python wrapper: the same counts
+    from numpy._core._multiarray_umath import count_nonzero
+except ImportError:  # pragma: no cover (another numpy's layout)
+    from numpy import count_nonzero
+
 __all__ = [
     "BatchWheelController",
     "CachedMath",
     "batch_world_twist",
     "batch_wrap_angle",
+    "count_nonzero",
     "math_each",
 ]
 

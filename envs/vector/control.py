@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from vo_gym._fast_numpy import count_nonzero
+from vo_gym.gbm_batch import count_nonzero
 
 __all__ = ["MathCache"]
 

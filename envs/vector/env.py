@@ -22,8 +22,7 @@ from envs.motion.scurve import SCurve
 from envs.vector.control import MathCache
 from envs.vector.stepping import _SPEED_SQ_SLACK, _TERMS, BatchStep
 from envs.world import WorldBatch
-from vo_gym._fast_numpy import count_nonzero
-from vo_gym.gbm_batch import BatchWheelController
+from vo_gym.gbm_batch import BatchWheelController, count_nonzero
 from vo_gym.interface import ACTION_SIZES
 
 __all__ = ["CopyView", "VoGymVectorEnv"]
@@ -273,9 +272,8 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
     def _step(
         self, actions: np.ndarray, copy_obs: bool
     ) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        """:meth:`step`; with ``copy_obs`` False the observation handed back is the
-        batch's own arrays (valid until the next step or reset; do not write to them),
-        not a copy (:class:`vo_gym.rl.native.NativeVecEnv` encodes them at once)."""
+        """:meth:`step`; with ``copy_obs`` False the observation is the batch's own
+        arrays (valid until the next step; read only), not a copy."""
         if not self._started:
             raise RuntimeError("call reset() before step()")
         n = self.num_envs

@@ -18,9 +18,8 @@ import numpy as np
 
 from envs.base import _OBS_BOUND
 from envs.episode import step_time
-from vo_gym._fast_numpy import count_nonzero
 from vo_gym.gbm import SPEED_RTOL
-from vo_gym.gbm_batch import math_each
+from vo_gym.gbm_batch import count_nonzero, math_each
 
 __all__ = ["BatchStep"]
 
@@ -492,10 +491,8 @@ class BatchStep:
         """envs.sensing.clearance of every copy [m] (the same floats)."""
         x, y = self._x, self._y
         radius = self._radius_0  # (0-d)
-        # the four wall gaps x - x0, x1 - x, y - y0, y1 - y as the rows of (x, x, y, y) -
-        # (x0, x1, y0, y1), the second and fourth negated: x1 - x is -(x - x1) (rounding
-        # is symmetric) but for the sign of a zero gap, which subtracting the radius
-        # (> 0) drops. min() of them keeps the first least; with no NaN, the same value
+        # the wall gaps x - x0, -(x - x1), y - y0, -(y - y1): x1 - x but for a zero's
+        # sign, which subtracting the radius drops; their least (no NaN: min()'s value)
         gaps = np.subtract(self._pose[_WALL_ROWS], self._walls)
         gaps *= _WALL_SIGNS
         best = np.minimum.reduce(gaps, axis=0) - radius

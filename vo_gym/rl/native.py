@@ -27,8 +27,8 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from envs.vector import VECTOR_IDS, make_vector_env
-from vo_gym._fast_numpy import count_nonzero
 from vo_gym.encoding import ObservationEncoder
+from vo_gym.gbm_batch import count_nonzero
 
 __all__ = ["NativeVecEnv"]
 
@@ -37,41 +37,29 @@ _NOT_ROWS = frozenset(("final_obs", "final_info"))
 
 
 def _row_maker(keys: tuple[str, ...]) -> Callable[..., dict[str, Any]]:
-    """A function of ``len(keys)`` values returning ``{keys[0]: v0, keys[1]: v1, ...}``
-    (a dict display compiled once per key tuple: mapped over the columns it builds the
-    rows about twice as fast as ``dict(zip(keys, row))``)."""
+    """A function of ``len(keys)`` values returning ``{keys[0]: v0, ...}``: a dict
+    display, compiled once (twice as fast as ``dict(zip(keys, row))``)."""
     maker = _MAKERS.get(keys)
     if maker is None:
         if len(_MAKERS) >= _MAX_MAKERS:
             _MAKERS.clear()
-        if all(type(key) is str for key in keys):
-            names = [f"v{j}" for j in range(len(keys))]
-            pairs = ", ".join(f"{key!r}: {name}" for key, name in zip(keys, names, strict=True))
-            maker = eval(f"lambda {', '.join(names)}: {{{pairs}}}")
-        else:  # pragma: no cover (gymnasium's info keys are strings)
-
-            def maker(*values: Any) -> dict[Any, Any]:
-                return dict(zip(keys, values, strict=True))
-
-        _MAKERS[keys] = maker
+        names = [f"v{j}" for j in range(len(keys))]  # (the keys: strings, as their reprs)
+        pairs = ", ".join(f"{key!r}: {name}" for key, name in zip(keys, names, strict=True))
+        maker = _MAKERS[keys] = eval(f"lambda {', '.join(names)}: {{{pairs}}}")
     return maker
 
 
-_MAKERS: dict[tuple[str, ...], Callable[..., dict[str, Any]]] = {}
-""":func:`_row_maker`'s functions, by key tuple."""
-_MAX_MAKERS = 64  # (a bound, should an env's info keys keep changing)
+_MAKERS: dict[tuple[str, ...], Callable[..., dict[str, Any]]] = {}  # by key tuple
+_MAX_MAKERS = 64
 
 
-def _rows(
-    infos: dict[str, Any], n: int, last: tuple[str, list[Any]] | None = None
-) -> list[dict[str, Any]]:
+def _rows(infos: dict[str, Any], n: int) -> list[dict[str, Any]]:
     """The ``n`` copies' info dicts out of a batched gymnasium info (its ``_key`` masks
     say which copies hold a key), values as Python objects (``tolist``).
 
     The keys every copy holds go in first, in the batch's order (each row built by one
     call of :func:`_row_maker`'s function, mapped in C over the columns), then the
-    others (a step's batch lists those last: outcome, collision_with), then ``last``
-    (a key and its n values), if given.
+    others (a step's batch lists those last: outcome, collision_with).
     """
     keys: list[str] = []
     columns: list[list[Any]] = []
@@ -86,10 +74,6 @@ def _rows(
             columns.append(values)
         else:
             partial.append((key, mask, values))
-    if last is not None and not partial:  # one more column, the last
-        keys.append(last[0])
-        columns.append(last[1])
-        last = None
     if columns:  # every column holds n values
         out = list(map(_row_maker(tuple(keys)), *columns))
     else:
@@ -97,10 +81,6 @@ def _rows(
     for key, mask, values in partial:
         for i in np.flatnonzero(mask).tolist():
             out[i][key] = values[i]
-    if last is not None:
-        key, values = last
-        for row, value in zip(out, values, strict=True):
-            row[key] = value
     return out
 
 
@@ -169,16 +149,12 @@ class NativeVecEnv(VecEnv):
     def step_wait(self) -> VecEnvStepReturn:
         """Step every copy; an ended copy is reset and its last observation is in
         ``info["terminal_observation"]`` (DummyVecEnv.step_wait)."""
-        # (the batch's own observation arrays, not copies: encoded at once)
         obs, rewards, terminated, truncated, infos = self.venv._step(self._actions, copy_obs=False)
         n = self.num_envs
         dones = terminated | truncated
+        out = _rows(infos, n)
         ended = dones.nonzero()[0].tolist()
-        cut = (truncated & ~terminated).tolist()
-        if not ended:  # every row gets its flag last, with the others
-            out = _rows(infos, n, ("TimeLimit.truncated", cut))
-        else:
-            out = _rows(infos, n)
+        if ended:
             final = _rows(infos["final_info"], n)
             stacked = {key: np.stack([infos["final_obs"][i][key] for i in ended]) for key in obs}
             final_obs = self.encoder.encode_batch(stacked)
@@ -186,8 +162,9 @@ class NativeVecEnv(VecEnv):
                 self.reset_infos[i] = out[i]  # the reset's info
                 out[i] = final[i]
                 out[i]["terminal_observation"] = final_obs[j]
-            for row, flag in zip(out, cut, strict=True):
-                row["TimeLimit.truncated"] = flag
+        cut = (truncated & ~terminated).tolist()
+        for row, flag in zip(out, cut, strict=True):
+            row["TimeLimit.truncated"] = flag
         return self.encoder.encode_batch(obs), rewards.astype(np.float32), dones, out
 
     def close(self) -> None:
