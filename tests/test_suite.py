@@ -65,6 +65,7 @@ def test_shipped_suites_load_and_hash_their_file() -> None:
         "crowd-vo-mpc",
         "crowd-vo-mpc-r2",
         "crowd-vo-mpc-r3",
+        "gbm-crowd-frontier",
         "horizon",
         "rl-baselines",
         "robot-model",
