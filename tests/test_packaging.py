@@ -81,7 +81,11 @@ def test_wheel_holds_the_three_typed_packages_and_the_license(wheel):
     assert not any(n.startswith("tests/") for n in names)
 
 
-WHEEL_LIMIT = 6_000_000  # bytes (issue 27: it was 14.9 MB, 7.2 MB of it training seeds)
+# bytes (issue 27: it was 14.9 MB, 7.2 MB of it training seeds). Of 6.00 MB at 5f2cad7,
+# 5.52 MB are the shipped models (compressed) and 0.48 MB code and suites, which grow with
+# every round's suite file; the models are pinned exactly by the test below, so this is a
+# backstop against shipping what is not loaded, with 0.2 MB of room for the code.
+WHEEL_LIMIT = 6_200_000
 
 
 def _loaded_models() -> set[str]:
