@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import math
 import operator
+from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 
@@ -32,6 +34,57 @@ _FLOAT_LOOP_MAX = 24
 def _whole(buffer: np.ndarray) -> tuple[np.ndarray]:
     """The one view of a buffer that holds a single key's values: the buffer itself."""
     return (buffer,)
+
+
+class _TemplateLayout(NamedTuple):
+    """How :meth:`Sensor._pack_templates` lays out one observation structure (its keys,
+    dtypes and sizes): per buffer (float32 first) its keys and the getter of its views,
+    the key order, the getter that puts the views in it, and the float32 buffer's offsets."""
+
+    groups: tuple[tuple[tuple[str, ...], Callable[[np.ndarray], tuple[np.ndarray, ...]]], ...]
+    keys: tuple[str, ...]
+    in_key_order: Callable[[tuple[np.ndarray, ...]], tuple[np.ndarray, ...]]
+    goal_end: int
+    obstacles_size: int
+
+
+def _template_layout(packed: dict[str, np.ndarray]) -> _TemplateLayout:
+    """The :class:`_TemplateLayout` of ``packed``'s structure, made once per structure
+    (it depends on the keys, dtypes and sizes only, which a config fixes)."""
+    signature = tuple((key, value.dtype, value.size) for key, value in packed.items())
+    layout = _LAYOUTS.get(signature)
+    if layout is not None:
+        return layout
+    dtypes = list(dict.fromkeys(dtype for _, dtype, _ in signature))
+    groups = []
+    for dt in dtypes:
+        keys = tuple(key for key, dtype, _ in signature if dtype == dt)
+        ends = np.cumsum([packed[key].size for key in keys]).tolist()
+        parts = [slice(start, end) for start, end in zip([0, *ends], ends, strict=False)]
+        views = operator.itemgetter(*parts) if len(parts) > 1 else _whole
+        groups.append((keys, views))
+    # robot, goal and obstacles lead the float32 buffer, in that order: the work buffer
+    floats = dtypes.index(np.dtype(np.float32))
+    groups.insert(0, groups.pop(floats))
+    if groups[0][0][:3] != ("robot", "goal", "obstacles"):  # pragma: no cover
+        raise RuntimeError("pack_observation's float32 keys must start robot, goal, obstacles")
+    # the views come grouped by dtype; this puts them in the key order
+    by_dtype = [key for keys, _ in groups for key in keys]
+    layout = _TemplateLayout(
+        groups=tuple(groups),
+        keys=tuple(packed),
+        in_key_order=operator.itemgetter(*[by_dtype.index(key) for key in packed]),
+        goal_end=packed["robot"].size + packed["goal"].size,
+        obstacles_size=packed["obstacles"].size,
+    )
+    if len(_LAYOUTS) >= _MAX_LAYOUTS:
+        _LAYOUTS.clear()
+    _LAYOUTS[signature] = layout
+    return layout
+
+
+_LAYOUTS: dict[tuple[tuple[str, np.dtype, int], ...], _TemplateLayout] = {}
+_MAX_LAYOUTS = 64
 
 
 def robot_row(state: GBMState, velocity: tuple[float, float], yaw_rate: float) -> tuple[float, ...]:
@@ -194,28 +247,16 @@ class Sensor:
         per key, in ``packed``'s key order."""
         h = self._radii.size
         packed["obstacles"].reshape(self.slots, len(OBSTACLE_FIELDS))[:h, 4] = self._radii
-        dtypes = list(dict.fromkeys(v.dtype for v in packed.values()))
-        groups = []
-        for dt in dtypes:
-            keys = tuple(key for key, value in packed.items() if value.dtype == dt)
-            ends = np.cumsum([packed[key].size for key in keys]).tolist()
-            parts = [slice(start, end) for start, end in zip([0, *ends], ends, strict=False)]
-            views = operator.itemgetter(*parts) if len(parts) > 1 else _whole
-            groups.append((np.concatenate([packed[key] for key in keys]), keys, views))
-        # robot, goal and obstacles lead the float32 buffer, in that order: the work buffer
-        floats = dtypes.index(np.dtype(np.float32))
-        groups.insert(0, groups.pop(floats))
-        self._groups = [(buffer, views) for buffer, _, views in groups]
-        self._keys = tuple(packed)
-        # the views come grouped by dtype; this puts them in the key order
-        by_dtype = [key for _, keys, _ in groups for key in keys]
-        self._in_key_order = operator.itemgetter(*[by_dtype.index(key) for key in packed])
-        work = groups[0][0]
-        if groups[0][1][:3] != ("robot", "goal", "obstacles"):  # pragma: no cover
-            raise RuntimeError("pack_observation's float32 keys must start robot, goal, obstacles")
-        goal_end = packed["robot"].size + packed["goal"].size
+        layout = _template_layout(packed)
+        self._groups = [
+            (np.concatenate([packed[key] for key in keys]), views) for keys, views in layout.groups
+        ]
+        self._keys = layout.keys
+        self._in_key_order = layout.in_key_order
+        work = self._groups[0][0]
+        goal_end = layout.goal_end
         self._head = work[:goal_end]
-        self._moving = work[: goal_end + packed["obstacles"].size]
+        self._moving = work[: goal_end + layout.obstacles_size]
         table = work[goal_end : goal_end + h * len(OBSTACLE_FIELDS)].reshape(
             h, len(OBSTACLE_FIELDS)
         )
