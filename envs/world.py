@@ -43,14 +43,17 @@ to keep every contact are refused, naming the field."""
 TUNNEL_FRACTION = 0.5
 
 
-# The per-step loops call the Chipmunk functions that pymunk's Body property setters call
-# (pymunk's cffi library, with each body's handle): the same C calls, without pymunk's
-# generic ``__setattr__`` hook and the setters' Python frames.
+# The per-step loops and the placing at reset call the Chipmunk functions that pymunk's
+# Body property setters (and Space.reindex_shapes_for_body) call (pymunk's cffi library,
+# with each body's handle): the same C calls, without pymunk's generic ``__setattr__``
+# hook and the setters' Python frames.
 _cp_set_velocity = pymunk.body.lib.cpBodySetVelocity
 _cp_set_position = pymunk.body.lib.cpBodySetPosition
 _cp_set_angular_velocity = pymunk.body.lib.cpBodySetAngularVelocity
+_cp_set_angle = pymunk.body.lib.cpBodySetAngle
 _cp_get_position = pymunk.body.lib.cpBodyGetPosition
 _cp_get_angle = pymunk.body.lib.cpBodyGetAngle
+_cp_reindex_shapes_for_body = pymunk.space.lib.cpSpaceReindexShapesForBody
 
 _UNBUILT = object()
 
@@ -252,18 +255,20 @@ class World:
 
     def place_robot(self, position: Sequence[float], heading: float) -> None:
         """Put the robot at ``position`` [m] with ``heading`` [rad], at rest."""
-        self.robot.position = (float(position[0]), float(position[1]))
-        self.robot.angle = float(heading)
-        self.robot.velocity = (0.0, 0.0)
-        self.robot.angular_velocity = 0.0
-        self.space.reindex_shapes_for_body(self.robot)
+        robot = self._robot_handle  # (pymunk's setters' C calls, in their order)
+        _cp_set_position(robot, (float(position[0]), float(position[1])))
+        _cp_set_angle(robot, float(heading))
+        _cp_set_velocity(robot, (0.0, 0.0))
+        _cp_set_angular_velocity(robot, 0.0)
+        _cp_reindex_shapes_for_body(self.space._space, robot)
 
     def place_obstacles(self, positions: np.ndarray) -> None:
         """Put the obstacles at ``positions`` (H, 2) [m], at rest."""
-        for body, (x, y) in zip(self.obstacles, positions.tolist(), strict=True):
-            body.position = (x, y)
-            body.velocity = (0.0, 0.0)
-            self.space.reindex_shapes_for_body(body)
+        space = self.space._space  # (pymunk's setters' C calls, in their order)
+        for body, (x, y) in zip(self._handles, positions.tolist(), strict=True):
+            _cp_set_position(body, (x, y))
+            _cp_set_velocity(body, (0.0, 0.0))
+            _cp_reindex_shapes_for_body(space, body)
 
     def step(
         self,
