@@ -100,11 +100,12 @@ class HighwayRampConfig(EnvConfig):
             if not off_road:
                 raise ValueError(
                     f"{name} = ({x:g}, {y:g}) with robot_radius = {r:g} m touches the "
-                    f"lanes' vehicles ({len(self.lane_speeds)} lanes of lane_width = "
-                    f"{self.lane_width:g} m, vehicle_radius = {self.vehicle_radius:g} m: y from "
-                    f"{band[0]:g} to {band[1] + self.vehicle_radius:g} m); the robot "
-                    f"starts and exits off the road: move {name}, or lower robot_radius, "
-                    "lane_width or vehicle_radius"
+                    f"lanes' vehicles ({len(self.lane_speeds)} lanes (lane_speeds) of "
+                    f"lane_width = {self.lane_width:g} m, vehicle_radius = "
+                    f"{self.vehicle_radius:g} m: y from {band[0]:g} to "
+                    f"{band[1] + self.vehicle_radius:g} m); the robot starts and exits off "
+                    f"the road: move {name}, or lower robot_radius, lane_width or "
+                    "vehicle_radius, or give fewer lanes"
                 )
             put(self, name, (x, y))
         bottom = min(self.start[1], 0.0) - WALL_MARGIN
