@@ -59,6 +59,30 @@ def test_case_is_the_global_legacy_stream(scene: str, case: int) -> None:
     np.testing.assert_array_equal(got[1], expected[1])
 
 
+def test_a_draw_with_no_room_left_starts_again_on_the_same_stream() -> None:
+    """20 people on the default circle jam on seed 94 (the earlier people leave the last
+    no room): the draw starts again and places all 20 clear of each other, while a seed
+    that needs no restart draws what one pass draws from the same numbers."""
+    from envs.scenarios import crowd
+
+    cfg = CrowdConfig(n_people=20)
+    env = gym.make("vo_gym/Crowd-v1", n_people=20)
+    env.reset(seed=94)  # raised before the restarts
+    starts = env.unwrapped.world_state()["obstacle_positions"]
+    assert len(starts) == 20
+    gaps = np.hypot(*(starts[:, None] - starts[None]).transpose(2, 0, 1))
+    np.fill_diagonal(gaps, np.inf)
+    assert gaps.min() >= 2 * cfg.person_radius + cfg.discomfort_dist - 1e-9
+    for seed in (0, 1, 2):  # no restart: one pass, the same numbers
+        a = np.random.default_rng(seed)
+        b = np.random.default_rng(seed)
+        once = crowd._draw_once(cfg, a.random)
+        assert isinstance(once, tuple)
+        got = draw_people(cfg, b.random)
+        np.testing.assert_array_equal(got[0], once[0])
+        assert a.random() == b.random()  # the streams stand at the same place
+
+
 def test_norms_are_numpys_linalg_norm_bit_for_bit() -> None:
     d = np.random.default_rng(3).uniform(-10, 10, (5000, 2))
     expected = np.array([np.linalg.norm(row) for row in d.tolist()])

@@ -69,7 +69,8 @@ RULES = ("vo_gym", "crowdnav")
 PEOPLE = ("orca", "social_force")
 ROBOT_MODELS = ("gbm", "holonomic")
 TEST_CASE_OFFSET = 1000  # CrowdNav seeds test case i with 1000 + i (its val cases come first)
-_MAX_REDRAWS = 100_000  # a scene too crowded to place its people raises instead of looping
+_MAX_REDRAWS = 100_000  # redraws of one person before its draw starts again
+_MAX_RESTARTS = 10  # draws before a scene too crowded to place its people raises
 
 
 @dataclass(frozen=True)
@@ -162,7 +163,35 @@ def draw_people(cfg: CrowdConfig, random: Callable[[], float]) -> tuple[np.ndarr
     redrawn while it comes within r + r_other + discomfort_dist of an earlier agent
     (the robot counts as one): its start of their starts or goals (circle), its start
     of their starts and its goal of their goals (square).
+
+    The earlier people can leave no room for a later one (e.g. 20 people on the default
+    circle, on about 4 seeds in 1000): after ``_MAX_REDRAWS`` redraws of one person the
+    whole draw starts again from the first person, on the same stream, up to
+    ``_MAX_RESTARTS`` times. A draw that needs no restart is exactly CrowdNav's (the
+    random numbers are consumed in the same order), so every scene drawn before the
+    restarts existed is unchanged.
+
+    Raises:
+        ValueError: if no draw places every person (the message names the fields).
     """
+    for _ in range(_MAX_RESTARTS):
+        drawn = _draw_once(cfg, random)
+        if isinstance(drawn, tuple):
+            return drawn
+    raise ValueError(
+        f"cannot place n_people={cfg.n_people} {drawn} of person_radius "
+        f"{cfg.person_radius} m clear of each other and of discomfort_dist "
+        f"{cfg.discomfort_dist} m in the {cfg.scene} scene ({_MAX_RESTARTS} draws); lower "
+        "n_people or person_radius, or raise circle_radius (circle) or square_width (square)"
+    )
+
+
+def _draw_once(
+    cfg: CrowdConfig, random: Callable[[], float]
+) -> tuple[np.ndarray, np.ndarray] | str:
+    """One pass of :func:`draw_people`: the starts and goals (n, 2) [m], or what could
+    not be placed ("starts" or "goals") when a person found no room in ``_MAX_REDRAWS``
+    redraws."""
     r, v_pref, margin = cfg.person_radius, cfg.person_v_pref, cfg.discomfort_dist
     robot_r = cfg.robot.radius
     starts = np.array([(0.0, -cfg.circle_radius, robot_r)])
@@ -180,12 +209,7 @@ def draw_people(cfg: CrowdConfig, random: Callable[[], float]) -> tuple[np.ndarr
                 if not (_too_close(px, py, starts, m) or _too_close(px, py, goals, m)):
                     break
             else:
-                raise ValueError(
-                    f"cannot place n_people={cfg.n_people} of person_radius "
-                    f"{cfg.person_radius} m clear of each other on a circle of circle_radius "
-                    f"{cfg.circle_radius} m; lower n_people or person_radius, or raise "
-                    "circle_radius"
-                )
+                return "starts"
             gx, gy = -px, -py
         else:
             sign = -1 if random() > 0.5 else 1
@@ -195,20 +219,14 @@ def draw_people(cfg: CrowdConfig, random: Callable[[], float]) -> tuple[np.ndarr
                 if not _too_close(px, py, starts, r + margin):
                     break
             else:
-                raise ValueError(
-                    f"cannot place n_people={cfg.n_people} starts of person_radius "
-                    f"{cfg.person_radius} m in a square of square_width {cfg.square_width} m"
-                )
+                return "starts"
             for _ in range(_MAX_REDRAWS):
                 gx = random() * width * 0.5 * -sign
                 gy = (random() - 0.5) * width
                 if not _too_close(gx, gy, goals, r + margin):
                     break
             else:
-                raise ValueError(
-                    f"cannot place n_people={cfg.n_people} goals of person_radius "
-                    f"{cfg.person_radius} m in a square of square_width {cfg.square_width} m"
-                )
+                return "goals"
         starts = np.vstack((starts, (px, py, r)))
         goals = np.vstack((goals, (gx, gy, r)))
     return starts[1:, :2].copy(), goals[1:, :2].copy()
