@@ -2,29 +2,20 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import gymnasium as gym
 import numpy as np
 import pytest
+from _scripts import load_diagnostic
 
 import planners
 import vo_gym  # noqa: F401  (registers the ids)
 
 pytest.importorskip("pyrvo")
 
-SCRIPT = Path(__file__).resolve().parents[1] / "docs" / "diagnostics" / "forecast_headroom.py"
-
 
 @pytest.fixture(scope="module")
 def headroom():
-    spec = importlib.util.spec_from_file_location("forecast_headroom", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclass looks its module up
-    spec.loader.exec_module(module)
-    return module
+    return load_diagnostic("forecast_headroom")
 
 
 def test_recorded_futures_are_where_the_people_go_whatever_the_robot_does(headroom) -> None:

@@ -3,29 +3,20 @@ classes as documented."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from _scripts import load_diagnostic
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 pytest.importorskip("pyrvo")
 
-SCRIPT = Path(__file__).resolve().parents[1] / "docs" / "diagnostics" / "gbm_crowd_collisions.py"
-
 
 @pytest.fixture(scope="module")
 def diag():
-    sys.path.insert(0, str(SCRIPT.parent))  # it imports forecast_headroom beside it
-    spec = importlib.util.spec_from_file_location("gbm_crowd_collisions", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_diagnostic("gbm_crowd_collisions")
 
 
 finite = st.floats(-3.0, 3.0, allow_nan=False)

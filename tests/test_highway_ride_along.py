@@ -2,25 +2,16 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
+from _scripts import load_diagnostic
 
 from vo_gym.evaluation.rollout import run_episode
-
-SCRIPT = Path(__file__).resolve().parents[1] / "docs" / "diagnostics" / "highway_ride_along.py"
 
 
 @pytest.fixture(scope="module")
 def ride():
-    spec = importlib.util.spec_from_file_location("highway_ride_along", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_diagnostic("highway_ride_along")
 
 
 def test_an_episode_is_the_one_the_suite_runs(ride) -> None:
