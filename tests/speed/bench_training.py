@@ -82,7 +82,15 @@ def sb3_ppo_seconds(
     """Seconds (of ``timer``) of ``PPO.learn(steps)`` in stable-baselines3's own loop:
     vo-gym's PPO hyperparameters (``n_steps`` per env per rollout), ``n_envs`` envs from
     ``make_env`` in a DummyVecEnv (or the VecEnv ``venv``) under VecNormalize, one torch
-    thread, seed 0."""
+    thread, seed 0.
+
+    A full garbage collection runs just before the clock starts, so that no run pays for
+    the garbage that the runs before it in the same process left: in a process holding
+    torch, one generation-2 collection costs about 0.25 s, a fifth of a 16,384-step
+    16-env run, and it lands on whichever run happens to cross the threshold. The run's
+    own garbage is collected as usual while it runs."""
+    import gc
+
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
@@ -95,6 +103,7 @@ def sb3_ppo_seconds(
         venv = DummyVecEnv([make_env] * n_envs)
     venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=hp["gamma"])
     model = PPO("MlpPolicy", venv, seed=0, verbose=0, device="cpu", **hp)
+    gc.collect()
     t0 = timer()
     model.learn(steps)
     return timer() - t0
