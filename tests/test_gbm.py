@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from vo_gym.gbm import (
+    ANGLE_TIE_EPS,
     GBMSpec,
     GBMState,
     WheelController,
@@ -308,7 +309,16 @@ def test_wheels_respect_speed_accel_and_steer_rate_limits(spec, u, dt, commands)
 
 @settings(max_examples=200, deadline=None)
 @given(spec=specs, u=states_u, twist=raw_twists)
+# a wheel at rest asked to turn 90° + 1e-9: a tie (ANGLE_TIE_EPS), so it keeps its drive
+# direction and turns the 90° + 1e-9, the other angle being 90° − 1e-9 away
+@example(
+    spec=GBMSpec(1.0, 1.0, 1.0, 1.0, 1.0, 1.0),
+    u=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0),
+    twist=(1e-09, 0.0, 1.0),
+)
 def test_reversal_rule_never_turns_a_wheel_more_than_90_degrees(spec, u, twist):
+    # Errors within ANGLE_TIE_EPS of ±90° are ties, settled by the drive direction, so
+    # the turn may exceed 90° by ANGLE_TIE_EPS and the other angle's by twice that.
     state = random_state(spec, u)
     controller = WheelController(spec)
     targets = controller.wheel_targets(state, twist)
@@ -317,7 +327,7 @@ def test_reversal_rule_never_turns_a_wheel_more_than_90_degrees(spec, u, twist):
     for i, wheel in enumerate(("front", "rear")):
         current = getattr(state, f"steer_{wheel}")
         steer, speed = getattr(targets, f"steer_{wheel}"), getattr(targets, f"speed_{wheel}")
-        assert abs(wrap_angle(steer - current)) <= math.pi / 2 + EPS
+        assert abs(wrap_angle(steer - current)) <= math.pi / 2 + ANGLE_TIE_EPS + EPS
         if np.hypot(*wheel_vel[i]) <= controller.stop_speed:
             assert (steer, speed) == (current, 0.0)
             continue
@@ -327,7 +337,8 @@ def test_reversal_rule_never_turns_a_wheel_more_than_90_degrees(spec, u, twist):
         )
         # ... and of the two equivalent angles it is the nearer one
         other = wrap_angle(steer + math.pi)
-        assert abs(wrap_angle(steer - current)) <= abs(wrap_angle(other - current)) + EPS
+        nearer = abs(wrap_angle(other - current))
+        assert abs(wrap_angle(steer - current)) <= nearer + 2.0 * ANGLE_TIE_EPS + EPS
 
 
 def test_reversing_the_command_reverses_the_drive_without_steering():
