@@ -46,29 +46,31 @@ class MathCache:
         shape), one array of that shape per function: the cache's own arrays, valid
         until the next call (which may change them in place or replace them); do not
         write to them."""
-        raw = xs[0].tobytes() if len(xs) == 1 else b"".join([x.tobytes() for x in xs])
-        shape = xs[0].shape
+        first = xs[0]
+        raw = first.tobytes() if len(xs) == 1 else b"".join([x.tobytes() for x in xs])
+        shape = first.shape
         if raw == self._raw and shape == self._shape:
             return self._values  # the same bits as at the last call (one memcmp)
         keys = np.frombuffer(raw, np.int64)
         last, self._raw, self._keys = self._keys, raw, keys
-        size = xs[0].size
+        size = first.size
         where = None  # the entries to recompute; None: all
         if shape == self._shape:
             # the entries whose bits changed in some argument
             changed = keys != last
-            for k in range(1, len(xs)):  # (an "or" of the arguments' slices: cheaper
-                # than logical_or.reduce of so few)
-                changed[:size] |= changed[k * size : (k + 1) * size]
-            if count_nonzero(changed[:size]) != size:
-                where = changed[:size].nonzero()[0]
+            if len(xs) > 1:
+                for k in range(1, len(xs)):  # (an "or" of the arguments' slices: cheaper
+                    # than logical_or.reduce of so few)
+                    changed[:size] |= changed[k * size : (k + 1) * size]
+                changed = changed[:size]
+            if count_nonzero(changed) != size:
+                where = changed.nonzero()[0]
         self._shape = shape
-        if where is None:
-            entries = [x.reshape(-1).tolist() for x in xs]
-            self._values = tuple(
-                np.fromiter(_mapped(call, entries), np.float64, size).reshape(shape)
-                for call in self._calls
-            )
+        if where is None:  # (the common case in training: every entry changed)
+            flat = first.ndim == 1
+            entries = [x.tolist() if flat else x.reshape(-1).tolist() for x in xs]
+            values = [np.fromiter(_mapped(call, entries), np.float64, size) for call in self._calls]
+            self._values = tuple(values) if flat else tuple(v.reshape(shape) for v in values)
             return self._values
         entries = [x.reshape(-1)[where].tolist() for x in xs]
         for call, values in zip(self._calls, self._values, strict=True):
@@ -79,6 +81,7 @@ class MathCache:
 def _mapped(call: tuple[Any, ...], entries: list[list[float]]) -> Iterator[float]:
     """``call[0]`` of each entry (one float from each list of ``entries``) and the
     constants ``call[1:]``, mapped in C."""
-    fn, *constants = call
+    if len(call) == 1:
+        return map(call[0], *entries)
     size = len(entries[0])
-    return map(fn, *entries, *(repeat(c, size) for c in constants))
+    return map(call[0], *entries, *(repeat(c, size) for c in call[1:]))

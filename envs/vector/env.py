@@ -185,6 +185,7 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         # row 3, the time term: dt [s]
         self._terms = np.zeros((len(_TERMS), n))
         self._terms[_TERMS.index("time")] = cfg.dt
+        self._term_rows = tuple(self._terms)  # its rows as views, made once
         self._fast = np.zeros(n, dtype=bool)  # the sensor packs every obstacle, noise-free
         self._constant_velocities = False  # every copy's obstacles: constant velocities
         self._uniform: tuple[bool, bool] | None = None  # BatchStep._uniform_copies (None: find)

@@ -148,7 +148,7 @@ class BatchStep:
         self._write_observation(idx, active, velocities)
         # --- reward terms (VoGymEnv._reward_terms), the rows of one (5, N) table
         terms = self._terms
-        progress, goal, collision, _, smoothness = terms  # row 3: dt, set once
+        progress, goal, collision, _, smoothness = self._term_rows  # row 3: dt, set once
         np.subtract(self._prev_distance, distance, out=progress)
         if switched is not None:
             progress[switched] = 0.0
