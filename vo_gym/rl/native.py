@@ -53,27 +53,42 @@ _MAKERS: dict[tuple[str, ...], Callable[..., dict[str, Any]]] = {}  # by key tup
 _MAX_MAKERS = 64
 
 
-def _rows(infos: dict[str, Any], n: int) -> list[dict[str, Any]]:
+def _rows(
+    infos: dict[str, Any], n: int, last: tuple[str, list[Any]] | None = None
+) -> list[dict[str, Any]]:
     """The ``n`` copies' info dicts out of a batched gymnasium info (its ``_key`` masks
     say which copies hold a key), values as Python objects (``tolist``).
 
     The keys every copy holds go in first, in the batch's order (each row built by one
     call of :func:`_row_maker`'s function, mapped in C over the columns), then the
-    others (a step's batch lists those last: outcome, collision_with).
+    others (a step's batch lists those last: outcome, collision_with), then ``last``,
+    a key and its ``n`` values, if given (a column of the same row maker when every key
+    is in every row).
     """
+    names = tuple(infos)
+    plan = _PLANS.get(names)
+    if plan is None:  # the keys that are rows, and their masks' keys
+        if len(_PLANS) >= _MAX_MAKERS:
+            _PLANS.clear()
+        plan = _PLANS[names] = tuple(
+            (key, "_" + key) for key in names if key[:1] != "_" and key not in _NOT_ROWS
+        )
     keys: list[str] = []
     columns: list[list[Any]] = []
     partial: list[tuple[str, np.ndarray, list[Any]]] = []
-    for key, value in infos.items():
-        if key[:1] == "_" or key in _NOT_ROWS:
-            continue
-        mask = infos["_" + key]
-        values = _rows(value, n) if isinstance(value, dict) else value.tolist()
+    for key, mask_key in plan:
+        value = infos[key]
+        mask = infos[mask_key]
+        values = _rows(value, n) if type(value) is dict else value.tolist()
         if count_nonzero(mask) == n:  # (cheaper than mask.all())
             keys.append(key)
             columns.append(values)
         else:
             partial.append((key, mask, values))
+    if last is not None and not partial:
+        keys.append(last[0])
+        columns.append(last[1])
+        last = None
     if columns:  # every column holds n values
         out = list(map(_row_maker(tuple(keys)), *columns))
     else:
@@ -81,7 +96,14 @@ def _rows(infos: dict[str, Any], n: int) -> list[dict[str, Any]]:
     for key, mask, values in partial:
         for i in np.flatnonzero(mask).tolist():
             out[i][key] = values[i]
+    if last is not None:
+        key = last[0]
+        for row, value in zip(out, last[1], strict=True):
+            row[key] = value
     return out
+
+
+_PLANS: dict[tuple[str, ...], tuple[tuple[str, str], ...]] = {}  # _rows's, by info keys
 
 
 class NativeVecEnv(VecEnv):
@@ -152,17 +174,19 @@ class NativeVecEnv(VecEnv):
         obs, rewards, terminated, truncated, infos = self.venv._step(self._actions, copy_obs=False)
         n = self.num_envs
         dones = terminated | truncated
-        out = _rows(infos, n)
-        ended = dones.nonzero()[0].tolist()
-        if ended:
-            final = _rows(infos["final_info"], n)
-            stacked = {key: np.stack([infos["final_obs"][i][key] for i in ended]) for key in obs}
-            final_obs = self.encoder.encode_batch(stacked)
-            for j, i in enumerate(ended):
-                self.reset_infos[i] = out[i]  # the reset's info
-                out[i] = final[i]
-                out[i]["terminal_observation"] = final_obs[j]
         cut = (truncated & ~terminated).tolist()
+        ended = dones.nonzero()[0].tolist()
+        if not ended:  # (TimeLimit.truncated: each row's last key, a column of its maker)
+            out = _rows(infos, n, ("TimeLimit.truncated", cut))
+            return self.encoder.encode_batch(obs), rewards.astype(np.float32), dones, out
+        out = _rows(infos, n)
+        final = _rows(infos["final_info"], n)
+        stacked = {key: np.stack([infos["final_obs"][i][key] for i in ended]) for key in obs}
+        final_obs = self.encoder.encode_batch(stacked)
+        for j, i in enumerate(ended):
+            self.reset_infos[i] = out[i]  # the reset's info
+            out[i] = final[i]
+            out[i]["terminal_observation"] = final_obs[j]
         for row, flag in zip(out, cut, strict=True):
             row["TimeLimit.truncated"] = flag
         return self.encoder.encode_batch(obs), rewards.astype(np.float32), dones, out
