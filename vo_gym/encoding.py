@@ -170,6 +170,7 @@ class ObservationEncoder:
         self._inv_wheel = 1.0 / spec.robot.max_wheel_speed
         self._inv_radius = 1.0 / cfg.radius_scale
         self._rel_scale = np.array((self._inv_pos, self._inv_pos, self._inv_speed, self._inv_speed))
+        self._rel_planes = self._rel_scale[:, None, None]  # (4, 1, 1), for encode_batch's planes
         self._robot_radius = spec.radius
         # encode_batch's scalars as 0-d arrays, numpy's faster operands (the same floats):
         # 1/position_scale, 1/max_speed, 1/max_yaw_rate, 1/max_wheel_speed,
@@ -189,12 +190,14 @@ class ObservationEncoder:
             )
         )
         self._order_by_distance = cfg.order == "distance"
-        self._rows_index = np.zeros((0, 1), dtype=np.intp)  # (B, 1) row numbers 0..B-1
+        self._rows_index = np.zeros((0, 1), dtype=np.intp)  # (B, 1): 0, K, 2K, ...
 
     def _batch_rows(self, b: int) -> np.ndarray:
-        """The (b, 1) row numbers of a batch of ``b`` (kept between calls)."""
+        """The (b, 1) first slot numbers 0, K, 2K, ... of the rows of a batch of ``b``,
+        its (b, K) slots numbered row by row (kept between calls)."""
         if self._rows_index.shape[0] != b:
-            self._rows_index = np.arange(b, dtype=np.intp)[:, None]
+            k = self.config.max_obstacles
+            self._rows_index = np.arange(0, b * k, k, dtype=np.intp)[:, None]
         return self._rows_index
 
     def __call__(self, obs: dict[str, Any]) -> np.ndarray:
@@ -288,7 +291,7 @@ class ObservationEncoder:
         k = self.config.max_obstacles
         robot = np.asarray(obs["robot"], dtype=np.float64)
         goal = np.asarray(obs["goal"], dtype=np.float64)
-        table = np.asarray(obs["obstacles"], dtype=np.float64)
+        table = np.asarray(obs["obstacles"])  # (cast to float64 into its planes below)
         mask = np.asarray(obs["obstacle_mask"])
         if robot.ndim != 2 or robot.shape[1:] != (len(ROBOT_FIELDS),):
             raise ValueError(
@@ -307,8 +310,7 @@ class ObservationEncoder:
         inv_pos, inv_speed, inv_yaw, inv_wheel, inv_radius, robot_radius, low, high, near = (
             self._operands
         )
-        out = np.empty((b, self.size), dtype=np.float64)
-        head = out[:, :ROBOT_FEATURES]
+        head = np.empty((b, ROBOT_FEATURES))
         offset = np.subtract(goal, robot[:, 0:2])  # the rows' (gx, gy)
         dist = np.fromiter(map(math.hypot, *offset.T.tolist()), np.float64, b)
         np.multiply(robot[:, 2:4], inv_speed, out=head[:, 0:2])  # vx, vy
@@ -329,33 +331,40 @@ class ObservationEncoder:
             safe = np.where(far, dist, 1.0)
             unit[:, 0] = np.where(far, offset[:, 0] / safe, 0.0)
             unit[:, 1] = np.where(far, offset[:, 1] / safe, 0.0)
-        # --- obstacles: every slot's features (encode's operations), empty ones zeroed
-        rows = table.reshape(b, k, _N_OBS_FIELDS)
+        # the clip (encode's maximum, then minimum) written into the float32 output, which
+        # rounds as astype does
+        out = np.empty((b, self.size), dtype=np.float32)
+        np.maximum(head, low, out=head)
+        np.minimum(head, high, out=out[:, :ROBOT_FEATURES])
+        # --- obstacles: every slot's features (encode's operations), empty ones zeroed,
+        # field by field: the (field, B, K) planes of the table and of the features (long
+        # rows, numpy's faster operands than (B, K, field) blocks)
+        planes = np.empty((_N_OBS_FIELDS, b, k))
+        planes[...] = table.reshape(b, k, _N_OBS_FIELDS).transpose(2, 0, 1)  # (float64)
         empty = mask == 0
-        feats = np.empty((b, k, OBSTACLE_FEATURES))
-        # position and velocity relative to the robot's, in a contiguous array of their
-        # own (faster than within feats), scaled into feats
-        rel = np.subtract(rows[:, :, 0:4], robot[:, None, 0:4])
-        centre = np.hypot(rel[:, :, 0], rel[:, :, 1])
-        np.multiply(rel, self._rel_scale, out=feats[:, :, 0:4])
-        radius = rows[:, :, 4]
-        np.multiply(radius, inv_radius, out=feats[:, :, 4])
-        surface = feats[:, :, 5]
+        feats = np.empty((OBSTACLE_FEATURES, b, k))
+        rel = np.subtract(planes[0:4], robot.T[0:4, :, None])  # position, velocity - robot's
+        centre = np.hypot(rel[0], rel[1])
+        np.multiply(rel, self._rel_planes, out=feats[0:4])
+        radius = planes[4]
+        np.multiply(radius, inv_radius, out=feats[4])
+        surface = feats[5]
         np.subtract(centre, radius, out=surface)
         surface -= robot_radius
         surface *= inv_pos
-        feats[:, :, 6] = 1.0
-        np.copyto(feats, 0.0, where=empty[:, :, None])
-        block = out[:, ROBOT_FEATURES:].reshape(b, k, OBSTACLE_FEATURES)
+        feats[6] = 1.0
+        np.copyto(feats, 0.0, where=empty)
         if self._order_by_distance:
-            # nearest first (ties in slot order), the empty slots last
+            # nearest first (ties in slot order), the empty slots last: each row's slots
+            # taken in that order, by their numbers in the (B * K) flattened planes
             np.copyto(centre, np.inf, where=empty)
             order = centre.argsort(axis=1, kind="stable")
-            block[...] = feats[self._batch_rows(b), order]  # take_along_axis, without its wrapper
-        else:
-            block[...] = feats
-        np.minimum(np.maximum(out, low, out=out), high, out=out)
-        return out.astype(np.float32)
+            order += self._batch_rows(b)
+            feats = feats.reshape(OBSTACLE_FEATURES, b * k).take(order, axis=1)
+        np.maximum(feats, low, out=feats)
+        block = out[:, ROBOT_FEATURES:].reshape(b, k, OBSTACLE_FEATURES)
+        np.minimum(feats, high, out=block.transpose(2, 0, 1))
+        return out
 
     @classmethod
     def for_spec(cls, spec: ControlSpec, **settings: Any) -> ObservationEncoder:
