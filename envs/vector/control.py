@@ -25,6 +25,11 @@ class MathCache:
     them entry by entry: each function is deterministic, and a key of the raw bits tells
     -0.0 from 0.0).
 
+    After a call at which every entry changed (as in training, where every robot
+    moves), the next calls recompute every entry that did not keep all its bits without
+    the entry-by-entry comparison, which again runs every :attr:`PROBE`-th call: the
+    same floats (a recomputed entry is its function's value), fewer numpy calls.
+
     Args:
         *fns: functions of as many floats as the calls pass arrays, e.g. ``math.cos``
             and ``math.sin`` (of one array) or ``math.hypot`` (of two); or (function,
@@ -33,13 +38,16 @@ class MathCache:
             wrapper would cost a call per entry).
     """
 
+    PROBE = 8
+    """Every how many calls a cache that found every entry changed compares again."""
+
     def __init__(self, *fns: Callable[..., float] | tuple[Any, ...]) -> None:
         self.fns = fns
         self._calls = [fn if isinstance(fn, tuple) else (fn,) for fn in fns]
         self._values: tuple[np.ndarray, ...] = ()
         self._raw = b""  # the arguments' bytes at the last call
-        self._keys = np.empty(0, dtype=np.int64)  # the same bytes, as int64 keys
         self._shape: tuple[int, ...] | None = None  # their shape
+        self._unseen = 0  # calls left before the next entry-by-entry comparison
 
     def __call__(self, *xs: np.ndarray) -> tuple[np.ndarray, ...]:
         """Each function of the entries of ``xs`` (C-contiguous float64 arrays of one
@@ -51,13 +59,17 @@ class MathCache:
         shape = first.shape
         if raw == self._raw and shape == self._shape:
             return self._values  # the same bits as at the last call (one memcmp)
-        keys = np.frombuffer(raw, np.int64)
-        last, self._raw, self._keys = self._keys, raw, keys
+        last, self._raw = self._raw, raw
         size = first.size
         where = None  # the entries to recompute; None: all
-        if shape == self._shape:
-            # the entries whose bits changed in some argument
-            changed = keys != last
+        if shape != self._shape:
+            self._shape = shape
+            self._unseen = 0
+        elif self._unseen:  # every entry changed a few calls ago: recompute them all
+            self._unseen -= 1
+        else:
+            # the entries whose bits changed in some argument (the bytes as int64 keys)
+            changed = np.frombuffer(raw, np.int64) != np.frombuffer(last, np.int64)
             if len(xs) > 1:
                 for k in range(1, len(xs)):  # (an "or" of the arguments' slices: cheaper
                     # than logical_or.reduce of so few)
@@ -65,8 +77,9 @@ class MathCache:
                 changed = changed[:size]
             if count_nonzero(changed) != size:
                 where = changed.nonzero()[0]
-        self._shape = shape
-        if where is None:  # (the common case in training: every entry changed)
+            else:
+                self._unseen = self.PROBE - 1
+        if where is None:
             flat = first.ndim == 1
             entries = [x.tolist() if flat else x.reshape(-1).tolist() for x in xs]
             values = [np.fromiter(_mapped(call, entries), np.float64, size) for call in self._calls]
