@@ -79,6 +79,9 @@ OBSTACLE_FEATURES = 7
 _N_OBS_FIELDS = len(OBSTACLE_FIELDS)
 _ANGLES = np.array([ROBOT_FIELDS.index(f) for f in ("heading", "steer_front", "steer_rear")])
 _TRIG = np.array((2, 5, 7, 3, 6, 8))  # the encoding's columns of their sines, then cosines
+# encode_batch: the robot columns of the encoding's columns 0-10 (vx, vy, yaw rate, wheel
+# speeds; x in those of the trig columns), then three columns that the goal fills
+_HEAD_COLUMNS = np.array((2, 3, 0, 0, 5, 0, 0, 0, 0, 8, 9, 0, 0, 0))
 
 
 def encoded_size(max_obstacles: int) -> int:
@@ -171,6 +174,12 @@ class ObservationEncoder:
         self._inv_radius = 1.0 / cfg.radius_scale
         self._rel_scale = np.array((self._inv_pos, self._inv_pos, self._inv_speed, self._inv_speed))
         self._rel_planes = self._rel_scale[:, None, None]  # (4, 1, 1), for encode_batch's planes
+        # the factors of encode_batch's columns 0-13 (1.0 in the trig columns, overwritten)
+        self._head_scales = np.array(
+            (self._inv_speed, self._inv_speed, 1.0, 1.0, self._inv_yaw)
+            + (1.0,) * 4
+            + (self._inv_wheel, self._inv_wheel, self._inv_pos, self._inv_pos, self._inv_pos)
+        )
         self._robot_radius = spec.radius
         # encode_batch's scalars as 0-d arrays, numpy's faster operands (the same floats):
         # 1/position_scale, 1/max_speed, 1/max_yaw_rate, 1/max_wheel_speed,
@@ -307,22 +316,22 @@ class ObservationEncoder:
                 f"{table.shape} and {mask.shape}"
             )
         # --- robot and goal: every column written, pairs of columns by one operation
-        inv_pos, inv_speed, inv_yaw, inv_wheel, inv_radius, robot_radius, low, high, near = (
-            self._operands
-        )
-        head = np.empty((b, ROBOT_FEATURES))
-        offset = np.subtract(goal, robot[:, 0:2])  # the rows' (gx, gy)
+        inv_pos, _, _, _, inv_radius, robot_radius, low, high, near = self._operands
+        # the scaled columns 0-13 by one product of their raw values: vx, vy, yaw rate and
+        # the wheel speeds taken from the robot's columns (the trig columns get x, scaled by
+        # 1.0 and then replaced), then the goal offset (gx, gy) and its distance
+        raw = robot.take(_HEAD_COLUMNS, axis=1)
+        offset = raw[:, 11:13]
+        np.subtract(goal, robot[:, 0:2], out=offset)
         dist = np.fromiter(map(math.hypot, *offset.T.tolist()), np.float64, b)
-        np.multiply(robot[:, 2:4], inv_speed, out=head[:, 0:2])  # vx, vy
+        raw[:, 13] = dist
+        head = np.empty((b, ROBOT_FEATURES))
+        np.multiply(raw, self._head_scales, out=head[:, 0:14])
         # the rows' headings, then their front, then their rear steering angles; their
         # sines, then their cosines, in one array placed by one assignment
         angles = robot[:, _ANGLES].T.reshape(-1).tolist()
         trig = np.fromiter(chain(map(math.sin, angles), map(math.cos, angles)), np.float64, 6 * b)
         head[:, _TRIG] = trig.reshape(6, b).T
-        np.multiply(robot[:, 5], inv_yaw, out=head[:, 4])  # yaw rate
-        np.multiply(robot[:, 8:10], inv_wheel, out=head[:, 9:11])  # wheel speeds
-        np.multiply(offset, inv_pos, out=head[:, 11:13])
-        np.multiply(dist, inv_pos, out=head[:, 13])
         unit = head[:, 14:16]  # (gx, gy) / dist, (0, 0) at the goal
         far = dist > near
         if count_nonzero(far) == b:
