@@ -189,11 +189,11 @@ class BatchStep:
         # blocks of 8 or more; the partial sums are never -0.0, so its own 0.0 start, if
         # any, changes nothing)
         weighted = self._weights * terms
-        reward = np.add.reduce(weighted, axis=0, initial=0.0)
         if every:
-            rewards[...] = reward
+            np.add.reduce(weighted, axis=0, initial=0.0, out=rewards)
             terminated[...] = done
         else:
+            reward = np.add.reduce(weighted, axis=0, initial=0.0)
             rewards[idx] = reward[idx]
             terminated[idx] = done[idx]
         if self.max_episode_steps is not None:
@@ -209,9 +209,10 @@ class BatchStep:
         masks[...] = active
         values = terms.copy()
         rewards_info: dict[str, Any] = {}
-        for k, (name, mask_name) in enumerate(_TERM_KEYS):
-            rewards_info[name] = values[k]
-            rewards_info[mask_name] = masks[k]
+        # (the first five rows of masks: zip stops with _TERM_KEYS)
+        for (name, mask_name), value, mask in zip(_TERM_KEYS, values, masks, strict=False):
+            rewards_info[name] = value
+            rewards_info[mask_name] = mask
         k = len(_TERMS)
         infos["rewards"], infos["_rewards"] = rewards_info, masks[k]
         infos["is_success"], infos["_is_success"] = success, masks[k + 1]

@@ -34,6 +34,8 @@ __all__ = ["NativeVecEnv"]
 
 _NOT_ROWS = frozenset(("final_obs", "final_info"))
 """The batched info keys that are no copy's row (same-step autoreset's)."""
+_ENCODED = ("robot", "goal", "obstacles", "obstacle_mask")
+"""The observation keys that :meth:`ObservationEncoder.encode_batch` reads."""
 
 
 def _row_maker(keys: tuple[str, ...]) -> Callable[..., dict[str, Any]]:
@@ -181,7 +183,8 @@ class NativeVecEnv(VecEnv):
             return self.encoder.encode_batch(obs), rewards.astype(np.float32), dones, out
         out = _rows(infos, n)
         final = _rows(infos["final_info"], n)
-        stacked = {key: np.stack([infos["final_obs"][i][key] for i in ended]) for key in obs}
+        final_rows = [infos["final_obs"][i] for i in ended]
+        stacked = {key: np.stack([row[key] for row in final_rows]) for key in _ENCODED}
         final_obs = self.encoder.encode_batch(stacked)
         for j, i in enumerate(ended):
             self.reset_infos[i] = out[i]  # the reset's info
