@@ -19,7 +19,7 @@ same model. ``VecMonitor``, ``VecNormalize`` and ``EvalCallback`` work on it as 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -38,35 +38,54 @@ _ENCODED = ("robot", "goal", "obstacles", "obstacle_mask")
 """The observation keys that :meth:`ObservationEncoder.encode_batch` reads."""
 
 
-def _row_maker(keys: tuple[str, ...]) -> Callable[..., dict[str, Any]]:
-    """A function of ``len(keys)`` values returning ``{keys[0]: v0, ...}``: a dict
-    display, compiled once (twice as fast as ``dict(zip(keys, row))``)."""
-    maker = _MAKERS.get(keys)
+Spec = tuple[Any, ...]
+"""A row's keys in order: each a key, or a (key, spec) pair for a nested dict's."""
+
+
+def _display(spec: Spec, names: Iterator[str]) -> str:
+    """The dict display of ``spec``, its values the next of ``names`` in order."""
+    pairs = []
+    for key in spec:
+        if type(key) is tuple:
+            pairs.append(f"{key[0]!r}: {_display(key[1], names)}")
+        else:
+            pairs.append(f"{key!r}: {next(names)}")
+    return "{" + ", ".join(pairs) + "}"
+
+
+def _row_maker(spec: Spec) -> Callable[..., dict[str, Any]]:
+    """A function of the values of ``spec``'s keys in order (a nested dict's inline)
+    returning ``{key0: v0, key1: {key2: v1, ...}, ...}``: a dict display, compiled once
+    (twice as fast as ``dict(zip(keys, row))``, and one call for a row's nested dicts)."""
+    maker = _MAKERS.get(spec)
     if maker is None:
         if len(_MAKERS) >= _MAX_MAKERS:
             _MAKERS.clear()
-        names = [f"v{j}" for j in range(len(keys))]  # (the keys: strings, as their reprs)
-        pairs = ", ".join(f"{key!r}: {name}" for key, name in zip(keys, names, strict=True))
-        maker = _MAKERS[keys] = eval(f"lambda {', '.join(names)}: {{{pairs}}}")
+        names = [f"v{j}" for j in range(sum(1 for _ in _leaves(spec)))]
+        display = _display(spec, iter(names))  # (the keys: strings, as their reprs)
+        maker = _MAKERS[spec] = eval(f"lambda {', '.join(names)}: {display}")
     return maker
 
 
-_MAKERS: dict[tuple[str, ...], Callable[..., dict[str, Any]]] = {}  # by key tuple
+def _leaves(spec: Spec) -> Iterator[str]:
+    """The keys of ``spec`` that hold values (a nested dict's, in order)."""
+    for key in spec:
+        if type(key) is tuple:
+            yield from _leaves(key[1])
+        else:
+            yield key
+
+
+_MAKERS: dict[Spec, Callable[..., dict[str, Any]]] = {}  # by spec
 _MAX_MAKERS = 64
+Partial = list[tuple[str, np.ndarray, list[Any]]]
+"""The keys that some copies hold: (key, mask, the n copies' values)."""
 
 
-def _rows(
-    infos: dict[str, Any], n: int, last: tuple[str, list[Any]] | None = None
-) -> list[dict[str, Any]]:
-    """The ``n`` copies' info dicts out of a batched gymnasium info (its ``_key`` masks
-    say which copies hold a key), values as Python objects (``tolist``).
-
-    The keys every copy holds go in first, in the batch's order (each row built by one
-    call of :func:`_row_maker`'s function, mapped in C over the columns), then the
-    others (a step's batch lists those last: outcome, collision_with), then ``last``,
-    a key and its ``n`` values, if given (a column of the same row maker when every key
-    is in every row).
-    """
+def _columns(infos: dict[str, Any], n: int) -> tuple[Spec, list[list[Any]], Partial]:
+    """The keys every copy of a batched info holds (a nested info whose keys every copy
+    holds as its (key, spec) pair) and their columns of ``n`` values in order, and the
+    keys some copies hold, with their masks and values."""
     names = tuple(infos)
     plan = _PLANS.get(names)
     if plan is None:  # the keys that are rows, and their masks' keys
@@ -75,29 +94,60 @@ def _rows(
         plan = _PLANS[names] = tuple(
             (key, "_" + key) for key in names if key[:1] != "_" and key not in _NOT_ROWS
         )
-    keys: list[str] = []
+    spec: list[Any] = []
     columns: list[list[Any]] = []
-    partial: list[tuple[str, np.ndarray, list[Any]]] = []
+    partial: Partial = []
     for key, mask_key in plan:
         value = infos[key]
-        mask = infos[mask_key]
-        values = _rows(value, n) if type(value) is dict else value.tolist()
-        if count_nonzero(mask) == n:  # (cheaper than mask.all())
-            keys.append(key)
+        every = count_nonzero(infos[mask_key]) == n  # (cheaper than mask.all())
+        if type(value) is dict:
+            if every:
+                inner, inner_columns, inner_partial = _columns(value, n)
+                if not inner_partial:  # its keys inline in the row maker
+                    spec.append((key, inner))
+                    columns.extend(inner_columns)
+                    continue
+                values = _assembled(inner, inner_columns, inner_partial, n)
+            else:
+                values = _rows(value, n)
+        else:
+            values = value.tolist()
+        if every:
+            spec.append(key)
             columns.append(values)
         else:
-            partial.append((key, mask, values))
-    if last is not None and not partial:
-        keys.append(last[0])
-        columns.append(last[1])
-        last = None
-    if columns:  # every column holds n values
-        out = list(map(_row_maker(tuple(keys)), *columns))
-    else:
-        out = [{} for _ in range(n)]
+            partial.append((key, infos[mask_key], values))
+    return tuple(spec), columns, partial
+
+
+def _assembled(
+    spec: Spec, columns: list[list[Any]], partial: Partial, n: int
+) -> list[dict[str, Any]]:
+    """The ``n`` rows of :func:`_columns`'s answer: ``spec``'s keys (each row built by
+    one call of :func:`_row_maker`'s function, mapped in C over the columns), then the
+    partial keys in the rows that hold them."""
+    out = list(map(_row_maker(spec), *columns)) if spec else [{} for _ in range(n)]
     for key, mask, values in partial:
         for i in np.flatnonzero(mask).tolist():
             out[i][key] = values[i]
+    return out
+
+
+def _rows(
+    infos: dict[str, Any], n: int, last: tuple[str, list[Any]] | None = None
+) -> list[dict[str, Any]]:
+    """The ``n`` copies' info dicts out of a batched gymnasium info (its ``_key`` masks
+    say which copies hold a key), values as Python objects (``tolist``).
+
+    The keys every copy holds go in first, in the batch's order, then the others (a
+    step's batch lists those last: outcome, collision_with), then ``last``, a key and
+    its ``n`` values, if given (a column of the same row maker when every key is in
+    every row).
+    """
+    spec, columns, partial = _columns(infos, n)
+    if last is not None and not partial:
+        return _assembled((*spec, last[0]), [*columns, last[1]], partial, n)
+    out = _assembled(spec, columns, partial, n)
     if last is not None:
         key = last[0]
         for row, value in zip(out, last[1], strict=True):
