@@ -293,7 +293,7 @@ class BatchWheelController:
             if turning:
                 angles = [math.atan2(across_flat[k], along[k]) for k in turning]
                 steer.reshape(-1)[turning] = angles
-        self._advance(wheels, steer, speed, dt)
+        self._advance(wheels, steer, speed, dt, unsigned=True)
 
     def step_wheels(self, wheels: np.ndarray, targets: np.ndarray, dt: float) -> None:
         """:meth:`WheelController.step_wheels` for every robot, in place.
@@ -326,14 +326,22 @@ class BatchWheelController:
         change += now
         wheels[1::2] = np.minimum(np.maximum(change, low, out=change), vmax, out=change)
 
-    def _advance(self, wheels: np.ndarray, steer: np.ndarray, speed: np.ndarray, dt: float) -> None:
+    def _advance(
+        self,
+        wheels: np.ndarray,
+        steer: np.ndarray,
+        speed: np.ndarray,
+        dt: float,
+        unsigned: bool = False,
+    ) -> None:
         """Steps 2-5 (:meth:`WheelController._advance_wheel`) of both wheels of every
         robot, in place: ``steer`` and ``speed`` are the (2, B) targets [rad, m/s], rows
-        front and rear."""
+        front and rear; ``unsigned``: no speed is below +0.0 (math.hypot's, scaled by a
+        positive factor), so that the stop test needs no absolute value."""
         angle, now = wheels[0::2], wheels[1::2]  # views: read before the writes below
         stop_speed, low, vmax = self._limits
         slowest, accel, least, limit = self._step_limits(dt)
-        stop = np.abs(speed) <= stop_speed
+        stop = (speed if unsigned else np.abs(speed)) <= stop_speed
         if count_nonzero(stop) == stop.size:
             self._stop(wheels, dt)
             return

@@ -146,8 +146,11 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._pose = np.zeros((3, n))  # the robots' x, y [m] and heading [rad], as rows
         self._x, self._y, self._heading = self._pose  # views, written in place
         self._wheels = np.zeros((4, n))  # steer front, speed front, steer rear, speed rear
-        self._velocity = np.zeros((2, n))
-        self._yaw_rate = np.zeros(n)
+        # obs["robot"]'s columns before their float32 rounding (envs.sensing.robot_row's
+        # rows), the velocity [m/s] and yaw rate [rad/s] among them (rows 2-3 and 5)
+        self._robot_columns = np.zeros((10, n))
+        self._velocity = self._robot_columns[2:4]  # views, written in place
+        self._yaw_rate = self._robot_columns[5]
         self._last_cmd = np.zeros((2, n))
         self._prev_distance = np.zeros(n)
         self._steps = np.zeros(n, dtype=np.int64)
@@ -192,7 +195,6 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._padding = np.zeros((n, 0))  # +inf on the obstacle rows past a copy's own
         self._clearance_rows = np.zeros((2, 0, n))  # BatchStep._clearance's scratch rows
         self._worlds = WorldBatch(n)  # the copies' pymunk worlds, one space each
-        self._robot_columns = np.zeros((10, n))  # obs["robot"] before its float32 rounding
         self._every = np.arange(n)
         # math functions of what changes seldom (the heading, the steering angles),
         # recomputed where it changed; the heading's cos and sin at a step's start are

@@ -48,6 +48,8 @@ def _operand(x: float, dtype: type = np.float64) -> np.ndarray:
 
 
 _ONE, _MINUS_ONE = _operand(1.0), _operand(-1.0)
+_ONE_STEP = _operand(1, np.int64)  # a step count's increment
+_FLOATS = (np.dtype(np.float32), np.dtype(np.float64))  # BatchStep._actions's as they are
 _WALL_ROWS = np.array((0, 0, 1, 1))  # BatchStep._clearance: the pose rows x, x, y, y
 _WALL_SIGNS = np.array(((1.0,), (-1.0,), (1.0,), (-1.0,)))  # and the gaps' signs
 _WALL_SIGNS.flags.writeable = False
@@ -60,7 +62,8 @@ class BatchStep:
     never used alone): it works on the env's per-copy state arrays."""
 
     def _actions(self, actions: Any, active: np.ndarray) -> np.ndarray:
-        """The actions as a (N, A) float64 array, finite in the active rows.
+        """The actions as a (N, A) float32 or float64 array (the caller's own, or a
+        float64 copy of another dtype; read only), finite in the active rows.
 
         Raises:
             ValueError: another shape, non-numeric entries, or NaN/inf in an active row.
@@ -80,7 +83,8 @@ class BatchStep:
                 )
         if raw.shape != (n, self._n_act):
             raise ValueError(f"actions must have shape ({n}, {self._n_act}), got {raw.shape}")
-        a = raw.astype(np.float64)  # exact: every float32 is a float64
+        # (float32 as it is: the step's clip computes in float64, which holds every float32)
+        a = raw if raw.dtype in _FLOATS else raw.astype(np.float64)
         finite = np.isfinite(a)
         if count_nonzero(finite) != finite.size:  # (count_nonzero: the cheapest test)
             bad = ~finite[active].all(axis=1)
@@ -117,7 +121,8 @@ class BatchStep:
             a = a.copy()
             a[~active] = 0.0  # the rows of the copies being reset (their actions are ignored)
         a = a.T
-        a = np.minimum(np.maximum(a, _MINUS_ONE), _ONE)  # unit_to_velocity's clip (finite actions)
+        # unit_to_velocity's clip (finite actions), in float64 (a float32 action exactly)
+        a = np.minimum(np.maximum(a, _MINUS_ONE), _ONE)
         heading = self._heading
         cos_h, sin_h, _ = self._heading_math(heading)  # math's, where it changed
         # --- apply action (VoGymEnv._apply_action)
@@ -129,10 +134,10 @@ class BatchStep:
         self._before_move(idx, (wx, wy), dt)
         after, velocities = self._move_obstacles(idx, dt)
         contacts = self._physics(idx, dt, (wx, wy, w), (before, after))
-        self._velocity[0] = wx
+        self._velocity[0] = wx  # (rows of the observation's robot columns)
         self._velocity[1] = wy
         self._yaw_rate[...] = w
-        self._steps += 1
+        self._steps += _ONE_STEP
         # --- route (VoGymEnv._update_route)
         final = self._final
         switched = None
@@ -347,7 +352,7 @@ class BatchStep:
             return pos, vel
         kind = self._kind
         # the time after the step being taken (MotionModel._advance_clock: 0.0 + k * dt)
-        t = (self._steps + 1) * (self._dt_0 if dt == self._dt else dt)  # (0-d: the faster)
+        t = (self._steps + _ONE_STEP) * (self._dt_0 if dt == self._dt else dt)  # (0-d: faster)
         if self._uniform_copies()[0]:  # every copy's at constant velocity: no row picking
             np.multiply(self._drift2, t[:, None, None], out=pos)
             pos += self._start2
@@ -414,9 +419,8 @@ class BatchStep:
         every_fast = self._uniform_copies()[1]
         columns = self._robot_columns  # (10, N): the rows of envs.sensing.robot_row
         columns[0:2] = self._pose[0:2]  # x, y
-        columns[2:4] = self._velocity
+        # (rows 2-3 and 5, the velocity and the yaw rate, are those arrays themselves)
         columns[4] = self._heading_math(self._heading)[2]  # math.remainder(heading, tau)
-        columns[5] = self._yaw_rate
         columns[6:8] = self._wheels[0::2]  # the steering angles (two row copies: faster
         columns[8:10] = self._wheels[1::2]  # than one transposed copy), then the speeds
         robot = obs["robot"]
