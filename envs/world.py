@@ -481,8 +481,8 @@ class WorldBatch:
         # rewinds every copy's read index by one numpy write (_BodySetter.apply rewinds one)
         self._records, self._reads = _float_records(n)
         self._data: list[Any] = [None] * n  # each copy's pmBatchedData over its record
-        # (obstacle rows, dt, 1 / dt as a 0-d array, the rows' velocity and position
-        # pairs): step()'s views, made again when the rows grow
+        # (obstacle rows, dt, 1 / dt as a 0-d array, the rows' velocity columns and their
+        # position pairs): step()'s views, made again when the rows grow
         self._obstacle_views: tuple[Any, ...] | None = None
 
     def bind(self, i: int, world: World, substeps: int) -> None:
@@ -569,20 +569,19 @@ class WorldBatch:
         if cap:  # the obstacles: World.step's velocities, and its snap of the last step
             views = self._obstacle_views
             if views is None or views[0] != cap or views[1] != dt:
-                # World.step's factor 1 / dt, and the obstacle rows' velocity and
-                # position columns, each (x, y) pair one complex number (the same bits
-                # copied in fewer steps)
+                # World.step's factor 1 / dt, the obstacle rows' velocity columns and
+                # their position columns, each (x, y) pair one complex number (the same
+                # bits copied in fewer steps)
                 views = self._obstacle_views = (
                     cap,
                     dt,
                     np.array(1.0 / dt),
-                    _pairs(rows[:, 1 : cap + 1, v : v + 2]),
+                    rows[:, 1 : cap + 1, v : v + 2],
                     _pairs(rows[:, 1 : cap + 1, p : p + 2]),
                 )
             inv_dt, velocities, positions = views[2:]
             vel = np.subtract(obstacles_next, obstacles_now)
-            vel *= inv_dt
-            velocities[...] = _pairs(vel)
+            np.multiply(vel, inv_dt, out=velocities)  # (next - now) * (1 / dt), into the rows
             positions[...] = _pairs(np.ascontiguousarray(obstacles_now))
         twist = self._twist  # the robots' (vx, vy, w) rows
         twist[0] = vx

@@ -194,6 +194,7 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._uniform: tuple[bool, bool] | None = None  # BatchStep._uniform_copies (None: find)
         self._padding = np.zeros((n, 0))  # +inf on the obstacle rows past a copy's own
         self._clearance_rows = np.zeros((2, 0, n))  # BatchStep._clearance's scratch rows
+        self._clearance_offsets: np.ndarray | None = None  # and its (cap, N) offsets (None: make)
         self._worlds = WorldBatch(n)  # the copies' pymunk worlds, one space each
         self._every = np.arange(n)
         # math functions of what changes seldom (the heading, the steering angles),
@@ -425,6 +426,7 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._fast[i] = sensor._all_seen and not sensor._noise
         self._padding[i] = math.inf
         self._padding[i, :h] = 0.0
+        self._clearance_offsets = None  # made again from the radii and padding
         self._worlds.bind(i, ep.world, ep.substeps)
         self._uniform = None  # the copies' motions and sensors: found again
         return info

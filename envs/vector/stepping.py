@@ -513,8 +513,14 @@ class BatchStep:
             dx = rows[0]
             dx += rows[1]
             d = np.sqrt(dx, out=dx)
-            d -= self._radii.T
-            d += self._padding.T  # +inf on the rows past a copy's obstacles, else +0.0
+            offsets = self._clearance_offsets
+            if offsets is None:  # (after a reset)
+                offsets = self._clearance_offsets = np.ascontiguousarray(
+                    (self._padding - self._radii).T
+                )
+            # d - r + p for the padding p, +0.0 on a copy's obstacle rows, +inf past them: the
+            # same as d + (p - r), as d - r is d + -r, never -0.0 (d is at least +0.0)
+            d += offsets
             near = np.minimum.reduce(d, axis=0) - radius
             best = np.where(near < best, near, best)
         if self._circles.shape[0]:
