@@ -49,7 +49,6 @@ def _operand(x: float, dtype: type = np.float64) -> np.ndarray:
 
 _ONE, _MINUS_ONE = _operand(1.0), _operand(-1.0)
 _ONE_STEP = _operand(1, np.int64)  # a step count's increment
-_FLOATS = (np.dtype(np.float32), np.dtype(np.float64))  # BatchStep._actions's as they are
 _WALL_ROWS = np.array((0, 0, 1, 1))  # BatchStep._clearance: the pose rows x, x, y, y
 _WALL_SIGNS = np.array(((1.0,), (-1.0,), (1.0,), (-1.0,)))  # and the gaps' signs
 _WALL_SIGNS.flags.writeable = False
@@ -62,8 +61,7 @@ class BatchStep:
     never used alone): it works on the env's per-copy state arrays."""
 
     def _actions(self, actions: Any, active: np.ndarray) -> np.ndarray:
-        """The actions as a (N, A) float32 or float64 array (the caller's own, or a
-        float64 copy of another dtype; read only), finite in the active rows.
+        """The actions as a (N, A) float64 array, finite in the active rows.
 
         Raises:
             ValueError: another shape, non-numeric entries, or NaN/inf in an active row.
@@ -83,8 +81,7 @@ class BatchStep:
                 )
         if raw.shape != (n, self._n_act):
             raise ValueError(f"actions must have shape ({n}, {self._n_act}), got {raw.shape}")
-        # (float32 as it is: the step's clip computes in float64, which holds every float32)
-        a = raw if raw.dtype in _FLOATS else raw.astype(np.float64)
+        a = raw.astype(np.float64)  # exact: every float32 is a float64
         finite = np.isfinite(a)
         if count_nonzero(finite) != finite.size:  # (count_nonzero: the cheapest test)
             bad = ~finite[active].all(axis=1)
@@ -121,15 +118,13 @@ class BatchStep:
             a = a.copy()
             a[~active] = 0.0  # the rows of the copies being reset (their actions are ignored)
         a = a.T
-        # unit_to_velocity's clip (finite actions), in float64 (a float32 action exactly)
-        a = np.minimum(np.maximum(a, _MINUS_ONE), _ONE)
+        a = np.minimum(np.maximum(a, _MINUS_ONE), _ONE)  # unit_to_velocity's clip (finite actions)
         heading = self._heading
         cos_h, sin_h, _ = self._heading_math(heading)  # math's, where it changed
         # --- apply action (VoGymEnv._apply_action)
         command = self._drive(a, cos_h, sin_h, dt)
         # --- move (VoGymEnv._move)
         wx, wy, w = self._twist(cos_h, sin_h)
-        vx, vy = (wx, wy) if command is None else command  # wheels: the wheels' velocity
         before = self._pos.copy()
         self._before_move(idx, (wx, wy), dt)
         after, velocities = self._move_obstacles(idx, dt)
@@ -163,7 +158,8 @@ class BatchStep:
         if rows:  # the command's (2, N) rows vx, vy: both at once
             change = command - last
             moved = count_nonzero(change)
-        else:
+        else:  # a (vx, vy) pair, or in wheels mode (None) the wheels' velocity
+            vx, vy = (wx, wy) if command is None else command
             change = (vx - last[0], vy - last[1])
             moved = count_nonzero(change[0]) or count_nonzero(change[1])
         if moved:
