@@ -194,6 +194,9 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._uniform: tuple[bool, bool] | None = None  # BatchStep._uniform_copies (None: find)
         self._padding = np.zeros((n, 0))  # +inf on the obstacle rows past a copy's own
         self._clearance_rows = np.zeros((2, 0, n))  # BatchStep._clearance's scratch rows
+        # BatchStep._write_observation's (the obstacle positions it was made for, their
+        # first K rows, the observation's position slots, a scratch table and its pairs)
+        self._obs_views: tuple[np.ndarray, ...] | None = None
         self._clearance_offsets: np.ndarray | None = None  # and its (cap, N) offsets (None: make)
         self._worlds = WorldBatch(n)  # the copies' pymunk worlds, one space each
         self._every = np.arange(n)

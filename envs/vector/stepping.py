@@ -427,17 +427,28 @@ class BatchStep:
         cap, k = self._cap, self._k
         if cap:
             m = min(cap, k)
-            table = obs["obstacles"].reshape(self.num_envs, k, 5)
-            fast = self._fast
+            table = obs["obstacles"].reshape(self.num_envs, k, 5)  # (a view)
             if every_fast:  # every row in place
                 # clipped in float64 before the rounding: the same floats, as the bounds
                 # are float32 numbers (the rounding is monotonic); each (x, y) pair
                 # copied as one complex number, a cast of each part
-                pairs = table[:, :m, 0:4].view(np.complex64)  # (N, m, 2): position, velocity
-                clipped = np.minimum(self._pos[:, :m], _HIGH_0)
+                views = self._obs_views
+                if views is None or views[0] is not self._pos:  # (made again as rows grow)
+                    pairs = table[:, :m, 0:4].view(np.complex64)  # (N, m, 2): position, velocity
+                    scratch = np.empty((self.num_envs, m, 2))
+                    views = self._obs_views = (
+                        self._pos,
+                        self._pos[:, :m],
+                        pairs[:, :, 0],
+                        scratch,
+                        scratch.view(np.complex128)[:, :, 0],
+                    )
+                _, positions, slots, clipped, clipped_pairs = views
+                np.minimum(positions, _HIGH_0, out=clipped)
                 np.maximum(clipped, _LOW_0, out=clipped)
-                pairs[:, :, 0] = clipped.view(np.complex128)[:, :, 0]
+                slots[...] = clipped_pairs
                 if not self._constant_velocities:  # else as they were: each motion._v
+                    pairs = table[:, :m, 0:4].view(np.complex64)
                     clipped = np.minimum(velocities[:, :m], _HIGH_0)
                     np.maximum(clipped, _LOW_0, out=clipped)
                     pairs[:, :, 1] = clipped.view(np.complex128)[:, :, 0]
@@ -447,6 +458,7 @@ class BatchStep:
                 rows[:, :, 2:4] = velocities[:, :m]
                 np.minimum(rows, _F32_HIGH, out=rows)
                 np.maximum(rows, _F32_LOW, out=rows)
+                fast = self._fast
                 table[fast, :m] = rows[fast]
         if every_fast:
             return
