@@ -462,6 +462,11 @@ class WorldBatch:
         self._w = layout[fields.ANGULAR_VELOCITY][0]  # column of ω [rad/s]
         self._rows = np.zeros((n, 2, self._stride))
         self._twist = np.zeros((3, n))  # a step's robot velocities and yaw rates
+        self._twist_rows = tuple(self._twist)  # its rows' views, made once
+        self._packed = (self._p, self._v, self._w) == (0, 2, 4)  # a record's x y vx vy w
+        # (rows, pose, then the views step() writes the robots' records through): made
+        # again when the rows grow or another pose array comes
+        self._robot_views: tuple[np.ndarray, ...] | None = None
         self._substeps = np.ones(n, dtype=np.int64)
         self._uniform: int | None = 1  # every copy's substeps, when they are all alike
         self._held: list[tuple[object, ...] | None] = [None] * n
@@ -584,13 +589,25 @@ class WorldBatch:
             np.multiply(vel, inv_dt, out=velocities)  # (next - now) * (1 / dt), into the rows
             positions[...] = _pairs(np.ascontiguousarray(obstacles_now))
         twist = self._twist  # the robots' (vx, vy, w) rows
-        twist[0] = vx
-        twist[1] = vy
-        twist[2] = robot_yaw_rate
+        twist_x, twist_y, twist_w = self._twist_rows
+        twist_x[...] = vx
+        twist_y[...] = vy
+        twist_w[...] = robot_yaw_rate
         # the robot: its own position, its velocity and yaw rate
-        if (p, v, w) == (0, 2, 4) and isinstance(pose, np.ndarray):  # columns x y vx vy w
-            rows[:, 0, 0:2] = pose[0:2].T
-            rows[:, 0, 2:5] = twist.T
+        if self._packed and isinstance(pose, np.ndarray):  # columns x y vx vy w
+            views = self._robot_views
+            if views is None or views[0] is not rows or views[1] is not pose:
+                views = self._robot_views = (
+                    rows,
+                    pose,
+                    rows[:, 0, 0:2],
+                    pose[0:2].T,
+                    rows[:, 0, 2:5],
+                    twist.T,
+                )
+            robot_xy, pose_xy, robot_twist, twist_rows = views[2:]
+            robot_xy[...] = pose_xy
+            robot_twist[...] = twist_rows
         else:
             rows[:, 0, p] = xs
             rows[:, 0, p + 1] = ys

@@ -211,6 +211,15 @@ class BatchWheelController:
         vmax = spec.max_wheel_speed
         self._limits = (_constant(self.stop_speed), _constant(-vmax), _constant(vmax))
         self._per_dt: tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._wheel_views: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def _split(self, wheels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The (4, B) ``wheels``' steering rows (0, 2) and speed rows (1, 3), as views
+        (kept for the last wheels array: numpy's slicing costs about a small copy)."""
+        views = self._wheel_views
+        if views is None or views[0] is not wheels:
+            views = self._wheel_views = (wheels, wheels[0::2], wheels[1::2])
+        return views[1], views[2]
 
     def _step_limits(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """-accel, accel [m/s] and -limit, limit [rad], 0-d: the largest wheel speed change
@@ -314,17 +323,17 @@ class BatchWheelController:
         most the stop speed), in place: goal steer = the wheel's angle, goal speed 0.0,
         so no turn (angle - angle is +0.0 for a finite angle, and clamps to +0.0) and
         an alignment of 1.0."""
-        angle, now = wheels[0::2], wheels[1::2]  # views: read before the writes below
+        angle, now = self._split(wheels)  # views: read before the writes below
         _, low, vmax = self._limits
         slowest, accel, _, _ = self._step_limits(dt)
-        wheels[0::2] = _wrapped(angle + _ZERO)
+        angle[...] = _wrapped(angle + _ZERO)
         if not count_nonzero(now):  # 0.0 - (±0.0) + (±0.0) is 0.0: wheels at rest
-            wheels[1::2] = 0.0
+            now[...] = 0.0
             return
         change = np.subtract(_ZERO, now)
         np.minimum(np.maximum(change, slowest, out=change), accel, out=change)
         change += now
-        wheels[1::2] = np.minimum(np.maximum(change, low, out=change), vmax, out=change)
+        now[...] = np.minimum(np.maximum(change, low, out=change), vmax, out=change)
 
     def _advance(
         self,
@@ -338,7 +347,7 @@ class BatchWheelController:
         robot, in place: ``steer`` and ``speed`` are the (2, B) targets [rad, m/s], rows
         front and rear; ``unsigned``: no speed is below +0.0 (math.hypot's, scaled by a
         positive factor), so that the stop test needs no absolute value."""
-        angle, now = wheels[0::2], wheels[1::2]  # views: read before the writes below
+        angle, now = self._split(wheels)  # views: read before the writes below
         stop_speed, low, vmax = self._limits
         slowest, accel, least, limit = self._step_limits(dt)
         stop = (speed if unsigned else np.abs(speed)) <= stop_speed
@@ -376,5 +385,5 @@ class BatchWheelController:
         np.minimum(np.maximum(change, slowest, out=change), accel, out=change)
         change += now
         new_speed = np.minimum(np.maximum(change, low, out=change), vmax, out=change)
-        wheels[0::2] = _wrapped(angle + turn)
-        wheels[1::2] = new_speed
+        angle[...] = _wrapped(angle + turn)
+        now[...] = new_speed

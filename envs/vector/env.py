@@ -193,7 +193,6 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._constant_velocities = False  # every copy's obstacles: constant velocities
         self._uniform: tuple[bool, bool] | None = None  # BatchStep._uniform_copies (None: find)
         self._padding = np.zeros((n, 0))  # +inf on the obstacle rows past a copy's own
-        self._clearance_rows = np.zeros((2, 0, n))  # BatchStep._clearance's scratch rows
         # BatchStep._write_observation's (the obstacle positions it was made for, their
         # first K rows, the observation's position slots, a scratch table and its pairs)
         self._obs_views: tuple[np.ndarray, ...] | None = None
@@ -215,6 +214,27 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
             for c in (0.5, robot.front_offset + robot.rear_offset, top * top * _SPEED_SQ_SLACK)
         )
         self._steer_trig = MathCache(math.sin, math.cos)
+        # the step's views of its persistent arrays, made once (numpy's slicing costs about
+        # as much as a small copy): BatchStep._write_observation's robot columns and their
+        # sources, the observation's robot and goal tables, the velocity's rows, the
+        # waypoint offset's scratch rows, and the wheels' steering and speed rows
+        columns = self._robot_columns
+        self._observation_views = (
+            columns[0:2],
+            self._pose[0:2],
+            columns[4],
+            columns[6:8],
+            columns[8:10],
+            columns.T,
+            self._obs["robot"],
+            self._obs["goal"],
+            self._waypoint.T,
+        )
+        self._velocity_rows = (self._velocity[0], self._velocity[1])
+        self._offset = np.zeros((2, n))  # the robots' x - wx, y - wy [m]
+        self._offset_rows = (self._offset[0], self._offset[1])
+        self._wheel_rows = (self._wheels[0::2], self._wheels[1::2])
+        self._clearance_views: tuple[np.ndarray, ...] | None = None  # BatchStep._clearance's
 
     @classmethod
     def _refusal(cls, env_class: type[VoGymEnv]) -> str:

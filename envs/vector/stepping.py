@@ -129,8 +129,9 @@ class BatchStep:
         self._before_move(idx, (wx, wy), dt)
         after, velocities = self._move_obstacles(idx, dt)
         contacts = self._physics(idx, dt, (wx, wy, w), (before, after))
-        self._velocity[0] = wx  # (rows of the observation's robot columns)
-        self._velocity[1] = wy
+        velocity_x, velocity_y = self._velocity_rows  # (rows of the observation's columns)
+        velocity_x[...] = wx
+        velocity_y[...] = wy
         self._yaw_rate[...] = w
         self._steps += _ONE_STEP
         # --- route (VoGymEnv._update_route)
@@ -141,8 +142,8 @@ class BatchStep:
             switched = np.zeros(n, dtype=bool)
             for i in (~final & active).nonzero()[0].tolist():
                 switched[i] = self._advance_waypoint(i)
-        offset = np.subtract(self._pose[0:2], self._waypoint)  # the rows x - wx, y - wy
-        distance = self._goal_distance(offset[0], offset[1])[0].copy()
+        np.subtract(self._observation_views[1], self._waypoint, out=self._offset)  # x - wx, ...
+        distance = self._goal_distance(*self._offset_rows)[0].copy()
         reached = self._reached(final & (distance <= self._tolerance))
         # --- observe (VoGymEnv._observe)
         self._write_observation(idx, active, velocities)
@@ -278,9 +279,8 @@ class BatchStep:
         their wheels and the cos and sin of their headings."""
         # vo_gym.gbm_batch.batch_world_twist's operations, front and rear as the rows of one
         # array (1-d rows, and 0-d constants: numpy's cheapest operands)
-        wheels = self._wheels
-        sin, cos = self._steer_trig(np.ascontiguousarray(wheels[0::2]))
-        speeds = wheels[1::2]
+        steer_rows, speeds = self._wheel_rows  # (views of the wheels' rows)
+        sin, cos = self._steer_trig(np.ascontiguousarray(steer_rows))
         across = speeds * sin  # speed * sin(steer), rows front, rear
         along = speeds * cos
         half, wheelbase, top_sq = self._twist_constants
@@ -413,17 +413,21 @@ class BatchStep:
         (of the copies ``idx``) through their own sensors."""
         obs = self._obs
         every_fast = self._uniform_copies()[1]
-        columns = self._robot_columns  # (10, N): the rows of envs.sensing.robot_row
-        columns[0:2] = self._pose[0:2]  # x, y
-        # (rows 2-3 and 5, the velocity and the yaw rate, are those arrays themselves)
-        columns[4] = self._heading_math(self._heading)[2]  # math.remainder(heading, tau)
-        columns[6:8] = self._wheels[0::2]  # the steering angles (two row copies: faster
-        columns[8:10] = self._wheels[1::2]  # than one transposed copy), then the speeds
-        robot = obs["robot"]
-        robot[...] = columns.T  # float32, rounded as astype rounds
+        # the (10, N) robot columns (the rows of envs.sensing.robot_row), their rows 2-3
+        # and 5 the velocity and the yaw rate arrays themselves, and the views they go
+        # through (made once)
+        xy, pose_xy, remainder, steering, speeds, columns, robot, goal, waypoint = (
+            self._observation_views
+        )
+        steer_rows, speed_rows = self._wheel_rows
+        xy[...] = pose_xy
+        remainder[...] = self._heading_math(self._heading)[2]  # math.remainder(heading, tau)
+        steering[...] = steer_rows  # the steering angles (two row copies: faster than
+        speeds[...] = speed_rows  # one transposed copy), then the speeds
+        robot[...] = columns  # (the columns' transpose) float32, rounded as astype rounds
         np.minimum(robot, _F32_HIGH_0, out=robot)
         np.maximum(robot, _F32_LOW_0, out=robot)
-        obs["goal"][...] = self._waypoint.T
+        goal[...] = waypoint
         cap, k = self._cap, self._k
         if cap:
             m = min(cap, k)
@@ -512,14 +516,22 @@ class BatchStep:
         if self._cap:
             # the (cap, N) rows of every copy's obstacles, so that the least is a
             # reduction over rows (numpy reduces the inner axis of (N, cap) slowly)
-            rows = self._clearance_rows
-            if rows.shape[1] != self._cap:
-                rows = self._clearance_rows = np.empty((2, self._cap, self.num_envs))
-            along = self._pos.transpose(2, 1, 0)  # (2, cap, N): x, y
-            np.subtract(along, self._pose[0:2, None, :], out=rows)  # dx, dy
+            views = self._clearance_views
+            if views is None or views[0] is not self._pos:  # (made again as the rows grow)
+                rows = np.empty((2, self._cap, self.num_envs))
+                along = self._pos.transpose(2, 1, 0)  # (2, cap, N): x, y
+                views = self._clearance_views = (
+                    self._pos,
+                    along,
+                    self._pose[0:2, None, :],
+                    rows,
+                    rows[0],
+                    rows[1],
+                )
+            _, along, robot_xy, rows, dx, dy = views
+            np.subtract(along, robot_xy, out=rows)  # dx, dy
             rows *= rows
-            dx = rows[0]
-            dx += rows[1]
+            dx += dy
             d = np.sqrt(dx, out=dx)
             offsets = self._clearance_offsets
             if offsets is None:  # (after a reset)
