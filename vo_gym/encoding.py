@@ -42,6 +42,7 @@ scenario. The encoding is a pure, deterministic function of the observation.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import asdict, dataclass
 from itertools import chain
 from typing import Any
@@ -199,15 +200,64 @@ class ObservationEncoder:
             )
         )
         self._order_by_distance = cfg.order == "distance"
-        self._rows_index = np.zeros((0, 1), dtype=np.intp)  # (B, 1): 0, K, 2K, ...
+        # encode_batch's work arrays and their views by thread (threading.get_ident: a
+        # thread's calls never overlap) and batch size
+        self._work: dict[tuple[int, int], tuple[Any, ...]] = {}
 
-    def _batch_rows(self, b: int) -> np.ndarray:
-        """The (b, 1) first slot numbers 0, K, 2K, ... of the rows of a batch of ``b``,
-        its (b, K) slots numbered row by row (kept between calls)."""
-        if self._rows_index.shape[0] != b:
+    def __getstate__(self) -> dict[str, Any]:
+        """The encoder's state for pickle and copy, without encode_batch's work arrays
+        (views of them would come back as arrays of their own: they are made again)."""
+        state = self.__dict__.copy()
+        state["_work"] = {}
+        return state
+
+    def _work_arrays(self, b: int) -> tuple[Any, ...]:
+        """encode_batch's work arrays for a batch of ``b`` and the views it writes
+        through, this thread's (kept between calls: numpy's slicing costs about as much
+        as a small copy), each row's first slot number in the (b * K) flattened slots,
+        and the last obstacle table of this size with its planes view."""
+        key = (threading.get_ident(), b)
+        work = self._work.get(key)
+        if work is None:
+            if len(self._work) >= 8:  # (threads and sizes come and go)
+                self._work.clear()
             k = self.config.max_obstacles
-            self._rows_index = np.arange(0, b * k, k, dtype=np.intp)[:, None]
-        return self._rows_index
+            raw = np.empty((b, 14))  # the columns 0-13 before their scaling
+            head = np.empty((b, ROBOT_FEATURES))
+            planes = np.empty((_N_OBS_FIELDS, b, k))
+            feats = np.empty((OBSTACLE_FEATURES, b, k))
+            rel = np.empty((4, b, k))
+            centre = np.empty((b, k))
+            out = np.empty((b, self.size), np.float32)
+            block = out[:, ROBOT_FEATURES:].reshape(b, k, OBSTACLE_FEATURES)
+            work = self._work[key] = (
+                b,
+                raw,
+                raw[:, 11:13],
+                raw[:, 13],
+                head,
+                head[:, 0:14],
+                head[:, 14:16],
+                planes,
+                planes[0:4],
+                planes[4],
+                feats,
+                feats[0:4],
+                feats[4],
+                feats[5],
+                feats[6],
+                feats.reshape(OBSTACLE_FEATURES, b * k),
+                rel,
+                rel[0],
+                rel[1],
+                centre,
+                out,
+                out[:, :ROBOT_FEATURES],
+                block.transpose(2, 0, 1),
+                np.arange(0, b * k, k, dtype=np.intp)[:, None],  # each row's first slot number
+                [None, None],
+            )
+        return work
 
     def __call__(self, obs: dict[str, Any]) -> np.ndarray:
         """Encode one observation; returns a (N,) float32 array."""
@@ -317,23 +367,47 @@ class ObservationEncoder:
             )
         # --- robot and goal: every column written, pairs of columns by one operation
         inv_pos, _, _, _, inv_radius, robot_radius, low, high, near = self._operands
+        (
+            _,
+            raw,
+            offset,
+            distance,
+            head,
+            scaled,
+            unit,
+            planes,
+            motion,
+            radius,
+            feats,
+            rel_scaled,
+            radius_scaled,
+            surface,
+            filled,
+            feats_flat,
+            rel,
+            rel_x,
+            rel_y,
+            centre,
+            out,
+            out_head,
+            out_block,
+            first_slots,
+            last_table,
+        ) = self._work_arrays(b)
         # the scaled columns 0-13 by one product of their raw values: vx, vy, yaw rate and
         # the wheel speeds taken from the robot's columns (the trig columns get x, scaled by
         # 1.0 and then replaced), then the goal offset (gx, gy) and its distance
-        raw = robot.take(_HEAD_COLUMNS, axis=1)
-        offset = raw[:, 11:13]
+        robot.take(_HEAD_COLUMNS, axis=1, out=raw, mode="clip")  # (valid column numbers)
         np.subtract(goal, robot[:, 0:2], out=offset)
         dist = np.fromiter(map(math.hypot, *offset.T.tolist()), np.float64, b)
-        raw[:, 13] = dist
-        head = np.empty((b, ROBOT_FEATURES))
-        np.multiply(raw, self._head_scales, out=head[:, 0:14])
+        distance[...] = dist
+        np.multiply(raw, self._head_scales, out=scaled)
         # the rows' headings, then their front, then their rear steering angles; their
         # sines, then their cosines, in one array placed by one assignment
         angles = robot[:, _ANGLES].T.reshape(-1).tolist()
         trig = np.fromiter(chain(map(math.sin, angles), map(math.cos, angles)), np.float64, 6 * b)
         head[:, _TRIG] = trig.reshape(6, b).T
-        unit = head[:, 14:16]  # (gx, gy) / dist, (0, 0) at the goal
-        far = dist > near
+        far = dist > near  # unit: (gx, gy) / dist, (0, 0) at the goal
         if count_nonzero(far) == b:
             np.divide(offset, dist[:, None], out=unit)
         else:
@@ -342,38 +416,34 @@ class ObservationEncoder:
             unit[:, 1] = np.where(far, offset[:, 1] / safe, 0.0)
         # the clip (encode's maximum, then minimum) written into the float32 output, which
         # rounds as astype does
-        out = np.empty((b, self.size), dtype=np.float32)
         np.maximum(head, low, out=head)
-        np.minimum(head, high, out=out[:, :ROBOT_FEATURES])
+        np.minimum(head, high, out=out_head)
         # --- obstacles: every slot's features (encode's operations), empty ones zeroed,
         # field by field: the (field, B, K) planes of the table and of the features (long
         # rows, numpy's faster operands than (B, K, field) blocks)
-        planes = np.empty((_N_OBS_FIELDS, b, k))
-        planes[...] = table.reshape(b, k, _N_OBS_FIELDS).transpose(2, 0, 1)  # (float64)
+        if last_table[0] is not table:  # (the vector env hands in the same table)
+            last_table[:] = table, table.reshape(b, k, _N_OBS_FIELDS).transpose(2, 0, 1)
+        planes[...] = last_table[1]  # (float64)
         empty = mask == 0
-        feats = np.empty((OBSTACLE_FEATURES, b, k))
-        rel = np.subtract(planes[0:4], robot.T[0:4, :, None])  # position, velocity - robot's
-        centre = np.hypot(rel[0], rel[1])
-        np.multiply(rel, self._rel_planes, out=feats[0:4])
-        radius = planes[4]
-        np.multiply(radius, inv_radius, out=feats[4])
-        surface = feats[5]
+        np.subtract(motion, robot.T[0:4, :, None], out=rel)  # position, velocity - robot's
+        np.hypot(rel_x, rel_y, out=centre)
+        np.multiply(rel, self._rel_planes, out=rel_scaled)
+        np.multiply(radius, inv_radius, out=radius_scaled)
         np.subtract(centre, radius, out=surface)
         surface -= robot_radius
         surface *= inv_pos
-        feats[6] = 1.0
+        filled[...] = 1.0
         np.copyto(feats, 0.0, where=empty)
         if self._order_by_distance:
             # nearest first (ties in slot order), the empty slots last: each row's slots
             # taken in that order, by their numbers in the (B * K) flattened planes
             np.copyto(centre, np.inf, where=empty)
             order = centre.argsort(axis=1, kind="stable")
-            order += self._batch_rows(b)
-            feats = feats.reshape(OBSTACLE_FEATURES, b * k).take(order, axis=1)
+            order += first_slots
+            feats = feats_flat.take(order, axis=1)
         np.maximum(feats, low, out=feats)
-        block = out[:, ROBOT_FEATURES:].reshape(b, k, OBSTACLE_FEATURES)
-        np.minimum(feats, high, out=block.transpose(2, 0, 1))
-        return out
+        np.minimum(feats, high, out=out_block)
+        return out.copy()  # (the work array stays)
 
     @classmethod
     def for_spec(cls, spec: ControlSpec, **settings: Any) -> ObservationEncoder:
