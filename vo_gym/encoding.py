@@ -421,9 +421,13 @@ class ObservationEncoder:
         # --- obstacles: every slot's features (encode's operations), empty ones zeroed,
         # field by field: the (field, B, K) planes of the table and of the features (long
         # rows, numpy's faster operands than (B, K, field) blocks)
-        if last_table[0] is not table:  # (the vector env hands in the same table)
-            last_table[:] = table, table.reshape(b, k, _N_OBS_FIELDS).transpose(2, 0, 1)
-        planes[...] = last_table[1]  # (float64)
+        if last_table[0] is table:  # (the vector env hands in the same table each step)
+            slots = last_table[1]
+        else:
+            slots = table.reshape(b, k, _N_OBS_FIELDS).transpose(2, 0, 1)
+            if table.flags.c_contiguous:  # (a view of it, not a copy: kept)
+                last_table[:] = table, slots
+        planes[...] = slots  # (float64)
         empty = mask == 0
         np.subtract(motion, robot.T[0:4, :, None], out=rel)  # position, velocity - robot's
         np.hypot(rel_x, rel_y, out=centre)
