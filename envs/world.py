@@ -489,6 +489,8 @@ class WorldBatch:
         # (obstacle rows, dt, 1 / dt as a 0-d array, the rows' velocity columns and their
         # position pairs): step()'s views, made again when the rows grow
         self._obstacle_views: tuple[Any, ...] | None = None
+        self._now: list[Any] = [None, None]  # the last obstacles_now of step() and its pairs
+        self._substep: list[Any] = [None, None]  # _move_robots's (dt, substeps) and h, 0-d
 
     def bind(self, i: int, world: World, substeps: int) -> None:
         """Make ``world`` copy ``i``'s, stepped in ``substeps`` substeps per step."""
@@ -584,10 +586,17 @@ class WorldBatch:
                     rows[:, 1 : cap + 1, v : v + 2],
                     _pairs(rows[:, 1 : cap + 1, p : p + 2]),
                 )
-            inv_dt, velocities, positions = views[2:]
+            inv_dt, velocities, positions = views[2:5]
             vel = np.subtract(obstacles_next, obstacles_now)
             np.multiply(vel, inv_dt, out=velocities)  # (next - now) * (1 / dt), into the rows
-            positions[...] = _pairs(np.ascontiguousarray(obstacles_now))
+            now = self._now  # (the last contiguous positions array and its pairs' view)
+            if now[0] is obstacles_now:
+                pairs = now[1]
+            else:
+                pairs = _pairs(np.ascontiguousarray(obstacles_now))
+                if obstacles_now.flags.c_contiguous:  # (a view of it, not a copy: kept)
+                    now[:] = obstacles_now, pairs
+            positions[...] = pairs
         twist = self._twist  # the robots' (vx, vy, w) rows
         twist_x, twist_y, twist_w = self._twist_rows
         twist_x[...] = vx
@@ -717,7 +726,10 @@ class WorldBatch:
             self._uniform = most if most == int(substeps.min()) else 0
         most = self._uniform  # every copy's substeps, or 0
         if most and isinstance(pose, np.ndarray):  # the three rows at once
-            h_0 = np.array(dt / most)  # (0-d: numpy's faster operand, the same floats)
+            substep = self._substep
+            if substep[0] != (dt, most):
+                substep[:] = (dt, most), np.array(dt / most)
+            h_0 = substep[1]  # (0-d: numpy's faster operand, the same floats)
             for _ in range(most):
                 pose += twist * h_0
             return

@@ -212,6 +212,7 @@ class BatchWheelController:
         self._limits = (_constant(self.stop_speed), _constant(-vmax), _constant(vmax))
         self._per_dt: tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
         self._wheel_views: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._command_views: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def _split(self, wheels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The (4, B) ``wheels``' steering rows (0, 2) and speed rows (1, 3), as views
@@ -257,7 +258,13 @@ class BatchWheelController:
             dt: time step [s], > 0.
         """
         _check_dt(dt)
-        vwx, vwy = velocity_world
+        if type(velocity_world) is np.ndarray:  # its rows' views, kept for the last array
+            views = self._command_views
+            if views is None or views[0] is not velocity_world:
+                views = self._command_views = (velocity_world, *velocity_world)
+            vwx, vwy = views[1], views[2]
+        else:
+            vwx, vwy = velocity_world
         spec = self.spec
         n = vwx.size
         if not (

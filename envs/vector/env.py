@@ -234,6 +234,11 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._offset = np.zeros((2, n))  # the robots' x - wx, y - wy [m]
         self._offset_rows = (self._offset[0], self._offset[1])
         self._wheel_rows = (self._wheels[0::2], self._wheels[1::2])
+        self._velocity_cmd = np.zeros((2, n))  # BatchStep._velocity_command's rows vx, vy
+        self._before = np.zeros((n, 0, 2))  # the obstacles' positions before a step [m]
+        # BatchStep._twist's (2, N) work arrays (across, along, lever) and their rows
+        work = [np.zeros((2, n)) for _ in range(3)]
+        self._twist_work = (*work, *(row for array in work for row in array))
         self._clearance_views: tuple[np.ndarray, ...] | None = None  # BatchStep._clearance's
 
     @classmethod

@@ -125,7 +125,10 @@ class BatchStep:
         command = self._drive(a, cos_h, sin_h, dt)
         # --- move (VoGymEnv._move)
         wx, wy, w = self._twist(cos_h, sin_h)
-        before = self._pos.copy()
+        before = self._before  # the obstacles' positions before the step (a kept copy)
+        if before.shape != self._pos.shape:
+            before = self._before = np.empty_like(self._pos)
+        before[...] = self._pos
         self._before_move(idx, (wx, wy), dt)
         after, velocities = self._move_obstacles(idx, dt)
         contacts = self._physics(idx, dt, (wx, wy, w), (before, after))
@@ -164,7 +167,8 @@ class BatchStep:
             change = (vx - last[0], vy - last[1])
             moved = count_nonzero(change[0]) or count_nonzero(change[1])
         if moved:
-            smoothness[...] = math_each(math.hypot, change[0], change[1])
+            dx, dy = change.tolist() if rows else (change[0].tolist(), change[1].tolist())
+            smoothness[...] = np.fromiter(map(math.hypot, dx, dy), np.float64, n)
         else:  # math.hypot(±0.0, ±0.0) is 0.0
             smoothness[...] = 0.0
         if rows:
@@ -261,12 +265,15 @@ class BatchStep:
 
     def _velocity_command(self, a: np.ndarray) -> np.ndarray:
         """The world velocity command [m/s] of the clipped actions ``a`` (A, N), a (2, N)
-        array of rows vx, vy: :func:`vo_gym.interface.unit_to_velocity` of rows 0 and 1."""
+        array of rows vx, vy (the env's own, rewritten at the next step):
+        :func:`vo_gym.interface.unit_to_velocity` of rows 0 and 1."""
         ms = self._max_speed_0  # (0-d)
-        command = a[0:2] * ms
-        if not count_nonzero(a[0:2]):  # every command 0.0 (math.hypot(±0.0, ±0.0) = 0.0 <= ms)
+        unit = a if a.shape[0] == 2 else a[0:2]
+        command = self._velocity_cmd
+        np.multiply(unit, ms, out=command)
+        if not count_nonzero(unit):  # every command 0.0 (math.hypot(±0.0, ±0.0) = 0.0 <= ms)
             return command
-        speed = math_each(math.hypot, command[0], command[1])
+        speed = np.fromiter(map(math.hypot, *command.tolist()), np.float64, command.shape[1])
         over = speed > ms
         if count_nonzero(over):  # scaled back to ms: (v * ms) / speed, as unit_to_velocity
             np.divide(command * ms, speed, out=command, where=over)
@@ -281,15 +288,19 @@ class BatchStep:
         # array (1-d rows, and 0-d constants: numpy's cheapest operands)
         steer_rows, speeds = self._wheel_rows  # (views of the wheels' rows)
         sin, cos = self._steer_trig(np.ascontiguousarray(steer_rows))
-        across = speeds * sin  # speed * sin(steer), rows front, rear
-        along = speeds * cos
+        # (2, N) work arrays, rows front and rear, and their rows' views (made once)
+        across, along, lever, across_f, across_r, along_f, along_r, lever_f, lever_r = (
+            self._twist_work
+        )
+        np.multiply(speeds, sin, out=across)  # speed * sin(steer)
+        np.multiply(speeds, cos, out=along)
         half, wheelbase, top_sq = self._twist_constants
-        vx = along[0] + along[1]
+        vx = along_f + along_r
         vx *= half  # 0.5 * (sf cos(df) + sr cos(dr))
-        lever = across * self._offsets  # b * across front, a * across rear
-        vy = lever[0] + lever[1]
+        np.multiply(across, self._offsets, out=lever)  # b * across front, a * across rear
+        vy = lever_f + lever_r
         vy /= wheelbase
-        w = across[0] - across[1]
+        w = across_f - across_r
         w /= wheelbase
         over = (vx * vx + vy * vy > top_sq).nonzero()[0]
         if over.size:
