@@ -111,6 +111,7 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self.render_mode = None
         self.autoreset_mode = autoreset_mode
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
+        self._limit_0: np.ndarray | None = None  # max_episode_steps as a 0-d operand (the step's)
         self.envs: list[VoGymEnv] = [env_class(**overrides) for _ in range(n)]
         first = self.envs[0]
         self.config = first.config
@@ -335,7 +336,7 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
                 self._add_info(infos, self._reset_copy(i, None, None), i)
         done = terminated | truncated
         obs = self._observation() if copy_obs else self._obs
-        if mode == AutoresetMode.SAME_STEP:
+        if mode == AutoresetMode.SAME_STEP and count_nonzero(done):
             ended = done.nonzero()[0]
             if ended.size:
                 if not copy_obs:  # the final observations: copies, made before the resets

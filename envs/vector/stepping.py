@@ -202,8 +202,11 @@ class BatchStep:
             reward = np.add.reduce(weighted, axis=0, initial=0.0)
             rewards[idx] = reward[idx]
             terminated[idx] = done[idx]
-        if self.max_episode_steps is not None:
-            np.greater_equal(self._steps, self.max_episode_steps, out=truncated)
+        limit = self.max_episode_steps
+        if limit is not None:
+            if self._limit_0 != limit:  # (the limit as a 0-d operand, made again if it changes)
+                self._limit_0 = np.array(limit)
+            np.greater_equal(self._steps, self._limit_0, out=truncated)
             if not every:
                 truncated &= active
         timeouts = self._timeouts(active, terminated)
@@ -226,8 +229,8 @@ class BatchStep:
         infos["time"], infos["_time"] = self._reported_time(), masks[k + 3]
         self._more_info(infos, active, reached, collided)
         named = terminated if timeouts is None else terminated | timeouts
-        ended = named.nonzero()[0]
-        if ended.size:
+        if count_nonzero(named):
+            ended = named.nonzero()[0]
             outcome = np.full(n, None, dtype=object)
             hit = np.full(n, None, dtype=object)
             first = dict(contacts)

@@ -226,11 +226,13 @@ class NativeVecEnv(VecEnv):
         obs, rewards, terminated, truncated, infos = self.venv._step(self._actions, copy_obs=False)
         n = self.num_envs
         dones = terminated | truncated
-        cut = (truncated & ~terminated).tolist()
-        ended = dones.nonzero()[0].tolist()
-        if not ended:  # (TimeLimit.truncated: each row's last key, a column of its maker)
+        # (no copy truncated, the common step: every TimeLimit.truncated False)
+        cut = (truncated & ~terminated).tolist() if count_nonzero(truncated) else [False] * n
+        if not count_nonzero(dones):  # (TimeLimit.truncated: each row's last key, a column
+            # of its maker)
             out = _rows(infos, n, ("TimeLimit.truncated", cut))
             return self.encoder.encode_batch(obs), rewards.astype(np.float32), dones, out
+        ended = dones.nonzero()[0].tolist()
         out = _rows(infos, n)
         final = _rows(infos["final_info"], n)
         final_rows = [infos["final_obs"][i] for i in ended]
