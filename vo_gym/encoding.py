@@ -45,7 +45,7 @@ import math
 import threading
 from dataclasses import asdict, dataclass
 from itertools import chain
-from typing import Any
+from typing import Any, NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -83,6 +83,38 @@ _TRIG = np.array((2, 5, 7, 3, 6, 8))  # the encoding's columns of their sines, t
 # encode_batch: the robot columns of the encoding's columns 0-10 (vx, vy, yaw rate, wheel
 # speeds; x in those of the trig columns), then three columns that the goal fills
 _HEAD_COLUMNS = np.array((2, 3, 0, 0, 5, 0, 0, 0, 0, 8, 9, 0, 0, 0))
+
+
+class _BatchWork(NamedTuple):
+    """encode_batch's work arrays for one batch size B, with the views it writes through
+    (made once: numpy's slicing costs about as much as a small copy). Unpacked in field
+    order by :meth:`ObservationEncoder.encode_batch`."""
+
+    b: int
+    raw: np.ndarray  # (B, 14): the columns 0-13 before their scaling
+    offset: np.ndarray  # raw[:, 11:13]: the goal offset (gx, gy) [m]
+    distance: np.ndarray  # raw[:, 13]: its length [m]
+    head: np.ndarray  # (B, ROBOT_FEATURES): the robot and goal features before the clip
+    scaled: np.ndarray  # head[:, 0:14]
+    unit: np.ndarray  # head[:, 14:16]: the goal direction
+    planes: np.ndarray  # (fields, B, K): the obstacle table as float64 planes
+    motion: np.ndarray  # planes[0:4]: x, y, vx, vy
+    radius: np.ndarray  # planes[4] [m]
+    feats: np.ndarray  # (OBSTACLE_FEATURES, B, K)
+    rel_scaled: np.ndarray  # feats[0:4]
+    radius_scaled: np.ndarray  # feats[4]
+    surface: np.ndarray  # feats[5]
+    filled: np.ndarray  # feats[6]
+    feats_flat: np.ndarray  # feats as (OBSTACLE_FEATURES, B * K)
+    rel: np.ndarray  # (4, B, K): position and velocity relative to the robot's
+    rel_x: np.ndarray  # rel[0]
+    rel_y: np.ndarray  # rel[1]
+    centre: np.ndarray  # (B, K): centre distances [m]
+    out: np.ndarray  # (B, N) float32: the encoding (returned as a copy)
+    out_head: np.ndarray  # out[:, :ROBOT_FEATURES]
+    out_block: np.ndarray  # out's obstacle block as (OBSTACLE_FEATURES, B, K)
+    first_slots: np.ndarray  # (B, 1): each row's first slot number in the B * K slots
+    last_table: list[Any]  # [the last C-contiguous obstacle table, its planes view]
 
 
 def encoded_size(max_obstacles: int) -> int:
@@ -202,7 +234,7 @@ class ObservationEncoder:
         self._order_by_distance = cfg.order == "distance"
         # encode_batch's work arrays and their views by thread (threading.get_ident: a
         # thread's calls never overlap) and batch size
-        self._work: dict[tuple[int, int], tuple[Any, ...]] = {}
+        self._work: dict[tuple[int, int], _BatchWork] = {}
 
     def __getstate__(self) -> dict[str, Any]:
         """The encoder's state for pickle and copy, without encode_batch's work arrays
@@ -211,7 +243,7 @@ class ObservationEncoder:
         state["_work"] = {}
         return state
 
-    def _work_arrays(self, b: int) -> tuple[Any, ...]:
+    def _work_arrays(self, b: int) -> _BatchWork:
         """encode_batch's work arrays for a batch of ``b`` and the views it writes
         through, this thread's (kept between calls: numpy's slicing costs about as much
         as a small copy), each row's first slot number in the (b * K) flattened slots,
@@ -230,32 +262,32 @@ class ObservationEncoder:
             centre = np.empty((b, k))
             out = np.empty((b, self.size), np.float32)
             block = out[:, ROBOT_FEATURES:].reshape(b, k, OBSTACLE_FEATURES)
-            work = self._work[key] = (
-                b,
-                raw,
-                raw[:, 11:13],
-                raw[:, 13],
-                head,
-                head[:, 0:14],
-                head[:, 14:16],
-                planes,
-                planes[0:4],
-                planes[4],
-                feats,
-                feats[0:4],
-                feats[4],
-                feats[5],
-                feats[6],
-                feats.reshape(OBSTACLE_FEATURES, b * k),
-                rel,
-                rel[0],
-                rel[1],
-                centre,
-                out,
-                out[:, :ROBOT_FEATURES],
-                block.transpose(2, 0, 1),
-                np.arange(0, b * k, k, dtype=np.intp)[:, None],  # each row's first slot number
-                [None, None],
+            work = self._work[key] = _BatchWork(
+                b=b,
+                raw=raw,
+                offset=raw[:, 11:13],
+                distance=raw[:, 13],
+                head=head,
+                scaled=head[:, 0:14],
+                unit=head[:, 14:16],
+                planes=planes,
+                motion=planes[0:4],
+                radius=planes[4],
+                feats=feats,
+                rel_scaled=feats[0:4],
+                radius_scaled=feats[4],
+                surface=feats[5],
+                filled=feats[6],
+                feats_flat=feats.reshape(OBSTACLE_FEATURES, b * k),
+                rel=rel,
+                rel_x=rel[0],
+                rel_y=rel[1],
+                centre=centre,
+                out=out,
+                out_head=out[:, :ROBOT_FEATURES],
+                out_block=block.transpose(2, 0, 1),
+                first_slots=np.arange(0, b * k, k, dtype=np.intp)[:, None],
+                last_table=[None, None],
             )
         return work
 
