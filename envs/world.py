@@ -462,6 +462,11 @@ class WorldBatch:
         self._w = layout[fields.ANGULAR_VELOCITY][0]  # column of ω [rad/s]
         self._rows = np.zeros((n, 2, self._stride))
         self._twist = np.zeros((3, n))  # a step's robot velocities and yaw rates
+        self._twist_rows = tuple(self._twist)  # its rows' views, made once
+        self._packed = (self._p, self._v, self._w) == (0, 2, 4)  # a record's x y vx vy w
+        # (rows, pose, then the views step() writes the robots' records through): made
+        # again when the rows grow or another pose array comes
+        self._robot_views: tuple[np.ndarray, ...] | None = None
         self._substeps = np.ones(n, dtype=np.int64)
         self._uniform: int | None = 1  # every copy's substeps, when they are all alike
         self._held: list[tuple[object, ...] | None] = [None] * n
@@ -481,9 +486,11 @@ class WorldBatch:
         # rewinds every copy's read index by one numpy write (_BodySetter.apply rewinds one)
         self._records, self._reads = _float_records(n)
         self._data: list[Any] = [None] * n  # each copy's pmBatchedData over its record
-        # (obstacle rows, dt, 1 / dt as a 0-d array, the rows' velocity and position
-        # pairs): step()'s views, made again when the rows grow
+        # (obstacle rows, dt, 1 / dt as a 0-d array, the rows' velocity columns and their
+        # position pairs): step()'s views, made again when the rows grow
         self._obstacle_views: tuple[Any, ...] | None = None
+        self._now: list[Any] = [None, None]  # the last obstacles_now of step() and its pairs
+        self._substep: list[Any] = [None, None]  # _move_robots's (dt, substeps) and h, 0-d
 
     def bind(self, i: int, world: World, substeps: int) -> None:
         """Make ``world`` copy ``i``'s, stepped in ``substeps`` substeps per step."""
@@ -569,29 +576,47 @@ class WorldBatch:
         if cap:  # the obstacles: World.step's velocities, and its snap of the last step
             views = self._obstacle_views
             if views is None or views[0] != cap or views[1] != dt:
-                # World.step's factor 1 / dt, and the obstacle rows' velocity and
-                # position columns, each (x, y) pair one complex number (the same bits
-                # copied in fewer steps)
+                # World.step's factor 1 / dt, the obstacle rows' velocity columns and
+                # their position columns, each (x, y) pair one complex number (the same
+                # bits copied in fewer steps)
                 views = self._obstacle_views = (
                     cap,
                     dt,
                     np.array(1.0 / dt),
-                    _pairs(rows[:, 1 : cap + 1, v : v + 2]),
+                    rows[:, 1 : cap + 1, v : v + 2],
                     _pairs(rows[:, 1 : cap + 1, p : p + 2]),
                 )
-            inv_dt, velocities, positions = views[2:]
+            inv_dt, velocities, positions = views[2:5]
             vel = np.subtract(obstacles_next, obstacles_now)
-            vel *= inv_dt
-            velocities[...] = _pairs(vel)
-            positions[...] = _pairs(np.ascontiguousarray(obstacles_now))
+            np.multiply(vel, inv_dt, out=velocities)  # (next - now) * (1 / dt), into the rows
+            now = self._now  # (the last contiguous positions array and its pairs' view)
+            if now[0] is obstacles_now:
+                pairs = now[1]
+            else:
+                pairs = _pairs(np.ascontiguousarray(obstacles_now))
+                if obstacles_now.flags.c_contiguous:  # (a view of it, not a copy: kept)
+                    now[:] = obstacles_now, pairs
+            positions[...] = pairs
         twist = self._twist  # the robots' (vx, vy, w) rows
-        twist[0] = vx
-        twist[1] = vy
-        twist[2] = robot_yaw_rate
+        twist_x, twist_y, twist_w = self._twist_rows
+        twist_x[...] = vx
+        twist_y[...] = vy
+        twist_w[...] = robot_yaw_rate
         # the robot: its own position, its velocity and yaw rate
-        if (p, v, w) == (0, 2, 4) and isinstance(pose, np.ndarray):  # columns x y vx vy w
-            rows[:, 0, 0:2] = pose[0:2].T
-            rows[:, 0, 2:5] = twist.T
+        if self._packed and isinstance(pose, np.ndarray):  # columns x y vx vy w
+            views = self._robot_views
+            if views is None or views[0] is not rows or views[1] is not pose:
+                views = self._robot_views = (
+                    rows,
+                    pose,
+                    rows[:, 0, 0:2],
+                    pose[0:2].T,
+                    rows[:, 0, 2:5],
+                    twist.T,
+                )
+            robot_xy, pose_xy, robot_twist, twist_rows = views[2:]
+            robot_xy[...] = pose_xy
+            robot_twist[...] = twist_rows
         else:
             rows[:, 0, p] = xs
             rows[:, 0, p + 1] = ys
@@ -701,7 +726,10 @@ class WorldBatch:
             self._uniform = most if most == int(substeps.min()) else 0
         most = self._uniform  # every copy's substeps, or 0
         if most and isinstance(pose, np.ndarray):  # the three rows at once
-            h_0 = np.array(dt / most)  # (0-d: numpy's faster operand, the same floats)
+            substep = self._substep
+            if substep[0] != (dt, most):
+                substep[:] = (dt, most), np.array(dt / most)
+            h_0 = substep[1]  # (0-d: numpy's faster operand, the same floats)
             for _ in range(most):
                 pose += twist * h_0
             return

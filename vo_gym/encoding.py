@@ -42,9 +42,10 @@ scenario. The encoding is a pure, deterministic function of the observation.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import asdict, dataclass
 from itertools import chain
-from typing import Any
+from typing import Any, NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -79,6 +80,41 @@ OBSTACLE_FEATURES = 7
 _N_OBS_FIELDS = len(OBSTACLE_FIELDS)
 _ANGLES = np.array([ROBOT_FIELDS.index(f) for f in ("heading", "steer_front", "steer_rear")])
 _TRIG = np.array((2, 5, 7, 3, 6, 8))  # the encoding's columns of their sines, then cosines
+# encode_batch: the robot columns of the encoding's columns 0-10 (vx, vy, yaw rate, wheel
+# speeds; x in those of the trig columns), then three columns that the goal fills
+_HEAD_COLUMNS = np.array((2, 3, 0, 0, 5, 0, 0, 0, 0, 8, 9, 0, 0, 0))
+
+
+class _BatchWork(NamedTuple):
+    """encode_batch's work arrays for one batch size B, with the views it writes through
+    (made once: numpy's slicing costs about as much as a small copy). Unpacked in field
+    order by :meth:`ObservationEncoder.encode_batch`."""
+
+    b: int
+    raw: np.ndarray  # (B, 14): the columns 0-13 before their scaling
+    offset: np.ndarray  # raw[:, 11:13]: the goal offset (gx, gy) [m]
+    distance: np.ndarray  # raw[:, 13]: its length [m]
+    head: np.ndarray  # (B, ROBOT_FEATURES): the robot and goal features before the clip
+    scaled: np.ndarray  # head[:, 0:14]
+    unit: np.ndarray  # head[:, 14:16]: the goal direction
+    planes: np.ndarray  # (fields, B, K): the obstacle table as float64 planes
+    motion: np.ndarray  # planes[0:4]: x, y, vx, vy
+    radius: np.ndarray  # planes[4] [m]
+    feats: np.ndarray  # (OBSTACLE_FEATURES, B, K)
+    rel_scaled: np.ndarray  # feats[0:4]
+    radius_scaled: np.ndarray  # feats[4]
+    surface: np.ndarray  # feats[5]
+    filled: np.ndarray  # feats[6]
+    feats_flat: np.ndarray  # feats as (OBSTACLE_FEATURES, B * K)
+    rel: np.ndarray  # (4, B, K): position and velocity relative to the robot's
+    rel_x: np.ndarray  # rel[0]
+    rel_y: np.ndarray  # rel[1]
+    centre: np.ndarray  # (B, K): centre distances [m]
+    out: np.ndarray  # (B, N) float32: the encoding (returned as a copy)
+    out_head: np.ndarray  # out[:, :ROBOT_FEATURES]
+    out_block: np.ndarray  # out's obstacle block as (OBSTACLE_FEATURES, B, K)
+    first_slots: np.ndarray  # (B, 1): each row's first slot number in the B * K slots
+    last_table: list[Any]  # [the last C-contiguous obstacle table, its planes view]
 
 
 def encoded_size(max_obstacles: int) -> int:
@@ -170,6 +206,13 @@ class ObservationEncoder:
         self._inv_wheel = 1.0 / spec.robot.max_wheel_speed
         self._inv_radius = 1.0 / cfg.radius_scale
         self._rel_scale = np.array((self._inv_pos, self._inv_pos, self._inv_speed, self._inv_speed))
+        self._rel_planes = self._rel_scale[:, None, None]  # (4, 1, 1), for encode_batch's planes
+        # the factors of encode_batch's columns 0-13 (1.0 in the trig columns, overwritten)
+        self._head_scales = np.array(
+            (self._inv_speed, self._inv_speed, 1.0, 1.0, self._inv_yaw)
+            + (1.0,) * 4
+            + (self._inv_wheel, self._inv_wheel, self._inv_pos, self._inv_pos, self._inv_pos)
+        )
         self._robot_radius = spec.radius
         # encode_batch's scalars as 0-d arrays, numpy's faster operands (the same floats):
         # 1/position_scale, 1/max_speed, 1/max_yaw_rate, 1/max_wheel_speed,
@@ -189,13 +232,64 @@ class ObservationEncoder:
             )
         )
         self._order_by_distance = cfg.order == "distance"
-        self._rows_index = np.zeros((0, 1), dtype=np.intp)  # (B, 1) row numbers 0..B-1
+        # encode_batch's work arrays and their views by thread (threading.get_ident: a
+        # thread's calls never overlap) and batch size
+        self._work: dict[tuple[int, int], _BatchWork] = {}
 
-    def _batch_rows(self, b: int) -> np.ndarray:
-        """The (b, 1) row numbers of a batch of ``b`` (kept between calls)."""
-        if self._rows_index.shape[0] != b:
-            self._rows_index = np.arange(b, dtype=np.intp)[:, None]
-        return self._rows_index
+    def __getstate__(self) -> dict[str, Any]:
+        """The encoder's state for pickle and copy, without encode_batch's work arrays
+        (views of them would come back as arrays of their own: they are made again)."""
+        state = self.__dict__.copy()
+        state["_work"] = {}
+        return state
+
+    def _work_arrays(self, b: int) -> _BatchWork:
+        """encode_batch's work arrays for a batch of ``b`` and the views it writes
+        through, this thread's (kept between calls: numpy's slicing costs about as much
+        as a small copy), each row's first slot number in the (b * K) flattened slots,
+        and the last obstacle table of this size with its planes view."""
+        key = (threading.get_ident(), b)
+        work = self._work.get(key)
+        if work is None:
+            if len(self._work) >= 8:  # (threads and sizes come and go)
+                self._work.clear()
+            k = self.config.max_obstacles
+            raw = np.empty((b, 14))  # the columns 0-13 before their scaling
+            head = np.empty((b, ROBOT_FEATURES))
+            planes = np.empty((_N_OBS_FIELDS, b, k))
+            feats = np.empty((OBSTACLE_FEATURES, b, k))
+            rel = np.empty((4, b, k))
+            centre = np.empty((b, k))
+            out = np.empty((b, self.size), np.float32)
+            block = out[:, ROBOT_FEATURES:].reshape(b, k, OBSTACLE_FEATURES)
+            work = self._work[key] = _BatchWork(
+                b=b,
+                raw=raw,
+                offset=raw[:, 11:13],
+                distance=raw[:, 13],
+                head=head,
+                scaled=head[:, 0:14],
+                unit=head[:, 14:16],
+                planes=planes,
+                motion=planes[0:4],
+                radius=planes[4],
+                feats=feats,
+                rel_scaled=feats[0:4],
+                radius_scaled=feats[4],
+                surface=feats[5],
+                filled=feats[6],
+                feats_flat=feats.reshape(OBSTACLE_FEATURES, b * k),
+                rel=rel,
+                rel_x=rel[0],
+                rel_y=rel[1],
+                centre=centre,
+                out=out,
+                out_head=out[:, :ROBOT_FEATURES],
+                out_block=block.transpose(2, 0, 1),
+                first_slots=np.arange(0, b * k, k, dtype=np.intp)[:, None],
+                last_table=[None, None],
+            )
+        return work
 
     def __call__(self, obs: dict[str, Any]) -> np.ndarray:
         """Encode one observation; returns a (N,) float32 array."""
@@ -288,7 +382,7 @@ class ObservationEncoder:
         k = self.config.max_obstacles
         robot = np.asarray(obs["robot"], dtype=np.float64)
         goal = np.asarray(obs["goal"], dtype=np.float64)
-        table = np.asarray(obs["obstacles"], dtype=np.float64)
+        table = np.asarray(obs["obstacles"])  # (cast to float64 into its planes below)
         mask = np.asarray(obs["obstacle_mask"])
         if robot.ndim != 2 or robot.shape[1:] != (len(ROBOT_FIELDS),):
             raise ValueError(
@@ -304,58 +398,88 @@ class ObservationEncoder:
                 f"{table.shape} and {mask.shape}"
             )
         # --- robot and goal: every column written, pairs of columns by one operation
-        inv_pos, inv_speed, inv_yaw, inv_wheel, inv_radius, robot_radius, low, high, near = (
-            self._operands
-        )
-        out = np.empty((b, self.size), dtype=np.float64)
-        head = out[:, :ROBOT_FEATURES]
-        offset = np.subtract(goal, robot[:, 0:2])  # the rows' (gx, gy)
+        inv_pos, _, _, _, inv_radius, robot_radius, low, high, near = self._operands
+        (
+            _,
+            raw,
+            offset,
+            distance,
+            head,
+            scaled,
+            unit,
+            planes,
+            motion,
+            radius,
+            feats,
+            rel_scaled,
+            radius_scaled,
+            surface,
+            filled,
+            feats_flat,
+            rel,
+            rel_x,
+            rel_y,
+            centre,
+            out,
+            out_head,
+            out_block,
+            first_slots,
+            last_table,
+        ) = self._work_arrays(b)
+        # the scaled columns 0-13 by one product of their raw values: vx, vy, yaw rate and
+        # the wheel speeds taken from the robot's columns (the trig columns get x, scaled by
+        # 1.0 and then replaced), then the goal offset (gx, gy) and its distance
+        robot.take(_HEAD_COLUMNS, axis=1, out=raw, mode="clip")  # (valid column numbers)
+        np.subtract(goal, robot[:, 0:2], out=offset)
         dist = np.fromiter(map(math.hypot, *offset.T.tolist()), np.float64, b)
-        np.multiply(robot[:, 2:4], inv_speed, out=head[:, 0:2])  # vx, vy
+        distance[...] = dist
+        np.multiply(raw, self._head_scales, out=scaled)
         # the rows' headings, then their front, then their rear steering angles; their
         # sines, then their cosines, in one array placed by one assignment
         angles = robot[:, _ANGLES].T.reshape(-1).tolist()
         trig = np.fromiter(chain(map(math.sin, angles), map(math.cos, angles)), np.float64, 6 * b)
         head[:, _TRIG] = trig.reshape(6, b).T
-        np.multiply(robot[:, 5], inv_yaw, out=head[:, 4])  # yaw rate
-        np.multiply(robot[:, 8:10], inv_wheel, out=head[:, 9:11])  # wheel speeds
-        np.multiply(offset, inv_pos, out=head[:, 11:13])
-        np.multiply(dist, inv_pos, out=head[:, 13])
-        unit = head[:, 14:16]  # (gx, gy) / dist, (0, 0) at the goal
-        far = dist > near
+        far = dist > near  # unit: (gx, gy) / dist, (0, 0) at the goal
         if count_nonzero(far) == b:
             np.divide(offset, dist[:, None], out=unit)
         else:
             safe = np.where(far, dist, 1.0)
             unit[:, 0] = np.where(far, offset[:, 0] / safe, 0.0)
             unit[:, 1] = np.where(far, offset[:, 1] / safe, 0.0)
-        # --- obstacles: every slot's features (encode's operations), empty ones zeroed
-        rows = table.reshape(b, k, _N_OBS_FIELDS)
+        # the clip (encode's maximum, then minimum) written into the float32 output, which
+        # rounds as astype does
+        np.maximum(head, low, out=head)
+        np.minimum(head, high, out=out_head)
+        # --- obstacles: every slot's features (encode's operations), empty ones zeroed,
+        # field by field: the (field, B, K) planes of the table and of the features (long
+        # rows, numpy's faster operands than (B, K, field) blocks)
+        if last_table[0] is table:  # (the vector env hands in the same table each step)
+            slots = last_table[1]
+        else:
+            slots = table.reshape(b, k, _N_OBS_FIELDS).transpose(2, 0, 1)
+            if table.flags.c_contiguous:  # (a view of it, not a copy: kept)
+                last_table[:] = table, slots
+        planes[...] = slots  # (float64)
         empty = mask == 0
-        feats = np.empty((b, k, OBSTACLE_FEATURES))
-        # position and velocity relative to the robot's, in a contiguous array of their
-        # own (faster than within feats), scaled into feats
-        rel = np.subtract(rows[:, :, 0:4], robot[:, None, 0:4])
-        centre = np.hypot(rel[:, :, 0], rel[:, :, 1])
-        np.multiply(rel, self._rel_scale, out=feats[:, :, 0:4])
-        radius = rows[:, :, 4]
-        np.multiply(radius, inv_radius, out=feats[:, :, 4])
-        surface = feats[:, :, 5]
+        np.subtract(motion, robot.T[0:4, :, None], out=rel)  # position, velocity - robot's
+        np.hypot(rel_x, rel_y, out=centre)
+        np.multiply(rel, self._rel_planes, out=rel_scaled)
+        np.multiply(radius, inv_radius, out=radius_scaled)
         np.subtract(centre, radius, out=surface)
         surface -= robot_radius
         surface *= inv_pos
-        feats[:, :, 6] = 1.0
-        np.copyto(feats, 0.0, where=empty[:, :, None])
-        block = out[:, ROBOT_FEATURES:].reshape(b, k, OBSTACLE_FEATURES)
+        filled[...] = 1.0
+        np.copyto(feats, 0.0, where=empty)
         if self._order_by_distance:
-            # nearest first (ties in slot order), the empty slots last
+            # nearest first (ties in slot order), the empty slots last: each row's slots
+            # taken in that order, by their numbers in the (B * K) flattened planes
             np.copyto(centre, np.inf, where=empty)
             order = centre.argsort(axis=1, kind="stable")
-            block[...] = feats[self._batch_rows(b), order]  # take_along_axis, without its wrapper
-        else:
-            block[...] = feats
-        np.minimum(np.maximum(out, low, out=out), high, out=out)
-        return out.astype(np.float32)
+            order += first_slots
+            feats = feats_flat.take(order, axis=1)
+        np.maximum(feats, low, out=feats)
+        np.minimum(feats, high, out=out_block)
+        return out.copy()  # (the work array stays)
 
     @classmethod
     def for_spec(cls, spec: ControlSpec, **settings: Any) -> ObservationEncoder:

@@ -211,6 +211,16 @@ class BatchWheelController:
         vmax = spec.max_wheel_speed
         self._limits = (_constant(self.stop_speed), _constant(-vmax), _constant(vmax))
         self._per_dt: tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._wheel_views: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._command_views: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def _split(self, wheels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The (4, B) ``wheels``' steering rows (0, 2) and speed rows (1, 3), as views
+        (kept for the last wheels array: numpy's slicing costs about a small copy)."""
+        views = self._wheel_views
+        if views is None or views[0] is not wheels:
+            views = self._wheel_views = (wheels, wheels[0::2], wheels[1::2])
+        return views[1], views[2]
 
     def _step_limits(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """-accel, accel [m/s] and -limit, limit [rad], 0-d: the largest wheel speed change
@@ -248,7 +258,13 @@ class BatchWheelController:
             dt: time step [s], > 0.
         """
         _check_dt(dt)
-        vwx, vwy = velocity_world
+        if type(velocity_world) is np.ndarray:  # its rows' views, kept for the last array
+            views = self._command_views
+            if views is None or views[0] is not velocity_world:
+                views = self._command_views = (velocity_world, *velocity_world)
+            vwx, vwy = views[1], views[2]
+        else:
+            vwx, vwy = velocity_world
         spec = self.spec
         n = vwx.size
         if not (
@@ -293,7 +309,7 @@ class BatchWheelController:
             if turning:
                 angles = [math.atan2(across_flat[k], along[k]) for k in turning]
                 steer.reshape(-1)[turning] = angles
-        self._advance(wheels, steer, speed, dt)
+        self._advance(wheels, steer, speed, dt, unsigned=True)
 
     def step_wheels(self, wheels: np.ndarray, targets: np.ndarray, dt: float) -> None:
         """:meth:`WheelController.step_wheels` for every robot, in place.
@@ -314,26 +330,34 @@ class BatchWheelController:
         most the stop speed), in place: goal steer = the wheel's angle, goal speed 0.0,
         so no turn (angle - angle is +0.0 for a finite angle, and clamps to +0.0) and
         an alignment of 1.0."""
-        angle, now = wheels[0::2], wheels[1::2]  # views: read before the writes below
+        angle, now = self._split(wheels)  # views: read before the writes below
         _, low, vmax = self._limits
         slowest, accel, _, _ = self._step_limits(dt)
-        wheels[0::2] = _wrapped(angle + _ZERO)
+        angle[...] = _wrapped(angle + _ZERO)
         if not count_nonzero(now):  # 0.0 - (±0.0) + (±0.0) is 0.0: wheels at rest
-            wheels[1::2] = 0.0
+            now[...] = 0.0
             return
         change = np.subtract(_ZERO, now)
         np.minimum(np.maximum(change, slowest, out=change), accel, out=change)
         change += now
-        wheels[1::2] = np.minimum(np.maximum(change, low, out=change), vmax, out=change)
+        now[...] = np.minimum(np.maximum(change, low, out=change), vmax, out=change)
 
-    def _advance(self, wheels: np.ndarray, steer: np.ndarray, speed: np.ndarray, dt: float) -> None:
+    def _advance(
+        self,
+        wheels: np.ndarray,
+        steer: np.ndarray,
+        speed: np.ndarray,
+        dt: float,
+        unsigned: bool = False,
+    ) -> None:
         """Steps 2-5 (:meth:`WheelController._advance_wheel`) of both wheels of every
         robot, in place: ``steer`` and ``speed`` are the (2, B) targets [rad, m/s], rows
-        front and rear."""
-        angle, now = wheels[0::2], wheels[1::2]  # views: read before the writes below
+        front and rear; ``unsigned``: no speed is below +0.0 (math.hypot's, scaled by a
+        positive factor), so that the stop test needs no absolute value."""
+        angle, now = self._split(wheels)  # views: read before the writes below
         stop_speed, low, vmax = self._limits
         slowest, accel, least, limit = self._step_limits(dt)
-        stop = np.abs(speed) <= stop_speed
+        stop = (speed if unsigned else np.abs(speed)) <= stop_speed
         if count_nonzero(stop) == stop.size:
             self._stop(wheels, dt)
             return
@@ -368,5 +392,5 @@ class BatchWheelController:
         np.minimum(np.maximum(change, slowest, out=change), accel, out=change)
         change += now
         new_speed = np.minimum(np.maximum(change, low, out=change), vmax, out=change)
-        wheels[0::2] = _wrapped(angle + turn)
-        wheels[1::2] = new_speed
+        angle[...] = _wrapped(angle + turn)
+        now[...] = new_speed

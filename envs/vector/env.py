@@ -111,6 +111,7 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self.render_mode = None
         self.autoreset_mode = autoreset_mode
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
+        self._limit_0: np.ndarray | None = None  # max_episode_steps as a 0-d operand (the step's)
         self.envs: list[VoGymEnv] = [env_class(**overrides) for _ in range(n)]
         first = self.envs[0]
         self.config = first.config
@@ -146,8 +147,11 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._pose = np.zeros((3, n))  # the robots' x, y [m] and heading [rad], as rows
         self._x, self._y, self._heading = self._pose  # views, written in place
         self._wheels = np.zeros((4, n))  # steer front, speed front, steer rear, speed rear
-        self._velocity = np.zeros((2, n))
-        self._yaw_rate = np.zeros(n)
+        # obs["robot"]'s columns before their float32 rounding (envs.sensing.robot_row's
+        # rows), the velocity [m/s] and yaw rate [rad/s] among them (rows 2-3 and 5)
+        self._robot_columns = np.zeros((10, n))
+        self._velocity = self._robot_columns[2:4]  # views, written in place
+        self._yaw_rate = self._robot_columns[5]
         self._last_cmd = np.zeros((2, n))
         self._prev_distance = np.zeros(n)
         self._steps = np.zeros(n, dtype=np.int64)
@@ -185,13 +189,16 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         # row 3, the time term: dt [s]
         self._terms = np.zeros((len(_TERMS), n))
         self._terms[_TERMS.index("time")] = cfg.dt
+        self._term_rows = tuple(self._terms)  # its rows as views, made once
         self._fast = np.zeros(n, dtype=bool)  # the sensor packs every obstacle, noise-free
         self._constant_velocities = False  # every copy's obstacles: constant velocities
         self._uniform: tuple[bool, bool] | None = None  # BatchStep._uniform_copies (None: find)
         self._padding = np.zeros((n, 0))  # +inf on the obstacle rows past a copy's own
-        self._clearance_rows = np.zeros((2, 0, n))  # BatchStep._clearance's scratch rows
+        # BatchStep._write_observation's (the obstacle positions it was made for, their
+        # first K rows, the observation's position slots, a scratch table and its pairs)
+        self._obs_views: tuple[np.ndarray, ...] | None = None
+        self._clearance_offsets: np.ndarray | None = None  # and its (cap, N) offsets (None: make)
         self._worlds = WorldBatch(n)  # the copies' pymunk worlds, one space each
-        self._robot_columns = np.zeros((10, n))  # obs["robot"] before its float32 rounding
         self._every = np.arange(n)
         # math functions of what changes seldom (the heading, the steering angles),
         # recomputed where it changed; the heading's cos and sin at a step's start are
@@ -208,6 +215,32 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
             for c in (0.5, robot.front_offset + robot.rear_offset, top * top * _SPEED_SQ_SLACK)
         )
         self._steer_trig = MathCache(math.sin, math.cos)
+        # the step's views of its persistent arrays, made once (numpy's slicing costs about
+        # as much as a small copy): BatchStep._write_observation's robot columns and their
+        # sources, the observation's robot and goal tables, the velocity's rows, the
+        # waypoint offset's scratch rows, and the wheels' steering and speed rows
+        columns = self._robot_columns
+        self._observation_views = (
+            columns[0:2],
+            self._pose[0:2],
+            columns[4],
+            columns[6:8],
+            columns[8:10],
+            columns.T,
+            self._obs["robot"],
+            self._obs["goal"],
+            self._waypoint.T,
+        )
+        self._velocity_rows = (self._velocity[0], self._velocity[1])
+        self._offset = np.zeros((2, n))  # the robots' x - wx, y - wy [m]
+        self._offset_rows = (self._offset[0], self._offset[1])
+        self._wheel_rows = (self._wheels[0::2], self._wheels[1::2])
+        self._velocity_cmd = np.zeros((2, n))  # BatchStep._velocity_command's rows vx, vy
+        self._before = np.zeros((n, 0, 2))  # the obstacles' positions before a step [m]
+        # BatchStep._twist's (2, N) work arrays (across, along, lever) and their rows
+        work = [np.zeros((2, n)) for _ in range(3)]
+        self._twist_work = (*work, *(row for array in work for row in array))
+        self._clearance_views: tuple[np.ndarray, ...] | None = None  # BatchStep._clearance's
 
     @classmethod
     def _refusal(cls, env_class: type[VoGymEnv]) -> str:
@@ -303,7 +336,7 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
                 self._add_info(infos, self._reset_copy(i, None, None), i)
         done = terminated | truncated
         obs = self._observation() if copy_obs else self._obs
-        if mode == AutoresetMode.SAME_STEP:
+        if mode == AutoresetMode.SAME_STEP and count_nonzero(done):
             ended = done.nonzero()[0]
             if ended.size:
                 if not copy_obs:  # the final observations: copies, made before the resets
@@ -422,6 +455,7 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._fast[i] = sensor._all_seen and not sensor._noise
         self._padding[i] = math.inf
         self._padding[i, :h] = 0.0
+        self._clearance_offsets = None  # made again from the radii and padding
         self._worlds.bind(i, ep.world, ep.substeps)
         self._uniform = None  # the copies' motions and sensors: found again
         return info

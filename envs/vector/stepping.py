@@ -48,6 +48,7 @@ def _operand(x: float, dtype: type = np.float64) -> np.ndarray:
 
 
 _ONE, _MINUS_ONE = _operand(1.0), _operand(-1.0)
+_ONE_STEP = _operand(1, np.int64)  # a step count's increment
 _WALL_ROWS = np.array((0, 0, 1, 1))  # BatchStep._clearance: the pose rows x, x, y, y
 _WALL_SIGNS = np.array(((1.0,), (-1.0,), (1.0,), (-1.0,)))  # and the gaps' signs
 _WALL_SIGNS.flags.writeable = False
@@ -124,15 +125,18 @@ class BatchStep:
         command = self._drive(a, cos_h, sin_h, dt)
         # --- move (VoGymEnv._move)
         wx, wy, w = self._twist(cos_h, sin_h)
-        vx, vy = (wx, wy) if command is None else command  # wheels: the wheels' velocity
-        before = self._pos.copy()
+        before = self._before  # the obstacles' positions before the step (a kept copy)
+        if before.shape != self._pos.shape:
+            before = self._before = np.empty_like(self._pos)
+        before[...] = self._pos
         self._before_move(idx, (wx, wy), dt)
         after, velocities = self._move_obstacles(idx, dt)
         contacts = self._physics(idx, dt, (wx, wy, w), (before, after))
-        self._velocity[0] = wx
-        self._velocity[1] = wy
+        velocity_x, velocity_y = self._velocity_rows  # (rows of the observation's columns)
+        velocity_x[...] = wx
+        velocity_y[...] = wy
         self._yaw_rate[...] = w
-        self._steps += 1
+        self._steps += _ONE_STEP
         # --- route (VoGymEnv._update_route)
         final = self._final
         switched = None
@@ -141,14 +145,14 @@ class BatchStep:
             switched = np.zeros(n, dtype=bool)
             for i in (~final & active).nonzero()[0].tolist():
                 switched[i] = self._advance_waypoint(i)
-        offset = np.subtract(self._pose[0:2], self._waypoint)  # the rows x - wx, y - wy
-        distance = self._goal_distance(offset[0], offset[1])[0].copy()
+        np.subtract(self._observation_views[1], self._waypoint, out=self._offset)  # x - wx, ...
+        distance = self._goal_distance(*self._offset_rows)[0].copy()
         reached = self._reached(final & (distance <= self._tolerance))
         # --- observe (VoGymEnv._observe)
         self._write_observation(idx, active, velocities)
         # --- reward terms (VoGymEnv._reward_terms), the rows of one (5, N) table
         terms = self._terms
-        progress, goal, collision, _, smoothness = terms  # row 3: dt, set once
+        progress, goal, collision, _, smoothness = self._term_rows  # row 3: dt, set once
         np.subtract(self._prev_distance, distance, out=progress)
         if switched is not None:
             progress[switched] = 0.0
@@ -158,11 +162,13 @@ class BatchStep:
         if rows:  # the command's (2, N) rows vx, vy: both at once
             change = command - last
             moved = count_nonzero(change)
-        else:
+        else:  # a (vx, vy) pair, or in wheels mode (None) the wheels' velocity
+            vx, vy = (wx, wy) if command is None else command
             change = (vx - last[0], vy - last[1])
             moved = count_nonzero(change[0]) or count_nonzero(change[1])
         if moved:
-            smoothness[...] = math_each(math.hypot, change[0], change[1])
+            dx, dy = change.tolist() if rows else (change[0].tolist(), change[1].tolist())
+            smoothness[...] = np.fromiter(map(math.hypot, dx, dy), np.float64, n)
         else:  # math.hypot(±0.0, ±0.0) is 0.0
             smoothness[...] = 0.0
         if rows:
@@ -189,15 +195,18 @@ class BatchStep:
         # blocks of 8 or more; the partial sums are never -0.0, so its own 0.0 start, if
         # any, changes nothing)
         weighted = self._weights * terms
-        reward = np.add.reduce(weighted, axis=0, initial=0.0)
         if every:
-            rewards[...] = reward
+            np.add.reduce(weighted, axis=0, initial=0.0, out=rewards)
             terminated[...] = done
         else:
+            reward = np.add.reduce(weighted, axis=0, initial=0.0)
             rewards[idx] = reward[idx]
             terminated[idx] = done[idx]
-        if self.max_episode_steps is not None:
-            np.greater_equal(self._steps, self.max_episode_steps, out=truncated)
+        limit = self.max_episode_steps
+        if limit is not None:
+            if self._limit_0 != limit:  # (the limit as a 0-d operand, made again if it changes)
+                self._limit_0 = np.array(limit)
+            np.greater_equal(self._steps, self._limit_0, out=truncated)
             if not every:
                 truncated &= active
         timeouts = self._timeouts(active, terminated)
@@ -209,9 +218,10 @@ class BatchStep:
         masks[...] = active
         values = terms.copy()
         rewards_info: dict[str, Any] = {}
-        for k, (name, mask_name) in enumerate(_TERM_KEYS):
-            rewards_info[name] = values[k]
-            rewards_info[mask_name] = masks[k]
+        # (the first five rows of masks: zip stops with _TERM_KEYS)
+        for (name, mask_name), value, mask in zip(_TERM_KEYS, values, masks, strict=False):
+            rewards_info[name] = value
+            rewards_info[mask_name] = mask
         k = len(_TERMS)
         infos["rewards"], infos["_rewards"] = rewards_info, masks[k]
         infos["is_success"], infos["_is_success"] = success, masks[k + 1]
@@ -219,8 +229,8 @@ class BatchStep:
         infos["time"], infos["_time"] = self._reported_time(), masks[k + 3]
         self._more_info(infos, active, reached, collided)
         named = terminated if timeouts is None else terminated | timeouts
-        ended = named.nonzero()[0]
-        if ended.size:
+        if count_nonzero(named):
+            ended = named.nonzero()[0]
             outcome = np.full(n, None, dtype=object)
             hit = np.full(n, None, dtype=object)
             first = dict(contacts)
@@ -258,12 +268,15 @@ class BatchStep:
 
     def _velocity_command(self, a: np.ndarray) -> np.ndarray:
         """The world velocity command [m/s] of the clipped actions ``a`` (A, N), a (2, N)
-        array of rows vx, vy: :func:`vo_gym.interface.unit_to_velocity` of rows 0 and 1."""
+        array of rows vx, vy (the env's own, rewritten at the next step):
+        :func:`vo_gym.interface.unit_to_velocity` of rows 0 and 1."""
         ms = self._max_speed_0  # (0-d)
-        command = a[0:2] * ms
-        if not count_nonzero(a[0:2]):  # every command 0.0 (math.hypot(±0.0, ±0.0) = 0.0 <= ms)
+        unit = a if a.shape[0] == 2 else a[0:2]
+        command = self._velocity_cmd
+        np.multiply(unit, ms, out=command)
+        if not count_nonzero(unit):  # every command 0.0 (math.hypot(±0.0, ±0.0) = 0.0 <= ms)
             return command
-        speed = math_each(math.hypot, command[0], command[1])
+        speed = np.fromiter(map(math.hypot, *command.tolist()), np.float64, command.shape[1])
         over = speed > ms
         if count_nonzero(over):  # scaled back to ms: (v * ms) / speed, as unit_to_velocity
             np.divide(command * ms, speed, out=command, where=over)
@@ -276,18 +289,21 @@ class BatchStep:
         their wheels and the cos and sin of their headings."""
         # vo_gym.gbm_batch.batch_world_twist's operations, front and rear as the rows of one
         # array (1-d rows, and 0-d constants: numpy's cheapest operands)
-        wheels = self._wheels
-        sin, cos = self._steer_trig(np.ascontiguousarray(wheels[0::2]))
-        speeds = wheels[1::2]
-        across = speeds * sin  # speed * sin(steer), rows front, rear
-        along = speeds * cos
+        steer_rows, speeds = self._wheel_rows  # (views of the wheels' rows)
+        sin, cos = self._steer_trig(np.ascontiguousarray(steer_rows))
+        # (2, N) work arrays, rows front and rear, and their rows' views (made once)
+        across, along, lever, across_f, across_r, along_f, along_r, lever_f, lever_r = (
+            self._twist_work
+        )
+        np.multiply(speeds, sin, out=across)  # speed * sin(steer)
+        np.multiply(speeds, cos, out=along)
         half, wheelbase, top_sq = self._twist_constants
-        vx = along[0] + along[1]
+        vx = along_f + along_r
         vx *= half  # 0.5 * (sf cos(df) + sr cos(dr))
-        lever = across * self._offsets  # b * across front, a * across rear
-        vy = lever[0] + lever[1]
+        np.multiply(across, self._offsets, out=lever)  # b * across front, a * across rear
+        vy = lever_f + lever_r
         vy /= wheelbase
-        w = across[0] - across[1]
+        w = across_f - across_r
         w /= wheelbase
         over = (vx * vx + vy * vy > top_sq).nonzero()[0]
         if over.size:
@@ -346,7 +362,7 @@ class BatchStep:
             return pos, vel
         kind = self._kind
         # the time after the step being taken (MotionModel._advance_clock: 0.0 + k * dt)
-        t = (self._steps + 1) * (self._dt_0 if dt == self._dt else dt)  # (0-d: the faster)
+        t = (self._steps + _ONE_STEP) * (self._dt_0 if dt == self._dt else dt)  # (0-d: faster)
         if self._uniform_copies()[0]:  # every copy's at constant velocity: no row picking
             np.multiply(self._drift2, t[:, None, None], out=pos)
             pos += self._start2
@@ -411,32 +427,46 @@ class BatchStep:
         (of the copies ``idx``) through their own sensors."""
         obs = self._obs
         every_fast = self._uniform_copies()[1]
-        columns = self._robot_columns  # (10, N): the rows of envs.sensing.robot_row
-        columns[0:2] = self._pose[0:2]  # x, y
-        columns[2:4] = self._velocity
-        columns[4] = self._heading_math(self._heading)[2]  # math.remainder(heading, tau)
-        columns[5] = self._yaw_rate
-        columns[6:8] = self._wheels[0::2]  # the steering angles (two row copies: faster
-        columns[8:10] = self._wheels[1::2]  # than one transposed copy), then the speeds
-        robot = obs["robot"]
-        robot[...] = columns.T  # float32, rounded as astype rounds
+        # the (10, N) robot columns (the rows of envs.sensing.robot_row), their rows 2-3
+        # and 5 the velocity and the yaw rate arrays themselves, and the views they go
+        # through (made once)
+        xy, pose_xy, remainder, steering, speeds, columns, robot, goal, waypoint = (
+            self._observation_views
+        )
+        steer_rows, speed_rows = self._wheel_rows
+        xy[...] = pose_xy
+        remainder[...] = self._heading_math(self._heading)[2]  # math.remainder(heading, tau)
+        steering[...] = steer_rows  # the steering angles (two row copies: faster than
+        speeds[...] = speed_rows  # one transposed copy), then the speeds
+        robot[...] = columns  # (the columns' transpose) float32, rounded as astype rounds
         np.minimum(robot, _F32_HIGH_0, out=robot)
         np.maximum(robot, _F32_LOW_0, out=robot)
-        obs["goal"][...] = self._waypoint.T
+        goal[...] = waypoint
         cap, k = self._cap, self._k
         if cap:
             m = min(cap, k)
-            table = obs["obstacles"].reshape(self.num_envs, k, 5)
-            fast = self._fast
+            table = obs["obstacles"].reshape(self.num_envs, k, 5)  # (a view)
             if every_fast:  # every row in place
                 # clipped in float64 before the rounding: the same floats, as the bounds
                 # are float32 numbers (the rounding is monotonic); each (x, y) pair
                 # copied as one complex number, a cast of each part
-                pairs = table[:, :m, 0:4].view(np.complex64)  # (N, m, 2): position, velocity
-                clipped = np.minimum(self._pos[:, :m], _HIGH_0)
+                views = self._obs_views
+                if views is None or views[0] is not self._pos:  # (made again as rows grow)
+                    pairs = table[:, :m, 0:4].view(np.complex64)  # (N, m, 2): position, velocity
+                    scratch = np.empty((self.num_envs, m, 2))
+                    views = self._obs_views = (
+                        self._pos,
+                        self._pos[:, :m],
+                        pairs[:, :, 0],
+                        scratch,
+                        scratch.view(np.complex128)[:, :, 0],
+                    )
+                _, positions, slots, clipped, clipped_pairs = views
+                np.minimum(positions, _HIGH_0, out=clipped)
                 np.maximum(clipped, _LOW_0, out=clipped)
-                pairs[:, :, 0] = clipped.view(np.complex128)[:, :, 0]
+                slots[...] = clipped_pairs
                 if not self._constant_velocities:  # else as they were: each motion._v
+                    pairs = table[:, :m, 0:4].view(np.complex64)
                     clipped = np.minimum(velocities[:, :m], _HIGH_0)
                     np.maximum(clipped, _LOW_0, out=clipped)
                     pairs[:, :, 1] = clipped.view(np.complex128)[:, :, 0]
@@ -446,6 +476,7 @@ class BatchStep:
                 rows[:, :, 2:4] = velocities[:, :m]
                 np.minimum(rows, _F32_HIGH, out=rows)
                 np.maximum(rows, _F32_LOW, out=rows)
+                fast = self._fast
                 table[fast, :m] = rows[fast]
         if every_fast:
             return
@@ -499,17 +530,31 @@ class BatchStep:
         if self._cap:
             # the (cap, N) rows of every copy's obstacles, so that the least is a
             # reduction over rows (numpy reduces the inner axis of (N, cap) slowly)
-            rows = self._clearance_rows
-            if rows.shape[1] != self._cap:
-                rows = self._clearance_rows = np.empty((2, self._cap, self.num_envs))
-            along = self._pos.transpose(2, 1, 0)  # (2, cap, N): x, y
-            np.subtract(along, self._pose[0:2, None, :], out=rows)  # dx, dy
+            views = self._clearance_views
+            if views is None or views[0] is not self._pos:  # (made again as the rows grow)
+                rows = np.empty((2, self._cap, self.num_envs))
+                along = self._pos.transpose(2, 1, 0)  # (2, cap, N): x, y
+                views = self._clearance_views = (
+                    self._pos,
+                    along,
+                    self._pose[0:2, None, :],
+                    rows,
+                    rows[0],
+                    rows[1],
+                )
+            _, along, robot_xy, rows, dx, dy = views
+            np.subtract(along, robot_xy, out=rows)  # dx, dy
             rows *= rows
-            dx = rows[0]
-            dx += rows[1]
+            dx += dy
             d = np.sqrt(dx, out=dx)
-            d -= self._radii.T
-            d += self._padding.T  # +inf on the rows past a copy's obstacles, else +0.0
+            offsets = self._clearance_offsets
+            if offsets is None:  # (after a reset)
+                offsets = self._clearance_offsets = np.ascontiguousarray(
+                    (self._padding - self._radii).T
+                )
+            # d - r + p for the padding p, +0.0 on a copy's obstacle rows, +inf past them: the
+            # same as d + (p - r), as d - r is d + -r, never -0.0 (d is at least +0.0)
+            d += offsets
             near = np.minimum.reduce(d, axis=0) - radius
             best = np.where(near < best, near, best)
         if self._circles.shape[0]:

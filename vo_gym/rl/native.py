@@ -19,7 +19,7 @@ same model. ``VecMonitor``, ``VecNormalize`` and ``EvalCallback`` work on it as 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -34,54 +34,128 @@ __all__ = ["NativeVecEnv"]
 
 _NOT_ROWS = frozenset(("final_obs", "final_info"))
 """The batched info keys that are no copy's row (same-step autoreset's)."""
+_ENCODED = ("robot", "goal", "obstacles", "obstacle_mask")
+"""The observation keys that :meth:`ObservationEncoder.encode_batch` reads."""
 
 
-def _row_maker(keys: tuple[str, ...]) -> Callable[..., dict[str, Any]]:
-    """A function of ``len(keys)`` values returning ``{keys[0]: v0, ...}``: a dict
-    display, compiled once (twice as fast as ``dict(zip(keys, row))``)."""
-    maker = _MAKERS.get(keys)
+Spec = tuple[Any, ...]
+"""A row's keys in order: each a key, or a (key, spec) pair for a nested dict's."""
+
+
+def _display(spec: Spec, names: Iterator[str]) -> str:
+    """The dict display of ``spec``, its values the next of ``names`` in order."""
+    pairs = []
+    for key in spec:
+        if type(key) is tuple:
+            pairs.append(f"{key[0]!r}: {_display(key[1], names)}")
+        else:
+            pairs.append(f"{key!r}: {next(names)}")
+    return "{" + ", ".join(pairs) + "}"
+
+
+def _row_maker(spec: Spec) -> Callable[..., dict[str, Any]]:
+    """A function of the values of ``spec``'s keys in order (a nested dict's inline)
+    returning ``{key0: v0, key1: {key2: v1, ...}, ...}``: a dict display, compiled once
+    (twice as fast as ``dict(zip(keys, row))``, and one call for a row's nested dicts)."""
+    maker = _MAKERS.get(spec)
     if maker is None:
         if len(_MAKERS) >= _MAX_MAKERS:
             _MAKERS.clear()
-        names = [f"v{j}" for j in range(len(keys))]  # (the keys: strings, as their reprs)
-        pairs = ", ".join(f"{key!r}: {name}" for key, name in zip(keys, names, strict=True))
-        maker = _MAKERS[keys] = eval(f"lambda {', '.join(names)}: {{{pairs}}}")
+        names = [f"v{j}" for j in range(sum(1 for _ in _leaves(spec)))]
+        display = _display(spec, iter(names))  # (the keys: strings, as their reprs)
+        maker = _MAKERS[spec] = eval(f"lambda {', '.join(names)}: {display}")
     return maker
 
 
-_MAKERS: dict[tuple[str, ...], Callable[..., dict[str, Any]]] = {}  # by key tuple
+def _leaves(spec: Spec) -> Iterator[str]:
+    """The keys of ``spec`` that hold values (a nested dict's, in order)."""
+    for key in spec:
+        if type(key) is tuple:
+            yield from _leaves(key[1])
+        else:
+            yield key
+
+
+_MAKERS: dict[Spec, Callable[..., dict[str, Any]]] = {}  # by spec
 _MAX_MAKERS = 64
+Partial = list[tuple[str, np.ndarray, list[Any]]]
+"""The keys that some copies hold: (key, mask, the n copies' values)."""
 
 
-def _rows(infos: dict[str, Any], n: int) -> list[dict[str, Any]]:
-    """The ``n`` copies' info dicts out of a batched gymnasium info (its ``_key`` masks
-    say which copies hold a key), values as Python objects (``tolist``).
-
-    The keys every copy holds go in first, in the batch's order (each row built by one
-    call of :func:`_row_maker`'s function, mapped in C over the columns), then the
-    others (a step's batch lists those last: outcome, collision_with).
-    """
-    keys: list[str] = []
+def _columns(infos: dict[str, Any], n: int) -> tuple[Spec, list[list[Any]], Partial]:
+    """The keys every copy of a batched info holds (a nested info whose keys every copy
+    holds as its (key, spec) pair) and their columns of ``n`` values in order, and the
+    keys some copies hold, with their masks and values."""
+    names = tuple(infos)
+    plan = _PLANS.get(names)
+    if plan is None:  # the keys that are rows, and their masks' keys
+        if len(_PLANS) >= _MAX_MAKERS:
+            _PLANS.clear()
+        plan = _PLANS[names] = tuple(
+            (key, "_" + key) for key in names if key[:1] != "_" and key not in _NOT_ROWS
+        )
+    spec: list[Any] = []
     columns: list[list[Any]] = []
-    partial: list[tuple[str, np.ndarray, list[Any]]] = []
-    for key, value in infos.items():
-        if key[:1] == "_" or key in _NOT_ROWS:
-            continue
-        mask = infos["_" + key]
-        values = _rows(value, n) if isinstance(value, dict) else value.tolist()
-        if count_nonzero(mask) == n:  # (cheaper than mask.all())
-            keys.append(key)
+    partial: Partial = []
+    for key, mask_key in plan:
+        value = infos[key]
+        every = count_nonzero(infos[mask_key]) == n  # (cheaper than mask.all())
+        if type(value) is dict:
+            if every:
+                inner, inner_columns, inner_partial = _columns(value, n)
+                if not inner_partial:  # its keys inline in the row maker
+                    spec.append((key, inner))
+                    columns.extend(inner_columns)
+                    continue
+                values = _assembled(inner, inner_columns, inner_partial, n)
+            else:
+                values = _rows(value, n)
+        else:
+            values = value.tolist()
+        if every:
+            spec.append(key)
             columns.append(values)
         else:
-            partial.append((key, mask, values))
-    if columns:  # every column holds n values
-        out = list(map(_row_maker(tuple(keys)), *columns))
-    else:
-        out = [{} for _ in range(n)]
+            partial.append((key, infos[mask_key], values))
+    return tuple(spec), columns, partial
+
+
+def _assembled(
+    spec: Spec, columns: list[list[Any]], partial: Partial, n: int
+) -> list[dict[str, Any]]:
+    """The ``n`` rows of :func:`_columns`'s answer: ``spec``'s keys (each row built by
+    one call of :func:`_row_maker`'s function, mapped in C over the columns), then the
+    partial keys in the rows that hold them."""
+    out = list(map(_row_maker(spec), *columns)) if spec else [{} for _ in range(n)]
     for key, mask, values in partial:
         for i in np.flatnonzero(mask).tolist():
             out[i][key] = values[i]
     return out
+
+
+def _rows(
+    infos: dict[str, Any], n: int, last: tuple[str, list[Any]] | None = None
+) -> list[dict[str, Any]]:
+    """The ``n`` copies' info dicts out of a batched gymnasium info (its ``_key`` masks
+    say which copies hold a key), values as Python objects (``tolist``).
+
+    The keys every copy holds go in first, in the batch's order, then the others (a
+    step's batch lists those last: outcome, collision_with), then ``last``, a key and
+    its ``n`` values, if given (a column of the same row maker when every key is in
+    every row).
+    """
+    spec, columns, partial = _columns(infos, n)
+    if last is not None and not partial:
+        return _assembled((*spec, last[0]), [*columns, last[1]], partial, n)
+    out = _assembled(spec, columns, partial, n)
+    if last is not None:
+        key = last[0]
+        for row, value in zip(out, last[1], strict=True):
+            row[key] = value
+    return out
+
+
+_PLANS: dict[tuple[str, ...], tuple[tuple[str, str], ...]] = {}  # _rows's, by info keys
 
 
 class NativeVecEnv(VecEnv):
@@ -152,17 +226,22 @@ class NativeVecEnv(VecEnv):
         obs, rewards, terminated, truncated, infos = self.venv._step(self._actions, copy_obs=False)
         n = self.num_envs
         dones = terminated | truncated
-        out = _rows(infos, n)
+        # (no copy truncated, the common step: every TimeLimit.truncated False)
+        cut = (truncated & ~terminated).tolist() if count_nonzero(truncated) else [False] * n
+        if not count_nonzero(dones):  # (TimeLimit.truncated: each row's last key, a column
+            # of its maker)
+            out = _rows(infos, n, ("TimeLimit.truncated", cut))
+            return self.encoder.encode_batch(obs), rewards.astype(np.float32), dones, out
         ended = dones.nonzero()[0].tolist()
-        if ended:
-            final = _rows(infos["final_info"], n)
-            stacked = {key: np.stack([infos["final_obs"][i][key] for i in ended]) for key in obs}
-            final_obs = self.encoder.encode_batch(stacked)
-            for j, i in enumerate(ended):
-                self.reset_infos[i] = out[i]  # the reset's info
-                out[i] = final[i]
-                out[i]["terminal_observation"] = final_obs[j]
-        cut = (truncated & ~terminated).tolist()
+        out = _rows(infos, n)
+        final = _rows(infos["final_info"], n)
+        final_rows = [infos["final_obs"][i] for i in ended]
+        stacked = {key: np.stack([row[key] for row in final_rows]) for key in _ENCODED}
+        final_obs = self.encoder.encode_batch(stacked)
+        for j, i in enumerate(ended):
+            self.reset_infos[i] = out[i]  # the reset's info
+            out[i] = final[i]
+            out[i]["terminal_observation"] = final_obs[j]
         for row, flag in zip(out, cut, strict=True):
             row["TimeLimit.truncated"] = flag
         return self.encoder.encode_batch(obs), rewards.astype(np.float32), dones, out
