@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -36,6 +37,7 @@ except ImportError:  # pragma: no cover (another numpy's layout)
 __all__ = [
     "BatchWheelController",
     "CachedMath",
+    "ViewsOf",
     "batch_world_twist",
     "batch_wrap_angle",
     "count_nonzero",
@@ -57,6 +59,31 @@ def math_each(fn: Callable[..., float], *arrays: np.ndarray) -> np.ndarray:
         return np.fromiter(map(fn, *lists), np.float64, first.size)
     lists = [a.reshape(-1).tolist() for a in arrays]
     return np.fromiter(map(fn, *lists), np.float64, first.size).reshape(first.shape)
+
+
+class ViewsOf:
+    """The views ``make(source)`` of the last ``source`` array it was called with, made
+    again only when another array comes (by identity): numpy's slicing costs about as
+    much as a small copy, and a batch step hands in the same arrays step after step.
+    The views see the source's memory, so they stay valid while its entries change."""
+
+    __slots__ = ("_make", "_source", "_views")
+
+    def __init__(self, make: Callable[[Any], Any]) -> None:
+        self._make = make
+        self._source: Any = None
+        self._views: Any = None
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickled and copied without its views (they are made again at the first call)."""
+        return (ViewsOf, (self._make,))
+
+    def __call__(self, source: Any) -> Any:
+        """``make(source)``, kept for as long as the same ``source`` comes."""
+        if source is not self._source:
+            self._views = self._make(source)
+            self._source = source
+        return self._views
 
 
 class CachedMath:
@@ -192,6 +219,11 @@ def _wrapped(angle: np.ndarray) -> np.ndarray:
     return angle
 
 
+def _wheel_rows(wheels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The (4, B) ``wheels``' steering rows (0, 2) and speed rows (1, 3), as views."""
+    return wheels[0::2], wheels[1::2]
+
+
 class BatchWheelController:
     """:class:`WheelController` for a batch of B robots of one spec, state in arrays.
 
@@ -211,16 +243,10 @@ class BatchWheelController:
         vmax = spec.max_wheel_speed
         self._limits = (_constant(self.stop_speed), _constant(-vmax), _constant(vmax))
         self._per_dt: tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
-        self._wheel_views: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        self._command_views: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-
-    def _split(self, wheels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The (4, B) ``wheels``' steering rows (0, 2) and speed rows (1, 3), as views
-        (kept for the last wheels array: numpy's slicing costs about a small copy)."""
-        views = self._wheel_views
-        if views is None or views[0] is not wheels:
-            views = self._wheel_views = (wheels, wheels[0::2], wheels[1::2])
-        return views[1], views[2]
+        # the (4, B) wheels' steering rows (0, 2) and speed rows (1, 3); a (2, B)
+        # command's rows vx, vy
+        self._split = ViewsOf(_wheel_rows)
+        self._command_rows = ViewsOf(tuple)
 
     def _step_limits(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """-accel, accel [m/s] and -limit, limit [rad], 0-d: the largest wheel speed change
@@ -258,11 +284,8 @@ class BatchWheelController:
             dt: time step [s], > 0.
         """
         _check_dt(dt)
-        if type(velocity_world) is np.ndarray:  # its rows' views, kept for the last array
-            views = self._command_views
-            if views is None or views[0] is not velocity_world:
-                views = self._command_views = (velocity_world, *velocity_world)
-            vwx, vwy = views[1], views[2]
+        if type(velocity_world) is np.ndarray:  # its rows' views
+            vwx, vwy = self._command_rows(velocity_world)
         else:
             vwx, vwy = velocity_world
         spec = self.spec

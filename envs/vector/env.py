@@ -22,7 +22,7 @@ from envs.motion.scurve import SCurve
 from envs.vector.control import MathCache
 from envs.vector.stepping import _SPEED_SQ_SLACK, _TERMS, BatchStep
 from envs.world import WorldBatch
-from vo_gym.gbm_batch import BatchWheelController, count_nonzero
+from vo_gym.gbm_batch import BatchWheelController, ViewsOf, count_nonzero
 from vo_gym.interface import ACTION_SIZES
 
 __all__ = ["CopyView", "VoGymVectorEnv"]
@@ -194,9 +194,9 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         self._constant_velocities = False  # every copy's obstacles: constant velocities
         self._uniform: tuple[bool, bool] | None = None  # BatchStep._uniform_copies (None: find)
         self._padding = np.zeros((n, 0))  # +inf on the obstacle rows past a copy's own
-        # BatchStep._write_observation's (the obstacle positions it was made for, their
-        # first K rows, the observation's position slots, a scratch table and its pairs)
-        self._obs_views: tuple[np.ndarray, ...] | None = None
+        # BatchStep._write_observation's views of the obstacle positions (made again as
+        # the rows grow)
+        self._obs_views = ViewsOf(self._observation_rows)
         self._clearance_offsets: np.ndarray | None = None  # and its (cap, N) offsets (None: make)
         self._worlds = WorldBatch(n)  # the copies' pymunk worlds, one space each
         self._every = np.arange(n)
@@ -240,7 +240,7 @@ class VoGymVectorEnv(BatchStep, VectorEnv):
         # BatchStep._twist's (2, N) work arrays (across, along, lever) and their rows
         work = [np.zeros((2, n)) for _ in range(3)]
         self._twist_work = (*work, *(row for array in work for row in array))
-        self._clearance_views: tuple[np.ndarray, ...] | None = None  # BatchStep._clearance's
+        self._clearance_views = ViewsOf(self._clearance_rows)  # BatchStep._clearance's
 
     @classmethod
     def _refusal(cls, env_class: type[VoGymEnv]) -> str:

@@ -419,6 +419,17 @@ class BatchStep:
         self._final[i] = k == last
         return switched
 
+    def _observation_rows(self, pos: np.ndarray) -> tuple[np.ndarray, ...]:
+        """:meth:`_write_observation`'s views for the obstacle positions ``pos`` (N, cap,
+        2) [m]: their first m = min(cap, K) rows, the observation's position slots (each
+        (x, y) pair as one complex64), and a (N, m, 2) scratch table with its pairs as
+        complex128."""
+        m = min(self._cap, self._k)
+        table = self._obs["obstacles"].reshape(self.num_envs, self._k, 5)
+        pairs = table[:, :m, 0:4].view(np.complex64)  # (N, m, 2): position, velocity
+        scratch = np.empty((self.num_envs, m, 2))
+        return pos[:, :m], pairs[:, :, 0], scratch, scratch.view(np.complex128)[:, :, 0]
+
     def _write_observation(
         self, idx: np.ndarray, active: np.ndarray, velocities: np.ndarray
     ) -> None:
@@ -450,18 +461,7 @@ class BatchStep:
                 # clipped in float64 before the rounding: the same floats, as the bounds
                 # are float32 numbers (the rounding is monotonic); each (x, y) pair
                 # copied as one complex number, a cast of each part
-                views = self._obs_views
-                if views is None or views[0] is not self._pos:  # (made again as rows grow)
-                    pairs = table[:, :m, 0:4].view(np.complex64)  # (N, m, 2): position, velocity
-                    scratch = np.empty((self.num_envs, m, 2))
-                    views = self._obs_views = (
-                        self._pos,
-                        self._pos[:, :m],
-                        pairs[:, :, 0],
-                        scratch,
-                        scratch.view(np.complex128)[:, :, 0],
-                    )
-                _, positions, slots, clipped, clipped_pairs = views
+                positions, slots, clipped, clipped_pairs = self._obs_views(self._pos)
                 np.minimum(positions, _HIGH_0, out=clipped)
                 np.maximum(clipped, _LOW_0, out=clipped)
                 slots[...] = clipped_pairs
@@ -518,6 +518,13 @@ class BatchStep:
             self._clock = np.array([step_time(k, self._dt) for k in range(size)])
             return self._clock[self._steps]
 
+    def _clearance_rows(self, pos: np.ndarray) -> tuple[np.ndarray, ...]:
+        """:meth:`_clearance`'s views for the obstacle positions ``pos`` (N, cap, 2) [m]:
+        them as (2, cap, N) rows x, y, the robots' (2, 1, N) positions, and a (2, cap, N)
+        scratch table with its two rows."""
+        rows = np.empty((2, pos.shape[1], self.num_envs))
+        return pos.transpose(2, 1, 0), self._pose[0:2, None, :], rows, rows[0], rows[1]
+
     def _clearance(self) -> np.ndarray:
         """envs.sensing.clearance of every copy [m] (the same floats)."""
         x, y = self._x, self._y
@@ -530,19 +537,7 @@ class BatchStep:
         if self._cap:
             # the (cap, N) rows of every copy's obstacles, so that the least is a
             # reduction over rows (numpy reduces the inner axis of (N, cap) slowly)
-            views = self._clearance_views
-            if views is None or views[0] is not self._pos:  # (made again as the rows grow)
-                rows = np.empty((2, self._cap, self.num_envs))
-                along = self._pos.transpose(2, 1, 0)  # (2, cap, N): x, y
-                views = self._clearance_views = (
-                    self._pos,
-                    along,
-                    self._pose[0:2, None, :],
-                    rows,
-                    rows[0],
-                    rows[1],
-                )
-            _, along, robot_xy, rows, dx, dy = views
+            along, robot_xy, rows, dx, dy = self._clearance_views(self._pos)
             np.subtract(along, robot_xy, out=rows)  # dx, dy
             rows *= rows
             dx += dy
