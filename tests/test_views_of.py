@@ -9,7 +9,6 @@ import numpy as np
 
 from vo_gym.gbm_batch import ViewsOf
 
-
 calls: list[np.ndarray] = []  # the arrays _rows made views of
 
 
