@@ -24,6 +24,7 @@ from vo_gym.validation import (
 )
 
 __all__ = [
+    "EXTRA_STARTS",
     "FEASIBILITY_TOL",
     "HESSIANS",
     "QP_SOLVERS",
@@ -43,6 +44,9 @@ HESSIANS: tuple[str, ...] = ("convex", "exact", "limited-memory")
 
 SHIELD_TARGETS: tuple[str, ...] = ("nearest", "vo")
 """Names accepted by :attr:`VOMPCConfig.shield_target`."""
+
+EXTRA_STARTS: tuple[str, ...] = ("goal", "left", "right", "stop")
+"""Names accepted in :attr:`VOMPCConfig.extra_starts`."""
 
 FEASIBILITY_TOL = 1e-4
 """[m] on VO values, [m²/s²] on the squared speed and velocity-change constraints, [m/s] on
@@ -262,6 +266,18 @@ class VOMPCConfig:
             ``docs/results/crowdnav-round5/``, ``docs/results/vo-mpc-r5/``). With a small
             reach per step (the point model at 0.1 s) the gap never exceeds the threshold
             and the option is idle.
+        extra_starts: more starts to solve from after the warm start (and classic VO's
+            velocity), each a velocity held over the horizon: ``"goal"`` the ideal
+            velocity toward the goal, ``"left"`` / ``"right"`` it turned by
+            :data:`planners.vo_mpc.planner.SIDE_START_ANGLE` counter-clockwise /
+            clockwise, ``"stop"`` standing still. The plan of lowest objective (cost plus
+            the slacks' penalty) over all starts is kept. With ``robot_model="gbm"`` each
+            start is the velocities the wheel controller reaches along it and gets its
+            own wheel frames (:func:`planners.vo_mpc.wheels.horizon_frames`), so a start
+            may turn away from the previous plan's headings; the warm start and classic
+            VO's start keep the previous plan's frames. Solved only when the warm start's
+            solve returned a plan. Counted in ``counters["extra_starts"]`` (solves) and
+            ``counters["extra_wins"]``. Empty here.
         escape_check: never execute a first velocity that leaves the robot no escape
             when a reachable one leaves it one (:func:`planners.vo_mpc.escape.has_escape`:
             from where the first velocity takes the robot, some evasive manoeuvre keeps
@@ -317,6 +333,7 @@ class VOMPCConfig:
     shield_empty_rav: bool = False
     relax_hard_steps: bool = True
     vo_warm_start: bool = True
+    extra_starts: tuple[str, ...] = ()
     escape_check: bool = False
     escape_horizon: float = 2.0
     escape_margin: float = 0.1
@@ -389,6 +406,17 @@ class VOMPCConfig:
             raise ValueError(
                 f"VOMPCConfig.cache_dir must be a path or None, got {self.cache_dir!r}"
             )
+        starts = self.extra_starts
+        if isinstance(starts, str) or not isinstance(starts, (tuple, list)):
+            raise ValueError(
+                f"VOMPCConfig.extra_starts must be a tuple of names from {EXTRA_STARTS}, "
+                f"got {starts!r}"
+            )
+        for name in starts:
+            check_choice("VOMPCConfig.extra_starts", name, EXTRA_STARTS)
+        if len(set(starts)) != len(starts):
+            raise ValueError(f"VOMPCConfig.extra_starts names a start twice: {tuple(starts)!r}")
+        put("extra_starts", tuple(starts))
         points = np.asarray(() if self.waypoints is None else self.waypoints, dtype=np.float64)
         points = check_finite_array(
             "VOMPCConfig.waypoints", points.reshape(0, 2) if points.size == 0 else points, (None, 2)

@@ -105,6 +105,10 @@ SECOND_START_GAP = 0.25
 """With ``vo_warm_start``: the gap between classic VO's velocity and the solved plan's
 first one, as a fraction of the max speed, beyond which the second start is solved."""
 
+SIDE_START_ANGLE = math.radians(60.0)
+"""[rad] With ``extra_starts``: how far the ``"left"`` and ``"right"`` starts turn the ideal
+velocity."""
+
 SHIELD_RINGS = 12
 """Rings of the shield's local search about a shielded first velocity: radii
 :data:`SHIELD_FIRST_RADIUS`·1.5^i [m/s], i = 0..SHIELD_RINGS−1, up to the speed disc's
@@ -257,6 +261,8 @@ class VOMPCPlanner(Planner):
         self.escape_steps = 0  # first velocities replaced for one with an escape
         self.second_starts = 0  # solves from classic VO's velocity (vo_warm_start)
         self.second_wins = 0  # ... whose plan was kept
+        self.extra_solves = 0  # solves from the extra starts (extra_starts)
+        self.extra_wins = 0  # ... whose plan was kept
         self._selection: VOSelection | None = None  # classic VO's step, once per act()
 
     @property
@@ -273,6 +279,8 @@ class VOMPCPlanner(Planner):
             "escape_steps": self.escape_steps,
             "second_starts": self.second_starts,
             "second_wins": self.second_wins,
+            "extra_starts": self.extra_solves,
+            "extra_wins": self.extra_wins,
             "retries": self.retries,
             "repairs": self.repairs,
             "fallbacks": self.total_fallbacks,
@@ -336,6 +344,8 @@ class VOMPCPlanner(Planner):
             solution = self._solve_relaxed(params, x0, lam0, obs)
         if solution is not None and cfg.vo_warm_start:
             solution = self._second_start(solution, params, obs, ideal)
+        if solution is not None and cfg.extra_starts:
+            solution = self._extra_starts(solution, params, obs, ideal)
         if solution is None:
             self._lam_prev = None
             plan, self.debug.slack = self._fallback(obs, ideal, params)
@@ -611,6 +621,50 @@ class VOMPCPlanner(Planner):
         self.second_wins += 1
         logger.debug("VO-MPC: the plan from classic VO's velocity wins at step %d", self.steps)
         return other
+
+    def _extra_starts(
+        self, solution: _Solution, params: np.ndarray, obs: Observation, ideal: np.ndarray
+    ) -> _Solution:
+        """The plan of lowest objective (cost + slack penalty) among ``solution`` and the
+        plans solved from :attr:`VOMPCConfig.extra_starts`, each a velocity held over the
+        horizon; ``solution`` on a tie. With ``robot_model="gbm"`` a start is the
+        velocities the wheel controller reaches along it, packed with its own wheel
+        frames."""
+        problem, n = self.problem, self.problem.n_steps
+        gbm = self.config.robot_model == "gbm"
+        best, best_merit = solution, self._merit(solution.plan, params)
+        for name in self.config.extra_starts:
+            velocity = self._start_velocity(name, ideal)
+            start, start_params = np.tile(velocity, n), params
+            if gbm:
+                reached = realised_plan(self.spec.robot, obs, problem.step_dt,
+                                        np.tile(velocity, (n, 1)))  # fmt: skip
+                frames = horizon_frames(self.spec.robot, obs, problem.step_dt, reached, ideal)
+                start, start_params = reached.ravel(), params.copy()
+                start_params[-2 * n :] = frames.ravel()
+            self.extra_solves += 1
+            other = self._solve(start_params, problem.decision(start, start_params), None, obs)
+            if other is None:
+                continue
+            merit = self._merit(other.plan, start_params)
+            if merit < best_merit:
+                best, best_merit = other, merit
+        if best is not solution:
+            self.extra_wins += 1
+            logger.debug("VO-MPC: a plan from an extra start wins at step %d", self.steps)
+        return best
+
+    @staticmethod
+    def _start_velocity(name: str, ideal: np.ndarray) -> np.ndarray:
+        """The velocity (2,) [m/s] an extra start holds: ``ideal``, it turned by
+        :data:`SIDE_START_ANGLE` either way, or 0."""
+        if name == "stop":
+            return np.zeros(2)
+        if name == "goal":
+            return np.asarray(ideal, dtype=np.float64).copy()
+        turn = SIDE_START_ANGLE if name == "left" else -SIDE_START_ANGLE
+        c, s = math.cos(turn), math.sin(turn)
+        return np.array([c * ideal[0] - s * ideal[1], s * ideal[0] + c * ideal[1]])
 
     def _merit(self, plan: np.ndarray, params: np.ndarray) -> float:
         """The problem's objective at ``plan`` (N, 2) [m/s] with its least slacks: the
