@@ -77,6 +77,7 @@ def test_shipped_suites_load_and_hash_their_file() -> None:
         "vo-mpc-r13",
         "vo-mpc-r14",
         "vo-mpc-r15",
+        "vo-mpc-r16",
         "vo-mpc-r4",
         "vo-mpc-r5",
         "vo-mpc-r6",
