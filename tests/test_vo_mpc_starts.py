@@ -13,7 +13,7 @@ from test_vo_mpc_crowd import HOLONOMIC, echo_planner, head_on_obs
 import planners
 import vo_gym  # noqa: F401  (registers the envs)
 from planners.vo_mpc import VOMPCConfig
-from planners.vo_mpc.config import EXTRA_STARTS
+from planners.vo_mpc.config import EXTRA_STARTS, default_config
 from planners.vo_mpc.wheels import horizon_frames
 from vo_gym.interface import parse_observation
 from vo_gym.reachable import realise
@@ -55,6 +55,11 @@ def test_the_plan_of_lowest_objective_is_kept_and_a_tie_keeps_the_earlier() -> N
     far = head_on_obs(HOLONOMIC, gap=40.0)
     free = echo_planner(vo_warm_start=False, extra_starts=ALL)
     np.testing.assert_allclose(free.act(far), [1.0, 0.0], atol=1e-12)
+
+
+def test_the_gbm_defaults_solve_from_every_extra_start() -> None:
+    assert default_config("gbm").extra_starts == ALL
+    assert default_config("holonomic").extra_starts == ()
 
 
 def test_without_extra_starts_one_solve_and_no_counts() -> None:
@@ -105,9 +110,10 @@ def test_gbm_extra_starts_get_the_wheel_frames_of_their_own_velocities() -> None
 
 
 def test_gbm_extra_starts_take_the_short_way_round_on_a_traced_seed() -> None:
-    # Crowd-v1 seed 7910 (issue 26's research log): with its defaults VO-MPC waits to
-    # pass behind two people walking west and runs along beside them (14.5 s); solving
-    # from the extra starts too, it passes and arrives in 8.75 s
+    # Crowd-v1 seed 7910 (issue 26's research log): with round 12's defaults VO-MPC waits
+    # to pass behind two people walking west and runs along beside them (14.5 s); solving
+    # from the extra starts too (the GBM's defaults since round 16), it passes and
+    # arrives in 8.75 s
     def arrival(**options) -> tuple[bool, float]:
         env = gym.make("vo_gym/Crowd-v1")
         obs, _ = env.reset(seed=7910)
@@ -118,8 +124,8 @@ def test_gbm_extra_starts_take_the_short_way_round_on_a_traced_seed() -> None:
                 return bool(info["is_success"]), step * 0.25
         raise AssertionError("the episode did not end")
 
-    assert arrival() == (True, 14.5)
-    assert arrival(extra_starts=ALL) == (True, 8.75)
+    assert arrival(extra_starts=()) == (True, 14.5)
+    assert arrival() == (True, 8.75)
 
 
 def test_extra_starts_are_validated() -> None:

@@ -92,7 +92,12 @@ explicitly is used as it is."""
 
 
 GBM_DEFAULTS: Mapping[str, Any] = MappingProxyType(
-    {"robot_model": "gbm", "escape_check": True, "shield_tau": 2.0}
+    {
+        "robot_model": "gbm",
+        "escape_check": True,
+        "shield_tau": 2.0,
+        "extra_starts": ("goal", "left", "right", "stop"),
+    }
 )
 """What VO-MPC's defaults change for the GBM robot (``ControlSpec.kinematics == "gbm"``):
 
@@ -115,7 +120,17 @@ GBM_DEFAULTS: Mapping[str, Any] = MappingProxyType(
   (``issue26-round12.toml``, suite ``vo-mpc-r12``, seeds 7400-7599;
   ``docs/results/vo-mpc-r12/``), a rule for saving time: no cell significantly worse,
   16 seeds won and 14 lost pooled, 0.30 s [0.26, 0.34] faster on the 2454 common
-  successes (0.971 of the time), HighwayRamp 1.74 s and the S-curves 0.14-0.27 s."""
+  successes (0.971 of the time), HighwayRamp 1.74 s and the S-curves 0.14-0.27 s;
+- it solves from four more starts, each packed with the wheel frames of its own
+  velocities, and keeps the plan of lowest objective (``extra_starts``: the ideal
+  velocity, it turned 60 degrees either way, standing still). Round 16
+  (``issue26-round16.toml``, suite ``vo-mpc-r16``, seeds 8400-8599;
+  ``docs/results/vo-mpc-r16/``), a rule for saving time: no cell
+  significantly worse, 41 seeds won and 10 lost pooled (McNemar p < 0.001; the crowd
+  among social-force people 9 / 1 and SharpTurn 13 / 2), 0.27 s [0.22, 0.32] faster on
+  the 2467 common successes (0.972 of the time), the crowd cell 0.55 s. It costs act()
+  time: up to four more solves a step (e.g. 3.5 -> 11.7 ms mean on SCurve, 5.6 -> 18.0 ms
+  in the crowd cell)."""
 
 
 def default_config(kinematics: str = "gbm") -> VOMPCConfig:
