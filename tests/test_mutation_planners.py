@@ -309,7 +309,8 @@ def test_solver_loop_statuses_retries_warm_starts_and_log(caplog):
     from planners.vo_mpc import FALLBACK_SHIFTED, SolverError, VOMPCPlanner
 
     spec, obs = _scene_obs(0)
-    policy = VOMPCPlanner(spec, horizon=5)
+    # one solve per step (the script counts the calls): no extra starts
+    policy = VOMPCPlanner(spec, horizon=5, extra_starts=())
     assert policy.config.warm_start_duals
     first, second = policy.solvers[0], policy.solvers[-1]
     one = _Scripted(first, ["solve", SolverError("aborted: eigen"), "solve"])
@@ -392,7 +393,7 @@ def test_a_feasible_unconverged_iterate_is_accepted_and_bad_duals_dropped(lam, c
     from planners.vo_mpc import VOMPCPlanner
 
     spec, obs = _scene_obs(0)
-    policy = VOMPCPlanner(spec, horizon=5)
+    policy = VOMPCPlanner(spec, horizon=5, extra_starts=())  # the solver counts its calls
     m = policy.problem.ubg.shape[0]
     bad = {"keep": "keep", "short": np.zeros(m - 1), "nan": np.full(m, np.nan)}[lam]
     solver = _Unconverged(policy.solvers[0], bad)

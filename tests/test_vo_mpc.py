@@ -443,7 +443,9 @@ def test_failing_solver_gives_the_documented_fallback_sequence(solved: int) -> N
     is one counted fallback, and braking never brings the robot to a stop on the way.
     The tracker's fixed inflation schedule keeps the sequence about the fallback alone."""
     n = 5
-    policy = VOMPCPlanner(SPEC, robot_model="point", horizon=n, tracker={"adaptive": False})
+    policy = VOMPCPlanner(
+        SPEC, robot_model="point", horizon=n, tracker={"adaptive": False}, extra_starts=()
+    )  # one solve a step: the fake counts them
     fake = FakeSolver(inner=policy.solvers[0], succeed_first=solved)
     policy.solvers = (fake,)
     seq = fallback_sequence(policy, SCENES["crossing_90"])
@@ -961,7 +963,7 @@ def test_a_plan_just_outside_the_limits_is_pulled_inside_not_rejected(
     x[: 2 * N_STEPS] = np.tile(v0 + step, N_STEPS)
     excess = (dv_max + over) ** 2 - dv_max**2  # [m²/s²], the squared row's violation
     assert (excess <= LIMIT_REPAIR_TOL) == repaired
-    policy = VOMPCPlanner(SPEC, robot_model="point", solvers=[FakeSolver(x)])
+    policy = VOMPCPlanner(SPEC, robot_model="point", solvers=[FakeSolver(x)], extra_starts=())
     policy.act(one_obstacle_obs(SCENES["crossing_90"], (0.0, 0.0), v0))
     if repaired:
         assert policy.debug.fallback == "" and policy.total_fallbacks == 0
