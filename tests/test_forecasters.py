@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from vo_gym.forecasters import (
@@ -384,9 +384,14 @@ def test_social_forces_match_a_pair_by_pair_sum(h, extra, seed, spread):
 
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), h=st.integers(2, 4), model=st.sampled_from(ROLLOUTS))
+@example(seed=187911, h=4, model="orca")
 def test_rolled_out_people_never_overlap(seed, h, model):
-    """People placed apart, walking at up to 1 m/s toward random preferred velocities:
-    no two of them ever overlap in the rollout (pairwise, every step)."""
+    """People placed apart, walking toward random preferred velocities of up to 1 m/s,
+    each able to walk at 1 m/s: no two of them ever overlap in the rollout (pairwise,
+    every step). ORCA's guarantee needs every agent able to take its half of the
+    avoidance: with each person's top speed its preferred one, a person standing almost
+    still (seed 187911: 0.015 m/s) cannot, and one walking at it at 0.93 m/s came within
+    0.593 m, 7 mm inside the two bodies."""
     rng = np.random.default_rng(seed)
     pos = []
     while len(pos) < h:  # rejection sampling: at least 0.2 m between bodies
@@ -398,7 +403,7 @@ def test_rolled_out_people_never_overlap(seed, h, model):
     speed = rng.uniform(0.0, 1.0, h)
     pref = np.stack([np.cos(angle), np.sin(angle)], axis=1) * speed[:, None]
     run = orca_rollout if model == "orca" else social_force_rollout
-    out, _ = run(pos, pref, np.full(h, RADIUS), pref, speed, 16, DT)
+    out, _ = run(pos, pref, np.full(h, RADIUS), pref, np.ones(h), 16, DT)
     assert _pair_distances(out).min() >= 2 * RADIUS - 1e-4
 
 
