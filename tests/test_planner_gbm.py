@@ -179,3 +179,18 @@ def test_pack_refuses_frames_for_the_wrong_model():
     with pytest.raises(ValueError, match="frames"):
         gbm.pack(np.zeros(2), np.zeros(2), np.ones(2), *empty)
     assert gbm.ubg.size == point.ubg.size + 3 * 2  # 4N gbm rows instead of N
+
+
+def test_with_frames_is_pack_with_other_frames():
+    spec = ControlSpec(GBMSpec(), 0.1)
+    one = (np.zeros((1, 2, 2)), np.ones((1, 2, 2)), np.full((1, 2), 0.5))
+    gbm = build_problem(VOMPCConfig(horizon=2, constraint_slots=2, robot_model="gbm"), spec, 0.1)
+    point = build_problem(VOMPCConfig(horizon=2, constraint_slots=2), spec, 0.1)
+    args = (np.array([0.1, 0.2]), np.array([0.3, 0.0]), np.array([5.0, 1.0]), *one)
+    old, new = np.array([[1.0, 0.0], [0.0, 1.0]]), np.array([[0.6, 0.8], [-1.0, 0.0]])
+    params = gbm.pack(*args, frames=old)
+    swapped = gbm.with_frames(params, new)
+    np.testing.assert_array_equal(swapped, gbm.pack(*args, frames=new))
+    np.testing.assert_array_equal(params, gbm.pack(*args, frames=old))  # a copy
+    with pytest.raises(ValueError, match="frames exist only when robot_model is 'gbm'"):
+        point.with_frames(point.pack(*args), new)

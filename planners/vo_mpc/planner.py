@@ -636,12 +636,11 @@ class VOMPCPlanner(Planner):
         for name in self.config.extra_starts:
             velocity = self._start_velocity(name, ideal)
             start, start_params = np.tile(velocity, n), params
-            if gbm:
-                reached = realised_plan(self.spec.robot, obs, problem.step_dt,
-                                        np.tile(velocity, (n, 1)))  # fmt: skip
-                frames = horizon_frames(self.spec.robot, obs, problem.step_dt, reached, ideal)
-                start, start_params = reached.ravel(), params.copy()
-                start_params[-2 * n :] = frames.ravel()
+            if gbm:  # the velocities reached commanding it, and their own frames
+                robot, step_dt = self.spec.robot, problem.step_dt
+                start = gbm_warm_start(robot, obs, step_dt, None, velocity, n)
+                frames = horizon_frames(robot, obs, step_dt, start, ideal)
+                start_params = problem.with_frames(params, frames)
             self.extra_solves += 1
             other = self._solve(start_params, problem.decision(start, start_params), None, obs)
             if other is None:

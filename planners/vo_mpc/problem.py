@@ -302,6 +302,17 @@ class Problem:
             out[end + 8 :] = np.asarray(frames, dtype=np.float64).reshape(n * 2)
         return out
 
+    def with_frames(self, params: np.ndarray, frames: np.ndarray) -> np.ndarray:
+        """A copy of ``params`` (the array of :meth:`pack`, ``robot_model="gbm"``) with
+        its frames e_1..e_N replaced by ``frames`` (N, 2) [-], the rest unchanged."""
+        if self.robot_model != "gbm":
+            raise ValueError(
+                f"frames exist only when robot_model is 'gbm', here {self.robot_model!r}"
+            )
+        out = np.array(params, dtype=np.float64, copy=True)
+        out[-2 * self.n_steps :] = np.asarray(frames, dtype=np.float64).reshape(self.n_steps * 2)
+        return out
+
     def hard_rows(self, plan: np.ndarray, params: Any) -> np.ndarray:
         """:attr:`constraints` of ``plan`` (N, 2) or (2N,) [m/s] under ``params`` (the
         array of :meth:`pack`, or a DM): the hard rows of g (no slack), 1-D, bit for bit a
